@@ -1,0 +1,39 @@
+# The user's interface: make setup | dataset | benchmark | tables | test
+# Every target installs what it needs on first use (system packages included).
+PY       ?= python3
+VENV     := .venv
+BIN      := $(VENV)/bin
+PYTHON   := $(BIN)/python
+DATASET  ?= default
+PROFILE  ?= default
+STAMP    := $(VENV)/.installed
+# Extra arguments, e.g. make dataset ARGS="--executor ray --address auto"
+ARGS     ?=
+
+.PHONY: setup dataset benchmark tables test clean-results
+
+setup: $(STAMP)
+
+# open3d needs Debian's libusb-1.0-0 at import time; a new machine lacks it.
+$(STAMP): pyproject.toml
+	@if ! ldconfig -p | grep -q libusb-1.0.so.0; then \
+	  echo "installing Debian package libusb-1.0-0 (needed by open3d)"; \
+	  (apt-get install -y -qq libusb-1.0-0 || (apt-get update -qq && apt-get install -y -qq libusb-1.0-0)); \
+	fi
+	@test -x $(PYTHON) || $(PY) -m venv $(VENV)
+	$(PYTHON) -m pip install -q --upgrade pip
+	$(PYTHON) -m pip install -q -e .
+	@touch $(STAMP)
+
+dataset: $(STAMP)
+	$(PYTHON) -m generator build manifests/$(DATASET).toml --out data/$(DATASET) $(ARGS)
+
+benchmark: $(STAMP)
+	@test -f data/$(DATASET)/frames.csv || $(MAKE) dataset DATASET=$(DATASET)
+	$(PYTHON) -m bench run data/$(DATASET) --profile $(PROFILE) --out results/$(DATASET) $(ARGS)
+
+tables: $(STAMP)
+	$(PYTHON) -m bench tables results --out results/README.md
+
+test: $(STAMP)
+	$(PYTHON) -m pytest -q $(ARGS)

@@ -1,0 +1,52 @@
+"""Shared fixtures: device and dtype chosen on the command line (house style §4).
+
+    pytest --device cpu,cuda --dtype float32,float64      (defaults: cpu / float32; "all" for every one)
+Environment fallbacks: TEST_DEVICE, TEST_DTYPE.
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+import torch
+
+# Tolerances per dtype, in one table (kornia testing/base.py).
+TOLERANCES = {torch.float32: dict(rtol=1e-4, atol=1e-5), torch.float64: dict(rtol=1e-9, atol=1e-10)}
+
+
+def pytest_addoption(parser):
+    parser.addoption("--device", default=os.environ.get("TEST_DEVICE", "cpu"), help="cpu,cuda or all")
+    parser.addoption("--dtype", default=os.environ.get("TEST_DTYPE", "float32"), help="float32,float64 or all")
+
+
+def _devices(spec: str) -> list[str]:
+    if spec == "all":
+        return ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    return spec.split(",")
+
+
+def _dtypes(spec: str) -> list[torch.dtype]:
+    names = ["float32", "float64"] if spec == "all" else spec.split(",")
+    return [getattr(torch, n) for n in names]
+
+
+def pytest_generate_tests(metafunc):
+    if "device" in metafunc.fixturenames:
+        metafunc.parametrize("device", [torch.device(d) for d in _devices(metafunc.config.getoption("--device"))])
+    if "dtype" in metafunc.fixturenames:
+        metafunc.parametrize("dtype", _dtypes(metafunc.config.getoption("--dtype")))
+
+
+@pytest.fixture(autouse=True)
+def _seed_everything():
+    torch.manual_seed(0)
+    yield
+
+
+@pytest.fixture(autouse=True)
+def _doctest_namespace(doctest_namespace):
+    import numpy as np
+
+    doctest_namespace["torch"] = torch
+    doctest_namespace["np"] = np
