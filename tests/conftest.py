@@ -50,3 +50,24 @@ def _doctest_namespace(doctest_namespace):
 
     doctest_namespace["torch"] = torch
     doctest_namespace["np"] = np
+
+
+REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset():
+    """data/_test_tiny built from manifests/tiny.toml once per machine (re-verified, resumed if stale).
+
+    Tests that read it must not modify it.
+    """
+    import subprocess
+    import sys
+
+    out = REPO / "data" / "_test_tiny"
+    cmd = [sys.executable, "-m", "generator", "build", str(REPO / "manifests" / "tiny.toml"), "--out", str(out)]
+    if not (out / "frames.csv").exists() or subprocess.run(
+        [sys.executable, "-m", "generator", "verify", str(out)], capture_output=True
+    ).returncode != 0:
+        subprocess.run(cmd, check=True)
+    return out
