@@ -1,0 +1,99 @@
+"""The flat multi-image SVBRDF network of thesis §4.6.1 (Deschaintre et al. 2019, "Flexible SVBRDF capture
+with a multi-image deep network").
+
+Each input view of a near-flat swatch goes through the same U-Net with a global fully connected track
+(:class:`method.nets.unet.UNet`), giving a per-pixel feature map and a global vector per view. Both are
+max-pooled over the views (element-wise, so the network takes any number of views and is invariant to
+their order — the thesis's reason for max-pooling); the pooled global vector is broadcast to every pixel and
+concatenated to the pooled feature map, and "3 layers of convolutions with non-linearities" turn the result
+into the four maps. The thesis pools at the output of the per-view network (64 channels in the paper);
+``features`` sets that width here (smaller by default, for CPU).
+
+Outputs (the map dict of DESIGN.md, channels first):
+    normal (B, 3, H, W): unit vectors in the swatch frame (x along columns, y along rows, z out of the
+        surface), built as normalise(a_x, a_y, 1) from two unbounded outputs (Deschaintre 2018), so z > 0;
+    diffuse (B, 3, H, W), roughness (B, 1, H, W), specular (B, 3, H, W): sigmoid outputs in (0, 1).
+
+Input images are linear radiance (B, V, 3, H, W), tone-mapped inside the network by log(1 + x).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from method._check import check_shape
+from method.nets.unet import UNet
+
+MAP_CHANNELS = {"normal": 3, "diffuse": 3, "roughness": 1, "specular": 3}
+"""The four maps the network predicts, with their channel counts."""
+
+
+@dataclasses.dataclass(frozen=True)
+class FlatNetConfig:
+    """Widths of :class:`FlatMultiViewNet` (defaults sized for CPU; the thesis's paper uses 64 features)."""
+
+    widths: tuple[int, ...] = (16, 32, 64)
+    """U-Net channels per level (``len(widths) - 1`` poolings)."""
+    global_width: int = 32
+    """Width of the global fully connected track."""
+    features: int = 32
+    """Channels of the per-view feature map that is max-pooled over views."""
+    head_width: int = 32
+    """Channels of the 3-layer convolutional decoder after pooling."""
+
+
+class FlatMultiViewNet(nn.Module):
+    """Multi-view SVBRDF network; see the module docstring.
+
+    Shapes:
+        ``forward(images (B, V, 3, H, W), view_valid (B, V) bool | None) -> {map: (B, C, H, W)}``.
+        ``view_valid`` marks which of the V slots hold a view (samples of one batch may have different
+        numbers of views); each sample needs at least one.
+
+    Example:
+        >>> net = FlatMultiViewNet(FlatNetConfig(widths=(4, 8), global_width=4, features=4, head_width=4))
+        >>> maps = net(torch.rand(2, 3, 3, 8, 8))
+        >>> {k: tuple(v.shape) for k, v in maps.items()}
+        {'normal': (2, 3, 8, 8), 'diffuse': (2, 3, 8, 8), 'roughness': (2, 1, 8, 8), 'specular': (2, 3, 8, 8)}
+    """
+
+    def __init__(self, config: FlatNetConfig = FlatNetConfig()):
+        super().__init__()
+        self.config = config
+        self.per_view = UNet(3, config.features, widths=config.widths, global_width=config.global_width)
+        c_in = config.features + config.global_width
+        self.head = nn.Sequential(
+            nn.Conv2d(c_in, config.head_width, 3, padding=1),
+            nn.LeakyReLU(0.2),
+            nn.Conv2d(config.head_width, config.head_width, 3, padding=1),
+            nn.LeakyReLU(0.2),
+            nn.Conv2d(config.head_width, 2 + 3 + 1 + 3, 3, padding=1),
+        )
+
+    def forward(self, images: torch.Tensor, view_valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        check_shape(images, "B V 3 H W", "images")
+        B, V, _, H, W = images.shape
+        feats, g = self.per_view(torch.log1p(images.clamp_min(0)).reshape(B * V, 3, H, W))
+        feats = feats.reshape(B, V, -1, H, W)  # (B, V, F, H, W)
+        g = g.reshape(B, V, -1)  # (B, V, G)
+        if view_valid is not None:
+            check_shape(view_valid, f"{B} {V}", "view_valid")
+            if not bool(view_valid.any(dim=1).all()):
+                raise ValueError("view_valid: every sample needs at least one valid view")
+            feats = feats.masked_fill(~view_valid[:, :, None, None, None], float("-inf"))
+            g = g.masked_fill(~view_valid[:, :, None], float("-inf"))
+        pooled = feats.amax(dim=1)  # (B, F, H, W): max over views
+        g = g.amax(dim=1)[:, :, None, None].expand(B, -1, H, W)  # (B, G, H, W)
+        out = self.head(torch.cat([pooled, g], dim=1))  # (B, 9, H, W)
+        a_xy, diffuse, roughness, specular = out.split([2, 3, 1, 3], dim=1)
+        normal = F.normalize(torch.cat([a_xy, torch.ones_like(a_xy[:, :1])], dim=1), dim=1)  # (B, 3, H, W)
+        return {
+            "normal": normal,
+            "diffuse": torch.sigmoid(diffuse),
+            "roughness": torch.sigmoid(roughness),
+            "specular": torch.sigmoid(specular),
+        }
