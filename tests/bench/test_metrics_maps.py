@@ -1,0 +1,90 @@
+"""bench.metrics.maps: RMSE with masks and per-map SSIM, against naive loops and skimage."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from skimage.metrics import structural_similarity
+
+from bench.metrics.maps import map_ssim, rmse
+
+
+def _naive_rmse(p, t, m):
+    out = []
+    for b in range(p.shape[0]):
+        acc, n = 0.0, 0
+        for c in range(p.shape[1]):
+            for i in range(p.shape[2]):
+                for j in range(p.shape[3]):
+                    if m is None or m[b, i, j]:
+                        acc += float(p[b, c, i, j] - t[b, c, i, j]) ** 2
+                        n += 1
+        out.append(math.sqrt(acc / n) if n else math.nan)
+    return out
+
+
+class TestRMSE:
+    def test_matches_naive_loop(self, device, dtype):
+        g = torch.Generator().manual_seed(0)
+        p = torch.rand(2, 3, 5, 4, generator=g, dtype=torch.float64)
+        t = torch.rand(2, 3, 5, 4, generator=g, dtype=torch.float64)
+        m = torch.rand(2, 5, 4, generator=g) > 0.4
+        for mask in (None, m):
+            got = rmse(p.to(device, dtype), t.to(device, dtype), None if mask is None else mask.to(device))
+            assert got.dtype == dtype
+            assert np.allclose(got.cpu().double().numpy(), _naive_rmse(p, t, mask), rtol=1e-5)
+
+    def test_known_offset(self):
+        # A constant offset of 0.3 on half the channels: RMSE = sqrt(0.3² / 2).
+        p = torch.zeros(1, 2, 3, 3, dtype=torch.float64)
+        t = p.clone()
+        t[:, 0] = 0.3
+        assert rmse(p, t).item() == pytest.approx(0.3 / math.sqrt(2), abs=1e-12)
+
+    def test_empty_mask_is_nan(self):
+        p = torch.zeros(1, 1, 2, 2)
+        assert torch.isnan(rmse(p, p, torch.zeros(1, 2, 2, dtype=torch.bool))).all()
+
+    def test_rejects_bad_input(self):
+        p = torch.zeros(1, 3, 4, 4)
+        with pytest.raises(ValueError, match="target: expected the shape of pred"):
+            rmse(p, torch.zeros(1, 3, 4, 5))
+        with pytest.raises(ValueError, match="mask: expected shape"):
+            rmse(p, p, torch.ones(1, 4, 5, dtype=torch.bool))
+        with pytest.raises(ValueError, match="mask: expected dtype torch.bool"):
+            rmse(p, p, torch.ones(1, 4, 4))
+
+
+class TestMapSSIM:
+    def test_matches_skimage_per_map(self):
+        rng = np.random.default_rng(0)
+        H = W = 16
+        n = rng.standard_normal((1, 3, H, W))
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        target = {"normal": n, "diffuse": rng.random((1, 3, H, W)), "roughness": rng.random((1, 1, H, W))}
+        pred = {k: np.clip(v + 0.05 * rng.standard_normal(v.shape), -1 if k == "normal" else 0, 1)
+                for k, v in target.items()}
+        got = map_ssim({k: torch.from_numpy(v) for k, v in pred.items()},
+                       {k: torch.from_numpy(v) for k, v in target.items()})
+        assert set(got) == {"normal", "diffuse", "roughness", "mean"}  # specular absent ⇒ not scored
+        want = {}
+        for k in target:
+            a, b = pred[k][0], target[k][0]
+            if k == "normal":
+                a, b = (a + 1) / 2, (b + 1) / 2
+            want[k] = structural_similarity(np.clip(a, 0, 1), b, gaussian_weights=True, sigma=1.5,
+                                            use_sample_covariance=False, data_range=1.0, channel_axis=0)
+            assert abs(got[k].item() - want[k]) < 1e-6
+        assert abs(got["mean"].item() - np.mean(list(want.values()))) < 1e-6
+
+    def test_rejects_missing_pred_and_bad_target(self):
+        t = {"diffuse": torch.rand(1, 3, 12, 12)}
+        with pytest.raises(ValueError, match="pred: missing map 'diffuse'"):
+            map_ssim({}, t)
+        with pytest.raises(ValueError, match="target: expected at least one of"):
+            map_ssim(t, {"rgb": t["diffuse"]})
+        with pytest.raises(ValueError, match="y: expected values in"):
+            map_ssim(t, {"diffuse": t["diffuse"] + 2})
