@@ -1,0 +1,72 @@
+"""``python -m bench run DATA_DIR ...`` and ``python -m bench tables RESULTS_ROOT ...`` (see --help)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None, registry=None) -> int:
+    """The CLI; ``registry`` replaces bench.tracks.TRACKS (tests)."""
+    from bench.runner import PROFILES
+
+    p = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run every benchmark track the dataset supports")
+    r.add_argument("dataset_dir", type=Path, help="data/<name>/ (holds dataset.json)")
+    r.add_argument("--profile", choices=PROFILES, default="default",
+                   help="quick (CI, minutes), default (~45 min on 2 cores), full (GPU)")
+    r.add_argument("--out", type=Path, default=None, help="results/<name>/ (default: results/<dataset name>)")
+    r.add_argument("--tracks", default=None, help="comma-separated subset of tracks (default: all)")
+    r.add_argument("--force", action="store_true", help="re-run tracks whose results are current")
+    r.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
+    r.add_argument("--seed", type=int, default=0, help="base seed of every track")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t = sub.add_parser("tables", help="render results/README.md from every results/<dataset>/")
+    t.add_argument("results_root", type=Path, help="results/")
+    t.add_argument("--out", type=Path, default=None, help="Markdown file (default: RESULTS_ROOT/README.md)")
+    a = p.parse_args(argv)
+
+    if a.cmd == "run":
+        from bench.runner import RunSettings, default_device, run
+
+        settings = RunSettings(
+            dataset_dir=a.dataset_dir,
+            out_dir=a.out or Path("results") / a.dataset_dir.resolve().name,
+            profile=a.profile,
+            seed=a.seed,
+            device=a.device or default_device(),
+            tracks=tuple(s.strip() for s in a.tracks.split(",") if s.strip()) if a.tracks else None,
+            force=a.force,
+        )
+        try:
+            outcomes = run(settings, progress=not a.no_progress, registry=registry)
+        except (ValueError, FileNotFoundError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        for o in outcomes:
+            print(f"{o.name:16s} {o.status:8s} {o.wall_s:8.1f} s" + (f"  {o.reason.strip().splitlines()[-1]}"
+                                                                     if o.reason else ""))
+        failed = [o.name for o in outcomes if o.status == "failed"]
+        if failed:
+            print(f"failed tracks: {', '.join(failed)} (tracebacks in {settings.out_dir / 'run.json'})", file=sys.stderr)
+            return 1
+        return 0
+
+    from bench.tables import render_readme
+
+    out = a.out or a.results_root / "README.md"
+    try:
+        problems = render_readme(a.results_root, out, registry)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    for pr in problems:
+        print(f"problem: {pr}", file=sys.stderr)
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

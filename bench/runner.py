@@ -1,0 +1,307 @@
+"""Run the benchmark tracks on one dataset: ``python -m bench run DATA_DIR --profile P --out results/NAME``.
+
+For every track of :data:`bench.tracks.TRACKS` (or the ``--tracks`` subset) the runner
+
+1. imports it; if ``skip_reason(ctx)`` names a reason, records it in ``OUT/skipped.json`` and moves on;
+2. computes the track's key = sha256(dataset SHA256SUMS, the track's source files, profile, seed);
+   a track whose ``OUT/<track>/.stamp.json`` holds that key with status "done" is current and skipped;
+   one whose stamp holds that key with status "running" was interrupted or failed and is resumed in
+   place (the track's own resume logic sees its partial files); anything else (new key, ``--force``,
+   unknown folder) starts from an empty folder;
+3. runs it, catching any exception: a failed track is recorded with its traceback, the others still
+   run, and the exit code is non-zero at the end.
+
+``OUT/run.json`` holds the settings, the SSIM call, package versions, the machine, the seed and the wall
+seconds of every track; it is written before the first track and after each one (atomically).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import hashlib
+import importlib
+import importlib.metadata
+import inspect
+import json
+import os
+import platform
+import shutil
+import sys
+import time
+import traceback
+import types
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from bench.tracks import TRACKS
+from bench.tracks.base import Track, TrackContext
+
+PROFILES = ("quick", "default", "full")
+STAMP = ".stamp.json"
+SSIM_CALL = (
+    "bench.ssim(x, y, data_range=1.0) ≡ skimage.metrics.structural_similarity(x, y, gaussian_weights=True, "
+    "sigma=1.5, use_sample_covariance=False, data_range=1.0, channel_axis=0): 11×11 Gaussian window (σ = 1.5, "
+    "truncate 3.5), K1 = 0.01, K2 = 0.03, population (co)variances, mean over the valid region (5 px border "
+    "cropped), then over channels; normals scored as (n+1)/2"
+)
+VERSIONED = ("torch", "bpy", "numpy", "open3d", "scipy", "scikit-image", "pandas")
+_FIRST_PARTY = ("bench", "method", "generator")
+REPO = Path(__file__).resolve().parents[1]
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSettings:
+    """One invocation of ``python -m bench run``."""
+
+    dataset_dir: Path
+    """data/<name>/ with dataset.json (and SHA256SUMS once the build finished)."""
+    out_dir: Path
+    """results/<name>/; each track writes into out_dir/<track>/."""
+    profile: str = "default"
+    """"quick" | "default" | "full" (see TrackContext.profile)."""
+    seed: int = 0
+    """Base seed handed to every track."""
+    device: str = "cpu"
+    """"cpu" or "cuda"."""
+    tracks: tuple[str, ...] | None = None
+    """Subset of TRACKS to run; None = all."""
+    force: bool = False
+    """Re-run tracks even when their results are current."""
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["dataset_dir"], d["out_dir"] = str(self.dataset_dir), str(self.out_dir)
+        return d
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackOutcome:
+    name: str
+    status: str
+    """"done" (ran now), "current" (results up to date, not re-run), "skipped" (dataset lacks what it
+    needs), or "failed"."""
+    wall_s: float
+    key: str | None = None
+    reason: str | None = None
+    """Skip reason, or the traceback of a failure."""
+
+
+Registry = Mapping[str, "str | Callable[[], Track]"]
+"""Track name -> "module:Class" (as bench.tracks.TRACKS) or a zero-argument factory (test doubles)."""
+
+
+def load_track(name: str, registry: Registry | None = None) -> Track:
+    """Instantiate registry[name] (default registry: bench.tracks.TRACKS)."""
+    registry = TRACKS if registry is None else registry
+    if name not in registry:
+        raise ValueError(f"--tracks: unknown track {name!r}; known: {', '.join(registry)}")
+    entry = registry[name]
+    if callable(entry):
+        return entry()
+    module, cls = entry.split(":")
+    return getattr(importlib.import_module(module), cls)()
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Write JSON atomically (temp name, then os.replace)."""
+    _atomic_write(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def track_sources(track: Track) -> list[Path]:
+    """The track's module file plus the first-party modules (bench/method/generator) it uses directly.
+
+    "Uses directly" = a module, class or function in the track module's namespace that comes from a
+    first-party module; the files are hashed into the track's key, so editing them re-runs the track.
+    A track may add more with a ``sources: tuple[str, ...]`` attribute of module names.
+    """
+    mod = sys.modules[type(track).__module__]
+    names = {mod.__name__}
+    for obj in vars(mod).values():
+        m = obj.__name__ if isinstance(obj, types.ModuleType) else getattr(obj, "__module__", None)
+        if isinstance(m, str) and m.split(".")[0] in _FIRST_PARTY:
+            names.add(m)
+    names.update(getattr(track, "sources", ()))
+    files = set()
+    for n in names:
+        f = inspect.getsourcefile(importlib.import_module(n))
+        if f:
+            files.add(Path(f).resolve())
+    return sorted(files)
+
+
+def dataset_fingerprint(dataset_dir: Path) -> str:
+    """sha256 of the dataset's SHA256SUMS (every file's sha256), else of dataset.json + manifest.jsonl."""
+    h = hashlib.sha256()
+    sums = dataset_dir / "SHA256SUMS"
+    files = [sums] if sums.exists() else [dataset_dir / "dataset.json", dataset_dir / "manifest.jsonl"]
+    for f in files:
+        if f.exists():
+            h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
+def track_key(track: Track, dataset_dir: Path, profile: str, seed: int) -> str:
+    """sha256 over (dataset fingerprint, the track's source files, profile, seed)."""
+    h = hashlib.sha256()
+    h.update(dataset_fingerprint(dataset_dir).encode())
+    for f in track_sources(track):
+        rel = f.relative_to(REPO) if f.is_relative_to(REPO) else f
+        h.update(str(rel).encode() + b"\0" + f.read_bytes())
+    h.update(f"profile={profile}\0seed={seed}".encode())
+    return h.hexdigest()
+
+
+def read_stamp(track_dir: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads((track_dir / STAMP).read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def _version(pkg: str) -> str | None:
+    try:
+        return importlib.metadata.version(pkg)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def machine_info(device: str) -> dict[str, Any]:
+    """CPU model, core count, OS, Python, and the GPU when the device is cuda."""
+    cpu = platform.processor() or None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    info = {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()}
+    if device.startswith("cuda"):
+        import torch
+
+        info["gpu"] = torch.cuda.get_device_name(0)
+    return info
+
+
+def default_device() -> str:
+    import torch
+
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
+def _run_one(name: str, settings: RunSettings, log, registry: Registry | None) -> TrackOutcome:
+    t0 = time.perf_counter()
+    track_dir = settings.out_dir / name
+    try:
+        track = load_track(name, registry)
+        ctx = TrackContext(settings.dataset_dir, track_dir, settings.profile, settings.seed, settings.device)
+        reason = track.skip_reason(ctx)
+        if reason:
+            return TrackOutcome(name, "skipped", time.perf_counter() - t0, reason=str(reason))
+        key = track_key(track, settings.dataset_dir, settings.profile, settings.seed)
+        stamp = read_stamp(track_dir)
+        if stamp and stamp.get("key") == key and stamp.get("status") == "done" and not settings.force:
+            return TrackOutcome(name, "current", float(stamp.get("wall_s", 0.0)), key=key)
+        resume = stamp is not None and stamp.get("key") == key and stamp.get("status") == "running"
+        if track_dir.exists() and (settings.force or not resume):
+            shutil.rmtree(track_dir)
+        track_dir.mkdir(parents=True, exist_ok=True)
+        started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        write_json(track_dir / STAMP, {"key": key, "status": "running", "started": started})
+        log(f"{name}: {'resuming' if resume and not settings.force else 'running'} (profile {settings.profile})")
+        track.run(ctx)
+        wall = time.perf_counter() - t0
+        write_json(track_dir / STAMP, {"key": key, "status": "done", "started": started, "wall_s": wall})
+        return TrackOutcome(name, "done", wall, key=key)
+    except Exception:  # noqa: BLE001 - a failing track must not stop the others
+        return TrackOutcome(name, "failed", time.perf_counter() - t0, reason=traceback.format_exc())
+
+
+def run(settings: RunSettings, progress: bool = True, registry: Registry | None = None) -> list[TrackOutcome]:
+    """Run the tracks of ``settings``; returns one outcome per track (see module docstring).
+
+    Args:
+        settings: what to run where.
+        progress: show a tqdm bar over the tracks (stderr).
+        registry: the tracks (default bench.tracks.TRACKS).
+    """
+    registry = TRACKS if registry is None else registry
+    from tqdm import tqdm
+
+    if settings.profile not in PROFILES:
+        raise ValueError(f"--profile: expected one of {PROFILES}, got {settings.profile!r}")
+    if not (settings.dataset_dir / "dataset.json").exists():
+        raise FileNotFoundError(f"{settings.dataset_dir}: not a dataset (no dataset.json); build it with make dataset")
+    names = list(settings.tracks) if settings.tracks is not None else list(registry)
+    for n in names:
+        if n not in registry:
+            raise ValueError(f"--tracks: unknown track {n!r}; known: {', '.join(registry)}")
+    settings.out_dir.mkdir(parents=True, exist_ok=True)
+    record = _run_record(settings)
+    write_json(settings.out_dir / "run.json", record)
+    outcomes = []
+    bar = tqdm(names, desc="tracks", unit="track", disable=not progress, file=sys.stderr)
+    for name in bar:
+        bar.set_postfix_str(name)
+        out = _run_one(name, settings, bar.write if progress else lambda s: None, registry)
+        outcomes.append(out)
+        _record_outcome(settings.out_dir, record, out)
+        if progress:
+            bar.write(f"{name}: {out.status} ({out.wall_s:.1f} s)" + (f" — {out.reason.strip().splitlines()[-1]}"
+                                                                     if out.reason else ""))
+    bar.close()
+    record["finished"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    write_json(settings.out_dir / "run.json", record)
+    return outcomes
+
+
+def _run_record(settings: RunSettings) -> dict[str, Any]:
+    prev = {}
+    try:
+        prev = json.loads((settings.out_dir / "run.json").read_text()).get("tracks", {})
+    except (FileNotFoundError, json.JSONDecodeError):
+        pass
+    try:
+        dataset = json.loads((settings.dataset_dir / "dataset.json").read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{settings.dataset_dir / 'dataset.json'}: not valid JSON ({e})") from e
+    return {
+        "settings": settings.to_dict(),
+        "command": " ".join([Path(sys.executable).name, "-m", "bench", *sys.argv[1:]]) if sys.argv[0] else None,
+        "seeds": {"base": settings.seed},
+        "ssim_call": SSIM_CALL,
+        "versions": {p: _version(p) for p in VERSIONED},
+        "machine": machine_info(settings.device),
+        "dataset": {k: dataset.get(k) for k in ("name", "generator_version", "bpy_version", "created", "totals")},
+        "dataset_fingerprint": dataset_fingerprint(settings.dataset_dir),
+        "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "tracks": prev,
+    }
+
+
+def _record_outcome(out_dir: Path, record: dict[str, Any], out: TrackOutcome) -> None:
+    entry = {"status": out.status, "wall_s": round(out.wall_s, 3), "key": out.key}
+    if out.status == "current" and out.name in record["tracks"]:
+        entry = {**record["tracks"][out.name], "status": "current", "key": out.key}
+    if out.status == "failed":
+        entry["traceback"] = out.reason
+    record["tracks"][out.name] = entry
+    skipped_path = out_dir / "skipped.json"
+    try:
+        skipped = json.loads(skipped_path.read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        skipped = {}
+    if out.status == "skipped":
+        entry["reason"] = out.reason
+        skipped[out.name] = out.reason
+    else:
+        skipped.pop(out.name, None)
+    write_json(skipped_path, skipped)
+    write_json(out_dir / "run.json", record)

@@ -1,0 +1,213 @@
+"""Markdown from tidy results: the per-track table helper and the published results/README.md.
+
+Every number in the published Markdown comes from a CSV/JSON a track or the runner wrote; nothing is
+typed by hand. Tracks format their tables with :func:`markdown_table` (mean ± std over seeds) or
+:func:`frame_markdown` (one row per CSV row) so that all tables read alike.
+
+Numbers are printed with :data:`DIGITS` significant digits by :func:`format_number` (fixed point for
+1e-4 <= |x| < 1e6, else scientific); ``mean ± std``
+uses the sample standard deviation (ddof = 1) over the rows of a group and omits it for one row.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from pathlib import Path
+from typing import Iterable
+
+import pandas as pd
+
+DIGITS = 3
+"""Significant digits of every number in the published tables."""
+PM = " ± "
+
+
+def format_number(x, digits: int = DIGITS) -> str:
+    """One cell: integers as is, floats with ``digits`` significant digits, NaN as "–", text unchanged."""
+    if isinstance(x, bool) or x is None:
+        return str(x)
+    if isinstance(x, int) or (hasattr(x, "dtype") and getattr(x.dtype, "kind", "") in "iu"):
+        return str(int(x))
+    if isinstance(x, float) or hasattr(x, "dtype"):
+        x = float(x)
+        if math.isnan(x):
+            return "–"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        if x == 0:
+            return "0"
+        e = math.floor(math.log10(abs(x)))
+        if -4 <= e < 6:  # fixed point with `digits` significant digits (trailing zeros kept)
+            return f"{x:.{max(digits - 1 - e, 0)}f}"
+        return f"{x:.{digits - 1}e}"
+    return str(x).replace("|", "\\|").replace("\n", " ")
+
+
+def _markdown(header: list[str], rows: Iterable[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def frame_markdown(df: pd.DataFrame, columns: list[str] | None = None, digits: int = DIGITS) -> str:
+    """A DataFrame as a Markdown table, one row per DataFrame row (``columns`` selects and orders)."""
+    columns = list(df.columns) if columns is None else columns
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise KeyError(f"frame_markdown: columns {missing} not in the table (has {list(df.columns)})")
+    return _markdown(columns, ([format_number(v, digits) for v in row] for row in df[columns].itertuples(index=False)))
+
+
+def summarize(df: pd.DataFrame, by: list[str], values: list[str]) -> pd.DataFrame:
+    """Mean, sample std and count of ``values`` over the rows sharing ``by`` (usually: over seeds).
+
+    Returns:
+        one row per group (in first-appearance order) with columns ``by``, ``<v>_mean``, ``<v>_std``
+        (NaN for a single row) and ``n`` (rows in the group).
+    """
+    missing = [c for c in [*by, *values] if c not in df.columns]
+    if missing:
+        raise KeyError(f"summarize: columns {missing} not in the table (has {list(df.columns)})")
+    g = df.groupby(by, sort=False, dropna=False)[values]
+    out = pd.concat([g.mean().add_suffix("_mean"), g.std(ddof=1).add_suffix("_std")], axis=1)
+    out["n"] = g.size()
+    return out.reset_index()
+
+
+def mean_pm_std(mean: float, std: float, digits: int = DIGITS) -> str:
+    """"m ± s" (or "m" when std is NaN, i.e. one seed)."""
+    if std is None or (isinstance(std, float) and math.isnan(std)):
+        return format_number(mean, digits)
+    return format_number(mean, digits) + PM + format_number(std, digits)
+
+
+def markdown_table(
+    df: pd.DataFrame,
+    by: list[str],
+    values: list[str],
+    digits: int = DIGITS,
+    headers: dict[str, str] | None = None,
+    show_n: bool = True,
+) -> str:
+    """Markdown of :func:`summarize`: one row per group, each value as "mean ± std" over its rows.
+
+    Args:
+        df: tidy results, one row per (setting, seed).
+        by: the columns naming a setting (e.g. ["model", "loss"]).
+        values: the measured columns (e.g. ["ssim_normal", "wall_s"]).
+        headers: optional display names for columns.
+        show_n: add an "n" column (rows = seeds averaged).
+
+    Example:
+        >>> df = pd.DataFrame({"loss": ["L1", "L1"], "seed": [0, 1], "ssim": [0.5, 0.7]})
+        >>> print(markdown_table(df, ["loss"], ["ssim"]), end="")
+        | loss | ssim | n |
+        |---|---|---|
+        | L1 | 0.600 ± 0.141 | 2 |
+    """
+    headers = headers or {}
+    s = summarize(df, by, values)
+    cols = [headers.get(c, c) for c in [*by, *values]] + (["n"] if show_n else [])
+    rows = []
+    for _, r in s.iterrows():
+        row = [format_number(r[c], digits) for c in by]
+        row += [mean_pm_std(r[f"{v}_mean"], r[f"{v}_std"], digits) for v in values]
+        rows.append(row + ([str(int(r["n"]))] if show_n else []))
+    return _markdown(cols, rows)
+
+
+_LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s]+)(\))|(src=\")([^\"]+)(\")")
+
+
+def rebase_links(markdown: str, prefix: str) -> str:
+    """Prefix relative link/image targets with ``prefix`` (absolute, URL and #anchor targets are left)."""
+
+    def fix(m: re.Match) -> str:
+        a, target, b = (m.group(1), m.group(2), m.group(3)) if m.group(1) else (m.group(4), m.group(5), m.group(6))
+        if re.match(r"^([a-z]+:|/|#)", target):
+            return m.group(0)
+        return f"{a}{prefix.rstrip('/')}/{target}{b}"
+
+    return _LINK.sub(fix, markdown)
+
+
+def _settings_section(run: dict) -> str:
+    s = run.get("settings", {})
+    rows = [[k, format_number(s.get(k))] for k in ("profile", "seed", "device", "dataset_dir", "force")]
+    rows += [["command", f"`{run.get('command')}`"], ["started (UTC)", str(run.get("started"))],
+             ["finished (UTC)", str(run.get("finished"))],
+             ["dataset fingerprint (sha256 of SHA256SUMS)", f"`{str(run.get('dataset_fingerprint'))[:16]}…`"]]
+    for k, v in (run.get("dataset") or {}).items():
+        if v is not None:
+            rows.append([f"dataset {k}", format_number(json.dumps(v) if isinstance(v, dict) else v)])
+    for k, v in (run.get("machine") or {}).items():
+        rows.append([f"machine {k}", format_number(v)])
+    for k, v in (run.get("versions") or {}).items():
+        rows.append([f"version {k}", format_number(v)])
+    text = "#### Settings\n\n" + _markdown(["setting", "value"], rows)
+    text += f"\nSSIM: {run.get('ssim_call')}\n"
+    return text
+
+
+def render_dataset(results_dir: Path, readme_dir: Path, registry=None) -> tuple[str, list[str]]:
+    """Markdown for one results/<dataset>/ and the list of problems (failed tracks or reports).
+
+    ``registry`` is the runner's (default bench.tracks.TRACKS); reports appear in its order.
+    """
+    from bench.runner import load_track
+    from bench.tracks import TRACKS
+
+    registry = TRACKS if registry is None else registry
+    run = json.loads((results_dir / "run.json").read_text())
+    tracks = run.get("tracks", {})
+    problems = []
+    parts = [f"## {results_dir.name}\n", _settings_section(run)]
+    wall = [[n, t.get("status", "?"), format_number(float(t.get("wall_s", float("nan"))))] for n, t in tracks.items()]
+    parts.append("#### Wall time per track (s)\n\n" + _markdown(["track", "status", "wall_s"], wall))
+    skipped = {}
+    if (results_dir / "skipped.json").exists():
+        skipped = json.loads((results_dir / "skipped.json").read_text())
+    if skipped:
+        parts.append("#### Skipped tracks\n\n" + _markdown(["track", "reason"],
+                                                            [[n, format_number(r)] for n, r in skipped.items()]))
+    failed = {n: t for n, t in tracks.items() if t.get("status") == "failed"}
+    if failed:
+        rows = [[n, format_number((t.get("traceback") or "").strip().splitlines()[-1:] or "")] for n, t in failed.items()]
+        parts.append("#### Failed tracks\n\n" + _markdown(["track", "error (last line; full traceback in run.json)"],
+                                                           rows))
+        problems += [f"{results_dir.name}/{n}: track failed" for n in failed]
+    prefix = os.path.relpath(results_dir, readme_dir)
+    for name in [n for n in registry if tracks.get(n, {}).get("status") in ("done", "current")]:
+        try:
+            md = load_track(name, registry).report(results_dir / name)
+        except Exception as e:  # noqa: BLE001 - one broken report must not hide the others
+            md = f"_report() failed: {type(e).__name__}: {e}_\n"
+            problems.append(f"{results_dir.name}/{name}: report failed: {e}")
+        parts.append(f"### {name}\n\n" + rebase_links(md.strip(), prefix) + "\n")
+    return "\n".join(parts), problems
+
+
+def render_readme(results_root: Path, out: Path, registry=None) -> list[str]:
+    """Write ``out`` (atomically) from every results_root/<dataset>/run.json; returns the problems found."""
+    results_root, out = Path(results_root), Path(out)
+    dirs = sorted(d for d in results_root.iterdir() if (d / "run.json").exists())
+    if not dirs:
+        raise FileNotFoundError(f"{results_root}: no results/<dataset>/run.json found; run `python -m bench run` first")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    parts = [
+        "# Benchmark results\n",
+        f"Generated by `python -m bench tables {results_root} --out {out}` from the CSV/JSON files under "
+        f"`{results_root}/` (every number comes from those files). Do not edit by hand.\n",
+    ]
+    problems = []
+    for d in dirs:
+        md, p = render_dataset(d, out.parent, registry)
+        parts.append(md)
+        problems += p
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    tmp.write_text("\n".join(parts))
+    os.replace(tmp, out)
+    return problems

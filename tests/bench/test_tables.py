@@ -1,0 +1,111 @@
+"""bench.tables: mean ± std tables recomputed from the raw CSV, and results/README.md assembly."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench.__main__ import main
+from bench.runner import RunSettings, run
+from bench.tables import format_number, frame_markdown, markdown_table, rebase_links, summarize
+
+
+def _results_csv(rng) -> pd.DataFrame:
+    rows = [{"model": m, "loss": l, "seed": s, "ssim": rng.random(), "wall_s": rng.random() * 10}
+            for m in ("flat", "scan2material") for l in ("L1", "L_R") for s in range(3)]
+    return pd.DataFrame(rows)
+
+
+def _parse(md: str) -> list[list[str]]:
+    lines = [l for l in md.strip().splitlines() if l.startswith("|")]
+    return [[c.strip() for c in l.strip("|").split("|")] for l in lines[2:]]
+
+
+class TestMarkdownTable:
+    def test_recomputed_from_csv(self, tmp_path):
+        df = _results_csv(np.random.default_rng(0))
+        df.to_csv(tmp_path / "r.csv", index=False)
+        raw = pd.read_csv(tmp_path / "r.csv")
+        rows = _parse(markdown_table(raw, ["model", "loss"], ["ssim", "wall_s"]))
+        assert len(rows) == 4
+        for model, loss, ssim_cell, wall_cell, n in rows:
+            sel = raw[(raw.model == model) & (raw.loss == loss)]
+            for cell, col in ((ssim_cell, "ssim"), (wall_cell, "wall_s")):
+                v = sel[col].to_numpy()
+                m, s = v.mean(), np.sqrt(((v - v.mean()) ** 2).sum() / (len(v) - 1))  # sample std, by hand
+                assert cell == f"{format_number(m)} ± {format_number(s)}"
+            assert n == "3"
+
+    def test_single_seed_has_no_spread_and_nan_is_dash(self):
+        df = pd.DataFrame({"k": ["a", "b"], "v": [0.123456, float("nan")]})
+        assert _parse(markdown_table(df, ["k"], ["v"])) == [["a", "0.123", "1"], ["b", "–", "1"]]
+
+    def test_summarize_and_errors(self):
+        df = _results_csv(np.random.default_rng(1))
+        s = summarize(df, ["model"], ["ssim"])
+        assert s["n"].tolist() == [6, 6]
+        assert s["ssim_std"].iloc[0] == pytest.approx(df[df.model == "flat"].ssim.std(ddof=1))
+        with pytest.raises(KeyError, match=r"columns \['nope'\] not in the table"):
+            markdown_table(df, ["nope"], ["ssim"])
+        with pytest.raises(KeyError, match="frame_markdown: columns"):
+            frame_markdown(df, ["zzz"])
+
+    def test_frame_markdown_and_format(self):
+        df = pd.DataFrame({"name": ["a|b"], "x": [1234.5678], "n": [3]})
+        assert frame_markdown(df).splitlines()[2] == "| a\\|b | 1235 | 3 |"  # the pipe is escaped
+        cases = {0.5: "0.500", 0.0123456: "0.0123", 12.345: "12.3", 0.0: "0", -2.5e-7: "-2.50e-07",
+                 3.2e8: "3.20e+08", float("inf"): "inf", 7: "7"}
+        for x, want in cases.items():
+            assert format_number(x) == want, x
+
+    def test_rebase_links(self):
+        md = "![plot](render/rmse.png) [csv](render/r.csv) [web](https://x.org/a.png) <img src=\"g/p.png\"> [a](#x)"
+        assert rebase_links(md, "tiny") == ("![plot](tiny/render/rmse.png) [csv](tiny/render/r.csv) "
+                                            "[web](https://x.org/a.png) <img src=\"tiny/g/p.png\"> [a](#x)")
+
+
+class _TableTrack:
+    name = "table"
+
+    def skip_reason(self, ctx):
+        return None
+
+    def run(self, ctx):
+        _results_csv(np.random.default_rng(ctx.seed)).to_csv(ctx.out_dir / "results.csv", index=False)
+        (ctx.out_dir / "plot.png").write_bytes(b"\x89PNG")
+
+    def report(self, out_dir):
+        df = pd.read_csv(out_dir / "results.csv")
+        return markdown_table(df, ["model", "loss"], ["ssim"]) + f"\n![ssim]({out_dir.name}/plot.png)\n"
+
+
+class _SkipTrack(_TableTrack):
+    name = "skipper"
+
+    def skip_reason(self, ctx):
+        return "no emitter pass"
+
+
+class TestReadme:
+    def test_readme_from_results(self, tmp_path):
+        data = tmp_path / "data" / "tiny"
+        data.mkdir(parents=True)
+        (data / "dataset.json").write_text(json.dumps({"name": "tiny"}))
+        reg = {"table": _TableTrack, "skipper": _SkipTrack}
+        out = tmp_path / "results" / "tiny"
+        run(RunSettings(data, out, profile="quick", seed=3), progress=False, registry=reg)
+        readme = tmp_path / "results" / "README.md"
+        assert main(["tables", str(tmp_path / "results"), "--out", str(readme)], registry=reg) == 0
+        text = readme.read_text()
+        assert "## tiny" in text and "gaussian_weights=True" in text and "version torch" in text
+        assert "machine cores" in text and "| skipper | no emitter pass |" in text
+        assert "![ssim](tiny/table/plot.png)" in text  # link rebased to README's folder
+        assert re.search(r"\| table \| done \| [0-9.e-]+ \|", text)
+        raw = pd.read_csv(out / "table" / "results.csv")
+        sel = raw[(raw.model == "flat") & (raw.loss == "L_R")].ssim
+        assert f"| flat | L_R | {format_number(sel.mean())} ± {format_number(sel.std())} | 3 |" in text
+        assert main(["tables", str(tmp_path / "nothing")], registry=reg) == 2
