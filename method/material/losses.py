@@ -1,0 +1,300 @@
+"""Material losses: L1 on maps, L_R (eq. 4), L_DR (eq. 5), L_IR (eq. 6/22) and the reflection losses (§5.3).
+
+Flat swatches (thesis ch. 4): ``pred``/``target`` are dicts of maps ``{"normal": (B,3,H,W),
+"diffuse": (B,3,H,W), "roughness": (B,1,H,W), "specular": (B,3,H,W)}`` (DESIGN.md). Point clouds
+(§5.3): dicts of per-point values ``{"diffuse": (B,N,3), "roughness": (B,N,1), "specular": (B,N,3)}``
+with the (ground-truth) ``normals`` (B,N,3) passed separately, and an optional validity ``mask``
+(B,N) for padded clouds (padded entries must still be finite).
+
+Absent maps: **a key absent from ``target`` drops its term**. In the losses that render, the
+absent map is needed by both renders; it is then taken from ``pred``, detached, and shared by the
+two renders, so it contributes no difference and receives no gradient (nothing is fabricated).
+``pred`` must hold every key that ``target`` holds. No gradient flows into ``target``.
+
+Conventions (method.material.numerics, one place): renders are radiance π·f·max(N·l, 0), compared
+as L1 of ``log(x + 0.01)``; each term is a mean over its elements (pixels/points, configurations,
+channels) and the terms of one loss are summed. All return a scalar tensor.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import torch
+
+from method._check import check_shape
+from method.material import numerics as nm
+from method.material.brdf import (
+    diffuse_term,
+    dot_terms,
+    fresnel,
+    radiance_from_parts,
+    specular_lobe,
+)
+from method.material.lightview import sample_flat_lightview, sample_point_lightview
+from method.material.render_flat import MAP_CHANNELS, MAP_KEYS, channels_last, check_maps, render_flat
+from method.material.render_points import render_points
+
+POINT_KEYS = ("diffuse", "roughness", "specular")
+
+Maps = dict[str, torch.Tensor]
+
+
+# ------------------------------------------------------------------------------------------ helpers
+def _resolve(pred: Maps, target: Maps, keys: tuple[str, ...]) -> tuple[list[str], Maps, Maps]:
+    """Present keys, and pred/ground-truth dicts completed over ``keys`` (absent: pred, detached)."""
+    present = [k for k in keys if k in target]
+    if not present:
+        raise ValueError(f"target: holds none of the maps {keys}; got keys {sorted(target)}")
+    full_pred: Maps = {}
+    full_gt: Maps = {}
+    for k in keys:
+        if k in target:
+            if k not in pred:
+                raise ValueError(f"pred: missing {k!r}, which target holds")
+            if pred[k].shape != target[k].shape:
+                raise ValueError(f"pred[{k!r}]: expected the shape of target[{k!r}] {tuple(target[k].shape)}, "
+                                 f"got {tuple(pred[k].shape)}")
+            full_pred[k] = pred[k]
+            full_gt[k] = target[k].detach()
+        elif k in pred:
+            full_pred[k] = full_gt[k] = pred[k].detach()  # shared by both renders: no term, no gradient
+        else:
+            raise ValueError(f"pred, target: neither holds {k!r}, which rendering needs")
+    return present, full_pred, full_gt
+
+
+def _log_l1(x: torch.Tensor, log_ref: torch.Tensor) -> torch.Tensor:
+    return (nm.log_transform(x) - log_ref).abs()
+
+
+def _masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """Mean of (B, N) values over the valid points."""
+    if mask is None:
+        return x.mean()
+    check_shape(mask, f"{x.shape[0]} {x.shape[1]}", "mask")
+    m = mask.to(x.dtype)
+    return (torch.where(mask, x, torch.zeros_like(x))).sum() / m.sum().clamp_min(1.0)
+
+
+def _integrated_terms(
+    pred: Maps, target: Maps, keys: list[str], reduce: Callable[[torch.Tensor], torch.Tensor]
+) -> torch.Tensor:
+    """Sum over ``keys`` of eq. 22's terms, each reduced by ``reduce`` (a mean)."""
+    total = 0
+    for k in keys:
+        p, t = pred[k], target[k].detach()
+        if k == "normal":
+            term = (p - t).abs()
+        elif k == "diffuse":
+            term = (p - t).abs() / math.pi
+        elif k == "roughness":
+            rp = p.clamp_min(nm.IR_ROUGHNESS_MIN)
+            rt = t.clamp_min(nm.IR_ROUGHNESS_MIN)
+            rp2, rt2 = rp * rp, rt * rt
+            term = 2.0 * (1.0 / rt2 - 1.0 / rp2).abs() + (2.0 / 3.0) * (rt2 * rt2 - rp2 * rp2).abs()
+        else:  # specular
+            term = (torch.log(p.clamp_min(nm.SPECULAR_MIN)) - torch.log(t.clamp_min(nm.SPECULAR_MIN))).abs()
+        total = total + reduce(term)
+    return total
+
+
+def _flat_lightview(maps: Maps, n_renders: int, generator, scheme: str):
+    x = maps["normal"]
+    B, _, H, W = x.shape
+    return sample_flat_lightview(B, H, W, n_renders, generator, scheme=scheme, dtype=x.dtype, device=x.device)
+
+
+# ------------------------------------------------------------------------------------------ flat
+def map_l1_loss(pred: Maps, target: Maps) -> torch.Tensor:
+    """L1 on the maps: sum over the maps present in ``target`` of mean |pred − target|.
+
+    Args:
+        pred, target: dicts of maps (B, C, H, W) (module docstring).
+    Returns:
+        scalar tensor.
+    """
+    check_maps(pred, "pred")
+    check_maps(target, "target")
+    present, full_pred, _ = _resolve(pred, target, tuple(k for k in MAP_KEYS if k in target or k in pred))
+    return sum((full_pred[k] - target[k].detach()).abs().mean() for k in present)
+
+
+def rendering_loss(
+    pred: Maps, target: Maps, n_renders: int = 9, generator: torch.Generator | None = None, *,
+    scheme: str = "published",
+) -> torch.Tensor:
+    """L_R (eq. 4) averaged over ``n_renders`` configurations: mean |log(R_pred + 0.01) − log(R_gt + 0.01)|.
+
+    Args:
+        pred, target: dicts of maps (B, C, H, W); see the module docstring for absent keys.
+        n_renders: configurations per sample (default 9 = 3 directional + 6 mirrored point).
+        generator: seeded source of the configurations.
+        scheme: "published" (Deschaintre et al. 2018) or "hemisphere" (uniform directional pairs);
+            see :func:`method.material.lightview.sample_flat_lightview`.
+    Returns:
+        scalar tensor.
+    """
+    check_maps(pred, "pred")
+    check_maps(target, "target")
+    _, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
+    lv = _flat_lightview(full_gt, n_renders, generator, scheme)
+    with torch.no_grad():
+        log_gt = nm.log_transform(render_flat(full_gt, lv))
+    return _log_l1(render_flat(full_pred, lv), log_gt).mean()
+
+
+def disentangled_rendering_loss(
+    pred: Maps, target: Maps, n_renders: int = 9, generator: torch.Generator | None = None, *,
+    scheme: str = "published",
+) -> torch.Tensor:
+    """L_DR (eq. 5): one term per map present in ``target``, each rendering that predicted map with
+    the ground truth for the other three, against the ground-truth render, over the same
+    ``n_renders`` configurations (log(x + 0.01) L1, mean per term, terms summed).
+
+    Only the map that differs from the ground truth enters its term, so a correct map gets exactly
+    zero gradient. The ground truth's BRDF pieces are computed once and re-used; each term
+    re-evaluates only what its map changes (normal: the cosines and lobe; roughness: the lobe;
+    diffuse: D/π; specular: F).
+
+    Args: as :func:`rendering_loss`.
+    Returns:
+        scalar tensor.
+    """
+    check_maps(pred, "pred")
+    check_maps(target, "target")
+    present, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
+    lv = _flat_lightview(full_gt, n_renders, generator, scheme)
+    p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
+    g = {k: channels_last(v) for k, v in full_gt.items()}
+    with torch.no_grad():
+        dots = dot_terms(g["normal"], lv.light, lv.view)  # (B, n, H, W, 1) each
+        lobe = specular_lobe(dots, g["roughness"])
+        fres = fresnel(g["specular"], dots.v_dot_h)  # v·h does not depend on N
+        fd = diffuse_term(g["diffuse"])
+        log_gt = nm.log_transform(radiance_from_parts(fd, fres, lobe, dots.n_dot_l))
+    total = 0
+    for k in present:
+        if k == "normal":
+            d = dot_terms(p["normal"], lv.light, lv.view)
+            rad = radiance_from_parts(fd, fres, specular_lobe(d, g["roughness"]), d.n_dot_l)
+        elif k == "diffuse":
+            rad = radiance_from_parts(diffuse_term(p["diffuse"]), fres, lobe, dots.n_dot_l)
+        elif k == "roughness":
+            rad = radiance_from_parts(fd, fres, specular_lobe(dots, p["roughness"]), dots.n_dot_l)
+        else:
+            rad = radiance_from_parts(fd, fresnel(p["specular"], dots.v_dot_h), lobe, dots.n_dot_l)
+        total = total + _log_l1(rad, log_gt).mean()
+    return total
+
+
+def integrated_rendering_loss(pred: Maps, target: Maps) -> torch.Tensor:
+    """L_IR (eq. 22), closed form: |N − N̂| + |D − D̂|/π + 2|1/R̂² − 1/R²| + 2/3|R̂⁴ − R⁴| + |log S − log Ŝ|.
+
+    Each term is a mean over its elements (pixels and channels) and the terms present in
+    ``target`` are summed. R is clamped at ``numerics.IR_ROUGHNESS_MIN`` = 0.01 and S at
+    ``numerics.SPECULAR_MIN`` = 1e-3, prediction and ground truth alike.
+
+    Args:
+        pred, target: dicts of maps (B, C, H, W).
+    Returns:
+        scalar tensor.
+    """
+    check_maps(pred, "pred")
+    check_maps(target, "target")
+    present, full_pred, _ = _resolve(pred, target, tuple(k for k in MAP_KEYS if k in target or k in pred))
+    return _integrated_terms(full_pred, target, present, torch.mean)
+
+
+# ------------------------------------------------------------------------------------------ points
+def _check_points(pred: Maps, target: Maps, normals: torch.Tensor) -> None:
+    check_shape(normals, "B N 3", "normals")
+    for name, d in (("pred", pred), ("target", target)):
+        for k, x in d.items():
+            if k not in POINT_KEYS:
+                raise ValueError(f"{name}: unknown per-point value {k!r}; expected keys among {POINT_KEYS}")
+            check_shape(x, f"{normals.shape[0]} {normals.shape[1]} {MAP_CHANNELS[k]}", f"{name}[{k!r}]")
+
+
+def reflection_loss(
+    pred: Maps, target: Maps, normals: torch.Tensor, n_samples: int = 9,
+    generator: torch.Generator | None = None, *, mask: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Reflection loss (§5.3): per point, n light/view samples uniform over the hemisphere about the
+    normal; L1 between the log(x + 0.01) of the radiance with the predicted and the ground-truth
+    material, mean over samples, channels and valid points.
+
+    The thesis writes |f̂_r − f_r| on BRDF values summed over points; we compare the same renders as
+    L_R (radiance π·f·(N·l), log transform) for the same reason (the GGX peak's dynamic range) and
+    take the mean over points (independent of the cloud's size).
+
+    Args:
+        pred, target: per-point dicts {"diffuse": (B,N,3), "roughness": (B,N,1), "specular": (B,N,3)}.
+        normals: (B, N, 3) normals of the points (shared by both renders).
+        n_samples: light/view pairs per point.
+        generator: seeded source of the directions.
+        mask: (B, N) bool, valid points (None: all).
+    Returns:
+        scalar tensor.
+    """
+    _check_points(pred, target, normals)
+    _, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
+    lv = sample_point_lightview(normals, n_samples, generator)
+    nrm = normals.detach()
+    with torch.no_grad():
+        log_gt = nm.log_transform(render_points(nrm, full_gt["diffuse"], full_gt["roughness"], full_gt["specular"], lv))
+    rad = render_points(nrm, full_pred["diffuse"], full_pred["roughness"], full_pred["specular"], lv)
+    per_point = _log_l1(rad, log_gt).mean(dim=(1, 3))  # (B, N)
+    return _masked_mean(per_point, mask)
+
+
+def disentangled_reflection_loss(
+    pred: Maps, target: Maps, normals: torch.Tensor, n_samples: int = 9,
+    generator: torch.Generator | None = None, *, mask: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Disentangled reflection loss: eq. 5 per point (one predicted value, ground truth for the rest).
+
+    One term per value present in ``target`` (diffuse, roughness, specular), each the reflection
+    loss of :func:`reflection_loss` with only that value predicted; terms summed. Args as there.
+    """
+    _check_points(pred, target, normals)
+    present, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
+    lv = sample_point_lightview(normals, n_samples, generator)
+    p = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, N, C)
+    g = {k: v[:, None] for k, v in full_gt.items()}
+    with torch.no_grad():
+        dots = dot_terms(normals.detach()[:, None], lv.light, lv.view)  # (B, n, N, 1) each
+        lobe = specular_lobe(dots, g["roughness"])
+        fres = fresnel(g["specular"], dots.v_dot_h)
+        fd = diffuse_term(g["diffuse"])
+        log_gt = nm.log_transform(radiance_from_parts(fd, fres, lobe, dots.n_dot_l))
+    total = 0
+    for k in present:
+        if k == "diffuse":
+            rad = radiance_from_parts(diffuse_term(p["diffuse"]), fres, lobe, dots.n_dot_l)
+        elif k == "roughness":
+            rad = radiance_from_parts(fd, fres, specular_lobe(dots, p["roughness"]), dots.n_dot_l)
+        else:
+            rad = radiance_from_parts(fd, fresnel(p["specular"], dots.v_dot_h), lobe, dots.n_dot_l)
+        total = total + _masked_mean(_log_l1(rad, log_gt).mean(dim=(1, 3)), mask)
+    return total
+
+
+def integrated_reflection_loss(
+    pred: Maps, target: Maps, normals: torch.Tensor | None = None, *, mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Integrated reflection loss: eq. 22 per point without the normal term (normals are not predicted):
+    |D − D̂|/π + 2|1/R̂² − 1/R²| + 2/3|R̂⁴ − R⁴| + |log S − log Ŝ|, clamps as
+    :func:`integrated_rendering_loss`; each term a mean over channels and valid points.
+
+    Args:
+        pred, target: per-point dicts (B, N, C). normals: unused (accepted for a uniform signature).
+        mask: (B, N) bool, valid points.
+    """
+    ref = next(iter(target.values())) if target else None
+    if ref is None:
+        raise ValueError(f"target: holds none of the values {POINT_KEYS}")
+    _check_points(pred, target, normals if normals is not None else ref.new_zeros(ref.shape[0], ref.shape[1], 3))
+    present, full_pred, _ = _resolve(pred, target, tuple(k for k in POINT_KEYS if k in target or k in pred))
+    return _integrated_terms(full_pred, target, present, lambda t: _masked_mean(t.mean(-1), mask))
