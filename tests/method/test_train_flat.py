@@ -1,0 +1,85 @@
+"""Flat-network training task: sampling, on-the-fly inputs, a short run lowers the loss, SSIM evaluation."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from method.nets.flat_net import FlatNetConfig
+from method.train.flat import FLAT_LOSSES, FlatTask, FlatTaskConfig, evaluate_flat, map_ssim
+from method.train.loop import LoopConfig, step_generator, train
+
+NET = FlatNetConfig(widths=(8, 16), global_width=8, features=8, head_width=8)
+
+
+def synthetic_swatches(S: int, H: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    """Smooth analytic swatches: sinusoidal mixes of two albedos, roughness and F0; bumpy unit normals."""
+    g = torch.Generator().manual_seed(seed)
+    yy, xx = torch.meshgrid(torch.linspace(0, 1, H), torch.linspace(0, 1, H), indexing="ij")
+    maps = {k: [] for k in ("normal", "diffuse", "roughness", "specular")}
+    for _ in range(S):
+        f = 1 + 5 * torch.rand(4, generator=g)
+        v = 0.5 + 0.5 * torch.sin(2 * math.pi * (f[0] * xx + f[1] * yy))
+        a, b = torch.rand(3, 1, 1, generator=g), torch.rand(3, 1, 1, generator=g)
+        n = torch.stack([0.3 * torch.cos(2 * math.pi * f[2] * xx), 0.3 * torch.sin(2 * math.pi * f[3] * yy),
+                         torch.ones_like(xx)])
+        maps["normal"].append(n / n.norm(dim=0, keepdim=True))
+        maps["diffuse"].append(a * v + b * (1 - v))
+        maps["roughness"].append((0.2 + 0.6 * v)[None])
+        maps["specular"].append((0.04 + 0.3 * torch.rand(1, generator=g) * v)[None].expand(3, H, H))
+    return {k: torch.stack(v) for k, v in maps.items()}
+
+
+def test_sample_crops_and_is_seeded():
+    task = FlatTask(FlatTaskConfig(batch=3, crop=8, net=NET), synthetic_swatches(2, 20))
+    a = task.sample(step_generator(0, 3), torch.device("cpu"))
+    b = task.sample(step_generator(0, 3), torch.device("cpu"))
+    assert {k: tuple(v.shape) for k, v in a.items()} == {"normal": (3, 3, 8, 8), "diffuse": (3, 3, 8, 8),
+                                                        "roughness": (3, 1, 8, 8), "specular": (3, 3, 8, 8)}
+    for k in a:
+        assert torch.equal(a[k], b[k])
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="loss"):
+        FlatTaskConfig(loss="l2")
+    with pytest.raises(ValueError, match="min_views"):
+        FlatTaskConfig(min_views=0)
+    with pytest.raises(ValueError, match="crop"):
+        FlatTask(FlatTaskConfig(crop=64), synthetic_swatches(1, 16))
+
+
+def test_short_l1_run_reduces_loss(tmp_path):
+    # 60 Adam steps (lr 2e-3) on 4 smooth swatches: the mean L1 of the last 10 steps falls below 80 % of the
+    # first 10 (measured here, first/last 5 steps: 0.88 -> 0.56, 64 %; a frozen network stays at 100 %).
+    task = FlatTask(FlatTaskConfig(loss="l1", crop=16, net=NET), synthetic_swatches(4, 32))
+    res = train(task, LoopConfig(steps=60, lr=2e-3, device="cpu", checkpoint_every=0), tmp_path)
+    loss = res.losses["loss"]
+    assert loss.tail(10).mean() < 0.8 * loss.head(10).mean()
+
+
+def test_every_loss_gives_finite_gradients():
+    pytest.importorskip("method.material.losses")
+    for name in FLAT_LOSSES:
+        task = FlatTask(FlatTaskConfig(loss=name, crop=8, net=NET), synthetic_swatches(2, 12))
+        torch.manual_seed(0)
+        model = task.build_model()
+        loss = task.loss(model, step_generator(0, 0), torch.device("cpu"))
+        loss.backward()
+        assert torch.isfinite(loss) and loss > 0, name
+        grads = [p.grad for p in model.parameters() if p.grad is not None]
+        assert grads and all(torch.isfinite(gr).all() for gr in grads), name
+
+
+def test_ssim_of_ground_truth_is_one_and_evaluation_is_seeded():
+    sw = synthetic_swatches(2, 16)
+    perfect = map_ssim(sw, sw)
+    for v in perfect.values():
+        torch.testing.assert_close(v, torch.ones_like(v))
+    torch.manual_seed(0)
+    model = FlatTask(FlatTaskConfig(net=NET, crop=None), sw).build_model()
+    a, b = evaluate_flat(model, sw, views=3), evaluate_flat(model, sw, views=3)
+    assert a == b and set(a) == {"normal", "diffuse", "roughness", "specular", "mean"}
+    assert all(-1 <= v <= 1 for v in a.values()) and a["mean"] < 0.99
