@@ -1,0 +1,92 @@
+"""Projective data association: pair live points with target points seen along the same pixel ray.
+
+The target (world points) is rendered once per tracking call into a *reference* camera (the initial
+pose estimate, live intrinsics and image size) with a z-buffer: every target point is projected, the
+nearest one per pixel wins (``scatter_reduce`` "amin" on depth, then "amax" on the index among the
+points at that depth). At every ICP iteration the live points, moved to the world by the current
+estimate, are projected into that reference camera and paired with the target point that won their
+pixel (KinectFusion's projective association; it costs one projection and one gather per iteration,
+instead of a nearest-neighbour search). Pairs are then gated by distance and normal angle
+(see :func:`gate_pairs`).
+
+Indices are computed without gradient; gradients flow through the gathered points and normals.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from method.geometry.projection import project_points
+from method.geometry.se3 import se3_inverse, transform_points
+
+__all__ = ["MIN_RENDER_DEPTH", "ProjectiveAssociation", "gather_pairs", "gate_pairs"]
+
+MIN_RENDER_DEPTH = 1e-3
+"""Target points closer than 1 mm to the reference camera (or behind it) are not rendered (m)."""
+
+
+class ProjectiveAssociation:
+    """Index map of the target rendered into a reference camera.
+
+    Args:
+        points_world: (B, M, 3) target points.
+        valid: (B, M) bool.
+        T_world_ref: (B, 4, 4) pose of the reference camera (usually the initial estimate).
+        K: (B, 3, 3) intrinsics of the reference camera.
+        H, W: image size of the reference camera (pixels).
+    """
+
+    def __init__(self, points_world: torch.Tensor, valid: torch.Tensor, T_world_ref: torch.Tensor,
+                 K: torch.Tensor, H: int, W: int):
+        with torch.no_grad():
+            B, M, _ = points_world.shape
+            self.B, self.M, self.H, self.W = B, M, H, W
+            self.T_ref_world = se3_inverse(T_world_ref.detach())
+            self.K = K.detach()
+            pix, z, ok = self._project(points_world.detach())
+            ok = ok & valid
+            flat = pix + torch.arange(B, device=pix.device)[:, None] * (H * W)  # (B, M) global pixel id
+            flat_ok, z_ok = flat[ok], z[ok]
+            zbuf = torch.full((B * H * W,), float("inf"), device=z.device, dtype=z.dtype)
+            zbuf.scatter_reduce_(0, flat_ok, z_ok, reduce="amin")
+            winner = z_ok <= zbuf[flat_ok]
+            point_index = torch.arange(M, device=pix.device).expand(B, M)[ok]
+            index_map = torch.full((B * H * W,), -1, device=pix.device, dtype=torch.long)
+            index_map.scatter_reduce_(0, flat_ok[winner], point_index[winner], reduce="amax")
+            self.index_map = index_map.reshape(B, H * W)  # (B, H*W), -1 where no target point
+
+    def _project(self, points_world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Pixel id (row·W + col), depth and in-image mask of world points (B, N, 3) in the reference camera."""
+        p_ref = transform_points(self.T_ref_world, points_world)  # (B, N, 3)
+        z = p_ref[..., 2]
+        in_front = z > MIN_RENDER_DEPTH
+        z_safe = torch.where(in_front, z, torch.ones_like(z))
+        uv = project_points(torch.cat([p_ref[..., :2], z_safe[..., None]], -1), self.K)  # (B, N, 2)
+        col, row = uv[..., 0].round(), uv[..., 1].round()
+        ok = in_front & (col >= 0) & (col <= self.W - 1) & (row >= 0) & (row <= self.H - 1)
+        pix = torch.where(ok, row * self.W + col, torch.zeros_like(col)).long()
+        return pix, z, ok
+
+    def lookup(self, points_world: torch.Tensor) -> torch.Tensor:
+        """Target index (B, N) long paired with each query point (B, N, 3); -1 where none."""
+        with torch.no_grad():
+            pix, _, ok = self._project(points_world.detach())
+            idx = torch.gather(self.index_map, 1, pix)
+            return torch.where(ok, idx, torch.full_like(idx, -1))
+
+
+def gather_pairs(target_points: torch.Tensor, target_normals: torch.Tensor, idx: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Target points and normals (B, N, 3) for indices (B, N) (−1 → index 0, flagged False in the mask)."""
+    has = idx >= 0
+    safe = torch.where(has, idx, torch.zeros_like(idx))[..., None].expand(*idx.shape, 3)
+    return torch.gather(target_points, 1, safe), torch.gather(target_normals, 1, safe), has
+
+
+def gate_pairs(src_world: torch.Tensor, src_normals_world: torch.Tensor, q: torch.Tensor, n: torch.Tensor,
+               has: torch.Tensor, max_distance: float, min_normal_cos: float) -> torch.Tensor:
+    """Inlier mask (B, N): a pair is kept if |p − q| ≤ max_distance (m) and n_src · n_tgt ≥ min_normal_cos."""
+    with torch.no_grad():
+        d2 = ((src_world - q) ** 2).sum(-1)
+        cos = (src_normals_world * n).sum(-1)
+        return has & (d2 <= max_distance * max_distance) & (cos >= min_normal_cos)

@@ -1,0 +1,112 @@
+"""The odometry interface (COMMON.md interface 7): what an odometry gets and what it returns.
+
+Frames and directions:
+    ``LiveFrame`` holds the live frame in its own camera frame (OpenCV: x right, y down, z forward),
+    ``OdometryTarget`` holds world-frame points (the map for frame-to-model tracking, or the previous
+    frame's points for frame-to-frame). An odometry estimates ``T_world_cam`` of the live frame: the
+    transform that maps the live ``points_cam`` onto the target's ``points_world``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Protocol
+
+import torch
+
+from method._check import check_same_device_dtype, check_shape
+from method.geometry.se3 import transform_points
+
+__all__ = ["LiveFrame", "OdometryTarget", "OdometryResult", "Odometry"]
+
+
+@dataclasses.dataclass(frozen=True)
+class LiveFrame:
+    """The frame to track.
+
+    Attributes:
+        vertex_map_cam: (B, H, W, 3) camera-frame points (m); anything at invalid pixels.
+        normal_map_cam: (B, H, W, 3) unit camera-frame normals; anything at invalid pixels.
+        valid: (B, H, W) bool, pixels with a point and a normal.
+        K: (B, 3, 3) intrinsics (OpenCV, integer pixel centres).
+    """
+
+    vertex_map_cam: torch.Tensor
+    normal_map_cam: torch.Tensor
+    valid: torch.Tensor
+    K: torch.Tensor
+
+    def __post_init__(self):
+        check_shape(self.vertex_map_cam, "B H W 3", "vertex_map_cam")
+        B, H, W, _ = self.vertex_map_cam.shape
+        check_shape(self.normal_map_cam, f"{B} {H} {W} 3", "normal_map_cam")
+        check_shape(self.valid, f"{B} {H} {W}", "valid")
+        check_shape(self.K, f"{B} 3 3", "K")
+        check_same_device_dtype("vertex_map_cam", self.vertex_map_cam, "normal_map_cam", self.normal_map_cam)
+        check_same_device_dtype("vertex_map_cam", self.vertex_map_cam, "K", self.K)
+        if self.valid.dtype != torch.bool:
+            raise ValueError(f"valid: expected dtype torch.bool, got {self.valid.dtype}")
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """(B, H, W)."""
+        return tuple(self.valid.shape)
+
+
+@dataclasses.dataclass(frozen=True)
+class OdometryTarget:
+    """What the live frame is aligned to, in world coordinates.
+
+    Attributes:
+        points_world: (B, M, 3) points (m).
+        normals_world: (B, M, 3) unit normals.
+        valid: (B, M) bool; padded entries are False.
+    """
+
+    points_world: torch.Tensor
+    normals_world: torch.Tensor
+    valid: torch.Tensor
+
+    def __post_init__(self):
+        check_shape(self.points_world, "B M 3", "points_world")
+        B, M, _ = self.points_world.shape
+        check_shape(self.normals_world, f"{B} {M} 3", "normals_world")
+        check_shape(self.valid, f"{B} {M}", "valid")
+        check_same_device_dtype("points_world", self.points_world, "normals_world", self.normals_world)
+        if self.valid.dtype != torch.bool:
+            raise ValueError(f"valid: expected dtype torch.bool, got {self.valid.dtype}")
+
+    @classmethod
+    def from_frame(cls, frame: LiveFrame, T_world_cam: torch.Tensor) -> "OdometryTarget":
+        """Frame-to-frame target: every pixel of ``frame`` (B, H·W points) moved to the world by ``T_world_cam`` (B,4,4)."""
+        check_shape(T_world_cam, f"{frame.shape[0]} 4 4", "T_world_cam")
+        B = frame.shape[0]
+        p = transform_points(T_world_cam, frame.vertex_map_cam.reshape(B, -1, 3))  # (B, H*W, 3)
+        n = frame.normal_map_cam.reshape(B, -1, 3) @ T_world_cam[:, :3, :3].transpose(-1, -2)
+        return cls(p, n, frame.valid.reshape(B, -1))
+
+
+@dataclasses.dataclass(frozen=True)
+class OdometryResult:
+    """Outcome of one tracking call.
+
+    Attributes:
+        T_world_cam: (B, 4, 4) estimated live camera-to-world pose (the initial pose where nothing helped).
+        failed: (B,) bool; True where the estimate must not be trusted (see ``reason``).
+        reason: one string per batch element, "" where not failed.
+        iterations: iterations run (the largest over the batch).
+        residual: (B,) RMS point-to-plane residual (m) of the inlier pairs at the final estimate.
+    """
+
+    T_world_cam: torch.Tensor
+    failed: torch.Tensor
+    reason: list[str]
+    iterations: int
+    residual: torch.Tensor
+
+
+class Odometry(Protocol):
+    """``odom(live, target, T_world_cam_init (B,4,4)) -> OdometryResult``."""
+
+    def __call__(self, live: LiveFrame, target: OdometryTarget, T_world_cam_init: torch.Tensor) -> OdometryResult:
+        ...
