@@ -1,0 +1,593 @@
+"""Realise a scene spec in Blender and render it with Cycles (the ONLY module that imports bpy).
+
+The scene is data (``generator.spec``); this module translates it into bpy objects, by type, and
+renders. Nothing here is ground truth: the worker exports poses, intrinsics and pass layout from the
+spec and only takes *pixels* from Blender.
+
+Two renders per frame (DESIGN.md, measured bpy facts):
+
+* **beauty** — ``render.samples`` spp, ``render.max_bounces``, OpenImageDenoise when ``render.denoise``,
+  Blender's default pixel filter; only the Combined pass is used.
+* **labels** — ``render.label_samples`` (1) spp, no bounces, no denoising, a box pixel filter
+  ``_LABEL_FILTER_PX`` wide, so every label is the first hit of the ray through the pixel centre (no
+  edge blending). Depth, world normal, object index and Emission passes, plus Shader AOVs that carry
+  the exact BSDF parameters (``diffuse``, ``specular``, ``roughness``, ``ior``, ``emitter``), wired from
+  the same node sockets that feed the Principled BSDF.
+
+Name mapping (spec ↔ bpy) lives in one place each: ``_PRINCIPLED_INPUTS`` (material fields),
+``_PART_MESHES`` (part shapes), ``_LIGHT_TYPES`` (lights), ``_AOVS`` and ``_read_label_passes`` (passes).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from generator.camera import blender_matrix_world
+from generator.exr import read_exr
+from generator.materials import f0_dielectric
+
+
+def _import_bpy():
+    try:
+        import bpy  # noqa: PLC0415 (guarded import: the fix-it message below)
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "generator.blender_backend needs Blender's Python module bpy 5.0.1 (built against numpy 1.x). "
+            "Install it with `make setup`, or `.venv/bin/pip install bpy==5.0.1 numpy==1.26.4` "
+            f"(Python 3.11 only). Original error: {e}"
+        ) from e
+    return bpy
+
+
+bpy = _import_bpy()
+
+#: Box pixel-filter width (pixels) of the label render: Cycles' minimum, so the single sample is within
+#: ±0.005 px of the pixel centre.
+_LABEL_FILTER_PX = 0.01
+#: Blender's "no hit" depth (the Depth pass holds 1e10 on background); anything beyond is background.
+_BACKGROUND_DEPTH = 1e9
+#: Shader AOVs: pass name -> AOV type. Only those in spec.passes are created.
+_AOVS = {"normal": "COLOR", "diffuse": "COLOR", "specular": "COLOR", "roughness": "VALUE", "ior": "VALUE", "emitter": "VALUE"}
+#: Spec material field -> Principled BSDF input (Blender 5.0 names).
+_PRINCIPLED_INPUTS = {
+    "metallic": "Metallic",
+    "ior": "IOR",
+    "specular_ior_level": "Specular IOR Level",
+    "specular_tint": "Specular Tint",
+    "transmission": "Transmission Weight",
+    "emission_color": "Emission Color",
+    "emission_strength": "Emission Strength",
+}
+_VIEW_LAYER = "ViewLayer"
+#: Principled BSDF microfacet distribution: single-scattering GGX, the lobe of the benchmark's BRDF (thesis
+#: eq. 14); Blender's default "MULTI_GGX" adds multiple-scattering energy that eq. 14 does not model.
+_DISTRIBUTION = "GGX"
+
+
+# ----------------------------------------------------------------------------------------------------
+# Scene reset and render settings
+# ----------------------------------------------------------------------------------------------------
+def new_scene(width: int, height: int):
+    """Empty the Blender session and return a Cycles scene of the given size (pixels)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x = int(width)
+    scene.render.resolution_y = int(height)
+    scene.render.resolution_percentage = 100
+    scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
+    scene.render.film_transparent = False
+    scene.view_settings.view_transform = "Standard"  # Combined is scene-linear regardless; keep it explicit
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.use_animated_seed = False
+    im = scene.render.image_settings
+    im.media_type = "MULTI_LAYER_IMAGE"
+    im.color_depth = "32"
+    im.exr_codec = "ZIP"
+    scene.world = bpy.data.worlds.new("world")
+    set_world(scene, (0.0, 0.0, 0.0), 0.0)
+    return scene
+
+
+def set_world(scene, color, strength: float) -> None:
+    """Uniform background (environment) of linear ``color`` × ``strength``; black by default."""
+    bg = scene.world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (*[float(c) for c in color], 1.0)
+    bg.inputs["Strength"].default_value = float(strength)
+    scene.world.color = tuple(float(c) for c in color)
+
+
+def set_device(scene, device: str) -> str:
+    """Select the Cycles device: ``"cpu"``, or ``"gpu"`` (OptiX, CUDA, HIP, oneAPI or Metal, first found).
+
+    Returns the device actually used (``"cpu"`` when no GPU backend has a device; a warning is the
+    caller's business).
+    """
+    if device not in ("cpu", "gpu"):
+        raise ValueError(f"--device: expected 'cpu' or 'gpu', got {device!r}")
+    scene.cycles.device = "CPU"
+    if device == "cpu":
+        return "cpu"
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    for backend in ("OPTIX", "CUDA", "HIP", "ONEAPI", "METAL"):
+        try:
+            prefs.compute_device_type = backend
+        except TypeError:  # backend not compiled in
+            continue
+        prefs.get_devices()
+        gpus = [d for d in prefs.devices if d.type == backend]
+        if gpus:
+            for d in prefs.devices:
+                d.use = d.type == backend
+            scene.cycles.device = "GPU"
+            return f"gpu:{backend.lower()}"
+    return "cpu"
+
+
+def configure_beauty(scene, render: dict[str, Any], seed: int) -> None:
+    """Beauty settings: ``render`` = spec render dict (samples, denoise, max_bounces); Cycles seed ``seed``."""
+    c = scene.cycles
+    c.samples = int(render["samples"])
+    c.use_denoising = bool(render["denoise"])
+    if c.use_denoising:
+        c.denoiser = "OPENIMAGEDENOISE"
+    c.max_bounces = int(render["max_bounces"])
+    for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
+        setattr(c, name, int(render["max_bounces"]))
+    c.transparent_max_bounces = max(8, int(render["max_bounces"]))
+    c.pixel_filter_type = "BLACKMAN_HARRIS"
+    c.filter_width = 1.5
+    c.seed = int(seed) % (2**31)
+    vl = scene.view_layers[_VIEW_LAYER]
+    vl.use_pass_combined = True
+    vl.use_pass_z = vl.use_pass_normal = vl.use_pass_object_index = vl.use_pass_emit = False
+
+
+def configure_labels(scene, render: dict[str, Any], seed: int) -> None:
+    """Label settings: ``render["label_samples"]`` spp, no bounces, no denoising, centre-sampling box filter."""
+    c = scene.cycles
+    c.samples = int(render["label_samples"])
+    c.use_denoising = False
+    c.max_bounces = 0
+    for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
+        setattr(c, name, 0)
+    c.transparent_max_bounces = 0
+    c.pixel_filter_type = "BOX"
+    c.filter_width = _LABEL_FILTER_PX
+    c.seed = int(seed) % (2**31)
+    vl = scene.view_layers[_VIEW_LAYER]
+    vl.use_pass_combined = True
+    vl.use_pass_z = vl.use_pass_normal = vl.use_pass_object_index = vl.use_pass_emit = True
+
+
+def add_aovs(scene, names: list[str]) -> None:
+    """Declare the Shader AOVs ``names`` (keys of ``_AOVS``) on the view layer."""
+    vl = scene.view_layers[_VIEW_LAYER]
+    for name, kind in _AOVS.items():
+        if name in names and name not in vl.aovs:
+            aov = vl.aovs.add()
+            aov.name, aov.type = name, kind
+
+
+def render_to_channels(scene, workdir: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Render the current settings to a multi-layer EXR in ``workdir`` and read it back.
+
+    Headless Blender keeps no pixels in memory, so this goes through a file (removed afterwards).
+
+    Returns:
+        ``{"<Pass>.<chan>": float32 (H, W)}`` with the ``ViewLayer.`` prefix stripped, e.g.
+        ``"Combined.R"``, ``"Depth.Z"``, ``"Normal.X"``, ``"Object Index.X"``, ``"Emission.R"``,
+        ``"diffuse.R"``, ``"roughness.X"``.
+    """
+    fd, path = tempfile.mkstemp(suffix=".exr", dir=workdir)
+    os.close(fd)
+    try:
+        scene.render.filepath = path
+        bpy.ops.render.render(write_still=True)
+        raw = read_exr(path)
+    finally:
+        Path(path).unlink(missing_ok=True)
+    prefix = _VIEW_LAYER + "."
+    return {k[len(prefix) :] if k.startswith(prefix) else k: v for k, v in raw.items()}
+
+
+# ----------------------------------------------------------------------------------------------------
+# Node-graph helpers: closed-form textures from Math / Vector Math / Mix nodes only
+# ----------------------------------------------------------------------------------------------------
+class _Graph:
+    """Small expression builder over a shader node tree; operands are sockets or Python numbers."""
+
+    def __init__(self, tree):
+        self.tree = tree
+        self.nodes = tree.nodes
+        self.links = tree.links
+
+    def _feed(self, socket, value) -> None:
+        if hasattr(value, "is_output"):  # a node socket
+            self.links.new(socket, value)
+        else:
+            socket.default_value = value
+
+    def math(self, op: str, a, b=None, c=None):
+        node = self.nodes.new("ShaderNodeMath")
+        node.operation = op
+        node.use_clamp = False
+        for i, v in enumerate((a, b, c)):
+            if v is not None:
+                self._feed(node.inputs[i], v)
+        return node.outputs[0]
+
+    def vmath(self, op: str, a, b=None):
+        node = self.nodes.new("ShaderNodeVectorMath")
+        node.operation = op
+        for i, v in enumerate((a, b)):
+            if v is not None:
+                self._feed(node.inputs[i], tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else v)
+        return node.outputs["Value" if op in ("DOT_PRODUCT", "LENGTH", "DISTANCE") else "Vector"]
+
+    def xyz(self, vec):
+        node = self.nodes.new("ShaderNodeSeparateXYZ")
+        self.links.new(node.inputs[0], vec)
+        return node.outputs[0], node.outputs[1], node.outputs[2]
+
+    def rgb(self, color):
+        node = self.nodes.new("ShaderNodeRGB")
+        node.outputs[0].default_value = (*[float(x) for x in color], 1.0)
+        return node.outputs[0]
+
+    def value(self, x: float):
+        node = self.nodes.new("ShaderNodeValue")
+        node.outputs[0].default_value = float(x)
+        return node.outputs[0]
+
+    def mix_color(self, factor, a, b):
+        """``a·(1−factor) + b·factor`` per channel (Mix node, RGBA, blend MIX, factor unclamped)."""
+        node = self.nodes.new("ShaderNodeMix")
+        node.data_type = "RGBA"
+        node.blend_type = "MIX"
+        node.clamp_factor = False
+        node.clamp_result = False
+        self._feed(node.inputs["Factor"], factor)
+        self._feed(node.inputs[6], a)  # A (RGBA)
+        self._feed(node.inputs[7], b)  # B (RGBA)
+        return node.outputs[2]  # Result (RGBA)
+
+    def mix_value(self, factor, a: float, b: float):
+        """``a + (b − a)·factor`` (Math MULTIPLY_ADD)."""
+        return self.math("MULTIPLY_ADD", factor, float(b) - float(a), float(a))
+
+    def scale_color(self, color, s: float):
+        """``color·s`` per channel."""
+        if s == 1.0:
+            return color
+        return self.mix_color(float(s), self.rgb((0.0, 0.0, 0.0)), color)
+
+    def aov(self, name: str, socket=None, *, value=None) -> None:
+        node = self.nodes.new("ShaderNodeOutputAOV")
+        node.aov_name = name
+        is_color = _AOVS[name] == "COLOR"
+        target = node.inputs["Color" if is_color else "Value"]
+        if socket is not None:
+            self.links.new(target, socket)
+        else:
+            target.default_value = (*value, 1.0) if is_color else float(value)
+
+
+def _texture_factor(g: _Graph, tex: dict[str, Any], p):
+    """Texture mix factor v(p) (a float socket) with the closed forms of ``generator.materials.texture_value``.
+
+    checker: ``(floor(s x + φx) + floor(s y + φy) + floor(s z + φz)) mod 2``;
+    bands: ``clamp(0.5 + A0 sin(k0·p + A1 sin(k1·p + φ1) + φ0), 0, 1)``;
+    sines: ``clamp(0.5 + Σ_k A_k sin(k_k·p + φ_k), 0, 1)``.
+    """
+    kind = tex["type"]
+    if kind == "checker":
+        s = float(tex["scale"])
+        cells = [g.math("FLOOR", g.math("MULTIPLY_ADD", c, s, float(phi))) for c, phi in zip(g.xyz(p), tex["phases"])]
+        return g.math("FLOORED_MODULO", g.math("ADD", g.math("ADD", cells[0], cells[1]), cells[2]), 2.0)
+    k, a, phi = tex["wavevectors"], tex["amplitudes"], tex["phases"]
+    if kind == "bands":
+        warp = g.math("MULTIPLY", g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[1]), float(phi[1]))), a[1])
+        arg = g.math("ADD", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[0]), warp), float(phi[0]))
+        v = g.math("MULTIPLY_ADD", g.math("SINE", arg), float(a[0]), 0.5)
+    elif kind == "sines":
+        v = 0.5
+        for a_k, k_k, phi_k in zip(a, k, phi):
+            term = g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k_k), float(phi_k)))
+            v = g.math("MULTIPLY_ADD", term, float(a_k), v)
+    else:
+        raise ValueError(f"material texture: type = {kind!r}: expected 'checker', 'bands' or 'sines'")
+    return g.math("MINIMUM", g.math("MAXIMUM", v, 0.0), 1.0)
+
+
+def _swatch_normal(g: _Graph, n: dict[str, Any], p):
+    """Unit swatch normal (a vector socket) with the closed forms of ``generator.materials.evaluate_normal``.
+
+    ``n = normalize(−∂h/∂x, −∂h/∂y, 1)``; bumps: ``h = Σ a_k sin(kx_k x + ky_k y + φ_k)``; tiles: bevelled
+    square tiles of period P (see materials.py); flat: (0, 0, 1).
+    """
+    x, y, _ = g.xyz(p)
+    if n["type"] == "flat":
+        hx, hy = 0.0, 0.0
+    elif n["type"] == "bumps":
+        hx = hy = 0.0
+        for a, (kx, ky), phi in zip(n["amplitudes"], n["wavevectors"], n["phases"]):
+            arg = g.math("ADD", g.math("MULTIPLY_ADD", x, float(kx), g.math("MULTIPLY", y, float(ky))), float(phi))
+            c = g.math("COSINE", arg)
+            hx = g.math("MULTIPLY_ADD", c, float(a) * float(kx), hx)
+            hy = g.math("MULTIPLY_ADD", c, float(a) * float(ky), hy)
+    elif n["type"] == "tiles":
+        P, b, H = float(n["tile_size"]), float(n["bevel_width"]), float(n["bevel_height"])
+        u = g.math("FRACT", g.math("MULTIPLY_ADD", x, 1.0 / P, float(n["offset"][0])))
+        w = g.math("FRACT", g.math("MULTIPLY_ADD", y, 1.0 / P, float(n["offset"][1])))
+        dx = g.math("MULTIPLY", g.math("MINIMUM", u, g.math("SUBTRACT", 1.0, u)), P)
+        dy = g.math("MULTIPLY", g.math("MINIMUM", w, g.math("SUBTRACT", 1.0, w)), P)
+        on_x = g.math("MULTIPLY", g.math("SUBTRACT", 1.0, g.math("GREATER_THAN", dx, dy)), g.math("LESS_THAN", dx, b))
+        on_y = g.math("MULTIPLY", g.math("LESS_THAN", dy, dx), g.math("LESS_THAN", dy, b))
+        sign_u = g.math("MULTIPLY_ADD", g.math("LESS_THAN", u, 0.5), 2.0, -1.0)  # +1 where u < 0.5, else -1
+        sign_w = g.math("MULTIPLY_ADD", g.math("LESS_THAN", w, 0.5), 2.0, -1.0)
+        hx = g.math("MULTIPLY", g.math("MULTIPLY", on_x, sign_u), H / b)
+        hy = g.math("MULTIPLY", g.math("MULTIPLY", on_y, sign_w), H / b)
+    else:
+        raise ValueError(f"normal: type = {n['type']!r}: expected 'flat', 'bumps' or 'tiles'")
+    comb = g.nodes.new("ShaderNodeCombineXYZ")
+    g._feed(comb.inputs[0], g.math("MULTIPLY", hx, -1.0) if not isinstance(hx, float) else -hx)
+    g._feed(comb.inputs[1], g.math("MULTIPLY", hy, -1.0) if not isinstance(hy, float) else -hy)
+    comb.inputs[2].default_value = 1.0
+    return g.vmath("NORMALIZE", comb.outputs[0])
+
+
+def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[str, Any] | None = None):
+    """A bpy material for spec material ``m`` (dict of the spec's MaterialSpec), with AOVs for ``passes``.
+
+    The sockets that feed the Principled BSDF (base colour, roughness) are the ones wired into the AOVs,
+    so the passes are exactly the BSDF's parameters at the shading point (``generator.materials``):
+    ``diffuse = base·(1−metallic)·(1−transmission)``,
+    ``specular = mix(min(((ior−1)/(ior+1))²·2·specular_ior_level, 1)·specular_tint, base, metallic)``
+    (base ≤ 1 by spec validation, so materials.py's ``min(base, 1)`` is the identity).
+    Texture coordinates are Object coordinates of the shaded part (``T_world_part⁻¹ p_world``).
+
+    ``normal`` (flat swatches only): a NormalSpec dict; its closed-form normal (world = swatch frame) feeds
+    the BSDF's Normal input and the ``normal`` AOV.
+    """
+    mat = bpy.data.materials.new(key)
+    tree = mat.node_tree
+    tree.nodes.clear()
+    g = _Graph(tree)
+    bsdf = g.nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.distribution = _DISTRIBUTION
+    out = g.nodes.new("ShaderNodeOutputMaterial")
+    g.links.new(out.inputs["Surface"], bsdf.outputs[0])
+
+    base = g.rgb(m["base_color"])
+    rough = g.value(m["roughness"])
+    tex = m.get("texture")
+    if tex:
+        coords = g.nodes.new("ShaderNodeTexCoord").outputs["Object"]
+        v = _texture_factor(g, tex, coords)
+        target = tex.get("target", "base_color")
+        if target in ("base_color", "both"):
+            base = g.mix_color(v, base, g.rgb(tex["color_b"]))
+        if target in ("roughness", "both"):
+            rough = g.mix_value(v, m["roughness"], tex["roughness_b"])
+    g.links.new(bsdf.inputs["Base Color"], base)
+    g.links.new(bsdf.inputs["Roughness"], rough)
+    bsdf.inputs["Diffuse Roughness"].default_value = 0.0  # Lambertian base
+    for field, name in _PRINCIPLED_INPUTS.items():
+        val = m[field]
+        bsdf.inputs[name].default_value = (*val, 1.0) if isinstance(val, (list, tuple)) and len(val) == 3 else val
+
+    if normal is not None:
+        n = _swatch_normal(g, normal, g.nodes.new("ShaderNodeTexCoord").outputs["Object"])
+        g.links.new(bsdf.inputs["Normal"], n)
+        g.aov("normal", n)
+    metallic, transmission = float(m["metallic"]), float(m["transmission"])
+    if "diffuse" in passes:
+        g.aov("diffuse", g.scale_color(base, (1.0 - metallic) * (1.0 - transmission)))
+    if "specular" in passes:
+        f0 = g.rgb(f0_dielectric(m["ior"], m["specular_ior_level"], m["specular_tint"]).tolist())
+        g.aov("specular", g.mix_color(metallic, f0, base) if metallic else f0)
+    if "roughness" in passes:
+        g.aov("roughness", rough)
+    if "ior" in passes:
+        g.aov("ior", value=float(m["ior"]))
+    if "emitter" in passes:
+        emissive = float(m["emission_strength"]) > 0 and max(m["emission_color"]) > 0
+        g.aov("emitter", value=1.0 if emissive else 0.0)
+    return mat
+
+
+# ----------------------------------------------------------------------------------------------------
+# Geometry: one mesh builder per part shape (vertices in the part frame, metres)
+# ----------------------------------------------------------------------------------------------------
+_SEGMENTS = 48  # around cylinders and spheres
+
+
+def _box(dims) -> tuple[list, list, bool]:
+    sx, sy, sz = (float(d) / 2 for d in dims)
+    v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
+    # vertex i = 4·ix + 2·iy + iz; faces counter-clockwise seen from outside (outward normals)
+    f = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return v, f, False
+
+
+def _plane(dims) -> tuple[list, list, bool]:
+    sx, sy = (float(d) / 2 for d in dims[:2])
+    return [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)], False
+
+
+def _cylinder(dims) -> tuple[list, list, bool]:
+    """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons."""
+    r, h = float(dims[0]), float(dims[1]) / 2
+    n = _SEGMENTS
+    ring = [(r * math.cos(2 * math.pi * i / n), r * math.sin(2 * math.pi * i / n)) for i in range(n)]
+    v = [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # side
+    v += [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # caps (own vertices: flat normals)
+    f = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
+    f += [tuple(2 * n + i for i in reversed(range(n))), tuple(3 * n + i for i in range(n))]
+    return v, f, "side"
+
+
+def _sphere(dims) -> tuple[list, list, bool]:
+    r = float(dims[0])
+    n, m = _SEGMENTS, _SEGMENTS // 2
+    v = [(0.0, 0.0, -r)]
+    for j in range(1, m):
+        th = math.pi * j / m - math.pi / 2
+        v += [(r * math.cos(th) * math.cos(2 * math.pi * i / n), r * math.cos(th) * math.sin(2 * math.pi * i / n),
+               r * math.sin(th)) for i in range(n)]
+    v.append((0.0, 0.0, r))
+    top = len(v) - 1
+    f = [(0, 1 + (i + 1) % n, 1 + i) for i in range(n)]
+    for j in range(m - 2):
+        a, b = 1 + j * n, 1 + (j + 1) * n
+        f += [(a + i, a + (i + 1) % n, b + (i + 1) % n, b + i) for i in range(n)]
+    last = 1 + (m - 2) * n
+    f += [(last + i, last + (i + 1) % n, top) for i in range(n)]
+    return v, f, True
+
+
+#: Part shape (spec) -> mesh builder(dims) -> (vertices, faces, smooth: bool | "side").
+_PART_MESHES: dict[str, Callable] = {"box": _box, "plane": _plane, "cylinder": _cylinder, "sphere": _sphere}
+
+
+def add_part(name: str, part: dict[str, Any], material, instance: int):
+    """Link a mesh object for one spec part (shape, dims, T_world_part) with ``pass_index = instance``."""
+    try:
+        builder = _PART_MESHES[part["shape"]]
+    except KeyError:
+        raise ValueError(f"{name}: unknown part shape {part['shape']!r} (expected {sorted(_PART_MESHES)})") from None
+    verts, faces, smooth = builder(part["dims"])
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    if smooth:
+        n_side = _SEGMENTS if smooth == "side" else len(faces)
+        mesh.polygons.foreach_set("use_smooth", [i < n_side for i in range(len(faces))])
+    mesh.update()
+    mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
+    obj.matrix_world = _matrix(part["T_world_part"])
+    obj.pass_index = int(instance)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def _matrix(rows):
+    import mathutils  # noqa: PLC0415 (ships with bpy)
+
+    return mathutils.Matrix([[float(x) for x in r] for r in np.asarray(rows, dtype=np.float64).reshape(4, 4)])
+
+
+# ----------------------------------------------------------------------------------------------------
+# Lights and camera
+# ----------------------------------------------------------------------------------------------------
+def _area(light, size):
+    light.shape = "SQUARE"
+    light.size = float(size)
+
+
+def _point(light, size):
+    light.shadow_soft_size = float(size)  # spec size is the sphere's radius
+
+
+def _sun(light, size):
+    light.angle = float(size)  # spec size is the angular diameter (radians) for suns
+
+
+#: Spec light type -> (Blender light type, size setter).
+_LIGHT_TYPES = {"area": ("AREA", _area), "point": ("POINT", _point), "sun": ("SUN", _sun)}
+
+
+def add_light(name: str, spec_light: dict[str, Any]):
+    """Link a light (area: square of side ``size`` emitting along its local −z; point: sphere of radius
+    ``size``; sun: shining along its local −z, ``size`` = angular diameter in rad). ``power`` is Blender's
+    energy (W; irradiance in W/m² for suns). Camera rays see it only when ``visible``."""
+    kind, set_size = _LIGHT_TYPES[spec_light["type"]]
+    data = bpy.data.lights.new(name, kind)
+    set_size(data, spec_light["size"])
+    data.energy = float(spec_light["power"])
+    data.color = tuple(float(c) for c in spec_light["color"])
+    obj = bpy.data.objects.new(name, data)
+    obj.matrix_world = _matrix(spec_light["T_world_light"])
+    obj.visible_camera = bool(spec_light["visible"])
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def add_camera(scene, lens_mm: float, sensor_width_mm: float, *, clip=(0.01, 1000.0)):
+    """Perspective camera, ``sensor_fit='HORIZONTAL'``, no shift (matches generator.camera.intrinsics)."""
+    data = bpy.data.cameras.new("camera")
+    data.type = "PERSP"
+    data.sensor_fit = "HORIZONTAL"
+    data.sensor_width = float(sensor_width_mm)
+    data.lens = float(lens_mm)
+    data.shift_x = data.shift_y = 0.0
+    data.clip_start, data.clip_end = clip
+    obj = bpy.data.objects.new("camera", data)
+    scene.collection.objects.link(obj)
+    scene.camera = obj
+    return obj
+
+
+def add_ortho_camera(scene, size_m: float, height_m: float = 1.0):
+    """Orthographic camera looking down −z at the origin from ``height_m``, image width = ``size_m`` metres.
+
+    Image columns run along world +x, rows along world −y.
+    """
+    data = bpy.data.cameras.new("camera")
+    data.type = "ORTHO"
+    data.sensor_fit = "HORIZONTAL"
+    data.ortho_scale = float(size_m)
+    data.clip_start, data.clip_end = 0.01, 10.0 * height_m
+    obj = bpy.data.objects.new("camera", data)
+    obj.location = (0.0, 0.0, float(height_m))
+    scene.collection.objects.link(obj)
+    scene.camera = obj
+    return obj
+
+
+def set_camera_pose(camera, T_world_cam) -> None:
+    """Place the camera at the OpenCV camera-to-world pose ``T_world_cam`` (4, 4)."""
+    camera.matrix_world = _matrix(blender_matrix_world(np.asarray(T_world_cam, dtype=np.float64).reshape(4, 4)))
+
+
+# ----------------------------------------------------------------------------------------------------
+# Whole scenes
+# ----------------------------------------------------------------------------------------------------
+def build_room(spec: dict[str, Any]):
+    """Build a room-family spec (the dict of ``SceneSpec.to_json()``); returns ``(scene, camera)``."""
+    r = spec["render"]
+    scene = new_scene(r["width"], r["height"])
+    add_aovs(scene, [p for p in spec["passes"] if p != "normal"])  # room normals: Cycles' Normal pass
+    mats = {key: build_material(key, m, spec["passes"]) for key, m in sorted(spec["materials"].items())}
+    for obj in spec["objects"]:
+        for i, part in enumerate(obj["parts"]):
+            add_part(f"{obj['name']}.{i}", part, mats[obj["material"]], obj["instance"])
+    for i, light in enumerate(spec["lights"]):
+        add_light(f"light.{i}", light)
+    set_world(scene, spec["world"]["color"], spec["world"]["strength"])
+    cam = add_camera(scene, spec["camera"]["lens_mm"], spec["camera"]["sensor_width_mm"])
+    return scene, cam
+
+
+def build_flat(spec: dict[str, Any]):
+    """Build a flat-swatch spec: a ``size_m`` square plane at z = 0 (identity frame = swatch frame), its
+    material with the closed-form normal, and an orthographic camera above it; returns ``(scene, camera)``.
+
+    Blender's image has its top row at +y; the worker flips rows so that row r lies at
+    ``y = (r + 0.5)/resolution·size_m − size_m/2`` (``generator.materials.swatch_points``).
+    """
+    res = int(spec["resolution"])
+    scene = new_scene(res, res)
+    add_aovs(scene, list(spec["passes"]))
+    mat = build_material("swatch", spec["material"], list(spec["passes"]), normal=spec["normal"])
+    size = float(spec["size_m"])
+    add_part("swatch", {"shape": "plane", "dims": [size, size], "T_world_part": np.eye(4)}, mat, 1)
+    cam = add_ortho_camera(scene, size)
+    return scene, cam

@@ -1,0 +1,286 @@
+"""Render one scene directory: ``python -m generator.worker SCENE_DIR [--frames 0 1 ...] [--device cpu|gpu]``.
+
+Reads ``SCENE_DIR/scene.json`` (``SceneSpec.to_json()``), builds the scene in Blender
+(``generator.blender_backend``), and per frame renders the beauty pass, then the label passes in their
+own cheap render, and writes atomically (temp name, then ``os.replace``):
+
+* ``frames/%06d.exr`` — one single-part EXR with the passes in ``spec.passes`` (DESIGN.md channel
+  names; see :func:`label_channels`),
+* ``preview/%06d.png`` — sRGB preview of ``rgb`` (or of ``diffuse`` for flat swatches),
+* ``cameras.json`` (rooms) — exported from the spec, never read back from Blender.
+
+After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, seconds per stage). On any
+error it exits with status 1 and the message on stderr.
+
+Flat swatches (``family == "flat"``) write one ``frames/000000.exr`` with the ``normal`` (swatch frame:
+x along image columns, y along image rows, z out of the surface), ``diffuse``, ``roughness`` and
+``specular`` maps, baked by an orthographic label render at the pixel centres.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from generator.camera import intrinsics, normals_world_to_cam
+from generator.exr import write_exr
+
+#: DESIGN.md channel names per pass.
+CHANNELS = {
+    "rgb": ("R", "G", "B"),
+    "depth": ("depth.Z",),
+    "normal": ("normal.X", "normal.Y", "normal.Z"),
+    "diffuse": ("diffuse.R", "diffuse.G", "diffuse.B"),
+    "specular": ("specular.R", "specular.G", "specular.B"),
+    "roughness": ("roughness.Y",),
+    "ior": ("ior.Y",),
+    "emitter": ("emitter.Y",),
+    "instance": ("instance.Y",),
+}
+#: Blender's Depth pass holds 1e10 where the ray hits nothing; DESIGN.md stores 0 there.
+_NO_HIT_DEPTH = 1e9
+
+
+# ----------------------------------------------------------------------------------------------------
+# Pure conversions (no bpy): Blender pass channels -> DESIGN.md channels
+# ----------------------------------------------------------------------------------------------------
+def beauty_channels(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``R G B`` (H, W) float32 linear from a beauty render's ``Combined.*`` channels."""
+    return {c: raw[f"Combined.{c}"].astype(np.float32) for c in "RGB"}
+
+
+def label_channels(raw: dict[str, np.ndarray], passes: list[str], T_world_cam: np.ndarray | None) -> dict:
+    """DESIGN.md label channels (H, W) float32 from a label render's channels.
+
+    Args:
+        raw: ``render_to_channels`` output of the label render (``Depth.Z``, ``Normal.XYZ`` world space,
+            ``Object Index.X``, ``Emission.RGB``, AOVs ``diffuse.RGB``, ``specular.RGB``, ``roughness.X``,
+            ``ior.X``, ``emitter.X``).
+        passes: the spec's planned passes; only these are returned (``rgb`` is not a label).
+        T_world_cam: (4, 4) OpenCV camera-to-world pose used to rotate normals into the camera frame;
+            None for flat swatches, whose normal AOV is already in the swatch frame.
+
+    Returns:
+        ``depth.Z`` (z along the optical axis, m; 0 = no hit), ``normal.X/Y/Z`` (unit, OpenCV camera frame;
+        0 on background), material AOVs as stored, ``emitter.Y`` = 1 where the first hit is an emissive
+        surface (emitter AOV > 0) or a light (Emission pass > 0; lights carry no AOV), ``instance.Y`` =
+        object index (0 = background).
+    """
+    out: dict[str, np.ndarray] = {}
+    if "depth" in passes:
+        z = raw["Depth.Z"]
+        out["depth.Z"] = np.where(z < _NO_HIT_DEPTH, z, 0.0).astype(np.float32)
+    if "normal" in passes:
+        if T_world_cam is None:
+            n = np.stack([raw[f"normal.{c}"] for c in "RGB"], axis=-1)  # (H, W, 3) swatch frame (AOV)
+            n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+        else:
+            n = normals_world_to_cam(np.stack([raw[f"Normal.{c}"] for c in "XYZ"], axis=-1), T_world_cam)
+        for i, c in enumerate("XYZ"):
+            out[f"normal.{c}"] = n[..., i].astype(np.float32)
+    for name in ("diffuse", "specular"):
+        if name in passes:
+            for c in "RGB":
+                out[f"{name}.{c}"] = raw[f"{name}.{c}"].astype(np.float32)
+    for name in ("roughness", "ior"):
+        if name in passes:
+            out[f"{name}.Y"] = raw[f"{name}.X"].astype(np.float32)
+    if "emitter" in passes:
+        emission = raw["Emission.R"] + raw["Emission.G"] + raw["Emission.B"]
+        out["emitter.Y"] = ((raw["emitter.X"] > 0) | (emission > 0)).astype(np.float32)
+    if "instance" in passes:
+        out["instance.Y"] = np.rint(raw["Object Index.X"]).astype(np.float32)
+    return out
+
+
+def srgb8(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB encoding of linear values (clipped to [0, 1]) as uint8 (..., C)."""
+    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    y = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+    return np.rint(y * 255.0).astype(np.uint8)
+
+
+def write_png(path: Path, image_u8: np.ndarray) -> None:
+    """Write an (H, W, C) uint8 PNG atomically with OpenImageIO."""
+    import OpenImageIO as oiio  # noqa: PLC0415 (only the worker writes previews)
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
+    try:
+        out = oiio.ImageOutput.create(str(tmp))
+        spec = oiio.ImageSpec(image_u8.shape[1], image_u8.shape[0], image_u8.shape[2], "uint8")
+        if out is None or not out.open(str(tmp), spec):
+            raise OSError(f"{path}: cannot write PNG ({oiio.geterror()})")
+        out.write_image(np.ascontiguousarray(image_u8))
+        out.close()
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Write ``obj`` as indented, sorted JSON atomically."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        tmp.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def cameras_json(spec: dict[str, Any]) -> dict[str, Any]:
+    """``cameras.json`` content from a room spec: width, height, K (3×3), T_world_cam (one 4×4 per frame).
+
+    Exported from the spec (never read back from Blender). OpenCV convention, camera-to-world, pixel
+    centres at integer coordinates; depth in the EXRs is z along the optical axis.
+    """
+    r, cam = spec["render"], spec["camera"]
+    K = intrinsics(cam["lens_mm"], cam["sensor_width_mm"], r["width"], r["height"])
+    poses = [np.asarray(T, dtype=np.float64).reshape(4, 4).tolist() for T in cam["T_world_cam"]]
+    return {
+        "width": int(r["width"]),
+        "height": int(r["height"]),
+        "K": K.tolist(),
+        "T_world_cam": poses,
+        "convention": "OpenCV (x right, y down, z forward); T_world_cam maps camera to world; "
+        "pixel (col,row) centre at (col,row); depth = z along the optical axis",
+    }
+
+
+def frame_seed(spec: dict[str, Any], frame: int) -> int:
+    """Cycles seed of a frame: the spec's ``render.cycles_seed`` plus the frame index, mod 2³¹ − 1."""
+    return (int(spec["render"]["cycles_seed"]) + int(frame)) % (2**31 - 1)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Rendering
+# ----------------------------------------------------------------------------------------------------
+def load_spec(scene_dir: Path) -> dict[str, Any]:
+    """Validated spec dict of ``scene_dir/scene.json`` (through ``generator.spec.SceneSpec``)."""
+    path = scene_dir / "scene.json"
+    from generator.spec import SceneSpec  # noqa: PLC0415
+
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no scene.json (expected SceneSpec.to_json() written by the pipeline)")
+    try:
+        spec = SceneSpec.from_json(path.read_text())
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from e
+    return json.loads(spec.to_json())
+
+
+def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float]) -> None:
+    line = {"frame": frame, "file": file, "passes": passes, "seconds": {k: round(v, 4) for k, v in seconds.items()}}
+    print("FRAME " + json.dumps(line, sort_keys=True), flush=True)
+
+
+def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device: str) -> None:
+    """Render ``frames`` of a room spec into ``scene_dir`` (see the module docstring)."""
+    from generator import blender_backend as bb  # noqa: PLC0415 (bpy only in the worker process)
+
+    poses = spec["camera"]["T_world_cam"]
+    bad = [f for f in frames if not 0 <= f < len(poses)]
+    if bad:
+        raise ValueError(f"--frames: {bad} out of range, the spec has {len(poses)} frames (0..{len(poses) - 1})")
+    passes = list(spec["passes"])
+    t0 = time.perf_counter()
+    write_json(scene_dir / "cameras.json", cameras_json(spec))
+    scene, camera = bb.build_room(spec)
+    used = bb.set_device(scene, device)
+    if used != device and not used.startswith(device):
+        print(f"generator.worker: --device {device} requested but no GPU backend found; rendering on CPU",
+              file=sys.stderr)
+    build_s = time.perf_counter() - t0
+    work = Path(tempfile.mkdtemp(prefix=".render_", dir=scene_dir))
+    try:
+        for f in frames:
+            t = time.perf_counter()
+            T = np.asarray(poses[f], dtype=np.float64).reshape(4, 4)
+            bb.set_camera_pose(camera, T)
+            seconds = {"build": build_s + time.perf_counter() - t}
+            build_s = 0.0  # the scene build is counted in the first frame rendered
+            channels: dict[str, np.ndarray] = {}
+            if "rgb" in passes:
+                t = time.perf_counter()
+                bb.configure_beauty(scene, spec["render"], frame_seed(spec, f))
+                channels.update(beauty_channels(bb.render_to_channels(scene, work)))
+                seconds["beauty"] = time.perf_counter() - t
+            t = time.perf_counter()
+            bb.configure_labels(scene, spec["render"], frame_seed(spec, f))
+            channels.update(label_channels(bb.render_to_channels(scene, work), passes, T))
+            seconds["labels"] = time.perf_counter() - t
+            t = time.perf_counter()
+            rel = f"frames/{f:06d}.exr"
+            write_exr(scene_dir / rel, channels)
+            if "rgb" in passes:
+                preview = np.stack([channels[c] for c in "RGB"], axis=-1)
+            else:
+                preview = np.stack([channels[c] for c in CHANNELS["diffuse"]], axis=-1)
+            write_png(scene_dir / "preview" / f"{f:06d}.png", srgb8(preview))
+            seconds["write"] = time.perf_counter() - t
+            _emit(f, rel, passes, seconds)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
+    """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses."""
+    from generator import blender_backend as bb  # noqa: PLC0415
+
+    passes = list(spec["passes"])
+    t = time.perf_counter()
+    scene, _ = bb.build_flat(spec)
+    bb.set_device(scene, device)
+    seconds = {"build": time.perf_counter() - t}
+    work = Path(tempfile.mkdtemp(prefix=".render_", dir=scene_dir))
+    try:
+        t = time.perf_counter()
+        bb.configure_labels(scene, spec["render"], frame_seed(spec, 0))
+        raw = bb.render_to_channels(scene, work)
+        raw = {k: v[::-1] for k, v in raw.items()}  # Blender's top row is +y; swatch rows run along +y
+        channels = label_channels(raw, passes, None)
+        seconds["labels"] = time.perf_counter() - t
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    t = time.perf_counter()
+    rel = "frames/000000.exr"
+    write_exr(scene_dir / rel, channels)
+    write_png(scene_dir / "preview" / "000000.png", srgb8(np.stack([channels[c] for c in CHANNELS["diffuse"]], -1)))
+    seconds["write"] = time.perf_counter() - t
+    _emit(0, rel, passes, seconds)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m generator.worker", description=__doc__.split("\n\n")[0])
+    ap.add_argument("scene_dir", type=Path, help="directory holding scene.json; outputs are written there")
+    ap.add_argument("--frames", type=int, nargs="*", default=None, help="frame indices (default: all)")
+    ap.add_argument("--device", choices=("cpu", "gpu"), default="cpu", help="Cycles device (default: cpu)")
+    args = ap.parse_args(argv)
+    try:
+        spec = load_spec(args.scene_dir)
+        if spec["family"] == "room":
+            frames = args.frames if args.frames else list(range(len(spec["camera"]["T_world_cam"])))
+            render_room(args.scene_dir, spec, frames, args.device)
+        elif spec["family"] == "flat":
+            if args.frames not in (None, [], [0]):
+                raise ValueError(f"--frames: a flat swatch has the single frame 0, got {args.frames}")
+            render_flat(args.scene_dir, spec, args.device)
+        else:
+            raise ValueError(f"{args.scene_dir / 'scene.json'}: unknown family {spec['family']!r}")
+    except Exception as e:  # noqa: BLE001 - the worker contract: message on stderr, non-zero exit
+        print(f"generator.worker: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,281 @@
+"""Hand-built scenes through the real worker: faithfulness of the passes to the beauty render, emitter mask.
+
+Every reference is computed here, independently of the generator: rays from the camera's K and pose,
+analytic shadow and light intersections, and a float64 numpy transcription of the thesis' BRDF (eq. 14,
+DESIGN.md) — not method.brdf and not generator.materials.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from generator.exr import read_exr
+from generator.passes import plan_passes
+from generator.spec import (
+    CameraSpec,
+    LightSpec,
+    MaterialSpec,
+    ObjectSpec,
+    PartSpec,
+    RenderSpec,
+    RoomSceneSpec,
+    RoomSpec,
+    TextureSpec,
+    WorldSpec,
+)
+
+pytestmark = [
+    pytest.mark.blender,
+    pytest.mark.skipif(importlib.util.find_spec("bpy") is None, reason="bpy not installed"),
+]
+REPO = Path(__file__).resolve().parents[2]
+
+
+# ------------------------------------------------------------------------------------------------ scene helpers
+def rigid(R=np.eye(3), t=(0.0, 0.0, 0.0)):
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    return tuple(tuple(float(x) for x in row) for row in T)
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)):
+    """OpenCV camera-to-world pose at ``eye`` looking at ``target`` (x right, y down, z forward)."""
+    eye = np.asarray(eye, float)
+    z = np.asarray(target, float) - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    return rigid(np.stack([x, np.cross(z, x), z], axis=1), eye)
+
+
+def facing(direction, t):
+    """Light frame whose local −z points along ``direction`` (world), placed at ``t``."""
+    z = -np.asarray(direction, float) / np.linalg.norm(direction)
+    a = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(a, z)
+    x /= np.linalg.norm(x)
+    return rigid(np.stack([x, np.cross(z, x), z], axis=1), t)
+
+
+def material(base=(0.5, 0.5, 0.5), rough=0.5, *, metallic=0.0, level=0.5, texture=None, emission=0.0):
+    return MaterialSpec(
+        kind="metal" if metallic else ("emissive" if emission else "dielectric"), base_color=tuple(base),
+        metallic=metallic, roughness=rough, ior=1.5, specular_ior_level=level, specular_tint=(1.0, 1.0, 1.0),
+        transmission=0.0, emission_color=(1.0, 0.9, 0.8) if emission else (0.0, 0.0, 0.0),
+        emission_strength=emission, texture=texture,
+    )
+
+
+def obj(instance, name, mat, shape, dims, t, category="sphere"):
+    part = PartSpec(shape=shape, T_world_part=rigid(t=t), dims=tuple(float(d) for d in dims))
+    return ObjectSpec(instance=instance, name=name, category=category, material=mat, support=0, parts=(part,))
+
+
+def room_spec(objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11):
+    spec = RoomSceneSpec(
+        family="room", scene_id="room_9000", seed=seed,
+        render=RenderSpec(width=width, height=height, samples=samples, denoise=False, max_bounces=0,
+                          label_samples=1, cycles_seed=seed),
+        passes=(), implied={},
+        room=RoomSpec(size=(6.0, 6.0, 3.0), wall_thickness=0.1, openings=()),
+        objects=tuple(objects), materials=materials, lights=tuple(lights),
+        world=WorldSpec(color=(0.0, 0.0, 0.0), strength=0.0),
+        camera=CameraSpec(lens_mm=lens, sensor_width_mm=36.0, T_world_cam=tuple(poses)),
+    )
+    plan = plan_passes(spec)
+    spec = replace(spec, passes=tuple(plan.passes), implied=plan.implied)
+    spec.validate()
+    return spec
+
+
+def run_worker(spec, scene_dir: Path) -> list[dict]:
+    scene_dir.mkdir(parents=True, exist_ok=True)
+    (scene_dir / "scene.json").write_text(spec.to_json())
+    proc = subprocess.run([sys.executable, "-m", "generator.worker", str(scene_dir)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return [json.loads(line[6:]) for line in proc.stdout.splitlines() if line.startswith("FRAME ")]
+
+
+def pixel_rays(K, T_world_cam, H, W):
+    """World-space ray origin (3,) and unit directions (H, W, 3) through the pixel centres (col, row)."""
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    d_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], axis=-1)
+    d = d_cam @ T_world_cam[:3, :3].T
+    return T_world_cam[:3, 3], d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def interior(instance, r=1):
+    """Pixels whose (2r+1)² neighbourhood holds one instance (no edge blending from the pixel filter)."""
+    H, W = instance.shape
+    pad = np.pad(instance, r, mode="edge")
+    same = np.ones_like(instance, dtype=bool)
+    for dy in range(2 * r + 1):
+        for dx in range(2 * r + 1):
+            same &= pad[dy:dy + H, dx:dx + W] == instance
+    return same
+
+
+# ------------------------------------------------------------------------------------------------ eq. 14 (float64)
+def brdf_eq14(n, D, R, S, l, v):
+    """f = D/π + ¼·F·D_ggx / ((n·l(1−k)+k)(n·v(1−k)+k)), k = R²/2, D_ggx = R⁴/(π((n·h)²(R⁴−1)+1)²),
+    F = S + (1−S)·2^(−5.55473(v·h)²−6.98316(v·h)); all (..., 3) except R (..., 1). Naive float64."""
+    h = l + v
+    h = h / np.linalg.norm(h, axis=-1, keepdims=True)
+    dot = lambda a, b: np.clip((a * b).sum(-1, keepdims=True), 0.0, None)  # noqa: E731
+    nl, nv, nh, vh = dot(n, l), dot(n, v), dot(n, h), dot(v, h)
+    a2 = R**4
+    d_ggx = a2 / (np.pi * (nh**2 * (a2 - 1.0) + 1.0) ** 2)
+    k = R**2 / 2.0
+    F = S + (1.0 - S) * 2.0 ** (-5.55473 * vh**2 - 6.98316 * vh)
+    return D / np.pi + 0.25 * F * d_ggx / ((nl * (1.0 - k) + k) * (nv * (1.0 - k) + k))
+
+
+def test_eq14_reference_analytic():
+    """The in-test reference itself at n = l = v, R = 1, S = 0 (values derived by hand below)."""
+    n = l = v = np.array([[0.0, 0.0, 1.0]])
+    D, S, R = np.full((1, 3), 0.3), np.zeros((1, 3)), np.ones((1, 1))
+    # n·h = 1, R = 1: D_ggx = 1/π; k = 1/2: denominators 1; v·h = 1: F = 2^(−12.53789)
+    expected = 0.3 / np.pi + 0.25 * 2.0 ** (-12.53789) / np.pi
+    assert np.allclose(brdf_eq14(n, D, R, S, l, v), expected, rtol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------ faithfulness
+SUN_TOWARD = np.array([0.35, -0.8, 0.9]) / np.linalg.norm([0.35, -0.8, 0.9])  # unit vector towards the sun
+SUN_IRRADIANCE = 3.0  # W/m² (Blender sun strength = irradiance on a surface facing the sun)
+SPHERES = {  # instance: (material key, centre, radius)
+    2: ("dielectric", (-0.9, 0.3, 0.4), 0.4),
+    3: ("metal", (0.0, 0.6, 0.4), 0.4),
+    4: ("glossy", (0.9, 0.3, 0.4), 0.4),
+    5: ("textured", (0.0, -0.5, 0.3), 0.3),
+}
+
+
+@pytest.fixture(scope="module")
+def faithful_scene(tmp_path_factory):
+    tex = TextureSpec(type="sines", target="both", color_b=(0.1, 0.5, 0.8), roughness_b=0.9, scale=0.0,
+                      wavevectors=((9.0, 3.0, 5.0), (-4.0, 8.0, 2.0)), amplitudes=(0.3, 0.2), phases=(0.3, 1.2))
+    mats = {
+        "floor": material((0.6, 0.5, 0.4), 1.0, level=0.0),  # F0 = 0: pure Lambert
+        "dielectric": material((0.7, 0.2, 0.1), 0.5),  # F0 = 0.04
+        "metal": material((1.0, 0.782, 0.344), 0.3, metallic=1.0),  # gold
+        "glossy": material((0.1, 0.3, 0.6), 0.2, level=1.0),  # F0 = 0.08
+        "textured": material((0.8, 0.7, 0.2), 0.3, texture=tex),
+    }
+    objects = [obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")]
+    objects += [obj(i, key, key, "sphere", (r,), c) for i, (key, c, r) in SPHERES.items()]
+    sun = LightSpec(type="sun", T_world_light=facing(-SUN_TOWARD, (0, 0, 5)), size=1e-3, power=SUN_IRRADIANCE,
+                    color=(1.0, 1.0, 1.0), visible=False)
+    spec = room_spec(objects, mats, [sun], [look_at((0.3, -3.0, 1.6), (0.0, 0.2, 0.3))],
+                     width=96, height=72, samples=64)
+    out = tmp_path_factory.mktemp("faithful")
+    run_worker(spec, out)
+    return spec, out
+
+
+def test_faithful_direct_light(faithful_scene):
+    """Re-rendering the passes with eq. 14 × sun irradiance × cos reproduces the beauty (direct light only).
+
+    Measured (96×72, 64 spp, max_bounces 0, GGX), median of beauty/reference over lit interior pixels:
+    Lambert floor (F0 = 0) 1.000 (p90 rel. error 0.1 %); dielectrics 0.94–0.96 — Blender attenuates the
+    diffuse lobe by the specular layer's albedo, eq. 14 adds D/π unattenuated; gold 1.03–1.06 —
+    Blender's Smith G and F82 Fresnel vs eq. 14's Schlick-GGX k = R²/2 and spherical-Gaussian Fresnel.
+    """
+    spec, out = faithful_scene
+    cams = json.loads((out / "cameras.json").read_text())
+    K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
+    ch = read_exr(out / "frames" / "000000.exr")
+    H, W = ch["depth.Z"].shape
+    rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
+    o, d = pixel_rays(K, T, H, W)
+    # depth is z along the optical axis: the hit is at o + d·depth/(d·z_cam)
+    p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
+    n_cam = np.stack([ch[f"normal.{c}"] for c in "XYZ"], -1).astype(np.float64)
+    n = n_cam @ T[:3, :3].T
+    D = np.stack([ch[f"diffuse.{c}"] for c in "RGB"], -1).astype(np.float64)
+    S = np.stack([ch[f"specular.{c}"] for c in "RGB"], -1).astype(np.float64)
+    R = ch["roughness.Y"].astype(np.float64)[..., None]
+    l = np.broadcast_to(SUN_TOWARD, n.shape)
+    v = -d
+    with np.errstate(invalid="ignore", divide="ignore"):  # background pixels (n = 0) are masked out below
+        ref = brdf_eq14(n, D, R, S, l, v) * SUN_IRRADIANCE * np.clip((n * l).sum(-1, keepdims=True), 0, None)
+    # analytic shadows of the spheres (5 % margin on the radius for the tessellation)
+    lit = np.ones((H, W), bool)
+    for _, c, r in SPHERES.values():
+        oc = p - np.asarray(c)
+        b = (oc * SUN_TOWARD).sum(-1)
+        disc = b**2 - ((oc**2).sum(-1) - (1.05 * r) ** 2)
+        lit &= ~((disc > 0) & (-b + np.sqrt(np.maximum(disc, 0)) > 1e-4) & ((oc**2).sum(-1) > (1.05 * r) ** 2))
+    inst = ch["instance.Y"]
+    ok = interior(inst) & lit & ((n * l).sum(-1) > 0.2) & ((n * v).sum(-1) > 0.2)
+    stats = {}
+    for i in np.unique(inst[inst > 0]).astype(int):
+        m = ok & (inst == i)
+        ratio = rgb[m].sum(-1) / ref[m].sum(-1)
+        rel = np.abs(rgb[m] - ref[m]).sum(-1) / ref[m].sum(-1)
+        stats[i] = (int(m.sum()), float(np.median(ratio)), float(np.percentile(rel, 90)))
+    print("instance: (pixels, median beauty/eq14, p90 rel. error)", stats)
+    assert all(s[0] >= 20 for s in stats.values()), stats
+    assert abs(stats[1][1] - 1.0) < 2e-3 and stats[1][2] < 1e-2, stats  # Lambert: the light/geometry/pass chain
+    for i in (2, 4, 5):  # dielectrics: diffuse under Blender's energy-conserving specular layer
+        assert 0.85 < stats[i][1] < 1.0, (i, stats[i])
+    assert 0.9 < stats[3][1] < 1.15, stats[3]  # gold, GGX R = 0.3
+
+
+# ------------------------------------------------------------------------------------------------ emitter mask
+def test_emitter_mask(tmp_path):
+    """emitter = 1 exactly on emissive objects and on camera-visible lights (analytic ray–light hits)."""
+    mats = {"floor": material((0.5, 0.5, 0.5), 0.8), "box": material((0.2, 0.6, 0.3), 0.4),
+            "panel": material((0.1, 0.1, 0.1), 0.6, emission=5.0)}
+    objects = [
+        obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor"),
+        obj(2, "box", "box", "box", (0.6, 0.6, 0.6), (-0.7, 0.5, 0.3), category="box"),
+        obj(3, "panel", "panel", "box", (0.5, 0.1, 0.5), (0.7, 0.5, 0.25), category="panel"),
+    ]
+    eye, target = np.array([0.0, -2.5, 0.8]), np.array([0.0, 0.5, 0.6])
+    area_c, point_c = np.array([0.0, 1.0, 1.3]), np.array([-0.8, 1.2, 1.0])
+    lights = [
+        LightSpec(type="area", T_world_light=facing(eye - area_c, area_c), size=0.4, power=50.0,
+                  color=(1.0, 1.0, 1.0), visible=True),
+        LightSpec(type="point", T_world_light=rigid(t=point_c), size=0.15, power=30.0, color=(1.0, 1.0, 1.0),
+                  visible=True),
+        LightSpec(type="point", T_world_light=rigid(t=(0.9, 1.2, 1.1)), size=0.08, power=30.0,
+                  color=(1.0, 1.0, 1.0), visible=False),
+    ]
+    spec = room_spec(objects, mats, lights, [look_at(eye, target)], width=80, height=60, samples=4)
+    assert "emitter" in spec.passes
+    run_worker(spec, tmp_path)
+    cams = json.loads((tmp_path / "cameras.json").read_text())
+    K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
+    ch = read_exr(tmp_path / "frames" / "000000.exr")
+    H, W = ch["emitter.Y"].shape
+    o, d = pixel_rays(K, T, H, W)
+    emitter, inst = ch["emitter.Y"], ch["instance.Y"]
+    assert set(np.unique(emitter)) <= {0.0, 1.0}
+    # analytic ray hits on the visible lights: (hit, margin-safe)
+    Ta = np.array(lights[0].T_world_light)
+    t = ((area_c - o) @ Ta[:3, 2]) / (d @ Ta[:3, 2])
+    q = (o + d * t[..., None] - area_c) @ Ta[:3, :3]  # (H, W, 3) in the light's frame
+    px = np.linalg.norm(area_c - o) / K[0, 0]  # metres per pixel at the light
+    a_in = (t > 0) & (np.abs(q[..., :2]).max(-1) < 0.2 - 1.5 * px)
+    a_out = (t <= 0) | (np.abs(q[..., :2]).max(-1) > 0.2 + 1.5 * px)
+    oc = o - point_c
+    b = d @ oc
+    dist = np.sqrt(np.maximum((oc @ oc) - b**2, 0))  # ray–centre distance
+    px = np.linalg.norm(oc) / K[0, 0]
+    p_in, p_out = dist < 0.15 - 1.5 * px, dist > 0.15 + 1.5 * px
+    assert a_in.sum() > 10 and p_in.sum() > 3, (a_in.sum(), p_in.sum())
+    assert (emitter[a_in] == 1).all() and (emitter[p_in] == 1).all()
+    core = interior(inst)
+    panel = (inst == 3) & core & a_out & p_out
+    assert panel.sum() > 20 and (emitter[panel] == 1).all()
+    others = np.isin(inst, [0, 1, 2]) & core & a_out & p_out
+    assert others.sum() > 1000 and (emitter[others] == 0).all()
