@@ -1,0 +1,116 @@
+"""``python -m generator {build,verify,card}``: build a dataset from a definition, check it, write its card.
+
+    python -m generator build manifests/default.toml --out data/default [--workers N]
+                              [--executor local|ray] [--address ADDR] [--device cpu|gpu]
+    python -m generator verify data/default
+    python -m generator card data/default
+
+Exit codes: 0 OK; 1 a verify problem or a failed build (the message says what); 2 bad arguments or a bad
+definition (nothing rendered, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+
+def _build(args: argparse.Namespace) -> int:
+    from generator.build import BuildError, build
+    from generator.definition import DefinitionError
+
+    try:
+        res = build(
+            args.definition,
+            args.out,
+            workers=args.workers,
+            executor=args.executor,
+            address=args.address,
+            device=args.device,
+            max_retries=args.max_retries,
+            shard_frames=args.shard_frames,
+            progress=not args.no_progress,
+        )
+    except DefinitionError as e:
+        print(f"generator build: invalid definition: {e}", file=sys.stderr)
+        return 2
+    except BuildError as e:
+        print(f"generator build: {e}", file=sys.stderr)
+        return 1
+    except ValueError as e:  # bad options (executor, device, missing Ray address)
+        print(f"generator build: {e}", file=sys.stderr)
+        return 2
+    print(
+        f"{res.out_dir}: {res.frames_total} frames ({res.frames_rendered} rendered, {res.frames_skipped} already "
+        f"done) in {res.wall_s:.1f} s"
+    )
+    return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from generator.verify import verify
+
+    problems = verify(args.dataset, check_channels=not args.no_channels)
+    for p in problems:
+        print(p)
+    if problems:
+        print(f"{args.dataset}: {len(problems)} problem(s)", file=sys.stderr)
+        return 1
+    print(f"{args.dataset}: OK")
+    return 0
+
+
+def _card(args: argparse.Namespace) -> int:
+    from generator import records as rec
+    from generator.card import write_card
+
+    root = Path(args.dataset)
+    if not (root / rec.DATASET_JSON).is_file():
+        print(f"generator card: {root / rec.DATASET_JSON}: missing (build the dataset first)", file=sys.stderr)
+        return 1
+    path = write_card(root)
+    if (root / rec.SHA256SUMS).is_file():  # keep SHA256SUMS covering the new card (only on a sealed build)
+        sums = rec.read_sha256sums(root / rec.SHA256SUMS)
+        rec.write_sha256sums(root, {k: v for k, v in sums.items() if k != rec.CARD})
+    print(path)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m generator", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    b = sub.add_parser("build", help="build or resume data/NAME from a definition TOML",
+                       description="Render a dataset; re-running resumes (finished, verified frames are skipped).")
+    b.add_argument("definition", type=Path, help="dataset definition TOML, e.g. manifests/default.toml")
+    b.add_argument("--out", type=Path, required=True, help="output folder, e.g. data/default")
+    b.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="local worker processes at once (default: CPU cores, %(default)s here)")
+    b.add_argument("--executor", choices=("local", "ray"), default="ray" if os.environ.get("RAY_ADDRESS") else "local",
+                   help="where shards run (default: local, or ray when RAY_ADDRESS is set)")
+    b.add_argument("--address", default=None, help="Ray cluster address (default: $RAY_ADDRESS)")
+    b.add_argument("--device", choices=("cpu", "gpu"), default="cpu", help="Cycles device (default: cpu)")
+    b.add_argument("--max-retries", type=int, default=2, help="retries per failed shard (default: 2)")
+    b.add_argument("--shard-frames", type=int, default=0,
+                   help="frames per worker process (default 0: one process per scene)")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b.set_defaults(func=_build)
+
+    v = sub.add_parser("verify", help="check every sha256, SHA256SUMS and the manifest against the definition",
+                       description="Prints each problem and exits 1, or prints OK.")
+    v.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
+    v.add_argument("--no-channels", action="store_true", help="skip reading EXR headers for channel names")
+    v.set_defaults(func=_verify)
+
+    c = sub.add_parser("card", help="(re)write the dataset card data/NAME/README.md from dataset.json + manifest")
+    c.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
+    c.set_defaults(func=_card)
+
+    args = ap.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

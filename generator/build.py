@@ -1,0 +1,484 @@
+"""``python -m generator build``: definition → scene specs → worker shards → records (resumable).
+
+Order of work (each step atomic, so ``kill -9`` at any moment leaves a folder a re-run completes):
+
+1. Load and validate the definition and make every scene spec **before anything is written**; a bad
+   definition raises ``DefinitionError`` naming file, field and value, and leaves no trace.
+2. Write ``scenes/<id>/scene.json`` (= ``spec.to_json()``, byte-stable) and its sidecar ``meta.json``
+   (scene_id, family, index, split, seed, spec sha256) — only where the bytes change.
+3. Plan: a frame is done when its manifest line's file exists, its sha256 (and its preview's) matches and
+   the line was made from the current scene.json (``spec_sha256``). Everything else is rendered.
+4. Run the shards (one fresh worker process each) locally or on Ray; for every FRAME line, hash the file
+   and append one manifest line (whole line, fsync).
+5. When every frame is done: compact the manifest (one line per frame, sorted), write frames.csv,
+   dataset.json, the dataset card README.md, and last SHA256SUMS over every file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import hashlib
+import json
+import os
+import subprocess
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any
+
+from generator import records as rec
+from generator.executors import WORKER_MODULE, LocalExecutor, RayExecutor, Shard
+from generator.splits import SPLITS, assign_splits
+
+_REPO = Path(__file__).resolve().parents[1]
+
+
+class BuildError(RuntimeError):
+    """A build that cannot go on (foreign scenes in the output folder, shards that kept failing)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenePlan:
+    """What the definition asks for one scene (everything the build and verify need)."""
+
+    family: str
+    index: int
+    scene_id: str
+    split: str
+    seed: int
+    spec_json: str
+    """``spec.to_json()``: the bytes of scene.json."""
+    passes: tuple[str, ...]
+    implied: dict[str, Any]
+    frames: tuple[int, ...]
+    width: int
+    height: int
+
+    @property
+    def spec_sha256(self) -> str:
+        return hashlib.sha256(self.spec_json.encode("utf-8")).hexdigest()
+
+    def meta(self) -> dict[str, Any]:
+        """The scene.json sidecar (meta.json): what is not part of the spec itself."""
+        return {
+            "scene_id": self.scene_id,
+            "family": self.family,
+            "index": self.index,
+            "split": self.split,
+            "seed": self.seed,
+            "spec_sha256": self.spec_sha256,
+            "frames": len(self.frames),
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildResult:
+    out_dir: Path
+    frames_total: int
+    frames_rendered: int
+    frames_skipped: int
+    wall_s: float
+
+
+# ---------------------------------------------------------------------------------------------- planning
+
+
+def _get(obj: Any, key: str) -> Any:
+    return obj[key] if isinstance(obj, dict) else getattr(obj, key)
+
+
+def _frame_count(spec: Any, family: str) -> int:
+    if family == "flat":
+        return 1
+    return len(_get(_get(spec, "camera"), "T_world_cam"))
+
+
+def _resolution(spec: Any, family: str) -> tuple[int, int]:
+    if family == "flat":
+        r = _get(spec, "resolution")
+        return (int(r), int(r)) if isinstance(r, int) else (int(r[0]), int(r[1]))
+    render = _get(spec, "render")
+    return int(_get(render, "width")), int(_get(render, "height"))
+
+
+def plan_scenes(defn: Any) -> list[ScenePlan]:
+    """Make every scene spec of a validated definition (pure Python, no bpy) and assign splits."""
+    from generator.definition import scene_ids
+    from generator.spec import make_scene_spec
+
+    d = defn.to_dict()
+    ids = scene_ids(defn)
+    splits = assign_splits([(fam, sid) for fam, _, sid in ids], d["splits"], int(d["seed"]))
+    plans = []
+    for family, index, sid in ids:
+        spec = make_scene_spec(defn, family, index)
+        w, h = _resolution(spec, family)
+        plans.append(
+            ScenePlan(
+                family=family,
+                index=int(index),
+                scene_id=sid,
+                split=splits[sid],
+                seed=int(_get(spec, "seed")),
+                spec_json=spec.to_json(),
+                passes=tuple(_get(spec, "passes")),
+                implied=dict(_get(spec, "implied")),
+                frames=tuple(range(_frame_count(spec, family))),
+                width=w,
+                height=h,
+            )
+        )
+    return plans
+
+
+def load_plan(definition_path: str | os.PathLike) -> tuple[Any, list[ScenePlan]]:
+    """Load + validate the definition TOML and plan its scenes. Raises DefinitionError (a ValueError)."""
+    from generator.definition import load_definition
+
+    defn = load_definition(definition_path)
+    return defn, plan_scenes(defn)
+
+
+# ---------------------------------------------------------------------------------------------- build
+
+
+def _frame_ok(root: Path, r: dict[str, Any], plan: ScenePlan) -> bool:
+    """True when a manifest line still describes a complete, current frame on disk."""
+    if r.get("spec_sha256") != plan.spec_sha256:
+        return False
+    f = root / r["file"]
+    if not f.is_file() or rec.sha256_file(f) != r["sha256"]:
+        return False
+    if r.get("preview"):
+        p = root / r["preview"]
+        if not p.is_file() or rec.sha256_file(p) != r.get("preview_sha256"):
+            return False
+    return True
+
+
+def _write_scene(root: Path, plan: ScenePlan) -> None:
+    sdir = root / "scenes" / plan.scene_id
+    for name, text in (("scene.json", plan.spec_json), ("meta.json", json.dumps(plan.meta(), sort_keys=True, indent=2) + "\n")):
+        p = sdir / name
+        if not p.is_file() or p.read_text() != text:
+            rec.atomic_write_text(p, text)
+
+
+def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str, Any]:
+    sdir = Path("scenes") / plan.scene_id
+    file_rel = (sdir / frame["file"]).as_posix()
+    preview = frame.get("preview") or f"preview/{int(frame['frame']):06d}.png"
+    preview_rel = (sdir / preview).as_posix()
+    has_preview = (root / preview_rel).is_file()
+    out = {
+        "scene_id": plan.scene_id,
+        "family": plan.family,
+        "split": plan.split,
+        "index": plan.index,
+        "frame": int(frame["frame"]),
+        "file": file_rel,
+        "sha256": rec.sha256_file(root / file_rel),
+        "bytes": (root / file_rel).stat().st_size,
+        "preview": preview_rel if has_preview else None,
+        "preview_sha256": rec.sha256_file(root / preview_rel) if has_preview else None,
+        "passes": list(frame["passes"]),
+        "implied": plan.implied,
+        "seconds": {k: float(v) for k, v in frame["seconds"].items()},
+        "seed": plan.seed,
+        "ranges": _ranges(root / file_rel),
+        "spec_sha256": plan.spec_sha256,
+        "width": plan.width,
+        "height": plan.height,
+    }
+    return out
+
+
+def _ranges(path: Path) -> dict[str, list[float]]:
+    """{pass: [min, max]} over the finite values of a frame EXR's channels (for the card's value ranges)."""
+    import numpy as np
+
+    from generator.exr import read_exr
+
+    out: dict[str, list[float]] = {}
+    for name, px in read_exr(path).items():
+        p = name.split(".")[0] if "." in name else "rgb"  # "R G B" are the beauty pass
+        finite = px[np.isfinite(px)]
+        if finite.size:
+            lo, hi = float(finite.min()), float(finite.max())
+            cur = out.get(p)
+            out[p] = [lo, hi] if cur is None else [min(cur[0], lo), max(cur[1], hi)]
+    return out
+
+
+def build(
+    definition_path: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    *,
+    workers: int | None = None,
+    executor: str = "local",
+    address: str | None = None,
+    device: str = "cpu",
+    max_retries: int = 2,
+    shard_frames: int = 0,
+    progress: bool = True,
+    worker_module: str = WORKER_MODULE,
+) -> BuildResult:
+    """Build (or resume) the dataset of a definition into ``out_dir``.
+
+    Args:
+        definition_path: the dataset definition TOML (manifests/<name>.toml).
+        out_dir: data/<name>/ (created).
+        workers: local worker processes at once (default: number of CPU cores).
+        executor: "local" or "ray".
+        address: Ray cluster address (default: $RAY_ADDRESS).
+        device: "cpu" or "gpu", passed to the worker.
+        max_retries: retries per failed shard.
+        shard_frames: frames per shard (0: one shard per scene; smaller shards spread one long scene over
+            several processes at the cost of one scene build each).
+        progress: show a tqdm bar per frame.
+
+    Returns:
+        BuildResult. Raises DefinitionError for a bad definition (nothing written) and BuildError when
+        shards keep failing (finished frames stay recorded; a re-run resumes).
+    """
+    t0 = time.perf_counter()
+    started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    defn, plans = load_plan(definition_path)  # raises before anything is written
+    if executor not in ("local", "ray"):
+        raise ValueError(f"--executor must be 'local' or 'ray', got {executor!r}")
+    if device not in ("cpu", "gpu"):
+        raise ValueError(f"--device must be 'cpu' or 'gpu', got {device!r}")
+    if executor == "ray":
+        runner: LocalExecutor | RayExecutor = RayExecutor(
+            address=address, device=device, max_retries=max_retries, worker_module=worker_module
+        )
+    else:
+        runner = LocalExecutor(
+            workers=workers or os.cpu_count() or 1, device=device, max_retries=max_retries, worker_module=worker_module
+        )
+
+    root = Path(out_dir)
+    wanted = {p.scene_id for p in plans}
+    if (root / "scenes").is_dir():
+        foreign = sorted(p.name for p in (root / "scenes").iterdir() if p.is_dir() and p.name not in wanted)
+        if foreign:
+            raise BuildError(
+                f"{root}: holds scenes the definition {definition_path} does not have ({', '.join(foreign[:5])}"
+                f"{', …' if len(foreign) > 5 else ''}); build into a new --out or delete the folder"
+            )
+    root.mkdir(parents=True, exist_ok=True)
+    rec.remove_temp_files(root)
+    manifest = root / rec.MANIFEST
+    rec.repair_manifest(manifest)
+    for plan in plans:
+        _write_scene(root, plan)
+
+    existing = rec.latest_records(rec.read_manifest(manifest))
+    shards, skipped = [], 0
+    by_id = {p.scene_id: p for p in plans}
+    for plan in plans:
+        todo = [f for f in plan.frames if not ((r := existing.get((plan.scene_id, f))) and _frame_ok(root, r, plan))]
+        skipped += len(plan.frames) - len(todo)
+        step = shard_frames if shard_frames > 0 else max(len(todo), 1)
+        for i in range(0, len(todo), step):
+            shards.append(Shard(plan.scene_id, str((root / "scenes" / plan.scene_id).resolve()), tuple(todo[i : i + step])))
+
+    total = sum(len(p.frames) for p in plans)
+    rendered = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=skipped, unit="frame", desc=f"{root.name}", dynamic_ncols=True)
+
+    def on_frame(shard: Shard, frame: dict[str, Any]) -> None:
+        nonlocal rendered
+        rec.append_manifest(manifest, _make_record(root, by_id[shard.scene_id], frame))
+        rendered += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(shard.scene_id, refresh=False)
+
+    try:
+        failures = runner.run(shards, on_frame) if shards else []
+    finally:
+        if bar is not None:
+            bar.close()
+    if failures:
+        raise BuildError(
+            f"{len(failures)} shard(s) failed after retries; {rendered} frames rendered this run are kept, "
+            "re-run to resume:\n" + "\n".join(f.error for f in failures)
+        )
+    wall = time.perf_counter() - t0
+    finalize(root, defn, plans, last_build={
+        "started": started, "wall_s": wall, "frames_rendered": rendered, "frames_skipped": skipped,
+        "executor": executor, "workers": getattr(runner, "workers", None), "device": device,
+    })
+    return BuildResult(root, total, rendered, skipped, time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------------------------------- records
+
+
+def generator_version() -> str:
+    """``git describe --always --dirty`` of the generator's checkout, else the package version."""
+    try:
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty"], cwd=_REPO, capture_output=True, text=True, timeout=10
+        )
+        if out.returncode == 0 and out.stdout.strip():
+            return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    from generator import __version__
+
+    return __version__
+
+
+def bpy_version() -> str | None:
+    """The installed bpy distribution's version (read from package metadata: no 0.7 s bpy import)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("bpy")
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _all_passes() -> dict[str, int]:
+    """{pass: channel count} for every pass of DESIGN.md (the worker's channel table)."""
+    from generator.worker import CHANNELS
+
+    return {p: len(ch) for p, ch in CHANNELS.items()}
+
+
+def pass_summary(plans: list[ScenePlan], records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per family: passes present (union, and in how many scenes), left out, implied values."""
+    everything = list(_all_passes())
+    out: dict[str, Any] = {}
+    for family in sorted({p.family for p in plans}):
+        fam = [p for p in plans if p.family == family]
+        n_with = Counter(x for p in fam for x in p.passes)
+        implied: dict[str, list] = defaultdict(list)
+        for p in fam:
+            for k, v in sorted(p.implied.items()):
+                if v not in implied[k]:
+                    implied[k].append(v)
+        out[family] = {
+            "present": [x for x in everything if n_with[x]] + sorted(set(n_with) - set(everything)),
+            "scenes_with": {x: n_with[x] for x in everything if n_with[x]},
+            "left_out": [x for x in everything if n_with[x] < len(fam)],
+            "implied": dict(implied),
+            "scenes": len(fam),
+        }
+    return out
+
+
+def pass_planning_estimate(plans: list[ScenePlan], records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Render time and disk the pass planning saved, *estimated* from this build's own measurements.
+
+    Method (stated in dataset.json): without planning every frame would hold all passes of DESIGN.md.
+    Disk: a frame's bytes scale with its channel count (EXR ZIP compresses each channel alike, roughly),
+    so saved = bytes·(C_all/C_present − 1). Time: label channels come from one 1-spp pass whose cost
+    scales with the AOVs, saved = labels_s·(C_all−3)/(C_present_labels) − labels_s; a frame without
+    "rgb" (flat swatches) also saves a beauty render, estimated from the rooms' beauty seconds per
+    pixel (none if the dataset has no rooms). bench/tracks/render.py *measures* the same on one scene.
+    """
+    ch = _all_passes()
+    c_all = sum(ch.values())
+    c_all_labels = c_all - ch.get("rgb", 0)
+    beauty_px = [
+        r["seconds"].get("beauty", 0.0) / (r["width"] * r["height"]) for r in records if "rgb" in r["passes"]
+    ]
+    beauty_per_px = sum(beauty_px) / len(beauty_px) if beauty_px else None
+    saved_s = saved_b = 0.0
+    beauty_unknown = 0
+    for r in records:
+        c = sum(ch.get(p, 0) for p in r["passes"])
+        c_labels = c - (ch["rgb"] if "rgb" in r["passes"] else 0)
+        saved_b += r["bytes"] * (c_all / max(c, 1) - 1.0)
+        labels = r["seconds"].get("labels", 0.0)
+        saved_s += labels * (c_all_labels / max(c_labels, 1) - 1.0)
+        if "rgb" not in r["passes"]:
+            if beauty_per_px is None:
+                beauty_unknown += 1
+            else:
+                saved_s += beauty_per_px * r["width"] * r["height"]
+    total_s = sum(sum(r["seconds"].values()) for r in records)
+    total_b = sum(r["bytes"] for r in records)
+    return {
+        "kind": "estimated",
+        "method": "channel-proportional (see generator.build.pass_planning_estimate)",
+        "seconds_saved": saved_s,
+        "bytes_saved": int(saved_b),
+        "seconds_share": saved_s / (total_s + saved_s) if total_s + saved_s > 0 else 0.0,
+        "bytes_share": saved_b / (total_b + saved_b) if total_b + saved_b > 0 else 0.0,
+        "frames_without_beauty_estimate": beauty_unknown,
+    }
+
+
+def _seconds_by_group(records: list[dict[str, Any]]) -> dict[str, float]:
+    out: dict[str, float] = defaultdict(float)
+    for r in records:
+        for g, s in r["seconds"].items():
+            out[g] += float(s)
+    return dict(sorted(out.items()))
+
+
+def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[dict[str, Any]], **extra: Any) -> dict:
+    """The content of dataset.json (everything the card needs besides the manifest)."""
+    d = defn.to_dict()
+    families = sorted({p.family for p in plans})
+    old = root / rec.DATASET_JSON
+    created = json.loads(old.read_text()).get("created") if old.is_file() else None
+    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return {
+        "name": d.get("name", root.name),
+        "definition": d,
+        "generator_version": generator_version(),
+        "bpy_version": bpy_version(),
+        "created": created or now,
+        "updated": now,
+        "totals": {
+            "scenes": len(plans),
+            "frames": len(records),
+            "frame_bytes": int(sum(r["bytes"] for r in records)),
+            "render_seconds": float(sum(sum(r["seconds"].values()) for r in records)),
+            "by_family": {
+                f: {
+                    "scenes": sum(p.family == f for p in plans),
+                    "frames": sum(r["family"] == f for r in records),
+                    "frame_bytes": int(sum(r["bytes"] for r in records if r["family"] == f)),
+                    "render_seconds": float(sum(sum(r["seconds"].values()) for r in records if r["family"] == f)),
+                }
+                for f in families
+            },
+        },
+        "seconds_per_pass_group": _seconds_by_group(records),
+        "seconds_per_pass_group_by_family": {f: _seconds_by_group([r for r in records if r["family"] == f]) for f in families},
+        "passes": pass_summary(plans, records),
+        "pass_planning": pass_planning_estimate(plans, records),
+        "splits": {s: sorted(p.scene_id for p in plans if p.split == s) for s in SPLITS},
+        "scenes": [
+            {"scene_id": p.scene_id, "family": p.family, "index": p.index, "split": p.split, "seed": p.seed,
+             "frames": len(p.frames), "passes": list(p.passes), "implied": p.implied, "width": p.width, "height": p.height}
+            for p in plans
+        ],
+        **extra,
+    }
+
+
+def finalize(root: Path, defn: Any, plans: list[ScenePlan], **extra: Any) -> None:
+    """Compact the manifest and write frames.csv, dataset.json, README.md (card) and SHA256SUMS (last)."""
+    from generator.card import write_card
+
+    latest = rec.latest_records(rec.read_manifest(root / rec.MANIFEST))
+    records = [latest[(p.scene_id, f)] for p in plans for f in p.frames]
+    rec.write_manifest(root / rec.MANIFEST, records)
+    rec.write_frames_csv(root / rec.FRAMES_CSV, records)
+    rec.write_dataset_json(root / rec.DATASET_JSON, dataset_info(root, defn, plans, records, **extra))
+    write_card(root)
+    known = {r["file"]: r["sha256"] for r in records}
+    known.update({r["preview"]: r["preview_sha256"] for r in records if r.get("preview")})
+    rec.write_sha256sums(root, known)

@@ -1,0 +1,279 @@
+"""The dataset card: data/<name>/README.md in the Hugging Face form, followed by a datasheet (issue #6.1).
+
+Generated only from dataset.json and manifest.jsonl — never written by hand — so every number in it can
+be recomputed from the manifest (tests/generator/test_card.py does). Layout:
+
+- YAML front matter between ``---`` lines: license, task_categories, tags, size_categories, pretty_name,
+  and ``configs`` (one per scene family) whose ``data_files`` list, per split, the frame files of that
+  split's scenes (one glob per scene).
+- The datasheet (Gebru et al., "Datasheets for Datasets"): motivation; composition (families, counts per
+  split, passes present and left out with their implied values, value ranges measured over the frames,
+  units and conventions); how it was generated (versions, definition, seeds, render settings, seconds);
+  uses and limits; maintenance.
+
+``python -m generator card data/<name>`` rewrites it (and SHA256SUMS, which covers it).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from generator import records as rec
+from generator.splits import SPLITS
+
+LICENSE = "cc-by-4.0"
+"""The card's license: the data are rendered from procedural scenes the generator makes from a seed
+(no third-party assets), so the project releases them under CC BY 4.0."""
+
+TASK_CATEGORIES = ["depth-estimation", "image-to-image", "image-segmentation"]
+TAGS = ["synthetic", "rgb-d", "slam", "inverse-rendering", "svbrdf", "material-estimation", "blender", "cycles"]
+
+_PASS_MEANING = {
+    "rgb": "beauty render, linear scene-referred RGB (Cycles path tracing)",
+    "depth": "z-depth: distance along the optical axis (camera z), metres; 0 where the ray hits nothing",
+    "normal": "unit shading normal in camera space (OpenCV: x right, y down, z forward); flat: swatch frame",
+    "diffuse": "diffuse albedo D = base_color·(1−metallic)·(1−transmission), linear",
+    "specular": "specular albedo S = Fresnel reflectance at normal incidence F0 of the Principled BSDF, linear",
+    "roughness": "roughness R (GGX α = R²)",
+    "ior": "index of refraction",
+    "emitter": "1 where the first hit is a light or an emissive surface, else 0",
+    "instance": "object index, 0 = background",
+}
+
+
+def _size_category(n: int) -> str:
+    for limit, name in ((1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K"), (1_000_000, "100K<n<1M")):
+        if n < limit:
+            return name
+    return "n>1M"
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, float):
+        if math.isnan(x):
+            return "nan"
+        return f"{x:.4g}"
+    return json.dumps(x) if not isinstance(x, str) else x
+
+
+def _implied_text(values: list | None) -> str:
+    """The implied values of a left-out pass: the list when short, else its range."""
+    if values is None:
+        return "— (present wherever it is not left out)"
+    if len(values) <= 4:
+        return json.dumps(values)
+    nums = [v for v in values if v is not None]
+    text = f"{len(values)} distinct values (one per scene, see scene.json)"
+    if nums:
+        text += f" in [{min(nums):.4g}, {max(nums):.4g}]"
+    return text + (", some null" if None in values else "")
+
+
+def composition(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows (family, split, scenes, frames, bytes, render_seconds) recomputed from manifest records."""
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for r in records:
+        groups[(r["family"], r["split"])].append(r)
+    rows = []
+    for (family, split), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], SPLITS.index(kv[0][1]))):
+        rows.append({
+            "family": family,
+            "split": split,
+            "scenes": len({r["scene_id"] for r in rs}),
+            "frames": len(rs),
+            "bytes": sum(int(r["bytes"]) for r in rs),
+            "render_seconds": round(sum(sum(r["seconds"].values()) for r in rs), 3),
+        })
+    return rows
+
+
+def value_ranges(records: list[dict[str, Any]]) -> dict[str, dict[str, list[float]]]:
+    """{family: {pass: [min, max]}} over every frame's recorded "ranges" (finite values only)."""
+    out: dict[str, dict[str, list[float]]] = defaultdict(dict)
+    for r in records:
+        for p, (lo, hi) in (r.get("ranges") or {}).items():
+            cur = out[r["family"]].get(p)
+            out[r["family"]][p] = [lo, hi] if cur is None else [min(cur[0], lo), max(cur[1], hi)]
+    return dict(out)
+
+
+def front_matter(info: dict[str, Any], records: list[dict[str, Any]]) -> dict[str, Any]:
+    """The YAML header as a dict."""
+    by_split: dict[str, dict[str, set]] = defaultdict(lambda: defaultdict(set))
+    for r in records:
+        by_split[r["family"]][r["split"]].add(r["scene_id"])
+    configs = []
+    for family in sorted(by_split):
+        configs.append({
+            "config_name": family,
+            "data_files": [
+                {"split": s, "path": [f"scenes/{sid}/frames/*.exr" for sid in sorted(by_split[family][s])]}
+                for s in SPLITS
+                if by_split[family].get(s)
+            ],
+        })
+    return {
+        "license": LICENSE,
+        "pretty_name": f"scan2material synthetic indoor scenes with material passes ({info['name']})",
+        "task_categories": TASK_CATEGORIES,
+        "tags": TAGS,
+        "size_categories": [_size_category(len(records))],
+        "configs": configs,
+    }
+
+
+def _table(header: list[str], rows: list[list[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_fmt(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
+    """README.md text from dataset.json (``info``) and the manifest records."""
+    import yaml
+
+    name = info["name"]
+    d = info["definition"]
+    render = d.get("render", {})
+    comp = composition(records)
+    ranges = value_ranges(records)
+    families = sorted({r["family"] for r in records})
+    seconds = defaultdict(float)
+    for r in records:
+        for g, s in r["seconds"].items():
+            seconds[g] += float(s)
+    total_s = sum(seconds.values())
+    total_b = sum(int(r["bytes"]) for r in records)
+    pp = info.get("pass_planning", {})
+
+    out = ["---", yaml.safe_dump(front_matter(info, records), sort_keys=False).rstrip(), "---", ""]
+    out += [
+        f"# {name}: synthetic indoor RGB-D sequences and material swatches with per-pixel material passes",
+        "",
+        f"Generated by `python -m generator build` (generator {info.get('generator_version')}, bpy "
+        f"{info.get('bpy_version')}) on {info.get('created')}; this card by `python -m generator card`. "
+        "Every number below is computed from `dataset.json` and `manifest.jsonl`.",
+        "",
+        "## Motivation",
+        "",
+        "Inverse rendering and differentiable SLAM (∇PointFusion/∇SLAM with material prediction) need RGB-D "
+        "sequences whose every pixel comes with the material that produced it. Real captures have no such "
+        "ground truth and Hypersim-style data need purchased assets and renderers; this dataset is rendered "
+        "from a seed by Blender's Cycles with nothing but open registries, so anyone can regenerate, resize "
+        "or extend it.",
+        "",
+        "## Composition",
+        "",
+        f"{len({r['scene_id'] for r in records})} scenes, {len(records)} frames, {total_b} bytes of frames. "
+        "Splits are by scene: no scene appears in two splits.",
+        "",
+        _table(["family", "split", "scenes", "frames", "bytes", "render_seconds"],
+               [[c[k] for k in ("family", "split", "scenes", "frames", "bytes", "render_seconds")] for c in comp]),
+        "",
+        "Families: `room` — a procedural room (floor, walls, ceiling, openings, furniture from primitives, "
+        "lights) seen along a smooth camera path, one EXR per frame; `flat` — a planar material swatch, one "
+        "EXR with its normal, diffuse, roughness and specular maps.",
+        "",
+        "### Passes (EXR channels)",
+        "",
+        "A pass is rendered only where the scene makes it informative; where it is left out, the value it "
+        "would hold everywhere is given as *implied* (null = not defined for that scene).",
+        "",
+    ]
+    for family in families:
+        ps = info["passes"][family]
+        rows = []
+        for p in ps["present"]:
+            rows.append([p, _PASS_MEANING.get(p, ""), f"{ps['scenes_with'].get(p, 0)}/{ps['scenes']}",
+                         ranges.get(family, {}).get(p, "")])
+        out += [f"**{family}** ({ps['scenes']} scenes)", "",
+                _table(["pass", "meaning", "scenes with it", "value range [min, max]"], rows), ""]
+        left = [[p, _implied_text(ps["implied"].get(p))] for p in ps["left_out"]]
+        if left:
+            out += ["Left out (in some or all scenes), with the implied value:", "",
+                    _table(["pass", "implied value(s)"], left), ""]
+    out += [
+        "### Units and conventions",
+        "",
+        "- Metres; world frame z up, floor at z = 0.",
+        "- Camera: **OpenCV** (x right, y down, z forward); `cameras.json` holds K = [[fx,0,cx],[0,fy,cy],[0,0,1]] "
+        "with pixel (col, row) centred at (col, row), and per frame `T_world_cam` (4×4, camera-to-world).",
+        "- `depth.Z` is **z-depth along the optical axis**, not the distance along the ray; 0 = no hit.",
+        "- Colours are **linear**, scene-referred (no tone mapping); `preview/*.png` are sRGB previews only.",
+        "- Channel names: `R G B`, `depth.Z`, `normal.X/Y/Z`, `diffuse.R/G/B`, `specular.R/G/B`, `roughness.Y`, "
+        "`ior.Y`, `emitter.Y`, `instance.Y`; one single-part EXR per frame, 32-bit float.",
+        "",
+        "### Files",
+        "",
+        "`dataset.json` (definition, versions, totals), `manifest.jsonl` (one line per frame: scene_id, family, "
+        "split, frame, file, sha256, passes, implied, seconds, seed), `frames.csv` (the same table), "
+        "`SHA256SUMS` (`sha256sum -c SHA256SUMS`), `scenes/<id>/scene.json` (the spec that was rendered), "
+        "`scenes/<id>/meta.json` (split, seed), `scenes/<id>/cameras.json`, `scenes/<id>/frames/*.exr`, "
+        "`scenes/<id>/preview/*.png`.",
+        "",
+        "## How it was generated",
+        "",
+        f"- Generator version `{info.get('generator_version')}`, bpy `{info.get('bpy_version')}` (Cycles, CPU "
+        "unless noted); one fresh Blender process per scene shard.",
+        f"- Dataset seed {d.get('seed')}; each scene's seed is a stable hash of (dataset seed, family, index) "
+        "and is stored in its scene.json. Same definition + same generator version ⇒ the same scene specs, "
+        "byte for byte.",
+        "- Render settings: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in sorted(render.items())) + ". "
+        "The labels are rendered in a separate pass of their own (label_samples spp) from shader AOVs: the "
+        "material parameters at the pixel centre, not lighting-dependent colour passes.",
+        f"- Render seconds (sum over frames, per pass group): "
+        + ", ".join(f"{g} {s:.1f} s" for g, s in sorted(seconds.items()))
+        + f"; total {total_s:.1f} s.",
+        f"- Pass planning saved (estimated, {pp.get('method', 'n/a')}): "
+        f"{pp.get('seconds_saved', 0.0):.1f} s of render time ({100 * pp.get('seconds_share', 0.0):.1f} %) and "
+        f"{pp.get('bytes_saved', 0)} bytes ({100 * pp.get('bytes_share', 0.0):.1f} %).",
+        "",
+        "Definition (resolved):",
+        "",
+        "```json",
+        json.dumps(d, indent=2, sort_keys=True),
+        "```",
+        "",
+        "Scenes:",
+        "",
+        _table(["scene_id", "family", "split", "seed", "frames", "passes"],
+               [[s["scene_id"], s["family"], s["split"], s["seed"], s["frames"], " ".join(s["passes"])]
+                for s in info.get("scenes", [])]),
+        "",
+        "## Uses and limits",
+        "",
+        "- Intended for: benchmarking RGB-D fusion and odometry with exact geometry, and training/evaluating "
+        "per-pixel material (SVBRDF) prediction with exact diffuse, specular, roughness and normal targets.",
+        "- **Synthetic**: procedural rooms of primitives with procedural (closed-form) textures; no real "
+        "sensor noise, no motion blur, no rolling shutter; lighting and clutter are simpler than real homes. "
+        "Expect a domain gap to real captures.",
+        "- **Principled BSDF vs the benchmark's BRDF**: the beauty pass is Cycles' Principled BSDF (multiple "
+        "scattering GGX, its own Fresnel, energy compensation, global illumination); the benchmark's BRDF is "
+        "the thesis's Cook-Torrance form (Schlick-Fresnel approximation, Smith-Schlick G, diffuse D/π). "
+        "Re-rendering the material passes with it matches the beauty only approximately and only for direct "
+        "light.",
+        "- Material passes are sampled at pixel centres (no anti-aliasing); beauty is anti-aliased.",
+        "- Beauty differs by ~1e-5 between processes; label passes are bit-identical: compare beauty with a tolerance.",
+        "",
+        "## Maintenance",
+        "",
+        "Regenerate with `python -m generator build <definition.toml> --out data/<name>` (resumable); check with "
+        "`python -m generator verify data/<name>`. Report problems on the project's issue tracker with the "
+        "generator version above. The data carry no personal information.",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def write_card(root: str | Path) -> Path:
+    """Write root/README.md from root/dataset.json and root/manifest.jsonl (atomically)."""
+    root = Path(root)
+    info = json.loads((root / rec.DATASET_JSON).read_text())
+    records = rec.read_manifest(root / rec.MANIFEST, strict=True)
+    path = root / rec.CARD
+    rec.atomic_write_text(path, render_card(info, records))
+    return path

@@ -1,0 +1,171 @@
+"""``python -m generator verify data/<name>``: is this dataset complete, intact and what its definition says?
+
+Checks, each problem reported as one line naming the file (and what was expected):
+
+1. dataset.json, manifest.jsonl and SHA256SUMS exist and parse (a torn last manifest line = a killed build).
+2. Every manifest frame's file (and preview) exists and has the recorded sha256.
+3. Every SHA256SUMS entry exists with that sha256, and every file in the folder is listed.
+4. The manifest agrees with the definition stored in dataset.json, re-validated and re-planned by this
+   generator: the same scenes and frames (no missing, no extra, no duplicates), each line's passes,
+   split, family and seed as planned, scene.json equal to the recorded spec (``spec_sha256``) and — when
+   the generator version is the one that built the data — equal byte for byte to a fresh spec.
+5. Each frame EXR's channel names are exactly those of its passes (header read only).
+6. dataset.json's totals equal the manifest's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections import Counter
+from pathlib import Path
+
+from generator import records as rec
+
+
+def _exr_channels(path: Path) -> list[str]:
+    import OpenEXR
+
+    with OpenEXR.File(str(path), header_only=True) as f:
+        return sorted(c.name for part in f.parts for c in part.header["channels"])
+
+
+def expected_channels(passes: list[str]) -> list[str]:
+    """Sorted EXR channel names of a frame holding ``passes`` (DESIGN.md table, the worker's CHANNELS)."""
+    from generator.worker import CHANNELS
+
+    return sorted(c for p in passes for c in CHANNELS[p])
+
+
+def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
+    """All problems found in a dataset folder (empty list: OK). See the module docstring."""
+    root = Path(root)
+    problems: list[str] = []
+    if not root.is_dir():
+        return [f"{root}: no such dataset folder"]
+    info_path, man_path, sums_path = root / rec.DATASET_JSON, root / rec.MANIFEST, root / rec.SHA256SUMS
+    for p in (info_path, man_path, sums_path):
+        if not p.is_file():
+            problems.append(f"{p}: missing (the build did not complete; re-run `python -m generator build`)")
+    if problems:
+        return problems
+    try:
+        info = json.loads(info_path.read_text())
+    except json.JSONDecodeError as e:
+        return [f"{info_path}: not JSON ({e})"]
+
+    data = man_path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        problems.append(f"{man_path}: last line is torn (a killed build); re-run the build to repair it")
+    try:
+        records = rec.read_manifest(man_path, strict=True)
+    except ValueError as e:
+        return problems + [str(e)]
+
+    hashes: dict[Path, str] = {}
+
+    def sha(f: Path) -> str:  # each file hashed once
+        if f not in hashes:
+            hashes[f] = rec.sha256_file(f)
+        return hashes[f]
+
+    # 2. frame files and previews
+    seen = Counter((r["scene_id"], int(r["frame"])) for r in records)
+    for key, n in sorted(seen.items()):
+        if n > 1:
+            problems.append(f"{man_path}: {key[0]} frame {key[1]} appears {n} times")
+    for r in records:
+        for k_file, k_sha in (("file", "sha256"), ("preview", "preview_sha256")):
+            if not r.get(k_file):
+                continue
+            f = root / r[k_file]
+            if not f.is_file():
+                problems.append(f"{f}: missing (manifest: {r['scene_id']} frame {r['frame']})")
+            elif sha(f) != r[k_sha]:
+                problems.append(f"{f}: sha256 differs from the manifest (corrupt or changed)")
+
+    # 3. SHA256SUMS
+    try:
+        sums = rec.read_sha256sums(sums_path)
+    except ValueError as e:
+        problems.append(str(e))
+        sums = {}
+    on_disk = set(rec.list_files(root)) - {rec.SHA256SUMS}
+    for relpath, h in sorted(sums.items()):
+        f = root / relpath
+        if relpath not in on_disk:
+            problems.append(f"{f}: listed in SHA256SUMS but missing")
+        elif sha(f) != h:
+            problems.append(f"{f}: sha256 differs from SHA256SUMS")
+    for relpath in sorted(on_disk - set(sums)):
+        problems.append(f"{root / relpath}: not listed in SHA256SUMS")
+
+    # 4. agreement with the definition
+    problems += _check_against_definition(root, info, records)
+
+    # 5. channels
+    if check_channels:
+        for r in records:
+            f = root / r["file"]
+            if not f.is_file():
+                continue
+            try:
+                got = _exr_channels(f)
+            except Exception as e:  # truncated or non-EXR file
+                problems.append(f"{f}: not a readable EXR ({e})")
+                continue
+            try:
+                want = expected_channels(r["passes"])
+            except KeyError as e:
+                problems.append(f"{man_path}: {r['scene_id']} frame {r['frame']} lists an unknown pass {e}")
+                continue
+            if got != want:
+                problems.append(f"{f}: channels {got}, expected {want} for passes {r['passes']}")
+
+    # 6. totals
+    totals = info.get("totals", {})
+    if totals.get("frames") != len(records):
+        problems.append(f"{info_path}: totals.frames = {totals.get('frames')}, manifest has {len(records)} frames")
+    return problems
+
+
+def _check_against_definition(root: Path, info: dict, records: list[dict]) -> list[str]:
+    from generator.build import generator_version, plan_scenes
+    from generator.definition import definition_from_dict
+
+    problems = []
+    info_path = root / rec.DATASET_JSON
+    try:
+        plans = plan_scenes(definition_from_dict(info["definition"], source=f"{info_path}: definition"))
+    except (KeyError, ValueError) as e:
+        return [f"{info_path}: its definition does not load ({e})"]
+    by_id = {p.scene_id: p for p in plans}
+    want = {(p.scene_id, f) for p in plans for f in p.frames}
+    have = {(r["scene_id"], int(r["frame"])) for r in records}
+    for sid, f in sorted(want - have):
+        problems.append(f"{root / rec.MANIFEST}: {sid} frame {f} is missing (the definition has it)")
+    for sid, f in sorted(have - want):
+        problems.append(f"{root / rec.MANIFEST}: {sid} frame {f} is not in the definition")
+    same_version = info.get("generator_version") == generator_version()
+    for p in plans:
+        sj = root / "scenes" / p.scene_id / "scene.json"
+        if not sj.is_file():
+            problems.append(f"{sj}: missing")
+            continue
+        spec_sha = hashlib.sha256(sj.read_bytes()).hexdigest()
+        recorded = {r.get("spec_sha256") for r in records if r["scene_id"] == p.scene_id}
+        if recorded and recorded != {spec_sha}:
+            problems.append(f"{sj}: differs from the scene.json its frames were rendered from")
+        if same_version and spec_sha != p.spec_sha256:
+            problems.append(f"{sj}: differs from the spec this generator makes from the definition")
+    for r in records:
+        p = by_id.get(r["scene_id"])
+        if p is None:
+            continue
+        where = f"{root / rec.MANIFEST}: {r['scene_id']} frame {r['frame']}"
+        if list(r["passes"]) != list(p.passes):
+            problems.append(f"{where}: passes {r['passes']}, the definition plans {list(p.passes)}")
+        for key, planned in (("split", p.split), ("family", p.family), ("seed", p.seed)):
+            if r[key] != planned:
+                problems.append(f"{where}: {key} {r[key]!r}, the definition gives {planned!r}")
+    return problems

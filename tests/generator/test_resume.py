@@ -1,0 +1,133 @@
+"""Resume: kill -9 mid-build leaves no partial final file; a re-run completes without redoing done frames.
+
+Also the manifest's torn-line handling, checked on hand-made files (no rendering).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from generator import records as rec
+from generator.exr import read_exr
+
+REPO = Path(__file__).resolve().parents[2]
+
+ROOM4 = textwrap.dedent(
+    """\
+    name = "pipe_resume"
+    seed = 5
+    [render]
+    width = 32
+    height = 24
+    samples = 2
+    denoise = false
+    max_bounces = 1
+    [rooms]
+    count = 1
+    frames = 4
+    objects = [1, 2]
+    [splits]
+    train = 1.0
+    val = 0.0
+    test = 0.0
+    """
+)
+
+
+def _record(frame: int) -> dict:
+    return {"scene_id": "room_0000", "family": "room", "split": "train", "frame": frame, "file": f"f{frame}",
+            "sha256": "0" * 64, "passes": ["rgb"], "implied": {}, "seconds": {"labels": 0.1}, "seed": 1}
+
+
+def test_torn_last_line_is_ignored_then_repaired(tmp_path):
+    m = tmp_path / "manifest.jsonl"
+    rec.append_manifest(m, _record(0))
+    rec.append_manifest(m, _record(1))
+    whole = m.read_bytes()
+    line2 = whole.split(b"\n")[1]
+    m.write_bytes(whole + line2[: len(line2) // 2])  # a write cut off by kill -9
+    assert [r["frame"] for r in rec.read_manifest(m)] == [0, 1]
+    with pytest.raises(ValueError, match=r"manifest\.jsonl:2: manifest line lacks"):
+        m2 = tmp_path / "bad.jsonl"
+        m2.write_text(json.dumps(_record(0)) + "\n" + '{"scene_id": "x"}\n')
+        rec.read_manifest(m2, strict=True)
+    assert rec.repair_manifest(m) is True
+    assert m.read_bytes() == whole
+    assert rec.repair_manifest(m) is False
+    rec.append_manifest(m, _record(1))  # a re-rendered frame appends; the last line wins
+    assert len(rec.read_manifest(m)) == 3 and len(rec.latest_records(rec.read_manifest(m))) == 2
+
+
+def test_append_rejects_incomplete_records(tmp_path):
+    r = _record(0)
+    del r["sha256"]
+    with pytest.raises(ValueError, match=r"room_0000/0 lacks \['sha256'\]"):
+        rec.append_manifest(tmp_path / "m.jsonl", r)
+    assert not (tmp_path / "m.jsonl").exists()
+
+
+def _build_cmd(definition: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "generator", "build", str(definition), "--out", str(out), "--workers", "1",
+            "--no-progress"]
+
+
+def _frame_lines(out: Path) -> int:
+    m = out / "manifest.jsonl"
+    return m.read_bytes().count(b"\n") if m.exists() else 0
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_kill_9_then_resume(tmp_path):
+    definition = tmp_path / "room4.toml"
+    definition.write_text(ROOM4)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(_build_cmd(definition, out), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    while _frame_lines(out) < 1:
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.monotonic() < deadline, "no frame within 240 s"
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    time.sleep(0.5)  # the worker dies with its parent (PR_SET_PDEATHSIG); give the kernel a moment
+
+    frames_dir = out / "scenes" / "room_0000" / "frames"
+    done = rec.read_manifest(out / "manifest.jsonl")
+    assert 1 <= len(done) < 4
+    # no partial *final* file: every frame file that exists reads back completely
+    for f in frames_dir.glob("*.exr"):
+        assert read_exr(f)["depth.Z"].shape == (24, 32)
+    assert not (out / "SHA256SUMS").exists()  # an interrupted build is never sealed
+    mtimes = {r["file"]: (out / r["file"]).stat().st_mtime_ns for r in done}
+
+    res = subprocess.run(_build_cmd(definition, out), cwd=REPO, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"{len(done)} already done" in res.stdout
+    for file, t in mtimes.items():  # frames finished before the kill were not rendered again
+        assert (out / file).stat().st_mtime_ns == t
+    assert sorted(r["frame"] for r in rec.read_manifest(out / "manifest.jsonl")) == [0, 1, 2, 3]
+    leftovers = [p for p in out.rglob("*") if p.name.startswith(".")]
+    assert leftovers == []
+    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True, text=True)
+    assert v.returncode == 0, v.stdout
+
+    # a corrupted frame is re-rendered on the next run, and only that one
+    victim = frames_dir / "000002.exr"
+    victim.write_bytes(victim.read_bytes()[:100])
+    others = {f: f.stat().st_mtime_ns for f in frames_dir.glob("*.exr") if f != victim}
+    res = subprocess.run(_build_cmd(definition, out), cwd=REPO, capture_output=True, text=True)
+    assert res.returncode == 0 and "1 rendered, 3 already done" in res.stdout, res.stdout + res.stderr
+    assert read_exr(victim)["depth.Z"].shape == (24, 32)
+    assert {f: f.stat().st_mtime_ns for f in others} == others
+    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True, text=True)
+    assert v.returncode == 0, v.stdout

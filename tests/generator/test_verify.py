@@ -1,0 +1,100 @@
+"""generator verify: OK on an intact dataset; each kind of damage is named (on copies of the tiny dataset)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from generator import records as rec
+from generator.verify import verify
+
+REPO = Path(__file__).resolve().parents[2]
+pytestmark = [pytest.mark.blender]
+
+
+@pytest.fixture
+def copy(tiny_dataset, tmp_path):
+    dst = tmp_path / tiny_dataset.name
+    shutil.copytree(tiny_dataset, dst)
+    return dst
+
+
+def _lines(root: Path) -> list[dict]:
+    return [json.loads(s) for s in (root / "manifest.jsonl").read_text().splitlines()]
+
+
+def _rewrite_lines(root: Path, lines: list[dict]) -> None:
+    (root / "manifest.jsonl").write_text("".join(json.dumps(r) + "\n" for r in lines))
+
+
+def test_intact_dataset_is_ok(copy):
+    assert verify(copy) == []
+    res = subprocess.run([sys.executable, "-m", "generator", "verify", str(copy)], capture_output=True, text=True,
+                         cwd=REPO)
+    assert res.returncode == 0 and res.stdout.strip() == f"{copy}: OK"
+
+
+def test_corrupt_frame_is_named(copy):
+    victim = copy / _lines(copy)[-1]["file"]
+    data = bytearray(victim.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    problems = verify(copy)
+    assert f"{victim}: sha256 differs from the manifest (corrupt or changed)" in problems
+    assert f"{victim}: sha256 differs from SHA256SUMS" in problems
+    res = subprocess.run([sys.executable, "-m", "generator", "verify", str(copy)], capture_output=True, text=True,
+                         cwd=REPO)
+    assert res.returncode == 1 and str(victim) in res.stdout
+
+
+def test_missing_and_unlisted_files(copy):
+    victim = copy / _lines(copy)[0]["file"]
+    victim.unlink()
+    (copy / "scenes" / "stray.txt").write_text("x")
+    problems = verify(copy)
+    assert any(p.startswith(f"{victim}: missing") for p in problems)
+    assert f"{victim}: listed in SHA256SUMS but missing" in problems
+    assert f"{copy / 'scenes' / 'stray.txt'}: not listed in SHA256SUMS" in problems
+
+
+def test_manifest_disagreeing_with_the_definition(copy):
+    lines = _lines(copy)
+    dropped, changed = lines[0], lines[-1]
+    changed["passes"] = changed["passes"][:-1]
+    changed["split"] = "nonsense"
+    _rewrite_lines(copy, lines[1:])
+    problems = verify(copy, check_channels=False)
+    where = f"{copy / 'manifest.jsonl'}"
+    assert f"{where}: {dropped['scene_id']} frame {dropped['frame']} is missing (the definition has it)" in problems
+    assert any(p.startswith(f"{where}: {changed['scene_id']} frame {changed['frame']}: passes") for p in problems)
+    assert any("split 'nonsense'" in p for p in problems)
+    assert any("totals.frames" in p for p in problems)
+
+
+def test_exr_channels_must_match_passes(copy):
+    # Claim one more pass than the file holds; keep the sha256 records consistent so only channels differ.
+    lines = _lines(copy)
+    r = lines[0]
+    missing = next(p for p in ("ior", "emitter", "rgb", "depth") if p not in r["passes"])
+    r["passes"] = r["passes"] + [missing]
+    _rewrite_lines(copy, lines)
+    problems = verify(copy)
+    assert any(p.startswith(f"{copy / r['file']}: channels") and "expected" in p for p in problems)
+
+
+def test_torn_manifest_and_edited_definition(copy):
+    with open(copy / "manifest.jsonl", "ab") as f:
+        f.write(b'{"scene_id": "room_00')
+    info = json.loads((copy / "dataset.json").read_text())
+    info["definition"]["rooms"]["frames"] += 1
+    rec.write_dataset_json(copy / "dataset.json", info)
+    problems = verify(copy, check_channels=False)
+    assert any("last line is torn" in p for p in problems)
+    n = info["definition"]["rooms"]["frames"] - 1
+    assert any(p.endswith(f"room_0000 frame {n} is missing (the definition has it)") for p in problems)
+    assert f"{copy / 'dataset.json'}: sha256 differs from SHA256SUMS" in problems
