@@ -120,7 +120,8 @@ class Scan2Material(nn.Module):
         return z.permute(0, 2, 3, 1).reshape(B, L, H, W, -1)
 
     def forward(self, frames, material: dict[str, torch.Tensor] | None = None) -> Scan2MaterialOutput:
-        from method import PointFusion, RGBDImages
+        from method.fusion.pointfusion import PointFusion
+        from method.structures.rgbdimages import RGBDImages
 
         material = {k: v for k, v in (material or {}).items() if k in POINT_MAPS}
         features = {"embedding": self.embed(frames), **material}
@@ -129,8 +130,7 @@ class Scan2Material(nn.Module):
         slam = PointFusion(odom=self.config.odom, feature_rules=rules)
         pcl, _ = slam(fused_in)
         points, normals = pcl.points_padded, pcl.normals_padded  # (B, N, 3)
-        counts = pcl.num_points_per_pointcloud()  # (B,)
-        valid = torch.arange(points.shape[1], device=points.device)[None] < counts[:, None]  # (B, N)
+        valid = pcl.padded_mask  # (B, N)
         emb = pcl.feature("embedding")  # (B, N, m)
         pred = self.pvcnn(points, torch.cat([normals, emb], dim=-1), valid)
         target = {k: pcl.feature(k) for k in material}

@@ -83,3 +83,15 @@ def test_ssim_of_ground_truth_is_one_and_evaluation_is_seeded():
     a, b = evaluate_flat(model, sw, views=3), evaluate_flat(model, sw, views=3)
     assert a == b and set(a) == {"normal", "diffuse", "roughness", "specular", "mean"}
     assert all(-1 <= v <= 1 for v in a.values()) and a["mean"] < 0.99
+
+
+def test_flat_resume_equals_uninterrupted(tmp_path):
+    # 2 steps, stop, resume to 4 == 4 steps straight: the on-the-fly renders and views depend only on (seed, step)
+    sw = synthetic_swatches(3, 16)
+    cfg = FlatTaskConfig(loss="rendering", crop=8, net=NET)
+    full = train(FlatTask(cfg, sw), LoopConfig(seed=3, steps=4, device="cpu"), tmp_path / "full")
+    train(FlatTask(cfg, sw), LoopConfig(seed=3, steps=2, device="cpu"), tmp_path / "r")
+    resumed = train(FlatTask(cfg, sw), LoopConfig(seed=3, steps=4, device="cpu"), tmp_path / "r")
+    for (k, a), b in zip(full.model.state_dict().items(), resumed.model.state_dict().values()):
+        assert torch.equal(a, b), k
+    assert full.losses["loss"].tolist() == resumed.losses["loss"].tolist()

@@ -1,0 +1,193 @@
+"""Training task of Scan2Material (thesis §5.3) on the dataset's room sequences, and its evaluation.
+
+Each step (randomness from the step's generator, :mod:`method.train.loop`): one room sequence is drawn,
+then a window of ``frames`` consecutive frames (the thesis's overfit experiment: 4); the model
+(:class:`method.nets.scan2material.Scan2Material`) fuses it with ∇PointFusion and predicts per-point
+diffuse, specular and roughness; the loss compares them with the ground-truth passes fused onto the same
+points. Losses (``S2M_LOSSES``): "l1" (sum over the values of the mean absolute error over points),
+"reflection" (§5.3), "disentangled" and "integrated" (its L_DR / L_IR variants), from
+``method.material.losses``, with the fused normals.
+
+Frames can be subsampled by ``stride`` (every stride-th pixel; K scaled accordingly: a new pixel j is the
+old pixel stride·j, so fx, fy, cx, cy are divided by stride under the integer-pixel-centre convention).
+
+Evaluation (:func:`evaluate_scan2material`): per-point predictions splatted into each camera of the window
+(``bench.metrics.splat.splat_points``) and scored with SSIM (``bench.ssim``) against that frame's passes;
+pixels that received no point, or have no depth, are set to 0 in both images before SSIM, and the
+coverage (fraction of depth pixels that got a point) is reported beside it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from method.nets.scan2material import POINT_MAPS, Scan2Material, Scan2MaterialConfig
+
+S2M_LOSSES = ("l1", "reflection", "disentangled", "integrated")
+
+
+@dataclasses.dataclass(frozen=True)
+class Scan2MaterialTaskConfig:
+    """What Scan2Material learns from."""
+
+    loss: str = "reflection"
+    """One of S2M_LOSSES."""
+    frames: int = 4
+    """Consecutive frames per training sample (thesis §5.5: 4)."""
+    stride: int = 1
+    """Pixel subsampling of the frames (1: full resolution)."""
+    n_samples: int = 9
+    """Light/view samples per point of the reflection losses."""
+    net: Scan2MaterialConfig = Scan2MaterialConfig()
+
+    def __post_init__(self):
+        if self.loss not in S2M_LOSSES:
+            raise ValueError(f"loss: expected one of {S2M_LOSSES}, got {self.loss!r}")
+        if self.frames < 1 or self.stride < 1:
+            raise ValueError(f"frames, stride: expected ≥ 1, got {self.frames}, {self.stride}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Sequence:
+    """One room sequence in memory, batch of 1, channels last."""
+
+    scene_id: str
+    rgb: torch.Tensor
+    """(1, L, H, W, 3) linear colour."""
+    depth: torch.Tensor
+    """(1, L, H, W, 1) z-depth along the optical axis (m), 0 = no hit."""
+    K: torch.Tensor
+    """(3, 3) intrinsics of the (subsampled) frames."""
+    T_world_cam: torch.Tensor
+    """(L, 4, 4) camera-to-world poses."""
+    material: dict[str, torch.Tensor]
+    """Ground-truth passes among diffuse/specular/roughness present in the data, (1, L, H, W, C)."""
+
+    @property
+    def num_frames(self) -> int:
+        return self.rgb.shape[1]
+
+    def frames(self, start: int, count: int, device: torch.device | str = "cpu"):
+        """``(RGBDImages (1, count, H, W) with poses, material {k: (1, count, H, W, C)})`` on ``device``."""
+        from method.structures.rgbdimages import RGBDImages
+
+        sl = slice(start, start + count)
+        intr = torch.eye(4, dtype=self.K.dtype)
+        intr[:3, :3] = self.K
+        frames = RGBDImages(self.rgb[:, sl].to(device), self.depth[:, sl].to(device), intr[None, None].to(device),
+                            self.T_world_cam[None, sl].to(device))
+        return frames, {k: v[:, sl].to(device) for k, v in self.material.items()}
+
+
+def subsample(seq: Sequence, stride: int) -> Sequence:
+    """Every ``stride``-th pixel of every frame, with K scaled (module docstring)."""
+    if stride == 1:
+        return seq
+    K = seq.K.clone()
+    K[:2] /= stride  # fx, fy, cx, cy (K[0,1] skew too)
+    sub = lambda x: x[:, :, ::stride, ::stride].contiguous()  # noqa: E731
+    return dataclasses.replace(seq, rgb=sub(seq.rgb), depth=sub(seq.depth), K=K,
+                               material={k: sub(v) for k, v in seq.material.items()})
+
+
+def load_sequences(root: str | Path, scene_ids: list[str], stride: int = 1) -> list[Sequence]:
+    """Room sequences from the dataset (``method.io.dataset.load_scene``), subsampled by ``stride``."""
+    from method.io.dataset import load_scene
+
+    out = []
+    for sid in scene_ids:
+        s = load_scene(root, sid)
+        material = {k: s.passes[k] for k in POINT_MAPS if k in s.passes}
+        if not material:
+            raise ValueError(f"{root}/scenes/{sid}: no material pass among {list(POINT_MAPS)}")
+        out.append(subsample(Sequence(sid, s.rgbd.rgb, s.rgbd.depth, s.K, s.T_world_cam, material), stride))
+    return out
+
+
+def point_l1(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor], mask: torch.Tensor) -> torch.Tensor:
+    """Sum over the values in ``target`` of the mean |pred − target| over valid points and channels."""
+    w = mask[..., None].to(next(iter(target.values())).dtype)  # (B, N, 1)
+    return sum(((pred[k] - target[k].detach()).abs() * w).sum() / (w.sum() * target[k].shape[-1]).clamp_min(1)
+               for k in target)
+
+
+def point_loss(name: str, out, *, n_samples: int, generator: torch.Generator | None) -> torch.Tensor:
+    """The loss ``name`` (S2M_LOSSES) of a :class:`Scan2MaterialOutput`."""
+    from method.material import losses
+
+    pred, target, mask = out.pred, out.target, out.valid
+    if name == "l1":
+        return point_l1(pred, target, mask)
+    if name == "reflection":
+        return losses.reflection_loss(pred, target, out.normals, n_samples, generator, mask=mask)
+    if name == "disentangled":
+        return losses.disentangled_reflection_loss(pred, target, out.normals, n_samples, generator, mask=mask)
+    if name == "integrated":
+        return losses.integrated_reflection_loss(pred, target, out.normals, mask=mask)
+    raise ValueError(f"loss: expected one of {S2M_LOSSES}, got {name!r}")
+
+
+class Scan2MaterialTask:
+    """:class:`method.train.loop.Task` for :class:`Scan2Material` on in-memory sequences."""
+
+    def __init__(self, config: Scan2MaterialTaskConfig, sequences: list[Sequence], source: Any = None):
+        if not sequences:
+            raise ValueError("sequences: expected at least one room sequence")
+        short = [s.scene_id for s in sequences if s.num_frames < config.frames]
+        if short:
+            raise ValueError(f"sequences {short}: fewer than frames={config.frames} frames")
+        self.config, self.sequences, self.source = config, sequences, source
+
+    def config_dict(self) -> dict[str, Any]:
+        return {"kind": "scan2material", **dataclasses.asdict(self.config), "source": self.source,
+                "scenes": [s.scene_id for s in self.sequences]}
+
+    def build_model(self) -> Scan2Material:
+        return Scan2Material(self.config.net)
+
+    def loss(self, model: Scan2Material, generator: torch.Generator, device: torch.device) -> torch.Tensor:
+        c = self.config
+        seq = self.sequences[int(torch.randint(0, len(self.sequences), (1,), generator=generator))]
+        start = int(torch.randint(0, seq.num_frames - c.frames + 1, (1,), generator=generator))
+        frames, material = seq.frames(start, c.frames, device)
+        out = model(frames, material)
+        return point_loss(c.loss, out, n_samples=c.n_samples, generator=generator)
+
+
+def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, frames: int = 4) -> dict[str, float]:
+    """Mean SSIM per value (diffuse, specular, roughness present in the data), "mean" over them, and
+    "coverage", over the first ``frames`` frames of each sequence (module docstring)."""
+    from bench.metrics.splat import splat_points
+    from bench.metrics.ssim import ssim
+
+    device = next(model.parameters()).device
+    scores: dict[str, list[float]] = {}
+    coverage = []
+    was_training = model.training
+    model.eval()
+    for seq in sequences:
+        count = min(frames, seq.num_frames)
+        rgbd, material = seq.frames(0, count, device)
+        with torch.no_grad():
+            out = model(rgbd, material)
+        pts = out.points[0][out.valid[0]]  # (N, 3)
+        H, W = rgbd.shape[2:]
+        for t in range(count):
+            T = rgbd.poses[0, t]
+            has_depth = rgbd.depth[0, t, ..., 0] > 0  # (H, W)
+            for k, target in material.items():
+                img, hit = splat_points(pts, out.pred[k][0][out.valid[0]], seq.K.to(device), T, H, W)
+                m = (hit & has_depth).to(img.dtype)  # (H, W)
+                gt = target[0, t].permute(2, 0, 1)  # (C, H, W)
+                s = ssim((img * m)[None].clamp(0, 1).float(), (gt * m)[None].clamp(0, 1).float(), data_range=1.0)
+                scores.setdefault(k, []).append(float(s))
+            coverage.append(float(((hit & has_depth).sum() / has_depth.sum().clamp_min(1))))
+    model.train(was_training)
+    result = {k: sum(v) / len(v) for k, v in scores.items()}
+    result["mean"] = sum(result.values()) / len(result)
+    result["coverage"] = sum(coverage) / len(coverage)
+    return result
