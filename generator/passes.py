@@ -1,0 +1,60 @@
+"""Pass planning: which passes a scene renders, and the value implied where one is left out (DESIGN.md).
+
+Rules (the universe is ``generator.spec.ALL_PASSES``):
+    * room scenes always render rgb, depth, normal, diffuse, specular, roughness, instance;
+    * ``ior`` only when some object's material transmits (transmission > 0); otherwise implied
+      ior = the IOR input shared by every material of the scene (the sampler gives every opaque material 1.5;
+      None if they differ: then the F0 in ``specular`` is all there is);
+    * ``emitter`` only when some object's material emits (emission_strength > 0 and a non-black colour) or a
+      light is visible to camera rays; otherwise implied emitter = 0;
+    * flat swatches render only normal, diffuse, roughness, specular; implied: ior = the material's IOR,
+      emitter = 0, instance = 1 (the whole swatch is one surface), rgb = depth = None (no beauty, no geometry).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from generator.spec import ALL_PASSES
+
+__all__ = ["PassPlan", "plan_passes", "ROOM_ALWAYS", "FLAT_PASSES"]
+
+ROOM_ALWAYS = ("rgb", "depth", "normal", "diffuse", "specular", "roughness", "instance")
+FLAT_PASSES = ("normal", "diffuse", "roughness", "specular")
+
+
+@dataclass(frozen=True)
+class PassPlan:
+    passes: list[str]
+    """Present passes in ALL_PASSES order."""
+    implied: dict[str, float | None]
+    """Every absent pass -> its implied constant (None: undefined for this scene)."""
+
+
+def _emits(m) -> bool:
+    return m.emission_strength > 0 and max(m.emission_color) > 0
+
+
+def plan_passes(spec) -> PassPlan:
+    """Plan the passes of a RoomSceneSpec or FlatSceneSpec (duck-typed on ``spec.family``)."""
+    if spec.family == "flat":
+        present = set(FLAT_PASSES)
+        implied = {"rgb": None, "depth": None, "ior": spec.material.ior, "emitter": 0.0, "instance": 1.0}
+    elif spec.family == "room":
+        used = [spec.materials[o.material] for o in spec.objects if o.material in spec.materials]
+        present = set(ROOM_ALWAYS)
+        implied = {}
+        if any(m.transmission > 0 for m in used):
+            present.add("ior")
+        else:
+            iors = {m.ior for m in used}
+            implied["ior"] = iors.pop() if len(iors) == 1 else None
+        if any(_emits(m) for m in used) or any(light.visible for light in spec.lights):
+            present.add("emitter")
+        else:
+            implied["emitter"] = 0.0
+    else:
+        raise ValueError(f"{spec.scene_id}: family = {spec.family!r}: expected 'room' or 'flat'")
+    passes = [p for p in ALL_PASSES if p in present]
+    assert set(implied) == set(ALL_PASSES) - present, (implied, present)
+    return PassPlan(passes=passes, implied=implied)
