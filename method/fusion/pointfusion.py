@@ -1,0 +1,332 @@
+"""∇PointFusion: differentiable surfel fusion (Keller et al. 2013; thesis §3.3–3.4) with feature fusion.
+
+Benchmark entry points (geometry track): ``PointFusion(odom="gt")(frames) -> (Pointclouds, poses)`` and
+``fuse_frame(map, frame, T_world_cam, config, timestep)``; measured with ``examples`` / ``method/fusion``
+docs in the SLAM report.
+
+Per live frame (all vectorised over pixels, points and the batch):
+
+1. Vertex and normal maps of the live frame (central differences; holes, depth discontinuities and,
+   optionally, creases masked), confidence α (radial falloff) and surfel radius per pixel
+   (:mod:`method.fusion.surfel`).
+2. Projective association (:mod:`method.fusion.associate`, no autograd): each valid pixel either
+   matches one map point (distance and normal-angle gates) or becomes a new point.
+3. Fusion of matched pixels into their map point with confidence weights:
+   x̄ ← (c̄ x̄ + Σ αᵢ xᵢ) / (c̄ + Σ αᵢ) for points, normals (re-normalised afterwards, unlike gradslam),
+   colours, radius and "mean" features; x̄ ← max(x̄, maxᵢ xᵢ) element-wise for "max" features
+   (embeddings, thesis §5.3); c̄ ← c̄ + Σ αᵢ.
+4. Optional removal of unstable points: confidence < ``stable_confidence`` once ``unstable_after``
+   frames have passed since the point was created.
+
+Gradients flow from every fused attribute to depth, colour, features, poses and intrinsics (through
+the vertex map, α and the radius); the association itself is piecewise constant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+
+from method._check import check_shape
+from method.fusion.associate import associate, transform_packed
+from method.fusion.surfel import DEFAULT_SIGMA, radial_confidence, surfel_radius
+from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP
+from method.structures.pointclouds import Pointclouds
+from method.structures.rgbdimages import RGBDImages
+
+__all__ = ["FusionConfig", "PointFusion", "fuse_frame", "FEATURE_RULES", "NORMAL_FLOOR"]
+
+FEATURE_RULES = ("mean", "max")
+"""How a feature channel fuses: confidence-weighted mean (geometry, colour, material) or element-wise max."""
+
+NORMAL_FLOOR = 1e-12
+"""Norm floor when re-normalising averaged normals (opposite normals cannot match: the angle gate)."""
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Options of ∇PointFusion (keyword arguments of :class:`PointFusion`)."""
+
+    dist_th: float = 0.05
+    """Largest 3-D distance (metres) between a live vertex and the map point it fuses into."""
+    angle_th_deg: float = 20.0
+    """Largest angle (degrees) between their normals."""
+    sigma: float = DEFAULT_SIGMA
+    """σ of the radial confidence falloff α = exp(−γ²/2σ²)."""
+    search_px: int = 1
+    """Half-size of the pixel neighbourhood searched for a map point (1: 3×3)."""
+    max_depth_jump: float = DEFAULT_MAX_DEPTH_JUMP
+    """Relative depth jump to a neighbour that masks a pixel's normal (depth discontinuity)."""
+    max_bend_deg: float | None = None
+    """If set, also mask normals at creases bending more than this (exact planes on synthetic data)."""
+    unstable_after: int | None = None
+    """If set, drop points still below ``stable_confidence`` this many frames after they were created."""
+    stable_confidence: float = 3.0
+    """Accumulated confidence at which a point counts as stable (α ≤ 1 per observation)."""
+
+    def __post_init__(self):
+        for name in ("dist_th", "angle_th_deg", "sigma"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: expected > 0, got {getattr(self, name)}")
+        if self.search_px < 0:
+            raise ValueError(f"search_px: expected ≥ 0, got {self.search_px}")
+
+
+def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfig):
+    """Valid pixels of a one-frame RGBDImages as world-frame surfels (flat over B·H·W)."""
+    B, L, H, W = frame.shape
+    V, N, ok = frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg)
+    V, N, ok = V[:, 0], N[:, 0], ok[:, 0]  # (B, H, W, 3), (B, H, W)
+    K = frame.K
+    q = ok.reshape(-1).nonzero()[:, 0]  # (Q,) flat pixel index b·HW + row·W + col
+    bq = q // (H * W)
+    alpha = radial_confidence(K, H, W, cfg.sigma).reshape(-1).index_select(0, q)  # (Q,)
+    radius = surfel_radius(frame.depth[:, 0, ..., 0], N, K).reshape(-1).index_select(0, q)
+    live = {
+        "points": transform_packed(T_world_cam, V.reshape(-1, 3).index_select(0, q), bq),
+        "normals": transform_packed(T_world_cam, N.reshape(-1, 3).index_select(0, q), bq, rotate_only=True),
+        "colors": frame.rgb[:, 0].reshape(-1, 3).index_select(0, q),
+        "radius": radius,
+    }
+    feats = {k: f[:, 0].reshape(-1, f.shape[-1]).index_select(0, q) for k, f in frame.features.items()}
+    return live, feats, alpha, q, bq, (V, N)
+
+
+def fuse_frame(
+    pointclouds: Pointclouds,
+    frame: RGBDImages,
+    T_world_cam: torch.Tensor,
+    config: FusionConfig = FusionConfig(),
+    feature_rules: dict[str, str] | None = None,
+) -> Pointclouds:
+    """Fuse one live frame into the map.
+
+    Args:
+        pointclouds: the map (B clouds, world frame); may be empty (see ``Pointclouds.empty``).
+        frame: RGBDImages with L = 1 (its ``features`` are fused into the map's features).
+        T_world_cam: (B, 4, 4) pose of the live camera (camera-to-world).
+        config: fusion options.
+        feature_rules: {feature name: "mean" | "max"}; unnamed features use "mean".
+
+    Returns:
+        The new map; ``timestep`` is one more than the input's.
+    """
+    check_shape(T_world_cam, f"{len(frame)} 4 4", "T_world_cam")
+    if frame.shape[1] != 1:
+        raise ValueError(f"frame: expected one frame (L = 1), got L = {frame.shape[1]}")
+    if len(pointclouds) != len(frame):
+        raise ValueError(f"pointclouds: expected {len(frame)} clouds (as frame), got {len(pointclouds)}")
+    rules = dict(feature_rules or {})
+    for k, r in rules.items():
+        if r not in FEATURE_RULES:
+            raise ValueError(f"feature_rules[{k!r}]: expected one of {FEATURE_RULES}, got {r!r}")
+    t = pointclouds.timestep
+    B, _, H, W = frame.shape
+    live, lfeats, alpha, q, bq, (V, N) = _live_surfels(frame, T_world_cam, config)
+    old = {k: pointclouds.attribute_packed(k) for k in ("points", "normals", "colors", "confidence", "radius",
+                                                        "first_seen")}
+    if pointclouds.has_points:
+        missing = [k for k, v in old.items() if v is None]
+        if missing:
+            raise ValueError(f"pointclouds: fusion needs per-point {missing} (build the map with PointFusion)")
+    ofeats = {k: pointclouds.feature_packed(k) for k in pointclouds.feature_names}
+    if pointclouds.has_points and set(ofeats) != set(lfeats):
+        raise ValueError(f"frame.features: expected the map's channels {sorted(ofeats)}, got {sorted(lfeats)}")
+    cloud_idx = pointclouds.packed_to_cloud_idx()
+    P = old["points"].shape[0]
+    if P > 0:
+        T_cam_world = _rigid_inverse(T_world_cam.detach())
+        match = associate(old["points"].detach(), old["normals"].detach(), cloud_idx, T_cam_world,
+                          frame.K.detach(), V.detach(), N.detach(), q, dist_th=config.dist_th,
+                          angle_th_deg=config.angle_th_deg, search_px=config.search_px)
+    else:
+        match = torch.full_like(q, -1)
+    is_new = match < 0
+    sel = (~is_new).nonzero()[:, 0]  # live rows that fuse
+    m = match.index_select(0, sel)  # (M,) map rows they fuse into
+    new = {}
+    if P > 0:
+        w = alpha.index_select(0, sel)
+        c_old = old["confidence"]
+        w_sum = torch.zeros_like(c_old).index_add(0, m, w)  # (P,)
+        touched = torch.zeros(P, dtype=torch.bool, device=c_old.device)
+        touched[m] = True
+        den = (c_old + w_sum)[:, None]  # (P, 1)
+
+        def mean(x_old, x_live):
+            x_old2 = x_old if x_old.dim() == 2 else x_old[:, None]
+            x_live2 = x_live if x_live.dim() == 2 else x_live[:, None]
+            num = (c_old[:, None] * x_old2).index_add(0, m, w[:, None] * x_live2.index_select(0, sel))
+            out = torch.where(touched[:, None], num / den, x_old2)
+            return out if x_old.dim() == 2 else out[:, 0]
+
+        new["points"] = mean(old["points"], live["points"])
+        nrm = mean(old["normals"], live["normals"])
+        nn = nrm.norm(dim=-1, keepdim=True).clamp_min(NORMAL_FLOOR)
+        new["normals"] = torch.where(touched[:, None], nrm / nn, old["normals"])
+        new["colors"] = mean(old["colors"], live["colors"])
+        new["radius"] = mean(old["radius"], live["radius"])
+        new["confidence"] = c_old + w_sum
+        new["first_seen"] = old["first_seen"]
+        nfeats = {}
+        for k, x_old in ofeats.items():
+            if rules.get(k, "mean") == "max":
+                idx = m[:, None].expand(-1, x_old.shape[1])
+                nfeats[k] = x_old.scatter_reduce(0, idx, lfeats[k].index_select(0, sel), "amax", include_self=True)
+            else:
+                nfeats[k] = mean(x_old, lfeats[k])
+    else:
+        new = {k: v for k, v in old.items()}
+        nfeats = dict(ofeats) if ofeats else {k: v[:0] for k, v in lfeats.items()}
+    # append the unmatched live pixels as new points
+    add = is_new.nonzero()[:, 0]
+    appended = {k: live[k].index_select(0, add) for k in ("points", "normals", "colors", "radius")}
+    appended["confidence"] = alpha.index_select(0, add)
+    appended["first_seen"] = torch.full_like(appended["confidence"], float(t))
+    attrs = {k: torch.cat([new[k] if new[k] is not None else appended[k][:0], appended[k]], 0) for k in appended}
+    feats = {k: torch.cat([nfeats[k], lfeats[k].index_select(0, add)], 0) for k in lfeats}
+    cidx = torch.cat([cloud_idx, bq.index_select(0, add)], 0)
+    keep = None
+    if config.unstable_after is not None:
+        unstable = (attrs["confidence"].detach() < config.stable_confidence) & (
+            t - attrs["first_seen"].detach() >= config.unstable_after)
+        keep = ~unstable
+    if B > 1 or keep is not None:
+        order = torch.argsort(cidx, stable=True)
+        if keep is not None:
+            order = order[keep[order]]
+        attrs = {k: v.index_select(0, order) for k, v in attrs.items()}
+        feats = {k: v.index_select(0, order) for k, v in feats.items()}
+        cidx = cidx.index_select(0, order)
+    lengths = torch.bincount(cidx, minlength=B)
+    return Pointclouds.from_packed(attrs, feats, lengths, timestep=t + 1)
+
+
+def _rigid_inverse(T: torch.Tensor) -> torch.Tensor:
+    """T_b_a from T_a_b (B, 4, 4) using Rᵀ."""
+    Rt = T[:, :3, :3].transpose(1, 2)
+    out = torch.zeros_like(T)
+    out[:, :3, :3] = Rt
+    out[:, :3, 3] = -(Rt @ T[:, :3, 3:4])[..., 0]
+    out[:, 3, 3] = 1
+    return out
+
+
+class PointFusion(torch.nn.Module):
+    """∇PointFusion SLAM: odometry + surfel fusion over RGB-D sequences.
+
+    Args:
+        odom: "gt" (use ``frames.poses``), "icp" or "gradicp" (``method.odometry.make_odometry``).
+        feature_rules: {feature name: "mean" | "max"} for the channels of ``frames.features``.
+        odom_target: "model" (align the live frame to the map) or "frame" (to the previous frame).
+        odom_options: keyword arguments for ``make_odometry``.
+        **options: :class:`FusionConfig` fields (``dist_th``, ``angle_th_deg``, ``sigma`` …).
+
+    Example:
+        >>> K = torch.eye(4)[None, None].clone(); K[..., 0, 0] = K[..., 1, 1] = 20.0; K[..., :2, 2] = 7.5
+        >>> frames = RGBDImages(torch.rand(1, 2, 16, 16, 3), torch.ones(1, 2, 16, 16, 1), K,
+        ...                     torch.eye(4).expand(1, 2, 4, 4))
+        >>> pcs, poses = PointFusion()(frames)
+        >>> pcs.num_points_per_pointcloud().tolist()  # the second view fuses into the first: 14 × 14 interior pixels
+        [196]
+    """
+
+    def __init__(self, odom: str = "gt", feature_rules: dict[str, str] | None = None, *, odom_target: str = "model",
+                 odom_options: dict | None = None, **options):
+        super().__init__()
+        if odom not in ("gt", "icp", "gradicp"):
+            raise ValueError(f"odom: expected 'gt', 'icp' or 'gradicp', got {odom!r}")
+        if odom_target not in ("model", "frame"):
+            raise ValueError(f"odom_target: expected 'model' or 'frame', got {odom_target!r}")
+        fields = {f.name for f in dataclasses.fields(FusionConfig)}
+        unknown = sorted(set(options) - fields)
+        if unknown:
+            raise ValueError(f"options: unknown {unknown}; expected some of {sorted(fields)}")
+        self.config = FusionConfig(**options)
+        self.feature_rules = dict(feature_rules or {})
+        for k, r in self.feature_rules.items():
+            if r not in FEATURE_RULES:
+                raise ValueError(f"feature_rules[{k!r}]: expected one of {FEATURE_RULES}, got {r!r}")
+        self.odom_name, self.odom_target = odom, odom_target
+        self.odom_options = dict(odom_options or {})
+        self._odom = None
+        self.last_odometry = None
+        """The OdometryResult of the last ``step`` (None for "gt" or the first frame)."""
+
+    def forward(self, frames: RGBDImages) -> tuple[Pointclouds, torch.Tensor]:
+        """Fuse a whole sequence.
+
+        Args:
+            frames: RGBDImages (B, L, H, W); ``poses`` required for odom="gt" (for icp/gradicp, frame 0's pose
+                anchors the trajectory if given, else the identity).
+
+        Returns:
+            (map, poses (B, L, 4, 4) T_world_cam used for each frame).
+        """
+        B, L = frames.shape[:2]
+        pcs = Pointclouds.empty(B, device=frames.device, dtype=frames.dtype,
+                                features={k: v.shape[-1] for k, v in frames.features.items()})
+        poses, prev = [], None
+        for i in range(L):
+            live = frames[:, i:i + 1]
+            pcs, T = self.step(pcs, live, prev)
+            poses.append(T)
+            prev = live.with_poses(T[:, None])
+        return pcs, torch.stack(poses, 1)
+
+    def step(self, pointclouds: Pointclouds | None, live_frame: RGBDImages, prev_frame: RGBDImages | None = None):
+        """Localise one frame and fuse it.
+
+        Args:
+            pointclouds: the map so far (None: empty).
+            live_frame: RGBDImages with L = 1.
+            prev_frame: the previous frame with its (estimated) pose, L = 1; needed by icp/gradicp after
+                the first frame (initial pose; the target for odom_target="frame").
+
+        Returns:
+            (new map, T_world_cam (B, 4, 4) of the live frame).
+        """
+        B = len(live_frame)
+        if pointclouds is None:
+            pointclouds = Pointclouds.empty(B, device=live_frame.device, dtype=live_frame.dtype,
+                                            features={k: v.shape[-1] for k, v in live_frame.features.items()})
+        if self.odom_name == "gt" or not pointclouds.has_points:
+            if live_frame.poses is None:
+                if self.odom_name == "gt":
+                    raise ValueError("live_frame.poses: odom='gt' needs T_world_cam for every frame")
+                T = torch.eye(4, device=live_frame.device, dtype=live_frame.dtype).expand(B, 4, 4)
+            else:
+                T = live_frame.poses[:, 0]
+            self.last_odometry = None
+        else:
+            T = self._localise(pointclouds, live_frame, prev_frame)
+        return fuse_frame(pointclouds, live_frame, T, self.config, self.feature_rules), T
+
+    def _localise(self, pointclouds, live_frame, prev_frame):
+        from method.odometry import make_odometry
+        from method.odometry.base import LiveFrame, OdometryTarget
+
+        if prev_frame is None or prev_frame.poses is None:
+            raise ValueError(f"prev_frame: odom={self.odom_name!r} needs the previous frame with its pose")
+        if self._odom is None:
+            self._odom = make_odometry(self.odom_name, **self.odom_options)
+        cfg = self.config
+        V, N, ok = live_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg)
+        live = LiveFrame(V[:, 0], N[:, 0], ok[:, 0], live_frame.K)
+        T_prev = prev_frame.poses[:, -1]
+        if self.odom_target == "model":
+            target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask)
+        else:
+            Vp, Np, okp = prev_frame[:, -1:].vertex_normal_maps(max_depth_jump=cfg.max_depth_jump,
+                                                                 max_bend_deg=cfg.max_bend_deg)
+            B = len(prev_frame)
+            R, t = T_prev[:, None, :3, :3], T_prev[:, None, :3, 3]
+            pts = Vp[:, 0].reshape(B, -1, 3)
+            nrm = Np[:, 0].reshape(B, -1, 3)
+            target = OdometryTarget(pts @ R[:, 0].transpose(1, 2) + t, nrm @ R[:, 0].transpose(1, 2),
+                                    okp[:, 0].reshape(B, -1))
+        result = self._odom(live, target, T_prev)
+        self.last_odometry = result
+        return result.T_world_cam

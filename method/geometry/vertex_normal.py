@@ -1,0 +1,95 @@
+"""Vertex and normal maps of depth images (central differences), batched and differentiable.
+
+Normals point towards the camera (n · v < 0 for a visible surface point v) and are unit length where
+valid, 0 elsewhere. A pixel's normal is valid only if the pixel and its four neighbours have depth, it
+is not on the image border, no neighbour jumps in depth by more than ``max_depth_jump`` (relative) —
+a depth discontinuity — and, if ``max_bend_deg`` is given, the one-sided differences on either side
+bend by at most that angle (masks creases such as box edges, where a central difference mixes two
+faces; off by default because sensor noise makes one-sided differences of real depth unreliable).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from method._check import check_shape
+from method.geometry.projection import unproject_depth
+
+__all__ = ["vertex_map", "normal_map", "NORMAL_EPS", "DEFAULT_MAX_DEPTH_JUMP"]
+
+NORMAL_EPS = 1e-20
+"""Squared-norm floor of the cross product: normals whose |dx × dy|² is below it are marked invalid
+(and divided by the floor, never by 0, so gradients stay finite)."""
+
+DEFAULT_MAX_DEPTH_JUMP = 0.05
+"""|z_neighbour − z_centre| > 0.05·z_centre marks a depth discontinuity. A plane reaches this slope only
+beyond ~86° of incidence at f = 300 px (Δz/z per pixel ≈ tan θ / f)."""
+
+
+def vertex_map(depth: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
+    """Camera-frame vertex map: the point each pixel sees.
+
+    Args:
+        depth: (B, H, W, 1) z-depth in metres (0 = hole).
+        K: (B, 3, 3) intrinsics (OpenCV, integer pixel centres).
+
+    Returns:
+        (B, H, W, 3) points_cam, 0 at holes. Valid pixels are ``depth[..., 0] > 0``.
+    """
+    return unproject_depth(depth, K)
+
+
+def _shift(x: torch.Tensor, dv: int, du: int) -> torch.Tensor:
+    """x[b, v + dv, u + du] for |dv|, |du| <= 1, zero outside the image; x is (B, H, W) or (B, H, W, C)."""
+    H, W = x.shape[1], x.shape[2]
+    xe = x if x.dim() == 4 else x[..., None]
+    xp = torch.nn.functional.pad(xe.permute(0, 3, 1, 2), (1, 1, 1, 1)).permute(0, 2, 3, 1)  # (B, H+2, W+2, C)
+    out = xp[:, 1 + dv:1 + dv + H, 1 + du:1 + du + W]
+    return out if x.dim() == 4 else out[..., 0]
+
+
+def normal_map(
+    vertices: torch.Tensor,
+    valid: torch.Tensor,
+    *,
+    max_depth_jump: float = DEFAULT_MAX_DEPTH_JUMP,
+    max_bend_deg: float | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Normals by central differences of a vertex map.
+
+    n = normalize((V[v+1,u] − V[v−1,u]) × (V[v,u+1] − V[v,u−1])), which faces the camera in OpenCV axes.
+
+    Args:
+        vertices: (B, H, W, 3) camera-frame points (from :func:`vertex_map`).
+        valid: (B, H, W) bool, pixels with depth.
+        max_depth_jump: relative depth change to a 4-neighbour that counts as a discontinuity.
+        max_bend_deg: if given, also invalid where the forward and backward differences (along u or v)
+            differ in direction by more than this angle (creases). Collinear on any plane, so planes pass.
+
+    Returns:
+        normals (B, H, W, 3) unit, camera frame, 0 where invalid; valid (B, H, W) bool.
+    """
+    check_shape(vertices, "B H W 3", "vertices")
+    check_shape(valid, "B H W", "valid")
+    right, left = _shift(vertices, 0, 1), _shift(vertices, 0, -1)
+    down, up = _shift(vertices, 1, 0), _shift(vertices, -1, 0)
+    ok = valid.clone()
+    ok[:, 0], ok[:, -1], ok[:, :, 0], ok[:, :, -1] = False, False, False, False
+    z = vertices[..., 2].detach()
+    for nb, nbv in ((right, (0, 1)), (left, (0, -1)), (down, (1, 0)), (up, (-1, 0))):
+        ok &= _shift(valid, *nbv)
+        ok &= (nb[..., 2].detach() - z).abs() <= max_depth_jump * z
+    if max_bend_deg is not None:
+        cos_max = math.cos(math.radians(max_bend_deg))
+        for fwd, bwd in ((right - vertices, vertices - left), (down - vertices, vertices - up)):
+            fwd, bwd = fwd.detach(), bwd.detach()
+            dot = (fwd * bwd).sum(-1)
+            ok &= dot >= cos_max * fwd.norm(dim=-1) * bwd.norm(dim=-1)
+    n = torch.cross(down - up, right - left, dim=-1)  # (B, H, W, 3), faces the camera
+    sq = (n * n).sum(-1, keepdim=True)
+    ok &= sq[..., 0].detach() > NORMAL_EPS
+    n = n / sq.clamp_min(NORMAL_EPS).sqrt()
+    n = torch.where(ok[..., None], n, torch.zeros_like(n))
+    return n, ok

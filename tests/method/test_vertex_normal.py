@@ -1,0 +1,83 @@
+"""method.geometry.vertex_normal: analytic planes and spheres, masks, gradients."""
+
+import torch
+
+from method.geometry.projection import pixel_rays
+from method.geometry.vertex_normal import normal_map, vertex_map
+
+K = torch.tensor([[[60.0, 0.0, 9.5], [0.0, 60.0, 7.5], [0.0, 0.0, 1.0]]], dtype=torch.float64)
+H, W = 16, 20
+
+
+def plane_depth(n, d0):
+    """z-depth of the plane n·p = d0 (camera frame): along ray r (z = 1), t = d0 / (n·r)."""
+    r = pixel_rays(K, H, W)
+    return (d0 / (r @ n))[..., None]  # (1, H, W, 1)
+
+
+def test_plane_normals_exact():
+    n = torch.tensor([0.3, -0.2, -1.0], dtype=torch.float64)
+    n = n / n.norm()  # faces the camera (n_z < 0)
+    depth = plane_depth(n, -2.0)
+    V = vertex_map(depth, K)
+    N, ok = normal_map(V, depth[..., 0] > 0, max_bend_deg=1.0)  # planes have collinear differences
+    assert ok[0, 1:-1, 1:-1].all() and not ok[0, 0].any() and not ok[0, :, -1].any()
+    assert (N[ok] - n).abs().max() < 1e-12
+    assert ((V[ok] * N[ok]).sum(-1) < 0).all()  # faces the camera
+
+
+def test_sphere_normals_second_order():
+    # sphere of radius 1 centred at (0, 0, 3): central differences are O(h²) accurate
+    r = pixel_rays(K, H, W)[0]
+    rn = r / r.norm(dim=-1, keepdim=True)
+    c = torch.tensor([0.0, 0.0, 3.0], dtype=torch.float64)
+    b = rn @ c
+    disc = b**2 - (c @ c - 1.0)
+    hit = disc > 0
+    t = torch.where(hit, b - disc.clamp_min(0).sqrt(), torch.zeros_like(b))
+    depth = (t * rn[..., 2])[None, ..., None]
+    V = vertex_map(depth, K)
+    N, ok = normal_map(V, depth[..., 0] > 0)
+    truth = (V - c) / (V - c).norm(dim=-1, keepdim=True)
+    ang = torch.rad2deg(torch.acos((N[ok] * truth[ok]).sum(-1).clamp(-1, 1)))
+    assert ok.sum() > 50 and ang.max() < 1.0
+
+
+def test_holes_and_discontinuities_masked():
+    depth = torch.full((1, H, W, 1), 2.0, dtype=torch.float64)
+    depth[0, 5, 5] = 0.0  # hole: itself and its 4-neighbours lose their normal
+    depth[0, :, 14:] = 3.0  # 50 % jump: columns 13 and 14 straddle a discontinuity
+    N, ok = normal_map(vertex_map(depth, K), depth[..., 0] > 0)
+    for v, u in [(5, 5), (4, 5), (6, 5), (5, 4), (5, 6)]:
+        assert not ok[0, v, u] and (N[0, v, u] == 0).all()
+    assert ok[0, 4, 4] and ok[0, 7, 7]
+    assert not ok[0, 3:12, 13].any() and not ok[0, 3:12, 14].any() and ok[0, 3:12, 15].all()
+    # a 4 % step stays below the default 5 % threshold
+    depth2 = torch.full((1, H, W, 1), 2.0, dtype=torch.float64)
+    depth2[0, :, 10:] = 2.08
+    assert normal_map(vertex_map(depth2, K), depth2[..., 0] > 0)[1][0, 3:12, 9].all()
+
+
+def test_crease_masked_with_max_bend():
+    # two planes meeting at 90° along the column u = 10 (z = 2 − x for x > 0: a V-shaped crease)
+    r = pixel_rays(K, H, W)
+    t_flat = 2.0 / r[..., 2]
+    t_slope = 2.0 / (r[..., 2] + r[..., 0])
+    depth = torch.where(r[..., 0] > 0, t_slope, t_flat)[..., None]
+    V = vertex_map(depth, K)
+    _, ok_plain = normal_map(V, depth[..., 0] > 0)
+    _, ok_crease = normal_map(V, depth[..., 0] > 0, max_bend_deg=10.0)
+    assert ok_plain[0, 3:12, 9:11].all()  # no depth jump there: only the bend test can catch it
+    assert not ok_crease[0, 3:12, 9:11].any() and ok_crease[0, 3:12, 5].all() and ok_crease[0, 3:12, 14].all()
+
+
+def test_gradcheck_normals():
+    n = torch.tensor([0.1, 0.2, -1.0], dtype=torch.float64)
+    depth = plane_depth(n / n.norm(), -1.5)[:, :5, :6] + 0.01 * torch.rand(1, 5, 6, 1, dtype=torch.float64)
+    Ks = K.clone()
+    valid = depth[..., 0] > 0
+
+    def f(d, k):
+        return normal_map(vertex_map(d, k), valid)[0]
+
+    assert torch.autograd.gradcheck(f, (depth.requires_grad_(), Ks.requires_grad_()))
