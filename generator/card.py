@@ -229,7 +229,7 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
         + ", ".join(f"{g} {s:.1f} s" for g, s in sorted(seconds.items()))
         + f"; total {total_s:.1f} s.",
         f"- Pass planning saved (estimated, {pp.get('method', 'n/a')}): "
-        f"{pp.get('seconds_saved', 0.0):.1f} s of render time ({100 * pp.get('seconds_share', 0.0):.1f} %) and "
+        f"{_fmt(float(pp.get('seconds_saved', 0.0)))} s of render time ({100 * pp.get('seconds_share', 0.0):.1f} %) and "
         f"{pp.get('bytes_saved', 0)} bytes ({100 * pp.get('bytes_share', 0.0):.1f} %).",
         "",
         "Definition (resolved):",

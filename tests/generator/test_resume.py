@@ -56,7 +56,7 @@ def test_torn_last_line_is_ignored_then_repaired(tmp_path):
     line2 = whole.split(b"\n")[1]
     m.write_bytes(whole + line2[: len(line2) // 2])  # a write cut off by kill -9
     assert [r["frame"] for r in rec.read_manifest(m)] == [0, 1]
-    with pytest.raises(ValueError, match=r"manifest\.jsonl:2: manifest line lacks"):
+    with pytest.raises(ValueError, match=r"bad\.jsonl:2: manifest line lacks"):
         m2 = tmp_path / "bad.jsonl"
         m2.write_text(json.dumps(_record(0)) + "\n" + '{"scene_id": "x"}\n')
         rec.read_manifest(m2, strict=True)

@@ -86,5 +86,5 @@ def test_built_dataset_records_splits_consistently(tiny_dataset):
             meta = json.loads((tiny_dataset / "scenes" / sid / "meta.json").read_text())
             assert meta["split"] == s
     d = info["definition"]
-    expected = assign_splits([(r["family"], r["scene_id"]) for r in lines], d["splits"], d["seed"])
+    expected = assign_splits(sorted({(r["family"], r["scene_id"]) for r in lines}), d["splits"], d["seed"])
     assert {sid: next(iter(s)) for sid, s in split_of.items()} == expected

@@ -79,7 +79,7 @@ def test_manifest_disagreeing_with_the_definition(copy):
 def test_exr_channels_must_match_passes(copy):
     # Claim one more pass than the file holds; keep the sha256 records consistent so only channels differ.
     lines = _lines(copy)
-    r = lines[0]
+    r = min(lines, key=lambda x: len(x["passes"]))
     missing = next(p for p in ("ior", "emitter", "rgb", "depth") if p not in r["passes"])
     r["passes"] = r["passes"] + [missing]
     _rewrite_lines(copy, lines)

@@ -1,0 +1,305 @@
+"""Render track (issue #2, benchmark): what a frame costs, where the time goes, what pass planning saves.
+
+On one room scene made from the dataset's own definition (``make_scene_spec`` with the render settings
+overridden per run through ``dataclasses.replace`` on the definition, so every spec is validated), the
+track runs the real worker, one fresh process per run, exactly as ``generator build`` does:
+
+- ``runs.csv`` — one row per (width, height, samples, denoise): wall seconds of the process, the
+  worker's own seconds per stage (``build`` = scene realisation, ``beauty``, ``labels``, ``write`` = EXR +
+  PNG), ``process_s`` = wall − Σ stages (interpreter start, ``import bpy``, teardown), and
+  - ``labels_share`` = labels / (beauty + labels): target ≤ 5 % at 64 spp;
+  - ``overhead_share`` = (process + build + write) / wall for a shard of ``frames`` frames, and
+    ``overhead_share_shard`` for a shard as long as the dataset's scenes (process and build amortised over
+    ``rooms.frames`` frames, write per frame): target ≤ 10 %;
+  - ``rmse`` of the beauty (linear RGB) against a ``reference_samples``-spp, denoise-off render of the
+    same frame (at the reference size only), so error can be read against seconds per frame.
+- ``planning.csv`` — the same scene rendered twice by ``generator.worker.render_room`` in a fresh
+  process: once with the planned passes, once with every pass of DESIGN.md forced on; labels seconds,
+  frame bytes and channels of each, and what planning saved.
+- ``render.png`` — seconds per frame vs spp (beauty, labels) and RMSE vs seconds per frame.
+
+Profiles: "quick" (≤ ~1–2 min on 2 cores: 64×48 and 128×96), "default" (160×120 and 320×240, 1–64 spp,
+a 512-spp reference), "full" (adds 640×480 and 256 spp; for a GPU). Resumable: each finished run is a
+JSON file under ``runs/`` and is not redone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bench.tracks.base import TrackContext
+
+LABELS_TARGET = 0.05
+"""Issue #2: label passes ≤ 5 % of a frame's cost at 64 spp."""
+OVERHEAD_TARGET = 0.10
+"""Issue #2: process start + scene build + EXR write ≤ 10 % of frame time."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderProfile:
+    grid: tuple[tuple[int, int, int, bool], ...]
+    """(width, height, samples, denoise) of each timed run."""
+    reference: tuple[int, int, int]
+    """(width, height, samples) of the beauty reference (denoise off) for the RMSE column."""
+    planning: tuple[int, int, int]
+    """(width, height, samples) of the pass-planning comparison."""
+    frames: int = 2
+    """Frames per timed run (the first carries the scene build)."""
+
+
+def _grid(sizes, samples, denoise=(False, True)):
+    return tuple((w, h, s, d) for (w, h) in sizes for s in samples for d in denoise)
+
+
+PROFILES = {
+    "quick": RenderProfile(
+        grid=_grid([(64, 48)], (1, 4, 16, 64)) + _grid([(128, 96)], (4, 64), (False,)),
+        reference=(64, 48, 256), planning=(64, 48, 4), frames=2,
+    ),
+    "default": RenderProfile(
+        grid=_grid([(160, 120)], (1, 4, 16, 64)) + _grid([(320, 240)], (4, 16, 64)),
+        reference=(160, 120, 512), planning=(160, 120, 16), frames=2,
+    ),
+    "full": RenderProfile(
+        grid=_grid([(160, 120), (320, 240)], (1, 4, 16, 64, 256)) + _grid([(640, 480)], (16, 64, 256)),
+        reference=(320, 240, 4096), planning=(320, 240, 64), frames=3,
+    ),
+}
+
+# Runs `generator.worker.render_room` on a spec dict whose passes are overridden (bypasses the spec's
+# validation, which insists on the planned passes); prints the worker's FRAME lines.
+_FORCED_PASSES_DRIVER = (
+    "import json, sys; from pathlib import Path; from generator.worker import render_room; "
+    "d = Path(sys.argv[1]); spec = json.loads((d / 'scene.json').read_text()); "
+    "spec['passes'] = json.loads(sys.argv[2]); render_room(d, spec, [0], sys.argv[3])"
+)
+
+
+def _definition(ctx: TrackContext):
+    from generator.definition import definition_from_dict
+
+    return definition_from_dict(ctx.dataset_info()["definition"], source=f"{ctx.dataset_dir}/dataset.json")
+
+
+def _spec_json(defn, width: int, height: int, samples: int, denoise: bool, frames: int) -> str:
+    """scene.json of room 0 of ``defn`` with these render settings (validated by make_scene_spec)."""
+    from generator.spec import make_scene_spec
+
+    d = dataclasses.replace(
+        defn,
+        render=dataclasses.replace(defn.render, width=width, height=height, samples=samples, denoise=denoise),
+        rooms=dataclasses.replace(defn.rooms, count=1, frames=frames),
+    )
+    return make_scene_spec(d, "room", 0).to_json()
+
+
+def _run(cmd: list[str]) -> tuple[float, list[dict[str, Any]]]:
+    """Run a worker command; (wall seconds, FRAME records). Raises RuntimeError with stderr on failure."""
+    from generator.executors import parse_frame_line, run_worker
+
+    frames: list[dict[str, Any]] = []
+
+    def on_line(line: str) -> None:
+        rec = parse_frame_line(line)
+        if rec is not None:
+            frames.append(rec)
+
+    t = time.perf_counter()
+    rc, stderr = run_worker(cmd, on_line)
+    wall = time.perf_counter() - t
+    if rc != 0:
+        raise RuntimeError(f"{' '.join(cmd[:5])}: exit code {rc}\n{stderr}")
+    return wall, frames
+
+
+def _worker_device(ctx: TrackContext) -> str:
+    return "gpu" if ctx.device.startswith("cuda") else "cpu"
+
+
+def _rgb(path: Path) -> np.ndarray:
+    from generator.exr import read_exr
+
+    ch = read_exr(path)
+    return np.stack([ch[c] for c in "RGB"], axis=-1).astype(np.float64)
+
+
+class RenderTrack:
+    name = "render"
+
+    def skip_reason(self, ctx: TrackContext) -> str | None:
+        if not (ctx.dataset_dir / "dataset.json").is_file():
+            return f"{ctx.dataset_dir}/dataset.json missing (build the dataset first)"
+        if "rooms" not in ctx.dataset_info()["definition"]:
+            return "the dataset has no room family (the track renders a room scene)"
+        try:
+            import bpy  # noqa: F401  (the worker needs it; import here only to check)
+        except ImportError as e:
+            return f"bpy not importable: {e}"
+        return None
+
+    # ------------------------------------------------------------------------------------------- run
+
+    def run(self, ctx: TrackContext) -> None:
+        prof = PROFILES[ctx.profile]
+        defn = _definition(ctx)
+        out = Path(ctx.out_dir)
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+        device = _worker_device(ctx)
+
+        ref_w, ref_h, ref_s = prof.reference
+        ref = self._timed(out, defn, ref_w, ref_h, ref_s, False, 1, device)
+        ref_rgb = _rgb(Path(ref["scene_dir"]) / "frames" / "000000.exr")
+        rows = []
+        for w, h, s, dn in prof.grid:
+            r = self._timed(out, defn, w, h, s, dn, prof.frames, device)
+            if (w, h) == (ref_w, ref_h):
+                diff = _rgb(Path(r["scene_dir"]) / "frames" / "000000.exr") - ref_rgb
+                r["rmse"] = float(np.sqrt(np.mean(diff**2)))
+            else:
+                r["rmse"] = float("nan")
+            r["reference_samples"] = ref_s
+            rows.append(r)
+        runs = pd.DataFrame(rows)
+        shard = int(defn.rooms.frames)
+        per_frame = runs["frame_s"]
+        runs["shard_frames"] = shard
+        runs["overhead_share_shard"] = (
+            (runs["process_s"] + runs["build_s"]) / shard + runs["write_s"] / runs["frames"]
+        ) / ((runs["process_s"] + runs["build_s"]) / shard + per_frame)
+        runs.drop(columns=["scene_dir"]).to_csv(out / "runs.csv", index=False)
+        self._planning(out, defn, prof, device).to_csv(out / "planning.csv", index=False)
+        self._plot(out, runs)
+
+    def _timed(self, out: Path, defn, w: int, h: int, s: int, dn: bool, frames: int, device: str) -> dict:
+        run_id = f"{w}x{h}_{s}spp_{'dn' if dn else 'raw'}_{frames}f"
+        done = out / "runs" / f"{run_id}.json"
+        if done.is_file():
+            return json.loads(done.read_text())
+        sdir = out / "scenes" / run_id
+        sdir.mkdir(parents=True, exist_ok=True)
+        (sdir / "scene.json").write_text(_spec_json(defn, w, h, s, dn, frames))
+        cmd = [sys.executable, "-m", "generator.worker", str(sdir), "--frames", *map(str, range(frames)),
+               "--device", device]
+        wall, recs = _run(cmd)
+        st = {k: sum(float(r["seconds"].get(k, 0.0)) for r in recs) for k in ("build", "beauty", "labels", "write")}
+        n = len(recs)
+        row = {
+            "width": w, "height": h, "samples": s, "denoise": dn, "frames": n, "wall_s": wall,
+            "process_s": wall - sum(st.values()), "build_s": st["build"], "beauty_s": st["beauty"] / n,
+            "labels_s": st["labels"] / n, "write_s": st["write"], "frame_s": (st["beauty"] + st["labels"]) / n,
+            "labels_share": st["labels"] / max(st["beauty"] + st["labels"], 1e-12),
+            "overhead_share": (wall - st["beauty"] - st["labels"]) / wall,
+            "frame_bytes": int(np.mean([(sdir / r["file"]).stat().st_size for r in recs])),
+            "scene_dir": str(sdir),
+        }
+        done.write_text(json.dumps(row))
+        return row
+
+    def _planning(self, out: Path, defn, prof: RenderProfile, device: str) -> pd.DataFrame:
+        from generator.exr import read_exr
+        from generator.spec import ALL_PASSES
+
+        w, h, s = prof.planning
+        spec_json = _spec_json(defn, w, h, s, False, 1)
+        planned = json.loads(spec_json)["passes"]
+        rows = []
+        for arm, passes in (("planned", planned), ("all", list(ALL_PASSES))):
+            sdir = out / "scenes" / f"planning_{arm}"
+            done = out / "runs" / f"planning_{arm}.json"
+            if done.is_file():
+                rows.append(json.loads(done.read_text()))
+                continue
+            sdir.mkdir(parents=True, exist_ok=True)
+            (sdir / "scene.json").write_text(spec_json)
+            wall, recs = _run([sys.executable, "-c", _FORCED_PASSES_DRIVER, str(sdir), json.dumps(passes), device])
+            f = sdir / recs[0]["file"]
+            row = {
+                "arm": arm, "width": w, "height": h, "samples": s, "passes": " ".join(passes),
+                "channels": len(read_exr(f)), "labels_s": float(recs[0]["seconds"]["labels"]),
+                "beauty_s": float(recs[0]["seconds"].get("beauty", 0.0)), "write_s": float(recs[0]["seconds"]["write"]),
+                "frame_bytes": f.stat().st_size, "wall_s": wall,
+            }
+            done.write_text(json.dumps(row))
+            rows.append(row)
+        df = pd.DataFrame(rows)
+        a, p = df.set_index("arm").loc["all"], df.set_index("arm").loc["planned"]
+        df["labels_saved_share"] = (a["labels_s"] - p["labels_s"]) / a["labels_s"]
+        df["frame_saved_share"] = ((a["labels_s"] + a["beauty_s"] + a["write_s"]) - (p["labels_s"] + p["beauty_s"] + p["write_s"])) / (
+            a["labels_s"] + a["beauty_s"] + a["write_s"])
+        df["bytes_saved_share"] = (a["frame_bytes"] - p["frame_bytes"]) / a["frame_bytes"]
+        return df
+
+    def _plot(self, out: Path, runs: pd.DataFrame) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+        raw = runs[~runs["denoise"]]
+        for (w, h), g in raw.groupby(["width", "height"]):
+            ax1.plot(g["samples"], g["beauty_s"], "o-", label=f"beauty {w}×{h}")
+            ax1.plot(g["samples"], g["labels_s"], "s--", label=f"labels {w}×{h}")
+        ax1.set(xscale="log", yscale="log", xlabel="samples per pixel", ylabel="seconds per frame",
+                title="cost per frame (denoise off)")
+        ax1.legend(fontsize=7)
+        rm = runs[np.isfinite(runs["rmse"])]
+        for dn, g in rm.groupby("denoise"):
+            ax2.plot(g["frame_s"], g["rmse"], "o-", label=f"denoise {'on' if dn else 'off'}")
+            for _, r in g.iterrows():
+                ax2.annotate(f"{int(r['samples'])}", (r["frame_s"], r["rmse"]), fontsize=7)
+        ax2.set(xscale="log", yscale="log", xlabel="seconds per frame (beauty + labels)",
+                ylabel="RMSE vs reference (linear RGB)", title="error vs time")
+        ax2.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "render.png", dpi=110)
+        plt.close(fig)
+
+    # ------------------------------------------------------------------------------------------- report
+
+    def report(self, out_dir: Path) -> str:
+        from bench.tables import format_number, frame_markdown
+
+        out_dir = Path(out_dir)
+        runs = pd.read_csv(out_dir / "runs.csv")
+        plan = pd.read_csv(out_dir / "planning.csv")
+        md = [
+            "One room of the dataset's definition rendered by the real worker (one fresh process per run). "
+            "Seconds per frame are the worker's own stage timings; process = wall − stages. Labels share = "
+            "labels / (beauty + labels); overhead share = (process + scene build + write) / wall, for the run's "
+            f"{int(runs['frames'].iloc[0])} frames and amortised over a shard of {int(runs['shard_frames'].iloc[0])} "
+            f"frames (the dataset's scenes). Targets: labels ≤ {LABELS_TARGET:.0%} at 64 spp, overhead ≤ "
+            f"{OVERHEAD_TARGET:.0%}. RMSE of linear RGB against a {int(runs['reference_samples'].iloc[0])}-spp "
+            "render (denoise off) at the reference size.\n",
+            frame_markdown(runs, ["width", "height", "samples", "denoise", "beauty_s", "labels_s", "labels_share",
+                                  "process_s", "build_s", "write_s", "overhead_share", "overhead_share_shard", "rmse",
+                                  "frame_bytes", "wall_s"]),
+        ]
+        at64 = runs[(runs["samples"] == 64) & (~runs["denoise"])]
+        for _, r in at64.iterrows():
+            ok = "meets" if r["labels_share"] <= LABELS_TARGET else "misses"
+            md.append(f"- {int(r['width'])}×{int(r['height'])} at 64 spp: labels {format_number(100 * r['labels_share'])} % "
+                      f"of the frame ({ok} the {LABELS_TARGET:.0%} target); overhead "
+                      f"{format_number(100 * r['overhead_share_shard'])} % per frame of a {int(r['shard_frames'])}-frame "
+                      f"shard ({'meets' if r['overhead_share_shard'] <= OVERHEAD_TARGET else 'misses'} the "
+                      f"{OVERHEAD_TARGET:.0%} target).")
+        md += [
+            "\nPass planning, measured (same scene and frame, planned passes vs every pass forced on):\n",
+            frame_markdown(plan, ["arm", "width", "height", "samples", "channels", "labels_s", "write_s",
+                                  "frame_bytes", "wall_s"]),
+            f"\nPlanning saved {format_number(100 * plan['labels_saved_share'].iloc[0])} % of the label render, "
+            f"{format_number(100 * plan['frame_saved_share'].iloc[0])} % of the frame time and "
+            f"{format_number(100 * plan['bytes_saved_share'].iloc[0])} % of the frame's bytes on this room "
+            "(flat swatches, which skip beauty and depth altogether, are estimated in dataset.json's pass_planning).",
+            f"\n![render]({out_dir.name}/render.png)\n",
+        ]
+        return "\n".join(md)
