@@ -17,6 +17,7 @@ Evaluation (:func:`evaluate_flat`): fixed input renders (a seeded generator) of 
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +62,28 @@ def stack_swatches(swatches: list[dict[str, torch.Tensor]]) -> dict[str, torch.T
     if missing:
         raise ValueError(f"swatches: each swatch needs the maps {list(MAP_CHANNELS)}; missing {missing}")
     return {k: torch.stack([s[k] for s in swatches]).float() for k in MAP_CHANNELS}
+
+
+def synthetic_swatches(S: int, size: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """Analytic stand-in swatches {map: (S, C, size, size)} for runs without a dataset.
+
+    Per swatch: v = ½ + ½ sin(2π (f₀x + f₁y)) on [0, 1]²; diffuse mixes two random albedos by v;
+    roughness 0.2 + 0.6 v; specular (grey) 0.04 + 0.3 u v, u ~ U(0, 1); normal ∝ (0.3 cos 2πf₂x, 0.3 sin 2πf₃y, 1),
+    f ~ U(1, 6).
+    """
+    yy, xx = torch.meshgrid(torch.linspace(0, 1, size), torch.linspace(0, 1, size), indexing="ij")
+    maps: dict[str, list[torch.Tensor]] = {k: [] for k in MAP_CHANNELS}
+    for _ in range(S):
+        f = 1 + 5 * torch.rand(4, generator=generator)
+        v = 0.5 + 0.5 * torch.sin(2 * math.pi * (f[0] * xx + f[1] * yy))  # (size, size)
+        a, b = torch.rand(3, 1, 1, generator=generator), torch.rand(3, 1, 1, generator=generator)
+        n = torch.stack([0.3 * torch.cos(2 * math.pi * f[2] * xx), 0.3 * torch.sin(2 * math.pi * f[3] * yy),
+                         torch.ones_like(xx)])
+        maps["normal"].append(n / n.norm(dim=0, keepdim=True))
+        maps["diffuse"].append(a * v + b * (1 - v))
+        maps["roughness"].append((0.2 + 0.6 * v)[None])
+        maps["specular"].append((0.04 + 0.3 * torch.rand(1, generator=generator) * v)[None].expand(3, size, size))
+    return {k: torch.stack(v) for k, v in maps.items()}
 
 
 def load_swatches(root: str | Path, scene_ids: list[str]) -> dict[str, torch.Tensor]:

@@ -2,34 +2,19 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 import torch
 
 from method.nets.flat_net import FlatNetConfig
 from method.train.flat import FLAT_LOSSES, FlatTask, FlatTaskConfig, evaluate_flat, map_ssim
+from method.train.flat import synthetic_swatches as _synthetic
 from method.train.loop import LoopConfig, step_generator, train
 
 NET = FlatNetConfig(widths=(8, 16), global_width=8, features=8, head_width=8)
 
 
 def synthetic_swatches(S: int, H: int, seed: int = 0) -> dict[str, torch.Tensor]:
-    """Smooth analytic swatches: sinusoidal mixes of two albedos, roughness and F0; bumpy unit normals."""
-    g = torch.Generator().manual_seed(seed)
-    yy, xx = torch.meshgrid(torch.linspace(0, 1, H), torch.linspace(0, 1, H), indexing="ij")
-    maps = {k: [] for k in ("normal", "diffuse", "roughness", "specular")}
-    for _ in range(S):
-        f = 1 + 5 * torch.rand(4, generator=g)
-        v = 0.5 + 0.5 * torch.sin(2 * math.pi * (f[0] * xx + f[1] * yy))
-        a, b = torch.rand(3, 1, 1, generator=g), torch.rand(3, 1, 1, generator=g)
-        n = torch.stack([0.3 * torch.cos(2 * math.pi * f[2] * xx), 0.3 * torch.sin(2 * math.pi * f[3] * yy),
-                         torch.ones_like(xx)])
-        maps["normal"].append(n / n.norm(dim=0, keepdim=True))
-        maps["diffuse"].append(a * v + b * (1 - v))
-        maps["roughness"].append((0.2 + 0.6 * v)[None])
-        maps["specular"].append((0.04 + 0.3 * torch.rand(1, generator=g) * v)[None].expand(3, H, H))
-    return {k: torch.stack(v) for k, v in maps.items()}
+    return _synthetic(S, H, torch.Generator().manual_seed(seed))
 
 
 def test_sample_crops_and_is_seeded():
