@@ -1,0 +1,304 @@
+"""Real specs (make_scene_spec) rendered by the worker process: files, geometry, materials, determinism.
+
+Independent references only: K from the lens formula written here, poses from the spec, rays and
+back-projection written here, part frames from the spec, material values from generator.materials'
+numpy evaluation (not from the node graph), both OpenEXR and OpenImageIO for reading.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from generator.definition import definition_from_dict
+from generator.exr import read_exr
+from generator.materials import evaluate_material, evaluate_normal, swatch_points
+from generator.spec import make_scene_spec
+
+pytestmark = [
+    pytest.mark.blender,
+    pytest.mark.skipif(importlib.util.find_spec("bpy") is None, reason="bpy not installed"),
+]
+REPO = Path(__file__).resolve().parents[2]
+W, H, FRAMES = 64, 48, 3
+CHANNELS = {  # DESIGN.md, written out here rather than imported from the worker
+    "rgb": ["R", "G", "B"], "depth": ["depth.Z"], "normal": ["normal.X", "normal.Y", "normal.Z"],
+    "diffuse": ["diffuse.R", "diffuse.G", "diffuse.B"], "specular": ["specular.R", "specular.G", "specular.B"],
+    "roughness": ["roughness.Y"], "ior": ["ior.Y"], "emitter": ["emitter.Y"], "instance": ["instance.Y"],
+}
+DEFINITION = {
+    "name": "blender_test", "seed": 5,
+    "render": {"width": W, "height": H, "samples": 4, "denoise": True, "max_bounces": 2, "label_samples": 1},
+    "rooms": {"count": 2, "frames": FRAMES, "objects": [4, 8]}, "flat": {"count": 16, "resolution": 48},
+}
+
+
+def run_worker(scene_dir: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "generator.worker", str(scene_dir), *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+
+
+def frame_lines(proc) -> list[dict]:
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return [json.loads(line[len("FRAME "):]) for line in proc.stdout.splitlines() if line.startswith("FRAME ")]
+
+
+@pytest.fixture(scope="module")
+def room(tmp_path_factory):
+    """Room 0 of DEFINITION rendered twice by two processes (all frames; then frame 0 again)."""
+    spec = make_scene_spec(definition_from_dict(DEFINITION), "room", 0)
+    dirs = []
+    for name, args in (("a", ()), ("b", ("--frames", "0"))):
+        d = tmp_path_factory.mktemp(f"room_{name}")
+        (d / "scene.json").write_text(spec.to_json())
+        dirs.append((d, frame_lines(run_worker(d, *args))))
+    return spec, dirs
+
+
+def load(d: Path, frame: int):
+    cams = json.loads((d / "cameras.json").read_text())
+    return read_exr(d / "frames" / f"{frame:06d}.exr"), np.array(cams["K"]), np.array(cams["T_world_cam"][frame])
+
+
+def backproject(depth, K, T_world_cam):
+    """points_world (H, W, 3) of the pixel centres (col, row) at z-depth ``depth`` (H, W)."""
+    v, u = np.mgrid[0 : depth.shape[0], 0 : depth.shape[1]].astype(np.float64)
+    z = depth.astype(np.float64)
+    p_cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
+    return p_cam @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
+
+
+def project(points_world, K, T_world_cam):
+    """Pixel coordinates (..., 2) and z-depth (...) of world points in a camera."""
+    p = (points_world - T_world_cam[:3, 3]) @ T_world_cam[:3, :3]  # R^T (p - t)
+    return np.stack([K[0, 0] * p[..., 0] / p[..., 2] + K[0, 2], K[1, 1] * p[..., 1] / p[..., 2] + K[1, 2]], -1), p[..., 2]
+
+
+def interior(instance, r=1):
+    pad = np.pad(instance, r, mode="edge")
+    same = np.ones(instance.shape, bool)
+    for dy in range(2 * r + 1):
+        for dx in range(2 * r + 1):
+            same &= pad[dy : dy + instance.shape[0], dx : dx + instance.shape[1]] == instance
+    return same
+
+
+# ------------------------------------------------------------------------------------------------ files
+def test_files_channels_cameras(room):
+    spec, [(d, lines), (_, lines_b)] = room
+    assert [ln["frame"] for ln in lines] == list(range(FRAMES)) and [ln["frame"] for ln in lines_b] == [0]
+    expected = sorted(c for p in spec.passes for c in CHANNELS[p])
+    for ln in lines:
+        assert ln["file"] == f"frames/{ln['frame']:06d}.exr" and ln["passes"] == list(spec.passes)
+        assert set(ln["seconds"]) == {"build", "beauty", "labels", "write"}
+        assert sorted(read_exr(d / ln["file"])) == expected
+        assert (d / "preview" / f"{ln['frame']:06d}.png").is_file()
+    cams = json.loads((d / "cameras.json").read_text())
+    f = spec.camera.lens_mm / spec.camera.sensor_width_mm * W  # horizontal sensor fit, square pixels
+    assert np.allclose(cams["K"], [[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]], rtol=1e-12)
+    assert (cams["width"], cams["height"]) == (W, H)
+    assert np.array_equal(np.array(cams["T_world_cam"]), np.array(spec.camera.T_world_cam))
+    assert not list(d.rglob("*.tmp*")) and not list(d.glob(".render_*")), "temporary files left behind"
+
+
+def test_exr_readers_agree(room):
+    """The same pixels through OpenEXR (generator.exr) and OpenImageIO 3.0; single part, 32-bit float."""
+    import OpenImageIO as oiio
+
+    _, [(d, _), _] = room
+    path = d / "frames" / "000001.exr"
+    inp = oiio.ImageInput.open(str(path))
+    assert inp is not None, oiio.geterror()
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")  # (H, W, C)
+        assert inp.seek_subimage(1, 0) is False  # one part
+    finally:
+        inp.close()
+    assert (spec.width, spec.height) == (W, H)
+    assert all(str(f) == "float" for f in spec.channelformats) or str(spec.format) == "float"
+    ours = read_exr(path)
+    assert sorted(spec.channelnames) == sorted(ours)
+    for i, name in enumerate(spec.channelnames):
+        assert np.array_equal(pixels[..., i], ours[name]), name
+
+
+def test_worker_errors(tmp_path):
+    proc = run_worker(tmp_path)  # no scene.json
+    assert proc.returncode != 0 and "scene.json" in proc.stderr
+    (tmp_path / "scene.json").write_text('{"family": "room"}')
+    proc = run_worker(tmp_path)
+    assert proc.returncode != 0 and "is missing" in proc.stderr, proc.stderr
+
+
+# ------------------------------------------------------------------------------------------------ geometry
+def test_floor_on_plane_and_normals(room):
+    spec, [(d, _), _] = room
+    floor = [o.instance for o in spec.objects if o.category == "floor"]
+    for frame in range(FRAMES):
+        ch, K, T = load(d, frame)
+        inst, depth = ch["instance.Y"], ch["depth.Z"]
+        m = np.isin(inst, floor) & (depth > 0)
+        assert m.sum() > 50, f"frame {frame}: only {m.sum()} floor pixels"
+        z = backproject(depth, K, T)[..., 2][m]
+        assert np.abs(z).max() < 1e-3, f"frame {frame}: floor pixels off z = 0 by {np.abs(z).max():.2e} m"
+        n = np.stack([ch[f"normal.{c}"] for c in "XYZ"], -1)
+        assert np.allclose(np.linalg.norm(n[depth > 0], axis=-1), 1.0, atol=1e-5)
+        assert np.allclose(n[m], T[:3, :3].T @ [0.0, 0.0, 1.0], atol=1e-4)  # world up seen from the camera
+        assert (n[depth == 0] == 0).all()
+
+
+def test_reprojection_between_frames(room):
+    """Back-project frame a, transform to b, compare with b's depth (bilinear, same instance); median < 0.5 px."""
+    _, [(d, _), _] = room
+    for a, b in ((0, 1), (1, 2)):
+        cha, Ka, Ta = load(d, a)
+        chb, Kb, Tb = load(d, b)
+        ok_a = (cha["depth.Z"] > 0) & interior(cha["instance.Y"])
+        X = backproject(cha["depth.Z"], Ka, Ta)[ok_a]  # (N, 3) world
+        uv, z = project(X, Kb, Tb)
+        u0, v0 = np.floor(uv[:, 0]).astype(int), np.floor(uv[:, 1]).astype(int)
+        inside = (z > 0) & (u0 >= 0) & (v0 >= 0) & (u0 < W - 1) & (v0 < H - 1)
+        uv, u0, v0, z, inst_a = uv[inside], u0[inside], v0[inside], z[inside], cha["instance.Y"][ok_a][inside]
+        ib = chb["instance.Y"]
+        same = np.all([ib[v0 + j, u0 + i] == inst_a for j in (0, 1) for i in (0, 1)], axis=0)
+        fu, fv = uv[:, 0] - u0, uv[:, 1] - v0
+        db = chb["depth.Z"]
+        zb = ((1 - fu) * (1 - fv) * db[v0, u0] + fu * (1 - fv) * db[v0, u0 + 1]
+              + (1 - fu) * fv * db[v0 + 1, u0] + fu * fv * db[v0 + 1, u0 + 1])
+        visible = same & (np.abs(zb - z) < 0.05 * z)  # not occluded in b
+        assert visible.sum() > 0.3 * ok_a.sum(), f"frames {a}->{b}: overlap {visible.sum()} of {ok_a.sum()} pixels"
+        # the point b sees at uv, back-projected and projected into a: pixel error
+        zb, uvb = zb[visible], uv[visible]
+        Y_cam = np.stack([(uvb[:, 0] - Kb[0, 2]) / Kb[0, 0] * zb, (uvb[:, 1] - Kb[1, 2]) / Kb[1, 1] * zb, zb], -1)
+        Y = Y_cam @ Tb[:3, :3].T + Tb[:3, 3]
+        uva, _ = project(Y, Ka, Ta)
+        va, ua = np.nonzero(ok_a)
+        pix = np.stack([ua, va], -1)[inside][visible]
+        err = np.linalg.norm(uva - pix, axis=-1)
+        print(f"frames {a}->{b}: {visible.sum()} px, reprojection error median {np.median(err):.4f} px, "
+              f"p90 {np.percentile(err, 90):.4f} px")
+        assert np.median(err) < 0.5
+
+
+# ------------------------------------------------------------------------------------------------ materials
+def part_frame_points(spec, instance: int, points_world):
+    """p_obj of world points on object ``instance``: in the frame of the part whose surface is nearest."""
+    obj = next(o for o in spec.objects if o.instance == instance)
+    best, best_p = None, None
+    for part in obj.parts:
+        T = np.array(part.T_world_part)
+        p = (points_world - T[:3, 3]) @ T[:3, :3]  # (N, 3) in the part frame
+        dims = np.array(part.dims)
+        if part.shape == "box":
+            q = np.abs(p) - dims / 2
+            dist = np.abs(np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0))
+        elif part.shape == "sphere":
+            dist = np.abs(np.linalg.norm(p, axis=-1) - dims[0])
+        elif part.shape == "cylinder":
+            q = np.stack([np.linalg.norm(p[:, :2], axis=-1) - dims[0], np.abs(p[:, 2]) - dims[1] / 2], -1)
+            dist = np.abs(np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0))
+        else:  # plane
+            q = np.stack([np.abs(p[:, 0]) - dims[0] / 2, np.abs(p[:, 1]) - dims[1] / 2], -1)
+            dist = np.hypot(np.linalg.norm(np.maximum(q, 0), axis=-1), p[:, 2])
+        if best is None:
+            best, best_p = dist, p
+        else:
+            closer = dist < best
+            best, best_p = np.where(closer, dist, best), np.where(closer[:, None], p, best_p)
+    return best_p
+
+
+def check_materials(spec, ch, K, T, materials, *, where=""):
+    """Passes at pixel centres == evaluate_material(spec material, p_obj); returns {instance: max error}."""
+    inst, depth = ch["instance.Y"], ch["depth.Z"]
+    P = backproject(depth, K, T)
+    errors = {}
+    for o in spec.objects:
+        m = (inst == o.instance) & (depth > 0)
+        if m.sum() == 0:
+            continue
+        mat = materials[o.material]
+        ref = evaluate_material(mat, part_frame_points(spec, o.instance, P[m]))
+        names = ["diffuse", "specular", "roughness"] + (["ior"] if "ior" in spec.passes else [])
+        err = np.zeros(int(m.sum()))
+        for name in names:
+            got = np.stack([ch[c][m] for c in CHANNELS[name]], -1)
+            err = np.maximum(err, np.abs(got - ref[name]).max(-1))
+        if mat.texture is None:
+            assert err.max() < 1e-6, f"{where} {o.name} (uniform): max pass error {err.max():.2e}"
+        elif mat.texture.type == "checker":  # discontinuous: cells may flip within ~1e-4 m of a cell boundary
+            assert (err > 1e-5).mean() < 0.03, f"{where} {o.name} (checker): {(err > 1e-5).mean():.1%} pixels differ"
+        else:  # smooth: the label sample is within ±0.005 px of the pixel centre
+            assert np.percentile(err, 99) < 2e-2, f"{where} {o.name} ({mat.texture.type}): p99 {np.percentile(err, 99):.2e}"
+        errors[o.instance] = float(np.median(err))
+    return errors
+
+
+def test_materials_at_pixel_centres(room):
+    spec, [(d, _), _] = room
+    for frame in range(FRAMES):
+        ch, K, T = load(d, frame)
+        errors = check_materials(spec, ch, K, T, spec.materials, where=f"frame {frame}")
+        assert len(errors) >= 3, errors
+        assert set(np.unique(ch["instance.Y"])) <= {0.0} | {float(o.instance) for o in spec.objects}
+        if "emitter" in spec.passes:
+            emissive = [o.instance for o in spec.objects
+                        if spec.materials[o.material].emission_strength > 0]
+            m = np.isin(ch["instance.Y"], emissive)
+            assert (ch["emitter.Y"][m] == 1).all()
+
+
+def test_labels_bit_identical_across_processes(room):
+    spec, [(a, _), (b, _)] = room
+    cha, chb = read_exr(a / "frames" / "000000.exr"), read_exr(b / "frames" / "000000.exr")
+    for name in cha:
+        if name in "RGB":
+            assert np.allclose(cha[name], chb[name], atol=1e-3), name
+        else:
+            assert np.array_equal(cha[name], chb[name]), f"label channel {name} differs between processes"
+
+
+# ------------------------------------------------------------------------------------------------ flat swatches
+def test_flat_swatch_maps(tmp_path):
+    """The 4 baked maps equal materials.evaluate_material / evaluate_normal at swatch_points (pixel centres)."""
+    defn = definition_from_dict(DEFINITION)
+    specs, covered = [], set()
+    for i in range(defn.flat.count):  # the fewest swatches that cover every normal and texture type
+        spec = make_scene_spec(defn, "flat", i)
+        kinds = {spec.normal.type, spec.material.texture.type if spec.material.texture else "uniform"}
+        if kinds - covered:
+            specs.append(spec)
+            covered |= kinds
+    assert covered == {"flat", "bumps", "tiles", "uniform", "checker", "bands", "sines"}, covered
+    for spec in specs:
+        d = tmp_path / spec.scene_id
+        d.mkdir()
+        (d / "scene.json").write_text(spec.to_json())
+        (line,) = frame_lines(run_worker(d))
+        assert line["file"] == "frames/000000.exr" and line["passes"] == list(spec.passes)
+        ch = read_exr(d / line["file"])
+        assert sorted(ch) == sorted(c for p in spec.passes for c in CHANNELS[p])
+        assert not (d / "cameras.json").exists()
+        p = swatch_points(spec.resolution, spec.size_m)
+        ref = evaluate_material(spec.material, p)
+        ref["normal"] = evaluate_normal(spec.normal, p)
+        for name in ("normal", "diffuse", "specular", "roughness"):
+            got = np.stack([ch[c] for c in CHANNELS[name]], -1).reshape(-1, len(CHANNELS[name]))
+            err = np.abs(got - ref[name]).max(-1)
+            print(spec.scene_id, name, f"max {err.max():.1e} p99 {np.percentile(err, 99):.1e}")
+            kind = spec.normal.type if name == "normal" else (spec.material.texture.type if spec.material.texture else "")
+            if kind in ("", "flat"):
+                assert err.max() < 1e-5, (spec.scene_id, name, err.max())
+            elif kind in ("checker", "tiles"):  # discontinuous: float32 vs float64 at a cell edge may flip a pixel
+                assert (err > 1e-3).mean() < 0.01, (spec.scene_id, name, kind, (err > 1e-3).mean())
+            else:  # smooth; measured max 1e-4 (the label sample is within ±0.005 px of the centre)
+                assert err.max() < 1e-3, (spec.scene_id, name, kind, err.max())
+        n = np.stack([ch[c] for c in CHANNELS["normal"]], -1)
+        assert np.allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-5)
