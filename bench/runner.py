@@ -22,6 +22,7 @@ import datetime as _dt
 import hashlib
 import importlib
 import importlib.metadata
+import importlib.util
 import inspect
 import json
 import os
@@ -119,7 +120,8 @@ def track_sources(track: Track) -> list[Path]:
 
     "Uses directly" = a module, class or function in the track module's namespace that comes from a
     first-party module; the files are hashed into the track's key, so editing them re-runs the track.
-    A track may add more with a ``sources: tuple[str, ...]`` attribute of module names.
+    A track may add more with a ``sources: tuple[str, ...]`` attribute of module names (the modules it
+    imports lazily); missing ones are left out, and the key records which were missing.
     """
     mod = sys.modules[type(track).__module__]
     names = {mod.__name__}
@@ -130,7 +132,10 @@ def track_sources(track: Track) -> list[Path]:
     names.update(getattr(track, "sources", ()))
     files = set()
     for n in names:
-        f = inspect.getsourcefile(importlib.import_module(n))
+        try:
+            f = inspect.getsourcefile(importlib.import_module(n))
+        except ModuleNotFoundError:
+            continue  # not written yet: the track reports it; the key changes once the module appears
         if f:
             files.add(Path(f).resolve())
     return sorted(files)
@@ -147,6 +152,13 @@ def dataset_fingerprint(dataset_dir: Path) -> str:
     return h.hexdigest()
 
 
+def _module_exists(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except ModuleNotFoundError:  # a parent package is missing
+        return False
+
+
 def track_key(track: Track, dataset_dir: Path, profile: str, seed: int) -> str:
     """sha256 over (dataset fingerprint, the track's source files, profile, seed)."""
     h = hashlib.sha256()
@@ -154,6 +166,9 @@ def track_key(track: Track, dataset_dir: Path, profile: str, seed: int) -> str:
     for f in track_sources(track):
         rel = f.relative_to(REPO) if f.is_relative_to(REPO) else f
         h.update(str(rel).encode() + b"\0" + f.read_bytes())
+    for n in sorted(getattr(track, "sources", ())):
+        if not _module_exists(n):
+            h.update(f"missing:{n}".encode())
     h.update(f"profile={profile}\0seed={seed}".encode())
     return h.hexdigest()
 

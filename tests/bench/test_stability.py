@@ -1,0 +1,117 @@
+"""The stability track: it runs, its report is recomputed from cases.csv, and it catches injected instabilities."""
+
+from __future__ import annotations
+
+import importlib
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from bench.tracks import stability as S
+from bench.tracks.base import TrackContext
+
+
+def _ctx(tmp_path) -> TrackContext:
+    out = tmp_path / "results" / "stability"
+    out.mkdir(parents=True)
+    return TrackContext(tmp_path / "data", out, "quick", 0, "cpu")
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    ctx = _ctx(tmp_path_factory.mktemp("stab"))
+    track = S.StabilityTrack()
+    assert track.skip_reason(ctx) is None
+    track.run(ctx)
+    return ctx, pd.read_csv(ctx.out_dir / "cases.csv"), track.report(ctx.out_dir)
+
+
+class TestHelpers:
+    def test_rel_err_normwise(self):
+        a = torch.tensor([[1.0, 0.0], [3.0, 4.0], [float("nan"), 1.0]])
+        b = torch.tensor([[1.0, 1.0], [0.0, 0.0], [1.0, 1.0]])
+        e = S.rel_err(a, b)
+        assert e[0].item() == pytest.approx(1 / (math.sqrt(2) + S.ERR_FLOOR))
+        assert e[1].item() == pytest.approx(5 / S.ERR_FLOOR) and math.isnan(e[2].item())
+
+    def test_raycast_plane_analytic(self):
+        # Plane z = 2 seen head-on: depth 2 everywhere, normal (0, 0, −1) facing the camera;
+        # pixel (col, row) back-projects to ((col − cx)·2/f, (row − cy)·2/f, 2).
+        K = S._intrinsics(6, 8, 10.0, torch.float64)
+        V, N, ok = S.raycast_planes([((0.0, 0.0, 1.0), 2.0)], K, 6, 8)
+        assert ok.all() and torch.allclose(V[..., 2], torch.full((6, 8), 2.0, dtype=torch.float64))
+        assert torch.allclose(N, torch.tensor([0.0, 0.0, -1.0], dtype=torch.float64).expand(6, 8, 3))
+        assert V[0, 0, 0].item() == pytest.approx((0 - 3.5) * 2 / 10) and V[5, 7, 1].item() == pytest.approx(0.5)
+        # The camera moved 1 m towards the plane: depth 1.
+        T = S._pose(t=(0.0, 0.0, 1.0))
+        V, _, _ = S.raycast_planes([((0.0, 0.0, 1.0), 2.0)], K, 6, 8, T)
+        assert torch.allclose(V[..., 2], torch.ones(6, 8, dtype=torch.float64))
+
+
+class TestTrack:
+    def test_cases_and_report(self, measured):
+        ctx, cases, report = measured
+        assert list(cases.columns) == S.COLUMNS and cases["wall_s"].notna().all()
+        comps = set(cases["component"])
+        assert {"brdf", "rendering_loss", "disentangled_rendering_loss", "integrated_rendering_loss",
+                "gradicp", "pointfusion"} <= comps
+        sections = pd.read_csv(ctx.out_dir / "sections.csv")
+        assert (sections["status"] == "measured").all(), sections
+        assert (ctx.out_dir / "stability.png").stat().st_size > 1000
+        # The summary table in the report, recomputed from cases.csv by hand.
+        for comp, g in cases.groupby("component"):
+            row = next(l for l in report.splitlines() if l.startswith(f"| {comp} |"))
+            cells = [c.strip() for c in row.strip("|").split("|")]
+            assert cells[1] == str(len(g)) and cells[2] == str(int(g["defined"].sum()))
+            assert cells[4] == str(int(g["n_nonfinite_values"].sum()))
+            assert cells[6] == str(int(g["n_nonfinite_grads"].sum()))
+            assert cells[9] == str(int((~g["passed"]).sum()))
+            worst = g.loc[g["defined"], "err_grad"].max()
+            assert cells[8] == S.format_number(worst)
+
+    def test_odometry_flags(self, measured):
+        _, cases, _ = measured
+        od = cases[cases["component"] == "gradicp"].set_index("case")
+        # Degenerate/disjoint inputs must be flagged failed (and stay finite); the control must converge.
+        for case in ("single plane", "no overlap (target 50 m away)", "no valid live pixel"):
+            assert "failed=True" in od.loc[case, "note"] and od.loc[case, "n_nonfinite_values"] == 0
+        assert od.loc["corner (control)", "passed"] and "failed=False" in od.loc["corner (control)", "note"]
+
+    def test_brdf_grid_is_finite(self, measured):
+        _, cases, _ = measured
+        b = cases[cases["component"] == "brdf"]
+        assert len(b) > 1000 and b["n_nonfinite_values"].sum() == 0 and b["n_nonfinite_grads"].sum() == 0
+
+    def test_detects_an_unclamped_brdf(self, tmp_path, monkeypatch):
+        # The textbook GGX form R⁴/(π((N·h)²(R⁴−1)+1)²) without the roughness floor is 0/0 at R = 0 on the peak.
+        B = importlib.import_module("method.material.brdf")  # method.material re-exports the function `brdf`
+
+        def naive(normal, diffuse, roughness, specular, light, view):
+            n = normal / normal.norm(dim=-1, keepdim=True)
+            l = light / light.norm(dim=-1, keepdim=True)
+            v = view / view.norm(dim=-1, keepdim=True)
+            h = (l + v) / (l + v).norm(dim=-1, keepdim=True)
+            nh = (n * h).sum(-1, keepdim=True)
+            a = roughness**4
+            d = a / (math.pi * (nh**2 * (a - 1) + 1) ** 2)
+            return diffuse / math.pi + specular * d
+
+        monkeypatch.setattr(B, "brdf", naive)
+        rows = pd.DataFrame(S.brdf_cases(0))
+        assert rows["n_nonfinite_values"].sum() > 0 and (~rows["passed"]).sum() > 0
+
+    def test_missing_component_is_reported(self, tmp_path, monkeypatch):
+        def missing(seed):
+            raise ModuleNotFoundError("No module named 'method.fusion.pointfusion'")
+
+        monkeypatch.setattr(S, "SECTIONS", {"brdf": S.brdf_cases, "pointfusion": missing})
+        ctx = _ctx(tmp_path)
+        S.StabilityTrack().run(ctx)
+        sections = pd.read_csv(ctx.out_dir / "sections.csv").set_index("section")
+        assert sections.loc["pointfusion", "status"] == "unavailable" and sections.loc["brdf", "status"] == "measured"
+        report = S.StabilityTrack().report(ctx.out_dir)
+        assert "Sections not measured" in report and "No module named 'method.fusion.pointfusion'" in report
+        assert set(pd.read_csv(ctx.out_dir / "cases.csv")["component"]) == {"brdf"}  # nothing made up
