@@ -45,7 +45,7 @@ def test_from_padded_with_lengths_round_trip():
 def test_gradient_through_padded():
     x = torch.rand(4, 3, dtype=torch.float64, requires_grad=True)
     pc = Pointclouds([x[:1], x[1:]])
-    (pc.points_padded * torch.arange(6.0, dtype=torch.float64).reshape(1, 2, 3)).sum().backward()
+    (pc.points_padded * torch.arange(9.0, dtype=torch.float64).reshape(1, 3, 3)).sum().backward()
     assert torch.equal(x.grad[0], torch.tensor([0.0, 1.0, 2.0], dtype=torch.float64))
 
 

@@ -1,0 +1,277 @@
+"""∇PointFusion: analytic scenes, confidence/radius, feature rules vs a naive loop, bounded map, gradients."""
+
+import math
+
+import pytest
+import torch
+
+from method import PointFusion, Pointclouds, RGBDImages
+from method.fusion.associate import associate
+from method.fusion.pointfusion import FusionConfig, fuse_frame
+from method.fusion.surfel import surfel_radius
+from method.geometry.projection import pixel_rays
+from method.geometry.se3 import se3_exp
+
+F64 = torch.float64
+
+
+def intrinsics(H, W, f=40.0, dtype=F64):
+    K = torch.eye(4, dtype=dtype)
+    K[0, 0] = K[1, 1] = f
+    K[0, 2], K[1, 2] = (W - 1) / 2, (H - 1) / 2
+    return K
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)):
+    eye, target = torch.as_tensor(eye, dtype=F64), torch.as_tensor(target, dtype=F64)
+    z = (target - eye) / (target - eye).norm()
+    x = torch.linalg.cross(z, torch.tensor(up, dtype=F64))
+    x = x / x.norm()
+    T = torch.eye(4, dtype=F64)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, torch.linalg.cross(z, x), z, eye
+    return T
+
+
+def render_box_interior(poses, K, H, W, lo=(-1.0, -1.0, 0.0), hi=(1.0, 1.0, 2.0)):
+    """Exact z-depth of the inside of an axis-aligned box seen from T_world_cam poses (L, 4, 4).
+
+    Along the z = 1 ray d = R K⁻¹[u, v, 1], the exit parameter t of the box is the z-depth.
+    """
+    lo, hi = torch.tensor(lo, dtype=F64), torch.tensor(hi, dtype=F64)
+    rays = pixel_rays(K[None, :3, :3], H, W)[0]  # (H, W, 3)
+    depths = []
+    for T in poses:
+        d = rays @ T[:3, :3].T
+        o = T[:3, 3]
+        t_hi, t_lo = (hi - o) / d, (lo - o) / d
+        depths.append(torch.maximum(t_hi, t_lo).amin(-1)[..., None])
+    return torch.stack(depths)  # (L, H, W, 1)
+
+
+def frames_of(depth, poses, K, rgb=None, features=None, dtype=F64):
+    L, H, W, _ = depth.shape
+    rgb = torch.full((L, H, W, 3), 0.5, dtype=F64) if rgb is None else rgb
+    feats = {k: v[None].to(dtype) for k, v in (features or {}).items()}
+    return RGBDImages(rgb[None].to(dtype), depth[None].to(dtype), K[None, None].to(dtype), poses[None].to(dtype), feats)
+
+
+def orbit_poses(n, radius=0.3, centre=(0.0, 0.0, 1.0), target=(0.9, 0.6, 0.4)):
+    out = []
+    for i in range(n):
+        a = 2 * math.pi * i / n
+        eye = (centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a), centre[2] + 0.1 * math.sin(2 * a))
+        out.append(look_at(eye, target))
+    return torch.stack(out)
+
+
+def box_error(points, lo=(-1.0, -1.0, 0.0), hi=(1.0, 1.0, 2.0)):
+    """Distance of points inside the box to its surface = min over the six face planes."""
+    lo, hi = torch.tensor(lo, dtype=points.dtype), torch.tensor(hi, dtype=points.dtype)
+    return torch.cat([points - lo, hi - points], -1).abs().amin(-1)
+
+
+class TestAnalyticScenes:
+    H, W = 30, 40
+
+    @pytest.mark.parametrize("precision", [torch.float32, F64])
+    def test_box_room_surface_exact(self, precision):
+        # a camera inside a box room looks at a corner (three faces, three creases) from 6 poses
+        K = intrinsics(self.H, self.W)
+        poses = orbit_poses(6)
+        frames = frames_of(render_box_interior(poses, K, self.H, self.W), poses, K, dtype=precision)
+        pcs, est = PointFusion(max_bend_deg=1.0)(frames)
+        P = pcs.points_packed.double()
+        assert pcs.num_points_per_pointcloud()[0] > 0.5 * self.H * self.W
+        assert box_error(P).max() < 1e-5  # point-to-plane error of the nearest face
+        assert torch.equal(est, frames.poses)
+        # fused normals are unit and equal the inward face normal of their face
+        n = pcs.normals_packed.double()
+        assert (n.norm(dim=-1) - 1).abs().max() < 1e-6
+        lo, hi = torch.tensor([-1.0, -1.0, 0.0], dtype=F64), torch.tensor([1.0, 1.0, 2.0], dtype=F64)
+        face = torch.cat([P - lo, hi - P], -1).abs().argmin(-1)  # 0..2: +axis inward, 3..5: −axis inward
+        inward = torch.eye(3, dtype=F64)[face % 3] * torch.where(face < 3, 1.0, -1.0)[:, None]
+        assert (n - inward).norm(dim=-1).max() < math.radians(1.0)  # a crease bending < 1° can leak < ~1°
+        assert pcs.confidence_packed.max() > 2.0  # surfels were seen and fused several times
+
+    def test_without_crease_mask_corners_are_averaged(self):
+        # documents why max_bend_deg exists: central differences at creases mix faces
+        K = intrinsics(self.H, self.W)
+        poses = orbit_poses(6)
+        frames = frames_of(render_box_interior(poses, K, self.H, self.W), poses, K)
+        pcs, _ = PointFusion()(frames)
+        assert box_error(pcs.points_packed).max() > 1e-4
+
+
+class TestConfidenceRadius:
+    def test_single_frame_values(self):
+        # fronto-parallel wall at z = 2 m, f = 40 px, 5 × 7 image: cx = 3, cy = 2
+        H, W = 5, 7
+        K = intrinsics(H, W)
+        depth = torch.full((1, H, W, 1), 2.0, dtype=F64)
+        pcs, _ = PointFusion()(frames_of(depth, torch.eye(4, dtype=F64)[None], K))
+        # interior pixels (1..3) × (1..5), packed row-major; pixel (row 1, col 1): γ² = (2² + 1²) / (½·‖(6, 4)‖)² = 5/13
+        assert pcs.num_points_per_pointcloud().tolist() == [15]
+        assert math.isclose(pcs.confidence_packed[0].item(), math.exp(-(5 / 13) / (2 * 0.36)), rel_tol=1e-12)
+        assert math.isclose(pcs.confidence_packed[7].item(), 1.0)  # principal point (row 2, col 3)
+        # radius d / (√2 f) for a fronto-parallel surface
+        assert torch.allclose(pcs.radius_packed, torch.full((15,), 2.0 / (math.sqrt(2) * 40.0), dtype=F64))
+
+    def test_radius_slant_and_cap(self):
+        K = intrinsics(3, 3)[None, :3, :3]
+        d = torch.full((1, 1, 3), 2.0, dtype=F64)
+        a60, a80 = math.radians(60), math.radians(80)
+        n = torch.tensor([[[[0.0, 0.0, -1.0], [math.sin(a60), 0, -math.cos(a60)], [math.sin(a80), 0, -math.cos(a80)]]]],
+                         dtype=F64)
+        r0 = 2.0 / (math.sqrt(2) * 40.0)
+        assert torch.allclose(surfel_radius(d, n, K)[0, 0], torch.tensor([r0, 2 * r0, 2 * r0], dtype=F64))  # capped at ×2
+
+    def test_refusing_weights_colours_and_depth(self):
+        # the same view twice: every point fuses with itself; colours and depths average with equal weights α
+        H, W = 6, 8
+        K = intrinsics(H, W)
+        depth = torch.stack([torch.full((H, W, 1), 2.0), torch.full((H, W, 1), 2.02)]).double()
+        rgb = torch.stack([torch.full((H, W, 3), 0.2), torch.full((H, W, 3), 0.6)]).double()
+        poses = torch.eye(4, dtype=F64).expand(2, 4, 4)
+        slam = PointFusion()
+        pcs1, _ = slam.step(None, frames_of(depth, poses, K, rgb)[:, :1])
+        pcs2, _ = slam.step(pcs1, frames_of(depth, poses, K, rgb)[:, 1:])
+        assert pcs2.num_points_per_pointcloud().tolist() == pcs1.num_points_per_pointcloud().tolist() == [24]
+        assert torch.allclose(pcs2.confidence_packed, 2 * pcs1.confidence_packed)
+        assert torch.allclose(pcs2.colors_packed, torch.full((24, 3), 0.4, dtype=F64))
+        assert torch.allclose(pcs2.points_packed[:, 2], torch.full((24,), 2.01, dtype=F64))
+        assert torch.allclose(pcs2.radius_packed, torch.full((24,), 2.01 / (math.sqrt(2) * 40), dtype=F64))
+
+
+def _jittered_plane_frames(n, H=24, W=32, rng=None):
+    """A wall z = 3 (world) much larger than the view, seen from poses jittered by ~1 pixel."""
+    g = rng or torch.Generator().manual_seed(3)
+    K = intrinsics(H, W)
+    poses, depths = [], []
+    for i in range(n):
+        xi = torch.cat([0.01 * torch.randn(3, generator=g, dtype=F64), 0.004 * torch.randn(3, generator=g, dtype=F64)])
+        T = se3_exp(xi) if i else torch.eye(4, dtype=F64)
+        rays = pixel_rays(K[None, :3, :3], H, W)[0] @ T[:3, :3].T
+        depths.append(((3.0 - T[2, 3]) / rays[..., 2])[..., None])
+        poses.append(T)
+    return torch.stack(depths), torch.stack(poses), K
+
+
+class TestMapSize:
+    def test_reobserving_keeps_map_bounded(self):
+        depth, poses, K = _jittered_plane_frames(16)
+        frames = frames_of(depth, poses, K)
+        slam = PointFusion()
+        pcs, sizes = None, []
+        for i in range(16):
+            pcs, _ = slam.step(pcs, frames[:, i:i + 1])
+            sizes.append(int(pcs.num_points_per_pointcloud()[0]))
+        # 22 × 30 interior pixels; the jitter reveals at most ~1 pixel of new wall around the border each time
+        assert sizes[0] == 22 * 30 and sizes[-1] < 1.25 * sizes[0], sizes
+        assert (pcs.points_packed[:, 2] - 3.0).abs().max() < 1e-12
+
+    def test_unstable_points_removed(self):
+        # frame 0 sees the whole wall, frames 1.. only its right half: the left half stays at confidence < 3
+        H, W = 6, 10
+        K = intrinsics(H, W)
+        depth = torch.full((5, H, W, 1), 2.0, dtype=F64)
+        depth[1:, :, :5] = 0.0
+        frames = frames_of(depth, torch.eye(4, dtype=F64).expand(5, 4, 4), K)
+        kept, _ = PointFusion(unstable_after=3, stable_confidence=3.0)(frames)
+        full, _ = PointFusion()(frames)
+        assert full.num_points_per_pointcloud().tolist() == [4 * 8]
+        assert (kept.points_packed[:, 0] > 0).all()  # only the right half (x > 0) survives
+        # the right half's interior (columns 6..8 in frames 1.., column 5 is a border there) fused 5 times
+        assert kept.num_points_per_pointcloud().tolist() == [4 * 3]
+
+
+class TestFeatureRules:
+    def test_max_and_mean_against_naive_loop(self):
+        depth, poses, K = _jittered_plane_frames(3, H=8, W=10)
+        g = torch.Generator().manual_seed(5)
+        emb = torch.rand(3, 8, 10, 4, generator=g, dtype=F64)
+        mat = torch.rand(3, 8, 10, 1, generator=g, dtype=F64)
+        frames = frames_of(depth, poses, K, features={"emb": emb, "roughness": mat})
+        cfg = FusionConfig()
+        pcs = Pointclouds.empty(1, dtype=F64, features={"emb": 4, "roughness": 1})
+        for i in range(3):
+            live = frames[:, i:i + 1]
+            V, N, ok = live.vertex_normal_maps()
+            q = ok.reshape(-1).nonzero()[:, 0]
+            if pcs.has_points:
+                Tcw = torch.linalg.inv(poses[i])[None]
+                match = associate(pcs.points_packed, pcs.normals_packed, pcs.packed_to_cloud_idx(), Tcw, live.K,
+                                  V[:, 0], N[:, 0], q, dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg)
+            else:
+                match = torch.full_like(q, -1)
+            # naive reference: a Python loop over pixels
+            ref_emb = pcs.feature_packed("emb").clone().tolist()
+            num = [[c * x for x in row] for c, row in zip(pcs.confidence_packed.tolist(), pcs.feature_packed("roughness").tolist())]
+            den = pcs.confidence_packed.tolist()
+            alpha = torch.exp(-(((torch.stack(torch.meshgrid(torch.arange(8.0, dtype=F64), torch.arange(10.0, dtype=F64), indexing="ij"), -1)
+                                 - torch.tensor([3.5, 4.5], dtype=F64)) ** 2).sum(-1) / (0.5 * math.hypot(9, 7)) ** 2) / 0.72).reshape(-1)
+            new_emb, new_mat = [], []
+            for qi, mi in zip(q.tolist(), match.tolist()):
+                e, r = emb[i].reshape(-1, 4)[qi].tolist(), mat[i].reshape(-1)[qi].item()
+                if mi < 0:
+                    new_emb.append(e)
+                    new_mat.append(r)
+                else:
+                    ref_emb[mi] = [max(a, b) for a, b in zip(ref_emb[mi], e)]
+                    num[mi][0] += alpha[qi].item() * r
+                    den[mi] += alpha[qi].item()
+            pcs = fuse_frame(pcs, live, poses[i][None], cfg, {"emb": "max"})
+            expect_emb = torch.tensor(ref_emb + new_emb, dtype=F64).reshape(-1, 4)
+            expect_mat = torch.tensor([n[0] / d for n, d in zip(num, den)] + new_mat, dtype=F64)
+            assert torch.equal(pcs.feature_packed("emb"), expect_emb)
+            diff = (pcs.feature_packed("roughness")[:, 0] - expect_mat).abs()
+            assert diff.max() < 1e-12, (i, diff.max(), diff.argmax(), len(diff))
+            if i:
+                assert (match >= 0).sum() > 0.8 * len(q)  # the jitter keeps most pixels associated
+
+    def test_bad_rules_and_options(self):
+        with pytest.raises(ValueError, match=r"feature_rules\['emb'\]"):
+            PointFusion(feature_rules={"emb": "median"})
+        with pytest.raises(ValueError, match=r"options: unknown \['dist'\]"):
+            PointFusion(dist=0.1)
+        with pytest.raises(ValueError, match="odom"):
+            PointFusion(odom="orb")
+        with pytest.raises(ValueError, match="dist_th: expected > 0"):
+            PointFusion(dist_th=0.0)
+        f = frames_of(torch.ones(1, 4, 4, 1, dtype=F64), torch.eye(4, dtype=F64)[None], intrinsics(4, 4))
+        with pytest.raises(ValueError, match="live_frame.poses"):
+            PointFusion().step(None, f.with_poses(None))
+
+
+class TestGradients:
+    def test_gradcheck_depth_pose_intrinsics_features(self):
+        # two frames of a slightly bumpy wall, 5 × 6 pixels; the second pose is exp(ξ)·T₀
+        H, W = 5, 6
+        g = torch.Generator().manual_seed(7)
+        K0 = intrinsics(H, W, f=8.0)
+        depth = 2.0 + 0.01 * torch.rand(2, H, W, 1, generator=g, dtype=F64)
+        emb = torch.rand(2, H, W, 2, generator=g, dtype=F64)
+        rgb = torch.rand(2, H, W, 3, generator=g, dtype=F64)
+        xi = torch.tensor([0.01, -0.02, 0.0, 0.003, 0.002, -0.001], dtype=F64)
+        fxy = torch.tensor([8.0, 8.0], dtype=F64)
+
+        def run(depth, rgb, emb, xi, fxy):
+            K = K0.clone()
+            K[0, 0], K[1, 1] = fxy[0], fxy[1]
+            poses = torch.stack([torch.eye(4, dtype=F64), se3_exp(xi)])
+            frames = RGBDImages(rgb[None], depth[None], K[None, None].expand(1, 1, 4, 4), poses[None],
+                                {"emb": emb[None], "mat": emb[None, ..., :1]})
+            pcs, _ = PointFusion(feature_rules={"emb": "max"})(frames)
+            return (pcs.points_packed, pcs.normals_packed, pcs.colors_packed, pcs.confidence_packed,
+                    pcs.radius_packed, pcs.feature_packed("emb"), pcs.feature_packed("mat"))
+
+        inputs = tuple(x.clone().requires_grad_() for x in (depth, rgb, emb, xi, fxy))
+        out = run(*inputs)
+        assert out[0].shape[0] < 2 * (H - 2) * (W - 2)  # some pixels really fused
+        # every Jacobian entry for the geometric inputs; a random projection for all inputs together
+        geo = lambda d, x, f: run(d, rgb, emb, x, f)  # noqa: E731
+        assert torch.autograd.gradcheck(geo, (inputs[0], inputs[3], inputs[4]), atol=1e-6)
+        assert torch.autograd.gradcheck(run, inputs, atol=1e-6, fast_mode=True)
+        # the max rule passes gradients to the winning frame's embedding only
+        out[5].sum().backward()
+        g = inputs[2].grad.reshape(2, -1, 2)
+        assert ((g == 0) | (g == 1)).all() and (g == 1).any(1).all()
