@@ -21,7 +21,7 @@ Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2]
     * lights (never visible to camera rays): 1-2 ceiling area lights, a point light (p 0.5), and a sun through
       the window (p 0.7 when there is one); the world background is a dim grey, or sky blue with a window.
 Camera path (``frames`` poses): positions on an elliptical arc at eye height (1.2-1.6 m, +-5 cm bob) around
-a point near the room centre, ~3-7 cm per frame; the camera looks at a target moving with a smoothstep between
+a point near the room centre (axis ratio <= 2), 3-7 cm per frame, second differences <= 2 cm; the camera looks at a target moving with a smoothstep between
 the centres of up to ``2 + frames // 30`` objects. Accepted only if every pose is >= 0.3 m inside the walls,
 >= 0.25 m outside every object's AABB, within 55 deg of horizontal, turns <= 8 deg per frame, and the optical
 axis hits an object's AABB in >= 60 % of frames (otherwise resampled, then the target motion is reduced).
@@ -59,6 +59,8 @@ CAMERA_OBJECT_MARGIN = 0.25
 MAX_TURN_DEG = 8.0
 MAX_PITCH_DEG = 55.0
 MIN_AXIS_HIT_FRACTION = 0.6
+MAX_ACCEL = 0.02
+"""Largest second difference |c[i+1] - 2 c[i] + c[i-1]| of camera positions (m): the path is smooth."""
 
 
 # ------------------------------------------------------------------------------------------------ geometry
@@ -527,6 +529,8 @@ def _ray_hits_box(o, d, lo, hi) -> bool:
 
 def _camera_ok(positions, forwards, boxes, size) -> bool:
     sx, sy, sz = size
+    if len(positions) >= 3 and np.linalg.norm(positions[2:] - 2 * positions[1:-1] + positions[:-2], axis=1).max() > MAX_ACCEL:
+        return False
     m = CAMERA_WALL_MARGIN
     if np.any(np.abs(positions[:, 0]) > sx / 2 - m) or np.any(np.abs(positions[:, 1]) > sy / 2 - m):
         return False
@@ -559,14 +563,15 @@ def _sample_camera(rng, b: _Builder, frames: int, index: int) -> CameraSpec:
     for attempt in range(400):
         shrink = [1.0, 0.5, 0.25, 0.0][min(attempt // 100, 3)]
         centre = np.array([rng.uniform(-0.15, 0.15) * sx, rng.uniform(-0.15, 0.15) * sy])
-        ax, ay = rng.uniform(0.1, 0.3) * sx, rng.uniform(0.1, 0.3) * sy
+        ax = rng.uniform(0.1, 0.3) * sx
+        ay = float(np.clip(rng.uniform(0.1, 0.3) * sy, 0.5 * ax, 2.0 * ax))
         eye = rng.uniform(1.2, 1.6)
         step = rng.uniform(0.03, 0.07) / max((ax + ay) / 2, 0.05)
         theta0 = rng.uniform(0, 2 * math.pi)
         direction = 1 if rng.uniform() < 0.5 else -1
         theta = theta0 + direction * step * np.arange(frames)
         pos = np.stack([centre[0] + ax * np.cos(theta), centre[1] + ay * np.sin(theta),
-                        eye + 0.05 * np.sin(2 * math.pi * np.arange(frames) / max(frames, 8))], axis=1)
+                        eye + 0.05 * np.sin(2 * math.pi * np.arange(frames) / max(frames, 40))], axis=1)
         order = rng.permutation(len(centres))[:n_anchor]
         anchors = centres[order]
         s = np.linspace(0.0, 1.0, frames) * (len(anchors) - 1) * shrink
