@@ -7,8 +7,9 @@ Checks, each problem reported as one line naming the file (and what was expected
 3. Every SHA256SUMS entry exists with that sha256, and every file in the folder is listed.
 4. The manifest agrees with the definition stored in dataset.json, re-validated and re-planned by this
    generator: the same scenes and frames (no missing, no extra, no duplicates), each line's passes,
-   split, family and seed as planned, scene.json equal to the recorded spec (``spec_sha256``) and — when
-   the generator version is the one that built the data — equal byte for byte to a fresh spec.
+   split and family as the definition gives them, passes, implied values and seed as the scene's
+   scene.json plans them, scene.json equal to the one the frames were rendered from (``spec_sha256``) and
+   — when the generator version is the clean one that built the data — byte for byte to a fresh spec.
 5. Each frame EXR's channel names are exactly those of its passes (header read only).
 6. dataset.json's totals equal the manifest's.
 """
@@ -130,42 +131,61 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
 
 
 def _check_against_definition(root: Path, info: dict, records: list[dict]) -> list[str]:
+    """Scenes, frames and splits from the definition; passes, implied and seed from each scene.json."""
     from generator.build import generator_version, plan_scenes
-    from generator.definition import definition_from_dict
+    from generator.definition import definition_from_dict, scene_ids
+    from generator.splits import assign_splits
 
     problems = []
     info_path = root / rec.DATASET_JSON
     try:
-        plans = plan_scenes(definition_from_dict(info["definition"], source=f"{info_path}: definition"))
+        defn = definition_from_dict(info["definition"], source=f"{info_path}: definition")
     except (KeyError, ValueError) as e:
         return [f"{info_path}: its definition does not load ({e})"]
-    by_id = {p.scene_id: p for p in plans}
-    want = {(p.scene_id, f) for p in plans for f in p.frames}
+    d = defn.to_dict()
+    ids = scene_ids(defn)
+    splits = assign_splits([(fam, sid) for fam, _, sid in ids], d["splits"], int(d["seed"]))
+    n_frames = {"room": d.get("rooms", {}).get("frames", 0), "flat": 1}
+    want = {(sid, f) for fam, _, sid in ids for f in range(n_frames[fam])}
     have = {(r["scene_id"], int(r["frame"])) for r in records}
     for sid, f in sorted(want - have):
         problems.append(f"{root / rec.MANIFEST}: {sid} frame {f} is missing (the definition has it)")
     for sid, f in sorted(have - want):
         problems.append(f"{root / rec.MANIFEST}: {sid} frame {f} is not in the definition")
-    same_version = info.get("generator_version") == generator_version()
-    for p in plans:
-        sj = root / "scenes" / p.scene_id / "scene.json"
+
+    specs = {}
+    for fam, _, sid in ids:
+        sj = root / "scenes" / sid / "scene.json"
         if not sj.is_file():
             problems.append(f"{sj}: missing")
             continue
-        spec_sha = hashlib.sha256(sj.read_bytes()).hexdigest()
-        recorded = {r.get("spec_sha256") for r in records if r["scene_id"] == p.scene_id}
-        if recorded and recorded != {spec_sha}:
+        text = sj.read_bytes()
+        try:
+            specs[sid] = json.loads(text)
+        except json.JSONDecodeError as e:
+            problems.append(f"{sj}: not JSON ({e})")
+            continue
+        recorded = {r.get("spec_sha256") for r in records if r["scene_id"] == sid}
+        if recorded and recorded != {hashlib.sha256(text).hexdigest()}:
             problems.append(f"{sj}: differs from the scene.json its frames were rendered from")
-        if same_version and spec_sha != p.spec_sha256:
-            problems.append(f"{sj}: differs from the spec this generator makes from the definition")
+    # A fresh spec must match byte for byte only for the same, clean generator version (a "-dirty" tree may
+    # have changed the sampler since the build).
+    version = generator_version()
+    if info.get("generator_version") == version and not version.endswith("-dirty"):
+        for p in plan_scenes(defn):
+            if p.scene_id in specs and (root / "scenes" / p.scene_id / "scene.json").read_text() != p.spec_json:
+                problems.append(f"{root / 'scenes' / p.scene_id / 'scene.json'}: differs from the spec this "
+                                "generator makes from the definition")
+    fam_of = {sid: fam for fam, _, sid in ids}
     for r in records:
-        p = by_id.get(r["scene_id"])
-        if p is None:
+        if r["scene_id"] not in fam_of:
             continue
         where = f"{root / rec.MANIFEST}: {r['scene_id']} frame {r['frame']}"
-        if list(r["passes"]) != list(p.passes):
-            problems.append(f"{where}: passes {r['passes']}, the definition plans {list(p.passes)}")
-        for key, planned in (("split", p.split), ("family", p.family), ("seed", p.seed)):
-            if r[key] != planned:
-                problems.append(f"{where}: {key} {r[key]!r}, the definition gives {planned!r}")
+        spec = specs.get(r["scene_id"], {})
+        planned = {"split": splits[r["scene_id"]], "family": fam_of[r["scene_id"]]}
+        if spec:
+            planned |= {"passes": spec["passes"], "implied": spec["implied"], "seed": spec["seed"]}
+        for key, value in planned.items():
+            if r[key] != value:
+                problems.append(f"{where}: {key} {r[key]!r}, the definition gives {value!r}")
     return problems

@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[2]
 TINY = textwrap.dedent(
     """\
     name = "pipe_tiny"
-    seed = 11
+    seed = 1
     [render]
     width = 32
     height = 24
@@ -36,7 +36,7 @@ TINY = textwrap.dedent(
     [rooms]
     count = 1
     frames = 2
-    objects = [1, 2]
+    objects = [3, 3]
     [flat]
     count = 1
     resolution = 16

@@ -26,7 +26,7 @@ ray = pytest.importorskip("ray")
 DEFINITION = textwrap.dedent(
     """\
     name = "pipe_ray"
-    seed = 23
+    seed = 1
     [render]
     width = 32
     height = 24
@@ -36,7 +36,7 @@ DEFINITION = textwrap.dedent(
     [rooms]
     count = 1
     frames = 2
-    objects = [1, 2]
+    objects = [3, 3]
     [flat]
     count = 1
     resolution = 16

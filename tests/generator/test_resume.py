@@ -24,7 +24,7 @@ REPO = Path(__file__).resolve().parents[2]
 ROOM4 = textwrap.dedent(
     """\
     name = "pipe_resume"
-    seed = 5
+    seed = 1
     [render]
     width = 32
     height = 24
@@ -34,7 +34,7 @@ ROOM4 = textwrap.dedent(
     [rooms]
     count = 1
     frames = 4
-    objects = [1, 2]
+    objects = [3, 3]
     [splits]
     train = 1.0
     val = 0.0
