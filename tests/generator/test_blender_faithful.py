@@ -113,14 +113,18 @@ def pixel_rays(K, T_world_cam, H, W):
     return T_world_cam[:3, 3], d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def interior(instance, r=1):
-    """Pixels whose (2r+1)² neighbourhood holds one instance (no edge blending from the pixel filter)."""
+def interior(instance, r=1, *, values=None, tol=0.0):
+    """Pixels whose (2r+1)² neighbourhood holds one instance (no edge blending from the pixel filter) and,
+    if ``values`` (H, W, C) is given, values within ``tol`` of the centre (no texture discontinuity)."""
     H, W = instance.shape
     pad = np.pad(instance, r, mode="edge")
+    vpad = None if values is None else np.pad(values, ((r, r), (r, r), (0, 0)), mode="edge")
     same = np.ones_like(instance, dtype=bool)
     for dy in range(2 * r + 1):
         for dx in range(2 * r + 1):
             same &= pad[dy:dy + H, dx:dx + W] == instance
+            if vpad is not None:
+                same &= np.abs(vpad[dy:dy + H, dx:dx + W] - values).max(-1) <= tol
     return same
 
 
@@ -162,12 +166,16 @@ SPHERES = {  # instance: (material key, centre, radius)
 @pytest.fixture(scope="module")
 def faithful_scene(tmp_path_factory):
     tex = TextureSpec(type="sines", target="both", color_b=(0.1, 0.5, 0.8), roughness_b=0.9, scale=0.0,
-                      wavevectors=((9.0, 3.0, 5.0), (-4.0, 8.0, 2.0)), amplitudes=(0.3, 0.2), phases=(0.3, 1.2))
+                      wavevectors=((4.0, 1.0, 2.5), (-2.0, 4.0, 1.0)), amplitudes=(0.3, 0.2), phases=(0.3, 1.2))
+    checker = TextureSpec(type="checker", target="base_color", color_b=(0.2, 0.3, 0.6), roughness_b=1.0,
+                          scale=1.5, wavevectors=(), amplitudes=(), phases=(0.25, 0.6, 0.1))
+    bands = TextureSpec(type="bands", target="roughness", color_b=(0.0, 0.0, 0.0), roughness_b=0.6, scale=0.0,
+                        wavevectors=((0.0, 8.0, 5.0), (4.0, 0.0, 2.0)), amplitudes=(0.5, 1.5), phases=(0.2, 2.0))
     mats = {
-        "floor": material((0.6, 0.5, 0.4), 1.0, level=0.0),  # F0 = 0: pure Lambert
+        "floor": material((0.6, 0.5, 0.4), 1.0, level=0.0, texture=checker),  # F0 = 0: pure Lambert
         "dielectric": material((0.7, 0.2, 0.1), 0.5),  # F0 = 0.04
         "metal": material((1.0, 0.782, 0.344), 0.3, metallic=1.0),  # gold
-        "glossy": material((0.1, 0.3, 0.6), 0.2, level=1.0),  # F0 = 0.08
+        "glossy": material((0.1, 0.3, 0.6), 0.2, level=1.0, texture=bands),  # F0 = 0.08
         "textured": material((0.8, 0.7, 0.2), 0.3, texture=tex),
     }
     objects = [obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")]
@@ -175,7 +183,7 @@ def faithful_scene(tmp_path_factory):
     sun = LightSpec(type="sun", T_world_light=facing(-SUN_TOWARD, (0, 0, 5)), size=1e-3, power=SUN_IRRADIANCE,
                     color=(1.0, 1.0, 1.0), visible=False)
     spec = room_spec(objects, mats, [sun], [look_at((0.3, -3.0, 1.6), (0.0, 0.2, 0.3))],
-                     width=96, height=72, samples=64)
+                     width=128, height=96, samples=64)
     out = tmp_path_factory.mktemp("faithful")
     run_worker(spec, out)
     return spec, out
@@ -184,10 +192,12 @@ def faithful_scene(tmp_path_factory):
 def test_faithful_direct_light(faithful_scene):
     """Re-rendering the passes with eq. 14 × sun irradiance × cos reproduces the beauty (direct light only).
 
-    Measured (96×72, 64 spp, max_bounces 0, GGX), median of beauty/reference over lit interior pixels:
-    Lambert floor (F0 = 0) 1.000 (p90 rel. error 0.1 %); dielectrics 0.94–0.96 — Blender attenuates the
-    diffuse lobe by the specular layer's albedo, eq. 14 adds D/π unattenuated; gold 1.03–1.06 —
-    Blender's Smith G and F82 Fresnel vs eq. 14's Schlick-GGX k = R²/2 and spherical-Gaussian Fresnel.
+    Measured (128×96, 64 spp, max_bounces 0, Principled distribution GGX), median beauty / reference over
+    lit interior pixels (p90 relative error): Lambert floor with a checker (F0 = 0) 0.9998 (0.04 %);
+    dielectrics F0 = 0.04: 0.953 (8 %), textured 0.954 (7 %), F0 = 0.08: 0.915 (11 %) — Blender attenuates
+    the diffuse lobe by the specular layer's albedo and uses the exact dielectric Fresnel, eq. 14 adds D/π
+    unattenuated with Schlick's; gold R = 0.3: 1.065 (14 %) — Blender's exact Smith G and F82-tint Fresnel vs
+    eq. 14's Schlick-GGX k = R²/2 and spherical-Gaussian Schlick.
     """
     spec, out = faithful_scene
     cams = json.loads((out / "cameras.json").read_text())
@@ -215,7 +225,7 @@ def test_faithful_direct_light(faithful_scene):
         disc = b**2 - ((oc**2).sum(-1) - (1.05 * r) ** 2)
         lit &= ~((disc > 0) & (-b + np.sqrt(np.maximum(disc, 0)) > 1e-4) & ((oc**2).sum(-1) > (1.05 * r) ** 2))
     inst = ch["instance.Y"]
-    ok = interior(inst) & lit & ((n * l).sum(-1) > 0.2) & ((n * v).sum(-1) > 0.2)
+    ok = interior(inst, values=np.concatenate([D, S, R], -1), tol=0.1) & lit & ((n * l).sum(-1) > 0.2) & ((n * v).sum(-1) > 0.2)
     stats = {}
     for i in np.unique(inst[inst > 0]).astype(int):
         m = ok & (inst == i)
@@ -228,6 +238,38 @@ def test_faithful_direct_light(faithful_scene):
     for i in (2, 4, 5):  # dielectrics: diffuse under Blender's energy-conserving specular layer
         assert 0.85 < stats[i][1] < 1.0, (i, stats[i])
     assert 0.9 < stats[3][1] < 1.15, stats[3]  # gold, GGX R = 0.3
+
+
+def test_material_passes_match_numpy_textures(faithful_scene):
+    """Every texture type at the pixel centres: passes == generator.materials.evaluate_material(p_obj).
+
+    p_obj = p_world − centre for the (unrotated) spheres and p_world for the floor, from back-projected depth.
+    """
+    from generator.materials import evaluate_material
+
+    spec, out = faithful_scene
+    cams = json.loads((out / "cameras.json").read_text())
+    K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
+    ch = read_exr(out / "frames" / "000000.exr")
+    H, W = ch["depth.Z"].shape
+    o, d = pixel_rays(K, T, H, W)
+    p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
+    inst = ch["instance.Y"]
+    centres = {1: (0.0, 0.0, 0.0)} | {i: c for i, (_, c, _) in SPHERES.items()}
+    for o_spec in spec.objects:
+        m = inst == o_spec.instance
+        mat = spec.materials[o_spec.material]
+        ref = evaluate_material(mat, p[m] - np.asarray(centres[o_spec.instance]))
+        for name, chans in (("diffuse", "RGB"), ("specular", "RGB"), ("roughness", "Y")):
+            got = np.stack([ch[f"{name}.{c}"][m] for c in chans], -1)
+            err = np.abs(got - ref[name]).max(-1)
+            if mat.texture is None:
+                assert err.max() < 1e-6, (o_spec.name, name, err.max())
+            elif mat.texture.type == "checker":  # a cell edge within the ±0.005 px sample jitter may flip a pixel
+                assert (err > 1e-5).mean() < 0.01, (o_spec.name, name, (err > 1e-5).mean())
+            else:
+                assert err.max() < 5e-3, (o_spec.name, name, err.max())
+    assert np.ptp(ch["roughness.Y"][inst == 4]) > 0.1 and np.ptp(ch["diffuse.B"][inst == 1]) > 0.1  # textures vary
 
 
 # ------------------------------------------------------------------------------------------------ emitter mask
