@@ -48,9 +48,10 @@ class PlaneSystem:
     error: torch.Tensor
     """(B,) Σ w r² / Σ w, the mean squared point-to-plane residual (m²)."""
     centroid: torch.Tensor
-    """(B, 3) c (world, m); no gradient (a choice of parametrisation)."""
+    """(B, 3) c (world, m). It carries gradients: the exponential step about c differs from one about
+    the origin at second order, so the step depends on c."""
     spread: torch.Tensor
-    """(B,) L (m); no gradient."""
+    """(B,) L (m)."""
     count: torch.Tensor
     """(B,) Σ w (number of inlier pairs for 0/1 weights)."""
 
@@ -66,11 +67,9 @@ def point_to_plane_system(x: torch.Tensor, q: torch.Tensor, n: torch.Tensor, w: 
     """
     count = w.sum(-1)  # (B,)
     sw = count.clamp_min(1.0)
-    with torch.no_grad():
-        c = (w[..., None] * x).sum(1) / sw[:, None]  # (B, 3)
-        y0 = x - c[:, None]
-        L = ((w * (y0 * y0).sum(-1)).sum(-1) / sw).sqrt().clamp_min(MIN_SPREAD)  # (B,)
+    c = (w[..., None] * x).sum(1) / sw[:, None]  # (B, 3)
     y = x - c[:, None]
+    L = ((w * (y * y).sum(-1)).sum(-1) / sw).clamp_min(MIN_SPREAD**2).sqrt()  # (B,)
     r = (n * (x - q)).sum(-1)  # (B, N)
     J = torch.cat([n, torch.linalg.cross(y, n) / L[:, None, None]], dim=-1)  # (B, N, 6)
     wJ = w[..., None] * J

@@ -113,9 +113,12 @@ def render(scene: list[Primitive], T_world_cam: torch.Tensor, K: torch.Tensor, H
             a = (d * d).sum(-1)
             bq = (oc * d).sum(-1)
             disc = bq * bq - a * ((oc * oc).sum(-1) - r * r)
-            t = (-bq - disc.clamp_min(0).sqrt()) / a
+            t_near = (-bq - disc.clamp_min(0).sqrt()) / a
+            t_far = (-bq + disc.clamp_min(0).sqrt()) / a
+            t = torch.where(t_near > 0, t_near, t_far)  # from inside the sphere, the far root
             hit = (disc > 0) & (t > 0)
             n = torch.nn.functional.normalize(o + t[..., None] * d - c, dim=-1)
+            n = n * (-torch.sign((n * d).sum(-1)))[..., None]  # facing the camera
         elif prim.kind == "plane":
             nrm, off = p[:3] / p[:3].norm(), p[3] / p[:3].norm()
             den = (d * nrm).sum(-1)
@@ -133,22 +136,24 @@ def render(scene: list[Primitive], T_world_cam: torch.Tensor, K: torch.Tensor, H
     return depth, normals_cam, valid
 
 
-def orbit_trajectory(n: int, *, radius: float = 0.35, height: float = 1.3, step_deg: float = 1.5,
-                     dtype=torch.float32, device=None) -> torch.Tensor:
-    """(n, 4, 4) camera-to-world poses circling the room centre, looking outwards-down at the walls.
+def orbit_trajectory(n: int, *, radius: float = 1.5, height: float = 1.4, step_deg: float = 1.5,
+                     start_deg: float = 200.0, dtype=torch.float32, device=None) -> torch.Tensor:
+    """(n, 4, 4) camera-to-world poses circling the room centre at ``radius`` (m), looking at (0, 0, 0.5).
 
-    Consecutive frames differ by ``step_deg`` of yaw and radius·step of translation (a hand-held pace).
+    Consecutive frames differ by ``step_deg`` of yaw and radius·step of translation (a hand-held pace:
+    1.5° and 4 cm by default). The view holds the floor, walls, both boxes and the sphere of :func:`box_room`.
     """
     poses = []
+    look = torch.tensor([0.0, 0.0, 0.5], dtype=torch.float64)
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
     for i in range(n):
-        a = math.radians(30.0 + step_deg * i)
-        pos = torch.tensor([radius * math.cos(a), radius * math.sin(a), height], dtype=torch.float64)
-        # Camera z (forward) points outwards and 25° down; x right; y down (OpenCV).
-        fwd = torch.tensor([math.cos(a + 0.6), math.sin(a + 0.6), -math.tan(math.radians(25))], dtype=torch.float64)
-        fwd = fwd / fwd.norm()
-        right = torch.linalg.cross(fwd, torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64))
-        right = right / right.norm()
-        down = torch.linalg.cross(fwd, right)
+        a = math.radians(start_deg + step_deg * i)
+        pos = torch.tensor([radius * math.cos(a), 0.8 * radius * math.sin(a), height], dtype=torch.float64)
+        fwd = look - pos
+        fwd = fwd / fwd.norm()  # camera z (OpenCV forward)
+        right = torch.linalg.cross(fwd, up)
+        right = right / right.norm()  # camera x
+        down = torch.linalg.cross(fwd, right)  # camera y
         T = torch.eye(4, dtype=torch.float64)
         T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = right, down, fwd, pos
         poses.append(T)
