@@ -260,6 +260,12 @@ def scene_ids(defn: DatasetDefinition) -> list[tuple[str, int, str]]:
 
     Returns:
         list of (family, index, scene_id), e.g. ("room", 0, "room_0000"), ("flat", 2, "flat_0002").
+
+    Example:
+        >>> d = definition_from_dict({"name": "x", "seed": 0, "render": {"width": 16, "height": 16, "samples": 1},
+        ...                           "rooms": {"count": 1, "frames": 2}, "flat": {"count": 2, "resolution": 16}})
+        >>> scene_ids(d)
+        [('room', 0, 'room_0000'), ('flat', 0, 'flat_0000'), ('flat', 1, 'flat_0001')]
     """
     out: list[tuple[str, int, str]] = []
     if defn.rooms is not None:

@@ -60,8 +60,9 @@ and/or roughness = mix(roughness, roughness_b, v) (mix(a, b, v) = (1 - v) a + v 
     sines:   v = clamp(0.5 + sum_k A_k sin(k_k . p + phi_k), 0, 1),  K <= 4                  (noise-like)
 
 Swatch normals (flat family), in the swatch frame: x along image columns, y along image rows, z out of the
-surface (note: (x right, y down, z out) is a *left*-handed triple as seen by a viewer; in a right-handed Blender
-plane with the image's top row at +Y, swatch (x, y, z) = Blender (X, -Y, Z), so n_blender = (n_x, -n_y, n_z)):
+surface. (x, y, z) is a right-handed frame, so the stored maps show the +z side of the swatch mirrored: the
+backend renders the plane in Blender's XY plane from above (+Z) and flips the rows (Blender's row 0 is at +Y, the
+stored row 0 is at y = -size_m/2, see swatch_points). Normals and textures are functions of these coordinates:
     bumps: h(x, y) = sum_k a_k sin(kx_k x + ky_k y + phi_k);  n = normalize(-dh/dx, -dh/dy, 1)
     tiles: u = fract(x / P + o_x), w = fract(y / P + o_y); dx = P min(u, 1-u), dy = P min(w, 1-w);
            h = H min(1, dx / b, dy / b). Where dx/b <= dy/b and dx < b: dh/dx = (H/b) sign(0.5 - u), dh/dy = 0;
@@ -125,6 +126,12 @@ def f0_dielectric(ior, specular_ior_level, specular_tint):
         ior: (...,) or float; specular_ior_level: (...,) or float; specular_tint: (..., 3).
     Returns:
         (..., 3) F0 in [0, 1].
+
+    Example:
+        >>> f0_dielectric(1.5, 0.5, (1.0, 1.0, 1.0)).round(6).tolist()   # glass: 4 %
+        [0.04, 0.04, 0.04]
+        >>> f0_dielectric(1.5, 1.0, (1.0, 0.5, 0.0)).round(6).tolist()   # IOR Level 1 doubles it
+        [0.08, 0.04, 0.0]
     """
     ior = np.asarray(ior, dtype=np.float64)
     f0 = np.minimum(((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * np.asarray(specular_ior_level, dtype=np.float64), 1.0)

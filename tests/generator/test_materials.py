@@ -184,6 +184,25 @@ class TestChecker:
         assert n_checked > 0
 
 
+    def test_swatch_pixel_centres_avoid_cell_boundaries(self):
+        """A float32 evaluation at the pixel centres (Blender) gives the same checker cells as float64."""
+        defn = load_definition(REPO / "manifests" / "default.toml")
+        n = 0
+        for i in range(defn.flat.count):
+            spec = make_scene_spec(defn, "flat", i)
+            tex = spec.material.texture
+            if tex is None or tex.type != "checker":
+                continue
+            p = swatch_points(spec.resolution, spec.size_m)
+            v64 = texture_value(tex, p)
+            p32 = p.astype(np.float32)
+            cells32 = np.floor(np.float32(tex.scale) * p32 + np.asarray(tex.phases, dtype=np.float32))
+            v32 = np.mod(cells32.sum(axis=1), 2.0)
+            assert np.array_equal(v64, v32), spec.scene_id
+            n += 1
+        assert n > 0
+
+
 class TestSwatch:
     def test_pixel_centres(self):
         p = swatch_points(4, 2.0).reshape(4, 4, 3)
