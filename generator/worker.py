@@ -178,9 +178,22 @@ def load_spec(scene_dir: Path) -> dict[str, Any]:
     return json.loads(spec.to_json())
 
 
+_FRAME_OUT = sys.stdout
+"""Where FRAME lines go; :func:`main` points it at the real stdout and sends fd 1 to stderr."""
+
+
 def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float]) -> None:
     line = {"frame": frame, "file": file, "passes": passes, "seconds": {k: round(v, 4) for k, v in seconds.items()}}
-    print("FRAME " + json.dumps(line, sort_keys=True), flush=True)
+    print("FRAME " + json.dumps(line, sort_keys=True), file=_FRAME_OUT, flush=True)
+
+
+def _stdout_for_frames_only() -> None:
+    """Keep the process's stdout for FRAME lines: Blender writes progress ("Fra:…", "Saved:…") and
+    warnings to C-level fd 1, which is redirected to stderr from here on."""
+    global _FRAME_OUT
+    sys.stdout.flush()
+    _FRAME_OUT = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)
 
 
 def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device: str) -> None:
@@ -265,6 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, nargs="*", default=None, help="frame indices (default: all)")
     ap.add_argument("--device", choices=("cpu", "gpu"), default="cpu", help="Cycles device (default: cpu)")
     args = ap.parse_args(argv)
+    _stdout_for_frames_only()
     try:
         spec = load_spec(args.scene_dir)
         if spec["family"] == "room":

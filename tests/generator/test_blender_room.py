@@ -46,7 +46,9 @@ def run_worker(scene_dir: Path, *args: str) -> subprocess.CompletedProcess:
 
 def frame_lines(proc) -> list[dict]:
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return [json.loads(line[len("FRAME "):]) for line in proc.stdout.splitlines() if line.startswith("FRAME ")]
+    lines = proc.stdout.splitlines()
+    assert all(line.startswith("FRAME {") for line in lines), "stdout must hold only FRAME lines: " + proc.stdout[:500]
+    return [json.loads(line[len("FRAME "):]) for line in lines]
 
 
 @pytest.fixture(scope="module")
