@@ -42,6 +42,8 @@ LABELS_TARGET = 0.05
 """Issue #2: label passes ≤ 5 % of a frame's cost at 64 spp."""
 OVERHEAD_TARGET = 0.10
 """Issue #2: process start + scene build + EXR write ≤ 10 % of frame time."""
+PLANNING_REPEATS = 2
+"""Worker processes per arm of the pass-planning comparison (each renders every frame of the spec)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +64,7 @@ def _grid(sizes, samples, denoise=(False, True)):
 
 PROFILES = {
     "quick": RenderProfile(
-        grid=_grid([(64, 48)], (1, 4, 16, 64)) + _grid([(128, 96)], (4, 64), (False,)),
+        grid=_grid([(64, 48)], (1, 4, 16, 64)) + _grid([(128, 96)], (4, 16), (False,)),
         reference=(64, 48, 256), planning=(64, 48, 4), frames=2,
     ),
     "default": RenderProfile(
@@ -80,7 +82,8 @@ PROFILES = {
 _FORCED_PASSES_DRIVER = (
     "import json, sys; from pathlib import Path; from generator.worker import render_room; "
     "d = Path(sys.argv[1]); spec = json.loads((d / 'scene.json').read_text()); "
-    "spec['passes'] = json.loads(sys.argv[2]); render_room(d, spec, [0], sys.argv[3])"
+    "spec['passes'] = json.loads(sys.argv[2]); "
+    "render_room(d, spec, list(range(len(spec['camera']['T_world_cam']))), sys.argv[3])"
 )
 
 
@@ -90,16 +93,27 @@ def _definition(ctx: TrackContext):
     return definition_from_dict(ctx.dataset_info()["definition"], source=f"{ctx.dataset_dir}/dataset.json")
 
 
-def _spec_json(defn, width: int, height: int, samples: int, denoise: bool, frames: int) -> str:
-    """scene.json of room 0 of ``defn`` with these render settings (validated by make_scene_spec)."""
+def _spec_json(defn, index: int, width: int, height: int, samples: int, denoise: bool, frames: int) -> str:
+    """scene.json of room ``index`` of ``defn`` with these render settings and ``frames`` camera poses
+    (validated by make_scene_spec; the camera path depends on ``frames``, so every run that is compared
+    with another uses the same ``frames``)."""
     from generator.spec import make_scene_spec
 
     d = dataclasses.replace(
         defn,
         render=dataclasses.replace(defn.render, width=width, height=height, samples=samples, denoise=denoise),
-        rooms=dataclasses.replace(defn.rooms, count=1, frames=frames),
+        rooms=dataclasses.replace(defn.rooms, frames=frames),
     )
-    return make_scene_spec(d, "room", 0).to_json()
+    return make_scene_spec(d, "room", index).to_json()
+
+
+def _planning_room(defn, frames: int) -> int:
+    """The room (among the first 8) whose planned passes leave the most out, for the planning comparison."""
+    from generator.spec import make_scene_spec
+
+    d = dataclasses.replace(defn, rooms=dataclasses.replace(defn.rooms, frames=frames))
+    n = min(defn.rooms.count, 8)
+    return min(range(n), key=lambda i: (len(make_scene_spec(d, "room", i).passes), i))
 
 
 def _run(cmd: list[str]) -> tuple[float, list[dict[str, Any]]]:
@@ -156,11 +170,11 @@ class RenderTrack:
         device = _worker_device(ctx)
 
         ref_w, ref_h, ref_s = prof.reference
-        ref = self._timed(out, defn, ref_w, ref_h, ref_s, False, 1, device)
+        ref = self._timed(out, defn, ref_w, ref_h, ref_s, False, prof.frames, 1, device)
         ref_rgb = _rgb(Path(ref["scene_dir"]) / "frames" / "000000.exr")
         rows = []
         for w, h, s, dn in prof.grid:
-            r = self._timed(out, defn, w, h, s, dn, prof.frames, device)
+            r = self._timed(out, defn, w, h, s, dn, prof.frames, prof.frames, device)
             if (w, h) == (ref_w, ref_h):
                 diff = _rgb(Path(r["scene_dir"]) / "frames" / "000000.exr") - ref_rgb
                 r["rmse"] = float(np.sqrt(np.mean(diff**2)))
@@ -176,17 +190,22 @@ class RenderTrack:
             (runs["process_s"] + runs["build_s"]) / shard + runs["write_s"] / runs["frames"]
         ) / ((runs["process_s"] + runs["build_s"]) / shard + per_frame)
         runs.drop(columns=["scene_dir"]).to_csv(out / "runs.csv", index=False)
-        self._planning(out, defn, prof, device).to_csv(out / "planning.csv", index=False)
+        planning, summary = self._planning(out, defn, prof, device)
+        planning.to_csv(out / "planning.csv", index=False)
+        summary.to_csv(out / "planning_summary.csv", index=False)
         self._plot(out, runs)
 
-    def _timed(self, out: Path, defn, w: int, h: int, s: int, dn: bool, frames: int, device: str) -> dict:
-        run_id = f"{w}x{h}_{s}spp_{'dn' if dn else 'raw'}_{frames}f"
+    def _timed(
+        self, out: Path, defn, w: int, h: int, s: int, dn: bool, spec_frames: int, frames: int, device: str
+    ) -> dict:
+        """One worker process rendering frames 0..frames−1 of room 0 (a spec of ``spec_frames`` poses)."""
+        run_id = f"{w}x{h}_{s}spp_{'dn' if dn else 'raw'}_{frames}of{spec_frames}f"
         done = out / "runs" / f"{run_id}.json"
         if done.is_file():
             return json.loads(done.read_text())
         sdir = out / "scenes" / run_id
         sdir.mkdir(parents=True, exist_ok=True)
-        (sdir / "scene.json").write_text(_spec_json(defn, w, h, s, dn, frames))
+        (sdir / "scene.json").write_text(_spec_json(defn, 0, w, h, s, dn, spec_frames))
         cmd = [sys.executable, "-m", "generator.worker", str(sdir), "--frames", *map(str, range(frames)),
                "--device", device]
         wall, recs = _run(cmd)
@@ -204,39 +223,51 @@ class RenderTrack:
         done.write_text(json.dumps(row))
         return row
 
-    def _planning(self, out: Path, defn, prof: RenderProfile, device: str) -> pd.DataFrame:
+    def _planning(self, out: Path, defn, prof: RenderProfile, device: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """(one row per repeat × arm × frame, one summary row per arm with medians and what planning saved)."""
         from generator.exr import read_exr
         from generator.spec import ALL_PASSES
 
         w, h, s = prof.planning
-        spec_json = _spec_json(defn, w, h, s, False, 1)
+        index = _planning_room(defn, prof.frames)
+        spec_json = _spec_json(defn, index, w, h, s, False, prof.frames)
         planned = json.loads(spec_json)["passes"]
         rows = []
-        for arm, passes in (("planned", planned), ("all", list(ALL_PASSES))):
-            sdir = out / "scenes" / f"planning_{arm}"
-            done = out / "runs" / f"planning_{arm}.json"
-            if done.is_file():
-                rows.append(json.loads(done.read_text()))
-                continue
-            sdir.mkdir(parents=True, exist_ok=True)
-            (sdir / "scene.json").write_text(spec_json)
-            wall, recs = _run([sys.executable, "-c", _FORCED_PASSES_DRIVER, str(sdir), json.dumps(passes), device])
-            f = sdir / recs[0]["file"]
-            row = {
-                "arm": arm, "width": w, "height": h, "samples": s, "passes": " ".join(passes),
-                "channels": len(read_exr(f)), "labels_s": float(recs[0]["seconds"]["labels"]),
-                "beauty_s": float(recs[0]["seconds"].get("beauty", 0.0)), "write_s": float(recs[0]["seconds"]["write"]),
-                "frame_bytes": f.stat().st_size, "wall_s": wall,
-            }
-            done.write_text(json.dumps(row))
-            rows.append(row)
+        # Interleaved repeats (planned, all, planned, all, …): the machine's load drifts; medians compare.
+        for rep in range(PLANNING_REPEATS):
+            for arm, passes in (("planned", planned), ("all", list(ALL_PASSES))):
+                done = out / "runs" / f"planning_{arm}_{rep}.json"
+                if done.is_file():
+                    rows += json.loads(done.read_text())
+                    continue
+                sdir = out / "scenes" / f"planning_{arm}_{rep}"
+                sdir.mkdir(parents=True, exist_ok=True)
+                (sdir / "scene.json").write_text(spec_json)
+                wall, recs = _run([sys.executable, "-c", _FORCED_PASSES_DRIVER, str(sdir), json.dumps(passes), device])
+                new = [{
+                    "arm": arm, "repeat": rep, "room": index, "frame": int(r["frame"]), "width": w, "height": h,
+                    "samples": s, "passes": " ".join(passes), "channels": len(read_exr(sdir / r["file"])),
+                    "labels_s": float(r["seconds"]["labels"]), "beauty_s": float(r["seconds"].get("beauty", 0.0)),
+                    "write_s": float(r["seconds"]["write"]), "frame_bytes": (sdir / r["file"]).stat().st_size,
+                    "wall_s": wall / len(recs),
+                } for r in recs]
+                done.write_text(json.dumps(new))
+                rows += new
         df = pd.DataFrame(rows)
-        a, p = df.set_index("arm").loc["all"], df.set_index("arm").loc["planned"]
-        df["labels_saved_share"] = (a["labels_s"] - p["labels_s"]) / a["labels_s"]
-        df["frame_saved_share"] = ((a["labels_s"] + a["beauty_s"] + a["write_s"]) - (p["labels_s"] + p["beauty_s"] + p["write_s"])) / (
-            a["labels_s"] + a["beauty_s"] + a["write_s"])
-        df["bytes_saved_share"] = (a["frame_bytes"] - p["frame_bytes"]) / a["frame_bytes"]
-        return df
+        summ = df.groupby("arm", sort=False).agg(
+            room=("room", "first"), passes=("passes", "first"), channels=("channels", "first"),
+            labels_s=("labels_s", "median"), beauty_s=("beauty_s", "median"), write_s=("write_s", "median"),
+            frame_bytes=("frame_bytes", "mean"), n=("labels_s", "size"), wall_s=("wall_s", "sum"),
+        ).reset_index()
+        summ["frame_s"] = summ["labels_s"] + summ["beauty_s"] + summ["write_s"]
+        a = summ.set_index("arm").loc["all"]
+        # Planning changes the labels and the write, not the beauty render: the time saved is Δlabels + Δwrite
+        # (the beauty medians of the two arms differ only by noise), as a share of the all-passes frame.
+        summ["saved_s"] = (a["labels_s"] - summ["labels_s"]) + (a["write_s"] - summ["write_s"])
+        summ["labels_s_saved_share"] = (a["labels_s"] - summ["labels_s"]) / a["labels_s"]
+        summ["frame_s_saved_share"] = summ["saved_s"] / a["frame_s"]
+        summ["frame_bytes_saved_share"] = (a["frame_bytes"] - summ["frame_bytes"]) / a["frame_bytes"]
+        return df, summ
 
     def _plot(self, out: Path, runs: pd.DataFrame) -> None:
         import matplotlib
@@ -271,7 +302,6 @@ class RenderTrack:
 
         out_dir = Path(out_dir)
         runs = pd.read_csv(out_dir / "runs.csv")
-        plan = pd.read_csv(out_dir / "planning.csv")
         md = [
             "One room of the dataset's definition rendered by the real worker (one fresh process per run). "
             "Seconds per frame are the worker's own stage timings; process = wall − stages. Labels share = "
@@ -292,13 +322,19 @@ class RenderTrack:
                       f"{format_number(100 * r['overhead_share_shard'])} % per frame of a {int(r['shard_frames'])}-frame "
                       f"shard ({'meets' if r['overhead_share_shard'] <= OVERHEAD_TARGET else 'misses'} the "
                       f"{OVERHEAD_TARGET:.0%} target).")
+        plan = pd.read_csv(out_dir / "planning_summary.csv")
+        p = plan.set_index("arm").loc["planned"]
         md += [
-            "\nPass planning, measured (same scene and frame, planned passes vs every pass forced on):\n",
-            frame_markdown(plan, ["arm", "width", "height", "samples", "channels", "labels_s", "write_s",
-                                  "frame_bytes", "wall_s"]),
-            f"\nPlanning saved {format_number(100 * plan['labels_saved_share'].iloc[0])} % of the label render, "
-            f"{format_number(100 * plan['frame_saved_share'].iloc[0])} % of the frame time and "
-            f"{format_number(100 * plan['bytes_saved_share'].iloc[0])} % of the frame's bytes on this room "
+            f"\nPass planning, measured on room {int(p['room'])} (the one of the first rooms whose plan leaves out "
+            "the most): the same frames rendered with its planned passes and with every pass forced on; medians "
+            f"over {int(p['n'])} frames per arm:\n",
+            frame_markdown(plan, ["arm", "passes", "channels", "labels_s", "beauty_s", "write_s", "frame_s",
+                                  "frame_bytes", "saved_s", "labels_s_saved_share", "frame_s_saved_share",
+                                  "frame_bytes_saved_share", "wall_s"]),
+            f"\nPlanning saved {format_number(100 * p['labels_s_saved_share'])} % of the label render, "
+            f"{format_number(100 * p['frame_s_saved_share'])} % of the frame time (labels + write; the beauty is the "
+            "same) and "
+            f"{format_number(100 * p['frame_bytes_saved_share'])} % of the frame's bytes on this room "
             "(flat swatches, which skip beauty and depth altogether, are estimated in dataset.json's pass_planning).",
             f"\n![render]({out_dir.name}/render.png)\n",
         ]
