@@ -196,6 +196,13 @@ def _stdout_for_frames_only() -> None:
     os.dup2(2, 1)
 
 
+def _select_device(bb, scene, device: str) -> None:
+    used = bb.set_device(scene, device)
+    if device == "gpu" and not used.startswith("gpu"):
+        print("generator.worker: --device gpu requested but Cycles found no GPU (OptiX/CUDA/HIP/oneAPI/Metal); "
+              "rendering on the CPU", file=sys.stderr)
+
+
 def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device: str) -> None:
     """Render ``frames`` of a room spec into ``scene_dir`` (see the module docstring)."""
     from generator import blender_backend as bb  # noqa: PLC0415 (bpy only in the worker process)
@@ -208,12 +215,9 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
     t0 = time.perf_counter()
     write_json(scene_dir / "cameras.json", cameras_json(spec))
     scene, camera = bb.build_room(spec)
-    used = bb.set_device(scene, device)
-    if used != device and not used.startswith(device):
-        print(f"generator.worker: --device {device} requested but no GPU backend found; rendering on CPU",
-              file=sys.stderr)
+    _select_device(bb, scene, device)
     build_s = time.perf_counter() - t0
-    work = Path(tempfile.mkdtemp(prefix=".render_", dir=scene_dir))
+    work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
         for f in frames:
             t = time.perf_counter()
@@ -252,9 +256,9 @@ def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
     passes = list(spec["passes"])
     t = time.perf_counter()
     scene, _ = bb.build_flat(spec)
-    bb.set_device(scene, device)
+    _select_device(bb, scene, device)
     seconds = {"build": time.perf_counter() - t}
-    work = Path(tempfile.mkdtemp(prefix=".render_", dir=scene_dir))
+    work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
         t = time.perf_counter()
         bb.configure_labels(scene, spec["render"], frame_seed(spec, 0))

@@ -137,6 +137,21 @@ def test_worker_errors(tmp_path):
     (tmp_path / "scene.json").write_text('{"family": "room"}')
     proc = run_worker(tmp_path)
     assert proc.returncode != 0 and "is missing" in proc.stderr, proc.stderr
+    (tmp_path / "scene.json").write_text(make_scene_spec(definition_from_dict(DEFINITION), "room", 1).to_json())
+    proc = run_worker(tmp_path, "--frames", "0", str(FRAMES))
+    assert proc.returncode != 0 and "--frames" in proc.stderr and "out of range" in proc.stderr, proc.stderr
+    assert not (tmp_path / "frames").exists()
+
+
+def test_gpu_request(tmp_path):
+    """``--device gpu`` renders (on a GPU when Cycles finds one, else on the CPU with a warning)."""
+    spec = make_scene_spec(definition_from_dict(DEFINITION), "flat", 0)
+    (tmp_path / "scene.json").write_text(spec.to_json())
+    proc = run_worker(tmp_path, "--device", "gpu")
+    (line,) = frame_lines(proc)
+    assert line["frame"] == 0 and (tmp_path / "frames" / "000000.exr").is_file()
+    gpu_found = "no GPU" not in proc.stderr
+    print("GPU used" if gpu_found else "no GPU: fell back to the CPU with a warning")
 
 
 # ------------------------------------------------------------------------------------------------ geometry
