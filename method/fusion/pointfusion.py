@@ -321,12 +321,7 @@ class PointFusion(torch.nn.Module):
         else:
             Vp, Np, okp = prev_frame[:, -1:].vertex_normal_maps(max_depth_jump=cfg.max_depth_jump,
                                                                  max_bend_deg=cfg.max_bend_deg)
-            B = len(prev_frame)
-            R, t = T_prev[:, None, :3, :3], T_prev[:, None, :3, 3]
-            pts = Vp[:, 0].reshape(B, -1, 3)
-            nrm = Np[:, 0].reshape(B, -1, 3)
-            target = OdometryTarget(pts @ R[:, 0].transpose(1, 2) + t, nrm @ R[:, 0].transpose(1, 2),
-                                    okp[:, 0].reshape(B, -1))
+            target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K), T_prev)
         result = self._odom(live, target, T_prev)
         self.last_odometry = result
         return result.T_world_cam

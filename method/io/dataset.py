@@ -1,0 +1,182 @@
+"""Reading our dataset (DESIGN.md layout, COMMON.md interface 5) into torch.
+
+``data/<name>/manifest.jsonl`` indexes every finished frame (scene_id, family, split, frame, file, passes,
+implied); ``scenes/<id>/cameras.json`` holds K (3×3, OpenCV integer pixel centres) and one
+``T_world_cam`` (4×4, camera-to-world) per frame; ``frames/<frame:06d>.exr`` holds all passes of a frame
+with the channel names of :data:`PASS_CHANNELS`. Depth is z-depth along the optical axis (metres,
+0 = no hit). Passes a scene leaves out are absent from the result and reported with their implied
+value (``SceneFrames.implied``); nothing is fabricated.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from method.structures.rgbdimages import RGBDImages
+
+__all__ = ["PASS_CHANNELS", "SPLITS", "SceneFrames", "list_scenes", "load_scene", "load_swatch", "read_records"]
+
+PASS_CHANNELS = {
+    "rgb": ("R", "G", "B"),
+    "depth": ("depth.Z",),
+    "normal": ("normal.X", "normal.Y", "normal.Z"),
+    "diffuse": ("diffuse.R", "diffuse.G", "diffuse.B"),
+    "specular": ("specular.R", "specular.G", "specular.B"),
+    "roughness": ("roughness.Y",),
+    "ior": ("ior.Y",),
+    "emitter": ("emitter.Y",),
+    "instance": ("instance.Y",),
+}
+"""EXR channel names of every pass (DESIGN.md table), in channel order."""
+
+SPLITS = ("train", "val", "test")
+
+
+@dataclass(frozen=True)
+class SceneFrames:
+    """Frames of one room scene.
+
+    Attributes:
+        scene_id: e.g. "room_0000".
+        split: "train" | "val" | "test" (the manifest's field).
+        frames: the frame numbers loaded, in order (L,).
+        rgbd: RGBDImages (1, L, H, W) with poses; ``rgbd.features`` holds the passes asked for as features.
+        passes: {pass: (1, L, H, W, C)} for every pass present (rgb and depth included).
+        implied: {absent pass: value the scene implies, e.g. "ior": 1.5, or None}.
+        K: (3, 3) intrinsics.
+        T_world_cam: (L, 4, 4) camera-to-world poses.
+    """
+
+    scene_id: str
+    split: str
+    frames: tuple[int, ...]
+    rgbd: RGBDImages
+    passes: dict[str, torch.Tensor]
+    implied: dict
+    K: torch.Tensor
+    T_world_cam: torch.Tensor
+
+
+def read_records(root: str | os.PathLike) -> list[dict]:
+    """The latest manifest record per (scene_id, frame); a torn last line (interrupted build) is skipped."""
+    path = Path(root) / "manifest.jsonl"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no manifest; is {root} a dataset folder (data/<name>/)?")
+    latest: dict[tuple[str, int], dict] = {}
+    lines = path.read_text().splitlines()
+    for i, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as e:
+            if i == len(lines):
+                continue
+            raise ValueError(f"{path}:{i}: not a JSON line ({e})") from e
+        for key in ("scene_id", "frame", "file", "passes"):
+            if key not in rec:
+                raise ValueError(f"{path}:{i}: record lacks field {key!r}")
+        latest[(rec["scene_id"], int(rec["frame"]))] = rec
+    return [latest[k] for k in sorted(latest)]
+
+
+def list_scenes(root: str | os.PathLike, family: str = "room", split: str | None = None) -> list[str]:
+    """Scene ids of ``family`` ("room" | "flat"), optionally only those of ``split``, sorted."""
+    if split is not None and split not in SPLITS:
+        raise ValueError(f"split: expected one of {SPLITS} or None, got {split!r}")
+    out = set()
+    for rec in read_records(root):
+        fam = rec.get("family", rec["scene_id"].split("_")[0])
+        if fam == family and (split is None or rec.get("split") == split):
+            out.add(rec["scene_id"])
+    return sorted(out)
+
+
+def _read_passes(path: Path, passes: list[str]) -> dict[str, np.ndarray]:
+    from generator.exr import read_exr
+
+    chans = read_exr(path)
+    out = {}
+    for p in passes:
+        names = PASS_CHANNELS.get(p)
+        if names is None:
+            raise ValueError(f"{path}: unknown pass {p!r} in the manifest (known: {sorted(PASS_CHANNELS)})")
+        missing = [c for c in names if c not in chans]
+        if missing:
+            raise ValueError(f"{path}: pass {p!r} listed in the manifest but channels {missing} are missing")
+        out[p] = np.stack([chans[c] for c in names], -1)  # (H, W, C)
+    return out
+
+
+def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu", dtype=torch.float32,
+               features: tuple[str, ...] = ()) -> SceneFrames:
+    """Load frames of a room scene.
+
+    Args:
+        root: the dataset folder data/<name>/.
+        scene_id: e.g. "room_0000".
+        frames: frame numbers to load (default: every finished frame, in order).
+        device, dtype: of the returned tensors.
+        features: passes to also attach to ``rgbd.features`` (e.g. ("diffuse", "roughness")); absent ones are
+            skipped (see ``implied``), so fusion carries exactly what exists.
+
+    Returns:
+        :class:`SceneFrames`.
+    """
+    root = Path(root)
+    recs = {r["frame"]: r for r in read_records(root) if r["scene_id"] == scene_id}
+    if not recs:
+        raise ValueError(f"scene_id: {scene_id!r} has no finished frames in {root / 'manifest.jsonl'}")
+    frames = sorted(recs) if frames is None else [int(f) for f in frames]
+    missing = [f for f in frames if f not in recs]
+    if missing:
+        raise ValueError(f"frames: {missing} of {scene_id} are not in the manifest (have {sorted(recs)})")
+    if not frames:
+        raise ValueError("frames: expected at least one frame")
+    passes = list(recs[frames[0]]["passes"])
+    for f in frames:
+        if list(recs[f]["passes"]) != passes:
+            raise ValueError(f"{scene_id}: frame {f} has passes {recs[f]['passes']}, frame {frames[0]} {passes}")
+    if "rgb" not in passes or "depth" not in passes:
+        raise ValueError(f"{scene_id}: passes {passes} lack rgb/depth; flat swatches load with load_swatch")
+    cams_path = root / "scenes" / scene_id / "cameras.json"
+    cams = json.loads(cams_path.read_text())
+    poses_all = np.asarray(cams["T_world_cam"], dtype=np.float64)
+    if poses_all.ndim != 3 or poses_all.shape[1:] != (4, 4) or max(frames) >= len(poses_all):
+        raise ValueError(f"{cams_path}: T_world_cam: expected (frames, 4, 4) covering frames {frames}, "
+                         f"got shape {poses_all.shape}")
+    data = {p: [] for p in passes}
+    for f in frames:
+        for p, arr in _read_passes(root / recs[f]["file"], passes).items():
+            data[p].append(arr)
+    cast = dict(device=device, dtype=dtype)
+    tens = {p: torch.from_numpy(np.stack(v))[None].to(**cast) for p, v in data.items()}  # (1, L, H, W, C)
+    K = torch.tensor(cams["K"], dtype=torch.float64)
+    K4 = torch.eye(4, dtype=torch.float64)
+    K4[:3, :3] = K
+    poses = torch.from_numpy(poses_all[frames])
+    feats = {p: tens[p] for p in features if p in tens}
+    try:
+        rgbd = RGBDImages(tens["rgb"], tens["depth"], K4[None, None].to(**cast), poses[None].to(**cast), feats)
+    except ValueError as e:
+        raise ValueError(f"{root / 'scenes' / scene_id}: {e}") from e
+    return SceneFrames(scene_id, recs[frames[0]].get("split", ""), tuple(frames), rgbd, tens,
+                       dict(recs[frames[0]].get("implied", {})), K.to(**cast), poses.to(**cast))
+
+
+def load_swatch(root: str | os.PathLike, scene_id: str, device="cpu", dtype=torch.float32) -> dict[str, torch.Tensor]:
+    """The maps of a flat swatch (frame 0): {pass: (C, H, W)} for every pass present.
+
+    Normals are in the swatch frame (x along columns, y along rows, z out of the surface), unit length.
+    """
+    recs = [r for r in read_records(root) if r["scene_id"] == scene_id and int(r["frame"]) == 0]
+    if not recs:
+        raise ValueError(f"scene_id: {scene_id!r} has no frame 0 in {Path(root) / 'manifest.jsonl'}")
+    maps = _read_passes(Path(root) / recs[0]["file"], list(recs[0]["passes"]))
+    return {p: torch.from_numpy(a).permute(2, 0, 1).to(device=device, dtype=dtype) for p, a in maps.items()}
