@@ -4,12 +4,12 @@ Every function takes the one ``rng: np.random.Generator`` of the scene (spec.mak
 random. Sampled floats are rounded to 1e-9 (materials._r) so the JSON is byte-stable.
 
 Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2], z in [0, sz]):
-    * size: sx U[3.5, 7], sy U[3, 6.5], sz U[2.5, 3.2], enlarged until sx*sy >= 8 + 1.2 * n_objects;
+    * size: floor area U[10, 16] + 2 n_objects m^2, aspect U[1, 1.6] (long side along x or y), height U[2.5, 3.2];
     * shell objects, instances 1..6: floor, ceiling, walls x-, x+, y-, y+ (boxes ``wall_thickness`` thick,
       outside the interior; a wall with an opening is made of up to four boxes around it);
     * openings: a door (p 0.6; 0.8-1.0 x 1.9-2.1 m) and a window (p 0.5; 0.8-1.8 x 0.8-1.3 m, sill
       0.8-1.0 m) on different walls;
-    * furniture and items (n in the definition's [min, max]): up to two supports (tables, shelves; tables
+    * furniture and items (n in the definition's [min, max]): one or two supports when n >= 3 (tables, shelves; tables
       free-standing with yaw 0 or 90 deg, shelves against a wall), floor objects (cabinets, boxes, cylinders,
       spheres; boxes/cylinders with any yaw) and small items on support tops or the floor. Objects rest on their
       support (bottom z = the support's top z, footprint inside the top) and their world AABBs (inflated by
@@ -21,7 +21,7 @@ Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2]
     * lights (never visible to camera rays): 1-2 ceiling area lights, a point light (p 0.5), and a sun through
       the window (p 0.7 when there is one); the world background is a dim grey, or sky blue with a window.
 Camera path (``frames`` poses): positions on an elliptical arc at eye height (1.2-1.6 m, +-5 cm bob) around
-a point near the room centre (axis ratio <= 2), 3-7 cm per frame, second differences <= 2 cm; the camera looks at a target moving with a smoothstep between
+a point between the room centre and the content's centroid (axis ratio <= 2), 3-7 cm per frame, second differences <= 2 cm; the camera looks at a target moving with a smoothstep between
 the centres of up to ``2 + frames // 30`` objects. Accepted only if every pose is >= 0.3 m inside the walls,
 >= 0.25 m outside every object's AABB, within 55 deg of horizontal, turns <= 8 deg per frame, and the optical
 axis hits an object's AABB in >= 60 % of frames (otherwise resampled, then the target motion is reduced).
@@ -347,9 +347,11 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
     n_obj = int(rng.integers(n_min, n_max + 1))
     want_glass = index % 4 in (0, 2)
     want_emitter = index % 4 in (0, 3)
-    size = np.array([rng.uniform(3.5, 7.0), rng.uniform(3.0, 6.5), rng.uniform(2.5, 3.2)])
-    while size[0] * size[1] < 8.0 + 1.2 * n_obj:
-        size[:2] *= 1.1
+    area, aspect = rng.uniform(10.0, 16.0) + 2.0 * n_obj, rng.uniform(1.0, 1.6)
+    sx = math.sqrt(area * aspect)
+    size = np.array([sx, area / sx, rng.uniform(2.5, 3.2)])
+    if rng.uniform() < 0.5:
+        size[:2] = size[1::-1]
     size = np.array([_r(s) for s in size])
     openings = _sample_openings(rng, size)
     window = next((o for o in openings if o.kind == "window"), None)
@@ -383,20 +385,11 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         b.add("pane", [PartSpec("box", _mat(np.eye(3), c), tuple(_r(e) for e in ext))], sample_material(rng, "glass"), 0)
         glass_done = True
 
-    # emissive ceiling panel (counts as an emitter)
-    emitter_done = False
-    if want_emitter and rng.uniform() < 0.6:
-        for _ in range(50):
-            w, d = rng.uniform(0.4, 1.0, size=2)
-            c = np.array([rng.uniform(-sx / 2 + w / 2 + 0.2, sx / 2 - w / 2 - 0.2), rng.uniform(-sy / 2 + d / 2 + 0.2, sy / 2 - d / 2 - 0.2), sz - 0.01])
-            box = (c - [w / 2, d / 2, 0.01], c + [w / 2, d / 2, 0.01 - 2 * GAP])  # touches the ceiling
-            if b.free(box):
-                b.add("panel", [PartSpec("box", _mat(np.eye(3), c), (_r(w), _r(d), 0.02))], sample_material(rng, "emissive"), 2)
-                emitter_done = True
-                break
+    # emissive ceiling panel (an emitter; not counted among the objects)
+    emitter_done = want_emitter and rng.uniform() < 0.6 and _add_panel(b, rng)
 
     # supports
-    n_sup = int(rng.integers(0, min(2, n_obj // 3) + 1))
+    n_sup = int(rng.integers(1, min(2, n_obj // 3) + 1)) if n_obj >= 3 else 0
     placed = 0
     for _ in range(n_sup):
         local, dims, cat = (_table(rng) if rng.uniform() < 0.55 else _shelf(rng))
@@ -448,6 +441,8 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         if special:
             specials.pop(0)
         placed += 1
+    if specials == ["lamp"] and _add_panel(b, rng):  # no slot left for a lamp: a ceiling panel emits instead
+        specials = []
     if placed < n_min or specials:
         raise SpecError(f"room_{index:04d}: could only place {placed} of {n_obj} objects (specials left: {specials})")
 
@@ -461,6 +456,20 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         world=world, camera=camera,
     )
     return _with_passes(spec)
+
+
+def _add_panel(b: _Builder, rng) -> bool:
+    """Add an emissive panel (0.4-1 m square-ish, 2 cm thick) touching the ceiling, clear of other objects."""
+    sx, sy, sz = b.size
+    for _ in range(50):
+        w, d = rng.uniform(0.4, 1.0, size=2)
+        c = np.array([rng.uniform(-sx / 2 + w / 2 + 0.2, sx / 2 - w / 2 - 0.2),
+                      rng.uniform(-sy / 2 + d / 2 + 0.2, sy / 2 - d / 2 - 0.2), sz - 0.01])
+        box = (c - [w / 2, d / 2, 0.01], c + [w / 2, d / 2, 0.01 - 2 * GAP])  # touches the ceiling
+        if b.free(box):
+            b.add("panel", [PartSpec("box", _mat(np.eye(3), c), (_r(w), _r(d), 0.02))], sample_material(rng, "emissive"), 2)
+            return True
+    return False
 
 
 def _with_passes(spec):
@@ -560,9 +569,11 @@ def _sample_camera(rng, b: _Builder, frames: int, index: int) -> CameraSpec:
     centres = np.array([(lo + hi) / 2 for lo, hi in targets_all])
     lens = _r(rng.uniform(18.0, 24.0))
     n_anchor = min(len(centres), 2 + frames // 30)
+    mean_xy = centres[:, :2].mean(axis=0)
     for attempt in range(400):
         shrink = [1.0, 0.5, 0.25, 0.0][min(attempt // 100, 3)]
-        centre = np.array([rng.uniform(-0.15, 0.15) * sx, rng.uniform(-0.15, 0.15) * sy])
+        w = rng.uniform(0.2, 0.6)  # pull the path towards the content
+        centre = (1 - w) * np.array([rng.uniform(-0.15, 0.15) * sx, rng.uniform(-0.15, 0.15) * sy]) + w * mean_xy
         ax = rng.uniform(0.1, 0.3) * sx
         ay = float(np.clip(rng.uniform(0.1, 0.3) * sy, 0.5 * ax, 2.0 * ax))
         eye = rng.uniform(1.2, 1.6)
