@@ -9,8 +9,14 @@ own cheap render, and writes atomically (temp name, then ``os.replace``):
 * ``preview/%06d.png`` — sRGB preview of ``rgb`` (or of ``diffuse`` for flat swatches),
 * ``cameras.json`` (rooms) — exported from the spec, never read back from Blender.
 
-After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, seconds per stage). On any
-error it exits with status 1 and the message on stderr.
+After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, wall seconds per stage:
+``build`` — the scene build, counted in the first frame the process renders, then only the camera move;
+``beauty``; ``labels``; ``write`` — EXR + preview). Stdout carries nothing else: Blender's own output
+goes to stderr (so call this as a process, not in-process). On any error it exits with status 1 and
+the message on stderr.
+
+Pixels where the camera ray first hits a visible light (lights are not objects) hold emitter = 1,
+depth = 0, instance = 0 and zero material passes.
 
 Flat swatches (``family == "flat"``) write one ``frames/000000.exr`` with the ``normal`` (swatch frame:
 x along image columns, y along image rows, z out of the surface), ``diffuse``, ``roughness`` and
