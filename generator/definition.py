@@ -26,14 +26,14 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "DatasetDefinition",
     "DefinitionError",
+    "FlatSettings",
     "RenderSettings",
     "RoomSettings",
-    "FlatSettings",
     "SplitSettings",
-    "DatasetDefinition",
-    "load_definition",
     "definition_from_dict",
+    "load_definition",
     "scene_ids",
 ]
 
@@ -223,7 +223,7 @@ def definition_from_dict(data: dict[str, Any], source: str = "<definition>") -> 
         raise _fail(source, "name", name, "a non-empty string of letters, digits, '_' or '-'")
     seed = _coerce(source, "seed", "int", data["seed"])
     if not 0 <= seed < _INT_MAX:
-        raise _fail(source, "seed", seed, f"an integer in [0, 2**63)")
+        raise _fail(source, "seed", seed, "an integer in [0, 2**63)")
     render = _section(source, "render", data["render"])
     rooms = _section(source, "rooms", data["rooms"]) if "rooms" in data else None
     flat = _section(source, "flat", data["flat"]) if "flat" in data else None

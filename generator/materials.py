@@ -81,14 +81,14 @@ from generator.spec import MaterialSpec, NormalSpec, TextureSpec
 
 __all__ = [
     "METAL_F0",
-    "f0_dielectric",
-    "texture_value",
     "evaluate_material",
     "evaluate_normal",
-    "swatch_points",
+    "f0_dielectric",
     "sample_material",
-    "sample_texture",
     "sample_normal",
+    "sample_texture",
+    "swatch_points",
+    "texture_value",
 ]
 
 WHITE = (1.0, 1.0, 1.0)
@@ -252,15 +252,24 @@ def sample_texture(rng: np.random.Generator, base_color, roughness: float, targe
     roughness_b = _r(rng.uniform(0.02, 1.0))
     if ttype == "checker":
         return TextureSpec(
-            type="checker", target=target, color_b=color_b, roughness_b=roughness_b,
-            scale=_r(rng.uniform(2.0, 8.0)), wavevectors=(), amplitudes=(),
+            type="checker",
+            target=target,
+            color_b=color_b,
+            roughness_b=roughness_b,
+            scale=_r(rng.uniform(2.0, 8.0)),
+            wavevectors=(),
+            amplitudes=(),
             phases=tuple(_r(x) for x in rng.uniform(0.1, 0.9, size=3)),
         )
     if ttype == "bands":
         k0 = 2 * math.pi * rng.uniform(5.0, 20.0) * _unit(rng)
         k1 = 2 * math.pi * rng.uniform(1.0, 4.0) * _unit(rng)
         return TextureSpec(
-            type="bands", target=target, color_b=color_b, roughness_b=roughness_b, scale=0.0,
+            type="bands",
+            target=target,
+            color_b=color_b,
+            roughness_b=roughness_b,
+            scale=0.0,
             wavevectors=(tuple(_r(x) for x in k0), tuple(_r(x) for x in k1)),
             amplitudes=(0.5, _r(rng.uniform(0.5, 3.0))),
             phases=tuple(_r(x) for x in rng.uniform(0.0, 2 * math.pi, size=2)),
@@ -268,7 +277,11 @@ def sample_texture(rng: np.random.Generator, base_color, roughness: float, targe
     K = int(rng.integers(2, 5))
     ks = [2 * math.pi * rng.uniform(2.0, 15.0) * _unit(rng) for _ in range(K)]
     return TextureSpec(
-        type="sines", target=target, color_b=color_b, roughness_b=roughness_b, scale=0.0,
+        type="sines",
+        target=target,
+        color_b=color_b,
+        roughness_b=roughness_b,
+        scale=0.0,
         wavevectors=tuple(tuple(_r(x) for x in k) for k in ks),
         amplitudes=tuple(_r(x) for x in rng.uniform(0.1, 0.3, size=K)),
         phases=tuple(_r(x) for x in rng.uniform(0.0, 2 * math.pi, size=K)),
@@ -282,27 +295,42 @@ def sample_material(rng: np.random.Generator, kind: str, *, textured: bool | Non
         textured: force a texture on (True) / off (False); None: at the kind's probability (dielectric 0.4,
             metal 0.25; glass and emissive are never textured).
     """
-    common = dict(specular_tint=WHITE, emission_color=BLACK, emission_strength=0.0, texture=None, transmission=0.0)
+    common = {"specular_tint": WHITE, "emission_color": BLACK, "emission_strength": 0.0, "texture": None, "transmission": 0.0}
     if kind == "dielectric":
         m = MaterialSpec(
-            kind=kind, base_color=_hsv_color(rng), metallic=0.0, roughness=_r(rng.uniform(0.02, 1.0)),
-            ior=1.5, specular_ior_level=_r(rng.uniform(0.25, 1.0)), **common,
+            kind=kind,
+            base_color=_hsv_color(rng),
+            metallic=0.0,
+            roughness=_r(rng.uniform(0.02, 1.0)),
+            ior=1.5,
+            specular_ior_level=_r(rng.uniform(0.25, 1.0)),
+            **common,
         )
         p_tex, targets = 0.4, ("base_color", "roughness", "both")
     elif kind == "metal":
         names = sorted(METAL_F0)
         f0 = np.asarray(METAL_F0[names[int(rng.integers(len(names)))]]) * rng.uniform(0.92, 1.0)
         m = MaterialSpec(
-            kind=kind, base_color=_rgb(f0), metallic=1.0, roughness=_r(rng.uniform(0.02, 0.6)),
-            ior=1.5, specular_ior_level=0.5, **common,
+            kind=kind,
+            base_color=_rgb(f0),
+            metallic=1.0,
+            roughness=_r(rng.uniform(0.02, 0.6)),
+            ior=1.5,
+            specular_ior_level=0.5,
+            **common,
         )
         p_tex, targets = 0.25, ("roughness",)
     elif kind == "glass":
         tint = rng.uniform(0.9, 1.0, size=3) * rng.uniform(0.9, 1.0)
         common["transmission"] = 1.0
         m = MaterialSpec(
-            kind=kind, base_color=_rgb(tint), metallic=0.0, roughness=_r(rng.uniform(0.02, 0.1)),
-            ior=_r(rng.uniform(1.45, 1.6)), specular_ior_level=0.5, **common,
+            kind=kind,
+            base_color=_rgb(tint),
+            metallic=0.0,
+            roughness=_r(rng.uniform(0.02, 0.1)),
+            ior=_r(rng.uniform(1.45, 1.6)),
+            specular_ior_level=0.5,
+            **common,
         )
         p_tex, targets = 0.0, ()
     elif kind == "emissive":
@@ -310,8 +338,13 @@ def sample_material(rng: np.random.Generator, kind: str, *, textured: bool | Non
         color = (1 - u) * np.array([1.0, 0.8, 0.6]) + u * np.array([0.85, 0.9, 1.0])
         common.update(emission_color=_rgb(color), emission_strength=_r(rng.uniform(3.0, 12.0)))
         m = MaterialSpec(
-            kind=kind, base_color=_rgb([rng.uniform(0.02, 0.2)] * 3), metallic=0.0,
-            roughness=_r(rng.uniform(0.3, 0.9)), ior=1.5, specular_ior_level=0.5, **common,
+            kind=kind,
+            base_color=_rgb([rng.uniform(0.02, 0.2)] * 3),
+            metallic=0.0,
+            roughness=_r(rng.uniform(0.3, 0.9)),
+            ior=1.5,
+            specular_ior_level=0.5,
+            **common,
         )
         p_tex, targets = 0.0, ()
     else:
@@ -336,8 +369,9 @@ def sample_normal(rng: np.random.Generator, size_m: float) -> NormalSpec:
     tiles: P = size_m / U{2..6}, bevel b U[0.05, 0.2] P, slope H / b U[0.2, 1.0], offset U[0, 1)^2.
     """
     t = ("flat", "bumps", "tiles")[int(rng.choice(3, p=[0.2, 0.45, 0.35]))]
-    none = dict(amplitudes=(), wavevectors=(), phases=(), tile_size=0.0, bevel_width=0.0, bevel_height=0.0,
-                offset=(0.0, 0.0))
+    none = {
+        "amplitudes": (), "wavevectors": (), "phases": (), "tile_size": 0.0, "bevel_width": 0.0, "bevel_height": 0.0, "offset": (0.0, 0.0)
+    }
     if t == "flat":
         return NormalSpec(type="flat", **none)
     if t == "bumps":
@@ -348,11 +382,18 @@ def sample_normal(rng: np.random.Generator, size_m: float) -> NormalSpec:
             ang = rng.uniform(0, 2 * math.pi)
             ks.append((_r(kmag * math.cos(ang)), _r(kmag * math.sin(ang))))
             amps.append(_r(rng.uniform(0.05, 0.35) / kmag))
-        none.update(amplitudes=tuple(amps), wavevectors=tuple(ks),
-                    phases=tuple(_r(x) for x in rng.uniform(0, 2 * math.pi, size=K)))
+        none.update(
+            amplitudes=tuple(amps),
+            wavevectors=tuple(ks),
+            phases=tuple(_r(x) for x in rng.uniform(0, 2 * math.pi, size=K)),
+        )
         return NormalSpec(type="bumps", **none)
     P = size_m / int(rng.integers(2, 7))
     b = rng.uniform(0.05, 0.2) * P
-    none.update(tile_size=_r(P), bevel_width=_r(b), bevel_height=_r(rng.uniform(0.2, 1.0) * b),
-                offset=(_r(rng.uniform()), _r(rng.uniform())))
+    none.update(
+        tile_size=_r(P),
+        bevel_width=_r(b),
+        bevel_height=_r(rng.uniform(0.2, 1.0) * b),
+        offset=(_r(rng.uniform()), _r(rng.uniform())),
+    )
     return NormalSpec(type="tiles", **none)

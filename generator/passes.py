@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from generator.spec import ALL_PASSES
 
-__all__ = ["PassPlan", "plan_passes", "ROOM_ALWAYS", "FLAT_PASSES"]
+__all__ = ["FLAT_PASSES", "ROOM_ALWAYS", "PassPlan", "plan_passes"]
 
 ROOM_ALWAYS = ("rgb", "depth", "normal", "diffuse", "specular", "roughness", "instance")
 FLAT_PASSES = ("normal", "diffuse", "roughness", "specular")

@@ -48,7 +48,7 @@ from generator.spec import (
     WorldSpec,
 )
 
-__all__ = ["sample_room_scene", "sample_flat_scene", "part_aabb", "object_aabb", "WALLS"]
+__all__ = ["WALLS", "object_aabb", "part_aabb", "sample_flat_scene", "sample_room_scene"]
 
 WALLS = ("x-", "x+", "y-", "y+")
 WALL_THICKNESS = 0.1
@@ -117,7 +117,7 @@ def _wall_frame(wall: str, size) -> tuple[np.ndarray, np.ndarray, np.ndarray, fl
 def _wall_parts(wall: str, size, opening: OpeningSpec | None) -> list[PartSpec]:
     """Boxes of one wall (outside the interior), leaving the opening free. The x walls span the room's
     full y extent plus the corners; the y walls span only the interior x extent, so walls never overlap."""
-    sx, sy, sz = size
+    sz = size[2]
     t = WALL_THICKNESS
     origin, u_axis, n_in, length = _wall_frame(wall, size)
     full = length + (2 * t if wall[0] == "x" else 0.0)
@@ -181,8 +181,14 @@ class _Builder:
         key = key or f"m{inst:02d}_{category}"
         if key not in self.materials:
             self.materials[key] = _fit_checker(self.rng, material, parts)
-        obj = ObjectSpec(instance=inst, name=f"{category}_{inst:02d}", category=category, material=key,
-                         support=support, parts=tuple(parts))
+        obj = ObjectSpec(
+            instance=inst,
+            name=f"{category}_{inst:02d}",
+            category=category,
+            material=key,
+            support=support,
+            parts=tuple(parts),
+        )
         self.objects.append(obj)
         return obj
 
@@ -197,9 +203,7 @@ class _Builder:
             return False
         if any(_overlap(box, k) for k in self.keepout):
             return False
-        return not any(
-            _overlap(box, object_aabb(o), GAP) for o in self.content() if o.instance not in ignore
-        )
+        return not any(_overlap(box, object_aabb(o), GAP) for o in self.content() if o.instance not in ignore)
 
 
 def _parts_at(local_parts, R, t) -> list[PartSpec]:
@@ -281,8 +285,13 @@ def _place_floor(b: _Builder, rng, local, dims, yaw_mode, tries=200):
         else:
             yaw = rng.uniform(0, 2 * math.pi) if yaw_mode == "any" else (math.pi / 2) * int(rng.integers(2))
             half = _footprint(dims, yaw)
-            t = np.array([rng.uniform(-sx / 2 + half[0], sx / 2 - half[0]) if sx / 2 > half[0] else 0.0,
-                          rng.uniform(-sy / 2 + half[1], sy / 2 - half[1]) if sy / 2 > half[1] else 0.0, 0.0])
+            t = np.array(
+                [
+                    rng.uniform(-sx / 2 + half[0], sx / 2 - half[0]) if sx / 2 > half[0] else 0.0,
+                    rng.uniform(-sy / 2 + half[1], sy / 2 - half[1]) if sy / 2 > half[1] else 0.0,
+                    0.0,
+                ]
+            )
         t[2] = 0.0
         R = _rot_z(yaw)
         box = (np.array([t[0] - half[0], t[1] - half[1], 0.0]), np.array([t[0] + half[0], t[1] + half[1], dims[2]]))
@@ -304,7 +313,10 @@ def _place_on_top(b: _Builder, rng, dims, tries=100):
             continue
         xy = rng.uniform(lo, hi)
         t = np.array([xy[0], xy[1], top["z"]])
-        box = (np.array([xy[0] - half[0], xy[1] - half[1], top["z"]]), np.array([xy[0] + half[0], xy[1] + half[1], top["z"] + dims[2]]))
+        box = (
+            np.array([xy[0] - half[0], xy[1] - half[1], top["z"]]),
+            np.array([xy[0] + half[0], xy[1] + half[1], top["z"] + dims[2]]),
+        )
         if b.free(box, ignore=(top["instance"],)):
             return _rot_z(yaw), t, top["instance"]
     return None
@@ -331,9 +343,7 @@ def _fit_checker(rng, material, parts):
             faces[2] += [0.0]
     for _ in range(100):
         phases = rng.uniform(0.1, 0.9, size=3)
-        ok = all(
-            0.05 <= (tex.scale * c + phases[a]) % 1.0 <= 0.95 for a in range(3) for c in faces[a]
-        )
+        ok = all(0.05 <= (tex.scale * c + phases[a]) % 1.0 <= 0.95 for a in range(3) for c in faces[a])
         if ok:
             return dataclasses.replace(material, texture=dataclasses.replace(tex, phases=tuple(_r(x) for x in phases)))
     return dataclasses.replace(material, texture=None)
@@ -361,9 +371,16 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
     sx, sy, sz = size
     t = WALL_THICKNESS
     floor_mat = sample_material(rng, "dielectric", textured=rng.uniform() < 0.6)
-    b.add("floor", [PartSpec("box", _mat(np.eye(3), (0, 0, -t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))], floor_mat, 0)
+    b.add(
+        "floor", [PartSpec("box", _mat(np.eye(3), (0, 0, -t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))], floor_mat, 0
+    )
     ceil_mat = sample_material(rng, "dielectric", textured=False)
-    b.add("ceiling", [PartSpec("box", _mat(np.eye(3), (0, 0, sz + t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))], ceil_mat, 0)
+    b.add(
+        "ceiling",
+        [PartSpec("box", _mat(np.eye(3), (0, 0, sz + t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))],
+        ceil_mat,
+        0,
+    )
     wall_parts = {w: _wall_parts(w, size, next((o for o in openings if o.wall == w), None)) for w in WALLS}
     wall_mat = _fit_checker(rng, sample_material(rng, "dielectric"), [p for ps in wall_parts.values() for p in ps])
     for wall in WALLS:
@@ -382,7 +399,9 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         origin, u_axis, n_in, _ = _wall_frame(window.wall, size)
         c = origin - n_in * t / 2 + u_axis * window.center[0] + np.array([0, 0, window.center[1]])
         ext = np.abs(u_axis) * window.size[0] + np.abs(n_in) * 0.01 + np.array([0, 0, window.size[1]])
-        b.add("pane", [PartSpec("box", _mat(np.eye(3), c), tuple(_r(e) for e in ext))], sample_material(rng, "glass"), 0)
+        b.add(
+            "pane", [PartSpec("box", _mat(np.eye(3), c), tuple(_r(e) for e in ext))], sample_material(rng, "glass"), 0
+        )
         glass_done = True
 
     # emissive ceiling panel (an emitter; not counted among the objects)
@@ -392,7 +411,7 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
     n_sup = int(rng.integers(1, min(2, n_obj // 3) + 1)) if n_obj >= 3 else 0
     placed = 0
     for _ in range(n_sup):
-        local, dims, cat = (_table(rng) if rng.uniform() < 0.55 else _shelf(rng))
+        local, dims, cat = _table(rng) if rng.uniform() < 0.55 else _shelf(rng)
         pose = _place_floor(b, rng, local, dims, "axis" if cat == "table" else "wall")
         if pose is None:
             continue
@@ -402,7 +421,9 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         top = max(object_aabb(obj)[1][2], 0)
         lo, hi = object_aabb(obj)
         clear = min(0.5, sz - top - 0.3)
-        b.tops.append({"instance": obj.instance, "lo": lo[:2].copy(), "hi": hi[:2].copy(), "z": float(top), "clear": clear})
+        b.tops.append(
+            {"instance": obj.instance, "lo": lo[:2].copy(), "hi": hi[:2].copy(), "z": float(top), "clear": clear}
+        )
         placed += 1
 
     # remaining objects: small items on tops or floor objects; lamp / glass items when still needed
@@ -450,10 +471,18 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
     camera = _sample_camera(rng, b, settings.frames, index)
     render = _render_spec(defn.render, seed, defn.render.width, defn.render.height)
     spec = RoomSceneSpec(
-        family="room", scene_id=f"room_{index:04d}", seed=seed, render=render, passes=(), implied={},
+        family="room",
+        scene_id=f"room_{index:04d}",
+        seed=seed,
+        render=render,
+        passes=(),
+        implied={},
         room=RoomSpec(size=tuple(float(s) for s in size), wall_thickness=WALL_THICKNESS, openings=tuple(openings)),
-        objects=tuple(b.objects), materials=dict(sorted(b.materials.items())), lights=tuple(lights),
-        world=world, camera=camera,
+        objects=tuple(b.objects),
+        materials=dict(sorted(b.materials.items())),
+        lights=tuple(lights),
+        world=world,
+        camera=camera,
     )
     return _with_passes(spec)
 
@@ -463,11 +492,21 @@ def _add_panel(b: _Builder, rng) -> bool:
     sx, sy, sz = b.size
     for _ in range(50):
         w, d = rng.uniform(0.4, 1.0, size=2)
-        c = np.array([rng.uniform(-sx / 2 + w / 2 + 0.2, sx / 2 - w / 2 - 0.2),
-                      rng.uniform(-sy / 2 + d / 2 + 0.2, sy / 2 - d / 2 - 0.2), sz - 0.01])
+        c = np.array(
+            [
+                rng.uniform(-sx / 2 + w / 2 + 0.2, sx / 2 - w / 2 - 0.2),
+                rng.uniform(-sy / 2 + d / 2 + 0.2, sy / 2 - d / 2 - 0.2),
+                sz - 0.01,
+            ]
+        )
         box = (c - [w / 2, d / 2, 0.01], c + [w / 2, d / 2, 0.01 - 2 * GAP])  # touches the ceiling
         if b.free(box):
-            b.add("panel", [PartSpec("box", _mat(np.eye(3), c), (_r(w), _r(d), 0.02))], sample_material(rng, "emissive"), 2)
+            b.add(
+                "panel",
+                [PartSpec("box", _mat(np.eye(3), c), (_r(w), _r(d), 0.02))],
+                sample_material(rng, "emissive"),
+                2,
+            )
             return True
     return False
 
@@ -482,8 +521,15 @@ def _with_passes(spec):
 
 
 def _render_spec(r, seed, width, height) -> RenderSpec:
-    return RenderSpec(width=width, height=height, samples=r.samples, denoise=r.denoise, max_bounces=r.max_bounces,
-                      label_samples=r.label_samples, cycles_seed=seed % (2**31 - 1))
+    return RenderSpec(
+        width=width,
+        height=height,
+        samples=r.samples,
+        denoise=r.denoise,
+        max_bounces=r.max_bounces,
+        label_samples=r.label_samples,
+        cycles_seed=seed % (2**31 - 1),
+    )
 
 
 def _look_rotation(forward: np.ndarray) -> np.ndarray:
@@ -500,14 +546,36 @@ def _sample_lights(rng, b: _Builder, window):
     lights = []
     for _ in range(int(rng.integers(1, 3))):
         pos = (rng.uniform(-sx / 3, sx / 3), rng.uniform(-sy / 3, sy / 3), sz - 0.05)
-        lights.append(LightSpec(type="area", T_world_light=_mat(np.eye(3), pos), size=_r(rng.uniform(0.5, 1.2)),
-                                power=_r(rng.uniform(150, 500)), color=_rgb(1 - rng.uniform(0, 0.15, size=3)), visible=False))
+        lights.append(
+            LightSpec(
+                type="area",
+                T_world_light=_mat(np.eye(3), pos),
+                size=_r(rng.uniform(0.5, 1.2)),
+                power=_r(rng.uniform(150, 500)),
+                color=_rgb(1 - rng.uniform(0, 0.15, size=3)),
+                visible=False,
+            )
+        )
     if rng.uniform() < 0.5:
         for _ in range(50):
-            pos = np.array([rng.uniform(-sx / 2 + 0.4, sx / 2 - 0.4), rng.uniform(-sy / 2 + 0.4, sy / 2 - 0.4), rng.uniform(1.9, sz - 0.3)])
+            pos = np.array(
+                [
+                    rng.uniform(-sx / 2 + 0.4, sx / 2 - 0.4),
+                    rng.uniform(-sy / 2 + 0.4, sy / 2 - 0.4),
+                    rng.uniform(1.9, sz - 0.3),
+                ]
+            )
             if all(not _overlap((pos - 0.2, pos + 0.2), object_aabb(o)) for o in b.content()):
-                lights.append(LightSpec(type="point", T_world_light=_mat(np.eye(3), pos), size=_r(rng.uniform(0.03, 0.1)),
-                                        power=_r(rng.uniform(80, 300)), color=_rgb(1 - rng.uniform(0, 0.2, size=3)), visible=False))
+                lights.append(
+                    LightSpec(
+                        type="point",
+                        T_world_light=_mat(np.eye(3), pos),
+                        size=_r(rng.uniform(0.03, 0.1)),
+                        power=_r(rng.uniform(80, 300)),
+                        color=_rgb(1 - rng.uniform(0, 0.2, size=3)),
+                        visible=False,
+                    )
+                )
                 break
     if window is not None and rng.uniform() < 0.7:
         _, _, n_in, _ = _wall_frame(window.wall, b.size)
@@ -518,8 +586,16 @@ def _sample_lights(rng, b: _Builder, window):
         x = np.cross([0.0, 0.0, 1.0], z)
         x /= np.linalg.norm(x)
         R = np.stack([x, np.cross(z, x), z], axis=1)
-        lights.append(LightSpec(type="sun", T_world_light=_mat(R, (0, 0, sz + 1)), size=_r(rng.uniform(0.01, 0.05)),
-                                power=_r(rng.uniform(2, 5)), color=_rgb([1.0, 0.95, 0.9]), visible=False))
+        lights.append(
+            LightSpec(
+                type="sun",
+                T_world_light=_mat(R, (0, 0, sz + 1)),
+                size=_r(rng.uniform(0.01, 0.05)),
+                power=_r(rng.uniform(2, 5)),
+                color=_rgb([1.0, 0.95, 0.9]),
+                visible=False,
+            )
+        )
         world = WorldSpec(color=_rgb([0.45, 0.6, 1.0]), strength=_r(rng.uniform(0.5, 1.5)))
     else:
         world = WorldSpec(color=_rgb([0.8, 0.8, 0.8]), strength=_r(rng.uniform(0.02, 0.1)))
@@ -538,7 +614,10 @@ def _ray_hits_box(o, d, lo, hi) -> bool:
 
 def _camera_ok(positions, forwards, boxes, size) -> bool:
     sx, sy, sz = size
-    if len(positions) >= 3 and np.linalg.norm(positions[2:] - 2 * positions[1:-1] + positions[:-2], axis=1).max() > MAX_ACCEL:
+    if (
+        len(positions) >= 3
+        and np.linalg.norm(positions[2:] - 2 * positions[1:-1] + positions[:-2], axis=1).max() > MAX_ACCEL
+    ):
         return False
     m = CAMERA_WALL_MARGIN
     if np.any(np.abs(positions[:, 0]) > sx / 2 - m) or np.any(np.abs(positions[:, 1]) > sy / 2 - m):
@@ -562,7 +641,7 @@ def _camera_ok(positions, forwards, boxes, size) -> bool:
 
 
 def _sample_camera(rng, b: _Builder, frames: int, index: int) -> CameraSpec:
-    sx, sy, sz = b.size
+    sx, sy = b.size[0], b.size[1]
     content = b.content()
     targets_all = [object_aabb(o) for o in content if o.category != "panel"]
     boxes = [object_aabb(o) for o in content]
@@ -581,8 +660,14 @@ def _sample_camera(rng, b: _Builder, frames: int, index: int) -> CameraSpec:
         theta0 = rng.uniform(0, 2 * math.pi)
         direction = 1 if rng.uniform() < 0.5 else -1
         theta = theta0 + direction * step * np.arange(frames)
-        pos = np.stack([centre[0] + ax * np.cos(theta), centre[1] + ay * np.sin(theta),
-                        eye + 0.05 * np.sin(2 * math.pi * np.arange(frames) / max(frames, 40))], axis=1)
+        pos = np.stack(
+            [
+                centre[0] + ax * np.cos(theta),
+                centre[1] + ay * np.sin(theta),
+                eye + 0.05 * np.sin(2 * math.pi * np.arange(frames) / max(frames, 40)),
+            ],
+            axis=1,
+        )
         order = rng.permutation(len(centres))[:n_anchor]
         anchors = centres[order]
         s = np.linspace(0.0, 1.0, frames) * (len(anchors) - 1) * shrink
@@ -628,7 +713,15 @@ def sample_flat_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
     material = _fit_swatch_checker(rng, sample_material(rng, kind, textured=rng.uniform() < 0.8), res, size_m)
     normal = sample_normal(rng, size_m)
     spec = FlatSceneSpec(
-        family="flat", scene_id=f"flat_{index:04d}", seed=seed, render=_render_spec(defn.render, seed, res, res),
-        passes=(), implied={}, resolution=res, size_m=size_m, material=material, normal=normal,
+        family="flat",
+        scene_id=f"flat_{index:04d}",
+        seed=seed,
+        render=_render_spec(defn.render, seed, res, res),
+        passes=(),
+        implied={},
+        resolution=res,
+        size_m=size_m,
+        material=material,
+        normal=normal,
     )
     return _with_passes(spec)

@@ -39,24 +39,24 @@ from dataclasses import dataclass
 from typing import Any, Union
 
 __all__ = [
-    "SpecError",
     "ALL_PASSES",
-    "RenderSpec",
-    "TextureSpec",
-    "MaterialSpec",
-    "OpeningSpec",
-    "RoomSpec",
-    "PartSpec",
-    "ObjectSpec",
-    "LightSpec",
-    "WorldSpec",
     "CameraSpec",
-    "NormalSpec",
-    "SceneSpec",
-    "RoomSceneSpec",
     "FlatSceneSpec",
-    "scene_seed",
+    "LightSpec",
+    "MaterialSpec",
+    "NormalSpec",
+    "ObjectSpec",
+    "OpeningSpec",
+    "PartSpec",
+    "RenderSpec",
+    "RoomSceneSpec",
+    "RoomSpec",
+    "SceneSpec",
+    "SpecError",
+    "TextureSpec",
+    "WorldSpec",
     "make_scene_spec",
+    "scene_seed",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -263,7 +263,9 @@ class SceneSpec:
         """Check ranges and cross-references; raises SpecError naming the field and value."""
         v = _Validator(self.scene_id)
         v.check("family", self.family, self.family in ("room", "flat"), "'room' or 'flat'")
-        v.check("scene_id", self.scene_id, re.fullmatch(rf"{self.family}_\d{{4,}}", self.scene_id), f"'{self.family}_NNNN'")
+        v.check(
+            "scene_id", self.scene_id, re.fullmatch(rf"{self.family}_\d{{4,}}", self.scene_id), f"'{self.family}_NNNN'"
+        )
         v.check("seed", self.seed, 0 <= self.seed < 2**63, "an integer in [0, 2**63)")
         r = self.render
         v.check("render.width", r.width, 16 <= r.width <= 8192, "16..8192")
@@ -315,7 +317,9 @@ class RoomSceneSpec(SceneSpec):
         seen: set[int] = set()
         for i, obj in enumerate(self.objects):
             p = f"objects[{i}]"
-            v.check(f"{p}.instance", obj.instance, obj.instance >= 1 and obj.instance not in seen, "a unique integer >= 1")
+            v.check(
+                f"{p}.instance", obj.instance, obj.instance >= 1 and obj.instance not in seen, "a unique integer >= 1"
+            )
             seen.add(obj.instance)
             v.check(f"{p}.material", obj.material, obj.material in self.materials, "a key of materials")
             v.check(f"{p}.parts", len(obj.parts), len(obj.parts) >= 1, "at least one part")
@@ -356,7 +360,12 @@ class FlatSceneSpec(SceneSpec):
         v.check("render.height", self.render.height, self.render.height == self.resolution, "== resolution")
         v.check("size_m", self.size_m, 0.01 <= self.size_m <= 10, "0.01..10 m")
         _validate_material(v, "material", self.material)
-        v.check("material.kind", self.material.kind, self.material.kind in ("dielectric", "metal"), "'dielectric' or 'metal'")
+        v.check(
+            "material.kind",
+            self.material.kind,
+            self.material.kind in ("dielectric", "metal"),
+            "'dielectric' or 'metal'",
+        )
         n = self.normal
         v.check("normal.type", n.type, n.type in ("flat", "bumps", "tiles"), "'flat', 'bumps' or 'tiles'")
         if n.type == "bumps":
@@ -365,7 +374,9 @@ class FlatSceneSpec(SceneSpec):
             v.check("normal.amplitudes", n.amplitudes, ok, "1..8 terms with as many wavevectors and phases")
         if n.type == "tiles":
             ok = n.tile_size > 0 and 0 < n.bevel_width < n.tile_size / 2 and n.bevel_height > 0
-            v.check("normal.tile_size", n.tile_size, ok, "tile_size > 0, 0 < bevel_width < tile_size/2, bevel_height > 0")
+            v.check(
+                "normal.tile_size", n.tile_size, ok, "tile_size > 0, 0 < bevel_width < tile_size/2, bevel_height > 0"
+            )
 
 
 # ------------------------------------------------------------------------------------------------ validation
@@ -394,7 +405,12 @@ class _Validator:
             - R[0][1] * (R[1][0] * R[2][2] - R[1][2] * R[2][0])
             + R[0][2] * (R[1][0] * R[2][1] - R[1][1] * R[2][0])
         )
-        self.check(field, T, ortho and det > 0 and list(T[3]) == [0.0, 0.0, 0.0, 1.0], "a rigid transform (R orthonormal, det +1, last row 0 0 0 1)")
+        self.check(
+            field,
+            T,
+            ortho and det > 0 and list(T[3]) == [0.0, 0.0, 0.0, 1.0],
+            "a rigid transform (R orthonormal, det +1, last row 0 0 0 1)",
+        )
 
 
 _DIMS = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
@@ -403,12 +419,22 @@ _DIMS = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
 def _validate_part(v: _Validator, p: str, part: PartSpec) -> None:
     v.check(f"{p}.shape", part.shape, part.shape in _DIMS, f"one of {sorted(_DIMS)}")
     n = _DIMS[part.shape]
-    v.check(f"{p}.dims", part.dims, len(part.dims) == n and all(d > 0 for d in part.dims), f"{n} positive numbers for a {part.shape}")
+    v.check(
+        f"{p}.dims",
+        part.dims,
+        len(part.dims) == n and all(d > 0 for d in part.dims),
+        f"{n} positive numbers for a {part.shape}",
+    )
     v.rigid(f"{p}.T_world_part", part.T_world_part)
 
 
 def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
-    v.check(f"{p}.kind", m.kind, m.kind in ("dielectric", "metal", "glass", "emissive"), "'dielectric', 'metal', 'glass' or 'emissive'")
+    v.check(
+        f"{p}.kind",
+        m.kind,
+        m.kind in ("dielectric", "metal", "glass", "emissive"),
+        "'dielectric', 'metal', 'glass' or 'emissive'",
+    )
     v.unit_rgb(f"{p}.base_color", m.base_color)
     v.check(f"{p}.metallic", m.metallic, 0 <= m.metallic <= 1, "[0, 1]")
     v.check(f"{p}.roughness", m.roughness, 0 <= m.roughness <= 1, "[0, 1]")
@@ -418,7 +444,9 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
     v.check(f"{p}.transmission", m.transmission, 0 <= m.transmission <= 1, "[0, 1]")
     if m.transmission > 0:
         # one F0 formula for the whole material: Cycles' transmission lobe ignores IOR Level (materials.py)
-        v.check(f"{p}.specular_ior_level", m.specular_ior_level, m.specular_ior_level == 0.5, "0.5 when transmission > 0")
+        v.check(
+            f"{p}.specular_ior_level", m.specular_ior_level, m.specular_ior_level == 0.5, "0.5 when transmission > 0"
+        )
     v.unit_rgb(f"{p}.emission_color", m.emission_color)
     v.check(f"{p}.emission_strength", m.emission_strength, 0 <= m.emission_strength <= 1e4, "[0, 1e4]")
     t = m.texture
@@ -426,7 +454,9 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
         return
     q = f"{p}.texture"
     v.check(f"{q}.type", t.type, t.type in ("checker", "bands", "sines"), "'checker', 'bands' or 'sines'")
-    v.check(f"{q}.target", t.target, t.target in ("base_color", "roughness", "both"), "'base_color', 'roughness' or 'both'")
+    v.check(
+        f"{q}.target", t.target, t.target in ("base_color", "roughness", "both"), "'base_color', 'roughness' or 'both'"
+    )
     v.unit_rgb(f"{q}.color_b", t.color_b)
     v.check(f"{q}.roughness_b", t.roughness_b, 0 <= t.roughness_b <= 1, "[0, 1]")
     if t.type == "checker":

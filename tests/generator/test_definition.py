@@ -139,7 +139,11 @@ class TestSceneIds:
 
     def test_empty_family(self):
         defn = definition_from_dict(
-            {"name": "x", "seed": 0, "render": {"width": 16, "height": 16, "samples": 1},
-             "rooms": {"count": 0, "frames": 1}}
+            {
+                "name": "x",
+                "seed": 0,
+                "render": {"width": 16, "height": 16, "samples": 1},
+                "rooms": {"count": 0, "frames": 1},
+            }
         )
         assert isinstance(defn, DatasetDefinition) and scene_ids(defn) == []

@@ -28,9 +28,19 @@ WHITE, BLACK = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)
 
 
 def _mat(**kw) -> MaterialSpec:
-    base = dict(kind="dielectric", base_color=(0.5, 0.4, 0.3), metallic=0.0, roughness=0.5, ior=1.5,
-                specular_ior_level=0.5, specular_tint=WHITE, transmission=0.0, emission_color=BLACK,
-                emission_strength=0.0, texture=None)
+    base = {
+        "kind": "dielectric",
+        "base_color": (0.5, 0.4, 0.3),
+        "metallic": 0.0,
+        "roughness": 0.5,
+        "ior": 1.5,
+        "specular_ior_level": 0.5,
+        "specular_tint": WHITE,
+        "transmission": 0.0,
+        "emission_color": BLACK,
+        "emission_strength": 0.0,
+        "texture": None,
+    }
     return MaterialSpec(**{**base, **kw})
 
 
@@ -40,7 +50,7 @@ def _v_naive(tex: TextureSpec, p) -> float:
     if tex.type == "checker":
         s, (a, b, c) = tex.scale, tex.phases
         return float((math.floor(s * x + a) + math.floor(s * y + b) + math.floor(s * z + c)) % 2)
-    dot = lambda k: k[0] * x + k[1] * y + k[2] * z  # noqa: E731
+    dot = lambda k: k[0] * x + k[1] * y + k[2] * z
     if tex.type == "bands":
         (k0, k1), (a0, a1), (f0, f1) = tex.wavevectors, tex.amplitudes, tex.phases
         v = 0.5 + a0 * math.sin(dot(k0) + a1 * math.sin(dot(k1) + f1) + f0)
@@ -68,7 +78,9 @@ class TestEvaluateMaterial:
         p = np.zeros((1, 3))
         # ((1.5-1)/(1.5+1))^2 = 0.04 at IOR Level 0.5; Level 1 doubles it; Level 0 removes it
         np.testing.assert_allclose(evaluate_material(_mat(), p)["specular"], [[0.04] * 3], rtol=1e-12)
-        np.testing.assert_allclose(evaluate_material(_mat(specular_ior_level=1.0), p)["specular"], [[0.08] * 3], rtol=1e-12)
+        np.testing.assert_allclose(
+            evaluate_material(_mat(specular_ior_level=1.0), p)["specular"], [[0.08] * 3], rtol=1e-12
+        )
         np.testing.assert_allclose(evaluate_material(_mat(specular_ior_level=0.0), p)["specular"], [[0.0] * 3])
         # water 1.33: ((0.33)/(2.33))^2 = 0.0200593...
         np.testing.assert_allclose(evaluate_material(_mat(ior=1.33), p)["specular"][0, 0], (0.33 / 2.33) ** 2)
@@ -99,7 +111,12 @@ class TestEvaluateMaterial:
             np.testing.assert_allclose(out["diffuse"][i], d, atol=1e-12)
             np.testing.assert_allclose(out["specular"][i], s, atol=1e-12)
             np.testing.assert_allclose(out["roughness"][i, 0], r, atol=1e-12)
-        assert {k: v.shape for k, v in out.items()} == {"diffuse": (64, 3), "specular": (64, 3), "roughness": (64, 1), "ior": (64, 1)}
+        assert {k: v.shape for k, v in out.items()} == {
+            "diffuse": (64, 3),
+            "specular": (64, 3),
+            "roughness": (64, 1),
+            "ior": (64, 1),
+        }
 
     @pytest.mark.parametrize("ttype", ["checker", "bands", "sines"])
     def test_texture_types_vary(self, ttype):
@@ -113,8 +130,16 @@ class TestEvaluateMaterial:
             assert set(np.unique(v)) == {0.0, 1.0}
 
     def test_sines_clamp(self):
-        tex = TextureSpec(type="sines", target="roughness", color_b=BLACK, roughness_b=1.0, scale=0.0,
-                          wavevectors=((10.0, 0.0, 0.0),), amplitudes=(2.0,), phases=(0.0,))
+        tex = TextureSpec(
+            type="sines",
+            target="roughness",
+            color_b=BLACK,
+            roughness_b=1.0,
+            scale=0.0,
+            wavevectors=((10.0, 0.0, 0.0),),
+            amplitudes=(2.0,),
+            phases=(0.0,),
+        )
         v = texture_value(tex, np.array([[math.pi / 20, 0, 0], [-math.pi / 20, 0, 0], [0, 0, 0]]))
         np.testing.assert_allclose(v, [1.0, 0.0, 0.5])
 
@@ -183,7 +208,6 @@ class TestChecker:
                             n_checked += 1
         assert n_checked > 0
 
-
     def test_swatch_pixel_centres_avoid_cell_boundaries(self):
         """A float32 evaluation at the pixel centres (Blender) gives the same checker cells as float64."""
         defn = load_definition(REPO / "manifests" / "default.toml")
@@ -214,7 +238,10 @@ class TestSwatch:
     def _h(normal: NormalSpec, x, y):
         """Height field written from the docstring (scalar)."""
         if normal.type == "bumps":
-            return sum(a * math.sin(kx * x + ky * y + f) for a, (kx, ky), f in zip(normal.amplitudes, normal.wavevectors, normal.phases))
+            return sum(
+                a * math.sin(kx * x + ky * y + f)
+                for a, (kx, ky), f in zip(normal.amplitudes, normal.wavevectors, normal.phases)
+            )
         if normal.type == "tiles":
             P, b, H = normal.tile_size, normal.bevel_width, normal.bevel_height
             u, w = (x / P + normal.offset[0]) % 1.0, (y / P + normal.offset[1]) % 1.0
@@ -246,8 +273,16 @@ class TestSwatch:
         assert checked > 0.9 * len(p)
 
     def test_flat_and_types(self):
-        flat = NormalSpec(type="flat", amplitudes=(), wavevectors=(), phases=(), tile_size=0.0, bevel_width=0.0,
-                          bevel_height=0.0, offset=(0.0, 0.0))
+        flat = NormalSpec(
+            type="flat",
+            amplitudes=(),
+            wavevectors=(),
+            phases=(),
+            tile_size=0.0,
+            bevel_width=0.0,
+            bevel_height=0.0,
+            offset=(0.0, 0.0),
+        )
         np.testing.assert_array_equal(evaluate_normal(flat, np.zeros((3, 3))), [[0, 0, 1]] * 3)
         with pytest.raises(ValueError, match="normal.type = 'wavy'"):
             evaluate_normal(dataclasses.replace(flat, type="wavy"), np.zeros((1, 3)))

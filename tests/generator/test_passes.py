@@ -58,8 +58,9 @@ class TestRoomPlan:
     def test_unused_material_ignored(self):
         spec = _plain_room()
         mats = dict(spec.materials)
-        glass = dataclasses.replace(next(iter(mats.values())), transmission=1.0, emission_strength=3.0,
-                                    emission_color=(1.0, 1.0, 1.0))
+        glass = dataclasses.replace(
+            next(iter(mats.values())), transmission=1.0, emission_strength=3.0, emission_color=(1.0, 1.0, 1.0)
+        )
         mats["unused"] = glass
         assert plan_passes(dataclasses.replace(spec, materials=mats)).passes == ALWAYS
 

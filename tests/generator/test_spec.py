@@ -35,7 +35,6 @@ def _room_specs():
     return out
 
 
-
 ROOMS = _room_specs()
 ROOMS_BY = {"tiny": ROOMS[:2], "default": ROOMS[2:8], "crowded": ROOMS[8:]}
 
@@ -109,7 +108,9 @@ class TestDeterminism:
         digests = set()
         for hs in ("0", "12345"):
             env = {**os.environ, "PYTHONHASHSEED": hs}
-            out = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, check=True)
+            out = subprocess.run(
+                [sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, check=True
+            )
             digests.add(out.stdout)
         local = hashlib.sha256(
             (make_scene_spec(TINY, "room", 1).to_json() + make_scene_spec(TINY, "flat", 2).to_json()).encode()
@@ -129,7 +130,7 @@ class TestValidation:
 
     def test_bad_values_named(self):
         d = self._room_dict()
-        key = sorted(d["materials"])[0]
+        key = min(d["materials"])
         d["materials"][key]["roughness"] = 1.5
         with pytest.raises(SpecError, match=rf"room_0000: materials\.{key}\.roughness = 1\.5: expected \[0, 1\]"):
             SceneSpec.from_dict(d)
@@ -217,7 +218,12 @@ class TestRoomGeometry:
         sx, sy, _ = spec.room.size
         for o in spec.room.openings:
             (u, v), t = o.center, spec.room.wall_thickness
-            pos = {"x-": (-sx / 2 - t / 2, u), "x+": (sx / 2 + t / 2, u), "y-": (u, -sy / 2 - t / 2), "y+": (u, sy / 2 + t / 2)}[o.wall]
+            pos = {
+                "x-": (-sx / 2 - t / 2, u),
+                "x+": (sx / 2 + t / 2, u),
+                "y-": (u, -sy / 2 - t / 2),
+                "y+": (u, sy / 2 + t / 2),
+            }[o.wall]
             p = np.array([*pos, v])
             for obj in spec.objects:
                 if obj.category == "pane":
