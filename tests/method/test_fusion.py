@@ -275,3 +275,38 @@ class TestGradients:
         out[5].sum().backward()
         g = inputs[2].grad.reshape(2, -1, 2)
         assert ((g == 0) | (g == 1)).all() and (g == 1).any(1).all()
+
+
+class TestOdometry:
+    """PointFusion with method.odometry (frame-to-model and frame-to-frame) on the analytic room."""
+
+    @pytest.mark.parametrize("odom, target", [("icp", "model"), ("icp", "frame"), ("gradicp", "model")])
+    def test_tracks_known_motion(self, odom, target):
+        from method.io.synthetic import room_frames
+
+        frames = room_frames(60, 80, 3, step_deg=1.0, dtype=F64)  # orbit 1° (2 cm) per frame
+        slam = PointFusion(odom=odom, odom_target=target)
+        pcs, poses = slam(frames)
+        err = (poses[0, :, :3, 3] - frames.poses[0, :, :3, 3]).norm(dim=-1)
+        assert err[0] == 0 and err.max() < 5e-3, err  # frame 0 anchors the trajectory at its given pose
+        assert (poses[0, :, :3, :3] - frames.poses[0, :, :3, :3]).abs().max() < 5e-3
+        assert not slam.last_odometry.failed.any()
+
+    def test_gradicp_pose_depends_on_depth(self):
+        from method.io.synthetic import room_frames
+
+        frames = room_frames(60, 80, 2, step_deg=1.0, dtype=F64)
+        depth = frames.depth.clone().requires_grad_()
+        frames = RGBDImages(frames.rgb, depth, frames.intrinsics, frames.poses)
+        _, poses = PointFusion(odom="gradicp")(frames)
+        poses[0, 1, :3, 3].sum().backward()
+        assert depth.grad[0, 1].abs().sum() > 0 and torch.isfinite(depth.grad).all()
+
+    def test_needs_previous_frame(self):
+        from method.io.synthetic import room_frames
+
+        frames = room_frames(12, 16, 2, dtype=F64)
+        slam = PointFusion(odom="icp")
+        pcs, _ = slam.step(None, frames[:, :1])
+        with pytest.raises(ValueError, match="prev_frame"):
+            slam.step(pcs, frames[:, 1:])
