@@ -26,7 +26,7 @@ def _build(args: argparse.Namespace) -> int:
             args.definition,
             args.out,
             workers=args.workers,
-            executor=args.executor,
+            executor=args.executor or ("ray" if args.address or os.environ.get("RAY_ADDRESS") else "local"),
             address=args.address,
             device=args.device,
             max_retries=args.max_retries,
@@ -88,9 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--out", type=Path, required=True, help="output folder, e.g. data/default")
     b.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="local worker processes at once (default: CPU cores, %(default)s here)")
-    b.add_argument("--executor", choices=("local", "ray"), default="ray" if os.environ.get("RAY_ADDRESS") else "local",
-                   help="where shards run (default: local, or ray when RAY_ADDRESS is set)")
-    b.add_argument("--address", default=None, help="Ray cluster address (default: $RAY_ADDRESS)")
+    b.add_argument("--executor", choices=("local", "ray"), default=None,
+                   help="where shards run (default: ray when --address or RAY_ADDRESS is given, else local)")
+    b.add_argument("--address", default=None, help="Ray cluster address, e.g. auto or HOST:6379 (default: $RAY_ADDRESS)")
     b.add_argument("--device", choices=("cpu", "gpu"), default="cpu", help="Cycles device (default: cpu)")
     b.add_argument("--max-retries", type=int, default=2, help="retries per failed shard (default: 2)")
     b.add_argument("--shard-frames", type=int, default=0,

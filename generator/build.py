@@ -84,24 +84,6 @@ class BuildResult:
 # ---------------------------------------------------------------------------------------------- planning
 
 
-def _get(obj: Any, key: str) -> Any:
-    return obj[key] if isinstance(obj, dict) else getattr(obj, key)
-
-
-def _frame_count(spec: Any, family: str) -> int:
-    if family == "flat":
-        return 1
-    return len(_get(_get(spec, "camera"), "T_world_cam"))
-
-
-def _resolution(spec: Any, family: str) -> tuple[int, int]:
-    if family == "flat":
-        r = _get(spec, "resolution")
-        return (int(r), int(r)) if isinstance(r, int) else (int(r[0]), int(r[1]))
-    render = _get(spec, "render")
-    return int(_get(render, "width")), int(_get(render, "height"))
-
-
 def plan_scenes(defn: Any) -> list[ScenePlan]:
     """Make every scene spec of a validated definition (pure Python, no bpy) and assign splits."""
     from generator.definition import scene_ids
@@ -113,20 +95,19 @@ def plan_scenes(defn: Any) -> list[ScenePlan]:
     plans = []
     for family, index, sid in ids:
         spec = make_scene_spec(defn, family, index)
-        w, h = _resolution(spec, family)
         plans.append(
             ScenePlan(
                 family=family,
                 index=int(index),
                 scene_id=sid,
                 split=splits[sid],
-                seed=int(_get(spec, "seed")),
+                seed=int(spec.seed),
                 spec_json=spec.to_json(),
-                passes=tuple(_get(spec, "passes")),
-                implied=dict(_get(spec, "implied")),
-                frames=tuple(range(_frame_count(spec, family))),
-                width=w,
-                height=h,
+                passes=tuple(spec.passes),
+                implied=dict(spec.implied),
+                frames=tuple(range(spec.num_frames if family == "room" else 1)),  # a swatch is one "frame"
+                width=int(spec.render.width),
+                height=int(spec.render.height),
             )
         )
     return plans
@@ -211,6 +192,19 @@ def _ranges(path: Path) -> dict[str, list[float]]:
     return out
 
 
+def _lock(root: Path):
+    """An exclusive flock on ``<parent>/.<name>.lock`` (outside the folder: SHA256SUMS covers all inside)."""
+    import fcntl
+
+    f = open(root.parent / f".{root.name}.lock", "w")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise BuildError(f"{root}: another build is running on this folder") from None
+    return f
+
+
 def build(
     definition_path: str | os.PathLike,
     out_dir: str | os.PathLike,
@@ -268,53 +262,57 @@ def build(
                 f"{', …' if len(foreign) > 5 else ''}); build into a new --out or delete the folder"
             )
     root.mkdir(parents=True, exist_ok=True)
-    rec.remove_temp_files(root)
-    manifest = root / rec.MANIFEST
-    rec.repair_manifest(manifest)
-    for plan in plans:
-        _write_scene(root, plan)
-
-    existing = rec.latest_records(rec.read_manifest(manifest))
-    shards, skipped = [], 0
-    by_id = {p.scene_id: p for p in plans}
-    for plan in plans:
-        todo = [f for f in plan.frames if not ((r := existing.get((plan.scene_id, f))) and _frame_ok(root, r, plan))]
-        skipped += len(plan.frames) - len(todo)
-        step = shard_frames if shard_frames > 0 else max(len(todo), 1)
-        for i in range(0, len(todo), step):
-            shards.append(Shard(plan.scene_id, str((root / "scenes" / plan.scene_id).resolve()), tuple(todo[i : i + step])))
-
-    total = sum(len(p.frames) for p in plans)
-    rendered = 0
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, initial=skipped, unit="frame", desc=f"{root.name}", dynamic_ncols=True)
-
-    def on_frame(shard: Shard, frame: dict[str, Any]) -> None:
-        nonlocal rendered
-        rec.append_manifest(manifest, _make_record(root, by_id[shard.scene_id], frame))
-        rendered += 1
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(shard.scene_id, refresh=False)
-
+    lock = _lock(root)  # one build per folder at a time; released when build() returns or raises
     try:
-        failures = runner.run(shards, on_frame) if shards else []
+        rec.remove_temp_files(root)
+        manifest = root / rec.MANIFEST
+        rec.repair_manifest(manifest)
+        for plan in plans:
+            _write_scene(root, plan)
+
+        existing = rec.latest_records(rec.read_manifest(manifest))
+        shards, skipped = [], 0
+        by_id = {p.scene_id: p for p in plans}
+        for plan in plans:
+            todo = [f for f in plan.frames if not ((r := existing.get((plan.scene_id, f))) and _frame_ok(root, r, plan))]
+            skipped += len(plan.frames) - len(todo)
+            step = shard_frames if shard_frames > 0 else max(len(todo), 1)
+            for i in range(0, len(todo), step):
+                shards.append(Shard(plan.scene_id, str((root / "scenes" / plan.scene_id).resolve()), tuple(todo[i : i + step])))
+
+        total = sum(len(p.frames) for p in plans)
+        rendered = 0
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, initial=skipped, unit="frame", desc=f"{root.name}", dynamic_ncols=True)
+
+        def on_frame(shard: Shard, frame: dict[str, Any]) -> None:
+            nonlocal rendered
+            rec.append_manifest(manifest, _make_record(root, by_id[shard.scene_id], frame))
+            rendered += 1
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(shard.scene_id, refresh=False)
+
+        try:
+            failures = runner.run(shards, on_frame) if shards else []
+        finally:
+            if bar is not None:
+                bar.close()
+        if failures:
+            raise BuildError(
+                f"{len(failures)} shard(s) failed after retries; {rendered} frames rendered this run are kept, "
+                "re-run to resume:\n" + "\n".join(f.error for f in failures)
+            )
+        wall = time.perf_counter() - t0
+        finalize(root, defn, plans, last_build={
+            "started": started, "wall_s": wall, "frames_rendered": rendered, "frames_skipped": skipped,
+            "executor": executor, "workers": getattr(runner, "workers", None), "device": device,
+        })
     finally:
-        if bar is not None:
-            bar.close()
-    if failures:
-        raise BuildError(
-            f"{len(failures)} shard(s) failed after retries; {rendered} frames rendered this run are kept, "
-            "re-run to resume:\n" + "\n".join(f.error for f in failures)
-        )
-    wall = time.perf_counter() - t0
-    finalize(root, defn, plans, last_build={
-        "started": started, "wall_s": wall, "frames_rendered": rendered, "frames_skipped": skipped,
-        "executor": executor, "workers": getattr(runner, "workers", None), "device": device,
-    })
+        lock.close()
     return BuildResult(root, total, rendered, skipped, time.perf_counter() - t0)
 
 

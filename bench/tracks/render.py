@@ -291,6 +291,10 @@ class RenderTrack:
         ax2.set(xscale="log", yscale="log", xlabel="seconds per frame (beauty + labels)",
                 ylabel="RMSE vs reference (linear RGB)", title="error vs time")
         ax2.legend(fontsize=7)
+        from matplotlib.ticker import NullFormatter
+
+        for ax in (ax1, ax2):
+            ax.xaxis.set_minor_formatter(NullFormatter())
         fig.tight_layout()
         fig.savefig(out / "render.png", dpi=110)
         plt.close(fig)

@@ -211,3 +211,19 @@ def test_failed_shard_is_retried_for_its_missing_frames_only(tmp_path, monkeypat
     assert [json.loads(x)["frame"] for x in lines] == [0]
     assert not (out / "SHA256SUMS").exists()
     assert os.path.isfile(out / "scenes" / "room_0000" / "frames" / "000000.exr")
+
+
+def test_one_build_per_folder(tmp_path):
+    from generator.build import BuildError, _lock
+
+    definition = tmp_path / "tiny.toml"
+    definition.write_text(TINY)
+    out = tmp_path / "out"
+    out.mkdir()
+    held = _lock(out)  # as a running build holds it
+    try:
+        with pytest.raises(BuildError, match="another build is running"):
+            build(definition, out, workers=1, progress=False)
+    finally:
+        held.close()
+    assert list(out.iterdir()) == []

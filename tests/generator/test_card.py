@@ -143,3 +143,21 @@ def test_card_follows_the_records():
     records[2]["split"] = "val"
     head, _ = split_card(render_card(info, records))
     assert {d["split"] for d in head["configs"][0]["data_files"]} == {"train", "val"}
+
+
+@pytest.mark.blender
+def test_card_command_rewrites_the_same_card_and_keeps_sums_valid(tiny_dataset, tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    root = tmp_path / "copy"
+    shutil.copytree(tiny_dataset, root)
+    before = (root / "README.md").read_text()
+    (root / "README.md").write_text("stale")
+    res = subprocess.run([sys.executable, "-m", "generator", "card", str(root)], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[2])
+    assert res.returncode == 0, res.stderr
+    assert (root / "README.md").read_text() == before  # generated only from dataset.json + manifest
+    c = subprocess.run(["sha256sum", "--quiet", "-c", "SHA256SUMS"], cwd=root, capture_output=True, text=True)
+    assert c.returncode == 0, c.stdout
