@@ -295,7 +295,13 @@ def sample_material(rng: np.random.Generator, kind: str, *, textured: bool | Non
         textured: force a texture on (True) / off (False); None: at the kind's probability (dielectric 0.4,
             metal 0.25; glass and emissive are never textured).
     """
-    common = {"specular_tint": WHITE, "emission_color": BLACK, "emission_strength": 0.0, "texture": None, "transmission": 0.0}
+    common = {
+        "specular_tint": WHITE,
+        "emission_color": BLACK,
+        "emission_strength": 0.0,
+        "texture": None,
+        "transmission": 0.0,
+    }
     if kind == "dielectric":
         m = MaterialSpec(
             kind=kind,
@@ -370,7 +376,13 @@ def sample_normal(rng: np.random.Generator, size_m: float) -> NormalSpec:
     """
     t = ("flat", "bumps", "tiles")[int(rng.choice(3, p=[0.2, 0.45, 0.35]))]
     none = {
-        "amplitudes": (), "wavevectors": (), "phases": (), "tile_size": 0.0, "bevel_width": 0.0, "bevel_height": 0.0, "offset": (0.0, 0.0)
+        "amplitudes": (),
+        "wavevectors": (),
+        "phases": (),
+        "tile_size": 0.0,
+        "bevel_width": 0.0,
+        "bevel_height": 0.0,
+        "offset": (0.0, 0.0),
     }
     if t == "flat":
         return NormalSpec(type="flat", **none)

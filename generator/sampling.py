@@ -13,7 +13,8 @@ Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2]
       free-standing with yaw 0 or 90 deg, shelves against a wall), floor objects (cabinets, boxes, cylinders,
       spheres; boxes/cylinders with any yaw) and small items on support tops or the floor. Objects rest on their
       support (bottom z = the support's top z, footprint inside the top) and their world AABBs (inflated by
-      5 mm) do not intersect; the space in front of a door (1 m deep) stays free;
+      5 mm) do not intersect; the space in front of a door (1 m deep) stays free. Support surfaces are table tops
+      and every shelf board (items inside a compartment fit under the board above, 2 cm clearance);
     * glass and emitters follow the scene index so every dataset of >= 2 rooms has scenes with and without
       them (pass planning is exercised): index % 4 = 0: glass + emitter, 1: neither, 2: glass only,
       3: emitter only. Glass: a window pane if there is a window, else a glass item; emitter: an emissive
@@ -418,12 +419,22 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         R, tt = pose
         kind = "metal" if rng.uniform() < 0.2 else "dielectric"
         obj = b.add(cat, _parts_at(local, R, tt), sample_material(rng, kind), floor_inst)
-        top = max(object_aabb(obj)[1][2], 0)
-        lo, hi = object_aabb(obj)
-        clear = min(0.5, sz - top - 0.3)
-        b.tops.append(
-            {"instance": obj.instance, "lo": lo[:2].copy(), "hi": hi[:2].copy(), "z": float(top), "clear": clear}
-        )
+        # support surfaces: the table top; every shelf board (the compartments up to the next board, the top board)
+        surfaces = obj.parts[:1] if cat == "table" else obj.parts[2:]
+        boxes = sorted((part_aabb(p) for p in surfaces), key=lambda bx: bx[1][2])
+        for k, (lo, hi) in enumerate(boxes):
+            above = boxes[k + 1][0][2] if k + 1 < len(boxes) else None
+            clear = (above - hi[2] - 0.02) if above is not None else min(0.5, sz - hi[2] - 0.3)
+            if clear > 0.05:
+                b.tops.append(
+                    {
+                        "instance": obj.instance,
+                        "lo": lo[:2].copy(),
+                        "hi": hi[:2].copy(),
+                        "z": float(hi[2]),
+                        "clear": float(clear),
+                    }
+                )
         placed += 1
 
     # remaining objects: small items on tops or floor objects; lamp / glass items when still needed

@@ -259,7 +259,15 @@ class TestRoomGeometry:
                 assert abs(hi[2] - spec.room.size[2]) < 1e-8, obj.name
             else:
                 assert sup.category in ("table", "shelf"), (obj.name, sup.category)
-                assert abs(lo[2] - shi[2]) < 1e-8, obj.name  # bottom on the support's top
+                # the bottom lies on the top face of one part of the support, with the footprint inside that face
+                on = [
+                    (plo, phi)
+                    for plo, phi in map(_aabb, sup.parts)
+                    if abs(lo[2] - phi[2]) < 1e-8
+                    and np.all(lo[:2] >= plo[:2] - 1e-9)
+                    and np.all(hi[:2] <= phi[:2] + 1e-9)
+                ]
+                assert on, obj.name
                 assert np.all(lo[:2] >= slo[:2] - 1e-9) and np.all(hi[:2] <= shi[:2] + 1e-9), obj.name
 
     def test_camera_inside_and_clear(self, spec):
