@@ -23,6 +23,7 @@ from generator.spec import make_scene_spec
 
 pytestmark = [
     pytest.mark.blender,
+    pytest.mark.slow,  # worker processes: ~1–2 s each on 2 idle cores, more on a shared machine
     pytest.mark.skipif(importlib.util.find_spec("bpy") is None, reason="bpy not installed"),
 ]
 REPO = Path(__file__).resolve().parents[2]
