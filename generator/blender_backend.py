@@ -14,8 +14,12 @@ Two renders per frame (DESIGN.md, measured bpy facts):
   the exact BSDF parameters (``diffuse``, ``specular``, ``roughness``, ``ior``, ``emitter``), wired from
   the same node sockets that feed the Principled BSDF.
 
+The Principled BSDF uses single-scattering ``GGX`` (``_DISTRIBUTION``), the lobe of the benchmark's
+BRDF, rather than Blender's default multiscatter GGX.
+
 Name mapping (spec ↔ bpy) lives in one place each: ``_PRINCIPLED_INPUTS`` (material fields),
-``_PART_MESHES`` (part shapes), ``_LIGHT_TYPES`` (lights), ``_AOVS`` and ``_read_label_passes`` (passes).
+``_PART_MESHES`` (part shapes), ``_LIGHT_TYPES`` (lights), ``_AOVS`` (AOV passes); Blender pass
+channels → DESIGN.md channels in ``generator.worker.label_channels``.
 """
 
 from __future__ import annotations
@@ -50,8 +54,6 @@ bpy = _import_bpy()
 #: Box pixel-filter width (pixels) of the label render: Cycles' minimum, so the single sample is within
 #: ±0.005 px of the pixel centre.
 _LABEL_FILTER_PX = 0.01
-#: Blender's "no hit" depth (the Depth pass holds 1e10 on background); anything beyond is background.
-_BACKGROUND_DEPTH = 1e9
 #: Shader AOVs: pass name -> AOV type. Only those in spec.passes are created.
 _AOVS = {"normal": "COLOR", "diffuse": "COLOR", "specular": "COLOR", "roughness": "VALUE", "ior": "VALUE", "emitter": "VALUE"}
 #: Spec material field -> Principled BSDF input (Blender 5.0 names).
