@@ -38,6 +38,43 @@ class DotTerms(NamedTuple):
     v_dot_h: torch.Tensor
 
 
+class HalfVectors(NamedTuple):
+    """Unit light, view and half vectors (..., 3) and v·h (..., 1): the part that no map changes."""
+
+    light: torch.Tensor
+    view: torch.Tensor
+    half: torch.Tensor
+    v_dot_h: torch.Tensor
+
+
+def half_vectors(light: torch.Tensor, view: torch.Tensor) -> HalfVectors:
+    """Normalise l and v and form h = (l̂ + v̂)/|l̂ + v̂| (l = −v gives h = 0, see numerics.NORM_EPS).
+
+    Args:
+        light, view: (..., 3) broadcastable, any length.
+    """
+    l = nm.safe_normalize(light)
+    v = nm.safe_normalize(view)
+    h = nm.safe_normalize(l + v)
+    return HalfVectors(l, v, h, nm.clamped_dot(v, h))
+
+
+def normal_dots(normal: torch.Tensor, hv: HalfVectors) -> DotTerms:
+    """The clamped cosines of ``normal`` (..., 3) with precomputed :class:`HalfVectors`."""
+    n = nm.safe_normalize(normal)
+    n_dot_h_raw = (n * hv.half).sum(-1, keepdim=True)
+    n_dot_h = n_dot_h_raw.clamp_min(nm.DOT_MIN)
+    # 1 - (N·h)² without cancellation near the peak; consistent with the clamp below the horizon
+    sin2 = torch.where(n_dot_h_raw > 0, nm.sin2_between(n, hv.half), torch.ones_like(n_dot_h))
+    return DotTerms(
+        n_dot_l=nm.clamped_dot(n, hv.light),
+        n_dot_v=nm.clamped_dot(n, hv.view),
+        n_dot_h=n_dot_h,
+        n_dot_h_sin2=sin2,
+        v_dot_h=hv.v_dot_h,
+    )
+
+
 def dot_terms(normal: torch.Tensor, light: torch.Tensor, view: torch.Tensor) -> DotTerms:
     """Normalise N, l, v, form h = (l̂ + v̂)/|l̂ + v̂| and the clamped cosines.
 
@@ -46,21 +83,7 @@ def dot_terms(normal: torch.Tensor, light: torch.Tensor, view: torch.Tensor) -> 
     Returns:
         :class:`DotTerms` with (..., 1) fields (broadcast shape).
     """
-    n = nm.safe_normalize(normal)
-    l = nm.safe_normalize(light)
-    v = nm.safe_normalize(view)
-    h = nm.safe_normalize(l + v)  # l = -v: h = 0 (floor), N·h = v·h = 0
-    n_dot_h_raw = (n * h).sum(-1, keepdim=True)
-    n_dot_h = n_dot_h_raw.clamp_min(nm.DOT_MIN)
-    # 1 - (N·h)² without cancellation near the peak; consistent with the clamp below the horizon
-    sin2 = torch.where(n_dot_h_raw > 0, nm.sin2_between(n, h), torch.ones_like(n_dot_h))
-    return DotTerms(
-        n_dot_l=nm.clamped_dot(n, l),
-        n_dot_v=nm.clamped_dot(n, v),
-        n_dot_h=n_dot_h,
-        n_dot_h_sin2=sin2,
-        v_dot_h=nm.clamped_dot(v, h),
-    )
+    return normal_dots(normal, half_vectors(light, view))
 
 
 def ggx(n_dot_h: torch.Tensor, n_dot_h_sin2: torch.Tensor, roughness: torch.Tensor) -> torch.Tensor:
@@ -90,9 +113,14 @@ def specular_lobe(dots: DotTerms, roughness: torch.Tensor) -> torch.Tensor:
     return 0.25 * ggx(dots.n_dot_h, dots.n_dot_h_sin2, r) / (g_l * g_v)
 
 
+def fresnel_weight(v_dot_h: torch.Tensor) -> torch.Tensor:
+    """Schlick's spherical-Gaussian weight ``2^(−5.55473 (v·h)² − 6.98316 (v·h))`` (eq. 9), (..., 1)."""
+    return torch.exp2((-5.55473 * v_dot_h - 6.98316) * v_dot_h)
+
+
 def fresnel(specular: torch.Tensor, v_dot_h: torch.Tensor) -> torch.Tensor:
-    """Schlick–Fresnel with the spherical-Gaussian exponent (eq. 9): (..., 3) from S (..., 3), v·h (..., 1)."""
-    w = torch.exp2((-5.55473 * v_dot_h - 6.98316) * v_dot_h)
+    """Schlick–Fresnel ``S + (1 − S) w`` (eq. 9): (..., 3) from S (..., 3), v·h (..., 1)."""
+    w = fresnel_weight(v_dot_h)
     return specular + (1.0 - specular) * w
 
 

@@ -26,15 +26,17 @@ import torch
 from method._check import check_shape
 from method.material import numerics as nm
 from method.material.brdf import (
+    HalfVectors,
     diffuse_term,
-    dot_terms,
     fresnel,
+    fresnel_weight,
+    half_vectors,
+    normal_dots,
     radiance_from_parts,
     specular_lobe,
 )
 from method.material.lightview import sample_flat_lightview, sample_point_lightview
-from method.material.render_flat import MAP_CHANNELS, MAP_KEYS, channels_last, check_maps, render_flat
-from method.material.render_points import render_points
+from method.material.render_flat import MAP_CHANNELS, MAP_KEYS, channels_last, check_maps
 
 POINT_KEYS = ("diffuse", "roughness", "specular")
 
@@ -100,6 +102,52 @@ def _integrated_terms(
     return total
 
 
+def _radiance(m: Maps, hv: HalfVectors) -> torch.Tensor:
+    """π · f · max(N·l, 0) of channels-last maps ``m`` (normal, diffuse, roughness, specular)."""
+    dots = normal_dots(m["normal"], hv)
+    lobe = specular_lobe(dots, m["roughness"])
+    return radiance_from_parts(diffuse_term(m["diffuse"]), fresnel(m["specular"], dots.v_dot_h), lobe, dots.n_dot_l)
+
+
+def _disentangled_terms(p: Maps, g: Maps, hv: HalfVectors, present: list[str]) -> dict[str, torch.Tensor]:
+    """Per-element |log(R_k + ε) − log(R_gt + ε)| for each key k, R_k rendering only p[k] with g's other maps.
+
+    The ground truth's pieces are computed once. Where the render is affine in the map (diffuse,
+    specular) or only the lobe changes (roughness), R_k − R_gt = Δ · w with a ground-truth weight w, and
+    the term is evaluated as ``|log1p(Δ · w / (R_gt + ε))|`` (the same value as the log difference;
+    cheaper, and only Δ carries gradient):
+    diffuse Δ = D − D̂, w = N·l (π · D/π · N·l); specular Δ = S − Ŝ, w = π (1 − F_w) lobe N·l
+    (F = F_w + S (1 − F_w)); roughness Δ = lobe(R) − lobe(R̂), w = π F N·l. The normal re-renders.
+    Channels last: p, g values (..., C) broadcasting against ``hv`` (..., 3).
+    """
+    out: dict[str, torch.Tensor] = {}
+    with torch.no_grad():
+        dots = normal_dots(g["normal"], hv)
+        lobe = specular_lobe(dots, g["roughness"])
+        fres = fresnel(g["specular"], dots.v_dot_h)  # v·h does not depend on N
+        fd = diffuse_term(g["diffuse"])
+        rad_gt = radiance_from_parts(fd, fres, lobe, dots.n_dot_l)
+        inv = 1.0 / (rad_gt + nm.LOG_EPS)
+    for k in present:
+        if k == "normal":
+            with torch.no_grad():
+                log_gt = torch.log(rad_gt + nm.LOG_EPS)
+            d = normal_dots(p["normal"], hv)
+            rad = radiance_from_parts(fd, fres, specular_lobe(d, g["roughness"]), d.n_dot_l)
+            out[k] = _log_l1(rad, log_gt)
+            continue
+        with torch.no_grad():
+            if k == "diffuse":
+                w = dots.n_dot_l * inv
+            elif k == "roughness":
+                w = (nm.LIGHT_INTENSITY * dots.n_dot_l) * fres * inv
+            else:
+                w = (nm.LIGHT_INTENSITY * (1.0 - fresnel_weight(dots.v_dot_h)) * lobe * dots.n_dot_l) * inv
+        delta = specular_lobe(dots, p["roughness"]) - lobe if k == "roughness" else p[k] - g[k]
+        out[k] = torch.log1p(delta * w).abs()
+    return out
+
+
 def _flat_lightview(maps: Maps, n_renders: int, generator, scheme: str):
     x = maps["normal"]
     B, _, H, W = x.shape
@@ -140,9 +188,12 @@ def rendering_loss(
     check_maps(target, "target")
     _, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
     lv = _flat_lightview(full_gt, n_renders, generator, scheme)
+    p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
+    g = {k: channels_last(v) for k, v in full_gt.items()}
     with torch.no_grad():
-        log_gt = nm.log_transform(render_flat(full_gt, lv))
-    return _log_l1(render_flat(full_pred, lv), log_gt).mean()
+        hv = half_vectors(lv.light, lv.view)  # (B, n, H, W, 3): shared by both renders
+        log_gt = nm.log_transform(_radiance(g, hv))
+    return _log_l1(_radiance(p, hv), log_gt).mean()
 
 
 def disentangled_rendering_loss(
@@ -169,24 +220,9 @@ def disentangled_rendering_loss(
     p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
     g = {k: channels_last(v) for k, v in full_gt.items()}
     with torch.no_grad():
-        dots = dot_terms(g["normal"], lv.light, lv.view)  # (B, n, H, W, 1) each
-        lobe = specular_lobe(dots, g["roughness"])
-        fres = fresnel(g["specular"], dots.v_dot_h)  # v·h does not depend on N
-        fd = diffuse_term(g["diffuse"])
-        log_gt = nm.log_transform(radiance_from_parts(fd, fres, lobe, dots.n_dot_l))
-    total = 0
-    for k in present:
-        if k == "normal":
-            d = dot_terms(p["normal"], lv.light, lv.view)
-            rad = radiance_from_parts(fd, fres, specular_lobe(d, g["roughness"]), d.n_dot_l)
-        elif k == "diffuse":
-            rad = radiance_from_parts(diffuse_term(p["diffuse"]), fres, lobe, dots.n_dot_l)
-        elif k == "roughness":
-            rad = radiance_from_parts(fd, fres, specular_lobe(dots, p["roughness"]), dots.n_dot_l)
-        else:
-            rad = radiance_from_parts(fd, fresnel(p["specular"], dots.v_dot_h), lobe, dots.n_dot_l)
-        total = total + _log_l1(rad, log_gt).mean()
-    return total
+        hv = half_vectors(lv.light, lv.view)  # (B, n, H, W, 3)
+    terms = _disentangled_terms(p, g, hv, present)
+    return sum(t.mean() for t in terms.values())
 
 
 def integrated_rendering_loss(pred: Maps, target: Maps) -> torch.Tensor:
@@ -241,11 +277,13 @@ def reflection_loss(
     _check_points(pred, target, normals)
     _, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
     lv = sample_point_lightview(normals, n_samples, generator)
-    nrm = normals.detach()
+    nrm = normals.detach()[:, None]  # (B, 1, N, 3)
+    p = {"normal": nrm, **{k: v[:, None] for k, v in full_pred.items()}}  # (B, 1, N, C)
+    g = {"normal": nrm, **{k: v[:, None] for k, v in full_gt.items()}}
     with torch.no_grad():
-        log_gt = nm.log_transform(render_points(nrm, full_gt["diffuse"], full_gt["roughness"], full_gt["specular"], lv))
-    rad = render_points(nrm, full_pred["diffuse"], full_pred["roughness"], full_pred["specular"], lv)
-    per_point = _log_l1(rad, log_gt).mean(dim=(1, 3))  # (B, N)
+        hv = half_vectors(lv.light, lv.view)  # (B, n, N, 3): shared by both renders
+        log_gt = nm.log_transform(_radiance(g, hv))
+    per_point = _log_l1(_radiance(p, hv), log_gt).mean(dim=(1, 3))  # (B, N)
     return _masked_mean(per_point, mask)
 
 
@@ -263,22 +301,11 @@ def disentangled_reflection_loss(
     lv = sample_point_lightview(normals, n_samples, generator)
     p = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, N, C)
     g = {k: v[:, None] for k, v in full_gt.items()}
+    g["normal"] = normals.detach()[:, None]
     with torch.no_grad():
-        dots = dot_terms(normals.detach()[:, None], lv.light, lv.view)  # (B, n, N, 1) each
-        lobe = specular_lobe(dots, g["roughness"])
-        fres = fresnel(g["specular"], dots.v_dot_h)
-        fd = diffuse_term(g["diffuse"])
-        log_gt = nm.log_transform(radiance_from_parts(fd, fres, lobe, dots.n_dot_l))
-    total = 0
-    for k in present:
-        if k == "diffuse":
-            rad = radiance_from_parts(diffuse_term(p["diffuse"]), fres, lobe, dots.n_dot_l)
-        elif k == "roughness":
-            rad = radiance_from_parts(fd, fres, specular_lobe(dots, p["roughness"]), dots.n_dot_l)
-        else:
-            rad = radiance_from_parts(fd, fresnel(p["specular"], dots.v_dot_h), lobe, dots.n_dot_l)
-        total = total + _masked_mean(_log_l1(rad, log_gt).mean(dim=(1, 3)), mask)
-    return total
+        hv = half_vectors(lv.light, lv.view)  # (B, n, N, 3)
+    terms = _disentangled_terms(p, g, hv, present)
+    return sum(_masked_mean(t.mean(dim=(1, 3)), mask) for t in terms.values())
 
 
 def integrated_reflection_loss(

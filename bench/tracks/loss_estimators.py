@@ -1,0 +1,365 @@
+"""Loss-estimators track (issue #4): cost of each material loss, and how well L_R and L_IR estimate E[L].
+
+Material: flat swatches of the dataset (``method.io.dataset.load_swatch``, the first swatches of the
+``flat`` family, centre-cropped to the profile's resolution); where the dataset has none (or the
+loader is not available) seeded synthetic maps (smooth random fields) — the ``source`` column says
+which. The prediction is a fixed, deterministic corruption of the ground truth (a blend with its
+mirror image, renormalised normals), so every loss is far from 0.
+
+Three tables (CSV in ctx.out_dir, every row with ``wall_s``, the wall seconds that row cost):
+
+- ``step_time.csv`` — time per training step of each loss, **directly on the maps** (the predicted
+  maps are leaf tensors; one step = forward + backward, no network), median over ``reps`` repetitions
+  run interleaved with L_R(9) so drift hits all alike; ``ratio_to_lr9`` = median / median of L_R with
+  9 renders (targets of issue #4: L_IR ≤ 0.2×, L_DR ≤ 1×). Flat losses on the swatch (L_DR also at
+  fewer renders) and the point reflection losses on the same pixels taken as a point cloud
+  (N = H·W points). Timer (``timer`` column): on CPU the thread's CPU seconds (``time.thread_time``)
+  with ``threads`` intra-op threads (1 in quick/default: these tensors are small, and on a shared
+  2-core machine wall time mostly measures the neighbours), ``wall_median_s`` alongside; on CUDA
+  wall seconds after ``torch.cuda.synchronize``.
+- ``estimator_error.csv`` — L_R's (and L_DR's) n-render value is a Monte-Carlo estimate of its
+  expectation over the published light/view distribution (thesis §4.3). Reference: a large-n
+  Monte-Carlo estimate under the **same** distribution (``n_ref`` renders, its standard error
+  reported); for n = 1 … 81, ``repeats`` independent draws give the RMS error against the reference,
+  next to the time of one training step at that n.
+- ``lir.csv`` — L_IR's approximation error: its value per map term and in total against a
+  Monte-Carlo estimate of E[L_DR] over light and view uniform on the hemisphere (thesis eq. 16), for
+  corruption strengths α; plus the time of one L_IR step and of the MC estimate. L_IR is an upper
+  bound under simplifications (thesis §4.6.3), so the gap is reported, not a pass/fail.
+
+``estimator_error.png`` plots error against time. quick ≤ ~1 min on 2 cores.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import statistics
+import time
+from pathlib import Path
+from typing import Callable
+
+import pandas as pd
+import torch
+
+from bench.tracks.base import TrackContext
+
+MAPS = ("normal", "diffuse", "roughness", "specular")
+N_GRID = (1, 2, 3, 5, 9, 15, 27, 45, 81)
+TARGETS = {"L_IR": 0.2, "L_DR": 1.0}
+
+
+@dataclasses.dataclass(frozen=True)
+class LossEstimatorProfile:
+    resolution: int
+    """Side of the (square) maps, pixels."""
+    batch: int
+    """Swatches per step."""
+    reps: int
+    """Timed repetitions per loss (median reported)."""
+    n_ref: int
+    """Renders of the large-n reference estimates."""
+    repeats: int
+    """Independent draws per n for the RMS error."""
+    alphas: tuple[float, ...] = (0.1, 0.3, 0.6)
+    """Corruption strengths for the L_IR gap."""
+    n_grid: tuple[int, ...] = N_GRID
+    threads: int | None = 1
+    """torch intra-op threads while measuring on CPU (None: leave torch's setting)."""
+
+
+PROFILES = {
+    "quick": LossEstimatorProfile(resolution=32, batch=1, reps=5, n_ref=256, repeats=6, alphas=(0.3,)),
+    "default": LossEstimatorProfile(resolution=96, batch=2, reps=9, n_ref=2048, repeats=12),
+    "full": LossEstimatorProfile(resolution=256, batch=4, reps=15, n_ref=8192, repeats=24, threads=None),
+}
+
+
+# --------------------------------------------------------------------------------------- material
+def _synthetic_maps(batch: int, res: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """Smooth seeded random maps (B, C, res, res): low-resolution noise upsampled bilinearly."""
+    def field(c, lo, hi):
+        x = torch.rand(batch, c, 5, 5, generator=generator)
+        x = torch.nn.functional.interpolate(x, size=(res, res), mode="bilinear", align_corners=False)
+        return lo + (hi - lo) * x
+
+    tilt = field(2, -0.5, 0.5)
+    normal = torch.nn.functional.normalize(torch.cat([tilt, torch.ones(batch, 1, res, res)], 1), dim=1)
+    return {"normal": normal, "diffuse": field(3, 0.05, 0.9), "roughness": field(1, 0.1, 0.9),
+            "specular": field(3, 0.02, 0.6)}
+
+
+def load_material(ctx: TrackContext, batch: int, res: int) -> tuple[dict[str, torch.Tensor], str]:
+    """Ground-truth maps (B, C, res, res) from the dataset's flat swatches, else synthetic; and the source."""
+    try:
+        from method.io.dataset import list_scenes, load_swatch
+
+        ids = list_scenes(ctx.dataset_dir, family="flat")
+    except (ImportError, FileNotFoundError, ValueError, KeyError) as e:
+        ids, why = [], f"{type(e).__name__}: {e}"
+    else:
+        why = "no flat swatches in the dataset"
+    if ids:
+        sw = [load_swatch(ctx.dataset_dir, ids[i % len(ids)]) for i in range(batch)]
+        out = {}
+        for k in MAPS:
+            x = torch.stack([s[k] for s in sw]).float()  # (B, C, H, W)
+            H, W = x.shape[-2:]
+            r = min(res, H, W)
+            top, left = (H - r) // 2, (W - r) // 2
+            out[k] = x[..., top:top + r, left:left + r].contiguous()
+        out["normal"] = torch.nn.functional.normalize(out["normal"], dim=1)
+        return out, f"dataset flat swatches {', '.join(ids[:batch])}"
+    gen = torch.Generator().manual_seed(ctx.seed)
+    return _synthetic_maps(batch, res, gen), f"synthetic maps ({why})"
+
+
+def corrupt(target: dict[str, torch.Tensor], alpha: float) -> dict[str, torch.Tensor]:
+    """(1 − α)·target + α·(target mirrored left-right), normals renormalised: a fixed wrong prediction."""
+    out = {k: (1 - alpha) * v + alpha * v.flip(-1) for k, v in target.items()}
+    out["normal"] = torch.nn.functional.normalize(out["normal"], dim=1)
+    return out
+
+
+def _as_points(maps: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Pixels as a point cloud: normals (B, N, 3) and per-point values (B, N, C), N = H·W."""
+    pts = {k: v.flatten(2).transpose(1, 2).contiguous() for k, v in maps.items()}
+    return pts.pop("normal"), pts
+
+
+# --------------------------------------------------------------------------------------- timing
+def _step(fn: Callable[[dict], torch.Tensor], pred: dict[str, torch.Tensor]) -> tuple[float, float]:
+    """(timer seconds, wall seconds) of one training step on the maps: forward + backward into leaf
+    copies of ``pred``. Timer: thread CPU time on CPU, synchronised wall time on CUDA."""
+    leaves = {k: v.detach().clone().requires_grad_() for k, v in pred.items()}
+    cuda = next(iter(pred.values())).is_cuda
+    if cuda:
+        torch.cuda.synchronize()
+    c0, w0 = time.thread_time(), time.perf_counter()
+    fn(leaves).backward()
+    if cuda:
+        torch.cuda.synchronize()
+    wall = time.perf_counter() - w0
+    return (wall if cuda else time.thread_time() - c0), wall
+
+
+def _losses(target, normals, pts_target, device):
+    from method.material import losses as L
+
+    def gen():
+        return torch.Generator(device=device).manual_seed(0)
+
+    flat = {
+        "L1": (None, lambda p: L.map_l1_loss(p, target)),
+        "L_R": (9, lambda p: L.rendering_loss(p, target, 9, gen())),
+        "L_DR": (9, lambda p: L.disentangled_rendering_loss(p, target, 9, gen())),
+        "L_DR(5)": (5, lambda p: L.disentangled_rendering_loss(p, target, 5, gen())),
+        "L_DR(3)": (3, lambda p: L.disentangled_rendering_loss(p, target, 3, gen())),
+        "L_IR": (None, lambda p: L.integrated_rendering_loss(p, target)),
+    }
+    points = {
+        "reflection": (9, lambda p: L.reflection_loss(p, pts_target, normals, 9, gen())),
+        "disentangled_reflection": (9, lambda p: L.disentangled_reflection_loss(p, pts_target, normals, 9, gen())),
+        "integrated_reflection": (None, lambda p: L.integrated_reflection_loss(p, pts_target)),
+    }
+    return flat, points
+
+
+def measure_step_times(target, pred, prof: LossEstimatorProfile, device) -> pd.DataFrame:
+    normals, pts_target = _as_points(target)
+    _, pts_pred = _as_points(pred)
+    flat, points = _losses(target, normals, pts_target, device)
+    jobs = {**{k: ("flat", n, fn, pred) for k, (n, fn) in flat.items()},
+            **{k: ("points", n, fn, pts_pred) for k, (n, fn) in points.items()}}
+    times: dict[str, list[float]] = {k: [] for k in jobs}
+    step_walls: dict[str, list[float]] = {k: [] for k in jobs}
+    walls = {k: 0.0 for k in jobs}
+    for name, (_, _, fn, p) in jobs.items():  # warm-up (allocator, first-call overheads)
+        _step(fn, p)
+    for _ in range(prof.reps):
+        for name, (_, _, fn, p) in jobs.items():  # interleaved: drift hits every loss alike
+            t0 = time.perf_counter()
+            timer, wall = _step(fn, p)
+            times[name].append(timer)
+            step_walls[name].append(wall)
+            walls[name] += time.perf_counter() - t0
+    base = statistics.median(times["L_R"])
+    timer = "cuda wall" if device.type == "cuda" else "thread cpu"
+    rows = []
+    for name, (kind, n, _, _) in jobs.items():
+        med = statistics.median(times[name])
+        rows.append({"loss": name, "domain": kind, "n_renders": n, "median_s": med,
+                     "min_s": min(times[name]), "ratio_to_lr9": med / base,
+                     "target_ratio": TARGETS.get(name), "wall_median_s": statistics.median(step_walls[name]),
+                     "timer": timer, "threads": torch.get_num_threads(), "reps": prof.reps, "wall_s": walls[name]})
+    return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------------------- estimators
+def measure_estimator_error(target, pred, prof: LossEstimatorProfile, seed: int, device) -> pd.DataFrame:
+    from method.material import losses as L
+    from method.material.estimators import monte_carlo_expectation
+
+    rows = []
+    for name, fn in (("L_R", L.rendering_loss), ("L_DR", L.disentangled_rendering_loss)):
+        t0 = time.perf_counter()
+        g = torch.Generator(device=device).manual_seed(seed)
+        ref = monte_carlo_expectation(fn, pred, target, prof.n_ref, g, chunk=63, scheme="published")  # 21 + 42: the 1/3 mixture
+        rows.append({"loss": name, "n_renders": prof.n_ref, "reference": True, "estimate_mean": ref.mean,
+                     "reference_mean": ref.mean, "reference_stderr": ref.stderr, "rms_error": float("nan"),
+                     "rel_rms_error": float("nan"), "step_s": float("nan"), "repeats": ref.chunks,
+                     "wall_s": time.perf_counter() - t0})
+        for n in prof.n_grid:
+            t0 = time.perf_counter()
+            g = torch.Generator(device=device).manual_seed(seed + 1000 + n)
+            values, steps = [], []
+            for _ in range(prof.repeats):
+                leaves = {k: v.detach().clone().requires_grad_() for k, v in pred.items()}
+                ts = time.thread_time()
+                loss = fn(leaves, target, n, g)
+                loss.backward()
+                values.append(loss.item())  # .item() synchronises on CUDA
+                steps.append(time.thread_time() - ts)
+            err = math.sqrt(sum((v - ref.mean) ** 2 for v in values) / len(values))
+            rows.append({"loss": name, "n_renders": n, "reference": False, "estimate_mean": statistics.fmean(values),
+                         "reference_mean": ref.mean, "reference_stderr": ref.stderr, "rms_error": err,
+                         "rel_rms_error": err / ref.mean, "step_s": statistics.median(steps),
+                         "repeats": prof.repeats, "wall_s": time.perf_counter() - t0})
+    return pd.DataFrame(rows)
+
+
+def measure_lir_gap(target, prof: LossEstimatorProfile, seed: int, device) -> pd.DataFrame:
+    from method.material import losses as L
+    from method.material.estimators import monte_carlo_expectation
+
+    rows = []
+    for alpha in prof.alphas:
+        full = corrupt(target, alpha)
+        for term in (*MAPS, "total"):
+            pred = full if term == "total" else {**target, term: full[term]}  # only that map wrong
+            t0 = time.perf_counter()
+            lir_s = _step(lambda p: L.integrated_rendering_loss(p, target), pred)[0]
+            lir = L.integrated_rendering_loss(pred, target).item()
+            t1 = time.perf_counter()
+            g = torch.Generator(device=device).manual_seed(seed + int(alpha * 1000))
+            mc = monte_carlo_expectation(L.disentangled_rendering_loss, pred, target, prof.n_ref, g, chunk=64,
+                                         scheme="hemisphere")
+            mc_s = time.perf_counter() - t1
+            rows.append({"alpha": alpha, "term": term, "L_IR": lir, "E_LDR_mc": mc.mean, "E_LDR_stderr": mc.stderr,
+                         "gap": lir - mc.mean, "ratio": lir / mc.mean if mc.mean > 0 else float("nan"),
+                         "mc_n": mc.n, "lir_step_s": lir_s, "mc_s": mc_s, "wall_s": time.perf_counter() - t0})
+    return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------------------- track
+def _write_csv(df: pd.DataFrame, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    df.to_csv(tmp, index=False)
+    tmp.replace(path)
+
+
+def _plot(err: pd.DataFrame, step: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, g in err[~err["reference"]].groupby("loss", sort=False):
+        ax.loglog(g["step_s"], g["rel_rms_error"], "o-", label=f"{name} (n = 1 … 81)")
+        for _, r in g.iterrows():
+            ax.annotate(str(int(r["n_renders"])), (r["step_s"], r["rel_rms_error"]), fontsize=7,
+                        textcoords="offset points", xytext=(3, 3))
+    lir = step[step["loss"] == "L_IR"]
+    if len(lir):
+        ax.axvline(float(lir["median_s"].iloc[0]), color="gray", ls="--", label="L_IR step time")
+    ax.set_xlabel("seconds per training step (forward + backward on the maps)")
+    ax.set_ylabel("relative RMS error vs large-n expectation")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+class LossEstimatorTrack:
+    """Per-loss step time (ratio to L_R with 9 renders), L_R's n-sample error vs time, L_IR's gap to E[L_DR]."""
+
+    name = "loss_estimators"
+    sources = ("method.material.losses", "method.material.brdf", "method.material.numerics",
+               "method.material.lightview", "method.material.render_flat", "method.material.render_points",
+               "method.material.estimators", "method.io.dataset")
+
+    def skip_reason(self, ctx: TrackContext) -> str | None:
+        if ctx.profile not in PROFILES:
+            return f"unknown profile {ctx.profile!r}"
+        return None  # synthetic maps stand in where the dataset has no flat swatches (said in notes.json)
+
+    def run(self, ctx: TrackContext) -> None:
+        prof = PROFILES[ctx.profile]
+        device = torch.device(ctx.device if ctx.device != "cuda" or torch.cuda.is_available() else "cpu")
+        threads = torch.get_num_threads()
+        if prof.threads is not None and device.type == "cpu":
+            torch.set_num_threads(prof.threads)
+        try:
+            self._run(ctx, prof, device)
+        finally:
+            torch.set_num_threads(threads)
+
+    def _run(self, ctx: TrackContext, prof: LossEstimatorProfile, device: torch.device) -> None:
+        target, source = load_material(ctx, prof.batch, prof.resolution)
+        target = {k: v.to(device) for k, v in target.items()}
+        pred = corrupt(target, 0.5)
+        t0 = time.perf_counter()
+        step = measure_step_times(target, pred, prof, device)
+        _write_csv(step, ctx.out_dir / "step_time.csv")
+        err = measure_estimator_error(target, pred, prof, ctx.seed, device)
+        _write_csv(err, ctx.out_dir / "estimator_error.csv")
+        gap = measure_lir_gap(target, prof, ctx.seed, device)
+        _write_csv(gap, ctx.out_dir / "lir.csv")
+        _plot(err, step, ctx.out_dir / "estimator_error.png")
+        notes = {"source": source, "profile": dataclasses.asdict(prof), "device": str(device),
+                 "threads": torch.get_num_threads(), "shape": list(target["diffuse"].shape),
+                 "step": "forward + backward directly on the maps (leaf tensors), no network",
+                 "prediction": "corrupt(target, 0.5): blend with the mirror image, normals renormalised",
+                 "estimator_reference": "large-n Monte Carlo under the same (published) light/view distribution",
+                 "lir_reference": "Monte Carlo E[L_DR] with light and view uniform on the hemisphere",
+                 "wall_s": time.perf_counter() - t0}
+        tmp = ctx.out_dir / ".notes.json.tmp"
+        tmp.write_text(json.dumps(notes, indent=2) + "\n")
+        tmp.replace(ctx.out_dir / "notes.json")
+
+    def report(self, out_dir: Path) -> str:
+        from bench.tables import frame_markdown
+
+        out_dir = Path(out_dir)
+        notes = json.loads((out_dir / "notes.json").read_text())
+        step = pd.read_csv(out_dir / "step_time.csv")
+        err = pd.read_csv(out_dir / "estimator_error.csv")
+        gap = pd.read_csv(out_dir / "lir.csv")
+        step["meets_target"] = [
+            "" if pd.isna(t) else ("yes" if r <= t else "no") for r, t in zip(step["ratio_to_lr9"], step["target_ratio"])
+        ]
+        refs = err[err["reference"]]
+        md = [
+            f"Material: {notes['source']}, maps {notes['shape']} on {notes['device']} ({notes['threads']} threads). "
+            f"One step = {notes['step']}; median of {notes['profile']['reps']} interleaved repetitions, timer "
+            f"`{step['timer'].iloc[0]}` (`median_s`; wall per step in `wall_median_s`).\n",
+            frame_markdown(step, ["loss", "domain", "n_renders", "median_s", "ratio_to_lr9", "target_ratio",
+                                  "meets_target", "wall_median_s", "wall_s"]),
+            f"\nL_R / L_DR with n renders as estimates of their expectation (reference: "
+            f"{notes['estimator_reference']}, n = {int(refs['n_renders'].iloc[0])}: "
+            + ", ".join(f"{r.loss} {r.reference_mean:.4g} ± {r.reference_stderr:.2g}" for r in refs.itertuples())
+            + f"); RMS over {notes['profile']['repeats']} draws.\n",
+            frame_markdown(err[~err["reference"]], ["loss", "n_renders", "step_s", "estimate_mean", "rms_error",
+                                                    "rel_rms_error", "wall_s"]),
+            f"\n![estimator error vs time]({out_dir.name}/estimator_error.png)\n",
+            f"\nL_IR (closed form, eq. 22) against {notes['lir_reference']}; `term` = only that map wrong "
+            "(`total`: all four), α = corruption strength.\n",
+            frame_markdown(gap, ["alpha", "term", "L_IR", "E_LDR_mc", "E_LDR_stderr", "gap", "ratio", "lir_step_s",
+                                 "mc_s", "wall_s"]),
+        ]
+        return "\n".join(md)
