@@ -21,7 +21,8 @@ Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2]
       ceiling panel or an emissive lamp item;
     * lights (never visible to camera rays): 1-2 ceiling area lights, a point light (p 0.5), and a sun through
       the window (p 0.7 when there is one); the world background is a dim grey, or sky blue with a window.
-Camera path (``frames`` poses): positions on an elliptical arc at eye height (1.2-1.6 m, +-5 cm bob) around
+Camera path (``frames`` poses): positions on an elliptical arc (after 100 failed tries, every other try sweeps back
+and forth along an arc of <= 1.5 m with a (1 - cos) easing, for small rooms) at eye height (1.2-1.6 m, +-5 cm bob) around
 a point between the room centre and the content's centroid (axis ratio <= 2), 3-7 cm per frame, second differences <= 2 cm; the camera looks at a target moving with a smoothstep between
 the centres of up to ``2 + frames // 30`` objects. Accepted only if every pose is >= 0.3 m inside the walls,
 >= 0.25 m outside every object's AABB, within 55 deg of horizontal, turns <= 8 deg per frame, and the optical
@@ -670,7 +671,15 @@ def _sample_camera(rng, b: _Builder, frames: int, index: int) -> CameraSpec:
         step = rng.uniform(0.03, 0.07) / max((ax + ay) / 2, 0.05)
         theta0 = rng.uniform(0, 2 * math.pi)
         direction = 1 if rng.uniform() < 0.5 else -1
-        theta = theta0 + direction * step * np.arange(frames)
+        if attempt >= 100 and attempt % 2:
+            # sweep: back and forth along an arc of <= 1.5 m, eased (1 - cos), anywhere in the room; for small
+            # rooms where a loop around the content would pass over it
+            centre = np.array([rng.uniform(-0.3, 0.3) * sx, rng.uniform(-0.3, 0.3) * sy])
+            period = max(frames, 40)
+            arc = min(1.5 / max(ax, ay), step * period / math.pi)  # max speed = arc * pi / period = step
+            theta = theta0 + direction * arc * (1 - np.cos(2 * math.pi * np.arange(frames) / period)) / 2
+        else:
+            theta = theta0 + direction * step * np.arange(frames)
         pos = np.stack(
             [
                 centre[0] + ax * np.cos(theta),

@@ -25,6 +25,14 @@ DEFAULT = load_definition(REPO / "manifests" / "default.toml")
 CROWDED = definition_from_dict(
     {**DEFAULT.to_dict(), "name": "crowded", "seed": 99, "rooms": {"count": 8, "frames": 40, "objects": [10, 12]}}
 )
+# A sparse variant: one object, 100 frames; room 61 needs the camera's sweep fallback (small room).
+SPARSE = definition_from_dict(
+    {
+        **load_definition(REPO / "manifests" / "full.toml").to_dict(),
+        "name": "sparse",
+        "rooms": {"count": 62, "frames": 100, "objects": [1, 1]},
+    }
+)
 SHELL = {"floor", "ceiling", "wall", "pane"}
 
 
@@ -32,11 +40,11 @@ def _room_specs():
     out = []
     for defn in (TINY, DEFAULT, CROWDED):
         out += [make_scene_spec(defn, f, i) for f, i, _ in scene_ids(defn) if f == "room"]
-    return out
+    return out + [make_scene_spec(SPARSE, "room", i) for i in (60, 61)]
 
 
 ROOMS = _room_specs()
-ROOMS_BY = {"tiny": ROOMS[:2], "default": ROOMS[2:8], "crowded": ROOMS[8:]}
+ROOMS_BY = {"tiny": ROOMS[:2], "default": ROOMS[2:8], "crowded": ROOMS[8:16], "sparse": ROOMS[16:]}
 
 
 # ----------------------------------------------------------------------------------------- independent geometry
@@ -76,7 +84,7 @@ def _ray_box(o, d, lo, hi) -> bool:
 
 
 def _defn(spec):
-    return next(d for d in (TINY, DEFAULT, CROWDED) if any(s is spec for s in ROOMS_BY[d.name]))
+    return next(d for d in (TINY, DEFAULT, CROWDED, SPARSE) if any(s is spec for s in ROOMS_BY[d.name]))
 
 
 def _content(spec):
