@@ -241,6 +241,31 @@ def test_faithful_direct_light(faithful_scene):
     assert 0.9 < stats[3][1] < 1.15, stats[3]  # gold, GGX R = 0.3
 
 
+def test_point_light_convention(tmp_path):
+    """A small point light of power P (W) has radiant intensity P/(4π) W/sr: a Lambert floor (F0 = 0) at
+    distance d renders D/π · cosθ · P/(4π d²). Measured: median ratio 1.0002, p10–p90 0.998–1.005."""
+    light_pos, power = np.array([0.3, 0.5, 1.2]), 40.0
+    spec = room_spec([obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")],
+                     {"floor": material((0.6, 0.5, 0.4), 1.0, level=0.0)},
+                     [LightSpec(type="point", T_world_light=rigid(t=light_pos), size=0.01, power=power,
+                                color=(1.0, 1.0, 1.0), visible=False)],
+                     [look_at((0.0, -2.5, 1.5), (0.0, 0.5, 0.0))], width=64, height=48, samples=64)
+    run_worker(spec, tmp_path)
+    cams = json.loads((tmp_path / "cameras.json").read_text())
+    K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
+    ch = read_exr(tmp_path / "frames" / "000000.exr")
+    o, d = pixel_rays(K, T, *ch["depth.Z"].shape)
+    p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
+    to_light = light_pos - p
+    dist = np.linalg.norm(to_light, axis=-1)
+    D = np.stack([ch[f"diffuse.{c}"] for c in "RGB"], -1)
+    ref = D / np.pi * (to_light[..., 2] / dist)[..., None] * power / (4 * np.pi) / dist[..., None] ** 2
+    m = ch["instance.Y"] == 1
+    assert m.sum() > 1000
+    ratio = np.stack([ch[c] for c in "RGB"], -1)[m].sum(-1) / ref[m].sum(-1)
+    assert abs(np.median(ratio) - 1.0) < 5e-3 and np.percentile(np.abs(ratio - 1.0), 90) < 0.03, np.percentile(ratio, [10, 50, 90])
+
+
 def test_material_passes_match_numpy_textures(faithful_scene):
     """Every texture type at the pixel centres: passes == generator.materials.evaluate_material(p_obj).
 
