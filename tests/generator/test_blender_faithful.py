@@ -198,7 +198,8 @@ def test_faithful_direct_light(faithful_scene):
     dielectrics F0 = 0.04: 0.953 (8 %), textured 0.954 (7 %), F0 = 0.08: 0.915 (11 %) — Blender attenuates
     the diffuse lobe by the specular layer's albedo and uses the exact dielectric Fresnel, eq. 14 adds D/π
     unattenuated with Schlick's; gold R = 0.3: 1.065 (14 %) — Blender's exact Smith G and F82-tint Fresnel vs
-    eq. 14's Schlick-GGX k = R²/2 and spherical-Gaussian Schlick.
+    eq. 14's Schlick-GGX k = R²/2 and spherical-Gaussian Schlick (with the exact Smith G in place of
+    k = R²/2 the gold ratio is 1.029: about half the gap is eq. 14's G approximation).
     """
     spec, out = faithful_scene
     cams = json.loads((out / "cameras.json").read_text())
