@@ -29,6 +29,8 @@ def format_number(x, digits: int = DIGITS) -> str:
     """One cell: integers as is, floats with ``digits`` significant digits, NaN as "–", text unchanged."""
     if isinstance(x, bool) or x is None:
         return str(x)
+    if getattr(getattr(x, "dtype", None), "kind", "") == "b":  # numpy bool
+        return str(bool(x))
     if isinstance(x, int) or (hasattr(x, "dtype") and getattr(x.dtype, "kind", "") in "iu"):
         return str(int(x))
     if isinstance(x, float) or hasattr(x, "dtype"):

@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from bench.tables import format_number, frame_markdown
+from bench.tables import frame_markdown
 from bench.tracks.base import TrackContext
 
 ERR_FLOOR = 1e-6
@@ -410,10 +410,12 @@ class StabilityTrack:
             rows += r
         _write_csv(pd.DataFrame(rows, columns=COLUMNS), ctx.out_dir / "cases.csv")
         _write_csv(pd.DataFrame(sections), ctx.out_dir / "sections.csv")
-        _plot(summarize_cases(pd.read_csv(ctx.out_dir / "cases.csv")), ctx.out_dir / "stability.png")
+        summary = summarize_cases(pd.read_csv(ctx.out_dir / "cases.csv"))
+        _write_csv(summary, ctx.out_dir / "summary.csv")
+        _plot(summary, ctx.out_dir / "stability.png")
 
     def report(self, out_dir: Path) -> str:
-        """Markdown from cases.csv and sections.csv (plot link relative to out_dir's parent)."""
+        """Markdown from summary.csv, cases.csv and sections.csv (plot link relative to out_dir's parent)."""
         out_dir = Path(out_dir)
         cases = pd.read_csv(out_dir / "cases.csv", keep_default_na=True)
         cases["note"] = cases["note"].fillna("")
@@ -424,7 +426,7 @@ class StabilityTrack:
             f"where the function is defined, errors ≤ {VALUE_TOL:g} (values) / {GRAD_TOL:g} (gradients) for the "
             f"BRDF and losses, ≤ {ITERATIVE_TOL:g} for poses and fused points; odometry must also flag "
             "degenerate and disjoint inputs as failed. Worst errors are over the defined cases.\n",
-            frame_markdown(summarize_cases(cases)),
+            frame_markdown(pd.read_csv(out_dir / "summary.csv")),
             f"\n![stability]({out_dir.name}/stability.png)\n",
         ]
         missing = sections[sections["status"] != "measured"]

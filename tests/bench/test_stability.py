@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 import torch
 
+from bench.tables import format_number
 from bench.tracks import stability as S
 from bench.tracks.base import TrackContext
 
@@ -61,7 +62,8 @@ class TestTrack:
         sections = pd.read_csv(ctx.out_dir / "sections.csv")
         assert (sections["status"] == "measured").all(), sections
         assert (ctx.out_dir / "stability.png").stat().st_size > 1000
-        # The summary table in the report, recomputed from cases.csv by hand.
+        # summary.csv and the summary table in the report, recomputed from cases.csv by hand.
+        summary = pd.read_csv(ctx.out_dir / "summary.csv").set_index("component")
         for comp, g in cases.groupby("component"):
             row = next(l for l in report.splitlines() if l.startswith(f"| {comp} |"))
             cells = [c.strip() for c in row.strip("|").split("|")]
@@ -70,7 +72,10 @@ class TestTrack:
             assert cells[6] == str(int(g["n_nonfinite_grads"].sum()))
             assert cells[9] == str(int((~g["passed"]).sum()))
             worst = g.loc[g["defined"], "err_grad"].max()
-            assert cells[8] == S.format_number(worst)
+            assert cells[8] == format_number(worst)
+            assert summary.loc[comp, "failing"] == (~g["passed"]).sum()
+            assert summary.loc[comp, "nonfinite_grads"] == g["n_nonfinite_grads"].sum()
+            assert summary.loc[comp, "wall_s"] == pytest.approx(g["wall_s"].sum())
 
     def test_odometry_flags(self, measured):
         _, cases, _ = measured

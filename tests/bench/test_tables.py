@@ -58,7 +58,8 @@ class TestMarkdownTable:
         df = pd.DataFrame({"name": ["a|b"], "x": [1234.5678], "n": [3]})
         assert frame_markdown(df).splitlines()[2] == "| a\\|b | 1235 | 3 |"  # the pipe is escaped
         cases = {0.5: "0.500", 0.0123456: "0.0123", 12.345: "12.3", 0.0: "0", -2.5e-7: "-2.50e-07",
-                 3.2e8: "3.20e+08", float("inf"): "inf", 7: "7"}
+                 3.2e8: "3.20e+08", float("inf"): "inf", 7: "7", np.bool_(True): "True", np.int64(4): "4",
+                 np.float32(0.25): "0.250", "x": "x"}
         for x, want in cases.items():
             assert format_number(x) == want, x
 
