@@ -73,6 +73,7 @@ stored row 0 is at y = -size_m/2, see swatch_points). Normals and textures are f
 from __future__ import annotations
 
 import colorsys
+import dataclasses
 import math
 
 import numpy as np
@@ -358,14 +359,8 @@ def sample_material(rng: np.random.Generator, kind: str, *, textured: bool | Non
     use_texture = (rng.uniform() < p_tex) if textured is None else (textured and bool(targets))
     if use_texture:
         target = targets[int(rng.integers(len(targets)))]
-        m = _replace(m, texture=sample_texture(rng, m.base_color, m.roughness, target))
+        m = dataclasses.replace(m, texture=sample_texture(rng, m.base_color, m.roughness, target))
     return m
-
-
-def _replace(m: MaterialSpec, **changes) -> MaterialSpec:
-    import dataclasses
-
-    return dataclasses.replace(m, **changes)
 
 
 def sample_normal(rng: np.random.Generator, size_m: float) -> NormalSpec:

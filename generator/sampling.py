@@ -31,6 +31,7 @@ axis hits an object's AABB in >= 60 % of frames (otherwise resampled, then the t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -327,8 +328,6 @@ def _place_on_top(b: _Builder, rng, dims, tries=100):
 def _fit_checker(rng, material, parts):
     """Resample a checker's phases until no planar face of the parts lies within 0.05 cells of a cell
     boundary (numpy and Blender would pick different cells there); objects with > 2 parts get no checker."""
-    import dataclasses
-
     tex = material.texture
     if tex is None or tex.type != "checker":
         return material
@@ -524,8 +523,6 @@ def _add_panel(b: _Builder, rng) -> bool:
 
 
 def _with_passes(spec):
-    import dataclasses
-
     from generator.passes import plan_passes
 
     plan = plan_passes(spec)
@@ -711,8 +708,6 @@ def _sample_camera(rng, b: _Builder, frames: int, index: int) -> CameraSpec:
 def _fit_swatch_checker(rng, material, res: int, size_m: float):
     """Resample a checker's x/y phases until every pixel centre is >= 1e-3 cells from a cell boundary, so a
     float32 evaluation (Blender) picks the same cell as numpy at every pixel centre."""
-    import dataclasses
-
     tex = material.texture
     if tex is None or tex.type != "checker":
         return material
