@@ -4,6 +4,7 @@ Clamps, epsilons and conventions live in :mod:`method.material.numerics`.
 """
 
 from method.material.brdf import brdf, radiance
+from method.material.estimators import MCEstimate, monte_carlo_expectation
 from method.material.lightview import LightView, sample_flat_lightview, sample_point_lightview
 from method.material.losses import (
     disentangled_reflection_loss,
@@ -20,6 +21,7 @@ from method.material.render_points import render_points
 
 __all__ = [
     "LightView",
+    "MCEstimate",
     "brdf",
     "disentangled_reflection_loss",
     "disentangled_rendering_loss",
@@ -27,6 +29,7 @@ __all__ = [
     "integrated_reflection_loss",
     "integrated_rendering_loss",
     "map_l1_loss",
+    "monte_carlo_expectation",
     "radiance",
     "reflection_loss",
     "render_flat",

@@ -207,7 +207,8 @@ def disentangled_rendering_loss(
     Only the map that differs from the ground truth enters its term, so a correct map gets exactly
     zero gradient. The ground truth's BRDF pieces are computed once and re-used; each term
     re-evaluates only what its map changes (normal: the cosines and lobe; roughness: the lobe;
-    diffuse: D/π; specular: F).
+    diffuse and specular: nothing, the render is affine in them), the last three as
+    ``|log1p(ΔR / (R_gt + 0.01))|``, which equals the log difference (see ``_disentangled_terms``).
 
     Args: as :func:`rendering_loss`.
     Returns:
@@ -244,13 +245,12 @@ def integrated_rendering_loss(pred: Maps, target: Maps) -> torch.Tensor:
 
 
 # ------------------------------------------------------------------------------------------ points
-def _check_points(pred: Maps, target: Maps, normals: torch.Tensor) -> None:
-    check_shape(normals, "B N 3", "normals")
+def _check_points(pred: Maps, target: Maps, batch: int, n_points: int) -> None:
     for name, d in (("pred", pred), ("target", target)):
         for k, x in d.items():
             if k not in POINT_KEYS:
                 raise ValueError(f"{name}: unknown per-point value {k!r}; expected keys among {POINT_KEYS}")
-            check_shape(x, f"{normals.shape[0]} {normals.shape[1]} {MAP_CHANNELS[k]}", f"{name}[{k!r}]")
+            check_shape(x, f"{batch} {n_points} {MAP_CHANNELS[k]}", f"{name}[{k!r}]")
 
 
 def reflection_loss(
@@ -274,7 +274,8 @@ def reflection_loss(
     Returns:
         scalar tensor.
     """
-    _check_points(pred, target, normals)
+    check_shape(normals, "B N 3", "normals")
+    _check_points(pred, target, *normals.shape[:2])
     _, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
     lv = sample_point_lightview(normals, n_samples, generator)
     nrm = normals.detach()[:, None]  # (B, 1, N, 3)
@@ -296,7 +297,8 @@ def disentangled_reflection_loss(
     One term per value present in ``target`` (diffuse, roughness, specular), each the reflection
     loss of :func:`reflection_loss` with only that value predicted; terms summed. Args as there.
     """
-    _check_points(pred, target, normals)
+    check_shape(normals, "B N 3", "normals")
+    _check_points(pred, target, *normals.shape[:2])
     present, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
     lv = sample_point_lightview(normals, n_samples, generator)
     p = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, N, C)
@@ -319,9 +321,8 @@ def integrated_reflection_loss(
         pred, target: per-point dicts (B, N, C). normals: unused (accepted for a uniform signature).
         mask: (B, N) bool, valid points.
     """
-    ref = next(iter(target.values())) if target else None
-    if ref is None:
+    if not target:
         raise ValueError(f"target: holds none of the values {POINT_KEYS}")
-    _check_points(pred, target, normals if normals is not None else ref.new_zeros(ref.shape[0], ref.shape[1], 3))
+    _check_points(pred, target, *next(iter(target.values())).shape[:2])
     present, full_pred, _ = _resolve(pred, target, tuple(k for k in POINT_KEYS if k in target or k in pred))
     return _integrated_terms(full_pred, target, present, lambda t: _masked_mean(t.mean(-1), mask))

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from method.material import numerics as nm
-from method.material.lightview import flat_positions, sample_flat_lightview
+from method.material.lightview import LightView, flat_positions, sample_flat_lightview
 from method.material.render_flat import render_flat
 
 
@@ -117,14 +117,14 @@ class TestRenderFlat:
         torch.testing.assert_close(got.double(), torch.from_numpy(want), **tol)
 
     def test_white_lambertian_lit_head_on_renders_one(self):
-        # D = 1, S = 0 with a rough lobe removed by comparing to the S-independent diffuse part:
-        # radiance = π · (1/π) · N·l = 1 for the diffuse term alone (LIGHT_INTENSITY = π)
+        # l = v = N: the diffuse part is π · (1/π) · N·l = 1 (LIGHT_INTENSITY = π); with R = 1, S = 0 the
+        # specular part is π · F · 0.25 · D_ggx = π · 2^(−12.539) · 0.25/π
         H = W = 2
         z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
         maps = {"normal": z.view(1, 3, 1, 1).expand(1, 3, H, W), "diffuse": torch.ones(1, 3, H, W, dtype=torch.float64),
                 "roughness": torch.ones(1, 1, H, W, dtype=torch.float64),
                 "specular": torch.zeros(1, 3, H, W, dtype=torch.float64)}
-        lv = type(sample_flat_lightview(1, H, W, 1))(z.expand(1, 1, H, W, 3), z.expand(1, 1, H, W, 3))
+        lv = LightView(z.expand(1, 1, H, W, 3), z.expand(1, 1, H, W, 3))
         out = render_flat(maps, lv)
         spec = 0.25 * 2.0 ** (-5.55473 - 6.98316)  # F at v·h = 1 with S = 0, D_ggx = 1/π at R = 1, times π
         torch.testing.assert_close(out, torch.full_like(out, 1.0 + spec))
