@@ -27,8 +27,9 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from generator.materials import f0_dielectric
 
 def _import_bpy():
     try:
-        import bpy  # noqa: PLC0415 (guarded import: the fix-it message below)
+        import bpy
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError(
             "generator.blender_backend needs Blender's Python module bpy 5.0.1 (built against numpy 1.x). "
@@ -55,7 +56,14 @@ bpy = _import_bpy()
 #: ±0.005 px of the pixel centre.
 _LABEL_FILTER_PX = 0.01
 #: Shader AOVs: pass name -> AOV type. Only those in spec.passes are created.
-_AOVS = {"normal": "COLOR", "diffuse": "COLOR", "specular": "COLOR", "roughness": "VALUE", "ior": "VALUE", "emitter": "VALUE"}
+_AOVS = {
+    "normal": "COLOR",
+    "diffuse": "COLOR",
+    "specular": "COLOR",
+    "roughness": "VALUE",
+    "ior": "VALUE",
+    "emitter": "VALUE",
+}
 #: Spec material field -> Principled BSDF input (Blender 5.0 names).
 _PRINCIPLED_INPUTS = {
     "metallic": "Metallic",
@@ -196,7 +204,7 @@ def render_to_channels(scene, workdir: str | os.PathLike) -> dict[str, np.ndarra
     finally:
         Path(path).unlink(missing_ok=True)
     prefix = _VIEW_LAYER + "."
-    return {k[len(prefix) :] if k.startswith(prefix) else k: v for k, v in raw.items()}
+    return {k.removeprefix(prefix): v for k, v in raw.items()}
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -442,8 +450,14 @@ def _sphere(dims) -> tuple[list, list, bool]:
     v = [(0.0, 0.0, -r)]
     for j in range(1, m):
         th = math.pi * j / m - math.pi / 2
-        v += [(r * math.cos(th) * math.cos(2 * math.pi * i / n), r * math.cos(th) * math.sin(2 * math.pi * i / n),
-               r * math.sin(th)) for i in range(n)]
+        v += [
+            (
+                r * math.cos(th) * math.cos(2 * math.pi * i / n),
+                r * math.cos(th) * math.sin(2 * math.pi * i / n),
+                r * math.sin(th),
+            )
+            for i in range(n)
+        ]
     v.append((0.0, 0.0, r))
     top = len(v) - 1
     f = [(0, 1 + (i + 1) % n, 1 + i) for i in range(n)]
@@ -481,7 +495,7 @@ def add_part(name: str, part: dict[str, Any], material, instance: int):
 
 
 def _matrix(rows):
-    import mathutils  # noqa: PLC0415 (ships with bpy)
+    import mathutils
 
     return mathutils.Matrix([[float(x) for x in r] for r in np.asarray(rows, dtype=np.float64).reshape(4, 4)])
 

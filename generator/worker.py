@@ -117,7 +117,7 @@ def srgb8(linear: np.ndarray) -> np.ndarray:
 
 def write_png(path: Path, image_u8: np.ndarray) -> None:
     """Write an (H, W, C) uint8 PNG atomically with OpenImageIO."""
-    import OpenImageIO as oiio  # noqa: PLC0415 (only the worker writes previews)
+    import OpenImageIO as oiio
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
@@ -173,7 +173,7 @@ def frame_seed(spec: dict[str, Any], frame: int) -> int:
 def load_spec(scene_dir: Path) -> dict[str, Any]:
     """Validated spec dict of ``scene_dir/scene.json`` (through ``generator.spec.SceneSpec``)."""
     path = scene_dir / "scene.json"
-    from generator.spec import SceneSpec  # noqa: PLC0415
+    from generator.spec import SceneSpec
 
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no scene.json (expected SceneSpec.to_json() written by the pipeline)")
@@ -205,13 +205,16 @@ def _stdout_for_frames_only() -> None:
 def _select_device(bb, scene, device: str) -> None:
     used = bb.set_device(scene, device)
     if device == "gpu" and not used.startswith("gpu"):
-        print("generator.worker: --device gpu requested but Cycles found no GPU (OptiX/CUDA/HIP/oneAPI/Metal); "
-              "rendering on the CPU", file=sys.stderr)
+        print(
+            "generator.worker: --device gpu requested but Cycles found no GPU (OptiX/CUDA/HIP/oneAPI/Metal); "
+            "rendering on the CPU",
+            file=sys.stderr,
+        )
 
 
 def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device: str) -> None:
     """Render ``frames`` of a room spec into ``scene_dir`` (see the module docstring)."""
-    from generator import blender_backend as bb  # noqa: PLC0415 (bpy only in the worker process)
+    from generator import blender_backend as bb
 
     poses = spec["camera"]["T_world_cam"]
     bad = [f for f in frames if not 0 <= f < len(poses)]
@@ -257,7 +260,7 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
 
 def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
     """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses."""
-    from generator import blender_backend as bb  # noqa: PLC0415
+    from generator import blender_backend as bb
 
     passes = list(spec["passes"])
     t = time.perf_counter()

@@ -53,16 +53,20 @@ def test_label_channels_conversion():
     T[:3, :3] = _rot_z(np.pi / 2)
     raw = {
         "Depth.Z": np.array([[1.5, 1e10, 2.0], [3.0, 4.0, 1e10]], np.float32),
-        "Normal.X": np.ones((H, W), np.float32), "Normal.Y": np.zeros((H, W), np.float32),
+        "Normal.X": np.ones((H, W), np.float32),
+        "Normal.Y": np.zeros((H, W), np.float32),
         "Normal.Z": np.zeros((H, W), np.float32),
         "Object Index.X": np.array([[1, 0, 2], [2, 3, 0]], np.float32),
         "Emission.R": np.array([[0, 2, 0], [0, 0, 0]], np.float32),
-        "Emission.G": np.zeros((H, W), np.float32), "Emission.B": np.zeros((H, W), np.float32),
+        "Emission.G": np.zeros((H, W), np.float32),
+        "Emission.B": np.zeros((H, W), np.float32),
         "emitter.X": np.array([[0, 0, 0], [0, 1, 0]], np.float32),
         "roughness.X": np.full((H, W), 0.25, np.float32),
     }
     out = label_channels(raw, ["depth", "normal", "roughness", "emitter", "instance"], T)
-    assert sorted(out) == sorted(["depth.Z", "normal.X", "normal.Y", "normal.Z", "roughness.Y", "emitter.Y", "instance.Y"])
+    assert sorted(out) == sorted(
+        ["depth.Z", "normal.X", "normal.Y", "normal.Z", "roughness.Y", "emitter.Y", "instance.Y"]
+    )
     assert np.array_equal(out["depth.Z"], [[1.5, 0, 2.0], [3.0, 4.0, 0]])  # no hit -> 0
     # world +x seen by a camera rotated +90° about z: camera x axis = world +y, camera y axis = world −x
     assert np.allclose(np.stack([out[f"normal.{c}"] for c in "XYZ"], -1), [0.0, -1.0, 0.0], atol=1e-7)

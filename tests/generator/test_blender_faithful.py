@@ -41,9 +41,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 # ------------------------------------------------------------------------------------------------ scene helpers
-def rigid(R=np.eye(3), t=(0.0, 0.0, 0.0)):
+def rigid(R=None, t=(0.0, 0.0, 0.0)):
     T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, t
+    T[:3, :3], T[:3, 3] = np.eye(3) if R is None else R, t
     return tuple(tuple(float(x) for x in row) for row in T)
 
 
@@ -68,10 +68,17 @@ def facing(direction, t):
 
 def material(base=(0.5, 0.5, 0.5), rough=0.5, *, metallic=0.0, level=0.5, texture=None, emission=0.0):
     return MaterialSpec(
-        kind="metal" if metallic else ("emissive" if emission else "dielectric"), base_color=tuple(base),
-        metallic=metallic, roughness=rough, ior=1.5, specular_ior_level=level, specular_tint=(1.0, 1.0, 1.0),
-        transmission=0.0, emission_color=(1.0, 0.9, 0.8) if emission else (0.0, 0.0, 0.0),
-        emission_strength=emission, texture=texture,
+        kind="metal" if metallic else ("emissive" if emission else "dielectric"),
+        base_color=tuple(base),
+        metallic=metallic,
+        roughness=rough,
+        ior=1.5,
+        specular_ior_level=level,
+        specular_tint=(1.0, 1.0, 1.0),
+        transmission=0.0,
+        emission_color=(1.0, 0.9, 0.8) if emission else (0.0, 0.0, 0.0),
+        emission_strength=emission,
+        texture=texture,
     )
 
 
@@ -82,12 +89,18 @@ def obj(instance, name, mat, shape, dims, t, category="sphere"):
 
 def room_spec(objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11):
     spec = RoomSceneSpec(
-        family="room", scene_id="room_9000", seed=seed,
-        render=RenderSpec(width=width, height=height, samples=samples, denoise=False, max_bounces=0,
-                          label_samples=1, cycles_seed=seed),
-        passes=(), implied={},
+        family="room",
+        scene_id="room_9000",
+        seed=seed,
+        render=RenderSpec(
+            width=width, height=height, samples=samples, denoise=False, max_bounces=0, label_samples=1, cycles_seed=seed
+        ),
+        passes=(),
+        implied={},
         room=RoomSpec(size=(6.0, 6.0, 3.0), wall_thickness=0.1, openings=()),
-        objects=tuple(objects), materials=materials, lights=tuple(lights),
+        objects=tuple(objects),
+        materials=materials,
+        lights=tuple(lights),
         world=WorldSpec(color=(0.0, 0.0, 0.0), strength=0.0),
         camera=CameraSpec(lens_mm=lens, sensor_width_mm=36.0, T_world_cam=tuple(poses)),
     )
@@ -100,8 +113,14 @@ def room_spec(objects, materials, lights, poses, *, width, height, samples, lens
 def run_worker(spec, scene_dir: Path) -> list[dict]:
     scene_dir.mkdir(parents=True, exist_ok=True)
     (scene_dir / "scene.json").write_text(spec.to_json())
-    proc = subprocess.run([sys.executable, "-m", "generator.worker", str(scene_dir)], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "generator.worker", str(scene_dir)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return [json.loads(line[6:]) for line in proc.stdout.splitlines() if line.startswith("FRAME ")]
 
@@ -123,9 +142,9 @@ def interior(instance, r=1, *, values=None, tol=0.0):
     same = np.ones_like(instance, dtype=bool)
     for dy in range(2 * r + 1):
         for dx in range(2 * r + 1):
-            same &= pad[dy:dy + H, dx:dx + W] == instance
+            same &= pad[dy : dy + H, dx : dx + W] == instance
             if vpad is not None:
-                same &= np.abs(vpad[dy:dy + H, dx:dx + W] - values).max(-1) <= tol
+                same &= np.abs(vpad[dy : dy + H, dx : dx + W] - values).max(-1) <= tol
     return same
 
 
@@ -135,8 +154,7 @@ def brdf_eq14(n, D, R, S, l, v):
     F = S + (1−S)·2^(−5.55473(v·h)²−6.98316(v·h)); all (..., 3) except R (..., 1). Naive float64."""
     h = l + v
     h = h / np.linalg.norm(h, axis=-1, keepdims=True)
-    dot = lambda a, b: np.clip((a * b).sum(-1, keepdims=True), 0.0, None)  # noqa: E731
-    nl, nv, nh, vh = dot(n, l), dot(n, v), dot(n, h), dot(v, h)
+    nl, nv, nh, vh = (np.clip((a * b).sum(-1, keepdims=True), 0.0, None) for a, b in ((n, l), (n, v), (n, h), (v, h)))
     a2 = R**4
     d_ggx = a2 / (np.pi * (nh**2 * (a2 - 1.0) + 1.0) ** 2)
     k = R**2 / 2.0
@@ -166,12 +184,36 @@ SPHERES = {  # instance: (material key, centre, radius)
 
 @pytest.fixture(scope="module")
 def faithful_scene(tmp_path_factory):
-    tex = TextureSpec(type="sines", target="both", color_b=(0.1, 0.5, 0.8), roughness_b=0.9, scale=0.0,
-                      wavevectors=((4.0, 1.0, 2.5), (-2.0, 4.0, 1.0)), amplitudes=(0.3, 0.2), phases=(0.3, 1.2))
-    checker = TextureSpec(type="checker", target="base_color", color_b=(0.2, 0.3, 0.6), roughness_b=1.0,
-                          scale=1.5, wavevectors=(), amplitudes=(), phases=(0.25, 0.6, 0.1))
-    bands = TextureSpec(type="bands", target="roughness", color_b=(0.0, 0.0, 0.0), roughness_b=0.6, scale=0.0,
-                        wavevectors=((0.0, 8.0, 5.0), (4.0, 0.0, 2.0)), amplitudes=(0.5, 1.5), phases=(0.2, 2.0))
+    tex = TextureSpec(
+        type="sines",
+        target="both",
+        color_b=(0.1, 0.5, 0.8),
+        roughness_b=0.9,
+        scale=0.0,
+        wavevectors=((4.0, 1.0, 2.5), (-2.0, 4.0, 1.0)),
+        amplitudes=(0.3, 0.2),
+        phases=(0.3, 1.2),
+    )
+    checker = TextureSpec(
+        type="checker",
+        target="base_color",
+        color_b=(0.2, 0.3, 0.6),
+        roughness_b=1.0,
+        scale=1.5,
+        wavevectors=(),
+        amplitudes=(),
+        phases=(0.25, 0.6, 0.1),
+    )
+    bands = TextureSpec(
+        type="bands",
+        target="roughness",
+        color_b=(0.0, 0.0, 0.0),
+        roughness_b=0.6,
+        scale=0.0,
+        wavevectors=((0.0, 8.0, 5.0), (4.0, 0.0, 2.0)),
+        amplitudes=(0.5, 1.5),
+        phases=(0.2, 2.0),
+    )
     mats = {
         "floor": material((0.6, 0.5, 0.4), 1.0, level=0.0, texture=checker),  # F0 = 0: pure Lambert
         "dielectric": material((0.7, 0.2, 0.1), 0.5),  # F0 = 0.04
@@ -181,10 +223,17 @@ def faithful_scene(tmp_path_factory):
     }
     objects = [obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")]
     objects += [obj(i, key, key, "sphere", (r,), c) for i, (key, c, r) in SPHERES.items()]
-    sun = LightSpec(type="sun", T_world_light=facing(-SUN_TOWARD, (0, 0, 5)), size=1e-3, power=SUN_IRRADIANCE,
-                    color=(1.0, 1.0, 1.0), visible=False)
-    spec = room_spec(objects, mats, [sun], [look_at((0.3, -3.0, 1.6), (0.0, 0.2, 0.3))],
-                     width=128, height=96, samples=64)
+    sun = LightSpec(
+        type="sun",
+        T_world_light=facing(-SUN_TOWARD, (0, 0, 5)),
+        size=1e-3,
+        power=SUN_IRRADIANCE,
+        color=(1.0, 1.0, 1.0),
+        visible=False,
+    )
+    spec = room_spec(
+        objects, mats, [sun], [look_at((0.3, -3.0, 1.6), (0.0, 0.2, 0.3))], width=128, height=96, samples=64
+    )
     out = tmp_path_factory.mktemp("faithful")
     run_worker(spec, out)
     return spec, out
@@ -201,7 +250,7 @@ def test_faithful_direct_light(faithful_scene):
     eq. 14's Schlick-GGX k = R²/2 and spherical-Gaussian Schlick (with the exact Smith G in place of
     k = R²/2 the gold ratio is 1.029: about half the gap is eq. 14's G approximation).
     """
-    spec, out = faithful_scene
+    _, out = faithful_scene
     cams = json.loads((out / "cameras.json").read_text())
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
     ch = read_exr(out / "frames" / "000000.exr")
@@ -227,7 +276,12 @@ def test_faithful_direct_light(faithful_scene):
         disc = b**2 - ((oc**2).sum(-1) - (1.05 * r) ** 2)
         lit &= ~((disc > 0) & (-b + np.sqrt(np.maximum(disc, 0)) > 1e-4) & ((oc**2).sum(-1) > (1.05 * r) ** 2))
     inst = ch["instance.Y"]
-    ok = interior(inst, values=np.concatenate([D, S, R], -1), tol=0.1) & lit & ((n * l).sum(-1) > 0.2) & ((n * v).sum(-1) > 0.2)
+    ok = (
+        interior(inst, values=np.concatenate([D, S, R], -1), tol=0.1)
+        & lit
+        & ((n * l).sum(-1) > 0.2)
+        & ((n * v).sum(-1) > 0.2)
+    )
     stats = {}
     for i in np.unique(inst[inst > 0]).astype(int):
         m = ok & (inst == i)
@@ -246,11 +300,24 @@ def test_point_light_convention(tmp_path):
     """A small point light of power P (W) has radiant intensity P/(4π) W/sr: a Lambert floor (F0 = 0) at
     distance d renders D/π · cosθ · P/(4π d²). Measured: median ratio 1.0002, p10–p90 0.998–1.005."""
     light_pos, power = np.array([0.3, 0.5, 1.2]), 40.0
-    spec = room_spec([obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")],
-                     {"floor": material((0.6, 0.5, 0.4), 1.0, level=0.0)},
-                     [LightSpec(type="point", T_world_light=rigid(t=light_pos), size=0.01, power=power,
-                                color=(1.0, 1.0, 1.0), visible=False)],
-                     [look_at((0.0, -2.5, 1.5), (0.0, 0.5, 0.0))], width=64, height=48, samples=64)
+    spec = room_spec(
+        [obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")],
+        {"floor": material((0.6, 0.5, 0.4), 1.0, level=0.0)},
+        [
+            LightSpec(
+                type="point",
+                T_world_light=rigid(t=light_pos),
+                size=0.01,
+                power=power,
+                color=(1.0, 1.0, 1.0),
+                visible=False,
+            )
+        ],
+        [look_at((0.0, -2.5, 1.5), (0.0, 0.5, 0.0))],
+        width=64,
+        height=48,
+        samples=64,
+    )
     run_worker(spec, tmp_path)
     cams = json.loads((tmp_path / "cameras.json").read_text())
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
@@ -264,7 +331,9 @@ def test_point_light_convention(tmp_path):
     m = ch["instance.Y"] == 1
     assert m.sum() > 1000
     ratio = np.stack([ch[c] for c in "RGB"], -1)[m].sum(-1) / ref[m].sum(-1)
-    assert abs(np.median(ratio) - 1.0) < 5e-3 and np.percentile(np.abs(ratio - 1.0), 90) < 0.03, np.percentile(ratio, [10, 50, 90])
+    assert abs(np.median(ratio) - 1.0) < 5e-3 and np.percentile(np.abs(ratio - 1.0), 90) < 0.03, np.percentile(
+        ratio, [10, 50, 90]
+    )
 
 
 def test_material_passes_match_numpy_textures(faithful_scene):
@@ -302,8 +371,11 @@ def test_material_passes_match_numpy_textures(faithful_scene):
 # ------------------------------------------------------------------------------------------------ emitter mask
 def test_emitter_mask(tmp_path):
     """emitter = 1 exactly on emissive objects and on camera-visible lights (analytic ray–light hits)."""
-    mats = {"floor": material((0.5, 0.5, 0.5), 0.8), "box": material((0.2, 0.6, 0.3), 0.4),
-            "panel": material((0.1, 0.1, 0.1), 0.6, emission=5.0)}
+    mats = {
+        "floor": material((0.5, 0.5, 0.5), 0.8),
+        "box": material((0.2, 0.6, 0.3), 0.4),
+        "panel": material((0.1, 0.1, 0.1), 0.6, emission=5.0),
+    }
     objects = [
         obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor"),
         obj(2, "box", "box", "box", (0.6, 0.6, 0.6), (-0.7, 0.5, 0.3), category="box"),
@@ -312,12 +384,25 @@ def test_emitter_mask(tmp_path):
     eye, target = np.array([0.0, -2.5, 0.8]), np.array([0.0, 0.5, 0.6])
     area_c, point_c = np.array([0.0, 1.0, 1.3]), np.array([-0.8, 1.2, 1.0])
     lights = [
-        LightSpec(type="area", T_world_light=facing(eye - area_c, area_c), size=0.4, power=50.0,
-                  color=(1.0, 1.0, 1.0), visible=True),
-        LightSpec(type="point", T_world_light=rigid(t=point_c), size=0.15, power=30.0, color=(1.0, 1.0, 1.0),
-                  visible=True),
-        LightSpec(type="point", T_world_light=rigid(t=(0.9, 1.2, 1.1)), size=0.08, power=30.0,
-                  color=(1.0, 1.0, 1.0), visible=False),
+        LightSpec(
+            type="area",
+            T_world_light=facing(eye - area_c, area_c),
+            size=0.4,
+            power=50.0,
+            color=(1.0, 1.0, 1.0),
+            visible=True,
+        ),
+        LightSpec(
+            type="point", T_world_light=rigid(t=point_c), size=0.15, power=30.0, color=(1.0, 1.0, 1.0), visible=True
+        ),
+        LightSpec(
+            type="point",
+            T_world_light=rigid(t=(0.9, 1.2, 1.1)),
+            size=0.08,
+            power=30.0,
+            color=(1.0, 1.0, 1.0),
+            visible=False,
+        ),
     ]
     spec = room_spec(objects, mats, lights, [look_at(eye, target)], width=80, height=60, samples=4)
     assert "emitter" in spec.passes

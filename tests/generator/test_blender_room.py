@@ -29,27 +29,41 @@ pytestmark = [
 REPO = Path(__file__).resolve().parents[2]
 W, H, FRAMES = 64, 48, 3
 CHANNELS = {  # DESIGN.md, written out here rather than imported from the worker
-    "rgb": ["R", "G", "B"], "depth": ["depth.Z"], "normal": ["normal.X", "normal.Y", "normal.Z"],
-    "diffuse": ["diffuse.R", "diffuse.G", "diffuse.B"], "specular": ["specular.R", "specular.G", "specular.B"],
-    "roughness": ["roughness.Y"], "ior": ["ior.Y"], "emitter": ["emitter.Y"], "instance": ["instance.Y"],
+    "rgb": ["R", "G", "B"],
+    "depth": ["depth.Z"],
+    "normal": ["normal.X", "normal.Y", "normal.Z"],
+    "diffuse": ["diffuse.R", "diffuse.G", "diffuse.B"],
+    "specular": ["specular.R", "specular.G", "specular.B"],
+    "roughness": ["roughness.Y"],
+    "ior": ["ior.Y"],
+    "emitter": ["emitter.Y"],
+    "instance": ["instance.Y"],
 }
 DEFINITION = {
-    "name": "blender_test", "seed": 5,
+    "name": "blender_test",
+    "seed": 5,
     "render": {"width": W, "height": H, "samples": 4, "denoise": True, "max_bounces": 2, "label_samples": 1},
-    "rooms": {"count": 2, "frames": FRAMES, "objects": [4, 8]}, "flat": {"count": 16, "resolution": 48},
+    "rooms": {"count": 2, "frames": FRAMES, "objects": [4, 8]},
+    "flat": {"count": 16, "resolution": 48},
 }
 
 
 def run_worker(scene_dir: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "generator.worker", str(scene_dir), *args], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "generator.worker", str(scene_dir), *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
 
 
 def frame_lines(proc) -> list[dict]:
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = proc.stdout.splitlines()
     assert all(line.startswith("FRAME {") for line in lines), "stdout must hold only FRAME lines: " + proc.stdout[:500]
-    return [json.loads(line[len("FRAME "):]) for line in lines]
+    return [json.loads(line[len("FRAME ") :]) for line in lines]
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +94,9 @@ def backproject(depth, K, T_world_cam):
 def project(points_world, K, T_world_cam):
     """Pixel coordinates (..., 2) and z-depth (...) of world points in a camera."""
     p = (points_world - T_world_cam[:3, 3]) @ T_world_cam[:3, :3]  # R^T (p - t)
-    return np.stack([K[0, 0] * p[..., 0] / p[..., 2] + K[0, 2], K[1, 1] * p[..., 1] / p[..., 2] + K[1, 2]], -1), p[..., 2]
+    return np.stack([K[0, 0] * p[..., 0] / p[..., 2] + K[0, 2], K[1, 1] * p[..., 1] / p[..., 2] + K[1, 2]], -1), p[
+        ..., 2
+    ]
 
 
 def interior(instance, r=1):
@@ -188,8 +204,12 @@ def test_reprojection_between_frames(room):
         same = np.all([ib[v0 + j, u0 + i] == inst_a for j in (0, 1) for i in (0, 1)], axis=0)
         fu, fv = uv[:, 0] - u0, uv[:, 1] - v0
         db = chb["depth.Z"]
-        zb = ((1 - fu) * (1 - fv) * db[v0, u0] + fu * (1 - fv) * db[v0, u0 + 1]
-              + (1 - fu) * fv * db[v0 + 1, u0] + fu * fv * db[v0 + 1, u0 + 1])
+        zb = (
+            (1 - fu) * (1 - fv) * db[v0, u0]
+            + fu * (1 - fv) * db[v0, u0 + 1]
+            + (1 - fu) * fv * db[v0 + 1, u0]
+            + fu * fv * db[v0 + 1, u0 + 1]
+        )
         visible = same & (np.abs(zb - z) < 0.05 * z)  # not occluded in b
         assert visible.sum() > 0.3 * ok_a.sum(), f"frames {a}->{b}: overlap {visible.sum()} of {ok_a.sum()} pixels"
         # the point b sees at uv, back-projected and projected into a: pixel error
@@ -200,8 +220,10 @@ def test_reprojection_between_frames(room):
         va, ua = np.nonzero(ok_a)
         pix = np.stack([ua, va], -1)[inside][visible]
         err = np.linalg.norm(uva - pix, axis=-1)
-        print(f"frames {a}->{b}: {visible.sum()} px, reprojection error median {np.median(err):.4f} px, "
-              f"p90 {np.percentile(err, 90):.4f} px")
+        print(
+            f"frames {a}->{b}: {visible.sum()} px, reprojection error median {np.median(err):.4f} px, "
+            f"p90 {np.percentile(err, 90):.4f} px"
+        )
         assert np.median(err) < 0.5
 
 
@@ -254,7 +276,9 @@ def check_materials(spec, ch, K, T, materials, *, where=""):
         elif mat.texture.type == "checker":  # discontinuous: cells may flip within ~1e-4 m of a cell boundary
             assert (err > 1e-5).mean() < 0.03, f"{where} {o.name} (checker): {(err > 1e-5).mean():.1%} pixels differ"
         else:  # smooth: the label sample is within ±0.005 px of the pixel centre
-            assert np.percentile(err, 99) < 2e-2, f"{where} {o.name} ({mat.texture.type}): p99 {np.percentile(err, 99):.2e}"
+            assert np.percentile(err, 99) < 2e-2, (
+                f"{where} {o.name} ({mat.texture.type}): p99 {np.percentile(err, 99):.2e}"
+            )
         errors[o.instance] = float(np.median(err))
     return errors
 
@@ -267,14 +291,13 @@ def test_materials_at_pixel_centres(room):
         assert len(errors) >= 3, errors
         assert set(np.unique(ch["instance.Y"])) <= {0.0} | {float(o.instance) for o in spec.objects}
         if "emitter" in spec.passes:
-            emissive = [o.instance for o in spec.objects
-                        if spec.materials[o.material].emission_strength > 0]
+            emissive = [o.instance for o in spec.objects if spec.materials[o.material].emission_strength > 0]
             m = np.isin(ch["instance.Y"], emissive)
             assert (ch["emitter.Y"][m] == 1).all()
 
 
 def test_labels_bit_identical_across_processes(room):
-    spec, [(a, _), (b, _)] = room
+    _, [(a, _), (b, _)] = room
     cha, chb = read_exr(a / "frames" / "000000.exr"), read_exr(b / "frames" / "000000.exr")
     for name in cha:
         if name in "RGB":
@@ -311,7 +334,9 @@ def test_flat_swatch_maps(tmp_path):
             got = np.stack([ch[c] for c in CHANNELS[name]], -1).reshape(-1, len(CHANNELS[name]))
             err = np.abs(got - ref[name]).max(-1)
             print(spec.scene_id, name, f"max {err.max():.1e} p99 {np.percentile(err, 99):.1e}")
-            kind = spec.normal.type if name == "normal" else (spec.material.texture.type if spec.material.texture else "")
+            kind = (
+                spec.normal.type if name == "normal" else (spec.material.texture.type if spec.material.texture else "")
+            )
             if kind in ("", "flat"):
                 assert err.max() < 1e-5, (spec.scene_id, name, err.max())
             elif kind in ("checker", "tiles"):  # discontinuous: float32 vs float64 at a cell edge may flip a pixel
