@@ -17,13 +17,13 @@ seconds of every track; it is written before the first track and after each one 
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import datetime as _dt
 import hashlib
 import importlib
 import importlib.metadata
 import importlib.util
-import inspect
 import json
 import os
 import platform
@@ -31,7 +31,6 @@ import shutil
 import sys
 import time
 import traceback
-import types
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -48,6 +47,10 @@ SSIM_CALL = (
 )
 VERSIONED = ("torch", "bpy", "numpy", "open3d", "scipy", "scikit-image", "pandas")
 _FIRST_PARTY = ("bench", "method", "generator")
+"""Top-level packages whose sources are hashed into a track's key."""
+_NOT_RESULTS = {"bench.runner", "bench.__main__", "bench.tables", "bench.tracks"}
+"""Harness modules that do not decide a track's numbers (running, CLI, Markdown formatting, the track
+registry): not hashed, so that adding a track or editing a report's layout does not re-run the others."""
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -115,29 +118,55 @@ def write_json(path: Path, obj: Any) -> None:
     _atomic_write(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
 
 
-def track_sources(track: Track) -> list[Path]:
-    """The track's module file plus the first-party modules (bench/method/generator) it uses directly.
+def _module_file(name: str) -> Path | None:
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ModuleNotFoundError, ValueError):
+        return None
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin).resolve()
 
-    "Uses directly" = a module, class or function in the track module's namespace that comes from a
-    first-party module; the files are hashed into the track's key, so editing them re-runs the track.
-    A track may add more with a ``sources: tuple[str, ...]`` attribute of module names (the modules it
-    imports lazily); missing ones are left out, and the key records which were missing.
+
+def _imported_names(path: Path, module: str) -> set[str]:
+    """First-party modules named by the import statements of ``path`` (anywhere: lazy imports too)."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
+            names.add(base)
+            names.update(f"{base}.{a.name}" for a in node.names)  # `from pkg import submodule`
+    return {n for n in names if n.split(".")[0] in _FIRST_PARTY}
+
+
+def track_sources(track: Track) -> list[Path]:
+    """The source files whose content decides the track's results: its module and, transitively, every
+    first-party module (bench/method/generator) that any of them imports — found by reading the import
+    statements (``ast``), so imports inside functions count. A track may name more with a
+    ``sources: tuple[str, ...]`` attribute (e.g. modules reached through ``method.__getattr__``).
+    Modules that do not exist (yet) are left out; :func:`track_key` records them as missing.
     """
-    mod = sys.modules[type(track).__module__]
-    names = {mod.__name__}
-    for obj in vars(mod).values():
-        m = obj.__name__ if isinstance(obj, types.ModuleType) else getattr(obj, "__module__", None)
-        if isinstance(m, str) and m.split(".")[0] in _FIRST_PARTY:
-            names.add(m)
-    names.update(getattr(track, "sources", ()))
-    files = set()
-    for n in names:
-        try:
-            f = inspect.getsourcefile(importlib.import_module(n))
-        except ModuleNotFoundError:
-            continue  # not written yet: the track reports it; the key changes once the module appears
-        if f:
-            files.add(Path(f).resolve())
+    todo = [type(track).__module__, *getattr(track, "sources", ())]
+    seen, files = set(), set()
+    while todo:
+        name = todo.pop()
+        if name in seen or name in _NOT_RESULTS:
+            continue
+        seen.add(name)
+        path = _module_file(name)
+        if path is None:
+            continue
+        files.add(path)
+        # a module's parent packages run first (their __init__ may hold code the module relies on)
+        parent = name.rpartition(".")[0]
+        todo += [n for n in _imported_names(path, name) | ({parent} if parent else set()) if n not in seen]
     return sorted(files)
 
 

@@ -146,6 +146,33 @@ class TestRunner:
         assert [o.status for o in run(s, progress=False, registry=reg)] == ["done"]
         assert track_key(fake_track_mod.T(), data, "default", 0) != track_key(fake_track_mod.T(), data, "quick", 0)
 
+    def test_lazily_imported_dependency_is_hashed(self, tmp_path, monkeypatch):
+        # A first-party helper imported inside run() (a lazy import) decides the results too.
+        import bench.runner as R
+
+        pkg = tmp_path / "fakepkg"
+        pkg.mkdir()
+        (pkg / "__init__.py").write_text("")
+        (pkg / "helper.py").write_text("VALUE = 1\n")
+        (tmp_path / "fake_lazy_track.py").write_text(textwrap.dedent("""
+            class T:
+                name = "t"
+                def skip_reason(self, ctx): return None
+                def run(self, ctx):
+                    from fakepkg import helper
+                def report(self, out_dir): return ""
+        """))
+        monkeypatch.syspath_prepend(str(tmp_path))
+        monkeypatch.setattr(R, "_FIRST_PARTY", (*R._FIRST_PARTY, "fakepkg"))
+        import fake_lazy_track
+
+        data = _dataset(tmp_path)
+        names = {p.name for p in R.track_sources(fake_lazy_track.T())}
+        assert {"fake_lazy_track.py", "helper.py", "__init__.py"} <= names
+        k1 = track_key(fake_lazy_track.T(), data, "quick", 0)
+        (pkg / "helper.py").write_text("VALUE = 2\n")
+        assert track_key(fake_lazy_track.T(), data, "quick", 0) != k1
+
     def test_cli_exit_code_and_errors(self, tmp_path, capsys):
         data, calls = _dataset(tmp_path), _Calls()
         reg = _registry(calls)
