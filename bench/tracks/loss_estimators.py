@@ -100,8 +100,18 @@ def load_material(ctx: TrackContext, batch: int, res: int) -> tuple[dict[str, to
         ids, why = [], f"{type(e).__name__}: {e}"
     else:
         why = "no flat swatches in the dataset"
-    if ids:
-        sw = [load_swatch(ctx.dataset_dir, ids[i % len(ids)]) for i in range(batch)]
+    sw, used = [], []
+    for sid in ids:  # swatches holding all four maps (a rendering loss needs every map; none is invented)
+        maps = load_swatch(ctx.dataset_dir, sid)
+        if all(k in maps for k in MAPS):
+            sw.append(maps)
+            used.append(sid)
+        if len(sw) == batch:
+            break
+    if ids and not sw:
+        why = "no flat swatch holds all four maps"
+    if sw:
+        sw = [sw[i % len(sw)] for i in range(batch)]
         out = {}
         for k in MAPS:
             x = torch.stack([s[k] for s in sw]).float()  # (B, C, H, W)
@@ -110,7 +120,7 @@ def load_material(ctx: TrackContext, batch: int, res: int) -> tuple[dict[str, to
             top, left = (H - r) // 2, (W - r) // 2
             out[k] = x[..., top:top + r, left:left + r].contiguous()
         out["normal"] = torch.nn.functional.normalize(out["normal"], dim=1)
-        return out, f"dataset flat swatches {', '.join(ids[:batch])}"
+        return out, f"dataset flat swatches {', '.join(used)}"
     gen = torch.Generator().manual_seed(ctx.seed)
     return _synthetic_maps(batch, res, gen), f"synthetic maps ({why})"
 
