@@ -3,8 +3,9 @@
 Material: flat swatches of the dataset (``method.io.dataset.load_swatch``, the first swatches of the
 ``flat`` family, centre-cropped to the profile's resolution); where the dataset has none (or the
 loader is not available) seeded synthetic maps (smooth random fields) — the ``source`` column says
-which. The prediction is a fixed, deterministic corruption of the ground truth (a blend with its
-mirror image, renormalised normals), so every loss is far from 0.
+which. The prediction is a fixed, deterministic corruption of the ground truth (:func:`corrupt`: a blend
+with the complement of its mirror image; normals mirrored and tilted), so every loss is far from 0
+even on spatially constant swatches.
 
 Three tables (CSV in ctx.out_dir, every row with ``wall_s``, the wall seconds that row cost):
 
@@ -126,9 +127,15 @@ def load_material(ctx: TrackContext, batch: int, res: int) -> tuple[dict[str, to
 
 
 def corrupt(target: dict[str, torch.Tensor], alpha: float) -> dict[str, torch.Tensor]:
-    """(1 − α)·target + α·(target mirrored left-right), normals renormalised: a fixed wrong prediction."""
-    out = {k: (1 - alpha) * v + alpha * v.flip(-1) for k, v in target.items()}
-    out["normal"] = torch.nn.functional.normalize(out["normal"], dim=1)
+    """A fixed wrong prediction: (1 − α)·target + α·other, with other = 1 − (target mirrored left-right)
+    for the albedos and roughness, and for the normal its mirror image with x, y negated and tilted by
+    (0.4, 0.3, 0) (then renormalised), so that spatially constant maps differ too."""
+    out = {k: (1 - alpha) * v + alpha * (1 - v.flip(-1)) for k, v in target.items() if k != "normal"}
+    n = target["normal"]
+    sign = torch.tensor([-1.0, -1.0, 1.0], dtype=n.dtype, device=n.device).view(1, 3, 1, 1)
+    tilt = torch.tensor([0.4, 0.3, 0.0], dtype=n.dtype, device=n.device).view(1, 3, 1, 1)
+    other = torch.nn.functional.normalize(n.flip(-1) * sign + tilt, dim=1)
+    out["normal"] = torch.nn.functional.normalize((1 - alpha) * n + alpha * other, dim=1)
     return out
 
 
@@ -334,7 +341,7 @@ class LossEstimatorTrack:
         notes = {"source": source, "profile": dataclasses.asdict(prof), "device": str(device),
                  "threads": torch.get_num_threads(), "shape": list(target["diffuse"].shape),
                  "step": "forward + backward directly on the maps (leaf tensors), no network",
-                 "prediction": "corrupt(target, 0.5): blend with the mirror image, normals renormalised",
+                 "prediction": "corrupt(target, 0.5): blend with the complement of the mirror image; normals mirrored, tilted",
                  "estimator_reference": "large-n Monte Carlo under the same (published) light/view distribution",
                  "lir_reference": "Monte Carlo E[L_DR] with light and view uniform on the hemisphere",
                  "wall_s": time.perf_counter() - t0}
