@@ -560,7 +560,7 @@ def _sample_lights(rng, b: _Builder, window):
                 type="area",
                 T_world_light=_mat(np.eye(3), pos),
                 size=_r(rng.uniform(0.5, 1.2)),
-                power=_r(rng.uniform(150, 500)),
+                power=_r(rng.uniform(50, 170)),  # W; linear rgb median ~0.1-0.9 in rooms
                 color=_rgb(1 - rng.uniform(0, 0.15, size=3)),
                 visible=False,
             )
@@ -580,7 +580,7 @@ def _sample_lights(rng, b: _Builder, window):
                         type="point",
                         T_world_light=_mat(np.eye(3), pos),
                         size=_r(rng.uniform(0.03, 0.1)),
-                        power=_r(rng.uniform(80, 300)),
+                        power=_r(rng.uniform(25, 100)),  # W
                         color=_rgb(1 - rng.uniform(0, 0.2, size=3)),
                         visible=False,
                     )
@@ -600,7 +600,7 @@ def _sample_lights(rng, b: _Builder, window):
                 type="sun",
                 T_world_light=_mat(R, (0, 0, sz + 1)),
                 size=_r(rng.uniform(0.01, 0.05)),
-                power=_r(rng.uniform(2, 5)),
+                power=_r(rng.uniform(1, 2.5)),  # W/m^2 (sun strength)
                 color=_rgb([1.0, 0.95, 0.9]),
                 visible=False,
             )
