@@ -108,6 +108,26 @@ def load_sequences(root: str | Path, scene_ids: list[str], stride: int = 1) -> l
     return out
 
 
+def synthetic_room_sequence(H: int = 48, W: int = 64, L: int = 4) -> Sequence:
+    """The analytic box room of ``method.io.synthetic.room_frames`` with a procedural material, for runs
+    without a dataset: per world point p (m), v = ½ + ½ sin(3 p_x + 2 p_y + 4 p_z); diffuse mixes
+    (0.8, 0.3, 0.2) and (0.2, 0.5, 0.8) by v; specular (grey) 0.02 + 0.3 v; roughness 0.15 + 0.7 (1 − v).
+    rgb is the room's own procedural colour (not a render of this material)."""
+    from method.geometry.projection import unproject_depth
+    from method.io.synthetic import room_frames
+
+    f = room_frames(H, W, L, step_deg=10.0)
+    K = f.K[0]
+    pts_cam = unproject_depth(f.depth[0], K.expand(L, 3, 3))  # (L, H, W, 3)
+    T = f.poses[0]  # (L, 4, 4)
+    p = torch.einsum("lij,lhwj->lhwi", T[:, :3, :3], pts_cam) + T[:, None, None, :3, 3]  # (L, H, W, 3) world
+    v = (0.5 + 0.5 * torch.sin(3 * p[..., 0] + 2 * p[..., 1] + 4 * p[..., 2]))[None, ..., None]  # (1, L, H, W, 1)
+    a, b = torch.tensor([0.8, 0.3, 0.2]), torch.tensor([0.2, 0.5, 0.8])
+    material = {"diffuse": a * v + b * (1 - v), "specular": (0.02 + 0.3 * v).expand(1, L, H, W, 3),
+                "roughness": 0.15 + 0.7 * (1 - v)}
+    return Sequence("synthetic_room", f.rgb, f.depth, K, T, material)
+
+
 def point_l1(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor], mask: torch.Tensor) -> torch.Tensor:
     """Sum over the values in ``target`` of the mean |pred − target| over valid points and channels."""
     w = mask[..., None].to(next(iter(target.values())).dtype)  # (B, N, 1)
