@@ -222,7 +222,8 @@ def measure_estimator_error(target, pred, prof: LossEstimatorProfile, seed: int,
     for name, fn in (("L_R", L.rendering_loss), ("L_DR", L.disentangled_rendering_loss)):
         t0 = time.perf_counter()
         g = torch.Generator(device=device).manual_seed(seed)
-        ref = monte_carlo_expectation(fn, pred, target, prof.n_ref, g, chunk=63, scheme="published")  # 21 + 42: the 1/3 mixture
+        # chunks of 63 = 21 directional + 42 point configurations: exactly the published 1/3 mixture
+        ref = monte_carlo_expectation(fn, pred, target, prof.n_ref, g, chunk=63, scheme="published")
         rows.append({"loss": name, "n_renders": prof.n_ref, "reference": True, "estimate_mean": ref.mean,
                      "reference_mean": ref.mean, "reference_stderr": ref.stderr, "rms_error": float("nan"),
                      "rel_rms_error": float("nan"), "step_s": float("nan"), "repeats": ref.chunks,
@@ -341,7 +342,8 @@ class LossEstimatorTrack:
         notes = {"source": source, "profile": dataclasses.asdict(prof), "device": str(device),
                  "threads": torch.get_num_threads(), "shape": list(target["diffuse"].shape),
                  "step": "forward + backward directly on the maps (leaf tensors), no network",
-                 "prediction": "corrupt(target, 0.5): blend with the complement of the mirror image; normals mirrored, tilted",
+                 "prediction": "corrupt(target, 0.5): blend with the complement of the mirror image; "
+                               "normals mirrored, tilted",
                  "estimator_reference": "large-n Monte Carlo under the same (published) light/view distribution",
                  "lir_reference": "Monte Carlo E[L_DR] with light and view uniform on the hemisphere",
                  "wall_s": time.perf_counter() - t0}
@@ -358,7 +360,8 @@ class LossEstimatorTrack:
         err = pd.read_csv(out_dir / "estimator_error.csv")
         gap = pd.read_csv(out_dir / "lir.csv")
         step["meets_target"] = [
-            "" if pd.isna(t) else ("yes" if r <= t else "no") for r, t in zip(step["ratio_to_lr9"], step["target_ratio"])
+            "" if pd.isna(t) else ("yes" if r <= t else "no")
+            for r, t in zip(step["ratio_to_lr9"], step["target_ratio"])
         ]
         refs = err[err["reference"]]
         md = [

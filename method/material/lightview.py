@@ -128,7 +128,8 @@ def sample_flat_lightview(
         light = uniform_hemisphere((batch, n), generator)
         view = uniform_hemisphere((batch, n), generator)
         shape = (batch, n, height, width, 3)
-        return LightView(light[:, :, None, None].to(**out).expand(shape), view[:, :, None, None].to(**out).expand(shape))
+        light = light[:, :, None, None].to(**out).expand(shape)  # (B, n, H, W, 3)
+        return LightView(light, view[:, :, None, None].to(**out).expand(shape))
 
     n_dir = n // 3
     n_point = n - n_dir

@@ -14,6 +14,11 @@ two renders, so it contributes no difference and receives no gradient (nothing i
 Conventions (method.material.numerics, one place): renders are radiance π·f·max(N·l, 0), compared
 as L1 of ``log(x + 0.01)``; each term is a mean over its elements (pixels/points, configurations,
 channels) and the terms of one loss are summed. All return a scalar tensor.
+
+.. note:: Predictions are expected in the DESIGN.md ranges (albedos and roughness in [0, 1]): a
+   negative albedo can make a render negative and ``log(x + 0.01)`` NaN. Networks should bound
+   their outputs (e.g. a sigmoid); the losses do not clamp predictions, so that no gradient is
+   silently cut.
 """
 
 from __future__ import annotations

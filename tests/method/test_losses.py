@@ -160,7 +160,8 @@ def test_map_l1_and_integrated_terms_by_hand():
     torch.testing.assert_close(map_l1_loss(pred, target), l1)
     R, Rh = pred["roughness"], target["roughness"]
     S, Sh = pred["specular"], target["specular"]
-    want = ((pred["normal"] - target["normal"]).abs().mean() + (pred["diffuse"] - target["diffuse"]).abs().mean() / math.pi
+    want = ((pred["normal"] - target["normal"]).abs().mean()
+            + (pred["diffuse"] - target["diffuse"]).abs().mean() / math.pi
             + (2 * (1 / Rh**2 - 1 / R**2).abs() + 2 / 3 * (Rh**4 - R**4).abs()).mean()
             + (S.log() - Sh.log()).abs().mean())
     torch.testing.assert_close(integrated_rendering_loss(pred, target), want)

@@ -125,13 +125,14 @@ def test_losses_finite_with_extreme_maps_and_zero_gt_roughness(device):
 def test_integrated_loss_gradient_bounded_by_its_floors():
     # d/dR 2|1/R̂² − 1/R²| = 4/R³ is capped by IR_ROUGHNESS_MIN; d/dS |log S − log Ŝ| = 1/S by SPECULAR_MIN
     pred = {"roughness": torch.tensor([0.0, 1e-7, nm.IR_ROUGHNESS_MIN * 1.5, 0.5]).view(1, 1, 1, 4).requires_grad_(),
-            "specular": torch.tensor([0.0, 1e-45, 2e-3, 0.5]).view(1, 1, 1, 4).expand(1, 3, 1, 4).clone().requires_grad_()}
+            "specular": torch.tensor([0.0, 1e-45, 2e-3, 0.5]).view(1, 1, 1, 4).repeat(1, 3, 1, 1).requires_grad_()}
     target = {"roughness": torch.full((1, 1, 1, 4), 0.7), "specular": torch.full((1, 3, 1, 4), 0.04)}
     integrated_rendering_loss(pred, target).backward()
     gr, gs = pred["roughness"].grad.abs(), pred["specular"].grad.abs()
     n_r, n_s = 4, 12  # mean over elements
     assert torch.isfinite(gr).all() and torch.isfinite(gs).all()
-    assert gr.max() * n_r <= 4 / nm.IR_ROUGHNESS_MIN**3 + 4 * 1.0 ** 3 * 2 / 3 * 4
+    # |d/dR| ≤ 4/R³ + (8/3) R³ with R ≥ the floor (and R ≤ 1 here)
+    assert gr.max() * n_r <= 4 / nm.IR_ROUGHNESS_MIN**3 + 8 / 3
     assert gs.max() * n_s <= 1 / nm.SPECULAR_MIN + 1e-6
     assert gr[0, 0, 0, 0] == 0 and gr[0, 0, 0, 2] > 0  # below the floor: flat; above: live
 
