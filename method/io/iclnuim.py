@@ -45,7 +45,9 @@ def load_iclnuim(root: str | os.PathLike, frames=None, *, intrinsics=ICL_INTRINS
     rows = _read_list(root / "associations.txt", 4)
     t = np.array([float(r[0]) for r in rows])
     pairs_all = [(r[3], r[1]) for r in rows]  # (rgb, depth)
-    gts = sorted(root.glob("*.gt.freiburg")) + ([root / "groundtruth.txt"] if (root / "groundtruth.txt").is_file() else [])
+    gts = sorted(root.glob("*.gt.freiburg"))
+    if (root / "groundtruth.txt").is_file():
+        gts.append(root / "groundtruth.txt")
     T = None
     if gts:
         t_gt, T_gt = read_tum_trajectory(gts[0])

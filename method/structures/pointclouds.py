@@ -55,7 +55,8 @@ class Pointclouds:
         lengths: (B,) long, number of valid rows per padded cloud (default: all N).
 
     Example:
-        >>> pc = Pointclouds([torch.zeros(2, 3), torch.ones(3, 3)], features={"emb": [torch.ones(2, 4), torch.ones(3, 4)]})
+        >>> emb = [torch.ones(2, 4), torch.ones(3, 4)]
+        >>> pc = Pointclouds([torch.zeros(2, 3), torch.ones(3, 3)], features={"emb": emb})
         >>> pc.points_padded.shape, pc.num_points_per_pointcloud().tolist(), pc.feature("emb").shape
         (torch.Size([2, 3, 3]), [2, 3], torch.Size([2, 3, 4]))
     """
@@ -110,7 +111,8 @@ class Pointclouds:
             if x.shape[0] != P:
                 raise ValueError(f"{name}: expected {P} points (as points), got {x.shape[0]}")
             if x.device != ref.device or x.dtype != ref.dtype:
-                raise ValueError(f"{name}: expected {ref.dtype} on {ref.device} (as points), got {x.dtype} on {x.device}")
+                raise ValueError(f"{name}: expected {ref.dtype} on {ref.device} (as points), "
+                                 f"got {x.dtype} on {x.device}")
         if not torch.isfinite(ref.detach()).all():
             raise ValueError("points: expected finite coordinates")
 
@@ -226,7 +228,9 @@ class Pointclouds:
 
     # -- conversion ------------------------------------------------------------------------------------
     def to(self, device=None, dtype=None) -> "Pointclouds":
-        cast = lambda k, x: x.to(device=device) if k == "first_seen" and dtype is None else x.to(device=device, dtype=dtype)  # noqa: E731
+        def cast(k, x):
+            return x.to(device=device) if k == "first_seen" and dtype is None else x.to(device=device, dtype=dtype)
+
         return Pointclouds.from_packed({k: cast(k, v) for k, v in self._attrs.items()},
                                        {k: v.to(device=device, dtype=dtype) for k, v in self._features.items()},
                                        self._lengths.to(device), timestep=self.timestep)
@@ -240,7 +244,8 @@ class Pointclouds:
         """Cloud ``i`` as an ``open3d.geometry.PointCloud`` (points, normals, colours clipped to [0, 1])."""
         import open3d as o3d
 
-        sl = slice(int(self.cloud_to_packed_first_idx()[i]), int(self.cloud_to_packed_first_idx()[i] + self._lengths[i]))
+        start = int(self.cloud_to_packed_first_idx()[i])
+        sl = slice(start, start + int(self._lengths[i]))
         pc = o3d.geometry.PointCloud()
         np64 = lambda x: x[sl].detach().cpu().double().numpy()  # noqa: E731
         pc.points = o3d.utility.Vector3dVector(np64(self.points_packed))

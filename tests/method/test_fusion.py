@@ -109,7 +109,8 @@ class TestConfidenceRadius:
         K = intrinsics(H, W)
         depth = torch.full((1, H, W, 1), 2.0, dtype=F64)
         pcs, _ = PointFusion()(frames_of(depth, torch.eye(4, dtype=F64)[None], K))
-        # interior pixels (1..3) × (1..5), packed row-major; pixel (row 1, col 1): γ² = (2² + 1²) / (½·‖(6, 4)‖)² = 5/13
+        # interior pixels (1..3) × (1..5), packed row-major;
+        # pixel (row 1, col 1): γ² = (2² + 1²) / (½·‖(6, 4)‖)² = 5/13
         assert pcs.num_points_per_pointcloud().tolist() == [15]
         assert math.isclose(pcs.confidence_packed[0].item(), math.exp(-(5 / 13) / (2 * 0.36)), rel_tol=1e-12)
         assert math.isclose(pcs.confidence_packed[7].item(), 1.0)  # principal point (row 2, col 3)
@@ -123,7 +124,8 @@ class TestConfidenceRadius:
         n = torch.tensor([[[[0.0, 0.0, -1.0], [math.sin(a60), 0, -math.cos(a60)], [math.sin(a80), 0, -math.cos(a80)]]]],
                          dtype=F64)
         r0 = 2.0 / (math.sqrt(2) * 40.0)
-        assert torch.allclose(surfel_radius(d, n, K)[0, 0], torch.tensor([r0, 2 * r0, 2 * r0], dtype=F64))  # capped at ×2
+        # 60°: 1/|n_z| = 2 exactly; 80°: 5.8, capped at ×2
+        assert torch.allclose(surfel_radius(d, n, K)[0, 0], torch.tensor([r0, 2 * r0, 2 * r0], dtype=F64))
 
     def test_refusing_weights_colours_and_depth(self):
         # the same view twice: every point fuses with itself; colours and depths average with equal weights α
@@ -205,10 +207,12 @@ class TestFeatureRules:
                 match = torch.full_like(q, -1)
             # naive reference: a Python loop over pixels
             ref_emb = pcs.feature_packed("emb").clone().tolist()
-            num = [[c * x for x in row] for c, row in zip(pcs.confidence_packed.tolist(), pcs.feature_packed("roughness").tolist())]
+            conf, rough = pcs.confidence_packed.tolist(), pcs.feature_packed("roughness").tolist()
+            num = [[c * x for x in row] for c, row in zip(conf, rough)]
             den = pcs.confidence_packed.tolist()
-            alpha = torch.exp(-(((torch.stack(torch.meshgrid(torch.arange(8.0, dtype=F64), torch.arange(10.0, dtype=F64), indexing="ij"), -1)
-                                 - torch.tensor([3.5, 4.5], dtype=F64)) ** 2).sum(-1) / (0.5 * math.hypot(9, 7)) ** 2) / 0.72).reshape(-1)
+            rows, cols = torch.meshgrid(torch.arange(8.0, dtype=F64), torch.arange(10.0, dtype=F64), indexing="ij")
+            gamma_sq = ((rows - 3.5) ** 2 + (cols - 4.5) ** 2) / (0.5 * math.hypot(9, 7)) ** 2  # cy = 3.5, cx = 4.5
+            alpha = torch.exp(-gamma_sq / (2 * 0.6**2)).reshape(-1)
             new_emb, new_mat = [], []
             for qi, mi in zip(q.tolist(), match.tolist()):
                 e, r = emb[i].reshape(-1, 4)[qi].tolist(), mat[i].reshape(-1)[qi].item()

@@ -27,7 +27,8 @@ def test_association_depth_colour_and_poses():
         assert d[i, 2, 3].item() == 0.0  # hole stays a hole
     red = (seq.rgbd.rgb[0, :, 0, 0, 0] * 255).round().tolist()
     assert red == [10.0, 20.0, 40.0]  # the 4th colour frame (1.215 s) pairs with depth 1.2 s
-    assert seq.rgbd.rgb[0, 0, 3, 5, 1].item() == pytest.approx(150 / 255) and seq.rgbd.rgb[0, 0, 3, 5, 2].item() == pytest.approx(120 / 255)
+    assert seq.rgbd.rgb[0, 0, 3, 5, 1].item() == pytest.approx(150 / 255)  # green = 30·col
+    assert seq.rgbd.rgb[0, 0, 3, 5, 2].item() == pytest.approx(120 / 255)  # blue = 40·row
     fx, fy, cx, cy = TUM_INTRINSICS["freiburg1"]
     assert torch.equal(seq.K, torch.tensor([[fx, 0, cx], [0, fy, cy], [0, 0, 1]], dtype=torch.float64))
     # poses: gt at 0.995 + 0.05 k; nearest to 1.0, 1.1, 1.2 are k = 0, 2, 4 (rotation 0.1 k about z)

@@ -13,7 +13,8 @@ def _args(B=2, L=3, H=6, W=8, dtype=torch.float32):
     K = torch.eye(4, dtype=dtype).expand(B, 1, 4, 4).clone()
     K[..., 0, 0], K[..., 1, 1], K[..., 0, 2], K[..., 1, 2] = 30.0, 31.0, 3.5, 2.5
     poses = torch.eye(4, dtype=dtype).expand(B, L, 4, 4).clone()
-    return dict(rgb=rgb, depth=depth, intrinsics=K, poses=poses, features={"emb": torch.rand(B, L, H, W, 5, dtype=dtype)})
+    emb = torch.rand(B, L, H, W, 5, dtype=dtype)
+    return dict(rgb=rgb, depth=depth, intrinsics=K, poses=poses, features={"emb": emb})
 
 
 def test_shapes_slicing_and_maps():
@@ -45,7 +46,8 @@ def test_shapes_slicing_and_maps():
         (lambda a: a["intrinsics"].__setitem__((0, 0, 0, 0), 0.0), r"intrinsics: expected fx > 0"),
         (lambda a: a["intrinsics"].__setitem__((1, 0, 2, 2), 0.0), r"intrinsics: expected K ="),
         (lambda a: a["poses"].__setitem__((0, 1, 3, 0), 0.3), r"poses: expected rigid"),
-        (lambda a: a.update(rgb=torch.zeros(2, 0, 6, 8, 3), depth=torch.zeros(2, 0, 6, 8, 1)), r"rgb: expected non-empty"),
+        (lambda a: a.update(rgb=torch.zeros(2, 0, 6, 8, 3), depth=torch.zeros(2, 0, 6, 8, 1)),
+         r"rgb: expected non-empty"),
         (lambda a: a.update(rgb=a["rgb"].to(torch.uint8)), r"rgb: expected a floating point"),
     ],
 )
