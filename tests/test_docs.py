@@ -1,0 +1,134 @@
+"""Every command shown in README.md and docs/*.md runs on the tiny dataset and exits 0 (issue #6).
+
+Each fenced block tagged ``sh`` is run with bash (``set -e``, an ERR trap that names the failing
+command), each block tagged ``python`` with the venv's Python, in document order (README.md first,
+then docs/*.md sorted), from the root of a **copy** of the working tree, so the commands' outputs
+(data/tiny, results/, docs images) never touch the checkout. The environment is that of an activated
+venv (``.venv/bin`` first on PATH) with ``DATASET=tiny`` and ``PROFILE=quick``. data/tiny starts as a
+copy of the ``tiny_dataset`` fixture (the same definition), so the build command resumes it instead of
+rendering from scratch. Blocks tagged ``text`` are shown, not run.
+
+The test also fails on a block tagged anything else (a typo such as ``bash`` would silently escape),
+and on a docs page that shows no runnable block at all.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+RUNNABLE = {"sh", "python"}
+SHOWN = {"text"}
+BLOCK_TIMEOUT_S = 300
+FENCE = re.compile(r"^```(\S*)\s*$")
+
+pytestmark = [pytest.mark.slow, pytest.mark.blender]
+
+
+def extract_blocks(path: Path) -> list[tuple[str, int, str]]:
+    """Fenced blocks of a Markdown file as (language, first line number, code)."""
+    blocks, lang, start, body = [], None, 0, []
+    for i, line in enumerate(path.read_text().splitlines(), 1):
+        m = FENCE.match(line)
+        if lang is None and m:
+            lang, start, body = m.group(1), i, []
+        elif lang is not None and line.strip() == "```":
+            blocks.append((lang, start, "\n".join(body) + "\n"))
+            lang = None
+        elif lang is not None:
+            body.append(line)
+    if lang is not None:
+        raise ValueError(f"{path}:{start}: unclosed ``` block")
+    return blocks
+
+
+def _all_blocks():
+    out = []
+    for path in DOCS:
+        for lang, line, code in extract_blocks(path):
+            out.append(pytest.param(path, lang, line, code, id=f"{path.relative_to(REPO)}:{line}:{lang}"))
+    return out
+
+
+BLOCKS = _all_blocks()
+
+
+def test_fence_languages():
+    """Every block is tagged sh/python (run) or text (shown); every page shows something runnable."""
+    bad = [f"{p.values[0].relative_to(REPO)}:{p.values[2]}: ```{p.values[1]}" for p in BLOCKS
+           if p.values[1] not in RUNNABLE | SHOWN]
+    assert not bad, "untagged or unknown fence languages (use sh, python or text):\n" + "\n".join(bad)
+    pages = {p.values[0] for p in BLOCKS if p.values[1] in RUNNABLE}
+    missing = [str(d.relative_to(REPO)) for d in DOCS if d not in pages]
+    assert not missing, f"pages without a runnable block: {missing}"
+
+
+def test_extract_blocks(tmp_path):
+    """The extractor itself: languages, line numbers, bodies, nested backticks inside a block."""
+    md = tmp_path / "x.md"
+    md.write_text("intro\n```sh\necho a\necho b\n```\ntext\n```text\nnot run `x`\n```\n```python\nprint(1)\n```\n")
+    assert extract_blocks(md) == [("sh", 2, "echo a\necho b\n"), ("text", 7, "not run `x`\n"), ("python", 10, "print(1)\n")]
+    md.write_text("```sh\necho never closed\n")
+    with pytest.raises(ValueError, match="unclosed"):
+        extract_blocks(md)
+
+
+def _workspace_files() -> list[str]:
+    """Tracked and untracked-but-not-ignored files of the checkout (what a user's clone would hold)."""
+    out = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, capture_output=True,
+                         check=True).stdout.decode()
+    return [f for f in out.split("\0") if f and (REPO / f).is_file()]
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory, tiny_dataset):
+    """A copy of the working tree with the venv linked in and data/tiny seeded from the fixture."""
+    root = tmp_path_factory.mktemp("docs") / "repo"
+    for rel in _workspace_files():
+        dst = root / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / rel, dst)  # copy2 keeps mtimes: make must not think pyproject.toml changed
+    (root / ".venv").symlink_to(REPO / ".venv")
+    shutil.copytree(tiny_dataset, root / "data" / "tiny", copy_function=shutil.copy2)
+    env = dict(os.environ)
+    env.update(PATH=f"{REPO / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}", VIRTUAL_ENV=str(REPO / ".venv"),
+               DATASET="tiny", PROFILE="quick", MPLBACKEND="Agg", PYTHONDONTWRITEBYTECODE="1")
+    env.pop("RAY_ADDRESS", None)
+    env.pop("PYTHONPATH", None)
+    return root, env
+
+
+def _run_block(lang: str, code: str, root: Path, env: dict) -> subprocess.CompletedProcess:
+    if lang == "sh":
+        script = "set -e -o pipefail\ntrap 'echo \"FAILED COMMAND: $BASH_COMMAND\" >&2' ERR\n" + code
+        cmd = ["bash", "-c", script]
+        stdin = None
+    else:
+        cmd = [str(REPO / ".venv" / "bin" / "python"), "-"]
+        stdin = code
+    return subprocess.run(cmd, cwd=root, env=env, input=stdin, capture_output=True, text=True,
+                          timeout=BLOCK_TIMEOUT_S)
+
+
+@pytest.mark.parametrize("path, lang, line, code", [p for p in BLOCKS if p.values[1] in RUNNABLE])
+def test_block_runs(workspace, path, lang, line, code):
+    root, env = workspace
+    try:
+        res = _run_block(lang, code, root, env)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{path.relative_to(REPO)}:{line}: ```{lang} block ran past {BLOCK_TIMEOUT_S} s:\n{code}")
+    if res.returncode != 0:
+        failing = re.findall(r"FAILED COMMAND: (.*)", res.stderr)
+        pytest.fail(
+            f"{path.relative_to(REPO)}:{line}: ```{lang} block exited {res.returncode}"
+            + (f"; failing command: {failing[-1]}" if failing else "")
+            + f"\n--- block ---\n{code}--- stdout (tail) ---\n{res.stdout[-3000:]}\n--- stderr (tail) ---\n"
+            f"{res.stderr[-3000:]}"
+        )
