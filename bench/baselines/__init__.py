@@ -1,0 +1,1 @@
+"""Baseline environments and the per-process measurement script of the geometry track."""

@@ -1,0 +1,387 @@
+"""Geometry track: ∇PointFusion and ICP/∇LM odometry against Open3D and gradslam 0.1.0, side by side.
+
+Sequences: the analytic box room of :mod:`method.odometry.synthetic` (exact depth, known poses) at
+120×160, 240×320 and 480×640, and the dataset's rooms where the loader and depth are there.
+Every measurement runs in a fresh process (:mod:`bench.baselines.measure`; gradslam in its throwaway
+venv built by ``bench/baselines/gradslam_env.sh``) and reports seconds per frame and **peak RSS growth**
+(VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).
+Quality: ATE RMSE (``bench.metrics.trajectory.ate_rmse``) and map accuracy/completeness
+(``bench.metrics.mapquality``, threshold ``MAP_THRESHOLD_M``) against the exact surface samples
+(ground-truth depth at ground-truth poses, one point per ``GT_VOXEL_M`` voxel).
+An in-process sweep gives odometry error against run time over ICP iterations and downsampling, ours
+and Open3D's.
+
+Outputs (ctx.out_dir): measurements.csv, sweep.csv, error_vs_time.png, env.json, inputs/ and runs/.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bench.tracks.base import TrackContext
+
+REPO = Path(__file__).resolve().parents[2]
+GRADSLAM_VENV = REPO / "results" / ".baselines" / "gradslam-venv"
+MAP_THRESHOLD_M = 0.01
+GT_VOXEL_M = 0.005
+RUN_TIMEOUT_S = 600
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    sequence: str
+    method: str
+    frames: int
+    mode: str = "forward"
+
+    @property
+    def key(self) -> str:
+        return f"{self.sequence}|{self.method}|{self.frames}|{self.mode}"
+
+
+def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
+    """Resolutions of the synthetic room and the jobs to run on them."""
+    if profile == "quick":
+        res = [(120, 160), (240, 320)]
+        jobs = []
+        for h, w in res:
+            s = f"synthetic_{h}x{w}"
+            jobs += [Job(s, "ours_fusion", 8), Job(s, "ours_icp", 8), Job(s, "open3d_icp", 8), Job(s, "gradslam_fusion", 8)]
+        s = "synthetic_120x160"
+        jobs += [Job(s, "ours_fusion", 8, "backward"), Job(s, "ours_gradicp", 8, "backward"), Job(s, "open3d_tsdf", 8),
+                 Job(s, "gradslam_fusion", 8, "backward")]
+        return res, jobs
+    res = [(120, 160), (240, 320), (480, 640)]
+    jobs = []
+    for h, w in res:
+        s = f"synthetic_{h}x{w}"
+        counts = (8, 32) if (h < 480 or profile == "full") else (8,)
+        for L in counts:
+            jobs += [Job(s, m, L) for m in ("ours_fusion", "ours_icp", "open3d_icp", "open3d_tsdf", "gradslam_fusion")]
+            jobs += [Job(s, m, L, "backward") for m in ("ours_fusion", "ours_gradicp", "gradslam_fusion")]
+        if h < 480:  # gradslam's brute-force ICP costs seconds per frame
+            jobs.append(Job(s, "gradslam_icp", 8))
+    return res, jobs
+
+
+OPTIONS = {
+    "ours_fusion": {"threads": 2},
+    "ours_icp": {"threads": 2, "odometry": {"downsample": 2}},
+    "ours_gradicp": {"threads": 2, "odometry": {"downsample": 2}},
+    "open3d_icp": {"iterations": 30, "max_distance": 0.1},
+    "open3d_tsdf": {"voxel": 0.01},  # VoxelBlockGrid (the legacy ScalableTSDFVolume extracted 0 points here)
+    "gradslam_fusion": {"threads": 2},
+    "gradslam_icp": {"threads": 2},
+}
+
+
+def _synthetic_sequence(h: int, w: int, n: int) -> dict[str, np.ndarray]:
+    import torch
+
+    from method.odometry import synthetic as S
+
+    K = S.intrinsics(h, w, dtype=torch.float64)
+    poses = S.orbit_trajectory(n, dtype=torch.float64)
+    depth, _, _ = S.render(S.box_room(), poses, K[None].expand(n, 3, 3), h, w)
+    return {"depth": depth[..., 0].float().numpy(), "K": K.float().numpy(), "poses": poses.float().numpy()}
+
+
+def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, np.ndarray]], str]:
+    """Rooms of the dataset as sequences, or ({}, why not)."""
+    try:
+        from method.io.dataset import list_scenes, load_scene
+    except ImportError as e:
+        return {}, f"method.io.dataset not importable: {e}"
+    try:
+        scenes = list_scenes(ctx.dataset_dir, family="room")
+    except Exception as e:  # a dataset without rooms or without the manifest
+        return {}, f"no rooms listed: {e}"
+    out = {}
+    for sid in scenes[:1 if ctx.profile == "quick" else 2]:
+        sf = load_scene(ctx.dataset_dir, sid)
+        L = min(n, sf.rgbd.depth.shape[1])
+        out[f"{sid}"] = {"depth": sf.rgbd.depth[0, :L, ..., 0].float().numpy(), "K": sf.K.float().numpy(),
+                         "poses": sf.T_world_cam[:L].float().numpy()}
+    return out, "" if out else "dataset has no rooms"
+
+
+def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
+    """Exact surface samples: GT depth back-projected at GT poses, one point per GT_VOXEL_M voxel."""
+    pts = []
+    K = seq["K"].astype(np.float64)
+    for i in range(L):
+        z = seq["depth"][i].astype(np.float64)
+        vv, uu = np.nonzero(z > 0)
+        zz = z[vv, uu]
+        p = np.stack([(uu - K[0, 2]) / K[0, 0] * zz, (vv - K[1, 2]) / K[1, 1] * zz, zz], -1)
+        T = seq["poses"][i].astype(np.float64)
+        pts.append(p @ T[:3, :3].T + T[:3, 3])
+    p = np.concatenate(pts)
+    _, first = np.unique(np.floor(p / GT_VOXEL_M).astype(np.int64), axis=0, return_index=True)
+    return p[first]
+
+
+def gradslam_env(build: bool, log_path: Path) -> tuple[str | None, str]:
+    """(python of the gradslam venv or None, status)."""
+    py = GRADSLAM_VENV / "bin" / "python"
+    ok = lambda: py.exists() and subprocess.run([str(py), "-c", "import gradslam, chamferdist"],  # noqa: E731
+                                                capture_output=True, cwd=REPO).returncode == 0
+    if ok():
+        return str(py), "ready"
+    if not build:
+        return None, f"not built ({GRADSLAM_VENV}); run bash bench/baselines/gradslam_env.sh"
+    with open(log_path, "w") as log:
+        try:
+            rc = subprocess.run(["bash", str(REPO / "bench/baselines/gradslam_env.sh"), str(GRADSLAM_VENV)],
+                                stdout=log, stderr=subprocess.STDOUT, cwd=REPO, timeout=1800).returncode
+        except subprocess.TimeoutExpired:
+            return None, "build timed out after 1800 s"
+    return (str(py), "built") if ok() else (None, f"build failed (exit {rc}), see {log_path.name}")
+
+
+def _md(df: pd.DataFrame, cols: list[str]) -> str:
+    """A Markdown table of ``df[cols]`` (numbers with 4 significant digits, NaN as "–")."""
+
+    def fmt(v):
+        if isinstance(v, float):
+            return "–" if math.isnan(v) else f"{v:.4g}"
+        return str(v)
+
+    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols)
+    body = ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df[cols].itertuples(index=False)]
+    return "\n".join([head, *body])
+
+
+class GeometryTrack:
+    name = "geometry"
+
+    def skip_reason(self, ctx: TrackContext) -> str | None:
+        return None  # the analytic room needs no data; dataset rooms are added where present
+
+    def run(self, ctx: TrackContext) -> None:
+        out = Path(ctx.out_dir)
+        (out / "inputs").mkdir(parents=True, exist_ok=True)
+        (out / "runs").mkdir(exist_ok=True)
+        resolutions, jobs = _plan(ctx.profile)
+        n_max = max(j.frames for j in jobs)
+        sequences = {}
+        for h, w in resolutions:
+            sequences[f"synthetic_{h}x{w}"] = _synthetic_sequence(h, w, n_max)
+        rooms, why = _dataset_sequences(ctx, n_max)
+        sequences.update(rooms)
+        for sid in rooms:
+            jobs += [Job(sid, m, min(8, len(rooms[sid]["depth"]))) for m in ("ours_fusion", "ours_icp", "open3d_icp",
+                                                                              "open3d_tsdf", "gradslam_fusion")]
+        for name, seq in sequences.items():
+            np.savez(out / "inputs" / f"{name}.npz", **seq)
+        gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")
+        env = {"gradslam": gs_status, "gradslam_python": gs_python, "dataset_rooms": sorted(rooms) or why,
+               "memory": "peak RSS growth: VmHWM (/proc/self/status) after the call minus RSS before it, "
+                         "fresh process per row", "torch_threads": 2}
+        (out / "env.json").write_text(json.dumps(env, indent=2))
+
+        csv = out / "measurements.csv"
+        done = set(pd.read_csv(csv)["key"]) if csv.exists() else set()
+        for job in jobs:
+            if job.key in done:
+                continue
+            row = self._measure(job, sequences[job.sequence], out, gs_python, gs_status)
+            df = pd.DataFrame([row])
+            df.to_csv(csv, mode="a", header=not csv.exists(), index=False)
+        self._sweep(ctx, sequences, out)
+        self._plot(out)
+
+    # --- one subprocess measurement -------------------------------------------------------------------
+    def _measure(self, job: Job, seq, out: Path, gs_python, gs_status) -> dict:
+        t0 = time.perf_counter()
+        row = dataclasses.asdict(job) | {"key": job.key, "height": int(seq["depth"].shape[1]),
+                                         "width": int(seq["depth"].shape[2])}
+        python = sys.executable
+        if job.method.startswith("gradslam"):
+            if gs_python is None:
+                return row | {"status": f"skipped: gradslam {gs_status}", "wall_s": time.perf_counter() - t0}
+            python = gs_python
+        stem = job.key.replace("|", "__")
+        spec = {"input": str(out / "inputs" / f"{job.sequence}.npz"), "method": job.method, "frames": job.frames,
+                "mode": job.mode, "options": OPTIONS[job.method], "output": str(out / "runs" / f"{stem}.json")}
+        spec_path = out / "runs" / f"{stem}.spec.json"
+        spec_path.write_text(json.dumps(spec))
+        try:
+            proc = subprocess.run([python, "-m", "bench.baselines.measure", str(spec_path)], cwd=REPO,
+                                  capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            return row | {"status": f"timeout after {RUN_TIMEOUT_S} s", "wall_s": time.perf_counter() - t0}
+        if proc.returncode != 0:
+            err = (proc.stderr.strip().splitlines() or ["?"])[-1][:300]
+            return row | {"status": f"error: {err}", "wall_s": time.perf_counter() - t0}
+        res = json.loads(Path(spec["output"]).read_text())
+        arrays = np.load(spec["output"][:-5] + ".npz")
+        row |= {k: res[k] for k in ("s_per_frame", "odometry_s_per_frame", "peak_growth_mb", "peak_rss_mb",
+                                    "map_points")}
+        row["status"] = "ok"
+        from bench.metrics.trajectory import ate_rmse
+
+        gt_poses = seq["poses"][:job.frames].astype(np.float64)
+        row["ate_m"] = float(ate_rmse(arrays["poses"], gt_poses)) if not job.method.endswith(("fusion", "tsdf")) else 0.0
+        if len(arrays["points"]):
+            from bench.metrics.mapquality import accuracy_completeness
+
+            q = accuracy_completeness(arrays["points"].astype(np.float64), _gt_points(seq, job.frames), MAP_THRESHOLD_M)
+            row |= {"accuracy_mean_m": q.accuracy_mean_m, "completeness_mean_m": q.completeness_mean_m,
+                    "precision": q.precision, "recall": q.recall}
+        row["wall_s"] = time.perf_counter() - t0
+        return row
+
+    # --- error against run time -----------------------------------------------------------------------
+    def _sweep(self, ctx: TrackContext, sequences, out: Path) -> None:
+        csv = out / "sweep.csv"
+        if csv.exists():
+            return
+        import torch
+
+        from method.geometry.projection import unproject_depth
+        from method.geometry.vertex_normal import normal_map
+        from method.odometry import LiveFrame, OdometryTarget, make_odometry
+
+        torch.set_num_threads(2)
+        seq = sequences["synthetic_240x320"]
+        n = 6 if ctx.profile == "quick" else 16
+        depth = torch.from_numpy(seq["depth"][:n])[..., None]
+        K = torch.from_numpy(seq["K"])[None].expand(n, 3, 3).contiguous()
+        poses = torch.from_numpy(seq["poses"][:n])
+        V = unproject_depth(depth, K)
+        N, ok = normal_map(V, depth[..., 0] > 0)
+        frames = [LiveFrame(V[i:i + 1], N[i:i + 1], ok[i:i + 1], K[i:i + 1]) for i in range(n)]
+        iters = (2, 5, 10) if ctx.profile == "quick" else (1, 2, 3, 5, 10, 20)
+        dss = (2, 4) if ctx.profile == "quick" else (1, 2, 4, 8)
+        rows = []
+        for name in ("icp", "gradicp"):
+            for it in iters:
+                for ds in dss:
+                    odom = make_odometry(name, iterations=it, downsample=ds, tolerance=0.0)
+                    t0 = time.perf_counter()
+                    errs, rots = [], []
+                    for i in range(1, n):
+                        with torch.no_grad():
+                            r = odom(frames[i], OdometryTarget.from_frame(frames[i - 1], poses[i - 1:i]), poses[i - 1:i])
+                        d = torch.linalg.inv(poses[i:i + 1].double()) @ r.T_world_cam.double()
+                        errs.append(float(d[0, :3, 3].norm()))
+                        rots.append(math.degrees(math.acos(max(-1.0, min(1.0, (float(d[0, :3, :3].trace()) - 1) / 2)))))
+                    wall = time.perf_counter() - t0
+                    rows.append(dict(method=f"ours_{name}", iterations=it, downsample=ds, pairs=n - 1,
+                                     s_per_frame=wall / (n - 1), trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),
+                                     rot_err_deg=float(np.sqrt(np.mean(np.square(rots)))), wall_s=wall))
+        rows += self._sweep_open3d(seq, n, iters, dss)
+        pd.DataFrame(rows).to_csv(csv, index=False)
+
+    @staticmethod
+    def _sweep_open3d(seq, n, iters, dss) -> list[dict]:
+        import open3d as o3d
+
+        K = seq["K"].astype(np.float64)
+        H, W = seq["depth"].shape[1:]
+        uu, vv = np.meshgrid(np.arange(W), np.arange(H))
+        reg = o3d.pipelines.registration
+        rows = []
+        for ds in dss:
+            clouds = []
+            for i in range(n):
+                z = seq["depth"][i].astype(np.float64)
+                sel = (z > 0) & (uu % ds == 0) & (vv % ds == 0)
+                pts = np.stack([(uu - K[0, 2]) / K[0, 0] * z, (vv - K[1, 2]) / K[1, 1] * z, z], -1)[sel]
+                pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+                pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.05 * ds, max_nn=30))
+                pc.orient_normals_towards_camera_location(np.zeros(3))
+                clouds.append(pc)
+            for it in iters:
+                t0 = time.perf_counter()
+                errs, rots = [], []
+                for i in range(1, n):
+                    r = reg.registration_icp(clouds[i], clouds[i - 1], 0.1, np.eye(4),
+                                             reg.TransformationEstimationPointToPlane(),
+                                             reg.ICPConvergenceCriteria(max_iteration=it))
+                    T_rel_gt = np.linalg.inv(seq["poses"][i - 1].astype(np.float64)) @ seq["poses"][i].astype(np.float64)
+                    d = np.linalg.inv(T_rel_gt) @ r.transformation
+                    errs.append(float(np.linalg.norm(d[:3, 3])))
+                    rots.append(math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(d[:3, :3]) - 1) / 2)))))
+                wall = time.perf_counter() - t0
+                rows.append(dict(method="open3d_icp", iterations=it, downsample=ds, pairs=n - 1, s_per_frame=wall / (n - 1),
+                                 trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),
+                                 rot_err_deg=float(np.sqrt(np.mean(np.square(rots)))), wall_s=wall))
+        return rows
+
+    @staticmethod
+    def _plot(out: Path) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        df = pd.read_csv(out / "sweep.csv")
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for (method, ds), g in df.groupby(["method", "downsample"]):
+            g = g.sort_values("iterations")
+            ax.plot(g["s_per_frame"], g["trans_err_mm"].clip(lower=1e-4), "o-", label=f"{method} ds={ds}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("seconds per frame (odometry only)")
+        ax.set_ylabel("RMS translation error per pair (mm)")
+        ax.set_title("Frame-to-frame ICP, synthetic room 240×320")
+        ax.legend(fontsize=6)
+        fig.tight_layout()
+        tmp = out / "error_vs_time.tmp.png"
+        fig.savefig(tmp, dpi=120)
+        plt.close(fig)
+        os.replace(tmp, out / "error_vs_time.png")
+
+    # --- Markdown ---------------------------------------------------------------------------------------
+    def report(self, out_dir: Path) -> str:
+        out = Path(out_dir)
+        lines = ["## Geometry: ∇PointFusion and odometry vs Open3D and gradslam 0.1.0", ""]
+        env = json.loads((out / "env.json").read_text()) if (out / "env.json").exists() else {}
+        if env:
+            lines += [f"gradslam: {env.get('gradslam')}; dataset rooms: {env.get('dataset_rooms')}; "
+                      f"memory = {env.get('memory')}.", ""]
+        if (out / "measurements.csv").exists():
+            df = pd.read_csv(out / "measurements.csv")
+            cols = [c for c in ("sequence", "method", "frames", "mode", "s_per_frame", "odometry_s_per_frame",
+                                "peak_growth_mb", "map_points", "ate_m", "accuracy_mean_m", "recall", "status",
+                                "wall_s") if c in df.columns]
+            lines += [_md(df, cols), ""]
+            lines += self._targets(df)
+        if (out / "sweep.csv").exists():
+            sw = pd.read_csv(out / "sweep.csv")
+            lines += ["### Error against run time (frame-to-frame, 240×320)", "",
+                      _md(sw, list(sw.columns)), "", f"![error vs time]({out.name}/error_vs_time.png)", ""]
+        return "\n".join(lines)
+
+    @staticmethod
+    def _targets(df: pd.DataFrame) -> list[str]:
+        """Ratios against gradslam at 240×320 (issue #3 targets), from the measured rows only."""
+        ok = df[(df["status"] == "ok") & (df["sequence"] == "synthetic_240x320")]
+
+        def val(method, frames, mode, col):
+            r = ok[(ok["method"] == method) & (ok["frames"] == frames) & (ok["mode"] == mode)]
+            return float(r[col].iloc[0]) if len(r) else float("nan")
+
+        out = ["### Targets at 240×320", "", "| target | measured |", "|---|---|"]
+        for L in (8, 32):
+            f, g = val("ours_fusion", L, "forward", "s_per_frame"), val("gradslam_fusion", L, "forward", "s_per_frame")
+            out.append(f"| fusion ≤ 0.05 s/frame, ≥ 5× gradslam ({L} frames) | {f:.4g} s/frame, {g / f:.3g}× |")
+            p, pg = val("ours_fusion", L, "forward", "map_points"), val("gradslam_fusion", L, "forward", "map_points")
+            out.append(f"| map ≤ ½ gradslam's points ({L} frames) | {p:.0f} vs {pg:.0f} ({p / pg:.3g}) |")
+            m, mg = val("ours_fusion", L, "backward", "peak_growth_mb"), val("gradslam_fusion", L, "backward", "peak_growth_mb")
+            out.append(f"| fwd+bwd memory growth ≤ ½ gradslam's ({L} frames) | {m:.4g} MiB vs {mg:.4g} MiB ({m / mg:.3g}) |")
+            o, a = val("ours_icp", L, "forward", "odometry_s_per_frame"), val("ours_icp", L, "forward", "ate_m")
+            out.append(f"| ICP ≤ 0.1 s/frame, ATE ≤ 3 mm ({L} frames) | {o:.4g} s/frame, ATE {1e3 * a:.3g} mm |")
+        return out + [""]
