@@ -63,8 +63,8 @@ class ICPOptions:
     """Largest translation of one step (m)."""
     max_rotation: float = 0.3
     """Largest rotation of one step (rad)."""
-    tolerance: float = 1e-7
-    """Stop when every batch element's step is below this (m, and rad × spread)."""
+    tolerance: float = 1e-6
+    """Stop when every batch element's proposed step is below this (m and rad)."""
     min_inliers: int = 100
     """Fewer gated pairs than this at the final estimate ⇒ failed ("no overlap")."""
     max_condition: float = 1e5
@@ -142,8 +142,9 @@ class ICPOdometry:
         with torch.no_grad():
             accept = (e1 <= system.error) & active & (system.count > 0)
             lam = torch.where(accept, lam / o.lambda_factor, lam * o.lambda_factor).clamp(*o.lambda_bounds)
-            step = torch.where(accept, twist.norm(dim=-1) * 1.0, torch.full_like(lam, float("inf")))
-            step = torch.where(system.count > 0, step, torch.zeros_like(step))  # nothing to do without pairs
+            # converged once the proposed step is tiny, accepted or not (at the optimum, noise makes
+            # the look-ahead error a hair larger and LM would otherwise raise λ to its bound)
+            step = torch.where(system.count > 0, twist.norm(dim=-1), torch.zeros_like(lam))
         T = torch.where(accept[:, None, None], D @ T, T)
         return T, lam, step
 
