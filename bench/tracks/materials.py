@@ -76,6 +76,9 @@ class MaterialsProfile:
     s2m_resolutions: tuple[int, ...] = (8, 4)
     max_train_scenes: int = 16
     """At most this many training rooms are held in memory."""
+    threads: int | None = 1
+    """torch CPU threads during the runs (None: leave torch's default). One thread: these small convolutions
+    gain little from two, and OpenMP's spin-waiting on a shared 2-core machine made a step ~30x slower."""
 
 
 PROFILES = {
@@ -84,38 +87,62 @@ PROFILES = {
                                 s2m_unet=(8, 16, 32), s2m_embedding=16, s2m_pv=(32, 32), s2m_resolutions=(16, 8)),
     "full": MaterialsProfile(budget_s=900.0, eval_every_s=60.0, flat_widths=(32, 64, 128, 256), flat_features=64,
                              flat_crop=128, s2m_stride=1, s2m_unet=(16, 32, 64), s2m_embedding=32, s2m_pv=(64, 64),
-                             s2m_resolutions=(32, 16), max_train_scenes=512),
+                             s2m_resolutions=(32, 16), max_train_scenes=512, threads=None),
 }
 
 
-def _split_scenes(root: Path, family: str) -> tuple[list[str], list[str], str | None]:
-    """(train ids, held-out ids, held-out split name) of a family; empty lists when absent."""
-    from method.io.dataset import list_scenes
+def usable_scenes(root: Path) -> dict[str, dict[str, list[str]]]:
+    """{family: {split: scene ids}} of the scenes this track can use: flat swatches holding all four maps,
+    rooms holding depth and at least one of diffuse/specular/roughness (from the manifest's pass lists)."""
+    from method.io.dataset import read_records
 
-    train = list_scenes(root, family=family, split="train")
+    need = {"flat": lambda p: set(MAPS) <= p, "room": lambda p: "depth" in p and bool(p & {"diffuse", "specular", "roughness"})}
+    passes: dict[tuple[str, str, str], set[str]] = {}
+    for rec in read_records(root):
+        fam = rec.get("family", rec["scene_id"].split("_")[0])
+        key = (fam, str(rec.get("split")), rec["scene_id"])
+        passes[key] = passes.get(key, set(rec["passes"])) & set(rec["passes"])  # a pass every frame has
+    out: dict[str, dict[str, list[str]]] = {"flat": {}, "room": {}}
+    for (fam, split, sid), p in sorted(passes.items()):
+        if fam in need and need[fam](p):
+            out[fam].setdefault(split, []).append(sid)
+    return out
+
+
+def _split_scenes(usable: dict[str, list[str]]) -> tuple[list[str], list[str], str | None]:
+    """(train ids, held-out ids, held-out split name): the "test" split, else "val"."""
     for split in ("test", "val"):
-        held = list_scenes(root, family=family, split=split)
-        if held:
-            return train, held, split
-    return train, [], None
+        if usable.get(split):
+            return usable.get("train", []), usable[split], split
+    return usable.get("train", []), [], None
 
 
 class MaterialsTrack:
     name = "materials"
 
     def skip_reason(self, ctx: TrackContext) -> str | None:
-        try:
-            from method.io.dataset import list_scenes
-        except ImportError as e:  # the loader is part of method/; say so rather than crash
-            return f"method.io.dataset is unavailable ({e})"
-        flat = list_scenes(ctx.dataset_dir, family="flat")
-        rooms = list_scenes(ctx.dataset_dir, family="room")
-        if not flat and not rooms:
-            return "the dataset has neither flat swatches nor room sequences with material passes"
-        return None
+        usable = usable_scenes(ctx.dataset_dir)
+        for fam in ("flat", "room"):
+            train, held, _ = _split_scenes(usable[fam])
+            if train and held:
+                return None
+        return ("needs, in the train and in the test (or val) split, flat swatches with the maps "
+                f"{list(MAPS)} or rooms with depth and material passes; usable scenes: {usable}")
 
     # ------------------------------------------------------------------------------------------ run
     def run(self, ctx: TrackContext) -> None:
+        import torch
+
+        prof = PROFILES[ctx.profile]
+        threads_before = torch.get_num_threads()
+        if prof.threads is not None:
+            torch.set_num_threads(prof.threads)
+        try:
+            self._run(ctx, prof)
+        finally:
+            torch.set_num_threads(threads_before)
+
+    def _run(self, ctx: TrackContext, prof: MaterialsProfile) -> None:
         import torch
 
         from method.nets import FlatNetConfig, Scan2MaterialConfig
@@ -132,14 +159,14 @@ class MaterialsTrack:
             train,
         )
 
-        prof = PROFILES[ctx.profile]
         out = Path(ctx.out_dir)
         out.mkdir(parents=True, exist_ok=True)
         notes: dict[str, Any] = {"profile": dataclasses.asdict(prof), "skipped": {}, "held_out_split": {},
                                  "device": ctx.device, "torch_threads": torch.get_num_threads()}
         parts = []  # (model, make_task(loss), evaluate)
 
-        train_ids, held_ids, split = _split_scenes(ctx.dataset_dir, "flat")
+        usable = usable_scenes(ctx.dataset_dir)
+        train_ids, held_ids, split = _split_scenes(usable["flat"])
         if not train_ids or not held_ids:
             notes["skipped"]["flat"] = (f"flat swatches: {len(train_ids)} in train, {len(held_ids)} held out "
                                         "(need at least one of each)")
@@ -157,7 +184,7 @@ class MaterialsTrack:
             parts.append(("flat", flat_task, lambda m, _t=test_sw: evaluate_flat(
                 m, _t, views=prof.flat_eval_views, seed=ctx.seed)))
 
-        train_ids, held_ids, split = _split_scenes(ctx.dataset_dir, "room")
+        train_ids, held_ids, split = _split_scenes(usable["room"])
         try:
             if not train_ids or not held_ids:
                 raise ValueError(f"room sequences: {len(train_ids)} in train, {len(held_ids)} held out "
@@ -210,6 +237,8 @@ class MaterialsTrack:
 
         values = [c for c in [*MAPS, "mean", "coverage", "steps", "train_s", "wall_s"] if c in final_df]
         summary = summarize(final_df, ["model", "loss"], values)
+        cost = final_df.groupby(["model", "loss"], sort=False)["wall_s"].sum().rename("wall_s").reset_index()
+        summary = summary.merge(cost, on=["model", "loss"])  # wall_s: what the row's runs cost together
         _write_csv(out / "summary.csv", summary)
         thesis = pd.DataFrame([{"loss": k, **v, "wall_s": float("nan")} for k, v in THESIS_TABLE1.items()])
         _write_csv(out / "thesis_table1.csv", thesis)

@@ -96,17 +96,16 @@ def load_swatches(root: str | Path, scene_ids: list[str]) -> dict[str, torch.Ten
 def flat_loss(name: str, pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor], *, n_renders: int,
               generator: torch.Generator | None) -> torch.Tensor:
     """The training loss ``name`` (FLAT_LOSSES) of predicted against ground-truth maps."""
-    import method
-    from method.material.losses import map_l1_loss
+    from method.material import losses
 
     if name == "l1":
-        return map_l1_loss(pred, target)
+        return losses.map_l1_loss(pred, target)
     if name == "rendering":
-        return method.rendering_loss(pred, target, n_renders=n_renders, generator=generator)
+        return losses.rendering_loss(pred, target, n_renders=n_renders, generator=generator)
     if name == "disentangled":
-        return method.disentangled_rendering_loss(pred, target, n_renders=n_renders, generator=generator)
+        return losses.disentangled_rendering_loss(pred, target, n_renders=n_renders, generator=generator)
     if name == "integrated":
-        return method.integrated_rendering_loss(pred, target)
+        return losses.integrated_rendering_loss(pred, target)
     raise ValueError(f"loss: expected one of {FLAT_LOSSES}, got {name!r}")
 
 

@@ -36,6 +36,7 @@ def test_config_rejects_bad_values():
         FlatTask(FlatTaskConfig(crop=64), synthetic_swatches(1, 16))
 
 
+@pytest.mark.slow
 def test_short_l1_run_reduces_loss(tmp_path):
     # 60 Adam steps (lr 2e-3) on 4 smooth swatches: the mean L1 of the last 10 steps falls below 80 % of the
     # first 10 (measured here, first/last 5 steps: 0.88 -> 0.56, 64 %; a frozen network stays at 100 %).
