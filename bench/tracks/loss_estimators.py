@@ -63,6 +63,8 @@ class LossEstimatorProfile:
     """Renders of the large-n reference estimates."""
     repeats: int
     """Independent draws per n for the RMS error."""
+    n_mc_lir: int = 1024
+    """Renders of each Monte-Carlo E[L_DR] of the L_IR gap."""
     alphas: tuple[float, ...] = (0.1, 0.3, 0.6)
     """Corruption strengths for the L_IR gap."""
     n_grid: tuple[int, ...] = N_GRID
@@ -71,9 +73,10 @@ class LossEstimatorProfile:
 
 
 PROFILES = {
-    "quick": LossEstimatorProfile(resolution=32, batch=1, reps=5, n_ref=256, repeats=6, alphas=(0.3,)),
-    "default": LossEstimatorProfile(resolution=96, batch=2, reps=9, n_ref=2048, repeats=12),
-    "full": LossEstimatorProfile(resolution=256, batch=4, reps=15, n_ref=8192, repeats=24, threads=None),
+    "quick": LossEstimatorProfile(resolution=32, batch=1, reps=5, n_ref=256, repeats=6, n_mc_lir=256, alphas=(0.3,)),
+    "default": LossEstimatorProfile(resolution=96, batch=2, reps=9, n_ref=2048, repeats=12, n_mc_lir=512),
+    "full": LossEstimatorProfile(resolution=256, batch=4, reps=15, n_ref=8192, repeats=24, n_mc_lir=4096,
+                                 threads=None),
 }
 
 
@@ -261,7 +264,7 @@ def measure_lir_gap(target, prof: LossEstimatorProfile, seed: int, device) -> pd
             lir = L.integrated_rendering_loss(pred, target).item()
             t1 = time.perf_counter()
             g = torch.Generator(device=device).manual_seed(seed + int(alpha * 1000))
-            mc = monte_carlo_expectation(L.disentangled_rendering_loss, pred, target, prof.n_ref, g, chunk=64,
+            mc = monte_carlo_expectation(L.disentangled_rendering_loss, pred, target, prof.n_mc_lir, g, chunk=64,
                                          scheme="hemisphere")
             mc_s = time.perf_counter() - t1
             rows.append({"alpha": alpha, "term": term, "L_IR": lir, "E_LDR_mc": mc.mean, "E_LDR_stderr": mc.stderr,
