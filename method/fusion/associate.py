@@ -6,9 +6,9 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    centres); points behind the camera or outside the image take no part.
 2. Per pixel, among the map points landing there, the one closest (3-D) to that pixel's live vertex
    is kept: an index map of at most one map point per pixel (Keller's index map, without supersampling).
-3. Each valid live pixel looks at the index map in its (2s+1)² neighbourhood (``search_px`` = s) and
-   takes the closest candidate that passes both gates: 3-D distance < ``dist_th`` and angle between
-   normals < ``angle_th_deg``. Several pixels may pick the same map point (it then absorbs all of them,
+3. Each valid live pixel takes the map point of its own cell if it passes both gates (3-D distance
+   < ``dist_th``, angle between normals < ``angle_th_deg``); otherwise the closest passing candidate in
+   its (2s+1)² neighbourhood (``search_px`` = s). Several pixels may pick the same map point (it then absorbs all of them,
    which keeps the map from growing when the sampling of the surface shifts between frames); a pixel
    without candidate becomes a new map point.
 """
@@ -62,49 +62,73 @@ def associate(
         (Q,) long: the matched map point's packed index, −1 for none.
     """
     B, H, W, _ = vertices_cam.shape
-    HW = H * W
-    V = vertices_cam.reshape(-1, 3)
+    HW, S = H * W, search_px
+    P = points_world.shape[0]
     p_c = transform_packed(T_cam_world, points_world, cloud_idx)  # (P, 3)
-    n_c = transform_packed(T_cam_world, normals_world, cloud_idx, rotate_only=True)
     if B > 1:
         Kp = K.index_select(0, cloud_idx)  # (P, 3, 3)
         fx, s, cx, fy, cy = Kp[:, 0, 0], Kp[:, 0, 1], Kp[:, 0, 2], Kp[:, 1, 1], Kp[:, 1, 2]
     else:
         fx, s, cx, fy, cy = K[0, 0, 0], K[0, 0, 1], K[0, 0, 2], K[0, 1, 1], K[0, 1, 2]
-    z = p_c[:, 2]
+    x, y, z = p_c.unbind(-1)
     zs = torch.where(z > 0, z, torch.ones_like(z))
-    col = torch.round((fx * p_c[:, 0] + s * p_c[:, 1]) / zs + cx)
-    row = torch.round(fy * p_c[:, 1] / zs + cy)
+    col = torch.round((fx * x + s * y) / zs + cx)
+    row = torch.round(fy * y / zs + cy)
     inview = (z > 0) & (col >= 0) & (col <= W - 1) & (row >= 0) & (row <= H - 1)
-    pid = inview.nonzero()[:, 0]  # (P',)
-    key = cloud_idx.index_select(0, pid) * HW + row.index_select(0, pid).long() * W + col.index_select(0, pid).long()
-    # index map: per pixel the landing map point closest to the live vertex there
-    diff = p_c.index_select(0, pid) - V.index_select(0, key)
-    d = (diff * diff).sum(-1)
-    best = torch.full((B * HW,), math.inf, device=d.device, dtype=d.dtype).scatter_reduce(0, key, d, "amin")
+    # flat pixel key of every map point; points out of view go to a spare slot B·HW (no compaction needed)
+    key = torch.where(inview, cloud_idx * HW + row.long() * W + col.long(), torch.full_like(cloud_idx, B * HW))
+    V_ext = torch.cat([vertices_cam.reshape(-1, 3), vertices_cam.new_zeros(1, 3)])  # (B·HW + 1, 3)
+    diff = p_c - V_ext.index_select(0, key)
+    d = diff[:, 0] ** 2 + diff[:, 1] ** 2 + diff[:, 2] ** 2  # (P,) squared distance to the live vertex there
+    # index map: per pixel the landing map point closest to the live vertex there (Keller's index map)
+    best = torch.full((B * HW + 1,), math.inf, device=d.device, dtype=d.dtype).scatter_reduce(0, key, d, "amin")
     win = d == best.index_select(0, key)
-    index_map = torch.full((B * HW,), -1, device=d.device, dtype=torch.long)
-    index_map = index_map.scatter_reduce(0, key[win], pid[win], "amax")  # (B·HW,)
-    # dense image-shaped buffers of the winners, padded by the search radius
-    S = search_px
+    pid = torch.where(win, torch.arange(P, device=d.device), torch.full_like(key, -1))
+    index_map = torch.full((B * HW + 1,), -1, device=d.device, dtype=torch.long).scatter_reduce(0, key, pid, "amax")
+    index_map = index_map[:-1]  # (B·HW,)
+    # dense channel-first grids of the winners (camera frame), padded by the search radius
     has = index_map >= 0
     safe = index_map.clamp_min(0)
-    grid_p = torch.where(has[:, None], p_c.index_select(0, safe), V.new_zeros(()))
-    grid_n = torch.where(has[:, None], n_c.index_select(0, safe), V.new_zeros(()))
-    pad = lambda x, v: torch.nn.functional.pad(x.reshape(B, H, W, -1).permute(0, 3, 1, 2), (S,) * 4,  # noqa: E731
-                                               value=v).permute(0, 2, 3, 1)  # (B, H+2S, W+2S, C)
-    grid_p, grid_n = pad(grid_p, 0.0), pad(grid_n, 0.0)
-    grid_i = pad(index_map[:, None], -1)[..., 0]  # (B, H+2S, W+2S)
+    nw = normals_world.index_select(0, safe).reshape(B, HW, 3)
+    n_c = (nw @ T_cam_world[:, :3, :3].transpose(1, 2)).reshape(-1, 3)  # winners' normals, camera frame
+    zero = V_ext.new_zeros(())
+    grid_p = torch.where(has[:, None], p_c.index_select(0, safe), zero)  # (B·HW, 3)
+    grid_n = torch.where(has[:, None], n_c, zero)
+    planes = lambda x, v: torch.nn.functional.pad(  # noqa: E731
+        x.reshape(B, H, W, -1).permute(3, 0, 1, 2), (S,) * 4, value=v).reshape(x.shape[-1], -1)  # (C, B·Hp·Wp)
+    gp, gn, gi = planes(grid_p, 0.0), planes(grid_n, 0.0), planes(index_map[:, None], -1)[0]
+    Hp, Wp = H + 2 * S, W + 2 * S
+    b, rc = pixel_idx // HW, pixel_idx % HW
+    base = b * (Hp * Wp) + (rc // W + S) * Wp + (rc % W + S)  # (Q,) padded-grid index of each live pixel
+    v = vertices_cam.reshape(-1, 3).index_select(0, pixel_idx).T.contiguous()  # (3, Q)
+    n = normals_cam.reshape(-1, 3).index_select(0, pixel_idx).T.contiguous()
     cos_th = math.cos(math.radians(angle_th_deg))
-    best_d = torch.full((B, H, W), dist_th * dist_th, device=V.device, dtype=V.dtype)
-    match = torch.full((B, H, W), -1, device=V.device, dtype=torch.long)
-    for dv in range(-S, S + 1):
-        for du in range(-S, S + 1):
-            win_rows, win_cols = slice(S + dv, S + dv + H), slice(S + du, S + du + W)
-            cand = grid_i[:, win_rows, win_cols]  # (B, H, W)
-            diff = grid_p[:, win_rows, win_cols] - vertices_cam
-            dist = (diff * diff).sum(-1)
-            ok = (cand >= 0) & (dist < best_d) & ((grid_n[:, win_rows, win_cols] * normals_cam).sum(-1) > cos_th)
-            best_d = torch.where(ok, dist, best_d)
-            match = torch.where(ok, cand, match)
-    return match.reshape(-1).index_select(0, pixel_idx)
+
+    def test(idx, best_d):
+        """Candidates at padded-grid positions idx (R,) for live points v, n[:, rows]: (cand, dist, ok)."""
+        g = gp.index_select(1, idx)
+        h = gn.index_select(1, idx)
+        cand = gi.index_select(0, idx)
+        dist = (g[0] - vr[0]) ** 2 + (g[1] - vr[1]) ** 2 + (g[2] - vr[2]) ** 2
+        ok = (cand >= 0) & (dist < best_d) & (h[0] * nr[0] + h[1] * nr[1] + h[2] * nr[2] > cos_th)
+        return cand, dist, ok
+
+    # 1) the pixel's own cell; 2) for pixels it does not explain, the closest passing neighbour
+    vr, nr = v, n
+    cand, dist, ok = test(base, torch.full_like(v[0], dist_th * dist_th))
+    match = torch.where(ok, cand, torch.full_like(cand, -1))
+    rest = (~ok).nonzero()[:, 0]
+    if S > 0 and rest.numel():
+        vr, nr = v[:, rest], n[:, rest]
+        base_r = base.index_select(0, rest)
+        best_d = torch.full_like(vr[0], dist_th * dist_th)
+        best_c = torch.full_like(base_r, -1)
+        for dv in range(-S, S + 1):
+            for du in range(-S, S + 1):
+                if dv == 0 and du == 0:
+                    continue
+                cand, dist, ok = test(base_r + dv * Wp + du, best_d)
+                best_d = torch.where(ok, dist, best_d)
+                best_c = torch.where(ok, cand, best_c)
+        match = match.index_copy(0, rest, best_c)
+    return match

@@ -1,8 +1,8 @@
 """∇PointFusion: differentiable surfel fusion (Keller et al. 2013; thesis §3.3–3.4) with feature fusion.
 
-Benchmark entry points (geometry track): ``PointFusion(odom="gt")(frames) -> (Pointclouds, poses)`` and
-``fuse_frame(map, frame, T_world_cam, config, timestep)``; measured with ``examples`` / ``method/fusion``
-docs in the SLAM report.
+Benchmark entry points (geometry track): ``PointFusion(odom="gt")(frames) -> (Pointclouds, poses)`` for a
+sequence, ``fuse_frame(pointclouds, frame, T_world_cam, config)`` for one frame, and
+``method.fusion.timing.time_fusion(H, W, L)`` (seconds per frame and map size on the analytic room).
 
 Per live frame (all vectorised over pixels, points and the batch):
 
@@ -148,35 +148,38 @@ def fuse_frame(
     m = match.index_select(0, sel)  # (M,) map rows they fuse into
     new = {}
     if P > 0:
-        w = alpha.index_select(0, sel)
-        c_old = old["confidence"]
-        w_sum = torch.zeros_like(c_old).index_add(0, m, w)  # (P,)
-        touched = torch.zeros(P, dtype=torch.bool, device=c_old.device)
-        touched[m] = True
-        den = (c_old + w_sum)[:, None]  # (P, 1)
+        # Only the U touched map rows are recomputed and written back with index_copy, which saves no
+        # tensors for backward: a frame costs O(U + Q) autograd memory, not O(P).
+        U, inv = torch.unique(m, sorted=True, return_inverse=True)  # (U,), (M,) position of each match in U
+        w = alpha.index_select(0, sel)  # (M,)
+        c_U = old["confidence"].index_select(0, U)
+        c_new_U = c_U.index_add(0, inv, w)  # c̄ + Σα
 
         def mean(x_old, x_live):
             x_old2 = x_old if x_old.dim() == 2 else x_old[:, None]
             x_live2 = x_live if x_live.dim() == 2 else x_live[:, None]
-            num = (c_old[:, None] * x_old2).index_add(0, m, w[:, None] * x_live2.index_select(0, sel))
-            out = torch.where(touched[:, None], num / den, x_old2)
-            return out if x_old.dim() == 2 else out[:, 0]
+            num = (c_U[:, None] * x_old2.index_select(0, U)).index_add(0, inv, w[:, None] * x_live2.index_select(0, sel))
+            return num / c_new_U[:, None]  # (U, C)
 
-        new["points"] = mean(old["points"], live["points"])
+        def write(x_old, x_U):
+            return x_old.index_copy(0, U, x_U if x_old.dim() == 2 else x_U[:, 0])
+
+        new["points"] = write(old["points"], mean(old["points"], live["points"]))
         nrm = mean(old["normals"], live["normals"])
-        nn = nrm.norm(dim=-1, keepdim=True).clamp_min(NORMAL_FLOOR)
-        new["normals"] = torch.where(touched[:, None], nrm / nn, old["normals"])
-        new["colors"] = mean(old["colors"], live["colors"])
-        new["radius"] = mean(old["radius"], live["radius"])
-        new["confidence"] = c_old + w_sum
+        new["normals"] = write(old["normals"], nrm / nrm.norm(dim=-1, keepdim=True).clamp_min(NORMAL_FLOOR))
+        new["colors"] = write(old["colors"], mean(old["colors"], live["colors"]))
+        new["radius"] = write(old["radius"], mean(old["radius"], live["radius"]))
+        new["confidence"] = old["confidence"].index_copy(0, U, c_new_U)
         new["first_seen"] = old["first_seen"]
         nfeats = {}
         for k, x_old in ofeats.items():
             if rules.get(k, "mean") == "max":
-                idx = m[:, None].expand(-1, x_old.shape[1])
-                nfeats[k] = x_old.scatter_reduce(0, idx, lfeats[k].index_select(0, sel), "amax", include_self=True)
+                idx = inv[:, None].expand(-1, x_old.shape[1])
+                x_U = x_old.index_select(0, U).scatter_reduce(0, idx, lfeats[k].index_select(0, sel), "amax",
+                                                              include_self=True)
             else:
-                nfeats[k] = mean(x_old, lfeats[k])
+                x_U = mean(x_old, lfeats[k])
+            nfeats[k] = write(x_old, x_U)
     else:
         new = {k: v for k, v in old.items()}
         nfeats = dict(ofeats) if ofeats else {k: v[:0] for k, v in lfeats.items()}

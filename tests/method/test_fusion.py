@@ -314,3 +314,24 @@ class TestOdometry:
         pcs, _ = slam.step(None, frames[:, :1])
         with pytest.raises(ValueError, match="prev_frame"):
             slam.step(pcs, frames[:, 1:])
+
+
+def test_batch_equals_separate_runs():
+    # two different sequences fused as a batch of B = 2 give exactly the clouds of two B = 1 runs
+    K = intrinsics(20, 24)
+    pa, pb = orbit_poses(3), orbit_poses(3, radius=0.2, target=(-0.8, 0.7, 1.5))
+    fa = frames_of(render_box_interior(pa, K, 20, 24), pa, K, features={"emb": torch.rand(3, 20, 24, 2, dtype=F64)})
+    fb = frames_of(render_box_interior(pb, K, 20, 24), pb, K, features={"emb": torch.rand(3, 20, 24, 2, dtype=F64)})
+    both = RGBDImages(torch.cat([fa.rgb, fb.rgb]), torch.cat([fa.depth, fb.depth]),
+                      torch.cat([fa.intrinsics, fb.intrinsics]), torch.cat([fa.poses, fb.poses]),
+                      {"emb": torch.cat([fa.features["emb"], fb.features["emb"]])})
+    slam = PointFusion(feature_rules={"emb": "max"}, unstable_after=2, stable_confidence=1.5)
+    pc2, _ = slam(both)
+    for b, single in enumerate([fa, fb]):
+        pc1, _ = slam(single)
+        assert pc2.num_points_per_pointcloud()[b] == pc1.num_points_per_pointcloud()[0]
+        mine = pc2.packed_to_cloud_idx() == b
+        for name in ("points", "normals", "colors", "confidence", "radius", "first_seen"):
+            assert torch.equal(pc2.attribute_packed(name)[mine], pc1.attribute_packed(name)), name
+        assert torch.equal(pc2.feature_packed("emb")[mine], pc1.feature_packed("emb"))
+        assert torch.equal(pc2.points_list[b], pc1.points_packed)
