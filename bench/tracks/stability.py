@@ -68,14 +68,13 @@ def rel_err(a: torch.Tensor, b: torch.Tensor, dim: int | tuple[int, ...] = -1) -
     return torch.where(ok, e, torch.full_like(e, float("nan")))
 
 
-def _worst(e: torch.Tensor, dim=None) -> torch.Tensor | float:
-    """Max ignoring nothing: NaN if any entry is NaN (the comparison was impossible)."""
-    if dim is None:
-        return float(e.max()) if e.numel() else float("nan")
-    return e.amax(dim=dim)
+def _worst(e: torch.Tensor) -> float:
+    """Largest entry; NaN if any entry is NaN (torch.max propagates it: a comparison was impossible) or none."""
+    return float(e.max()) if e.numel() else float("nan")
 
 
-def _nonfinite(x: torch.Tensor | None, dim=None):
+def _nonfinite(x: torch.Tensor | None, dim: int | None = None):
+    """Count of NaN/inf entries: an int, or per row (a tensor) when ``dim`` is given; 0 for None."""
     if x is None:
         return 0
     bad = ~torch.isfinite(x.detach())

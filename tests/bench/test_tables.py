@@ -110,3 +110,30 @@ class TestReadme:
         sel = raw[(raw.model == "flat") & (raw.loss == "L_R")].ssim
         assert f"| flat | L_R | {format_number(sel.mean())} ± {format_number(sel.std())} | 3 |" in text
         assert main(["tables", str(tmp_path / "nothing")], registry=reg) == 2
+
+
+class _FailingTrack(_TableTrack):
+    name = "broken"
+
+    def run(self, ctx):
+        raise RuntimeError("no frames.csv in the dataset")
+
+
+class _BadReportTrack(_TableTrack):
+    name = "badreport"
+
+    def report(self, out_dir):
+        raise KeyError("column 'x' missing")
+
+
+def test_readme_lists_failures_and_returns_nonzero(tmp_path):
+    data = tmp_path / "data" / "tiny"
+    data.mkdir(parents=True)
+    (data / "dataset.json").write_text(json.dumps({"name": "tiny"}))
+    reg = {"table": _TableTrack, "broken": _FailingTrack, "badreport": _BadReportTrack}
+    run(RunSettings(data, tmp_path / "results" / "tiny", profile="quick"), progress=False, registry=reg)
+    readme = tmp_path / "results" / "README.md"
+    assert main(["tables", str(tmp_path / "results"), "--out", str(readme)], registry=reg) == 1
+    text = readme.read_text()
+    assert "#### Failed tracks" in text and "RuntimeError: no frames.csv in the dataset" in text
+    assert "_report() failed: KeyError" in text and "### table" in text  # the others still render
