@@ -90,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="local worker processes at once (default: CPU cores, %(default)s here)")
     b.add_argument("--executor", choices=("local", "ray"), default=None,
                    help="where shards run (default: ray when --address or RAY_ADDRESS is given, else local)")
-    b.add_argument("--address", default=None, help="Ray cluster address, e.g. auto or HOST:6379 (default: $RAY_ADDRESS)")
+    b.add_argument("--address", default=None,
+                   help="Ray cluster address, e.g. auto or HOST:6379 (default: $RAY_ADDRESS)")
     b.add_argument("--device", choices=("cpu", "gpu"), default="cpu", help="Cycles device (default: cpu)")
     b.add_argument("--max-retries", type=int, default=2, help="retries per failed shard (default: 2)")
     b.add_argument("--shard-frames", type=int, default=0,

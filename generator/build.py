@@ -140,7 +140,8 @@ def _frame_ok(root: Path, r: dict[str, Any], plan: ScenePlan) -> bool:
 
 def _write_scene(root: Path, plan: ScenePlan) -> None:
     sdir = root / "scenes" / plan.scene_id
-    for name, text in (("scene.json", plan.spec_json), ("meta.json", json.dumps(plan.meta(), sort_keys=True, indent=2) + "\n")):
+    meta = json.dumps(plan.meta(), sort_keys=True, indent=2) + "\n"
+    for name, text in (("scene.json", plan.spec_json), ("meta.json", meta)):
         p = sdir / name
         if not p.is_file() or p.read_text() != text:
             rec.atomic_write_text(p, text)
@@ -274,11 +275,14 @@ def build(
         shards, skipped = [], 0
         by_id = {p.scene_id: p for p in plans}
         for plan in plans:
-            todo = [f for f in plan.frames if not ((r := existing.get((plan.scene_id, f))) and _frame_ok(root, r, plan))]
+            todo = [
+                f for f in plan.frames if not ((r := existing.get((plan.scene_id, f))) and _frame_ok(root, r, plan))
+            ]
             skipped += len(plan.frames) - len(todo)
             step = shard_frames if shard_frames > 0 else max(len(todo), 1)
             for i in range(0, len(todo), step):
-                shards.append(Shard(plan.scene_id, str((root / "scenes" / plan.scene_id).resolve()), tuple(todo[i : i + step])))
+                sdir = str((root / "scenes" / plan.scene_id).resolve())
+                shards.append(Shard(plan.scene_id, sdir, tuple(todo[i : i + step])))
 
         total = sum(len(p.frames) for p in plans)
         rendered = 0
@@ -351,7 +355,7 @@ def _all_passes() -> dict[str, int]:
     return {p: len(ch) for p, ch in CHANNELS.items()}
 
 
-def pass_summary(plans: list[ScenePlan], records: list[dict[str, Any]]) -> dict[str, Any]:
+def pass_summary(plans: list[ScenePlan]) -> dict[str, Any]:
     """Per family: passes present (union, and in how many scenes), left out, implied values."""
     everything = list(_all_passes())
     out: dict[str, Any] = {}
@@ -379,9 +383,10 @@ def pass_planning_estimate(plans: list[ScenePlan], records: list[dict[str, Any]]
     Method (stated in dataset.json): without planning every frame would hold all passes of DESIGN.md.
     Disk: a frame's bytes scale with its channel count (EXR ZIP compresses each channel alike, roughly),
     so saved = bytes·(C_all/C_present − 1). Time: label channels come from one 1-spp pass whose cost
-    scales with the AOVs, saved = labels_s·(C_all−3)/(C_present_labels) − labels_s; a frame without
-    "rgb" (flat swatches) also saves a beauty render, estimated from the rooms' beauty seconds per
-    pixel (none if the dataset has no rooms). bench/tracks/render.py *measures* the same on one scene.
+    scales with the AOVs, saved = labels_s·(C_all_labels/C_present_labels − 1); a frame without "rgb"
+    (flat swatches) also saves a beauty render, estimated from the rooms' beauty seconds per pixel at the
+    definition's samples (left out when the dataset has no rooms). Totals and ``by_family``.
+    bench/tracks/render.py *measures* the room part on one scene.
     """
     ch = _all_passes()
     c_all = sum(ch.values())
@@ -390,29 +395,36 @@ def pass_planning_estimate(plans: list[ScenePlan], records: list[dict[str, Any]]
         r["seconds"].get("beauty", 0.0) / (r["width"] * r["height"]) for r in records if "rgb" in r["passes"]
     ]
     beauty_per_px = sum(beauty_px) / len(beauty_px) if beauty_px else None
-    saved_s = saved_b = 0.0
-    beauty_unknown = 0
-    for r in records:
-        c = sum(ch.get(p, 0) for p in r["passes"])
-        c_labels = c - (ch["rgb"] if "rgb" in r["passes"] else 0)
-        saved_b += r["bytes"] * (c_all / max(c, 1) - 1.0)
-        labels = r["seconds"].get("labels", 0.0)
-        saved_s += labels * (c_all_labels / max(c_labels, 1) - 1.0)
-        if "rgb" not in r["passes"]:
-            if beauty_per_px is None:
-                beauty_unknown += 1
-            else:
-                saved_s += beauty_per_px * r["width"] * r["height"]
-    total_s = sum(sum(r["seconds"].values()) for r in records)
-    total_b = sum(r["bytes"] for r in records)
+
+    def estimate(rs: list[dict[str, Any]]) -> dict[str, Any]:
+        saved_s = saved_b = 0.0
+        beauty_unknown = 0
+        for r in rs:
+            c = sum(ch.get(p, 0) for p in r["passes"])
+            c_labels = c - (ch["rgb"] if "rgb" in r["passes"] else 0)
+            saved_b += r["bytes"] * (c_all / max(c, 1) - 1.0)
+            saved_s += r["seconds"].get("labels", 0.0) * (c_all_labels / max(c_labels, 1) - 1.0)
+            if "rgb" not in r["passes"]:
+                if beauty_per_px is None:
+                    beauty_unknown += 1
+                else:
+                    saved_s += beauty_per_px * r["width"] * r["height"]
+        total_s = sum(sum(r["seconds"].values()) for r in rs)
+        total_b = sum(r["bytes"] for r in rs)
+        return {
+            "seconds_saved": saved_s,
+            "bytes_saved": int(saved_b),
+            "seconds_share": saved_s / (total_s + saved_s) if total_s + saved_s > 0 else 0.0,
+            "bytes_share": saved_b / (total_b + saved_b) if total_b + saved_b > 0 else 0.0,
+            "frames_without_beauty_estimate": beauty_unknown,
+        }
+
+    families = sorted({r["family"] for r in records})
     return {
         "kind": "estimated",
         "method": "channel-proportional (see generator.build.pass_planning_estimate)",
-        "seconds_saved": saved_s,
-        "bytes_saved": int(saved_b),
-        "seconds_share": saved_s / (total_s + saved_s) if total_s + saved_s > 0 else 0.0,
-        "bytes_share": saved_b / (total_b + saved_b) if total_b + saved_b > 0 else 0.0,
-        "frames_without_beauty_estimate": beauty_unknown,
+        **estimate(records),
+        "by_family": {f: estimate([r for r in records if r["family"] == f]) for f in families},
     }
 
 
@@ -454,13 +466,16 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
             },
         },
         "seconds_per_pass_group": _seconds_by_group(records),
-        "seconds_per_pass_group_by_family": {f: _seconds_by_group([r for r in records if r["family"] == f]) for f in families},
-        "passes": pass_summary(plans, records),
+        "seconds_per_pass_group_by_family": {
+            f: _seconds_by_group([r for r in records if r["family"] == f]) for f in families
+        },
+        "passes": pass_summary(plans),
         "pass_planning": pass_planning_estimate(plans, records),
         "splits": {s: sorted(p.scene_id for p in plans if p.split == s) for s in SPLITS},
         "scenes": [
             {"scene_id": p.scene_id, "family": p.family, "index": p.index, "split": p.split, "seed": p.seed,
-             "frames": len(p.frames), "passes": list(p.passes), "implied": p.implied, "width": p.width, "height": p.height}
+             "frames": len(p.frames), "passes": list(p.passes), "implied": p.implied, "width": p.width,
+             "height": p.height}
             for p in plans
         ],
         **extra,

@@ -181,7 +181,9 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
         "### Passes (EXR channels)",
         "",
         "A pass is rendered only where the scene makes it informative; where it is left out, the value it "
-        "would hold everywhere is given as *implied* (null = not defined for that scene).",
+        "would hold everywhere is given as *implied* (null = not defined for that scene). Value ranges are "
+        "measured over every pixel of every frame, background included (label passes hold 0 where the ray "
+        "hits nothing).",
         "",
     ]
     for family in families:
@@ -229,8 +231,12 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
         + ", ".join(f"{g} {s:.1f} s" for g, s in sorted(seconds.items()))
         + f"; total {total_s:.1f} s.",
         f"- Pass planning saved (estimated, {pp.get('method', 'n/a')}): "
-        f"{_fmt(float(pp.get('seconds_saved', 0.0)))} s of render time ({100 * pp.get('seconds_share', 0.0):.1f} %) and "
-        f"{pp.get('bytes_saved', 0)} bytes ({100 * pp.get('bytes_share', 0.0):.1f} %).",
+        + "; ".join(
+            f"{fam} {_fmt(float(e['seconds_saved']))} s of render time ({100 * e['seconds_share']:.1f} %) and "
+            f"{e['bytes_saved']} bytes ({100 * e['bytes_share']:.1f} %)"
+            for fam, e in sorted(pp.get("by_family", {}).items())
+        )
+        + f"; in all {_fmt(float(pp.get('seconds_saved', 0.0)))} s and {pp.get('bytes_saved', 0)} bytes.",
         "",
         "Definition (resolved):",
         "",

@@ -68,7 +68,8 @@ OnFrame = Callable[[Shard, dict[str, Any]], None]
 
 def worker_command(shard: Shard, *, device: str = "cpu", worker_module: str = WORKER_MODULE) -> list[str]:
     """The worker's command line for ``shard`` (with the running interpreter)."""
-    return [sys.executable, "-m", worker_module, shard.scene_dir, "--frames", *map(str, shard.frames), "--device", device]
+    frames = [str(f) for f in shard.frames]
+    return [sys.executable, "-m", worker_module, shard.scene_dir, "--frames", *frames, "--device", device]
 
 
 def parse_frame_line(line: str) -> dict[str, Any] | None:
@@ -187,7 +188,8 @@ class LocalExecutor:
                         remaining.remove(int(rec["frame"]))
                     events.put(("frame", (current, rec)))
 
-            rc, stderr = run_worker(worker_command(current, device=self.device, worker_module=self.worker_module), on_line)
+            cmd = worker_command(current, device=self.device, worker_module=self.worker_module)
+            rc, stderr = run_worker(cmd, on_line)
             if rc == 0 and not remaining and not bad_line:
                 return None
             error = (

@@ -182,7 +182,7 @@ def write_frames_csv(path: str | os.PathLike, records: list[dict[str, Any]]) -> 
     """frames.csv: the manifest as a tidy table, one row per frame.
 
     Columns: scene_id, family, split, frame, file, sha256, bytes, seed, passes ("rgb;depth;..."),
-    implied (JSON), seconds_<group> for each pass group, seconds_total.
+    implied (JSON), seconds_<group> for each pass group, wall_s (their sum: the frame's worker seconds).
     """
     import pandas as pd
 
@@ -193,7 +193,7 @@ def write_frames_csv(path: str | os.PathLike, records: list[dict[str, Any]]) -> 
         row["implied"] = json.dumps(r["implied"], sort_keys=True)
         for g, s in sorted(r["seconds"].items()):
             row[f"seconds_{g}"] = s
-        row["seconds_total"] = float(sum(r["seconds"].values()))
+        row["wall_s"] = float(sum(r["seconds"].values()))  # the worker's wall seconds for this frame
         rows.append(row)
     df = pd.DataFrame(rows)
     atomic_write_text(path, df.to_csv(index=False))

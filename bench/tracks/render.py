@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -321,9 +320,11 @@ class RenderTrack:
         at64 = runs[(runs["samples"] == 64) & (~runs["denoise"])]
         for _, r in at64.iterrows():
             ok = "meets" if r["labels_share"] <= LABELS_TARGET else "misses"
-            md.append(f"- {int(r['width'])}×{int(r['height'])} at 64 spp: labels {format_number(100 * r['labels_share'])} % "
+            md.append(f"- {int(r['width'])}×{int(r['height'])} at 64 spp: labels "
+                      f"{format_number(100 * r['labels_share'])} % "
                       f"of the frame ({ok} the {LABELS_TARGET:.0%} target); overhead "
-                      f"{format_number(100 * r['overhead_share_shard'])} % per frame of a {int(r['shard_frames'])}-frame "
+                      f"{format_number(100 * r['overhead_share_shard'])} % per frame of a "
+                      f"{int(r['shard_frames'])}-frame "
                       f"shard ({'meets' if r['overhead_share_shard'] <= OVERHEAD_TARGET else 'misses'} the "
                       f"{OVERHEAD_TARGET:.0%} target).")
         plan = pd.read_csv(out_dir / "planning_summary.csv")

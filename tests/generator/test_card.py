@@ -129,7 +129,8 @@ def test_card_follows_the_records():
     }
 
     def rec(sid, split, frame):
-        return {"scene_id": sid, "family": "room", "split": split, "frame": frame, "file": f"scenes/{sid}/frames/{frame:06d}.exr",
+        return {"scene_id": sid, "family": "room", "split": split, "frame": frame,
+                "file": f"scenes/{sid}/frames/{frame:06d}.exr",
                 "bytes": 100, "seconds": {"beauty": 1.0, "labels": 0.5}, "passes": ["rgb", "depth"],
                 "ranges": {"rgb": [0.0, 2.0], "depth": [0.0, 5.0]}}
 

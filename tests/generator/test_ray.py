@@ -133,7 +133,8 @@ def test_ray_retries_a_failed_task(cluster):
                 progress=False)
     assert (res.frames_rendered, res.frames_skipped) == (2, 0)
     assert (tmp / "flaky.log").read_text().splitlines() == ["room_0000", "room_0000"]  # failed once, retried once
-    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True, text=True)
+    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True,
+                       text=True)
     assert v.returncode == 0, v.stdout
 
     (tmp / "flaky.log").unlink()

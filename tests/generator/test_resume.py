@@ -118,7 +118,8 @@ def test_kill_9_then_resume(tmp_path):
     assert sorted(r["frame"] for r in rec.read_manifest(out / "manifest.jsonl")) == [0, 1, 2, 3]
     leftovers = [p for p in out.rglob("*") if p.name.startswith(".")]
     assert leftovers == []
-    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True, text=True)
+    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True,
+                       text=True)
     assert v.returncode == 0, v.stdout
 
     # a corrupted frame is re-rendered on the next run, and only that one
@@ -129,5 +130,6 @@ def test_kill_9_then_resume(tmp_path):
     assert res.returncode == 0 and "1 rendered, 3 already done" in res.stdout, res.stdout + res.stderr
     assert read_exr(victim)["depth.Z"].shape == (24, 32)
     assert {f: f.stat().st_mtime_ns for f in others} == others
-    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True, text=True)
+    v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True,
+                       text=True)
     assert v.returncode == 0, v.stdout

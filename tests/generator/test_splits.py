@@ -17,8 +17,10 @@ def _scenes(n_room: int, n_flat: int) -> list[tuple[str, str]]:
 
 
 @pytest.mark.parametrize("n", [0, 1, 2, 3, 6, 7, 64, 501])
-@pytest.mark.parametrize("fractions", [FRACTIONS, {"train": 1.0, "val": 0.0, "test": 0.0},
-                                       {"train": 0.5, "val": 0.25, "test": 0.25}, {"train": 0.0, "val": 0.3, "test": 0.7}])
+@pytest.mark.parametrize("fractions", [
+    FRACTIONS, {"train": 1.0, "val": 0.0, "test": 0.0}, {"train": 0.5, "val": 0.25, "test": 0.25},
+    {"train": 0.0, "val": 0.3, "test": 0.7},
+])
 def test_counts_follow_the_fractions(n, fractions):
     c = split_counts(n, fractions)
     assert sum(c.values()) == n
