@@ -80,6 +80,14 @@ def test_extract_blocks(tmp_path):
         extract_blocks(md)
 
 
+def test_failing_command_is_named(tmp_path):
+    """A block stops at its first failing command, exits non-zero and names that command."""
+    res = _run_block("sh", "true\nfalse\necho not reached\n", tmp_path, dict(os.environ))
+    assert res.returncode != 0 and "FAILED COMMAND: false" in res.stderr and "not reached" not in res.stdout
+    res = _run_block("python", "raise SystemExit(3)\n", tmp_path, dict(os.environ))
+    assert res.returncode == 3
+
+
 def _workspace_files() -> list[str]:
     """Tracked and untracked-but-not-ignored files of the checkout (what a user's clone would hold)."""
     out = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, capture_output=True,
