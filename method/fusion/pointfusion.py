@@ -32,6 +32,7 @@ import torch
 from method._check import check_shape
 from method.fusion.associate import associate, transform_packed
 from method.fusion.surfel import DEFAULT_SIGMA, radial_confidence, surfel_radius
+from method.geometry.se3 import se3_inverse
 from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP
 from method.structures.pointclouds import Pointclouds
 from method.structures.rgbdimages import RGBDImages
@@ -137,7 +138,7 @@ def fuse_frame(
     cloud_idx = pointclouds.packed_to_cloud_idx()
     P = old["points"].shape[0]
     if P > 0:
-        T_cam_world = _rigid_inverse(T_world_cam.detach())
+        T_cam_world = se3_inverse(T_world_cam.detach())
         match = associate(old["points"].detach(), old["normals"].detach(), cloud_idx, T_cam_world,
                           frame.K.detach(), V.detach(), N.detach(), q, dist_th=config.dist_th,
                           angle_th_deg=config.angle_th_deg, search_px=config.search_px)
@@ -205,16 +206,6 @@ def fuse_frame(
         cidx = cidx.index_select(0, order)
     lengths = torch.bincount(cidx, minlength=B)
     return Pointclouds.from_packed(attrs, feats, lengths, timestep=t + 1)
-
-
-def _rigid_inverse(T: torch.Tensor) -> torch.Tensor:
-    """T_b_a from T_a_b (B, 4, 4) using Rᵀ."""
-    Rt = T[:, :3, :3].transpose(1, 2)
-    out = torch.zeros_like(T)
-    out[:, :3, :3] = Rt
-    out[:, :3, 3] = -(Rt @ T[:, :3, 3:4])[..., 0]
-    out[:, 3, 3] = 1
-    return out
 
 
 class PointFusion(torch.nn.Module):

@@ -113,9 +113,6 @@ class RGBDImages:
             bottom = P.new_tensor([0.0, 0.0, 0.0, 1.0])
             if (P[..., 3, :] - bottom).abs().amax() > _POSE_TOL:
                 raise ValueError("poses: expected rigid 4×4 T_world_cam with bottom row [0, 0, 0, 1]")
-        for k, v in self.features.items():
-            if not v.is_floating_point():
-                raise ValueError(f"features[{k!r}]: expected a floating point tensor, got {v.dtype}")
 
     # -- shape and access ----------------------------------------------------------------------------
     @property
