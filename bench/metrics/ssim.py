@@ -79,13 +79,20 @@ def ssim_map(x: torch.Tensor, y: torch.Tensor, data_range: float = 1.0) -> torch
         if not (lo >= -tol and hi <= data_range + tol):  # also catches NaN
             raise ValueError(f"{name}: expected values in [0, {data_range}] (data_range), got min {lo}, max {hi}")
     w = gaussian_window(x.dtype, x.device)
-    xs = x.reshape(B * C, 1, H, W)
-    ys = y.reshape(B * C, 1, H, W)
+    # Centre each image channel on its global mean before forming E[x²] − E[x]²: (co)variances do not
+    # change, and the cancellation shrinks (float32 on a constant image: exactly 0, not ~1e-8 noise
+    # that is 1e-4 of C2).
+    mx = x.mean(dim=(2, 3), keepdim=True).detach()  # (B,C,1,1)
+    my = y.mean(dim=(2, 3), keepdim=True).detach()
+    xs = (x - mx).reshape(B * C, 1, H, W)
+    ys = (y - my).reshape(B * C, 1, H, W)
     stacked = torch.cat([xs, ys, xs * xs, ys * ys, xs * ys], 0)  # (5BC,1,H,W)
-    mu_x, mu_y, e_xx, e_yy, e_xy = _filter(stacked, w).split(B * C, 0)
-    var_x = e_xx - mu_x * mu_x  # population variance (use_sample_covariance=False)
-    var_y = e_yy - mu_y * mu_y
-    cov_xy = e_xy - mu_x * mu_y
+    m_x, m_y, e_xx, e_yy, e_xy = _filter(stacked, w).split(B * C, 0)
+    var_x = e_xx - m_x * m_x  # population variance (use_sample_covariance=False)
+    var_y = e_yy - m_y * m_y
+    cov_xy = e_xy - m_x * m_y
+    mu_x = m_x + mx.reshape(B * C, 1, 1, 1)  # (BC,1,H-2r,W-2r) local means of the uncentred images
+    mu_y = m_y + my.reshape(B * C, 1, 1, 1)
     c1 = (K1 * data_range) ** 2
     c2 = (K2 * data_range) ** 2
     s = ((2 * mu_x * mu_y + c1) * (2 * cov_xy + c2)) / ((mu_x**2 + mu_y**2 + c1) * (var_x + var_y + c2))

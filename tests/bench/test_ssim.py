@@ -67,12 +67,13 @@ class TestSSIM:
         got = ssim(torch.from_numpy(x * 255), torch.from_numpy(y * 255), data_range=255.0).numpy()
         assert np.abs(got - _skimage(x * 255, y * 255, 255.0)).max() < 1e-6
 
-    def test_float32_close_to_float64(self, device):
-        x, y = _images("noisy", np.random.default_rng(3))
-        x64, y64 = torch.from_numpy(x), torch.from_numpy(y)
-        got = ssim(x64.float().to(device), y64.float().to(device))
+    @pytest.mark.parametrize("kind", ["noisy", "constant", "structured"])
+    def test_float32_close_to_skimage(self, device, kind):
+        # float32 keeps 1e-6 of skimage's float64 result, constant images included (mean-centred moments).
+        x, y = _images(kind, np.random.default_rng(3))
+        got = ssim(torch.from_numpy(x).float().to(device), torch.from_numpy(y).float().to(device))
         assert got.dtype == torch.float32 and got.device.type == device.type
-        assert (got.cpu().double() - ssim(x64, y64)).abs().max() < 1e-4
+        assert np.abs(got.cpu().double().numpy() - _skimage(x, y)).max() < 1e-6
 
     def test_window_is_skimage_11_taps(self):
         # scipy.ndimage: radius = int(truncate·σ + 0.5) = int(5.75) = 5 ⇒ 11 taps, normalised.
