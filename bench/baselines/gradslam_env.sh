@@ -15,11 +15,13 @@ $PIP install -q --upgrade pip setuptools wheel
 $PIP install -q "torch==2.13.0" "numpy==1.26.4"
 $PIP install -q --no-deps "gradslam==0.1.0"
 # what `import gradslam` pulls in (datasets, structures, odometry), without letting pip move torch/numpy
-$PIP install -q "torch==2.13.0" "numpy==1.26.4" kornia imageio natsort pyyaml tqdm opencv-python-headless plyfile
+$PIP install -q "torch==2.13.0" "numpy==1.26.4" kornia imageio natsort pyyaml tqdm opencv-python-headless plyfile plotly dash  # plotly, dash: open3d.visualization imports them
+# gradslam/__init__ imports open3d (the project's version; --no-deps keeps its GUI stack out)
+$PIP install -q --no-deps "open3d==0.20.0"
 if ! "$VENV/bin/python" -c "import chamferdist" 2>/dev/null; then
   WORK="$(mktemp -d)"
   trap 'rm -rf "$WORK"' EXIT
-  (cd "$WORK" && "$VENV/bin/python" -m pip download -q --no-deps --no-binary :all: "chamferdist==1.0.3" \
+  (cd "$WORK" && "$VENV/bin/python" -m pip download -q --no-deps --no-build-isolation --no-binary :all: "chamferdist==1.0.3" \
      && tar xzf chamferdist-1.0.3.tar.gz)
   SRC="$WORK/chamferdist-1.0.3"
   sed -i 's/-std=c++14/-std=c++17/g' "$SRC/setup.py"

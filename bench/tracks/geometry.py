@@ -93,7 +93,8 @@ def _synthetic_sequence(h: int, w: int, n: int) -> dict[str, np.ndarray]:
     K = S.intrinsics(h, w, dtype=torch.float64)
     poses = S.orbit_trajectory(n, dtype=torch.float64)
     depth, _, _ = S.render(S.box_room(), poses, K[None].expand(n, 3, 3), h, w)
-    return {"depth": depth[..., 0].float().numpy(), "K": K.float().numpy(), "poses": poses.float().numpy()}
+    return {"depth": depth[..., 0].float().numpy(), "K": K.float().numpy(), "poses": poses.float().numpy(),
+            "gt_scale": np.array(max(1, -(-240 // h)))}  # ground truth rendered at ≥ 240 rows
 
 
 def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, np.ndarray]], str]:
@@ -116,16 +117,35 @@ def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, n
 
 
 def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
-    """Exact surface samples: GT depth back-projected at GT poses, one point per GT_VOXEL_M voxel."""
-    pts = []
+    """Surface samples seen by frames [0, L): ground-truth depth back-projected at ground-truth poses, one
+    point per GT_VOXEL_M voxel. For the analytic room (``seq["gt_scale"]``) the depth is re-rendered exactly
+    at ``gt_scale`` × the resolution, so that the samples are denser than the maps being scored."""
     K = seq["K"].astype(np.float64)
+    depth = seq["depth"][:L]
+    scale = int(seq.get("gt_scale", 1))
+    if scale > 1:
+        import torch
+
+        from method.odometry import synthetic as S
+
+        Ks = K.copy()
+        Ks[:2, :2] *= scale
+        Ks[:2, 2] = (K[:2, 2] + 0.5) * scale - 0.5  # pixel centres at integers (DESIGN.md)
+        K = Ks
+        H, W = depth.shape[1] * scale, depth.shape[2] * scale
+        Kt = torch.from_numpy(K)[None]
+        depth = np.concatenate([S.render(S.box_room(), torch.from_numpy(seq["poses"][i:i + 1].astype(np.float64)),
+                                         Kt, H, W)[0][..., 0].numpy() for i in range(L)])
+    keys, pts = [], []
     for i in range(L):
-        z = seq["depth"][i].astype(np.float64)
+        z = depth[i].astype(np.float64)
         vv, uu = np.nonzero(z > 0)
         zz = z[vv, uu]
         p = np.stack([(uu - K[0, 2]) / K[0, 0] * zz, (vv - K[1, 2]) / K[1, 1] * zz, zz], -1)
         T = seq["poses"][i].astype(np.float64)
-        pts.append(p @ T[:3, :3].T + T[:3, 3])
+        p = p @ T[:3, :3].T + T[:3, 3]
+        _, first = np.unique(np.floor(p / GT_VOXEL_M).astype(np.int64), axis=0, return_index=True)
+        pts.append(p[first])
     p = np.concatenate(pts)
     _, first = np.unique(np.floor(p / GT_VOXEL_M).astype(np.int64), axis=0, return_index=True)
     return p[first]
