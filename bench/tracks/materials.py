@@ -68,6 +68,10 @@ class MaterialsProfile:
     flat_features: int = 16
     flat_crop: int = 32
     flat_eval_views: int = 10
+    flat_eval_max: int | None = None
+    """Score at most this many held-out swatches (None: all)."""
+    flat_eval_size: int | None = None
+    """Score the central size×size window of each held-out swatch (None: the whole swatch)."""
     s2m_stride: int = 2
     s2m_frames: int = 4
     s2m_unet: tuple[int, ...] = (8, 16)
@@ -83,7 +87,8 @@ class MaterialsProfile:
 
 PROFILES = {
     "quick": MaterialsProfile(budget_s=2.5, eval_every_s=1.25),
-    "default": MaterialsProfile(budget_s=40.0, eval_every_s=8.0, flat_widths=(16, 32, 64), flat_features=32,
+    "default": MaterialsProfile(budget_s=30.0, eval_every_s=10.0, flat_widths=(16, 32, 64), flat_features=32,
+                                flat_crop=64, flat_eval_max=4, flat_eval_size=64,
                                 s2m_unet=(8, 16, 32), s2m_embedding=16, s2m_pv=(32, 32), s2m_resolutions=(16, 8)),
     "full": MaterialsProfile(budget_s=900.0, eval_every_s=60.0, flat_widths=(32, 64, 128, 256), flat_features=64,
                              flat_crop=128, s2m_stride=1, s2m_unet=(16, 32, 64), s2m_embedding=32, s2m_pv=(64, 64),
@@ -172,7 +177,14 @@ class MaterialsTrack:
                                         "(need at least one of each)")
         else:
             notes["held_out_split"]["flat"] = {"split": split, "train": train_ids, "held_out": held_ids}
-            train_sw, test_sw = load_swatches(ctx.dataset_dir, train_ids), load_swatches(ctx.dataset_dir, held_ids)
+            train_sw = load_swatches(ctx.dataset_dir, train_ids)
+            test_sw = load_swatches(ctx.dataset_dir, held_ids[: prof.flat_eval_max])
+            if prof.flat_eval_size is not None and prof.flat_eval_size < min(test_sw["diffuse"].shape[-2:]):
+                H, W = test_sw["diffuse"].shape[-2:]
+                r0, c0, e = (H - prof.flat_eval_size) // 2, (W - prof.flat_eval_size) // 2, prof.flat_eval_size
+                test_sw = {k: v[..., r0:r0 + e, c0:c0 + e].contiguous() for k, v in test_sw.items()}
+            notes["held_out_split"]["flat_scored"] = {"swatches": int(test_sw["diffuse"].shape[0]),
+                                                      "size": list(test_sw["diffuse"].shape[-2:])}
             side = min(train_sw["diffuse"].shape[-2:])
             net = FlatNetConfig(widths=prof.flat_widths, global_width=prof.flat_features,
                                 features=prof.flat_features, head_width=prof.flat_features)
@@ -270,7 +282,7 @@ class MaterialsTrack:
             extra = ["coverage"] if "coverage" in df and df["coverage"].notna().any() else []
             lines += [f"### {model}", "",
                       f"Held-out split: {held.get('split')} ({len(held.get('held_out', []))} scenes); "
-                      f"trained on {len(held.get('train', []))} scenes.", "",
+                      f"trained on {len(held.get('train', []))} scenes." + _scored(notes, model), "",
                       markdown_table(df, ["loss"], values + extra + ["steps"]), ""]
             if model == "flat":
                 lines += ["Thesis Table 1 (§4.5.1, p. 45; 300K iterations on 1,850 maps, GTX 1080 Ti):", "",
@@ -279,6 +291,16 @@ class MaterialsTrack:
             lines.append(f"- {k} skipped: {v}")
         lines += ["", "![SSIM against training time](materials/ssim_vs_time.png)", ""]
         return "\n".join(lines) + "\n"
+
+
+def _scored(notes: dict, model: str) -> str:
+    if model == "flat" and "flat_scored" in notes.get("held_out_split", {}):
+        sc = notes["held_out_split"]["flat_scored"]
+        return f" Scored: {sc['swatches']} held-out swatches, {sc['size'][0]}×{sc['size'][1]} px, 10 input renders each."
+    if model == "scan2material":
+        h = notes.get("held_out_split", {}).get(model, {})
+        return f" {h.get('frames')} frames of {h.get('image_hw')} px per sample; scored by splatting into each frame."
+    return ""
 
 
 def _claims(ours: pd.DataFrame, thesis: pd.DataFrame) -> list[str]:
