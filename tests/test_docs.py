@@ -4,7 +4,7 @@ Each fenced block tagged ``sh`` is run with bash (``set -e``, an ERR trap that n
 command), each block tagged ``python`` with the venv's Python, in document order (README.md first,
 then docs/*.md sorted), from the root of a **copy** of the working tree, so the commands' outputs
 (data/tiny, results/, docs images) never touch the checkout. The environment is that of an activated
-venv (``.venv/bin`` first on PATH) with ``DATASET=tiny`` and ``PROFILE=quick``. data/tiny starts as a
+venv (``.venv/bin`` first on PATH) with ``DATASET=tiny``, ``PROFILE=quick`` and ``PYTHONPATH`` = the copy. data/tiny starts as a
 copy of the ``tiny_dataset`` fixture (the same definition), so the build command resumes it instead of
 rendering from scratch. Blocks tagged ``text`` are shown, not run.
 
@@ -109,7 +109,8 @@ def workspace(tmp_path_factory, tiny_dataset):
     env.update(PATH=f"{REPO / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}", VIRTUAL_ENV=str(REPO / ".venv"),
                DATASET="tiny", PROFILE="quick", MPLBACKEND="Agg", PYTHONDONTWRITEBYTECODE="1")
     env.pop("RAY_ADDRESS", None)
-    env.pop("PYTHONPATH", None)
+    # the copy's packages, also for scripts run by path (python examples/x.py puts examples/ first on sys.path)
+    env["PYTHONPATH"] = str(root)
     return root, env
 
 
