@@ -65,10 +65,12 @@ def test_float32_matches_float64_within_stated_tolerance():
     x64 = [t.double() for t in x32]
     f32 = brdf(*x32).double()
     f64 = brdf(*x64)
+    # the formula above, written out here independently of ExtremeGrid.float32_rtol
     dots = dot_terms(x64[0], x64[4], x64[5])
     k = 0.5 * x64[2].clamp_min(nm.ROUGHNESS_MIN) ** 2
     lv = nm.safe_normalize(x64[4]) + nm.safe_normalize(x64[5])
     rtol = 1e-4 + ULP2 * (1 / (k + dots.n_dot_l) + 1 / (k + dots.n_dot_v) + 1 / nm.safe_norm(lv))
+    torch.testing.assert_close(g32.float32_rtol(), rtol, rtol=1e-6, atol=0)
     rel = (f32 - f64).abs() / f64.abs()
     ok = (rel <= rtol).all(-1) | ~g32.defined
     worst = torch.argmax(torch.where(g32.defined, (rel / rtol).max(-1).values, 0))
