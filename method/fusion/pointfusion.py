@@ -159,8 +159,9 @@ def fuse_frame(
         def mean(x_old, x_live):
             x_old2 = x_old if x_old.dim() == 2 else x_old[:, None]
             x_live2 = x_live if x_live.dim() == 2 else x_live[:, None]
-            num = (c_U[:, None] * x_old2.index_select(0, U)).index_add(0, inv, w[:, None] * x_live2.index_select(0, sel))
-            return num / c_new_U[:, None]  # (U, C)
+            num = c_U[:, None] * x_old2.index_select(0, U)  # (U, C)
+            num = num.index_add(0, inv, w[:, None] * x_live2.index_select(0, sel))
+            return num / c_new_U[:, None]
 
         def write(x_old, x_U):
             return x_old.index_copy(0, U, x_U if x_old.dim() == 2 else x_U[:, 0])
