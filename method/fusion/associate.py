@@ -8,9 +8,9 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    is kept: an index map of at most one map point per pixel (Keller's index map, without supersampling).
 3. Each valid live pixel takes the map point of its own cell if it passes both gates (3-D distance
    < ``dist_th``, angle between normals < ``angle_th_deg``); otherwise the closest passing candidate in
-   its (2s+1)² neighbourhood (``search_px`` = s). Several pixels may pick the same map point (it then absorbs all of them,
-   which keeps the map from growing when the sampling of the surface shifts between frames); a pixel
-   without candidate becomes a new map point.
+   its (2s+1)² neighbourhood (``search_px`` = s). Several pixels may pick the same map point (it then
+   absorbs all of them, which keeps the map from growing when the sampling of the surface shifts between
+   frames); a pixel without candidate becomes a new map point.
 """
 
 from __future__ import annotations
