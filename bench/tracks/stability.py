@@ -460,19 +460,21 @@ def _plot(summary: pd.DataFrame, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.5))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.2))
     x = np.arange(len(summary))
     w = 0.27
     for k, (col, label) in enumerate([("failing", "failing cases"), ("nonfinite_values", "non-finite values"),
                                       ("nonfinite_grads", "non-finite gradients")]):
         a.bar(x + (k - 1) * w, summary[col], w, label=label)
-    a.set_xticks(x, summary["component"], rotation=20, fontsize=8)
+    a.set_xticks(x, summary["component"], rotation=30, ha="right", fontsize=8)
+    a.set_title("float32 failures on the extreme grids", fontsize=9)
     a.set_ylabel("count (float32)")
     a.legend(fontsize=8)
     for k, (col, label) in enumerate([("worst_err_value", "value"), ("worst_err_grad", "gradient")]):
         b.bar(x + (k - 0.5) * 0.4, summary[col].fillna(0).clip(lower=1e-17), 0.4, label=label)
     b.set_yscale("log")
-    b.set_xticks(x, summary["component"], rotation=20, fontsize=8)
+    b.set_xticks(x, summary["component"], rotation=30, ha="right", fontsize=8)
+    b.set_title("worst error of defined cases (0 shown as 1e-17)", fontsize=9)
     b.set_ylabel("worst relative error vs float64")
     b.legend(fontsize=8)
     fig.tight_layout()
