@@ -81,3 +81,12 @@ def test_gradcheck_normals():
         return normal_map(vertex_map(d, k), valid)[0]
 
     assert torch.autograd.gradcheck(f, (depth.requires_grad_(), Ks.requires_grad_()))
+
+
+def test_degenerate_stencil_is_invalid_with_finite_gradients():
+    # all neighbours at one point: |dx × dy|² = 0 < NORMAL_EPS → invalid, zero normal, no NaN in backward
+    V = torch.ones(1, 5, 5, 3, dtype=torch.float64, requires_grad=True)
+    N, ok = normal_map(V, torch.ones(1, 5, 5, dtype=torch.bool))
+    assert not ok.any() and (N == 0).all()
+    N.sum().backward()
+    assert torch.isfinite(V.grad).all()
