@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None, registry=None) -> int:
                                                                      if o.reason else ""))
         failed = [o.name for o in outcomes if o.status == "failed"]
         if failed:
-            print(f"failed tracks: {', '.join(failed)} (tracebacks in {settings.out_dir / 'run.json'})", file=sys.stderr)
+            print(f"failed tracks: {', '.join(failed)} (tracebacks in {settings.out_dir / 'run.json'})",
+                  file=sys.stderr)
             return 1
         return 0
 

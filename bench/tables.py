@@ -177,7 +177,8 @@ def render_dataset(results_dir: Path, readme_dir: Path, registry=None) -> tuple[
                                                             [[n, format_number(r)] for n, r in skipped.items()]))
     failed = {n: t for n, t in tracks.items() if t.get("status") == "failed"}
     if failed:
-        rows = [[n, format_number((t.get("traceback") or "").strip().splitlines()[-1:] or "")] for n, t in failed.items()]
+        last = {n: ((t.get("traceback") or "").strip().splitlines() or [""])[-1] for n, t in failed.items()}
+        rows = [[n, format_number(line)] for n, line in last.items()]
         parts.append("#### Failed tracks\n\n" + _markdown(["track", "error (last line; full traceback in run.json)"],
                                                            rows))
         problems += [f"{results_dir.name}/{n}: track failed" for n in failed]

@@ -328,7 +328,8 @@ def pointfusion_cases(seed: int) -> list[dict]:
                 p, n = pcs.points_packed, pcs.normals_packed
                 objective = p.sum() + (n.sum() if n is not None else 0.0)
                 (grad,) = torch.autograd.grad(objective, d, allow_unused=True)
-                res[dtype] = (p.detach(), None if n is None else n.detach(), torch.zeros_like(d) if grad is None else grad)
+                res[dtype] = (p.detach(), None if n is None else n.detach(),
+                              torch.zeros_like(d) if grad is None else grad)
         except Exception as e:  # noqa: BLE001 - a case that raises is a failing case, recorded
             rows.append(_row("pointfusion", name, True, 0, 0, 0, 0, float("nan"), float("nan"),
                              time.perf_counter() - t0, ITERATIVE_TOL, GRAD_TOL,

@@ -60,7 +60,8 @@ class TestSplat:
         pts = torch.tensor([[0, 0, 1.0], [0, 0, 2.0], [0.049, 0, 1], [0.05, 0.1, 1]], dtype=torch.float64)
         vals = torch.tensor([[1.0], [2.0], [3.0], [4.0]], dtype=torch.float64)
         img, mask = splat_points(pts, vals, K, torch.eye(4, dtype=torch.float64), 3, 5)
-        assert img[0, 1, 2] == 1.0  # the nearer point wins over the one behind it; 3.0 ties at z=1 but has a larger index
+        # the nearer point wins over the one behind it; point 2 (value 3) ties at z = 1 but has a larger index
+        assert img[0, 1, 2] == 1.0
         assert img[0, 2, 3] == 4.0 and mask.sum() == 2
 
     def test_splat_rmse_known_offset(self):

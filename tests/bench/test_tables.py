@@ -135,5 +135,5 @@ def test_readme_lists_failures_and_returns_nonzero(tmp_path):
     readme = tmp_path / "results" / "README.md"
     assert main(["tables", str(tmp_path / "results"), "--out", str(readme)], registry=reg) == 1
     text = readme.read_text()
-    assert "#### Failed tracks" in text and "RuntimeError: no frames.csv in the dataset" in text
+    assert "#### Failed tracks" in text and "| broken | RuntimeError: no frames.csv in the dataset |" in text
     assert "_report() failed: KeyError" in text and "### table" in text  # the others still render
