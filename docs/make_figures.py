@@ -6,8 +6,9 @@ Reads the frame EXR with :func:`generator.exr.read_exr` (channel names of docs/d
 poses/intrinsics from cameras.json, fuses every frame of the scene with ``method.PointFusion(odom="gt")``
 (the ``diffuse`` pass fused as a feature), and draws: rgb (sRGB preview of the linear beauty), depth (z
 along the optical axis, metres), normal ((n + 1)/2, camera frame), diffuse, specular (F0, scaled to its
-maximum), roughness, instance, and the fused map, coloured by fused rgb and
-by fused diffuse (a virtual camera behind the first frame). Only what the scene holds is drawn: a pass it leaves out gets a panel saying so.
+maximum), roughness, instance, and the fused map, coloured by fused rgb and by fused diffuse (seen from a
+virtual camera behind the first frame). Only what the scene holds is drawn: a pass it leaves out gets a
+panel saying so.
 """
 
 from __future__ import annotations

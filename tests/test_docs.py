@@ -4,9 +4,9 @@ Each fenced block tagged ``sh`` is run with bash (``set -e``, an ERR trap that n
 command), each block tagged ``python`` with the venv's Python, in document order (README.md first,
 then docs/*.md sorted), from the root of a **copy** of the working tree, so the commands' outputs
 (data/tiny, results/, docs images) never touch the checkout. The environment is that of an activated
-venv (``.venv/bin`` first on PATH) with ``DATASET=tiny``, ``PROFILE=quick`` and ``PYTHONPATH`` = the copy. data/tiny starts as a
-copy of the ``tiny_dataset`` fixture (the same definition), so the build command resumes it instead of
-rendering from scratch. Blocks tagged ``text`` are shown, not run.
+venv (``.venv/bin`` first on PATH) with ``DATASET=tiny``, ``PROFILE=quick`` and ``PYTHONPATH`` = the
+copy. data/tiny starts as a copy of the ``tiny_dataset`` fixture (the same definition), so the build
+command resumes it instead of rendering from scratch. Blocks tagged ``text`` are shown, not run.
 
 The test also fails on a block tagged anything else (a typo such as ``bash`` would silently escape),
 and on a docs page that shows no runnable block at all.
@@ -70,11 +70,37 @@ def test_fence_languages():
     assert not missing, f"pages without a runnable block: {missing}"
 
 
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+MAX_IMAGE_BYTES = 300_000
+
+
+def test_links_and_images():
+    """Relative links and images in the docs point at files that exist; committed images stay small."""
+    broken = []
+    for path in DOCS:
+        in_code = False
+        for i, line in enumerate(path.read_text().splitlines(), 1):
+            if line.startswith("```"):
+                in_code = not in_code
+            if in_code:
+                continue
+            for target in LINK.findall(line):
+                if re.match(r"[a-z]+://|#|mailto:", target):
+                    continue
+                if not (path.parent / target.split("#")[0]).exists():
+                    broken.append(f"{path.relative_to(REPO)}:{i}: {target}")
+    assert not broken, "broken links:\n" + "\n".join(broken)
+    big = [f"{p.relative_to(REPO)}: {p.stat().st_size} bytes" for p in (REPO / "docs" / "images").glob("*")
+           if p.stat().st_size > MAX_IMAGE_BYTES]
+    assert not big, f"images over {MAX_IMAGE_BYTES} bytes: {big}"
+
+
 def test_extract_blocks(tmp_path):
     """The extractor itself: languages, line numbers, bodies, nested backticks inside a block."""
     md = tmp_path / "x.md"
     md.write_text("intro\n```sh\necho a\necho b\n```\ntext\n```text\nnot run `x`\n```\n```python\nprint(1)\n```\n")
-    assert extract_blocks(md) == [("sh", 2, "echo a\necho b\n"), ("text", 7, "not run `x`\n"), ("python", 10, "print(1)\n")]
+    assert extract_blocks(md) == [("sh", 2, "echo a\necho b\n"), ("text", 7, "not run `x`\n"),
+                                  ("python", 10, "print(1)\n")]
     md.write_text("```sh\necho never closed\n")
     with pytest.raises(ValueError, match="unclosed"):
         extract_blocks(md)
