@@ -133,13 +133,15 @@ def _open3d(depth, K, poses, method, mode, options):
 
         def run():
             vbg = o3d.t.geometry.VoxelBlockGrid(attr_names=("tsdf", "weight"), attr_dtypes=(o3c.float32, o3c.float32),
-                                                attr_channels=((1), (1)), voxel_size=voxel, block_resolution=16,
+                                                attr_channels=((1), (1)), voxel_size=voxel, block_resolution=8,
                                                 block_count=int(options.get("block_count", 50000)),
                                                 device=o3c.Device("CPU:0"))
             for i in range(L):
                 blocks = vbg.compute_unique_block_coordinates(imgs[i], intr, extr[i], 1.0, 20.0)
                 vbg.integrate(blocks, imgs[i], intr, extr[i], 1.0, 20.0)
-            return vbg.extract_point_cloud().point.positions.numpy(), poses
+            # Open3D's default weight threshold (3 observations), lowered for sequences of ≤ 3 frames
+            pc = vbg.extract_point_cloud(weight_threshold=min(3.0, L - 1.0))
+            return pc.point.positions.numpy(), poses
 
         return run, odo_seconds
     # point-to-plane ICP, frame-to-frame, chained from frame 0's pose (normals estimated outside the timing)

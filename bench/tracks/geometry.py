@@ -20,6 +20,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -74,14 +75,19 @@ def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
     return res, jobs
 
 
+THREADS = 1
+"""Every measurement is single-threaded (torch intra-op threads and OMP_NUM_THREADS, which Open3D honours):
+on the shared 2-core machine, 2 torch threads made our ICP 5–8× slower (OpenMP barriers waiting for
+descheduled threads), which would measure the machine's load rather than the methods."""
+
 OPTIONS = {
-    "ours_fusion": {"threads": 2},
-    "ours_icp": {"threads": 2, "odometry": {"downsample": 2}},
-    "ours_gradicp": {"threads": 2, "odometry": {"downsample": 2}},
+    "ours_fusion": {"threads": THREADS},
+    "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
+    "ours_gradicp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "open3d_icp": {"iterations": 30, "max_distance": 0.1},
     "open3d_tsdf": {"voxel": 0.01},  # VoxelBlockGrid (the legacy ScalableTSDFVolume extracted 0 points here)
-    "gradslam_fusion": {"threads": 2},
-    "gradslam_icp": {"threads": 2},
+    "gradslam_fusion": {"threads": THREADS},
+    "gradslam_icp": {"threads": THREADS},
 }
 
 
@@ -207,7 +213,7 @@ class GeometryTrack:
         gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")
         env = {"gradslam": gs_status, "gradslam_python": gs_python, "dataset_rooms": sorted(rooms) or why,
                "memory": "peak RSS growth: VmHWM (/proc/self/status) after the call minus RSS before it, "
-                         "fresh process per row", "torch_threads": 2}
+                         "fresh process per row", "threads": THREADS}
         (out / "env.json").write_text(json.dumps(env, indent=2))
 
         csv = out / "measurements.csv"
@@ -237,12 +243,15 @@ class GeometryTrack:
         spec_path = out / "runs" / f"{stem}.spec.json"
         spec_path.write_text(json.dumps(spec))
         try:
-            proc = subprocess.run([python, "-m", "bench.baselines.measure", str(spec_path)], cwd=REPO,
+            env = os.environ | {"OMP_NUM_THREADS": str(THREADS), "MKL_NUM_THREADS": str(THREADS)}
+            proc = subprocess.run([python, "-m", "bench.baselines.measure", str(spec_path)], cwd=REPO, env=env,
                                   capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             return row | {"status": f"timeout after {RUN_TIMEOUT_S} s", "wall_s": time.perf_counter() - t0}
         if proc.returncode != 0:
-            err = (proc.stderr.strip().splitlines() or ["?"])[-1][:300]
+            lines = [re.sub(r"\x1b\[[0-9;]*m", "", ln).strip() for ln in proc.stderr.splitlines()]
+            lines = [ln for ln in lines if ln] or ["?"]
+            err = next((ln for ln in reversed(lines) if "Error" in ln), lines[-1])[:300]
             return row | {"status": f"error: {err}", "wall_s": time.perf_counter() - t0}
         res = json.loads(Path(spec["output"]).read_text())
         arrays = np.load(spec["output"][:-5] + ".npz")
@@ -273,7 +282,11 @@ class GeometryTrack:
         from method.geometry.vertex_normal import normal_map
         from method.odometry import LiveFrame, OdometryTarget, make_odometry
 
-        torch.set_num_threads(2)
+        set_omp = "OMP_NUM_THREADS" not in os.environ
+        if set_omp:  # before Open3D loads (it reads it once); removed again below
+            os.environ["OMP_NUM_THREADS"] = str(THREADS)
+        threads_before = torch.get_num_threads()
+        torch.set_num_threads(THREADS)
         seq = sequences["synthetic_240x320"]
         n = 6 if ctx.profile == "quick" else 16
         depth = torch.from_numpy(seq["depth"][:n])[..., None]
@@ -302,7 +315,12 @@ class GeometryTrack:
                                      s_per_frame=wall / (n - 1), trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),
                                      rot_err_deg=float(np.sqrt(np.mean(np.square(rots)))), wall_s=wall))
         rows += self._sweep_open3d(seq, n, iters, dss)
-        pd.DataFrame(rows).to_csv(csv, index=False)
+        torch.set_num_threads(threads_before)
+        if set_omp:
+            del os.environ["OMP_NUM_THREADS"]
+        tmp = out / "sweep.tmp.csv"
+        pd.DataFrame(rows).to_csv(tmp, index=False)
+        os.replace(tmp, csv)
 
     @staticmethod
     def _sweep_open3d(seq, n, iters, dss) -> list[dict]:

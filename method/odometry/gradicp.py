@@ -79,8 +79,12 @@ def _gated(T, twist, system, e1, lam, o: GradICPOptions):
 
 
 class GradICPOdometry(ICPOdometry):
-    """∇LM point-to-plane ICP; ``GradICPOdometry(**GradICPOptions fields)``. Differentiable end to end
-    (through points, normals, intrinsics-free pairing indices excepted, and the initial pose)."""
+    """∇LM point-to-plane ICP; ``GradICPOdometry(**GradICPOptions fields)``.
+
+    The estimate is differentiable with respect to the live vertices and normals, the target points and
+    normals and the initial pose; the pairing (which target point each live pixel meets) is piecewise
+    constant and carries no gradient.
+    """
 
     def __init__(self, **options):
         self.options = GradICPOptions(**options)

@@ -193,6 +193,20 @@ def test_no_overlap_is_reported(name, case):
     assert torch.isfinite(res.residual).all()
 
 
+def test_failure_is_per_batch_element():
+    # Element 0 tracks a known motion; element 1 starts 50 m away: only element 1 fails, element 0 is unaffected.
+    T_ref = torch.cat([Scene.pose(0), Scene.pose(0)])
+    T_live = se3_exp(torch.tensor([MOTIONS["screw"]] * 2, dtype=torch.float64)) @ T_ref
+    T_init = T_ref.clone()
+    T_init[1, 0, 3] += 50.0
+    res = make_odometry("icp", downsample=1)(Scene.frame(T_live), OdometryTarget.from_frame(Scene.frame(T_ref), T_ref),
+                                             T_init)
+    assert res.failed.tolist() == [False, True] and res.reason[0] == "" and res.reason[1].startswith("no overlap")
+    dt, dr = pose_error(res.T_world_cam[:1], T_live[:1])
+    assert dt < 2e-4 and dr < 2e-4
+    assert torch.equal(res.T_world_cam[1], T_init[1])
+
+
 def test_nan_points_are_ignored():
     T_ref = Scene.pose(0)
     T_live = se3_exp(torch.tensor([MOTIONS["screw"]], dtype=torch.float64)) @ T_ref
