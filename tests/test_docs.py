@@ -130,6 +130,13 @@ def workspace(tmp_path_factory, tiny_dataset):
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(REPO / rel, dst)  # copy2 keeps mtimes: make must not think pyproject.toml changed
     (root / ".venv").symlink_to(REPO / ".venv")
+    # make's install rule ($(STAMP): pyproject.toml) must never fire from the copy: it would point the shared
+    # venv's editable install at this temporary folder. The checkout's venv is what is tested.
+    stamp = REPO / ".venv" / ".installed"
+    if not stamp.exists():
+        pytest.skip(f"{stamp} missing: run `make setup` first (the docs' make commands would install into .venv)")
+    t = stamp.stat().st_mtime - 1
+    os.utime(root / "pyproject.toml", (t, t))
     shutil.copytree(tiny_dataset, root / "data" / "tiny", copy_function=shutil.copy2)
     env = dict(os.environ)
     env.update(PATH=f"{REPO / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}", VIRTUAL_ENV=str(REPO / ".venv"),
