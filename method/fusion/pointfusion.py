@@ -19,7 +19,9 @@ Per live frame (all vectorised over pixels, points and the batch):
    frames have passed since the point was created.
 
 Gradients flow from every fused attribute to depth, colour, features, poses and intrinsics (through
-the vertex map, α and the radius); the association itself is piecewise constant.
+the vertex map, α and the radius); the association itself is piecewise constant. Deviation from the
+thesis (§3.3.2–3.3.3): its soft association (Gaussian falloff about the viewing ray) and logistic
+falloff at the fusion thresholds are not implemented; the gates are hard (see method.fusion.surfel).
 """
 
 from __future__ import annotations

@@ -1,10 +1,20 @@
 """Per-pixel surfel attributes of a live frame: fusion confidence and surfel radius (Keller et al. 2013).
 
-Confidence (the thesis's smooth falloff, §3.3.2 and its footnote 2):
+Confidence (Keller et al. 2013, §4; the falloff the thesis cites in §3.3.2, footnote 2):
     α(u, v) = exp(−γ² / (2σ²)),  γ = ‖(u, v) − (cx, cy)‖ / r_max,  r_max = ½‖(W − 1, H − 1)‖,
 so γ is the radial distance of the pixel centre from the principal point, 1 at the corners of a centred
 image; σ = 0.6 as in Keller et al. Measurements near the image centre (less lens distortion and depth
 noise) get more weight. α ∈ (0, 1], differentiable in cx, cy.
+
+What the thesis specifies and what we do (§3.3.2–3.3.3, §3.4.1): the thesis uses the Gaussian falloff
+exp(−r(P)²/2σ²) with r(P) the distance *from the viewing ray* to weight a *soft* association of each
+live point with nearby map candidates, and (§3.3.3) a logistic falloff (like its eq. 1) in place of the
+fusion thresholds so that gradients do not stop abruptly at them; the fusion rules themselves are
+Keller's (§3.4.1). We use the Gaussian only as Keller's per-measurement confidence α (weights of the
+running average), and :mod:`method.fusion.associate` uses **hard** distance/angle gates and one
+winner per pixel: the association is piecewise constant, no gradient flows through a gate or through
+the choice of match, and a measurement just beyond a gate becomes a new point instead of fusing with a
+small weight. Gradients reach every fused value through α, the radius and the vertex/normal maps.
 
 Radius (surfel disk that covers the pixel's footprint on the surface):
     r = d / (√2 f) / max(|n_z|, 1 / RADIUS_MAX_STRETCH),  f = (fx + fy) / 2,
