@@ -172,24 +172,68 @@ def test_gpu_request(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------------ geometry
-def test_floor_on_plane_and_normals(room):
+def shell_planes(spec):
+    """{instance: (axis, coordinate, inward sign)} of the interior faces of floor, ceiling and walls, from the
+    room size and each wall's parts (a wall's thin horizontal axis and the side of the room it lies on)."""
+    size = np.array(spec.room.size)
+    planes = {}
+    for o in spec.objects:
+        if o.category == "floor":
+            planes[o.instance] = (2, 0.0, 1.0)
+        elif o.category == "ceiling":
+            planes[o.instance] = (2, size[2], -1.0)
+        elif o.category == "wall":
+            centres = np.array([np.array(p.T_world_part)[:3, 3] for p in o.parts])
+            dims = np.array([p.dims for p in o.parts])
+            (a,) = [ax for ax in (0, 1) if np.allclose(dims[:, ax], spec.room.wall_thickness)]  # thin axis
+            side = np.sign(centres[0, a])
+            planes[o.instance] = (a, side * size[a] / 2, -side)
+    return planes
+
+
+def test_shell_pixels_on_room_planes(room):
+    """Back-projected depth puts floor, ceiling and wall pixels on their planes within 1 mm, with the normal
+    pass equal to the plane's normal. Walls see a wrong cx (a shift along the horizontal camera x axis, to which
+    the floor is blind): with cx = W/2 instead of W/2 − 0.5 they are off by ~4 cm."""
     spec, [(d, _), _] = room
-    floor = [o.instance for o in spec.objects if o.category == "floor"]
+    planes = shell_planes(spec)
+    assert sorted(a for a, _, _ in planes.values()) == [0, 0, 1, 1, 2, 2]
     for frame in range(FRAMES):
         ch, K, T = load(d, frame)
         inst, depth = ch["instance.Y"], ch["depth.Z"]
-        m = np.isin(inst, floor) & (depth > 0)
-        assert m.sum() > 50, f"frame {frame}: only {m.sum()} floor pixels"
-        z = backproject(depth, K, T)[..., 2][m]
-        assert np.abs(z).max() < 1e-3, f"frame {frame}: floor pixels off z = 0 by {np.abs(z).max():.2e} m"
+        P = backproject(depth, K, T)
+        n_world = np.stack([ch[f"normal.{c}"] for c in "XYZ"], -1) @ T[:3, :3].T
+        seen = {"floor": 0, "wall": 0}
+        for o in spec.objects:
+            if o.instance not in planes:
+                continue
+            a, coord, sign = planes[o.instance]
+            # the interior face (a wall's opening reveals face sideways); normal pass independent of K
+            m = (inst == o.instance) & (depth > 0) & (n_world[..., a] * sign > 0.99)
+            if m.sum() == 0:
+                continue
+            off = np.abs(P[..., a][m] - coord).max()
+            assert off < 1e-3, f"frame {frame}: {o.name} pixels off its plane by {off:.2e} m"
+            want = np.zeros(3)
+            want[a] = sign
+            assert np.allclose(n_world[m], want, atol=1e-4), f"frame {frame}: {o.name} normals"
+            seen[o.category] = seen.get(o.category, 0) + int(m.sum())
+        assert seen["floor"] > 50 and seen["wall"] > 50, f"frame {frame}: too few shell pixels {seen}"
         n = np.stack([ch[f"normal.{c}"] for c in "XYZ"], -1)
         assert np.allclose(np.linalg.norm(n[depth > 0], axis=-1), 1.0, atol=1e-5)
-        assert np.allclose(n[m], T[:3, :3].T @ [0.0, 0.0, 1.0], atol=1e-4)  # world up seen from the camera
         assert (n[depth == 0] == 0).all()
 
 
 def test_reprojection_between_frames(room):
-    """Back-project frame a, transform to b, compare with b's depth (bilinear, same instance); median < 0.5 px."""
+    """Frame a's pixels, back-projected with a's depth, K and pose, land in frame b where b's depth says the
+    same surface is (same instance in b, not occluded); median reprojection error < 0.05 px (issue: < 0.5 px).
+
+    The error is measured in b's image plane: |1/z_pred − w_b(uv)| / |∇w_b(uv)| px, with w_b = 1/depth_b
+    interpolated bilinearly (exact on planes, where 1/z is affine in the pixel coordinates) — the distance
+    along the gradient to where b's inverse depth takes the predicted value. (Converting the depth residual
+    by parallax instead is blind to pose errors at 3–7 cm baselines.) Measured on this room: median 2e-5 px,
+    p90 6e-5 px; rotating pose b by 1 px worth of angle gives medians of 0.25–0.7 px.
+    """
     _, [(d, _), _] = room
     for a, b in ((0, 1), (1, 2)):
         cha, Ka, Ta = load(d, a)
@@ -202,29 +246,21 @@ def test_reprojection_between_frames(room):
         uv, u0, v0, z, inst_a = uv[inside], u0[inside], v0[inside], z[inside], cha["instance.Y"][ok_a][inside]
         ib = chb["instance.Y"]
         same = np.all([ib[v0 + j, u0 + i] == inst_a for j in (0, 1) for i in (0, 1)], axis=0)
+        db = chb["depth.Z"].astype(np.float64)
+        wb = np.where(db > 0, 1.0 / np.maximum(db, 1e-9), 0.0)  # inverse depth (1/m)
         fu, fv = uv[:, 0] - u0, uv[:, 1] - v0
-        db = chb["depth.Z"]
-        zb = (
-            (1 - fu) * (1 - fv) * db[v0, u0]
-            + fu * (1 - fv) * db[v0, u0 + 1]
-            + (1 - fu) * fv * db[v0 + 1, u0]
-            + fu * fv * db[v0 + 1, u0 + 1]
-        )
-        visible = same & (np.abs(zb - z) < 0.05 * z)  # not occluded in b
+        w00, w10, w01, w11 = wb[v0, u0], wb[v0, u0 + 1], wb[v0 + 1, u0], wb[v0 + 1, u0 + 1]
+        w = (1 - fu) * (1 - fv) * w00 + fu * (1 - fv) * w10 + (1 - fu) * fv * w01 + fu * fv * w11
+        grad = np.hypot((1 - fv) * (w10 - w00) + fv * (w11 - w01), (1 - fu) * (w01 - w00) + fu * (w11 - w10))
+        err = np.abs(w - 1.0 / z) / np.maximum(grad, 1e-12)  # px
+        visible = same & (err < 3.0)  # larger: occluded in b
         assert visible.sum() > 0.3 * ok_a.sum(), f"frames {a}->{b}: overlap {visible.sum()} of {ok_a.sum()} pixels"
-        # the point b sees at uv, back-projected and projected into a: pixel error
-        zb, uvb = zb[visible], uv[visible]
-        Y_cam = np.stack([(uvb[:, 0] - Kb[0, 2]) / Kb[0, 0] * zb, (uvb[:, 1] - Kb[1, 2]) / Kb[1, 1] * zb, zb], -1)
-        Y = Y_cam @ Tb[:3, :3].T + Tb[:3, 3]
-        uva, _ = project(Y, Ka, Ta)
-        va, ua = np.nonzero(ok_a)
-        pix = np.stack([ua, va], -1)[inside][visible]
-        err = np.linalg.norm(uva - pix, axis=-1)
+        err = err[visible]
         print(
-            f"frames {a}->{b}: {visible.sum()} px, reprojection error median {np.median(err):.4f} px, "
-            f"p90 {np.percentile(err, 90):.4f} px"
+            f"frames {a}->{b}: {visible.sum()} px, reprojection error median {np.median(err):.2e} px, "
+            f"p90 {np.percentile(err, 90):.2e} px"
         )
-        assert np.median(err) < 0.5
+        assert np.median(err) < 0.05 and np.percentile(err, 90) < 0.1, (np.median(err), np.percentile(err, 90))
 
 
 # ------------------------------------------------------------------------------------------------ materials
@@ -290,10 +326,15 @@ def test_materials_at_pixel_centres(room):
         errors = check_materials(spec, ch, K, T, spec.materials, where=f"frame {frame}")
         assert len(errors) >= 3, errors
         assert set(np.unique(ch["instance.Y"])) <= {0.0} | {float(o.instance) for o in spec.objects}
+        by_inst = {o.instance: spec.materials[o.material] for o in spec.objects}
+        assert any(by_inst[i].texture is not None for i in errors), "no textured object checked"
         if "emitter" in spec.passes:
-            emissive = [o.instance for o in spec.objects if spec.materials[o.material].emission_strength > 0]
-            m = np.isin(ch["instance.Y"], emissive)
-            assert (ch["emitter.Y"][m] == 1).all()
+            # room lights are never visible to the camera: emitter = 1 exactly on emissive objects, 0 elsewhere
+            # (also where the ray leaves through an opening and sees the lit world background)
+            assert not any(light.visible for light in spec.lights)
+            emissive = [i for i, m in by_inst.items() if m.emission_strength > 0 and max(m.emission_color) > 0]
+            want = np.isin(ch["instance.Y"], emissive).astype(np.float32)
+            assert np.array_equal(ch["emitter.Y"], want), f"frame {frame}: {(ch['emitter.Y'] != want).sum()} pixels"
 
 
 def test_labels_bit_identical_across_processes(room):
