@@ -87,7 +87,7 @@ def obj(instance, name, mat, shape, dims, t, category="sphere"):
     return ObjectSpec(instance=instance, name=name, category=category, material=mat, support=0, parts=(part,))
 
 
-def room_spec(objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11):
+def room_spec(objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11, world=None):
     spec = RoomSceneSpec(
         family="room",
         scene_id="room_9000",
@@ -101,7 +101,7 @@ def room_spec(objects, materials, lights, poses, *, width, height, samples, lens
         objects=tuple(objects),
         materials=materials,
         lights=tuple(lights),
-        world=WorldSpec(color=(0.0, 0.0, 0.0), strength=0.0),
+        world=world or WorldSpec(color=(0.0, 0.0, 0.0), strength=0.0),
         camera=CameraSpec(lens_mm=lens, sensor_width_mm=36.0, T_world_cam=tuple(poses)),
     )
     plan = plan_passes(spec)
@@ -404,7 +404,9 @@ def test_emitter_mask(tmp_path):
             visible=False,
         ),
     ]
-    spec = room_spec(objects, mats, lights, [look_at(eye, target)], width=80, height=60, samples=4)
+    # a lit world: the background the camera sees is not an emitter (Cycles puts it in the Environment pass)
+    world = WorldSpec(color=(0.8, 0.8, 0.8), strength=0.5)
+    spec = room_spec(objects, mats, lights, [look_at(eye, target)], width=80, height=60, samples=4, world=world)
     assert "emitter" in spec.passes
     run_worker(spec, tmp_path)
     cams = json.loads((tmp_path / "cameras.json").read_text())
@@ -433,3 +435,5 @@ def test_emitter_mask(tmp_path):
     assert panel.sum() > 20 and (emitter[panel] == 1).all()
     others = np.isin(inst, [0, 1, 2]) & core & a_out & p_out
     assert others.sum() > 1000 and (emitter[others] == 0).all()
+    background = (inst == 0) & core & a_out & p_out
+    assert background.sum() > 100 and (np.stack([ch[c] for c in "RGB"], -1)[background] > 0.1).all()  # it is lit
