@@ -162,8 +162,13 @@ def brdf(
     """
     check_shape(normal, "* 3", "normal")
     check_shape(roughness, "* 1", "roughness")
+    return _brdf_and_dots(normal, diffuse, roughness, specular, light, view)[0]
+
+
+def _brdf_and_dots(normal, diffuse, roughness, specular, light, view) -> tuple[torch.Tensor, DotTerms]:
+    """f of eq. 14 (..., 3) and the :class:`DotTerms` it was evaluated with."""
     dots = dot_terms(normal, light, view)
-    return diffuse_term(diffuse) + fresnel(specular, dots.v_dot_h) * specular_lobe(dots, roughness)
+    return diffuse_term(diffuse) + fresnel(specular, dots.v_dot_h) * specular_lobe(dots, roughness), dots
 
 
 def radiance(
@@ -179,8 +184,7 @@ def radiance(
     Same arguments as :func:`brdf`. ``numerics.LIGHT_INTENSITY = π``: a white Lambertian surface lit
     head-on renders 1. No distance falloff.
     """
-    dots = dot_terms(normal, light, view)
-    f = diffuse_term(diffuse) + fresnel(specular, dots.v_dot_h) * specular_lobe(dots, roughness)
+    f, dots = _brdf_and_dots(normal, diffuse, roughness, specular, light, view)
     return nm.LIGHT_INTENSITY * f * dots.n_dot_l
 
 

@@ -153,10 +153,22 @@ def _disentangled_terms(p: Maps, g: Maps, hv: HalfVectors, present: list[str]) -
     return out
 
 
-def _flat_lightview(maps: Maps, n_renders: int, generator, scheme: str):
-    x = maps["normal"]
+def _flat_setup(pred: Maps, target: Maps, n_renders: int, generator, scheme: str):
+    """Checks, completes the maps, samples the configurations: (present keys, pred, gt, half vectors).
+
+    pred/gt maps come back channels last (B, 1, H, W, C); the half vectors (B, n, H, W, 3), no grad.
+    """
+    check_maps(pred, "pred")
+    check_maps(target, "target")
+    present, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
+    x = full_gt["normal"]
     B, _, H, W = x.shape
-    return sample_flat_lightview(B, H, W, n_renders, generator, scheme=scheme, dtype=x.dtype, device=x.device)
+    lv = sample_flat_lightview(B, H, W, n_renders, generator, scheme=scheme, dtype=x.dtype, device=x.device)
+    p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
+    g = {k: channels_last(v) for k, v in full_gt.items()}
+    with torch.no_grad():
+        hv = half_vectors(lv.light, lv.view)  # (B, n, H, W, 3): shared by every render
+    return present, p, g, hv
 
 
 # ------------------------------------------------------------------------------------------ flat
@@ -189,14 +201,8 @@ def rendering_loss(
     Returns:
         scalar tensor.
     """
-    check_maps(pred, "pred")
-    check_maps(target, "target")
-    _, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
-    lv = _flat_lightview(full_gt, n_renders, generator, scheme)
-    p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
-    g = {k: channels_last(v) for k, v in full_gt.items()}
+    _, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme)
     with torch.no_grad():
-        hv = half_vectors(lv.light, lv.view)  # (B, n, H, W, 3): shared by both renders
         log_gt = nm.log_transform(_radiance(g, hv))
     return _log_l1(_radiance(p, hv), log_gt).mean()
 
@@ -219,14 +225,7 @@ def disentangled_rendering_loss(
     Returns:
         scalar tensor.
     """
-    check_maps(pred, "pred")
-    check_maps(target, "target")
-    present, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
-    lv = _flat_lightview(full_gt, n_renders, generator, scheme)
-    p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
-    g = {k: channels_last(v) for k, v in full_gt.items()}
-    with torch.no_grad():
-        hv = half_vectors(lv.light, lv.view)  # (B, n, H, W, 3)
+    present, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme)
     terms = _disentangled_terms(p, g, hv, present)
     return sum(t.mean() for t in terms.values())
 
