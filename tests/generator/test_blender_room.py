@@ -141,7 +141,8 @@ def test_exr_readers_agree(room):
     finally:
         inp.close()
     assert (spec.width, spec.height) == (W, H)
-    assert all(str(f) == "float" for f in spec.channelformats) or str(spec.format) == "float"
+    formats = {str(f) for f in spec.channelformats} or {str(spec.format)}  # per-channel list empty: all alike
+    assert formats == {"float"}, formats
     ours = read_exr(path)
     assert sorted(spec.channelnames) == sorted(ours)
     for i, name in enumerate(spec.channelnames):
