@@ -380,6 +380,7 @@ def test_emitter_mask(tmp_path):
         obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor"),
         obj(2, "box", "box", "box", (0.6, 0.6, 0.6), (-0.7, 0.5, 0.3), category="box"),
         obj(3, "panel", "panel", "box", (0.5, 0.1, 0.5), (0.7, 0.5, 0.25), category="panel"),
+        obj(4, "wall", "box", "box", (1.2, 0.1, 1.2), (0.0, 2.0, 1.3), category="wall"),  # behind the area light
     ]
     eye, target = np.array([0.0, -2.5, 0.8]), np.array([0.0, 0.5, 0.6])
     area_c, point_c = np.array([0.0, 1.0, 1.3]), np.array([-0.8, 1.2, 1.0])
@@ -430,10 +431,14 @@ def test_emitter_mask(tmp_path):
     p_in, p_out = dist < 0.15 - 1.5 * px, dist > 0.15 + 1.5 * px
     assert a_in.sum() > 10 and p_in.sum() > 3, (a_in.sum(), p_in.sum())
     assert (emitter[a_in] == 1).all() and (emitter[p_in] == 1).all()
+    # a light occludes what lies behind it (the wall): no depth, instance or material there (worker docstring)
+    for c in ("depth.Z", "instance.Y", "diffuse.G", "normal.Z"):
+        assert (ch[c][a_in] == 0).all(), c
     core = interior(inst)
     panel = (inst == 3) & core & a_out & p_out
     assert panel.sum() > 20 and (emitter[panel] == 1).all()
-    others = np.isin(inst, [0, 1, 2]) & core & a_out & p_out
+    others = np.isin(inst, [0, 1, 2, 4]) & core & a_out & p_out
+    assert (others & (inst == 4)).sum() > 20  # the wall around the light
     assert others.sum() > 1000 and (emitter[others] == 0).all()
     background = (inst == 0) & core & a_out & p_out
     assert background.sum() > 100 and (np.stack([ch[c] for c in "RGB"], -1)[background] > 0.1).all()  # it is lit
