@@ -377,36 +377,63 @@ def pass_summary(plans: list[ScenePlan]) -> dict[str, Any]:
     return out
 
 
-def pass_planning_estimate(plans: list[ScenePlan], records: list[dict[str, Any]]) -> dict[str, Any]:
-    """Render time and disk the pass planning saved, *estimated* from this build's own measurements.
+PLANNING_SAMPLE_FRAMES = 4
+"""Frames per family rewritten with their left-out constant passes to measure the bytes planning saved."""
 
-    Method (stated in dataset.json): without planning every frame would hold all passes of DESIGN.md.
-    Disk: a frame's bytes scale with its channel count (EXR ZIP compresses each channel alike, roughly),
-    so saved = bytes·(C_all/C_present − 1). Time: label channels come from one 1-spp pass whose cost
-    scales with the AOVs, saved = labels_s·(C_all_labels/C_present_labels − 1); a frame without "rgb"
-    (flat swatches) also saves a beauty render, estimated from the rooms' beauty seconds per pixel at the
-    definition's samples (left out when the dataset has no rooms). Totals and ``by_family``.
-    bench/tracks/render.py *measures* the room part on one scene.
+
+def _bytes_with_constants(root: Path, file: str, constants: dict[str, float]) -> int:
+    """Bytes of frame ``file`` rewritten (to a temporary file) with the left-out passes ``constants``
+    ({pass: implied value}) filled in: what the frame would weigh without planning."""
+    import tempfile
+
+    import numpy as np
+
+    from generator.exr import read_exr, write_exr
+    from generator.worker import CHANNELS
+
+    channels = read_exr(root / file)
+    shape = next(iter(channels.values())).shape
+    for p, v in constants.items():
+        for c in CHANNELS[p]:
+            channels[c] = np.full(shape, v, np.float32)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "frame.exr"
+        write_exr(path, channels)
+        return path.stat().st_size
+
+
+def pass_planning_estimate(root: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Render time and disk the pass planning saved, *estimated* from this build's own files and timings.
+
+    Without planning every frame would hold every pass of DESIGN.md. What is left out is of two kinds:
+
+    - passes with an implied constant (ior, emitter in rooms without glass/emitters; ior, emitter, instance
+      in swatches). Disk: :data:`PLANNING_SAMPLE_FRAMES` frames per family are rewritten with those
+      constants filled in and the size difference is scaled to the family's frames (a constant channel
+      ZIP-compresses to almost nothing, so this is small). Time: none counted — these are Shader AOVs of
+      the one 1-spp label render, and bench/tracks/render.py measures no difference within its noise.
+    - passes with no defined value (the beauty and depth of flat swatches): the render they would need is
+      estimated from the rooms' beauty seconds per pixel at the definition's samples (none when there are
+      no rooms); their bytes cannot be known without rendering them and are not counted (a lower bound).
     """
-    ch = _all_passes()
-    c_all = sum(ch.values())
-    c_all_labels = c_all - ch.get("rgb", 0)
     beauty_px = [
         r["seconds"].get("beauty", 0.0) / (r["width"] * r["height"]) for r in records if "rgb" in r["passes"]
     ]
     beauty_per_px = sum(beauty_px) / len(beauty_px) if beauty_px else None
 
     def estimate(rs: list[dict[str, Any]]) -> dict[str, Any]:
-        saved_s = saved_b = 0.0
-        beauty_unknown = 0
+        def constants(r: dict[str, Any]) -> dict[str, float]:
+            return {k: v for k, v in r["implied"].items() if v is not None}
+
+        eligible = [r for r in rs if constants(r)]
+        sample = eligible[:: max(1, len(eligible) // PLANNING_SAMPLE_FRAMES)][:PLANNING_SAMPLE_FRAMES]
+        deltas = [_bytes_with_constants(root, r["file"], constants(r)) - r["bytes"] for r in sample]
+        saved_b = sum(deltas) / len(deltas) * len(eligible) if deltas else 0.0
+        saved_s, unknown = 0.0, 0
         for r in rs:
-            c = sum(ch.get(p, 0) for p in r["passes"])
-            c_labels = c - (ch["rgb"] if "rgb" in r["passes"] else 0)
-            saved_b += r["bytes"] * (c_all / max(c, 1) - 1.0)
-            saved_s += r["seconds"].get("labels", 0.0) * (c_all_labels / max(c_labels, 1) - 1.0)
             if "rgb" not in r["passes"]:
                 if beauty_per_px is None:
-                    beauty_unknown += 1
+                    unknown += 1
                 else:
                     saved_s += beauty_per_px * r["width"] * r["height"]
         total_s = sum(sum(r["seconds"].values()) for r in rs)
@@ -416,15 +443,25 @@ def pass_planning_estimate(plans: list[ScenePlan], records: list[dict[str, Any]]
             "bytes_saved": int(saved_b),
             "seconds_share": saved_s / (total_s + saved_s) if total_s + saved_s > 0 else 0.0,
             "bytes_share": saved_b / (total_b + saved_b) if total_b + saved_b > 0 else 0.0,
-            "frames_without_beauty_estimate": beauty_unknown,
+            "frames_with_constant_passes_left_out": len(eligible),
+            "frames_sampled_for_bytes": len(deltas),
+            "frames_without_beauty_estimate": unknown,
         }
 
-    families = sorted({r["family"] for r in records})
+    by_family = {f: estimate([r for r in records if r["family"] == f]) for f in sorted({r["family"] for r in records})}
+    total_s = sum(sum(r["seconds"].values()) for r in records)
+    total_b = sum(r["bytes"] for r in records)
+    saved_s = sum(e["seconds_saved"] for e in by_family.values())
+    saved_b = sum(e["bytes_saved"] for e in by_family.values())
     return {
         "kind": "estimated",
-        "method": "channel-proportional (see generator.build.pass_planning_estimate)",
-        **estimate(records),
-        "by_family": {f: estimate([r for r in records if r["family"] == f]) for f in families},
+        "method": "constants rewritten into sampled frames for bytes; skipped beauty renders from the rooms' "
+        "seconds per pixel (see generator.build.pass_planning_estimate)",
+        "seconds_saved": saved_s,
+        "bytes_saved": saved_b,
+        "seconds_share": saved_s / (total_s + saved_s) if total_s + saved_s > 0 else 0.0,
+        "bytes_share": saved_b / (total_b + saved_b) if total_b + saved_b > 0 else 0.0,
+        "by_family": by_family,
     }
 
 
@@ -470,7 +507,7 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
             f: _seconds_by_group([r for r in records if r["family"] == f]) for f in families
         },
         "passes": pass_summary(plans),
-        "pass_planning": pass_planning_estimate(plans, records),
+        "pass_planning": pass_planning_estimate(root, records),
         "splits": {s: sorted(p.scene_id for p in plans if p.split == s) for s in SPLITS},
         "scenes": [
             {"scene_id": p.scene_id, "family": p.family, "index": p.index, "split": p.split, "seed": p.seed,
