@@ -157,11 +157,13 @@ class ObjectSpec:
     """Value of the instance pass (>= 1, unique); 0 is background."""
     name: str
     category: str
-    """"floor" | "ceiling" | "wall" | "table" | "shelf" | "cabinet" | "box" | "cylinder" | "sphere" | "lamp" | "panel" | "pane"."""
+    """"floor" | "ceiling" | "wall" | "table" | "shelf" | "cabinet" | "box" | "cylinder" | "sphere" | "glass" |
+    "lamp" | "panel" | "pane"."""
     material: str
     """Key into RoomSceneSpec.materials."""
     support: int
-    """Instance of the object this one rests on (the floor, a table, a shelf); 0 for the room shell and ceiling panels."""
+    """Instance of the object this one rests on (the floor, a table, a shelf); 0 for the room shell and window
+    panes; ceiling panels hang from the ceiling (its instance, 2)."""
     parts: tuple[PartSpec, ...]
 
 
@@ -192,9 +194,10 @@ class CameraSpec:
     """One OpenCV camera-to-world pose per frame."""
 
     def K(self, width: int, height: int) -> list[list[float]]:
-        """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md)."""
-        fx = self.lens_mm / self.sensor_width_mm * width
-        return [[fx, 0.0, width / 2 - 0.5], [0.0, fx, height / 2 - 0.5], [0.0, 0.0, 1.0]]
+        """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md): ``generator.camera.intrinsics``."""
+        from generator.camera import intrinsics  # local: numpy stays out of the spec's import
+
+        return intrinsics(self.lens_mm, self.sensor_width_mm, width, height).tolist()
 
 
 @dataclass(frozen=True)
