@@ -219,7 +219,10 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
     poses = spec["camera"]["T_world_cam"]
     bad = [f for f in frames if not 0 <= f < len(poses)]
     if bad:
-        raise ValueError(f"--frames: {bad} out of range, the spec has {len(poses)} frames (0..{len(poses) - 1})")
+        raise ValueError(
+            f"{scene_dir / 'scene.json'}: --frames {bad} out of range: the spec has {len(poses)} frames "
+            f"(0..{len(poses) - 1})"
+        )
     passes = list(spec["passes"])
     t0 = time.perf_counter()
     write_json(scene_dir / "cameras.json", cameras_json(spec))
@@ -299,7 +302,9 @@ def main(argv: list[str] | None = None) -> int:
             render_room(args.scene_dir, spec, frames, args.device)
         elif spec["family"] == "flat":
             if args.frames not in (None, [], [0]):
-                raise ValueError(f"--frames: a flat swatch has the single frame 0, got {args.frames}")
+                raise ValueError(
+                    f"{args.scene_dir / 'scene.json'}: --frames {args.frames}: a flat swatch has the single frame 0"
+                )
             render_flat(args.scene_dir, spec, args.device)
         else:
             raise ValueError(f"{args.scene_dir / 'scene.json'}: unknown family {spec['family']!r}")
