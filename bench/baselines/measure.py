@@ -181,7 +181,8 @@ def main(spec_path: str) -> None:
     spec = json.loads(open(spec_path).read())
     data = np.load(spec["input"])
     L = int(spec["frames"])
-    depth, K, poses = data["depth"][:L].astype(np.float32), data["K"].astype(np.float32), data["poses"][:L].astype(np.float32)
+    depth, K = data["depth"][:L].astype(np.float32), data["K"].astype(np.float32)
+    poses = data["poses"][:L].astype(np.float32)
     method, mode, options = spec["method"], spec["mode"], spec.get("options", {})
     if method.startswith("ours"):
         run, odo = _ours(depth, K, poses, method, mode, options)

@@ -28,7 +28,8 @@ import torch
 
 from method._check import check_shape
 
-__all__ = ["SMALL_ANGLE_SQ", "LOG_SMALL_SIN_SQ", "NEAR_PI_COS", "hat", "vee", "se3_exp", "se3_log", "se3_inverse", "transform_points"]
+__all__ = ["SMALL_ANGLE_SQ", "LOG_SMALL_SIN_SQ", "NEAR_PI_COS", "hat", "vee", "se3_exp", "se3_log", "se3_inverse",
+           "transform_points"]
 
 SMALL_ANGLE_SQ = {torch.float16: 1e-1, torch.bfloat16: 1e-1, torch.float32: 1e-1, torch.float64: 1e-3}
 """θ² below which the Taylor branch is used, per dtype (float32: θ < 0.32 rad, float64: θ < 0.032 rad)."""

@@ -78,7 +78,8 @@ class OdometryTarget:
 
     @classmethod
     def from_frame(cls, frame: LiveFrame, T_world_cam: torch.Tensor) -> "OdometryTarget":
-        """Frame-to-frame target: every pixel of ``frame`` (B, H·W points) moved to the world by ``T_world_cam`` (B,4,4)."""
+        """Frame-to-frame target: every pixel of ``frame`` (B, H·W points) moved to the world by
+        ``T_world_cam`` (B, 4, 4)."""
         check_shape(T_world_cam, f"{frame.shape[0]} 4 4", "T_world_cam")
         B = frame.shape[0]
         p = transform_points(T_world_cam, frame.vertex_map_cam.reshape(B, -1, 3))  # (B, H*W, 3)

@@ -92,4 +92,5 @@ class GradICPOdometry(ICPOdometry):
     def _step(self, T, D, twist, system, e1, lam, active, xi):
         T1, lam1, step = _gated(T, twist, system, e1, lam, self.options)
         act = active[:, None, None]
-        return torch.where(act, T1, T), torch.where(active, lam1, lam), torch.where(active, step, torch.zeros_like(step))
+        step = torch.where(active, step, torch.zeros_like(step))
+        return torch.where(act, T1, T), torch.where(active, lam1, lam), step

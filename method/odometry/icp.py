@@ -90,14 +90,16 @@ class ICPOdometry:
         B, H, W = live.shape
         check_shape(T_world_cam_init, f"{B} 4 4", "T_world_cam_init")
         if target.points_world.shape[0] != B:
-            raise ValueError(f"target.points_world: expected batch size {B} (as live), got {target.points_world.shape[0]}")
+            raise ValueError(f"target.points_world: expected batch size {B} (as live), "
+                             f"got {target.points_world.shape[0]}")
         s = o.downsample
         p_cam = live.vertex_map_cam[:, ::s, ::s].reshape(B, -1, 3)  # (B, N, 3)
         n_cam = live.normal_map_cam[:, ::s, ::s].reshape(B, -1, 3)
         ok = live.valid[:, ::s, ::s].reshape(B, -1) & torch.isfinite(p_cam).all(-1) & torch.isfinite(n_cam).all(-1)
         p_cam = torch.where(ok[..., None], p_cam, torch.zeros_like(p_cam))
         n_cam = torch.where(ok[..., None], n_cam, torch.zeros_like(n_cam))
-        tgt_ok = target.valid & torch.isfinite(target.points_world).all(-1) & torch.isfinite(target.normals_world).all(-1)
+        tgt_ok = (target.valid & torch.isfinite(target.points_world).all(-1)
+                  & torch.isfinite(target.normals_world).all(-1))
         q_all = torch.where(tgt_ok[..., None], target.points_world, torch.zeros_like(target.points_world))
         nq_all = torch.where(tgt_ok[..., None], target.normals_world, torch.zeros_like(target.normals_world))
         assoc = self._association(q_all, tgt_ok, T_world_cam_init, live.K, H, W)

@@ -28,7 +28,8 @@ class Primitive:
 
     kind: str
     params: tuple[float, ...]
-    """room/box: (xmin, ymin, zmin, xmax, ymax, zmax); sphere: (cx, cy, cz, radius); plane: (nx, ny, nz, d) for n·x = d."""
+    """room/box: (xmin, ymin, zmin, xmax, ymax, zmax); sphere: (cx, cy, cz, radius);
+    plane: (nx, ny, nz, d) for n·x = d."""
 
 
 def box_room() -> list[Primitive]:

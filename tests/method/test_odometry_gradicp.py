@@ -1,4 +1,5 @@
-"""∇LM (soft damping gates, thesis eq. 1): known motions, hard-LM limit, gate numerics, gradcheck, implicit gradients."""
+"""∇LM (soft damping gates, thesis eq. 1): known motions, hard-LM limit, gate numerics, gradcheck, implicit
+gradients."""
 
 from __future__ import annotations
 
@@ -58,7 +59,8 @@ def test_hard_limit_equals_lm():
     kw = dict(downsample=1, iterations=12, tolerance=0.0)
     hard = make_odometry("icp", **kw)(live, target, T_ref)
     soft = make_odometry("gradicp", gate_sharpness=1e9, gate_margin=0.0, **kw)(live, target, T_ref)
-    assert torch.allclose(hard.T_world_cam, soft.T_world_cam, atol=1e-10), (hard.T_world_cam - soft.T_world_cam).abs().max()
+    diff = (hard.T_world_cam - soft.T_world_cam).abs().max()
+    assert diff < 1e-10, diff
 
 
 def _system(error: float) -> PlaneSystem:
@@ -151,6 +153,7 @@ def test_gradcheck_at_converged_pose():
                                     eps=1e-6, atol=1e-5, rtol=1e-4)
 
 
+@pytest.mark.slow
 def test_implicit_gradient_of_tracking():
     # Shifting the whole target by s shifts the converged pose by s: d t_est / d s = I (and gradients are finite).
     T_ref = S.orbit_trajectory(1, dtype=torch.float64)
@@ -174,9 +177,8 @@ def test_gradient_reaches_live_vertices_and_normals():
     ref, live = frame(T_ref), frame(T_live)
     v = live.vertex_map_cam.clone().requires_grad_(True)
     nm = ref.normal_map_cam.clone().requires_grad_(True)
-    res = make_odometry("gradicp")(LiveFrame(v, live.normal_map_cam, live.valid, live.K),
-                                   OdometryTarget.from_frame(LiveFrame(ref.vertex_map_cam, nm, ref.valid, ref.K), T_ref),
-                                   T_ref)
+    target = OdometryTarget.from_frame(LiveFrame(ref.vertex_map_cam, nm, ref.valid, ref.K), T_ref)
+    res = make_odometry("gradicp")(LiveFrame(v, live.normal_map_cam, live.valid, live.K), target, T_ref)
     res.T_world_cam[0, :3, 3].sum().backward()
     assert torch.isfinite(v.grad).all() and v.grad.abs().sum() > 0
     assert torch.isfinite(nm.grad).all() and nm.grad.abs().sum() > 0

@@ -84,8 +84,8 @@ def test_frame_to_model_with_noise():
     poses = S.orbit_trajectory(12, dtype=torch.float64, step_deg=3.0)
     frames = [Scene.frame(poses[i:i + 1], noise=0.002, gen=gen) for i in (0, 4, 8)]
     parts = [OdometryTarget.from_frame(f, poses[i:i + 1]) for f, i in zip(frames, (0, 4, 8))]
-    target = OdometryTarget(torch.cat([p.points_world for p in parts], 1), torch.cat([p.normals_world for p in parts], 1),
-                            torch.cat([p.valid for p in parts], 1))
+    target = OdometryTarget(torch.cat([p.points_world for p in parts], 1),
+                            torch.cat([p.normals_world for p in parts], 1), torch.cat([p.valid for p in parts], 1))
     T_live = poses[6:7]
     live = Scene.frame(T_live, noise=0.002, gen=gen)
     T_init = se3_exp(torch.tensor([[0.02, 0.01, -0.015, 0.01, -0.01, 0.02]], dtype=torch.float64)) @ T_live
