@@ -256,11 +256,11 @@ class TestGradients:
         emb = torch.rand(2, H, W, 2, generator=g, dtype=F64)
         rgb = torch.rand(2, H, W, 3, generator=g, dtype=F64)
         xi = torch.tensor([0.01, -0.02, 0.0, 0.003, 0.002, -0.001], dtype=F64)
-        fxy = torch.tensor([8.0, 8.0], dtype=F64)
+        fxy = torch.tensor([8.0, 8.0, K0[0, 2].item(), K0[1, 2].item()], dtype=F64)  # fx, fy, cx, cy
 
         def run(depth, rgb, emb, xi, fxy):
             K = K0.clone()
-            K[0, 0], K[1, 1] = fxy[0], fxy[1]
+            K[0, 0], K[1, 1], K[0, 2], K[1, 2] = fxy[0], fxy[1], fxy[2], fxy[3]
             poses = torch.stack([torch.eye(4, dtype=F64), se3_exp(xi)])
             frames = RGBDImages(rgb[None], depth[None], K[None, None].expand(1, 1, 4, 4), poses[None],
                                 {"emb": emb[None], "mat": emb[None, ..., :1]})
@@ -275,6 +275,11 @@ class TestGradients:
         geo = lambda d, x, f: run(d, rgb, emb, x, f)  # noqa: E731
         assert torch.autograd.gradcheck(geo, (inputs[0], inputs[3], inputs[4]), atol=1e-6)
         assert torch.autograd.gradcheck(run, inputs, atol=1e-6, fast_mode=True)
+        # the principal point reaches the map through the vertex map and the confidence α
+        (out[0].sum() + out[3].sum()).backward(retain_graph=True)
+        assert (inputs[4].grad[2:] != 0).all()
+        for x in inputs:
+            x.grad = None
         # the max rule passes gradients to the winning frame's embedding only
         out[5].sum().backward()
         g = inputs[2].grad.reshape(2, -1, 2)
