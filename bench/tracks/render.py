@@ -18,8 +18,9 @@ track runs the real worker, one fresh process per run, exactly as ``generator bu
   frame bytes and channels of each, and what planning saved.
 - ``render.png`` — seconds per frame vs spp (beauty, labels) and RMSE vs seconds per frame.
 
-Profiles: "quick" (≤ ~1–2 min on 2 cores: 64×48 and 128×96), "default" (160×120 and 320×240, 1–64 spp,
-a 512-spp reference), "full" (adds 640×480 and 256 spp; for a GPU). Resumable: each finished run is a
+Profiles: "quick" (≤ ~1–2 min on 2 cores: 64×48 and 128×96), "default" (160×120 with denoise on/off and
+320×240 with it off, 1–64 spp, a 512-spp reference; 12 min measured on 2 cores shared with other jobs
+before the 320×240 denoise runs were dropped), "full" (adds 640×480 and 256 spp; for a GPU). Resumable: each finished run is a
 JSON file under ``runs/`` and is not redone.
 """
 
@@ -67,7 +68,7 @@ PROFILES = {
         reference=(64, 48, 256), planning=(64, 48, 4), frames=2,
     ),
     "default": RenderProfile(
-        grid=_grid([(160, 120)], (1, 4, 16, 64)) + _grid([(320, 240)], (4, 16, 64)),
+        grid=_grid([(160, 120)], (1, 4, 16, 64)) + _grid([(320, 240)], (4, 16, 64), (False,)),
         reference=(160, 120, 512), planning=(160, 120, 16), frames=2,
     ),
     "full": RenderProfile(
