@@ -239,7 +239,8 @@ def test_bad_input_names_the_argument():
 
 
 @pytest.mark.slow
-def test_rendered_tiny_dataset(request):
+@pytest.mark.parametrize("name", ["icp", "gradicp"])
+def test_rendered_tiny_dataset(request, name):
     """ICP on the generator's rendered room: recover frame 1 from frame 0's pose, frame-to-frame.
 
     Skipped only while the dataset loader (method.io.dataset) is not there yet.
@@ -258,9 +259,10 @@ def test_rendered_tiny_dataset(request):
     normals, valid = normal_map(verts, depth[..., 0] > 0)
     frames = [LiveFrame(verts[i:i + 1], normals[i:i + 1], valid[i:i + 1], K[i:i + 1]) for i in range(2)]
     T0, T1 = sf.T_world_cam[0:1].double(), sf.T_world_cam[1:2].double()
-    res = make_odometry("icp", downsample=1)(frames[1], OdometryTarget.from_frame(frames[0], T0), T0)
+    res = make_odometry(name, downsample=1)(frames[1], OdometryTarget.from_frame(frames[0], T0), T0)
     dt, dr = pose_error(res.T_world_cam, T1)
     dt0, dr0 = pose_error(T0, T1)
+    print(f"{scene_id} {name}: error {dt:.2e} m {dr:.2e} rad (motion {dt0:.2e} m {dr0:.2e} rad)")
     assert not res.failed.any(), res.reason
     # Rendered depth is exact up to float32 storage; the known motion is recovered to 2 mm / 0.1°.
     assert dt < 2e-3 and dr < 2e-3, f"error {dt:.2e} m {dr:.2e} rad (motion {dt0:.2e} m {dr0:.2e} rad)"
