@@ -336,6 +336,56 @@ def test_point_light_convention(tmp_path):
     )
 
 
+def test_specular_f0_near_normal(tmp_path):
+    """The exported F0 is the one the Principled BSDF reflects with: black-based planes (specular lobe only), each
+    seen in its own frame from the same relative viewpoint 22° off the normal, lit by a sun mirrored about the
+    normal (near normal incidence Blender's Fresnel and eq. 14's agree); beauty / eq. 14 per channel.
+    Planes: ior 1.5 with IOR Level 1 (F0 = 0.08), ior 2 with IOR Level 0.25 (F0 = 1/9 · 0.5 = 0.056), and a
+    metal with F0 = base colour (0.9, 0.6, 0.3). Measured at 64 spp: median ratios 1.0135–1.0151 for every plane
+    and channel (the 1.5 % is the Smith G and Fresnel differences, the same for all three); an F0 that ignored
+    IOR Level would give ratios of 2 and 0.5, a wrong metal channel order ratios off by 50 %.
+    """
+    mats = {
+        "a": replace(material((0.0, 0.0, 0.0), 0.5, level=1.0), ior=1.5),
+        "b": replace(material((0.0, 0.0, 0.0), 0.5, level=0.25), ior=2.0),
+        "metal": material((0.9, 0.6, 0.3), 0.5, metallic=1.0),
+    }
+    xs = (-2.0, 0.0, 2.0)  # plane centres; frame k looks at plane k
+    objects = [
+        obj(i + 1, key, key, "plane", (1.5, 4.0), (x, 0.0, 0.0), category="floor")
+        for i, (key, x) in enumerate(zip(("a", "b", "metal"), xs))
+    ]
+    eye, target = np.array([0.0, -0.6, 2.0]), np.array([0.0, 0.2, 0.0])
+    view = (eye - target) / np.linalg.norm(eye - target)
+    toward = view * np.array([-1.0, -1.0, 1.0])  # the view direction mirrored about the floor normal +z
+    E = 3.0
+    sun = LightSpec(
+        type="sun", T_world_light=facing(-toward, (0, 0, 5)), size=1e-3, power=E, color=(1.0, 1.0, 1.0), visible=False
+    )
+    poses = [look_at(eye + [x, 0, 0], target + [x, 0, 0]) for x in xs]
+    spec = room_spec(objects, mats, [sun], poses, width=64, height=48, samples=64)
+    run_worker(spec, tmp_path)
+    cams = json.loads((tmp_path / "cameras.json").read_text())
+    want_f0 = {1: [0.08] * 3, 2: [1 / 18] * 3, 3: [0.9, 0.6, 0.3]}  # written here, not from generator.materials
+    ratios = {}
+    for k, (i, f0) in enumerate(want_f0.items()):
+        K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][k])
+        ch = read_exr(tmp_path / "frames" / f"{k:06d}.exr")
+        _, d = pixel_rays(K, T, *ch["depth.Z"].shape)
+        n = np.broadcast_to([0.0, 0.0, 1.0], d.shape)  # the planes' normal, not the pass
+        S = np.stack([ch[f"specular.{c}"] for c in "RGB"], -1).astype(np.float64)
+        R = ch["roughness.Y"].astype(np.float64)[..., None]
+        ref = brdf_eq14(n, np.zeros_like(S), R, S, np.broadcast_to(toward, d.shape), -d) * E * toward[2]
+        rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
+        m = interior(ch["instance.Y"]) & (ch["instance.Y"] == i)
+        assert m.sum() > 500, (i, m.sum())
+        np.testing.assert_allclose(S[m], np.broadcast_to(f0, S[m].shape), rtol=1e-6)
+        ratios[i] = np.median(rgb[m] / ref[m], axis=0)  # (3,) per channel
+    print("median beauty / eq. 14 per plane and channel:", {i: r.round(4).tolist() for i, r in ratios.items()})
+    allr = np.concatenate(list(ratios.values()))
+    assert np.all(np.abs(allr - 1.0) < 0.06) and np.ptp(allr) < 0.01, ratios
+
+
 def test_material_passes_match_numpy_textures(faithful_scene):
     """Every texture type at the pixel centres: passes == generator.materials.evaluate_material(p_obj).
 
