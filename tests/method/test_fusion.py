@@ -192,7 +192,8 @@ class TestFeatureRules:
         g = torch.Generator().manual_seed(5)
         emb = torch.rand(3, 8, 10, 4, generator=g, dtype=F64)
         mat = torch.rand(3, 8, 10, 1, generator=g, dtype=F64)
-        frames = frames_of(depth, poses, K, features={"emb": emb, "roughness": mat})
+        rgb = torch.rand(3, 8, 10, 3, generator=g, dtype=F64)
+        frames = frames_of(depth, poses, K, rgb=rgb, features={"emb": emb, "roughness": mat})
         cfg = FusionConfig()
         pcs = Pointclouds.empty(1, dtype=F64, features={"emb": 4, "roughness": 1})
         for i in range(3):
@@ -209,6 +210,7 @@ class TestFeatureRules:
             ref_emb = pcs.feature_packed("emb").clone().tolist()
             conf, rough = pcs.confidence_packed.tolist(), pcs.feature_packed("roughness").tolist()
             num = [[c * x for x in row] for c, row in zip(conf, rough)]
+            num_rgb = [[c * x for x in row] for c, row in zip(conf, pcs.colors_packed.tolist())] if i else []
             den = pcs.confidence_packed.tolist()
             rows, cols = torch.meshgrid(torch.arange(8.0, dtype=F64), torch.arange(10.0, dtype=F64), indexing="ij")
             gamma_sq = ((rows - 3.5) ** 2 + (cols - 4.5) ** 2) / (0.5 * math.hypot(9, 7)) ** 2  # cy = 3.5, cx = 4.5
@@ -222,6 +224,7 @@ class TestFeatureRules:
                 else:
                     ref_emb[mi] = [max(a, b) for a, b in zip(ref_emb[mi], e)]
                     num[mi][0] += alpha[qi].item() * r
+                    num_rgb[mi] = [a + alpha[qi].item() * b for a, b in zip(num_rgb[mi], rgb[i].reshape(-1, 3)[qi])]
                     den[mi] += alpha[qi].item()
             pcs = fuse_frame(pcs, live, poses[i][None], cfg, {"emb": "max"})
             expect_emb = torch.tensor(ref_emb + new_emb, dtype=F64).reshape(-1, 4)
@@ -229,6 +232,10 @@ class TestFeatureRules:
             assert torch.equal(pcs.feature_packed("emb"), expect_emb)
             diff = (pcs.feature_packed("roughness")[:, 0] - expect_mat).abs()
             assert diff.max() < 1e-12, (i, diff.max(), diff.argmax(), len(diff))
+            # colours: the same confidence-weighted mean, unequal weights α (pixels off the principal point)
+            new_rgb = rgb[i].reshape(-1, 3)[q[match < 0]].tolist()
+            expect_rgb = torch.tensor([[x / d for x in n] for n, d in zip(num_rgb, den)] + new_rgb, dtype=F64)
+            assert (pcs.colors_packed - expect_rgb).abs().max() < 1e-12
             if i:
                 assert (match >= 0).sum() > 0.8 * len(q)  # the jitter keeps most pixels associated
 
