@@ -42,8 +42,6 @@ LABELS_TARGET = 0.05
 """Issue #2: label passes ≤ 5 % of a frame's cost at 64 spp."""
 OVERHEAD_TARGET = 0.10
 """Issue #2: process start + scene build + EXR write ≤ 10 % of frame time."""
-PLANNING_REPEATS = 2
-"""Worker processes per arm of the pass-planning comparison (each renders every frame of the spec)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +54,8 @@ class RenderProfile:
     """(width, height, samples) of the pass-planning comparison."""
     frames: int = 2
     """Frames per timed run (the first carries the scene build)."""
+    planning_repeats: int = 2
+    """Worker processes per arm of the pass-planning comparison (each renders every frame of the spec)."""
 
 
 def _grid(sizes, samples, denoise=(False, True)):
@@ -64,8 +64,9 @@ def _grid(sizes, samples, denoise=(False, True)):
 
 PROFILES = {
     "quick": RenderProfile(
-        grid=_grid([(64, 48)], (1, 4, 16, 64)) + _grid([(128, 96)], (4, 16), (False,)),
-        reference=(64, 48, 256), planning=(64, 48, 4), frames=2,
+        grid=_grid([(64, 48)], (1, 4, 16, 64), (False,)) + _grid([(64, 48)], (4, 16), (True,))
+        + _grid([(128, 96)], (4, 16), (False,)),
+        reference=(64, 48, 256), planning=(64, 48, 4), frames=2, planning_repeats=1,
     ),
     "default": RenderProfile(
         grid=_grid([(160, 120)], (1, 4, 16, 64)) + _grid([(320, 240)], (4, 16, 64), (False,)),
@@ -234,7 +235,7 @@ class RenderTrack:
         planned = json.loads(spec_json)["passes"]
         rows = []
         # Interleaved repeats (planned, all, planned, all, …): the machine's load drifts; medians compare.
-        for rep in range(PLANNING_REPEATS):
+        for rep in range(prof.planning_repeats):
             for arm, passes in (("planned", planned), ("all", list(ALL_PASSES))):
                 done = out / "runs" / f"planning_{arm}_{rep}.json"
                 if done.is_file():
