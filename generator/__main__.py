@@ -1,4 +1,4 @@
-"""``python -m generator {build,verify,card}``: build a dataset from a definition, check it, write its card.
+"""python -m generator {build,verify,card}: build a dataset from a definition, check it, write its card.
 
     python -m generator build manifests/default.toml --out data/default [--workers N]
                               [--executor local|ray] [--address ADDR] [--device cpu|gpu]
@@ -105,7 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--no-channels", action="store_true", help="skip reading EXR headers for channel names")
     v.set_defaults(func=_verify)
 
-    c = sub.add_parser("card", help="(re)write the dataset card data/NAME/README.md from dataset.json + manifest")
+    c = sub.add_parser("card", help="(re)write the dataset card data/NAME/README.md from dataset.json + manifest",
+                       description="Writes README.md (Hugging Face card + datasheet) and updates SHA256SUMS.")
     c.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
     c.set_defaults(func=_card)
 

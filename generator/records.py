@@ -11,7 +11,12 @@ Manifest line (one JSON object per finished frame; later lines for the same (sce
      "file": "scenes/room_0000/frames/000003.exr", "sha256": "...", "bytes": 12345,
      "preview": "scenes/room_0000/preview/000003.png", "preview_sha256": "...",
      "passes": ["rgb", "depth", ...], "implied": {"ior": 1.5, ...},
-     "seconds": {"build": s, "beauty": s, "labels": s, "write": s}, "seed": 123, "width": W, "height": H}
+     "seconds": {"build": s, "beauty": s, "labels": s, "write": s}, "seed": 123, "width": W, "height": H,
+     "ranges": {"depth": [min, max], ...}, "spec_sha256": "..."}
+
+``seconds`` are the worker's wall seconds per stage (``build`` only on a shard's first frame);
+``ranges`` the finite min/max of each pass over the frame (background included); ``spec_sha256`` the
+sha256 of the scene.json the frame was rendered from (a changed spec invalidates the frame on resume).
 
 Paths in the records are relative to the dataset folder, with ``/`` separators.
 """

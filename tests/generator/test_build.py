@@ -227,3 +227,30 @@ def test_one_build_per_folder(tmp_path):
     finally:
         held.close()
     assert list(out.iterdir()) == []
+
+
+LOGGING = textwrap.dedent(
+    """\
+    import json, os, sys
+    from generator import worker
+    args = sys.argv[1:]
+    with open(os.environ["WORKER_LOG"], "a") as f:
+        f.write(json.dumps(args[args.index("--frames") + 1 : args.index("--device")]) + "\\n")
+    sys.exit(worker.main(args))
+    """
+)
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_shard_frames_splits_a_scene_over_processes(tmp_path, monkeypatch):
+    (tmp_path / "logging_worker.py").write_text(LOGGING)
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    monkeypatch.setenv("WORKER_LOG", str(tmp_path / "calls.jsonl"))
+    definition = tmp_path / "tiny.toml"
+    definition.write_text(TINY.replace("[flat]\ncount = 1\nresolution = 16\n", ""))
+    res = build(definition, tmp_path / "out", workers=2, progress=False, worker_module="logging_worker", shard_frames=1)
+    assert res.frames_rendered == 2
+    calls = sorted(json.loads(x) for x in (tmp_path / "calls.jsonl").read_text().splitlines())
+    assert calls == [["0"], ["1"]]  # one fresh process per one-frame shard
+    assert cli("verify", str(tmp_path / "out")).returncode == 0
