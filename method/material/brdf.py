@@ -160,7 +160,9 @@ def brdf(
         >>> round(f[0].item(), 5)  # 0.5/π + 2^(−12.539) · 0.25/π
         0.15917
     """
-    check_shape(normal, "* 3", "normal")
+    for x, name in ((normal, "normal"), (diffuse, "diffuse"), (specular, "specular"), (light, "light"),
+                    (view, "view")):
+        check_shape(x, "* 3", name)
     check_shape(roughness, "* 1", "roughness")
     return _brdf_and_dots(normal, diffuse, roughness, specular, light, view)[0]
 

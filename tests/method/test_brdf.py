@@ -126,3 +126,9 @@ class TestBRDF:
     def test_bad_shape_names_the_tensor(self):
         with pytest.raises(ValueError, match="roughness"):
             method.brdf(torch.ones(3), torch.ones(3), torch.ones(3), torch.ones(3), torch.ones(3), torch.ones(3))
+        good = dict(normal=torch.ones(2, 3), diffuse=torch.ones(2, 3), roughness=torch.ones(2, 1),
+                    specular=torch.ones(2, 3), light=torch.ones(2, 3), view=torch.ones(2, 3))
+        for name in ("normal", "diffuse", "specular", "light", "view"):
+            # a (…, 1) albedo or direction would broadcast silently: it must be refused by name
+            with pytest.raises(ValueError, match=rf"^{name}: expected shape .*3\), got \(2, 1\)"):
+                method.brdf(**{**good, name: torch.ones(2, 1)})
