@@ -40,6 +40,9 @@ pytestmark = [
 REPO = Path(__file__).resolve().parents[2]
 
 
+WHITE = (1.0, 1.0, 1.0)
+
+
 # ------------------------------------------------------------------------------------------------ scene helpers
 def rigid(R=None, t=(0.0, 0.0, 0.0)):
     T = np.eye(4)
@@ -87,13 +90,21 @@ def obj(instance, name, mat, shape, dims, t, category="sphere"):
     return ObjectSpec(instance=instance, name=name, category=category, material=mat, support=0, parts=(part,))
 
 
-def room_spec(objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11, world=None):
+def room_spec(
+    objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11, world=None, max_bounces=0
+):
     spec = RoomSceneSpec(
         family="room",
         scene_id="room_9000",
         seed=seed,
         render=RenderSpec(
-            width=width, height=height, samples=samples, denoise=False, max_bounces=0, label_samples=1, cycles_seed=seed
+            width=width,
+            height=height,
+            samples=samples,
+            denoise=False,
+            max_bounces=max_bounces,
+            label_samples=1,
+            cycles_seed=seed,
         ),
         passes=(),
         implied={},
@@ -492,3 +503,50 @@ def test_emitter_mask(tmp_path):
     assert others.sum() > 1000 and (emitter[others] == 0).all()
     background = (inst == 0) & core & a_out & p_out
     assert background.sum() > 100 and (np.stack([ch[c] for c in "RGB"], -1)[background] > 0.1).all()  # it is lit
+
+
+# ------------------------------------------------------------------------------------------------ glass
+def test_glass_passes(tmp_path):
+    """Transmissive materials: the label is the glass itself (the first hit), not what is seen through it.
+
+    A glass box (ior 1.52, R 0.05) in front of an emissive panel and a glass sphere (ior 1.45, R 0.1): at their
+    interior pixels ior = the spec's ior, diffuse = 0 (base·(1 − transmission)), specular = ((ior − 1)/(ior + 1))²
+    (values written here), roughness as given, emitter = 0 although the panel shines through in the beauty.
+    """
+    glass = {
+        "glass_box": replace(material((0.95, 0.95, 0.95), 0.05), kind="glass", transmission=1.0, ior=1.52),
+        "glass_ball": replace(material((0.9, 1.0, 0.9), 0.1), kind="glass", transmission=1.0, ior=1.45),
+    }
+    mats = {"floor": material((0.5, 0.5, 0.5), 0.8), "panel": material((0.1, 0.1, 0.1), 0.6, emission=5.0), **glass}
+    objects = [
+        obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor"),
+        obj(2, "glass_box", "glass_box", "box", (0.6, 0.1, 0.6), (-0.4, 0.0, 0.5), category="pane"),
+        obj(3, "panel", "panel", "box", (1.0, 0.05, 1.0), (-0.4, 0.6, 0.5), category="panel"),
+        obj(4, "glass_ball", "glass_ball", "sphere", (0.3,), (0.5, 0.0, 0.3), category="glass"),
+    ]
+    sun = LightSpec(
+        type="sun", T_world_light=facing((0.2, 0.5, -1.0), (0, 0, 5)), size=0.01, power=3.0, color=WHITE, visible=False
+    )
+    pose = look_at((0.0, -2.5, 0.8), (0.0, 0.0, 0.4))
+    spec = room_spec(objects, mats, [sun], [pose], width=64, height=48, samples=4, max_bounces=4)
+    assert "ior" in spec.passes and "emitter" in spec.passes
+    run_worker(spec, tmp_path)
+    ch = read_exr(tmp_path / "frames" / "000000.exr")
+    inst = ch["instance.Y"]
+    core = interior(inst)
+    rgb = np.stack([ch[c] for c in "RGB"], -1)
+    for i, key in ((2, "glass_box"), (4, "glass_ball")):
+        m = core & (inst == i)
+        assert m.sum() > 30, (key, m.sum())
+        ior, rough = glass[key].ior, glass[key].roughness
+        f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
+        np.testing.assert_allclose(ch["ior.Y"][m], ior, rtol=1e-6)
+        np.testing.assert_allclose(ch["roughness.Y"][m], rough, rtol=1e-6)
+        for c in "RGB":
+            assert (ch[f"diffuse.{c}"][m] == 0).all(), key
+            np.testing.assert_allclose(ch[f"specular.{c}"][m], f0, rtol=1e-5)
+        assert (ch["emitter.Y"][m] == 0).all(), key
+    through = core & (inst == 2)
+    assert rgb[through].mean() > 1.0  # the emissive panel (strength 5) shines through the box in the beauty
+    panel = core & (inst == 3)
+    assert panel.sum() > 10 and (ch["emitter.Y"][panel] == 1).all()
