@@ -22,7 +22,10 @@ Three tables (CSV in ctx.out_dir, every row with ``wall_s``, the wall seconds th
   expectation over the published light/view distribution (thesis §4.3). Reference: a large-n
   Monte-Carlo estimate under the **same** distribution (``n_ref`` renders, its standard error
   reported); for n = 1 … 81, ``repeats`` independent draws give the RMS error against the reference,
-  next to the time of one training step at that n.
+  next to the time of one training step at that n. The published scheme draws ``n // 3`` directional
+  pairs and ``n − n // 3`` mirrored point configurations (column ``n_directional``), so only for n a
+  multiple of 3 is the n-render value an unbiased estimate of the reference's 1/3 mixture; n = 1, 2
+  (no directional pair) and 5 carry a bias as well as variance in ``rms_error``.
 - ``lir.csv`` — L_IR's approximation error: its value per map term and in total against a
   Monte-Carlo estimate of E[L_DR] over light and view uniform on the hemisphere (thesis eq. 16), for
   corruption strengths α; plus the time of one L_IR step and of the MC estimate. L_IR is an upper
@@ -227,8 +230,8 @@ def measure_estimator_error(target, pred, prof: LossEstimatorProfile, seed: int,
         g = torch.Generator(device=device).manual_seed(seed)
         # chunks of 63 = 21 directional + 42 point configurations: exactly the published 1/3 mixture
         ref = monte_carlo_expectation(fn, pred, target, prof.n_ref, g, chunk=63, scheme="published")
-        rows.append({"loss": name, "n_renders": prof.n_ref, "reference": True, "estimate_mean": ref.mean,
-                     "reference_mean": ref.mean, "reference_stderr": ref.stderr, "rms_error": float("nan"),
+        rows.append({"loss": name, "n_renders": ref.n, "n_directional": 21 * ref.chunks, "reference": True,
+                     "estimate_mean": ref.mean, "reference_mean": ref.mean, "reference_stderr": ref.stderr, "rms_error": float("nan"),
                      "rel_rms_error": float("nan"), "step_s": float("nan"), "repeats": ref.chunks,
                      "wall_s": time.perf_counter() - t0})
         for n in prof.n_grid:
@@ -243,7 +246,8 @@ def measure_estimator_error(target, pred, prof: LossEstimatorProfile, seed: int,
                 values.append(loss.item())  # .item() synchronises on CUDA
                 steps.append(time.thread_time() - ts)
             err = math.sqrt(sum((v - ref.mean) ** 2 for v in values) / len(values))
-            rows.append({"loss": name, "n_renders": n, "reference": False, "estimate_mean": statistics.fmean(values),
+            rows.append({"loss": name, "n_renders": n, "n_directional": n // 3, "reference": False,
+                         "estimate_mean": statistics.fmean(values),
                          "reference_mean": ref.mean, "reference_stderr": ref.stderr, "rms_error": err,
                          "rel_rms_error": err / ref.mean, "step_s": statistics.median(steps),
                          "repeats": prof.repeats, "wall_s": time.perf_counter() - t0})
@@ -377,8 +381,8 @@ class LossEstimatorTrack:
             f"{notes['estimator_reference']}, n = {int(refs['n_renders'].iloc[0])}: "
             + ", ".join(f"{r.loss} {r.reference_mean:.4g} ± {r.reference_stderr:.2g}" for r in refs.itertuples())
             + f"); RMS over {notes['profile']['repeats']} draws.\n",
-            frame_markdown(err[~err["reference"]], ["loss", "n_renders", "step_s", "estimate_mean", "rms_error",
-                                                    "rel_rms_error", "wall_s"]),
+            frame_markdown(err[~err["reference"]], ["loss", "n_renders", "n_directional", "step_s", "estimate_mean",
+                                                    "rms_error", "rel_rms_error", "wall_s"]),
             f"\n![estimator error vs time]({out_dir.name}/estimator_error.png)\n",
             f"\nL_IR (closed form, eq. 22) against {notes['lir_reference']}; `term` = only that map wrong "
             "(`total`: all four), α = corruption strength.\n",
