@@ -302,9 +302,11 @@ def test_faithful_direct_light(faithful_scene):
     print("instance: (pixels, median beauty/eq14, p90 rel. error)", stats)
     assert all(s[0] >= 20 for s in stats.values()), stats
     assert abs(stats[1][1] - 1.0) < 2e-3 and stats[1][2] < 1e-2, stats  # Lambert: the light/geometry/pass chain
-    for i in (2, 4, 5):  # dielectrics: diffuse under Blender's energy-conserving specular layer
-        assert 0.85 < stats[i][1] < 1.0, (i, stats[i])
-    assert 0.9 < stats[3][1] < 1.15, stats[3]  # gold, GGX R = 0.3
+    # measured ± 0.03: dielectrics' diffuse sits under Blender's energy-conserving specular layer (the more F0,
+    # the more it is attenuated); gold differs by eq. 14's Smith G and Fresnel approximations
+    for i, measured in ((2, 0.953), (5, 0.954), (4, 0.915), (3, 1.065)):
+        assert abs(stats[i][1] - measured) < 0.03, (i, stats[i])
+    assert stats[4][1] < min(stats[2][1], stats[5][1])  # F0 = 0.08 attenuates more than F0 = 0.04
 
 
 def test_point_light_convention(tmp_path):
