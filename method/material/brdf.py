@@ -4,6 +4,12 @@
     D_ggx = R⁴ / (π ((N·h)² R⁴ + 1 − (N·h)²)²),
     F = S + (1−S) · 2^(−5.55473 (v·h)² − 6.98316 (v·h)).
 
+Term by term this is the thesis's eq. 14 (eqs. 9, 11, 12, 13 inside it) with two deliberate
+differences: the GGX denominator is rearranged, (N·h)²(R⁴ − 1) + 1 = (N·h)² R⁴ + (1 − (N·h)²), with
+1 − (N·h)² formed stably (same value; float32-safe, DESIGN.md numerics); and the Fresnel exponents are
+the unrounded 5.55473 and 6.98316 of DESIGN.md and the published L_R code, where the thesis prints
+5.5 and 6.98 (the weight differs by at most 2^0.059 − 1 ≈ 4 %, at v·h = 1).
+
 Vectors point away from the surface (towards the light, towards the camera); they need not be unit
 length (they are normalised here with a floor, see method.material.numerics). Roughness R is the
 "perceptual" roughness (GGX α = R²). Every clamp is in :mod:`method.material.numerics`.
