@@ -20,7 +20,9 @@ Radius (surfel disk that covers the pixel's footprint on the surface):
     r = d / (√2 f) / max(|n_z|, 1 / RADIUS_MAX_STRETCH),  f = (fx + fy) / 2,
 with d the z-depth and n_z the normal's camera-frame z component: d/f is the side of the pixel
 footprint at depth d, d/(√2 f) the radius of the disk circumscribing it, 1/|n_z| the stretch on a
-slanted surface; the stretch is capped at 2 (60°) as in ElasticFusion (Whelan et al. 2015).
+slanted surface; the stretch is capped at 2 (60°) as in ElasticFusion (Whelan et al. 2015). Its base
+radius is √2·d/f, twice ours (a disk of radius one pixel diagonal); ours is the smallest disk that covers
+the pixel. Association does not use the radius, so the choice changes only the exported surfel size.
 """
 
 from __future__ import annotations
