@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -162,14 +163,31 @@ def test_worker_errors(tmp_path):
 
 
 def test_gpu_request(tmp_path):
-    """``--device gpu`` renders (on a GPU when Cycles finds one, else on the CPU with a warning)."""
-    spec = make_scene_spec(definition_from_dict(DEFINITION), "flat", 0)
-    (tmp_path / "scene.json").write_text(spec.to_json())
-    proc = run_worker(tmp_path, "--device", "gpu")
-    (line,) = frame_lines(proc)
-    assert line["frame"] == 0 and (tmp_path / "frames" / "000000.exr").is_file()
-    gpu_found = "no GPU" not in proc.stderr
-    print("GPU used" if gpu_found else "no GPU: fell back to the CPU with a warning")
+    """``--device gpu`` renders the same maps: on a GPU when Cycles finds one (labels within 1e-4 of the CPU's;
+    not yet measured on a GPU), else on the CPU after a warning (labels bit-identical to ``--device cpu``).
+    Swatch 2: bump normals and a uniform material, smooth maps (a checker could flip cells between devices)."""
+    spec = make_scene_spec(definition_from_dict(DEFINITION), "flat", 2)
+    assert spec.normal.type == "bumps" and spec.material.texture is None
+    maps = {}
+    for device in ("cpu", "gpu"):
+        d = tmp_path / device
+        d.mkdir()
+        (d / "scene.json").write_text(spec.to_json())
+        proc = run_worker(d, "--device", device)
+        (line,) = frame_lines(proc)
+        assert line["frame"] == 0
+        maps[device] = read_exr(d / "frames" / "000000.exr")
+        fell_back = "no GPU" in proc.stderr
+        assert not (device == "cpu" and fell_back)
+    if shutil.which("nvidia-smi") is None:  # no NVIDIA driver here: the fallback must be announced
+        assert fell_back, proc.stderr[-2000:]
+    assert sorted(maps["cpu"]) == sorted(maps["gpu"])
+    for name, cpu in maps["cpu"].items():
+        if fell_back:
+            assert np.array_equal(maps["gpu"][name], cpu), name
+        else:
+            assert np.abs(maps["gpu"][name] - cpu).max() < 1e-4, name
+    print("no GPU: fell back to the CPU with a warning" if fell_back else "rendered on a GPU")
 
 
 # ------------------------------------------------------------------------------------------------ geometry
