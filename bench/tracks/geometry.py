@@ -36,6 +36,10 @@ GRADSLAM_VENV = REPO / "results" / ".baselines" / "gradslam-venv"
 MAP_THRESHOLD_M = 0.01
 GT_VOXEL_M = 0.005
 RUN_TIMEOUT_S = 600
+COLUMNS = ["sequence", "method", "frames", "mode", "key", "height", "width", "s_per_frame", "odometry_s_per_frame",
+           "peak_growth_mb", "peak_rss_mb", "map_points", "status", "ate_m", "accuracy_mean_m",
+           "completeness_mean_m", "precision", "recall", "wall_s"]
+"""Column order of measurements.csv (rows are appended one by one; a row lacks what its method has not)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,6 +179,14 @@ def gradslam_env(build: bool, log_path: Path) -> tuple[str | None, str]:
     return (str(py), "built") if ok() else (None, f"build failed (exit {rc}), see {log_path.name}")
 
 
+def append_row(csv: Path, row: dict) -> None:
+    """Append one measurement to ``csv`` in :data:`COLUMNS` order (missing fields empty)."""
+    unknown = sorted(set(row) - set(COLUMNS))
+    if unknown:
+        raise ValueError(f"row: unknown fields {unknown}; expected some of {COLUMNS}")
+    pd.DataFrame([row]).reindex(columns=COLUMNS).to_csv(csv, mode="a", header=not csv.exists(), index=False)
+
+
 def _md(df: pd.DataFrame, cols: list[str]) -> str:
     """A Markdown table of ``df[cols]`` (numbers with 4 significant digits, NaN as "–")."""
 
@@ -222,8 +234,7 @@ class GeometryTrack:
             if job.key in done:
                 continue
             row = self._measure(job, sequences[job.sequence], out, gs_python, gs_status)
-            df = pd.DataFrame([row])
-            df.to_csv(csv, mode="a", header=not csv.exists(), index=False)
+            append_row(csv, row)
         self._sweep(ctx, sequences, out)
         self._plot(out)
 

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from bench.baselines import measure
-from bench.tracks.geometry import GeometryTrack, Job, _gt_points, _synthetic_sequence
+from bench.tracks.geometry import COLUMNS, GeometryTrack, Job, _gt_points, _synthetic_sequence, append_row
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -76,3 +76,15 @@ def test_measure_reports_a_failure_status(tmp_path):
     row = GeometryTrack()._measure(Job("s", "open3d_icp", 2), {**seq, "depth": seq["depth"]}, tmp_path, None, "")
     assert row["status"].startswith("error:") and row["wall_s"] > 0
     assert measure.__doc__ and "VmHWM" in measure.__doc__
+
+
+def test_append_row_keeps_columns_aligned(tmp_path):
+    # Rows with different field sets (a map-less ICP row after a fusion row) must not shift columns.
+    csv = tmp_path / "m.csv"
+    append_row(csv, {"method": "ours_fusion", "map_points": 10, "accuracy_mean_m": 0.002, "wall_s": 1.5})
+    append_row(csv, {"method": "open3d_icp", "ate_m": 0.001, "wall_s": 2.5})
+    df = pd.read_csv(csv)
+    assert list(df.columns) == COLUMNS
+    assert df["wall_s"].tolist() == [1.5, 2.5] and np.isnan(df["accuracy_mean_m"][1]) and df["ate_m"][1] == 0.001
+    with pytest.raises(ValueError, match="row: unknown fields"):
+        append_row(csv, {"sconds": 1})
