@@ -57,27 +57,61 @@ def _tables(md: str) -> list[tuple[list[str], list[list[str]]]]:
     return out
 
 
-def _fmt(v) -> str:
-    """A CSV value as its table cell reads after parsing (format_number, pipes unescaped, NaN blank)."""
-    s = format_number(v).replace("\\|", "|")
-    return "" if s == "–" else s
+BLANK = ("", "–", "nan", "NaN", "None")
+"""Cells that stand for a missing value (NaN in the CSV)."""
 
 
-def _same(cell: str, want: str) -> bool:
-    return (cell if cell != "–" else "") == want
+def _as_float(cell: str) -> float | None:
+    try:
+        return float(cell)
+    except ValueError:
+        return None
 
 
-def _mean_std(values: pd.Series) -> str:
+def _number_matches(cell: str, value) -> bool:
+    """A displayed number matches a value if it is the value rounded to the digits shown.
+
+    Format-agnostic (tracks may print 3 or 4 significant digits, fixed or scientific): the tolerance
+    is half a unit of the last digit shown ("0.09414" ± 5e-6, "7.943e-05" ± 5e-9, "20687" ± 0.5).
+    """
+    if cell in BLANK:
+        return value is None or (isinstance(value, float) and math.isnan(value))
+    x = _as_float(cell)
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return False
+    if x is None or math.isnan(v):
+        return False
+    if math.isinf(x) or math.isinf(v):
+        return x == v
+    mantissa, _, exp = cell.lower().lstrip("+-").partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    unit = 10.0 ** (-decimals) * 10.0 ** (int(exp) if exp else 0)
+    return abs(x - v) <= 0.5 * unit * (1 + 1e-9) + 1e-300
+
+
+def _cell_matches(cell: str, value) -> bool:
+    """Numbers by value (see :func:`_number_matches`), anything else as format_number prints it."""
+    if cell in BLANK or _as_float(cell) is not None:
+        if isinstance(value, (bool, np.bool_)):
+            return cell == str(bool(value))
+        return _number_matches(cell, value)
+    return cell == format_number(value).replace("\\|", "|")
+
+
+def _mean_std_matches(cell: str, values: pd.Series) -> bool:
     """Independent "mean ± std" over the non-NaN rows (sample std, ddof = 1), as pandas' groupby does."""
     v = pd.to_numeric(values, errors="coerce").to_numpy(dtype=float)
     v = v[~np.isnan(v)]
     if len(v) == 0:
-        return ""
+        return cell in BLANK
     m = float(sum(v) / len(v))
-    if len(v) == 1:
-        return _fmt(m)
+    mean_cell, _, std_cell = cell.partition(" ± ")
+    if len(v) == 1 or not std_cell:
+        return not std_cell and _number_matches(mean_cell, m) and (len(v) == 1 or float(np.std(v)) == 0.0)
     s = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1))
-    return f"{format_number(m)} ± {format_number(s)}"
+    return _number_matches(mean_cell, m) and _number_matches(std_cell, s)
 
 
 def _filters(df: pd.DataFrame, header: list[str]):
@@ -96,20 +130,23 @@ def _summary_row_ok(df: pd.DataFrame, header: list[str], row: list[str], k: int,
     for sub in _filters(df, header):
         grp = sub
         for c, cell in zip(by, row[:k]):
-            grp = grp[grp[c].map(_fmt) == (cell if cell != "–" else "")]
+            grp = grp[grp[c].map(lambda v, cell=cell: _cell_matches(cell, v))]
         if len(grp) == 0:
             continue
         if has_n and row[-1] != str(len(grp)):
             continue
-        if all(_same(cell, _mean_std(grp[c])) for c, cell in zip(values, row[k:k + len(values)])):
+        if all(_mean_std_matches(cell, grp[c]) for c, cell in zip(values, row[k:k + len(values)])):
             return True
     return False
 
 
 def _plain_row_ok(df: pd.DataFrame, header: list[str], row: list[str]) -> bool:
-    formatted = df[header].map(_fmt)
-    want = [c if c != "–" else "" for c in row]
-    return bool((formatted == want).all(axis=1).any())
+    ok = np.ones(len(df), dtype=bool)
+    for c, cell in zip(header, row):
+        ok &= df[c].map(lambda v, cell=cell: _cell_matches(cell, v)).to_numpy(dtype=bool)
+        if not ok.any():
+            return False
+    return True
 
 
 def _is_number(cell: str) -> bool:
@@ -128,6 +165,8 @@ def verify_table(csvs: dict[str, pd.DataFrame], header: list[str], rows: list[li
     """
     has_n = header[-1] == "n"
     cols = header[:-1] if has_n else header
+    if not any(_is_number(c) for r in rows for c in r):
+        return None  # no number to recompute (prose cells such as "0.05 s/frame, 5×" are not checked)
     summary_style = has_n or any(" ± " in c for r in rows for c in r)
     tried = []
     for name, df in csvs.items():
@@ -221,6 +260,11 @@ class TestVerifier:
                    markdown_table(df, ["model", "loss"], ["ssim"]), frame_markdown(df, ["model", "seed", "ssim"])):
             [(h, rows)] = _tables(md)
             assert verify_table(csvs, h, rows) is None, md
+        # Another track's own 4-significant-digit formatting is matched by value.
+        four = "| model | seed | ssim |\n|---|---|---|\n" + "".join(
+            f"| {m} | {s} | {v:.4g} |\n" for m, s, v in zip(df.model, df.seed, df.ssim))
+        [(h, rows)] = _tables(four)
+        assert verify_table(csvs, h, rows) is None
         bad = markdown_table(df.assign(ssim=df.ssim + 0.01), ["model", "loss"], ["ssim"])
         [(h, rows)] = _tables(bad)
         assert "not recomputable" in verify_table(csvs, h, rows)
