@@ -36,6 +36,7 @@ import numpy as np
 from generator.camera import blender_matrix_world
 from generator.exr import read_exr
 from generator.materials import f0_dielectric
+from generator.passes import emits
 
 
 def _import_bpy():
@@ -408,8 +409,7 @@ def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[
     if "ior" in passes:
         g.aov("ior", value=float(m["ior"]))
     if "emitter" in passes:
-        emissive = float(m["emission_strength"]) > 0 and max(m["emission_color"]) > 0
-        g.aov("emitter", value=1.0 if emissive else 0.0)
+        g.aov("emitter", value=1.0 if emits(float(m["emission_strength"]), m["emission_color"]) else 0.0)
     return mat
 
 

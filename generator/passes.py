@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from generator.spec import ALL_PASSES
 
-__all__ = ["FLAT_PASSES", "ROOM_ALWAYS", "PassPlan", "plan_passes"]
+__all__ = ["FLAT_PASSES", "ROOM_ALWAYS", "PassPlan", "emits", "plan_passes"]
 
 ROOM_ALWAYS = ("rgb", "depth", "normal", "diffuse", "specular", "roughness", "instance")
 FLAT_PASSES = ("normal", "diffuse", "roughness", "specular")
@@ -31,8 +31,9 @@ class PassPlan:
     """Every absent pass -> its implied constant (None: undefined for this scene)."""
 
 
-def _emits(m) -> bool:
-    return m.emission_strength > 0 and max(m.emission_color) > 0
+def emits(emission_strength: float, emission_color) -> bool:
+    """Whether a material emits light (the one rule behind the ``emitter`` pass and its planning)."""
+    return emission_strength > 0 and max(emission_color) > 0
 
 
 def plan_passes(spec) -> PassPlan:
@@ -49,7 +50,8 @@ def plan_passes(spec) -> PassPlan:
         else:
             iors = {m.ior for m in used}
             implied["ior"] = iors.pop() if len(iors) == 1 else None
-        if any(_emits(m) for m in used) or any(light.visible for light in spec.lights):
+        visible_light = any(light.visible for light in spec.lights)
+        if visible_light or any(emits(m.emission_strength, m.emission_color) for m in used):
             present.add("emitter")
         else:
             implied["emitter"] = 0.0
