@@ -13,6 +13,19 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
+PASS_CHANNELS: dict[str, tuple[str, ...]] = {
+    "rgb": ("R", "G", "B"),
+    "depth": ("depth.Z",),
+    "normal": ("normal.X", "normal.Y", "normal.Z"),
+    "diffuse": ("diffuse.R", "diffuse.G", "diffuse.B"),
+    "specular": ("specular.R", "specular.G", "specular.B"),
+    "roughness": ("roughness.Y",),
+    "ior": ("ior.Y",),
+    "emitter": ("emitter.Y",),
+    "instance": ("instance.Y",),
+}
+"""EXR channel names of every pass (DESIGN.md's table), in channel order: the one copy of that table."""
+
 
 def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read every channel of every part of an EXR file.

@@ -38,20 +38,10 @@ from typing import Any
 import numpy as np
 
 from generator.camera import intrinsics, normals_world_to_cam
-from generator.exr import write_exr
+from generator.exr import PASS_CHANNELS, write_exr
 
 #: DESIGN.md channel names per pass.
-CHANNELS = {
-    "rgb": ("R", "G", "B"),
-    "depth": ("depth.Z",),
-    "normal": ("normal.X", "normal.Y", "normal.Z"),
-    "diffuse": ("diffuse.R", "diffuse.G", "diffuse.B"),
-    "specular": ("specular.R", "specular.G", "specular.B"),
-    "roughness": ("roughness.Y",),
-    "ior": ("ior.Y",),
-    "emitter": ("emitter.Y",),
-    "instance": ("instance.Y",),
-}
+CHANNELS = PASS_CHANNELS
 #: Blender's Depth pass holds 1e10 where the ray hits nothing; DESIGN.md stores 0 there.
 _NO_HIT_DEPTH = 1e9
 

@@ -32,18 +32,19 @@ def check_shape(x: torch.Tensor, shape: str, name: str = "tensor") -> None:
     if not isinstance(x, torch.Tensor):
         raise TypeError(f"{name}: expected a torch.Tensor of shape ({shape}), got {type(x).__name__}")
     dims = shape.split()
+    expected = f"{name}: expected shape ({', '.join(dims)}), got {tuple(x.shape)}"
     if dims and dims[0] == "*":
         dims = dims[1:]
         if x.dim() < len(dims):
-            raise ValueError(f"{name}: expected shape (*, {' '.join(dims)}), got {tuple(x.shape)}")
+            raise ValueError(expected)
         tail = x.shape[x.dim() - len(dims):]
     else:
         if x.dim() != len(dims):
-            raise ValueError(f"{name}: expected shape ({', '.join(dims)}), got {tuple(x.shape)}")
+            raise ValueError(expected)
         tail = x.shape
     for want, got in zip(dims, tail):
         if want.isdigit() and int(want) != got:
-            raise ValueError(f"{name}: expected shape ({', '.join(dims)}), got {tuple(x.shape)}")
+            raise ValueError(expected)
 
 
 def check_same_device_dtype(name_a: str, a: torch.Tensor, name_b: str, b: torch.Tensor) -> None:

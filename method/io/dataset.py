@@ -18,22 +18,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from generator.exr import PASS_CHANNELS
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["PASS_CHANNELS", "SPLITS", "SceneFrames", "list_scenes", "load_scene", "load_swatch", "read_records"]
-
-PASS_CHANNELS = {
-    "rgb": ("R", "G", "B"),
-    "depth": ("depth.Z",),
-    "normal": ("normal.X", "normal.Y", "normal.Z"),
-    "diffuse": ("diffuse.R", "diffuse.G", "diffuse.B"),
-    "specular": ("specular.R", "specular.G", "specular.B"),
-    "roughness": ("roughness.Y",),
-    "ior": ("ior.Y",),
-    "emitter": ("emitter.Y",),
-    "instance": ("instance.Y",),
-}
-"""EXR channel names of every pass (DESIGN.md table), in channel order."""
 
 SPLITS = ("train", "val", "test")
 
