@@ -331,7 +331,8 @@ def check_materials(spec, ch, K, T, materials, *, where=""):
         elif mat.texture.type == "checker":  # discontinuous: cells may flip within ~1e-4 m of a cell boundary
             assert (err > 1e-5).mean() < 0.03, f"{where} {o.name} (checker): {(err > 1e-5).mean():.1%} pixels differ"
         else:  # smooth: the label sample is within ±0.005 px of the pixel centre
-            assert np.percentile(err, 99) < 2e-2, (
+            # (measured on this room and on data/default's rooms: p99 <= 4e-4, max 5e-4)
+            assert np.percentile(err, 99) < 2e-3, (
                 f"{where} {o.name} ({mat.texture.type}): p99 {np.percentile(err, 99):.2e}"
             )
         errors[o.instance] = float(np.median(err))
