@@ -524,7 +524,9 @@ def finalize(root: Path, defn: Any, plans: list[ScenePlan], **extra: Any) -> Non
     from generator.card import write_card
 
     latest = rec.latest_records(rec.read_manifest(root / rec.MANIFEST))
-    records = [latest[(p.scene_id, f)] for p in plans for f in p.frames]
+    # A frame kept from an earlier build keeps its pixels, but its split is the current definition's: splits
+    # are not part of the scene spec, so changed fractions re-assign scenes without re-rendering them.
+    records = [{**latest[(p.scene_id, f)], "split": p.split} for p in plans for f in p.frames]
     rec.write_manifest(root / rec.MANIFEST, records)
     rec.write_frames_csv(root / rec.FRAMES_CSV, records)
     rec.write_dataset_json(root / rec.DATASET_JSON, dataset_info(root, defn, plans, records, **extra))

@@ -90,3 +90,39 @@ def test_built_dataset_records_splits_consistently(tiny_dataset):
     d = info["definition"]
     expected = assign_splits(sorted({(r["family"], r["scene_id"]) for r in lines}), d["splits"], d["seed"])
     assert {sid: next(iter(s)) for sid, s in split_of.items()} == expected
+
+
+@pytest.mark.blender
+def test_changed_fractions_reassign_recorded_splits(tiny_dataset, tmp_path):
+    # Splits are not part of the scene specs, so a build with new fractions keeps every frame (nothing to
+    # render) — but every record must move to the new split: manifest, frames.csv, meta.json, dataset.json.
+    import shutil
+
+    import pandas as pd
+    import tomli_w
+
+    from generator.build import build
+    from generator.verify import verify
+
+    out = tmp_path / "copy"
+    shutil.copytree(tiny_dataset, out)
+    d = json.loads((out / "dataset.json").read_text())["definition"]
+    old = assign_splits(sorted({(r["family"], r["scene_id"]) for r in _manifest(out)}), d["splits"], d["seed"])
+    definition = tmp_path / "resplit.toml"
+    definition.write_text(tomli_w.dumps(d))
+    build(definition, out, workers=1, progress=False)  # a no-op unless the tiny dataset predates the generator
+    d["splits"] = {"train": 0.0, "val": 0.0, "test": 1.0}
+    definition.write_text(tomli_w.dumps(d))
+    res = build(definition, out, workers=1, progress=False)
+    assert (res.frames_rendered, res.frames_skipped) == (0, res.frames_total)
+    lines = _manifest(out)
+    assert set(old.values()) != {"test"} and {r["split"] for r in lines} == {"test"}
+    assert set(pd.read_csv(out / "frames.csv")["split"]) == {"test"}
+    info = json.loads((out / "dataset.json").read_text())
+    assert sorted(info["splits"]["test"]) == sorted(old) and info["splits"]["train"] == info["splits"]["val"] == []
+    assert all(json.loads((out / "scenes" / sid / "meta.json").read_text())["split"] == "test" for sid in old)
+    assert verify(out) == []
+
+
+def _manifest(root):
+    return [json.loads(s) for s in (root / "manifest.jsonl").read_text().splitlines()]
