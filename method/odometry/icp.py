@@ -67,8 +67,10 @@ class ICPOptions:
     """Stop when every batch element's proposed step is below this (m and rad)."""
     min_inliers: int = 100
     """Fewer gated pairs than this at the final estimate ⇒ failed ("no overlap")."""
-    max_condition: float = 1e5
-    """Eigenvalue ratio of the scaled normal matrix below 1/max_condition ⇒ failed ("degenerate geometry")."""
+    max_condition: float = 1e2
+    """Eigenvalue ratio of the scaled normal matrix below 1/max_condition ⇒ failed ("degenerate geometry").
+    Measured: views of the analytic box room have ratios ≥ 0.024; the tiny rendered room whose pairs ICP
+    mis-registers by 0.2–0.4 m (48×64, 6° per frame, corridor-like view) has 2–3e-3."""
 
     def __post_init__(self):
         if self.association not in ("projective", "nn"):

@@ -266,3 +266,30 @@ def test_rendered_tiny_dataset(request, name):
     assert not res.failed.any(), res.reason
     # Rendered depth is exact up to float32 storage; the known motion is recovered to 2 mm / 0.1°.
     assert dt < 2e-3 and dr < 2e-3, f"error {dt:.2e} m {dr:.2e} rad (motion {dt0:.2e} m {dr0:.2e} rad)"
+
+
+@pytest.mark.slow
+def test_rendered_pairs_are_recovered_or_reported(request):
+    """Every consecutive pair of every tiny room: either the known motion is recovered (5 mm, 0.3°) or the
+    result says failed — never a silently wrong pose (room_0001's 6°-per-frame pairs at 48×64 are weakly
+    constrained and were mis-registered by 0.2–0.4 m before the conditioning check caught them)."""
+    from method.geometry.vertex_normal import normal_map
+
+    dataset = pytest.importorskip("method.io.dataset", reason="method.io.dataset (SLAM helper) not available yet")
+    root = request.getfixturevalue("tiny_dataset")
+    checked = 0
+    for scene_id in dataset.list_scenes(root, family="room"):
+        sf = dataset.load_scene(root, scene_id, dtype=torch.float64)
+        depth = sf.rgbd.depth[0]
+        L = depth.shape[0]
+        K = sf.K.to(torch.float64)[None].expand(L, 3, 3).contiguous()
+        verts = unproject_depth(depth, K)
+        normals, valid = normal_map(verts, depth[..., 0] > 0)
+        P = sf.T_world_cam.double()
+        for i in range(1, L):
+            f = [LiveFrame(verts[j:j + 1], normals[j:j + 1], valid[j:j + 1], K[j:j + 1]) for j in (i - 1, i)]
+            res = make_odometry("icp", downsample=1)(f[1], OdometryTarget.from_frame(f[0], P[i - 1:i]), P[i - 1:i])
+            dt, dr = pose_error(res.T_world_cam, P[i:i + 1])
+            assert bool(res.failed[0]) or (dt < 5e-3 and dr < 5e-3), (scene_id, i, dt, dr, res.reason)
+            checked += 1
+    assert checked > 0
