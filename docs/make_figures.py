@@ -36,15 +36,10 @@ def srgb(x: np.ndarray) -> np.ndarray:
 
 def frame_passes(path: Path) -> dict[str, np.ndarray]:
     """{pass: (H, W, C)} for every pass in the EXR (DESIGN.md channel names)."""
-    from generator.exr import read_exr
+    from generator.exr import PASS_CHANNELS, read_exr
 
-    names = {
-        "rgb": ("R", "G", "B"), "depth": ("depth.Z",), "normal": ("normal.X", "normal.Y", "normal.Z"),
-        "diffuse": ("diffuse.R", "diffuse.G", "diffuse.B"), "specular": ("specular.R", "specular.G", "specular.B"),
-        "roughness": ("roughness.Y",), "instance": ("instance.Y",),
-    }
     ch = read_exr(path)
-    return {p: np.stack([ch[c] for c in cs], -1) for p, cs in names.items() if all(c in ch for c in cs)}
+    return {p: np.stack([ch[c] for c in cs], -1) for p, cs in PASS_CHANNELS.items() if all(c in ch for c in cs)}
 
 
 def fuse_scene(root: Path, scene_id: str, frames: list[int]):
