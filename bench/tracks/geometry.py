@@ -179,6 +179,12 @@ def gradslam_env(build: bool, log_path: Path) -> tuple[str | None, str]:
     return (str(py), "built") if ok() else (None, f"build failed (exit {rc}), see {log_path.name}")
 
 
+def _angle_deg(R: np.ndarray) -> float:
+    """Rotation angle of R (3, 3) in degrees, atan2 form (acos loses ~0.01° to rounding near the identity)."""
+    s = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return math.degrees(math.atan2(s, 0.5 * (np.trace(R) - 1.0)))
+
+
 def append_row(csv: Path, row: dict) -> None:
     """Append one measurement to ``csv`` in :data:`COLUMNS` order (missing fields empty)."""
     unknown = sorted(set(row) - set(COLUMNS))
@@ -320,7 +326,7 @@ class GeometryTrack:
                             r = odom(frames[i], OdometryTarget.from_frame(frames[i - 1], poses[i - 1:i]), poses[i - 1:i])
                         d = torch.linalg.inv(poses[i:i + 1].double()) @ r.T_world_cam.double()
                         errs.append(float(d[0, :3, 3].norm()))
-                        rots.append(math.degrees(math.acos(max(-1.0, min(1.0, (float(d[0, :3, :3].trace()) - 1) / 2)))))
+                        rots.append(_angle_deg(d[0, :3, :3].numpy()))
                     wall = time.perf_counter() - t0
                     rows.append(dict(method=f"ours_{name}", iterations=it, downsample=ds, pairs=n - 1,
                                      s_per_frame=wall / (n - 1), trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),
@@ -362,7 +368,7 @@ class GeometryTrack:
                     T_rel_gt = np.linalg.inv(seq["poses"][i - 1].astype(np.float64)) @ seq["poses"][i].astype(np.float64)
                     d = np.linalg.inv(T_rel_gt) @ r.transformation
                     errs.append(float(np.linalg.norm(d[:3, 3])))
-                    rots.append(math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(d[:3, :3]) - 1) / 2)))))
+                    rots.append(_angle_deg(d[:3, :3]))
                 wall = time.perf_counter() - t0
                 rows.append(dict(method="open3d_icp", iterations=it, downsample=ds, pairs=n - 1, s_per_frame=wall / (n - 1),
                                  trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),

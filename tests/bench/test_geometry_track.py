@@ -88,3 +88,12 @@ def test_append_row_keeps_columns_aligned(tmp_path):
     assert df["wall_s"].tolist() == [1.5, 2.5] and np.isnan(df["accuracy_mean_m"][1]) and df["ate_m"][1] == 0.001
     with pytest.raises(ValueError, match="row: unknown fields"):
         append_row(csv, {"sconds": 1})
+
+
+@pytest.mark.parametrize("angle", [1e-7, 1e-3, 1.0, 3.0])
+def test_angle_deg_is_accurate_near_identity(angle):
+    from bench.tracks.geometry import _angle_deg
+
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    assert abs(_angle_deg(R) - np.degrees(angle)) < 1e-9 * max(1.0, np.degrees(angle))
