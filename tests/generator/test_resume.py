@@ -1,6 +1,8 @@
 """Resume: kill -9 mid-build leaves no partial final file; a re-run completes without redoing done frames.
 
-Also the manifest's torn-line handling, checked on hand-made files (no rendering).
+Also the manifest's torn-line handling, checked on hand-made files (no rendering), and kill -9 landing
+*inside* the writes themselves (frame EXRs, atomic records, manifest appends), in a child killed at random
+moments; the test requires that some kills left a temporary behind, i.e. really hit a write.
 """
 
 from __future__ import annotations
@@ -133,3 +135,68 @@ def test_kill_9_then_resume(tmp_path):
     v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True,
                        text=True)
     assert v.returncode == 0, v.stdout
+
+
+# A child that rewrites one file over and over (each version uniform in its iteration number i) until it is
+# killed: after a kill -9 at a random moment the file must be one complete version, never a mix or a stub.
+_REWRITER = textwrap.dedent(
+    """\
+    import sys
+    import numpy as np
+    from generator import records
+    from generator.exr import write_exr
+    kind, path = sys.argv[1], sys.argv[2]
+    i = 0
+    while True:
+        if kind == "exr":
+            write_exr(path, {c: np.full((384, 512), float(i), np.float32) for c in ("R", "G", "B", "depth.Z")})
+        elif kind == "bytes":
+            records.atomic_write_bytes(path, bytes([i % 251]) * (16 << 20))
+        else:
+            for _ in range(200):
+                records.append_manifest(path, {"scene_id": "room_0000", "family": "room", "split": "train",
+                                               "frame": i, "file": "x" * 4000, "sha256": "0" * 64, "passes": [],
+                                               "implied": {}, "seconds": {}, "seed": 1})
+        i += 1
+        if i == 2:
+            print("go", flush=True)
+    """
+)
+
+
+@pytest.mark.parametrize("kind", ["exr", "bytes", "manifest"])
+def test_kill_9_mid_write_leaves_a_whole_version(tmp_path, kind):
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    target = tmp_path / ("f.exr" if kind == "exr" else "f.bin" if kind == "bytes" else "manifest.jsonl")
+    torn = 0
+    for trial in range(6):
+        proc = subprocess.Popen([sys.executable, "-c", _REWRITER, kind, str(target)], cwd=REPO,
+                                stdout=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(REPO)})
+        assert proc.stdout.readline().strip() == b"go", f"trial {trial}: the child did not start"
+        time.sleep(float(rng.uniform(0.0, 0.2)))
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        temps = [p for p in tmp_path.iterdir() if rec.is_temp_name(p.name)]
+        if kind == "exr":
+            ch = read_exr(target)
+            assert sorted(ch) == ["B", "G", "R", "depth.Z"]
+            values = {float(v) for c in ch.values() for v in np.unique(c)}
+            assert len(values) == 1 and all(c.shape == (384, 512) for c in ch.values()), f"trial {trial}"
+        elif kind == "bytes":
+            data = target.read_bytes()
+            assert len(data) == 16 << 20 and data == data[:1] * len(data), f"trial {trial}"
+        else:
+            whole = target.read_bytes()
+            torn += not whole.endswith(b"\n")
+            good = rec.read_manifest(target)
+            assert good and all(r["file"] == "x" * 4000 for r in good)
+            rec.repair_manifest(target)
+            assert len(rec.read_manifest(target, strict=True)) == len(good)
+        torn += bool(temps)
+        rec.remove_temp_files(tmp_path)
+        assert [p for p in tmp_path.iterdir() if rec.is_temp_name(p.name)] == []
+    if kind != "manifest":
+        # evidence that the kills landed mid-write (a temporary was left behind), so the checks above can fail
+        assert torn >= 1, "no kill landed inside a write; the test did not exercise anything"
