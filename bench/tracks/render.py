@@ -187,9 +187,10 @@ class RenderTrack:
         shard = int(defn.rooms.frames)
         per_frame = runs["frame_s"]
         runs["shard_frames"] = shard
-        runs["overhead_share_shard"] = (
-            (runs["process_s"] + runs["build_s"]) / shard + runs["write_s"] / runs["frames"]
-        ) / ((runs["process_s"] + runs["build_s"]) / shard + per_frame)
+        # Per frame of a ``shard``-frame shard: overhead = (process + build) / shard + write per frame; the
+        # frame's whole cost adds beauty + labels (the same split as ``overhead_share``: overhead / everything).
+        overhead = (runs["process_s"] + runs["build_s"]) / shard + runs["write_s"] / runs["frames"]
+        runs["overhead_share_shard"] = overhead / (overhead + per_frame)
         runs.drop(columns=["scene_dir"]).to_csv(out / "runs.csv", index=False)
         planning, summary = self._planning(out, defn, prof, device)
         planning.to_csv(out / "planning.csv", index=False)
