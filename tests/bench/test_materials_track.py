@@ -48,9 +48,27 @@ def test_tiny_run_tables_and_report(tiny_dataset, tmp_path, monkeypatch):
     assert (tmp_path / "ssim_vs_time.png").stat().st_size > 1000
     notes = json.loads((tmp_path / "notes.json").read_text())
     assert notes["held_out_split"]["scan2material"]["split"] == "val"  # tiny has no test room
+    # equal budgets, honestly: no run went on past the first step that reached the budget
+    for (model, loss, seed), _ in final.groupby(["model", "loss", "seed"]):
+        steps = pd.read_csv(tmp_path / "runs" / model / loss / f"seed{seed}" / "losses.csv")
+        assert steps["wall_s"].iloc[-1] >= 0.4 > steps["wall_s"].iloc[-1] - steps["step_s"].iloc[-1]
+        assert steps["wall_s"].to_numpy() == pytest.approx(steps["step_s"].cumsum().to_numpy())  # no eval inside
     md = track.report(tmp_path)
     assert "0.908" in md and "0.878" in md  # the thesis's Table 1 beside ours
     assert "| L_IR |" in md and "materials/ssim_vs_time.png" in md
+    # the report's per-model tables are mean ± sample std over seeds of final.csv, recomputed here
+    for model, g in final.groupby("model"):
+        section = md.split(f"### {model}\n", 1)[1]
+        lines = section.splitlines()
+        first = next(i for i, r in enumerate(lines) if r.startswith("|"))
+        rows = lines[first:first + next(i for i, r in enumerate(lines[first:]) if not r.startswith("|"))]
+        header = [c.strip() for c in rows[0].strip("|").split("|")]
+        shown = {c[0]: dict(zip(header, c)) for c in ([x.strip() for x in r.strip("|").split("|")] for r in rows[2:])}
+        for loss, runs in g.groupby("loss"):
+            for col in [m for m in [*mt.MAPS, "mean", "coverage", "steps"] if m in header]:
+                mean, std = (float(x) for x in shown[loss][col].split(" ± "))
+                assert mean == pytest.approx(runs[col].mean(), rel=5e-3, abs=5e-4), (model, loss, col)
+                assert std == pytest.approx(runs[col].std(ddof=1), rel=5e-3, abs=5e-4), (model, loss, col)
     # a rerun resumes: the finished runs are not trained again
     track.run(ctx)
     again = pd.read_csv(tmp_path / "final.csv")
