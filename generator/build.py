@@ -244,13 +244,17 @@ def build(
         raise ValueError(f"--executor must be 'local' or 'ray', got {executor!r}")
     if device not in ("cpu", "gpu"):
         raise ValueError(f"--device must be 'cpu' or 'gpu', got {device!r}")
+    if max_retries < 0:
+        raise ValueError(f"--max-retries must be ≥ 0, got {max_retries}")
+    if shard_frames < 0:
+        raise ValueError(f"--shard-frames must be ≥ 0 (0: one shard per scene), got {shard_frames}")
     if executor == "ray":
         runner: LocalExecutor | RayExecutor = RayExecutor(
             address=address, device=device, max_retries=max_retries, worker_module=worker_module
         )
     else:
         runner = LocalExecutor(
-            workers=workers or os.cpu_count() or 1, device=device, max_retries=max_retries, worker_module=worker_module
+            workers=workers if workers is not None else os.cpu_count() or 1, device=device, max_retries=max_retries, worker_module=worker_module
         )
 
     root = Path(out_dir)

@@ -85,6 +85,15 @@ def test_bad_definition_cli_exit_code(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("option, value", [("--workers", "0"), ("--max-retries", "-1"), ("--shard-frames", "-2")])
+def test_bad_option_names_it_and_writes_nothing(tmp_path, option, value):
+    (tmp_path / "tiny.toml").write_text(TINY)
+    out = tmp_path / "out"
+    res = cli("build", str(tmp_path / "tiny.toml"), "--out", str(out), option, value)
+    assert res.returncode == 2 and f"{option} must be" in res.stderr and value in res.stderr, res.stderr
+    assert not out.exists()
+
+
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("build")
