@@ -88,6 +88,26 @@ class TestFusion:
         for k in mat:  # same pose, same pixel ⇒ equal confidences ⇒ the plain mean
             torch.testing.assert_close(out.target[k][0][out.valid[0]], mat[k][0, :, row, col].mean(0))
 
+    def test_permuted_frames_give_the_same_points_and_prediction(self):
+        # thesis §5.3: the max makes the fused embedding order-invariant. Two frames of the same pose: swapping
+        # them fuses the same pixels into the same points, so embedding (max), target (mean) and prediction agree.
+        torch.manual_seed(0)
+        net = Scan2Material(SMALL)
+        frames, mat = self._two_views()
+        swapped = RGBDImages(frames.rgb[:, [1, 0]], frames.depth[:, [1, 0]], frames.intrinsics, frames.poses)
+        with torch.no_grad():
+            a = net(frames, mat)
+            b = net(swapped, {k: v[:, [1, 0]] for k, v in mat.items()})
+        assert torch.equal(a.valid, b.valid) and a.valid.sum() > 100
+        torch.testing.assert_close(b.points, a.points)
+        torch.testing.assert_close(b.pointclouds.feature("embedding"), a.pointclouds.feature("embedding"), rtol=0,
+                                   atol=0)
+        assert not torch.equal(net.embed(frames)[:, 0], net.embed(frames)[:, 1])  # the two views do differ
+        for k in a.pred:
+            torch.testing.assert_close(b.pred[k], a.pred[k])
+        for k in a.target:
+            torch.testing.assert_close(b.target[k], a.target[k])
+
     def test_gradient_reaches_the_unet(self):
         torch.manual_seed(0)
         net = Scan2Material(SMALL)
