@@ -61,7 +61,7 @@ def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
         jobs = []
         for h, w in res:
             s = f"synthetic_{h}x{w}"
-            jobs += [Job(s, "ours_fusion", 8), Job(s, "ours_icp", 8), Job(s, "open3d_icp", 8), Job(s, "gradslam_fusion", 8)]
+            jobs += [Job(s, m, 8) for m in ("ours_fusion", "ours_icp", "open3d_icp", "gradslam_fusion")]
         s = "synthetic_120x160"
         jobs += [Job(s, "ours_fusion", 8, "backward"), Job(s, "ours_gradicp", 8, "backward"), Job(s, "open3d_tsdf", 8),
                  Job(s, "gradslam_fusion", 8, "backward")]
@@ -278,7 +278,8 @@ class GeometryTrack:
         from bench.metrics.trajectory import ate_rmse
 
         gt_poses = seq["poses"][:job.frames].astype(np.float64)
-        row["ate_m"] = float(ate_rmse(arrays["poses"], gt_poses)) if not job.method.endswith(("fusion", "tsdf")) else 0.0
+        tracked = not job.method.endswith(("fusion", "tsdf"))  # the others use the ground-truth poses
+        row["ate_m"] = float(ate_rmse(arrays["poses"], gt_poses)) if tracked else float("nan")
         if len(arrays["points"]):
             from bench.metrics.mapquality import accuracy_completeness
 
@@ -323,13 +324,15 @@ class GeometryTrack:
                     errs, rots = [], []
                     for i in range(1, n):
                         with torch.no_grad():
-                            r = odom(frames[i], OdometryTarget.from_frame(frames[i - 1], poses[i - 1:i]), poses[i - 1:i])
+                            target = OdometryTarget.from_frame(frames[i - 1], poses[i - 1:i])
+                            r = odom(frames[i], target, poses[i - 1:i])
                         d = torch.linalg.inv(poses[i:i + 1].double()) @ r.T_world_cam.double()
                         errs.append(float(d[0, :3, 3].norm()))
                         rots.append(_angle_deg(d[0, :3, :3].numpy()))
                     wall = time.perf_counter() - t0
                     rows.append(dict(method=f"ours_{name}", iterations=it, downsample=ds, pairs=n - 1,
-                                     s_per_frame=wall / (n - 1), trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),
+                                     s_per_frame=wall / (n - 1),
+                                     trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),
                                      rot_err_deg=float(np.sqrt(np.mean(np.square(rots)))), wall_s=wall))
         rows += self._sweep_open3d(seq, n, iters, dss)
         torch.set_num_threads(threads_before)
@@ -365,12 +368,14 @@ class GeometryTrack:
                     r = reg.registration_icp(clouds[i], clouds[i - 1], 0.1, np.eye(4),
                                              reg.TransformationEstimationPointToPlane(),
                                              reg.ICPConvergenceCriteria(max_iteration=it))
-                    T_rel_gt = np.linalg.inv(seq["poses"][i - 1].astype(np.float64)) @ seq["poses"][i].astype(np.float64)
+                    P0, P1 = seq["poses"][i - 1].astype(np.float64), seq["poses"][i].astype(np.float64)
+                    T_rel_gt = np.linalg.inv(P0) @ P1
                     d = np.linalg.inv(T_rel_gt) @ r.transformation
                     errs.append(float(np.linalg.norm(d[:3, 3])))
                     rots.append(_angle_deg(d[:3, :3]))
                 wall = time.perf_counter() - t0
-                rows.append(dict(method="open3d_icp", iterations=it, downsample=ds, pairs=n - 1, s_per_frame=wall / (n - 1),
+                rows.append(dict(method="open3d_icp", iterations=it, downsample=ds, pairs=n - 1,
+                                 s_per_frame=wall / (n - 1),
                                  trans_err_mm=1e3 * float(np.sqrt(np.mean(np.square(errs)))),
                                  rot_err_deg=float(np.sqrt(np.mean(np.square(rots)))), wall_s=wall))
         return rows
@@ -435,8 +440,10 @@ class GeometryTrack:
             out.append(f"| fusion ≤ 0.05 s/frame, ≥ 5× gradslam ({L} frames) | {f:.4g} s/frame, {g / f:.3g}× |")
             p, pg = val("ours_fusion", L, "forward", "map_points"), val("gradslam_fusion", L, "forward", "map_points")
             out.append(f"| map ≤ ½ gradslam's points ({L} frames) | {p:.0f} vs {pg:.0f} ({p / pg:.3g}) |")
-            m, mg = val("ours_fusion", L, "backward", "peak_growth_mb"), val("gradslam_fusion", L, "backward", "peak_growth_mb")
-            out.append(f"| fwd+bwd memory growth ≤ ½ gradslam's ({L} frames) | {m:.4g} MiB vs {mg:.4g} MiB ({m / mg:.3g}) |")
+            m = val("ours_fusion", L, "backward", "peak_growth_mb")
+            mg = val("gradslam_fusion", L, "backward", "peak_growth_mb")
+            out.append(f"| fwd+bwd memory growth ≤ ½ gradslam's ({L} frames) | {m:.4g} MiB vs {mg:.4g} MiB "
+                       f"({m / mg:.3g}) |")
             o, a = val("ours_icp", L, "forward", "odometry_s_per_frame"), val("ours_icp", L, "forward", "ate_m")
             out.append(f"| ICP ≤ 0.1 s/frame, ATE ≤ 3 mm ({L} frames) | {o:.4g} s/frame, ATE {1e3 * a:.3g} mm |")
         return out + [""]
