@@ -389,9 +389,12 @@ class GeometryTrack:
 
         df = pd.read_csv(out / "sweep.csv")
         fig, ax = plt.subplots(figsize=(6, 4))
+        markers = {"ours_icp": "o-", "ours_gradicp": "s--", "open3d_icp": "^:"}  # method → marker, ds → colour
+        colours = dict(zip(sorted(df["downsample"].unique()), ("C0", "C1", "C2", "C3", "C4")))
         for (method, ds), g in df.groupby(["method", "downsample"]):
             g = g.sort_values("iterations")
-            ax.plot(g["s_per_frame"], g["trans_err_mm"].clip(lower=1e-4), "o-", label=f"{method} ds={ds}")
+            ax.plot(g["s_per_frame"], g["trans_err_mm"].clip(lower=1e-4), markers.get(method, "x-"),
+                    color=colours.get(ds, "k"), label=f"{method} ds={ds}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("seconds per frame (odometry only)")
