@@ -131,6 +131,12 @@ FLOAT32_COS_ERR = 2.4e-7
 """Two float32 ulps at 1.0 (2 · 2⁻²³): the error of a float32 cosine, used by ExtremeGrid.float32_rtol."""
 EXTREME_NORMAL_SCALE = (1.0, 1e-3, 7.0)
 """Normal lengths: unit, short and long (normals are normalised inside the BRDF)."""
+HALF_VECTOR_MIN = 1e-4
+"""Smallest ``|l̂ + v̂|`` of a grid row marked ``defined``. Below it the row is ``l = −v`` to float32
+precision: rounding the unit directions to float32 moves ``l̂ + v̂`` by about FLOAT32_COS_ERR, which
+turns ``h = (l̂ + v̂)/|l̂ + v̂|`` by up to FLOAT32_COS_ERR/|l̂ + v̂| rad; at the floor that is 2.4e-3 rad
+(and the h term of :meth:`ExtremeGrid.float32_rtol` is 2.4e-3). At ``|l̂ + v̂| = 1e-7`` (N·l = 1e-7,
+N·v = 0 on opposite azimuths) it would be 2.4 rad: h is not determined by the float32 inputs."""
 
 
 @dataclass(frozen=True)
@@ -140,7 +146,9 @@ class ExtremeGrid:
     Fields: ``normal`` (M,3) (non-unit lengths included), ``diffuse`` (M,3), ``roughness`` (M,1),
     ``specular`` (M,3), ``light`` (M,3), ``view`` (M,3), ``labels`` (M strings naming the case),
     ``defined`` (M,) bool: False where the BRDF is not defined as a function of its inputs
-    (``l = −v``: h = 0/0; R below :data:`ROUGHNESS_MIN` is defined, it renders as the floor).
+    (``l = −v``: h = 0/0; a zero normal) or not determined by them in float32
+    (``|l̂ + v̂| < HALF_VECTOR_MIN``, see :data:`HALF_VECTOR_MIN`); R below :data:`ROUGHNESS_MIN`
+    is defined, it renders as the floor. Every defined row has ``|l̂ + v̂| ≥ HALF_VECTOR_MIN``.
     """
 
     normal: torch.Tensor
@@ -161,8 +169,9 @@ class ExtremeGrid:
         ``1e-4 + FLOAT32_COS_ERR · (1/(k + N·l) + 1/(k + N·v) + 1/|l̂ + v̂|)``, k = max(R, ROUGHNESS_MIN)²/2:
         1e-4, plus the first-order effect of a 2-ulp error in the float32 cosines through the Smith
         terms 1/(k + N·l), 1/(k + N·v) and through h = (l̂ + v̂)/|l̂ + v̂|. Grazing rows at R ≤ 1e-3
-        (k = 5e-7) and rows with l ≈ −v are ill-conditioned (defined, but a float32 rounding of the
-        inputs' cosines moves f by up to this much); elsewhere it is ≈ 1e-4. Evaluated in float64.
+        (k = 5e-7) and rows with l near −v are ill-conditioned (defined, but a float32 rounding of the
+        inputs' cosines moves f by up to this much; on defined rows |l̂ + v̂| ≥ HALF_VECTOR_MIN bounds
+        the h term by 2.4e-3); elsewhere it is ≈ 1e-4. Evaluated in float64.
         """
         n, l, v = (safe_normalize(getattr(self, a).double()) for a in ("normal", "light", "view"))
         k = 0.5 * self.roughness.double().clamp_min(ROUGHNESS_MIN) ** 2
@@ -183,6 +192,11 @@ def _direction(cos_to_z: float, azimuth: float) -> tuple[float, float, float]:
     return (s * math.cos(azimuth), s * math.sin(azimuth), c)
 
 
+def _half_vector_ok(l: tuple[float, ...], v: tuple[float, ...]) -> bool:
+    """``|l̂ + v̂| ≥ HALF_VECTOR_MIN`` for unit l, v (float64): h is determined (see :data:`HALF_VECTOR_MIN`)."""
+    return math.dist(l, tuple(-x for x in v)) >= HALF_VECTOR_MIN
+
+
 def extreme_grid(dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> ExtremeGrid:
     """The stiff/extreme grid of issue #4, built in float64 and cast to ``dtype``.
 
@@ -190,8 +204,11 @@ def extreme_grid(dtype: torch.dtype = torch.float32, device: torch.device | str 
     N·l ∈ {−1e-3, 0, 1e-7, 1}, N·v ∈ {0, 0.5}, view azimuth ∈ {mirror side (π), π/2} and normal
     length ∈ {1, 1e-3, 7}, with the normal along +z (tilted by 0.3 rad for odd rows so that the
     frame is not axis-aligned), plus special rows for every roughness and specular: ``l = −v``
-    (grazing and head-on), light below the horizon (N·l = −0.5), the GGX peak (l = v = N, and
-    mirror pair N·l = N·v = 0.5) and a zero-length normal. Diffuse alternates 0 and 1.
+    (grazing, head-on with the light below, and oblique with N·l = −0.5), light below the horizon
+    (N·l = −0.5, N·v = 0.5, azimuths π/2 apart: |l̂ + v̂| = √1.5, not antiparallel), the GGX peak
+    (l = v = N, and mirror pair N·l = N·v = 0.5) and a zero-length normal. Diffuse alternates 0 and 1.
+    Rows with ``l = −v`` exactly, or to float32 precision (``|l̂ + v̂| < HALF_VECTOR_MIN``, e.g.
+    N·l = 1e-7, N·v = 0 on opposite azimuths), and zero normals are marked undefined.
     Note that 1e-45 is a float32 subnormal (and 0 in formats without subnormals).
 
     Returns:
@@ -205,23 +222,25 @@ def extreme_grid(dtype: torch.dtype = torch.float32, device: torch.device | str 
         EXTREME_ROUGHNESS, EXTREME_SPECULAR, EXTREME_N_DOT_L, EXTREME_N_DOT_V, (math.pi, math.pi / 2),
         EXTREME_NORMAL_SCALE,
     ):
-        rows.append((scale, r, s, _direction(nl, 0.0), _direction(nv, az), idx % 2))
+        lv, vv = _direction(nl, 0.0), _direction(nv, az)
+        rows.append((scale, r, s, lv, vv, idx % 2))
         labels.append(f"R={r:g} S={s:g} N.l={nl:g} N.v={nv:g} az={az:.3g} |N|={scale:g}")
-        # nl = nv = 0 on opposite azimuths is l = -v exactly: h = 0/0
-        defined.append(not (nl == 0.0 and nv == 0.0 and az == math.pi))
+        # nl = nv = 0 on opposite azimuths is l = -v exactly (h = 0/0); nl = 1e-7 there is l = -v to float32
+        defined.append(_half_vector_ok(lv, vv))
         idx += 1
     specials = {
-        "l=-v grazing": ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), False),
-        "l=-v head-on (light below)": ((0.0, 0.0, -1.0), (0.0, 0.0, 1.0), False),
-        "light below horizon": (_direction(-0.5, 0.0), _direction(0.5, math.pi), True),
-        "peak l=v=N": ((0.0, 0.0, 1.0), (0.0, 0.0, 1.0), True),
-        "peak mirror N.l=N.v=0.5": (_direction(0.5, 0.0), _direction(0.5, math.pi), True),
+        "l=-v grazing": ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)),
+        "l=-v head-on (light below)": ((0.0, 0.0, -1.0), (0.0, 0.0, 1.0)),
+        "l=-v oblique (light below, N.l=-0.5)": (_direction(-0.5, 0.0), _direction(0.5, math.pi)),
+        "light below horizon": (_direction(-0.5, 0.0), _direction(0.5, math.pi / 2)),
+        "peak l=v=N": ((0.0, 0.0, 1.0), (0.0, 0.0, 1.0)),
+        "peak mirror N.l=N.v=0.5": (_direction(0.5, 0.0), _direction(0.5, math.pi)),
     }
     for r, s in itertools.product(EXTREME_ROUGHNESS, EXTREME_SPECULAR):
-        for name, (lv, vv, ok) in specials.items():
+        for name, (lv, vv) in specials.items():
             rows.append((1.0, r, s, lv, vv, idx % 2))
             labels.append(f"R={r:g} S={s:g} {name}")
-            defined.append(ok)
+            defined.append(_half_vector_ok(lv, vv))
             idx += 1
         rows.append((0.0, r, s, _direction(0.5, 0.0), _direction(0.5, math.pi), idx % 2))
         labels.append(f"R={r:g} S={s:g} zero normal")

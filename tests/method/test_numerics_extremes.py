@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 
 from method.material import (
@@ -36,8 +37,32 @@ def test_grid_covers_the_issue_values():
     for token in ("R=0 ", "R=1e-07", "R=0.001", "R=0.013", "R=0.1 ", "R=1 ", "S=1e-45", "S=0.04", "N.l=-0.001",
                   "N.l=1e-07", "N.v=0.5", "|N|=0.001", "|N|=7", "l=-v", "light below horizon", "peak", "zero normal"):
         assert token in labels, token
-    assert len(g) == 6 * 4 * 4 * 2 * 2 * 3 + 6 * 4 * 6
+    assert len(g) == 6 * 4 * 4 * 2 * 2 * 3 + 6 * 4 * 7
     assert g.defined.dtype == torch.bool and (~g.defined).any() and g.defined.any()
+
+
+def test_defined_rows_have_a_determined_half_vector():
+    """No row marked defined has |l̂ + v̂| < HALF_VECTOR_MIN = 1e-4 (h turns by ≤ 2.4e-7/1e-4 rad under a
+    float32 rounding of the directions), in the float64 grid and in the float32 grid the BRDF sees."""
+    assert nm.HALF_VECTOR_MIN == 1e-4
+    for dtype in (torch.float64, torch.float32):
+        g = extreme_grid(dtype)
+        l, v = g.light.double(), g.view.double()
+        lv = (l / l.norm(dim=-1, keepdim=True) + v / v.norm(dim=-1, keepdim=True)).norm(dim=-1)  # (M,)
+        low = g.defined & (lv < nm.HALF_VECTOR_MIN)
+        assert not low.any(), [(g.labels[i], lv[i].item()) for i in torch.nonzero(low)[:5, 0]]
+        # the undefined rows, listed independently of the grid's rule: l = −v exactly or to float32
+        # precision (N·l ∈ {0, 1e-7}, N·v = 0 on opposite azimuths), and zero normals
+        want = [("l=-v" in s) or ("zero normal" in s)
+                or (("N.l=0 " in s or "N.l=1e-07 " in s) and "N.v=0 az=3.14" in s) for s in g.labels]
+        assert g.defined.tolist() == [not w for w in want]
+        for i, s in enumerate(g.labels):
+            if "l=-v" in s:
+                assert lv[i] < 1e-6, s  # antiparallel (to rounding)
+            if "light below horizon" in s:  # a real below-horizon light, not antiparallel to v
+                n = g.normal[i].double() / g.normal[i].double().norm()
+                assert (n @ l[i]).item() == pytest.approx(-0.5, abs=1e-6)
+                assert lv[i].item() == pytest.approx(math.sqrt(1.5), abs=1e-6) and g.defined[i], s
 
 
 def test_brdf_and_radiance_finite_with_finite_gradients_float32(device):
