@@ -138,6 +138,20 @@ def _frame_ok(root: Path, r: dict[str, Any], plan: ScenePlan) -> bool:
     return True
 
 
+def cameras_ok(root: Path, plan: ScenePlan) -> bool:
+    """A room's cameras.json exists and holds what the worker exports from its scene.json (always True for
+    swatches, which have none). Not covered by the manifest, so checked on its own."""
+    if plan.family != "room":
+        return True
+    from generator.worker import cameras_json
+
+    path = root / "scenes" / plan.scene_id / "cameras.json"
+    try:
+        return json.loads(path.read_text()) == json.loads(json.dumps(cameras_json(json.loads(plan.spec_json))))
+    except (OSError, json.JSONDecodeError):
+        return False
+
+
 def _write_scene(root: Path, plan: ScenePlan) -> None:
     sdir = root / "scenes" / plan.scene_id
     meta = json.dumps(plan.meta(), sort_keys=True, indent=2) + "\n"
@@ -279,8 +293,11 @@ def build(
         shards, skipped = [], 0
         by_id = {p.scene_id: p for p in plans}
         for plan in plans:
+            # a room without a valid cameras.json is rendered again (the worker writes it with the frames)
+            cams = cameras_ok(root, plan)
             todo = [
-                f for f in plan.frames if not ((r := existing.get((plan.scene_id, f))) and _frame_ok(root, r, plan))
+                f for f in plan.frames
+                if not (cams and (r := existing.get((plan.scene_id, f))) and _frame_ok(root, r, plan))
             ]
             skipped += len(plan.frames) - len(todo)
             step = shard_frames if shard_frames > 0 else max(len(todo), 1)

@@ -9,7 +9,8 @@ Checks, each problem reported as one line naming the file (and what was expected
    generator: the same scenes and frames (no missing, no extra, no duplicates), each line's passes,
    split and family as the definition gives them, passes, implied values and seed as the scene's
    scene.json plans them, scene.json equal to the one the frames were rendered from (``spec_sha256``) and
-   — when the generator version is the clean one that built the data — byte for byte to a fresh spec.
+   — when the generator version is the clean one that built the data — byte for byte to a fresh spec;
+   each room's cameras.json (not in the manifest) exists and holds the cameras of its scene.json.
 5. Each frame EXR's channel names are exactly those of its passes (header read only).
 6. dataset.json's totals equal the manifest's.
 """
@@ -176,6 +177,22 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
             if p.scene_id in specs and (root / "scenes" / p.scene_id / "scene.json").read_text() != p.spec_json:
                 problems.append(f"{root / 'scenes' / p.scene_id / 'scene.json'}: differs from the spec this "
                                 "generator makes from the definition")
+    from generator.worker import cameras_json
+
+    for fam, _, sid in ids:
+        cams = root / "scenes" / sid / "cameras.json"
+        if fam != "room" or sid not in specs:
+            continue
+        if not cams.is_file():
+            problems.append(f"{cams}: missing (a room needs its cameras)")
+            continue
+        try:
+            ok = json.loads(cams.read_text()) == json.loads(json.dumps(cameras_json(specs[sid])))
+        except json.JSONDecodeError as e:
+            problems.append(f"{cams}: not JSON ({e})")
+            continue
+        if not ok:
+            problems.append(f"{cams}: differs from the cameras of its scene.json (K or T_world_cam)")
     fam_of = {sid: fam for fam, _, sid in ids}
     for r in records:
         if r["scene_id"] not in fam_of:

@@ -98,3 +98,29 @@ def test_torn_manifest_and_edited_definition(copy):
     n = info["definition"]["rooms"]["frames"] - 1
     assert any(p.endswith(f"room_0000 frame {n} is missing (the definition has it)") for p in problems)
     assert f"{copy / 'dataset.json'}: sha256 differs from SHA256SUMS" in problems
+
+
+def test_room_cameras_are_checked(copy):
+    room = next(r["scene_id"] for r in _lines(copy) if r["family"] == "room")
+    cams = copy / "scenes" / room / "cameras.json"
+    c = json.loads(cams.read_text())
+    c["K"][0][2] += 0.5  # half a pixel of cx: the classic convention error
+    cams.write_text(json.dumps(c))
+    assert f"{cams}: differs from the cameras of its scene.json (K or T_world_cam)" in verify(copy, check_channels=False)
+    cams.unlink()
+    assert f"{cams}: missing (a room needs its cameras)" in verify(copy, check_channels=False)
+
+
+@pytest.mark.slow
+def test_build_restores_missing_cameras(copy, tmp_path):
+    import tomli_w
+
+    from generator.build import build
+
+    room = next(r["scene_id"] for r in _lines(copy) if r["family"] == "room")
+    (copy / "scenes" / room / "cameras.json").unlink()
+    definition = tmp_path / "def.toml"
+    definition.write_text(tomli_w.dumps(json.loads((copy / "dataset.json").read_text())["definition"]))
+    res = build(definition, copy, workers=1, progress=False)
+    assert res.frames_rendered >= sum(r["scene_id"] == room for r in _lines(copy))  # that room again, at least
+    assert (copy / "scenes" / room / "cameras.json").is_file() and verify(copy) == []
