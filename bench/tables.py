@@ -136,6 +136,64 @@ def rebase_links(markdown: str, prefix: str) -> str:
     return _LINK.sub(fix, markdown)
 
 
+TRACK_HEADING_LEVEL = 4
+"""results/README.md is ``#`` title, ``##`` dataset, ``###`` track: a track's own headings start at ``####``."""
+_ATX = re.compile(r"^( {0,3})(#{1,6})(?=[ \t]|$)(.*)$")
+_SETEXT = re.compile(r"^ {0,3}(=+|-+)[ \t]*$")
+_FENCE = re.compile(r"^ {0,3}(`{3,}|~{3,})")
+
+
+def demote_headings(markdown: str, level: int = TRACK_HEADING_LEVEL) -> str:
+    r"""Shift every heading of ``markdown`` by one amount so that the shallowest becomes ``level``.
+
+    ATX headings (``## x``) and setext headings (a line underlined with ``===`` / ``---``, written
+    back as ATX) are moved; lines inside fenced code blocks, table rows and ``#`` without a following
+    space (``#5``) are not headings and stay. Depths beyond 6 (Markdown's deepest) become 6. Text
+    without headings is returned unchanged; a report may start deeper than ``level`` (it is moved up).
+
+    Example:
+        >>> print(demote_headings("## Title\ntext\n### Sub"))
+        #### Title
+        text
+        ##### Sub
+    """
+    lines = markdown.split("\n")
+    heads: dict[int, tuple[int, str]] = {}  # line index -> (depth, text); setext: index of the text line
+    drop: set[int] = set()  # setext underlines
+    fence = None
+    for i, line in enumerate(lines):
+        m = _FENCE.match(line)
+        if fence is not None:
+            if m and m.group(1)[0] == fence[0] and len(m.group(1)) >= len(fence) and not line.strip(" `~"):
+                fence = None
+            continue
+        if m:
+            fence = m.group(1)
+            continue
+        a = _ATX.match(line)
+        if a:
+            heads[i] = (len(a.group(2)), re.sub(r"[ \t]+#+[ \t]*$|^[ \t]*#+[ \t]*$", "", a.group(3)).strip())
+            continue
+        u = _SETEXT.match(line)
+        prev = lines[i - 1] if i else ""
+        if (u and prev.strip() and i - 1 not in heads and not prev.lstrip().startswith(("|", ">", "-", "*", "+"))
+                and not _SETEXT.match(prev)):
+            heads[i - 1] = (1 if u.group(1)[0] == "=" else 2, prev.strip())
+            drop.add(i)
+    if not heads:
+        return markdown
+    shift = level - min(d for d, _ in heads.values())
+    out = []
+    for i, line in enumerate(lines):
+        if i in drop:
+            continue
+        if i in heads:
+            d, text = heads[i]
+            line = "#" * min(max(d + shift, 1), 6) + (f" {text}" if text else "")
+        out.append(line)
+    return "\n".join(out)
+
+
 def _settings_section(run: dict) -> str:
     s = run.get("settings", {})
     rows = [[k, format_number(s.get(k))] for k in ("profile", "seed", "device", "dataset_dir", "force")]
@@ -189,7 +247,7 @@ def render_dataset(results_dir: Path, readme_dir: Path, registry=None) -> tuple[
         except Exception as e:  # noqa: BLE001 - one broken report must not hide the others
             md = f"_report() failed: {type(e).__name__}: {e}_\n"
             problems.append(f"{results_dir.name}/{name}: report failed: {e}")
-        parts.append(f"### {name}\n\n" + rebase_links(md.strip(), prefix) + "\n")
+        parts.append(f"### {name}\n\n" + rebase_links(demote_headings(md.strip()), prefix) + "\n")
     return "\n".join(parts), problems
 
 

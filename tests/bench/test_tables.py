@@ -11,7 +11,7 @@ import pytest
 
 from bench.__main__ import main
 from bench.runner import RunSettings, run
-from bench.tables import format_number, frame_markdown, markdown_table, rebase_links, summarize
+from bench.tables import demote_headings, format_number, frame_markdown, markdown_table, rebase_links, summarize
 
 
 def _results_csv(rng) -> pd.DataFrame:
@@ -69,6 +69,35 @@ class TestMarkdownTable:
                                             "[web](https://x.org/a.png) <img src=\"tiny/g/p.png\"> [a](#x)")
 
 
+def _heading_depths(md: str) -> list[int]:
+    """Depths of the ATX headings outside ``` fences, by a naive loop (the oracle for demote_headings)."""
+    depths, fenced = [], False
+    for line in md.splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and re.match(r"#{1,6} ", line):
+            depths.append(len(line) - len(line.lstrip("#")))
+    return depths
+
+
+class TestDemoteHeadings:
+    def test_shallowest_becomes_level_four_relative_depths_kept(self):
+        md = "## Geometry\n\ntext #1\n\n### Sub\n\n```\n# not a heading\n```\n\n#### Deep\n| a |\n|---|\n#5 too"
+        out = demote_headings(md)
+        assert _heading_depths(md) == [2, 3, 4] and _heading_depths(out) == [4, 5, 6]
+        assert "#### Geometry" in out and "\n# not a heading\n" in out and "\n#5 too" in out
+        assert out.replace("#### Geometry", "## Geometry").replace("##### Sub", "### Sub").replace(
+            "###### Deep", "#### Deep") == md  # nothing else changed
+
+    def test_setext_deep_and_headingless(self):
+        md = "Title\n=====\ntext\nPart\n----\n\n---\n###### six"
+        out = demote_headings(md)
+        # setext H1/H2 become ATX at 4/5; the thematic break (blank line above) stays; 6 + 3 capped at 6
+        assert out == "#### Title\ntext\n##### Part\n\n---\n###### six"
+        assert demote_headings("##### late\n###### later") == "#### late\n##### later"
+        assert demote_headings("no headings\n| a |") == "no headings\n| a |"
+
+
 class _TableTrack:
     name = "table"
 
@@ -81,7 +110,8 @@ class _TableTrack:
 
     def report(self, out_dir):
         df = pd.read_csv(out_dir / "results.csv")
-        return markdown_table(df, ["model", "loss"], ["ssim"]) + f"\n![ssim]({out_dir.name}/plot.png)\n"
+        return ("## Results\n\n" + markdown_table(df, ["model", "loss"], ["ssim"])
+                + f"\n### Plot\n\n![ssim]({out_dir.name}/plot.png)\n")
 
 
 class _SkipTrack(_TableTrack):
@@ -110,6 +140,11 @@ class TestReadme:
         sel = raw[(raw.model == "flat") & (raw.loss == "L_R")].ssim
         assert f"| flat | L_R | {format_number(sel.mean())} ± {format_number(sel.std())} | 3 |" in text
         assert main(["tables", str(tmp_path / "nothing")], registry=reg) == 2
+        # README structure: # title, ## dataset, ### track; the track's own ## / ### moved to #### / #####
+        assert [l for l in text.splitlines() if re.match(r"#{1,3} ", l)] == ["# Benchmark results", "## tiny",
+                                                                            "### table"]
+        section = text.split("### table", 1)[1]
+        assert _heading_depths(section) == [4, 5] and "#### Results" in section and "##### Plot" in section
 
 
 class _FailingTrack(_TableTrack):
