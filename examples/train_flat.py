@@ -1,12 +1,14 @@
-"""Train the flat multi-image SVBRDF network (thesis §4.6.1) and score it on held-out swatches.
+"""Train the flat multi-image SVBRDF network (thesis §4.6.1) with each loss and score it on held-out swatches.
 
-    python examples/train_flat.py --data data/default --loss integrated --budget-s 120
-    python examples/train_flat.py --loss disentangled --steps 300        # analytic swatches, no dataset
+    python examples/train_flat.py --data data/default --budget-s 120                 # all four losses
+    python examples/train_flat.py --loss disentangled --steps 300        # one loss, analytic swatches, no dataset
 
-Inputs are rendered on the fly from the swatch maps (1–5 views per sample, random light/view); the loss is
-one of l1 / rendering (L_R) / disentangled (L_DR) / integrated (L_IR). Evaluation: 10 input renders per
-held-out swatch, SSIM per map (normals as (n+1)/2). Writes config.json, checkpoint.pt, losses.csv,
-evals.csv to --out; rerunning with the same settings resumes from the checkpoint.
+Inputs are rendered on the fly from the swatch maps (1–5 views per sample, random light/view); the losses
+are l1 / rendering (L_R) / disentangled (L_DR) / integrated (L_IR), each trained from the same seed and
+initialisation. Evaluation: 10 input renders per held-out swatch, SSIM per map (normals as (n+1)/2), at the
+start, every --eval-every-s training seconds and at the end. Writes, per loss, config.json, checkpoint.pt,
+losses.csv, evals.csv to --out/<loss>/ (rerunning with the same settings resumes from the checkpoints), and
+the figure --out/ssim_vs_time.png: mean SSIM against training seconds per loss, and the final SSIM per map.
 """
 
 from __future__ import annotations
@@ -25,12 +27,17 @@ from method.train.flat import synthetic_swatches  # noqa: E402
 from method.train.loop import LoopConfig, train  # noqa: E402
 
 
-def main(argv=None) -> dict[str, float]:
+MAPS = ("normal", "diffuse", "roughness", "specular", "mean")
+
+
+def main(argv=None) -> dict[str, dict[str, float]]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, help="dataset root with flat swatches; without it, analytic swatches")
-    ap.add_argument("--loss", default="integrated", choices=FLAT_LOSSES)
+    ap.add_argument("--loss", nargs="+", default=list(FLAT_LOSSES), choices=FLAT_LOSSES,
+                    help="one or more losses, each trained in its own run (default: all four)")
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--budget-s", type=float, default=None, help="stop after this many training seconds")
+    ap.add_argument("--eval-every-s", type=float, default=10.0, help="evaluate every this many training seconds")
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--crop", type=int, default=32)
     ap.add_argument("--widths", type=int, nargs="+", default=[16, 32, 64])
@@ -56,16 +63,49 @@ def main(argv=None) -> dict[str, float]:
         source = {"dataset": str(args.data), "train": train_ids, "test": test_ids}
     net = FlatNetConfig(widths=tuple(args.widths), global_width=args.features, features=args.features,
                         head_width=args.features)
-    task = FlatTask(FlatTaskConfig(loss=args.loss, crop=args.crop, net=net), train_sw, source=source)
-    loop = LoopConfig(seed=args.seed, steps=args.steps, budget_s=args.budget_s, lr=args.lr, device=args.device)
-    res = train(task, loop, args.out, evaluate=lambda m: evaluate_flat(m, test_sw), progress=True)
-    final = res.evals.iloc[-1].to_dict()
-    first = res.evals.iloc[0].to_dict()
-    print(f"{res.steps} steps, {res.train_s:.1f} s of training ({args.loss})")
-    for k in ("normal", "diffuse", "roughness", "specular", "mean"):
-        print(f"  SSIM {k:9s}: {first[k]:.3f} (untrained) -> {final[k]:.3f}")
-    return final
+    loop = LoopConfig(seed=args.seed, steps=args.steps, budget_s=args.budget_s, lr=args.lr,
+                      eval_every_s=args.eval_every_s, device=args.device)
+    curves, finals = {}, {}
+    for loss in args.loss:
+        task = FlatTask(FlatTaskConfig(loss=loss, crop=args.crop, net=net), train_sw, source=source)
+        res = train(task, loop, args.out / loss, evaluate=lambda m: evaluate_flat(m, test_sw), progress=True)
+        curves[loss], finals[loss] = res.evals, res.evals.iloc[-1].to_dict()
+        first = res.evals.iloc[0].to_dict()
+        print(f"{loss}: {res.steps} steps, {res.train_s:.1f} s of training")
+        for k in MAPS:
+            print(f"  SSIM {k:9s}: {first[k]:.3f} (untrained) -> {finals[loss][k]:.3f}")
+    _figure(curves, finals, args.out / "ssim_vs_time.png")
+    print(f"wrote {args.out / 'ssim_vs_time.png'}")
+    return finals
 
+
+def _figure(curves: dict, finals: dict, path: Path) -> None:
+    """Mean SSIM against training seconds per loss (left) and the final SSIM of each map per loss (right)."""
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for loss, ev in curves.items():
+        ax1.plot(ev["wall_s"], ev["mean"], marker=".", label=loss)
+    ax1.set(xlabel="training time (s)", ylabel="mean SSIM (held out)", title="SSIM against training time")
+    ax1.legend(fontsize=8)
+    width = 0.8 / len(finals)
+    for i, (loss, f) in enumerate(finals.items()):
+        ax2.bar(np.arange(len(MAPS)) + i * width, [f[k] for k in MAPS], width, label=loss)
+    ax2.set_xticks(np.arange(len(MAPS)) + 0.4 - width / 2, MAPS)
+    ax2.set(ylabel="SSIM (held out)", title="final SSIM per map")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
 
 if __name__ == "__main__":
     main()
