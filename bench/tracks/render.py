@@ -21,13 +21,14 @@ track runs the real worker, one fresh process per run, exactly as ``generator bu
 Profiles: "quick" (≤ ~1–2 min on 2 cores: 64×48 and 128×96), "default" (160×120 with denoise on/off and
 320×240 with it off, 1–64 spp, a 512-spp reference; 12 min measured on 2 cores shared with other jobs
 before the 320×240 denoise runs were dropped), "full" (adds 640×480 and 256 spp; for a GPU). Resumable: each finished run is a
-JSON file under ``runs/`` and is not redone.
+JSON file under ``runs/`` and is not redone. Every file is written to a temporary name and moved into place.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -37,6 +38,7 @@ import numpy as np
 import pandas as pd
 
 from bench.tracks.base import TrackContext
+from generator.records import atomic_write_text
 
 LABELS_TARGET = 0.05
 """Issue #2: label passes ≤ 5 % of a frame's cost at 64 spp."""
@@ -191,10 +193,10 @@ class RenderTrack:
         # frame's whole cost adds beauty + labels (the same split as ``overhead_share``: overhead / everything).
         overhead = (runs["process_s"] + runs["build_s"]) / shard + runs["write_s"] / runs["frames"]
         runs["overhead_share_shard"] = overhead / (overhead + per_frame)
-        runs.drop(columns=["scene_dir"]).to_csv(out / "runs.csv", index=False)
+        atomic_write_text(out / "runs.csv", runs.drop(columns=["scene_dir"]).to_csv(index=False))
         planning, summary = self._planning(out, defn, prof, device)
-        planning.to_csv(out / "planning.csv", index=False)
-        summary.to_csv(out / "planning_summary.csv", index=False)
+        atomic_write_text(out / "planning.csv", planning.to_csv(index=False))
+        atomic_write_text(out / "planning_summary.csv", summary.to_csv(index=False))
         self._plot(out, runs)
 
     def _timed(
@@ -207,7 +209,7 @@ class RenderTrack:
             return json.loads(done.read_text())
         sdir = out / "scenes" / run_id
         sdir.mkdir(parents=True, exist_ok=True)
-        (sdir / "scene.json").write_text(_spec_json(defn, 0, w, h, s, dn, spec_frames))
+        atomic_write_text(sdir / "scene.json", _spec_json(defn, 0, w, h, s, dn, spec_frames))
         cmd = [sys.executable, "-m", "generator.worker", str(sdir), "--frames", *map(str, range(frames)),
                "--device", device]
         wall, recs = _run(cmd)
@@ -222,7 +224,7 @@ class RenderTrack:
             "frame_bytes": int(np.mean([(sdir / r["file"]).stat().st_size for r in recs])),
             "scene_dir": str(sdir),
         }
-        done.write_text(json.dumps(row))
+        atomic_write_text(done, json.dumps(row))  # the run counts as done only once whole
         return row
 
     def _planning(self, out: Path, defn, prof: RenderProfile, device: str) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -244,7 +246,7 @@ class RenderTrack:
                     continue
                 sdir = out / "scenes" / f"planning_{arm}_{rep}"
                 sdir.mkdir(parents=True, exist_ok=True)
-                (sdir / "scene.json").write_text(spec_json)
+                atomic_write_text(sdir / "scene.json", spec_json)
                 wall, recs = _run([sys.executable, "-c", _FORCED_PASSES_DRIVER, str(sdir), json.dumps(passes), device])
                 new = [{
                     "arm": arm, "repeat": rep, "room": index, "frame": int(r["frame"]), "width": w, "height": h,
@@ -253,7 +255,7 @@ class RenderTrack:
                     "write_s": float(r["seconds"]["write"]), "frame_bytes": (sdir / r["file"]).stat().st_size,
                     "wall_s": wall / len(recs),
                 } for r in recs]
-                done.write_text(json.dumps(new))
+                atomic_write_text(done, json.dumps(new))
                 rows += new
         df = pd.DataFrame(rows)
         summ = df.groupby("arm", sort=False).agg(
@@ -298,7 +300,9 @@ class RenderTrack:
         for ax in (ax1, ax2):
             ax.xaxis.set_minor_formatter(NullFormatter())
         fig.tight_layout()
-        fig.savefig(out / "render.png", dpi=110)
+        tmp = out / ".render.png.tmp.png"
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, out / "render.png")
         plt.close(fig)
 
     # ------------------------------------------------------------------------------------------- report
