@@ -321,4 +321,6 @@ class PointFusion(torch.nn.Module):
             target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K), T_prev)
         result = self._odom(live, target, T_prev)
         self.last_odometry = result
-        return result.T_world_cam
+        # A reported failure (no overlap, degenerate geometry) keeps the initial estimate T_prev rather than a
+        # pose the solver itself does not trust; ``last_odometry.failed`` says which frames fell back.
+        return torch.where(result.failed[:, None, None], T_prev, result.T_world_cam)

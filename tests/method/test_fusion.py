@@ -318,6 +318,23 @@ class TestOdometry:
         poses[0, 1, :3, 3].sum().backward()
         assert depth.grad[0, 1].abs().sum() > 0 and torch.isfinite(depth.grad).all()
 
+    @pytest.mark.parametrize("odom", ["icp", "gradicp"])
+    def test_failed_odometry_keeps_the_initial_pose(self, odom):
+        # A single plane leaves 3 of 6 directions unconstrained: the solver reports failure, and the SLAM loop
+        # must keep the previous pose instead of the solver's untrusted estimate.
+        import method.odometry.synthetic as S
+
+        K = intrinsics(24, 32)  # (4, 4)
+        T0 = look_at((0.0, 0.0, 2.0), (0.0, 0.01, 0.0))[None]
+        T1 = se3_exp(torch.tensor([[0.05, 0.03, 0.02, 0.0, 0.0, 0.05]], dtype=F64)) @ T0
+        depth = torch.cat([S.render(S.single_plane(), T, K[:3, :3], 24, 32)[0] for T in (T0, T1)])  # (L=2, H, W, 1)
+        frames = frames_of(depth, torch.cat([T0, T1]), K)
+        slam = PointFusion(odom=odom, odom_target="frame")
+        pcs, _ = slam.step(None, frames[:, :1])
+        _, T = slam.step(pcs, frames[:, 1:].with_poses(None), prev_frame=frames[:, :1])
+        assert slam.last_odometry.failed.all(), slam.last_odometry.reason
+        assert torch.equal(T, T0)
+
     def test_needs_previous_frame(self):
         from method.io.synthetic import room_frames
 
