@@ -10,7 +10,7 @@ STAMP    := $(VENV)/.installed
 # Extra arguments, e.g. make dataset ARGS="--executor ray --address auto"
 ARGS     ?=
 
-.PHONY: setup dataset benchmark tables test clean-results
+.PHONY: setup dataset benchmark tables test gradslam-env
 
 setup: $(STAMP)
 
@@ -37,3 +37,7 @@ tables: $(STAMP)
 
 test: $(STAMP)
 	$(PYTHON) -m pytest -q $(ARGS)
+
+# gradslam 0.1.0 in a throwaway venv for the geometry track's side-by-side run (the default profile builds it too).
+gradslam-env: $(STAMP)
+	bash bench/baselines/gradslam_env.sh
