@@ -169,6 +169,8 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
     ckpt_path = out / CHECKPOINT
     resuming = resume and ckpt_path.exists()
     if resuming:
+        if not (out / CONFIG).is_file():
+            raise FileNotFoundError(f"{out / CONFIG}: missing beside {ckpt_path}; cannot check what the checkpoint is of")
         _check_same_config(json.loads((out / CONFIG).read_text()), config, out / CONFIG)
     write_json_atomic(out / CONFIG, config)  # before any training step
 
@@ -177,7 +179,10 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
     optimizer = torch.optim.Adam(model.parameters(), lr=loop.lr)
     step, train_s, loss_rows, eval_rows = 0, 0.0, [], []
     if resuming:
-        state = torch.load(ckpt_path, map_location=device, weights_only=False)
+        try:
+            state = torch.load(ckpt_path, map_location=device, weights_only=False)
+        except Exception as e:  # written atomically, so only outside damage gets here
+            raise RuntimeError(f"{ckpt_path}: cannot read the checkpoint ({e}); delete it to start afresh") from e
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         step, train_s = state["step"], state["train_s"]

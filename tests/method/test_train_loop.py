@@ -70,6 +70,16 @@ def test_resume_refuses_changed_config(tmp_path):
         train(_Regression(width=3), LoopConfig(steps=4, lr=1e-3, device="cpu"), tmp_path)
 
 
+def test_damaged_checkpoint_is_named(tmp_path):
+    train(_Regression(), LoopConfig(steps=1, device="cpu"), tmp_path)
+    (tmp_path / CHECKPOINT).write_bytes(b"not a checkpoint")
+    with pytest.raises(RuntimeError, match=r"checkpoint\.pt: cannot read the checkpoint"):
+        train(_Regression(), LoopConfig(steps=2, device="cpu"), tmp_path)
+    (tmp_path / CONFIG).unlink()
+    with pytest.raises(FileNotFoundError, match=r"config\.json: missing beside"):
+        train(_Regression(), LoopConfig(steps=2, device="cpu"), tmp_path)
+
+
 def test_checkpoint_is_complete_and_atomic(tmp_path):
     train(_Regression(), LoopConfig(steps=5, checkpoint_every=2, device="cpu"), tmp_path)
     assert not list(tmp_path.glob("*.tmp"))
