@@ -268,7 +268,8 @@ def build(
         )
     else:
         runner = LocalExecutor(
-            workers=workers if workers is not None else os.cpu_count() or 1, device=device, max_retries=max_retries, worker_module=worker_module
+            workers=workers if workers is not None else os.cpu_count() or 1, device=device, max_retries=max_retries,
+            worker_module=worker_module,
         )
 
     root = Path(out_dir)

@@ -170,7 +170,7 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
     resuming = resume and ckpt_path.exists()
     if resuming:
         if not (out / CONFIG).is_file():
-            raise FileNotFoundError(f"{out / CONFIG}: missing beside {ckpt_path}; cannot check what the checkpoint is of")
+            raise FileNotFoundError(f"{out / CONFIG}: missing beside {ckpt_path}; cannot tell what it checkpoints")
         _check_same_config(json.loads((out / CONFIG).read_text()), config, out / CONFIG)
     write_json_atomic(out / CONFIG, config)  # before any training step
 

@@ -106,7 +106,8 @@ def test_room_cameras_are_checked(copy):
     c = json.loads(cams.read_text())
     c["K"][0][2] += 0.5  # half a pixel of cx: the classic convention error
     cams.write_text(json.dumps(c))
-    assert f"{cams}: differs from the cameras of its scene.json (K or T_world_cam)" in verify(copy, check_channels=False)
+    problems = verify(copy, check_channels=False)
+    assert f"{cams}: differs from the cameras of its scene.json (K or T_world_cam)" in problems
     cams.unlink()
     assert f"{cams}: missing (a room needs its cameras)" in verify(copy, check_channels=False)
 
