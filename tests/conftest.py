@@ -57,17 +57,17 @@ REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def tiny_dataset():
-    """data/_test_tiny built from manifests/tiny.toml once per machine (re-verified, resumed if stale).
+    """data/_test_tiny built from manifests/tiny.toml, once per test session.
 
+    Always goes through ``generator build``, which resumes: frames rendered from the current scene.json
+    with verified checksums are skipped, stale or missing ones are rendered (seconds when current).
     Tests that read it must not modify it.
     """
     import subprocess
     import sys
 
     out = REPO / "data" / "_test_tiny"
-    cmd = [sys.executable, "-m", "generator", "build", str(REPO / "manifests" / "tiny.toml"), "--out", str(out)]
-    if not (out / "frames.csv").exists() or subprocess.run(
-        [sys.executable, "-m", "generator", "verify", str(out)], capture_output=True
-    ).returncode != 0:
-        subprocess.run(cmd, check=True)
+    cmd = [sys.executable, "-m", "generator", "build", str(REPO / "manifests" / "tiny.toml"), "--out", str(out),
+           "--no-progress"]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     return out
