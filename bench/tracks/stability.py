@@ -10,7 +10,11 @@ the same inputs cast to float64, and records per case (one row of ``cases.csv``)
   gradient, a pose, a fused point), then the max over the case's vectors (NaN where either is not
   finite, or where the float32 and float64 runs took different discrete decisions, e.g. a different
   number of fused points);
-- ``passed``: finite outputs and gradients, errors within ``VALUE_TOL``/``GRAD_TOL`` (for "defined"
+- ``tol_value`` / ``tol_grad``: the tolerances the errors are judged by. BRDF rows: the row's conditioning-
+  aware ``ExtremeGrid.float32_rtol()`` and :func:`brdf_grad_rtol` (of the input with the worst gradient
+  error); losses ``VALUE_TOL`` (gradients reported, not gated); odometry/fusion ``ITERATIVE_TOL``;
+- ``grad_ratio``: worst gradient error / its tolerance (BRDF: over the six inputs);
+- ``passed``: finite outputs and gradients, ``err_value ≤ tol_value`` and ``grad_ratio ≤ 1`` (for "defined"
   cases; cases where the function is not defined, e.g. ``l = −v`` or a zero normal, only need to be
   finite), and for odometry the expected ``failed`` flag (a degenerate or disjoint input must be
   reported as failed, never returned as NaN);
@@ -39,15 +43,15 @@ import numpy as np
 import pandas as pd
 import torch
 
-from bench.tables import frame_markdown
+from bench.tables import format_number, frame_markdown
 from bench.tracks.base import TrackContext
 
 ERR_FLOOR = 1e-6
 """Absolute floor of the relative error's denominator (values near 0 compare absolutely)."""
+NORM_FLOOR = 1e-30
+"""Floor of an input direction's length in the gradient noise scale ‖f‖/‖x‖ (a zero normal: scale → huge)."""
 VALUE_TOL = 1e-3
 """Largest relative error of a float32 value against float64 for a passing case (closed forms)."""
-GRAD_TOL = 1e-2
-"""Largest relative error of a float32 gradient against float64 for a passing case."""
 LOSS_GRAD_TOL = math.inf
 """Loss gradients are reported, not gated: the L1 of log renders has a kink wherever two renders agree
 (e.g. both 0 below the horizon), and there float32 and float64 legitimately pick different subgradients."""
@@ -57,7 +61,7 @@ MAX_LISTED = 25
 """Failing cases listed per component in the report (all are in cases.csv)."""
 
 COLUMNS = ["component", "case", "defined", "n_values", "n_nonfinite_values", "n_grads", "n_nonfinite_grads",
-           "err_value", "err_grad", "passed", "note", "wall_s"]
+           "err_value", "err_grad", "tol_value", "tol_grad", "grad_ratio", "passed", "note", "wall_s"]
 
 
 def rel_err(a: torch.Tensor, b: torch.Tensor, dim: int | tuple[int, ...] = -1) -> torch.Tensor:
@@ -82,40 +86,141 @@ def _nonfinite(x: torch.Tensor | None, dim: int | None = None):
 
 
 # ------------------------------------------------------------------------------------------- BRDF
+BRDF_ARGS = ("normal", "diffuse", "roughness", "specular", "light", "view")
+GRAD_RTOL_BASE = 1e-3
+"""Conditioning-free part of the BRDF gradient tolerance: 10× the value's 1e-4 (ExtremeGrid.float32_rtol),
+for the backward pass's longer chain (it re-forms every factor of f and divides by the Smith and GGX
+denominators once more)."""
+GRAD_NOISE_ULPS = 8
+"""Absolute part of the gradient tolerance w.r.t. a direction (N, l, v): ``GRAD_NOISE_ULPS · FLOAT32_COS_ERR ·
+‖f‖/‖x‖``. f is 0-homogeneous in each direction, so ‖x‖·∇_x f is f's change per radian of rotation and
+its terms are of size ≲ ‖f‖; float32 rounds each of the ≈ 8 factors of the chain (normalisation, h, N·h, the
+cross product, v·h, Fresnel, GGX, Smith) at 2 ulps of that size. It matters only where the gradient is
+analytically ≈ 0 (e.g. S = 1 and R = 1 make f independent of h, N·l clamped at 0): there float32 returns
+that rounding noise and a purely relative error is meaningless."""
+
+
+def _brdf_perturbed(inputs: list[torch.Tensor], e_half: torch.Tensor | None = None,
+                    e_normal: torch.Tensor | None = None) -> torch.Tensor:
+    """f of eq. 14 composed as method.material.brdf composes it, with float32-sized errors injected (..., 3).
+
+    ``e_half`` (3,) is added to ``l̂ + v̂`` before h is normalised, ``e_normal`` (3,) to the unit normal
+    (scaled by |N|, so the input's gradient is still the gradient at the perturbed point). With both
+    None this is ``brdf(*inputs)`` (tests check it).
+    """
+    from method.material import numerics as nm
+    from method.material.brdf import HalfVectors, diffuse_term, fresnel, normal_dots, specular_lobe
+
+    normal, diffuse, roughness, specular, light, view = inputs
+    l, v = nm.safe_normalize(light), nm.safe_normalize(view)
+    h = nm.safe_normalize(l + v if e_half is None else l + v + e_half)
+    if e_normal is not None:
+        normal = normal + nm.safe_norm(normal).detach() * e_normal
+    dots = normal_dots(normal, HalfVectors(l, v, h, nm.clamped_dot(v, h)))
+    return diffuse_term(diffuse) + fresnel(specular, dots.v_dot_h) * specular_lobe(dots, roughness)
+
+
+def brdf_grad_rtol(inputs64: list[torch.Tensor]) -> torch.Tensor:
+    """Conditioning-aware float32 tolerance of each BRDF input's gradient, (M, 6) for BRDF_ARGS, float64.
+
+    Error model (the one behind ``ExtremeGrid.float32_rtol``, the value's tolerance): float32 forms the
+    unit vectors and their sum with an error of ``δ = FLOAT32_COS_ERR`` (2 ulps at 1) per component, so
+    the cosines N·l, N·v are off by ~δ, and h = (l̂ + v̂)/|l̂ + v̂| turns by δ/|l̂ + v̂| while
+    v·h = |l̂ + v̂|/2 is off by δ/2. float32_rtol is the first-order response of the *value* to these
+    errors. The gradient's response is not linear and not only through the cosines' values: at the
+    GGX peak (1e-6 rad wide at R = 1e-3) the float32 h is off the peak, where ∂f/∂N ≠ 0; at l near −v
+    the factor 1/|l̂ + v̂| of ∂h/∂l inherits |l̂ + v̂|'s error; at grazing angles k = 5e-7 ≈ 2δ; a clamp
+    may switch. So the response is measured in float64 by injecting the errors into the evaluation
+    (:func:`_brdf_perturbed`): δ·(±e_i) added to ``l̂ + v̂`` and, separately, to the unit normal, for the
+    three axes e_i and both signs, and
+
+        tol(x) = GRAD_RTOL_BASE
+                 + Σ_{site ∈ (l̂ + v̂, N̂)} max_{±e_i} ‖∇_x f(perturbed) − ∇_x f‖ / (‖∇_x f‖ + ERR_FLOOR)
+                 + [x a direction] GRAD_NOISE_ULPS · δ · (‖f‖/‖x‖) / (‖∇_x f‖ + ERR_FLOOR)
+
+    (the sum over the two sites bounds their joint effect to first order, as float32_rtol's sum does;
+    the last term is float32's rounding noise on a gradient that is analytically ≈ 0, see GRAD_NOISE_ULPS).
+    It is large exactly where no float32 gradient can be accurate: grazing at R ≤ 1e-3, l near −v, the
+    peak of a near-mirror lobe, cosines on a clamp.
+
+    Args:
+        inputs64: the six BRDF inputs (M, C) in BRDF_ARGS order, float64 (the float32 grid cast up).
+    """
+    from method.material.numerics import FLOAT32_COS_ERR
+
+    def grads(**perturb) -> list[torch.Tensor]:
+        x = [t.detach().clone().requires_grad_(True) for t in inputs64]
+        gr = torch.autograd.grad(_brdf_perturbed(x, **perturb).sum(), x, allow_unused=True)
+        return [torch.zeros_like(t) if g is None else g.detach() for t, g in zip(x, gr)]
+
+    g0 = grads()
+    kappa = torch.zeros(inputs64[0].shape[0], len(BRDF_ARGS), dtype=torch.float64)  # (M, 6)
+    eye = torch.eye(3, dtype=torch.float64)
+    for site in ("e_half", "e_normal"):
+        worst = torch.zeros_like(kappa)
+        for e in torch.cat([eye, -eye]) * FLOAT32_COS_ERR:  # (6, 3): ±δ along each axis
+            gp = grads(**{site: e})
+            worst = torch.maximum(worst, torch.stack([rel_err(a, b) for a, b in zip(gp, g0)], 1))
+        kappa = kappa + worst
+    # absolute noise floor of direction gradients, relative to ‖∇_x f‖ like the errors (GRAD_NOISE_ULPS)
+    f_norm = _brdf_perturbed([t.detach() for t in inputs64]).norm(dim=-1)  # (M,)
+    noise = torch.zeros_like(kappa)
+    for b, name in enumerate(BRDF_ARGS):
+        if name in ("normal", "light", "view"):
+            scale = f_norm / inputs64[b].norm(dim=-1).clamp_min(NORM_FLOOR)
+            noise[:, b] = GRAD_NOISE_ULPS * FLOAT32_COS_ERR * scale / (g0[b].norm(dim=-1) + ERR_FLOOR)
+    return GRAD_RTOL_BASE + kappa + noise
+
+
 def brdf_cases(seed: int) -> list[dict]:
-    """One row per extreme-grid row: value and gradients w.r.t. all six inputs, float32 vs float64."""
+    """One row per extreme-grid row: value and gradients w.r.t. all six inputs, float32 vs float64.
+
+    Criterion (defined rows): value error ≤ ``ExtremeGrid.float32_rtol()`` of the row, and every input's
+    gradient error ≤ its :func:`brdf_grad_rtol`. The row records the raw worst errors, the value
+    tolerance, the tolerance of the input with the worst gradient error, and ``grad_ratio`` = the
+    largest gradient error / tolerance over the six inputs (≤ 1 passes).
+    """
     from method.material.brdf import brdf
     from method.material.numerics import extreme_grid
 
-    names = ("normal", "diffuse", "roughness", "specular", "light", "view")
     t0 = time.perf_counter()
     out = {}
     g = extreme_grid(torch.float32)  # the float32 inputs, cast up for the reference
     for dtype in (torch.float32, torch.float64):
-        inputs = [getattr(g, n).to(dtype).clone().requires_grad_(True) for n in names]
+        inputs = [getattr(g, n).to(dtype).clone().requires_grad_(True) for n in BRDF_ARGS]
         f = brdf(*inputs)  # (M, 3)
         grads = torch.autograd.grad(f.sum(), inputs, allow_unused=True)
         out[dtype] = (f.detach(), [torch.zeros_like(x) if gr is None else gr for x, gr in zip(inputs, grads)])
+    tol_value = g.float32_rtol()[:, 0].double()  # (M,)
+    tol_grad = brdf_grad_rtol([getattr(g, n).double() for n in BRDF_ARGS])  # (M, 6)
     wall = (time.perf_counter() - t0) / len(g)
     (f32, g32), (f64, g64) = out[torch.float32], out[torch.float64]
     ev = rel_err(f32, f64)  # (M,) normwise over RGB
-    eg = torch.stack([rel_err(a, b) for a, b in zip(g32, g64)], 1).amax(1)  # (M,) worst of the 6 inputs
+    eg_all = torch.stack([rel_err(a, b) for a, b in zip(g32, g64)], 1)  # (M, 6)
+    eg, worst = eg_all.max(1)  # (M,) worst of the 6 inputs (NaN propagates) and which one
+    tg = tol_grad.gather(1, worst[:, None])[:, 0]
+    ratio = (eg_all / tol_grad).amax(1)  # (M,)
     nv = _nonfinite(f32, 1)
     ng = sum(_nonfinite(gr, 1) for gr in g32)  # (M,)
     n_grads = sum(gr.shape[1] for gr in g32)  # 16 per row (roughness has one channel)
     return [_row("brdf", label, bool(g.defined[i]), 3, int(nv[i]), n_grads, int(ng[i]), float(ev[i]), float(eg[i]),
-                 wall, VALUE_TOL, GRAD_TOL) for i, label in enumerate(g.labels)]
+                 wall, float(tol_value[i]), float(tg[i]), grad_ratio=float(ratio[i]))
+            for i, label in enumerate(g.labels)]
 
 
 def _row(component, case, defined, n_values, nf_values, n_grads, nf_grads, err_value, err_grad, wall,
-         value_tol, grad_tol, note="", extra_ok=True) -> dict:
+         value_tol, grad_tol, note="", extra_ok=True, grad_ratio=None) -> dict:
+    """One cases.csv row; ``grad_ratio`` (worst gradient error / its tolerance) defaults to err_grad / grad_tol."""
     finite = nf_values == 0 and nf_grads == 0
+    if grad_ratio is None:
+        grad_ratio = err_grad / grad_tol if n_grads else float("nan")
     if defined:
-        errs_ok = (n_values == 0 or err_value <= value_tol) and (n_grads == 0 or err_grad <= grad_tol)
+        errs_ok = (n_values == 0 or err_value <= value_tol) and (n_grads == 0 or grad_ratio <= 1)
     else:
         errs_ok = True
     return dict(component=component, case=case, defined=defined, n_values=n_values, n_nonfinite_values=nf_values,
                 n_grads=n_grads, n_nonfinite_grads=nf_grads, err_value=err_value, err_grad=err_grad,
+                tol_value=value_tol, tol_grad=grad_tol, grad_ratio=grad_ratio,
                 passed=bool(finite and errs_ok and extra_ok), note=note, wall_s=wall)
 
 
@@ -155,7 +260,7 @@ def loss_cases(seed: int) -> list[dict]:
             ng = sum(_nonfinite(gr, 1) for gr in g32)
             rows.append(_row(loss_name, f"{pairing}: loss value", True, 1, _nonfinite(v32), 0, 0,
                              _worst(rel_err(v32.reshape(1), v64.reshape(1))), float("nan"), wall / (M + 1),
-                             VALUE_TOL, GRAD_TOL, note=f"value {float(v64):.6g} (float64)"))
+                             VALUE_TOL, math.inf, note=f"value {float(v64):.6g} (float64)"))
             target_defined = g.defined.roll(1) if pairing.startswith("target=shifted") else g.defined
             for i, label in enumerate(g.labels):
                 rows.append(_row(loss_name, f"{pairing}: ∂/∂pred at {label}", bool(g.defined[i] & target_defined[i]),
@@ -262,7 +367,7 @@ def gradicp_cases(seed: int) -> list[dict]:
                 res[dtype] = (r, torch.zeros_like(V) if grad is None else grad)
         except Exception as e:  # noqa: BLE001 - a case that raises is a failing case, recorded
             rows.append(_row("gradicp", name, True, 16, 16, 0, 0, float("nan"), float("nan"),
-                             time.perf_counter() - t0, ITERATIVE_TOL, GRAD_TOL,
+                             time.perf_counter() - t0, ITERATIVE_TOL, math.inf,
                              note=f"raised {type(e).__name__}: {e}", extra_ok=False))
             continue
         (r32, g32), (r64, g64) = res[torch.float32], res[torch.float64]
@@ -332,7 +437,7 @@ def pointfusion_cases(seed: int) -> list[dict]:
                               torch.zeros_like(d) if grad is None else grad)
         except Exception as e:  # noqa: BLE001 - a case that raises is a failing case, recorded
             rows.append(_row("pointfusion", name, True, 0, 0, 0, 0, float("nan"), float("nan"),
-                             time.perf_counter() - t0, ITERATIVE_TOL, GRAD_TOL,
+                             time.perf_counter() - t0, ITERATIVE_TOL, math.inf,
                              note=f"raised {type(e).__name__}: {e.__str__().splitlines()[0]}", extra_ok=False))
             continue
         (p32, n32, g32), (p64, n64, g64) = res[torch.float32], res[torch.float64]
@@ -423,24 +528,46 @@ class StabilityTrack:
         md = [
             "Extreme inputs evaluated in float32 (forward and backward) against the same inputs in float64. "
             f"Relative error |a − b|/(|b| + {ERR_FLOOR:g}); a case passes with finite values and gradients and, "
-            f"where the function is defined, errors ≤ {VALUE_TOL:g} (values) / {GRAD_TOL:g} (gradients) for the "
-            f"BRDF and losses, ≤ {ITERATIVE_TOL:g} for poses and fused points; odometry must also flag "
-            "degenerate and disjoint inputs as failed. Worst errors are over the defined cases.\n",
+            "where the function is defined, errors within its tolerance. BRDF: per row, value error ≤ "
+            "`ExtremeGrid.float32_rtol()` = 1e-4 + 2.4e-7·(1/(k + N·l) + 1/(k + N·v) + 1/|l̂ + v̂|) "
+            "(`tol_value`), "
+            f"and each input's gradient error ≤ {GRAD_RTOL_BASE:g} + its float64 gradient's relative change when "
+            "float32-sized errors (2.4e-7 along ±x, ±y, ±z) are injected into l̂ + v̂ and into N̂ "
+            f"(the two responses summed) + for directions {GRAD_NOISE_ULPS}·2.4e-7·‖f‖/‖x‖ of rounding "
+            "noise, "
+            "relative to ‖∇f‖ (`tol_grad`: the tolerance of the input with the worst error; `grad_ratio`: "
+            "worst error/tolerance over the six inputs, ≤ 1 passes). "
+            f"Losses: errors ≤ {VALUE_TOL:g} (values; gradients reported, not gated); "
+            f"≤ {ITERATIVE_TOL:g} for poses and fused points; odometry must also flag "
+            "degenerate and disjoint inputs as failed. Worst errors are the raw ones over the defined cases.\n",
             frame_markdown(pd.read_csv(out_dir / "summary.csv")),
             f"\n![stability]({out_dir.name}/stability.png)\n",
         ]
+        b = cases[(cases["component"] == "brdf") & cases["defined"]]
+        if len(b):
+            wv, wg = b.loc[b["err_value"].idxmax()], b.loc[b["err_grad"].idxmax()]
+            md.append(
+                f"BRDF, {len(b)} defined rows: raw worst value error {format_number(wv['err_value'])} "
+                f"(tolerance there {format_number(wv['tol_value'])}, {wv['case']}), raw worst gradient error "
+                f"{format_number(wg['err_grad'])} (tolerance there {format_number(wg['tol_grad'])}, {wg['case']}); "
+                f"largest error/tolerance: value {format_number((b['err_value'] / b['tol_value']).max())}, "
+                f"gradient {format_number(b['grad_ratio'].max())}; rows failing this criterion: "
+                f"{int((~b['passed']).sum())} (listed below); {int((b['tol_grad'] > 1).sum())} rows are so "
+                "ill-conditioned that their worst input's gradient tolerance exceeds 1 (no correct float32 digit "
+                "expected; only finiteness is tested there).\n")
         missing = sections[sections["status"] != "measured"]
         if len(missing):
             md.append("Sections not measured:\n")
             md.append(frame_markdown(missing, ["section", "status", "error"]))
         failing = cases[~cases["passed"]].copy()
         failing["_nonfinite"] = failing["n_nonfinite_values"] + failing["n_nonfinite_grads"]
-        failing = failing.sort_values(["_nonfinite", "err_grad", "err_value"], ascending=False, na_position="first")
+        failing = failing.sort_values(["_nonfinite", "grad_ratio", "err_value"], ascending=False, na_position="first")
         for comp, g in failing.groupby("component", sort=False):
             md.append(f"\nFailing {comp} cases ({len(g)} of {int((cases['component'] == comp).sum())}, worst first"
                       + (f"; {MAX_LISTED} listed, all in cases.csv" if len(g) > MAX_LISTED else "") + "):\n")
             md.append(frame_markdown(g.head(MAX_LISTED), ["case", "defined", "n_nonfinite_values", "n_nonfinite_grads",
-                                                          "err_value", "err_grad", "note"]))
+                                                          "err_value", "tol_value", "err_grad", "tol_grad",
+                                                          "grad_ratio", "note"]))
         odo = cases[cases["component"].isin(["gradicp", "pointfusion"])]
         if len(odo):
             md.append("\nOdometry and fusion cases:\n")

@@ -89,6 +89,58 @@ class TestTrack:
         b = cases[cases["component"] == "brdf"]
         assert len(b) > 1000 and b["n_nonfinite_values"].sum() == 0 and b["n_nonfinite_grads"].sum() == 0
 
+    def test_brdf_criterion_recomputed_from_cases(self, measured):
+        # passed = finite and, on defined rows, err_value ≤ tol_value (= ExtremeGrid.float32_rtol, recomputed
+        # here) and grad_ratio ≤ 1; the report's count of failing BRDF rows is the same.
+        from method.material.numerics import extreme_grid
+
+        _, cases, report = measured
+        b = cases[cases["component"] == "brdf"].reset_index(drop=True)
+        g = extreme_grid(torch.float32)
+        assert list(b["case"]) == list(g.labels) and list(b["defined"]) == g.defined.tolist()
+        assert b["tol_value"].to_numpy() == pytest.approx(g.float32_rtol()[:, 0].numpy(), rel=1e-12)
+        finite = (b["n_nonfinite_values"] == 0) & (b["n_nonfinite_grads"] == 0)
+        ok = finite & (~b["defined"] | ((b["err_value"] <= b["tol_value"]) & (b["grad_ratio"] <= 1)))
+        assert (b["passed"] == ok).all()
+        assert (b["grad_ratio"] >= b["err_grad"] / b["tol_grad"] * (1 - 1e-12)).all()  # max over the six inputs
+        assert (b["tol_grad"] >= S.GRAD_RTOL_BASE).all()
+        assert f"BRDF, {int(b['defined'].sum())} defined rows: raw worst value error " in report
+        assert f"rows failing this criterion: {int((~b['passed'] & b['defined']).sum())} (listed below)" in report
+
+    def test_grad_tolerance_follows_conditioning(self):
+        from method.material.brdf import brdf
+        from method.material.numerics import extreme_grid
+
+        g = extreme_grid(torch.float32)
+        x64 = [getattr(g, n).double() for n in S.BRDF_ARGS]
+        # the composition the tolerance perturbs is the BRDF itself
+        torch.testing.assert_close(S._brdf_perturbed(x64), brdf(*x64), rtol=0, atol=0)
+        tol = S.brdf_grad_rtol(x64)  # (M, 6)
+        # ∂f/∂D = 1/π whatever the errors: only the base; a head-on, well-conditioned row: small everywhere
+        assert (tol[:, 1] == S.GRAD_RTOL_BASE).all()
+        i = g.labels.index("R=0.1 S=0.04 N.l=1 N.v=0.5 az=1.57 |N|=1")
+        assert tol[i].max() < 2e-2, tol[i]  # measured ≤ 1.4e-2 (∂f/∂v), 1e-3 for D, R, S
+        # the peak of a near-mirror lobe (l = v = N, R = 1e-3): no float32 digit of ∂f/∂N is determined
+        assert tol[g.labels.index("R=0.001 S=0.04 peak l=v=N"), 0] > 1
+
+    def test_detects_gradient_precision_loss(self, monkeypatch):
+        # float32 gradients taken at inputs rounded to bfloat16 (values untouched, straight-through):
+        # a gradient-only precision bug, which the conditioning-aware gradient tolerance must catch.
+        B = importlib.import_module("method.material.brdf")
+        good = B.brdf
+
+        def sloppy(*x):
+            if x[0].dtype != torch.float32:
+                return good(*x)
+            rounded = good(*[t + (t.to(torch.bfloat16).float() - t).detach() for t in x])
+            return good(*x).detach() + (rounded - rounded.detach())
+
+        before = pd.DataFrame(S.brdf_cases(0))
+        monkeypatch.setattr(B, "brdf", sloppy)
+        rows = pd.DataFrame(S.brdf_cases(0))
+        assert (rows["err_value"] == before["err_value"]).all() and before["passed"].all()
+        assert (~rows["passed"] & rows["defined"]).sum() > 100 and (rows["grad_ratio"] > 1).sum() > 100
+
     def test_detects_an_unclamped_brdf(self, tmp_path, monkeypatch):
         # The textbook GGX form R⁴/(π((N·h)²(R⁴−1)+1)²) without the roughness floor is 0/0 at R = 0 on the peak.
         B = importlib.import_module("method.material.brdf")  # method.material re-exports the function `brdf`
