@@ -22,7 +22,7 @@ import pandas as pd
 import pytest
 
 from bench.runner import load_track
-from bench.tables import format_number, rebase_links
+from bench.tables import demote_headings, format_number, rebase_links
 from bench.tracks import TRACKS
 
 REPO = Path(__file__).resolve().parents[2]
@@ -231,7 +231,7 @@ def test_quick_run_and_tables(tiny_dataset, tmp_path):
         if not pngs:
             problems.append(f"{name}: no PNG plot")
         md = load_track(name).report(tdir)
-        assert rebase_links(md.strip(), out.name) in text, f"{name}: report missing from README"
+        assert rebase_links(demote_headings(md.strip()), out.name) in text, f"{name}: report missing from README"
         for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", rebase_links(md, out.name)):
             if not (readme.parent / link).exists():
                 problems.append(f"{name}: README links to missing {link}")
