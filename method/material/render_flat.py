@@ -16,6 +16,7 @@ from method.material.lightview import LightView
 
 MAP_KEYS = ("normal", "diffuse", "roughness", "specular")
 MAP_CHANNELS = {"normal": 3, "diffuse": 3, "roughness": 1, "specular": 3}
+"""The four SVBRDF maps of a flat swatch, with their channel counts (losses, renderers, networks)."""
 
 
 def channels_last(x: torch.Tensor) -> torch.Tensor:

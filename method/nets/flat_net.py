@@ -26,10 +26,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from method._check import check_shape
+from method.material.render_flat import MAP_CHANNELS  # the four maps the network predicts, with their channels
 from method.nets.unet import UNet
-
-MAP_CHANNELS = {"normal": 3, "diffuse": 3, "roughness": 1, "specular": 3}
-"""The four maps the network predicts, with their channel counts."""
 
 
 @dataclasses.dataclass(frozen=True)
