@@ -1,0 +1,53 @@
+"""Copy selected sections of results/README.md (made by `make tables`) verbatim into README.md's Results.
+
+Usage (repo root, after `make benchmark && make tables`): python docs/splice_results.py
+"""
+import json, re
+from pathlib import Path
+
+res = Path("results/README.md").read_text()
+run = json.loads(Path("results/default/run.json").read_text())
+default = res[res.index("\n## default\n"):]
+default = default[:default.index("\n## ", 5)] if "\n## " in default[5:] else default
+
+def section(title, stop_prefix):
+    i = default.index(title)
+    j = default.find(stop_prefix, i + len(title))
+    return default[i + len(title):j].strip()
+
+wall = section("#### Wall time per track (s)\n", "\n#")
+targets = section("##### Targets at 240×320\n", "\n#")
+flat = section("##### flat\n", "\n#####")
+flat = flat[:flat.index("\n\nThesis Table 1")] + "\n\n" + flat[flat.index("Thesis Table 1"):]
+flat = flat.split("\n- Budgets here")[0] + "\n- Budgets here" + flat.split("\n- Budgets here")[1] if "\n- Budgets here" in flat else flat
+mat_intro = section("#### Materials (thesis Table 1)\n", "\n#####")
+body = f"""<!-- results: copied verbatim by docs/splice_results.py from results/README.md, which `make tables` rendered from
+     results/default/ (`{run['command']}`, {run['started']} to {run['finished']},
+     dataset generator {run['dataset']['generator_version']}); re-run `make benchmark && make tables` for current numbers. -->
+From `results/README.md` of one default run on 2 CPU cores shared with other work (the full file
+also has the render, loss-estimator and stability tables, the plots and every setting):
+
+**Wall time per track (s)**
+
+{wall}
+
+**Geometry: targets at 240×320** (∇PointFusion and ICP against gradslam 0.1.0, same run)
+
+{targets}
+
+**Materials, flat network (the thesis's Table 1).** {mat_intro}
+
+{flat}
+<!-- /results -->"""
+readme = Path("README.md").read_text()
+start = readme.index("## Results\n") + len("## Results\n")
+end = readme.index("\n## What is where")
+intro = """
+The published table is `results/README.md`, rendered by `make tables` from the CSVs of every
+`results/<dataset>/` (`python -m bench tables results`); no number in it is typed by hand, and the
+excerpt below is copied from it. [docs/benchmark.md](docs/benchmark.md) explains every track and how
+to read error against run time.
+
+"""
+Path("README.md").write_text(readme[:start] + intro + body + "\n" + readme[end:])
+print("ok")
