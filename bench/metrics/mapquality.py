@@ -10,10 +10,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import torch
 from scipy.spatial import cKDTree
 
-from method._check import check_shape
+from bench.metrics._arrays import finite_float64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,14 +33,7 @@ class MapQuality:
 
 
 def _points(p, name: str) -> np.ndarray:
-    p = torch.as_tensor(p).detach().to("cpu", torch.float64)
-    check_shape(p, "N 3", name)
-    if p.shape[0] == 0:
-        raise ValueError(f"{name}: expected at least one point, got 0")
-    p = p.numpy()
-    if not np.isfinite(p).all():
-        raise ValueError(f"{name}: expected finite coordinates, found NaN/inf")
-    return p
+    return finite_float64(p, "N 3", name, "points")
 
 
 def nearest_distances(query: np.ndarray, reference: np.ndarray) -> np.ndarray:

@@ -13,9 +13,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-import torch
 
-from method._check import check_shape
+from bench.metrics._arrays import finite_float64
 
 POSE_TOL = 1e-4
 """How far a pose may be from a rigid transform (‖RᵀR − I‖∞, bottom row) before it is rejected."""
@@ -37,13 +36,7 @@ class RPE(NamedTuple):
 
 
 def _poses(T, name: str) -> np.ndarray:
-    T = torch.as_tensor(T).detach().to("cpu", torch.float64)
-    check_shape(T, "N 4 4", name)
-    if T.shape[0] == 0:
-        raise ValueError(f"{name}: expected at least one pose, got 0")
-    T = T.numpy()
-    if not np.isfinite(T).all():
-        raise ValueError(f"{name}: expected finite poses, found NaN/inf")
+    T = finite_float64(T, "N 4 4", name, "poses")
     R = T[:, :3, :3]
     ortho = np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max()
     bottom = np.abs(T[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max()
