@@ -14,7 +14,12 @@ Three tables (CSV in ctx.out_dir, every row with ``wall_s``, the wall seconds th
   run interleaved with L_R(9) so drift hits all alike; ``ratio_to_lr9`` = median / median of L_R with
   9 renders (targets of issue #4: L_IR ≤ 0.2×, L_DR ≤ 1×). Flat losses on the swatch (L_DR also at
   fewer renders) and the point reflection losses on the same pixels taken as a point cloud
-  (N = H·W points). Timer (``timer`` column): on CPU the thread's CPU seconds (``time.thread_time``)
+  (N = H·W points). L_DR and its point variant are timed twice: as used (closed-form per-pixel
+  gradients in a planar layout, method.material.disentangled) and on their autograd path
+  (``closed_form=False``, channels-last, the same implementation style as L_R). L_R itself is
+  autograd through the renderer, as the published L_R code is: the ``L_DR autograd`` row is the
+  like-for-like comparison, the ``L_DR`` row the cost a user pays. Timer (``timer`` column): on CPU
+  the thread's CPU seconds (``time.thread_time``)
   with ``threads`` intra-op threads (1 in quick/default: these tensors are small, and on a shared
   2-core machine wall time mostly measures the neighbours), ``wall_median_s`` alongside; on CUDA
   wall seconds after ``torch.cuda.synchronize``.
@@ -179,11 +184,14 @@ def _losses(target, normals, pts_target, device):
         "L_DR": (9, lambda p: L.disentangled_rendering_loss(p, target, 9, gen())),
         "L_DR(5)": (5, lambda p: L.disentangled_rendering_loss(p, target, 5, gen())),
         "L_DR(3)": (3, lambda p: L.disentangled_rendering_loss(p, target, 3, gen())),
+        "L_DR autograd": (9, lambda p: L.disentangled_rendering_loss(p, target, 9, gen(), closed_form=False)),
         "L_IR": (None, lambda p: L.integrated_rendering_loss(p, target)),
     }
     points = {
         "reflection": (9, lambda p: L.reflection_loss(p, pts_target, normals, 9, gen())),
         "disentangled_reflection": (9, lambda p: L.disentangled_reflection_loss(p, pts_target, normals, 9, gen())),
+        "disentangled_reflection autograd": (9, lambda p: L.disentangled_reflection_loss(
+            p, pts_target, normals, 9, gen(), closed_form=False)),
         "integrated_reflection": (None, lambda p: L.integrated_reflection_loss(p, pts_target)),
     }
     return flat, points
@@ -314,7 +322,8 @@ class LossEstimatorTrack:
     """Per-loss step time (ratio to L_R with 9 renders), L_R's n-sample error vs time, L_IR's gap to E[L_DR]."""
 
     name = "loss_estimators"
-    sources = ("method.material.losses", "method.material.brdf", "method.material.numerics",
+    sources = ("method.material.losses", "method.material.disentangled", "method.material.brdf",
+               "method.material.numerics",
                "method.material.lightview", "method.material.render_flat", "method.material.render_points",
                "method.material.estimators", "method.io.dataset")
 

@@ -239,6 +239,8 @@ def loss_cases(seed: int) -> list[dict]:
         "rendering_loss": lambda p, t, gen: losses.rendering_loss(p, t, n_renders=9, generator=gen),
         "disentangled_rendering_loss": lambda p, t, gen: losses.disentangled_rendering_loss(
             p, t, n_renders=9, generator=gen),
+        "disentangled_rendering_loss(autograd)": lambda p, t, gen: losses.disentangled_rendering_loss(
+            p, t, n_renders=9, generator=gen, closed_form=False),
         "integrated_rendering_loss": lambda p, t, gen: losses.integrated_rendering_loss(p, t),
     }
     rows = []
@@ -486,7 +488,8 @@ class StabilityTrack:
     """Counts of non-finite values/gradients and float32-vs-float64 errors on extreme inputs (CPU, < 1 min)."""
 
     name = "stability"
-    sources = ("method.material.brdf", "method.material.losses", "method.material.numerics",
+    sources = ("method.material.brdf", "method.material.losses", "method.material.disentangled",
+               "method.material.numerics",
                "method.material.render_flat", "method.material.lightview", "method.odometry.gradicp",
                "method.odometry.icp", "method.odometry.lm", "method.odometry.association",
                "method.fusion.pointfusion", "method.fusion.associate", "method.fusion.surfel",

@@ -40,6 +40,7 @@ from method.material.brdf import (
     radiance_from_parts,
     specular_lobe,
 )
+from method.material.disentangled import disentangled_pixel_sums
 from method.material.lightview import sample_flat_lightview, sample_point_lightview
 from method.material.render_flat import MAP_CHANNELS, MAP_KEYS, channels_last, check_maps
 
@@ -114,7 +115,7 @@ def _radiance(m: Maps, hv: HalfVectors) -> torch.Tensor:
     return radiance_from_parts(diffuse_term(m["diffuse"]), fresnel(m["specular"], dots.v_dot_h), lobe, dots.n_dot_l)
 
 
-def _disentangled_terms(p: Maps, g: Maps, hv: HalfVectors, present: list[str]) -> dict[str, torch.Tensor]:
+def _disentangled_terms_autograd(p: Maps, g: Maps, hv: HalfVectors, present: list[str]) -> dict[str, torch.Tensor]:
     """Per-element |log(R_k + ε) − log(R_gt + ε)| for each key k, R_k rendering only p[k] with g's other maps.
 
     The ground truth's pieces are computed once. Where the render is affine in the map (diffuse,
@@ -153,17 +154,23 @@ def _disentangled_terms(p: Maps, g: Maps, hv: HalfVectors, present: list[str]) -
     return out
 
 
-def _flat_setup(pred: Maps, target: Maps, n_renders: int, generator, scheme: str):
-    """Checks, completes the maps, samples the configurations: (present keys, pred, gt, half vectors).
-
-    pred/gt maps come back channels last (B, 1, H, W, C); the half vectors (B, n, H, W, 3), no grad.
-    """
+def _flat_sample(pred: Maps, target: Maps, n_renders: int, generator, scheme: str):
+    """Checks, completes the maps (B, C, H, W), samples the configurations: (present, pred, gt, LightView)."""
     check_maps(pred, "pred")
     check_maps(target, "target")
     present, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
     x = full_gt["normal"]
     B, _, H, W = x.shape
     lv = sample_flat_lightview(B, H, W, n_renders, generator, scheme=scheme, dtype=x.dtype, device=x.device)
+    return present, full_pred, full_gt, lv
+
+
+def _flat_setup(pred: Maps, target: Maps, n_renders: int, generator, scheme: str):
+    """:func:`_flat_sample`, then channels last: (present keys, pred, gt, half vectors).
+
+    pred/gt maps come back channels last (B, 1, H, W, C); the half vectors (B, n, H, W, 3), no grad.
+    """
+    present, full_pred, full_gt, lv = _flat_sample(pred, target, n_renders, generator, scheme)
     p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
     g = {k: channels_last(v) for k, v in full_gt.items()}
     with torch.no_grad():
@@ -209,7 +216,7 @@ def rendering_loss(
 
 def disentangled_rendering_loss(
     pred: Maps, target: Maps, n_renders: int = 9, generator: torch.Generator | None = None, *,
-    scheme: str = "published",
+    scheme: str = "published", closed_form: bool = True,
 ) -> torch.Tensor:
     """L_DR (eq. 5): one term per map present in ``target``, each rendering that predicted map with
     the ground truth for the other three, against the ground-truth render, over the same
@@ -218,16 +225,25 @@ def disentangled_rendering_loss(
     Only the map that differs from the ground truth enters its term, so a correct map gets exactly
     zero gradient. The ground truth's BRDF pieces are computed once and re-used; each term
     re-evaluates only what its map changes (normal: the cosines and lobe; roughness: the lobe;
-    diffuse and specular: nothing, the render is affine in them), the last three as
-    ``|log1p(ΔR / (R_gt + 0.01))|``, which equals the log difference (see ``_disentangled_terms``).
+    diffuse and specular: nothing, the render is affine in them), and since a term depends at each
+    pixel on that pixel's predicted value only, its gradient is formed in closed form in the same
+    pass (:mod:`method.material.disentangled`; no autograd graph over the n renders).
 
-    Args: as :func:`rendering_loss`.
+    Args: as :func:`rendering_loss`, and
+        closed_form: True (default): the closed-form per-pixel gradients, first-order only (the
+            result cannot be differentiated twice). False: plain autograd through the renders (same
+            value and gradient; slower; supports higher derivatives).
     Returns:
         scalar tensor.
     """
-    present, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme)
-    terms = _disentangled_terms(p, g, hv, present)
-    return sum(t.mean() for t in terms.values())
+    if not closed_form:
+        present, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme)
+        return sum(t.mean() for t in _disentangled_terms_autograd(p, g, hv, present).values())
+    present, full_pred, full_gt, lv = _flat_sample(pred, target, n_renders, generator, scheme)
+    planar = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, C, H, W)
+    planar_gt = {k: v[:, None] for k, v in full_gt.items()}
+    sums = disentangled_pixel_sums(planar, planar_gt, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), present)
+    return sum(s.mean() for s in sums.values()) / (3 * n_renders)  # each: mean over (B, n, H, W, 3)
 
 
 def integrated_rendering_loss(pred: Maps, target: Maps) -> torch.Tensor:
@@ -294,24 +310,31 @@ def reflection_loss(
 
 def disentangled_reflection_loss(
     pred: Maps, target: Maps, normals: torch.Tensor, n_samples: int = 9,
-    generator: torch.Generator | None = None, *, mask: torch.Tensor | None = None,
+    generator: torch.Generator | None = None, *, mask: torch.Tensor | None = None, closed_form: bool = True,
 ) -> torch.Tensor:
     """Disentangled reflection loss: eq. 5 per point (one predicted value, ground truth for the rest).
 
     One term per value present in ``target`` (diffuse, roughness, specular), each the reflection
-    loss of :func:`reflection_loss` with only that value predicted; terms summed. Args as there.
+    loss of :func:`reflection_loss` with only that value predicted; terms summed. Args as there;
+    ``closed_form`` as in :func:`disentangled_rendering_loss`.
     """
     check_shape(normals, "B N 3", "normals")
     _check_points(pred, target, *normals.shape[:2])
     present, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
     lv = sample_point_lightview(normals, n_samples, generator)
-    p = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, N, C)
-    g = {k: v[:, None] for k, v in full_gt.items()}
-    g["normal"] = normals.detach()[:, None]
-    with torch.no_grad():
-        hv = half_vectors(lv.light, lv.view)  # (B, n, N, 3)
-    terms = _disentangled_terms(p, g, hv, present)
-    return sum(_masked_mean(t.mean(dim=(1, 3)), mask) for t in terms.values())
+    if not closed_form:
+        p = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, N, C)
+        g = {k: v[:, None] for k, v in full_gt.items()}
+        g["normal"] = normals.detach()[:, None]
+        with torch.no_grad():
+            hv = half_vectors(lv.light, lv.view)  # (B, n, N, 3)
+        terms = _disentangled_terms_autograd(p, g, hv, present)
+        return sum(_masked_mean(t.mean(dim=(1, 3)), mask) for t in terms.values())
+    planar = {k: v.transpose(1, 2)[:, None] for k, v in full_pred.items()}  # (B, 1, C, N)
+    planar_gt = {k: v.transpose(1, 2)[:, None] for k, v in full_gt.items()}
+    planar_gt["normal"] = normals.detach().transpose(1, 2)[:, None]
+    sums = disentangled_pixel_sums(planar, planar_gt, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), present)
+    return sum(_masked_mean(s / (3 * n_samples), mask) for s in sums.values())  # s: (B, N)
 
 
 def integrated_reflection_loss(

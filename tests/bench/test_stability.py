@@ -56,7 +56,8 @@ class TestTrack:
         ctx, cases, report = measured
         assert list(cases.columns) == S.COLUMNS and cases["wall_s"].notna().all()
         comps = set(cases["component"])
-        assert {"brdf", "rendering_loss", "disentangled_rendering_loss", "integrated_rendering_loss",
+        assert {"brdf", "rendering_loss", "disentangled_rendering_loss", "disentangled_rendering_loss(autograd)",
+                "integrated_rendering_loss",
                 "gradicp", "pointfusion"} <= comps
         sections = pd.read_csv(ctx.out_dir / "sections.csv")
         assert (sections["status"] == "measured").all(), sections
