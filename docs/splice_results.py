@@ -21,6 +21,7 @@ flat = section("##### flat\n", "\n#####")
 flat = flat[:flat.index("\n\nThesis Table 1")] + "\n\n" + flat[flat.index("Thesis Table 1"):]
 flat = flat.split("\n- Budgets here")[0] + "\n- Budgets here" + flat.split("\n- Budgets here")[1] if "\n- Budgets here" in flat else flat
 mat_intro = section("#### Materials (thesis Table 1)\n", "\n#####")
+steps = section("### loss_estimators\n", "\nL_R / L_DR with n renders")
 body = f"""<!-- results: copied verbatim by docs/splice_results.py from results/README.md, which `make tables` rendered from
      results/default/ (`{run['command']}`, {run['started']} to {run['finished']},
      dataset generator {run['dataset']['generator_version']}); re-run `make benchmark && make tables` for current numbers. -->
@@ -34,6 +35,11 @@ also has the render, loss-estimator and stability tables, the plots and every se
 **Geometry: targets at 240×320** (∇PointFusion and ICP against gradslam 0.1.0, same run)
 
 {targets}
+
+**Loss cost per training step** (issue #4's targets: L_IR ≤ 0.2×, L_DR ≤ 1× L_R with 9 renders).
+L_R is autograd through the renderer, as the published L_R code; `L_DR` is timed as used (closed-form
+per-pixel gradients, `method.material.disentangled`), `L_DR autograd` the like-for-like row.
+{steps}
 
 **Materials, flat network (the thesis's Table 1).** {mat_intro}
 
