@@ -1,0 +1,101 @@
+"""The loss_estimators track on a tiny profile: its tables are complete and consistent, recomputed by hand."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+import pytest
+import torch
+
+from bench.tracks import loss_estimators as LE
+from bench.tracks.base import TrackContext
+
+TINY = LE.LossEstimatorProfile(resolution=12, batch=1, reps=2, n_ref=126, repeats=4, n_mc_lir=128, alphas=(0.3,),
+                               n_grid=(1, 3, 81))
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    root = tmp_path_factory.mktemp("le")
+    out = root / "results" / "loss_estimators"
+    out.mkdir(parents=True)
+    ctx = TrackContext(root / "data", out, "tiny", 0, "cpu")  # no dataset: seeded synthetic maps
+    track = LE.LossEstimatorTrack()
+    saved = dict(LE.PROFILES)
+    LE.PROFILES["tiny"] = TINY
+    try:
+        assert track.skip_reason(ctx) is None
+        track.run(ctx)
+        report = track.report(out)
+    finally:
+        LE.PROFILES.clear()
+        LE.PROFILES.update(saved)
+    return ctx, report
+
+
+def test_step_times_cover_every_loss_with_ratios_to_lr9(measured):
+    ctx, report = measured
+    step = pd.read_csv(ctx.out_dir / "step_time.csv").set_index("loss")
+    assert {"L1", "L_R", "L_DR", "L_DR(5)", "L_DR(3)", "L_DR autograd", "L_IR", "reflection",
+            "disentangled_reflection", "disentangled_reflection autograd", "integrated_reflection"} == set(step.index)
+    assert (step["median_s"] > 0).all() and step["median_s"].map(math.isfinite).all()
+    assert step.loc["L_R", "ratio_to_lr9"] == 1.0
+    for name, r in step.iterrows():
+        assert r["ratio_to_lr9"] == pytest.approx(r["median_s"] / step.loc["L_R", "median_s"], rel=1e-12)
+    assert step.loc["L_IR", "target_ratio"] == 0.2 and step.loc["L_DR", "target_ratio"] == 1.0
+    # the report's verdicts are the ratios against the targets
+    for name in ("L_IR", "L_DR"):
+        row = next(l for l in report.splitlines() if l.startswith(f"| {name} |"))
+        want = "yes" if step.loc[name, "ratio_to_lr9"] <= step.loc[name, "target_ratio"] else "no"
+        assert f"| {want} |" in row
+
+
+def test_estimator_error_falls_with_renders_and_reference_is_consistent(measured):
+    ctx, _ = measured
+    err = pd.read_csv(ctx.out_dir / "estimator_error.csv")
+    for loss in ("L_R", "L_DR"):
+        e = err[(err["loss"] == loss) & ~err["reference"]].set_index("n_renders")
+        ref = err[(err["loss"] == loss) & err["reference"]].iloc[0]
+        assert ref["reference_stderr"] > 0 and int(ref["n_renders"]) >= TINY.n_ref
+        assert list(e.index) == list(TINY.n_grid)
+        assert e.loc[81, "rms_error"] < e.loc[1, "rms_error"], loss  # 81 renders estimate E[L] better than 1
+        assert e.loc[81, "rel_rms_error"] == pytest.approx(e.loc[81, "rms_error"] / ref["reference_mean"])
+    assert (ctx.out_dir / "estimator_error.png").stat().st_size > 1000
+
+
+def test_lir_rows_match_the_closed_form_by_hand_and_the_terms_add_up(measured):
+    ctx, _ = measured
+    gap = pd.read_csv(ctx.out_dir / "lir.csv")
+    target = LE._synthetic_maps(TINY.batch, TINY.resolution, torch.Generator().manual_seed(ctx.seed))
+    for alpha, rows in gap.groupby("alpha"):
+        pred = LE.corrupt(target, alpha)
+        rows = rows.set_index("term")
+        r = lambda x: x.clamp_min(0.01)  # noqa: E731  (L_IR's stated floors)
+        by_hand = {
+            "normal": (pred["normal"] - target["normal"]).abs().mean(),
+            "diffuse": (pred["diffuse"] - target["diffuse"]).abs().mean() / math.pi,
+            "roughness": (2 * (1 / r(target["roughness"]) ** 2 - 1 / r(pred["roughness"]) ** 2).abs()
+                          + 2 / 3 * (r(target["roughness"]) ** 4 - r(pred["roughness"]) ** 4).abs()).mean(),
+            "specular": (pred["specular"].clamp_min(1e-3).log() - target["specular"].clamp_min(1e-3).log()).abs().mean(),
+        }
+        for term, v in by_hand.items():
+            assert rows.loc[term, "L_IR"] == pytest.approx(v.item(), rel=1e-5), term
+        assert rows.loc["total", "L_IR"] == pytest.approx(sum(v.item() for v in by_hand.values()), rel=1e-5)
+        # E[L_DR] is linear in its terms: the total's estimate agrees with the sum of the per-term ones
+        terms = rows.drop(index="total")
+        spread = math.sqrt((terms["E_LDR_stderr"] ** 2).sum() + rows.loc["total", "E_LDR_stderr"] ** 2)
+        assert abs(rows.loc["total", "E_LDR_mc"] - terms["E_LDR_mc"].sum()) <= 5 * spread
+        assert rows["gap"].tolist() == pytest.approx((rows["L_IR"] - rows["E_LDR_mc"]).tolist(), rel=1e-12, abs=1e-12)
+
+
+def test_corrupt_is_the_identity_at_zero_and_moves_constant_maps():
+    const = {"normal": torch.tensor([0.0, 0.0, 1.0]).view(1, 3, 1, 1).expand(1, 3, 4, 4),
+             "diffuse": torch.full((1, 3, 4, 4), 0.2), "roughness": torch.full((1, 1, 4, 4), 0.3),
+             "specular": torch.full((1, 3, 4, 4), 0.04)}
+    same = LE.corrupt(const, 0.0)
+    for k in const:
+        torch.testing.assert_close(same[k], const[k])
+    moved = LE.corrupt(const, 0.5)
+    for k in const:
+        assert (moved[k] - const[k]).abs().amin() > 1e-3, k
