@@ -13,7 +13,8 @@ with the same code for timing and memory so that the numbers compare:
 SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam), method, frames, mode
 ("forward" = no autograd graph; "backward" = depth requires grad, loss = sum of map points, backward),
 options, output (json path; the map points and poses go to the same name with .npz).
-Methods: ours_fusion, ours_icp, ours_gradicp, open3d_icp, open3d_tsdf, gradslam_fusion, gradslam_icp.
+Methods: ours_fusion, ours_icp, ours_icp_prev_pose (ours_icp started at the previous pose instead of the
+constant-velocity prediction), ours_gradicp, open3d_icp, open3d_tsdf, gradslam_fusion, gradslam_icp.
 """
 
 from __future__ import annotations
@@ -54,11 +55,12 @@ def _ours(depth, K, poses, method, mode, options):
     intr = torch.eye(4)[None, None].clone()
     intr[..., :3, :3] = torch.from_numpy(K)
     P = torch.from_numpy(poses)[None]
-    odom = {"ours_fusion": "gt", "ours_icp": "icp", "ours_gradicp": "gradicp"}[method]
+    odom = {"ours_fusion": "gt", "ours_icp": "icp", "ours_icp_prev_pose": "icp", "ours_gradicp": "gradicp"}[method]
     if odom == "gt":
         slam = PointFusion(odom="gt", **options.get("fusion", {}))
     else:
-        slam = PointFusion(odom=odom, odom_target=options.get("odom_target", "model"), **options.get("fusion", {}))
+        slam = PointFusion(odom=odom, odom_target=options.get("odom_target", "model"),
+                           motion_model=options.get("motion_model", "constant_velocity"), **options.get("fusion", {}))
     odo_seconds = []
     if odom != "gt":
         inner = make_odometry(odom, **options.get("odometry", {}))

@@ -1,7 +1,10 @@
 """Geometry track: ∇PointFusion and ICP/∇LM odometry against Open3D and gradslam 0.1.0, side by side.
 
 Sequences: the analytic box room of :mod:`method.odometry.synthetic` (exact depth, known poses) at
-120×160, 240×320 and 480×640, and the dataset's rooms where the loader and depth are there.
+120×160, 240×320 and 480×640, and the dataset's rooms where the loader and depth are there (the
+first room in quick, up to six in default/full, 8 frames each). ``ours_icp`` starts each frame's ICP at
+PointFusion's constant-velocity prediction; on the rooms ``ours_icp_prev_pose`` is the same ICP started at
+the previous pose (``motion_model="none"``, as gradslam does), so the motion model's effect is measured.
 Every measurement runs in a fresh process (:mod:`bench.baselines.measure`; gradslam in its throwaway
 venv built by ``bench/baselines/gradslam_env.sh``) and reports seconds per frame and **peak RSS growth**
 (VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).
@@ -87,6 +90,7 @@ descheduled threads), which would measure the machine's load rather than the met
 OPTIONS = {
     "ours_fusion": {"threads": THREADS},
     "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
+    "ours_icp_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2}, "motion_model": "none"},
     "ours_gradicp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "open3d_icp": {"iterations": 30, "max_distance": 0.1},
     "open3d_tsdf": {"voxel": 0.01},  # VoxelBlockGrid (the legacy ScalableTSDFVolume extracted 0 points here)
@@ -118,7 +122,7 @@ def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, n
     except Exception as e:  # a dataset without rooms or without the manifest
         return {}, f"no rooms listed: {e}"
     out = {}
-    for sid in scenes[:1 if ctx.profile == "quick" else 2]:
+    for sid in scenes[:1 if ctx.profile == "quick" else 6]:
         sf = load_scene(ctx.dataset_dir, sid)
         L = min(n, sf.rgbd.depth.shape[1])
         out[f"{sid}"] = {"depth": sf.rgbd.depth[0, :L, ..., 0].float().numpy(), "K": sf.K.float().numpy(),
@@ -224,8 +228,8 @@ class GeometryTrack:
         rooms, why = _dataset_sequences(ctx, n_max)
         sequences.update(rooms)
         for sid in rooms:
-            jobs += [Job(sid, m, min(8, len(rooms[sid]["depth"]))) for m in ("ours_fusion", "ours_icp", "open3d_icp",
-                                                                              "open3d_tsdf", "gradslam_fusion")]
+            jobs += [Job(sid, m, min(8, len(rooms[sid]["depth"]))) for m in (
+                "ours_fusion", "ours_icp", "ours_icp_prev_pose", "open3d_icp", "open3d_tsdf", "gradslam_fusion")]
         for name, seq in sequences.items():
             np.savez(out / "inputs" / f"{name}.npz", **seq)
         gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")

@@ -211,6 +211,18 @@ def fuse_frame(
     return Pointclouds.from_packed(attrs, feats, lengths, timestep=t + 1)
 
 
+MOTION_MODELS = ("constant_velocity", "none")
+"""Initial pose of frame i's odometry: the last motion repeated, or the previous pose."""
+
+
+def predict_constant_velocity(T_world_cam_before: torch.Tensor, T_world_cam_last: torch.Tensor) -> torch.Tensor:
+    """Constant-velocity prediction ``T_last · T_before⁻¹ · T_last`` (..., 4, 4): the last frame-to-frame
+    motion ``T_before⁻¹ T_last`` (in the last camera's frame) applied once more. Differentiable."""
+    check_shape(T_world_cam_before, "* 4 4", "T_world_cam_before")
+    check_shape(T_world_cam_last, "* 4 4", "T_world_cam_last")
+    return T_world_cam_last @ se3_inverse(T_world_cam_before) @ T_world_cam_last
+
+
 class PointFusion(torch.nn.Module):
     """∇PointFusion SLAM: odometry + surfel fusion over RGB-D sequences.
 
@@ -219,6 +231,13 @@ class PointFusion(torch.nn.Module):
         feature_rules: {feature name: "mean" | "max"} for the channels of ``frames.features``.
         odom_target: "model" (align the live frame to the map) or "frame" (to the previous frame).
         odom_options: keyword arguments for ``make_odometry``.
+        motion_model: where :meth:`forward` starts the odometry of frame i ≥ 2 (and what it keeps when the
+            odometry reports failure): "constant_velocity" (default) predicts
+            ``T_{i−1} · T_{i−2}⁻¹ · T_{i−1}`` (the last frame-to-frame motion repeated); "none" starts at
+            ``T_{i−1}`` (gradslam's choice). Frame 1 always starts at frame 0's pose. The geometry benchmark
+            measures both on the dataset's rooms (``ours_icp``, ``ours_icp_prev_pose``): one view that ICP
+            reports degenerate keeps the initial pose, and from the previous pose that loses the whole
+            frame's motion.
         **options: :class:`FusionConfig` fields (``dist_th``, ``angle_th_deg``, ``sigma`` …).
 
     Example:
@@ -231,12 +250,15 @@ class PointFusion(torch.nn.Module):
     """
 
     def __init__(self, odom: str = "gt", feature_rules: dict[str, str] | None = None, *, odom_target: str = "model",
-                 odom_options: dict | None = None, **options):
+                 odom_options: dict | None = None, motion_model: str = "constant_velocity", **options):
         super().__init__()
         if odom not in ("gt", "icp", "gradicp"):
             raise ValueError(f"odom: expected 'gt', 'icp' or 'gradicp', got {odom!r}")
         if odom_target not in ("model", "frame"):
             raise ValueError(f"odom_target: expected 'model' or 'frame', got {odom_target!r}")
+        if motion_model not in MOTION_MODELS:
+            raise ValueError(f"motion_model: expected one of {MOTION_MODELS}, got {motion_model!r}")
+        self.motion_model = motion_model
         fields = {f.name for f in dataclasses.fields(FusionConfig)}
         unknown = sorted(set(options) - fields)
         if unknown:
@@ -268,12 +290,16 @@ class PointFusion(torch.nn.Module):
         poses, prev = [], None
         for i in range(L):
             live = frames[:, i:i + 1]
-            pcs, T = self.step(pcs, live, prev)
+            init = None
+            if self.motion_model == "constant_velocity" and len(poses) >= 2:
+                init = predict_constant_velocity(poses[-2], poses[-1])
+            pcs, T = self.step(pcs, live, prev, T_world_cam_init=init)
             poses.append(T)
             prev = live.with_poses(T[:, None])
         return pcs, torch.stack(poses, 1)
 
-    def step(self, pointclouds: Pointclouds | None, live_frame: RGBDImages, prev_frame: RGBDImages | None = None):
+    def step(self, pointclouds: Pointclouds | None, live_frame: RGBDImages, prev_frame: RGBDImages | None = None,
+             *, T_world_cam_init: torch.Tensor | None = None):
         """Localise one frame and fuse it.
 
         Args:
@@ -281,6 +307,8 @@ class PointFusion(torch.nn.Module):
             live_frame: RGBDImages with L = 1.
             prev_frame: the previous frame with its (estimated) pose, L = 1; needed by icp/gradicp after
                 the first frame (initial pose; the target for odom_target="frame").
+            T_world_cam_init: (B, 4, 4) where the odometry starts, and the pose kept if it reports
+                failure (default: ``prev_frame``'s pose); e.g. :func:`predict_constant_velocity`.
 
         Returns:
             (new map, T_world_cam (B, 4, 4) of the live frame).
@@ -298,10 +326,10 @@ class PointFusion(torch.nn.Module):
                 T = live_frame.poses[:, 0]
             self.last_odometry = None
         else:
-            T = self._localise(pointclouds, live_frame, prev_frame)
+            T = self._localise(pointclouds, live_frame, prev_frame, T_world_cam_init)
         return fuse_frame(pointclouds, live_frame, T, self.config, self.feature_rules), T
 
-    def _localise(self, pointclouds, live_frame, prev_frame):
+    def _localise(self, pointclouds, live_frame, prev_frame, T_init):
         from method.odometry import make_odometry
         from method.odometry.base import LiveFrame, OdometryTarget
 
@@ -313,14 +341,18 @@ class PointFusion(torch.nn.Module):
         V, N, ok = live_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg)
         live = LiveFrame(V[:, 0], N[:, 0], ok[:, 0], live_frame.K)
         T_prev = prev_frame.poses[:, -1]
+        if T_init is None:
+            T_init = T_prev
+        else:
+            check_shape(T_init, f"{len(live_frame)} 4 4", "T_world_cam_init")
         if self.odom_target == "model":
             target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask)
         else:
             Vp, Np, okp = prev_frame[:, -1:].vertex_normal_maps(max_depth_jump=cfg.max_depth_jump,
                                                                  max_bend_deg=cfg.max_bend_deg)
             target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K), T_prev)
-        result = self._odom(live, target, T_prev)
+        result = self._odom(live, target, T_init)
         self.last_odometry = result
-        # A reported failure (no overlap, degenerate geometry) keeps the initial estimate T_prev rather than a
+        # A reported failure (no overlap, degenerate geometry) keeps the initial estimate rather than a
         # pose the solver itself does not trust; ``last_odometry.failed`` says which frames fell back.
-        return torch.where(result.failed[:, None, None], T_prev, result.T_world_cam)
+        return torch.where(result.failed[:, None, None], T_init, result.T_world_cam)

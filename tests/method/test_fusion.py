@@ -335,6 +335,75 @@ class TestOdometry:
         assert slam.last_odometry.failed.all(), slam.last_odometry.reason
         assert torch.equal(T, T0)
 
+    def test_failed_odometry_keeps_the_given_initial_pose(self):
+        import method.odometry.synthetic as S
+
+        K = intrinsics(24, 32)
+        T0 = look_at((0.0, 0.0, 2.0), (0.0, 0.01, 0.0))[None]
+        T1 = se3_exp(torch.tensor([[0.05, 0.03, 0.02, 0.0, 0.0, 0.05]], dtype=F64)) @ T0
+        depth = torch.cat([S.render(S.single_plane(), T, K[:3, :3], 24, 32)[0] for T in (T0, T1)])
+        frames = frames_of(depth, torch.cat([T0, T1]), K)
+        slam = PointFusion(odom="icp", odom_target="frame")
+        pcs, _ = slam.step(None, frames[:, :1])
+        init = se3_exp(torch.tensor([[0.01, 0.0, 0.0, 0.0, 0.02, 0.0]], dtype=F64)) @ T0
+        _, T = slam.step(pcs, frames[:, 1:].with_poses(None), prev_frame=frames[:, :1], T_world_cam_init=init)
+        assert slam.last_odometry.failed.all() and torch.equal(T, init)
+        with pytest.raises(ValueError, match="T_world_cam_init"):
+            slam.step(pcs, frames[:, 1:], prev_frame=frames[:, :1], T_world_cam_init=init[0])
+
+    def test_step_starts_at_the_given_pose_and_keeps_the_previous_frame_as_target(self):
+        from method.io.synthetic import room_frames
+
+        # 6° (12 cm) per frame: from the previous pose, frame-to-frame ICP does not converge to the truth;
+        # started at the true pose it stays there, while the target is still placed at frame 0's pose
+        frames = room_frames(60, 80, 2, step_deg=6.0, dtype=F64)
+        errs = {}
+        for name, init in (("previous", None), ("truth", frames.poses[:, 1])):
+            slam = PointFusion(odom="icp", odom_target="frame")
+            pcs, _ = slam.step(None, frames[:, :1])
+            _, T = slam.step(pcs, frames[:, 1:].with_poses(None), prev_frame=frames[:, :1], T_world_cam_init=init)
+            errs[name] = (T[0, :3, 3] - frames.poses[0, 1, :3, 3]).norm().item()
+        assert errs["truth"] < 1e-3 < 0.02 < errs["previous"], errs
+
+    def test_constant_velocity_prediction_is_the_last_motion_repeated(self):
+        from method.fusion.pointfusion import predict_constant_velocity
+
+        T0 = se3_exp(torch.tensor([[0.3, -0.2, 1.0, 0.1, 0.4, -0.3]], dtype=F64))
+        delta = se3_exp(torch.tensor([[0.05, 0.01, -0.02, 0.03, -0.01, 0.02]], dtype=F64))  # in the camera frame
+        T1, T2 = T0 @ delta, T0 @ delta @ delta
+        torch.testing.assert_close(predict_constant_velocity(T0, T1), T2, rtol=0, atol=1e-12)
+        torch.testing.assert_close(predict_constant_velocity(T1, T1), T1, rtol=0, atol=1e-12)  # at rest
+        eye = torch.eye(4, dtype=F64)[None]
+        assert torch.equal(predict_constant_velocity(eye, eye), eye)
+        xi = torch.tensor([[0.3, -0.2, 1.0, 0.1, 0.4, -0.3], [0.35, -0.1, 0.9, 0.12, 0.41, -0.28]],
+                          dtype=F64, requires_grad=True)
+        assert torch.autograd.gradcheck(lambda x: predict_constant_velocity(se3_exp(x[:1]), se3_exp(x[1:])), (xi,))
+        zero = torch.zeros(2, 6, dtype=F64, requires_grad=True)  # gradcheck at the identity
+        assert torch.autograd.gradcheck(lambda x: predict_constant_velocity(se3_exp(x[:1]), se3_exp(x[1:])), (zero,))
+
+    def test_constant_velocity_tracks_a_fast_orbit_the_previous_pose_loses(self):
+        from method.io.synthetic import room_frames
+
+        frames = room_frames(60, 80, 6, step_deg=3.0, dtype=F64)  # 3° (6 cm) per frame
+        anchored = frames.with_poses(frames.poses[:, :1].expand_as(frames.poses).contiguous())
+        err = {}
+        for model in ("constant_velocity", "none"):
+            _, poses = PointFusion(odom="icp", motion_model=model)(anchored)
+            err[model] = (poses[0, :, :3, 3] - frames.poses[0, :, :3, 3]).norm(dim=-1).max().item()
+        assert err["constant_velocity"] < 5e-3, err
+        assert err["none"] > 10 * err["constant_velocity"], err  # the sequence needs the motion model
+        with pytest.raises(ValueError, match="motion_model"):
+            PointFusion(odom="icp", motion_model="linear")
+
+    def test_gradicp_through_the_prediction(self):
+        from method.io.synthetic import room_frames
+
+        frames = room_frames(48, 64, 3, step_deg=1.0, dtype=F64)
+        depth = frames.depth.clone().requires_grad_()
+        _, poses = PointFusion(odom="gradicp")(RGBDImages(frames.rgb, depth, frames.intrinsics, frames.poses))
+        poses[0, 2, :3, 3].sum().backward()  # frame 2 started at the prediction from frames 0 and 1
+        assert torch.isfinite(depth.grad).all() and depth.grad[0, 1].abs().sum() > 0
+
     def test_needs_previous_frame(self):
         from method.io.synthetic import room_frames
 
