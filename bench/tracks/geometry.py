@@ -2,9 +2,10 @@
 
 Sequences: the analytic box room of :mod:`method.odometry.synthetic` (exact depth, known poses) at
 120×160, 240×320 and 480×640, and the dataset's rooms where the loader and depth are there (the
-first room in quick, up to six in default/full, 8 frames each). ``ours_icp`` starts each frame's ICP at
-PointFusion's constant-velocity prediction; on the rooms ``ours_icp_prev_pose`` is the same ICP started at
-the previous pose (``motion_model="none"``, as gradslam does), so the motion model's effect is measured.
+first room in quick, up to six in default/full, 8 frames each). ``ours_icp`` is PointFusion's default
+(ICP from the previous pose, retried from the constant-velocity prediction where it reports failure); on the
+rooms ``ours_icp_prev_pose`` keeps the previous pose instead (``motion_model="none"``, as gradslam does), so
+the motion model's effect is measured.
 Every measurement runs in a fresh process (:mod:`bench.baselines.measure`; gradslam in its throwaway
 venv built by ``bench/baselines/gradslam_env.sh``) and reports seconds per frame and **peak RSS growth**
 (VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).

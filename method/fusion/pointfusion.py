@@ -231,13 +231,15 @@ class PointFusion(torch.nn.Module):
         feature_rules: {feature name: "mean" | "max"} for the channels of ``frames.features``.
         odom_target: "model" (align the live frame to the map) or "frame" (to the previous frame).
         odom_options: keyword arguments for ``make_odometry``.
-        motion_model: where :meth:`forward` starts the odometry of frame i ≥ 2 (and what it keeps when the
-            odometry reports failure): "constant_velocity" (default) predicts
-            ``T_{i−1} · T_{i−2}⁻¹ · T_{i−1}`` (the last frame-to-frame motion repeated); "none" starts at
-            ``T_{i−1}`` (gradslam's choice). Frame 1 always starts at frame 0's pose. The geometry benchmark
-            measures both on the dataset's rooms (``ours_icp``, ``ours_icp_prev_pose``): one view that ICP
-            reports degenerate keeps the initial pose, and from the previous pose that loses the whole
-            frame's motion.
+        motion_model: what :meth:`forward` does where the odometry of frame i ≥ 2 reports failure (every
+            frame's odometry starts at the previous pose ``T_{i−1}``): "constant_velocity" (default) runs it
+            once more from the prediction ``T_{i−1} · T_{i−2}⁻¹ · T_{i−1}`` (the last frame-to-frame motion
+            repeated, :func:`predict_constant_velocity`) and keeps the prediction if that fails too; "none"
+            keeps ``T_{i−1}`` (gradslam's choice), which loses the whole frame's motion. The prediction is
+            not the first start: on the analytic orbit (32 frames) ICP started at it converges in 2
+            iterations to small biases that the next prediction extrapolates, and they grew ~2.3× per frame
+            until tracking was lost; from the previous pose they do not accumulate. The geometry benchmark
+            measures both models on the dataset's rooms (``ours_icp``, ``ours_icp_prev_pose``).
         **options: :class:`FusionConfig` fields (``dist_th``, ``angle_th_deg``, ``sigma`` …).
 
     Example:
@@ -293,13 +295,13 @@ class PointFusion(torch.nn.Module):
             init = None
             if self.motion_model == "constant_velocity" and len(poses) >= 2:
                 init = predict_constant_velocity(poses[-2], poses[-1])
-            pcs, T = self.step(pcs, live, prev, T_world_cam_init=init)
+            pcs, T = self.step(pcs, live, prev, T_world_cam_retry=init)
             poses.append(T)
             prev = live.with_poses(T[:, None])
         return pcs, torch.stack(poses, 1)
 
     def step(self, pointclouds: Pointclouds | None, live_frame: RGBDImages, prev_frame: RGBDImages | None = None,
-             *, T_world_cam_init: torch.Tensor | None = None):
+             *, T_world_cam_init: torch.Tensor | None = None, T_world_cam_retry: torch.Tensor | None = None):
         """Localise one frame and fuse it.
 
         Args:
@@ -307,8 +309,10 @@ class PointFusion(torch.nn.Module):
             live_frame: RGBDImages with L = 1.
             prev_frame: the previous frame with its (estimated) pose, L = 1; needed by icp/gradicp after
                 the first frame (initial pose; the target for odom_target="frame").
-            T_world_cam_init: (B, 4, 4) where the odometry starts, and the pose kept if it reports
-                failure (default: ``prev_frame``'s pose); e.g. :func:`predict_constant_velocity`.
+            T_world_cam_init: (B, 4, 4) where the odometry starts (default: ``prev_frame``'s pose).
+            T_world_cam_retry: (B, 4, 4) a second start where the odometry reports failure from the first
+                (e.g. :func:`predict_constant_velocity`); ``last_odometry`` then holds the retry's outcome for
+                those elements. A frame whose (last) odometry failed keeps that run's start pose.
 
         Returns:
             (new map, T_world_cam (B, 4, 4) of the live frame).
@@ -326,12 +330,12 @@ class PointFusion(torch.nn.Module):
                 T = live_frame.poses[:, 0]
             self.last_odometry = None
         else:
-            T = self._localise(pointclouds, live_frame, prev_frame, T_world_cam_init)
+            T = self._localise(pointclouds, live_frame, prev_frame, T_world_cam_init, T_world_cam_retry)
         return fuse_frame(pointclouds, live_frame, T, self.config, self.feature_rules), T
 
-    def _localise(self, pointclouds, live_frame, prev_frame, T_init):
+    def _localise(self, pointclouds, live_frame, prev_frame, T_init, T_retry):
         from method.odometry import make_odometry
-        from method.odometry.base import LiveFrame, OdometryTarget
+        from method.odometry.base import LiveFrame, OdometryResult, OdometryTarget
 
         if prev_frame is None or prev_frame.poses is None:
             raise ValueError(f"prev_frame: odom={self.odom_name!r} needs the previous frame with its pose")
@@ -345,6 +349,8 @@ class PointFusion(torch.nn.Module):
             T_init = T_prev
         else:
             check_shape(T_init, f"{len(live_frame)} 4 4", "T_world_cam_init")
+        if T_retry is not None:
+            check_shape(T_retry, f"{len(live_frame)} 4 4", "T_world_cam_retry")
         if self.odom_target == "model":
             target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask)
         else:
@@ -352,7 +358,19 @@ class PointFusion(torch.nn.Module):
                                                                  max_bend_deg=cfg.max_bend_deg)
             target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K), T_prev)
         result = self._odom(live, target, T_init)
+        start = T_init
+        if T_retry is not None and bool(result.failed.any()):
+            # where the odometry reports failure, start it once more at T_retry (the whole batch, merged per element)
+            again = self._odom(live, target, T_retry)
+            use = result.failed
+            result = OdometryResult(
+                T_world_cam=torch.where(use[:, None, None], again.T_world_cam, result.T_world_cam),
+                failed=use & again.failed,
+                reason=[a if u else r for a, r, u in zip(again.reason, result.reason, use.tolist())],
+                iterations=result.iterations + again.iterations,
+                residual=torch.where(use, again.residual, result.residual))
+            start = torch.where(use[:, None, None], T_retry, T_init)
         self.last_odometry = result
-        # A reported failure (no overlap, degenerate geometry) keeps the initial estimate rather than a
-        # pose the solver itself does not trust; ``last_odometry.failed`` says which frames fell back.
-        return torch.where(result.failed[:, None, None], T_init, result.T_world_cam)
+        # A reported failure (no overlap, degenerate geometry) keeps the start rather than a pose the solver
+        # itself does not trust; ``last_odometry.failed`` says which frames fell back.
+        return torch.where(result.failed[:, None, None], start, result.T_world_cam)

@@ -351,6 +351,24 @@ class TestOdometry:
         with pytest.raises(ValueError, match="T_world_cam_init"):
             slam.step(pcs, frames[:, 1:], prev_frame=frames[:, :1], T_world_cam_init=init[0])
 
+    def test_retry_start_is_used_only_where_the_first_start_fails(self):
+        from method.io.synthetic import room_frames
+
+        frames = room_frames(48, 64, 2, step_deg=1.0, dtype=F64)
+        truth = frames.poses[:, 1]
+        far = truth.clone()
+        far[:, :3, 3] += torch.tensor([0.0, 0.0, 50.0], dtype=F64)  # 50 m off: no overlap from there
+        slam = PointFusion(odom="icp", odom_target="frame")
+        pcs, _ = slam.step(None, frames[:, :1])
+        live, prev = frames[:, 1:].with_poses(None), frames[:, :1]
+        _, T = slam.step(pcs, live, prev, T_world_cam_init=far, T_world_cam_retry=truth)
+        assert not slam.last_odometry.failed.any() and (T[0, :3, 3] - truth[0, :3, 3]).norm() < 1e-3
+        _, T = slam.step(pcs, live, prev, T_world_cam_init=far, T_world_cam_retry=far)  # both fail: keep the retry start
+        assert slam.last_odometry.failed.all() and "no overlap" in slam.last_odometry.reason[0]
+        assert torch.equal(T, far)
+        _, T = slam.step(pcs, live, prev, T_world_cam_retry=far)  # the first start (previous pose) works: no retry
+        assert not slam.last_odometry.failed.any() and (T[0, :3, 3] - truth[0, :3, 3]).norm() < 1e-3
+
     def test_step_starts_at_the_given_pose_and_keeps_the_previous_frame_as_target(self):
         from method.io.synthetic import room_frames
 
@@ -401,7 +419,7 @@ class TestOdometry:
         frames = room_frames(48, 64, 3, step_deg=1.0, dtype=F64)
         depth = frames.depth.clone().requires_grad_()
         _, poses = PointFusion(odom="gradicp")(RGBDImages(frames.rgb, depth, frames.intrinsics, frames.poses))
-        poses[0, 2, :3, 3].sum().backward()  # frame 2 started at the prediction from frames 0 and 1
+        poses[0, 2, :3, 3].sum().backward()  # frame 2 tracked against the map that frames 0 and 1 built
         assert torch.isfinite(depth.grad).all() and depth.grad[0, 1].abs().sum() > 0
 
     def test_needs_previous_frame(self):
