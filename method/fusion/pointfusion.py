@@ -293,7 +293,7 @@ class PointFusion(torch.nn.Module):
         for i in range(L):
             live = frames[:, i:i + 1]
             init = None
-            if self.motion_model == "constant_velocity" and len(poses) >= 2:
+            if self.odom_name != "gt" and self.motion_model == "constant_velocity" and len(poses) >= 2:
                 init = predict_constant_velocity(poses[-2], poses[-1])
             pcs, T = self.step(pcs, live, prev, T_world_cam_retry=init)
             poses.append(T)
