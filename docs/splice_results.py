@@ -19,7 +19,6 @@ wall = section("#### Wall time per track (s)\n", "\n#")
 targets = section("##### Targets at 240×320\n", "\n#")
 flat = section("##### flat\n", "\n#####")
 flat = flat[:flat.index("\n\nThesis Table 1")] + "\n\n" + flat[flat.index("Thesis Table 1"):]
-flat = flat.split("\n- Budgets here")[0] + "\n- Budgets here" + flat.split("\n- Budgets here")[1] if "\n- Budgets here" in flat else flat
 mat_intro = section("#### Materials (thesis Table 1)\n", "\n#####")
 steps = section("### loss_estimators\n", "\nL_R / L_DR with n renders")
 body = f"""<!-- results: copied verbatim by docs/splice_results.py from results/README.md, which `make tables` rendered from

@@ -217,7 +217,12 @@ class GeometryTrack:
     def skip_reason(self, ctx: TrackContext) -> str | None:
         return None  # the analytic room needs no data; dataset rooms are added where present
 
+    def __init__(self):
+        self._gt_cache: dict[tuple[str, int], np.ndarray] = {}
+        """Ground-truth surface samples per (sequence, frames) of the current run."""
+
     def run(self, ctx: TrackContext) -> None:
+        self._gt_cache.clear()
         out = Path(ctx.out_dir)
         (out / "inputs").mkdir(parents=True, exist_ok=True)
         (out / "runs").mkdir(exist_ok=True)
@@ -288,7 +293,10 @@ class GeometryTrack:
         if len(arrays["points"]):
             from bench.metrics.mapquality import accuracy_completeness
 
-            q = accuracy_completeness(arrays["points"].astype(np.float64), _gt_points(seq, job.frames), MAP_THRESHOLD_M)
+            gt_key = (job.sequence, job.frames)  # every method of a sequence and length scores against the same samples
+            if gt_key not in self._gt_cache:
+                self._gt_cache[gt_key] = _gt_points(seq, job.frames)
+            q = accuracy_completeness(arrays["points"].astype(np.float64), self._gt_cache[gt_key], MAP_THRESHOLD_M)
             row |= {"accuracy_mean_m": q.accuracy_mean_m, "completeness_mean_m": q.completeness_mean_m,
                     "precision": q.precision, "recall": q.recall}
         row["wall_s"] = time.perf_counter() - t0

@@ -354,22 +354,26 @@ class PointFusion(torch.nn.Module):
         if self.odom_target == "model":
             target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask)
         else:
-            Vp, Np, okp = prev_frame[:, -1:].vertex_normal_maps(max_depth_jump=cfg.max_depth_jump,
-                                                                 max_bend_deg=cfg.max_bend_deg)
+            Vp, Np, okp = (m[:, -1:] for m in prev_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump,
+                                                                            max_bend_deg=cfg.max_bend_deg))
             target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K), T_prev)
         result = self._odom(live, target, T_init)
         start = T_init
         if T_retry is not None and bool(result.failed.any()):
-            # where the odometry reports failure, start it once more at T_retry (the whole batch, merged per element)
-            again = self._odom(live, target, T_retry)
-            use = result.failed
+            # start the failed batch elements once more at T_retry, and merge their outcome back
+            idx = result.failed.nonzero()[:, 0]
+            again = self._odom(
+                LiveFrame(live.vertex_map_cam[idx], live.normal_map_cam[idx], live.valid[idx], live.K[idx]),
+                OdometryTarget(target.points_world[idx], target.normals_world[idx], target.valid[idx]), T_retry[idx])
+            reason = list(result.reason)
+            for j, b in enumerate(idx.tolist()):
+                reason[b] = again.reason[j]
             result = OdometryResult(
-                T_world_cam=torch.where(use[:, None, None], again.T_world_cam, result.T_world_cam),
-                failed=use & again.failed,
-                reason=[a if u else r for a, r, u in zip(again.reason, result.reason, use.tolist())],
-                iterations=result.iterations + again.iterations,
-                residual=torch.where(use, again.residual, result.residual))
-            start = torch.where(use[:, None, None], T_retry, T_init)
+                T_world_cam=result.T_world_cam.index_put((idx,), again.T_world_cam),
+                failed=result.failed.index_put((idx,), again.failed),
+                reason=reason, iterations=result.iterations + again.iterations,
+                residual=result.residual.index_put((idx,), again.residual))
+            start = T_init.index_put((idx,), T_retry[idx])
         self.last_odometry = result
         # A reported failure (no overlap, degenerate geometry) keeps the start rather than a pose the solver
         # itself does not trust; ``last_odometry.failed`` says which frames fell back.

@@ -44,7 +44,7 @@ from typing import Callable, NamedTuple
 import torch
 
 from method.material import numerics as nm
-from method.material.brdf import fresnel_weight
+from method.material.brdf import diffuse_term, fresnel_weight
 
 Maps = dict[str, torch.Tensor]
 CH = 2
@@ -107,10 +107,14 @@ def _normalize(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tenso
 
 @torch.no_grad()
 def configurations(light: torch.Tensor, view: torch.Tensor) -> Configurations:
-    """Normalise l, v (B, n, 3, *S) (any length, any strides) and form h = (l̂ + v̂)/|l̂ + v̂|."""
-    l, _, _ = _normalize(light)
-    v, _, _ = _normalize(view)
-    h, _, _ = _normalize(l + v)
+    """Normalise l, v (B, n, 3, *S) (any length, any strides) and form h = (l̂ + v̂)/|l̂ + v̂|.
+
+    The inputs are copied to planar memory order first: a ``movedim`` view of channels-last vectors keeps
+    channel stride 1, and elementwise results inherit that order (every later channel slice would be strided).
+    """
+    l = nm.safe_normalize(light.contiguous(), dim=CH)
+    v = nm.safe_normalize(view.contiguous(), dim=CH)
+    h = nm.safe_normalize(l + v, dim=CH)
     return Configurations(l, v, h, _dot(h, h), _dot(v, h).clamp_min_(nm.DOT_MIN))
 
 
@@ -140,9 +144,10 @@ def _lobe(d: _Dots, roughness: torch.Tensor) -> _Lobe:
     return _Lobe(lobe, r, alpha, k, q, g_l, g_v)
 
 
-def _radiance_eps(fd: torch.Tensor, fres: torch.Tensor, lobe: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-    """``π (D/π + F · lobe) · a + ε`` (B, n, 3, *S); the one form used for prediction and ground truth."""
-    return torch.addcmul(fd, fres, lobe).mul_(nm.LIGHT_INTENSITY * a).add_(nm.LOG_EPS)
+def _radiance_eps(t: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """``π · t · a + ε`` (B, n, 3, *S) from ``t = D/π + F · lobe``: the one form used for prediction and ground
+    truth (a map equal to the ground truth must render bit for bit the same)."""
+    return (t * (nm.LIGHT_INTENSITY * a)).add_(nm.LOG_EPS)
 
 
 class GroundTruth(NamedTuple):
@@ -172,8 +177,8 @@ def ground_truth(g: Maps, cf: Configurations, with_log: bool) -> GroundTruth:
     fw = fresnel_weight(cf.v_dot_h)
     spec = g["specular"]
     fres = torch.addcmul(spec, 1.0 - spec, fw)  # S + (1 − S) w
-    fd = g["diffuse"] / math.pi
-    e = _radiance_eps(fd, fres, lobe, dots.a)
+    fd = diffuse_term(g["diffuse"])
+    e = _radiance_eps(torch.addcmul(fd, fres, lobe), dots.a)
     log_gt = torch.log(e) if with_log else None
     return GroundTruth(dots, lobe, fw, fres, fd, log_gt, e.reciprocal_())
 
@@ -230,15 +235,14 @@ def _normal_term(p: torch.Tensor, g: Maps, gt: GroundTruth, cf: Configurations, 
     d = _dots(n_unit, cf)
     lp = _lobe(d, g["roughness"])
     t = torch.addcmul(gt.fd, gt.fres, lp.lobe)  # D/π + F lobe (B, n, 3, *S)
-    pa = nm.LIGHT_INTENSITY * d.a
-    e = (t * pa).add_(nm.LOG_EPS)  # R + ε, as _radiance_eps forms it
+    e = _radiance_eps(t, d.a)  # R + ε
     y = torch.log(e).sub_(gt.log_gt)
     value = y.abs().sum((1, CH))  # (B, *S)
     if not need_grad:
         return value, None
     gr = torch.sign(y).div_(e)  # dV/dR (B, n, 3, *S)
     direct = (gr * t).sum(CH, keepdim=True).mul_(nm.LIGHT_INTENSITY)  # dV/da through R's factor a
-    gl = (gr.mul_(gt.fres)).sum(CH, keepdim=True).mul_(pa).mul_(lp.lobe)  # dV/d ln lobe
+    gl = (gr.mul_(gt.fres)).sum(CH, keepdim=True).mul_(nm.LIGHT_INTENSITY * d.a).mul_(lp.lobe)  # dV/d ln lobe
     one_minus_k = 1.0 - lp.k
     ga = direct.sub_(gl * one_minus_k / lp.g_l).mul_(d.a_raw >= nm.DOT_MIN)
     gb = (gl * one_minus_k / lp.g_v).neg_().mul_(d.b_raw >= nm.DOT_MIN)
@@ -289,7 +293,7 @@ def disentangled_pixel_sums(
     Returns:
         dict key -> (B, *S); divide by 3n for the per-element mean of eq. 5's term.
     """
-    g = {k: v.detach() for k, v in g.items()}
+    g = {k: v.detach() for k, v in g.items()}  # callers may pass tensors that require grad
     cf = configurations(light, view)
     gt = ground_truth(g, cf, with_log="normal" in present)
     evaluators: dict[str, Callable] = {

@@ -15,7 +15,6 @@ import math
 import torch
 
 from method._check import check_shape
-from method.geometry.se3 import se3_exp
 
 __all__ = ["Primitive", "box_room", "single_plane", "render", "intrinsics", "orbit_trajectory"]
 
@@ -159,8 +158,3 @@ def orbit_trajectory(n: int, *, radius: float = 1.5, height: float = 1.4, step_d
         T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = right, down, fwd, pos
         poses.append(T)
     return torch.stack(poses).to(dtype=dtype, device=device)
-
-
-def perturb(T: torch.Tensor, xi: torch.Tensor) -> torch.Tensor:
-    """``se3_exp(xi) @ T`` for twists (B, 6) (a world-frame perturbation, for tests)."""
-    return se3_exp(xi) @ T

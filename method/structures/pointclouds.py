@@ -228,10 +228,7 @@ class Pointclouds:
 
     # -- conversion ------------------------------------------------------------------------------------
     def to(self, device=None, dtype=None) -> "Pointclouds":
-        def cast(k, x):
-            return x.to(device=device) if k == "first_seen" and dtype is None else x.to(device=device, dtype=dtype)
-
-        return Pointclouds.from_packed({k: cast(k, v) for k, v in self._attrs.items()},
+        return Pointclouds.from_packed({k: v.to(device=device, dtype=dtype) for k, v in self._attrs.items()},
                                        {k: v.to(device=device, dtype=dtype) for k, v in self._features.items()},
                                        self._lengths.to(device), timestep=self.timestep)
 

@@ -149,10 +149,14 @@ class RGBDImages:
                           {k: v[ib, il] for k, v in self.features.items()}, _validated=True)
 
     def with_poses(self, poses: torch.Tensor | None) -> "RGBDImages":
-        """The same frames with other poses (B, L, 4, 4), e.g. the ones odometry estimated."""
+        """The same frames with other poses (B, L, 4, 4), e.g. the ones odometry estimated.
+
+        The camera-frame maps do not depend on the pose: the new object shares this one's cache of them."""
         if poses is not None:
             check_shape(poses, f"{self.shape[0]} {self.shape[1]} 4 4", "poses")
-        return RGBDImages(self.rgb, self.depth, self.intrinsics, poses, self.features, _validated=True)
+        out = RGBDImages(self.rgb, self.depth, self.intrinsics, poses, self.features, _validated=True)
+        out._cache = self._cache
+        return out
 
     def to(self, device=None, dtype=None) -> "RGBDImages":
         f = lambda x: None if x is None else x.to(device=device, dtype=dtype)  # noqa: E731

@@ -59,7 +59,8 @@ def test_estimator_error_falls_with_renders_and_reference_is_consistent(measured
         ref = err[(err["loss"] == loss) & err["reference"]].iloc[0]
         assert ref["reference_stderr"] > 0 and int(ref["n_renders"]) >= TINY.n_ref
         assert list(e.index) == list(TINY.n_grid)
-        assert e.loc[81, "rms_error"] < e.loc[1, "rms_error"], loss  # 81 renders estimate E[L] better than 1
+        # 81 renders estimate E[L] better than 3 (n = 1 has no directional pair: biased, not only noisy)
+        assert e.loc[81, "rms_error"] < e.loc[3, "rms_error"], loss
         assert e.loc[81, "rel_rms_error"] == pytest.approx(e.loc[81, "rms_error"] / ref["reference_mean"])
     assert (ctx.out_dir / "estimator_error.png").stat().st_size > 1000
 
@@ -82,10 +83,10 @@ def test_lir_rows_match_the_closed_form_by_hand_and_the_terms_add_up(measured):
         for term, v in by_hand.items():
             assert rows.loc[term, "L_IR"] == pytest.approx(v.item(), rel=1e-5), term
         assert rows.loc["total", "L_IR"] == pytest.approx(sum(v.item() for v in by_hand.values()), rel=1e-5)
-        # E[L_DR] is linear in its terms: the total's estimate agrees with the sum of the per-term ones
+        # E[L_DR] is linear in its terms, and every row draws the same configurations (one seed per α):
+        # the total's estimate is the sum of the per-term ones to rounding
         terms = rows.drop(index="total")
-        spread = math.sqrt((terms["E_LDR_stderr"] ** 2).sum() + rows.loc["total", "E_LDR_stderr"] ** 2)
-        assert abs(rows.loc["total", "E_LDR_mc"] - terms["E_LDR_mc"].sum()) <= 5 * spread
+        assert rows.loc["total", "E_LDR_mc"] == pytest.approx(terms["E_LDR_mc"].sum(), rel=1e-6)
         assert rows["gap"].tolist() == pytest.approx((rows["L_IR"] - rows["E_LDR_mc"]).tolist(), rel=1e-12, abs=1e-12)
 
 

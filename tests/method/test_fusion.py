@@ -414,13 +414,23 @@ class TestOdometry:
             PointFusion(odom="icp", motion_model="linear")
 
     def test_gradicp_through_the_prediction(self):
+        from method.fusion.pointfusion import predict_constant_velocity
         from method.io.synthetic import room_frames
 
         frames = room_frames(48, 64, 3, step_deg=1.0, dtype=F64)
-        depth = frames.depth.clone().requires_grad_()
-        _, poses = PointFusion(odom="gradicp")(RGBDImages(frames.rgb, depth, frames.intrinsics, frames.poses))
-        poses[0, 2, :3, 3].sum().backward()  # frame 2 tracked against the map that frames 0 and 1 built
-        assert torch.isfinite(depth.grad).all() and depth.grad[0, 1].abs().sum() > 0
+        slam = PointFusion(odom="gradicp")
+        pcs, _ = slam.step(None, frames[:, :1])
+        pcs, _ = slam.step(pcs, frames[:, 1:2].with_poses(None), prev_frame=frames[:, :1].with_poses(frames.poses[:, :1]))
+        xi = torch.zeros(1, 6, dtype=F64, requires_grad=True)  # moves frame 1's pose, which only the prediction uses
+        T1 = se3_exp(xi) @ frames.poses[:, 1]
+        far = frames.poses[:, 2].clone()
+        far[:, :3, 3] += 50.0  # no overlap from there: only the retry from the prediction can track frame 2
+        _, T2 = slam.step(pcs, frames[:, 2:3].with_poses(None), prev_frame=frames[:, 1:2].with_poses(T1[:, None]),
+                          T_world_cam_init=far, T_world_cam_retry=predict_constant_velocity(frames.poses[:, 0], T1))
+        assert not slam.last_odometry.failed.any()
+        assert (T2[0, :3, 3] - frames.poses[0, 2, :3, 3]).norm() < 5e-3
+        (grad,) = torch.autograd.grad(T2[0, :3, 3].sum(), xi)
+        assert torch.isfinite(grad).all() and grad.abs().sum() > 0  # ∇LM is differentiable in its start
 
     def test_needs_previous_frame(self):
         from method.io.synthetic import room_frames
