@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.metrics.trajectory import rotation_angle_deg
 from bench.tracks.base import TrackContext
 
 REPO = Path(__file__).resolve().parents[2]
@@ -182,12 +183,6 @@ def gradslam_env(build: bool, log_path: Path) -> tuple[str | None, str]:
         except subprocess.TimeoutExpired:
             return None, "build timed out after 1800 s"
     return (str(py), "built") if ok() else (None, f"build failed (exit {rc}), see {log_path.name}")
-
-
-def _angle_deg(R: np.ndarray) -> float:
-    """Rotation angle of R (3, 3) in degrees, atan2 form (acos loses ~0.01° to rounding near the identity)."""
-    s = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    return math.degrees(math.atan2(s, 0.5 * (np.trace(R) - 1.0)))
 
 
 def append_row(csv: Path, row: dict) -> None:
@@ -341,7 +336,7 @@ class GeometryTrack:
                             r = odom(frames[i], target, poses[i - 1:i])
                         d = torch.linalg.inv(poses[i:i + 1].double()) @ r.T_world_cam.double()
                         errs.append(float(d[0, :3, 3].norm()))
-                        rots.append(_angle_deg(d[0, :3, :3].numpy()))
+                        rots.append(float(rotation_angle_deg(d[0, :3, :3].numpy())))
                     wall = time.perf_counter() - t0
                     rows.append(dict(method=f"ours_{name}", iterations=it, downsample=ds, pairs=n - 1,
                                      s_per_frame=wall / (n - 1),
@@ -385,7 +380,7 @@ class GeometryTrack:
                     T_rel_gt = np.linalg.inv(P0) @ P1
                     d = np.linalg.inv(T_rel_gt) @ r.transformation
                     errs.append(float(np.linalg.norm(d[:3, 3])))
-                    rots.append(_angle_deg(d[:3, :3]))
+                    rots.append(float(rotation_angle_deg(d[:3, :3])))
                 wall = time.perf_counter() - t0
                 rows.append(dict(method="open3d_icp", iterations=it, downsample=ds, pairs=n - 1,
                                  s_per_frame=wall / (n - 1),

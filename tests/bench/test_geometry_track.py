@@ -11,7 +11,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.baselines import measure
 from bench.tracks.geometry import COLUMNS, GeometryTrack, Job, _gt_points, _synthetic_sequence, append_row
 
 REPO = Path(__file__).resolve().parents[2]
@@ -73,9 +72,8 @@ def test_measure_reports_a_failure_status(tmp_path):
     (tmp_path / "inputs").mkdir()
     (tmp_path / "runs").mkdir()
     np.savez(tmp_path / "inputs" / "s.npz", depth=seq["depth"][:, :0], K=seq["K"], poses=seq["poses"])  # empty images
-    row = GeometryTrack()._measure(Job("s", "open3d_icp", 2), {**seq, "depth": seq["depth"]}, tmp_path, None, "")
+    row = GeometryTrack()._measure(Job("s", "open3d_icp", 2), seq, tmp_path, None, "")
     assert row["status"].startswith("error:") and row["wall_s"] > 0
-    assert measure.__doc__ and "VmHWM" in measure.__doc__
 
 
 def test_append_row_keeps_columns_aligned(tmp_path):
@@ -90,10 +88,3 @@ def test_append_row_keeps_columns_aligned(tmp_path):
         append_row(csv, {"sconds": 1})
 
 
-@pytest.mark.parametrize("angle", [1e-7, 1e-3, 1.0, 3.0])
-def test_angle_deg_is_accurate_near_identity(angle):
-    from bench.tracks.geometry import _angle_deg
-
-    c, s = np.cos(angle), np.sin(angle)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    assert abs(_angle_deg(R) - np.degrees(angle)) < 1e-9 * max(1.0, np.degrees(angle))

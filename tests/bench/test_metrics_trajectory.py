@@ -62,9 +62,11 @@ class TestATE:
         assert np.allclose(a.R, R, atol=1e-10) and a.scale == pytest.approx(2.5) and np.allclose(a.t, [1, -2, 0.5])
         assert np.linalg.det(umeyama_alignment(src, -src).R) == pytest.approx(1.0)  # reflection refused
 
-    def test_matches_naive_brute_force(self):
-        # Naive reference: ATE as the minimum over many candidate rigid transforms is ≥ ours, and ours
-        # equals the residual of its own alignment recomputed in a loop.
+    def test_matches_naive_numerical_minimum(self):
+        # Naive reference: the RMSE minimised over rigid transforms (rotation vector, translation) by a generic
+        # optimiser from several starts; ours equals that minimum, and the residual of its own alignment.
+        from scipy.optimize import minimize
+
         rng = np.random.default_rng(4)
         gt = _trajectory(8, rng)
         est = _trajectory(8, rng)
@@ -72,10 +74,15 @@ class TestATE:
         a = umeyama_alignment(est[:, :3, 3], gt[:, :3, 3])
         loop = math.sqrt(sum(np.sum((gt[i, :3, 3] - (a.R @ est[i, :3, 3] + a.t)) ** 2) for i in range(8)) / 8)
         assert ours == pytest.approx(loop, rel=1e-12)
-        for _ in range(200):
-            S = _rigid(rng)
-            p = est[:, :3, 3] @ S[:3, :3].T + S[:3, 3]
-            assert math.sqrt(((p - gt[:, :3, 3]) ** 2).sum(1).mean()) >= ours - 1e-12
+
+        def rmse(x):
+            p = est[:, :3, 3] @ Rotation.from_rotvec(x[:3]).as_matrix().T + x[3:]
+            return math.sqrt(((p - gt[:, :3, 3]) ** 2).sum(1).mean())
+
+        best = min(minimize(rmse, np.concatenate([Rotation.random(random_state=s).as_rotvec(), np.zeros(3)]),
+                            method="Nelder-Mead", options=dict(xatol=1e-10, fatol=1e-12, maxiter=20000)).fun
+                   for s in range(6))
+        assert best >= ours - 1e-9 and best == pytest.approx(ours, rel=1e-6)
 
     def test_rejects_bad_input(self):
         T = np.tile(np.eye(4), (3, 1, 1))
