@@ -114,14 +114,22 @@ class ICPOdometry:
             w = gate_pairs(x, nx, q, nq, has & ok, o.max_distance, min_cos).to(x.dtype)
             return x, q, nq, w
 
+        def linearise(T, last):
+            """(T, pairs, normal equations) at T; a step that changed nothing returns T itself, so ``last`` holds."""
+            if last is not None and last[0] is T:
+                return last
+            x, q, nq, w = pairs(T)
+            return T, (x, q, nq, w), point_to_plane_system(x, q, nq, w)
+
         T = T_world_cam_init
         lam = torch.full((B,), o.lambda_init, dtype=p_cam.dtype, device=p_cam.device)
         active = torch.ones(B, dtype=torch.bool, device=p_cam.device)
         iterations = 0
+        last = None
         for _ in range(o.iterations):
             iterations += 1
-            x, q, nq, w = pairs(T)
-            system = point_to_plane_system(x, q, nq, w)
+            last = linearise(T, last)
+            _, (x, q, nq, w), system = last
             xi = solve_damped(system.H, system.g, lam)
             D, twist = pose_update(xi, system.centroid, system.spread, o.max_translation, o.max_rotation)
             e1 = mean_square_residual(transform_points(D, x), q, nq, w)
@@ -131,7 +139,7 @@ class ICPOdometry:
                 active = active & ~converged
             if not bool(active.any()):
                 break
-        return self._result(T, T_world_cam_init, pairs, iterations)
+        return self._result(T, T_world_cam_init, linearise(T, last), iterations)
 
     def _association(self, q_all, tgt_ok, T_init, K, H, W):
         if self.options.association == "nn":
@@ -149,13 +157,15 @@ class ICPOdometry:
             # converged once the proposed step is tiny, accepted or not (at the optimum, noise makes
             # the look-ahead error a hair larger and LM would otherwise raise λ to its bound)
             step = torch.where(system.count > 0, twist.norm(dim=-1), torch.zeros_like(lam))
+            if not bool(accept.any()):
+                return T, lam, step  # T itself: the next iteration re-uses its pairs and normal equations
         T = torch.where(accept[:, None, None], D @ T, T)
         return T, lam, step
 
-    def _result(self, T, T_init, pairs, iterations) -> OdometryResult:
+    def _result(self, T, T_init, linearised, iterations) -> OdometryResult:
+        """Failure flags and residual at the final T; ``linearised`` = (T, pairs, normal equations) there."""
         o = self.options
-        x, q, nq, w = pairs(T)
-        system = point_to_plane_system(x, q, nq, w)
+        system = linearised[2]
         n_ok, ratio = constrained_directions(system.H, o.max_condition)
         count = system.count.detach()
         no_overlap = count < o.min_inliers
