@@ -1,4 +1,4 @@
-# The user's interface: make setup | dataset | benchmark | tables | test
+# The user's interface: make setup | dataset | benchmark | tables | test (| test-fast | lint)
 # Every target installs what it needs on first use (system packages included).
 PY       ?= python3
 VENV     := .venv
@@ -10,7 +10,7 @@ STAMP    := $(VENV)/.installed
 # Extra arguments, e.g. make dataset ARGS="--executor ray --address auto"
 ARGS     ?=
 
-.PHONY: setup dataset benchmark tables test gradslam-env
+.PHONY: setup dataset benchmark tables test test-fast lint gradslam-env
 
 setup: $(STAMP)
 
@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml
 	fi
 	@test -x $(PYTHON) || $(PY) -m venv $(VENV)
 	$(PYTHON) -m pip install -q --upgrade pip
-	$(PYTHON) -m pip install -q -e .
+	$(PYTHON) -m pip install -q -e ".[export]"
 	@touch $(STAMP)
 
 dataset: $(STAMP)
@@ -35,8 +35,17 @@ benchmark: $(STAMP)
 tables: $(STAMP)
 	$(PYTHON) -m bench tables results --out results/README.md
 
+# The whole suite: tests/ and every docstring example of the packages (pyproject's pytest options).
 test: $(STAMP)
 	$(PYTHON) -m pytest -q $(ARGS)
+
+# The edit loop: everything but the Blender renders and the slow tests.
+test-fast: $(STAMP)
+	$(PYTHON) -m pytest -q -m "not blender and not slow" $(ARGS)
+
+# ruff (pyproject's [tool.ruff]): lint and import order; CI runs it before the suite.
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 # gradslam 0.1.0 in a throwaway venv for the geometry track's side-by-side run (the default profile builds it too).
 gradslam-env: $(STAMP)

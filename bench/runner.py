@@ -31,8 +31,9 @@ import shutil
 import sys
 import time
 import traceback
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from bench.tracks import TRACKS
 from bench.tracks.base import Track, TrackContext
@@ -257,7 +258,7 @@ def _run_one(name: str, settings: RunSettings, log, registry: Registry | None) -
         if track_dir.exists() and (settings.force or not resume):
             shutil.rmtree(track_dir)
         track_dir.mkdir(parents=True, exist_ok=True)
-        started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         write_json(track_dir / STAMP, {"key": key, "status": "running", "started": started})
         log(f"{name}: {'resuming' if resume and not settings.force else 'running'} (profile {settings.profile})")
         track.run(ctx)
@@ -301,7 +302,7 @@ def run(settings: RunSettings, progress: bool = True, registry: Registry | None 
             bar.write(f"{name}: {out.status} ({out.wall_s:.1f} s)" + (f" — {out.reason.strip().splitlines()[-1]}"
                                                                      if out.reason else ""))
     bar.close()
-    record["finished"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    record["finished"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     write_json(settings.out_dir / "run.json", record)
     return outcomes
 
@@ -325,7 +326,7 @@ def _run_record(settings: RunSettings) -> dict[str, Any]:
         "machine": machine_info(settings.device),
         "dataset": {k: dataset.get(k) for k in ("name", "generator_version", "bpy_version", "created", "totals")},
         "dataset_fingerprint": dataset_fingerprint(settings.dataset_dir),
-        "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "tracks": prev,
     }
 

@@ -2,7 +2,7 @@
 
 Usage (repo root, after `make benchmark && make tables`): python docs/splice_results.py
 """
-import json, re
+import json
 from pathlib import Path
 
 res = Path("results/README.md").read_text()
@@ -21,9 +21,10 @@ flat = section("##### flat\n", "\n#####")
 flat = flat[:flat.index("\n\nThesis Table 1")] + "\n\n" + flat[flat.index("Thesis Table 1"):]
 mat_intro = section("#### Materials (thesis Table 1)\n", "\n#####")
 steps = section("### loss_estimators\n", "\nL_R / L_DR with n renders")
-body = f"""<!-- results: copied verbatim by docs/splice_results.py from results/README.md, which `make tables` rendered from
-     results/default/ (`{run['command']}`, {run['started']} to {run['finished']},
-     dataset generator {run['dataset']['generator_version']}); re-run `make benchmark && make tables` for current numbers. -->
+body = f"""<!-- results: copied verbatim by docs/splice_results.py from results/README.md, which `make tables`
+     rendered from results/default/ (`{run['command']}`, {run['started']} to {run['finished']},
+     dataset generator {run['dataset']['generator_version']}); re-run `make benchmark && make tables` for
+     current numbers. -->
 From `results/README.md` of one default run on 2 CPU cores shared with other work (the full file
 also has the render, loss-estimator and stability tables, the plots and every setting):
 

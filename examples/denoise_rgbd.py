@@ -88,7 +88,7 @@ def main(argv=None):
     opt = torch.optim.Adam([depth, rgb], lr=args.lr)
     t0 = time.perf_counter()
     losses = []
-    for it in range(args.iterations):
+    for _ in range(args.iterations):
         opt.zero_grad()
         live = RGBDImages(rgb, depth.clamp_min(1e-3) * valid, last.intrinsics, last.poses)
         pcs, _ = slam.step(head, live)

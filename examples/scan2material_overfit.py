@@ -49,7 +49,8 @@ def main(argv=None) -> float:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--device", default="auto")
     ap.add_argument("--threads", type=int, default=1,
-                    help="torch CPU threads (1: these small ops gain nothing from more, and OpenMP spin-waits on a shared machine)")
+                    help="torch CPU threads (1: these small ops gain nothing from more, "
+                         "and OpenMP spin-waits on a shared machine)")
     ap.add_argument("--out", type=Path, default=Path("results/examples/scan2material_overfit"))
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)

@@ -22,10 +22,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import torch  # noqa: E402
 
 from method.nets.flat_net import FlatNetConfig  # noqa: E402
-from method.train.flat import FLAT_LOSSES, FlatTask, FlatTaskConfig, evaluate_flat, load_swatches  # noqa: E402
-from method.train.flat import synthetic_swatches  # noqa: E402
+from method.train.flat import (  # noqa: E402
+    FLAT_LOSSES,
+    FlatTask,
+    FlatTaskConfig,
+    evaluate_flat,
+    load_swatches,
+    synthetic_swatches,  # noqa: E402
+)
 from method.train.loop import LoopConfig, train  # noqa: E402
-
 
 MAPS = ("normal", "diffuse", "roughness", "specular", "mean")
 

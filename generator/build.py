@@ -252,7 +252,7 @@ def build(
         shards keep failing (finished frames stay recorded; a re-run resumes).
     """
     t0 = time.perf_counter()
-    started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     defn, plans = load_plan(definition_path)  # raises before anything is written
     if executor not in ("local", "ray"):
         raise ValueError(f"--executor must be 'local' or 'ray', got {executor!r}")
@@ -501,7 +501,7 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
     families = sorted({p.family for p in plans})
     old = root / rec.DATASET_JSON
     created = json.loads(old.read_text()).get("created") if old.is_file() else None
-    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     return {
         "name": d.get("name", root.name),
         "definition": d,

@@ -227,7 +227,7 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
         "- Render settings: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in sorted(render.items())) + ". "
         "The labels are rendered in a separate pass of their own (label_samples spp) from shader AOVs: the "
         "material parameters at the pixel centre, not lighting-dependent colour passes.",
-        f"- Render seconds (sum over frames, per pass group): "
+        "- Render seconds (sum over frames, per pass group): "
         + ", ".join(f"{g} {s:.1f} s" for g, s in sorted(seconds.items()))
         + f"; total {total_s:.1f} s.",
         f"- Pass planning saved (estimated, {pp.get('method', 'n/a')}): "

@@ -173,11 +173,11 @@ class LocalExecutor:
     def _run_one(self, shard: Shard, events: queue.Queue) -> ShardFailure | None:
         remaining = list(shard.frames)
         error = ""
-        for attempt in range(1, self.max_retries + 2):
+        for attempt in range(1, self.max_retries + 2):  # noqa: B007 - reported after the loop
             current = dataclasses.replace(shard, frames=tuple(remaining))
             bad_line: list[str] = []
 
-            def on_line(line: str, current: Shard = current) -> None:
+            def on_line(line: str, current: Shard = current, bad_line: list[str] = bad_line) -> None:
                 try:
                     rec = parse_frame_line(line)
                 except ValueError as e:

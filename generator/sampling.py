@@ -22,8 +22,9 @@ Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2]
     * lights (never visible to camera rays): 1-2 ceiling area lights, a point light (p 0.5), and a sun through
       the window (p 0.7 when there is one); the world background is a dim grey, or sky blue with a window.
 Camera path (``frames`` poses): positions on an elliptical arc (after 100 failed tries, every other try sweeps back
-and forth along an arc of <= 1.5 m with a (1 - cos) easing, for small rooms) at eye height (1.2-1.6 m, +-5 cm bob) around
-a point between the room centre and the content's centroid (axis ratio <= 2), 3-7 cm per frame, second differences <= 2 cm; the camera looks at a target moving with a smoothstep between
+and forth along an arc of <= 1.5 m with a (1 - cos) easing, for small rooms) at eye height (1.2-1.6 m, +-5 cm bob)
+around a point between the room centre and the content's centroid (axis ratio <= 2), 3-7 cm per frame, second
+differences <= 2 cm; the camera looks at a target moving with a smoothstep between
 the centres of up to ``2 + frames // 30`` objects. Accepted only if every pose is >= 0.3 m inside the walls,
 >= 0.25 m outside every object's AABB, within 55 deg of horizontal, turns <= 8 deg per frame, and the optical
 axis hits an object's AABB in >= 60 % of frames (otherwise resampled, then the target motion is reduced).

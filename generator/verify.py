@@ -155,7 +155,7 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
         problems.append(f"{root / rec.MANIFEST}: {sid} frame {f} is not in the definition")
 
     specs = {}
-    for fam, _, sid in ids:
+    for _, _, sid in ids:
         sj = root / "scenes" / sid / "scene.json"
         if not sj.is_file():
             problems.append(f"{sj}: missing")

@@ -44,14 +44,6 @@ def _seed_everything():
     yield
 
 
-@pytest.fixture(autouse=True)
-def _doctest_namespace(doctest_namespace):
-    import numpy as np
-
-    doctest_namespace["torch"] = torch
-    doctest_namespace["np"] = np
-
-
 REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 

@@ -14,7 +14,8 @@ SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam)
 ("forward" = no autograd graph; "backward" = depth requires grad, loss = sum of map points, backward),
 options, output (json path; the map points and poses go to the same name with .npz).
 Methods: ours_fusion, ours_icp, ours_icp_prev_pose (ours_icp with ``motion_model="none"``: a failed frame keeps
-the previous pose instead of a retry from the constant-velocity prediction), ours_gradicp, open3d_icp, open3d_tsdf, gradslam_fusion, gradslam_icp.
+the previous pose instead of a retry from the constant-velocity prediction), ours_gradicp, open3d_icp, open3d_tsdf,
+gradslam_fusion, gradslam_icp.
 """
 
 from __future__ import annotations

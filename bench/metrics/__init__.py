@@ -6,4 +6,21 @@ from bench.metrics.splat import splat_points, splat_rmse
 from bench.metrics.ssim import ssim, ssim_map
 from bench.metrics.trajectory import RPE, Alignment, ate_rmse, rpe, rpe_rmse, umeyama_alignment
 
-__all__ = [k for k in globals() if not k.startswith("_")]
+__all__ = [
+    "RPE",
+    "Alignment",
+    "MAP_NAMES",
+    "MapQuality",
+    "accuracy_completeness",
+    "ate_rmse",
+    "map_ssim",
+    "rmse",
+    "rpe",
+    "rpe_rmse",
+    "splat_points",
+    "splat_rmse",
+    "ssim",
+    "ssim_map",
+    "to_unit_range",
+    "umeyama_alignment",
+]

@@ -152,7 +152,7 @@ def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
         Kt = torch.from_numpy(K)[None]
         depth = np.concatenate([S.render(S.box_room(), torch.from_numpy(seq["poses"][i:i + 1].astype(np.float64)),
                                          Kt, H, W)[0][..., 0].numpy() for i in range(L)])
-    keys, pts = [], []
+    pts = []
     for i in range(L):
         z = depth[i].astype(np.float64)
         vv, uu = np.nonzero(z > 0)

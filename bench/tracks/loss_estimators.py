@@ -46,8 +46,8 @@ import json
 import math
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pandas as pd
 import torch
@@ -206,7 +206,7 @@ def measure_step_times(target, pred, prof: LossEstimatorProfile, device) -> pd.D
     times: dict[str, list[float]] = {k: [] for k in jobs}
     step_walls: dict[str, list[float]] = {k: [] for k in jobs}
     walls = {k: 0.0 for k in jobs}
-    for name, (_, _, fn, p) in jobs.items():  # warm-up (allocator, first-call overheads)
+    for _, _, fn, p in jobs.values():  # warm-up (allocator, first-call overheads)
         _step(fn, p)
     for _ in range(prof.reps):
         for name, (_, _, fn, p) in jobs.items():  # interleaved: drift hits every loss alike
@@ -239,7 +239,8 @@ def measure_estimator_error(target, pred, prof: LossEstimatorProfile, seed: int,
         # chunks of 63 = 21 directional + 42 point configurations: exactly the published 1/3 mixture
         ref = monte_carlo_expectation(fn, pred, target, prof.n_ref, g, chunk=63, scheme="published")
         rows.append({"loss": name, "n_renders": ref.n, "n_directional": 21 * ref.chunks, "reference": True,
-                     "estimate_mean": ref.mean, "reference_mean": ref.mean, "reference_stderr": ref.stderr, "rms_error": float("nan"),
+                     "estimate_mean": ref.mean, "reference_mean": ref.mean, "reference_stderr": ref.stderr,
+                     "rms_error": float("nan"),
                      "rel_rms_error": float("nan"), "step_s": float("nan"), "repeats": ref.chunks,
                      "wall_s": time.perf_counter() - t0})
         for n in prof.n_grid:

@@ -101,7 +101,8 @@ def usable_scenes(root: Path) -> dict[str, dict[str, list[str]]]:
     rooms holding depth and at least one of diffuse/specular/roughness (from the manifest's pass lists)."""
     from method.io.dataset import read_records
 
-    need = {"flat": lambda p: set(MAPS) <= p, "room": lambda p: "depth" in p and bool(p & {"diffuse", "specular", "roughness"})}
+    need = {"flat": lambda p: set(MAPS) <= p,
+            "room": lambda p: "depth" in p and bool(p & {"diffuse", "specular", "roughness"})}
     passes: dict[tuple[str, str, str], set[str]] = {}
     for rec in read_records(root):
         fam = rec.get("family", rec["scene_id"].split("_")[0])
@@ -296,7 +297,8 @@ class MaterialsTrack:
 def _scored(notes: dict, model: str) -> str:
     if model == "flat" and "flat_scored" in notes.get("held_out_split", {}):
         sc = notes["held_out_split"]["flat_scored"]
-        return f" Scored: {sc['swatches']} held-out swatches, {sc['size'][0]}×{sc['size'][1]} px, 10 input renders each."
+        return (f" Scored: {sc['swatches']} held-out swatches, {sc['size'][0]}×{sc['size'][1]} px, "
+                "10 input renders each.")
     if model == "scan2material":
         h = notes.get("held_out_split", {}).get(model, {})
         return f" {h.get('frames')} frames of {h.get('image_hw')} px per sample; scored by splatting into each frame."

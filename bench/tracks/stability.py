@@ -36,8 +36,8 @@ from __future__ import annotations
 import math
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd

@@ -22,7 +22,7 @@ from method.structures.pointclouds import Pointclouds
 __all__ = ["time_fusion"]
 
 
-def time_fusion(H: int, W: int, L: int = 32, *, step_deg: float = 5.0, config: FusionConfig = FusionConfig(),
+def time_fusion(H: int, W: int, L: int = 32, *, step_deg: float = 5.0, config: FusionConfig | None = None,
                 device="cpu", dtype=torch.float32, backward: bool = False) -> list[dict]:
     """Fuse L frames of the analytic room; one dict per frame (wall_s, cpu_s, points, size).
 
@@ -41,7 +41,7 @@ def time_fusion(H: int, W: int, L: int = 32, *, step_deg: float = 5.0, config: F
         live = frames[:, i:i + 1]
         sync()
         t0, c0 = time.perf_counter(), time.process_time()
-        pcs = fuse_frame(pcs, live, live.poses[:, 0], config)
+        pcs = fuse_frame(pcs, live, live.poses[:, 0], config or FusionConfig())
         sync()
         rows.append(dict(size=f"{H}x{W}", frame=i, wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0,
                          points=int(pcs.num_points_per_pointcloud()[0]), threads=torch.get_num_threads()))

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from method.io.tum import RGBDSequence, TUM_DEPTH_SCALE, _nearest, _read_list, frames_to_rgbd, read_tum_trajectory
+from method.io.tum import TUM_DEPTH_SCALE, RGBDSequence, _nearest, _read_list, frames_to_rgbd, read_tum_trajectory
 
 __all__ = ["ICL_INTRINSICS", "load_iclnuim"]
 

@@ -39,7 +39,8 @@ functions, so a map equal to the ground truth gets a gradient of exactly zero.
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import torch
 

@@ -9,8 +9,8 @@ tests and the loss_estimators benchmark can compare L_IR's closed form against E
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import torch
 

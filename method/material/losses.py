@@ -24,7 +24,7 @@ channels) and the terms of one loss are summed. All return a scalar tensor.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 

@@ -26,7 +26,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from method._check import check_shape
-from method.material.render_flat import MAP_CHANNELS  # the four maps the network predicts, with their channels
+from method.material.render_flat import MAP_CHANNELS  # noqa: F401 - re-exported: the maps the network predicts
 from method.nets.unet import UNet
 
 

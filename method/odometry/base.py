@@ -77,7 +77,7 @@ class OdometryTarget:
             raise ValueError(f"valid: expected dtype torch.bool, got {self.valid.dtype}")
 
     @classmethod
-    def from_frame(cls, frame: LiveFrame, T_world_cam: torch.Tensor) -> "OdometryTarget":
+    def from_frame(cls, frame: LiveFrame, T_world_cam: torch.Tensor) -> OdometryTarget:
         """Frame-to-frame target: every pixel of ``frame`` (B, H·W points) moved to the world by
         ``T_world_cam`` (B, 4, 4)."""
         check_shape(T_world_cam, f"{frame.shape[0]} 4 4", "T_world_cam")

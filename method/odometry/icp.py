@@ -24,7 +24,7 @@ import torch
 
 from method._check import check_shape
 from method.geometry.se3 import transform_points
-from method.odometry.association import ProjectiveAssociation, gather_pairs, gate_pairs
+from method.odometry.association import ProjectiveAssociation, gate_pairs, gather_pairs
 from method.odometry.base import LiveFrame, OdometryResult, OdometryTarget
 from method.odometry.lm import (
     constrained_directions,

@@ -79,7 +79,7 @@ class Pointclouds:
 
     @classmethod
     def from_packed(cls, attrs: dict[str, torch.Tensor], features: dict[str, torch.Tensor],
-                    lengths: torch.Tensor, *, timestep: int = 0) -> "Pointclouds":
+                    lengths: torch.Tensor, *, timestep: int = 0) -> Pointclouds:
         """Wrap packed tensors without copying (``attrs`` must hold "points"; used by fusion)."""
         self = cls.__new__(cls)
         self._init_packed(dict(attrs), dict(features), lengths, validate=False)
@@ -88,7 +88,7 @@ class Pointclouds:
 
     @classmethod
     def empty(cls, B: int, *, device=None, dtype=torch.float32, features: dict[str, int] | None = None,
-              with_attributes: bool = True) -> "Pointclouds":
+              with_attributes: bool = True) -> Pointclouds:
         """B empty clouds (the map before the first frame); ``features`` gives {name: channels}."""
         z = lambda *s: torch.zeros(*s, device=device, dtype=dtype)  # noqa: E731
         attrs = {"points": z(0, 3)}
@@ -227,12 +227,12 @@ class Pointclouds:
         return out
 
     # -- conversion ------------------------------------------------------------------------------------
-    def to(self, device=None, dtype=None) -> "Pointclouds":
+    def to(self, device=None, dtype=None) -> Pointclouds:
         return Pointclouds.from_packed({k: v.to(device=device, dtype=dtype) for k, v in self._attrs.items()},
                                        {k: v.to(device=device, dtype=dtype) for k, v in self._features.items()},
                                        self._lengths.to(device), timestep=self.timestep)
 
-    def detach(self) -> "Pointclouds":
+    def detach(self) -> Pointclouds:
         return Pointclouds.from_packed({k: v.detach() for k, v in self._attrs.items()},
                                        {k: v.detach() for k, v in self._features.items()},
                                        self._lengths, timestep=self.timestep)

@@ -136,7 +136,7 @@ class RGBDImages:
         """(B, 3, 3) intrinsics."""
         return self.intrinsics[:, 0, :3, :3]
 
-    def __getitem__(self, index) -> "RGBDImages":
+    def __getitem__(self, index) -> RGBDImages:
         """Slice batch and sequence dims (e.g. ``frames[:, 3:4]``); always keeps both dims."""
         if not isinstance(index, tuple):
             index = (index,)
@@ -148,7 +148,7 @@ class RGBDImages:
         return RGBDImages(self.rgb[ib, il], self.depth[ib, il], self.intrinsics[ib], poses,
                           {k: v[ib, il] for k, v in self.features.items()}, _validated=True)
 
-    def with_poses(self, poses: torch.Tensor | None) -> "RGBDImages":
+    def with_poses(self, poses: torch.Tensor | None) -> RGBDImages:
         """The same frames with other poses (B, L, 4, 4), e.g. the ones odometry estimated.
 
         The camera-frame maps do not depend on the pose: the new object shares this one's cache of them."""
@@ -158,7 +158,7 @@ class RGBDImages:
         out._cache = self._cache
         return out
 
-    def to(self, device=None, dtype=None) -> "RGBDImages":
+    def to(self, device=None, dtype=None) -> RGBDImages:
         f = lambda x: None if x is None else x.to(device=device, dtype=dtype)  # noqa: E731
         return RGBDImages(f(self.rgb), f(self.depth), f(self.intrinsics), f(self.poses),
                           {k: f(v) for k, v in self.features.items()}, _validated=True)

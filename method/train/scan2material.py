@@ -205,7 +205,7 @@ def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, f
                 gt = target[0, t].permute(2, 0, 1)  # (C, H, W)
                 s = ssim((img * m)[None].clamp(0, 1).float(), (gt * m)[None].clamp(0, 1).float(), data_range=1.0)
                 scores.setdefault(k, []).append(float(s))
-            coverage.append(float(((hit & has_depth).sum() / has_depth.sum().clamp_min(1))))
+            coverage.append(float((hit & has_depth).sum() / has_depth.sum().clamp_min(1)))
     model.train(was_training)
     result = {k: sum(v) / len(v) for k, v in scores.items()}
     result["mean"] = sum(result.values()) / len(result)

@@ -41,7 +41,7 @@ def test_step_times_cover_every_loss_with_ratios_to_lr9(measured):
             "disentangled_reflection", "disentangled_reflection autograd", "integrated_reflection"} == set(step.index)
     assert (step["median_s"] > 0).all() and step["median_s"].map(math.isfinite).all()
     assert step.loc["L_R", "ratio_to_lr9"] == 1.0
-    for name, r in step.iterrows():
+    for _, r in step.iterrows():
         assert r["ratio_to_lr9"] == pytest.approx(r["median_s"] / step.loc["L_R", "median_s"], rel=1e-12)
     assert step.loc["L_IR", "target_ratio"] == 0.2 and step.loc["L_DR", "target_ratio"] == 1.0
     # the report's verdicts are the ratios against the targets
@@ -78,7 +78,8 @@ def test_lir_rows_match_the_closed_form_by_hand_and_the_terms_add_up(measured):
             "diffuse": (pred["diffuse"] - target["diffuse"]).abs().mean() / math.pi,
             "roughness": (2 * (1 / r(target["roughness"]) ** 2 - 1 / r(pred["roughness"]) ** 2).abs()
                           + 2 / 3 * (r(target["roughness"]) ** 4 - r(pred["roughness"]) ** 4).abs()).mean(),
-            "specular": (pred["specular"].clamp_min(1e-3).log() - target["specular"].clamp_min(1e-3).log()).abs().mean(),
+            "specular": (pred["specular"].clamp_min(1e-3).log()
+                         - target["specular"].clamp_min(1e-3).log()).abs().mean(),
         }
         for term, v in by_hand.items():
             assert rows.loc[term, "L_IR"] == pytest.approx(v.item(), rel=1e-5), term

@@ -15,7 +15,8 @@ from bench.tracks.base import TrackContext
 @pytest.mark.slow
 def test_tiny_run_tables_and_report(tiny_dataset, tmp_path, monkeypatch):
     # a smaller "quick": 2 losses × 2 seeds × 2 models, 0.4 s budgets (the real quick profile: 4 × 3 × 2, 2.5 s)
-    tiny = dataclasses.replace(mt.PROFILES["quick"], budget_s=0.4, eval_every_s=0.2, seeds=(0, 1), losses=("L1", "L_IR"))
+    tiny = dataclasses.replace(mt.PROFILES["quick"], budget_s=0.4, eval_every_s=0.2, seeds=(0, 1),
+                               losses=("L1", "L_IR"))
     monkeypatch.setitem(mt.PROFILES, "quick", tiny)
     ctx = TrackContext(dataset_dir=tiny_dataset, out_dir=tmp_path, profile="quick", seed=0, device="cpu")
     track = mt.MaterialsTrack()

@@ -21,7 +21,7 @@ def test_ranges_and_unit_normals(V, device, dtype):
     images = 3 * torch.rand(2, V, 3, 12, 10, device=device, dtype=dtype)
     maps = net(images)
     assert {k: v.shape[1] for k, v in maps.items()} == MAP_CHANNELS
-    for k, v in maps.items():
+    for v in maps.values():
         assert v.shape[2:] == (12, 10) and v.dtype == dtype and torch.isfinite(v).all()
     n = maps["normal"]
     torch.testing.assert_close(n.norm(dim=1), torch.ones_like(n[:, 0]), rtol=1e-5, atol=1e-5)

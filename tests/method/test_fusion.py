@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from method import PointFusion, Pointclouds, RGBDImages
+from method import Pointclouds, PointFusion, RGBDImages
 from method.fusion.associate import associate
 from method.fusion.pointfusion import FusionConfig, fuse_frame
 from method.fusion.surfel import surfel_radius
@@ -363,7 +363,8 @@ class TestOdometry:
         live, prev = frames[:, 1:].with_poses(None), frames[:, :1]
         _, T = slam.step(pcs, live, prev, T_world_cam_init=far, T_world_cam_retry=truth)
         assert not slam.last_odometry.failed.any() and (T[0, :3, 3] - truth[0, :3, 3]).norm() < 1e-3
-        _, T = slam.step(pcs, live, prev, T_world_cam_init=far, T_world_cam_retry=far)  # both fail: keep the retry start
+        # both fail: keep the retry start
+        _, T = slam.step(pcs, live, prev, T_world_cam_init=far, T_world_cam_retry=far)
         assert slam.last_odometry.failed.all() and "no overlap" in slam.last_odometry.reason[0]
         assert torch.equal(T, far)
         _, T = slam.step(pcs, live, prev, T_world_cam_retry=far)  # the first start (previous pose) works: no retry
@@ -420,7 +421,8 @@ class TestOdometry:
         frames = room_frames(48, 64, 3, step_deg=1.0, dtype=F64)
         slam = PointFusion(odom="gradicp")
         pcs, _ = slam.step(None, frames[:, :1])
-        pcs, _ = slam.step(pcs, frames[:, 1:2].with_poses(None), prev_frame=frames[:, :1].with_poses(frames.poses[:, :1]))
+        pcs, _ = slam.step(pcs, frames[:, 1:2].with_poses(None),
+                           prev_frame=frames[:, :1].with_poses(frames.poses[:, :1]))
         xi = torch.zeros(1, 6, dtype=F64, requires_grad=True)  # moves frame 1's pose, which only the prediction uses
         T1 = se3_exp(xi) @ frames.poses[:, 1]
         far = frames.poses[:, 2].clone()

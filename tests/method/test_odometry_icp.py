@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from method.geometry.projection import unproject_depth
-from method.geometry.se3 import se3_exp, se3_inverse, se3_log, transform_points
+from method.geometry.se3 import se3_exp, se3_inverse, se3_log
 from method.odometry import LiveFrame, OdometryTarget, make_odometry
 from method.odometry import synthetic as S
 
