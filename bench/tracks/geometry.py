@@ -1,6 +1,6 @@
 """Geometry track: ∇PointFusion and ICP/∇LM odometry against Open3D and gradslam 0.1.0, side by side.
 
-Sequences: the analytic box room of :mod:`method.odometry.synthetic` (exact depth, known poses) at
+Sequences: the analytic box room of :mod:`method.io.synthetic` (exact depth, known poses) at
 120×160, 240×320 and 480×640, and the dataset's rooms where the loader and depth are there (the
 first room in quick, up to six in default/full, 8 frames each). ``ours_icp`` is PointFusion's default
 (ICP from the previous pose, retried from the constant-velocity prediction where it reports failure); on the
@@ -104,7 +104,7 @@ OPTIONS = {
 def _synthetic_sequence(h: int, w: int, n: int) -> dict[str, np.ndarray]:
     import torch
 
-    from method.odometry import synthetic as S
+    from method.io import synthetic as S
 
     K = S.intrinsics(h, w, dtype=torch.float64)
     poses = S.orbit_trajectory(n, dtype=torch.float64)
@@ -142,7 +142,7 @@ def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
     if scale > 1:
         import torch
 
-        from method.odometry import synthetic as S
+        from method.io import synthetic as S
 
         Ks = K.copy()
         Ks[:2, :2] *= scale

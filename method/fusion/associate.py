@@ -2,10 +2,12 @@
 
 Discrete decisions only, computed without autograd; the fusion that uses them is differentiable.
 
-1. Every map point is moved into the live camera, projected and rounded to its pixel (OpenCV integer
-   centres); points behind the camera or outside the image take no part.
+1. Every map point is moved into the live camera and projected to its pixel
+   (:func:`method.geometry.zbuffer.pixel_index`: nearest OpenCV pixel centre); points behind the camera
+   or outside the image take no part.
 2. Per pixel, among the map points landing there, the one closest (3-D) to that pixel's live vertex
-   is kept: an index map of at most one map point per pixel (Keller's index map, without supersampling).
+   is kept (:func:`method.geometry.zbuffer.zbuffer` with that distance as the score, ties to the lower
+   index): an index map of at most one map point per pixel (Keller's index map, without supersampling).
 3. Each valid live pixel takes the map point of its own cell if it passes both gates (3-D distance
    < ``dist_th``, angle between normals < ``angle_th_deg``); otherwise the closest passing candidate in
    its (2s+1)² neighbourhood (``search_px`` = s). Several pixels may pick the same map point (it then
@@ -18,6 +20,8 @@ from __future__ import annotations
 import math
 
 import torch
+
+from method.geometry.zbuffer import pixel_index, zbuffer
 
 __all__ = ["associate", "transform_packed"]
 
@@ -63,35 +67,20 @@ def associate(
     """
     B, H, W, _ = vertices_cam.shape
     HW, S = H * W, search_px
-    P = points_world.shape[0]
     p_c = transform_packed(T_cam_world, points_world, cloud_idx)  # (P, 3)
-    if B > 1:
-        Kp = K.index_select(0, cloud_idx)  # (P, 3, 3)
-        fx, s, cx, fy, cy = Kp[:, 0, 0], Kp[:, 0, 1], Kp[:, 0, 2], Kp[:, 1, 1], Kp[:, 1, 2]
-    else:
-        fx, s, cx, fy, cy = K[0, 0, 0], K[0, 0, 1], K[0, 0, 2], K[0, 1, 1], K[0, 1, 2]
-    x, y, z = p_c.unbind(-1)
-    zs = torch.where(z > 0, z, torch.ones_like(z))
-    col = torch.round((fx * x + s * y) / zs + cx)
-    row = torch.round(fy * y / zs + cy)
-    inview = (z > 0) & (col >= 0) & (col <= W - 1) & (row >= 0) & (row <= H - 1)
-    # flat pixel key of every map point; points out of view go to a spare slot B·HW (no compaction needed)
-    key = torch.where(inview, cloud_idx * HW + row.long() * W + col.long(), torch.full_like(cloud_idx, B * HW))
-    V_ext = torch.cat([vertices_cam.reshape(-1, 3), vertices_cam.new_zeros(1, 3)])  # (B·HW + 1, 3)
-    diff = p_c - V_ext.index_select(0, key)
-    d = diff[:, 0] ** 2 + diff[:, 1] ** 2 + diff[:, 2] ** 2  # (P,) squared distance to the live vertex there
+    Kp = K.index_select(0, cloud_idx) if B > 1 else K[0]  # (P, 3, 3) or (3, 3)
+    pix, inview = pixel_index(p_c, Kp, H, W)  # the shared rounding rule (nearest pixel centre, z > 0)
+    key = cloud_idx * HW + pix  # (P,) flat pixel id b·HW + row·W + col
+    V_flat = vertices_cam.reshape(-1, 3)
+    d = ((p_c - V_flat.index_select(0, key)) ** 2).sum(-1)  # (P,) squared distance to the live vertex there
     # index map: per pixel the landing map point closest to the live vertex there (Keller's index map)
-    best = torch.full((B * HW + 1,), math.inf, device=d.device, dtype=d.dtype).scatter_reduce(0, key, d, "amin")
-    win = d == best.index_select(0, key)
-    pid = torch.where(win, torch.arange(P, device=d.device), torch.full_like(key, -1))
-    index_map = torch.full((B * HW + 1,), -1, device=d.device, dtype=torch.long).scatter_reduce(0, key, pid, "amax")
-    index_map = index_map[:-1]  # (B·HW,)
+    index_map = zbuffer(key, d, inview, B * HW)  # (B·HW,)
     # dense channel-first grids of the winners (camera frame), padded by the search radius
     has = index_map >= 0
     safe = index_map.clamp_min(0)
     nw = normals_world.index_select(0, safe).reshape(B, HW, 3)
     n_c = (nw @ T_cam_world[:, :3, :3].transpose(1, 2)).reshape(-1, 3)  # winners' normals, camera frame
-    zero = V_ext.new_zeros(())
+    zero = p_c.new_zeros(())
     grid_p = torch.where(has[:, None], p_c.index_select(0, safe), zero)  # (B·HW, 3)
     grid_n = torch.where(has[:, None], n_c, zero)
     planes = lambda x, v: torch.nn.functional.pad(  # noqa: E731

@@ -1,4 +1,4 @@
-"""Camera geometry: projection, vertex/normal maps and SE(3) (``se3`` belongs to the odometry work)."""
+"""Camera geometry: projection, the z-buffer (fusion, odometry, splatting), vertex/normal maps and SE(3)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,12 @@ import importlib
 
 from method.geometry.projection import broadcast_K, pixel_grid, pixel_rays, project_points, unproject_depth
 from method.geometry.vertex_normal import normal_map, vertex_map
+from method.geometry.zbuffer import pixel_index, splat_points, zbuffer
 
 _SE3 = ("hat", "vee", "se3_exp", "se3_log", "se3_inverse", "transform_points")
 
 __all__ = ["broadcast_K", "pixel_grid", "pixel_rays", "project_points", "unproject_depth", "normal_map",
-           "vertex_map", *_SE3]
+           "vertex_map", "pixel_index", "zbuffer", "splat_points", *_SE3]
 
 
 def __getattr__(name: str):

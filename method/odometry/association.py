@@ -1,12 +1,12 @@
 """Projective data association: pair live points with target points seen along the same pixel ray.
 
 The target (world points) is rendered once per tracking call into a *reference* camera (the initial
-pose estimate, live intrinsics and image size) with a z-buffer: every target point is projected, the
-nearest one per pixel wins (``scatter_reduce`` "amin" on depth, then "amax" on the index among the
-points at that depth). At every ICP iteration the live points, moved to the world by the current
-estimate, are projected into that reference camera and paired with the target point that won their
-pixel (KinectFusion's projective association; it costs one projection and one gather per iteration,
-instead of a nearest-neighbour search). Pairs are then gated by distance and normal angle
+pose estimate, live intrinsics and image size) with the z-buffer of :mod:`method.geometry.zbuffer`
+(nearest pixel centre; the nearest point per pixel wins, ties to the lower index). At every ICP
+iteration the live points, moved to the world by the current estimate, are projected into that
+reference camera and paired with the target point that won their pixel (KinectFusion's projective
+association; it costs one projection and one gather per iteration, instead of a nearest-neighbour
+search). Pairs are then gated by distance and normal angle
 (see :func:`gate_pairs`).
 
 Indices are computed without gradient; gradients flow through the gathered points and normals.
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import torch
 
-from method.geometry.projection import project_points
 from method.geometry.se3 import se3_inverse, transform_points
+from method.geometry.zbuffer import pixel_index, zbuffer
 
 __all__ = ["MIN_RENDER_DEPTH", "ProjectiveAssociation", "gather_pairs", "gate_pairs"]
 
@@ -44,28 +44,16 @@ class ProjectiveAssociation:
             self.T_ref_world = se3_inverse(T_world_ref.detach())
             self.K = K.detach()
             pix, z, ok = self._project(points_world.detach())
-            ok = ok & valid
             flat = pix + torch.arange(B, device=pix.device)[:, None] * (H * W)  # (B, M) global pixel id
-            flat_ok, z_ok = flat[ok], z[ok]
-            zbuf = torch.full((B * H * W,), float("inf"), device=z.device, dtype=z.dtype)
-            zbuf.scatter_reduce_(0, flat_ok, z_ok, reduce="amin")
-            winner = z_ok <= zbuf[flat_ok]
-            point_index = torch.arange(M, device=pix.device).expand(B, M)[ok]
-            index_map = torch.full((B * H * W,), -1, device=pix.device, dtype=torch.long)
-            index_map.scatter_reduce_(0, flat_ok[winner], point_index[winner], reduce="amax")
-            self.index_map = index_map.reshape(B, H * W)  # (B, H*W), -1 where no target point
+            winner = zbuffer(flat.reshape(-1), z.reshape(-1), (ok & valid).reshape(-1), B * H * W)  # b·M + m
+            has = winner >= 0
+            self.index_map = torch.where(has, winner % max(M, 1), winner).reshape(B, H * W)  # (B, H*W), -1: none
 
     def _project(self, points_world: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Pixel id (row·W + col), depth and in-image mask of world points (B, N, 3) in the reference camera."""
+        """Pixel id (row·W + col), depth and landed mask of world points (B, N, 3) in the reference camera."""
         p_ref = transform_points(self.T_ref_world, points_world)  # (B, N, 3)
-        z = p_ref[..., 2]
-        in_front = z > MIN_RENDER_DEPTH
-        z_safe = torch.where(in_front, z, torch.ones_like(z))
-        uv = project_points(torch.cat([p_ref[..., :2], z_safe[..., None]], -1), self.K)  # (B, N, 2)
-        col, row = uv[..., 0].round(), uv[..., 1].round()
-        ok = in_front & (col >= 0) & (col <= self.W - 1) & (row >= 0) & (row <= self.H - 1)
-        pix = torch.where(ok, row * self.W + col, torch.zeros_like(col)).long()
-        return pix, z, ok
+        pix, ok = pixel_index(p_ref, self.K, self.H, self.W, min_depth=MIN_RENDER_DEPTH)
+        return pix, p_ref[..., 2], ok
 
     def lookup(self, points_world: torch.Tensor) -> torch.Tensor:
         """Target index (B, N) long paired with each query point (B, N, 3); -1 where none."""

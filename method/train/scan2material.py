@@ -181,8 +181,8 @@ class Scan2MaterialTask:
 def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, frames: int = 4) -> dict[str, float]:
     """Mean SSIM per value (diffuse, specular, roughness present in the data), "mean" over them, and
     "coverage", over the first ``frames`` frames of each sequence (module docstring)."""
-    from bench.metrics.splat import splat_points
     from bench.metrics.ssim import ssim
+    from method.geometry.zbuffer import splat_points
 
     device = next(model.parameters()).device
     scores: dict[str, list[float]] = {}

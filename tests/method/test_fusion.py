@@ -11,6 +11,7 @@ from method.fusion.pointfusion import FusionConfig, fuse_frame
 from method.fusion.surfel import surfel_radius
 from method.geometry.projection import pixel_rays
 from method.geometry.se3 import se3_exp
+from method.io import synthetic as S
 
 F64 = torch.float64
 
@@ -22,30 +23,9 @@ def intrinsics(H, W, f=40.0, dtype=F64):
     return K
 
 
-def look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    eye, target = torch.as_tensor(eye, dtype=F64), torch.as_tensor(target, dtype=F64)
-    z = (target - eye) / (target - eye).norm()
-    x = torch.linalg.cross(z, torch.tensor(up, dtype=F64))
-    x = x / x.norm()
-    T = torch.eye(4, dtype=F64)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, torch.linalg.cross(z, x), z, eye
-    return T
-
-
 def render_box_interior(poses, K, H, W, lo=(-1.0, -1.0, 0.0), hi=(1.0, 1.0, 2.0)):
-    """Exact z-depth of the inside of an axis-aligned box seen from T_world_cam poses (L, 4, 4).
-
-    Along the z = 1 ray d = R K⁻¹[u, v, 1], the exit parameter t of the box is the z-depth.
-    """
-    lo, hi = torch.tensor(lo, dtype=F64), torch.tensor(hi, dtype=F64)
-    rays = pixel_rays(K[None, :3, :3], H, W)[0]  # (H, W, 3)
-    depths = []
-    for T in poses:
-        d = rays @ T[:3, :3].T
-        o = T[:3, 3]
-        t_hi, t_lo = (hi - o) / d, (lo - o) / d
-        depths.append(torch.maximum(t_hi, t_lo).amin(-1)[..., None])
-    return torch.stack(depths)  # (L, H, W, 1)
+    """Exact z-depth (L, H, W, 1) of the inside of an axis-aligned box seen from T_world_cam poses (L, 4, 4)."""
+    return S.render(S.box_interior(lo, hi), poses, K[:3, :3], H, W)[0]
 
 
 def frames_of(depth, poses, K, rgb=None, features=None, dtype=F64):
@@ -60,7 +40,7 @@ def orbit_poses(n, radius=0.3, centre=(0.0, 0.0, 1.0), target=(0.9, 0.6, 0.4)):
     for i in range(n):
         a = 2 * math.pi * i / n
         eye = (centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a), centre[2] + 0.1 * math.sin(2 * a))
-        out.append(look_at(eye, target))
+        out.append(S.look_at(eye, target))
     return torch.stack(out)
 
 
@@ -298,9 +278,7 @@ class TestOdometry:
 
     @pytest.mark.parametrize("odom, target", [("icp", "model"), ("icp", "frame"), ("gradicp", "model")])
     def test_tracks_known_motion(self, odom, target):
-        from method.io.synthetic import room_frames
-
-        frames = room_frames(60, 80, 3, step_deg=1.0, dtype=F64)  # orbit 1° (2 cm) per frame
+        frames = S.room_frames(60, 80, 3, step_deg=1.0, dtype=F64)  # orbit 1° (2 cm) per frame
         slam = PointFusion(odom=odom, odom_target=target)
         pcs, poses = slam(frames)
         err = (poses[0, :, :3, 3] - frames.poses[0, :, :3, 3]).norm(dim=-1)
@@ -309,9 +287,7 @@ class TestOdometry:
         assert not slam.last_odometry.failed.any()
 
     def test_gradicp_pose_depends_on_depth(self):
-        from method.io.synthetic import room_frames
-
-        frames = room_frames(60, 80, 2, step_deg=1.0, dtype=F64)
+        frames = S.room_frames(60, 80, 2, step_deg=1.0, dtype=F64)
         depth = frames.depth.clone().requires_grad_()
         frames = RGBDImages(frames.rgb, depth, frames.intrinsics, frames.poses)
         _, poses = PointFusion(odom="gradicp")(frames)
@@ -322,10 +298,8 @@ class TestOdometry:
     def test_failed_odometry_keeps_the_initial_pose(self, odom):
         # A single plane leaves 3 of 6 directions unconstrained: the solver reports failure, and the SLAM loop
         # must keep the previous pose instead of the solver's untrusted estimate.
-        import method.odometry.synthetic as S
-
         K = intrinsics(24, 32)  # (4, 4)
-        T0 = look_at((0.0, 0.0, 2.0), (0.0, 0.01, 0.0))[None]
+        T0 = S.look_at((0.0, 0.0, 2.0), (0.0, 0.01, 0.0))[None]
         T1 = se3_exp(torch.tensor([[0.05, 0.03, 0.02, 0.0, 0.0, 0.05]], dtype=F64)) @ T0
         depth = torch.cat([S.render(S.single_plane(), T, K[:3, :3], 24, 32)[0] for T in (T0, T1)])  # (L=2, H, W, 1)
         frames = frames_of(depth, torch.cat([T0, T1]), K)
@@ -336,10 +310,8 @@ class TestOdometry:
         assert torch.equal(T, T0)
 
     def test_failed_odometry_keeps_the_given_initial_pose(self):
-        import method.odometry.synthetic as S
-
         K = intrinsics(24, 32)
-        T0 = look_at((0.0, 0.0, 2.0), (0.0, 0.01, 0.0))[None]
+        T0 = S.look_at((0.0, 0.0, 2.0), (0.0, 0.01, 0.0))[None]
         T1 = se3_exp(torch.tensor([[0.05, 0.03, 0.02, 0.0, 0.0, 0.05]], dtype=F64)) @ T0
         depth = torch.cat([S.render(S.single_plane(), T, K[:3, :3], 24, 32)[0] for T in (T0, T1)])
         frames = frames_of(depth, torch.cat([T0, T1]), K)
@@ -352,9 +324,7 @@ class TestOdometry:
             slam.step(pcs, frames[:, 1:], prev_frame=frames[:, :1], T_world_cam_init=init[0])
 
     def test_retry_start_is_used_only_where_the_first_start_fails(self):
-        from method.io.synthetic import room_frames
-
-        frames = room_frames(48, 64, 2, step_deg=1.0, dtype=F64)
+        frames = S.room_frames(48, 64, 2, step_deg=1.0, dtype=F64)
         truth = frames.poses[:, 1]
         far = truth.clone()
         far[:, :3, 3] += torch.tensor([0.0, 0.0, 50.0], dtype=F64)  # 50 m off: no overlap from there
@@ -371,11 +341,9 @@ class TestOdometry:
         assert not slam.last_odometry.failed.any() and (T[0, :3, 3] - truth[0, :3, 3]).norm() < 1e-3
 
     def test_step_starts_at_the_given_pose_and_keeps_the_previous_frame_as_target(self):
-        from method.io.synthetic import room_frames
-
         # 6° (12 cm) per frame: from the previous pose, frame-to-frame ICP does not converge to the truth;
         # started at the true pose it stays there, while the target is still placed at frame 0's pose
-        frames = room_frames(60, 80, 2, step_deg=6.0, dtype=F64)
+        frames = S.room_frames(60, 80, 2, step_deg=6.0, dtype=F64)
         errs = {}
         for name, init in (("previous", None), ("truth", frames.poses[:, 1])):
             slam = PointFusion(odom="icp", odom_target="frame")
@@ -401,9 +369,7 @@ class TestOdometry:
         assert torch.autograd.gradcheck(lambda x: predict_constant_velocity(se3_exp(x[:1]), se3_exp(x[1:])), (zero,))
 
     def test_constant_velocity_tracks_a_fast_orbit_the_previous_pose_loses(self):
-        from method.io.synthetic import room_frames
-
-        frames = room_frames(60, 80, 6, step_deg=3.0, dtype=F64)  # 3° (6 cm) per frame
+        frames = S.room_frames(60, 80, 6, step_deg=3.0, dtype=F64)  # 3° (6 cm) per frame
         anchored = frames.with_poses(frames.poses[:, :1].expand_as(frames.poses).contiguous())
         err = {}
         for model in ("constant_velocity", "none"):
@@ -416,9 +382,7 @@ class TestOdometry:
 
     def test_gradicp_through_the_prediction(self):
         from method.fusion.pointfusion import predict_constant_velocity
-        from method.io.synthetic import room_frames
-
-        frames = room_frames(48, 64, 3, step_deg=1.0, dtype=F64)
+        frames = S.room_frames(48, 64, 3, step_deg=1.0, dtype=F64)
         slam = PointFusion(odom="gradicp")
         pcs, _ = slam.step(None, frames[:, :1])
         pcs, _ = slam.step(pcs, frames[:, 1:2].with_poses(None),
@@ -435,9 +399,7 @@ class TestOdometry:
         assert torch.isfinite(grad).all() and grad.abs().sum() > 0  # ∇LM is differentiable in its start
 
     def test_needs_previous_frame(self):
-        from method.io.synthetic import room_frames
-
-        frames = room_frames(12, 16, 2, dtype=F64)
+        frames = S.room_frames(12, 16, 2, dtype=F64)
         slam = PointFusion(odom="icp")
         pcs, _ = slam.step(None, frames[:, :1])
         with pytest.raises(ValueError, match="prev_frame"):

@@ -10,8 +10,8 @@ import torch
 
 from method.geometry.projection import unproject_depth
 from method.geometry.se3 import se3_exp, se3_inverse, se3_log
+from method.io import synthetic as S
 from method.odometry import GradICPOptions, LiveFrame, OdometryTarget, make_odometry, soft_lm_update
-from method.odometry import synthetic as S
 from method.odometry.gradicp import ERROR_EPS, _gated
 from method.odometry.lm import PlaneSystem
 

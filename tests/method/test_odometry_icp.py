@@ -10,8 +10,8 @@ import torch
 
 from method.geometry.projection import unproject_depth
 from method.geometry.se3 import se3_exp, se3_inverse, se3_log
+from method.io import synthetic as S
 from method.odometry import LiveFrame, OdometryTarget, make_odometry
-from method.odometry import synthetic as S
 
 H, W = 60, 80  # small: the scene is exact, resolution only sets the number of points
 

@@ -1,9 +1,12 @@
-"""method.geometry.projection: OpenCV pixel centres, round trips, gradients, bad input."""
+"""method.geometry.projection and .zbuffer: OpenCV pixel centres, round trips, gradients, bad input, z-buffer rules."""
+
+import math
 
 import pytest
 import torch
 
 from method.geometry.projection import pixel_rays, project_points, unproject_depth
+from method.geometry.zbuffer import pixel_index, zbuffer
 
 
 def _K(B=1, dtype=torch.float64, skew=0.0):
@@ -56,3 +59,61 @@ class TestProjectUnproject:
             unproject_depth(torch.ones(1, 4, 4, device=device), _K().to(device))
         with pytest.raises(ValueError, match="K"):
             project_points(torch.ones(4, 3, device=device), torch.eye(4, device=device))
+
+
+class TestZBuffer:
+    """method.geometry.zbuffer: the one rounding and tie rule of fusion, odometry and splatting."""
+
+    @staticmethod
+    def _naive(points_cam, score, K, H, W, min_depth):
+        """Loop reference: col = floor(u + 0.5), row = floor(v + 0.5); smallest score, then lowest index."""
+        best = {}
+        for i, (x, y, z) in enumerate(points_cam.tolist()):
+            if not z > min_depth:
+                continue
+            u = K[0, 0] * x / z + K[0, 1] * y / z + K[0, 2]
+            v = K[1, 1] * y / z + K[1, 2]
+            c, r = math.floor(u + 0.5), math.floor(v + 0.5)
+            if 0 <= c < W and 0 <= r < H and ((r, c) not in best or score[i] < best[(r, c)][0]):
+                best[(r, c)] = (score[i], i)
+        out = torch.full((H * W,), -1, dtype=torch.long)
+        for (r, c), (_, i) in best.items():
+            out[r * W + c] = i
+        return out
+
+    def test_matches_naive_loop_with_ties(self, dtype):
+        g = torch.Generator().manual_seed(0)
+        H, W = 7, 9
+        K = _K(dtype=torch.float64)[0]
+        K[0, 2], K[1, 2] = 4.0, 3.0
+        K[0, 0] = K[1, 1] = 5.0
+        p = torch.rand(300, 3, generator=g, dtype=torch.float64) * torch.tensor([2.0, 2.0, 1.5]) - torch.tensor(
+            [1.0, 1.0, 0.2])  # some behind the camera, some outside the image
+        score = torch.randint(0, 4, (300,), generator=g).to(torch.float64)  # few values: many exact ties
+        pix, ok = pixel_index(p.to(dtype), K.to(dtype), H, W, min_depth=1e-3)
+        got = zbuffer(pix, score.to(dtype), ok, H * W)
+        ref = self._naive(p.to(dtype).double(), score.tolist(), K.to(dtype).double(), H, W, 1e-3)
+        assert torch.equal(got, ref) and (ref >= 0).sum() > 30
+
+    def test_half_pixel_and_borders(self):
+        # fx = 10, cx = 2 on a 5-wide image: u = 2 + 10·x; x = 0.05 is exactly half-way → the right pixel (col 3);
+        # u = −0.5 lands in column 0 and u = 4.5 (= W − 0.5) is outside; z ≤ min_depth never lands
+        K = torch.tensor([[10.0, 0, 2.0], [0, 10.0, 1.0], [0, 0, 1]], dtype=torch.float64)
+        p = torch.tensor([[0.05, 0, 1], [0.0499, 0, 1], [-0.25, 0, 1], [0.25, 0, 1], [0, 0, 1e-4], [0, 0, -1]],
+                         dtype=torch.float64)
+        pix, ok = pixel_index(p, K, 3, 5, min_depth=1e-3)
+        assert ok.tolist() == [True, True, True, False, False, False]
+        assert pix[:3].tolist() == [1 * 5 + 3, 1 * 5 + 2, 1 * 5 + 0]
+
+    def test_batched_K_aligns_with_points(self):
+        # (B, N, 3) points with (B, 3, 3) intrinsics: each batch element uses its own K
+        K = torch.tensor([[10.0, 0, 1.0], [0, 10.0, 1.0], [0, 0, 1]], dtype=torch.float64).repeat(2, 1, 1)
+        K[1, 0, 2] = 2.0
+        pix, ok = pixel_index(torch.zeros(2, 1, 3, dtype=torch.float64) + torch.tensor([0, 0, 1.0]), K, 3, 4)
+        assert ok.all() and pix[:, 0].tolist() == [1 * 4 + 1, 1 * 4 + 2]
+
+    def test_empty_and_shapes(self):
+        assert torch.equal(zbuffer(torch.zeros(0, dtype=torch.long), torch.zeros(0), torch.zeros(0, dtype=torch.bool),
+                                   4), torch.full((4,), -1))
+        with pytest.raises(ValueError, match="score: expected shape"):
+            zbuffer(torch.zeros(3, dtype=torch.long), torch.zeros(2), torch.ones(3, dtype=torch.bool), 4)

@@ -1,0 +1,62 @@
+"""method.io.synthetic: exact depth/normals of the analytic scenes, and the step sizes of the jerky path."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from method.geometry.projection import unproject_depth
+from method.geometry.se3 import se3_inverse, se3_log
+from method.io import synthetic as S
+
+F64 = torch.float64
+
+
+def test_room_depth_is_the_wall_distance():
+    # camera at (0, 0, 1.25) looking along +x in the 4 × 3 × 2.5 room: the optical axis meets the wall x = 2
+    # at z-depth 2 m; every pixel's point lies on a face of the room (or a box / the sphere) within 1e-9 m
+    T = S.look_at((0.0, 0.0, 1.25), (1.0, 0.0, 1.25))[None]
+    H, W = 31, 41
+    K = S.intrinsics(H, W, dtype=F64)
+    depth, n, ok = S.render(S.box_room(), T, K, H, W)
+    assert ok.all() and depth[0, 15, 20, 0].item() == pytest.approx(2.0, abs=1e-12)
+    p = unproject_depth(depth, K[None])[0].reshape(-1, 3) @ T[0, :3, :3].T + T[0, :3, 3]
+    room = torch.tensor([[-2.0, -1.5, 0.0], [2.0, 1.5, 2.5]], dtype=F64)
+    on_room = torch.cat([p - room[0], room[1] - p], -1).abs().amin(-1) < 1e-9
+    sphere = ((p - torch.tensor([0.2, -0.8, 0.5], dtype=F64)).norm(dim=-1) - 0.35).abs() < 1e-9
+    boxes = [torch.tensor(b, dtype=F64).reshape(2, 3) for b in ((0.6, 0.3, 0.0, 1.2, 0.9, 0.7),
+                                                                (-1.3, -1.0, 0.0, -0.7, -0.2, 1.1))]
+    on_box = torch.zeros_like(on_room)
+    for b in boxes:
+        inside = ((p >= b[0] - 1e-9) & (p <= b[1] + 1e-9)).all(-1)
+        on_box |= inside & (torch.cat([p - b[0], b[1] - p], -1).abs().amin(-1) < 1e-9)
+    assert (on_room | sphere | on_box).all()
+    # normals: unit, facing the camera (n · ray < 0)
+    rays = unproject_depth(torch.ones_like(depth), K[None])
+    assert ((n.norm(dim=-1) - 1).abs() < 1e-12).all() and ((n * rays).sum(-1) < 0).all()
+
+
+def test_scene_frames_colour_and_poses():
+    T = S.orbit_trajectory(2, dtype=F64)
+    f = S.scene_frames(S.box_room(), T, 12, 16, dtype=F64)
+    assert f.shape == (1, 2, 12, 16) and torch.equal(f.poses[0], T)
+    assert f.rgb.min() >= 0.1 - 1e-12 and f.rgb.max() <= 0.9 + 1e-12  # 0.5 ± 0.4
+
+
+@pytest.mark.parametrize("step_deg, step_m", [(2.0, 0.04), (10.0, 0.2)])
+def test_jerky_trajectory_steps_are_exact_and_bounded(step_deg, step_m):
+    P = S.jerky_trajectory(40, step_deg, step_m, np.random.default_rng(3), dtype=F64)
+    rel = se3_inverse(P[:-1]) @ P[1:]
+    angle = se3_log(rel)[:, 3:].norm(dim=-1)
+    travel = (P[1:, :3, 3] - P[:-1, :3, 3]).norm(dim=-1)
+    assert torch.allclose(angle, torch.full_like(angle, math.radians(step_deg)), atol=1e-9)
+    assert torch.allclose(travel, torch.full_like(travel, step_m), atol=1e-12)
+    # the direction changes every frame (not a smooth path): consecutive translation directions differ
+    u = torch.nn.functional.normalize(P[1:, :3, 3] - P[:-1, :3, 3], dim=-1)
+    assert ((u[1:] * u[:-1]).sum(-1) < 0.99).all()
+    # reverting towards the start keeps the path near it: a random walk of 39 steps would drift ~√39 steps
+    off = (P[:, :3, 3] - P[0, :3, 3]).norm(dim=-1)
+    assert off.max() < 2.5 * step_m
+    again = S.jerky_trajectory(40, step_deg, step_m, np.random.default_rng(3), dtype=F64)
+    assert torch.equal(P, again)  # seeded
