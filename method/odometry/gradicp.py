@@ -23,7 +23,7 @@ import dataclasses
 import torch
 
 from method.geometry.se3 import transform_points
-from method.odometry.icp import ICPOdometry, ICPOptions
+from method.odometry.icp import ICPOdometry, ICPOptions, orthonormalised
 from method.odometry.lm import mean_square_residual, point_to_plane_system, pose_update, solve_damped
 
 __all__ = ["ERROR_EPS", "GradICPOptions", "GradICPOdometry", "soft_lm_update"]
@@ -75,7 +75,7 @@ def _gated(T, twist, system, e1, lam, o: GradICPOptions):
     has = (system.count > 0).to(T.dtype)
     applied = twist * (q_x * has)[:, None]  # no pairs ⇒ no step
     D, _ = pose_update(applied, system.centroid, torch.ones_like(system.spread), float("inf"), float("inf"))
-    return D @ T, lam1, applied.detach().norm(dim=-1)
+    return orthonormalised(D @ T), lam1, applied.detach().norm(dim=-1)
 
 
 class GradICPOdometry(ICPOdometry):

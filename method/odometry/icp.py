@@ -37,24 +37,47 @@ from method.odometry.lm import (
 __all__ = ["ICPOptions", "ICPOdometry"]
 
 
+MAX_COARSE_ANGLE_DEG = 75.0
+"""Cap of the normal-angle gate at coarse pyramid levels (degrees; beyond it, pairs face apart)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class ICPOptions:
-    """Options shared by ICP and ∇LM (``make_odometry(name, **options)`` sets them by keyword)."""
+    """Options shared by ICP and ∇LM (``make_odometry(name, **options)`` sets them by keyword).
+
+    The live frame is tracked coarse to fine on an image pyramid of ``levels`` levels: level l (0 = finest)
+    keeps every (downsample·2^l)-th pixel in rows and columns (a subsample: its points stay exactly on the
+    measured surface), pairs them with the target rendered at full resolution into the live camera at the
+    estimate reached so far (re-rendered at the start of every level), and gates the pairs with
+    ``max_distance``·``coarse_gate_scale``^l and ``max_normal_angle_deg``·``coarse_gate_scale``^l (capped at
+    :data:`MAX_COARSE_ANGLE_DEG`). Wide gates on few points find the basin; the finest level,
+    with the tight gates, sets the accuracy.
+    """
 
     iterations: int = 20
-    """Maximum number of LM iterations."""
+    """Maximum number of LM iterations at the finest level."""
+    levels: int = 3
+    """Pyramid levels (1 = the single-level ICP)."""
+    coarse_iterations: int = 10
+    """Maximum number of LM iterations at each coarser level."""
+    coarse_gate_scale: float = 2.0
+    """Factor by which the distance and angle gates grow per coarser level."""
+    min_level_pixels: int = 256
+    """A coarser level whose subsample has fewer pixels than this is skipped (at 48×64 with downsample 2, the
+    third level would hold 6×8 pixels: too few points to constrain a pose with gates 4× as wide)."""
     downsample: int = 2
-    """Use every ``downsample``-th live pixel in rows and columns (1 = all)."""
+    """Stride of the finest level: every ``downsample``-th live pixel in rows and columns (1 = all)."""
     association: str = "projective"
-    """"projective" (target rendered into the initial camera, z-buffered) or "nn" (voxel-grid nearest neighbour)."""
+    """"projective" (target rendered into the level's camera, z-buffered) or "nn" (voxel-grid nearest neighbour)."""
     nn_cell: float = 0.02
-    """Voxel size (m) of the "nn" association: one target point per voxel, exact nearest within this radius."""
+    """Voxel size (m) of the "nn" association at the finest level (× coarse_gate_scale^l at level l): one
+    target point per voxel, exact nearest within this radius."""
     max_distance: float = 0.1
-    """Pairs farther apart than this (m) are dropped."""
+    """Pairs farther apart than this (m) are dropped (finest level)."""
     max_normal_angle_deg: float = 30.0
-    """Pairs whose normals differ by more than this angle are dropped."""
+    """Pairs whose normals differ by more than this angle are dropped (finest level)."""
     lambda_init: float = 1e-4
-    """Initial LM damping λ (relative to diag(H))."""
+    """Initial LM damping λ (relative to diag(H)), at the start of every level."""
     lambda_bounds: tuple[float, float] = (1e-8, 1e4)
     """λ is kept within these bounds."""
     lambda_factor: float = 4.0
@@ -64,7 +87,7 @@ class ICPOptions:
     max_rotation: float = 0.3
     """Largest rotation of one step (rad)."""
     tolerance: float = 1e-6
-    """Stop when every batch element's proposed step is below this (m and rad)."""
+    """Stop a level when every batch element's proposed step is below this (m and rad)."""
     min_inliers: int = 100
     """Fewer gated pairs than this at the final estimate ⇒ failed ("no overlap")."""
     max_condition: float = 1e2
@@ -75,8 +98,47 @@ class ICPOptions:
     def __post_init__(self):
         if self.association not in ("projective", "nn"):
             raise ValueError(f"association: expected 'projective' or 'nn', got {self.association!r}")
-        if self.downsample < 1 or self.iterations < 0:
-            raise ValueError(f"downsample >= 1 and iterations >= 0 expected, got {self.downsample}, {self.iterations}")
+        if self.downsample < 1 or self.iterations < 0 or self.coarse_iterations < 0:
+            raise ValueError(f"downsample >= 1, iterations >= 0 and coarse_iterations >= 0 expected, got "
+                             f"{self.downsample}, {self.iterations}, {self.coarse_iterations}")
+        if self.levels < 1 or not self.coarse_gate_scale >= 1:
+            raise ValueError(f"levels >= 1 and coarse_gate_scale >= 1 expected, got {self.levels}, "
+                             f"{self.coarse_gate_scale}")
+
+    def pyramid(self, H: int, W: int) -> list[tuple[int, int, float, float, float]]:
+        """Levels coarse to fine for an H × W live frame: (stride, iterations, max_distance m, min normal
+        cosine, nn cell m); the finest level always, coarser ones with at least ``min_level_pixels`` pixels."""
+        out = []
+        for lvl in reversed(range(self.levels)):
+            stride = self.downsample * 2**lvl
+            if lvl and -(-H // stride) * -(-W // stride) < self.min_level_pixels:
+                continue
+            g = self.coarse_gate_scale**lvl
+            angle = min(self.max_normal_angle_deg * g, max(MAX_COARSE_ANGLE_DEG, self.max_normal_angle_deg))
+            out.append((stride, self.coarse_iterations if lvl else self.iterations,
+                        self.max_distance * g, math.cos(math.radians(angle)), self.nn_cell * g))
+        return out
+
+
+def _level(live: LiveFrame, stride: int):
+    """Level of the live pyramid: points, normals (B, N, 3) and mask (B, N) of the subsample."""
+    B = live.shape[0]
+    p = live.vertex_map_cam[:, ::stride, ::stride].reshape(B, -1, 3)  # (B, N, 3)
+    n = live.normal_map_cam[:, ::stride, ::stride].reshape(B, -1, 3)
+    ok = live.valid[:, ::stride, ::stride].reshape(B, -1) & torch.isfinite(p).all(-1) & torch.isfinite(n).all(-1)
+    p = torch.where(ok[..., None], p, torch.zeros_like(p))
+    n = torch.where(ok[..., None], n, torch.zeros_like(n))
+    return p, n, ok
+
+
+def orthonormalised(T: torch.Tensor) -> torch.Tensor:
+    """T (B, 4, 4) with its rotation re-orthonormalised by Gram–Schmidt on the first two columns
+    (differentiable; removes the rounding drift of many composed float32 updates)."""
+    x = T[:, :3, 0] / T[:, :3, 0].norm(dim=-1, keepdim=True)
+    y = T[:, :3, 1] - (x * T[:, :3, 1]).sum(-1, keepdim=True) * x
+    y = y / y.norm(dim=-1, keepdim=True)
+    R = torch.stack([x, y, torch.linalg.cross(x, y)], -1)  # (B, 3, 3)
+    return torch.cat([torch.cat([R, T[:, :3, 3:]], -1), T[:, 3:]], -2)
 
 
 class ICPOdometry:
@@ -94,59 +156,51 @@ class ICPOdometry:
         if target.points_world.shape[0] != B:
             raise ValueError(f"target.points_world: expected batch size {B} (as live), "
                              f"got {target.points_world.shape[0]}")
-        s = o.downsample
-        p_cam = live.vertex_map_cam[:, ::s, ::s].reshape(B, -1, 3)  # (B, N, 3)
-        n_cam = live.normal_map_cam[:, ::s, ::s].reshape(B, -1, 3)
-        ok = live.valid[:, ::s, ::s].reshape(B, -1) & torch.isfinite(p_cam).all(-1) & torch.isfinite(n_cam).all(-1)
-        p_cam = torch.where(ok[..., None], p_cam, torch.zeros_like(p_cam))
-        n_cam = torch.where(ok[..., None], n_cam, torch.zeros_like(n_cam))
         tgt_ok = (target.valid & torch.isfinite(target.points_world).all(-1)
                   & torch.isfinite(target.normals_world).all(-1))
         q_all = torch.where(tgt_ok[..., None], target.points_world, torch.zeros_like(target.points_world))
         nq_all = torch.where(tgt_ok[..., None], target.normals_world, torch.zeros_like(target.normals_world))
-        assoc = self._association(q_all, tgt_ok, T_world_cam_init, live.K, H, W)
-        min_cos = math.cos(math.radians(o.max_normal_angle_deg))
-
-        def pairs(T):
-            x = transform_points(T, p_cam)  # (B, N, 3) world
-            nx = n_cam @ T[:, :3, :3].transpose(-1, -2)
-            q, nq, has = gather_pairs(q_all, nq_all, assoc.lookup(x))
-            w = gate_pairs(x, nx, q, nq, has & ok, o.max_distance, min_cos).to(x.dtype)
-            return x, q, nq, w
-
-        def linearise(T, last):
-            """(T, pairs, normal equations) at T; a step that changed nothing returns T itself, so ``last`` holds."""
-            if last is not None and last[0] is T:
-                return last
-            x, q, nq, w = pairs(T)
-            return T, (x, q, nq, w), point_to_plane_system(x, q, nq, w)
-
         T = T_world_cam_init
-        lam = torch.full((B,), o.lambda_init, dtype=p_cam.dtype, device=p_cam.device)
-        active = torch.ones(B, dtype=torch.bool, device=p_cam.device)
         iterations = 0
-        last = None
-        for _ in range(o.iterations):
-            iterations += 1
-            last = linearise(T, last)
-            _, (x, q, nq, w), system = last
-            xi = solve_damped(system.H, system.g, lam)
-            D, twist = pose_update(xi, system.centroid, system.spread, o.max_translation, o.max_rotation)
-            e1 = mean_square_residual(transform_points(D, x), q, nq, w)
-            T, lam, step = self._step(T, D, twist, system, e1, lam, active, xi)
-            with torch.no_grad():
-                converged = (step < o.tolerance) | (lam >= o.lambda_bounds[1])
-                active = active & ~converged
-            if not bool(active.any()):
-                break
+        for stride, n_iter, max_distance, min_cos, cell in o.pyramid(H, W):
+            p_cam, n_cam, ok = _level(live, stride)
+            assoc = self._association(q_all, tgt_ok, T, live.K, H, W, cell)
+
+            def linearise(T, last, p_cam=p_cam, n_cam=n_cam, ok=ok, assoc=assoc, max_distance=max_distance,
+                          min_cos=min_cos):
+                """(T, pairs, normal equations) at T; a step that changed nothing returns T itself (``last`` holds)."""
+                if last is not None and last[0] is T:
+                    return last
+                x = transform_points(T, p_cam)  # (B, N, 3) world
+                nx = n_cam @ T[:, :3, :3].transpose(-1, -2)
+                q, nq, has = gather_pairs(q_all, nq_all, assoc.lookup(x))
+                w = gate_pairs(x, nx, q, nq, has & ok, max_distance, min_cos).to(x.dtype)
+                return T, (x, q, nq, w), point_to_plane_system(x, q, nq, w)
+
+            lam = torch.full((B,), o.lambda_init, dtype=p_cam.dtype, device=p_cam.device)
+            active = torch.ones(B, dtype=torch.bool, device=p_cam.device)
+            last = None
+            for _ in range(n_iter):
+                iterations += 1
+                last = linearise(T, last)
+                _, (x, q, nq, w), system = last
+                xi = solve_damped(system.H, system.g, lam)
+                D, twist = pose_update(xi, system.centroid, system.spread, o.max_translation, o.max_rotation)
+                e1 = mean_square_residual(transform_points(D, x), q, nq, w)
+                T, lam, step = self._step(T, D, twist, system, e1, lam, active, xi)
+                with torch.no_grad():
+                    converged = (step < o.tolerance) | (lam >= o.lambda_bounds[1])
+                    active = active & ~converged
+                if not bool(active.any()):
+                    break
         return self._result(T, T_world_cam_init, linearise(T, last), iterations)
 
-    def _association(self, q_all, tgt_ok, T_init, K, H, W):
+    def _association(self, q_all, tgt_ok, T_ref, K, H, W, cell):
         if self.options.association == "nn":
             from method.odometry.nn import NNAssociation
 
-            return NNAssociation(q_all, tgt_ok, self.options.nn_cell)
-        return ProjectiveAssociation(q_all, tgt_ok, T_init, K, H, W)
+            return NNAssociation(q_all, tgt_ok, cell)
+        return ProjectiveAssociation(q_all, tgt_ok, T_ref, K, H, W)
 
     def _step(self, T, D, twist, system, e1, lam, active, xi):
         """Hard LM: accept where the look-ahead error did not grow. Returns (T, λ, applied step size (B,))."""
@@ -159,7 +213,7 @@ class ICPOdometry:
             step = torch.where(system.count > 0, twist.norm(dim=-1), torch.zeros_like(lam))
             if not bool(accept.any()):
                 return T, lam, step  # T itself: the next iteration re-uses its pairs and normal equations
-        T = torch.where(accept[:, None, None], D @ T, T)
+        T = torch.where(accept[:, None, None], orthonormalised(D @ T), T)
         return T, lam, step
 
     def _result(self, T, T_init, linearised, iterations) -> OdometryResult:

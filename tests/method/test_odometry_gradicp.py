@@ -182,3 +182,37 @@ def test_gradient_reaches_live_vertices_and_normals():
     res.T_world_cam[0, :3, 3].sum().backward()
     assert torch.isfinite(v.grad).all() and v.grad.abs().sum() > 0
     assert torch.isfinite(nm.grad).all() and nm.grad.abs().sum() > 0
+
+
+def test_pyramid_gradients_match_finite_differences():
+    # ∇LM through all three pyramid levels (every iteration run: tolerance 0, so the iteration count cannot
+    # change between the perturbed runs) on a 10° / 20 cm jerky step. Parameters: a shift s (3,) of the whole
+    # target and a scale a of the live vertex map (points ×(1 + a)); output: the estimated pose's translation and
+    # rotation entries. Central differences with h = 1e-6 stay inside one pairing (piecewise constant), so they
+    # must match the autograd Jacobian to their own truncation/rounding error (~1e-6 relative here).
+    import numpy as np
+
+    P = S.jerky_trajectory(2, 10.0, 0.2, np.random.default_rng(0), dtype=torch.float64)
+    ref, live = frame(P[:1]), frame(P[1:])
+    target = OdometryTarget.from_frame(ref, P[:1])
+    odom = make_odometry("gradicp", tolerance=0.0, iterations=8, coarse_iterations=6)
+    assert len(odom.options.pyramid(H, W)) == 2  # 60×80: strides 4 and 2 (stride 8 leaves 80 < 256 pixels)
+
+    def f(params):
+        s, a = params[:3], params[3]
+        tgt = OdometryTarget(target.points_world + s, target.normals_world, target.valid)
+        lv = LiveFrame(live.vertex_map_cam * (1 + a), live.normal_map_cam, live.valid, live.K)
+        T = odom(lv, tgt, P[:1]).T_world_cam[0]
+        return torch.cat([T[:3, 3], T[:3, :3].reshape(-1)])
+
+    x0 = torch.zeros(4, dtype=torch.float64)
+    with torch.no_grad():
+        assert pose_error(odom(live, target, P[:1]).T_world_cam, P[1:])[0] < 1e-3  # converged on this step
+    J = torch.autograd.functional.jacobian(f, x0)  # (12, 4)
+    h = 1e-6
+    with torch.no_grad():
+        J_fd = torch.stack([(f(x0 + h * e) - f(x0 - h * e)) / (2 * h) for e in torch.eye(4, dtype=torch.float64)], 1)
+    assert torch.isfinite(J).all()
+    assert torch.allclose(J, J_fd, atol=1e-5, rtol=1e-4), (J - J_fd).abs().max()
+    # shifting the target shifts the converged translation one to one (dt/ds ≈ I)
+    assert torch.allclose(J[:3, :3], torch.eye(3, dtype=torch.float64), atol=5e-3), J[:3, :3]

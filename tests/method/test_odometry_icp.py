@@ -293,3 +293,50 @@ def test_rendered_pairs_are_recovered_or_reported(request):
             assert bool(res.failed[0]) or (dt < 5e-3 and dr < 5e-3), (scene_id, i, dt, dr, res.reason)
             checked += 1
     assert checked > 0
+
+
+# --- coarse to fine ---------------------------------------------------------------------------------------
+
+def test_pyramid_levels_and_gates():
+    o = make_odometry("icp").options  # defaults: 3 levels, finest stride 2, gates ×2 per coarser level
+    lv = o.pyramid(240, 320)
+    assert [s for s, *_ in lv] == [8, 4, 2] and [it for _, it, *_ in lv] == [10, 10, 20]
+    assert [d for _, _, d, _, _ in lv] == pytest.approx([0.4, 0.2, 0.1])
+    # angle gates 30° · 2^l, capped at 75°: 120° → 75°, 60°, 30°
+    assert [c for *_, c, _ in lv] == pytest.approx([math.cos(math.radians(a)) for a in (75, 60, 30)])
+    # 48×64: stride 4 leaves 12×16 = 192 < 256 pixels, stride 8 6×8: only the finest level runs
+    assert [s for s, *_ in o.pyramid(48, 64)] == [2]
+    assert [s for s, *_ in make_odometry("icp", levels=1).options.pyramid(480, 640)] == [2]
+    with pytest.raises(ValueError, match="levels >= 1"):
+        make_odometry("icp", levels=0)
+
+
+@pytest.mark.parametrize("association, step_deg, step_m", [("projective", 10.0, 0.2), ("nn", 6.0, 0.12)])
+def test_pyramid_recovers_large_jerky_motion(association, step_deg, step_m):
+    # 10° and 20 cm between frames in a random direction (method.io.synthetic.jerky_trajectory): the single-level
+    # ICP leaves its basin on pair 0→1 (measured error 0.23 m, reported failed); coarse to fine recovers every
+    # pair to well under a millimetre (measured ≤ 0.3 mm projective). The voxel-grid NN association searches
+    # only the 27 voxels around a point (cell 2 cm · 2^l), so its basin is smaller: 6° / 12 cm.
+    P = S.jerky_trajectory(4, step_deg, step_m, np.random.default_rng(0), dtype=torch.float64)
+    for i in (1, 2, 3):
+        ref, live = Scene.frame(P[i - 1:i]), Scene.frame(P[i:i + 1])
+        target = OdometryTarget.from_frame(ref, P[i - 1:i])
+        res = make_odometry("icp", association=association)(live, target, P[i - 1:i])
+        dt, dr = pose_error(res.T_world_cam, P[i:i + 1])
+        assert not res.failed.any() and dt < 1e-3 and dr < 1e-3, (i, dt, dr, res.reason)
+        if i == 1 and association == "projective":
+            single = make_odometry("icp", levels=1)(live, target, P[i - 1:i])
+            assert pose_error(single.T_world_cam, P[i:i + 1])[0] > 0.05
+
+
+def test_orthonormalised_removes_drift_only():
+    from method.odometry.icp import orthonormalised
+
+    T = se3_exp(torch.tensor([[0.3, -0.1, 0.2, 0.5, -0.4, 0.9]], dtype=torch.float64))
+    assert torch.allclose(orthonormalised(T), T, atol=1e-14)
+    bent = T.clone()
+    bent[0, :3, :3] *= 1 + 1e-4  # the drift of many float32 compositions, exaggerated
+    bent[0, 0, 1] += 1e-4
+    R = orthonormalised(bent)[0, :3, :3]
+    assert torch.allclose(R.T @ R, torch.eye(3, dtype=torch.float64), atol=1e-14) and torch.det(R) > 0
+    assert (R - T[0, :3, :3]).abs().max() < 3e-4 and torch.equal(orthonormalised(bent)[0, :, 3], T[0, :, 3])
