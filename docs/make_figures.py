@@ -2,7 +2,7 @@
 
     python docs/make_figures.py data/tiny --out docs/images/passes.png
 
-Reads the frame EXR with :func:`generator.exr.read_exr` (channel names of docs/dataset.md) and the
+Reads the frame EXR with :func:`dataformat.read_exr` (channel names of docs/dataset.md) and the
 poses/intrinsics from cameras.json, fuses every frame of the scene with ``method.PointFusion(odom="gt")``
 (the ``diffuse`` pass fused as a feature), and draws: rgb (sRGB preview of the linear beauty), depth (z
 along the optical axis, metres), normal ((n + 1)/2, camera frame), diffuse, specular (F0, scaled to its
@@ -36,7 +36,7 @@ def srgb(x: np.ndarray) -> np.ndarray:
 
 def frame_passes(path: Path) -> dict[str, np.ndarray]:
     """{pass: (H, W, C)} for every pass in the EXR (DESIGN.md channel names)."""
-    from generator.exr import PASS_CHANNELS, read_exr
+    from dataformat import PASS_CHANNELS, read_exr
 
     ch = read_exr(path)
     return {p: np.stack([ch[c] for c in cs], -1) for p, cs in PASS_CHANNELS.items() if all(c in ch for c in cs)}

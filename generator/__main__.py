@@ -63,17 +63,17 @@ def _verify(args: argparse.Namespace) -> int:
 
 
 def _card(args: argparse.Namespace) -> int:
-    from generator import records as rec
+    from dataformat import checksums, layout
     from generator.card import write_card
 
     root = Path(args.dataset)
-    if not (root / rec.DATASET_JSON).is_file():
-        print(f"generator card: {root / rec.DATASET_JSON}: missing (build the dataset first)", file=sys.stderr)
+    if not (root / layout.DATASET_JSON).is_file():
+        print(f"generator card: {root / layout.DATASET_JSON}: missing (build the dataset first)", file=sys.stderr)
         return 1
     path = write_card(root)
-    if (root / rec.SHA256SUMS).is_file():  # keep SHA256SUMS covering the new card (only on a sealed build)
-        sums = rec.read_sha256sums(root / rec.SHA256SUMS)
-        rec.write_sha256sums(root, {k: v for k, v in sums.items() if k != rec.CARD})
+    if (root / layout.SHA256SUMS).is_file():  # keep SHA256SUMS covering the new card (only on a sealed build)
+        sums = checksums.read_sha256sums(root / layout.SHA256SUMS)
+        checksums.write_sha256sums(root, {k: v for k, v in sums.items() if k != layout.CARD})
     print(path)
     return 0
 

@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from dataformat.exr import read_exr
 from generator.camera import blender_matrix_world
-from generator.exr import read_exr
 from generator.materials import f0_dielectric
 from generator.passes import emits
 

@@ -27,9 +27,9 @@ from collections import Counter, defaultdict
 from pathlib import Path
 from typing import Any
 
-from generator import records as rec
+from dataformat import PASS_CHANNELS, atomic, checksums, layout, manifest, read_exr, write_exr
+from dataformat.splits import SPLITS, assign_splits
 from generator.executors import WORKER_MODULE, LocalExecutor, RayExecutor, Shard
-from generator.splits import SPLITS, assign_splits
 
 _REPO = Path(__file__).resolve().parents[1]
 
@@ -129,11 +129,11 @@ def _frame_ok(root: Path, r: dict[str, Any], plan: ScenePlan) -> bool:
     if r.get("spec_sha256") != plan.spec_sha256:
         return False
     f = root / r["file"]
-    if not f.is_file() or rec.sha256_file(f) != r["sha256"]:
+    if not f.is_file() or checksums.sha256_file(f) != r["sha256"]:
         return False
     if r.get("preview"):
         p = root / r["preview"]
-        if not p.is_file() or rec.sha256_file(p) != r.get("preview_sha256"):
+        if not p.is_file() or checksums.sha256_file(p) != r.get("preview_sha256"):
             return False
     return True
 
@@ -158,7 +158,7 @@ def _write_scene(root: Path, plan: ScenePlan) -> None:
     for name, text in (("scene.json", plan.spec_json), ("meta.json", meta)):
         p = sdir / name
         if not p.is_file() or p.read_text() != text:
-            rec.atomic_write_text(p, text)
+            atomic.atomic_write_text(p, text)
 
 
 def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str, Any]:
@@ -174,10 +174,10 @@ def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str
         "index": plan.index,
         "frame": int(frame["frame"]),
         "file": file_rel,
-        "sha256": rec.sha256_file(root / file_rel),
+        "sha256": checksums.sha256_file(root / file_rel),
         "bytes": (root / file_rel).stat().st_size,
         "preview": preview_rel if has_preview else None,
-        "preview_sha256": rec.sha256_file(root / preview_rel) if has_preview else None,
+        "preview_sha256": checksums.sha256_file(root / preview_rel) if has_preview else None,
         "passes": list(frame["passes"]),
         "implied": plan.implied,
         "seconds": {k: float(v) for k, v in frame["seconds"].items()},
@@ -194,7 +194,7 @@ def _ranges(path: Path) -> dict[str, list[float]]:
     """{pass: [min, max]} over the finite values of a frame EXR's channels (for the card's value ranges)."""
     import numpy as np
 
-    from generator.exr import read_exr
+    from dataformat.exr import read_exr
 
     out: dict[str, list[float]] = {}
     for name, px in read_exr(path).items():
@@ -284,13 +284,13 @@ def build(
     root.mkdir(parents=True, exist_ok=True)
     lock = _lock(root)  # one build per folder at a time; released when build() returns or raises
     try:
-        rec.remove_temp_files(root)
-        manifest = root / rec.MANIFEST
-        rec.repair_manifest(manifest)
+        atomic.remove_temp_files(root)
+        manifest_path = root / layout.MANIFEST
+        manifest.repair_manifest(manifest_path)
         for plan in plans:
             _write_scene(root, plan)
 
-        existing = rec.latest_records(rec.read_manifest(manifest))
+        existing = manifest.latest_records(manifest.read_manifest(manifest_path))
         shards, skipped = [], 0
         by_id = {p.scene_id: p for p in plans}
         for plan in plans:
@@ -316,7 +316,7 @@ def build(
 
         def on_frame(shard: Shard, frame: dict[str, Any]) -> None:
             nonlocal rendered
-            rec.append_manifest(manifest, _make_record(root, by_id[shard.scene_id], frame))
+            manifest.append_manifest(manifest_path, _make_record(root, by_id[shard.scene_id], frame))
             rendered += 1
             if bar is not None:
                 bar.update(1)
@@ -371,10 +371,8 @@ def bpy_version() -> str | None:
 
 
 def _all_passes() -> dict[str, int]:
-    """{pass: channel count} for every pass of DESIGN.md (the worker's channel table)."""
-    from generator.worker import CHANNELS
-
-    return {p: len(ch) for p, ch in CHANNELS.items()}
+    """{pass: channel count} for every pass of DESIGN.md (dataformat's channel table)."""
+    return {p: len(ch) for p, ch in PASS_CHANNELS.items()}
 
 
 def pass_summary(plans: list[ScenePlan]) -> dict[str, Any]:
@@ -410,13 +408,10 @@ def _bytes_with_constants(root: Path, file: str, constants: dict[str, float]) ->
 
     import numpy as np
 
-    from generator.exr import read_exr, write_exr
-    from generator.worker import CHANNELS
-
     channels = read_exr(root / file)
     shape = next(iter(channels.values())).shape
     for p, v in constants.items():
-        for c in CHANNELS[p]:
+        for c in PASS_CHANNELS[p]:
             channels[c] = np.full(shape, v, np.float32)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "frame.exr"
@@ -499,7 +494,7 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
     """The content of dataset.json (everything the card needs besides the manifest)."""
     d = defn.to_dict()
     families = sorted({p.family for p in plans})
-    old = root / rec.DATASET_JSON
+    old = root / layout.DATASET_JSON
     created = json.loads(old.read_text()).get("created") if old.is_file() else None
     now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     return {
@@ -545,14 +540,14 @@ def finalize(root: Path, defn: Any, plans: list[ScenePlan], **extra: Any) -> Non
     """Compact the manifest and write frames.csv, dataset.json, README.md (card) and SHA256SUMS (last)."""
     from generator.card import write_card
 
-    latest = rec.latest_records(rec.read_manifest(root / rec.MANIFEST))
+    latest = manifest.latest_records(manifest.read_manifest(root / layout.MANIFEST))
     # A frame kept from an earlier build keeps its pixels, but its split is the current definition's: splits
     # are not part of the scene spec, so changed fractions re-assign scenes without re-rendering them.
     records = [{**latest[(p.scene_id, f)], "split": p.split} for p in plans for f in p.frames]
-    rec.write_manifest(root / rec.MANIFEST, records)
-    rec.write_frames_csv(root / rec.FRAMES_CSV, records)
-    rec.write_dataset_json(root / rec.DATASET_JSON, dataset_info(root, defn, plans, records, **extra))
+    manifest.write_manifest(root / layout.MANIFEST, records)
+    manifest.write_frames_csv(root / layout.FRAMES_CSV, records)
+    manifest.write_dataset_json(root / layout.DATASET_JSON, dataset_info(root, defn, plans, records, **extra))
     write_card(root)
     known = {r["file"]: r["sha256"] for r in records}
     known.update({r["preview"]: r["preview_sha256"] for r in records if r.get("preview")})
-    rec.write_sha256sums(root, known)
+    checksums.write_sha256sums(root, known)

@@ -22,8 +22,8 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from generator import records as rec
-from generator.splits import SPLITS
+from dataformat import atomic, layout, manifest
+from dataformat.splits import SPLITS
 
 LICENSE = "cc-by-4.0"
 """The card's license: the data are rendered from procedural scenes the generator makes from a seed
@@ -278,8 +278,8 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
 def write_card(root: str | Path) -> Path:
     """Write root/README.md from root/dataset.json and root/manifest.jsonl (atomically)."""
     root = Path(root)
-    info = json.loads((root / rec.DATASET_JSON).read_text())
-    records = rec.read_manifest(root / rec.MANIFEST, strict=True)
-    path = root / rec.CARD
-    rec.atomic_write_text(path, render_card(info, records))
+    info = json.loads((root / layout.DATASET_JSON).read_text())
+    records = manifest.read_manifest(root / layout.MANIFEST, strict=True)
+    path = root / layout.CARD
+    atomic.atomic_write_text(path, render_card(info, records))
     return path

@@ -22,7 +22,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from generator import records as rec
+from dataformat import PASS_CHANNELS, checksums, layout, manifest
 
 
 def _exr_channels(path: Path) -> list[str]:
@@ -33,10 +33,8 @@ def _exr_channels(path: Path) -> list[str]:
 
 
 def expected_channels(passes: list[str]) -> list[str]:
-    """Sorted EXR channel names of a frame holding ``passes`` (DESIGN.md table, the worker's CHANNELS)."""
-    from generator.worker import CHANNELS
-
-    return sorted(c for p in passes for c in CHANNELS[p])
+    """Sorted EXR channel names of a frame holding ``passes`` (DESIGN.md table: dataformat.PASS_CHANNELS)."""
+    return sorted(c for p in passes for c in PASS_CHANNELS[p])
 
 
 def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
@@ -45,7 +43,7 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
     problems: list[str] = []
     if not root.is_dir():
         return [f"{root}: no such dataset folder"]
-    info_path, man_path, sums_path = root / rec.DATASET_JSON, root / rec.MANIFEST, root / rec.SHA256SUMS
+    info_path, man_path, sums_path = root / layout.DATASET_JSON, root / layout.MANIFEST, root / layout.SHA256SUMS
     for p in (info_path, man_path, sums_path):
         if not p.is_file():
             problems.append(f"{p}: missing (the build did not complete; re-run `python -m generator build`)")
@@ -60,7 +58,7 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
     if data and not data.endswith(b"\n"):
         problems.append(f"{man_path}: last line is torn (a killed build); re-run the build to repair it")
     try:
-        records = rec.read_manifest(man_path, strict=True)
+        records = manifest.read_manifest(man_path, strict=True)
     except ValueError as e:
         return problems + [str(e)]
 
@@ -68,7 +66,7 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
 
     def sha(f: Path) -> str:  # each file hashed once
         if f not in hashes:
-            hashes[f] = rec.sha256_file(f)
+            hashes[f] = checksums.sha256_file(f)
         return hashes[f]
 
     # 2. frame files and previews
@@ -88,11 +86,11 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
 
     # 3. SHA256SUMS
     try:
-        sums = rec.read_sha256sums(sums_path)
+        sums = checksums.read_sha256sums(sums_path)
     except ValueError as e:
         problems.append(str(e))
         sums = {}
-    on_disk = set(rec.list_files(root)) - {rec.SHA256SUMS}
+    on_disk = set(checksums.list_files(root)) - {layout.SHA256SUMS}
     for relpath, h in sorted(sums.items()):
         f = root / relpath
         if relpath not in on_disk:
@@ -133,12 +131,12 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
 
 def _check_against_definition(root: Path, info: dict, records: list[dict]) -> list[str]:
     """Scenes, frames and splits from the definition; passes, implied and seed from each scene.json."""
+    from dataformat.splits import assign_splits
     from generator.build import generator_version, plan_scenes
     from generator.definition import definition_from_dict, scene_ids
-    from generator.splits import assign_splits
 
     problems = []
-    info_path = root / rec.DATASET_JSON
+    info_path = root / layout.DATASET_JSON
     try:
         defn = definition_from_dict(info["definition"], source=f"{info_path}: definition")
     except (KeyError, ValueError) as e:
@@ -150,9 +148,9 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
     want = {(sid, f) for fam, _, sid in ids for f in range(n_frames[fam])}
     have = {(r["scene_id"], int(r["frame"])) for r in records}
     for sid, f in sorted(want - have):
-        problems.append(f"{root / rec.MANIFEST}: {sid} frame {f} is missing (the definition has it)")
+        problems.append(f"{root / layout.MANIFEST}: {sid} frame {f} is missing (the definition has it)")
     for sid, f in sorted(have - want):
-        problems.append(f"{root / rec.MANIFEST}: {sid} frame {f} is not in the definition")
+        problems.append(f"{root / layout.MANIFEST}: {sid} frame {f} is not in the definition")
 
     specs = {}
     for _, _, sid in ids:
@@ -197,7 +195,7 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
     for r in records:
         if r["scene_id"] not in fam_of:
             continue
-        where = f"{root / rec.MANIFEST}: {r['scene_id']} frame {r['frame']}"
+        where = f"{root / layout.MANIFEST}: {r['scene_id']} frame {r['frame']}"
         spec = specs.get(r["scene_id"], {})
         planned = {"split": splits[r["scene_id"]], "family": fam_of[r["scene_id"]]}
         if spec:

@@ -37,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from dataformat import PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
+from dataformat.cameras import cameras_dict
 from generator.camera import intrinsics, normals_world_to_cam
-from generator.exr import PASS_CHANNELS, write_exr
 
 #: DESIGN.md channel names per pass.
 CHANNELS = PASS_CHANNELS
@@ -109,28 +110,13 @@ def write_png(path: Path, image_u8: np.ndarray) -> None:
     """Write an (H, W, C) uint8 PNG atomically with OpenImageIO."""
     import OpenImageIO as oiio
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    try:
+    with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         spec = oiio.ImageSpec(image_u8.shape[1], image_u8.shape[0], image_u8.shape[2], "uint8")
         if out is None or not out.open(str(tmp), spec):
             raise OSError(f"{path}: cannot write PNG ({oiio.geterror()})")
         out.write_image(np.ascontiguousarray(image_u8))
         out.close()
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def write_json(path: Path, obj: Any) -> None:
-    """Write ``obj`` as indented, sorted JSON atomically."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        tmp.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def cameras_json(spec: dict[str, Any]) -> dict[str, Any]:
@@ -141,15 +127,7 @@ def cameras_json(spec: dict[str, Any]) -> dict[str, Any]:
     """
     r, cam = spec["render"], spec["camera"]
     K = intrinsics(cam["lens_mm"], cam["sensor_width_mm"], r["width"], r["height"])
-    poses = [np.asarray(T, dtype=np.float64).reshape(4, 4).tolist() for T in cam["T_world_cam"]]
-    return {
-        "width": int(r["width"]),
-        "height": int(r["height"]),
-        "K": K.tolist(),
-        "T_world_cam": poses,
-        "convention": "OpenCV (x right, y down, z forward); T_world_cam maps camera to world; "
-        "pixel (col,row) centre at (col,row); depth = z along the optical axis",
-    }
+    return cameras_dict(int(r["width"]), int(r["height"]), K, cam["T_world_cam"])
 
 
 def frame_seed(spec: dict[str, Any], frame: int) -> int:
@@ -215,7 +193,7 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
         )
     passes = list(spec["passes"])
     t0 = time.perf_counter()
-    write_json(scene_dir / "cameras.json", cameras_json(spec))
+    atomic_write_json(scene_dir / "cameras.json", cameras_json(spec), indent=1)
     scene, camera = bb.build_room(spec)
     _select_device(bb, scene, device)
     build_s = time.perf_counter() - t0

@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from bench.tracks.base import TrackContext
-from generator.records import atomic_write_text
+from dataformat.atomic import atomic_write_text
 
 LABELS_TARGET = 0.05
 """Issue #2: label passes ≤ 5 % of a frame's cost at 64 spp."""
@@ -144,7 +144,7 @@ def _worker_device(ctx: TrackContext) -> str:
 
 
 def _rgb(path: Path) -> np.ndarray:
-    from generator.exr import read_exr
+    from dataformat.exr import read_exr
 
     ch = read_exr(path)
     return np.stack([ch[c] for c in "RGB"], axis=-1).astype(np.float64)
@@ -230,7 +230,7 @@ class RenderTrack:
 
     def _planning(self, out: Path, defn, prof: RenderProfile, device: str) -> tuple[pd.DataFrame, pd.DataFrame]:
         """(one row per repeat × arm × frame, one summary row per arm with medians and what planning saved)."""
-        from generator.exr import read_exr
+        from dataformat.exr import read_exr
         from generator.spec import ALL_PASSES
 
         w, h, s = prof.planning

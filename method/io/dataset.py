@@ -1,4 +1,4 @@
-"""Reading our dataset (DESIGN.md layout, COMMON.md interface 5) into torch.
+"""Reading our dataset (DESIGN.md layout, through :mod:`dataformat`) into torch.
 
 ``data/<name>/manifest.jsonl`` indexes every finished frame (scene_id, family, split, frame, file, passes,
 implied); ``scenes/<id>/cameras.json`` holds K (3×3, OpenCV integer pixel centres) and one
@@ -10,7 +10,6 @@ value (``SceneFrames.implied``); nothing is fabricated.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,12 +17,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from generator.exr import PASS_CHANNELS
+from dataformat import PASS_CHANNELS, SPLITS, latest_records, layout, read_cameras, read_exr, read_manifest
 from method.structures.rgbdimages import RGBDImages
 
-__all__ = ["PASS_CHANNELS", "SPLITS", "SceneFrames", "list_scenes", "load_scene", "load_swatch", "read_records"]
-
-SPLITS = ("train", "val", "test")
+__all__ = ["SceneFrames", "list_scenes", "load_scene", "load_swatch", "read_records"]
 
 
 @dataclass(frozen=True)
@@ -52,25 +49,12 @@ class SceneFrames:
 
 
 def read_records(root: str | os.PathLike) -> list[dict]:
-    """The latest manifest record per (scene_id, frame); a torn last line (interrupted build) is skipped."""
-    path = Path(root) / "manifest.jsonl"
+    """The latest manifest record per (scene_id, frame), sorted (dataformat.manifest's rules: a torn last
+    line of an interrupted build is skipped, any other malformed line raises naming file and line)."""
+    path = Path(root) / layout.MANIFEST
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no manifest; is {root} a dataset folder (data/<name>/)?")
-    latest: dict[tuple[str, int], dict] = {}
-    lines = path.read_text().splitlines()
-    for i, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as e:
-            if i == len(lines):
-                continue
-            raise ValueError(f"{path}:{i}: not a JSON line ({e})") from e
-        for key in ("scene_id", "frame", "file", "passes"):
-            if key not in rec:
-                raise ValueError(f"{path}:{i}: record lacks field {key!r}")
-        latest[(rec["scene_id"], int(rec["frame"]))] = rec
+    latest = latest_records(read_manifest(path, strict=True))
     return [latest[k] for k in sorted(latest)]
 
 
@@ -87,8 +71,6 @@ def list_scenes(root: str | os.PathLike, family: str = "room", split: str | None
 
 
 def _read_passes(path: Path, passes: list[str]) -> dict[str, np.ndarray]:
-    from generator.exr import read_exr
-
     chans = read_exr(path)
     out = {}
     for p in passes:
@@ -133,19 +115,19 @@ def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu"
             raise ValueError(f"{scene_id}: frame {f} has passes {recs[f]['passes']}, frame {frames[0]} {passes}")
     if "rgb" not in passes or "depth" not in passes:
         raise ValueError(f"{scene_id}: passes {passes} lack rgb/depth; flat swatches load with load_swatch")
-    cams_path = root / "scenes" / scene_id / "cameras.json"
-    cams = json.loads(cams_path.read_text())
-    poses_all = np.asarray(cams["T_world_cam"], dtype=np.float64)
-    if poses_all.ndim != 3 or poses_all.shape[1:] != (4, 4) or max(frames) >= len(poses_all):
-        raise ValueError(f"{cams_path}: T_world_cam: expected (frames, 4, 4) covering frames {frames}, "
-                         f"got shape {poses_all.shape}")
+    cams_path = root / layout.cameras_file(scene_id)
+    cams = read_cameras(cams_path)
+    poses_all = cams.T_world_cam
+    if max(frames) >= len(poses_all):
+        raise ValueError(f"{cams_path}: T_world_cam: expected poses covering frames {frames}, "
+                         f"got {len(poses_all)}")
     data = {p: [] for p in passes}
     for f in frames:
-        for p, arr in _read_passes(root / recs[f]["file"], passes).items():
+        for p, arr in _read_passes(layout.resolve(root, recs[f]["file"]), passes).items():
             data[p].append(arr)
     cast = dict(device=device, dtype=dtype)
     tens = {p: torch.from_numpy(np.stack(v))[None].to(**cast) for p, v in data.items()}  # (1, L, H, W, C)
-    K = torch.tensor(cams["K"], dtype=torch.float64)
+    K = torch.from_numpy(cams.K)
     K4 = torch.eye(4, dtype=torch.float64)
     K4[:3, :3] = K
     poses = torch.from_numpy(poses_all[frames])
@@ -166,5 +148,5 @@ def load_swatch(root: str | os.PathLike, scene_id: str, device="cpu", dtype=torc
     recs = [r for r in read_records(root) if r["scene_id"] == scene_id and int(r["frame"]) == 0]
     if not recs:
         raise ValueError(f"scene_id: {scene_id!r} has no frame 0 in {Path(root) / 'manifest.jsonl'}")
-    maps = _read_passes(Path(root) / recs[0]["file"], list(recs[0]["passes"]))
+    maps = _read_passes(layout.resolve(root, recs[0]["file"]), list(recs[0]["passes"]))
     return {p: torch.from_numpy(a).permute(2, 0, 1).to(device=device, dtype=dtype) for p, a in maps.items()}

@@ -77,11 +77,12 @@ def test_tiny_run_tables_and_report(tiny_dataset, tmp_path, monkeypatch):
 
 
 def test_skips_dataset_without_material(tmp_path):
+    rest = {"sha256": "0" * 64, "implied": {}, "seconds": {}, "seed": 0}  # complete manifest records
     (tmp_path / "manifest.jsonl").write_text(
         json.dumps({"scene_id": "room_0000", "frame": 0, "file": "f.exr", "passes": ["rgb", "depth"],
-                    "split": "train", "family": "room"}) + "\n"
+                    "split": "train", "family": "room", **rest}) + "\n"
         + json.dumps({"scene_id": "room_0001", "frame": 0, "file": "f.exr", "passes": ["rgb", "depth", "diffuse"],
-                      "split": "test", "family": "room"}) + "\n")
+                      "split": "test", "family": "room", **rest}) + "\n")
     ctx = TrackContext(dataset_dir=tmp_path, out_dir=tmp_path / "out", profile="quick", seed=0, device="cpu")
     reason = mt.MaterialsTrack().skip_reason(ctx)
     assert reason is not None and "material" in reason

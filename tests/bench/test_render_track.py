@@ -1,6 +1,6 @@
 """Render track: the quick profile on the tiny dataset, its numbers recomputed from its CSVs and files.
 
-Independent references: OpenImageIO (not generator.exr) reads the EXRs the runs left behind for the RMSE
+Independent references: OpenImageIO (not dataformat.exr) reads the EXRs the runs left behind for the RMSE
 column and the channel counts; file sizes come from the file system; the channel table is DESIGN.md's,
 typed in here; each derived column is recomputed from its definition in the track's docstring; the
 report's tables and sentences are parsed back and compared with the CSVs at the digits shown.

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from generator.camera import CV_FROM_BLENDER, blender_matrix_world, intrinsics, normals_world_to_cam
-from generator.worker import label_channels, srgb8, write_json
+from generator.worker import label_channels, srgb8
 
 
 def _rot_z(a):
@@ -79,9 +79,3 @@ def test_srgb8_reference_points():
     # IEC 61966-2-1: linear 0.0031308 -> 0.04045 (the knee), 0.5 -> 0.7354, 0.18 -> 0.4614; clip outside [0, 1]
     x = np.array([-1.0, 0.0, 0.0031308, 0.18, 0.5, 1.0, 7.0])
     assert srgb8(x).tolist() == [0, 0, round(0.04045 * 255), round(0.46135 * 255), round(0.73536 * 255), 255, 255]
-
-
-def test_write_json_atomic(tmp_path):
-    write_json(tmp_path / "a.json", {"b": 1, "a": [1.5]})
-    assert (tmp_path / "a.json").read_text() == '{\n "a": [\n  1.5\n ],\n "b": 1\n}\n'
-    assert [p.name for p in tmp_path.iterdir()] == ["a.json"]

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from generator.exr import read_exr
+from dataformat.exr import read_exr
 from generator.passes import plan_passes
 from generator.spec import (
     CameraSpec,

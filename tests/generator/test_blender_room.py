@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dataformat.exr import read_exr
 from generator.definition import definition_from_dict
-from generator.exr import read_exr
 from generator.materials import evaluate_material, evaluate_normal, swatch_points
 from generator.spec import make_scene_spec
 
@@ -128,7 +128,7 @@ def test_files_channels_cameras(room):
 
 
 def test_exr_readers_agree(room):
-    """The same pixels through OpenEXR (generator.exr) and OpenImageIO 3.0; single part, 32-bit float."""
+    """The same pixels through OpenEXR (dataformat.exr) and OpenImageIO 3.0; single part, 32-bit float."""
     import OpenImageIO as oiio
 
     _, [(d, _), _] = room

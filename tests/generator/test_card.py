@@ -152,13 +152,14 @@ def test_card_command_rewrites_the_same_card_and_keeps_sums_valid(tiny_dataset, 
     import subprocess
     import sys
 
-    from generator import records as rec
+    from dataformat import manifest
 
     root = tmp_path / "copy"
     shutil.copytree(tiny_dataset, root)
     (root / "README.md").write_text("stale")
     # the card is a function of dataset.json and the manifest alone
-    before = render_card(json.loads((root / "dataset.json").read_text()), rec.read_manifest(root / "manifest.jsonl"))
+    before = render_card(json.loads((root / "dataset.json").read_text()),
+                         manifest.read_manifest(root / "manifest.jsonl"))
     res = subprocess.run([sys.executable, "-m", "generator", "card", str(root)], capture_output=True, text=True,
                          cwd=Path(__file__).resolve().parents[2])
     assert res.returncode == 0, res.stderr

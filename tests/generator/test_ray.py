@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dataformat.exr import read_exr
 from generator.build import BuildError, build
-from generator.exr import read_exr
 
 REPO = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.blender, pytest.mark.slow]

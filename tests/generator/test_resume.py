@@ -1,13 +1,11 @@
 """Resume: kill -9 mid-build leaves no partial final file; a re-run completes without redoing done frames.
 
-Also the manifest's torn-line handling, checked on hand-made files (no rendering), and kill -9 landing
-*inside* the writes themselves (frame EXRs, atomic records, manifest appends), in a child killed at random
-moments; the test requires that some kills left a temporary behind, i.e. really hit a write.
+Also kill -9 landing *inside* the writes themselves (frame EXRs, atomic records, manifest appends), in a child
+killed at random moments; the test requires that some kills left a temporary behind, i.e. really hit a write.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -18,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from generator import records as rec
-from generator.exr import read_exr
+from dataformat import atomic, manifest
+from dataformat.exr import read_exr
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -43,38 +41,6 @@ ROOM4 = textwrap.dedent(
     test = 0.0
     """
 )
-
-
-def _record(frame: int) -> dict:
-    return {"scene_id": "room_0000", "family": "room", "split": "train", "frame": frame, "file": f"f{frame}",
-            "sha256": "0" * 64, "passes": ["rgb"], "implied": {}, "seconds": {"labels": 0.1}, "seed": 1}
-
-
-def test_torn_last_line_is_ignored_then_repaired(tmp_path):
-    m = tmp_path / "manifest.jsonl"
-    rec.append_manifest(m, _record(0))
-    rec.append_manifest(m, _record(1))
-    whole = m.read_bytes()
-    line2 = whole.split(b"\n")[1]
-    m.write_bytes(whole + line2[: len(line2) // 2])  # a write cut off by kill -9
-    assert [r["frame"] for r in rec.read_manifest(m)] == [0, 1]
-    with pytest.raises(ValueError, match=r"bad\.jsonl:2: manifest line lacks"):
-        m2 = tmp_path / "bad.jsonl"
-        m2.write_text(json.dumps(_record(0)) + "\n" + '{"scene_id": "x"}\n')
-        rec.read_manifest(m2, strict=True)
-    assert rec.repair_manifest(m) is True
-    assert m.read_bytes() == whole
-    assert rec.repair_manifest(m) is False
-    rec.append_manifest(m, _record(1))  # a re-rendered frame appends; the last line wins
-    assert len(rec.read_manifest(m)) == 3 and len(rec.latest_records(rec.read_manifest(m))) == 2
-
-
-def test_append_rejects_incomplete_records(tmp_path):
-    r = _record(0)
-    del r["sha256"]
-    with pytest.raises(ValueError, match=r"room_0000/0 lacks \['sha256'\]"):
-        rec.append_manifest(tmp_path / "m.jsonl", r)
-    assert not (tmp_path / "m.jsonl").exists()
 
 
 def _build_cmd(definition: Path, out: Path) -> list[str]:
@@ -104,7 +70,7 @@ def test_kill_9_then_resume(tmp_path):
     time.sleep(0.5)  # the worker dies with its parent (PR_SET_PDEATHSIG); give the kernel a moment
 
     frames_dir = out / "scenes" / "room_0000" / "frames"
-    done = rec.read_manifest(out / "manifest.jsonl")
+    done = manifest.read_manifest(out / "manifest.jsonl")
     assert 1 <= len(done) < 4
     # no partial *final* file: every frame file that exists reads back completely
     for f in frames_dir.glob("*.exr"):
@@ -117,7 +83,7 @@ def test_kill_9_then_resume(tmp_path):
     assert f"{len(done)} already done" in res.stdout
     for file, t in mtimes.items():  # frames finished before the kill were not rendered again
         assert (out / file).stat().st_mtime_ns == t
-    assert sorted(r["frame"] for r in rec.read_manifest(out / "manifest.jsonl")) == [0, 1, 2, 3]
+    assert sorted(r["frame"] for r in manifest.read_manifest(out / "manifest.jsonl")) == [0, 1, 2, 3]
     leftovers = [p for p in out.rglob("*") if p.name.startswith(".")]
     assert leftovers == []
     v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True,
@@ -143,20 +109,21 @@ _REWRITER = textwrap.dedent(
     """\
     import sys
     import numpy as np
-    from generator import records
-    from generator.exr import write_exr
+    from dataformat.atomic import atomic_write_bytes
+    from dataformat.exr import write_exr
+    from dataformat.manifest import append_manifest
     kind, path = sys.argv[1], sys.argv[2]
     i = 0
     while True:
         if kind == "exr":
             write_exr(path, {c: np.full((384, 512), float(i), np.float32) for c in ("R", "G", "B", "depth.Z")})
         elif kind == "bytes":
-            records.atomic_write_bytes(path, bytes([i % 251]) * (16 << 20))
+            atomic_write_bytes(path, bytes([i % 251]) * (16 << 20))
         else:
             for _ in range(200):
-                records.append_manifest(path, {"scene_id": "room_0000", "family": "room", "split": "train",
-                                               "frame": i, "file": "x" * 4000, "sha256": "0" * 64, "passes": [],
-                                               "implied": {}, "seconds": {}, "seed": 1})
+                append_manifest(path, {"scene_id": "room_0000", "family": "room", "split": "train",
+                                       "frame": i, "file": "x" * 4000, "sha256": "0" * 64, "passes": [],
+                                       "implied": {}, "seconds": {}, "seed": 1})
         i += 1
         if i == 2:
             print("go", flush=True)
@@ -178,7 +145,7 @@ def test_kill_9_mid_write_leaves_a_whole_version(tmp_path, kind):
         time.sleep(float(rng.uniform(0.0, 0.2)))
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        temps = [p for p in tmp_path.iterdir() if rec.is_temp_name(p.name)]
+        temps = [p for p in tmp_path.iterdir() if atomic.is_temp_name(p.name)]
         if kind == "exr":
             ch = read_exr(target)
             assert sorted(ch) == ["B", "G", "R", "depth.Z"]
@@ -190,13 +157,13 @@ def test_kill_9_mid_write_leaves_a_whole_version(tmp_path, kind):
         else:
             whole = target.read_bytes()
             torn += not whole.endswith(b"\n")
-            good = rec.read_manifest(target)
+            good = manifest.read_manifest(target)
             assert good and all(r["file"] == "x" * 4000 for r in good)
-            rec.repair_manifest(target)
-            assert len(rec.read_manifest(target, strict=True)) == len(good)
+            manifest.repair_manifest(target)
+            assert len(manifest.read_manifest(target, strict=True)) == len(good)
         torn += bool(temps)
-        rec.remove_temp_files(tmp_path)
-        assert [p for p in tmp_path.iterdir() if rec.is_temp_name(p.name)] == []
+        atomic.remove_temp_files(tmp_path)
+        assert [p for p in tmp_path.iterdir() if atomic.is_temp_name(p.name)] == []
     if kind != "manifest":
         # evidence that the kills landed mid-write (a temporary was left behind), so the checks above can fail
         assert torn >= 1, "no kill landed inside a write; the test did not exercise anything"

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from generator.splits import SPLITS, assign_splits, split_counts
+from dataformat.splits import SPLITS, assign_splits, split_counts
 
 FRACTIONS = {"train": 0.8, "val": 0.1, "test": 0.1}
 

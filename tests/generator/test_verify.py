@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from generator import records as rec
+from dataformat import manifest
 from generator.verify import verify
 
 REPO = Path(__file__).resolve().parents[2]
@@ -92,7 +92,7 @@ def test_torn_manifest_and_edited_definition(copy):
         f.write(b'{"scene_id": "room_00')
     info = json.loads((copy / "dataset.json").read_text())
     info["definition"]["rooms"]["frames"] += 1
-    rec.write_dataset_json(copy / "dataset.json", info)
+    manifest.write_dataset_json(copy / "dataset.json", info)
     problems = verify(copy, check_channels=False)
     assert any("last line is torn" in p for p in problems)
     n = info["definition"]["rooms"]["frames"] - 1

@@ -1,4 +1,4 @@
-"""method.io.dataset: a hand-built two-scene dataset folder (written here with generator.exr) and the tiny one."""
+"""method.io.dataset: a hand-built two-scene dataset folder (written here with dataformat) and the tiny one."""
 
 import json
 
@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from generator.exr import write_exr
+from dataformat import PASS_CHANNELS
+from dataformat.exr import write_exr
 from method.geometry.projection import project_points, unproject_depth
-from method.io.dataset import PASS_CHANNELS, list_scenes, load_scene, load_swatch
+from method.io.dataset import list_scenes, load_scene, load_swatch
 
 H, W = 4, 5
 K = [[6.0, 0.0, 2.0], [0.0, 6.0, 1.5], [0.0, 0.0, 1.0]]

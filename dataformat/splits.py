@@ -1,4 +1,4 @@
-"""Scene-level train/val/test splits (issue #6.2): whole scenes go to one split, never frames.
+"""Scene-level train/val/test splits: whole scenes go to one split, never frames.
 
 Per family, the scene ids are shuffled by a ``np.random.Generator`` seeded from a stable hash of
 (dataset seed, "splits", family) — not Python's salted ``hash`` — and cut into consecutive blocks whose
@@ -19,7 +19,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+__all__ = ["SPLITS", "assign_splits", "split_counts"]
+
 SPLITS = ("train", "val", "test")
+"""The splits, in this order."""
 
 
 def _stable_seed(*parts: object) -> int:

@@ -1,0 +1,51 @@
+"""The passes of a frame and their EXR channels (DESIGN.md "Passes"): the one copy of that table.
+
+Room frames hold any of :data:`ALL_PASSES` (a scene leaves out what it does not need, and records the
+value implied); flat swatches hold the four material maps :data:`MAP_NAMES`, with their normal in the
+swatch frame (x along image columns, y along image rows, z out of the surface).
+"""
+
+from __future__ import annotations
+
+__all__ = ["ALL_PASSES", "MAP_CHANNELS", "MAP_NAMES", "PASS_CHANNELS", "pass_of_channel"]
+
+PASS_CHANNELS: dict[str, tuple[str, ...]] = {
+    "rgb": ("R", "G", "B"),
+    "depth": ("depth.Z",),
+    "normal": ("normal.X", "normal.Y", "normal.Z"),
+    "diffuse": ("diffuse.R", "diffuse.G", "diffuse.B"),
+    "specular": ("specular.R", "specular.G", "specular.B"),
+    "roughness": ("roughness.Y",),
+    "ior": ("ior.Y",),
+    "emitter": ("emitter.Y",),
+    "instance": ("instance.Y",),
+}
+"""EXR channel names of every pass, in channel order.
+
+rgb: beauty, linear, 32-bit float (half overflows at 65504 near emitters); depth: z along the optical
+axis in metres, 0 = no hit; normal: unit shading normal in the OpenCV camera frame (swatch frame for
+flat swatches); diffuse: diffuse albedo D; specular: F0; roughness: R of the BRDF (GGX α = R²); ior;
+emitter: 1 where the first hit emits, else 0; instance: object index, 0 = background.
+"""
+
+ALL_PASSES: tuple[str, ...] = tuple(PASS_CHANNELS)
+"""Every pass, in channel order."""
+
+MAP_NAMES: tuple[str, ...] = ("normal", "diffuse", "roughness", "specular")
+"""The four SVBRDF maps of a flat swatch (and of the material losses), in this order."""
+
+MAP_CHANNELS: dict[str, int] = {name: len(PASS_CHANNELS[name]) for name in MAP_NAMES}
+"""Channels per map: normal 3, diffuse 3, roughness 1, specular 3."""
+
+
+def pass_of_channel(channel: str) -> str:
+    """The pass a channel belongs to ("R" → "rgb", "depth.Z" → "depth").
+
+    Example:
+        >>> pass_of_channel("G"), pass_of_channel("roughness.Y")
+        ('rgb', 'roughness')
+    """
+    for name, chans in PASS_CHANNELS.items():
+        if channel in chans:
+            return name
+    raise ValueError(f"channel {channel!r}: not a channel of any pass (known: {sorted(PASS_CHANNELS)})")

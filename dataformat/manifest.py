@@ -1,0 +1,180 @@
+"""manifest.jsonl: one JSON object per finished frame, appended as frames finish; frames.csv; dataset.json.
+
+``manifest.jsonl`` grows by whole lines: one ``os.write`` of a complete line on an ``O_APPEND``
+descriptor, then ``fsync``. A ``kill -9`` can therefore leave at most a torn *last* line (no trailing
+newline), which :func:`read_manifest` ignores and :func:`repair_manifest` cuts off before the next
+append. That is the one rule for a torn line, for every reader.
+
+Manifest line (later lines for the same (scene_id, frame) win, see :func:`latest_records`)::
+
+    {"scene_id": "room_0000", "family": "room", "split": "train", "index": 0, "frame": 3,
+     "file": "scenes/room_0000/frames/000003.exr", "sha256": "...", "bytes": 12345,
+     "preview": "scenes/room_0000/preview/000003.png", "preview_sha256": "...",
+     "passes": ["rgb", "depth", ...], "implied": {"ior": 1.5, ...},
+     "seconds": {"build": s, "beauty": s, "labels": s, "write": s}, "seed": 123, "width": W, "height": H,
+     "ranges": {"depth": [min, max], ...}, "spec_sha256": "..."}
+
+``seconds`` are the worker's wall seconds per stage (``build`` only on a shard's first frame);
+``ranges`` the finite min/max of each pass over the frame (background included); ``spec_sha256`` the
+sha256 of the scene.json the frame was rendered from. Paths are relative to the dataset folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from dataformat.atomic import atomic_write_json, atomic_write_text
+from dataformat.channels import ALL_PASSES
+
+__all__ = [
+    "REQUIRED_KEYS",
+    "append_manifest",
+    "latest_records",
+    "read_manifest",
+    "repair_manifest",
+    "validate_record",
+    "write_dataset_json",
+    "write_frames_csv",
+    "write_manifest",
+]
+
+REQUIRED_KEYS = ("scene_id", "family", "split", "frame", "file", "sha256", "passes", "implied", "seconds", "seed")
+"""Keys every manifest line holds (DESIGN.md: at least scene_id, frame, file, sha256, passes, render seconds
+per pass group, seed)."""
+
+
+def validate_record(rec: Any) -> list[str]:
+    """What is wrong with one parsed manifest line (empty list: nothing).
+
+    Checks the required keys and their types: ``frame`` an integer ≥ 0, ``passes`` a list of known passes,
+    ``implied`` and ``seconds`` objects, ``file`` and ``scene_id`` strings.
+    """
+    if not isinstance(rec, dict):
+        return [f"expected a JSON object, got {type(rec).__name__}"]
+    problems = [f"lacks {k!r}" for k in REQUIRED_KEYS if k not in rec]
+    if problems:
+        return problems
+    if not isinstance(rec["frame"], int) or isinstance(rec["frame"], bool) or rec["frame"] < 0:
+        problems.append(f"frame = {rec['frame']!r}: expected an integer >= 0")
+    if not isinstance(rec["passes"], list) or any(p not in ALL_PASSES for p in rec["passes"]):
+        problems.append(f"passes = {rec['passes']!r}: expected a list of {list(ALL_PASSES)}")
+    for key in ("implied", "seconds"):
+        if not isinstance(rec[key], dict):
+            problems.append(f"{key} = {rec[key]!r}: expected an object")
+    for key in ("scene_id", "file", "family", "split"):
+        if not isinstance(rec[key], str):
+            problems.append(f"{key} = {rec[key]!r}: expected a string")
+    return problems
+
+
+def read_manifest(path: str | os.PathLike, *, strict: bool = False) -> list[dict[str, Any]]:
+    """Parse manifest.jsonl.
+
+    A last line without its newline (torn by ``kill -9`` mid-write) is ignored. Any other line that is
+    not a valid record (:func:`validate_record`) raises ``ValueError`` naming the file, the line number
+    and what is wrong when ``strict`` (readers of a dataset, verify); otherwise it is skipped (the build,
+    which re-renders what it cannot trust).
+
+    Returns:
+        The records in file order (duplicates kept; see :func:`latest_records`); [] if the file is absent.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    lines = path.read_bytes().split(b"\n")
+    out = []
+    for i, raw in enumerate(lines[:-1], 1):  # the piece after the last "\n" is b"" or a torn line
+        if not raw.strip():
+            continue
+        try:
+            rec = json.loads(raw)
+            problems = validate_record(rec)
+        except json.JSONDecodeError as e:
+            rec, problems = None, [f"invalid JSON ({e.msg})"]
+        if problems:
+            if strict:
+                raise ValueError(f"{path}:{i}: manifest line {'; '.join(problems)}")
+            continue
+        out.append(rec)
+    return out
+
+
+def repair_manifest(path: str | os.PathLike) -> bool:
+    """Cut a torn last line (no trailing newline) off manifest.jsonl. Returns True if it cut something."""
+    path = Path(path)
+    if not path.exists():
+        return False
+    data = path.read_bytes()
+    if not data or data.endswith(b"\n"):
+        return False
+    keep = data[: data.rfind(b"\n") + 1]
+    with open(path, "r+b") as f:
+        f.truncate(len(keep))
+        f.flush()
+        os.fsync(f.fileno())
+    return True
+
+
+def append_manifest(path: str | os.PathLike, record: dict[str, Any]) -> None:
+    """Append one record as one whole line (single ``os.write`` on O_APPEND, then fsync)."""
+    problems = validate_record(record)
+    if problems:
+        raise ValueError(f"{path}: manifest record for {record.get('scene_id')}/{record.get('frame')}: "
+                         + "; ".join(problems))
+    line = (json.dumps(record, sort_keys=True) + "\n").encode("utf-8")
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        n = os.write(fd, line)
+        if n != len(line):  # a short write on a regular file means the disk is full
+            raise OSError(f"{path}: short write ({n} of {len(line)} bytes)")
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def latest_records(records: Iterable[dict[str, Any]]) -> dict[tuple[str, int], dict[str, Any]]:
+    """``{(scene_id, frame): record}``, the last line winning (a re-rendered frame appends a new line)."""
+    return {(r["scene_id"], int(r["frame"])): r for r in records}
+
+
+def write_manifest(path: str | os.PathLike, records: Iterable[dict[str, Any]]) -> None:
+    """Rewrite the manifest atomically, one line per record (used to compact it when a build completes)."""
+    atomic_write_text(path, "".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
+
+
+def write_frames_csv(path: str | os.PathLike, records: list[dict[str, Any]]) -> None:
+    """frames.csv: the manifest as a tidy table, one row per frame.
+
+    Columns: scene_id, family, split, frame, file, sha256, bytes, seed, passes ("rgb;depth;..."),
+    implied (JSON), seconds_<group> for each pass group, wall_s (their sum: the frame's worker seconds).
+    A group a frame lacks is an empty cell.
+    """
+    rows = []
+    for r in records:
+        row = {k: r.get(k) for k in ("scene_id", "family", "split", "frame", "file", "sha256", "bytes", "seed")}
+        row["passes"] = ";".join(r["passes"])
+        row["implied"] = json.dumps(r["implied"], sort_keys=True)
+        for g, s in sorted(r["seconds"].items()):
+            row[f"seconds_{g}"] = float(s)
+        row["wall_s"] = float(sum(r["seconds"].values()))
+        rows.append(row)
+    columns: list[str] = []
+    for row in rows:
+        columns += [c for c in row if c not in columns]
+    columns = [c for c in columns if c != "wall_s"] + ["wall_s"] if rows else []
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    w.writeheader()
+    w.writerows({k: ("" if v is None else v) for k, v in row.items()} for row in rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def write_dataset_json(path: str | os.PathLike, info: dict[str, Any]) -> None:
+    """dataset.json: sorted keys, indented (its fields: the generator's build)."""
+    atomic_write_json(path, info, indent=2)
