@@ -1,8 +1,10 @@
-"""Markdown from tidy results: the per-track table helper and the published results/README.md.
+"""Markdown from tidy results: the per-track reports and the published results/README.md.
 
 Every number in the published Markdown comes from a CSV/JSON a track or the runner wrote; nothing is
-typed by hand. Tracks format their tables with :func:`markdown_table` (mean ± std over seeds) or
-:func:`frame_markdown` (one row per CSV row) so that all tables read alike.
+typed by hand. A track describes its report as a list of :class:`Table` (a tidy DataFrame exactly as
+shown), :class:`Figure` and prose (``Track.report_items``); :func:`render_report` turns that list into
+Markdown, so tests check the frames and every table reads alike. :func:`markdown_table` (mean ± std over
+seeds) and :func:`frame_markdown` (one row per DataFrame row) are the two table layouts.
 
 Numbers are printed with :data:`DIGITS` significant digits by :func:`format_number` (fixed point for
 1e-4 <= |x| < 1e6, else scientific); ``mean ± std``
@@ -11,14 +13,17 @@ uses the sample standard deviation (ddof = 1) over the rows of a group and omits
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import pandas as pd
+
+from dataformat.atomic import atomic_write_text
 
 DIGITS = 3
 """Significant digits of every number in the published tables."""
@@ -119,6 +124,76 @@ def markdown_table(
         row += [mean_pm_std(r[f"{v}_mean"], r[f"{v}_std"], digits) for v in values]
         rows.append(row + ([str(int(r["n"]))] if show_n else []))
     return _markdown(cols, rows)
+
+
+@dataclasses.dataclass(frozen=True)
+class Table:
+    """One table of a report: ``frame`` holds exactly the rows and columns shown (what tests check).
+
+    ``pm`` maps a shown value column to its spread column (e.g. ``{"ssim": "ssim_std"}``): the cell reads
+    "value ± spread" and the spread column is not shown on its own.
+    """
+
+    frame: pd.DataFrame
+    title: str = ""
+    """A heading above the table (rendered one level below the track's heading); "" for none."""
+    caption: str = ""
+    """Prose between the heading and the table."""
+    columns: tuple[str, ...] | None = None
+    """Columns shown, in order (default: every column of ``frame`` but the spread columns of ``pm``)."""
+    pm: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def markdown(self, digits: int = DIGITS) -> str:
+        spread = set(self.pm.values())
+        cols = list(self.columns) if self.columns is not None else [c for c in self.frame.columns if c not in spread]
+        missing = [c for c in [*cols, *spread] if c not in self.frame.columns]
+        if missing:
+            raise KeyError(f"Table {self.title!r}: columns {missing} not in the frame (has {list(self.frame.columns)})")
+        rows = []
+        for _, r in self.frame.iterrows():
+            rows.append([mean_pm_std(r[c], r[self.pm[c]], digits) if c in self.pm else format_number(r[c], digits)
+                         for c in cols])
+        return _markdown(cols, rows)
+
+
+@dataclasses.dataclass(frozen=True)
+class Figure:
+    """A figure of a report: ``path`` relative to the track's results folder."""
+
+    path: str
+    alt: str
+    caption: str = ""
+
+
+def render_report(items: Sequence[Table | Figure | str], track_dir: str) -> str:
+    """Markdown of a track's report items (``track_dir``: the results sub-folder, for figure links).
+
+    Tables titled "x" become ``### x`` headings (the published README demotes them under the track),
+    prose is kept as is, figures become image links relative to the dataset's results folder.
+
+    Example:
+        >>> t = Table(pd.DataFrame({"loss": ["L1"], "ssim": [0.6], "ssim_std": [0.1]}), title="SSIM",
+        ...           pm={"ssim": "ssim_std"})
+        >>> print(render_report(["Intro.", t], "materials"), end="")
+        Intro.
+        <BLANKLINE>
+        ### SSIM
+        <BLANKLINE>
+        | loss | ssim |
+        |---|---|
+        | L1 | 0.600 ± 0.100 |
+    """
+    out = []
+    for item in items:
+        if isinstance(item, Table):
+            head = f"### {item.title}\n\n" if item.title else ""
+            cap = f"{item.caption}\n\n" if item.caption else ""
+            out.append(head + cap + item.markdown())
+        elif isinstance(item, Figure):
+            out.append(f"![{item.alt}]({track_dir}/{item.path})" + (f"\n\n{item.caption}" if item.caption else ""))
+        else:
+            out.append(str(item).strip())
+    return "\n\n".join(x.rstrip("\n") for x in out if x) + "\n"
 
 
 _LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s]+)(\))|(src=\")([^\"]+)(\")")
@@ -268,7 +343,5 @@ def render_readme(results_root: Path, out: Path, registry=None) -> list[str]:
         md, p = render_dataset(d, out.parent, registry)
         parts.append(md)
         problems += p
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    tmp.write_text("\n".join(parts))
-    os.replace(tmp, out)
+    atomic_write_text(out, "\n".join(parts))
     return problems

@@ -2,8 +2,10 @@
 
 A track reads a dataset (``data/<name>/``), runs its measurements and writes raw tidy tables
 (CSV, one row per run/setting, every row with a ``wall_s`` column: the wall seconds that row cost),
-JSON and PNG plots into ``results/<dataset>/<track>/``. It never writes a number by hand into a table:
-:meth:`Track.report` renders Markdown from its own CSVs.
+JSON and PNG plots into ``results/<dataset>/<track>/`` (through :mod:`bench.io`: atomic writes). It never
+writes a number by hand into a table: :meth:`Track.report_items` reads its own CSVs back into tidy
+:class:`bench.tables.Table` frames (what tests check), and :meth:`Track.report` renders them with
+:func:`bench.tables.render_report` (:class:`ReportFromItems` gives that method).
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import dataclasses
 import json
 from pathlib import Path
 from typing import Any, Protocol
+
+from bench.tables import Figure, Table, render_report
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,5 +48,15 @@ class Track(Protocol):
     def run(self, ctx: TrackContext) -> None:
         """Measure and write CSV/JSON/PNG under ctx.out_dir. Resumable where it is long."""
 
+    def report_items(self, out_dir: Path) -> list[Table | Figure | str]:
+        """The report as tidy tables, figures and prose, built only from out_dir's files."""
+
     def report(self, out_dir: Path) -> str:
-        """Markdown (tables, plot links relative to out_dir's parent) built only from out_dir's files."""
+        """Markdown of :meth:`report_items` (plot links relative to out_dir's parent)."""
+
+
+class ReportFromItems:
+    """Mixin: ``report(out_dir)`` = :func:`bench.tables.render_report` of ``self.report_items(out_dir)``."""
+
+    def report(self, out_dir: Path) -> str:
+        return render_report(self.report_items(Path(out_dir)), Path(out_dir).name)

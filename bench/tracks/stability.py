@@ -43,8 +43,10 @@ import numpy as np
 import pandas as pd
 import torch
 
-from bench.tables import format_number, frame_markdown
-from bench.tracks.base import TrackContext
+from bench.io import read_csv, save_figure, write_csv
+from bench.plots import new_figure
+from bench.tables import Figure, Table, format_number
+from bench.tracks.base import ReportFromItems, TrackContext
 
 ERR_FLOOR = 1e-6
 """Absolute floor of the relative error's denominator (values near 0 compare absolutely)."""
@@ -484,7 +486,7 @@ def summarize_cases(cases: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-class StabilityTrack:
+class StabilityTrack(ReportFromItems):
     """Counts of non-finite values/gradients and float32-vs-float64 errors on extreme inputs (CPU, < 1 min)."""
 
     name = "stability"
@@ -516,19 +518,20 @@ class StabilityTrack:
             sections.append({"section": sec, "status": status, "error": error, "cases": len(r),
                              "wall_s": time.perf_counter() - t0})
             rows += r
-        _write_csv(pd.DataFrame(rows, columns=COLUMNS), ctx.out_dir / "cases.csv")
-        _write_csv(pd.DataFrame(sections), ctx.out_dir / "sections.csv")
-        summary = summarize_cases(pd.read_csv(ctx.out_dir / "cases.csv"))
-        _write_csv(summary, ctx.out_dir / "summary.csv")
+        write_csv(ctx.out_dir / "cases.csv", pd.DataFrame(rows, columns=COLUMNS))
+        write_csv(ctx.out_dir / "sections.csv", pd.DataFrame(sections))
+        summary = summarize_cases(read_csv(ctx.out_dir / "cases.csv"))
+        write_csv(ctx.out_dir / "summary.csv", summary)
         _plot(summary, ctx.out_dir / "stability.png")
 
-    def report(self, out_dir: Path) -> str:
-        """Markdown from summary.csv, cases.csv and sections.csv (plot link relative to out_dir's parent)."""
+    def report_items(self, out_dir: Path) -> list[Table | Figure | str]:
+        """The criterion, the per-component summary, the BRDF's worst rows, unmeasured sections, the failing
+        cases per component (worst first) and every odometry/fusion case, from the track's CSVs."""
         out_dir = Path(out_dir)
-        cases = pd.read_csv(out_dir / "cases.csv", keep_default_na=True)
+        cases = read_csv(out_dir / "cases.csv")
         cases["note"] = cases["note"].fillna("")
-        sections = pd.read_csv(out_dir / "sections.csv", keep_default_na=False)
-        md = [
+        sections = read_csv(out_dir / "sections.csv").fillna("")
+        items: list[Table | Figure | str] = [
             "Extreme inputs evaluated in float32 (forward and backward) against the same inputs in float64. "
             f"Relative error |a − b|/(|b| + {ERR_FLOOR:g}); a case passes with finite values and gradients and, "
             "where the function is defined, errors within its tolerance. BRDF: per row, value error ≤ "
@@ -542,14 +545,14 @@ class StabilityTrack:
             "worst error/tolerance over the six inputs, ≤ 1 passes). "
             f"Losses: errors ≤ {VALUE_TOL:g} (values; gradients reported, not gated); "
             f"≤ {ITERATIVE_TOL:g} for poses and fused points; odometry must also flag "
-            "degenerate and disjoint inputs as failed. Worst errors are the raw ones over the defined cases.\n",
-            frame_markdown(pd.read_csv(out_dir / "summary.csv")),
-            f"\n![stability]({out_dir.name}/stability.png)\n",
+            "degenerate and disjoint inputs as failed. Worst errors are the raw ones over the defined cases.",
+            Table(read_csv(out_dir / "summary.csv")),
+            Figure("stability.png", "stability"),
         ]
         b = cases[(cases["component"] == "brdf") & cases["defined"]]
         if len(b):
             wv, wg = b.loc[b["err_value"].idxmax()], b.loc[b["err_grad"].idxmax()]
-            md.append(
+            items.append(
                 f"BRDF, {len(b)} defined rows: raw worst value error {format_number(wv['err_value'])} "
                 f"(tolerance there {format_number(wv['tol_value'])}, {wv['case']}), raw worst gradient error "
                 f"{format_number(wg['err_grad'])} (tolerance there {format_number(wg['tol_grad'])}, {wg['case']}); "
@@ -557,41 +560,36 @@ class StabilityTrack:
                 f"gradient {format_number(b['grad_ratio'].max())}; rows failing this criterion: "
                 f"{int((~b['passed']).sum())} (listed below); {int((b['tol_grad'] > 1).sum())} rows are so "
                 "ill-conditioned that their worst input's gradient tolerance exceeds 1 (no correct float32 digit "
-                "expected; only finiteness is tested there).\n")
+                "expected; only finiteness is tested there).")
         missing = sections[sections["status"] != "measured"]
         if len(missing):
-            md.append("Sections not measured:\n")
-            md.append(frame_markdown(missing, ["section", "status", "error"]))
+            items.append(Table(missing[["section", "status", "error"]].reset_index(drop=True),
+                               caption="Sections not measured:"))
         failing = cases[~cases["passed"]].copy()
         failing["_nonfinite"] = failing["n_nonfinite_values"] + failing["n_nonfinite_grads"]
         failing = failing.sort_values(["_nonfinite", "grad_ratio", "err_value"], ascending=False, na_position="first")
         for comp, g in failing.groupby("component", sort=False):
-            md.append(f"\nFailing {comp} cases ({len(g)} of {int((cases['component'] == comp).sum())}, worst first"
-                      + (f"; {MAX_LISTED} listed, all in cases.csv" if len(g) > MAX_LISTED else "") + "):\n")
-            md.append(frame_markdown(g.head(MAX_LISTED), ["case", "defined", "n_nonfinite_values", "n_nonfinite_grads",
-                                                          "err_value", "tol_value", "err_grad", "tol_grad",
-                                                          "grad_ratio", "note"]))
+            caption = (f"Failing {comp} cases ({len(g)} of {int((cases['component'] == comp).sum())}, worst first"
+                       + (f"; {MAX_LISTED} listed, all in cases.csv" if len(g) > MAX_LISTED else "") + "):")
+            items.append(Table(g.head(MAX_LISTED)[list(FAILING_COLUMNS)].reset_index(drop=True), caption=caption))
         odo = cases[cases["component"].isin(["gradicp", "pointfusion"])]
         if len(odo):
-            md.append("\nOdometry and fusion cases:\n")
-            md.append(frame_markdown(odo, ["component", "case", "passed", "n_nonfinite_values", "n_nonfinite_grads",
-                                           "err_value", "err_grad", "note", "wall_s"]))
-        return "\n".join(md)
+            items.append(Table(odo[list(ODOMETRY_COLUMNS)].reset_index(drop=True),
+                               caption="Odometry and fusion cases:"))
+        return items
 
 
-def _write_csv(df: pd.DataFrame, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    df.to_csv(tmp, index=False)
-    tmp.replace(path)
+FAILING_COLUMNS = ("case", "defined", "n_nonfinite_values", "n_nonfinite_grads", "err_value", "tol_value",
+                   "err_grad", "tol_grad", "grad_ratio", "note")
+"""Columns of the failing-case tables."""
+ODOMETRY_COLUMNS = ("component", "case", "passed", "n_nonfinite_values", "n_nonfinite_grads", "err_value",
+                    "err_grad", "note", "wall_s")
+"""Columns of the odometry/fusion table."""
 
 
 def _plot(summary: pd.DataFrame, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.2))
+    fig, axes = new_figure(2, panel_size=(5.0, 4.2))
+    a, b = axes[0]
     x = np.arange(len(summary))
     w = 0.27
     for k, (col, label) in enumerate([("failing", "failing cases"), ("nonfinite_values", "non-finite values"),
@@ -609,7 +607,4 @@ def _plot(summary: pd.DataFrame, path: Path) -> None:
     b.set_ylabel("worst relative error vs float64")
     b.legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path)

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 import torch
 
-from bench.tables import format_number
+from bench.tables import Table
 from bench.tracks import stability as S
 from bench.tracks.base import TrackContext
 
@@ -27,6 +27,10 @@ def measured(tmp_path_factory):
     assert track.skip_reason(ctx) is None
     track.run(ctx)
     return ctx, pd.read_csv(ctx.out_dir / "cases.csv"), track.report(ctx.out_dir)
+
+
+def _tables(out_dir) -> list[Table]:
+    return [i for i in S.StabilityTrack().report_items(out_dir) if isinstance(i, Table)]
 
 
 class TestHelpers:
@@ -62,17 +66,18 @@ class TestTrack:
         sections = pd.read_csv(ctx.out_dir / "sections.csv")
         assert (sections["status"] == "measured").all(), sections
         assert (ctx.out_dir / "stability.png").stat().st_size > 1000
-        # summary.csv and the summary table in the report, recomputed from cases.csv by hand.
+        # summary.csv and the summary table of the report, recomputed from cases.csv by hand.
         summary = pd.read_csv(ctx.out_dir / "summary.csv").set_index("component")
+        shown = _tables(ctx.out_dir)[0].frame.set_index("component")
         for comp, g in cases.groupby("component"):
-            row = next(l for l in report.splitlines() if l.startswith(f"| {comp} |"))
-            cells = [c.strip() for c in row.strip("|").split("|")]
-            assert cells[1] == str(len(g)) and cells[2] == str(int(g["defined"].sum()))
-            assert cells[4] == str(int(g["n_nonfinite_values"].sum()))
-            assert cells[6] == str(int(g["n_nonfinite_grads"].sum()))
-            assert cells[9] == str(int((~g["passed"]).sum()))
+            row = shown.loc[comp]
+            assert row["cases"] == len(g) and row["defined"] == g["defined"].sum()
+            assert row["nonfinite_values"] == g["n_nonfinite_values"].sum()
+            assert row["nonfinite_grads"] == g["n_nonfinite_grads"].sum()
+            assert row["failing"] == (~g["passed"]).sum()
             worst = g.loc[g["defined"], "err_grad"].max()
-            assert cells[8] == format_number(worst)
+            assert row["worst_err_grad"] == pytest.approx(worst, rel=1e-12, nan_ok=True)
+            assert f"| {comp} | {len(g)} |" in report  # and the Markdown shows that frame
             assert summary.loc[comp, "failing"] == (~g["passed"]).sum()
             assert summary.loc[comp, "nonfinite_grads"] == g["n_nonfinite_grads"].sum()
             assert summary.loc[comp, "wall_s"] == pytest.approx(g["wall_s"].sum())
@@ -169,6 +174,8 @@ class TestTrack:
         S.StabilityTrack().run(ctx)
         sections = pd.read_csv(ctx.out_dir / "sections.csv").set_index("section")
         assert sections.loc["pointfusion", "status"] == "unavailable" and sections.loc["brdf", "status"] == "measured"
-        report = S.StabilityTrack().report(ctx.out_dir)
-        assert "Sections not measured" in report and "No module named 'method.fusion.pointfusion'" in report
+        missing = next(t for t in _tables(ctx.out_dir) if t.caption == "Sections not measured:").frame
+        assert missing.to_dict("records") == [{"section": "pointfusion", "status": "unavailable",
+                                               "error": "ModuleNotFoundError: No module named "
+                                                        "'method.fusion.pointfusion'"}]
         assert set(pd.read_csv(ctx.out_dir / "cases.csv")["component"]) == {"brdf"}  # nothing made up

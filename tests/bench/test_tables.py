@@ -172,3 +172,18 @@ def test_readme_lists_failures_and_returns_nonzero(tmp_path):
     text = readme.read_text()
     assert "#### Failed tracks" in text and "| broken | RuntimeError: no frames.csv in the dataset |" in text
     assert "_report() failed: KeyError" in text and "### table" in text  # the others still render
+
+
+class TestReportItems:
+    def test_table_pm_columns_and_render(self):
+        from bench.tables import Figure, Table, render_report
+
+        df = pd.DataFrame({"loss": ["L1", "L_R"], "ssim": [0.6, 0.5], "ssim_std": [0.1, float("nan")],
+                           "steps": [10, 12]})
+        t = Table(df, title="SSIM", caption="Mean over seeds.", pm={"ssim": "ssim_std"})
+        md = render_report(["Intro.", t, Figure("p.png", "plot")], "materials")
+        assert md == ("Intro.\n\n### SSIM\n\nMean over seeds.\n\n| loss | ssim | steps |\n|---|---|---|\n"
+                      "| L1 | 0.600 ± 0.100 | 10 |\n| L_R | 0.500 | 12 |\n\n![plot](materials/p.png)\n")
+        assert Table(df, columns=("steps", "loss")).markdown().splitlines()[0] == "| steps | loss |"
+        with pytest.raises(KeyError, match=r"\['wall_s'\]"):
+            Table(df, columns=("wall_s",)).markdown()
