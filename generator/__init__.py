@@ -5,7 +5,8 @@ Python; only ``generator.blender_backend`` imports bpy, and only inside a worker
 """
 
 from generator.definition import DatasetDefinition, DefinitionError, load_definition, scene_ids
-from generator.spec import SceneSpec, make_scene_spec
+from generator.sampling import make_scene_spec
+from generator.spec import SceneSpec
 
 __version__ = "0.1.0"
 __all__ = ["DatasetDefinition", "DefinitionError", "SceneSpec", "load_definition", "make_scene_spec", "scene_ids"]

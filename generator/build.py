@@ -87,7 +87,7 @@ class BuildResult:
 def plan_scenes(defn: Any) -> list[ScenePlan]:
     """Make every scene spec of a validated definition (pure Python, no bpy) and assign splits."""
     from generator.definition import scene_ids
-    from generator.spec import make_scene_spec
+    from generator.sampling import make_scene_spec
 
     d = defn.to_dict()
     ids = scene_ids(defn)

@@ -1,6 +1,6 @@
 """Pass planning: which passes a scene renders, and the value implied where one is left out (DESIGN.md).
 
-Rules (the universe is ``generator.spec.ALL_PASSES``):
+Rules (the universe is ``ALL_PASSES``):
     * room scenes always render rgb, depth, normal, diffuse, specular, roughness, instance;
     * ``ior`` only when some object's material transmits (transmission > 0); otherwise implied
       ior = the IOR input shared by every material of the scene (the sampler gives every opaque material 1.5;
@@ -15,9 +15,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from generator.spec import ALL_PASSES
+__all__ = ["ALL_PASSES", "FLAT_PASSES", "ROOM_ALWAYS", "PassPlan", "emits", "plan_passes"]
 
-__all__ = ["FLAT_PASSES", "ROOM_ALWAYS", "PassPlan", "emits", "plan_passes"]
+ALL_PASSES = ("rgb", "depth", "normal", "diffuse", "specular", "roughness", "ior", "emitter", "instance")
+"""Every pass of DESIGN.md, in channel order."""
 
 ROOM_ALWAYS = ("rgb", "depth", "normal", "diffuse", "specular", "roughness", "instance")
 FLAT_PASSES = ("normal", "diffuse", "roughness", "specular")

@@ -1,10 +1,10 @@
 """Scene specs: the seeded, JSON-serialisable description of one scene (pure Python, no bpy).
 
-``make_scene_spec(defn, family, index)`` samples a :class:`RoomSceneSpec` or a :class:`FlatSceneSpec`
-from one ``np.random.Generator`` seeded by :func:`scene_seed` (sha256 of ``"{seed}/{family}/{index}"``,
-never Python's ``hash()``), so the same definition gives the same specs byte for byte (``to_json``:
-sorted keys, floats rounded to 1e-9 when sampled). ``SceneSpec.from_json`` parses and validates; every
-error names the scene, the field path and the bad value.
+``generator.sampling.make_scene_spec(defn, family, index)`` samples a :class:`RoomSceneSpec` or a
+:class:`FlatSceneSpec` from one ``np.random.Generator`` seeded by :func:`scene_seed` (sha256 of
+``"{seed}/{family}/{index}"``, never Python's ``hash()``), so the same definition gives the same specs byte
+for byte (``to_json``: sorted keys, floats rounded to 1e-9 when sampled). ``SceneSpec.from_json`` parses and
+validates; every error names the scene, the field path and the bad value.
 
 Conventions (world frame, metres):
     * world z up, floor at z = 0; the room interior spans x in [-sx/2, sx/2], y in [-sy/2, sy/2], z in [0, sz].
@@ -38,8 +38,10 @@ import typing
 from dataclasses import dataclass
 from typing import Any, Union
 
+from generator.camera import intrinsics
+from generator.passes import plan_passes
+
 __all__ = [
-    "ALL_PASSES",
     "CameraSpec",
     "FlatSceneSpec",
     "LightSpec",
@@ -55,16 +57,11 @@ __all__ = [
     "SpecError",
     "TextureSpec",
     "WorldSpec",
-    "make_scene_spec",
     "scene_seed",
 ]
 
 Vec3 = tuple[float, float, float]
 Mat4 = tuple[tuple[float, ...], ...]
-
-ALL_PASSES = ("rgb", "depth", "normal", "diffuse", "specular", "roughness", "ior", "emitter", "instance")
-"""Every pass of DESIGN.md, in channel order."""
-
 
 class SpecError(ValueError):
     """A scene spec is invalid; the message names the scene, the field path, the value and what was expected."""
@@ -195,8 +192,6 @@ class CameraSpec:
 
     def K(self, width: int, height: int) -> list[list[float]]:
         """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md): ``generator.camera.intrinsics``."""
-        from generator.camera import intrinsics  # local: numpy stays out of the spec's import
-
         return intrinsics(self.lens_mm, self.sensor_width_mm, width, height).tolist()
 
 
@@ -278,8 +273,6 @@ class SceneSpec:
         v.check("render.label_samples", r.label_samples, r.label_samples == 1, "1")
         v.check("render.cycles_seed", r.cycles_seed, 0 <= r.cycles_seed < 2**31 - 1, "[0, 2**31 - 1)")
         self._validate_family(v)
-        from generator.passes import plan_passes  # local: passes.py reads specs
-
         plan = plan_passes(self)
         v.check("passes", list(self.passes), list(self.passes) == plan.passes, f"the planned passes {plan.passes}")
         v.check("implied", self.implied, self.implied == plan.implied, f"the planned implied values {plan.implied}")
@@ -540,31 +533,3 @@ def scene_seed(dataset_seed: int, family: str, index: int) -> int:
     """Stable 63-bit scene seed: the first 8 bytes of sha256("{dataset_seed}/{family}/{index}"), >> 1."""
     digest = hashlib.sha256(f"{dataset_seed}/{family}/{index}".encode()).digest()
     return int.from_bytes(digest[:8], "big") >> 1
-
-
-def make_scene_spec(defn, family: str, index: int) -> SceneSpec:
-    """Sample the spec of scene ``index`` of ``family`` ("room" | "flat") of a DatasetDefinition.
-
-    One ``np.random.Generator(PCG64(scene_seed(...)))`` is passed to every sampler (numpy is pinned: the
-    Generator's streams are stable within a numpy version). The result is validated before it is returned.
-
-    Raises:
-        SpecError: the family is absent from the definition or the index is out of range.
-    """
-    import numpy as np
-
-    from generator import sampling
-
-    settings = {"room": defn.rooms, "flat": defn.flat}.get(family)
-    if settings is None:
-        raise SpecError(f"{defn.name}: family = {family!r}: expected one of the definition's families")
-    if not 0 <= index < settings.count:
-        raise SpecError(f"{defn.name}: {family} index = {index!r}: expected 0 <= index < {settings.count}")
-    seed = scene_seed(defn.seed, family, index)
-    rng = np.random.Generator(np.random.PCG64(seed))
-    if family == "room":
-        spec = sampling.sample_room_scene(defn, index, seed, rng)
-    else:
-        spec = sampling.sample_flat_scene(defn, index, seed, rng)
-    spec.validate()
-    return spec

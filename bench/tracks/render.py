@@ -101,7 +101,7 @@ def _spec_json(defn, index: int, width: int, height: int, samples: int, denoise:
     """scene.json of room ``index`` of ``defn`` with these render settings and ``frames`` camera poses
     (validated by make_scene_spec; the camera path depends on ``frames``, so every run that is compared
     with another uses the same ``frames``)."""
-    from generator.spec import make_scene_spec
+    from generator import make_scene_spec
 
     d = dataclasses.replace(
         defn,
@@ -113,7 +113,7 @@ def _spec_json(defn, index: int, width: int, height: int, samples: int, denoise:
 
 def _planning_room(defn, frames: int) -> int:
     """The room (among the first 8) whose planned passes leave the most out, for the planning comparison."""
-    from generator.spec import make_scene_spec
+    from generator import make_scene_spec
 
     d = dataclasses.replace(defn, rooms=dataclasses.replace(defn.rooms, frames=frames))
     n = min(defn.rooms.count, 8)
@@ -231,7 +231,7 @@ class RenderTrack:
     def _planning(self, out: Path, defn, prof: RenderProfile, device: str) -> tuple[pd.DataFrame, pd.DataFrame]:
         """(one row per repeat × arm × frame, one summary row per arm with medians and what planning saved)."""
         from generator.exr import read_exr
-        from generator.spec import ALL_PASSES
+        from generator.passes import ALL_PASSES
 
         w, h, s = prof.planning
         index = _planning_room(defn, prof.frames)

@@ -20,7 +20,7 @@ import pytest
 from generator.definition import definition_from_dict
 from generator.exr import read_exr
 from generator.materials import evaluate_material, evaluate_normal, swatch_points
-from generator.spec import make_scene_spec
+from generator.sampling import make_scene_spec
 
 pytestmark = [
     pytest.mark.blender,

@@ -125,7 +125,7 @@ def test_records_agree_with_files_and_definition(built):
     import OpenImageIO as oiio
     import pandas as pd
 
-    from generator.spec import make_scene_spec
+    from generator.sampling import make_scene_spec
 
     definition, out, _ = built
     defn = load_definition(definition)

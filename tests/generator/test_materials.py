@@ -21,7 +21,8 @@ from generator.materials import (
     swatch_points,
     texture_value,
 )
-from generator.spec import MaterialSpec, NormalSpec, TextureSpec, make_scene_spec
+from generator.sampling import make_scene_spec
+from generator.spec import MaterialSpec, NormalSpec, TextureSpec
 
 REPO = Path(__file__).resolve().parents[2]
 WHITE, BLACK = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)

@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from generator.definition import load_definition
-from generator.passes import plan_passes
-from generator.spec import ALL_PASSES, SpecError, make_scene_spec
+from generator.passes import ALL_PASSES, plan_passes
+from generator.sampling import make_scene_spec
+from generator.spec import SpecError
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = load_definition(REPO / "manifests" / "tiny.toml")

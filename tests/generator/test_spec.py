@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from generator.definition import definition_from_dict, load_definition, scene_ids
-from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec, SpecError, make_scene_spec, scene_seed
+from generator.sampling import make_scene_spec
+from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec, SpecError, scene_seed
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = load_definition(REPO / "manifests" / "tiny.toml")
@@ -109,7 +110,8 @@ class TestDeterminism:
 
     def test_independent_of_python_hash_seed(self):
         code = (
-            "from generator.definition import load_definition as L; from generator.spec import make_scene_spec as M;"
+            "from generator.definition import load_definition as L; "
+            "from generator.sampling import make_scene_spec as M;"
             "import hashlib,sys; d=L('manifests/tiny.toml');"
             "sys.stdout.write(hashlib.sha256((M(d,'room',1).to_json()+M(d,'flat',2).to_json()).encode()).hexdigest())"
         )

@@ -1,0 +1,60 @@
+"""Geometry helpers shared by the samplers: rigid matrices, world AABBs of parts and objects, overlap tests.
+
+Conventions are those of ``generator.spec`` (world z up, metres, ``T_world_part`` maps part points to the
+world). Matrix entries are rounded to 1e-9 (``generator.materials._r``) so that the JSON is byte-stable.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from generator.materials import _r
+from generator.spec import Mat4, ObjectSpec, PartSpec
+
+__all__ = ["GAP", "object_aabb", "overlap", "part_aabb", "pose_matrix", "rot_z"]
+
+GAP = 0.005
+"""Clearance (m) between the AABBs of different objects (and between objects and walls)."""
+
+
+def pose_matrix(R: np.ndarray, t) -> Mat4:
+    """Row-major 4x4 rigid transform (rotation R (3, 3), translation t (3,)), entries rounded to 1e-9."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return tuple(tuple(_r(v) for v in row) for row in T)
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """Rotation (3, 3) by ``yaw`` radians about world +z."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def part_aabb(part: PartSpec) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB (lo (3,), hi (3,)) of a part (exact for boxes and spheres; cylinders via their bounding box)."""
+    T = np.asarray(part.T_world_part)
+    if part.shape == "sphere":
+        r = part.dims[0]
+        return T[:3, 3] - r, T[:3, 3] + r
+    if part.shape == "box":
+        half = np.asarray(part.dims) / 2
+    elif part.shape == "cylinder":
+        half = np.array([part.dims[0], part.dims[0], part.dims[1] / 2])
+    else:  # plane
+        half = np.array([part.dims[0] / 2, part.dims[1] / 2, 0.0])
+    ext = np.abs(T[:3, :3]) @ half
+    return T[:3, 3] - ext, T[:3, 3] + ext
+
+
+def object_aabb(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB (lo (3,), hi (3,)) of the union of an object's parts."""
+    boxes = [part_aabb(p) for p in obj.parts]
+    return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+
+def overlap(a, b, gap: float = 0.0) -> bool:
+    """Whether AABBs a = (lo, hi) and b intersect once b is inflated by ``gap`` (m) on every side."""
+    return bool(np.all(a[0] < b[1] + gap) and np.all(b[0] < a[1] + gap))
