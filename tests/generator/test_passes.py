@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from dataformat import ALL_PASSES
 from generator.definition import load_definition
-from generator.passes import ALL_PASSES, plan_passes
+from generator.passes import plan_passes
 from generator.sampling import make_scene_spec
 from generator.spec import SpecError
 
