@@ -23,7 +23,7 @@ import torch
 
 from method.geometry.zbuffer import pixel_index, zbuffer
 
-__all__ = ["associate", "transform_packed"]
+__all__ = ["associate", "candidates", "transform_packed"]
 
 
 def transform_packed(T: torch.Tensor, x: torch.Tensor, cloud_idx: torch.Tensor, *, rotate_only: bool = False):
@@ -34,6 +34,55 @@ def transform_packed(T: torch.Tensor, x: torch.Tensor, cloud_idx: torch.Tensor, 
         return y if rotate_only else y + t[0]
     y = torch.einsum("pij,pj->pi", R[cloud_idx], x)  # (P, 3)
     return y if rotate_only else y + t[cloud_idx]
+
+
+def _index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam):
+    """Keller's index map (B·H·W,) long (−1: empty) and the map points in the live camera (P, 3)."""
+    B, H, W, _ = vertices_cam.shape
+    HW = H * W
+    p_c = transform_packed(T_cam_world, points_world, cloud_idx)  # (P, 3)
+    Kp = K.index_select(0, cloud_idx) if B > 1 else K[0]  # (P, 3, 3) or (3, 3)
+    pix, inview = pixel_index(p_c, Kp, H, W)  # the shared rounding rule (nearest pixel centre, z > 0)
+    key = cloud_idx * HW + pix  # (P,) flat pixel id b·HW + row·W + col
+    d = ((p_c - vertices_cam.reshape(-1, 3).index_select(0, key)) ** 2).sum(-1)  # (P,) squared distance to the
+    # live vertex there; per pixel the landing map point closest to it wins (Keller's index map)
+    return zbuffer(key, d, inview, B * HW), p_c
+
+
+def _padded_base(pixel_idx, H, W, S):
+    """Index (Q,) of each live pixel b·HW + row·W + col in grids padded by S on every side, and the padded width."""
+    Hp, Wp = H + 2 * S, W + 2 * S
+    b, rc = pixel_idx // (H * W), pixel_idx % (H * W)
+    return b * (Hp * Wp) + (rc // W + S) * Wp + (rc % W + S), Wp
+
+
+@torch.no_grad()
+def candidates(
+    points_world: torch.Tensor,
+    cloud_idx: torch.Tensor,
+    T_cam_world: torch.Tensor,
+    K: torch.Tensor,
+    vertices_cam: torch.Tensor,
+    pixel_idx: torch.Tensor,
+    *,
+    search_px: int = 1,
+) -> torch.Tensor:
+    """The index-map winners in every live pixel's (2s+1)² neighbourhood, for the soft association.
+
+    Args: as :func:`associate` (``search_px`` = s).
+
+    Returns:
+        (Q, (2s+1)²) long packed map indices, −1 where a cell holds no map point; column 0 is the pixel's
+        own cell, the others follow row by row.
+    """
+    B, H, W, _ = vertices_cam.shape
+    S = search_px
+    index_map, _ = _index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam)
+    gi = torch.nn.functional.pad(index_map.reshape(B, H, W), (S,) * 4, value=-1).reshape(-1)  # (B·Hp·Wp,)
+    base, Wp = _padded_base(pixel_idx, H, W, S)
+    offsets = [0] + [dv * Wp + du for dv in range(-S, S + 1) for du in range(-S, S + 1) if dv or du]
+    off = torch.tensor(offsets, dtype=base.dtype, device=base.device)
+    return gi[base[:, None] + off]  # (Q, C)
 
 
 @torch.no_grad()
@@ -67,14 +116,7 @@ def associate(
     """
     B, H, W, _ = vertices_cam.shape
     HW, S = H * W, search_px
-    p_c = transform_packed(T_cam_world, points_world, cloud_idx)  # (P, 3)
-    Kp = K.index_select(0, cloud_idx) if B > 1 else K[0]  # (P, 3, 3) or (3, 3)
-    pix, inview = pixel_index(p_c, Kp, H, W)  # the shared rounding rule (nearest pixel centre, z > 0)
-    key = cloud_idx * HW + pix  # (P,) flat pixel id b·HW + row·W + col
-    V_flat = vertices_cam.reshape(-1, 3)
-    d = ((p_c - V_flat.index_select(0, key)) ** 2).sum(-1)  # (P,) squared distance to the live vertex there
-    # index map: per pixel the landing map point closest to the live vertex there (Keller's index map)
-    index_map = zbuffer(key, d, inview, B * HW)  # (B·HW,)
+    index_map, p_c = _index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam)
     # dense channel-first grids of the winners (camera frame), padded by the search radius
     has = index_map >= 0
     safe = index_map.clamp_min(0)
@@ -86,9 +128,7 @@ def associate(
     planes = lambda x, v: torch.nn.functional.pad(  # noqa: E731
         x.reshape(B, H, W, -1).permute(3, 0, 1, 2), (S,) * 4, value=v).reshape(x.shape[-1], -1)  # (C, B·Hp·Wp)
     gp, gn, gi = planes(grid_p, 0.0), planes(grid_n, 0.0), planes(index_map[:, None], -1)[0]
-    Hp, Wp = H + 2 * S, W + 2 * S
-    b, rc = pixel_idx // HW, pixel_idx % HW
-    base = b * (Hp * Wp) + (rc // W + S) * Wp + (rc % W + S)  # (Q,) padded-grid index of each live pixel
+    base, Wp = _padded_base(pixel_idx, H, W, S)
     v = vertices_cam.reshape(-1, 3).index_select(0, pixel_idx).T.contiguous()  # (3, Q)
     n = normals_cam.reshape(-1, 3).index_select(0, pixel_idx).T.contiguous()
     cos_th = math.cos(math.radians(angle_th_deg))

@@ -32,17 +32,21 @@ from dataclasses import dataclass
 import torch
 
 from method._check import check_shape
-from method.fusion.associate import associate, transform_packed
+from method.fusion.associate import associate, candidates, transform_packed
+from method.fusion.soft import soft_weights
 from method.fusion.surfel import DEFAULT_SIGMA, radial_confidence, surfel_radius
 from method.geometry.se3 import se3_inverse
 from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP
 from method.structures.pointclouds import Pointclouds
 from method.structures.rgbdimages import RGBDImages
 
-__all__ = ["FusionConfig", "PointFusion", "fuse_frame", "FEATURE_RULES", "NORMAL_FLOOR"]
+__all__ = ["ASSOCIATIONS", "FusionConfig", "PointFusion", "fuse_frame", "FEATURE_RULES", "NORMAL_FLOOR"]
 
 FEATURE_RULES = ("mean", "max")
 """How a feature channel fuses: confidence-weighted mean (geometry, colour, material) or element-wise max."""
+
+ASSOCIATIONS = ("hard", "soft")
+"""Data association of fusion: one winner per live pixel, or the soft weights of :mod:`method.fusion.soft`."""
 
 NORMAL_FLOOR = 1e-12
 """Norm floor when re-normalising averaged normals (opposite normals cannot match: the angle gate)."""
@@ -68,6 +72,13 @@ class FusionConfig:
     """If set, drop points still below ``stable_confidence`` this many frames after they were created."""
     stable_confidence: float = 3.0
     """Accumulated confidence at which a point counts as stable (α ≤ 1 per observation)."""
+    association: str = "hard"
+    """"hard" (one map point per live pixel, hard gates) or "soft" (thesis §3.3: every candidate of the
+    neighbourhood weighted by its distance from the viewing ray and logistic gates; :mod:`method.fusion.soft`)."""
+    soft_sigma_px: float = 0.5
+    """Soft association: σ of the ray-distance Gaussian, in pixel footprints at the live depth."""
+    soft_gate_width: float = 0.1
+    """Soft association: width of the logistic gates relative to their thresholds."""
 
     def __post_init__(self):
         for name in ("dist_th", "angle_th_deg", "sigma"):
@@ -75,6 +86,11 @@ class FusionConfig:
                 raise ValueError(f"{name}: expected > 0, got {getattr(self, name)}")
         if self.search_px < 0:
             raise ValueError(f"search_px: expected ≥ 0, got {self.search_px}")
+        if self.association not in ASSOCIATIONS:
+            raise ValueError(f"association: expected one of {ASSOCIATIONS}, got {self.association!r}")
+        for name in ("soft_sigma_px", "soft_gate_width"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: expected > 0, got {getattr(self, name)}")
 
 
 def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfig):
@@ -92,9 +108,32 @@ def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfi
         "normals": transform_packed(T_world_cam, N.reshape(-1, 3).index_select(0, q), bq, rotate_only=True),
         "colors": frame.rgb[:, 0].reshape(-1, 3).index_select(0, q),
         "radius": radius,
+        "depth": V[..., 2].reshape(-1).index_select(0, q),
     }
     feats = {k: f[:, 0].reshape(-1, f.shape[-1]).index_select(0, q) for k, f in frame.features.items()}
     return live, feats, alpha, q, bq, (V, N)
+
+
+def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, N, cfg: FusionConfig):
+    """Fusion pairs: live rows (M,), map rows (M,), weights (M,) and the new-point mask (Q,) of the live rows."""
+    T_cam_world = se3_inverse(T_world_cam.detach())
+    pts, nrm, K = old["points"].detach(), old["normals"].detach(), frame.K.detach()
+    if cfg.association == "hard":
+        match = associate(pts, nrm, cloud_idx, T_cam_world, K, V.detach(), N.detach(), q, dist_th=cfg.dist_th,
+                          angle_th_deg=cfg.angle_th_deg, search_px=cfg.search_px)
+        rows = (match >= 0).nonzero()[:, 0]  # live rows that fuse
+        return rows, match.index_select(0, rows), alpha.index_select(0, rows), match < 0
+    cand = candidates(pts, cloud_idx, T_cam_world, K, V.detach(), q, search_px=cfg.search_px)  # (Q, C)
+    has = cand >= 0
+    safe = cand.clamp_min(0)
+    f = 0.5 * (frame.K[:, 0, 0] + frame.K[:, 1, 1]).index_select(0, bq)  # (Q,)
+    a, passes = soft_weights(live["points"], live["normals"], T_world_cam[:, :3, 3].index_select(0, bq),
+                             cfg.soft_sigma_px * live["depth"] / f, old["points"][safe], old["normals"][safe],
+                             dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg, gate_width=cfg.soft_gate_width)
+    is_new = ~(passes & has).any(-1)  # (Q,) exactly the hard rule's new points
+    keep = has & ~is_new[:, None]  # (Q, C) pairs that fuse
+    rows, col = keep.nonzero().unbind(-1)
+    return rows, cand[rows, col], alpha.index_select(0, rows) * a[rows, col], is_new
 
 
 def fuse_frame(
@@ -140,29 +179,22 @@ def fuse_frame(
     cloud_idx = pointclouds.packed_to_cloud_idx()
     P = old["points"].shape[0]
     if P > 0:
-        T_cam_world = se3_inverse(T_world_cam.detach())
-        match = associate(old["points"].detach(), old["normals"].detach(), cloud_idx, T_cam_world,
-                          frame.K.detach(), V.detach(), N.detach(), q, dist_th=config.dist_th,
-                          angle_th_deg=config.angle_th_deg, search_px=config.search_px)
+        rows, m, w, is_new = _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, N, config)
     else:
-        match = torch.full_like(q, -1)
-    is_new = match < 0
-    sel = (~is_new).nonzero()[:, 0]  # live rows that fuse
-    m = match.index_select(0, sel)  # (M,) map rows they fuse into
+        rows, m, w, is_new = q[:0], q[:0], alpha[:0], torch.ones_like(q, dtype=torch.bool)
     new = {}
     if P > 0:
         # Only the U touched map rows are recomputed and written back with index_copy, which saves no
         # tensors for backward: a frame costs O(U + Q) autograd memory, not O(P).
-        U, inv = torch.unique(m, sorted=True, return_inverse=True)  # (U,), (M,) position of each match in U
-        w = alpha.index_select(0, sel)  # (M,)
+        U, inv = torch.unique(m, sorted=True, return_inverse=True)  # (U,), (M,) position of each pair's map row
         c_U = old["confidence"].index_select(0, U)
-        c_new_U = c_U.index_add(0, inv, w)  # c̄ + Σα
+        c_new_U = c_U.index_add(0, inv, w)  # c̄ + Σ w
 
         def mean(x_old, x_live):
             x_old2 = x_old if x_old.dim() == 2 else x_old[:, None]
             x_live2 = x_live if x_live.dim() == 2 else x_live[:, None]
             num = c_U[:, None] * x_old2.index_select(0, U)  # (U, C)
-            num = num.index_add(0, inv, w[:, None] * x_live2.index_select(0, sel))
+            num = num.index_add(0, inv, w[:, None] * x_live2.index_select(0, rows))
             return num / c_new_U[:, None]
 
         def write(x_old, x_U):
@@ -179,7 +211,7 @@ def fuse_frame(
         for k, x_old in ofeats.items():
             if rules.get(k, "mean") == "max":
                 idx = inv[:, None].expand(-1, x_old.shape[1])
-                x_U = x_old.index_select(0, U).scatter_reduce(0, idx, lfeats[k].index_select(0, sel), "amax",
+                x_U = x_old.index_select(0, U).scatter_reduce(0, idx, lfeats[k].index_select(0, rows), "amax",
                                                               include_self=True)
             else:
                 x_U = mean(x_old, lfeats[k])

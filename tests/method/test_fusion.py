@@ -428,3 +428,120 @@ def test_batch_equals_separate_runs():
             assert torch.equal(pc2.attribute_packed(name)[mine], pc1.attribute_packed(name)), name
         assert torch.equal(pc2.feature_packed("emb")[mine], pc1.feature_packed("emb"))
         assert torch.equal(pc2.points_list[b], pc1.points_packed)
+
+
+class TestSoftAssociation:
+    """association="soft" (thesis §3.3.2–3.3.3): ray-distance weights, logistic gates, fused with those weights."""
+
+    @staticmethod
+    def _two_walls(offset, H=5, W=6, f=8.0):
+        """A wall at 2 m seen twice; the second view's depth is ``offset`` farther (the distance to the first)."""
+        K = intrinsics(H, W, f=f)
+        g = torch.Generator().manual_seed(11)
+        depth = torch.stack([torch.full((H, W, 1), 2.0, dtype=F64), torch.full((H, W, 1), 2.0 + offset, dtype=F64)])
+        depth = depth + 1e-3 * torch.rand(depth.shape, generator=g, dtype=F64)  # a slightly bumpy wall
+        rgb = torch.rand(2, H, W, 3, generator=g, dtype=F64)
+        return K, depth, rgb
+
+    def test_against_naive_loop(self):
+        # second view 1 cm farther and shifted by a fraction of a pixel: every pixel has several candidates
+        K, depth, rgb = self._two_walls(0.01, H=6, W=8)
+        T1 = se3_exp(torch.tensor([[0.004, -0.003, 0.0, 0.0, 0.0, 0.001]], dtype=F64))
+        poses = torch.cat([torch.eye(4, dtype=F64)[None], T1])
+        frames = frames_of(depth, poses, K, rgb=rgb)
+        cfg = FusionConfig(association="soft")
+        pcs0 = fuse_frame(Pointclouds.empty(1, dtype=F64), frames[:, :1], poses[:1], cfg)
+        pcs1 = fuse_frame(pcs0, frames[:, 1:], poses[1:], cfg)
+        from method.fusion.associate import candidates
+
+        live = frames[:, 1:]
+        V, N, ok = live.vertex_normal_maps()
+        q = ok.reshape(-1).nonzero()[:, 0]
+        cand = candidates(pcs0.points_packed, pcs0.packed_to_cloud_idx(), torch.linalg.inv(T1), live.K, V[:, 0], q)
+        # naive reference: loops over live pixels and candidates with the formulas of method.fusion.soft
+        P0, N0, C0, c0 = (x.tolist() for x in (pcs0.points_packed, pcs0.normals_packed, pcs0.colors_packed,
+                                                pcs0.confidence_packed))
+        num = [[c * x for x in p] for c, p in zip(c0, P0)]
+        num_c = [[c * x for x in p] for c, p in zip(c0, C0)]
+        den = list(c0)
+        R, centre = T1[0, :3, :3], T1[0, :3, 3]
+        Hh, Ww = 6, 8
+        r_max = 0.5 * math.hypot(Ww - 1, Hh - 1)
+        new = 0
+        cos_th = math.cos(math.radians(cfg.angle_th_deg))
+        for qi, cands in zip(q.tolist(), cand.tolist()):
+            row, col = divmod(qi, Ww)
+            x = R @ V[0, 0, row, col] + centre
+            n = R @ N[0, 0, row, col]
+            u = (x - centre) / (x - centre).norm()
+            alpha = math.exp(-((col - 3.5) ** 2 + (row - 2.5) ** 2) / r_max**2 / (2 * 0.36))
+            sigma = 0.5 * float(V[0, 0, row, col, 2]) / 8.0
+            ws = []
+            for j in cands:
+                if j < 0:
+                    continue
+                p, nj = torch.tensor(P0[j], dtype=F64), torch.tensor(N0[j], dtype=F64)
+                d2, cs = float(((p - x) ** 2).sum()), float(nj @ n)
+                r2 = float((torch.linalg.cross(p - centre, u) ** 2).sum())
+                gd = 1 / (1 + math.exp(-(cfg.dist_th**2 - d2) / (0.1 * cfg.dist_th**2)))
+                gn = 1 / (1 + math.exp(-(cs - cos_th) / (0.1 * (1 - cos_th))))
+                ws.append((j, alpha * math.exp(-r2 / (2 * sigma**2)) * gd * gn, d2 < cfg.dist_th**2 and cs > cos_th))
+            if not any(passed for *_, passed in ws):
+                new += 1
+                continue
+            for j, w, _ in ws:
+                num[j] = [a + w * b for a, b in zip(num[j], x.tolist())]
+                num_c[j] = [a + w * b for a, b in zip(num_c[j], rgb[1, row, col].tolist())]
+                den[j] += w
+        P0n = len(P0)
+        assert pcs1.num_points_per_pointcloud().item() == P0n + new and new < 0.2 * len(q)
+        expect = torch.tensor([[a / d for a in n] for n, d in zip(num, den)], dtype=F64)
+        assert (pcs1.points_packed[:P0n] - expect).abs().max() < 1e-12
+        expect_c = torch.tensor([[a / d for a in n] for n, d in zip(num_c, den)], dtype=F64)
+        assert (pcs1.colors_packed[:P0n] - expect_c).abs().max() < 1e-12
+        assert torch.allclose(pcs1.confidence_packed[:P0n], torch.tensor(den, dtype=F64), rtol=0, atol=1e-12)
+
+    def test_gradcheck_near_the_distance_gate(self):
+        # the second view lies 4.7 cm behind the first: d ≈ 0.047 m, just inside dist_th = 0.05 m, where the
+        # logistic gate sigmoid((τ² − d²)/(0.1 τ²)) ≈ 0.76 has its steep flank; finite differences (gradcheck)
+        # against autograd for depth, colour and the pose of the second view, through every weight a_ij
+        H, W = 5, 6
+        K, depth, rgb = self._two_walls(0.047, H, W)
+        xi = torch.tensor([0.003, -0.002, 0.0, 0.001, 0.002, -0.001], dtype=F64)
+
+        def run(depth, rgb, xi):
+            poses = torch.stack([torch.eye(4, dtype=F64), se3_exp(xi)])
+            frames = RGBDImages(rgb[None], depth[None], K[None, None], poses[None])
+            pcs, _ = PointFusion(association="soft")(frames)
+            return pcs.points_packed, pcs.colors_packed, pcs.confidence_packed, pcs.normals_packed
+
+        inputs = tuple(x.clone().requires_grad_() for x in (depth, rgb, xi))
+        out = run(*inputs)
+        assert out[0].shape[0] == (H - 2) * (W - 2)  # every pixel of the second view fused (none beyond the gate)
+        c = out[2].detach()
+        assert ((c > 0.3 * c.max()) & (c < 0.95 * (c.max()))).any()  # confidences show weights well below 1
+        assert torch.autograd.gradcheck(run, inputs, atol=1e-6)
+
+    def test_colour_reaches_depth_only_through_the_weights(self):
+        # fused colour = Σ w col / Σ w: with hard association the weights α do not depend on depth, so
+        # ∂colour/∂depth = 0; with soft association the weights a_ij do, and the gradient is non-zero
+        K, depth, rgb = self._two_walls(0.03, H=6, W=8)
+        grads = {}
+        for assoc in ("hard", "soft"):
+            d, c = depth.clone().requires_grad_(), rgb.clone().requires_grad_()
+            frames = RGBDImages(c[None], d[None], K[None, None], torch.eye(4, dtype=F64).expand(1, 2, 4, 4))
+            pcs, _ = PointFusion(association=assoc)(frames)
+            g, _ = torch.autograd.grad(pcs.colors_packed.sum(), (d, c), allow_unused=True)
+            grads[assoc] = torch.zeros_like(depth) if g is None else g
+        assert torch.equal(grads["hard"], torch.zeros_like(grads["hard"]))
+        assert torch.isfinite(grads["soft"]).all() and grads["soft"].abs().sum() > 0
+
+    def test_same_new_points_as_hard_and_bad_options(self):
+        depth, poses, K = _jittered_plane_frames(2)
+        frames = frames_of(depth, poses, K)
+        sizes = {a: PointFusion(association=a)(frames)[0].num_points_per_pointcloud().item() for a in ("hard", "soft")}
+        assert sizes["hard"] == sizes["soft"], sizes  # both gates are ½ at the hard thresholds
+        with pytest.raises(ValueError, match="association: expected one of"):
+            PointFusion(association="fuzzy")
+        with pytest.raises(ValueError, match="soft_sigma_px: expected > 0"):
+            PointFusion(association="soft", soft_sigma_px=0.0)
