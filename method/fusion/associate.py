@@ -13,6 +13,12 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    its (2s+1)² neighbourhood (``search_px`` = s). Several pixels may pick the same map point (it then
    absorbs all of them, which keeps the map from growing when the sampling of the surface shifts between
    frames); a pixel without candidate becomes a new map point.
+3'. With a merge radius ρ (``associate(merge_radius=...)``, FusionConfig ``merge_radius_px``): each valid
+   live pixel takes, among the candidates of its (2s+1)² cells that pass the angle gate and lie within
+   ``dist_th`` of the live vertex along its normal, the one nearest to it along the surface, if that is
+   within ρ; otherwise it becomes a new map point. Every observed surface location then lies within ρ
+   of a map point, and new points are never created within ρ of a visible one (a Poisson-disk-like
+   density of one point per ~ρ²: Keller's merge radius in place of "absorb the neighbourhood").
 """
 
 from __future__ import annotations
@@ -99,6 +105,7 @@ def associate(
     dist_th: float,
     angle_th_deg: float,
     search_px: int = 1,
+    merge_radius: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Match live pixels to map points.
 
@@ -110,6 +117,10 @@ def associate(
         vertices_cam, normals_cam: (B, H, W, 3) live vertex and normal maps (camera frame).
         pixel_idx: (Q,) long, flat indices b·H·W + row·W + col of the live pixels to match (valid ones).
         dist_th: metres; angle_th_deg: degrees; search_px: neighbourhood half-size in pixels.
+        merge_radius: None (rule 3 of the module docstring) or (Q,) metres per live pixel (rule 3'): the
+            candidate must also lie within this distance of the live vertex *along the surface* (the
+            component of p − x orthogonal to the live normal); the distance gate then applies to the
+            component along the normal, and the candidate nearest along the surface wins.
 
     Returns:
         (Q,) long: the matched map point's packed index, −1 for none.
@@ -142,6 +153,8 @@ def associate(
         ok = (cand >= 0) & (dist < best_d) & (h[0] * nr[0] + h[1] * nr[1] + h[2] * nr[2] > cos_th)
         return cand, dist, ok
 
+    if merge_radius is not None:
+        return _merge_within(gp, gn, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius)
     # 1) the pixel's own cell; 2) for pixels it does not explain, the closest passing neighbour
     vr, nr = v, n
     cand, dist, ok = test(base, torch.full_like(v[0], dist_th * dist_th))
@@ -161,3 +174,24 @@ def associate(
                 best_c = torch.where(ok, cand, best_c)
         match = match.index_copy(0, rest, best_c)
     return match
+
+
+def _merge_within(gp, gn, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
+    """Rule 3': the candidate of the (2S+1)² cells nearest to the live vertex along its surface, within
+    ``merge_radius`` (Q,) along it and ``dist_th`` along the normal, normals within the angle gate."""
+    best_t = torch.full_like(v[0], float("inf"))
+    best_c = torch.full_like(base, -1)
+    r_sq = merge_radius * merge_radius
+    offsets = [(0, 0)] + [(dv, du) for dv in range(-S, S + 1) for du in range(-S, S + 1) if dv or du]
+    for dv, du in offsets:  # own cell first: it wins ties
+        idx = base + dv * Wp + du
+        e = gp.index_select(1, idx) - v  # (3, Q) candidate minus live vertex (camera frame)
+        h = gn.index_select(1, idx)
+        cand = gi.index_select(0, idx)
+        dn = (e * n).sum(0)  # along the live normal
+        t_sq = (e * e).sum(0) - dn * dn  # along the surface (squared)
+        ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((h * n).sum(0) > cos_th) & (t_sq <= r_sq)
+              & (t_sq < best_t))
+        best_t = torch.where(ok, t_sq, best_t)
+        best_c = torch.where(ok, cand, best_c)
+    return best_c

@@ -27,6 +27,7 @@ falloff at the fusion thresholds are not implemented; the gates are hard (see me
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import torch
@@ -72,6 +73,12 @@ class FusionConfig:
     """If set, drop points still below ``stable_confidence`` this many frames after they were created."""
     stable_confidence: float = 3.0
     """Accumulated confidence at which a point counts as stable (α ≤ 1 per observation)."""
+    merge_radius_px: float | None = None
+    """If set, a live pixel fuses only into a map point within this many pixel footprints (z/f at its depth)
+    along the surface, else it becomes a new point (rule 3' of :mod:`method.fusion.associate`)."""
+    merge_radius_m: float = 0.0
+    """Floor (m) of the merge radius (used with ``merge_radius_px``): the map's density stops growing
+    below this spacing when the camera comes close."""
     association: str = "hard"
     """"hard" (one map point per live pixel, hard gates) or "soft" (thesis §3.3: every candidate of the
     neighbourhood weighted by its distance from the viewing ray and logistic gates; :mod:`method.fusion.soft`)."""
@@ -114,22 +121,35 @@ def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfi
     return live, feats, alpha, q, bq, (V, N)
 
 
+def passes_angle(n_map: torch.Tensor, n_live: torch.Tensor, angle_th_deg: float) -> torch.Tensor:
+    """(Q, C) bool: candidate normals (Q, C, 3) within the angle gate of the live normals (Q, 3)."""
+    return (n_map * n_live[:, None]).sum(-1) > math.cos(math.radians(angle_th_deg))
+
+
 def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, N, cfg: FusionConfig):
     """Fusion pairs: live rows (M,), map rows (M,), weights (M,) and the new-point mask (Q,) of the live rows."""
     T_cam_world = se3_inverse(T_world_cam.detach())
     pts, nrm, K = old["points"].detach(), old["normals"].detach(), frame.K.detach()
+    f = 0.5 * (frame.K[:, 0, 0] + frame.K[:, 1, 1]).index_select(0, bq)  # (Q,) focal length (px)
+    merge = None
+    if cfg.merge_radius_px is not None:
+        merge = (cfg.merge_radius_px * live["depth"].detach() / f.detach()).clamp_min(cfg.merge_radius_m)  # (Q,) m
     if cfg.association == "hard":
         match = associate(pts, nrm, cloud_idx, T_cam_world, K, V.detach(), N.detach(), q, dist_th=cfg.dist_th,
-                          angle_th_deg=cfg.angle_th_deg, search_px=cfg.search_px)
+                          angle_th_deg=cfg.angle_th_deg, search_px=cfg.search_px, merge_radius=merge)
         rows = (match >= 0).nonzero()[:, 0]  # live rows that fuse
         return rows, match.index_select(0, rows), alpha.index_select(0, rows), match < 0
     cand = candidates(pts, cloud_idx, T_cam_world, K, V.detach(), q, search_px=cfg.search_px)  # (Q, C)
     has = cand >= 0
     safe = cand.clamp_min(0)
-    f = 0.5 * (frame.K[:, 0, 0] + frame.K[:, 1, 1]).index_select(0, bq)  # (Q,)
     a, passes = soft_weights(live["points"], live["normals"], T_world_cam[:, :3, 3].index_select(0, bq),
                              cfg.soft_sigma_px * live["depth"] / f, old["points"][safe], old["normals"][safe],
                              dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg, gate_width=cfg.soft_gate_width)
+    if merge is not None:  # the hard rule 3': within the merge radius along the surface, the gate along the normal
+        e = old["points"].detach()[safe] - live["points"].detach()[:, None]  # (Q, C, 3)
+        dn = (e * live["normals"].detach()[:, None]).sum(-1)
+        passes = ((e * e).sum(-1) - dn * dn <= merge[:, None] ** 2) & (dn * dn < cfg.dist_th**2) & passes_angle(
+            old["normals"].detach()[safe], live["normals"].detach(), cfg.angle_th_deg)
     is_new = ~(passes & has).any(-1)  # (Q,) exactly the hard rule's new points
     keep = has & ~is_new[:, None]  # (Q, C) pairs that fuse
     rows, col = keep.nonzero().unbind(-1)

@@ -166,6 +166,28 @@ class TestMapSize:
         assert kept.num_points_per_pointcloud().tolist() == [4 * 3]
 
 
+    @pytest.mark.parametrize("assoc", ["hard", "soft"])
+    def test_merge_radius_along_the_surface(self, assoc):
+        # a wall at z = 2 m, f = 40 px: pixels 5 cm apart on it; the second view is shifted 1 cm sideways, so
+        # each live vertex lies exactly 1 cm (along the surface) from the nearest map point (the next one is
+        # 4 cm away): a merge radius of 0.9 cm makes every interior pixel a new point, 1.1 cm fuses them all
+        H, W = 6, 8
+        K = intrinsics(H, W)
+        T1 = torch.eye(4, dtype=F64)
+        T1[0, 3] = 0.01
+        frames = frames_of(torch.full((2, H, W, 1), 2.0, dtype=F64), torch.stack([torch.eye(4, dtype=F64), T1]), K)
+        n = (H - 2) * (W - 2)
+        sizes = {}
+        for rho in (0.009, 0.011):
+            pcs, _ = PointFusion(association=assoc, merge_radius_px=0.0, merge_radius_m=rho)(frames)
+            sizes[rho] = pcs.num_points_per_pointcloud().item()
+        assert sizes == {0.009: 2 * n, 0.011: n}, sizes
+        # in pixel footprints: 1 cm = 0.2 px at 5 cm per pixel
+        px = {r: PointFusion(association=assoc, merge_radius_px=r)(frames)[0].num_points_per_pointcloud().item()
+              for r in (0.18, 0.22)}
+        assert px == {0.18: 2 * n, 0.22: n}, px
+
+
 class TestFeatureRules:
     def test_max_and_mean_against_naive_loop(self):
         depth, poses, K = _jittered_plane_frames(3, H=8, W=10)
