@@ -13,9 +13,11 @@ with the same code for timing and memory so that the numbers compare:
 SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam), method, frames, mode
 ("forward" = no autograd graph; "backward" = depth requires grad, loss = sum of map points, backward),
 options, output (json path; the map points and poses go to the same name with .npz).
-Methods: ours_fusion, ours_icp, ours_icp_prev_pose (ours_icp with ``motion_model="none"``: a failed frame keeps
-the previous pose instead of a retry from the constant-velocity prediction), ours_gradicp, open3d_icp, open3d_tsdf,
-gradslam_fusion, gradslam_icp.
+Methods: ours_fusion (options["fusion"]: PointFusion keywords, e.g. the merge radius or association="soft"),
+ours_icp, ours_icp_prev_pose (ours_icp with ``motion_model="none"``: a failed frame keeps the previous pose instead
+of a retry from the constant-velocity prediction), ours_gradicp, open3d_icp (options "voxels", "level_iterations",
+"distance_factor": multi-scale point-to-plane ICP on voxel-downsampled clouds, normals from a 2-voxel radius,
+correspondence distance distance_factor × voxel), open3d_tsdf, gradslam_fusion, gradslam_icp.
 """
 
 from __future__ import annotations
@@ -56,7 +58,8 @@ def _ours(depth, K, poses, method, mode, options):
     intr = torch.eye(4)[None, None].clone()
     intr[..., :3, :3] = torch.from_numpy(K)
     P = torch.from_numpy(poses)[None]
-    odom = {"ours_fusion": "gt", "ours_icp": "icp", "ours_icp_prev_pose": "icp", "ours_gradicp": "gradicp"}[method]
+    odom = {"ours_fusion": "gt", "ours_fusion_merge": "gt", "ours_fusion_soft": "gt", "ours_icp": "icp",
+            "ours_icp_prev_pose": "icp", "ours_gradicp": "gradicp"}[method]
     if odom == "gt":
         slam = PointFusion(odom="gt", **options.get("fusion", {}))
     else:
@@ -163,18 +166,40 @@ def _open3d(depth, K, poses, method, mode, options):
         clouds.append(pc)
     max_it = int(options.get("iterations", 30))
     max_dist = float(options.get("max_distance", 0.1))
+    voxels = options.get("voxels")  # multi-scale: one ICP per voxel size, coarse to fine
+    if voxels:
+        levels = []
+        for c in clouds:
+            lv = []
+            for v in voxels:
+                cd = c.voxel_down_sample(float(v))
+                cd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.0 * float(v), max_nn=30))
+                cd.orient_normals_towards_camera_location(np.zeros(3))
+                lv.append(cd)
+            levels.append(lv)
+
+    def register(i):
+        reg = o3d.pipelines.registration
+        if not voxels:
+            return reg.registration_icp(clouds[i], clouds[i - 1], max_dist, np.eye(4),
+                                        reg.TransformationEstimationPointToPlane(),
+                                        reg.ICPConvergenceCriteria(max_iteration=max_it)).transformation
+        T = np.eye(4)
+        for j, v in enumerate(voxels):
+            T = reg.registration_icp(levels[i][j], levels[i - 1][j], float(options["distance_factor"]) * float(v), T,
+                                     reg.TransformationEstimationPointToPlane(),
+                                     reg.ICPConvergenceCriteria(max_iteration=int(options["level_iterations"][j]))
+                                     ).transformation
+        return T
 
     def run():
         est = [poses[0].astype(np.float64)]
-        reg = o3d.pipelines.registration
         for i in range(1, L):
             t = time.perf_counter()
             # source: live frame (camera), target: previous frame (its camera); init: identity (constant velocity 0)
-            r = reg.registration_icp(clouds[i], clouds[i - 1], max_dist, np.eye(4),
-                                     reg.TransformationEstimationPointToPlane(),
-                                     reg.ICPConvergenceCriteria(max_iteration=max_it))
+            T = register(i)
             odo_seconds.append(time.perf_counter() - t)
-            est.append(est[-1] @ r.transformation)
+            est.append(est[-1] @ T)
         return np.zeros((0, 3)), np.stack(est)
 
     return run, odo_seconds

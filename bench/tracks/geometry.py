@@ -1,8 +1,11 @@
 """Geometry track: ∇PointFusion and ICP/∇LM odometry against Open3D and gradslam 0.1.0, side by side.
 
-Sequences: the analytic box room of :mod:`method.io.synthetic` (exact depth, known poses) at
-120×160, 240×320 and 480×640, and the dataset's rooms where the loader and depth are there (the
-first room in quick, up to six in default/full, 8 frames each). ``ours_icp`` is PointFusion's default
+Sequences: the analytic box room of :mod:`method.io.synthetic` (exact depth, known poses) on a smooth orbit
+at 120×160, 240×320 and 480×640; the same room along *jerky* paths (``jerky_<deg>deg_<cm>cm``, 120×160:
+every frame-to-frame motion exactly that rotation and travel, each in a fresh random direction,
+:func:`method.io.synthetic.jerky_trajectory`), where ATE is read against the step size, ours beside Open3D's
+single- and multi-scale point-to-plane ICP; and the dataset's rooms where the loader and depth are there
+(the first room in quick, up to six in default/full, 8 frames each). ``ours_icp`` is PointFusion's default
 (ICP from the previous pose, retried from the constant-velocity prediction where it reports failure); on the
 rooms ``ours_icp_prev_pose`` keeps the previous pose instead (``motion_model="none"``, as gradslam does), so
 the motion model's effect is measured.
@@ -15,7 +18,9 @@ Quality: ATE RMSE (``bench.metrics.trajectory.ate_rmse``) and map accuracy/compl
 An in-process sweep gives odometry error against run time over ICP iterations and downsampling, ours
 and Open3D's.
 
-Outputs (ctx.out_dir): measurements.csv, sweep.csv, error_vs_time.png, env.json, inputs/ and runs/.
+Outputs (ctx.out_dir, written through :mod:`bench.io`): measurements.csv, sweep.csv, error_vs_time.png,
+ate_vs_step.png, env.json, inputs/ and runs/. The report is built from those files as tidy frames
+(:meth:`GeometryTrack.report_items`).
 """
 
 from __future__ import annotations
@@ -33,8 +38,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.metrics.trajectory import rotation_angle_deg
-from bench.tracks.base import TrackContext
+from bench.plots import new_figure, plot_lines
+from bench.tables import Figure, Table
+from bench.tracks.base import ReportFromItems, TrackContext
 
 REPO = Path(__file__).resolve().parents[2]
 GRADSLAM_VENV = REPO / "results" / ".baselines" / "gradslam-venv"
@@ -59,8 +67,25 @@ class Job:
         return f"{self.sequence}|{self.method}|{self.frames}|{self.mode}"
 
 
+JERKY_SIZE = (120, 160)
+"""Resolution of the jerky sequences (the issue's measurement: 120×160)."""
+JERKY_STEPS = ((2.0, 0.04), (4.0, 0.08), (6.0, 0.12), (8.0, 0.16), (10.0, 0.2))
+"""(degrees, metres) per frame of the jerky sequences (quick: the second and the last)."""
+JERKY_METHODS = ("ours_icp", "ours_icp_prev_pose", "open3d_icp", "open3d_icp_multiscale")
+FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_soft")
+
+
+def jerky_name(deg: float, m: float) -> str:
+    return f"jerky_{deg:g}deg_{100 * m:g}cm"
+
+
+def _jerky_plan(profile: str) -> tuple[list[tuple[float, float]], int]:
+    """(steps, frames) of the jerky sequences."""
+    return ([JERKY_STEPS[1], JERKY_STEPS[-1]], 8) if profile == "quick" else (list(JERKY_STEPS), 16)
+
+
 def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
-    """Resolutions of the synthetic room and the jobs to run on them."""
+    """Resolutions of the synthetic room and the jobs to run on them (the jerky and room jobs are added in run)."""
     if profile == "quick":
         res = [(120, 160), (240, 320)]
         jobs = []
@@ -77,7 +102,8 @@ def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
         s = f"synthetic_{h}x{w}"
         counts = (8, 32) if (h < 480 or profile == "full") else (8,)
         for L in counts:
-            jobs += [Job(s, m, L) for m in ("ours_fusion", "ours_icp", "open3d_icp", "open3d_tsdf", "gradslam_fusion")]
+            jobs += [Job(s, m, L) for m in (*FUSION_METHODS, "ours_icp", "open3d_icp", "open3d_icp_multiscale",
+                                            "open3d_tsdf", "gradslam_fusion")]
             jobs += [Job(s, m, L, "backward") for m in ("ours_fusion", "ours_gradicp", "gradslam_fusion")]
         if h < 480:  # gradslam's brute-force ICP costs seconds per frame
             jobs.append(Job(s, "gradslam_icp", 8))
@@ -89,28 +115,46 @@ THREADS = 1
 on the shared 2-core machine, 2 torch threads made our ICP 5–8× slower (OpenMP barriers waiting for
 descheduled threads), which would measure the machine's load rather than the methods."""
 
+MERGE_RADIUS_M = 0.01
+"""Merge radius of ``ours_fusion_merge`` (m, along the surface; no pixel-relative part)."""
+
 OPTIONS = {
     "ours_fusion": {"threads": THREADS},
+    "ours_fusion_merge": {"threads": THREADS, "fusion": {"merge_radius_px": 0.0, "merge_radius_m": MERGE_RADIUS_M}},
+    "ours_fusion_soft": {"threads": THREADS, "fusion": {"association": "soft"}},
     "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "ours_icp_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2}, "motion_model": "none"},
     "ours_gradicp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "open3d_icp": {"iterations": 30, "max_distance": 0.1},
+    # Open3D's multi-scale recipe (voxels 8, 4, 2 cm; 50, 30, 14 iterations; correspondences within 2 voxels)
+    "open3d_icp_multiscale": {"voxels": [0.08, 0.04, 0.02], "level_iterations": [50, 30, 14], "distance_factor": 2.0},
     "open3d_tsdf": {"voxel": 0.01},  # VoxelBlockGrid (the legacy ScalableTSDFVolume extracted 0 points here)
     "gradslam_fusion": {"threads": THREADS},
     "gradslam_icp": {"threads": THREADS},
 }
 
 
-def _synthetic_sequence(h: int, w: int, n: int) -> dict[str, np.ndarray]:
+def _synthetic_sequence(h: int, w: int, n: int, poses=None) -> dict[str, np.ndarray]:
+    """The analytic box room seen along ``poses`` (n, 4, 4) (default: the smooth orbit)."""
     import torch
 
     from method.io import synthetic as S
 
     K = S.intrinsics(h, w, dtype=torch.float64)
-    poses = S.orbit_trajectory(n, dtype=torch.float64)
+    poses = S.orbit_trajectory(n, dtype=torch.float64) if poses is None else poses
     depth, _, _ = S.render(S.box_room(), poses, K[None].expand(n, 3, 3), h, w)
     return {"depth": depth[..., 0].float().numpy(), "K": K.float().numpy(), "poses": poses.float().numpy(),
             "gt_scale": np.array(max(1, -(-240 // h)))}  # ground truth rendered at ≥ 240 rows
+
+
+def _jerky_sequence(deg: float, m: float, n: int, seed: int) -> dict[str, np.ndarray]:
+    """The box room along a jerky path of n frames (one seeded generator per sequence)."""
+    import torch
+
+    from method.io import synthetic as S
+
+    rng = np.random.default_rng([seed, int(round(deg * 100)), int(round(m * 1e4))])
+    return _synthetic_sequence(*JERKY_SIZE, n, S.jerky_trajectory(n, deg, m, rng, dtype=torch.float64))
 
 
 def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, np.ndarray]], str]:
@@ -190,23 +234,11 @@ def append_row(csv: Path, row: dict) -> None:
     unknown = sorted(set(row) - set(COLUMNS))
     if unknown:
         raise ValueError(f"row: unknown fields {unknown}; expected some of {COLUMNS}")
-    pd.DataFrame([row]).reindex(columns=COLUMNS).to_csv(csv, mode="a", header=not csv.exists(), index=False)
+    old = [read_csv(csv)] if csv.exists() else []
+    write_csv(csv, pd.concat([*old, pd.DataFrame([row])], ignore_index=True).reindex(columns=COLUMNS))
 
 
-def _md(df: pd.DataFrame, cols: list[str]) -> str:
-    """A Markdown table of ``df[cols]`` (numbers with 4 significant digits, NaN as "–")."""
-
-    def fmt(v):
-        if isinstance(v, float):
-            return "–" if math.isnan(v) else f"{v:.4g}"
-        return str(v)
-
-    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols)
-    body = ["| " + " | ".join(fmt(v) for v in row) + " |" for row in df[cols].itertuples(index=False)]
-    return "\n".join([head, *body])
-
-
-class GeometryTrack:
+class GeometryTrack(ReportFromItems):
     name = "geometry"
 
     def skip_reason(self, ctx: TrackContext) -> str | None:
@@ -230,14 +262,20 @@ class GeometryTrack:
         sequences.update(rooms)
         for sid in rooms:
             jobs += [Job(sid, m, min(8, len(rooms[sid]["depth"]))) for m in (
-                "ours_fusion", "ours_icp", "ours_icp_prev_pose", "open3d_icp", "open3d_tsdf", "gradslam_fusion")]
+                "ours_fusion", "ours_icp", "ours_icp_prev_pose", "open3d_icp", "open3d_icp_multiscale", "open3d_tsdf",
+                "gradslam_fusion")]
+        steps, n_jerky = _jerky_plan(ctx.profile)
+        for deg, m in steps:
+            name = jerky_name(deg, m)
+            sequences[name] = _jerky_sequence(deg, m, n_jerky, ctx.seed)
+            jobs += [Job(name, meth, n_jerky) for meth in JERKY_METHODS]
         for name, seq in sequences.items():
             np.savez(out / "inputs" / f"{name}.npz", **seq)
         gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")
         env = {"gradslam": gs_status, "gradslam_python": gs_python, "dataset_rooms": sorted(rooms) or why,
                "memory": "peak RSS growth: VmHWM (/proc/self/status) after the call minus RSS before it, "
                          "fresh process per row", "threads": THREADS}
-        (out / "env.json").write_text(json.dumps(env, indent=2))
+        write_json(out / "env.json", env)
 
         csv = out / "measurements.csv"
         done = set(pd.read_csv(csv)["key"]) if csv.exists() else set()
@@ -346,9 +384,7 @@ class GeometryTrack:
         torch.set_num_threads(threads_before)
         if set_omp:
             del os.environ["OMP_NUM_THREADS"]
-        tmp = out / "sweep.tmp.csv"
-        pd.DataFrame(rows).to_csv(tmp, index=False)
-        os.replace(tmp, csv)
+        write_csv(csv, pd.DataFrame(rows))
 
     @staticmethod
     def _sweep_open3d(seq, n, iters, dss) -> list[dict]:
@@ -390,13 +426,9 @@ class GeometryTrack:
 
     @staticmethod
     def _plot(out: Path) -> None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        df = pd.read_csv(out / "sweep.csv")
-        fig, ax = plt.subplots(figsize=(6, 4))
+        df = read_csv(out / "sweep.csv")
+        fig, axes = new_figure()
+        ax = axes[0, 0]
         markers = {"ours_icp": "o-", "ours_gradicp": "s--", "open3d_icp": "^:"}  # method → marker, ds → colour
         colours = dict(zip(sorted(df["downsample"].unique()), ("C0", "C1", "C2", "C3", "C4")))
         for (method, ds), g in df.groupby(["method", "downsample"]):
@@ -410,51 +442,103 @@ class GeometryTrack:
         ax.set_title("Frame-to-frame ICP, synthetic room 240×320")
         ax.legend(fontsize=6)
         fig.tight_layout()
-        tmp = out / "error_vs_time.tmp.png"
-        fig.savefig(tmp, dpi=120)
-        plt.close(fig)
-        os.replace(tmp, out / "error_vs_time.png")
+        save_figure(fig, out / "error_vs_time.png", dpi=120)
+        jerky = GeometryTrack.ate_by_step(read_csv(out / "measurements.csv"))
+        if len(jerky):
+            long = jerky.melt(id_vars=["step_deg", "step_cm"], value_vars=[m for m in JERKY_METHODS if m in jerky],
+                              var_name="method", value_name="ate_mm")
+            plot_lines(long, "step_deg", "ate_mm", out / "ate_vs_step.png", group="method", logy=True,
+                       title="ATE against step size (jerky paths, 120×160)", xlabel="degrees (and cm × 2) per frame",
+                       ylabel="ATE RMSE (mm)")
 
-    # --- Markdown ---------------------------------------------------------------------------------------
-    def report(self, out_dir: Path) -> str:
+    # --- report: tidy frames ----------------------------------------------------------------------------
+    @staticmethod
+    def ate_by_step(df: pd.DataFrame) -> pd.DataFrame:
+        """ATE (mm) of every jerky sequence: one row per step size, one column per method, and the ratios of
+        ours to Open3D's multi-scale ICP."""
+        ok = df[(df["status"] == "ok") & df["sequence"].str.startswith("jerky_")]
+        if not len(ok):
+            return pd.DataFrame()
+        t = ok.pivot_table(index="sequence", columns="method", values="ate_m", aggfunc="first") * 1e3
+        steps = t.index.str.extract(r"jerky_([0-9.]+)deg_([0-9.]+)cm").astype(float)
+        t = t.reset_index(drop=True)
+        t.insert(0, "step_cm", steps[1].to_numpy())
+        t.insert(0, "step_deg", steps[0].to_numpy())
+        t.columns.name = None
+        for ours in ("ours_icp", "ours_icp_prev_pose"):
+            if ours in t and "open3d_icp_multiscale" in t:
+                t[f"{ours}/open3d_multiscale"] = t[ours] / t["open3d_icp_multiscale"]
+        return t.sort_values("step_deg").reset_index(drop=True)
+
+    @staticmethod
+    def targets(df: pd.DataFrame) -> pd.DataFrame:
+        """Issue targets read from the measured rows: one row per (target, sequence) with the measured value,
+        the reference it is compared with, their ratio and whether the target is met."""
+        ok = df[df["status"] == "ok"]
+
+        def val(seq, method, frames, mode, col):
+            r = ok[(ok["sequence"] == seq) & (ok["method"] == method) & (ok["frames"] == frames) & (ok["mode"] == mode)]
+            return float(r[col].iloc[0]) if len(r) else float("nan")
+
+        rows = []
+        for seq in sorted(s for s in ok["sequence"].unique() if s.startswith("synthetic_")):
+            for L in sorted(ok.loc[ok["sequence"] == seq, "frames"].unique()):
+                g_pts, g_rec = val(seq, "gradslam_fusion", L, "forward", "map_points"), val(
+                    seq, "gradslam_fusion", L, "forward", "recall")
+                for m in FUSION_METHODS:
+                    p, rec = val(seq, m, L, "forward", "map_points"), val(seq, m, L, "forward", "recall")
+                    rows.append(dict(target="map ≤ 0.5× gradslam's points", sequence=seq, frames=L, method=m,
+                                     measured=p, reference=g_pts, ratio=p / g_pts, met=p <= 0.5 * g_pts))
+                    rows.append(dict(target="recall@1cm ≥ gradslam's", sequence=seq, frames=L, method=m,
+                                     measured=rec, reference=g_rec, ratio=rec / g_rec, met=rec >= g_rec))
+                f, g = val(seq, "ours_fusion", L, "forward", "s_per_frame"), val(seq, "gradslam_fusion", L, "forward",
+                                                                              "s_per_frame")
+                rows.append(dict(target="fusion ≥ 5× gradslam's speed", sequence=seq, frames=L, method="ours_fusion",
+                                 measured=f, reference=g, ratio=g / f, met=g / f >= 5))
+                o = val(seq, "ours_icp", L, "forward", "odometry_s_per_frame")
+                rows.append(dict(target="ICP ≤ 0.1 s/frame", sequence=seq, frames=L, method="ours_icp", measured=o,
+                                 reference=0.1, ratio=o / 0.1, met=o <= 0.1))
+        ate = lambda seq, m: val(seq, m, int(ok.loc[ok["sequence"] == seq, "frames"].max()), "forward", "ate_m")  # noqa: E731
+        for seq in sorted(ok["sequence"].unique()):
+            if seq.startswith("synthetic_"):
+                continue
+            ref = ate(seq, "open3d_icp_multiscale")
+            for m in ("ours_icp", "ours_icp_prev_pose"):
+                a = ate(seq, m)
+                if math.isnan(a):
+                    continue
+                rows.append(dict(target="ATE ≤ 1.25× Open3D multi-scale", sequence=seq, frames=np.nan, method=m,
+                                 measured=a, reference=ref, ratio=a / ref, met=a <= 1.25 * ref))
+                if seq.startswith("jerky_"):
+                    rows.append(dict(target="ATE ≤ 5 mm", sequence=seq, frames=np.nan, method=m, measured=a,
+                                     reference=0.005, ratio=a / 0.005, met=a <= 0.005))
+        return pd.DataFrame(rows)
+
+    def report_items(self, out_dir: Path) -> list:
         out = Path(out_dir)
-        lines = ["## Geometry: ∇PointFusion and odometry vs Open3D and gradslam 0.1.0", ""]
-        env = json.loads((out / "env.json").read_text()) if (out / "env.json").exists() else {}
-        if env:
-            lines += [f"gradslam: {env.get('gradslam')}; dataset rooms: {env.get('dataset_rooms')}; "
-                      f"memory = {env.get('memory')}.", ""]
+        items: list = ["## Geometry: ∇PointFusion and odometry vs Open3D and gradslam 0.1.0"]
+        if (out / "env.json").exists():
+            env = json.loads((out / "env.json").read_text())
+            items.append(f"gradslam: {env.get('gradslam')}; dataset rooms: {env.get('dataset_rooms')}; "
+                         f"memory = {env.get('memory')}.")
         if (out / "measurements.csv").exists():
-            df = pd.read_csv(out / "measurements.csv")
+            df = read_csv(out / "measurements.csv")
             cols = [c for c in ("sequence", "method", "frames", "mode", "s_per_frame", "odometry_s_per_frame",
                                 "peak_growth_mb", "map_points", "ate_m", "accuracy_mean_m", "recall", "status",
                                 "wall_s") if c in df.columns]
-            lines += [_md(df, cols), ""]
-            lines += self._targets(df)
+            items.append(Table(df[cols].reset_index(drop=True), title="Measurements"))
+            jerky = self.ate_by_step(df)
+            if len(jerky):
+                items += [Table(jerky, title="ATE (mm) against step size: jerky paths, 120×160",
+                                caption="Every frame-to-frame motion is the stated rotation and camera travel in a "
+                                        "random direction. Open3D runs frame to frame from the identity; ours "
+                                        "frame to model, with (ours_icp) and without (ours_icp_prev_pose) the "
+                                        "motion model."),
+                          Figure("ate_vs_step.png", "ATE against step size")]
+            t = self.targets(df)
+            if len(t):
+                items.append(Table(t, title="Targets"))
         if (out / "sweep.csv").exists():
-            sw = pd.read_csv(out / "sweep.csv")
-            lines += ["### Error against run time (frame-to-frame, 240×320)", "",
-                      _md(sw, list(sw.columns)), "", f"![error vs time]({out.name}/error_vs_time.png)", ""]
-        return "\n".join(lines)
-
-    @staticmethod
-    def _targets(df: pd.DataFrame) -> list[str]:
-        """Ratios against gradslam at 240×320 (issue #3 targets), from the measured rows only."""
-        ok = df[(df["status"] == "ok") & (df["sequence"] == "synthetic_240x320")]
-
-        def val(method, frames, mode, col):
-            r = ok[(ok["method"] == method) & (ok["frames"] == frames) & (ok["mode"] == mode)]
-            return float(r[col].iloc[0]) if len(r) else float("nan")
-
-        out = ["### Targets at 240×320", "", "| target | measured |", "|---|---|"]
-        for L in (8, 32):
-            f, g = val("ours_fusion", L, "forward", "s_per_frame"), val("gradslam_fusion", L, "forward", "s_per_frame")
-            out.append(f"| fusion ≤ 0.05 s/frame, ≥ 5× gradslam ({L} frames) | {f:.4g} s/frame, {g / f:.3g}× |")
-            p, pg = val("ours_fusion", L, "forward", "map_points"), val("gradslam_fusion", L, "forward", "map_points")
-            out.append(f"| map ≤ ½ gradslam's points ({L} frames) | {p:.0f} vs {pg:.0f} ({p / pg:.3g}) |")
-            m = val("ours_fusion", L, "backward", "peak_growth_mb")
-            mg = val("gradslam_fusion", L, "backward", "peak_growth_mb")
-            out.append(f"| fwd+bwd memory growth ≤ ½ gradslam's ({L} frames) | {m:.4g} MiB vs {mg:.4g} MiB "
-                       f"({m / mg:.3g}) |")
-            o, a = val("ours_icp", L, "forward", "odometry_s_per_frame"), val("ours_icp", L, "forward", "ate_m")
-            out.append(f"| ICP ≤ 0.1 s/frame, ATE ≤ 3 mm ({L} frames) | {o:.4g} s/frame, ATE {1e3 * a:.3g} mm |")
-        return out + [""]
+            items += [Table(read_csv(out / "sweep.csv"), title="Error against run time (frame-to-frame, 240×320)"),
+                      Figure("error_vs_time.png", "error vs time")]
+        return items

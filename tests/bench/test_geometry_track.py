@@ -11,7 +11,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.tracks.geometry import COLUMNS, GeometryTrack, Job, _gt_points, _synthetic_sequence, append_row
+from bench.tracks.geometry import (
+    COLUMNS,
+    GeometryTrack,
+    Job,
+    _gt_points,
+    _jerky_sequence,
+    _synthetic_sequence,
+    append_row,
+    jerky_name,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -62,8 +71,11 @@ def test_measure_rows(tmp_path):
     df = pd.DataFrame(list(rows.values()))
     df.to_csv(tmp_path / "measurements.csv", index=False)
     (tmp_path / "env.json").write_text(json.dumps({"gradslam": "absent", "dataset_rooms": [], "memory": "VmHWM"}))
-    md = track.report(tmp_path)
-    assert "| s | ours_fusion | 4 | forward |" in md and f"{fusion['map_points']}" in md
+    items = track.report_items(tmp_path)
+    table = next(i for i in items if getattr(i, "title", "") == "Measurements").frame
+    row = table[table["method"] == "ours_fusion"].iloc[0]
+    assert row["sequence"] == "s" and row["frames"] == 4 and row["map_points"] == fusion["map_points"]
+    assert "### Measurements" in track.report(tmp_path)
 
 
 def test_measure_reports_a_failure_status(tmp_path):
@@ -88,3 +100,49 @@ def test_append_row_keeps_columns_aligned(tmp_path):
         append_row(csv, {"sconds": 1})
 
 
+
+
+def _row(seq, method, **kw):
+    return {"sequence": seq, "method": method, "frames": 8, "mode": "forward", "status": "ok", **kw}
+
+
+def test_ate_by_step_and_targets_are_tidy_frames():
+    # hand-made rows: two jerky step sizes, a synthetic fusion comparison and a room
+    rows = [_row(jerky_name(2.0, 0.04), "ours_icp", ate_m=0.0001), _row(jerky_name(2.0, 0.04), "open3d_icp_multiscale",
+                                                                          ate_m=0.002),
+            _row(jerky_name(10.0, 0.2), "ours_icp", ate_m=0.004), _row(jerky_name(10.0, 0.2), "open3d_icp_multiscale",
+                                                                         ate_m=0.002),
+            _row("synthetic_24x32", "ours_fusion", map_points=40, recall=0.9, s_per_frame=0.1),
+            _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0),
+            _row("synthetic_24x32", "ours_icp", odometry_s_per_frame=0.05),
+            _row("room_0000", "ours_icp", ate_m=0.003), _row("room_0000", "open3d_icp_multiscale", ate_m=0.002),
+            _row(jerky_name(4.0, 0.08), "ours_icp", ate_m=0.1) | {"status": "error: x"}]
+    df = pd.DataFrame(rows).reindex(columns=COLUMNS)
+    t = GeometryTrack.ate_by_step(df)
+    assert t["step_deg"].tolist() == [2.0, 10.0] and t["step_cm"].tolist() == [4.0, 20.0]  # the error row is left out
+    assert t["ours_icp"].tolist() == pytest.approx([0.1, 4.0]) and t["ours_icp/open3d_multiscale"].tolist() == \
+        pytest.approx([0.05, 2.0])
+    g = GeometryTrack.targets(df)
+    pts = g[(g["target"] == "map ≤ 0.5× gradslam's points") & (g["method"] == "ours_fusion")].iloc[0]
+    assert pts["ratio"] == pytest.approx(0.4) and bool(pts["met"])
+    speed = g[g["target"] == "fusion ≥ 5× gradslam's speed"].iloc[0]
+    assert speed["ratio"] == pytest.approx(10.0) and bool(speed["met"])
+    room = g[(g["sequence"] == "room_0000") & (g["target"] == "ATE ≤ 1.25× Open3D multi-scale")].iloc[0]
+    assert room["ratio"] == pytest.approx(1.5) and not bool(room["met"])
+    big = g[(g["sequence"] == jerky_name(10.0, 0.2)) & (g["target"] == "ATE ≤ 5 mm")].iloc[0]
+    assert bool(big["met"]) and not (g[g["sequence"] == "room_0000"]["target"] == "ATE ≤ 5 mm").any()
+
+
+@pytest.mark.slow
+def test_jerky_rows_ours_and_open3d_multiscale(tmp_path):
+    # a 6° / 12 cm jerky path at 120×160: both methods track it (ours measured 0.1 mm, Open3D's ~1–2 mm)
+    seq = _jerky_sequence(6.0, 0.12, 5, seed=0)
+    (tmp_path / "inputs").mkdir()
+    (tmp_path / "runs").mkdir()
+    name = jerky_name(6.0, 0.12)
+    np.savez(tmp_path / "inputs" / f"{name}.npz", **seq)
+    track = GeometryTrack()
+    rows = {m: track._measure(Job(name, m, 5), seq, tmp_path, None, "absent")
+            for m in ("ours_icp", "open3d_icp_multiscale")}
+    assert all(r["status"] == "ok" for r in rows.values()), rows
+    assert rows["ours_icp"]["ate_m"] < 1e-3 and rows["open3d_icp_multiscale"]["ate_m"] < 1e-2, rows
