@@ -265,10 +265,13 @@ class GeometryTrack(ReportFromItems):
                 "ours_fusion", "ours_icp", "ours_icp_prev_pose", "open3d_icp", "open3d_icp_multiscale", "open3d_tsdf",
                 "gradslam_fusion")]
         steps, n_jerky = _jerky_plan(ctx.profile)
+        first = []  # the jerky and room sequences run first: the cheapest rows that answer the tracking questions
         for deg, m in steps:
             name = jerky_name(deg, m)
             sequences[name] = _jerky_sequence(deg, m, n_jerky, ctx.seed)
-            jobs += [Job(name, meth, n_jerky) for meth in JERKY_METHODS]
+            first += [Job(name, meth, n_jerky) for meth in JERKY_METHODS]
+        jobs = first + [j for j in jobs if not j.sequence.startswith("synthetic_")] + [
+            j for j in jobs if j.sequence.startswith("synthetic_")]
         for name, seq in sequences.items():
             np.savez(out / "inputs" / f"{name}.npz", **seq)
         gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")
