@@ -286,8 +286,10 @@ class PointFusion(torch.nn.Module):
         motion_model: what :meth:`forward` does where the odometry of frame i ≥ 2 reports failure (every
             frame's odometry starts at the previous pose ``T_{i−1}``): "constant_velocity" (default) runs it
             once more from the prediction ``T_{i−1} · T_{i−2}⁻¹ · T_{i−1}`` (the last frame-to-frame motion
-            repeated, :func:`predict_constant_velocity`) and keeps the prediction if that fails too; "none"
-            keeps ``T_{i−1}`` (gradslam's choice), which loses the whole frame's motion. The prediction is
+            repeated, :func:`predict_constant_velocity`) and keeps that outcome where it succeeds or where the
+            first start found no overlap; "none" does not retry (gradslam's choice). A frame whose odometry
+            found no overlap keeps its start pose; a "degenerate geometry" one keeps the solver's bounded
+            estimate. The prediction is
             not the first start: on the analytic orbit (32 frames) ICP started at it converges in 2
             iterations to small biases that the next prediction extrapolates, and they grew ~2.3× per frame
             until tracking was lost; from the previous pose they do not accumulate. The geometry benchmark
@@ -364,7 +366,8 @@ class PointFusion(torch.nn.Module):
             T_world_cam_init: (B, 4, 4) where the odometry starts (default: ``prev_frame``'s pose).
             T_world_cam_retry: (B, 4, 4) a second start where the odometry reports failure from the first
                 (e.g. :func:`predict_constant_velocity`); ``last_odometry`` then holds the retry's outcome for
-                those elements. A frame whose (last) odometry failed keeps that run's start pose.
+                the elements where it succeeded or the first start found no overlap. A frame whose kept run
+                found no overlap keeps that run's start pose; a degenerate one keeps its bounded estimate.
 
         Returns:
             (new map, T_world_cam (B, 4, 4) of the live frame).
@@ -412,21 +415,25 @@ class PointFusion(torch.nn.Module):
         result = self._odom(live, target, T_init)
         start = T_init
         if T_retry is not None and bool(result.failed.any()):
-            # start the failed batch elements once more at T_retry, and merge their outcome back
+            # start the failed batch elements once more at T_retry; keep the retry's outcome where it succeeded
+            # or where the first start found no overlap at all (a degenerate first estimate is kept otherwise)
             idx = result.failed.nonzero()[:, 0]
             again = self._odom(
                 LiveFrame(live.vertex_map_cam[idx], live.normal_map_cam[idx], live.valid[idx], live.K[idx]),
                 OdometryTarget(target.points_world[idx], target.normals_world[idx], target.valid[idx]), T_retry[idx])
+            use = ~again.failed | result.no_overlap[idx]
+            idx, again_rows = idx[use], use.nonzero()[:, 0]
             reason = list(result.reason)
-            for j, b in enumerate(idx.tolist()):
+            for j, b in zip(again_rows.tolist(), idx.tolist()):
                 reason[b] = again.reason[j]
             result = OdometryResult(
-                T_world_cam=result.T_world_cam.index_put((idx,), again.T_world_cam),
-                failed=result.failed.index_put((idx,), again.failed),
+                T_world_cam=result.T_world_cam.index_put((idx,), again.T_world_cam[again_rows]),
+                failed=result.failed.index_put((idx,), again.failed[again_rows]),
                 reason=reason, iterations=result.iterations + again.iterations,
-                residual=result.residual.index_put((idx,), again.residual))
+                residual=result.residual.index_put((idx,), again.residual[again_rows]))
             start = T_init.index_put((idx,), T_retry[idx])
         self.last_odometry = result
-        # A reported failure (no overlap, degenerate geometry) keeps the start rather than a pose the solver
-        # itself does not trust; ``last_odometry.failed`` says which frames fell back.
-        return torch.where(result.failed[:, None, None], start, result.T_world_cam)
+        # "no overlap" keeps the start; "degenerate geometry" keeps the solver's bounded estimate (its
+        # constrained directions solved, the rest near the start: never worse than the start there).
+        # ``last_odometry.failed`` / ``.reason`` say which frames were flagged.
+        return torch.where(result.no_overlap[:, None, None], start, result.T_world_cam)

@@ -105,6 +105,13 @@ class OdometryResult:
     iterations: int
     residual: torch.Tensor
 
+    @property
+    def no_overlap(self) -> torch.Tensor:
+        """(B,) bool: failed for lack of pairs (``T_world_cam`` is then the initial pose). The other failure,
+        "degenerate geometry", returns the bounded, regularised estimate: its constrained directions solved,
+        the others kept near the start."""
+        return torch.tensor([r.startswith("no overlap") for r in self.reason], device=self.failed.device)
+
 
 class Odometry(Protocol):
     """``odom(live, target, T_world_cam_init (B,4,4)) -> OdometryResult``."""

@@ -317,9 +317,10 @@ class TestOdometry:
         assert depth.grad[0, 1].abs().sum() > 0 and torch.isfinite(depth.grad).all()
 
     @pytest.mark.parametrize("odom", ["icp", "gradicp"])
-    def test_failed_odometry_keeps_the_initial_pose(self, odom):
-        # A single plane leaves 3 of 6 directions unconstrained: the solver reports failure, and the SLAM loop
-        # must keep the previous pose instead of the solver's untrusted estimate.
+    def test_degenerate_odometry_keeps_the_bounded_estimate(self, odom):
+        # A single plane leaves 3 of 6 directions unconstrained: the solver reports failure; the SLAM loop keeps
+        # its bounded estimate, whose constrained directions (height, tilt) are solved and the others stay near
+        # the previous pose
         K = intrinsics(24, 32)  # (4, 4)
         T0 = S.look_at((0.0, 0.0, 2.0), (0.0, 0.01, 0.0))[None]
         T1 = se3_exp(torch.tensor([[0.05, 0.03, 0.02, 0.0, 0.0, 0.05]], dtype=F64)) @ T0
@@ -328,8 +329,10 @@ class TestOdometry:
         slam = PointFusion(odom=odom, odom_target="frame")
         pcs, _ = slam.step(None, frames[:, :1])
         _, T = slam.step(pcs, frames[:, 1:].with_poses(None), prev_frame=frames[:, :1])
-        assert slam.last_odometry.failed.all(), slam.last_odometry.reason
-        assert torch.equal(T, T0)
+        assert slam.last_odometry.failed.all() and "degenerate" in slam.last_odometry.reason[0]
+        assert torch.equal(T, slam.last_odometry.T_world_cam)
+        assert abs(float(T[0, 2, 3] - T1[0, 2, 3])) < 1e-4  # the height is constrained by the plane
+        assert float((T[0, :3, 3] - T0[0, :3, 3]).norm()) < 0.1  # the rest stays bounded near the start
 
     def test_failed_odometry_keeps_the_given_initial_pose(self):
         K = intrinsics(24, 32)
@@ -339,9 +342,9 @@ class TestOdometry:
         frames = frames_of(depth, torch.cat([T0, T1]), K)
         slam = PointFusion(odom="icp", odom_target="frame")
         pcs, _ = slam.step(None, frames[:, :1])
-        init = se3_exp(torch.tensor([[0.01, 0.0, 0.0, 0.0, 0.02, 0.0]], dtype=F64)) @ T0
+        init = se3_exp(torch.tensor([[0.01, 0.0, 50.0, 0.0, 0.02, 0.0]], dtype=F64)) @ T0  # 50 m off: no overlap
         _, T = slam.step(pcs, frames[:, 1:].with_poses(None), prev_frame=frames[:, :1], T_world_cam_init=init)
-        assert slam.last_odometry.failed.all() and torch.equal(T, init)
+        assert slam.last_odometry.no_overlap.all() and torch.equal(T, init)
         with pytest.raises(ValueError, match="T_world_cam_init"):
             slam.step(pcs, frames[:, 1:], prev_frame=frames[:, :1], T_world_cam_init=init[0])
 
