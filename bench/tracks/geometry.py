@@ -324,7 +324,8 @@ class GeometryTrack(ReportFromItems):
         from bench.metrics.trajectory import ate_rmse
 
         gt_poses = seq["poses"][:job.frames].astype(np.float64)
-        tracked = not job.method.endswith(("fusion", "tsdf"))  # the others use the ground-truth poses
+        tracked = job.method not in FUSION_METHODS and not job.method.startswith(("gradslam_fusion", "open3d_tsdf"))
+        # (the fusion and TSDF rows use the ground-truth poses)
         row["ate_m"] = float(ate_rmse(arrays["poses"], gt_poses)) if tracked else float("nan")
         if len(arrays["points"]):
             from bench.metrics.mapquality import accuracy_completeness
