@@ -98,7 +98,10 @@ def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], *, half:
     for name, arr in channels.items():
         dt = np.float16 if name in half else np.float32
         data[name] = np.ascontiguousarray(arr, dtype=dt)
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(attributes or {})}
+    # The OpenEXR binding reads an array attribute's buffer in memory order, ignoring strides: a transposed
+    # view would be stored untransposed. Copy every array to C order first.
+    attrs = {k: np.ascontiguousarray(v) if isinstance(v, np.ndarray) else v for k, v in (attributes or {}).items()}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **attrs}
     with atomic_path(path) as tmp:
         with OpenEXR.File(header, data) as f:
             f.write(str(tmp))
