@@ -4,6 +4,7 @@
                               [--executor local|ray] [--address ADDR] [--device cpu|gpu]
     python -m generator verify data/default
     python -m generator card data/default
+    python -m generator export {hf,tum,webdataset} data/default --out OUT [--overwrite] [--scene ID ...]
 
 Exit codes: 0 OK; 1 a verify problem or a failed build (the message says what); 2 bad arguments or a bad
 definition (nothing rendered, nothing written).
@@ -78,6 +79,65 @@ def _card(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from generator.export import ExportError, export_hf, export_tum, export_webdataset
+
+    common = dict(scenes=args.scene or None, overwrite=args.overwrite, progress=not args.no_progress)
+    try:
+        if args.format == "hf":
+            res = export_hf(args.dataset, args.out, beside=args.beside, shard_mb=args.shard_mb, **common)
+        elif args.format == "tum":
+            res = export_tum(args.dataset, args.out, **common)
+        else:
+            res = export_webdataset(args.dataset, args.out, shard_mb=args.shard_mb, **common)
+    except ExportError as e:
+        print(f"generator export {args.format}: {e}", file=sys.stderr)
+        return 1
+    except ValueError as e:  # bad options (shard size)
+        print(f"generator export {args.format}: {e}", file=sys.stderr)
+        return 2
+    if args.format == "tum":
+        for sid, s in res.summary["scenes"].items():
+            print(f"{res.out / sid}: {s['frames']} frames at {s['fps']:g} Hz; {s['depth_cut']} of {s['pixels']} "
+                  "depth pixels beyond 13.107 m (or not finite) written as 0")
+    print(f"{res.out}: {res.frames + res.frames_skipped} frames ({res.frames} written, {res.frames_skipped} resumed)")
+    return 0
+
+
+def _add_export_parser(sub) -> None:
+    """``export {hf,tum,webdataset}``: the dataset in the formats users' tools read (generator/export/)."""
+    from generator.export import DEFAULT_SHARD_MB
+
+    e = sub.add_parser("export", help="write the dataset as Parquet (hf), TUM RGB-D folders (tum) or tar shards "
+                       "(webdataset)", description="Exports for the tools users already have; a killed export "
+                       "resumes, and OUT appears only when complete.")
+    fmts = e.add_subparsers(dest="format", required=True)
+    helps = {
+        "hf": "Parquet shards + card: datasets.load_dataset(OUT, 'room'|'flat')",
+        "tum": "one TUM RGB-D folder per room scene (rgb/, depth/, *.txt, intrinsics.txt)",
+        "webdataset": "tar shards, one sample per frame, for webdataset.WebDataset",
+    }
+    for fmt, text in helps.items():
+        f = fmts.add_parser(fmt, help=text, description=text)
+        f.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
+        if fmt == "hf":
+            where = f.add_mutually_exclusive_group(required=True)
+            where.add_argument("--out", type=Path, help="output folder")
+            where.add_argument("--beside", action="store_true",
+                               help="write DIR/parquet/ and point DIR's own card (README.md) at it")
+        else:
+            f.add_argument("--out", type=Path, required=True, help="output folder")
+        f.add_argument("--scene", action="append", metavar="ID",
+                       help="export only this scene id (repeatable; default: every scene"
+                       + (" of the room family)" if fmt == "tum" else ")"))
+        if fmt != "tum":
+            f.add_argument("--shard-mb", type=float, default=DEFAULT_SHARD_MB,
+                           help="at most this many MiB of uncompressed arrays per shard (default: %(default)s)")
+        f.add_argument("--overwrite", action="store_true", help="replace OUT if it exists and is not empty")
+        f.add_argument("--no-progress", action="store_true", help="no progress bar")
+        f.set_defaults(func=_export)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m generator", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -109,6 +169,8 @@ def main(argv: list[str] | None = None) -> int:
                        description="Writes README.md (Hugging Face card + datasheet) and updates SHA256SUMS.")
     c.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
     c.set_defaults(func=_card)
+
+    _add_export_parser(sub)
 
     args = ap.parse_args(argv)
     return args.func(args)

@@ -4,8 +4,11 @@ Generated only from dataset.json and manifest.jsonl — never written by hand �
 be recomputed from the manifest (tests/generator/test_card.py does). Layout:
 
 - YAML front matter between ``---`` lines: license, task_categories, tags, size_categories, pretty_name,
-  and ``configs`` (one per scene family) whose ``data_files`` list, per split, the frame files of that
-  split's scenes (one glob per scene).
+  and — only where there are files that ``datasets.load_dataset`` reads — ``configs`` (one per scene
+  family) whose ``data_files`` list, per split, the Parquet files of that split. The EXR frames are not
+  such files (``datasets`` has no EXR reader), so a dataset folder's card has configs only once
+  ``python -m generator export hf DIR --beside`` wrote ``DIR/parquet/`` from its current frames; the card
+  of a Parquet export (``export hf DIR --out OUT``) always has them.
 - The datasheet (Gebru et al., "Datasheets for Datasets"): motivation; composition (families, counts per
   split, passes present and left out with their implied values, value ranges measured over the frames,
   units and conventions); how it was generated (versions, definition, seeds, render settings, seconds);
@@ -101,29 +104,59 @@ def value_ranges(records: list[dict[str, Any]]) -> dict[str, dict[str, list[floa
     return dict(out)
 
 
-def front_matter(info: dict[str, Any], records: list[dict[str, Any]]) -> dict[str, Any]:
-    """The YAML header as a dict."""
-    by_split: dict[str, dict[str, set]] = defaultdict(lambda: defaultdict(set))
-    for r in records:
-        by_split[r["family"]][r["split"]].add(r["scene_id"])
-    configs = []
-    for family in sorted(by_split):
-        configs.append({
-            "config_name": family,
-            "data_files": [
-                {"split": s, "path": [f"scenes/{sid}/frames/*.exr" for sid in sorted(by_split[family][s])]}
-                for s in SPLITS
-                if by_split[family].get(s)
-            ],
-        })
-    return {
+def front_matter(info: dict[str, Any], records: list[dict[str, Any]],
+                 data_files: dict[str, dict[str, list[str]]] | None = None) -> dict[str, Any]:
+    """The YAML header as a dict.
+
+    Args:
+        data_files: ``{family: {split: [path or glob]}}`` of files ``datasets`` reads (the Parquet export),
+            relative to the card's folder; None: no ``configs`` (module docstring).
+    """
+    head = {
         "license": LICENSE,
         "pretty_name": f"scan2material synthetic indoor scenes with material passes ({info['name']})",
         "task_categories": TASK_CATEGORIES,
         "tags": TAGS,
         "size_categories": [_size_category(len(records))],
-        "configs": configs,
     }
+    if data_files:
+        head["configs"] = [
+            {"config_name": family,
+             "data_files": [{"split": s, "path": list(data_files[family][s])} for s in SPLITS
+                            if data_files[family].get(s)]}
+            for family in sorted(data_files)
+        ]
+    return head
+
+
+def _loading_section(name: str, data_files: dict[str, dict[str, list[str]]] | None) -> list[str]:
+    """How to load the data with the tools users have (the exports of ``python -m generator export``)."""
+    out = ["## Loading", ""]
+    if data_files:
+        fams = " or ".join(f'`"{f}"`' for f in sorted(data_files))
+        out += [
+            f"This folder holds Parquet files: `datasets.load_dataset(<this folder>, {fams})` gives the splits "
+            "above, one row per frame with `scene_id`, `frame`, `split`, `passes`, `implied` (JSON) and one float32 "
+            "array per pass, named as the pass and equal to its EXR channels (rgb, normal, diffuse, specular "
+            "(H, W, 3); depth, roughness, ior, emitter, instance (H, W); null where the frame lacks the pass), "
+            "plus `K` (3, 3) and `T_world_cam` (4, 4), float64, for rooms. Use `.with_format(\"numpy\")` for arrays.",
+            "",
+        ]
+    else:
+        out += [
+            "The frames are multi-channel EXRs, which `datasets` does not read, so this card declares no "
+            f"`configs`. `python -m generator export hf data/{name} --beside` writes Parquet into `parquet/` "
+            "and points this card at it (then `datasets.load_dataset(<this folder>, \"room\")` works); "
+            "`--out OUT` writes a separate Parquet dataset instead.",
+            "",
+        ]
+    out += [
+        f"Other exports: `python -m generator export tum data/{name} --out OUT` (TUM RGB-D folders per room: "
+        "8-bit sRGB PNG, 16-bit depth PNG at 5000 per metre, groundtruth.txt, intrinsics.txt) and "
+        f"`python -m generator export webdataset data/{name} --out OUT` (tar shards, one sample per frame).",
+        "",
+    ]
+    return out
 
 
 def _table(header: list[str], rows: list[list[Any]]) -> str:
@@ -132,8 +165,10 @@ def _table(header: list[str], rows: list[list[Any]]) -> str:
     return "\n".join(lines)
 
 
-def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
-    """README.md text from dataset.json (``info``) and the manifest records."""
+def render_card(info: dict[str, Any], records: list[dict[str, Any]],
+                data_files: dict[str, dict[str, list[str]]] | None = None) -> str:
+    """README.md text from dataset.json (``info``), the manifest records and the loadable ``data_files``
+    (see :func:`front_matter`)."""
     import yaml
 
     name = info["name"]
@@ -150,7 +185,7 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
     total_b = sum(int(r["bytes"]) for r in records)
     pp = info.get("pass_planning", {})
 
-    out = ["---", yaml.safe_dump(front_matter(info, records), sort_keys=False).rstrip(), "---", ""]
+    out = ["---", yaml.safe_dump(front_matter(info, records, data_files), sort_keys=False).rstrip(), "---", ""]
     out += [
         f"# {name}: synthetic indoor RGB-D sequences and material swatches with per-pixel material passes",
         "",
@@ -217,6 +252,7 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
         "`scenes/<id>/meta.json` (split, seed), `scenes/<id>/cameras.json`, `scenes/<id>/frames/*.exr`, "
         "`scenes/<id>/preview/*.png`.",
         "",
+        *_loading_section(name, data_files),
         "## How it was generated",
         "",
         f"- Generator version `{info.get('generator_version')}`, bpy `{info.get('bpy_version')}` (Cycles, CPU "
@@ -276,10 +312,14 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
 
 
 def write_card(root: str | Path) -> Path:
-    """Write root/README.md from root/dataset.json and root/manifest.jsonl (atomically)."""
+    """Write root/README.md from root/dataset.json and root/manifest.jsonl (atomically), with configs for
+    root/parquet/ where that export exists and was made from the current frames."""
+    from generator.export.hf import beside_data_files
+
     root = Path(root)
     info = json.loads((root / layout.DATASET_JSON).read_text())
     records = manifest.read_manifest(root / layout.MANIFEST, strict=True)
+    data_files = beside_data_files(root, list(manifest.latest_records(records).values()))
     path = root / layout.CARD
-    atomic.atomic_write_text(path, render_card(info, records))
+    atomic.atomic_write_text(path, render_card(info, records, data_files))
     return path

@@ -11,7 +11,9 @@ Checks, each problem reported as one line naming the file (and what was expected
    scene.json plans them, scene.json equal to the one the frames were rendered from (``spec_sha256``) and
    — when the generator version is the clean one that built the data — byte for byte to a fresh spec;
    each room's cameras.json (not in the manifest) exists and holds the cameras of its scene.json.
-5. Each frame EXR's channel names are exactly those of its passes (header read only).
+5. Each frame EXR's channel names are exactly those of its passes, and a room frame's header carries its
+   camera — ``worldToCamera``, ``worldToNDC`` and ``intrinsics`` equal (to float32) to those made from its
+   scene's cameras.json (:func:`dataformat.cameras.exr_camera_problems`). Headers only, no pixels.
 6. dataset.json's totals equal the manifest's.
 """
 
@@ -22,14 +24,8 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from dataformat import PASS_CHANNELS, checksums, layout, manifest
-
-
-def _exr_channels(path: Path) -> list[str]:
-    import OpenEXR
-
-    with OpenEXR.File(str(path), header_only=True) as f:
-        return sorted(c.name for part in f.parts for c in part.header["channels"])
+from dataformat import PASS_CHANNELS, checksums, layout, manifest, read_cameras, read_exr_header
+from dataformat.cameras import exr_camera_problems
 
 
 def expected_channels(passes: list[str]) -> list[str]:
@@ -103,17 +99,20 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
     # 4. agreement with the definition
     problems += _check_against_definition(root, info, records)
 
-    # 5. channels
+    # 5. channels and the header camera
     if check_channels:
+        cameras: dict[str, object] = {}  # scene_id -> Cameras, or None where cameras.json is unreadable
         for r in records:
             f = root / r["file"]
             if not f.is_file():
                 continue
             try:
-                got = _exr_channels(f)
-            except Exception as e:  # truncated or non-EXR file
+                got, attrs = read_exr_header(f)
+            except ValueError as e:  # truncated or non-EXR file
                 problems.append(f"{f}: not a readable EXR ({e})")
                 continue
+            if r["family"] == "room":
+                problems += _header_camera_problems(root, f, r, attrs, cameras)
             try:
                 want = expected_channels(r["passes"])
             except KeyError as e:
@@ -127,6 +126,25 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
     if totals.get("frames") != len(records):
         problems.append(f"{info_path}: totals.frames = {totals.get('frames')}, manifest has {len(records)} frames")
     return problems
+
+
+def _header_camera_problems(root: Path, f: Path, r: dict, attrs: dict, cameras: dict) -> list[str]:
+    """A room frame's header camera against its cameras.json (read once per scene; problems with the file
+    itself are reported by the definition check)."""
+    sid = r["scene_id"]
+    if sid not in cameras:
+        try:
+            cameras[sid] = read_cameras(root / layout.cameras_file(sid))
+        except (FileNotFoundError, ValueError):
+            cameras[sid] = None
+    cams = cameras[sid]
+    if cams is None:
+        return []
+    i = int(r["frame"])
+    if i >= cams.num_frames:
+        return [f"{root / layout.cameras_file(sid)}: has {cams.num_frames} poses, the manifest has frame {i}"]
+    found = exr_camera_problems(attrs, cams.K, cams.T_world_cam[i], cams.width, cams.height)
+    return [f"{f}: {p}" for p in found]
 
 
 def _check_against_definition(root: Path, info: dict, records: list[dict]) -> list[str]:

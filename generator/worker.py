@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from dataformat import PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
-from dataformat.cameras import cameras_dict
+from dataformat.cameras import cameras_dict, exr_camera_attributes
 from generator.camera import intrinsics, normals_world_to_cam
 
 #: DESIGN.md channel names per pass.
@@ -106,16 +106,19 @@ def srgb8(linear: np.ndarray) -> np.ndarray:
     return np.rint(y * 255.0).astype(np.uint8)
 
 
-def write_png(path: Path, image_u8: np.ndarray) -> None:
-    """Write an (H, W, C) uint8 PNG atomically with OpenImageIO."""
+def write_png(path: Path, image: np.ndarray) -> None:
+    """Write an (H, W, C) or (H, W) uint8 or uint16 PNG (8 or 16 bits per channel) atomically with OpenImageIO."""
     import OpenImageIO as oiio
 
+    if image.dtype not in (np.uint8, np.uint16) or image.ndim not in (2, 3):
+        raise ValueError(f"{path}: expected a uint8 or uint16 (H, W[, C]) image, got {image.dtype} {image.shape}")
+    channels = 1 if image.ndim == 2 else image.shape[2]
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
-        spec = oiio.ImageSpec(image_u8.shape[1], image_u8.shape[0], image_u8.shape[2], "uint8")
+        spec = oiio.ImageSpec(image.shape[1], image.shape[0], channels, str(image.dtype))
         if out is None or not out.open(str(tmp), spec):
             raise OSError(f"{path}: cannot write PNG ({oiio.geterror()})")
-        out.write_image(np.ascontiguousarray(image_u8))
+        out.write_image(np.ascontiguousarray(image))
         out.close()
 
 
@@ -193,7 +196,9 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
         )
     passes = list(spec["passes"])
     t0 = time.perf_counter()
-    atomic_write_json(scene_dir / "cameras.json", cameras_json(spec), indent=1)
+    cams = cameras_json(spec)
+    atomic_write_json(scene_dir / "cameras.json", cams, indent=1)
+    K, width, height = np.asarray(cams["K"]), cams["width"], cams["height"]  # the header camera (DESIGN.md)
     scene, camera = bb.build_room(spec)
     _select_device(bb, scene, device)
     build_s = time.perf_counter() - t0
@@ -217,7 +222,7 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
             seconds["labels"] = time.perf_counter() - t
             t = time.perf_counter()
             rel = f"frames/{f:06d}.exr"
-            write_exr(scene_dir / rel, channels)
+            write_exr(scene_dir / rel, channels, attributes=exr_camera_attributes(K, T, width, height))
             if "rgb" in passes:
                 preview = np.stack([channels[c] for c in "RGB"], axis=-1)
             else:

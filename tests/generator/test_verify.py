@@ -125,3 +125,30 @@ def test_build_restores_missing_cameras(copy, tmp_path):
     res = build(definition, copy, workers=1, progress=False)
     assert res.frames_rendered >= sum(r["scene_id"] == room for r in _lines(copy))  # that room again, at least
     assert (copy / "scenes" / room / "cameras.json").is_file() and verify(copy) == []
+
+
+def test_header_camera_must_match_cameras_json(copy):
+    """A room frame whose header holds another frame's camera, or none, is named (sha256 records kept
+    consistent, so only the header differs)."""
+    from dataformat import checksums, read_cameras, read_exr, write_exr
+    from dataformat.cameras import exr_camera_attributes
+
+    lines = _lines(copy)
+    rooms = [r for r in lines if r["family"] == "room"]
+    wrong, bare = rooms[0], rooms[1]
+    cams = read_cameras(copy / "scenes" / wrong["scene_id"] / "cameras.json")
+    other = (int(wrong["frame"]) + 1) % cams.num_frames
+    write_exr(copy / wrong["file"], read_exr(copy / wrong["file"]),
+              attributes=exr_camera_attributes(cams.K, cams.T_world_cam[other], cams.width, cams.height))
+    write_exr(copy / bare["file"], read_exr(copy / bare["file"]))
+    for r in (wrong, bare):
+        r["sha256"] = checksums.sha256_file(copy / r["file"])
+    _rewrite_lines(copy, lines)
+    sums = checksums.read_sha256sums(copy / "SHA256SUMS")
+    changed = (wrong["file"], bare["file"], "manifest.jsonl")
+    checksums.write_sha256sums(copy, {k: v for k, v in sums.items() if k not in changed})
+    problems = verify(copy)
+    assert f"{copy / wrong['file']}: header attribute 'worldToCamera' differs" in " ".join(problems)
+    assert f"{copy / wrong['file']}: header attribute 'worldToNDC' differs" in " ".join(problems)
+    assert f"{copy / bare['file']}: lacks the header attribute 'worldToCamera'" in problems
+    assert all(str(copy / wrong["file"]) in p or str(copy / bare["file"]) in p for p in problems), problems

@@ -1,0 +1,95 @@
+"""What the three exports share: shard planning, the progress bar, the summary they return and write."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dataformat import SPLITS, atomic_write_json
+from generator.export.source import DatasetSource, FrameRef
+
+__all__ = ["DEFAULT_SHARD_MB", "ExportResult", "Shard", "plan_shards", "progress_bar", "write_summary"]
+
+DEFAULT_SHARD_MB = 256.0
+"""Default shard size: at most this many MiB of uncompressed arrays per shard (Parquet, tar). Hugging Face
+suggests Parquet shards of a few hundred MB; WebDataset suggests 100 MB to 1 GB per tar."""
+
+SUMMARY = "export.json"
+"""The summary every export writes into OUT: format, source, options, digest, what was written."""
+
+
+@dataclass(frozen=True)
+class Shard:
+    """One output file of frames of one family and split: ``frames`` in export order."""
+
+    family: str
+    split: str
+    index: int
+    count: int
+    frames: tuple[FrameRef, ...]
+
+    @property
+    def unit(self) -> str:
+        """Its name as a resumable unit: ``<family>-<split>-<index:05d>``."""
+        return f"{self.family}-{self.split}-{self.index:05d}"
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """What an export wrote: ``out``, ``frames`` written, ``frames_skipped`` (resumed), and ``summary``."""
+
+    out: Path
+    frames: int
+    frames_skipped: int
+    summary: dict[str, Any]
+
+
+def plan_shards(source: DatasetSource, shard_mb: float) -> list[Shard]:
+    """Frames grouped by (family, split) and cut into shards of at most ``shard_mb`` MiB of arrays (at least
+    one frame each). Depends only on the source's frames and ``shard_mb``: a resumed export plans the same."""
+    if not shard_mb > 0:
+        raise ValueError(f"shard size: expected MiB > 0, got {shard_mb}")
+    shards = []
+    for family in source.families():
+        per_shard = max(1, math.floor(shard_mb * 2**20 / source.frame_bytes(family)))
+        for split in SPLITS:
+            refs = source.frames(family, split)
+            n = math.ceil(len(refs) / per_shard)
+            for i in range(n):
+                shards.append(Shard(family, split, i, n, tuple(refs[i * per_shard:(i + 1) * per_shard])))
+    return shards
+
+
+class progress_bar:  # noqa: N801 - used like tqdm
+    """tqdm over frames (``unit="frame"``), or nothing when ``enabled`` is False."""
+
+    def __init__(self, total: int, desc: str, enabled: bool) -> None:
+        self._bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=desc, unit="frame", dynamic_ncols=True)
+
+    def update(self, n: int = 1) -> None:
+        if self._bar is not None:
+            self._bar.update(n)
+
+    def __enter__(self) -> progress_bar:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def write_summary(dir: Path, summary: dict[str, Any]) -> None:
+    atomic_write_json(dir / SUMMARY, summary)
+
+
+def iter_loaded(source: DatasetSource, refs: tuple[FrameRef, ...], bar: progress_bar) -> Iterator:
+    for ref in refs:
+        yield source.load(ref)
+        bar.update()
