@@ -112,7 +112,9 @@ def write_png(path: Path, image: np.ndarray) -> None:
 
     if image.dtype not in (np.uint8, np.uint16) or image.ndim not in (2, 3):
         raise ValueError(f"{path}: expected a uint8 or uint16 (H, W[, C]) image, got {image.dtype} {image.shape}")
-    channels = 1 if image.ndim == 2 else image.shape[2]
+    if image.ndim == 2:  # OpenImageIO reads a 2-D array as (scanline, pixel·channel) pairs wrongly: give (H, W, 1)
+        image = image[..., None]
+    channels = image.shape[2]
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         spec = oiio.ImageSpec(image.shape[1], image.shape[0], channels, str(image.dtype))

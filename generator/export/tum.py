@@ -14,9 +14,10 @@ system and gradslam's loader read::
       intrinsics.txt                "fx fy cx cy width height" (pixels; pixel (col, row) centred at (col, row))
 
 Timestamps are ``frame / fps`` seconds, fps from the scene's ``scene.json`` (``camera.fps``) where it
-states one, else :data:`DEFAULT_FPS`. Depth that does not fit 16 bits — more than 65535 / 5000 = 13.107 m
-— becomes 0 (no depth), as does depth that is not finite; how many pixels that hit is counted per scene,
-in export.json and in the command's output. Flat swatches have no camera and are not exported.
+states one, else :data:`DEFAULT_FPS`. Depth that does not fit 16 bits — round(depth · 5000) > 65535, i.e.
+13.1071 m and beyond — becomes 0 (no depth), as does depth that is not finite; how many pixels that hit
+is counted per scene, in export.json and in the command's output. Flat swatches have no camera and are
+not exported.
 """
 
 from __future__ import annotations
@@ -59,9 +60,9 @@ def depth_to_png16(depth: np.ndarray) -> tuple[np.ndarray, int]:
         depth: (H, W) metres along the optical axis, 0 = no depth.
 
     Returns:
-        ``(png (H, W) uint16, cut)``: ``round(depth · 5000)``; 0 where depth is 0 or negative, not finite,
-        or beyond the 16-bit range (> 65535 / 5000 m); ``cut`` counts the pixels that had a depth and lost
-        it (beyond the range, or not finite).
+        ``(png (H, W) uint16, cut)``: ``round(depth · 5000)``; 0 where depth is 0 or negative, not
+        finite, or beyond the 16-bit range (rounded > 65535, from 13.1071 m); ``cut`` counts the pixels
+        that had a depth and lost it (beyond the range, or not finite).
 
     Example:
         >>> png, cut = depth_to_png16(np.array([[0.0, 1.0, 13.107, 13.1071, np.inf]]))

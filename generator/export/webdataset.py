@@ -11,8 +11,9 @@ One sample per frame, keyed ``<scene_id>_<frame:06d>``; its members:
 - ``<key>.<pass>.npy`` for each pass the frame has: float32, (H, W, 3) for rgb, normal, diffuse,
   specular and (H, W) for depth, roughness, ior, emitter, instance — the EXR channels as stored (rgb
   linear, depth z along the optical axis in metres, normal in the OpenCV camera frame);
-- ``<key>.K.npy`` (3, 3) and ``<key>.T_world_cam.npy`` (4, 4), float64, for rooms (OpenCV camera,
-  camera-to-world), as in cameras.json;
+- ``<key>.k.npy`` (K, 3 × 3) and ``<key>.t_world_cam.npy`` (T_world_cam, 4 × 4), float64, for rooms
+  (OpenCV camera, camera-to-world), as in cameras.json — lower case because ``webdataset`` lower-cases
+  member names when it reads them;
 - ``<key>.json``: scene_id, family, split, frame, passes, implied (values of the absent passes), width,
   height.
 
@@ -58,8 +59,8 @@ def sample_members(f: Frame) -> dict[str, bytes]:
     r = f.ref
     members = {f"{p}.npy": _npy(a) for p, a in f.arrays.items()}
     if f.K is not None:
-        members["K.npy"] = _npy(np.asarray(f.K, dtype=np.float64))
-        members["T_world_cam.npy"] = _npy(np.asarray(f.T_world_cam, dtype=np.float64))
+        members["k.npy"] = _npy(np.asarray(f.K, dtype=np.float64))
+        members["t_world_cam.npy"] = _npy(np.asarray(f.T_world_cam, dtype=np.float64))
     meta = {"scene_id": r.scene_id, "family": r.family, "split": r.split, "frame": r.frame, "passes": list(r.passes),
             "implied": r.implied, "width": r.width, "height": r.height}
     members["json"] = json.dumps(meta, sort_keys=True).encode()

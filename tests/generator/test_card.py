@@ -52,18 +52,10 @@ def test_card_header_and_numbers(tiny_dataset):
     head, body = split_card((root / "README.md").read_text())
     assert head["license"] == "cc-by-4.0" and head["pretty_name"] and head["task_categories"]
 
-    # configs/splits: per family, per split, one glob per scene of that split (from the manifest)
-    want = defaultdict(lambda: defaultdict(set))
-    for r in lines:
-        want[r["family"]][r["split"]].add(f"scenes/{r['scene_id']}/frames/*.exr")
-    got = {c["config_name"]: {d["split"]: set(d["path"]) for d in c["data_files"]} for c in head["configs"]}
-    assert got == {f: dict(v) for f, v in want.items()}
-    for paths in got.values():  # each glob matches exactly the manifest's frames of those scenes
-        for split_paths in paths.values():
-            for g in split_paths:
-                files = sorted(p.relative_to(root).as_posix() for p in root.glob(g))
-                sid = g.split("/")[1]
-                assert files == sorted(r["file"] for r in lines if r["scene_id"] == sid)
+    # no configs: the folder holds EXRs, which datasets cannot read (export hf --beside adds them:
+    # tests/generator/test_export_hf.py); the body says how to get loadable files
+    assert "configs" not in head
+    assert "export hf data/tiny --beside" in body
 
     # composition table == recomputation from the manifest
     rows = table_after(body, "| family | split | scenes | frames | bytes | render_seconds |")
@@ -118,7 +110,8 @@ def test_card_header_and_numbers(tiny_dataset):
 
 
 def test_card_follows_the_records():
-    """On hand-made records: moving a scene to another split moves it in the YAML configs and the table."""
+    """On hand-made records: moving a scene to another split moves it in the table (and in the configs of a
+    Parquet export, which name the files per split)."""
     info = {
         "name": "x", "definition": {"seed": 1, "render": {"width": 32}}, "generator_version": "abc",
         "bpy_version": "5.0.1", "created": "now",
@@ -136,14 +129,19 @@ def test_card_follows_the_records():
 
     records = [rec("room_0000", "train", 0), rec("room_0000", "train", 1), rec("room_0001", "test", 0)]
     head, body = split_card(render_card(info, records))
-    splits = {d["split"]: d["path"] for d in head["configs"][0]["data_files"]}
-    assert splits == {"train": ["scenes/room_0000/frames/*.exr"], "test": ["scenes/room_0001/frames/*.exr"]}
+    assert "configs" not in head
     rows = table_after(body, "| family | split | scenes | frames | bytes | render_seconds |")
     assert rows == [["room", "train", "1", "2", "200", "3"], ["room", "test", "1", "1", "100", "1.5"]]
     assert "| ior | [1.5] |" in body
     records[2]["split"] = "val"
-    head, _ = split_card(render_card(info, records))
-    assert {d["split"] for d in head["configs"][0]["data_files"]} == {"train", "val"}
+    head, body = split_card(render_card(info, records))
+    assert table_after(body, "| family | split | scenes | frames | bytes | render_seconds |")[1][:2] == ["room", "val"]
+    files = {"room": {"train": ["data/room/train-*.parquet"], "val": ["data/room/val-*.parquet"]}}
+    head, body = split_card(render_card(info, records, data_files=files))
+    assert head["configs"] == [{"config_name": "room", "data_files": [
+        {"split": "train", "path": ["data/room/train-*.parquet"]},
+        {"split": "val", "path": ["data/room/val-*.parquet"]}]}]
+    assert "This folder holds Parquet files" in body
 
 
 @pytest.mark.blender
