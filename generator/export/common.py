@@ -11,7 +11,8 @@ from typing import Any
 from dataformat import SPLITS, atomic_write_json
 from generator.export.source import DatasetSource, FrameRef
 
-__all__ = ["DEFAULT_SHARD_MB", "ExportResult", "Shard", "plan_shards", "progress_bar", "write_summary"]
+__all__ = ["DEFAULT_SHARD_MB", "SUMMARY", "ExportResult", "ProgressBar", "Shard", "iter_loaded", "plan_shards",
+           "write_summary"]
 
 DEFAULT_SHARD_MB = 256.0
 """Default shard size: at most this many MiB of uncompressed arrays per shard (Parquet, tar). Hugging Face
@@ -63,7 +64,7 @@ def plan_shards(source: DatasetSource, shard_mb: float) -> list[Shard]:
     return shards
 
 
-class progress_bar:  # noqa: N801 - used like tqdm
+class ProgressBar:
     """tqdm over frames (``unit="frame"``), or nothing when ``enabled`` is False."""
 
     def __init__(self, total: int, desc: str, enabled: bool) -> None:
@@ -77,7 +78,7 @@ class progress_bar:  # noqa: N801 - used like tqdm
         if self._bar is not None:
             self._bar.update(n)
 
-    def __enter__(self) -> progress_bar:
+    def __enter__(self) -> ProgressBar:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -85,11 +86,13 @@ class progress_bar:  # noqa: N801 - used like tqdm
             self._bar.close()
 
 
-def write_summary(dir: Path, summary: dict[str, Any]) -> None:
-    atomic_write_json(dir / SUMMARY, summary)
+def write_summary(folder: Path, summary: dict[str, Any]) -> None:
+    """``folder/export.json`` (atomically)."""
+    atomic_write_json(folder / SUMMARY, summary)
 
 
-def iter_loaded(source: DatasetSource, refs: tuple[FrameRef, ...], bar: progress_bar) -> Iterator:
+def iter_loaded(source: DatasetSource, refs: tuple[FrameRef, ...], bar: ProgressBar) -> Iterator:
+    """Load the frames one at a time, advancing the bar after each."""
     for ref in refs:
         yield source.load(ref)
         bar.update()

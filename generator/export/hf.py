@@ -29,15 +29,16 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import PASS_CHANNELS, SPLITS, checksums, layout
+from dataformat import PASS_CHANNELS, SPLITS, atomic_path, atomic_write_text, checksums, layout
+from generator.card import render_card, write_card
 from generator.export.common import (
     DEFAULT_SHARD_MB,
     SUMMARY,
     ExportResult,
+    ProgressBar,
     Shard,
     iter_loaded,
     plan_shards,
-    progress_bar,
     write_summary,
 )
 from generator.export.source import DatasetSource, ExportError, Frame, source_digest
@@ -127,10 +128,8 @@ def _shard_path(s: Shard) -> str:
     return f"data/{s.family}/{s.split}-{s.index:05d}-of-{s.count:05d}.parquet"
 
 
-def _write_shard(source: DatasetSource, features, s: Shard, path: Path, bar: progress_bar) -> None:
+def _write_shard(source: DatasetSource, features, s: Shard, path: Path, bar: ProgressBar) -> None:
     import pyarrow.parquet as pq
-
-    from dataformat import atomic_path
 
     frames = list(iter_loaded(source, s.frames, bar))
     rows_per_group = max(1, ROW_GROUP_MB * 2**20 // source.frame_bytes(s.family))
@@ -163,8 +162,6 @@ def export_hf(root: str | os.PathLike, out: str | os.PathLike | None = None, *, 
     Raises:
         ExportError: bad input (named), before anything is written where it can be found out up front.
     """
-    from generator.card import write_card
-
     if (out is None) == (not beside):
         raise ExportError("export hf: give either an output folder (--out) or --beside")
     if beside and scenes:
@@ -178,7 +175,7 @@ def export_hf(root: str | os.PathLike, out: str | os.PathLike | None = None, *, 
     staging = open_staging(out, params, overwrite=overwrite)
     features = {f: hf_features(source, f) for f in source.families()}
     written = skipped = 0
-    with progress_bar(len(source.refs), f"export hf {source.name}", progress) as bar:
+    with ProgressBar(len(source.refs), f"export hf {source.name}", progress) as bar:
         for s in shards:
             if staging.done(s.unit) is not None:
                 skipped += len(s.frames)
@@ -199,9 +196,6 @@ def export_hf(root: str | os.PathLike, out: str | os.PathLike | None = None, *, 
         "data_files": _data_files(shards),
     }
     write_summary(staging.dir, summary)
-    from dataformat import atomic_write_text
-    from generator.card import render_card
-
     atomic_write_text(staging.dir / layout.CARD, render_card(source.info, source.records(),
                                                              data_files=_data_files(shards)))
     staging.publish()

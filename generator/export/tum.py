@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from dataformat import atomic_write_text
-from generator.export.common import ExportResult, progress_bar, write_summary
+from generator.export.common import ExportResult, ProgressBar, write_summary
 from generator.export.source import DatasetSource, ExportError, FrameRef
 from generator.export.staging import open_staging
 
@@ -91,7 +91,7 @@ def tum_pose_lines(timestamps: np.ndarray, T_world_cam: np.ndarray) -> list[str]
             for i, t in enumerate(timestamps)]
 
 
-def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: progress_bar) -> dict[str, Any]:
+def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: ProgressBar) -> dict[str, Any]:
     from generator.worker import srgb8, write_png
 
     refs: list[FrameRef] = source.frames(scene_id=sid)
@@ -147,7 +147,7 @@ def export_tum(root: str | os.PathLike, out: str | os.PathLike, *, scenes: list[
     staging = open_staging(out, params, overwrite=overwrite)
     per_scene: dict[str, Any] = {}
     written = skipped = 0
-    with progress_bar(len(source.refs), f"export tum {source.name}", progress) as bar:
+    with ProgressBar(len(source.refs), f"export tum {source.name}", progress) as bar:
         for sid in source.scene_ids():
             done = staging.done(sid)
             if done is None:

@@ -37,13 +37,14 @@ from dataformat import atomic_path
 from generator.export.common import (
     DEFAULT_SHARD_MB,
     ExportResult,
+    ProgressBar,
     Shard,
     iter_loaded,
     plan_shards,
-    progress_bar,
     write_summary,
 )
 from generator.export.source import DatasetSource, Frame
+from generator.export.staging import open_staging
 
 __all__ = ["export_webdataset", "sample_members"]
 
@@ -71,7 +72,7 @@ def _shard_name(s: Shard) -> str:
     return f"{s.family}-{s.split}-{s.index:06d}.tar"
 
 
-def _write_shard(source: DatasetSource, s: Shard, path: Path, bar: progress_bar) -> None:
+def _write_shard(source: DatasetSource, s: Shard, path: Path, bar: ProgressBar) -> None:
     with atomic_path(path) as tmp, tarfile.open(tmp, "w", format=tarfile.PAX_FORMAT) as tar:
         for f in iter_loaded(source, s.frames, bar):
             for suffix, data in sorted(sample_members(f).items()):
@@ -93,14 +94,12 @@ def export_webdataset(root: str | os.PathLike, out: str | os.PathLike, *, scenes
         overwrite: replace a non-empty output folder.
         progress: show a progress bar (frames).
     """
-    from generator.export.staging import open_staging
-
     source = DatasetSource(root, scenes)
     shards = plan_shards(source, shard_mb)
     params = {"format": "webdataset", "source": source.digest(), "shard_mb": shard_mb, "scenes": source.scene_ids()}
     staging = open_staging(out, params, overwrite=overwrite)
     written = skipped = 0
-    with progress_bar(len(source.refs), f"export webdataset {source.name}", progress) as bar:
+    with ProgressBar(len(source.refs), f"export webdataset {source.name}", progress) as bar:
         for s in shards:
             if staging.done(s.unit) is not None:
                 skipped += len(s.frames)

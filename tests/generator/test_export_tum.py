@@ -109,3 +109,32 @@ def test_tiny_dataset_round_trip(tiny_dataset, tmp_path):
     assert rooms
     for sid in rooms:
         check_scene(tiny_dataset, tmp_path / "tum" / sid, sid, fps=30.0)
+
+
+def test_open3d_reads_the_export_into_the_right_world_points(tmp_path):
+    """Open3D's RGB-D path (read_image, create_from_color_and_depth at 5000 per metre, PinholeCameraIntrinsic,
+    extrinsic = T_cam_world) puts each pixel where back-projecting the EXR depth with cameras.json does."""
+    o3d = pytest.importorskip("open3d")
+    root = make_dataset(tmp_path / "hand")
+    export_tum(root, tmp_path / "tum", progress=False)
+    folder = tmp_path / "tum" / "room_0000"
+    fx, fy, cx, cy, w, h = np.loadtxt(folder / "intrinsics.txt")
+    cams = read_cameras(root / "scenes" / "room_0000" / "cameras.json")
+    for frame in range(cams.num_frames):
+        color = o3d.io.read_image(str(folder / "rgb" / f"{frame:06d}.png"))
+        depth = o3d.io.read_image(str(folder / "depth" / f"{frame:06d}.png"))
+        rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(color, depth, depth_scale=5000.0, depth_trunc=100.0,
+                                                                  convert_rgb_to_intensity=False)
+        intr = o3d.camera.PinholeCameraIntrinsic(int(w), int(h), fx, fy, cx, cy)
+        pcd = o3d.geometry.PointCloud.create_from_rgbd_image(rgbd, intr, np.linalg.inv(cams.T_world_cam[frame]))
+        z = read_exr(root / "scenes" / "room_0000" / "frames" / f"{frame:06d}.exr")["depth.Z"].astype(np.float64)
+        row, col = np.nonzero(z > 0)  # Open3D walks rows then columns, skipping zero depth
+        d = z[row, col]
+        p_cam = np.stack([(col - cx) / fx * d, (row - cy) / fy * d, d], -1)
+        T = cams.T_world_cam[frame]
+        want = p_cam @ T[:3, :3].T + T[:3, 3]
+        got = np.asarray(pcd.points)
+        assert got.shape == want.shape
+        # depth rounded to 1/5000 m (|dz| <= 1e-4 m) moves a point along its ray by |dz|·|p_cam|/z, and
+        # |p_cam|/z <= sqrt(1 + (4/9)² + (3/9.5)²) = 1.14 at the image corners: 1.14e-4 m, plus Open3D's float32
+        assert np.abs(got - want).max() < 1.5e-4
