@@ -23,6 +23,7 @@ from typing import Any
 
 import torch
 
+from method.metrics.maps import map_ssim
 from method.nets.flat_net import MAP_CHANNELS, FlatMultiViewNet, FlatNetConfig
 
 FLAT_LOSSES = ("l1", "rendering", "disentangled", "integrated")
@@ -166,20 +167,6 @@ class FlatTask:
         return flat_loss(c.loss, pred, target, n_renders=c.n_renders, generator=generator)
 
 
-def map_ssim(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    """SSIM (bench.ssim) per map (B,) for the maps in both dicts, normals as (n + 1) / 2, values clamped to [0, 1]."""
-    from bench.metrics.ssim import ssim
-
-    out = {}
-    for k in MAP_CHANNELS:
-        if k in pred and k in target:
-            p, t = pred[k], target[k]
-            if k == "normal":
-                p, t = (p + 1) / 2, (t + 1) / 2
-            out[k] = ssim(p.clamp(0, 1).float(), t.clamp(0, 1).float(), data_range=1.0)
-    return out
-
-
 def evaluate_flat(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10, seed: int = 0,
                   scheme: str = "published", chunk: int = 4) -> dict[str, float]:
     """Mean SSIM per map (and "mean" over the maps) on ``swatches`` {map: (S, C, H, W)}.
@@ -199,6 +186,8 @@ def evaluate_flat(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *,
         with torch.no_grad():
             pred = model(images)
         for k, v in map_ssim(pred, target).items():
+            if k == "mean":
+                continue
             scores.setdefault(k, []).append(v.cpu())
     model.train(was_training)
     out = {k: float(torch.cat(v).mean()) for k, v in scores.items()}

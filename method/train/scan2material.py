@@ -182,7 +182,7 @@ def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, f
     """Mean SSIM per value (diffuse, specular, roughness present in the data), "mean" over them, and
     "coverage", over the first ``frames`` frames of each sequence (module docstring)."""
     from bench.metrics.splat import splat_points
-    from bench.metrics.ssim import ssim
+    from method.metrics.maps import map_ssim
 
     device = next(model.parameters()).device
     scores: dict[str, list[float]] = {}
@@ -203,7 +203,7 @@ def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, f
                 img, hit = splat_points(pts, out.pred[k][0][out.valid[0]], seq.K.to(device), T, H, W)
                 m = (hit & has_depth).to(img.dtype)  # (H, W)
                 gt = target[0, t].permute(2, 0, 1)  # (C, H, W)
-                s = ssim((img * m)[None].clamp(0, 1).float(), (gt * m)[None].clamp(0, 1).float(), data_range=1.0)
+                s = map_ssim({k: (img * m)[None]}, {k: (gt * m)[None]})[k]  # the one SSIM rule (method.metrics)
                 scores.setdefault(k, []).append(float(s))
             coverage.append(float((hit & has_depth).sum() / has_depth.sum().clamp_min(1)))
     model.train(was_training)

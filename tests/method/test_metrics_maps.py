@@ -1,4 +1,5 @@
-"""bench.metrics.maps: RMSE with masks and per-map SSIM, against naive loops and skimage."""
+"""method.metrics.maps (re-exported by bench.metrics.maps): RMSE with masks and per-map SSIM, against naive
+loops and skimage."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import pytest
 import torch
 from skimage.metrics import structural_similarity
 
-from bench.metrics.maps import map_ssim, rmse
+import bench.metrics.maps
+from method.metrics.maps import map_ssim, rmse
 
 
 def _naive_rmse(p, t, m):
@@ -86,5 +88,21 @@ class TestMapSSIM:
             map_ssim({}, t)
         with pytest.raises(ValueError, match="target: expected at least one of"):
             map_ssim(t, {"rgb": t["diffuse"]})
-        with pytest.raises(ValueError, match="y: expected values in"):
+        with pytest.raises(ValueError, match=r"target\['diffuse'\]: expected values in \[0, 1\]"):
             map_ssim(t, {"diffuse": t["diffuse"] + 2})
+        with pytest.raises(ValueError, match=r"target\['normal'\]: expected values in \[0, 1\]"):
+            map_ssim({"normal": torch.zeros(1, 3, 12, 12)}, {"normal": torch.full((1, 3, 12, 12), 1.5)})
+
+    def test_rule_clips_prediction_only(self):
+        # One rule: a prediction outside [0, 1] is clipped (SSIM of the clipped map against the target), a target
+        # within RANGE_TOL of the range is accepted; bench.metrics.maps re-exports the same function.
+        assert bench.metrics.maps.map_ssim is map_ssim
+        g = torch.Generator().manual_seed(0)
+        t = {"roughness": torch.rand(1, 1, 16, 16, generator=g, dtype=torch.float64)}
+        p = {"roughness": t["roughness"] * 3 - 1}
+        got = map_ssim(p, t)["roughness"]
+        want = map_ssim({"roughness": p["roughness"].clamp(0, 1)}, t)["roughness"]
+        assert got.item() == want.item()
+        edge = {"roughness": t["roughness"].clone()}
+        edge["roughness"][0, 0, 0, 0] = 1 + 5e-7  # rounding of a stored 1.0
+        assert torch.isfinite(map_ssim(edge, edge)["roughness"]).all()

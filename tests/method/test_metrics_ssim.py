@@ -1,4 +1,5 @@
-"""bench.ssim against scikit-image's structural_similarity (the DESIGN.md reference call)."""
+"""method.metrics.ssim (re-exported as bench.ssim) against scikit-image's structural_similarity (the DESIGN.md
+reference call)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import torch
 from skimage.metrics import structural_similarity
 
 import bench
-from bench.metrics.ssim import RADIUS, WIN_SIZE, gaussian_window, ssim, ssim_map
+from method.metrics.ssim import RADIUS, WIN_SIZE, gaussian_window, ssim, ssim_map
 
 
 def _skimage(x: np.ndarray, y: np.ndarray, data_range: float = 1.0) -> np.ndarray:
@@ -47,10 +48,14 @@ def _images(kind: str, rng: np.random.Generator, shape=(3, 2, 24, 19)):
 
 
 class TestSSIM:
+    def test_bench_ssim_is_method_ssim(self):
+        # DESIGN.md: bench.ssim is the same function as method's own SSIM, re-exported (one implementation).
+        assert bench.ssim is ssim
+
     @pytest.mark.parametrize("kind", ["random", "noisy", "constant", "constant_vs_random", "structured"])
     def test_matches_skimage_float64(self, kind):
         x, y = _images(kind, np.random.default_rng(1))
-        got = bench.ssim(torch.from_numpy(x), torch.from_numpy(y)).numpy()
+        got = ssim(torch.from_numpy(x), torch.from_numpy(y)).numpy()
         want = _skimage(x, y)
         assert np.abs(got - want).max() < 1e-6, (got, want)
 

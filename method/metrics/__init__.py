@@ -1,0 +1,6 @@
+"""Metrics a method needs: SSIM (DESIGN.md), per-map SSIM and RMSE, and intervals over seeds and swatches."""
+
+from method.metrics.maps import MAP_NAMES, map_ssim, rmse, to_unit_range
+from method.metrics.ssim import ssim, ssim_map
+
+__all__ = ["MAP_NAMES", "map_ssim", "rmse", "ssim", "ssim_map", "to_unit_range"]
