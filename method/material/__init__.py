@@ -4,6 +4,7 @@ Clamps, epsilons and conventions live in :mod:`method.material.numerics`.
 """
 
 from method.material.brdf import brdf, radiance
+from method.material.conventions import CONVENTIONS, DEFAULT_CONVENTION, LossConvention, get_convention
 from method.material.estimators import MCEstimate, monte_carlo_expectation
 from method.material.lightview import LightView, sample_flat_lightview, sample_point_lightview
 from method.material.losses import (
@@ -12,6 +13,7 @@ from method.material.losses import (
     integrated_reflection_loss,
     integrated_rendering_loss,
     map_l1_loss,
+    mixed_rendering_loss,
     reflection_loss,
     rendering_loss,
 )
@@ -20,6 +22,11 @@ from method.material.render_flat import render_flat
 from method.material.render_points import render_points
 
 __all__ = [
+    "CONVENTIONS",
+    "DEFAULT_CONVENTION",
+    "LossConvention",
+    "get_convention",
+    "mixed_rendering_loss",
     "LightView",
     "MCEstimate",
     "brdf",

@@ -194,10 +194,3 @@ def radiance(
     """
     f, dots = _brdf_and_dots(normal, diffuse, roughness, specular, light, view)
     return nm.LIGHT_INTENSITY * f * dots.n_dot_l
-
-
-def radiance_from_parts(
-    diffuse_f: torch.Tensor, fresnel_f: torch.Tensor, lobe: torch.Tensor, n_dot_l: torch.Tensor
-) -> torch.Tensor:
-    """``LIGHT_INTENSITY · (D/π + F · lobe) · N·l`` from precomputed pieces (disentangled losses)."""
-    return nm.LIGHT_INTENSITY * (diffuse_f + fresnel_f * lobe) * n_dot_l

@@ -25,11 +25,13 @@ c = max(n̂·h, 0), s² = min(|n̂ × h|², 1) (1 where n̂·h ≤ 0), and for r
     ∂ln lobe/∂a = −(1−k)/g_l,   ∂ln lobe/∂b = −(1−k)/g_v,   ∂ln lobe/∂q = −2/q,   ∂q/∂c = 2cα²,
     ∂s²/∂n̂ = 2(|h|² n̂ − (n̂·h) h).
 
-Renders: R = π (D/π + F · lobe) · a with F = S + (1 − S) w(v·h) (as method.material.brdf),
-compared as |log(R + ε) − log(R_gt + ε)| (ε = numerics.LOG_EPS). Where the render is affine in the
+Renders (a log convention of :mod:`method.material.conventions`): R = c (f_d + F · lobe) · a with
+F = S + (1 − S) w(v·h) (as method.material.brdf), f_d = D/π or D(1 − S)/π, and c ≥ 0 a factor per
+configuration that no map changes (deschaintre: 1.5 π / max(l̂·n_g, 0.001)); compared as
+|log(R + ε) − log(R_gt + ε)| (ε = the convention's ``log_eps``). Where the render is affine in the
 map (diffuse, specular) or only the lobe changes (roughness), R − R_gt = Δ · w with a ground-truth
-weight w ≥ 0, and the term is ``|log1p(Δ · w / (R_gt + ε))|`` (the same value), whose sign is that
-of Δ for every configuration (and, for roughness, for every channel).
+weight w, and the term is ``|log1p(Δ · w / (R_gt + ε))|`` (the same value). w ≥ 0 for diffuse and
+roughness; for specular under f_d = D(1 − S)/π, w = c a ((1 − w_F) lobe − D/π) takes either sign.
 
 Clamps follow torch's gradient conventions (``clamp_min``/``clamp_max`` pass the gradient at the
 bound, ``abs`` and ``sign`` give 0 at 0), and prediction and ground truth are evaluated by the same
@@ -45,7 +47,8 @@ from typing import NamedTuple
 import torch
 
 from method.material import numerics as nm
-from method.material.brdf import diffuse_term, fresnel_weight
+from method.material.brdf import fresnel_weight
+from method.material.conventions import LossConvention
 
 Maps = dict[str, torch.Tensor]
 CH = 2
@@ -53,13 +56,15 @@ CH = 2
 
 
 class Configurations(NamedTuple):
-    """Unit light, view and half vectors (B, n, 3, *S), |h|² and v·h (B, n, 1, *S); no map changes them."""
+    """Unit light, view and half vectors (B, n, 3, *S), |h|², v·h and the convention's factor c (B, n, 1, *S);
+    no map changes them."""
 
     light: torch.Tensor
     view: torch.Tensor
     half: torch.Tensor
     half2: torch.Tensor
     v_dot_h: torch.Tensor
+    scale: torch.Tensor
 
 
 class _Dots(NamedTuple):
@@ -107,8 +112,10 @@ def _normalize(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tenso
 
 
 @torch.no_grad()
-def configurations(light: torch.Tensor, view: torch.Tensor) -> Configurations:
-    """Normalise l, v (B, n, 3, *S) (any length, any strides) and form h = (l̂ + v̂)/|l̂ + v̂|.
+def configurations(light: torch.Tensor, view: torch.Tensor, conv: LossConvention,
+                   geometric: torch.Tensor | None = None) -> Configurations:
+    """Normalise l, v (B, n, 3, *S) (any length, any strides), form h = (l̂ + v̂)/|l̂ + v̂| and c
+    (``conv.scale``; ``geometric``: planar geometric normals (B, 1, 3, *S), None: +z).
 
     The inputs are copied to planar memory order first: a ``movedim`` view of channels-last vectors keeps
     channel stride 1, and elementwise results inherit that order (every later channel slice would be strided).
@@ -116,7 +123,7 @@ def configurations(light: torch.Tensor, view: torch.Tensor) -> Configurations:
     l = nm.safe_normalize(light.contiguous(), dim=CH)
     v = nm.safe_normalize(view.contiguous(), dim=CH)
     h = nm.safe_normalize(l + v, dim=CH)
-    return Configurations(l, v, h, _dot(h, h), _dot(v, h).clamp_min_(nm.DOT_MIN))
+    return Configurations(l, v, h, _dot(h, h), _dot(v, h).clamp_min_(nm.DOT_MIN), conv.scale(l, geometric, dim=CH))
 
 
 def _dots(n_unit: torch.Tensor, cf: Configurations) -> _Dots:
@@ -145,10 +152,10 @@ def _lobe(d: _Dots, roughness: torch.Tensor) -> _Lobe:
     return _Lobe(lobe, r, alpha, k, q, g_l, g_v)
 
 
-def _radiance_eps(t: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-    """``π · t · a + ε`` (B, n, 3, *S) from ``t = D/π + F · lobe``: the one form used for prediction and ground
+def _radiance_eps(t: torch.Tensor, a: torch.Tensor, cf: Configurations, eps: float) -> torch.Tensor:
+    """``c · t · a + ε`` (B, n, 3, *S) from ``t = f_d + F · lobe``: the one form used for prediction and ground
     truth (a map equal to the ground truth must render bit for bit the same)."""
-    return (t * (nm.LIGHT_INTENSITY * a)).add_(nm.LOG_EPS)
+    return (t * (cf.scale * a)).add_(eps)
 
 
 class GroundTruth(NamedTuple):
@@ -162,7 +169,9 @@ class GroundTruth(NamedTuple):
     fres: torch.Tensor
     """F (B, n, 3, *S)."""
     fd: torch.Tensor
-    """D/π (B, 1, 3, *S)."""
+    """f_d: D/π or D(1 − S)/π (B, 1, 3, *S)."""
+    d_pi: torch.Tensor | None
+    """D/π (B, 1, 3, *S) where f_d = D(1 − S)/π (the specular weight needs it), else None."""
     log_gt: torch.Tensor | None
     """log(R_gt + ε) (B, n, 3, *S) (only where the normal term is evaluated)."""
     inv: torch.Tensor
@@ -170,7 +179,7 @@ class GroundTruth(NamedTuple):
 
 
 @torch.no_grad()
-def ground_truth(g: Maps, cf: Configurations, with_log: bool) -> GroundTruth:
+def ground_truth(g: Maps, cf: Configurations, conv: LossConvention, with_log: bool) -> GroundTruth:
     """The ground truth's pieces. ``g``: planar maps (B, 1, C, *S), all four keys."""
     n_unit, _, _ = _normalize(g["normal"])
     dots = _dots(n_unit, cf)
@@ -178,42 +187,54 @@ def ground_truth(g: Maps, cf: Configurations, with_log: bool) -> GroundTruth:
     fw = fresnel_weight(cf.v_dot_h)
     spec = g["specular"]
     fres = torch.addcmul(spec, 1.0 - spec, fw)  # S + (1 − S) w
-    fd = diffuse_term(g["diffuse"])
-    e = _radiance_eps(torch.addcmul(fd, fres, lobe), dots.a)
+    fd = conv.diffuse_f(g["diffuse"], spec)
+    d_pi = g["diffuse"] / math.pi if conv.diffuse_model != "D/pi" else None
+    e = _radiance_eps(torch.addcmul(fd, fres, lobe), dots.a, cf, conv.log_eps)
     log_gt = torch.log(e) if with_log else None
-    return GroundTruth(dots, lobe, fw, fres, fd, log_gt, e.reciprocal_())
+    return GroundTruth(dots, lobe, fw, fres, fd, d_pi, log_gt, e.reciprocal_())
 
 
 # ---------------------------------------------------------------------------------------- terms
-def _affine_term(delta: torch.Tensor, w: torch.Tensor, need_grad: bool):
-    """Σ over configurations and channels of |log1p(Δ w)|, Δ (B, 1, C, *S), w ≥ 0 (B, n, C, *S).
+def _affine_term(delta: torch.Tensor, w: torch.Tensor, need_grad: bool, nonnegative: bool):
+    """Σ over configurations and channels of |log1p(Δ w)|, Δ (B, 1, C, *S), w (B, n, C, *S).
 
-    log1p(Δ w) has the sign of Δ for every configuration, so Σ_n |·| = |Σ_n ·|; the gradient is
-    sign(Δ) Σ_n w / (1 + Δ w). ``w`` is overwritten.
+    With w ≥ 0 (``nonnegative``) log1p(Δ w) has the sign of Δ for every configuration, so Σ_n |·| = |Σ_n ·|
+    and the gradient is sign(Δ) Σ_n w / (1 + Δ w); otherwise Σ_n |·| and Σ_n sign(Δ w) w / (1 + Δ w).
+    ``w`` is overwritten.
     """
     x = w * delta
-    value = torch.log1p(x).sum(1).abs_().sum(1)  # (B, *S)
+    if nonnegative:
+        value = torch.log1p(x).sum(1).abs_().sum(1)  # (B, *S)
+    else:
+        value = torch.log1p(x).abs_().sum((1, CH))
     if not need_grad:
         return value, None
-    grad = w.div_(x.add_(1.0)).sum(1, keepdim=True).mul_(torch.sign(delta))
-    return value, grad
+    if nonnegative:
+        return value, w.div_(x + 1.0).sum(1, keepdim=True).mul_(torch.sign(delta))
+    return value, w.div_(x + 1.0).mul_(torch.sign(x)).sum(1, keepdim=True)
 
 
-def _diffuse_term(p: torch.Tensor, g: Maps, gt: GroundTruth, need_grad: bool):
-    return _affine_term(p - g["diffuse"], gt.dots.a * gt.inv, need_grad)
+def _diffuse_term(p: torch.Tensor, g: Maps, gt: GroundTruth, cf: Configurations, need_grad: bool):
+    """w = c a (1 − S)/π / (R_gt + ε) (f_d = D(1 − S)/π) or c a / π / (R_gt + ε) (f_d = D/π): ≥ 0."""
+    kd = (1.0 - g["specular"]) / math.pi if gt.d_pi is not None else 1.0 / math.pi
+    return _affine_term(p - g["diffuse"], (cf.scale * gt.dots.a) * kd * gt.inv, need_grad, True)
 
 
-def _specular_term(p: torch.Tensor, g: Maps, gt: GroundTruth, need_grad: bool):
-    w = ((1.0 - gt.fw) * gt.lobe).mul_(nm.LIGHT_INTENSITY * gt.dots.a) * gt.inv
-    return _affine_term(p - g["specular"], w, need_grad)
+def _specular_term(p: torch.Tensor, g: Maps, gt: GroundTruth, cf: Configurations, need_grad: bool):
+    """w = c a ((1 − w_F) lobe [− D/π]) / (R_gt + ε): the bracket is ∂(f_d + F lobe)/∂S."""
+    w = (1.0 - gt.fw) * gt.lobe  # (B, n, 1, *S)
+    if gt.d_pi is not None:
+        w = w - gt.d_pi  # (B, n, 3, *S)
+    w = w * (cf.scale * gt.dots.a) * gt.inv
+    return _affine_term(p - g["specular"], w, need_grad, gt.d_pi is None)
 
 
-def _roughness_term(p: torch.Tensor, g: Maps, gt: GroundTruth, need_grad: bool):
-    """Σ_{n,c} |log1p(Δlobe · w_c)|, w = π a F / (R_gt + ε); the sign of Δlobe is shared by the channels."""
+def _roughness_term(p: torch.Tensor, g: Maps, gt: GroundTruth, cf: Configurations, need_grad: bool):
+    """Σ_{n,c} |log1p(Δlobe · w_c)|, w = c a F / (R_gt + ε); the sign of Δlobe is shared by the channels."""
     d = gt.dots
     lp = _lobe(d, p)
     delta = lp.lobe - gt.lobe  # (B, n, 1, *S)
-    w = gt.fres * (nm.LIGHT_INTENSITY * d.a)
+    w = gt.fres * (cf.scale * d.a)
     w.mul_(gt.inv)
     x = w * delta
     value = torch.log1p(x).sum(CH).abs_().sum(1)  # (B, *S)
@@ -230,20 +251,21 @@ def _roughness_term(p: torch.Tensor, g: Maps, gt: GroundTruth, need_grad: bool):
     return value, grad
 
 
-def _normal_term(p: torch.Tensor, g: Maps, gt: GroundTruth, cf: Configurations, need_grad: bool):
-    """Σ_{n,c} |log(R(N̂) + ε) − log(R_gt + ε)| with the ground truth's D, R, S; gradient through n̂."""
+def _normal_term(p: torch.Tensor, g: Maps, gt: GroundTruth, cf: Configurations, eps: float, need_grad: bool):
+    """Σ_{n,c} |log(R(N̂) + ε) − log(R_gt + ε)| with the ground truth's D, R, S; gradient through n̂ (c does not
+    depend on the predicted normal: it uses the geometric one)."""
     n_unit, m, sq = _normalize(p)
     d = _dots(n_unit, cf)
     lp = _lobe(d, g["roughness"])
-    t = torch.addcmul(gt.fd, gt.fres, lp.lobe)  # D/π + F lobe (B, n, 3, *S)
-    e = _radiance_eps(t, d.a)  # R + ε
+    t = torch.addcmul(gt.fd, gt.fres, lp.lobe)  # f_d + F lobe (B, n, 3, *S)
+    e = _radiance_eps(t, d.a, cf, eps)  # R + ε
     y = torch.log(e).sub_(gt.log_gt)
     value = y.abs().sum((1, CH))  # (B, *S)
     if not need_grad:
         return value, None
     gr = torch.sign(y).div_(e)  # dV/dR (B, n, 3, *S)
-    direct = (gr * t).sum(CH, keepdim=True).mul_(nm.LIGHT_INTENSITY)  # dV/da through R's factor a
-    gl = (gr.mul_(gt.fres)).sum(CH, keepdim=True).mul_(nm.LIGHT_INTENSITY * d.a).mul_(lp.lobe)  # dV/d ln lobe
+    direct = (gr * t).sum(CH, keepdim=True).mul_(cf.scale)  # dV/da through R's factor a
+    gl = (gr.mul_(gt.fres)).sum(CH, keepdim=True).mul_(cf.scale * d.a).mul_(lp.lobe)  # dV/d ln lobe
     one_minus_k = 1.0 - lp.k
     ga = direct.sub_(gl * one_minus_k / lp.g_l).mul_(d.a_raw >= nm.DOT_MIN)
     gb = (gl * one_minus_k / lp.g_v).neg_().mul_(d.b_raw >= nm.DOT_MIN)
@@ -281,7 +303,8 @@ class _PixelLocal(torch.autograd.Function):
 
 
 def disentangled_pixel_sums(
-    p: Maps, g: Maps, light: torch.Tensor, view: torch.Tensor, present: list[str]
+    p: Maps, g: Maps, light: torch.Tensor, view: torch.Tensor, present: list[str], conv: LossConvention,
+    geometric: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """For each key k of ``present``: Σ over configurations and the 3 render channels of
     |log(R_k + ε) − log(R_gt + ε)|, R_k rendering p[k] with g's other maps; (B, *S) per pixel/point.
@@ -291,17 +314,21 @@ def disentangled_pixel_sums(
             ``present`` receives gradient (g is detached).
         light, view: (B, n, 3, *S) directions from the surface towards light and camera (any length).
         present: the terms to evaluate.
+        conv: a log convention (``conv.is_log``) of :mod:`method.material.conventions`.
+        geometric: planar geometric normals (B, 1, 3, *S) for the convention's factor c (None: +z).
     Returns:
         dict key -> (B, *S); divide by 3n for the per-element mean of eq. 5's term.
     """
+    if not conv.is_log:
+        raise ValueError(f"conv: the closed form needs a log convention, got {conv.name!r} (use the autograd path)")
     g = {k: v.detach() for k, v in g.items()}  # callers may pass tensors that require grad
-    cf = configurations(light, view)
-    gt = ground_truth(g, cf, with_log="normal" in present)
+    cf = configurations(light, view, conv, geometric)
+    gt = ground_truth(g, cf, conv, with_log="normal" in present)
     evaluators: dict[str, Callable] = {
-        "normal": lambda x, ng: _normal_term(x, g, gt, cf, ng),
-        "diffuse": lambda x, ng: _diffuse_term(x, g, gt, ng),
-        "roughness": lambda x, ng: _roughness_term(x, g, gt, ng),
-        "specular": lambda x, ng: _specular_term(x, g, gt, ng),
+        "normal": lambda x, ng: _normal_term(x, g, gt, cf, conv.log_eps, ng),
+        "diffuse": lambda x, ng: _diffuse_term(x, g, gt, cf, ng),
+        "roughness": lambda x, ng: _roughness_term(x, g, gt, cf, ng),
+        "specular": lambda x, ng: _specular_term(x, g, gt, cf, ng),
     }
     out = {}
     for k in present:

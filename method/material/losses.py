@@ -11,12 +11,13 @@ absent map is needed by both renders; it is then taken from ``pred``, detached, 
 two renders, so it contributes no difference and receives no gradient (nothing is fabricated).
 ``pred`` must hold every key that ``target`` holds. No gradient flows into ``target``.
 
-Conventions (method.material.numerics, one place): renders are radiance π·f·max(N·l, 0), compared
-as L1 of ``log(x + 0.01)``; each term is a mean over its elements (pixels/points, configurations,
-channels) and the terms of one loss are summed. All return a scalar tensor.
+Conventions (:mod:`method.material.conventions`, one place, switched by name with ``convention=``):
+``"deschaintre"`` (default: their radiance, L1 of ``log(x + 0.1)``) or ``"thesis"`` (BRDF values, plain
+L1). Each term is a mean over its elements (pixels/points, configurations, channels) and the terms of
+one loss are summed. All return a scalar tensor.
 
 .. note:: Predictions are expected in the DESIGN.md ranges (albedos and roughness in [0, 1]): a
-   negative albedo can make a render negative and ``log(x + 0.01)`` NaN. Networks should bound
+   negative albedo can make a render negative and ``log(x + 0.1)`` NaN. Networks should bound
    their outputs (e.g. a sigmoid); the losses do not clamp predictions, so that no gradient is
    silently cut.
 """
@@ -30,18 +31,10 @@ import torch
 
 from method._check import check_shape
 from method.material import numerics as nm
-from method.material.brdf import (
-    HalfVectors,
-    diffuse_term,
-    fresnel,
-    fresnel_weight,
-    half_vectors,
-    normal_dots,
-    radiance_from_parts,
-    specular_lobe,
-)
+from method.material.brdf import HalfVectors, fresnel, half_vectors, normal_dots, specular_lobe
+from method.material.conventions import DEFAULT_CONVENTION, LossConvention, get_convention
 from method.material.disentangled import disentangled_pixel_sums
-from method.material.lightview import sample_flat_lightview, sample_point_lightview
+from method.material.lightview import LightView, sample_flat_lightview, sample_point_lightview
 from method.material.render_flat import MAP_CHANNELS, MAP_KEYS, channels_last, check_maps
 
 POINT_KEYS = ("diffuse", "roughness", "specular")
@@ -73,8 +66,9 @@ def _resolve(pred: Maps, target: Maps, keys: tuple[str, ...]) -> tuple[list[str]
     return present, full_pred, full_gt
 
 
-def _log_l1(x: torch.Tensor, log_ref: torch.Tensor) -> torch.Tensor:
-    return (nm.log_transform(x) - log_ref).abs()
+def _compare(x: torch.Tensor, ref: torch.Tensor, conv: LossConvention) -> torch.Tensor:
+    """Per-element |T(x) − ref|, ``ref`` = T(ground truth) (T: the convention's transform)."""
+    return (conv.transform(x) - ref).abs()
 
 
 def _masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
@@ -108,69 +102,49 @@ def _integrated_terms(
     return total
 
 
-def _radiance(m: Maps, hv: HalfVectors) -> torch.Tensor:
-    """π · f · max(N·l, 0) of channels-last maps ``m`` (normal, diffuse, roughness, specular)."""
+def _render(m: Maps, hv: HalfVectors, conv: LossConvention, geometric: torch.Tensor | None) -> torch.Tensor:
+    """The compared quantity of channels-last maps ``m`` (all four keys) under ``hv``: f (thesis) or
+    ``c · f · max(N·l, 0)`` (radiance, c from :meth:`LossConvention.scale`); (..., 3)."""
     dots = normal_dots(m["normal"], hv)
-    lobe = specular_lobe(dots, m["roughness"])
-    return radiance_from_parts(diffuse_term(m["diffuse"]), fresnel(m["specular"], dots.v_dot_h), lobe, dots.n_dot_l)
+    f = conv.diffuse_f(m["diffuse"], m["specular"]) + fresnel(m["specular"], dots.v_dot_h) * specular_lobe(
+        dots, m["roughness"])
+    if conv.quantity == "brdf":
+        return f
+    return conv.scale(hv.light, geometric) * f * dots.n_dot_l
 
 
-def _disentangled_terms_autograd(p: Maps, g: Maps, hv: HalfVectors, present: list[str]) -> dict[str, torch.Tensor]:
-    """Per-element |log(R_k + ε) − log(R_gt + ε)| for each key k, R_k rendering only p[k] with g's other maps.
-
-    The ground truth's pieces are computed once. Where the render is affine in the map (diffuse,
-    specular) or only the lobe changes (roughness), R_k − R_gt = Δ · w with a ground-truth weight w, and
-    the term is evaluated as ``|log1p(Δ · w / (R_gt + ε))|`` (the same value as the log difference;
-    cheaper, and only Δ carries gradient):
-    diffuse Δ = D − D̂, w = N·l (π · D/π · N·l); specular Δ = S − Ŝ, w = π (1 − F_w) lobe N·l
-    (F = F_w + S (1 − F_w)); roughness Δ = lobe(R) − lobe(R̂), w = π F N·l. The normal re-renders.
-    Channels last: p, g values (..., C) broadcasting against ``hv`` (..., 3).
-    """
-    out: dict[str, torch.Tensor] = {}
+def _disentangled_terms_autograd(p: Maps, g: Maps, hv: HalfVectors, present: list[str], conv: LossConvention,
+                                 geometric: torch.Tensor | None) -> dict[str, torch.Tensor]:
+    """Per-element |T(R_k) − T(R_gt)| for each key k, R_k rendering only p[k] with g's other maps (plain
+    autograd through :func:`_render`; the reference path). Channels last: values (..., C) broadcasting
+    against ``hv`` (..., 3); ``g`` holds all four keys (and, for points, the normal)."""
     with torch.no_grad():
-        dots = normal_dots(g["normal"], hv)
-        lobe = specular_lobe(dots, g["roughness"])
-        fres = fresnel(g["specular"], dots.v_dot_h)  # v·h does not depend on N
-        fd = diffuse_term(g["diffuse"])
-        rad_gt = radiance_from_parts(fd, fres, lobe, dots.n_dot_l)
-        inv = 1.0 / (rad_gt + nm.LOG_EPS)
-    for k in present:
-        if k == "normal":
-            with torch.no_grad():
-                log_gt = torch.log(rad_gt + nm.LOG_EPS)
-            d = normal_dots(p["normal"], hv)
-            rad = radiance_from_parts(fd, fres, specular_lobe(d, g["roughness"]), d.n_dot_l)
-            out[k] = _log_l1(rad, log_gt)
-            continue
-        with torch.no_grad():
-            if k == "diffuse":
-                w = dots.n_dot_l * inv
-            elif k == "roughness":
-                w = (nm.LIGHT_INTENSITY * dots.n_dot_l) * fres * inv
-            else:
-                w = (nm.LIGHT_INTENSITY * (1.0 - fresnel_weight(dots.v_dot_h)) * lobe * dots.n_dot_l) * inv
-        delta = specular_lobe(dots, p["roughness"]) - lobe if k == "roughness" else p[k] - g[k]
-        out[k] = torch.log1p(delta * w).abs()
-    return out
+        ref = conv.transform(_render(g, hv, conv, geometric))
+    return {k: _compare(_render({**g, k: p[k]}, hv, conv, geometric), ref, conv) for k in present}
 
 
-def _flat_sample(pred: Maps, target: Maps, n_renders: int, generator, scheme: str):
-    """Checks, completes the maps (B, C, H, W), samples the configurations: (present, pred, gt, LightView)."""
+def _flat_sample(pred: Maps, target: Maps, n_renders: int, generator, scheme: str, lightview: LightView | None):
+    """Checks, completes the maps (B, C, H, W), samples the configurations (or takes ``lightview``):
+    (present, pred, gt, LightView)."""
     check_maps(pred, "pred")
     check_maps(target, "target")
     present, full_pred, full_gt = _resolve(pred, target, MAP_KEYS)
     x = full_gt["normal"]
     B, _, H, W = x.shape
+    if lightview is not None:
+        check_shape(lightview.light, f"{B} K {H} {W} 3", "lightview.light")
+        check_shape(lightview.view, f"{B} {lightview.n} {H} {W} 3", "lightview.view")
+        return present, full_pred, full_gt, lightview
     lv = sample_flat_lightview(B, H, W, n_renders, generator, scheme=scheme, dtype=x.dtype, device=x.device)
     return present, full_pred, full_gt, lv
 
 
-def _flat_setup(pred: Maps, target: Maps, n_renders: int, generator, scheme: str):
+def _flat_setup(pred: Maps, target: Maps, n_renders: int, generator, scheme: str, lightview: LightView | None):
     """:func:`_flat_sample`, then channels last: (present keys, pred, gt, half vectors).
 
     pred/gt maps come back channels last (B, 1, H, W, C); the half vectors (B, n, H, W, 3), no grad.
     """
-    present, full_pred, full_gt, lv = _flat_sample(pred, target, n_renders, generator, scheme)
+    present, full_pred, full_gt, lv = _flat_sample(pred, target, n_renders, generator, scheme, lightview)
     p = {k: channels_last(v) for k, v in full_pred.items()}  # (B, 1, H, W, C)
     g = {k: channels_last(v) for k, v in full_gt.items()}
     with torch.no_grad():
@@ -179,25 +153,38 @@ def _flat_setup(pred: Maps, target: Maps, n_renders: int, generator, scheme: str
 
 
 # ------------------------------------------------------------------------------------------ flat
-def map_l1_loss(pred: Maps, target: Maps) -> torch.Tensor:
-    """L1 on the maps: sum over the maps present in ``target`` of mean |pred − target|.
+def map_l1_loss(pred: Maps, target: Maps, *, convention: str | LossConvention = DEFAULT_CONVENTION) -> torch.Tensor:
+    """L1 on the maps present in ``target``, in the convention's form (module docstring of
+    :mod:`method.material.conventions`): thesis Σ_maps mean |x̂ − x|; deschaintre mean |N̂ − N| +
+    mean |log(D̂ + 0.01) − log(D + 0.01)| + 2 · mean |R̂ − R| + mean |log(Ŝ + 0.01) − log(S + 0.01)|.
 
     Args:
         pred, target: dicts of maps (B, C, H, W) (module docstring).
+        convention: a name of ``conventions.CONVENTIONS``.
     Returns:
         scalar tensor.
     """
+    conv = get_convention(convention)
     check_maps(pred, "pred")
     check_maps(target, "target")
     present, full_pred, _ = _resolve(pred, target, tuple(k for k in MAP_KEYS if k in target or k in pred))
-    return sum((full_pred[k] - target[k].detach()).abs().mean() for k in present)
+    total = 0
+    for k in present:
+        p, t = full_pred[k], target[k].detach()
+        if conv.map_l1_log_eps is not None and k in ("diffuse", "specular"):
+            p, t = torch.log(p + conv.map_l1_log_eps), torch.log(t + conv.map_l1_log_eps)
+        w = conv.map_l1_roughness_scale if k == "roughness" else 1.0
+        total = total + w * (p - t).abs().mean()
+    return total
 
 
 def rendering_loss(
     pred: Maps, target: Maps, n_renders: int = 9, generator: torch.Generator | None = None, *,
-    scheme: str = "published",
+    scheme: str = "published", convention: str | LossConvention = DEFAULT_CONVENTION,
+    lightview: LightView | None = None,
 ) -> torch.Tensor:
-    """L_R (eq. 4) averaged over ``n_renders`` configurations: mean |log(R_pred + 0.01) − log(R_gt + 0.01)|.
+    """L_R (eq. 4) averaged over ``n_renders`` configurations: mean |T(R_pred) − T(R_gt)| in the convention's
+    quantity R and transform T (deschaintre: radiance, log(x + 0.1); thesis: f, identity).
 
     Args:
         pred, target: dicts of maps (B, C, H, W); see the module docstring for absent keys.
@@ -205,45 +192,66 @@ def rendering_loss(
         generator: seeded source of the configurations.
         scheme: "published" (Deschaintre et al. 2018) or "hemisphere" (uniform directional pairs);
             see :func:`method.material.lightview.sample_flat_lightview`.
+        convention: a name of ``conventions.CONVENTIONS``.
+        lightview: fixed configurations (B, n, H, W, 3) to use instead of sampling (``n_renders``,
+            ``generator`` and ``scheme`` are then ignored).
     Returns:
         scalar tensor.
     """
-    _, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme)
+    conv = get_convention(convention)
+    _, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme, lightview)
     with torch.no_grad():
-        log_gt = nm.log_transform(_radiance(g, hv))
-    return _log_l1(_radiance(p, hv), log_gt).mean()
+        ref = conv.transform(_render(g, hv, conv, None))
+    return _compare(_render(p, hv, conv, None), ref, conv).mean()
+
+
+def mixed_rendering_loss(
+    pred: Maps, target: Maps, n_renders: int = 9, generator: torch.Generator | None = None, *,
+    scheme: str = "published", convention: str | LossConvention = DEFAULT_CONVENTION,
+    lightview: LightView | None = None,
+) -> torch.Tensor:
+    """``L_R + w · L1`` (Deschaintre's mixed loss, w = ``mixed_l1_weight`` = 0.1): :func:`rendering_loss` plus
+    :func:`map_l1_loss`, both in ``convention``. Args as :func:`rendering_loss`."""
+    conv = get_convention(convention)
+    lr = rendering_loss(pred, target, n_renders, generator, scheme=scheme, convention=conv, lightview=lightview)
+    return lr + conv.mixed_l1_weight * map_l1_loss(pred, target, convention=conv)
 
 
 def disentangled_rendering_loss(
     pred: Maps, target: Maps, n_renders: int = 9, generator: torch.Generator | None = None, *,
-    scheme: str = "published", closed_form: bool = True,
+    scheme: str = "published", closed_form: bool = True, convention: str | LossConvention = DEFAULT_CONVENTION,
+    lightview: LightView | None = None,
 ) -> torch.Tensor:
     """L_DR (eq. 5): one term per map present in ``target``, each rendering that predicted map with
     the ground truth for the other three, against the ground-truth render, over the same
-    ``n_renders`` configurations (log(x + 0.01) L1, mean per term, terms summed).
+    ``n_renders`` configurations (the convention's quantity and transform, mean per term, terms summed).
+    Under ``thesis`` the diffuse term is |D − D̂|/π, independent of light and view.
 
     Only the map that differs from the ground truth enters its term, so a correct map gets exactly
-    zero gradient. The ground truth's BRDF pieces are computed once and re-used; each term
-    re-evaluates only what its map changes (normal: the cosines and lobe; roughness: the lobe;
+    zero gradient. Under a log convention the ground truth's BRDF pieces are computed once and re-used;
+    each term re-evaluates only what its map changes (normal: the cosines and lobe; roughness: the lobe;
     diffuse and specular: nothing, the render is affine in them), and since a term depends at each
     pixel on that pixel's predicted value only, its gradient is formed in closed form in the same
     pass (:mod:`method.material.disentangled`; no autograd graph over the n renders).
 
     Args: as :func:`rendering_loss`, and
-        closed_form: True (default): the closed-form per-pixel gradients, first-order only (the
-            result cannot be differentiated twice). False: plain autograd through the renders (same
+        closed_form: True (default): the closed-form per-pixel gradients under a log convention,
+            first-order only (the result cannot be differentiated twice); the plain-L1 ``thesis``
+            convention always takes the autograd path. False: plain autograd through the renders (same
             value and gradient; slower; supports higher derivatives).
     Returns:
         scalar tensor.
     """
-    if not closed_form:
-        present, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme)
-        return sum(t.mean() for t in _disentangled_terms_autograd(p, g, hv, present).values())
-    present, full_pred, full_gt, lv = _flat_sample(pred, target, n_renders, generator, scheme)
+    conv = get_convention(convention)
+    if not closed_form or not conv.is_log:
+        present, p, g, hv = _flat_setup(pred, target, n_renders, generator, scheme, lightview)
+        return sum(t.mean() for t in _disentangled_terms_autograd(p, g, hv, present, conv, None).values())
+    present, full_pred, full_gt, lv = _flat_sample(pred, target, n_renders, generator, scheme, lightview)
     planar = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, C, H, W)
     planar_gt = {k: v[:, None] for k, v in full_gt.items()}
-    sums = disentangled_pixel_sums(planar, planar_gt, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), present)
-    return sum(s.mean() for s in sums.values()) / (3 * n_renders)  # each: mean over (B, n, H, W, 3)
+    sums = disentangled_pixel_sums(planar, planar_gt, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), present,
+                                   conv)
+    return sum(s.mean() for s in sums.values()) / (3 * lv.n)  # each: mean over (B, n, H, W, 3)
 
 
 def integrated_rendering_loss(pred: Maps, target: Maps) -> torch.Tensor:
@@ -276,14 +284,13 @@ def _check_points(pred: Maps, target: Maps, batch: int, n_points: int) -> None:
 def reflection_loss(
     pred: Maps, target: Maps, normals: torch.Tensor, n_samples: int = 9,
     generator: torch.Generator | None = None, *, mask: torch.Tensor | None = None,
+    convention: str | LossConvention = DEFAULT_CONVENTION,
 ) -> torch.Tensor:
     """Reflection loss (§5.3): per point, n light/view samples uniform over the hemisphere about the
-    normal; L1 between the log(x + 0.01) of the radiance with the predicted and the ground-truth
-    material, mean over samples, channels and valid points.
-
-    The thesis writes |f̂_r − f_r| on BRDF values summed over points; we compare the same renders as
-    L_R (radiance π·f·(N·l), log transform) for the same reason (the GGX peak's dynamic range) and
-    take the mean over points (independent of the cloud's size).
+    normal; L1 between the convention's transform of the quantity (deschaintre: radiance with the point's
+    normal as the geometric normal, log(x + 0.1); thesis: f, plain, as the thesis writes |f̂_r − f_r|) with
+    the predicted and the ground-truth material, mean over samples, channels and valid points (the thesis
+    sums over points; the mean does not depend on the cloud's size).
 
     Args:
         pred, target: per-point dicts {"diffuse": (B,N,3), "roughness": (B,N,1), "specular": (B,N,3)}.
@@ -291,26 +298,29 @@ def reflection_loss(
         n_samples: light/view pairs per point.
         generator: seeded source of the directions.
         mask: (B, N) bool, valid points (None: all).
+        convention: a name of ``conventions.CONVENTIONS``.
     Returns:
         scalar tensor.
     """
+    conv = get_convention(convention)
     check_shape(normals, "B N 3", "normals")
     _check_points(pred, target, *normals.shape[:2])
     _, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
     lv = sample_point_lightview(normals, n_samples, generator)
-    nrm = normals.detach()[:, None]  # (B, 1, N, 3)
+    nrm = nm.safe_normalize(normals.detach())[:, None]  # (B, 1, N, 3)
     p = {"normal": nrm, **{k: v[:, None] for k, v in full_pred.items()}}  # (B, 1, N, C)
     g = {"normal": nrm, **{k: v[:, None] for k, v in full_gt.items()}}
     with torch.no_grad():
         hv = half_vectors(lv.light, lv.view)  # (B, n, N, 3): shared by both renders
-        log_gt = nm.log_transform(_radiance(g, hv))
-    per_point = _log_l1(_radiance(p, hv), log_gt).mean(dim=(1, 3))  # (B, N)
+        ref = conv.transform(_render(g, hv, conv, nrm))
+    per_point = _compare(_render(p, hv, conv, nrm), ref, conv).mean(dim=(1, 3))  # (B, N)
     return _masked_mean(per_point, mask)
 
 
 def disentangled_reflection_loss(
     pred: Maps, target: Maps, normals: torch.Tensor, n_samples: int = 9,
     generator: torch.Generator | None = None, *, mask: torch.Tensor | None = None, closed_form: bool = True,
+    convention: str | LossConvention = DEFAULT_CONVENTION,
 ) -> torch.Tensor:
     """Disentangled reflection loss: eq. 5 per point (one predicted value, ground truth for the rest).
 
@@ -318,22 +328,25 @@ def disentangled_reflection_loss(
     loss of :func:`reflection_loss` with only that value predicted; terms summed. Args as there;
     ``closed_form`` as in :func:`disentangled_rendering_loss`.
     """
+    conv = get_convention(convention)
     check_shape(normals, "B N 3", "normals")
     _check_points(pred, target, *normals.shape[:2])
     present, full_pred, full_gt = _resolve(pred, target, POINT_KEYS)
     lv = sample_point_lightview(normals, n_samples, generator)
-    if not closed_form:
+    nrm = nm.safe_normalize(normals.detach())
+    if not closed_form or not conv.is_log:
         p = {k: v[:, None] for k, v in full_pred.items()}  # (B, 1, N, C)
         g = {k: v[:, None] for k, v in full_gt.items()}
-        g["normal"] = normals.detach()[:, None]
+        g["normal"] = nrm[:, None]
         with torch.no_grad():
             hv = half_vectors(lv.light, lv.view)  # (B, n, N, 3)
-        terms = _disentangled_terms_autograd(p, g, hv, present)
+        terms = _disentangled_terms_autograd(p, g, hv, present, conv, g["normal"])
         return sum(_masked_mean(t.mean(dim=(1, 3)), mask) for t in terms.values())
     planar = {k: v.transpose(1, 2)[:, None] for k, v in full_pred.items()}  # (B, 1, C, N)
     planar_gt = {k: v.transpose(1, 2)[:, None] for k, v in full_gt.items()}
-    planar_gt["normal"] = normals.detach().transpose(1, 2)[:, None]
-    sums = disentangled_pixel_sums(planar, planar_gt, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), present)
+    planar_gt["normal"] = nrm.transpose(1, 2)[:, None]
+    sums = disentangled_pixel_sums(planar, planar_gt, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), present,
+                                   conv, geometric=planar_gt["normal"])
     return sum(_masked_mean(s / (3 * n_samples), mask) for s in sums.values())  # s: (B, N)
 
 

@@ -1,20 +1,19 @@
 """Every clamp, epsilon and rendering convention of method.material, in one place, with its reason.
 
 The BRDF (thesis eq. 14), the renderers and the losses import these names; nothing in
-method.material writes a bare epsilon elsewhere. Each constant states why it has its value and what
+method.material writes a bare epsilon elsewhere (the loss conventions keep theirs in
+:mod:`method.material.conventions`). Each constant states why it has its value and what
 it guards against; tests/method/test_numerics_extremes.py exercises all of them over
 :func:`extreme_grid`.
 
-Conventions (stated once, used everywhere):
+Conventions of the BRDF and of the input renderers (the losses' conventions, which differ between the
+thesis and the published code, live in :mod:`method.material.conventions`):
 
-- **Diffuse term** ``D / π`` (thesis eq. 13/14). Published renderers (Deschaintre et al. 2018) use
-  ``D (1 − S) / π``; we do not (:data:`DIFFUSE_MODEL`).
-- **Rendering of one light**: radiance ``= LIGHT_INTENSITY · f · max(N·l, 0)``, no distance falloff,
-  with ``LIGHT_INTENSITY = π`` so that a white Lambertian surface lit head-on renders 1 (the published
-  renderer's ``lampFactor = π``; its extra division by the light's cosine to the geometric normal
-  is not applied: the cosine ``N·l`` is the physical one, with the shading normal ``N``).
-- **Image comparison**: ``log(x + LOG_EPS)`` of the radiance before the L1 (published L_R code),
-  ``LOG_EPS = 0.01``.
+- **Diffuse term** of the BRDF ``D / π`` (thesis eq. 13/14, DESIGN.md; :data:`DIFFUSE_MODEL`).
+- **Rendering of one light** (:func:`method.material.brdf.radiance`, :mod:`method.material.render_flat`):
+  radiance ``= LIGHT_INTENSITY · f · max(N·l, 0)``, no distance falloff, with ``LIGHT_INTENSITY = π`` so
+  that a white Lambertian surface lit head-on renders 1. Capture-like inputs with 1/d² falloff:
+  :mod:`method.material.capture`.
 """
 
 from __future__ import annotations
@@ -26,14 +25,10 @@ from dataclasses import dataclass
 import torch
 
 DIFFUSE_MODEL = "D/pi"
-"""Diffuse term of the BRDF: ``D/π`` (thesis eq. 13), not the published ``D(1−S)/π``."""
+"""Diffuse term of the BRDF: ``D/π`` (thesis eq. 13). (The deschaintre loss convention renders ``D(1−S)/π``.)"""
 
 LIGHT_INTENSITY = math.pi
 """Radiance scale of one light: ``L = π · f · max(N·l, 0)``; white Lambertian lit head-on renders 1."""
-
-LOG_EPS = 0.01
-"""Renders are compared as ``log(x + 0.01)`` (published L_R code): compresses the GGX peak
-(up to ~1e23 at R = 1e-3) so that highlights do not swamp the L1, and keeps ``d/dx ≤ 100`` at x = 0."""
 
 NORM_EPS = 1e-8
 """Floor on a vector's length when normalising. ``l = −v`` makes ``h = l + v = 0`` (0/0) and
@@ -113,11 +108,6 @@ def sin2_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     cy = az * bx - ax * bz
     cz = ax * by - ay * bx
     return (cx * cx + cy * cy + cz * cz).unsqueeze(-1).clamp_max(1.0)
-
-
-def log_transform(x: torch.Tensor) -> torch.Tensor:
-    """``log(x + LOG_EPS)``, applied to renders before their L1 (see :data:`LOG_EPS`)."""
-    return torch.log(x + LOG_EPS)
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """L_DR's closed-form per-pixel gradients (method.material.disentangled) against autograd through naive renders.
 
 References: each term rendered with ``render_flat`` / ``render_points`` (one predicted map, ground
-truth for the rest) and differentiated by autograd; the autograd path of the loss
-(``closed_form=False``); finite differences (float64 ``gradcheck`` per term, also at the identity).
+truth for the rest), turned into the deschaintre convention's quantity by hand (:func:`deschaintre`) and
+differentiated by autograd; the autograd path of the loss (``closed_form=False``); finite differences
+(float64 ``gradcheck`` per term, also at the identity).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from method.material import extreme_grid
+from method.material import extreme_grid, get_convention
 from method.material.disentangled import disentangled_pixel_sums
 from method.material.lightview import sample_flat_lightview, sample_point_lightview
 from method.material.losses import disentangled_reflection_loss, disentangled_rendering_loss
@@ -18,6 +19,22 @@ from method.material.render_flat import render_flat
 from method.material.render_points import render_points
 
 KEYS = ("normal", "diffuse", "roughness", "specular")
+DESCH = get_convention("deschaintre")
+
+
+def deschaintre(radiance, diffuse, specular, light, n_dot_l, cos_geometric):
+    """Their loss rendering from our physical one (π f N·l with f = D/π + F lobe): replace D/π by D(1 − S)/π
+    (subtract D S N·l), scale by lampIntensity 1.5, divide by max(cos to the geometric normal, 0.001);
+    compared as log(x + 0.1)."""
+    return 1.5 * (radiance - diffuse * specular * n_dot_l) / cos_geometric.clamp_min(1e-3)
+
+
+def _flat_desch(maps, lv):
+    m = {k: v.permute(0, 2, 3, 1)[:, None] for k, v in maps.items()}  # (B, 1, H, W, C)
+    l = torch.nn.functional.normalize(lv.light, dim=-1)
+    a = (torch.nn.functional.normalize(m["normal"], dim=-1) * l).sum(-1, keepdim=True).clamp_min(0)
+    r = render_flat(maps, lv).permute(0, 1, 3, 4, 2)  # (B, n, H, W, 3)
+    return deschaintre(r, m["diffuse"], m["specular"], l, a, l[..., 2:3])
 
 
 def make_maps(seed, B=2, H=5, W=4, dtype=torch.float64, normal_scale=1.0):
@@ -32,12 +49,13 @@ def make_maps(seed, B=2, H=5, W=4, dtype=torch.float64, normal_scale=1.0):
 
 
 def naive_term_grads(pred, target, key, n, seed):
-    """Autograd through render_flat: gradient of eq. 5's term for ``key`` (mean log-L1) w.r.t. pred[key]."""
+    """Autograd through render_flat: gradient of eq. 5's term for ``key`` (mean log-L1 of the deschaintre
+    quantity) w.r.t. pred[key]."""
     B, _, H, W = target["normal"].shape
     lv = sample_flat_lightview(B, H, W, n, torch.Generator().manual_seed(seed), dtype=pred[key].dtype)
     x = pred[key].detach().clone().requires_grad_()
-    gt = render_flat(target, lv)
-    term = (torch.log(render_flat({**target, key: x}, lv) + 0.01) - torch.log(gt + 0.01)).abs().mean()
+    gt = _flat_desch(target, lv)
+    term = (torch.log(_flat_desch({**target, key: x}, lv) + 0.1) - torch.log(gt + 0.1)).abs().mean()
     term.backward()
     return term.detach(), x.grad
 
@@ -82,12 +100,16 @@ def test_points_closed_form_equals_autograd_through_render_points():
     mask = torch.rand(2, 30, generator=g) > 0.2
     disentangled_reflection_loss(pred, target, normals, 6, torch.Generator().manual_seed(4), mask=mask).backward()
     lv = sample_point_lightview(normals, 6, torch.Generator().manual_seed(4))
-    gt = render_points(normals, target["diffuse"], target["roughness"], target["specular"], lv)
+    a = (normals[:, None] * lv.light).sum(-1, keepdim=True).clamp_min(0)  # (B, n, N, 1): also the geometric cosine
+
+    def quantity(v):
+        r = render_points(normals, v["diffuse"], v["roughness"], v["specular"], lv)
+        return deschaintre(r, v["diffuse"][:, None], v["specular"][:, None], lv.light, a, a)
+
+    gt = quantity(target)
     for k in target:
         x = pred[k].detach().clone().requires_grad_()
-        vals = {**target, k: x}
-        r = render_points(normals, vals["diffuse"], vals["roughness"], vals["specular"], lv)
-        per_point = (torch.log(r + 0.01) - torch.log(gt + 0.01)).abs().mean(dim=(1, 3))  # (B, N)
+        per_point = (torch.log(quantity({**target, k: x}) + 0.1) - torch.log(gt + 0.1)).abs().mean(dim=(1, 3))
         (per_point[mask].sum() / mask.sum()).backward()
         torch.testing.assert_close(pred[k].grad, x.grad, rtol=1e-9, atol=1e-13, msg=k)
         assert torch.equal(pred[k].grad[~mask], torch.zeros_like(pred[k].grad[~mask]))
@@ -99,7 +121,7 @@ def _pixel_sums(key, x, target, seed, n=5):
     lv = sample_flat_lightview(B, H, W, n, torch.Generator().manual_seed(seed), dtype=x.dtype)
     p = {k: v[:, None] for k, v in {**target, key: x}.items()}
     g = {k: v[:, None] for k, v in target.items()}
-    return disentangled_pixel_sums(p, g, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), [key])[key]
+    return disentangled_pixel_sums(p, g, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), [key], DESCH)[key]
 
 
 @pytest.mark.parametrize("key", KEYS)
@@ -139,8 +161,14 @@ def test_extreme_grid_closed_form_matches_autograd_path_in_float64_and_is_finite
             if dtype == torch.float64:
                 for k in KEYS:
                     a, b = grads[True][k], grads[False][k]
+                    # S = 1e-45 against 0 sits on |·|'s kink: the autograd renders differ by ~1e-45 · ∂R/∂S, which
+                    # rounds away (value 0, gradient 0), while the closed form keeps the sign of Δ · w (a one-sided
+                    # derivative, also a subgradient). Both are right; compare elsewhere.
+                    kink = (pred_src[k] - tgt[k]).abs() < 1e-30
+                    kink &= pred_src[k] != tgt[k]
                     scale = b.abs().amax().clamp_min(1.0)
-                    torch.testing.assert_close(a / scale, b / scale, rtol=0, atol=1e-9, msg=k)
+                    torch.testing.assert_close(torch.where(kink, 0.0, a / scale), torch.where(kink, 0.0, b / scale),
+                                               rtol=0, atol=1e-9, msg=k)
 
 
 def test_zero_normal_prediction_has_a_finite_gradient_matching_autograd():
@@ -155,6 +183,15 @@ def test_zero_normal_prediction_has_a_finite_gradient_matching_autograd():
         grads.append(x.grad)
     assert torch.isfinite(grads[0]).all()
     torch.testing.assert_close(grads[0], grads[1], rtol=1e-9, atol=1e-9)
+
+
+def test_closed_form_refuses_a_plain_l1_convention():
+    target = make_maps(0, B=1, H=2, W=2)
+    lv = sample_flat_lightview(1, 2, 2, 3, torch.Generator().manual_seed(0), dtype=torch.float64)
+    p = {k: v[:, None] for k, v in target.items()}
+    with pytest.raises(ValueError, match="closed form needs a log convention"):
+        disentangled_pixel_sums(p, p, lv.light.movedim(-1, 2), lv.view.movedim(-1, 2), ["diffuse"],
+                                get_convention("thesis"))
 
 
 def test_closed_form_is_first_order_and_the_autograd_path_gives_second_derivatives():

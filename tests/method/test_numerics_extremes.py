@@ -13,6 +13,7 @@ from method.material import (
     disentangled_reflection_loss,
     disentangled_rendering_loss,
     extreme_grid,
+    get_convention,
     integrated_reflection_loss,
     integrated_rendering_loss,
     map_l1_loss,
@@ -117,7 +118,8 @@ def test_gradcheck_float64_at_extremes():
     assert torch.autograd.gradcheck(brdf, x, eps=1e-7, atol=1e-4, rtol=1e-4)
 
 
-def test_losses_finite_with_extreme_maps_and_zero_gt_roughness(device):
+@pytest.mark.parametrize("convention", ("thesis", "deschaintre"))
+def test_losses_finite_with_extreme_maps_and_zero_gt_roughness(device, convention):
     grid = extreme_grid(torch.float32, device)
     maps = grid.as_maps()  # (1, C, 1, M)
     target = {k: v.clone() for k, v in maps.items()}
@@ -129,6 +131,8 @@ def test_losses_finite_with_extreme_maps_and_zero_gt_roughness(device):
             pred = {k: v.clone().requires_grad_() for k, v in pred_src.items()}
             kw = {} if fn in (map_l1_loss, integrated_rendering_loss) else dict(
                 generator=torch.Generator().manual_seed(0))
+            if fn is not integrated_rendering_loss:
+                kw["convention"] = convention
             loss = fn(pred, tgt, **kw)
             assert torch.isfinite(loss) and loss > 0, fn.__name__
             loss.backward()
@@ -141,7 +145,8 @@ def test_losses_finite_with_extreme_maps_and_zero_gt_roughness(device):
     tgt["roughness"] = torch.zeros_like(tgt["roughness"])
     for fn in (reflection_loss, disentangled_reflection_loss, integrated_reflection_loss):
         pred = {k: v.clone().requires_grad_() for k, v in pts.items()}
-        kw = {} if fn is integrated_reflection_loss else dict(generator=torch.Generator().manual_seed(0))
+        kw = {} if fn is integrated_reflection_loss else dict(generator=torch.Generator().manual_seed(0),
+                                                              convention=convention)
         loss = fn(pred, tgt, normals, **kw)
         assert torch.isfinite(loss) and loss > 0, fn.__name__
         loss.backward()
@@ -199,7 +204,17 @@ def test_ggx_float32_peak_where_the_printed_form_overflows():
         assert abs(ours.item() * math.pi * r**4 - 1) < 1e-5
 
 
-def test_log_transform_is_the_stated_one():
+def test_conventions_are_the_stated_ones():
     x = torch.tensor([0.0, 1.0, 1e23])
-    torch.testing.assert_close(nm.log_transform(x), torch.log(x + 0.01))
-    assert nm.LOG_EPS == 0.01 and nm.DIFFUSE_MODEL == "D/pi" and nm.LIGHT_INTENSITY == math.pi
+    desch, thesis = get_convention("deschaintre"), get_convention("thesis")
+    torch.testing.assert_close(desch.transform(x), torch.log(x + 0.1))  # published epsilonRender
+    assert torch.equal(thesis.transform(x), x)  # plain L1 (eq. 4 as printed)
+    assert nm.DIFFUSE_MODEL == "D/pi" and nm.LIGHT_INTENSITY == math.pi
+    d, s = torch.tensor([0.5]), torch.tensor([0.2])
+    torch.testing.assert_close(desch.diffuse_f(d, s), d * (1 - s) / math.pi)
+    torch.testing.assert_close(thesis.diffuse_f(d, s), d / math.pi)
+    # the cosine compensation: c = 1.5 π / max(l_z, 0.001), floor at grazing light
+    l = torch.tensor([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.6, 0.0, 0.8]])
+    torch.testing.assert_close(desch.scale(l, None), 1.5 * math.pi / torch.tensor([[1.0], [1e-3], [0.8]]))
+    with pytest.raises(ValueError, match="convention: expected one of"):
+        get_convention("published")
