@@ -4,6 +4,7 @@ Clamps, epsilons and conventions live in :mod:`method.material.numerics`.
 """
 
 from method.material.brdf import brdf, radiance
+from method.material.capture import CaptureConfig, CaptureSetup, capture
 from method.material.conventions import CONVENTIONS, DEFAULT_CONVENTION, LossConvention, get_convention
 from method.material.estimators import MCEstimate, monte_carlo_expectation
 from method.material.lightview import LightView, sample_flat_lightview, sample_point_lightview
@@ -22,6 +23,9 @@ from method.material.render_flat import render_flat
 from method.material.render_points import render_points
 
 __all__ = [
+    "CaptureConfig",
+    "CaptureSetup",
+    "capture",
     "CONVENTIONS",
     "DEFAULT_CONVENTION",
     "LossConvention",

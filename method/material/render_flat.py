@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import torch
 
+from dataformat.channels import MAP_CHANNELS, MAP_NAMES
 from method._check import check_shape
 from method.material.brdf import radiance
 from method.material.lightview import LightView
 
-MAP_KEYS = ("normal", "diffuse", "roughness", "specular")
-MAP_CHANNELS = {"normal": 3, "diffuse": 3, "roughness": 1, "specular": 3}
-"""The four SVBRDF maps of a flat swatch, with their channel counts (losses, renderers, networks)."""
+MAP_KEYS = MAP_NAMES
+"""The four SVBRDF maps of a flat swatch (dataformat.channels, the one place), with MAP_CHANNELS their channel
+counts (losses, renderers, networks)."""
 
 
 def channels_last(x: torch.Tensor) -> torch.Tensor:
