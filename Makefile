@@ -33,7 +33,7 @@ benchmark: $(STAMP)
 	$(PYTHON) -m bench run data/$(DATASET) --profile $(PROFILE) --out results/$(DATASET) $(ARGS)
 
 tables: $(STAMP)
-	$(PYTHON) -m bench tables results --out results/README.md
+	$(PYTHON) -m bench tables results --out results/README.md $(ARGS)
 
 # The whole suite: tests/ and every docstring example of the packages (pyproject's pytest options).
 test: $(STAMP)

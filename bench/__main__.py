@@ -26,6 +26,8 @@ def main(argv: list[str] | None = None, registry=None) -> int:
     t = sub.add_parser("tables", help="render results/README.md from every results/<dataset>/")
     t.add_argument("results_root", type=Path, help="results/")
     t.add_argument("--out", type=Path, default=None, help="Markdown file (default: RESULTS_ROOT/README.md)")
+    t.add_argument("--allow-dirty", action="store_true",
+                   help="publish even if the results or this checkout have uncommitted changes (the tables say so)")
     a = p.parse_args(argv)
 
     if a.cmd == "run":
@@ -55,12 +57,12 @@ def main(argv: list[str] | None = None, registry=None) -> int:
             return 1
         return 0
 
-    from bench.tables import render_readme
+    from bench.tables import UnpublishableError, render_readme
 
     out = a.out or a.results_root / "README.md"
     try:
-        problems = render_readme(a.results_root, out, registry)
-    except FileNotFoundError as e:
+        problems = render_readme(a.results_root, out, registry, allow_dirty=a.allow_dirty)
+    except (FileNotFoundError, UnpublishableError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(f"wrote {out}")

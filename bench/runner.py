@@ -35,6 +35,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from bench import provenance
+from bench.io import write_json
 from bench.tracks import TRACKS
 from bench.tracks.base import Track, TrackContext
 
@@ -49,7 +51,8 @@ SSIM_CALL = (
 VERSIONED = ("torch", "bpy", "numpy", "open3d", "scipy", "scikit-image", "pandas")
 _FIRST_PARTY = ("bench", "method", "generator")
 """Top-level packages whose sources are hashed into a track's key."""
-_NOT_RESULTS = {"bench.runner", "bench.__main__", "bench.tables", "bench.tracks"}
+_NOT_RESULTS = {"bench.runner", "bench.__main__", "bench.tables", "bench.tracks", "bench.io", "bench.plots",
+                "bench.provenance"}
 """Harness modules that do not decide a track's numbers (running, CLI, Markdown formatting, the track
 registry): not hashed, so that adding a track or editing a report's layout does not re-run the others."""
 REPO = Path(__file__).resolve().parents[1]
@@ -106,17 +109,6 @@ def load_track(name: str, registry: Registry | None = None) -> Track:
         return entry()
     module, cls = entry.split(":")
     return getattr(importlib.import_module(module), cls)()
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def write_json(path: Path, obj: Any) -> None:
-    """Write JSON atomically (temp name, then os.replace)."""
-    _atomic_write(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
 
 
 def _module_file(name: str) -> Path | None:
@@ -327,12 +319,14 @@ def _run_record(settings: RunSettings) -> dict[str, Any]:
         "dataset": {k: dataset.get(k) for k in ("name", "generator_version", "bpy_version", "created", "totals")},
         "dataset_fingerprint": dataset_fingerprint(settings.dataset_dir),
         "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "code_version": provenance.code_version(),
         "tracks": prev,
     }
 
 
 def _record_outcome(out_dir: Path, record: dict[str, Any], out: TrackOutcome) -> None:
-    entry = {"status": out.status, "wall_s": round(out.wall_s, 3), "key": out.key}
+    entry = {"status": out.status, "wall_s": round(out.wall_s, 3), "key": out.key,
+             "code_version": record.get("code_version")}
     if out.status == "current" and out.name in record["tracks"]:
         entry = {**record["tracks"][out.name], "status": "current", "key": out.key}
     if out.status == "failed":

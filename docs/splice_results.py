@@ -2,11 +2,9 @@
 
 Usage (repo root, after `make benchmark && make tables`): python docs/splice_results.py
 """
-import json
 from pathlib import Path
 
 res = Path("results/README.md").read_text()
-run = json.loads(Path("results/default/run.json").read_text())
 default = res[res.index("\n## default\n"):]
 default = default[:default.index("\n## ", 5)] if "\n## " in default[5:] else default
 
@@ -21,11 +19,7 @@ flat = section("##### flat\n", "\n#####")
 flat = flat[:flat.index("\n\nThesis Table 1")] + "\n\n" + flat[flat.index("Thesis Table 1"):]
 mat_intro = section("#### Materials (thesis Table 1)\n", "\n#####")
 steps = section("### loss_estimators\n", "\nL_R / L_DR with n renders")
-body = f"""<!-- results: copied verbatim by docs/splice_results.py from results/README.md, which `make tables`
-     rendered from results/default/ (`{run['command']}`, {run['started']} to {run['finished']},
-     dataset generator {run['dataset']['generator_version']}); re-run `make benchmark && make tables` for
-     current numbers. -->
-From `results/README.md` of one default run on 2 CPU cores shared with other work (the full file
+body = f"""From `results/README.md` of one default run on 2 CPU cores shared with other work (the full file
 also has the render, loss-estimator and stability tables, the plots and every setting):
 
 **Wall time per track (s)**
@@ -44,7 +38,7 @@ per-pixel gradients, `method.material.disentangled`), `L_DR autograd` the like-f
 **Materials, flat network (the thesis's Table 1).** {mat_intro}
 
 {flat}
-<!-- /results -->"""
+"""
 readme = Path("README.md").read_text()
 start = readme.index("## Results\n") + len("## Results\n")
 end = readme.index("\n## What is where")

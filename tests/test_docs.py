@@ -137,6 +137,11 @@ def workspace(tmp_path_factory, tiny_dataset):
         pytest.skip(f"{stamp} missing: run `make setup` first (the docs' make commands would install into .venv)")
     t = stamp.stat().st_mtime - 1
     os.utime(root / "pyproject.toml", (t, t))
+    # a user's clone is a clean commit: `make tables` publishes only results of committed code (bench.provenance)
+    git = ["git", "-c", "user.name=docs", "-c", "user.email=docs@localhost", "-c", "commit.gpgsign=false"]
+    subprocess.run(["git", "init", "-q"], cwd=root, check=True)
+    subprocess.run([*git, "add", "-A"], cwd=root, check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "docs workspace"], cwd=root, check=True)
     shutil.copytree(tiny_dataset, root / "data" / "tiny", copy_function=shutil.copy2)
     env = dict(os.environ)
     env.update(PATH=f"{REPO / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}", VIRTUAL_ENV=str(REPO / ".venv"),

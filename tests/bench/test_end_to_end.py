@@ -207,7 +207,8 @@ def test_quick_run_and_tables(tiny_dataset, tmp_path):
     assert run["settings"]["profile"] == "quick" and run["versions"]["torch"] and run["machine"]["cores"]
 
     readme = results / "README.md"
-    proc = subprocess.run([sys.executable, "-m", "bench", "tables", str(results), "--out", str(readme)],
+    proc = subprocess.run([sys.executable, "-m", "bench", "tables", str(results), "--out", str(readme),
+                           "--allow-dirty"],  # the suite also runs on a checkout with uncommitted changes
                           cwd=REPO, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = readme.read_text()

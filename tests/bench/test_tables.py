@@ -121,6 +121,14 @@ class _SkipTrack(_TableTrack):
         return "no emitter pass"
 
 
+@pytest.fixture(autouse=True)
+def _clean_checkout(monkeypatch):
+    """Tables tests run as from a clean commit, whatever the state of the checkout running them."""
+    import bench.provenance
+
+    monkeypatch.setattr(bench.provenance, "code_version", lambda repo=None: "1a2b3c4")
+
+
 class TestReadme:
     def test_readme_from_results(self, tmp_path):
         data = tmp_path / "data" / "tiny"
@@ -187,3 +195,27 @@ class TestReportItems:
         assert Table(df, columns=("steps", "loss")).markdown().splitlines()[0] == "| steps | loss |"
         with pytest.raises(KeyError, match=r"\['wall_s'\]"):
             Table(df, columns=("wall_s",)).markdown()
+
+
+def test_refuses_to_publish_uncommitted_results(tmp_path, monkeypatch, capsys):
+    import bench.provenance
+
+    data = tmp_path / "data" / "tiny"
+    data.mkdir(parents=True)
+    (data / "dataset.json").write_text(json.dumps({"name": "tiny"}))
+    reg = {"table": _TableTrack}
+    monkeypatch.setattr(bench.provenance, "code_version", lambda repo=None: "1a2b3c4-dirty")
+    run(RunSettings(data, tmp_path / "results" / "tiny", profile="quick"), progress=False, registry=reg)
+    assert json.loads((tmp_path / "results" / "tiny" / "run.json").read_text())["tracks"]["table"][
+        "code_version"] == "1a2b3c4-dirty"
+    readme = tmp_path / "results" / "README.md"
+    monkeypatch.setattr(bench.provenance, "code_version", lambda repo=None: "5d6e7f8")  # a clean checkout now
+    assert main(["tables", str(tmp_path / "results"), "--out", str(readme)], registry=reg) == 2
+    assert "tiny/table was run at 1a2b3c4-dirty" in capsys.readouterr().err and not readme.exists()
+    assert main(["tables", str(tmp_path / "results"), "--out", str(readme), "--allow-dirty"], registry=reg) == 0
+    assert "**Published with `--allow-dirty`:** tiny/table was run at 1a2b3c4-dirty" in readme.read_text()
+    # clean results, but the checkout rendering them has uncommitted changes
+    run(RunSettings(data, tmp_path / "results" / "tiny", profile="quick", force=True), progress=False, registry=reg)
+    monkeypatch.setattr(bench.provenance, "code_version", lambda repo=None: "5d6e7f8-dirty")
+    assert main(["tables", str(tmp_path / "results"), "--out", str(readme)], registry=reg) == 2
+    assert "this checkout is 5d6e7f8-dirty" in capsys.readouterr().err
