@@ -16,6 +16,7 @@ _PUBLIC = {
     "rendering_loss": "method.material.losses",
     "disentangled_rendering_loss": "method.material.losses",
     "integrated_rendering_loss": "method.material.losses",
+    "check_shape": "method._check",
 }
 
 __all__ = sorted(_PUBLIC)

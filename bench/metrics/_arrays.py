@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from method._check import check_shape
+from method import check_shape
 
 
 def finite_float64(x, shape: str, name: str, what: str) -> np.ndarray:
@@ -13,7 +13,7 @@ def finite_float64(x, shape: str, name: str, what: str) -> np.ndarray:
 
     Args:
         x: tensor or array-like.
-        shape: layout for :func:`method._check.check_shape`, e.g. ``"N 3"``.
+        shape: layout for :func:`method.check_shape`, e.g. ``"N 3"``.
         name: argument name for the error message.
         what: plural noun for the rows (``"points"``, ``"poses"``).
     """

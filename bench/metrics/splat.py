@@ -9,7 +9,7 @@ from __future__ import annotations
 import torch
 
 from bench.metrics.maps import rmse
-from method._check import check_shape
+from method import check_shape
 from method.geometry.zbuffer import splat_points
 
 __all__ = ["splat_points", "splat_rmse"]
