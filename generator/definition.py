@@ -9,21 +9,23 @@ A definition names the dataset, its seed, the render settings and the scene fami
     [flat]     count = 64, resolution = 256                    # absent section => no flat swatches
     [splits]   train = 0.8, val = 0.1, test = 0.1              # scene-level fractions, sum 1
 
-``load_definition(path)`` returns a frozen :class:`DatasetDefinition`; any unknown key, wrong type or
-out-of-range value raises :class:`DefinitionError` naming the file, the field path (``render.width``),
-the bad value and what was expected. ``DatasetDefinition.to_dict()`` is the resolved definition (defaults
-filled in) that PIPELINE stores in dataset.json; ``definition_from_dict(d)`` accepts the same dict back.
+``load_definition(path)`` returns a frozen :class:`DatasetDefinition`, decoded by ``generator.decode`` (the
+decoder scene specs use too) and then range-checked; any unknown key, wrong type or out-of-range value raises
+:class:`DefinitionError` naming the file, the field path (``render.width``), the bad value and what was
+expected. ``DatasetDefinition.to_dict()`` is the resolved definition (defaults filled in) that the build stores
+in dataset.json; ``definition_from_dict(d)`` accepts the same dict back.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from generator.decode import Checker, decode
 
 __all__ = [
     "DatasetDefinition",
@@ -112,128 +114,54 @@ class DatasetDefinition:
 
 
 # ---------------------------------------------------------------------------------------------- validation
-# One table: section -> field -> (kind, check, expected-text). kind is the Python type accepted after TOML.
-_INT_MAX = 2**63
-
-
-def _int_range(lo, hi):
-    return (lambda v: lo <= v <= hi), f"an integer in [{lo}, {hi}]"
-
-
-_SCHEMA: dict[str, dict[str, tuple]] = {
-    "render": {
-        "width": ("int", *_int_range(16, 8192)),
-        "height": ("int", *_int_range(16, 8192)),
-        "samples": ("int", *_int_range(1, 65536)),
-        "denoise": ("bool", lambda v: True, "true or false"),
-        "max_bounces": ("int", *_int_range(0, 128)),
-        "label_samples": ("int", lambda v: v == 1, "1 (material, depth and instance labels are exact only at 1 spp)"),
-    },
-    "rooms": {
-        "count": ("int", *_int_range(0, 1_000_000)),
-        "frames": ("int", *_int_range(1, 10_000)),
-        "objects": (
-            "pair",
-            lambda v: 1 <= v[0] <= v[1] <= 24,
-            "[min, max] integers with 1 <= min <= max <= 24",
-        ),
-    },
-    "flat": {
-        "count": ("int", *_int_range(0, 1_000_000)),
-        "resolution": ("int", *_int_range(16, 8192)),
-    },
-    "splits": {
-        "train": ("float", lambda v: 0.0 <= v <= 1.0, "a fraction in [0, 1]"),
-        "val": ("float", lambda v: 0.0 <= v <= 1.0, "a fraction in [0, 1]"),
-        "test": ("float", lambda v: 0.0 <= v <= 1.0, "a fraction in [0, 1]"),
-    },
-}
-_SECTION_CLASS = {"render": RenderSettings, "rooms": RoomSettings, "flat": FlatSettings, "splits": SplitSettings}
 _NAME_RE = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 
-def _fail(source: str, field: str, value: Any, expected: str) -> DefinitionError:
-    return DefinitionError(f"{source}: {field} = {value!r}: expected {expected}")
+def _int_range(v: Checker, field: str, value: int, lo: int, hi: int) -> None:
+    v.check(field, value, lo <= value <= hi, f"an integer in [{lo}, {hi}]")
 
 
-def _coerce(source: str, field: str, kind: str, value: Any) -> Any:
-    """Type check one value (TOML types); bool is not an int, an int is accepted as a float."""
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(source, field, value, "an integer")
-        return value
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise _fail(source, field, value, "true or false")
-        return value
-    if kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise _fail(source, field, value, "a finite number")
-        return float(value)
-    if kind == "pair":
-        if (
-            not isinstance(value, (list, tuple))
-            or len(value) != 2
-            or any(isinstance(v, bool) or not isinstance(v, int) for v in value)
-        ):
-            raise _fail(source, field, value, "a list of two integers [min, max]")
-        return tuple(value)
-    raise AssertionError(kind)
-
-
-def _section(source: str, name: str, table: Any):
-    if not isinstance(table, dict):
-        raise _fail(source, name, table, f"a table [{name}]")
-    schema = _SCHEMA[name]
-    cls = _SECTION_CLASS[name]
-    unknown = sorted(set(table) - set(schema))
-    if unknown:
-        raise _fail(source, f"{name}.{unknown[0]}", table[unknown[0]], f"one of the fields {sorted(schema)}")
-    defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING}
-    values = {}
-    for key, (kind, check, expected) in schema.items():
-        field = f"{name}.{key}"
-        if key not in table:
-            if key not in defaults:
-                raise DefinitionError(f"{source}: {field} is missing: expected {expected}")
-            values[key] = defaults[key]
-            continue
-        v = _coerce(source, field, kind, table[key])
-        if not check(v):
-            raise _fail(source, field, table[key], expected)
-        values[key] = v
-    return cls(**values)
+def _validate(defn: DatasetDefinition, v: Checker) -> None:
+    """Ranges and relations of a decoded definition (types are already checked by generator.decode)."""
+    v.check("name", defn.name, _NAME_RE.match(defn.name), "a non-empty string of letters, digits, '_' or '-'")
+    v.check("seed", defn.seed, 0 <= defn.seed < 2**63, "an integer in [0, 2**63)")
+    r = defn.render
+    _int_range(v, "render.width", r.width, 16, 8192)
+    _int_range(v, "render.height", r.height, 16, 8192)
+    _int_range(v, "render.samples", r.samples, 1, 65536)
+    _int_range(v, "render.max_bounces", r.max_bounces, 0, 128)
+    v.check(
+        "render.label_samples",
+        r.label_samples,
+        r.label_samples == 1,
+        "1 (material, depth and instance labels are exact only at 1 spp)",
+    )
+    if defn.rooms is not None:
+        _int_range(v, "rooms.count", defn.rooms.count, 0, 1_000_000)
+        _int_range(v, "rooms.frames", defn.rooms.frames, 1, 10_000)
+        lo, hi = defn.rooms.objects
+        v.check("rooms.objects", list(defn.rooms.objects), 1 <= lo <= hi <= 24, "[min, max] with 1 <= min <= max <= 24")
+    if defn.flat is not None:
+        _int_range(v, "flat.count", defn.flat.count, 0, 1_000_000)
+        _int_range(v, "flat.resolution", defn.flat.resolution, 16, 8192)
+    fractions = dataclasses.asdict(defn.splits)
+    for name, x in fractions.items():
+        v.check(f"splits.{name}", x, 0.0 <= x <= 1.0, "a fraction in [0, 1]")
+    total = sum(fractions.values())
+    v.check("splits", fractions, abs(total - 1.0) <= 1e-9, f"fractions summing to 1 (they sum to {total!r})")
+    if defn.rooms is None and defn.flat is None:
+        v.fail("neither [rooms] nor [flat] is given: expected at least one scene family")
 
 
 def definition_from_dict(data: dict[str, Any], source: str = "<definition>") -> DatasetDefinition:
-    """Validate a parsed definition (TOML dict or ``to_dict()`` output); ``source`` names it in errors.
+    """Decode and validate a parsed definition (TOML dict or ``to_dict()`` output); ``source`` names it in errors.
 
     Raises:
         DefinitionError: unknown key, missing required key, wrong type or out-of-range value.
     """
-    allowed = {"name", "seed", "render", "rooms", "flat", "splits"}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise _fail(source, unknown[0], data[unknown[0]], f"one of the top-level fields {sorted(allowed)}")
-    for key in ("name", "seed", "render"):
-        if key not in data:
-            raise DefinitionError(f"{source}: {key} is missing")
-    name = data["name"]
-    if not isinstance(name, str) or not _NAME_RE.match(name):
-        raise _fail(source, "name", name, "a non-empty string of letters, digits, '_' or '-'")
-    seed = _coerce(source, "seed", "int", data["seed"])
-    if not 0 <= seed < _INT_MAX:
-        raise _fail(source, "seed", seed, "an integer in [0, 2**63)")
-    render = _section(source, "render", data["render"])
-    rooms = _section(source, "rooms", data["rooms"]) if "rooms" in data else None
-    flat = _section(source, "flat", data["flat"]) if "flat" in data else None
-    splits = _section(source, "splits", data.get("splits", {}))
-    total = splits.train + splits.val + splits.test
-    if abs(total - 1.0) > 1e-9:
-        raise _fail(source, "splits", dataclasses.asdict(splits), f"fractions summing to 1 (they sum to {total!r})")
-    if rooms is None and flat is None:
-        raise DefinitionError(f"{source}: neither [rooms] nor [flat] is given: expected at least one scene family")
-    return DatasetDefinition(name=name, seed=seed, render=render, rooms=rooms, flat=flat, splits=splits)
+    defn = decode(DatasetDefinition, data, where=source, error=DefinitionError)
+    _validate(defn, Checker(source, DefinitionError))
+    return defn
 
 
 def load_definition(path: str | Path) -> DatasetDefinition:

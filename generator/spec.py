@@ -31,14 +31,12 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import re
-import types
-import typing
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any
 
 from generator.camera import intrinsics
+from generator.decode import Checker, decode
 from generator.passes import plan_passes
 
 __all__ = [
@@ -253,7 +251,7 @@ class SceneSpec:
         if target is None:
             raise SpecError(f"scene spec: family = {family!r}: expected 'room' or 'flat'")
         where = str(data.get("scene_id", "scene spec"))
-        spec = _build(target, data, "", where)
+        spec = decode(target, data, where=where, error=SpecError)
         spec.validate()
         return spec
 
@@ -376,13 +374,11 @@ class FlatSceneSpec(SceneSpec):
 
 
 # ------------------------------------------------------------------------------------------------ validation
-class _Validator:
-    def __init__(self, where: str):
-        self.where = where
+class _Validator(Checker):
+    """generator.decode's Checker raising SpecError, with the spec's colour and rigid-transform checks."""
 
-    def check(self, field: str, value: Any, ok: Any, expected: str) -> None:
-        if not ok:
-            raise SpecError(f"{self.where}: {field} = {value!r}: expected {expected}")
+    def __init__(self, where: str):
+        super().__init__(where, SpecError)
 
     def unit_rgb(self, field: str, rgb: tuple) -> None:
         self.check(field, rgb, len(rgb) == 3 and all(0.0 <= c <= 1.0 for c in rgb), "3 values in [0, 1]")
@@ -467,68 +463,7 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
         v.check(f"{q}.amplitudes", t.amplitudes, ok, "1..4 terms with as many wavevectors and phases for sines")
 
 
-# ------------------------------------------------------------------------------------------------ parsing
-def _type_error(where: str, path: str, value: Any, expected: str) -> SpecError:
-    return SpecError(f"{where}: {path or '<root>'} = {value!r}: expected {expected}")
-
-
-def _build(tp: Any, value: Any, path: str, where: str) -> Any:
-    """Convert parsed JSON to the annotated type ``tp`` (dataclasses, tuples, dicts, unions), checking types."""
-    origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise _type_error(where, path, value, f"an object ({tp.__name__})")
-        hints = typing.get_type_hints(tp)
-        names = [f.name for f in dataclasses.fields(tp)]
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            raise _type_error(where, _join(path, unknown[0]), value[unknown[0]], f"no such field (fields: {names})")
-        missing = [n for n in names if n not in value]
-        if missing:
-            raise SpecError(f"{where}: {_join(path, missing[0])} is missing")
-        return tp(**{n: _build(hints[n], value[n], _join(path, n), where) for n in names})
-    if origin in (Union, types.UnionType):
-        args = typing.get_args(tp)
-        if value is None:
-            if type(None) in args:
-                return None
-            raise _type_error(where, path, value, "a value, not null")
-        (inner,) = [a for a in args if a is not type(None)]
-        return _build(inner, value, path, where)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, list):
-            raise _type_error(where, path, value, "a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_build(args[0], x, f"{path}[{i}]", where) for i, x in enumerate(value))
-        if len(value) != len(args):
-            raise _type_error(where, path, value, f"a list of {len(args)}")
-        return tuple(_build(a, x, f"{path}[{i}]", where) for i, (a, x) in enumerate(zip(args, value)))
-    if origin is dict:
-        _, vt = typing.get_args(tp)
-        if not isinstance(value, dict):
-            raise _type_error(where, path, value, "an object")
-        return {k: _build(vt, x, _join(path, k), where) for k, x in value.items()}
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise _type_error(where, path, value, "a finite number")
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _type_error(where, path, value, "an integer")
-        return value
-    if tp is bool or tp is str:
-        if not isinstance(value, tp):
-            raise _type_error(where, path, value, tp.__name__)
-        return value
-    raise AssertionError(f"unsupported annotation {tp!r}")
-
-
-def _join(path: str, name: str) -> str:
-    return f"{path}.{name}" if path else name
-
-
-# ------------------------------------------------------------------------------------------------ entry point
+# ------------------------------------------------------------------------------------------------ seeds
 def scene_seed(dataset_seed: int, family: str, index: int) -> int:
     """Stable 63-bit scene seed: the first 8 bytes of sha256("{dataset_seed}/{family}/{index}"), >> 1."""
     digest = hashlib.sha256(f"{dataset_seed}/{family}/{index}".encode()).digest()
