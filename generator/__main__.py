@@ -16,11 +16,14 @@ import os
 import sys
 from pathlib import Path
 
+from dataformat import checksums, layout
+from generator.build import BuildError, build
+from generator.card import write_card
+from generator.definition import DefinitionError
+from generator.verify import verify
+
 
 def _build(args: argparse.Namespace) -> int:
-    from generator.build import BuildError, build
-    from generator.definition import DefinitionError
-
     try:
         res = build(
             args.definition,
@@ -50,8 +53,6 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from generator.verify import verify
-
     problems = verify(args.dataset, check_channels=not args.no_channels)
     for p in problems:
         print(p)
@@ -63,9 +64,6 @@ def _verify(args: argparse.Namespace) -> int:
 
 
 def _card(args: argparse.Namespace) -> int:
-    from dataformat import checksums, layout
-    from generator.card import write_card
-
     root = Path(args.dataset)
     if not (root / layout.DATASET_JSON).is_file():
         print(f"generator card: {root / layout.DATASET_JSON}: missing (build the dataset first)", file=sys.stderr)

@@ -17,19 +17,24 @@ Two renders per frame (DESIGN.md, measured bpy facts):
 The Principled BSDF uses single-scattering ``GGX`` (``_DISTRIBUTION``), the lobe of the benchmark's
 BRDF, rather than Blender's default multiscatter GGX.
 
-Name mapping (spec ↔ bpy) lives in one place each: ``_PRINCIPLED_INPUTS`` (material fields),
-``_PART_MESHES`` (part shapes), ``_LIGHT_TYPES`` (lights), ``_AOVS`` (AOV passes); Blender pass
+The backend receives the typed spec (``generator.spec`` dataclasses) and translates it by type:
+:func:`build_scene` is a ``functools.singledispatch`` over the scene family (``RoomSceneSpec``,
+``FlatSceneSpec``); the string-tagged parts of a spec dispatch through :class:`TagDispatch` registries, one
+function per tag — part shapes (``PART_MESHES``), light types (``LIGHTS``), texture types (``TEXTURES``) and
+swatch normal types (``NORMALS``). An unknown family, shape or type is a clear error naming it and the known
+ones. Name mappings (spec → bpy) live in one table each: ``_PRINCIPLED_INPUTS`` (material fields → Principled
+BSDF inputs), ``_LIGHT_FIELDS`` (light fields → bpy light data), ``_AOVS`` (passes → AOV types); Blender pass
 channels → DESIGN.md channels in ``generator.worker.label_channels``.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -37,21 +42,74 @@ from dataformat.exr import read_exr
 from generator.camera import blender_matrix_world
 from generator.materials import f0_dielectric
 from generator.passes import emits
+from generator.spec import (
+    FlatSceneSpec,
+    LightSpec,
+    MaterialSpec,
+    NormalSpec,
+    PartSpec,
+    RenderSpec,
+    RoomSceneSpec,
+    SceneSpec,
+    TextureSpec,
+)
 
 
 def _import_bpy():
     try:
         import bpy
+        import mathutils  # ships with bpy
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError(
             "generator.blender_backend needs Blender's Python module bpy 5.0.1 (built against numpy 1.x). "
             "Install it with `make setup`, or `.venv/bin/pip install bpy==5.0.1 numpy==1.26.4` "
             f"(Python 3.11 only). Original error: {e}"
         ) from e
-    return bpy
+    return bpy, mathutils
 
 
-bpy = _import_bpy()
+bpy, mathutils = _import_bpy()
+
+
+class TagDispatch:
+    """One function per value of a spec's string tag (a part's ``shape``, a light's ``type`` …).
+
+    ``@table.register("box")`` adds the function for a tag; ``table(tag, *args)`` calls it, and an unknown
+    tag raises ``ValueError`` naming what was looked up, the tag and the known tags.
+
+    Example:
+        >>> shapes = TagDispatch("part shape")
+        >>> @shapes.register("box")
+        ... def _(dims):
+        ...     return len(dims)
+        >>> shapes("box", (1, 2, 3))
+        3
+        >>> shapes("torus", (1,))
+        Traceback (most recent call last):
+        ...
+        ValueError: unknown part shape 'torus' (expected one of ['box'])
+    """
+
+    def __init__(self, what: str):
+        self.what = what
+        self.table: dict[str, Callable] = {}
+
+    def register(self, tag: str) -> Callable[[Callable], Callable]:
+        def add(fn: Callable) -> Callable:
+            self.table[tag] = fn
+            return fn
+
+        return add
+
+    def __call__(self, tag: str, *args, where: str = ""):
+        fn = self.table.get(tag)
+        if fn is None:
+            prefix = f"{where}: " if where else ""
+            raise ValueError(f"{prefix}unknown {self.what} {tag!r} (expected one of {sorted(self.table)})")
+        return fn(*args)
+
+    def __contains__(self, tag: str) -> bool:
+        return tag in self.table
 
 #: Box pixel-filter width (pixels) of the label render: Cycles' minimum, so the single sample is within
 #: ±0.005 px of the pixel centre.
@@ -141,17 +199,17 @@ def set_device(scene, device: str) -> str:
     return "cpu"
 
 
-def configure_beauty(scene, render: dict[str, Any], seed: int) -> None:
-    """Beauty settings: ``render`` = spec render dict (samples, denoise, max_bounces); Cycles seed ``seed``."""
+def configure_beauty(scene, render: RenderSpec, seed: int) -> None:
+    """Beauty settings: ``render.samples``, ``render.denoise``, ``render.max_bounces``; Cycles seed ``seed``."""
     c = scene.cycles
-    c.samples = int(render["samples"])
-    c.use_denoising = bool(render["denoise"])
+    c.samples = int(render.samples)
+    c.use_denoising = bool(render.denoise)
     if c.use_denoising:
         c.denoiser = "OPENIMAGEDENOISE"
-    c.max_bounces = int(render["max_bounces"])
+    c.max_bounces = int(render.max_bounces)
     for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
-        setattr(c, name, int(render["max_bounces"]))
-    c.transparent_max_bounces = max(8, int(render["max_bounces"]))
+        setattr(c, name, int(render.max_bounces))
+    c.transparent_max_bounces = max(8, int(render.max_bounces))
     c.pixel_filter_type = "BLACKMAN_HARRIS"
     c.filter_width = 1.5
     c.seed = int(seed) % (2**31)
@@ -160,10 +218,10 @@ def configure_beauty(scene, render: dict[str, Any], seed: int) -> None:
     vl.use_pass_z = vl.use_pass_normal = vl.use_pass_object_index = vl.use_pass_emit = False
 
 
-def configure_labels(scene, render: dict[str, Any], seed: int) -> None:
-    """Label settings: ``render["label_samples"]`` spp, no bounces, no denoising, centre-sampling box filter."""
+def configure_labels(scene, render: RenderSpec, seed: int) -> None:
+    """Label settings: ``render.label_samples`` spp, no bounces, no denoising, centre-sampling box filter."""
     c = scene.cycles
-    c.samples = int(render["label_samples"])
+    c.samples = int(render.label_samples)
     c.use_denoising = False
     c.max_bounces = 0
     for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
@@ -290,63 +348,84 @@ class _Graph:
             target.default_value = (*value, 1.0) if is_color else float(value)
 
 
-def _texture_factor(g: _Graph, tex: dict[str, Any], p):
-    """Texture mix factor v(p) (a float socket) with the closed forms of ``generator.materials.texture_value``.
+TEXTURES = TagDispatch("material texture type")
+"""TextureSpec.type -> node graph of the mix factor v(p): ``(graph, texture, p socket) -> float socket``."""
 
-    checker: ``(floor(s x + φx) + floor(s y + φy) + floor(s z + φz)) mod 2``;
-    bands: ``clamp(0.5 + A0 sin(k0·p + A1 sin(k1·p + φ1) + φ0), 0, 1)``;
-    sines: ``clamp(0.5 + Σ_k A_k sin(k_k·p + φ_k), 0, 1)``.
-    """
-    kind = tex["type"]
-    if kind == "checker":
-        s = float(tex["scale"])
-        cells = [g.math("FLOOR", g.math("MULTIPLY_ADD", c, s, float(phi))) for c, phi in zip(g.xyz(p), tex["phases"])]
-        return g.math("FLOORED_MODULO", g.math("ADD", g.math("ADD", cells[0], cells[1]), cells[2]), 2.0)
-    k, a, phi = tex["wavevectors"], tex["amplitudes"], tex["phases"]
-    if kind == "bands":
-        warp = g.math("MULTIPLY", g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[1]), float(phi[1]))), a[1])
-        arg = g.math("ADD", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[0]), warp), float(phi[0]))
-        v = g.math("MULTIPLY_ADD", g.math("SINE", arg), float(a[0]), 0.5)
-    elif kind == "sines":
-        v = 0.5
-        for a_k, k_k, phi_k in zip(a, k, phi):
-            term = g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k_k), float(phi_k)))
-            v = g.math("MULTIPLY_ADD", term, float(a_k), v)
-    else:
-        raise ValueError(f"material texture: type = {kind!r}: expected 'checker', 'bands' or 'sines'")
+
+@TEXTURES.register("checker")
+def _checker(g: _Graph, tex: TextureSpec, p):
+    """``(floor(s x + φx) + floor(s y + φy) + floor(s z + φz)) mod 2``."""
+    s = float(tex.scale)
+    cells = [g.math("FLOOR", g.math("MULTIPLY_ADD", c, s, float(phi))) for c, phi in zip(g.xyz(p), tex.phases)]
+    return g.math("FLOORED_MODULO", g.math("ADD", g.math("ADD", cells[0], cells[1]), cells[2]), 2.0)
+
+
+@TEXTURES.register("bands")
+def _bands(g: _Graph, tex: TextureSpec, p):
+    """``clamp(0.5 + A0 sin(k0·p + A1 sin(k1·p + φ1) + φ0), 0, 1)``."""
+    k, a, phi = tex.wavevectors, tex.amplitudes, tex.phases
+    warp = g.math("MULTIPLY", g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[1]), float(phi[1]))), a[1])
+    arg = g.math("ADD", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[0]), warp), float(phi[0]))
+    return _clamp01(g, g.math("MULTIPLY_ADD", g.math("SINE", arg), float(a[0]), 0.5))
+
+
+@TEXTURES.register("sines")
+def _sines(g: _Graph, tex: TextureSpec, p):
+    """``clamp(0.5 + Σ_k A_k sin(k_k·p + φ_k), 0, 1)``."""
+    v = 0.5
+    for a_k, k_k, phi_k in zip(tex.amplitudes, tex.wavevectors, tex.phases):
+        term = g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k_k), float(phi_k)))
+        v = g.math("MULTIPLY_ADD", term, float(a_k), v)
+    return _clamp01(g, v)
+
+
+def _clamp01(g: _Graph, v):
     return g.math("MINIMUM", g.math("MAXIMUM", v, 0.0), 1.0)
 
 
-def _swatch_normal(g: _Graph, n: dict[str, Any], p):
-    """Unit swatch normal (a vector socket) with the closed forms of ``generator.materials.evaluate_normal``.
+NORMALS = TagDispatch("swatch normal type")
+"""NormalSpec.type -> node graph of the height gradient: ``(graph, normal, x, y) -> (∂h/∂x, ∂h/∂y)`` (sockets or
+floats); the closed forms of ``generator.materials.evaluate_normal``."""
 
-    ``n = normalize(−∂h/∂x, −∂h/∂y, 1)``; bumps: ``h = Σ a_k sin(kx_k x + ky_k y + φ_k)``; tiles: bevelled
-    square tiles of period P (see materials.py); flat: (0, 0, 1).
-    """
+
+@NORMALS.register("flat")
+def _flat_gradient(g: _Graph, n: NormalSpec, x, y):
+    return 0.0, 0.0
+
+
+@NORMALS.register("bumps")
+def _bumps_gradient(g: _Graph, n: NormalSpec, x, y):
+    """``h = Σ a_k sin(kx_k x + ky_k y + φ_k)``."""
+    hx = hy = 0.0
+    for a, (kx, ky), phi in zip(n.amplitudes, n.wavevectors, n.phases):
+        arg = g.math("ADD", g.math("MULTIPLY_ADD", x, float(kx), g.math("MULTIPLY", y, float(ky))), float(phi))
+        c = g.math("COSINE", arg)
+        hx = g.math("MULTIPLY_ADD", c, float(a) * float(kx), hx)
+        hy = g.math("MULTIPLY_ADD", c, float(a) * float(ky), hy)
+    return hx, hy
+
+
+@NORMALS.register("tiles")
+def _tiles_gradient(g: _Graph, n: NormalSpec, x, y):
+    """Bevelled square tiles of period P (see materials.py)."""
+    P, b, H = float(n.tile_size), float(n.bevel_width), float(n.bevel_height)
+    u = g.math("FRACT", g.math("MULTIPLY_ADD", x, 1.0 / P, float(n.offset[0])))
+    w = g.math("FRACT", g.math("MULTIPLY_ADD", y, 1.0 / P, float(n.offset[1])))
+    dx = g.math("MULTIPLY", g.math("MINIMUM", u, g.math("SUBTRACT", 1.0, u)), P)
+    dy = g.math("MULTIPLY", g.math("MINIMUM", w, g.math("SUBTRACT", 1.0, w)), P)
+    on_x = g.math("MULTIPLY", g.math("SUBTRACT", 1.0, g.math("GREATER_THAN", dx, dy)), g.math("LESS_THAN", dx, b))
+    on_y = g.math("MULTIPLY", g.math("LESS_THAN", dy, dx), g.math("LESS_THAN", dy, b))
+    sign_u = g.math("MULTIPLY_ADD", g.math("LESS_THAN", u, 0.5), 2.0, -1.0)  # +1 where u < 0.5, else -1
+    sign_w = g.math("MULTIPLY_ADD", g.math("LESS_THAN", w, 0.5), 2.0, -1.0)
+    hx = g.math("MULTIPLY", g.math("MULTIPLY", on_x, sign_u), H / b)
+    hy = g.math("MULTIPLY", g.math("MULTIPLY", on_y, sign_w), H / b)
+    return hx, hy
+
+
+def _swatch_normal(g: _Graph, n: NormalSpec, p):
+    """Unit swatch normal (a vector socket) ``normalize(−∂h/∂x, −∂h/∂y, 1)``, gradient from ``NORMALS``."""
     x, y, _ = g.xyz(p)
-    if n["type"] == "flat":
-        hx, hy = 0.0, 0.0
-    elif n["type"] == "bumps":
-        hx = hy = 0.0
-        for a, (kx, ky), phi in zip(n["amplitudes"], n["wavevectors"], n["phases"]):
-            arg = g.math("ADD", g.math("MULTIPLY_ADD", x, float(kx), g.math("MULTIPLY", y, float(ky))), float(phi))
-            c = g.math("COSINE", arg)
-            hx = g.math("MULTIPLY_ADD", c, float(a) * float(kx), hx)
-            hy = g.math("MULTIPLY_ADD", c, float(a) * float(ky), hy)
-    elif n["type"] == "tiles":
-        P, b, H = float(n["tile_size"]), float(n["bevel_width"]), float(n["bevel_height"])
-        u = g.math("FRACT", g.math("MULTIPLY_ADD", x, 1.0 / P, float(n["offset"][0])))
-        w = g.math("FRACT", g.math("MULTIPLY_ADD", y, 1.0 / P, float(n["offset"][1])))
-        dx = g.math("MULTIPLY", g.math("MINIMUM", u, g.math("SUBTRACT", 1.0, u)), P)
-        dy = g.math("MULTIPLY", g.math("MINIMUM", w, g.math("SUBTRACT", 1.0, w)), P)
-        on_x = g.math("MULTIPLY", g.math("SUBTRACT", 1.0, g.math("GREATER_THAN", dx, dy)), g.math("LESS_THAN", dx, b))
-        on_y = g.math("MULTIPLY", g.math("LESS_THAN", dy, dx), g.math("LESS_THAN", dy, b))
-        sign_u = g.math("MULTIPLY_ADD", g.math("LESS_THAN", u, 0.5), 2.0, -1.0)  # +1 where u < 0.5, else -1
-        sign_w = g.math("MULTIPLY_ADD", g.math("LESS_THAN", w, 0.5), 2.0, -1.0)
-        hx = g.math("MULTIPLY", g.math("MULTIPLY", on_x, sign_u), H / b)
-        hy = g.math("MULTIPLY", g.math("MULTIPLY", on_y, sign_w), H / b)
-    else:
-        raise ValueError(f"normal: type = {n['type']!r}: expected 'flat', 'bumps' or 'tiles'")
+    hx, hy = NORMALS(n.type, g, n, x, y, where="normal")
     comb = g.nodes.new("ShaderNodeCombineXYZ")
     g._feed(comb.inputs[0], g.math("MULTIPLY", hx, -1.0) if not isinstance(hx, float) else -hx)
     g._feed(comb.inputs[1], g.math("MULTIPLY", hy, -1.0) if not isinstance(hy, float) else -hy)
@@ -354,8 +433,8 @@ def _swatch_normal(g: _Graph, n: dict[str, Any], p):
     return g.vmath("NORMALIZE", comb.outputs[0])
 
 
-def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[str, Any] | None = None):
-    """A bpy material for spec material ``m`` (dict of the spec's MaterialSpec), with AOVs for ``passes``.
+def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...], normal: NormalSpec | None = None):
+    """A bpy material for spec material ``m``, with AOVs for ``passes``.
 
     The sockets that feed the Principled BSDF (base colour, roughness) are the ones wired into the AOVs,
     so the passes are exactly the BSDF's parameters at the shading point (``generator.materials``):
@@ -364,8 +443,8 @@ def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[
     (base ≤ 1 by spec validation, so materials.py's ``min(base, 1)`` is the identity).
     Texture coordinates are Object coordinates of the shaded part (``T_world_part⁻¹ p_world``).
 
-    ``normal`` (flat swatches only): a NormalSpec dict; its closed-form normal (world = swatch frame) feeds
-    the BSDF's Normal input and the ``normal`` AOV.
+    ``normal`` (flat swatches only): its closed-form normal (world = swatch frame) feeds the BSDF's Normal
+    input and the ``normal`` AOV.
     """
     mat = bpy.data.materials.new(key)
     tree = mat.node_tree
@@ -376,40 +455,39 @@ def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[
     out = g.nodes.new("ShaderNodeOutputMaterial")
     g.links.new(out.inputs["Surface"], bsdf.outputs[0])
 
-    base = g.rgb(m["base_color"])
-    rough = g.value(m["roughness"])
-    tex = m.get("texture")
-    if tex:
+    base = g.rgb(m.base_color)
+    rough = g.value(m.roughness)
+    tex = m.texture
+    if tex is not None:
         coords = g.nodes.new("ShaderNodeTexCoord").outputs["Object"]
-        v = _texture_factor(g, tex, coords)
-        target = tex.get("target", "base_color")
-        if target in ("base_color", "both"):
-            base = g.mix_color(v, base, g.rgb(tex["color_b"]))
-        if target in ("roughness", "both"):
-            rough = g.mix_value(v, m["roughness"], tex["roughness_b"])
+        v = TEXTURES(tex.type, g, tex, coords, where=f"materials.{key}.texture")
+        if tex.target in ("base_color", "both"):
+            base = g.mix_color(v, base, g.rgb(tex.color_b))
+        if tex.target in ("roughness", "both"):
+            rough = g.mix_value(v, m.roughness, tex.roughness_b)
     g.links.new(bsdf.inputs["Base Color"], base)
     g.links.new(bsdf.inputs["Roughness"], rough)
     bsdf.inputs["Diffuse Roughness"].default_value = 0.0  # Lambertian base
     for field, name in _PRINCIPLED_INPUTS.items():
-        val = m[field]
-        bsdf.inputs[name].default_value = (*val, 1.0) if isinstance(val, (list, tuple)) and len(val) == 3 else val
+        val = getattr(m, field)
+        bsdf.inputs[name].default_value = (*val, 1.0) if isinstance(val, tuple) else val
 
     if normal is not None:
         n = _swatch_normal(g, normal, g.nodes.new("ShaderNodeTexCoord").outputs["Object"])
         g.links.new(bsdf.inputs["Normal"], n)
         g.aov("normal", n)
-    metallic, transmission = float(m["metallic"]), float(m["transmission"])
+    metallic, transmission = float(m.metallic), float(m.transmission)
     if "diffuse" in passes:
         g.aov("diffuse", g.scale_color(base, (1.0 - metallic) * (1.0 - transmission)))
     if "specular" in passes:
-        f0 = g.rgb(f0_dielectric(m["ior"], m["specular_ior_level"], m["specular_tint"]).tolist())
+        f0 = g.rgb(f0_dielectric(m.ior, m.specular_ior_level, m.specular_tint).tolist())
         g.aov("specular", g.mix_color(metallic, f0, base) if metallic else f0)
     if "roughness" in passes:
         g.aov("roughness", rough)
     if "ior" in passes:
-        g.aov("ior", value=float(m["ior"]))
+        g.aov("ior", value=float(m.ior))
     if "emitter" in passes:
-        g.aov("emitter", value=1.0 if emits(float(m["emission_strength"]), m["emission_color"]) else 0.0)
+        g.aov("emitter", value=1.0 if emits(float(m.emission_strength), m.emission_color) else 0.0)
     return mat
 
 
@@ -418,7 +496,12 @@ def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[
 # ----------------------------------------------------------------------------------------------------
 _SEGMENTS = 48  # around cylinders and spheres
 
+PART_MESHES = TagDispatch("part shape")
+"""PartSpec.shape -> mesh builder ``dims -> (vertices, faces, smooth)``; smooth: True (all faces), False, or
+"side" (the first ``_SEGMENTS`` faces, a cylinder's side)."""
 
+
+@PART_MESHES.register("box")
 def _box(dims) -> tuple[list, list, bool]:
     sx, sy, sz = (float(d) / 2 for d in dims)
     v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
@@ -427,12 +510,14 @@ def _box(dims) -> tuple[list, list, bool]:
     return v, f, False
 
 
+@PART_MESHES.register("plane")
 def _plane(dims) -> tuple[list, list, bool]:
     sx, sy = (float(d) / 2 for d in dims[:2])
     return [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)], False
 
 
-def _cylinder(dims) -> tuple[list, list, bool]:
+@PART_MESHES.register("cylinder")
+def _cylinder(dims) -> tuple[list, list, bool | str]:
     """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons."""
     r, h = float(dims[0]), float(dims[1]) / 2
     n = _SEGMENTS
@@ -444,6 +529,7 @@ def _cylinder(dims) -> tuple[list, list, bool]:
     return v, f, "side"
 
 
+@PART_MESHES.register("sphere")
 def _sphere(dims) -> tuple[list, list, bool]:
     r = float(dims[0])
     n, m = _SEGMENTS, _SEGMENTS // 2
@@ -469,17 +555,9 @@ def _sphere(dims) -> tuple[list, list, bool]:
     return v, f, True
 
 
-#: Part shape (spec) -> mesh builder(dims) -> (vertices, faces, smooth: bool | "side").
-_PART_MESHES: dict[str, Callable] = {"box": _box, "plane": _plane, "cylinder": _cylinder, "sphere": _sphere}
-
-
-def add_part(name: str, part: dict[str, Any], material, instance: int):
+def add_part(name: str, part: PartSpec, material, instance: int):
     """Link a mesh object for one spec part (shape, dims, T_world_part) with ``pass_index = instance``."""
-    try:
-        builder = _PART_MESHES[part["shape"]]
-    except KeyError:
-        raise ValueError(f"{name}: unknown part shape {part['shape']!r} (expected {sorted(_PART_MESHES)})") from None
-    verts, faces, smooth = builder(part["dims"])
+    verts, faces, smooth = PART_MESHES(part.shape, part.dims, where=name)
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(verts, [], faces)
     if smooth:
@@ -488,50 +566,60 @@ def add_part(name: str, part: dict[str, Any], material, instance: int):
     mesh.update()
     mesh.materials.append(material)
     obj = bpy.data.objects.new(name, mesh)
-    obj.matrix_world = _matrix(part["T_world_part"])
+    obj.matrix_world = _matrix(part.T_world_part)
     obj.pass_index = int(instance)
     bpy.context.scene.collection.objects.link(obj)
     return obj
 
 
 def _matrix(rows):
-    import mathutils
-
     return mathutils.Matrix([[float(x) for x in r] for r in np.asarray(rows, dtype=np.float64).reshape(4, 4)])
 
 
 # ----------------------------------------------------------------------------------------------------
 # Lights and camera
 # ----------------------------------------------------------------------------------------------------
-def _area(light, size):
-    light.shape = "SQUARE"
-    light.size = float(size)
+LIGHTS = TagDispatch("light type")
+"""LightSpec.type -> ``name -> bpy light data`` of the matching Blender type, its ``size`` set (the size means
+something different per type)."""
+
+#: Spec light field -> bpy light data attribute, for the fields every light type shares.
+_LIGHT_FIELDS = {"power": "energy", "color": "color"}
 
 
-def _point(light, size):
-    light.shadow_soft_size = float(size)  # spec size is the sphere's radius
+@LIGHTS.register("area")
+def _area(name: str, light: LightSpec):
+    data = bpy.data.lights.new(name, "AREA")
+    data.shape = "SQUARE"
+    data.size = float(light.size)  # side of the square
+    return data
 
 
-def _sun(light, size):
-    light.angle = float(size)  # spec size is the angular diameter (radians) for suns
+@LIGHTS.register("point")
+def _point(name: str, light: LightSpec):
+    data = bpy.data.lights.new(name, "POINT")
+    data.shadow_soft_size = float(light.size)  # spec size is the sphere's radius
+    return data
 
 
-#: Spec light type -> (Blender light type, size setter).
-_LIGHT_TYPES = {"area": ("AREA", _area), "point": ("POINT", _point), "sun": ("SUN", _sun)}
+@LIGHTS.register("sun")
+def _sun(name: str, light: LightSpec):
+    data = bpy.data.lights.new(name, "SUN")
+    data.angle = float(light.size)  # spec size is the angular diameter (radians) for suns
+    return data
 
 
-def add_light(name: str, spec_light: dict[str, Any]):
+def add_light(name: str, light: LightSpec):
     """Link a light (area: square of side ``size`` emitting along its local −z; point: sphere of radius
     ``size``; sun: shining along its local −z, ``size`` = angular diameter in rad). ``power`` is Blender's
     energy (W; irradiance in W/m² for suns). Camera rays see it only when ``visible``."""
-    kind, set_size = _LIGHT_TYPES[spec_light["type"]]
-    data = bpy.data.lights.new(name, kind)
-    set_size(data, spec_light["size"])
-    data.energy = float(spec_light["power"])
-    data.color = tuple(float(c) for c in spec_light["color"])
+    data = LIGHTS(light.type, name, light, where=name)
+    for field, attr in _LIGHT_FIELDS.items():
+        val = getattr(light, field)
+        setattr(data, attr, tuple(float(c) for c in val) if isinstance(val, tuple) else float(val))
     obj = bpy.data.objects.new(name, data)
-    obj.matrix_world = _matrix(spec_light["T_world_light"])
-    obj.visible_camera = bool(spec_light["visible"])
+    obj.matrix_world = _matrix(light.T_world_light)
+    obj.visible_camera = bool(light.visible)
     bpy.context.scene.collection.objects.link(obj)
     return obj
 
@@ -574,36 +662,49 @@ def set_camera_pose(camera, T_world_cam) -> None:
 
 
 # ----------------------------------------------------------------------------------------------------
-# Whole scenes
+# Whole scenes: one builder per scene family
 # ----------------------------------------------------------------------------------------------------
-def build_room(spec: dict[str, Any]):
-    """Build a room-family spec (the dict of ``SceneSpec.to_json()``); returns ``(scene, camera)``."""
-    r = spec["render"]
-    scene = new_scene(r["width"], r["height"])
-    add_aovs(scene, [p for p in spec["passes"] if p != "normal"])  # room normals: Cycles' Normal pass
-    mats = {key: build_material(key, m, spec["passes"]) for key, m in sorted(spec["materials"].items())}
-    for obj in spec["objects"]:
-        for i, part in enumerate(obj["parts"]):
-            add_part(f"{obj['name']}.{i}", part, mats[obj["material"]], obj["instance"])
-    for i, light in enumerate(spec["lights"]):
+@functools.singledispatch
+def build_scene(spec: SceneSpec):
+    """Build a validated scene spec in a fresh Blender session; returns ``(scene, camera)``.
+
+    Dispatches on the spec's type (one builder per family). Builders read ``spec.passes`` to decide which
+    AOVs to create, so a caller that renders other passes than the plan hands in
+    ``dataclasses.replace(spec, passes=...)``.
+    """
+    raise TypeError(f"no Blender builder for a {type(spec).__name__} (known: RoomSceneSpec, FlatSceneSpec)")
+
+
+@build_scene.register
+def build_room(spec: RoomSceneSpec):
+    """Room: every object's parts with their materials, the lights, the world, a perspective camera."""
+    r = spec.render
+    scene = new_scene(r.width, r.height)
+    add_aovs(scene, [p for p in spec.passes if p != "normal"])  # room normals: Cycles' Normal pass
+    mats = {key: build_material(key, m, spec.passes) for key, m in sorted(spec.materials.items())}
+    for obj in spec.objects:
+        for i, part in enumerate(obj.parts):
+            add_part(f"{obj.name}.{i}", part, mats[obj.material], obj.instance)
+    for i, light in enumerate(spec.lights):
         add_light(f"light.{i}", light)
-    set_world(scene, spec["world"]["color"], spec["world"]["strength"])
-    cam = add_camera(scene, spec["camera"]["lens_mm"], spec["camera"]["sensor_width_mm"])
+    set_world(scene, spec.world.color, spec.world.strength)
+    cam = add_camera(scene, spec.camera.lens_mm, spec.camera.sensor_width_mm)
     return scene, cam
 
 
-def build_flat(spec: dict[str, Any]):
-    """Build a flat-swatch spec: a ``size_m`` square plane at z = 0 (identity frame = swatch frame), its
-    material with the closed-form normal, and an orthographic camera above it; returns ``(scene, camera)``.
+@build_scene.register
+def build_flat(spec: FlatSceneSpec):
+    """Flat swatch: a ``size_m`` square plane at z = 0 (identity frame = swatch frame), its material with the
+    closed-form normal, and an orthographic camera above it.
 
     Blender's image has its top row at +y; the worker flips rows so that row r lies at
     ``y = (r + 0.5)/resolution·size_m − size_m/2`` (``generator.materials.swatch_points``).
     """
-    res = int(spec["resolution"])
-    scene = new_scene(res, res)
-    add_aovs(scene, list(spec["passes"]))
-    mat = build_material("swatch", spec["material"], list(spec["passes"]), normal=spec["normal"])
-    size = float(spec["size_m"])
-    add_part("swatch", {"shape": "plane", "dims": [size, size], "T_world_part": np.eye(4)}, mat, 1)
+    scene = new_scene(spec.resolution, spec.resolution)
+    add_aovs(scene, list(spec.passes))
+    mat = build_material("swatch", spec.material, spec.passes, normal=spec.normal)
+    size = float(spec.size_m)
+    identity = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
+    add_part("swatch", PartSpec(shape="plane", T_world_part=identity, dims=(size, size)), mat, 1)
     cam = add_ortho_camera(scene, size)
     return scene, cam

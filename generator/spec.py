@@ -40,6 +40,10 @@ from generator.decode import Checker, decode
 from generator.passes import plan_passes
 
 __all__ = [
+    "LIGHT_TYPES",
+    "NORMAL_TYPES",
+    "PART_SHAPES",
+    "TEXTURE_TYPES",
     "CameraSpec",
     "FlatSceneSpec",
     "LightSpec",
@@ -60,6 +64,15 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 Mat4 = tuple[tuple[float, ...], ...]
+
+PART_SHAPES = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
+"""Part shapes -> number of ``dims`` (frames and meaning in the module docstring). A backend builds each."""
+LIGHT_TYPES = ("area", "point", "sun")
+"""Light types (Blender's light frame; see the module docstring for ``size`` and ``power``)."""
+TEXTURE_TYPES = ("checker", "bands", "sines")
+"""Closed-form procedural textures (formulas in generator.materials)."""
+NORMAL_TYPES = ("flat", "bumps", "tiles")
+"""Flat-swatch normal perturbations (formulas in generator.materials)."""
 
 class SpecError(ValueError):
     """A scene spec is invalid; the message names the scene, the field path, the value and what was expected."""
@@ -323,7 +336,7 @@ class RoomSceneSpec(SceneSpec):
             v.check(f"objects[{i}].support", obj.support, obj.support == 0 or obj.support in seen, "0 or an instance")
         for i, light in enumerate(self.lights):
             p = f"lights[{i}]"
-            v.check(f"{p}.type", light.type, light.type in ("area", "point", "sun"), "'area', 'point' or 'sun'")
+            v.check(f"{p}.type", light.type, light.type in LIGHT_TYPES, f"one of {list(LIGHT_TYPES)}")
             v.rigid(f"{p}.T_world_light", light.T_world_light)
             v.check(f"{p}.size", light.size, light.size > 0, "> 0")
             v.check(f"{p}.power", light.power, light.power > 0, "> 0")
@@ -361,7 +374,7 @@ class FlatSceneSpec(SceneSpec):
             "'dielectric' or 'metal'",
         )
         n = self.normal
-        v.check("normal.type", n.type, n.type in ("flat", "bumps", "tiles"), "'flat', 'bumps' or 'tiles'")
+        v.check("normal.type", n.type, n.type in NORMAL_TYPES, f"one of {list(NORMAL_TYPES)}")
         if n.type == "bumps":
             k = len(n.amplitudes)
             ok = 1 <= k <= 8 and len(n.wavevectors) == k and len(n.phases) == k
@@ -405,12 +418,9 @@ class _Validator(Checker):
         )
 
 
-_DIMS = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
-
-
 def _validate_part(v: _Validator, p: str, part: PartSpec) -> None:
-    v.check(f"{p}.shape", part.shape, part.shape in _DIMS, f"one of {sorted(_DIMS)}")
-    n = _DIMS[part.shape]
+    v.check(f"{p}.shape", part.shape, part.shape in PART_SHAPES, f"one of {sorted(PART_SHAPES)}")
+    n = PART_SHAPES[part.shape]
     v.check(
         f"{p}.dims",
         part.dims,
@@ -445,7 +455,7 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
     if t is None:
         return
     q = f"{p}.texture"
-    v.check(f"{q}.type", t.type, t.type in ("checker", "bands", "sines"), "'checker', 'bands' or 'sines'")
+    v.check(f"{q}.type", t.type, t.type in TEXTURE_TYPES, f"one of {list(TEXTURE_TYPES)}")
     v.check(
         f"{q}.target", t.target, t.target in ("base_color", "roughness", "both"), "'base_color', 'roughness' or 'both'"
     )

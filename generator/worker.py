@@ -1,13 +1,18 @@
-"""Render one scene directory: ``python -m generator.worker SCENE_DIR [--frames 0 1 ...] [--device cpu|gpu]``.
+"""Render one scene directory: the generator's render entry point :func:`render_scene` and its process.
 
-Reads ``SCENE_DIR/scene.json`` (``SceneSpec.to_json()``), builds the scene in Blender
-(``generator.blender_backend``), and per frame renders the beauty pass, then the label passes in their
-own cheap render, and writes atomically (temp name, then ``os.replace``):
+``python -m generator.worker SCENE_DIR [--frames 0 1 ...] [--force-passes PASS ...] [--device cpu|gpu]``
+reads ``SCENE_DIR/scene.json`` (``SceneSpec.to_json()``) and calls :func:`render_scene`, which builds the
+scene in Blender (``generator.blender_backend``, by the spec's type), and per frame renders the beauty pass,
+then the label passes in their own cheap render, and writes atomically (temp name, then ``os.replace``):
 
 * ``frames/%06d.exr`` — one single-part EXR with the passes in ``spec.passes`` (DESIGN.md channel
   names; see :func:`label_channels`),
 * ``preview/%06d.png`` — sRGB preview of ``rgb`` (or of ``diffuse`` for flat swatches),
 * ``cameras.json`` (rooms) — exported from the spec, never read back from Blender.
+
+bpy's state leaks from scene to scene (memory, and crashes after many), so every scene is rendered by a process
+of its own running this module (``generator build`` and the render track start one per scene).
+``--force-passes`` renders passes the plan leaves out as well (e.g. every pass, to measure what planning saves).
 
 After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, wall seconds per stage:
 ``build`` — the scene build, counted in the first frame the process renders, then only the camera move;
@@ -26,20 +31,24 @@ x along image columns, y along image rows, z out of the surface), ``diffuse``, `
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import json
 import os
 import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dataformat import PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
+from dataformat import ALL_PASSES, PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
 from dataformat.cameras import cameras_dict
-from generator.camera import intrinsics, normals_world_to_cam
+from generator.camera import normals_world_to_cam
+from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec
 
 #: DESIGN.md channel names per pass.
 CHANNELS = PASS_CHANNELS
@@ -119,37 +128,36 @@ def write_png(path: Path, image_u8: np.ndarray) -> None:
         out.close()
 
 
-def cameras_json(spec: dict[str, Any]) -> dict[str, Any]:
-    """``cameras.json`` content from a room spec: width, height, K (3×3), T_world_cam (one 4×4 per frame).
+def cameras_json(spec: RoomSceneSpec | dict[str, Any]) -> dict[str, Any]:
+    """``cameras.json`` content of a room spec: width, height, K (3×3), T_world_cam (one 4×4 per frame).
 
     Exported from the spec (never read back from Blender). OpenCV convention, camera-to-world, pixel
-    centres at integer coordinates; depth in the EXRs is z along the optical axis.
+    centres at integer coordinates; depth in the EXRs is z along the optical axis. ``spec`` may also be the
+    parsed scene.json of a room, which is decoded and validated first.
     """
-    r, cam = spec["render"], spec["camera"]
-    K = intrinsics(cam["lens_mm"], cam["sensor_width_mm"], r["width"], r["height"])
-    return cameras_dict(int(r["width"]), int(r["height"]), K, cam["T_world_cam"])
+    if isinstance(spec, dict):
+        spec = SceneSpec.from_dict(spec)
+    r = spec.render
+    return cameras_dict(r.width, r.height, spec.camera.K(r.width, r.height), spec.camera.T_world_cam)
 
 
-def frame_seed(spec: dict[str, Any], frame: int) -> int:
+def frame_seed(spec: SceneSpec, frame: int) -> int:
     """Cycles seed of a frame: the spec's ``render.cycles_seed`` plus the frame index, mod 2³¹ − 1."""
-    return (int(spec["render"]["cycles_seed"]) + int(frame)) % (2**31 - 1)
+    return (int(spec.render.cycles_seed) + int(frame)) % (2**31 - 1)
 
 
 # ----------------------------------------------------------------------------------------------------
 # Rendering
 # ----------------------------------------------------------------------------------------------------
-def load_spec(scene_dir: Path) -> dict[str, Any]:
-    """Validated spec dict of ``scene_dir/scene.json`` (through ``generator.spec.SceneSpec``)."""
+def load_spec(scene_dir: Path) -> SceneSpec:
+    """The validated spec of ``scene_dir/scene.json`` (a RoomSceneSpec or FlatSceneSpec)."""
     path = scene_dir / "scene.json"
-    from generator.spec import SceneSpec
-
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no scene.json (expected SceneSpec.to_json() written by the pipeline)")
     try:
-        spec = SceneSpec.from_json(path.read_text())
+        return SceneSpec.from_json(path.read_text())
     except ValueError as e:
         raise ValueError(f"{path}: {e}") from e
-    return json.loads(spec.to_json())
 
 
 _FRAME_OUT = sys.stdout
@@ -170,6 +178,13 @@ def _stdout_for_frames_only() -> None:
     os.dup2(2, 1)
 
 
+def _backend():
+    """generator.blender_backend, imported on first use: bpy is heavy and only a worker process needs it."""
+    from generator import blender_backend
+
+    return blender_backend
+
+
 def _select_device(bb, scene, device: str) -> None:
     used = bb.set_device(scene, device)
     if device == "gpu" and not used.startswith("gpu"):
@@ -180,21 +195,20 @@ def _select_device(bb, scene, device: str) -> None:
         )
 
 
-def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device: str) -> None:
+def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device: str) -> None:
     """Render ``frames`` of a room spec into ``scene_dir`` (see the module docstring)."""
-    from generator import blender_backend as bb
-
-    poses = spec["camera"]["T_world_cam"]
+    bb = _backend()
+    poses = spec.camera.T_world_cam
     bad = [f for f in frames if not 0 <= f < len(poses)]
     if bad:
         raise ValueError(
             f"{scene_dir / 'scene.json'}: --frames {bad} out of range: the spec has {len(poses)} frames "
             f"(0..{len(poses) - 1})"
         )
-    passes = list(spec["passes"])
+    passes = list(spec.passes)
     t0 = time.perf_counter()
     atomic_write_json(scene_dir / "cameras.json", cameras_json(spec), indent=1)
-    scene, camera = bb.build_room(spec)
+    scene, camera = bb.build_scene(spec)
     _select_device(bb, scene, device)
     build_s = time.perf_counter() - t0
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
@@ -208,11 +222,11 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
             channels: dict[str, np.ndarray] = {}
             if "rgb" in passes:
                 t = time.perf_counter()
-                bb.configure_beauty(scene, spec["render"], frame_seed(spec, f))
+                bb.configure_beauty(scene, spec.render, frame_seed(spec, f))
                 channels.update(beauty_channels(bb.render_to_channels(scene, work)))
                 seconds["beauty"] = time.perf_counter() - t
             t = time.perf_counter()
-            bb.configure_labels(scene, spec["render"], frame_seed(spec, f))
+            bb.configure_labels(scene, spec.render, frame_seed(spec, f))
             channels.update(label_channels(bb.render_to_channels(scene, work), passes, T))
             seconds["labels"] = time.perf_counter() - t
             t = time.perf_counter()
@@ -229,19 +243,18 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
         shutil.rmtree(work, ignore_errors=True)
 
 
-def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
+def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str) -> None:
     """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses."""
-    from generator import blender_backend as bb
-
-    passes = list(spec["passes"])
+    bb = _backend()
+    passes = list(spec.passes)
     t = time.perf_counter()
-    scene, _ = bb.build_flat(spec)
+    scene, _ = bb.build_scene(spec)
     _select_device(bb, scene, device)
     seconds = {"build": time.perf_counter() - t}
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
         t = time.perf_counter()
-        bb.configure_labels(scene, spec["render"], frame_seed(spec, 0))
+        bb.configure_labels(scene, spec.render, frame_seed(spec, 0))
         raw = bb.render_to_channels(scene, work)
         raw = {k: v[::-1] for k, v in raw.items()}  # Blender's top row is +y; swatch rows run along +y
         channels = label_channels(raw, passes, None)
@@ -256,26 +269,89 @@ def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
     _emit(0, rel, passes, seconds)
 
 
+def render_scene(
+    spec: SceneSpec,
+    scene_dir: str | os.PathLike,
+    *,
+    frames: Sequence[int] | None = None,
+    force_passes: Sequence[str] = (),
+    device: str = "cpu",
+) -> list[str]:
+    """Render a scene spec into ``scene_dir`` in this process: the generator's public render entry point.
+
+    Writes ``frames/%06d.exr``, ``preview/%06d.png`` and (rooms) ``cameras.json``, and prints one ``FRAME`` line
+    per frame (module docstring). ``scene.json`` is the caller's: it is neither read nor written here. Call it once
+    per process (bpy's state leaks from scene to scene): ``python -m generator.worker`` is that process.
+
+    Args:
+        spec: a validated RoomSceneSpec or FlatSceneSpec (``SceneSpec.from_json``, ``make_scene_spec``).
+        scene_dir: the scene's directory (created if missing).
+        frames: frame indices to render (rooms; None: every pose); a flat swatch has the single frame 0.
+        force_passes: passes rendered although the plan leaves them out (names of ``dataformat.ALL_PASSES``);
+            frames then hold ``spec.passes`` plus these, in channel order. A flat swatch has no beauty and no
+            geometry, so it cannot be forced to render ``rgb`` or ``depth``.
+        device: ``"cpu"`` or ``"gpu"`` (Cycles; falls back to the CPU with a warning when no GPU is found).
+
+    Returns:
+        the passes rendered, in ``ALL_PASSES`` order.
+
+    Raises:
+        ValueError: an unknown pass, a pass the family cannot render, frames out of range, or an unknown device.
+    """
+    scene_dir = Path(scene_dir)
+    where = f"{spec.scene_id}: --force-passes"
+    unknown = [p for p in force_passes if p not in ALL_PASSES]
+    if unknown:
+        raise ValueError(f"{where} {unknown}: expected names of {list(ALL_PASSES)}")
+    if device not in ("cpu", "gpu"):
+        raise ValueError(f"{spec.scene_id}: --device {device!r}: expected 'cpu' or 'gpu'")
+    passes = tuple(p for p in ALL_PASSES if p in spec.passes or p in force_passes)
+    if passes != spec.passes:
+        implied = {k: v for k, v in spec.implied.items() if k not in passes}
+        spec = dataclasses.replace(spec, passes=passes, implied=implied)  # what the backend builds AOVs for
+    scene_dir.mkdir(parents=True, exist_ok=True)
+    _render_family(spec, scene_dir, None if frames is None else list(frames), device)
+    return list(passes)
+
+
+@functools.singledispatch
+def _render_family(spec: SceneSpec, scene_dir: Path, frames: list[int] | None, device: str) -> None:
+    raise ValueError(f"{spec.scene_id}: family = {spec.family!r}: the worker renders 'room' and 'flat' scenes")
+
+
+@_render_family.register
+def _(spec: RoomSceneSpec, scene_dir: Path, frames: list[int] | None, device: str) -> None:
+    render_room(scene_dir, spec, list(range(spec.num_frames)) if not frames else frames, device)
+
+
+@_render_family.register
+def _(spec: FlatSceneSpec, scene_dir: Path, frames: list[int] | None, device: str) -> None:
+    if frames not in (None, [], [0]):
+        raise ValueError(f"{scene_dir / 'scene.json'}: --frames {frames}: a flat swatch has the single frame 0")
+    cannot = [p for p in spec.passes if p in ("rgb", "depth")]
+    if cannot:
+        raise ValueError(f"{spec.scene_id}: --force-passes {cannot}: a flat swatch has no beauty and no geometry")
+    render_flat(scene_dir, spec, device)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m generator.worker", description=__doc__.split("\n\n")[0])
     ap.add_argument("scene_dir", type=Path, help="directory holding scene.json; outputs are written there")
     ap.add_argument("--frames", type=int, nargs="*", default=None, help="frame indices (default: all)")
+    ap.add_argument(
+        "--force-passes",
+        nargs="+",
+        default=[],
+        choices=ALL_PASSES,
+        metavar="PASS",
+        help=f"also render these passes where the plan leaves them out (of {', '.join(ALL_PASSES)})",
+    )
     ap.add_argument("--device", choices=("cpu", "gpu"), default="cpu", help="Cycles device (default: cpu)")
     args = ap.parse_args(argv)
     _stdout_for_frames_only()
     try:
         spec = load_spec(args.scene_dir)
-        if spec["family"] == "room":
-            frames = args.frames if args.frames else list(range(len(spec["camera"]["T_world_cam"])))
-            render_room(args.scene_dir, spec, frames, args.device)
-        elif spec["family"] == "flat":
-            if args.frames not in (None, [], [0]):
-                raise ValueError(
-                    f"{args.scene_dir / 'scene.json'}: --frames {args.frames}: a flat swatch has the single frame 0"
-                )
-            render_flat(args.scene_dir, spec, args.device)
-        else:
-            raise ValueError(f"{args.scene_dir / 'scene.json'}: unknown family {spec['family']!r}")
+        render_scene(spec, args.scene_dir, frames=args.frames, force_passes=args.force_passes, device=args.device)
     except Exception as e:  # noqa: BLE001 - the worker contract: message on stderr, non-zero exit
         print(f"generator.worker: {type(e).__name__}: {e}", file=sys.stderr)
         return 1

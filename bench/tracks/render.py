@@ -13,9 +13,10 @@ track runs the real worker, one fresh process per run, exactly as ``generator bu
     ``rooms.frames`` frames, write per frame): target ≤ 10 %;
   - ``rmse`` of the beauty (linear RGB) against a ``reference_samples``-spp, denoise-off render of the
     same frame (at the reference size only), so error can be read against seconds per frame.
-- ``planning.csv`` — the same scene rendered twice by ``generator.worker.render_room`` in a fresh
-  process: once with the planned passes, once with every pass of DESIGN.md forced on; labels seconds,
-  frame bytes and channels of each, and what planning saved.
+- ``planning.csv`` — the same scene rendered twice by the worker, each time in a fresh process: once with
+  the planned passes, once with every pass of DESIGN.md forced on (``python -m generator.worker DIR
+  --force-passes ...``, the process that runs ``generator.worker.render_scene``); labels seconds, frame
+  bytes and channels of each, and what planning saved.
 - ``render.png`` — seconds per frame vs spp (beauty, labels) and RMSE vs seconds per frame.
 
 Profiles: "quick" (≤ ~1–2 min on 2 cores: 64×48 and 128×96), "default" (160×120 with denoise on/off and
@@ -80,16 +81,6 @@ PROFILES = {
         reference=(320, 240, 4096), planning=(320, 240, 64), frames=3,
     ),
 }
-
-# Runs `generator.worker.render_room` on a spec dict whose passes are overridden (bypasses the spec's
-# validation, which insists on the planned passes); prints the worker's FRAME lines.
-_FORCED_PASSES_DRIVER = (
-    "import json, sys; from pathlib import Path; from generator.worker import render_room; "
-    "d = Path(sys.argv[1]); spec = json.loads((d / 'scene.json').read_text()); "
-    "spec['passes'] = json.loads(sys.argv[2]); "
-    "render_room(d, spec, list(range(len(spec['camera']['T_world_cam']))), sys.argv[3])"
-)
-
 
 def _definition(ctx: TrackContext):
     from generator.definition import definition_from_dict
@@ -247,10 +238,11 @@ class RenderTrack:
                 sdir = out / "scenes" / f"planning_{arm}_{rep}"
                 sdir.mkdir(parents=True, exist_ok=True)
                 atomic_write_text(sdir / "scene.json", spec_json)
-                wall, recs = _run([sys.executable, "-c", _FORCED_PASSES_DRIVER, str(sdir), json.dumps(passes), device])
+                force = [] if arm == "planned" else ["--force-passes", *passes]
+                wall, recs = _run([sys.executable, "-m", "generator.worker", str(sdir), *force, "--device", device])
                 new = [{
                     "arm": arm, "repeat": rep, "room": index, "frame": int(r["frame"]), "width": w, "height": h,
-                    "samples": s, "passes": " ".join(passes), "channels": len(read_exr(sdir / r["file"])),
+                    "samples": s, "passes": " ".join(r["passes"]), "channels": len(read_exr(sdir / r["file"])),
                     "labels_s": float(r["seconds"]["labels"]), "beauty_s": float(r["seconds"].get("beauty", 0.0)),
                     "write_s": float(r["seconds"]["write"]), "frame_bytes": (sdir / r["file"]).stat().st_size,
                     "wall_s": wall / len(recs),
