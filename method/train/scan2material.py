@@ -12,7 +12,7 @@ Frames can be subsampled by ``stride`` (every stride-th pixel; K scaled accordin
 old pixel stride·j, so fx, fy, cx, cy are divided by stride under the integer-pixel-centre convention).
 
 Evaluation (:func:`evaluate_scan2material`): per-point predictions splatted into each camera of the window
-(``bench.metrics.splat.splat_points``) and scored with SSIM (``bench.ssim``) against that frame's passes;
+(``method.geometry.zbuffer.splat_points``) and scored with SSIM (``method.metrics``) against that frame's passes;
 pixels that received no point, or have no depth, are set to 0 in both images before SSIM, and the
 coverage (fraction of depth pixels that got a point) is reported beside it.
 """
@@ -181,8 +181,8 @@ class Scan2MaterialTask:
 def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, frames: int = 4) -> dict[str, float]:
     """Mean SSIM per value (diffuse, specular, roughness present in the data), "mean" over them, and
     "coverage", over the first ``frames`` frames of each sequence (module docstring)."""
-    from bench.metrics.splat import splat_points
-    from bench.metrics.ssim import ssim
+    from method.geometry.zbuffer import splat_points
+    from method.metrics.maps import map_ssim
 
     device = next(model.parameters()).device
     scores: dict[str, list[float]] = {}
@@ -203,7 +203,7 @@ def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, f
                 img, hit = splat_points(pts, out.pred[k][0][out.valid[0]], seq.K.to(device), T, H, W)
                 m = (hit & has_depth).to(img.dtype)  # (H, W)
                 gt = target[0, t].permute(2, 0, 1)  # (C, H, W)
-                s = ssim((img * m)[None].clamp(0, 1).float(), (gt * m)[None].clamp(0, 1).float(), data_range=1.0)
+                s = map_ssim({k: (img * m)[None]}, {k: (gt * m)[None]})[k]  # the one SSIM rule (method.metrics)
                 scores.setdefault(k, []).append(float(s))
             coverage.append(float((hit & has_depth).sum() / has_depth.sum().clamp_min(1)))
     model.train(was_training)
