@@ -31,17 +31,19 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import re
-import types
-import typing
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any
 
 from generator.camera import intrinsics
+from generator.decode import Checker, decode
 from generator.passes import plan_passes
 
 __all__ = [
+    "LIGHT_TYPES",
+    "NORMAL_TYPES",
+    "PART_SHAPES",
+    "TEXTURE_TYPES",
     "CameraSpec",
     "FlatSceneSpec",
     "LightSpec",
@@ -62,6 +64,15 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 Mat4 = tuple[tuple[float, ...], ...]
+
+PART_SHAPES = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
+"""Part shapes -> number of ``dims`` (frames and meaning in the module docstring). A backend builds each."""
+LIGHT_TYPES = ("area", "point", "sun")
+"""Light types (Blender's light frame; see the module docstring for ``size`` and ``power``)."""
+TEXTURE_TYPES = ("checker", "bands", "sines")
+"""Closed-form procedural textures (formulas in generator.materials)."""
+NORMAL_TYPES = ("flat", "bumps", "tiles")
+"""Flat-swatch normal perturbations (formulas in generator.materials)."""
 
 class SpecError(ValueError):
     """A scene spec is invalid; the message names the scene, the field path, the value and what was expected."""
@@ -253,7 +264,7 @@ class SceneSpec:
         if target is None:
             raise SpecError(f"scene spec: family = {family!r}: expected 'room' or 'flat'")
         where = str(data.get("scene_id", "scene spec"))
-        spec = _build(target, data, "", where)
+        spec = decode(target, data, where=where, error=SpecError)
         spec.validate()
         return spec
 
@@ -325,7 +336,7 @@ class RoomSceneSpec(SceneSpec):
             v.check(f"objects[{i}].support", obj.support, obj.support == 0 or obj.support in seen, "0 or an instance")
         for i, light in enumerate(self.lights):
             p = f"lights[{i}]"
-            v.check(f"{p}.type", light.type, light.type in ("area", "point", "sun"), "'area', 'point' or 'sun'")
+            v.check(f"{p}.type", light.type, light.type in LIGHT_TYPES, f"one of {list(LIGHT_TYPES)}")
             v.rigid(f"{p}.T_world_light", light.T_world_light)
             v.check(f"{p}.size", light.size, light.size > 0, "> 0")
             v.check(f"{p}.power", light.power, light.power > 0, "> 0")
@@ -363,7 +374,7 @@ class FlatSceneSpec(SceneSpec):
             "'dielectric' or 'metal'",
         )
         n = self.normal
-        v.check("normal.type", n.type, n.type in ("flat", "bumps", "tiles"), "'flat', 'bumps' or 'tiles'")
+        v.check("normal.type", n.type, n.type in NORMAL_TYPES, f"one of {list(NORMAL_TYPES)}")
         if n.type == "bumps":
             k = len(n.amplitudes)
             ok = 1 <= k <= 8 and len(n.wavevectors) == k and len(n.phases) == k
@@ -376,13 +387,11 @@ class FlatSceneSpec(SceneSpec):
 
 
 # ------------------------------------------------------------------------------------------------ validation
-class _Validator:
-    def __init__(self, where: str):
-        self.where = where
+class _Validator(Checker):
+    """generator.decode's Checker raising SpecError, with the spec's colour and rigid-transform checks."""
 
-    def check(self, field: str, value: Any, ok: Any, expected: str) -> None:
-        if not ok:
-            raise SpecError(f"{self.where}: {field} = {value!r}: expected {expected}")
+    def __init__(self, where: str):
+        super().__init__(where, SpecError)
 
     def unit_rgb(self, field: str, rgb: tuple) -> None:
         self.check(field, rgb, len(rgb) == 3 and all(0.0 <= c <= 1.0 for c in rgb), "3 values in [0, 1]")
@@ -409,12 +418,9 @@ class _Validator:
         )
 
 
-_DIMS = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
-
-
 def _validate_part(v: _Validator, p: str, part: PartSpec) -> None:
-    v.check(f"{p}.shape", part.shape, part.shape in _DIMS, f"one of {sorted(_DIMS)}")
-    n = _DIMS[part.shape]
+    v.check(f"{p}.shape", part.shape, part.shape in PART_SHAPES, f"one of {sorted(PART_SHAPES)}")
+    n = PART_SHAPES[part.shape]
     v.check(
         f"{p}.dims",
         part.dims,
@@ -449,7 +455,7 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
     if t is None:
         return
     q = f"{p}.texture"
-    v.check(f"{q}.type", t.type, t.type in ("checker", "bands", "sines"), "'checker', 'bands' or 'sines'")
+    v.check(f"{q}.type", t.type, t.type in TEXTURE_TYPES, f"one of {list(TEXTURE_TYPES)}")
     v.check(
         f"{q}.target", t.target, t.target in ("base_color", "roughness", "both"), "'base_color', 'roughness' or 'both'"
     )
@@ -467,68 +473,7 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
         v.check(f"{q}.amplitudes", t.amplitudes, ok, "1..4 terms with as many wavevectors and phases for sines")
 
 
-# ------------------------------------------------------------------------------------------------ parsing
-def _type_error(where: str, path: str, value: Any, expected: str) -> SpecError:
-    return SpecError(f"{where}: {path or '<root>'} = {value!r}: expected {expected}")
-
-
-def _build(tp: Any, value: Any, path: str, where: str) -> Any:
-    """Convert parsed JSON to the annotated type ``tp`` (dataclasses, tuples, dicts, unions), checking types."""
-    origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise _type_error(where, path, value, f"an object ({tp.__name__})")
-        hints = typing.get_type_hints(tp)
-        names = [f.name for f in dataclasses.fields(tp)]
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            raise _type_error(where, _join(path, unknown[0]), value[unknown[0]], f"no such field (fields: {names})")
-        missing = [n for n in names if n not in value]
-        if missing:
-            raise SpecError(f"{where}: {_join(path, missing[0])} is missing")
-        return tp(**{n: _build(hints[n], value[n], _join(path, n), where) for n in names})
-    if origin in (Union, types.UnionType):
-        args = typing.get_args(tp)
-        if value is None:
-            if type(None) in args:
-                return None
-            raise _type_error(where, path, value, "a value, not null")
-        (inner,) = [a for a in args if a is not type(None)]
-        return _build(inner, value, path, where)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, list):
-            raise _type_error(where, path, value, "a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_build(args[0], x, f"{path}[{i}]", where) for i, x in enumerate(value))
-        if len(value) != len(args):
-            raise _type_error(where, path, value, f"a list of {len(args)}")
-        return tuple(_build(a, x, f"{path}[{i}]", where) for i, (a, x) in enumerate(zip(args, value)))
-    if origin is dict:
-        _, vt = typing.get_args(tp)
-        if not isinstance(value, dict):
-            raise _type_error(where, path, value, "an object")
-        return {k: _build(vt, x, _join(path, k), where) for k, x in value.items()}
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise _type_error(where, path, value, "a finite number")
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _type_error(where, path, value, "an integer")
-        return value
-    if tp is bool or tp is str:
-        if not isinstance(value, tp):
-            raise _type_error(where, path, value, tp.__name__)
-        return value
-    raise AssertionError(f"unsupported annotation {tp!r}")
-
-
-def _join(path: str, name: str) -> str:
-    return f"{path}.{name}" if path else name
-
-
-# ------------------------------------------------------------------------------------------------ entry point
+# ------------------------------------------------------------------------------------------------ seeds
 def scene_seed(dataset_seed: int, family: str, index: int) -> int:
     """Stable 63-bit scene seed: the first 8 bytes of sha256("{dataset_seed}/{family}/{index}"), >> 1."""
     digest = hashlib.sha256(f"{dataset_seed}/{family}/{index}".encode()).digest()
