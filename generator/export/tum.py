@@ -13,8 +13,10 @@ system and gradslam's loader read::
                                     camera: x right, y down, z forward), quaternion with qw >= 0
       intrinsics.txt                "fx fy cx cy width height" (pixels; pixel (col, row) centred at (col, row))
 
-Timestamps are ``frame / fps`` seconds, fps from the scene's ``scene.json`` (``camera.fps``) where it
-states one, else :data:`DEFAULT_FPS`. Depth that does not fit 16 bits — round(depth · 5000) > 65535, i.e.
+Timestamps are ``frame / fps`` seconds with fps the rate of the *stored* frames: the scene's handheld
+path is sampled at ``camera.path_rate_hz`` and the dataset keeps every ``camera.stride``-th pose
+(scene.json), so fps = path_rate_hz / stride; a scene.json that states no path rate gets
+:data:`DEFAULT_FPS`. Depth that does not fit 16 bits — round(depth · 5000) > 65535, i.e.
 13.1071 m and beyond — becomes 0 (no depth), as does depth that is not finite; how many pixels that hit
 is counted per scene, in export.json and in the command's output. Flat swatches have no camera and are
 not exported.
@@ -44,13 +46,17 @@ DEFAULT_FPS = 30.0
 
 
 def frame_rate(spec: dict[str, Any], where: str = "scene.json") -> float:
-    """``spec["camera"]["fps"]`` if present (a number > 0), else :data:`DEFAULT_FPS`."""
-    fps = spec.get("camera", {}).get("fps")
-    if fps is None:
+    """Rate (Hz) of the stored frames: ``camera.path_rate_hz / camera.stride`` (stride 1 when absent), or
+    :data:`DEFAULT_FPS` when the spec states no path rate."""
+    cam = spec.get("camera", {})
+    rate, stride = cam.get("path_rate_hz"), cam.get("stride", 1)
+    if rate is None:
         return DEFAULT_FPS
-    if isinstance(fps, bool) or not isinstance(fps, int | float) or not math.isfinite(fps) or fps <= 0:
-        raise ExportError(f"{where}: camera.fps = {fps!r}: expected a frame rate > 0 (Hz)")
-    return float(fps)
+    if isinstance(rate, bool) or not isinstance(rate, int | float) or not math.isfinite(rate) or rate <= 0:
+        raise ExportError(f"{where}: camera.path_rate_hz = {rate!r}: expected a frame rate > 0 (Hz)")
+    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
+        raise ExportError(f"{where}: camera.stride = {stride!r}: expected an integer >= 1")
+    return float(rate) / stride
 
 
 def depth_to_png16(depth: np.ndarray) -> tuple[np.ndarray, int]:

@@ -3,8 +3,9 @@
 ``make_dataset(root)`` writes, through dataformat's writers:
 
 - room_0000 (train): 3 frames 8×6, passes rgb depth normal diffuse specular roughness instance + ior;
-  no fps in scene.json (the TUM export's default applies);
-- room_0001 (test): 2 frames 8×6, rgb depth normal diffuse specular roughness instance + emitter, fps 15;
+  no path rate in scene.json (the TUM export's default applies);
+- room_0001 (test): 2 frames 8×6, rgb depth normal diffuse specular roughness instance + emitter;
+  a 30 Hz path stored every 2nd pose (15 Hz);
   frame 0 plants depths 0, 13.107 m (the largest that fits 16 bits), 13.2 m and 20 m (two cut to 0);
 - flat_0000 (val): one 8×8 swatch with the four maps.
 
@@ -75,7 +76,8 @@ def make_dataset(root: Path, seed: int = 0) -> Path:
     root.mkdir(parents=True)
     scenes = [
         ("room_0000", "room", "train", 3, (6, 8), ROOM_PASSES + ["ior"], {"emitter": 0.0}, {}),
-        ("room_0001", "room", "test", 2, (6, 8), ROOM_PASSES + ["emitter"], {"ior": 1.5}, {"fps": 15}),
+        ("room_0001", "room", "test", 2, (6, 8), ROOM_PASSES + ["emitter"], {"ior": 1.5},
+         {"path_rate_hz": 30, "stride": 2}),
         ("flat_0000", "flat", "val", 1, (8, 8), ["normal", "diffuse", "roughness", "specular"],
          {"rgb": None, "depth": None, "ior": 1.45, "emitter": 0.0, "instance": 1.0}, None),
     ]

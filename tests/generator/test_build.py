@@ -263,3 +263,20 @@ def test_shard_frames_splits_a_scene_over_processes(tmp_path, monkeypatch):
     calls = sorted(json.loads(x) for x in (tmp_path / "calls.jsonl").read_text().splitlines())
     assert calls == [["0"], ["1"]]  # one fresh process per one-frame shard
     assert cli("verify", str(tmp_path / "out")).returncode == 0
+
+
+def test_room_frame_without_header_camera_is_not_done(tmp_path):
+    """A room frame written before the EXR header carried the camera is re-rendered on resume."""
+    import numpy as np
+
+    from dataformat import sha256_file, write_exr
+    from dataformat.cameras import exr_camera_attributes
+    from generator.build import ScenePlan, _frame_ok
+
+    plan = ScenePlan(family="room", index=0, scene_id="room_0000", split="train", seed=1, spec_json="{}\n",
+                     passes=("depth",), implied={}, frames=(0,), width=4, height=3)
+    f = tmp_path / "scenes" / "room_0000" / "frames" / "000000.exr"
+    for attrs, done in ((None, False), (exr_camera_attributes(np.eye(3), np.eye(4), 4, 3), True)):
+        write_exr(f, {"depth.Z": np.ones((3, 4))}, attributes=attrs)
+        r = {"spec_sha256": plan.spec_sha256, "file": "scenes/room_0000/frames/000000.exr", "sha256": sha256_file(f)}
+        assert _frame_ok(tmp_path, r, plan) is done

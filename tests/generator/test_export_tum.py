@@ -70,8 +70,8 @@ def test_round_trip_through_load_tum(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["export.json", "room_0000", "room_0001"]  # no flat
     assert sorted(p.name for p in (out / "room_0000").iterdir()) == [
         "associations.txt", "depth", "depth.txt", "groundtruth.txt", "intrinsics.txt", "rgb", "rgb.txt"]
-    check_scene(root, out / "room_0000", "room_0000", fps=30.0)  # no fps in scene.json: the default
-    check_scene(root, out / "room_0001", "room_0001", fps=15.0)  # scene.json camera.fps
+    check_scene(root, out / "room_0000", "room_0000", fps=30.0)  # no path rate in scene.json: the default
+    check_scene(root, out / "room_0001", "room_0001", fps=15.0)  # 30 Hz path, every 2nd pose stored
     assert res.summary["scenes"]["room_0001"]["depth_cut"] == FAR_CUT == res.summary["depth_cut"]
     png, _ = read_png_oiio(out / "room_0001" / "depth" / "000000.png")
     assert [int(png[r, c, 0]) for r, c in FAR] == [0, 65535, 0, 0]
@@ -93,8 +93,8 @@ def test_scene_selection_and_cli(tmp_path):
 
 def test_bad_fps_is_named(tmp_path):
     root = make_dataset(tmp_path / "hand")
-    (root / "scenes" / "room_0001" / "scene.json").write_text('{"camera": {"fps": 0}}')
-    with pytest.raises(ExportError, match=r"room_0001/scene.json: camera.fps = 0: expected a frame rate > 0"):
+    (root / "scenes" / "room_0001" / "scene.json").write_text('{"camera": {"path_rate_hz": 0}}')
+    with pytest.raises(ExportError, match=r"room_0001/scene.json: camera.path_rate_hz = 0: expected a frame rate > 0"):
         export_tum(root, tmp_path / "t", progress=False)
     assert not (tmp_path / "t").exists()
 
