@@ -3,9 +3,9 @@
 Source: a METALS entry, whose measured colour is F0 (metallic 1 everywhere, no diffuse).
 
 Sampled ranges (map units):
-    brushing angle U[0, pi) from u; streak stretch U[20, 80]; roughness U[0.15, 0.45], streak amplitude
-    U[0.04, 0.12] (standard deviation); F0 streak amplitude U[0.01, 0.04] (relative); groove slope U[0.02, 0.08];
-    smudges: roughness offset U[0, 0.15] in low-frequency blobs.
+    brushing angle U[0, pi) from u; streak stretch U[20, 80]; roughness R0 U[0.15, 0.45] x exp(a s) with streak
+    noise s (standard deviation 1) and a U[0.15, 0.4]; F0 streak amplitude U[0.01, 0.04] (relative); groove
+    slope U[0.02, 0.08]; smudges: roughness offset U[0, 0.15] in low-frequency blobs.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def sample(rng: np.random.Generator) -> Params:
         angle=uniform(rng, 0.0, np.pi),
         stretch=uniform(rng, 20.0, 80.0),
         roughness=uniform(rng, 0.15, 0.45),
-        streaks=uniform(rng, 0.04, 0.12),
+        streaks=uniform(rng, 0.15, 0.4),
         f0_streaks=uniform(rng, 0.01, 0.04),
         groove_slope=uniform(rng, 0.02, 0.08),
         smudge=uniform(rng, 0.0, 0.15),
@@ -58,7 +58,7 @@ def generate(p: Params, n: int, table):
     coarse = noise.spectral_noise(rng, n, f_min=2, f_max=24, slope=0.8, stretch=p.stretch / 4, angle=p.angle)
     smudge = noise.smoothstep(0.5, 1.5, noise.spectral_noise(rng, n, f_min=1, f_max=6, slope=1.5))
     s = 0.7 * streak + 0.3 * coarse
-    rough = p.roughness + p.streaks * s + p.smudge * smudge
+    rough = p.roughness * np.exp(p.streaks * s) + p.smudge * smudge
     base = rgb(table, p.metal)[None, None, :] * (1.0 + p.f0_streaks * s)[..., None]
     height = noise.with_slope(streak, p.groove_slope)
     return layer(n, height=height, base_color=base, roughness=rough, metallic=1.0, f0_dielectric=0.04)
