@@ -148,3 +148,31 @@ class TestPreview:
         assert np.all(row[:, 16:18] == 255)
         # sRGB transfer: linear 0.5 -> 1.055 * 0.5^(1/2.4) - 0.055 = 0.7354 -> 188
         assert srgb8(np.array([0.5]))[0] == 188 and srgb8(np.array([0.002]))[0] == round(0.002 * 12.92 * 255)
+
+
+class TestStats:
+    def test_analytic_variation_and_relief(self):
+        from generator.svbrdf.stats import swatch_stats
+
+        H = W = 8
+        n = np.tile([0.0, 0.0, 1.0], (H, W, 1))
+        t = math.radians(20.0)
+        # a quarter of the texels tilted 20 deg about x, a quarter -20 deg: the mean normal stays +z, so exactly
+        # half the texels are tilted by more than 5 deg from it
+        n[:2] = [0.0, math.sin(t), math.cos(t)]
+        n[2:4] = [0.0, -math.sin(t), math.cos(t)]
+        rough = np.full((H, W, 1), 0.5)
+        rough[:, ::2] = 0.54  # two values 0.04 apart in equal numbers: population std 0.02
+        maps = {
+            "normal": n,
+            "diffuse": np.full((H, W, 3), 0.3),
+            "roughness": rough,
+            "specular": np.full((H, W, 3), 0.04),
+        }
+        s = swatch_stats(maps)
+        assert s.tilted_fraction == 0.5 and s.relief
+        assert s.max_std == pytest.approx(0.02) and s.varying
+        n[:4] = [0.0, 0.0, 1.0]
+        rough[:, ::2] = 0.53
+        s = swatch_stats(maps)
+        assert s.tilted_fraction == 0.0 and not s.relief and not s.varying
