@@ -317,44 +317,7 @@ def _texture_factor(g: _Graph, tex: dict[str, Any], p):
     return g.math("MINIMUM", g.math("MAXIMUM", v, 0.0), 1.0)
 
 
-def _swatch_normal(g: _Graph, n: dict[str, Any], p):
-    """Unit swatch normal (a vector socket) with the closed forms of ``generator.materials.evaluate_normal``.
-
-    ``n = normalize(−∂h/∂x, −∂h/∂y, 1)``; bumps: ``h = Σ a_k sin(kx_k x + ky_k y + φ_k)``; tiles: bevelled
-    square tiles of period P (see materials.py); flat: (0, 0, 1).
-    """
-    x, y, _ = g.xyz(p)
-    if n["type"] == "flat":
-        hx, hy = 0.0, 0.0
-    elif n["type"] == "bumps":
-        hx = hy = 0.0
-        for a, (kx, ky), phi in zip(n["amplitudes"], n["wavevectors"], n["phases"]):
-            arg = g.math("ADD", g.math("MULTIPLY_ADD", x, float(kx), g.math("MULTIPLY", y, float(ky))), float(phi))
-            c = g.math("COSINE", arg)
-            hx = g.math("MULTIPLY_ADD", c, float(a) * float(kx), hx)
-            hy = g.math("MULTIPLY_ADD", c, float(a) * float(ky), hy)
-    elif n["type"] == "tiles":
-        P, b, H = float(n["tile_size"]), float(n["bevel_width"]), float(n["bevel_height"])
-        u = g.math("FRACT", g.math("MULTIPLY_ADD", x, 1.0 / P, float(n["offset"][0])))
-        w = g.math("FRACT", g.math("MULTIPLY_ADD", y, 1.0 / P, float(n["offset"][1])))
-        dx = g.math("MULTIPLY", g.math("MINIMUM", u, g.math("SUBTRACT", 1.0, u)), P)
-        dy = g.math("MULTIPLY", g.math("MINIMUM", w, g.math("SUBTRACT", 1.0, w)), P)
-        on_x = g.math("MULTIPLY", g.math("SUBTRACT", 1.0, g.math("GREATER_THAN", dx, dy)), g.math("LESS_THAN", dx, b))
-        on_y = g.math("MULTIPLY", g.math("LESS_THAN", dy, dx), g.math("LESS_THAN", dy, b))
-        sign_u = g.math("MULTIPLY_ADD", g.math("LESS_THAN", u, 0.5), 2.0, -1.0)  # +1 where u < 0.5, else -1
-        sign_w = g.math("MULTIPLY_ADD", g.math("LESS_THAN", w, 0.5), 2.0, -1.0)
-        hx = g.math("MULTIPLY", g.math("MULTIPLY", on_x, sign_u), H / b)
-        hy = g.math("MULTIPLY", g.math("MULTIPLY", on_y, sign_w), H / b)
-    else:
-        raise ValueError(f"normal: type = {n['type']!r}: expected 'flat', 'bumps' or 'tiles'")
-    comb = g.nodes.new("ShaderNodeCombineXYZ")
-    g._feed(comb.inputs[0], g.math("MULTIPLY", hx, -1.0) if not isinstance(hx, float) else -hx)
-    g._feed(comb.inputs[1], g.math("MULTIPLY", hy, -1.0) if not isinstance(hy, float) else -hy)
-    comb.inputs[2].default_value = 1.0
-    return g.vmath("NORMALIZE", comb.outputs[0])
-
-
-def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[str, Any] | None = None):
+def build_material(key: str, m: dict[str, Any], passes: list[str]):
     """A bpy material for spec material ``m`` (dict of the spec's MaterialSpec), with AOVs for ``passes``.
 
     The sockets that feed the Principled BSDF (base colour, roughness) are the ones wired into the AOVs,
@@ -363,9 +326,6 @@ def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[
     ``specular = mix(min(((ior−1)/(ior+1))²·2·specular_ior_level, 1)·specular_tint, base, metallic)``
     (base ≤ 1 by spec validation, so materials.py's ``min(base, 1)`` is the identity).
     Texture coordinates are Object coordinates of the shaded part (``T_world_part⁻¹ p_world``).
-
-    ``normal`` (flat swatches only): a NormalSpec dict; its closed-form normal (world = swatch frame) feeds
-    the BSDF's Normal input and the ``normal`` AOV.
     """
     mat = bpy.data.materials.new(key)
     tree = mat.node_tree
@@ -394,10 +354,6 @@ def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[
         val = m[field]
         bsdf.inputs[name].default_value = (*val, 1.0) if isinstance(val, (list, tuple)) and len(val) == 3 else val
 
-    if normal is not None:
-        n = _swatch_normal(g, normal, g.nodes.new("ShaderNodeTexCoord").outputs["Object"])
-        g.links.new(bsdf.inputs["Normal"], n)
-        g.aov("normal", n)
     metallic, transmission = float(m["metallic"]), float(m["transmission"])
     if "diffuse" in passes:
         g.aov("diffuse", g.scale_color(base, (1.0 - metallic) * (1.0 - transmission)))
@@ -414,37 +370,180 @@ def build_material(key: str, m: dict[str, Any], passes: list[str], normal: dict[
 
 
 # ----------------------------------------------------------------------------------------------------
+# Library materials (generator.svbrdf): the maps as image textures, looked up through UVs in metres
+# ----------------------------------------------------------------------------------------------------
+#: Image texture interpolation of library maps: "Closest" returns the texel under the lookup point unchanged, so
+#: the material passes hold the library's texel values bit for bit (flat swatches: one texel per pixel centre).
+_INTERPOLATION = "Closest"
+
+
+def _image(name: str, rgb: np.ndarray):
+    """A float32 (H, W, 3) map as a Blender float image, colour space Non-Color (no transform), alpha 1.
+
+    Row i of ``rgb`` becomes Blender's image row i, which Blender counts from the bottom (v = (i + 0.5) / H): the
+    library's rows run along +v, so UV (u, v) in [0, 1)^2 reads map texel (floor(v H), floor(u W)).
+    """
+    H, W, _ = rgb.shape
+    img = bpy.data.images.new(name, width=W, height=H, alpha=True, float_buffer=True)
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    rgba = np.concatenate([np.asarray(rgb, dtype=np.float32), np.ones((H, W, 1), dtype=np.float32)], axis=-1)
+    img.pixels.foreach_set(rgba.ravel())
+    img.update()
+    return img
+
+
+def _image_node(g: _Graph, img, vector):
+    node = g.nodes.new("ShaderNodeTexImage")
+    node.image = img
+    node.interpolation = _INTERPOLATION
+    node.extension = "REPEAT"  # library maps tile
+    g.links.new(node.inputs["Vector"], vector)
+    return node.outputs["Color"]
+
+
+def _channels(g: _Graph, color):
+    node = g.nodes.new("ShaderNodeSeparateColor")
+    node.mode = "RGB"
+    g.links.new(node.inputs[0], color)
+    return node.outputs[0], node.outputs[1], node.outputs[2]
+
+
+def build_library_material(
+    key: str, maps, passes: list[str], *, texels_per_m: float, offset=(0.0, 0.0), world_normal: bool = False
+):
+    """A bpy material realising a library material's maps (``generator.svbrdf.SVBRDFMaps``) as image textures.
+
+    Texture coordinates: the mesh's UV layer (metres along the surface, ``add_part``) times ``texels_per_m / n``
+    plus ``offset`` (map units), so one texel spans 1 / texels_per_m metres; the maps repeat (they tile).
+    The Principled BSDF gets Base Color, Metallic, Roughness from the textures, IOR = (1 + sqrt F0) / (1 - sqrt F0)
+    of the dielectric F0 texture at IOR Level 0.5 (Blender's F0 = ((IOR - 1) / (IOR + 1))^2 is that F0), and the
+    normal: with ``world_normal`` (flat swatches, whose swatch frame is the world frame) the normal texture itself,
+    otherwise the tangent-space normal map through a Normal Map node on the UV layer (x along +u, y along +v).
+    The AOVs are computed from the same texture outputs, one node per operation in the order of
+    ``generator.svbrdf.maps.finish`` (float32 each), so they equal the library's maps bit for bit:
+    diffuse = base * (1 - metallic), specular = (1 - metallic) * F0 + metallic * base, roughness, normal.
+    """
+    n = int(maps.roughness.shape[0])
+    mat = bpy.data.materials.new(key)
+    tree = mat.node_tree
+    tree.nodes.clear()
+    g = _Graph(tree)
+    bsdf = g.nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.distribution = _DISTRIBUTION
+    out = g.nodes.new("ShaderNodeOutputMaterial")
+    g.links.new(out.inputs["Surface"], bsdf.outputs[0])
+
+    uv = g.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = UV_LAYER
+    scale = float(texels_per_m) / n
+    vector = g.vmath("MULTIPLY_ADD", uv.outputs["UV"], (scale, scale, 0.0))
+    vector.node.inputs[2].default_value = (float(offset[0]), float(offset[1]), 0.0)
+    scalars = np.stack([maps.metallic, maps.roughness, maps.f0_dielectric], axis=-1)
+    base = _image_node(g, _image(f"{key}.base", maps.base_color), vector)
+    metal, rough, f0 = _channels(g, _image_node(g, _image(f"{key}.scalars", scalars), vector))
+    g.links.new(bsdf.inputs["Base Color"], base)
+    g.links.new(bsdf.inputs["Metallic"], metal)
+    g.links.new(bsdf.inputs["Roughness"], rough)
+    root = g.math("SQRT", f0)
+    ior = g.math("DIVIDE", g.math("ADD", 1.0, root), g.math("SUBTRACT", 1.0, root))
+    g.links.new(bsdf.inputs["IOR"], ior)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.5
+    bsdf.inputs["Specular Tint"].default_value = (1.0, 1.0, 1.0, 1.0)
+    bsdf.inputs["Transmission Weight"].default_value = 0.0
+    bsdf.inputs["Emission Strength"].default_value = 0.0
+    bsdf.inputs["Diffuse Roughness"].default_value = 0.0  # Lambertian base
+    if world_normal:
+        normal = _image_node(g, _image(f"{key}.normal", maps.normal), vector)
+    else:
+        nmap = g.nodes.new("ShaderNodeNormalMap")
+        nmap.space = "TANGENT"
+        nmap.uv_map = UV_LAYER
+        encoded = (maps.normal.astype(np.float32) + np.float32(1.0)) * np.float32(0.5)  # the node decodes 2c - 1
+        g.links.new(nmap.inputs["Color"], _image_node(g, _image(f"{key}.normal", encoded), vector))
+        normal = nmap.outputs["Normal"]
+    g.links.new(bsdf.inputs["Normal"], normal)
+
+    one_m = g.math("SUBTRACT", 1.0, metal)
+    if "normal" in passes and world_normal:
+        g.aov("normal", normal)
+    if "diffuse" in passes:
+        g.aov("diffuse", g.vmath("MULTIPLY", base, one_m))
+    if "specular" in passes:
+        g.aov("specular", g.vmath("ADD", g.vmath("MULTIPLY", one_m, f0), g.vmath("MULTIPLY", metal, base)))
+    if "roughness" in passes:
+        g.aov("roughness", rough)
+    if "ior" in passes:
+        g.aov("ior", ior)
+    if "emitter" in passes:
+        g.aov("emitter", value=0.0)
+    return mat
+
+
+# ----------------------------------------------------------------------------------------------------
 # Geometry: one mesh builder per part shape (vertices in the part frame, metres)
 # ----------------------------------------------------------------------------------------------------
 _SEGMENTS = 48  # around cylinders and spheres
+UV_LAYER = "UVMap"
+"""The UV layer every mesh builder emits: coordinates in metres along the surface (``uv_metres``)."""
+
+# Planar UV axes (t, b) per outward face normal, with t x b = n so that no face is mirrored (the tangent frame of a
+# normal map stays right-handed): u = p.t, v = p.b in metres.
+_PLANAR_AXES = {
+    (0, 1): ((0, 1, 0), (0, 0, 1)),  # +x: (y, z)
+    (0, -1): ((0, -1, 0), (0, 0, 1)),  # -x: (-y, z)
+    (1, 1): ((-1, 0, 0), (0, 0, 1)),  # +y: (-x, z)
+    (1, -1): ((1, 0, 0), (0, 0, 1)),  # -y: (x, z)
+    (2, 1): ((1, 0, 0), (0, 1, 0)),  # +z: (x, y)
+    (2, -1): ((-1, 0, 0), (0, 1, 0)),  # -z: (-x, y)
+}
 
 
-def _box(dims) -> tuple[list, list, bool]:
+def _planar_uvs(verts, face) -> list[tuple[float, float]]:
+    """Per-corner UVs (metres) of a planar face: its points projected on the axes of its dominant normal axis."""
+    p = np.asarray([verts[i] for i in face], dtype=np.float64)
+    nrm = np.cross(p[1] - p[0], p[2] - p[0])
+    axis = int(np.argmax(np.abs(nrm)))
+    t, b = _PLANAR_AXES[(axis, 1 if nrm[axis] > 0 else -1)]
+    return [(float(q @ t), float(q @ b)) for q in p]
+
+
+def _box(dims):
     sx, sy, sz = (float(d) / 2 for d in dims)
     v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
     # vertex i = 4·ix + 2·iy + iz; faces counter-clockwise seen from outside (outward normals)
     f = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    return v, f, False
+    return v, f, False, [_planar_uvs(v, face) for face in f]
 
 
-def _plane(dims) -> tuple[list, list, bool]:
+def _plane(dims):
     sx, sy = (float(d) / 2 for d in dims[:2])
-    return [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)], False
+    v, f = [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)]
+    return v, f, False, [_planar_uvs(v, face) for face in f]  # (x, y)
 
 
-def _cylinder(dims) -> tuple[list, list, bool]:
-    """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons."""
+def _cylinder(dims):
+    """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons.
+
+    UVs: side u = r theta (arc length from +x, counter-clockwise; the texture has a seam at theta = 0 unless the
+    circumference is a whole number of map repeats), v = z; caps planar (x, y) / (-x, y)."""
     r, h = float(dims[0]), float(dims[1]) / 2
     n = _SEGMENTS
     ring = [(r * math.cos(2 * math.pi * i / n), r * math.sin(2 * math.pi * i / n)) for i in range(n)]
     v = [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # side
     v += [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # caps (own vertices: flat normals)
     f = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
+    arc = [2 * math.pi * r * i / n for i in range(n + 1)]  # unwrapped: the last face ends at 2 pi r, not 0
+    uvs = [[(arc[i], -h), (arc[i + 1], -h), (arc[i + 1], h), (arc[i], h)] for i in range(n)]
     f += [tuple(2 * n + i for i in reversed(range(n))), tuple(3 * n + i for i in range(n))]
-    return v, f, "side"
+    uvs += [_planar_uvs(v, face) for face in f[n:]]
+    return v, f, "side", uvs
 
 
-def _sphere(dims) -> tuple[list, list, bool]:
+def _sphere(dims):
+    """UVs: u = r theta (longitude arc at the equator, from +x eastwards), v = r phi (latitude arc from the
+    equator): lengths along the equator and the meridians, stretched along u towards the poles; a seam at theta = 0;
+    a pole corner takes the mean longitude of its triangle's other corners."""
     r = float(dims[0])
     n, m = _SEGMENTS, _SEGMENTS // 2
     v = [(0.0, 0.0, -r)]
@@ -460,28 +559,46 @@ def _sphere(dims) -> tuple[list, list, bool]:
         ]
     v.append((0.0, 0.0, r))
     top = len(v) - 1
+    lon = lambda i: 2 * math.pi * r * i / n  # i in 0..n (unwrapped)
+    lat = lambda j: r * (math.pi * j / m - math.pi / 2)  # ring j in 0..m (0: south pole, m: north pole)
     f = [(0, 1 + (i + 1) % n, 1 + i) for i in range(n)]
+    uvs = [[((lon(i) + lon(i + 1)) / 2, lat(0)), (lon(i + 1), lat(1)), (lon(i), lat(1))] for i in range(n)]
     for j in range(m - 2):
         a, b = 1 + j * n, 1 + (j + 1) * n
         f += [(a + i, a + (i + 1) % n, b + (i + 1) % n, b + i) for i in range(n)]
+        uvs += [[(lon(i), lat(j + 1)), (lon(i + 1), lat(j + 1)), (lon(i + 1), lat(j + 2)), (lon(i), lat(j + 2))]
+                for i in range(n)]
     last = 1 + (m - 2) * n
     f += [(last + i, last + (i + 1) % n, top) for i in range(n)]
-    return v, f, True
+    uvs += [[(lon(i), lat(m - 1)), (lon(i + 1), lat(m - 1)), ((lon(i) + lon(i + 1)) / 2, lat(m))] for i in range(n)]
+    return v, f, True, uvs
 
 
-#: Part shape (spec) -> mesh builder(dims) -> (vertices, faces, smooth: bool | "side").
+#: Part shape (spec) -> mesh builder(dims) -> (vertices, faces, smooth: bool | "side", per-face corner UVs in m).
 _PART_MESHES: dict[str, Callable] = {"box": _box, "plane": _plane, "cylinder": _cylinder, "sphere": _sphere}
 
 
+def uv_metres(mesh, uvs) -> None:
+    """Give ``mesh`` the UV layer UV_LAYER from per-face corner UVs in metres (the one place every mesh builder's
+    UVs enter Blender; faces in the order of ``mesh.polygons``, corners in each face's vertex order)."""
+    layer = mesh.uv_layers.new(name=UV_LAYER)
+    flat = [c for face in uvs for corner in face for c in corner]
+    if len(flat) != 2 * len(mesh.loops):
+        raise ValueError(f"{mesh.name}: {len(flat) // 2} UV corners for {len(mesh.loops)} face corners")
+    layer.data.foreach_set("uv", flat)
+
+
 def add_part(name: str, part: dict[str, Any], material, instance: int):
-    """Link a mesh object for one spec part (shape, dims, T_world_part) with ``pass_index = instance``."""
+    """Link a mesh object for one spec part (shape, dims, T_world_part) with ``pass_index = instance`` and its UV
+    layer in metres (``uv_metres``)."""
     try:
         builder = _PART_MESHES[part["shape"]]
     except KeyError:
         raise ValueError(f"{name}: unknown part shape {part['shape']!r} (expected {sorted(_PART_MESHES)})") from None
-    verts, faces, smooth = builder(part["dims"])
+    verts, faces, smooth, uvs = builder(part["dims"])
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(verts, [], faces)
+    uv_metres(mesh, uvs)
     if smooth:
         n_side = _SEGMENTS if smooth == "side" else len(faces)
         mesh.polygons.foreach_set("use_smooth", [i < n_side for i in range(len(faces))])
@@ -592,18 +709,22 @@ def build_room(spec: dict[str, Any]):
     return scene, cam
 
 
-def build_flat(spec: dict[str, Any]):
-    """Build a flat-swatch spec: a ``size_m`` square plane at z = 0 (identity frame = swatch frame), its
-    material with the closed-form normal, and an orthographic camera above it; returns ``(scene, camera)``.
+def build_flat(spec: dict[str, Any], maps):
+    """Build a flat-swatch spec: a ``size_m`` square plane at z = 0 (identity frame = swatch frame) carrying its
+    library material's ``maps`` (``generator.svbrdf.generate_maps(material, resolution)``) at one texel per pixel,
+    and an orthographic camera above it; returns ``(scene, camera)``.
 
-    Blender's image has its top row at +y; the worker flips rows so that row r lies at
-    ``y = (r + 0.5)/resolution·size_m − size_m/2`` (``generator.materials.swatch_points``).
+    The plane's UVs are (x, y) in metres; texture coordinates x / size_m + 1/2 put texel (row, col) under pixel
+    centre (col, row) of the swatch frame. Blender's image has its top row at +y; the worker flips rows so that row r
+    lies at ``y = (r + 0.5)/resolution·size_m − size_m/2`` (the spec's convention).
     """
     res = int(spec["resolution"])
     scene = new_scene(res, res)
     add_aovs(scene, list(spec["passes"]))
-    mat = build_material("swatch", spec["material"], list(spec["passes"]), normal=spec["normal"])
     size = float(spec["size_m"])
+    mat = build_library_material(
+        "swatch", maps, list(spec["passes"]), texels_per_m=res / size, offset=(0.5, 0.5), world_normal=True
+    )
     add_part("swatch", {"shape": "plane", "dims": [size, size], "T_world_part": np.eye(4)}, mat, 1)
     cam = add_ortho_camera(scene, size)
     return scene, cam

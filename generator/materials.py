@@ -58,16 +58,6 @@ and/or roughness = mix(roughness, roughness_b, v) (mix(a, b, v) = (1 - v) a + v 
     checker: v = (floor(s x + phi_x) + floor(s y + phi_y) + floor(s z + phi_z)) mod 2
     bands:   v = clamp(0.5 + A0 sin(k0 . p + A1 sin(k1 . p + phi1) + phi0), 0, 1)         (wood-like)
     sines:   v = clamp(0.5 + sum_k A_k sin(k_k . p + phi_k), 0, 1),  K <= 4                  (noise-like)
-
-Swatch normals (flat family), in the swatch frame: x along image columns, y along image rows, z out of the
-surface. (x, y, z) is a right-handed frame, so the stored maps show the +z side of the swatch mirrored: the
-backend renders the plane in Blender's XY plane from above (+Z) and flips the rows (Blender's row 0 is at +Y, the
-stored row 0 is at y = -size_m/2, see swatch_points). Normals and textures are functions of these coordinates:
-    bumps: h(x, y) = sum_k a_k sin(kx_k x + ky_k y + phi_k);  n = normalize(-dh/dx, -dh/dy, 1)
-    tiles: u = fract(x / P + o_x), w = fract(y / P + o_y); dx = P min(u, 1-u), dy = P min(w, 1-w);
-           h = H min(1, dx / b, dy / b). Where dx/b <= dy/b and dx < b: dh/dx = (H/b) sign(0.5 - u), dh/dy = 0;
-           where dy/b < dx/b and dy < b: dh/dy = (H/b) sign(0.5 - w), dh/dx = 0; else 0.  n as for bumps.
-    flat:  n = (0, 0, 1).
 """
 
 from __future__ import annotations
@@ -78,17 +68,14 @@ import math
 
 import numpy as np
 
-from generator.spec import MaterialSpec, NormalSpec, TextureSpec
+from generator.spec import MaterialSpec, TextureSpec
 
 __all__ = [
     "METAL_F0",
     "evaluate_material",
-    "evaluate_normal",
     "f0_dielectric",
     "sample_material",
-    "sample_normal",
     "sample_texture",
-    "swatch_points",
     "texture_value",
 ]
 
@@ -188,43 +175,6 @@ def evaluate_material(material: MaterialSpec, p_obj: np.ndarray) -> dict[str, np
         "roughness": np.clip(rough, 0.0, 1.0),
         "ior": np.full((N, 1), material.ior, dtype=np.float64),
     }
-
-
-def swatch_points(resolution: int, size_m: float) -> np.ndarray:
-    """Swatch-frame points at the pixel centres, row-major: (resolution * resolution, 3), z = 0.
-
-    Pixel (col, row) is at x = (col + 0.5) / resolution * size_m - size_m / 2, y likewise with row.
-    """
-    c = (np.arange(resolution, dtype=np.float64) + 0.5) / resolution * size_m - size_m / 2
-    y, x = np.meshgrid(c, c, indexing="ij")  # (H, W): y varies along rows
-    return np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
-
-
-def evaluate_normal(normal: NormalSpec, p_swatch: np.ndarray) -> np.ndarray:
-    """Unit normal of a swatch's height field (module docstring), p_swatch (N, 3) (z ignored) -> (N, 3)."""
-    p = np.asarray(p_swatch, dtype=np.float64).reshape(-1, 3)
-    x, y = p[:, 0], p[:, 1]
-    hx = np.zeros_like(x)
-    hy = np.zeros_like(x)
-    if normal.type == "bumps":
-        for a, (kx, ky), phi in zip(normal.amplitudes, normal.wavevectors, normal.phases):
-            c = a * np.cos(kx * x + ky * y + phi)
-            hx += c * kx
-            hy += c * ky
-    elif normal.type == "tiles":
-        P, b, H = normal.tile_size, normal.bevel_width, normal.bevel_height
-        u = np.mod(x / P + normal.offset[0], 1.0)
-        w = np.mod(y / P + normal.offset[1], 1.0)
-        dx = P * np.minimum(u, 1.0 - u)
-        dy = P * np.minimum(w, 1.0 - w)
-        on_x = (dx <= dy) & (dx < b)
-        on_y = (dy < dx) & (dy < b)
-        hx = np.where(on_x, H / b * np.where(u < 0.5, 1.0, -1.0), 0.0)
-        hy = np.where(on_y, H / b * np.where(w < 0.5, 1.0, -1.0), 0.0)
-    elif normal.type != "flat":
-        raise ValueError(f"normal.type = {normal.type!r}: expected 'flat', 'bumps' or 'tiles'")
-    n = np.stack([-hx, -hy, np.ones_like(x)], axis=1)
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
 # ------------------------------------------------------------------------------------------------ sampling
@@ -361,46 +311,3 @@ def sample_material(rng: np.random.Generator, kind: str, *, textured: bool | Non
         target = targets[int(rng.integers(len(targets)))]
         m = dataclasses.replace(m, texture=sample_texture(rng, m.base_color, m.roughness, target))
     return m
-
-
-def sample_normal(rng: np.random.Generator, size_m: float) -> NormalSpec:
-    """A swatch normal perturbation: flat (p 0.2), bumps (0.45) or tiles (0.35).
-
-    bumps: K U{2..6} terms, wavelength U[0.05, 0.5] x size_m, slope a|k| U[0.05, 0.35] per term;
-    tiles: P = size_m / U{2..6}, bevel b U[0.05, 0.2] P, slope H / b U[0.2, 1.0], offset U[0, 1)^2.
-    """
-    t = ("flat", "bumps", "tiles")[int(rng.choice(3, p=[0.2, 0.45, 0.35]))]
-    none = {
-        "amplitudes": (),
-        "wavevectors": (),
-        "phases": (),
-        "tile_size": 0.0,
-        "bevel_width": 0.0,
-        "bevel_height": 0.0,
-        "offset": (0.0, 0.0),
-    }
-    if t == "flat":
-        return NormalSpec(type="flat", **none)
-    if t == "bumps":
-        K = int(rng.integers(2, 7))
-        amps, ks = [], []
-        for _ in range(K):
-            kmag = 2 * math.pi / (rng.uniform(0.05, 0.5) * size_m)
-            ang = rng.uniform(0, 2 * math.pi)
-            ks.append((_r(kmag * math.cos(ang)), _r(kmag * math.sin(ang))))
-            amps.append(_r(rng.uniform(0.05, 0.35) / kmag))
-        none.update(
-            amplitudes=tuple(amps),
-            wavevectors=tuple(ks),
-            phases=tuple(_r(x) for x in rng.uniform(0, 2 * math.pi, size=K)),
-        )
-        return NormalSpec(type="bumps", **none)
-    P = size_m / int(rng.integers(2, 7))
-    b = rng.uniform(0.05, 0.2) * P
-    none.update(
-        tile_size=_r(P),
-        bevel_width=_r(b),
-        bevel_height=_r(rng.uniform(0.2, 1.0) * b),
-        offset=(_r(rng.uniform()), _r(rng.uniform())),
-    )
-    return NormalSpec(type="tiles", **none)

@@ -7,8 +7,9 @@ Rules (the universe is ``dataformat.ALL_PASSES``):
       None if they differ: then the F0 in ``specular`` is all there is);
     * ``emitter`` only when some object's material emits (emission_strength > 0 and a non-black colour) or a
       light is visible to camera rays; otherwise implied emitter = 0;
-    * flat swatches render only normal, diffuse, roughness, specular; implied: ior = the material's IOR,
-      emitter = 0, instance = 1 (the whole swatch is one surface), rgb = depth = None (no beauty, no geometry).
+    * flat swatches render only normal, diffuse, roughness, specular; implied: ior = None (a library material's
+      IOR varies per texel: the F0 in ``specular`` is all there is), emitter = 0, instance = 1 (the whole swatch
+      is one surface), rgb = depth = None (no beauty, no geometry).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ def plan_passes(spec) -> PassPlan:
     """Plan the passes of a RoomSceneSpec or FlatSceneSpec (duck-typed on ``spec.family``)."""
     if spec.family == "flat":
         present = set(FLAT_PASSES)
-        implied = {"rgb": None, "depth": None, "ior": spec.material.ior, "emitter": 0.0, "instance": 1.0}
+        implied = {"rgb": None, "depth": None, "ior": None, "emitter": 0.0, "instance": 1.0}
     elif spec.family == "room":
         used = [spec.materials[o.material] for o in spec.objects if o.material in spec.materials]
         present = set(ROOM_ALWAYS)

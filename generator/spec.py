@@ -40,13 +40,13 @@ from typing import Any, Union
 
 from generator.camera import intrinsics
 from generator.passes import plan_passes
+from generator.svbrdf import FAMILIES, LibraryMaterial, MaterialError
 
 __all__ = [
     "CameraSpec",
     "FlatSceneSpec",
     "LightSpec",
     "MaterialSpec",
-    "NormalSpec",
     "ObjectSpec",
     "OpeningSpec",
     "PartSpec",
@@ -196,28 +196,6 @@ class CameraSpec:
 
 
 @dataclass(frozen=True)
-class NormalSpec:
-    """Procedural normal perturbation of a flat swatch (materials.evaluate_normal gives the formulas)."""
-
-    type: str
-    """"flat" | "bumps" | "tiles"."""
-    amplitudes: tuple[float, ...]
-    """bumps: height amplitudes a_k (m)."""
-    wavevectors: tuple[tuple[float, float], ...]
-    """bumps: (kx, ky) in rad/m per term."""
-    phases: tuple[float, ...]
-    """bumps: phi_k (rad)."""
-    tile_size: float
-    """tiles: period P (m); 0 otherwise."""
-    bevel_width: float
-    """tiles: bevel width b (m), < P/2; 0 otherwise."""
-    bevel_height: float
-    """tiles: height H (m) of a tile above its grout line; 0 otherwise."""
-    offset: tuple[float, float]
-    """tiles: grid offset (o_x, o_y) in tiles."""
-
-
-@dataclass(frozen=True)
 class SceneSpec:
     family: str
     scene_id: str
@@ -343,36 +321,20 @@ class RoomSceneSpec(SceneSpec):
 @dataclass(frozen=True)
 class FlatSceneSpec(SceneSpec):
     resolution: int
-    """Maps are resolution x resolution pixels."""
+    """Maps are resolution x resolution pixels (one texel of the material's maps per pixel)."""
     size_m: float
     """Side of the square swatch in metres; pixel (col, row) centre is at swatch coordinates
     x = (col + 0.5) / resolution * size_m - size_m / 2, y = (row + 0.5) / resolution * size_m - size_m / 2, z = 0."""
-    material: MaterialSpec
-    normal: NormalSpec
+    material: LibraryMaterial
+    """A material of the SVBRDF library (generator.svbrdf): its maps at ``resolution`` are the swatch's maps, and
+    the normal comes from their height (swatch frame: x along columns, y along rows, z out of the surface)."""
 
     def _validate_family(self, v: _Validator) -> None:
         v.check("resolution", self.resolution, 16 <= self.resolution <= 8192, "16..8192")
         v.check("render.width", self.render.width, self.render.width == self.resolution, "== resolution")
         v.check("render.height", self.render.height, self.render.height == self.resolution, "== resolution")
         v.check("size_m", self.size_m, 0.01 <= self.size_m <= 10, "0.01..10 m")
-        _validate_material(v, "material", self.material)
-        v.check(
-            "material.kind",
-            self.material.kind,
-            self.material.kind in ("dielectric", "metal"),
-            "'dielectric' or 'metal'",
-        )
-        n = self.normal
-        v.check("normal.type", n.type, n.type in ("flat", "bumps", "tiles"), "'flat', 'bumps' or 'tiles'")
-        if n.type == "bumps":
-            k = len(n.amplitudes)
-            ok = 1 <= k <= 8 and len(n.wavevectors) == k and len(n.phases) == k
-            v.check("normal.amplitudes", n.amplitudes, ok, "1..8 terms with as many wavevectors and phases")
-        if n.type == "tiles":
-            ok = n.tile_size > 0 and 0 < n.bevel_width < n.tile_size / 2 and n.bevel_height > 0
-            v.check(
-                "normal.tile_size", n.tile_size, ok, "tile_size > 0, 0 < bevel_width < tile_size/2, bevel_height > 0"
-            )
+        _validate_library_material(v, "material", self.material)
 
 
 # ------------------------------------------------------------------------------------------------ validation
@@ -467,6 +429,19 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
         v.check(f"{q}.amplitudes", t.amplitudes, ok, "1..4 terms with as many wavevectors and phases for sines")
 
 
+def _validate_library_material(v: _Validator, p: str, m: LibraryMaterial) -> None:
+    """A library material built in code (parsed ones are checked by LibraryMaterial.from_dict): known family,
+    its Params type, and the source its parameters name; the same for a mix partner."""
+    v.check(f"{p}.family", m.family, m.family in FAMILIES, f"one of {sorted(FAMILIES)}")
+    fam = FAMILIES[m.family]
+    v.check(f"{p}.params", type(m.params).__name__, isinstance(m.params, fam.Params), f"{m.family}.Params")
+    v.check(f"{p}.source", m.source, tuple(m.source) == fam.sources(m.params), f"{fam.sources(m.params)}")
+    if m.mix is not None:
+        v.check(f"{p}.mix.weight", m.mix.weight, 0.0 <= m.mix.weight <= 1.0, "[0, 1]")
+        v.check(f"{p}.mix.other.mix", m.mix.other.mix, m.mix.other.mix is None, "null (no nested mix)")
+        _validate_library_material(v, f"{p}.mix.other", m.mix.other)
+
+
 # ------------------------------------------------------------------------------------------------ parsing
 def _type_error(where: str, path: str, value: Any, expected: str) -> SpecError:
     return SpecError(f"{where}: {path or '<root>'} = {value!r}: expected {expected}")
@@ -475,6 +450,11 @@ def _type_error(where: str, path: str, value: Any, expected: str) -> SpecError:
 def _build(tp: Any, value: Any, path: str, where: str) -> Any:
     """Convert parsed JSON to the annotated type ``tp`` (dataclasses, tuples, dicts, unions), checking types."""
     origin = typing.get_origin(tp)
+    if tp is LibraryMaterial:  # its params' type depends on its family: the library parses it
+        try:
+            return LibraryMaterial.from_dict(value, where=path or "material")
+        except MaterialError as e:
+            raise SpecError(f"{where}: {e}") from None
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise _type_error(where, path, value, f"an object ({tp.__name__})")

@@ -78,8 +78,9 @@ def label_channels(raw: dict[str, np.ndarray], passes: list[str], T_world_cam: n
         out["depth.Z"] = np.where(z < _NO_HIT_DEPTH, z, 0.0).astype(np.float32)
     if "normal" in passes:
         if T_world_cam is None:
-            n = np.stack([raw[f"normal.{c}"] for c in "RGB"], axis=-1)  # (H, W, 3) swatch frame (AOV)
-            n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+            # (H, W, 3) swatch frame: the AOV carries the library's unit normal texture as is (no renormalising,
+            # which would change last bits)
+            n = np.stack([raw[f"normal.{c}"] for c in "RGB"], axis=-1)
         else:
             n = normals_world_to_cam(np.stack([raw[f"Normal.{c}"] for c in "XYZ"], axis=-1), T_world_cam)
         for i, c in enumerate("XYZ"):
@@ -232,12 +233,15 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
 def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
     """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses."""
     from generator import blender_backend as bb
+    from generator.svbrdf import LibraryMaterial, generate_maps
 
     passes = list(spec["passes"])
     t = time.perf_counter()
-    scene, _ = bb.build_flat(spec)
+    maps = generate_maps(LibraryMaterial.from_dict(spec["material"]), int(spec["resolution"]))
+    seconds_maps = time.perf_counter() - t
+    scene, _ = bb.build_flat(spec, maps)
     _select_device(bb, scene, device)
-    seconds = {"build": time.perf_counter() - t}
+    seconds = {"maps": seconds_maps, "build": time.perf_counter() - t - seconds_maps}
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
         t = time.perf_counter()

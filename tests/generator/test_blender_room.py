@@ -19,7 +19,7 @@ import pytest
 
 from dataformat.exr import read_exr
 from generator.definition import definition_from_dict
-from generator.materials import evaluate_material, evaluate_normal, swatch_points
+from generator.materials import evaluate_material
 from generator.sampling import make_scene_spec
 
 pytestmark = [
@@ -165,9 +165,8 @@ def test_worker_errors(tmp_path):
 def test_gpu_request(tmp_path):
     """``--device gpu`` renders the same maps: on a GPU when Cycles finds one (labels within 1e-4 of the CPU's;
     not yet measured on a GPU), else on the CPU after a warning (labels bit-identical to ``--device cpu``).
-    Swatch 2: bump normals and a uniform material, smooth maps (a checker could flip cells between devices)."""
+    Swatch 2: a library material, looked up with Closest interpolation at the texel centres."""
     spec = make_scene_spec(definition_from_dict(DEFINITION), "flat", 2)
-    assert spec.normal.type == "bumps" and spec.material.texture is None
     maps = {}
     for device in ("cpu", "gpu"):
         d = tmp_path / device
@@ -365,44 +364,3 @@ def test_labels_bit_identical_across_processes(room):
             assert np.allclose(cha[name], chb[name], atol=1e-3), name
         else:
             assert np.array_equal(cha[name], chb[name]), f"label channel {name} differs between processes"
-
-
-# ------------------------------------------------------------------------------------------------ flat swatches
-def test_flat_swatch_maps(tmp_path):
-    """The 4 baked maps equal materials.evaluate_material / evaluate_normal at swatch_points (pixel centres)."""
-    defn = definition_from_dict(DEFINITION)
-    specs, covered = [], set()
-    for i in range(defn.flat.count):  # the fewest swatches that cover every normal and texture type
-        spec = make_scene_spec(defn, "flat", i)
-        kinds = {spec.normal.type, spec.material.texture.type if spec.material.texture else "uniform"}
-        if kinds - covered:
-            specs.append(spec)
-            covered |= kinds
-    assert covered == {"flat", "bumps", "tiles", "uniform", "checker", "bands", "sines"}, covered
-    for spec in specs:
-        d = tmp_path / spec.scene_id
-        d.mkdir()
-        (d / "scene.json").write_text(spec.to_json())
-        (line,) = frame_lines(run_worker(d))
-        assert line["file"] == "frames/000000.exr" and line["passes"] == list(spec.passes)
-        ch = read_exr(d / line["file"])
-        assert sorted(ch) == sorted(c for p in spec.passes for c in CHANNELS[p])
-        assert not (d / "cameras.json").exists()
-        p = swatch_points(spec.resolution, spec.size_m)
-        ref = evaluate_material(spec.material, p)
-        ref["normal"] = evaluate_normal(spec.normal, p)
-        for name in ("normal", "diffuse", "specular", "roughness"):
-            got = np.stack([ch[c] for c in CHANNELS[name]], -1).reshape(-1, len(CHANNELS[name]))
-            err = np.abs(got - ref[name]).max(-1)
-            print(spec.scene_id, name, f"max {err.max():.1e} p99 {np.percentile(err, 99):.1e}")
-            kind = (
-                spec.normal.type if name == "normal" else (spec.material.texture.type if spec.material.texture else "")
-            )
-            if kind in ("", "flat"):
-                assert err.max() < 1e-5, (spec.scene_id, name, err.max())
-            elif kind in ("checker", "tiles"):  # discontinuous: float32 vs float64 at a cell edge may flip a pixel
-                assert (err > 1e-3).mean() < 0.01, (spec.scene_id, name, kind, (err > 1e-3).mean())
-            else:  # smooth; measured max 1e-4 (the label sample is within ±0.005 px of the centre)
-                assert err.max() < 1e-3, (spec.scene_id, name, kind, err.max())
-        n = np.stack([ch[c] for c in CHANNELS["normal"]], -1)
-        assert np.allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-5)

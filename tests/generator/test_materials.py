@@ -1,9 +1,8 @@
 """Material passes and procedural textures against naive per-point references written here (math module,
-scalar loops), the documented sampling ranges, and swatch normals against finite differences of h(x, y)."""
+scalar loops) and the documented sampling ranges (room materials; flat swatches use generator.svbrdf)."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
@@ -14,15 +13,12 @@ from generator.definition import load_definition, scene_ids
 from generator.materials import (
     METAL_F0,
     evaluate_material,
-    evaluate_normal,
     sample_material,
-    sample_normal,
     sample_texture,
-    swatch_points,
     texture_value,
 )
 from generator.sampling import make_scene_spec
-from generator.spec import MaterialSpec, NormalSpec, TextureSpec
+from generator.spec import MaterialSpec, TextureSpec
 
 REPO = Path(__file__).resolve().parents[2]
 WHITE, BLACK = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)
@@ -208,85 +204,3 @@ class TestChecker:
                             assert np.array_equal(texture_value(tex, p + off), texture_value(tex, p - off))
                             n_checked += 1
         assert n_checked > 0
-
-    def test_swatch_pixel_centres_avoid_cell_boundaries(self):
-        """A float32 evaluation at the pixel centres (Blender) gives the same checker cells as float64."""
-        defn = load_definition(REPO / "manifests" / "default.toml")
-        n = 0
-        for i in range(defn.flat.count):
-            spec = make_scene_spec(defn, "flat", i)
-            tex = spec.material.texture
-            if tex is None or tex.type != "checker":
-                continue
-            p = swatch_points(spec.resolution, spec.size_m)
-            v64 = texture_value(tex, p)
-            p32 = p.astype(np.float32)
-            cells32 = np.floor(np.float32(tex.scale) * p32 + np.asarray(tex.phases, dtype=np.float32))
-            v32 = np.mod(cells32.sum(axis=1), 2.0)
-            assert np.array_equal(v64, v32), spec.scene_id
-            n += 1
-        assert n > 0
-
-
-class TestSwatch:
-    def test_pixel_centres(self):
-        p = swatch_points(4, 2.0).reshape(4, 4, 3)
-        # pixel (col=1, row=2): x = 1.5/4*2 - 1 = -0.25, y = 2.5/4*2 - 1 = 0.25
-        np.testing.assert_allclose(p[2, 1], [-0.25, 0.25, 0.0])
-        assert np.all(np.diff(p[:, :, 0], axis=1) > 0) and np.all(np.diff(p[:, :, 1], axis=0) > 0)
-
-    @staticmethod
-    def _h(normal: NormalSpec, x, y):
-        """Height field written from the docstring (scalar)."""
-        if normal.type == "bumps":
-            return sum(
-                a * math.sin(kx * x + ky * y + f)
-                for a, (kx, ky), f in zip(normal.amplitudes, normal.wavevectors, normal.phases)
-            )
-        if normal.type == "tiles":
-            P, b, H = normal.tile_size, normal.bevel_width, normal.bevel_height
-            u, w = (x / P + normal.offset[0]) % 1.0, (y / P + normal.offset[1]) % 1.0
-            dx, dy = P * min(u, 1 - u), P * min(w, 1 - w)
-            return H * min(1.0, dx / b, dy / b)
-        return 0.0
-
-    @pytest.mark.parametrize("seed", range(10))
-    def test_normal_is_gradient_of_height(self, seed):
-        rng = np.random.default_rng(seed)
-        size = 0.5
-        normal = sample_normal(rng, size)
-        p = swatch_points(24, size)
-        n = evaluate_normal(normal, p)
-        np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-12)
-        assert np.all(n[:, 2] > 0)
-        e = 1e-6
-        checked = 0
-        for (x, y, _), ni in zip(p, n):
-            hx = (self._h(normal, x + e, y) - self._h(normal, x - e, y)) / (2 * e)
-            hy = (self._h(normal, x, y + e) - self._h(normal, x, y - e)) / (2 * e)
-            # skip points within 2e as close to a tile ridge (h not differentiable there)
-            hx2 = (self._h(normal, x + 2 * e, y) - self._h(normal, x, y)) / (2 * e)
-            if abs(hx2 - hx) > 1e-3:
-                continue
-            want = np.array([-hx, -hy, 1.0]) / math.sqrt(hx * hx + hy * hy + 1)
-            np.testing.assert_allclose(ni, want, atol=1e-5)
-            checked += 1
-        assert checked > 0.9 * len(p)
-
-    def test_flat_and_types(self):
-        flat = NormalSpec(
-            type="flat",
-            amplitudes=(),
-            wavevectors=(),
-            phases=(),
-            tile_size=0.0,
-            bevel_width=0.0,
-            bevel_height=0.0,
-            offset=(0.0, 0.0),
-        )
-        np.testing.assert_array_equal(evaluate_normal(flat, np.zeros((3, 3))), [[0, 0, 1]] * 3)
-        with pytest.raises(ValueError, match="normal.type = 'wavy'"):
-            evaluate_normal(dataclasses.replace(flat, type="wavy"), np.zeros((1, 3)))
-        rng = np.random.default_rng(3)
-        types = {sample_normal(rng, 0.5).type for _ in range(60)}
-        assert types == {"flat", "bumps", "tiles"}

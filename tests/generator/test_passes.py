@@ -88,7 +88,8 @@ class TestFlatPlan:
         spec = make_scene_spec(TINY, "flat", 0)
         plan = plan_passes(spec)
         assert plan.passes == ["normal", "diffuse", "specular", "roughness"]
-        assert plan.implied == {"rgb": None, "depth": None, "ior": spec.material.ior, "emitter": 0.0, "instance": 1.0}
+        # a library material's IOR varies per texel: no single implied ior
+        assert plan.implied == {"rgb": None, "depth": None, "ior": None, "emitter": 0.0, "instance": 1.0}
 
     def test_unknown_family(self):
         spec = dataclasses.replace(make_scene_spec(TINY, "flat", 0), family="cave")

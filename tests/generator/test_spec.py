@@ -8,6 +8,7 @@ import hashlib
 import itertools
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +19,7 @@ import pytest
 from generator.definition import definition_from_dict, load_definition, scene_ids
 from generator.sampling import make_scene_spec
 from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec, SpecError, scene_seed
+from generator.svbrdf import FAMILY_NAMES
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = load_definition(REPO / "manifests" / "tiny.toml")
@@ -354,9 +356,25 @@ class TestFlatSpec:
             assert isinstance(s, FlatSceneSpec)
             assert list(s.passes) == ["normal", "diffuse", "specular", "roughness"]
             assert s.render.width == s.render.height == s.resolution == 64
-            assert s.material.kind in ("dielectric", "metal") and s.implied["emitter"] == 0.0
-        types = {make_scene_spec(DEFAULT, "flat", i).normal.type for i in range(DEFAULT.flat.count)}
-        assert types == {"flat", "bumps", "tiles"}
+            assert s.material.family == FAMILY_NAMES[i % len(FAMILY_NAMES)] and s.implied["emitter"] == 0.0
+        # families in turn: 14 consecutive swatches of the default definition cover every family once
+        fams = [make_scene_spec(DEFAULT, "flat", i).material.family for i in range(len(FAMILY_NAMES))]
+        assert sorted(fams) == sorted(FAMILY_NAMES)
+
+    def test_library_material_round_trip_and_errors(self):
+        s = make_scene_spec(DEFAULT, "flat", 5)
+        assert SceneSpec.from_json(s.to_json()) == s
+        d = json.loads(s.to_json())
+        d["material"]["params"]["seed"] = "x"
+        with pytest.raises(SpecError, match=re.escape("flat_0005: material.params.seed = 'x': expected int")):
+            SceneSpec.from_dict(d)
+        d = json.loads(s.to_json())
+        d["material"]["family"] = "glass"
+        with pytest.raises(SpecError, match=re.escape("flat_0005: material.family = 'glass'")):
+            SceneSpec.from_dict(d)
+        bad = dataclasses.replace(s, material=dataclasses.replace(s.material, source=("Gold",)))
+        with pytest.raises(SpecError, match=re.escape("flat_0005: material.source = ('Gold',)")):
+            bad.validate()
 
     def test_frozen(self):
         s = make_scene_spec(TINY, "flat", 0)
