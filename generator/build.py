@@ -8,8 +8,8 @@ Order of work (each step atomic, so ``kill -9`` at any moment leaves a folder a 
    (scene_id, family, index, split, seed, spec sha256) — only where the bytes change.
 3. Plan: a frame is done when its manifest line's file exists, its sha256 (and its preview's) matches and
    the line was made from the current scene.json (``spec_sha256``). Everything else is rendered.
-4. Run the shards (one fresh worker process each) locally or on Ray; for every FRAME line, hash the file
-   and append one manifest line (whole line, fsync).
+4. Run the shards (one fresh worker process each; flat swatches FLAT_BATCH to a process) locally or on Ray;
+   for every FRAME line, hash the file and append one manifest line (whole line, fsync).
 5. When every frame is done: compact the manifest (one line per frame, sorted), write frames.csv,
    dataset.json, the dataset card README.md, and last SHA256SUMS over every file.
 """
@@ -220,6 +220,22 @@ def _lock(root: Path):
     return f
 
 
+FLAT_BATCH = 8
+"""Flat swatches per worker process: the process start (Python, ``import bpy``, ~1 s) costs more than rendering a
+swatch's labels, so one process renders this many in turn (each in a fresh factory-settings scene)."""
+
+
+def batch_flats(shards: list[Shard], family: dict[str, str], size: int = FLAT_BATCH) -> list[Shard]:
+    """Rooms' shards unchanged, flat swatches' shards joined ``size`` at a time (``Shard.batch``), order kept."""
+    out, flats = [], []
+    for s in shards:
+        (flats if family[s.scene_id] == "flat" else out).append(s)
+    for i in range(0, len(flats), size):
+        head, rest = flats[i], flats[i + 1 : i + size]
+        out.append(dataclasses.replace(head, batch=tuple((s.scene_id, s.scene_dir) for s in rest)))
+    return out
+
+
 def build(
     definition_path: str | os.PathLike,
     out_dir: str | os.PathLike,
@@ -305,6 +321,7 @@ def build(
             for i in range(0, len(todo), step):
                 sdir = str((root / "scenes" / plan.scene_id).resolve())
                 shards.append(Shard(plan.scene_id, sdir, tuple(todo[i : i + step])))
+        shards = batch_flats(shards, {p.scene_id: p.family for p in plans}, FLAT_BATCH)
 
         total = sum(len(p.frames) for p in plans)
         rendered = 0

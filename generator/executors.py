@@ -1,9 +1,10 @@
 """Run scene shards through the worker, one fresh process per shard: local processes or Ray tasks.
 
-A *shard* is one scene and a list of its frames. Both executors run the same command line
-(interface 3 of the team brief)::
+A *shard* is one scene and a list of its frames, or a batch of flat swatches (one frame each) that one worker
+process renders in turn (``Shard.batch``: the process start costs more than a swatch). Both executors run the
+same command line (interface 3 of the team brief)::
 
-    python -m generator.worker SCENE_DIR --frames 0 1 2 ... --device cpu|gpu
+    python -m generator.worker SCENE_DIR [MORE_FLAT_DIRS ...] --frames 0 1 2 ... --device cpu|gpu
 
 and hand each ``FRAME {json}`` line it prints to a callback **in the calling thread**, which hashes
 the file and appends the manifest line. The worker writes each frame atomically *before* printing its
@@ -51,6 +52,20 @@ class Shard:
     scene_dir: str
     """Absolute path of data/<name>/scenes/<scene_id>."""
     frames: tuple[int, ...]
+    batch: tuple[tuple[str, str], ...] = ()
+    """More flat swatches, (scene_id, scene_dir) each, rendered (frame 0) by the same process after this one."""
+
+    def parts(self) -> list[Shard]:
+        """One single-scene shard per scene of this shard (itself alone when it is no batch)."""
+        return [dataclasses.replace(self, batch=())] + [Shard(sid, d, (0,)) for sid, d in self.batch]
+
+    def part_of(self, rec: dict[str, Any]) -> Shard:
+        """The single-scene shard a FRAME record belongs to (batched workers name the scene in ``"scene"``)."""
+        name = rec.get("scene")
+        for p in self.parts():
+            if name is None or Path(p.scene_dir).name == name:
+                return p
+        raise ValueError(f"worker reported a frame of scene {name!r}, which is not in its shard {self.scene_id}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,7 +84,8 @@ OnFrame = Callable[[Shard, dict[str, Any]], None]
 def worker_command(shard: Shard, *, device: str = "cpu", worker_module: str = WORKER_MODULE) -> list[str]:
     """The worker's command line for ``shard`` (with the running interpreter)."""
     frames = [str(f) for f in shard.frames]
-    return [sys.executable, "-m", worker_module, shard.scene_dir, "--frames", *frames, "--device", device]
+    dirs = [shard.scene_dir, *(d for _, d in shard.batch)]
+    return [sys.executable, "-m", worker_module, *dirs, "--frames", *frames, "--device", device]
 
 
 def parse_frame_line(line: str) -> dict[str, Any] | None:
@@ -171,36 +187,45 @@ class LocalExecutor:
         return failures
 
     def _run_one(self, shard: Shard, events: queue.Queue) -> ShardFailure | None:
-        remaining = list(shard.frames)
+        remaining = {p.scene_id: list(p.frames) for p in shard.parts()}
         error = ""
         for attempt in range(1, self.max_retries + 2):  # noqa: B007 - reported after the loop
-            current = dataclasses.replace(shard, frames=tuple(remaining))
+            todo = [dataclasses.replace(p, frames=tuple(remaining[p.scene_id])) for p in shard.parts()]
+            todo = [p for p in todo if p.frames]
+            current = dataclasses.replace(todo[0], batch=tuple((p.scene_id, p.scene_dir) for p in todo[1:]))
             bad_line: list[str] = []
 
             def on_line(line: str, current: Shard = current, bad_line: list[str] = bad_line) -> None:
                 try:
                     rec = parse_frame_line(line)
+                    part = current.part_of(rec) if rec is not None else None
                 except ValueError as e:
                     bad_line.append(str(e))
                     return
                 if rec is not None:
-                    if int(rec["frame"]) in remaining:
-                        remaining.remove(int(rec["frame"]))
-                    events.put(("frame", (current, rec)))
+                    if int(rec["frame"]) in remaining[part.scene_id]:
+                        remaining[part.scene_id].remove(int(rec["frame"]))
+                    events.put(("frame", (part, rec)))
 
             cmd = worker_command(current, device=self.device, worker_module=self.worker_module)
             rc, stderr = run_worker(cmd, on_line)
-            if rc == 0 and not remaining and not bad_line:
+            left = {sid: f for sid, f in remaining.items() if f}
+            if rc == 0 and not left and not bad_line:
                 return None
             error = (
                 f"{shard.scene_id}: worker exit code {rc}"
-                + (f", frames {remaining} not reported" if remaining else "")
+                + (f", frames {_describe(left, shard)} not reported" if left else "")
                 + (f", {bad_line[0]}" if bad_line else "")
                 + (f"\n{stderr.strip()}" if stderr.strip() else "")
             )
-            if not remaining and not bad_line:  # all frames reported, non-zero exit: report it, no retry
+            if not left and not bad_line:  # all frames reported, non-zero exit: report it, no retry
                 break
         return ShardFailure(shard, attempt, error)
+
+
+def _describe(left: dict[str, list[int]], shard: Shard) -> str:
+    """Unreported frames: ``[3, 4]`` for a single scene, ``{'flat_0002': [0], ...}`` for a batch."""
+    return str(left[shard.scene_id]) if not shard.batch and shard.scene_id in left else str(left)
 
 
 def _ray_shard_task(shard: Shard, device: str, worker_module: str) -> list[dict[str, Any]]:
@@ -216,7 +241,7 @@ def _ray_shard_task(shard: Shard, device: str, worker_module: str) -> list[dict[
     rc, stderr = run_worker(cmd, on_line)
     if rc != 0:
         raise RuntimeError(f"worker for {shard.scene_id} exit code {rc}\n{stderr.strip()}")
-    return records
+    return records  # the driver assigns each to its scene (Shard.part_of)
 
 
 class RayExecutor:
@@ -260,7 +285,7 @@ class RayExecutor:
                     failures.append(ShardFailure(shard, self.max_retries + 1, f"{shard.scene_id}: {e}"))
                     continue
                 for rec in records:
-                    on_frame(shard, rec)
+                    on_frame(shard.part_of(rec), rec)
             return failures
         finally:
             if started_here:

@@ -1,4 +1,5 @@
-"""Render one scene directory: ``python -m generator.worker SCENE_DIR [--frames 0 1 ...] [--device cpu|gpu]``.
+"""Render one scene directory: ``python -m generator.worker SCENE_DIR [--frames 0 1 ...] [--device cpu|gpu]``,
+or several flat swatches in one process: ``python -m generator.worker FLAT_DIR FLAT_DIR ...``.
 
 Reads ``SCENE_DIR/scene.json`` (``SceneSpec.to_json()``), builds the scene in Blender
 (``generator.blender_backend``), and per frame renders the beauty pass, then the label passes in their
@@ -20,7 +21,9 @@ depth = 0, instance = 0 and zero material passes.
 
 Flat swatches (``family == "flat"``) write one ``frames/000000.exr`` with the ``normal`` (swatch frame:
 x along image columns, y along image rows, z out of the surface), ``diffuse``, ``roughness`` and
-``specular`` maps, baked by an orthographic label render at the pixel centres.
+``specular`` maps, baked by an orthographic label render at the pixel centres. Several swatch directories
+in one call are rendered one after the other, each in a fresh factory-settings scene (``new_scene``): this saves
+the process start (Python, ``import bpy``) per swatch; their FRAME lines carry ``"scene"`` = the directory's name.
 """
 
 from __future__ import annotations
@@ -157,8 +160,10 @@ _FRAME_OUT = sys.stdout
 """Where FRAME lines go; :func:`main` points it at the real stdout and sends fd 1 to stderr."""
 
 
-def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float]) -> None:
+def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float], scene: str | None = None) -> None:
     line = {"frame": frame, "file": file, "passes": passes, "seconds": {k: round(v, 4) for k, v in seconds.items()}}
+    if scene is not None:
+        line["scene"] = scene
     print("FRAME " + json.dumps(line, sort_keys=True), file=_FRAME_OUT, flush=True)
 
 
@@ -230,7 +235,7 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
         shutil.rmtree(work, ignore_errors=True)
 
 
-def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
+def render_flat(scene_dir: Path, spec: dict[str, Any], device: str, *, name_scene: bool = False) -> None:
     """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses."""
     from generator import blender_backend as bb
     from generator.svbrdf import LibraryMaterial, generate_maps
@@ -257,29 +262,35 @@ def render_flat(scene_dir: Path, spec: dict[str, Any], device: str) -> None:
     write_exr(scene_dir / rel, channels)
     write_png(scene_dir / "preview" / "000000.png", srgb8(np.stack([channels[c] for c in CHANNELS["diffuse"]], -1)))
     seconds["write"] = time.perf_counter() - t
-    _emit(0, rel, passes, seconds)
+    _emit(0, rel, passes, seconds, scene_dir.name if name_scene else None)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m generator.worker", description=__doc__.split("\n\n")[0])
-    ap.add_argument("scene_dir", type=Path, help="directory holding scene.json; outputs are written there")
+    ap.add_argument(
+        "scene_dir", type=Path, nargs="+", help="directory holding scene.json (several: flat swatches only)"
+    )
     ap.add_argument("--frames", type=int, nargs="*", default=None, help="frame indices (default: all)")
     ap.add_argument("--device", choices=("cpu", "gpu"), default="cpu", help="Cycles device (default: cpu)")
     args = ap.parse_args(argv)
     _stdout_for_frames_only()
     try:
-        spec = load_spec(args.scene_dir)
-        if spec["family"] == "room":
-            frames = args.frames if args.frames else list(range(len(spec["camera"]["T_world_cam"])))
-            render_room(args.scene_dir, spec, frames, args.device)
-        elif spec["family"] == "flat":
-            if args.frames not in (None, [], [0]):
-                raise ValueError(
-                    f"{args.scene_dir / 'scene.json'}: --frames {args.frames}: a flat swatch has the single frame 0"
-                )
-            render_flat(args.scene_dir, spec, args.device)
-        else:
-            raise ValueError(f"{args.scene_dir / 'scene.json'}: unknown family {spec['family']!r}")
+        batch = len(args.scene_dir) > 1
+        for scene_dir in args.scene_dir:
+            spec = load_spec(scene_dir)
+            if spec["family"] == "room" and not batch:
+                frames = args.frames if args.frames else list(range(len(spec["camera"]["T_world_cam"])))
+                render_room(scene_dir, spec, frames, args.device)
+            elif spec["family"] == "room":
+                raise ValueError(f"{scene_dir / 'scene.json'}: a room cannot share a worker with other scenes")
+            elif spec["family"] == "flat":
+                if args.frames not in (None, [], [0]):
+                    raise ValueError(
+                        f"{scene_dir / 'scene.json'}: --frames {args.frames}: a flat swatch has the single frame 0"
+                    )
+                render_flat(scene_dir, spec, args.device, name_scene=batch)
+            else:
+                raise ValueError(f"{scene_dir / 'scene.json'}: unknown family {spec['family']!r}")
     except Exception as e:  # noqa: BLE001 - the worker contract: message on stderr, non-zero exit
         print(f"generator.worker: {type(e).__name__}: {e}", file=sys.stderr)
         return 1

@@ -57,12 +57,12 @@ def swatches(tmp_path_factory):
         (d / "scene.json").write_text(spec.to_json())
         specs.append(spec)
         dirs.append(d)
-    for d in dirs:
-        proc = subprocess.run(
-            [sys.executable, "-m", "generator.worker", str(d)], cwd=REPO, capture_output=True, text=True, timeout=300
-        )
-        (line,) = _frames(proc)
-        assert line["frame"] == 0 and line["file"] == "frames/000000.exr"
+    # all in one worker process, each swatch a fresh factory-settings scene (the build's flat batches)
+    cmd = [sys.executable, "-m", "generator.worker", *map(str, dirs)]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
+    lines = _frames(proc)
+    assert [line["scene"] for line in lines] == [d.name for d in dirs]
+    assert all(line["frame"] == 0 and line["file"] == "frames/000000.exr" for line in lines)
     return specs, dirs
 
 
