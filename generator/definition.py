@@ -74,6 +74,11 @@ class FlatSettings:
     """Number of flat swatches (>= 0)."""
     resolution: int
     """Swatch maps are resolution x resolution pixels (16..8192)."""
+    mix_fraction: float = 0.3
+    """Share of swatches whose material is a pairwise mix of two families (generator.svbrdf), in [0, 1]."""
+    crop: int = 0
+    """Side (pixels) of the random square crop a trainer takes from each swatch (the thesis trains on 256^2 crops
+    of larger maps); 0 = the whole swatch. Recorded for the consumers, the generator renders whole swatches."""
 
 
 @dataclass(frozen=True)
@@ -141,6 +146,8 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
     "flat": {
         "count": ("int", *_int_range(0, 1_000_000)),
         "resolution": ("int", *_int_range(16, 8192)),
+        "mix_fraction": ("float", lambda v: 0.0 <= v <= 1.0, "a fraction in [0, 1]"),
+        "crop": ("int", *_int_range(0, 8192)),
     },
     "splits": {
         "train": ("float", lambda v: 0.0 <= v <= 1.0, "a fraction in [0, 1]"),
@@ -227,6 +234,8 @@ def definition_from_dict(data: dict[str, Any], source: str = "<definition>") -> 
     render = _section(source, "render", data["render"])
     rooms = _section(source, "rooms", data["rooms"]) if "rooms" in data else None
     flat = _section(source, "flat", data["flat"]) if "flat" in data else None
+    if flat is not None and flat.crop > flat.resolution:
+        raise _fail(source, "flat.crop", flat.crop, f"0 (no crop) or a side <= flat.resolution = {flat.resolution}")
     splits = _section(source, "splits", data.get("splits", {}))
     total = splits.train + splits.val + splits.test
     if abs(total - 1.0) > 1e-9:

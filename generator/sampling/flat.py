@@ -1,8 +1,8 @@
 """Flat swatches: a square of a library material (``generator.svbrdf``), U[0.2, 1] m wide.
 
 The material families are taken in turn (scene index mod the number of families), so every family has the same
-number of swatches within one; a fraction ``FlatSettings.mix_fraction`` of them (default MIX_FRACTION) is a
-pairwise mix with a material of another family (Deschaintre et al. 2018/2019's linear interpolation of maps).
+number of swatches within one; a fraction ``FlatSettings.mix_fraction`` of them is a pairwise mix with a material
+of another family (Deschaintre et al. 2018/2019's linear interpolation of maps).
 """
 
 from __future__ import annotations
@@ -14,10 +14,7 @@ from generator.sampling.scene import render_spec, with_passes
 from generator.spec import FlatSceneSpec
 from generator.svbrdf import FAMILY_NAMES, sample_material
 
-__all__ = ["MIX_FRACTION", "sample_flat_scene"]
-
-MIX_FRACTION = 0.3
-"""Share of mixed swatches when the definition does not set one."""
+__all__ = ["sample_flat_scene"]
 
 
 def sample_flat_scene(defn, index: int, seed: int, rng: np.random.Generator) -> FlatSceneSpec:
@@ -25,8 +22,8 @@ def sample_flat_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
     the mix decision, partner and weight) from the scene's generator."""
     res = defn.flat.resolution
     size_m = _r(rng.uniform(0.2, 1.0))
-    mix_fraction = getattr(defn.flat, "mix_fraction", MIX_FRACTION)
-    material = sample_material(rng, family=FAMILY_NAMES[index % len(FAMILY_NAMES)], mix_fraction=mix_fraction)
+    family = FAMILY_NAMES[index % len(FAMILY_NAMES)]
+    material = sample_material(rng, family=family, mix_fraction=defn.flat.mix_fraction)
     spec = FlatSceneSpec(
         family="flat",
         scene_id=f"flat_{index:04d}",

@@ -57,9 +57,21 @@ class TestManifests:
         assert tiny.flat.count == 3 and tiny.flat.resolution == 64
         default = load_definition(REPO / "manifests" / "default.toml")
         assert (default.rooms.count, default.rooms.frames, default.render.width) == (6, 12, 160)
-        assert default.flat.count == 64 and default.flat.resolution == 256
+        # 192 swatches: the 0.167 test fraction holds 32 (the materials benchmark needs >= 32 held-out swatches)
+        assert default.flat.count == 192 and default.flat.resolution == 256 and default.flat.crop == 0
         full = load_definition(REPO / "manifests" / "full.toml")
         assert full.rooms.count >= 100 and full.rooms.frames == 100 and full.render.width == 640
+        assert (full.flat.resolution, full.flat.crop) == (288, 256)  # the thesis: random 256^2 crops of 288^2
+
+    def test_flat_crop_and_mix_checked(self, tmp_path):
+        bad = GOOD.replace("resolution = 32", "resolution = 32\ncrop = 48")
+        with pytest.raises(DefinitionError, match=r"flat\.crop = 48: expected 0 \(no crop\) or a side <= .* = 32"):
+            load_definition(_write(tmp_path, bad))
+        bad = GOOD.replace("resolution = 32", "resolution = 32\nmix_fraction = 1.5")
+        with pytest.raises(DefinitionError, match=r"flat\.mix_fraction = 1\.5"):
+            load_definition(_write(tmp_path, bad))
+        ok = load_definition(_write(tmp_path, GOOD))
+        assert (ok.flat.mix_fraction, ok.flat.crop) == (0.3, 0)
 
 
 class TestLoad:
