@@ -1,9 +1,10 @@
-"""python -m generator {build,verify,card}: build a dataset from a definition, check it, write its card.
+"""python -m generator {build,verify,card,materials}: build a dataset from a definition, check it, write its card.
 
     python -m generator build manifests/default.toml --out data/default [--workers N]
                               [--executor local|ray] [--address ADDR] [--device cpu|gpu]
     python -m generator verify data/default
     python -m generator card data/default
+    python -m generator materials data/default      # issue 13's material targets, measured on the files
 
 Exit codes: 0 OK; 1 a verify problem or a failed build (the message says what); 2 bad arguments or a bad
 definition (nothing rendered, nothing written).
@@ -70,11 +71,21 @@ def _card(args: argparse.Namespace) -> int:
     if not (root / layout.DATASET_JSON).is_file():
         print(f"generator card: {root / layout.DATASET_JSON}: missing (build the dataset first)", file=sys.stderr)
         return 1
+    from generator.material_report import SHEET
+
     path = write_card(root)
     if (root / layout.SHA256SUMS).is_file():  # keep SHA256SUMS covering the new card (only on a sealed build)
         sums = checksums.read_sha256sums(root / layout.SHA256SUMS)
-        checksums.write_sha256sums(root, {k: v for k, v in sums.items() if k != layout.CARD})
+        checksums.write_sha256sums(root, {k: v for k, v in sums.items() if k not in (layout.CARD, SHEET)})
     print(path)
+    return 0
+
+
+def _materials(args: argparse.Namespace) -> int:
+    from generator.material_report import measure
+
+    for line in measure(args.dataset).lines():
+        print(line)
     return 0
 
 
@@ -109,6 +120,11 @@ def main(argv: list[str] | None = None) -> int:
                        description="Writes README.md (Hugging Face card + datasheet) and updates SHA256SUMS.")
     c.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
     c.set_defaults(func=_card)
+
+    m = sub.add_parser("materials", help="measure the material targets (variation, relief, families, textured "
+                       "room surfaces) on data/NAME", description=__doc__.split("\n\n")[0])
+    m.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
+    m.set_defaults(func=_materials)
 
     args = ap.parse_args(argv)
     return args.func(args)

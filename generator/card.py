@@ -1,7 +1,8 @@
 """The dataset card: data/<name>/README.md in the Hugging Face form, followed by a datasheet (issue #6.1).
 
 Generated only from dataset.json and manifest.jsonl — never written by hand — so every number in it can
-be recomputed from the manifest (tests/generator/test_card.py does). Layout:
+be recomputed from the manifest (tests/generator/test_card.py does); its materials part (issue 13's targets and
+the contact sheet ``contact_sheet.png``) is measured from the frames by ``generator.material_report``. Layout:
 
 - YAML front matter between ``---`` lines: license, task_categories, tags, size_categories, pretty_name,
   and ``configs`` (one per scene family) whose ``data_files`` list, per split, the frame files of that
@@ -132,8 +133,35 @@ def _table(header: list[str], rows: list[list[Any]]) -> str:
     return "\n".join(lines)
 
 
-def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
-    """README.md text from dataset.json (``info``) and the manifest records."""
+def materials_section(report, sheet: str | None) -> list[str]:
+    """The card's materials part: issue 13's targets measured on the built data (generator.material_report) and
+    the contact sheet of every flat swatch."""
+    out = ["### Materials", ""]
+    out += [
+        "Flat swatches and room surfaces are materials of the generator's SVBRDF library (`generator/svbrdf/`): "
+        "procedural families with base colours, metalness and IOR/F0 from the PhysicallyBased database, "
+        "tileable maps, a share of pairwise mixes. Measured on the files of this dataset:",
+        "",
+    ]
+    out += [f"- {line}" for line in report.lines()]
+    if report.family_shares:
+        out += ["", _table(["material family", "share of the swatches"],
+                           [[k, f"{100 * v:.1f} %"] for k, v in sorted(report.family_shares.items())])]
+    if sheet:
+        out += [
+            "",
+            f"![contact sheet]({sheet})",
+            "",
+            f"`{sheet}`: every swatch in scene order, each as normal ((n+1)/2), diffuse, roughness, specular and a "
+            "flash-lit render of those maps with the benchmark's BRDF (thesis eq. 14 in numpy, not Cycles), "
+            "downsampled to 64×64.",
+        ]
+    return out + [""]
+
+
+def render_card(info: dict[str, Any], records: list[dict[str, Any]], materials: list[str] | None = None) -> str:
+    """README.md text from dataset.json (``info``) and the manifest records; ``materials``: the lines of
+    ``materials_section`` (measured from the frames by ``write_card``), inserted after the passes."""
     import yaml
 
     name = info["name"]
@@ -198,6 +226,7 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
         if left:
             out += ["Left out (in some or all scenes), with the implied value:", "",
                     _table(["pass", "implied value(s)"], left), ""]
+    out += materials or []
     out += [
         "### Units and conventions",
         "",
@@ -276,10 +305,15 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]]) -> str:
 
 
 def write_card(root: str | Path) -> Path:
-    """Write root/README.md from root/dataset.json and root/manifest.jsonl (atomically)."""
+    """Write root/README.md from root/dataset.json and root/manifest.jsonl (atomically), with the materials
+    measured from the frames and the contact sheet (root/contact_sheet.png) when there are flat swatches."""
+    from generator.material_report import measure, write_contact_sheet
+
     root = Path(root)
     info = json.loads((root / layout.DATASET_JSON).read_text())
     records = manifest.read_manifest(root / layout.MANIFEST, strict=True)
+    sheet = write_contact_sheet(root)
+    materials = materials_section(measure(root), sheet.name if sheet else None)
     path = root / layout.CARD
-    atomic.atomic_write_text(path, render_card(info, records))
+    atomic.atomic_write_text(path, render_card(info, records, materials))
     return path

@@ -157,12 +157,17 @@ def test_card_command_rewrites_the_same_card_and_keeps_sums_valid(tiny_dataset, 
     root = tmp_path / "copy"
     shutil.copytree(tiny_dataset, root)
     (root / "README.md").write_text("stale")
-    # the card is a function of dataset.json and the manifest alone
+    # the card is a function of dataset.json, the manifest and (its materials part) the frames
+    from generator.card import materials_section
+    from generator.material_report import measure
+
     before = render_card(json.loads((root / "dataset.json").read_text()),
-                         manifest.read_manifest(root / "manifest.jsonl"))
+                         manifest.read_manifest(root / "manifest.jsonl"),
+                         materials_section(measure(root), "contact_sheet.png"))
     res = subprocess.run([sys.executable, "-m", "generator", "card", str(root)], capture_output=True, text=True,
                          cwd=Path(__file__).resolve().parents[2])
     assert res.returncode == 0, res.stderr
-    assert (root / "README.md").read_text() == before  # generated only from dataset.json + manifest
+    assert (root / "README.md").read_text() == before  # generated only from dataset.json, manifest, frames
+    assert (root / "contact_sheet.png").is_file()
     c = subprocess.run(["sha256sum", "--quiet", "-c", "SHA256SUMS"], cwd=root, capture_output=True, text=True)
     assert c.returncode == 0, c.stdout
