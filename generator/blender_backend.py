@@ -499,34 +499,35 @@ _PLANAR_AXES = {
 }
 
 
-def _planar_uvs(verts, face) -> list[tuple[float, float]]:
-    """Per-corner UVs (metres) of a planar face: its points projected on the axes of its dominant normal axis."""
-    p = np.asarray([verts[i] for i in face], dtype=np.float64)
+def _planar_uvs(verts, face, origin) -> list[tuple[float, float]]:
+    """Per-corner UVs (metres) of a planar face: its points plus ``origin`` projected on the axes of its dominant
+    normal axis."""
+    p = np.asarray([verts[i] for i in face], dtype=np.float64) + np.asarray(origin, dtype=np.float64)
     nrm = np.cross(p[1] - p[0], p[2] - p[0])
     axis = int(np.argmax(np.abs(nrm)))
     t, b = _PLANAR_AXES[(axis, 1 if nrm[axis] > 0 else -1)]
     return [(float(q @ t), float(q @ b)) for q in p]
 
 
-def _box(dims):
+def _box(dims, origin):
     sx, sy, sz = (float(d) / 2 for d in dims)
     v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
     # vertex i = 4·ix + 2·iy + iz; faces counter-clockwise seen from outside (outward normals)
     f = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    return v, f, False, [_planar_uvs(v, face) for face in f]
+    return v, f, False, [_planar_uvs(v, face, origin) for face in f]
 
 
-def _plane(dims):
+def _plane(dims, origin):
     sx, sy = (float(d) / 2 for d in dims[:2])
     v, f = [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)]
-    return v, f, False, [_planar_uvs(v, face) for face in f]  # (x, y)
+    return v, f, False, [_planar_uvs(v, face, origin) for face in f]  # (x, y)
 
 
-def _cylinder(dims):
+def _cylinder(dims, origin):
     """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons.
 
     UVs: side u = r theta (arc length from +x, counter-clockwise; the texture has a seam at theta = 0 unless the
-    circumference is a whole number of map repeats), v = z; caps planar (x, y) / (-x, y)."""
+    circumference is a whole number of map repeats), v = z + origin_z; caps planar (x, y) / (-x, y)."""
     r, h = float(dims[0]), float(dims[1]) / 2
     n = _SEGMENTS
     ring = [(r * math.cos(2 * math.pi * i / n), r * math.sin(2 * math.pi * i / n)) for i in range(n)]
@@ -534,16 +535,18 @@ def _cylinder(dims):
     v += [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # caps (own vertices: flat normals)
     f = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
     arc = [2 * math.pi * r * i / n for i in range(n + 1)]  # unwrapped: the last face ends at 2 pi r, not 0
-    uvs = [[(arc[i], -h), (arc[i + 1], -h), (arc[i + 1], h), (arc[i], h)] for i in range(n)]
+    z0, z1 = -h + float(origin[2]), h + float(origin[2])
+    uvs = [[(arc[i], z0), (arc[i + 1], z0), (arc[i + 1], z1), (arc[i], z1)] for i in range(n)]
     f += [tuple(2 * n + i for i in reversed(range(n))), tuple(3 * n + i for i in range(n))]
-    uvs += [_planar_uvs(v, face) for face in f[n:]]
+    uvs += [_planar_uvs(v, face, origin) for face in f[n:]]
     return v, f, "side", uvs
 
 
-def _sphere(dims):
+def _sphere(dims, origin):
     """UVs: u = r theta (longitude arc at the equator, from +x eastwards), v = r phi (latitude arc from the
     equator): lengths along the equator and the meridians, stretched along u towards the poles; a seam at theta = 0;
-    a pole corner takes the mean longitude of its triangle's other corners."""
+    a pole corner takes the mean longitude of its triangle's other corners. (``origin`` is not used: the
+    coordinates are the sphere's own.)"""
     r = float(dims[0])
     n, m = _SEGMENTS, _SEGMENTS // 2
     v = [(0.0, 0.0, -r)]
@@ -574,7 +577,10 @@ def _sphere(dims):
     return v, f, True, uvs
 
 
-#: Part shape (spec) -> mesh builder(dims) -> (vertices, faces, smooth: bool | "side", per-face corner UVs in m).
+#: Part shape (spec) -> mesh builder(dims, origin) -> (vertices, faces, smooth: bool | "side", per-face corner UVs
+#: in metres). ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]: planar UVs
+#: are taken of (p_part + origin) = R^T p_world, so that the boxes of one wall (same R) continue each other's
+#: texture. A new shape's builder follows the same contract (rooms of issue 14).
 _PART_MESHES: dict[str, Callable] = {"box": _box, "plane": _plane, "cylinder": _cylinder, "sphere": _sphere}
 
 
@@ -595,7 +601,8 @@ def add_part(name: str, part: dict[str, Any], material, instance: int):
         builder = _PART_MESHES[part["shape"]]
     except KeyError:
         raise ValueError(f"{name}: unknown part shape {part['shape']!r} (expected {sorted(_PART_MESHES)})") from None
-    verts, faces, smooth, uvs = builder(part["dims"])
+    T = np.asarray(part["T_world_part"], dtype=np.float64).reshape(4, 4)
+    verts, faces, smooth, uvs = builder(part["dims"], T[:3, :3].T @ T[:3, 3])
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(verts, [], faces)
     uv_metres(mesh, uvs)
@@ -693,12 +700,18 @@ def set_camera_pose(camera, T_world_cam) -> None:
 # ----------------------------------------------------------------------------------------------------
 # Whole scenes
 # ----------------------------------------------------------------------------------------------------
-def build_room(spec: dict[str, Any]):
-    """Build a room-family spec (the dict of ``SceneSpec.to_json()``); returns ``(scene, camera)``."""
+def build_room(spec: dict[str, Any], surface_maps: dict[str, Any]):
+    """Build a room-family spec (the dict of ``SceneSpec.to_json()``); returns ``(scene, camera)``.
+
+    ``surface_maps``: key of ``spec["surfaces"]`` -> its library maps (``generator.svbrdf.generate_maps`` of the
+    surface's material at its resolution), realised as image textures at its texel density."""
     r = spec["render"]
     scene = new_scene(r["width"], r["height"])
-    add_aovs(scene, [p for p in spec["passes"] if p != "normal"])  # room normals: Cycles' Normal pass
+    passes = [p for p in spec["passes"] if p != "normal"]  # room normals: Cycles' Normal pass
+    add_aovs(scene, passes)
     mats = {key: build_material(key, m, spec["passes"]) for key, m in sorted(spec["materials"].items())}
+    for key, srf in sorted(spec.get("surfaces", {}).items()):
+        mats[key] = build_library_material(key, surface_maps[key], passes, texels_per_m=srf["texels_per_m"])
     for obj in spec["objects"]:
         for i, part in enumerate(obj["parts"]):
             add_part(f"{obj['name']}.{i}", part, mats[obj["material"]], obj["instance"])

@@ -3,8 +3,8 @@
 Rules (the universe is ``dataformat.ALL_PASSES``):
     * room scenes always render rgb, depth, normal, diffuse, specular, roughness, instance;
     * ``ior`` only when some object's material transmits (transmission > 0); otherwise implied
-      ior = the IOR input shared by every material of the scene (the sampler gives every opaque material 1.5;
-      None if they differ: then the F0 in ``specular`` is all there is);
+      ior = the IOR input shared by every material of the scene (None if they differ, or if some surface carries a
+      library material, whose IOR varies per texel: then the F0 in ``specular`` is all there is);
     * ``emitter`` only when some object's material emits (emission_strength > 0 and a non-black colour) or a
       light is visible to camera rays; otherwise implied emitter = 0;
     * flat swatches render only normal, diffuse, roughness, specular; implied: ior = None (a library material's
@@ -51,7 +51,8 @@ def plan_passes(spec) -> PassPlan:
             present.add("ior")
         else:
             iors = {m.ior for m in used}
-            implied["ior"] = iors.pop() if len(iors) == 1 else None
+            textured = any(o.material in spec.surfaces for o in spec.objects)
+            implied["ior"] = iors.pop() if len(iors) == 1 and not textured else None
         visible_light = any(light.visible for light in spec.lights)
         if visible_light or any(emits(m.emission_strength, m.emission_color) for m in used):
             present.add("emitter")

@@ -55,6 +55,7 @@ __all__ = [
     "RoomSpec",
     "SceneSpec",
     "SpecError",
+    "SurfaceSpec",
     "TextureSpec",
     "WorldSpec",
     "scene_seed",
@@ -123,6 +124,18 @@ class MaterialSpec:
 
 
 @dataclass(frozen=True)
+class SurfaceSpec:
+    """A library material (generator.svbrdf) on room surfaces, as image textures of ``resolution``^2 texels mapped
+    at ``texels_per_m`` texels per metre along the surface (the mesh's UVs are metres; the maps repeat, they tile)."""
+
+    material: LibraryMaterial
+    resolution: int
+    """Texels per side of its maps."""
+    texels_per_m: float
+    """Texel density on the surface: one map repeat spans resolution / texels_per_m metres."""
+
+
+@dataclass(frozen=True)
 class OpeningSpec:
     wall: str
     """"x-" | "x+" | "y-" | "y+"."""
@@ -157,7 +170,8 @@ class ObjectSpec:
     """"floor" | "ceiling" | "wall" | "table" | "shelf" | "cabinet" | "box" | "cylinder" | "sphere" | "glass" |
     "lamp" | "panel" | "pane"."""
     material: str
-    """Key into RoomSceneSpec.materials."""
+    """Key into RoomSceneSpec.materials (constant or closed-form materials: glass, emitters) or
+    RoomSceneSpec.surfaces (library materials)."""
     support: int
     """Instance of the object this one rests on (the floor, a table, a shelf); 0 for the room shell and window
     panes; ceiling panels hang from the ceiling (its instance, 2)."""
@@ -268,6 +282,8 @@ class RoomSceneSpec(SceneSpec):
     lights: tuple[LightSpec, ...]
     world: WorldSpec
     camera: CameraSpec
+    surfaces: dict[str, SurfaceSpec] = dataclasses.field(default_factory=dict)
+    """Library materials of the room's surfaces, keyed like ``materials`` (the two key sets are disjoint)."""
 
     @property
     def num_frames(self) -> int:
@@ -288,6 +304,12 @@ class RoomSceneSpec(SceneSpec):
             v.check(f"{p}.size", o.size, inside, "an opening inside its wall")
         for key, m in self.materials.items():
             _validate_material(v, f"materials.{key}", m)
+        for key, srf in self.surfaces.items():
+            p = f"surfaces.{key}"
+            v.check(p, key, key not in self.materials, "a key not also in materials")
+            v.check(f"{p}.resolution", srf.resolution, 8 <= srf.resolution <= 8192, "8..8192")
+            v.check(f"{p}.texels_per_m", srf.texels_per_m, 1.0 <= srf.texels_per_m <= 1e5, "[1, 1e5]")
+            _validate_library_material(v, f"{p}.material", srf.material)
         seen: set[int] = set()
         for i, obj in enumerate(self.objects):
             p = f"objects[{i}]"
@@ -295,7 +317,8 @@ class RoomSceneSpec(SceneSpec):
                 f"{p}.instance", obj.instance, obj.instance >= 1 and obj.instance not in seen, "a unique integer >= 1"
             )
             seen.add(obj.instance)
-            v.check(f"{p}.material", obj.material, obj.material in self.materials, "a key of materials")
+            known = obj.material in self.materials or obj.material in self.surfaces
+            v.check(f"{p}.material", obj.material, known, "a key of materials or surfaces")
             v.check(f"{p}.parts", len(obj.parts), len(obj.parts) >= 1, "at least one part")
             for j, part in enumerate(obj.parts):
                 _validate_part(v, f"{p}.parts[{j}]", part)

@@ -186,6 +186,16 @@ def _select_device(bb, scene, device: str) -> None:
         )
 
 
+def surface_maps(spec: dict[str, Any]) -> dict[str, Any]:
+    """The library maps of a room's surfaces: key -> generate_maps(material, resolution)."""
+    from generator.svbrdf import LibraryMaterial, generate_maps
+
+    return {
+        key: generate_maps(LibraryMaterial.from_dict(srf["material"]), int(srf["resolution"]))
+        for key, srf in sorted(spec.get("surfaces", {}).items())
+    }
+
+
 def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device: str) -> None:
     """Render ``frames`` of a room spec into ``scene_dir`` (see the module docstring)."""
     from generator import blender_backend as bb
@@ -200,7 +210,7 @@ def render_room(scene_dir: Path, spec: dict[str, Any], frames: list[int], device
     passes = list(spec["passes"])
     t0 = time.perf_counter()
     atomic_write_json(scene_dir / "cameras.json", cameras_json(spec), indent=1)
-    scene, camera = bb.build_room(spec)
+    scene, camera = bb.build_room(spec, surface_maps(spec))
     _select_device(bb, scene, device)
     build_s = time.perf_counter() - t0
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9

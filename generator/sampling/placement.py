@@ -7,7 +7,6 @@ Support surfaces (``RoomBuilder.tops``) are table tops and shelf boards.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -15,9 +14,9 @@ import numpy as np
 from generator.materials import _r, sample_material
 from generator.sampling.geometry import GAP, object_aabb, overlap, pose_matrix, rot_z
 from generator.sampling.shell import WALLS, wall_frame
-from generator.spec import MaterialSpec, ObjectSpec, PartSpec
+from generator.spec import MaterialSpec, ObjectSpec, PartSpec, SurfaceSpec
 
-__all__ = ["RoomBuilder", "add_panel", "fit_checker", "parts_at", "place_floor", "place_on_top"]
+__all__ = ["RoomBuilder", "add_panel", "parts_at", "place_floor", "place_on_top"]
 
 
 class RoomBuilder:
@@ -28,6 +27,8 @@ class RoomBuilder:
         self.size = np.asarray(size, dtype=np.float64)
         self.objects: list[ObjectSpec] = []
         self.materials: dict[str, MaterialSpec] = {}
+        self.surfaces: dict[str, SurfaceSpec] = {}
+        """Library materials (``generator.sampling.surfaces``), keyed like ``materials``."""
         self.keepout: list[tuple[np.ndarray, np.ndarray]] = []
         self.tops: list[dict] = []  # support surfaces: {"instance", "lo", "hi" (x-y), "z", "clear" (height)}
 
@@ -38,8 +39,10 @@ class RoomBuilder:
     def add(self, category, parts, material, support, key=None) -> ObjectSpec:
         inst = self.next_instance
         key = key or f"m{inst:02d}_{category}"
-        if key not in self.materials:
-            self.materials[key] = fit_checker(self.rng, material, parts)
+        if isinstance(material, SurfaceSpec):
+            self.surfaces.setdefault(key, material)
+        else:
+            self.materials.setdefault(key, material)
         obj = ObjectSpec(
             instance=inst,
             name=f"{category}_{inst:02d}",
@@ -155,28 +158,3 @@ def add_panel(b: RoomBuilder, rng) -> bool:
             )
             return True
     return False
-
-
-def fit_checker(rng, material, parts):
-    """Resample a checker's phases until no planar face of the parts lies within 0.05 cells of a cell
-    boundary (numpy and Blender would pick different cells there); objects with > 2 parts get no checker."""
-    tex = material.texture
-    if tex is None or tex.type != "checker":
-        return material
-    if len(parts) > 2:
-        return dataclasses.replace(material, texture=None)
-    faces = [[], [], []]
-    for p in parts:
-        if p.shape == "box":
-            for a in range(3):
-                faces[a] += [p.dims[a] / 2, -p.dims[a] / 2]
-        elif p.shape == "cylinder":
-            faces[2] += [p.dims[1] / 2, -p.dims[1] / 2]
-        elif p.shape == "plane":
-            faces[2] += [0.0]
-    for _ in range(100):
-        phases = rng.uniform(0.1, 0.9, size=3)
-        ok = all(0.05 <= (tex.scale * c + phases[a]) % 1.0 <= 0.95 for a in range(3) for c in faces[a])
-        if ok:
-            return dataclasses.replace(material, texture=dataclasses.replace(tex, phases=tuple(_r(x) for x in phases)))
-    return dataclasses.replace(material, texture=None)

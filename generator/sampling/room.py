@@ -13,6 +13,8 @@ Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2]
       them (pass planning is exercised): index % 4 = 0: glass + emitter, 1: neither, 2: glass only,
       3: emitter only. Glass: a window pane if there is a window, else a glass item; emitter: an emissive
       ceiling panel or an emissive lamp item;
+    * materials: every opaque surface a library material (``sampling.surfaces``: families by category), glass and
+      emitters constant ``MaterialSpec`` s (``generator.materials``);
     * lights: ``sampling.lights``; camera path: ``sampling.camera_path``.
 """
 
@@ -27,9 +29,10 @@ from generator.sampling.camera_path import sample_camera
 from generator.sampling.furniture import floor_item, shelf, small_item, table
 from generator.sampling.geometry import part_aabb, pose_matrix
 from generator.sampling.lights import sample_lights
-from generator.sampling.placement import RoomBuilder, add_panel, fit_checker, parts_at, place_floor, place_on_top
+from generator.sampling.placement import RoomBuilder, add_panel, parts_at, place_floor, place_on_top
 from generator.sampling.scene import render_spec, with_passes
 from generator.sampling.shell import WALL_THICKNESS, WALLS, sample_openings, wall_frame, wall_parts
+from generator.sampling.surfaces import sample_surface
 from generator.spec import PartSpec, RoomSceneSpec, RoomSpec, SpecError
 
 __all__ = ["sample_room_scene"]
@@ -55,10 +58,10 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
     # shell: floor, ceiling, walls
     sx, sy, sz = size
     t = WALL_THICKNESS
-    floor_mat = sample_material(rng, "dielectric", textured=rng.uniform() < 0.6)
+    floor_mat = sample_surface(rng, "floor")
     floor_part = PartSpec("box", pose_matrix(np.eye(3), (0, 0, -t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))
     b.add("floor", [floor_part], floor_mat, 0)
-    ceil_mat = sample_material(rng, "dielectric", textured=False)
+    ceil_mat = sample_surface(rng, "ceiling")
     b.add(
         "ceiling",
         [PartSpec("box", pose_matrix(np.eye(3), (0, 0, sz + t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))],
@@ -66,7 +69,7 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         0,
     )
     walls = {w: wall_parts(w, size, next((o for o in openings if o.wall == w), None)) for w in WALLS}
-    wall_mat = fit_checker(rng, sample_material(rng, "dielectric"), [p for ps in walls.values() for p in ps])
+    wall_mat = sample_surface(rng, "wall")
     for wall in WALLS:
         b.add("wall", walls[wall], wall_mat, 0, key="walls")
     floor_inst = 1
@@ -99,8 +102,7 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         if pose is None:
             continue
         R, tt = pose
-        kind = "metal" if rng.uniform() < 0.2 else "dielectric"
-        obj = b.add(cat, parts_at(local, R, tt), sample_material(rng, kind), floor_inst)
+        obj = b.add(cat, parts_at(local, R, tt), sample_surface(rng, cat), floor_inst)
         # support surfaces: the table top; every shelf board (the compartments up to the next board, the top board)
         surfaces = obj.parts[:1] if cat == "table" else obj.parts[2:]
         boxes = sorted((part_aabb(p) for p in surfaces), key=lambda bx: bx[1][2])
@@ -150,7 +152,7 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         elif cat == "lamp":
             mat = sample_material(rng, "emissive")
         else:
-            mat = sample_material(rng, "metal" if rng.uniform() < 0.25 else "dielectric")
+            mat = sample_surface(rng, cat)
         b.add(cat, parts_at(local, R, tt), mat, support)
         if special:
             specials.pop(0)
@@ -173,6 +175,7 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         room=RoomSpec(size=tuple(float(s) for s in size), wall_thickness=WALL_THICKNESS, openings=tuple(openings)),
         objects=tuple(b.objects),
         materials=dict(sorted(b.materials.items())),
+        surfaces=dict(sorted(b.surfaces.items())),
         lights=tuple(lights),
         world=world,
         camera=camera,

@@ -9,15 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from generator.definition import load_definition, scene_ids
 from generator.materials import (
-    METAL_F0,
     evaluate_material,
     sample_material,
-    sample_texture,
     texture_value,
 )
-from generator.sampling import make_scene_spec
 from generator.spec import MaterialSpec, TextureSpec
 
 REPO = Path(__file__).resolve().parents[2]
@@ -39,6 +35,44 @@ def _mat(**kw) -> MaterialSpec:
         "texture": None,
     }
     return MaterialSpec(**{**base, **kw})
+
+
+def _random_texture(rng, ttype=None) -> TextureSpec:
+    """A closed-form texture of every kind the spec allows, with random parameters (hand-built scenes use them)."""
+    ttype = ttype or ("checker", "bands", "sines")[int(rng.integers(3))]
+    common = {
+        "target": ("base_color", "roughness", "both")[int(rng.integers(3))],
+        "color_b": tuple(rng.uniform(0, 1, size=3)),
+        "roughness_b": float(rng.uniform(0.02, 1.0)),
+    }
+    if ttype == "checker":
+        return TextureSpec(
+            type="checker",
+            scale=float(rng.uniform(2, 8)),
+            wavevectors=(),
+            amplitudes=(),
+            phases=tuple(rng.uniform(0.1, 0.9, size=3)),
+            **common,
+        )
+    k = lambda: tuple(2 * math.pi * rng.uniform(2, 15) * rng.normal(size=3) / 1.7)
+    if ttype == "bands":
+        return TextureSpec(
+            type="bands",
+            scale=0.0,
+            wavevectors=(k(), k()),
+            amplitudes=(0.5, float(rng.uniform(0.5, 3))),
+            phases=tuple(rng.uniform(0, 2 * math.pi, size=2)),
+            **common,
+        )
+    K = int(rng.integers(2, 5))
+    return TextureSpec(
+        type="sines",
+        scale=0.0,
+        wavevectors=tuple(k() for _ in range(K)),
+        amplitudes=tuple(rng.uniform(0.1, 0.3, size=K)),
+        phases=tuple(rng.uniform(0, 6.28, size=K)),
+        **common,
+    )
 
 
 # ---------------------------------------------------------------------------------------------- naive references
@@ -81,9 +115,9 @@ class TestEvaluateMaterial:
         np.testing.assert_allclose(evaluate_material(_mat(specular_ior_level=0.0), p)["specular"], [[0.0] * 3])
         # water 1.33: ((0.33)/(2.33))^2 = 0.0200593...
         np.testing.assert_allclose(evaluate_material(_mat(ior=1.33), p)["specular"][0, 0], (0.33 / 2.33) ** 2)
-        metal = _mat(kind="metal", metallic=1.0, base_color=METAL_F0["gold"])
-        out = evaluate_material(metal, p)
-        np.testing.assert_allclose(out["specular"], [METAL_F0["gold"]])
+        gold = (1.0, 0.773, 0.307)  # PhysicallyBased's linear gold, red clipped to 1
+        out = evaluate_material(_mat(kind="metal", metallic=1.0, base_color=gold), p)
+        np.testing.assert_allclose(out["specular"], [gold])
         np.testing.assert_allclose(out["diffuse"], [[0.0, 0.0, 0.0]])
         glass = _mat(kind="glass", transmission=1.0, ior=1.5)
         out = evaluate_material(glass, p)
@@ -98,9 +132,14 @@ class TestEvaluateMaterial:
     @pytest.mark.parametrize("seed", range(12))
     def test_textured_matches_naive(self, seed):
         rng = np.random.default_rng(seed)
-        kind = ("dielectric", "metal")[seed % 2]
-        m = sample_material(rng, kind, textured=True)
-        assert m.texture is not None
+        metal = seed % 2 == 1
+        m = _mat(
+            kind="metal" if metal else "dielectric",
+            metallic=1.0 if metal else 0.0,
+            base_color=tuple(rng.uniform(0.1, 0.9, size=3)),
+            specular_ior_level=float(rng.uniform(0.25, 1.0)),
+            texture=_random_texture(rng),
+        )
         p = rng.uniform(-2, 2, size=(64, 3))
         out = evaluate_material(m, p)
         for i in range(len(p)):
@@ -118,9 +157,7 @@ class TestEvaluateMaterial:
     @pytest.mark.parametrize("ttype", ["checker", "bands", "sines"])
     def test_texture_types_vary(self, ttype):
         rng = np.random.default_rng(1)
-        tex = None
-        while tex is None or tex.type != ttype:
-            tex = sample_texture(rng, (0.5, 0.5, 0.5), 0.5, "both")
+        tex = _random_texture(rng, ttype)
         v = texture_value(tex, rng.uniform(-1, 1, size=(2000, 3)))
         assert v.min() >= 0.0 and v.max() <= 1.0 and v.std() > 0.05
         if ttype == "checker":
@@ -148,23 +185,6 @@ class TestSamplingRanges:
         rng = np.random.default_rng(7)
         return [sample_material(rng, kind) for _ in range(self.N)]
 
-    def test_dielectric(self):
-        ms = self._many("dielectric")
-        f0 = np.array([evaluate_material(m, np.zeros((1, 3)))["specular"][0, 0] for m in ms])
-        r = np.array([m.roughness for m in ms])
-        assert f0.min() >= 0.02 - 1e-9 and f0.max() <= 0.08 + 1e-9 and f0.min() < 0.025 and f0.max() > 0.075
-        assert r.min() >= 0.02 and r.max() <= 1.0 and r.min() < 0.05 and r.max() > 0.95
-        assert all(0.0 <= c <= 0.85 + 1e-9 for m in ms for c in m.base_color)
-        assert 0.25 < np.mean([m.texture is not None for m in ms]) < 0.55
-        assert {m.texture.type for m in ms if m.texture} == {"checker", "bands", "sines"}
-
-    def test_metal(self):
-        ms = self._many("metal")
-        f0 = np.array([m.base_color for m in ms])
-        assert f0.min() >= 0.3 and f0.max() <= 1.0 and all(m.metallic == 1.0 for m in ms)
-        assert all(m.texture is None or m.texture.target == "roughness" for m in ms)
-        assert max(m.roughness for m in ms) <= 0.6 and min(m.roughness for m in ms) < 0.05
-
     def test_glass_and_emissive(self):
         for m in self._many("glass"):
             assert m.transmission == 1.0 and 1.45 <= m.ior <= 1.6 and m.specular_ior_level == 0.5 and m.texture is None
@@ -172,35 +192,5 @@ class TestSamplingRanges:
             assert 3.0 <= m.emission_strength <= 12.0 and 0.85 <= max(m.emission_color) <= 1.0
 
     def test_unknown_kind(self):
-        with pytest.raises(ValueError, match="material kind = 'wood'"):
-            sample_material(np.random.default_rng(0), "wood")
-
-
-class TestChecker:
-    def test_room_faces_avoid_cell_boundaries(self):
-        """On every box face of a checker-textured part, the texture is constant across the face plane
-        (shifting a face point 1e-6 m along the normal does not change v): numpy and Blender pick the same cell."""
-        defn = load_definition(REPO / "manifests" / "default.toml")
-        rng = np.random.default_rng(0)
-        n_checked = 0
-        for f, i, _ in scene_ids(defn):
-            if f != "room":
-                continue
-            spec = make_scene_spec(defn, f, i)
-            for obj in spec.objects:
-                tex = spec.materials[obj.material].texture
-                if tex is None or tex.type != "checker":
-                    continue
-                for part in obj.parts:
-                    if part.shape != "box":
-                        continue
-                    half = np.array(part.dims) / 2
-                    for axis in range(3):
-                        for sign in (-1, 1):
-                            p = rng.uniform(-half, half, size=(50, 3))
-                            p[:, axis] = sign * half[axis]
-                            off = np.zeros(3)
-                            off[axis] = 1e-6
-                            assert np.array_equal(texture_value(tex, p + off), texture_value(tex, p - off))
-                            n_checked += 1
-        assert n_checked > 0
+        with pytest.raises(ValueError, match="material kind = 'dielectric': expected 'glass' or 'emissive'"):
+            sample_material(np.random.default_rng(0), "dielectric")

@@ -12,17 +12,27 @@ from dataformat import ALL_PASSES
 from generator.definition import load_definition
 from generator.passes import plan_passes
 from generator.sampling import make_scene_spec
-from generator.spec import SpecError
+from generator.spec import MaterialSpec, SpecError
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = load_definition(REPO / "manifests" / "tiny.toml")
 ALWAYS = ["rgb", "depth", "normal", "diffuse", "specular", "roughness", "instance"]
 
 
-def _plain_room():
-    """Room 1 of tiny (no glass, no emitter by the index schedule)."""
+PLASTER = MaterialSpec(
+    kind="dielectric", base_color=(0.7, 0.7, 0.7), metallic=0.0, roughness=0.8, ior=1.5, specular_ior_level=0.5,
+    specular_tint=(1.0, 1.0, 1.0), transmission=0.0, emission_color=(0.0, 0.0, 0.0), emission_strength=0.0,
+    texture=None,
+)
+
+
+def _plain_room(*, constant=True):
+    """Room 1 of tiny (no glass, no emitter by the index schedule); ``constant``: its library surfaces replaced by
+    one constant dielectric (IOR 1.5), so edits of single materials hit the rules below."""
     spec = make_scene_spec(TINY, "room", 1)
-    assert not any(m.transmission > 0 or m.emission_strength > 0 for m in spec.materials.values())
+    assert not spec.materials and spec.surfaces  # every surface is a library material
+    if constant:
+        spec = dataclasses.replace(spec, materials={k: PLASTER for k in spec.surfaces}, surfaces={})
     return spec
 
 
@@ -38,6 +48,9 @@ class TestRoomPlan:
         plan = plan_passes(_plain_room())
         assert plan.passes == ALWAYS
         assert plan.implied == {"ior": 1.5, "emitter": 0.0}
+        # library surfaces: their IOR varies per texel, so no single implied ior
+        plan = plan_passes(_plain_room(constant=False))
+        assert plan.passes == ALWAYS and plan.implied == {"ior": None, "emitter": 0.0}
 
     def test_glass_adds_ior(self):
         spec = _with_material(_plain_room(), 7, transmission=1.0, kind="glass", specular_ior_level=0.5)

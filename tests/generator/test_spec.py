@@ -196,11 +196,13 @@ class TestGlassAndEmitterSchedule:
         # documented schedule: index % 4 == 0 -> glass + emitter, 1 -> neither
         r0, r1 = make_scene_spec(TINY, "room", 0), make_scene_spec(TINY, "room", 1)
         for spec, want in ((r0, True), (r1, False)):
-            used = [spec.materials[o.material] for o in spec.objects]
+            used = [spec.materials[o.material] for o in spec.objects if o.material in spec.materials]
             assert any(m.transmission > 0 for m in used) == want
             assert any(m.emission_strength > 0 for m in used) == want
             assert ("ior" in spec.passes) == want and ("emitter" in spec.passes) == want
-        assert r1.implied == {"ior": 1.5, "emitter": 0.0}
+            # every other surface is a library material
+            assert all(o.material in spec.surfaces for o in spec.objects if o.material not in spec.materials)
+        assert r1.implied == {"ior": None, "emitter": 0.0}  # library surfaces: IOR per texel
 
     def test_default_covers_all_combinations(self):
         combos = {("ior" in s.passes, "emitter" in s.passes) for s in ROOMS[2:8]}
