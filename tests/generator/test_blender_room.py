@@ -2,7 +2,8 @@
 
 Independent references only: K from the lens formula written here, poses from the spec, rays and
 back-projection written here, part frames from the spec, material values from generator.materials'
-numpy evaluation (not from the node graph), both OpenEXR and OpenImageIO for reading.
+numpy evaluation (constant materials) or the library's maps looked up through UVs computed here from the
+backend's contract (library surfaces; not from the node graph), both OpenEXR and OpenImageIO for reading.
 """
 
 from __future__ import annotations
@@ -211,8 +212,10 @@ def shell_planes(spec):
 
 def test_shell_pixels_on_room_planes(room):
     """Back-projected depth puts floor, ceiling and wall pixels on their planes within 1 mm, with the normal
-    pass equal to the plane's normal. Walls see a wrong cx (a shift along the horizontal camera x axis, to which
-    the floor is blind): with cx = W/2 instead of W/2 − 0.5 they are off by ~4 cm."""
+    pass around the plane's normal: the shell's library materials tilt the shading normal by their relief (normal
+    maps), so every normal lies within 60 deg of the plane's and their mean within 0.05 of it. Walls see a wrong
+    cx (a shift along the horizontal camera x axis, to which the floor is blind): with cx = W/2 instead of
+    W/2 − 0.5 they are off by ~4 cm."""
     spec, [(d, _), _] = room
     planes = shell_planes(spec)
     assert sorted(a for a, _, _ in planes.values()) == [0, 0, 1, 1, 2, 2]
@@ -226,15 +229,17 @@ def test_shell_pixels_on_room_planes(room):
             if o.instance not in planes:
                 continue
             a, coord, sign = planes[o.instance]
-            # the interior face (a wall's opening reveals face sideways); normal pass independent of K
-            m = (inst == o.instance) & (depth > 0) & (n_world[..., a] * sign > 0.99)
+            # the interior face (a wall's opening reveals face sideways, tilted by at most ~40 deg of relief)
+            m = (inst == o.instance) & (depth > 0) & (n_world[..., a] * sign > 0.7)
             if m.sum() == 0:
                 continue
-            off = np.abs(P[..., a][m] - coord).max()
-            assert off < 1e-3, f"frame {frame}: {o.name} pixels off its plane by {off:.2e} m"
+            on = np.abs(P[..., a][m] - coord) < 1e-3
+            assert on.mean() > 0.99, f"frame {frame}: {o.name}: {1 - on.mean():.1%} pixels off its plane by > 1 mm"
             want = np.zeros(3)
             want[a] = sign
-            assert np.allclose(n_world[m], want, atol=1e-4), f"frame {frame}: {o.name} normals"
+            face = n_world[m][on]
+            assert (face @ want).min() > 0.5, f"frame {frame}: {o.name} normals"
+            assert np.abs(face.mean(axis=0) - want).max() < 0.05, f"frame {frame}: {o.name} mean normal"
             seen[o.category] = seen.get(o.category, 0) + int(m.sum())
         assert seen["floor"] > 50 and seen["wall"] > 50, f"frame {frame}: too few shell pixels {seen}"
         n = np.stack([ch[f"normal.{c}"] for c in "XYZ"], -1)
@@ -284,9 +289,14 @@ def test_reprojection_between_frames(room):
 # ------------------------------------------------------------------------------------------------ materials
 def part_frame_points(spec, instance: int, points_world):
     """p_obj of world points on object ``instance``: in the frame of the part whose surface is nearest."""
+    return nearest_part(spec, instance, points_world)[0]
+
+
+def nearest_part(spec, instance: int, points_world):
+    """(p_part (N, 3), part index (N,)) of world points on object ``instance``: the part whose surface is nearest."""
     obj = next(o for o in spec.objects if o.instance == instance)
-    best, best_p = None, None
-    for part in obj.parts:
+    best, best_p, best_i = None, None, None
+    for i, part in enumerate(obj.parts):
         T = np.array(part.T_world_part)
         p = (points_world - T[:3, 3]) @ T[:3, :3]  # (N, 3) in the part frame
         dims = np.array(part.dims)
@@ -302,11 +312,86 @@ def part_frame_points(spec, instance: int, points_world):
             q = np.stack([np.abs(p[:, 0]) - dims[0] / 2, np.abs(p[:, 1]) - dims[1] / 2], -1)
             dist = np.hypot(np.linalg.norm(np.maximum(q, 0), axis=-1), p[:, 2])
         if best is None:
-            best, best_p = dist, p
+            best, best_p, best_i = dist, p, np.zeros(len(p), dtype=int)
         else:
             closer = dist < best
             best, best_p = np.where(closer, dist, best), np.where(closer[:, None], p, best_p)
-    return best_p
+            best_i = np.where(closer, i, best_i)
+    return best_p, best_i
+
+
+# UV axes (t, b) per outward normal of a planar face, t x b = n (written here from the contract of
+# blender_backend: u = (p + origin).t, v = (p + origin).b metres, origin = R^T t of T_world_part)
+_AXES = {
+    (0, 1.0): ((0, 1, 0), (0, 0, 1)),
+    (0, -1.0): ((0, -1, 0), (0, 0, 1)),
+    (1, 1.0): ((-1, 0, 0), (0, 0, 1)),
+    (1, -1.0): ((1, 0, 0), (0, 0, 1)),
+    (2, 1.0): ((1, 0, 0), (0, 1, 0)),
+    (2, -1.0): ((-1, 0, 0), (0, 1, 0)),
+}
+
+
+def surface_uv(part, p):
+    """UVs in metres (N, 2) of part-frame points ``p`` (N, 3) on ``part``, by the backend's contract per shape:
+    planar faces project on their axes (box: the face the point lies on); cylinder side (r theta, z + origin_z);
+    sphere (r theta, r latitude), theta = atan2(y, x) in [0, 2 pi)."""
+    T = np.array(part.T_world_part)
+    origin = T[:3, :3].T @ T[:3, 3]
+    dims = np.array(part.dims, dtype=np.float64)
+    q = p + origin
+
+    def planar(axis, sign):
+        t, b = (np.array(x, dtype=np.float64) for x in _AXES[(axis, sign)])
+        return np.stack([q @ t, q @ b], axis=-1)
+
+    theta = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2 * np.pi)
+    if part.shape in ("box", "plane"):
+        if part.shape == "plane":
+            return planar(2, 1.0)
+        axis = np.argmax(np.abs(p) / (dims / 2), axis=-1)
+        out = np.zeros((len(p), 2))
+        for a in range(3):
+            for sign in (-1.0, 1.0):
+                sel = (axis == a) & (np.sign(p[:, a]) == sign)
+                out[sel] = planar(a, sign)[sel]
+        return out
+    if part.shape == "cylinder":
+        r, h = dims[0], dims[1] / 2
+        cap = np.abs(np.abs(p[:, 2]) - h) < 1e-4
+        out = np.stack([r * theta, p[:, 2] + origin[2]], axis=-1)
+        for sign in (-1.0, 1.0):
+            sel = cap & (np.sign(p[:, 2]) == sign)
+            out[sel] = planar(2, sign)[sel]
+        return out
+    r = dims[0]
+    lat = np.arcsin(np.clip(p[:, 2] / np.linalg.norm(p, axis=-1), -1.0, 1.0))
+    return np.stack([r * theta, r * lat], axis=-1)
+
+
+def check_surface(spec, o, P_world, got, *, where=""):
+    """Passes of a library surface == its maps at the texel its UV falls in (Closest: row floor(v * texels_per_m)
+    mod n, column floor(u * texels_per_m) mod n). Returns (share of pixels exactly equal, share equal to one of the
+    3 x 3 texels around)."""
+    from generator.svbrdf import generate_maps
+
+    srf = spec.surfaces[o.material]
+    maps = generate_maps(srf.material, srf.resolution)
+    obj = next(x for x in spec.objects if x.instance == o.instance)
+    p, idx = nearest_part(spec, o.instance, P_world)
+    uv = np.zeros((len(p), 2))
+    for i, part in enumerate(obj.parts):
+        uv[idx == i] = surface_uv(part, p[idx == i])
+    n = srf.resolution
+    col = np.floor(uv[:, 0] * srf.texels_per_m).astype(int)
+    row = np.floor(uv[:, 1] * srf.texels_per_m).astype(int)
+    table = np.concatenate([maps.diffuse, maps.specular, maps.roughness[..., None]], axis=-1)  # (n, n, 7)
+    exact = np.all(table[row % n, col % n] == got, axis=-1)
+    near = exact.copy()
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            near |= np.all(table[(row + dr) % n, (col + dc) % n] == got, axis=-1)
+    return float(exact.mean()), float(near.mean())
 
 
 def check_materials(spec, ch, K, T, materials, *, where=""):
@@ -317,6 +402,12 @@ def check_materials(spec, ch, K, T, materials, *, where=""):
     for o in spec.objects:
         m = (inst == o.instance) & (depth > 0)
         if m.sum() == 0:
+            continue
+        if o.material in spec.surfaces:
+            got = np.stack([ch[c][m] for name in ("diffuse", "specular", "roughness") for c in CHANNELS[name]], -1)
+            exact, near = check_surface(spec, o, P[m], got, where=where)
+            curved = any(part.shape in ("cylinder", "sphere") for part in o.parts)
+            errors[o.instance] = (exact, near, curved)
             continue
         mat = materials[o.material]
         ref = evaluate_material(mat, part_frame_points(spec, o.instance, P[m]))
@@ -345,13 +436,19 @@ def test_materials_at_pixel_centres(room):
         errors = check_materials(spec, ch, K, T, spec.materials, where=f"frame {frame}")
         assert len(errors) >= 3, errors
         assert set(np.unique(ch["instance.Y"])) <= {0.0} | {float(o.instance) for o in spec.objects}
-        by_inst = {o.instance: spec.materials[o.material] for o in spec.objects}
-        assert any(by_inst[i].texture is not None for i in errors), "no textured object checked"
+        surfaces = {i: e for i, e in errors.items() if isinstance(e, tuple)}
+        assert len(surfaces) >= 3, "fewer than 3 library surfaces checked"
+        for i, (exact, near, curved) in surfaces.items():
+            # Closest lookup: the texel under the pixel's UV, or a neighbour where the back-projected point is within
+            # float error of a texel edge, lies near a box edge (assigned to the other face here), or a curved
+            # part's facet bends the UV; measured on this room: exact 0.972..1.000, a neighbour >= 0.993
+            assert near > 0.98 and (curved or exact > 0.95), (frame, i, exact, near)
+        by_inst = {o.instance: spec.materials.get(o.material) for o in spec.objects}
         if "emitter" in spec.passes:
             # room lights are never visible to the camera: emitter = 1 exactly on emissive objects, 0 elsewhere
             # (also where the ray leaves through an opening and sees the lit world background)
             assert not any(light.visible for light in spec.lights)
-            emissive = [i for i, m in by_inst.items() if m.emission_strength > 0 and max(m.emission_color) > 0]
+            emissive = [i for i, m in by_inst.items() if m and m.emission_strength > 0 and max(m.emission_color) > 0]
             want = np.isin(ch["instance.Y"], emissive).astype(np.float32)
             assert np.array_equal(ch["emitter.Y"], want), f"frame {frame}: {(ch['emitter.Y'] != want).sum()} pixels"
 
