@@ -91,7 +91,8 @@ def obj(instance, name, mat, shape, dims, t, category="sphere"):
 
 
 def room_spec(
-    objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11, world=None, max_bounces=0
+    objects, materials, lights, poses, *, width, height, samples, lens=30.0, seed=11, world=None, max_bounces=0,
+    surfaces=None,
 ):
     spec = RoomSceneSpec(
         family="room",
@@ -114,6 +115,7 @@ def room_spec(
         lights=tuple(lights),
         world=world or WorldSpec(color=(0.0, 0.0, 0.0), strength=0.0),
         camera=CameraSpec(lens_mm=lens, sensor_width_mm=36.0, T_world_cam=tuple(poses)),
+        surfaces=surfaces or {},
     )
     plan = plan_passes(spec)
     spec = replace(spec, passes=tuple(plan.passes), implied=plan.implied)
@@ -307,6 +309,94 @@ def test_faithful_direct_light(faithful_scene):
     for i, measured in ((2, 0.953), (5, 0.954), (4, 0.915), (3, 1.065)):
         assert abs(stats[i][1] - measured) < 0.03, (i, stats[i])
     assert stats[4][1] < min(stats[2][1], stats[5][1])  # F0 = 0.08 attenuates more than F0 = 0.04
+
+
+LIB_SPHERES = {  # instance: (library family, centre, radius)
+    2: ("plastic", (-0.9, 0.3, 0.4), 0.4),
+    3: ("brushed_metal", (0.0, 0.6, 0.4), 0.4),
+    4: ("leather", (0.9, 0.3, 0.4), 0.4),
+}
+
+
+@pytest.fixture(scope="module")
+def library_scene(tmp_path_factory):
+    """The sun-lit scene above with library materials (generator.svbrdf): a tiled floor at 24 texels per metre and
+    three spheres at 8 (4 and 12.5 cm texels, larger than a pixel's footprint, so that many pixels see one texel)."""
+    from generator.spec import SurfaceSpec
+    from generator.svbrdf import sample_material
+
+    fams = {1: "tiles"} | {i: f for i, (f, _, _) in LIB_SPHERES.items()}
+    surfaces = {
+        f"lib{i}": SurfaceSpec(sample_material(np.random.default_rng(40 + i), family=f), 64, 24.0 if i == 1 else 8.0)
+        for i, f in fams.items()
+    }
+    objects = [obj(1, "floor", "lib1", "plane", (8.0, 8.0), (0, 0, 0), category="floor")]
+    objects += [obj(i, f"sphere{i}", f"lib{i}", "sphere", (r,), c) for i, (_, c, r) in LIB_SPHERES.items()]
+    sun = LightSpec(
+        type="sun",
+        T_world_light=facing(-SUN_TOWARD, (0, 0, 5)),
+        size=1e-3,
+        power=SUN_IRRADIANCE,
+        color=(1.0, 1.0, 1.0),
+        visible=False,
+    )
+    spec = room_spec(
+        objects, {}, [sun], [look_at((0.3, -3.0, 1.6), (0.0, 0.2, 0.3))], width=128, height=96, samples=64,
+        surfaces=surfaces,
+    )
+    out = tmp_path_factory.mktemp("faithful_library")
+    run_worker(spec, out)
+    return spec, out
+
+
+def test_faithful_direct_light_library_materials(library_scene):
+    """Library materials (image textures, normal maps) re-rendered from their passes with eq. 14 reproduce the
+    beauty as the constant ones do: the same chain as test_faithful_direct_light on a tiled floor (glaze F0 0.04
+    and grout), a plastic (F0 0.04-0.05), a brushed metal and a leather sphere, at interior pixels of locally
+    uniform texels. Measured (128×96, 64 spp), median beauty / eq. 14 (p90 relative error): tiles 0.926 (12 %),
+    plastic 0.944 (8 %), leather 0.958 (24 %: strong relief, the normal varies within the pixel), brushed metal
+    1.053 (16 %) — the dielectrics where the constant ones are (0.915..0.954: Blender's energy-conserving specular
+    layer), the metal where gold is (1.065: eq. 14's Smith G and Fresnel)."""
+    spec, out = library_scene
+    assert spec.implied["ior"] is None and not spec.materials
+    cams = json.loads((out / "cameras.json").read_text())
+    K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
+    ch = read_exr(out / "frames" / "000000.exr")
+    H, W = ch["depth.Z"].shape
+    rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
+    o, d = pixel_rays(K, T, H, W)
+    p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
+    n = np.stack([ch[f"normal.{c}"] for c in "XYZ"], -1).astype(np.float64) @ T[:3, :3].T
+    D = np.stack([ch[f"diffuse.{c}"] for c in "RGB"], -1).astype(np.float64)
+    S = np.stack([ch[f"specular.{c}"] for c in "RGB"], -1).astype(np.float64)
+    R = ch["roughness.Y"].astype(np.float64)[..., None]
+    l = np.broadcast_to(SUN_TOWARD, n.shape)
+    v = -d
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ref = brdf_eq14(n, D, R, S, l, v) * SUN_IRRADIANCE * np.clip((n * l).sum(-1, keepdims=True), 0, None)
+    lit = np.ones((H, W), bool)
+    for _, c, r in LIB_SPHERES.values():
+        oc = p - np.asarray(c)
+        b = (oc * SUN_TOWARD).sum(-1)
+        disc = b**2 - ((oc**2).sum(-1) - (1.05 * r) ** 2)
+        lit &= ~((disc > 0) & (-b + np.sqrt(np.maximum(disc, 0)) > 1e-4) & ((oc**2).sum(-1) > (1.05 * r) ** 2))
+    inst = ch["instance.Y"]
+    # texels constant over the pixel's 3x3 neighbourhood (the beauty's filter spans 1.5 px)
+    values = np.concatenate([D, S, R], -1)
+    ok = interior(inst, values=values, tol=0.02) & lit & ((n * l).sum(-1) > 0.2) & ((n * v).sum(-1) > 0.2)
+    stats = {}
+    for i in np.unique(inst[inst > 0]).astype(int):
+        m = ok & (inst == i)
+        if m.sum() < 20:
+            stats[i] = (int(m.sum()), float("nan"), float("nan"))
+            continue
+        ratio = rgb[m].sum(-1) / ref[m].sum(-1)
+        rel = np.abs(rgb[m] - ref[m]).sum(-1) / ref[m].sum(-1)
+        stats[i] = (int(m.sum()), float(np.median(ratio)), float(np.percentile(rel, 90)))
+    print("library instance: (pixels, median beauty/eq14, p90 rel. error)", stats)
+    assert all(s[0] >= 20 for s in stats.values()), stats
+    for i, measured in ((1, 0.926), (2, 0.944), (4, 0.958), (3, 1.053)):  # measured +- 0.03, as above
+        assert abs(stats[i][1] - measured) < 0.03, (i, stats[i])
 
 
 def test_point_light_convention(tmp_path):
