@@ -17,19 +17,26 @@ Two renders per frame (DESIGN.md, measured bpy facts):
 The Principled BSDF uses single-scattering ``GGX`` (``_DISTRIBUTION``), the lobe of the benchmark's
 BRDF, rather than Blender's default multiscatter GGX.
 
-Name mapping (spec ↔ bpy) lives in one place each: ``_PRINCIPLED_INPUTS`` (material fields),
-``_PART_MESHES`` (part shapes), ``_LIGHT_TYPES`` (lights), ``_AOVS`` (AOV passes); Blender pass
-channels → DESIGN.md channels in ``generator.worker.label_channels``.
+The backend receives the typed spec (``generator.spec`` dataclasses) and translates it by type:
+:func:`build_scene` is a ``functools.singledispatch`` over the scene family (``RoomSceneSpec``,
+``FlatSceneSpec``); the string-tagged parts of a spec dispatch through :class:`TagDispatch` registries, one
+function per tag — part shapes (``PART_MESHES``), light types (``LIGHTS``) and texture types (``TEXTURES``).
+An unknown family, shape or type is a clear error naming it and the known ones. Library materials
+(``generator.svbrdf``: flat swatches, room surfaces) become image textures (``build_library_material``) looked up
+through every mesh's UV layer in metres (``uv_metres``). Name mappings (spec → bpy) live in one table each:
+``_PRINCIPLED_INPUTS`` (material fields → Principled BSDF inputs), ``_LIGHT_FIELDS`` (light fields → bpy light
+data), ``_AOVS`` (passes → AOV types); Blender pass channels → DESIGN.md channels in
+``generator.worker.label_channels``.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -37,21 +44,74 @@ from dataformat.exr import read_exr
 from generator.camera import blender_matrix_world
 from generator.materials import f0_dielectric
 from generator.passes import emits
+from generator.spec import (
+    FlatSceneSpec,
+    LightSpec,
+    MaterialSpec,
+    PartSpec,
+    RenderSpec,
+    RoomSceneSpec,
+    SceneSpec,
+    TextureSpec,
+)
+from generator.svbrdf import SVBRDFMaps, generate_maps
 
 
 def _import_bpy():
     try:
         import bpy
+        import mathutils  # ships with bpy
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError(
             "generator.blender_backend needs Blender's Python module bpy 5.0.1 (built against numpy 1.x). "
             "Install it with `make setup`, or `.venv/bin/pip install bpy==5.0.1 numpy==1.26.4` "
             f"(Python 3.11 only). Original error: {e}"
         ) from e
-    return bpy
+    return bpy, mathutils
 
 
-bpy = _import_bpy()
+bpy, mathutils = _import_bpy()
+
+
+class TagDispatch:
+    """One function per value of a spec's string tag (a part's ``shape``, a light's ``type`` …).
+
+    ``@table.register("box")`` adds the function for a tag; ``table(tag, *args)`` calls it, and an unknown
+    tag raises ``ValueError`` naming what was looked up, the tag and the known tags.
+
+    Example:
+        >>> shapes = TagDispatch("part shape")
+        >>> @shapes.register("box")
+        ... def _(dims):
+        ...     return len(dims)
+        >>> shapes("box", (1, 2, 3))
+        3
+        >>> shapes("torus", (1,))
+        Traceback (most recent call last):
+        ...
+        ValueError: unknown part shape 'torus' (expected one of ['box'])
+    """
+
+    def __init__(self, what: str):
+        self.what = what
+        self.table: dict[str, Callable] = {}
+
+    def register(self, tag: str) -> Callable[[Callable], Callable]:
+        def add(fn: Callable) -> Callable:
+            self.table[tag] = fn
+            return fn
+
+        return add
+
+    def __call__(self, tag: str, *args, where: str = ""):
+        fn = self.table.get(tag)
+        if fn is None:
+            prefix = f"{where}: " if where else ""
+            raise ValueError(f"{prefix}unknown {self.what} {tag!r} (expected one of {sorted(self.table)})")
+        return fn(*args)
+
+    def __contains__(self, tag: str) -> bool:
+        return tag in self.table
 
 #: Box pixel-filter width (pixels) of the label render: Cycles' minimum, so the single sample is within
 #: ±0.005 px of the pixel centre.
@@ -141,17 +201,17 @@ def set_device(scene, device: str) -> str:
     return "cpu"
 
 
-def configure_beauty(scene, render: dict[str, Any], seed: int) -> None:
-    """Beauty settings: ``render`` = spec render dict (samples, denoise, max_bounces); Cycles seed ``seed``."""
+def configure_beauty(scene, render: RenderSpec, seed: int) -> None:
+    """Beauty settings: ``render.samples``, ``render.denoise``, ``render.max_bounces``; Cycles seed ``seed``."""
     c = scene.cycles
-    c.samples = int(render["samples"])
-    c.use_denoising = bool(render["denoise"])
+    c.samples = int(render.samples)
+    c.use_denoising = bool(render.denoise)
     if c.use_denoising:
         c.denoiser = "OPENIMAGEDENOISE"
-    c.max_bounces = int(render["max_bounces"])
+    c.max_bounces = int(render.max_bounces)
     for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
-        setattr(c, name, int(render["max_bounces"]))
-    c.transparent_max_bounces = max(8, int(render["max_bounces"]))
+        setattr(c, name, int(render.max_bounces))
+    c.transparent_max_bounces = max(8, int(render.max_bounces))
     c.pixel_filter_type = "BLACKMAN_HARRIS"
     c.filter_width = 1.5
     c.seed = int(seed) % (2**31)
@@ -160,10 +220,10 @@ def configure_beauty(scene, render: dict[str, Any], seed: int) -> None:
     vl.use_pass_z = vl.use_pass_normal = vl.use_pass_object_index = vl.use_pass_emit = False
 
 
-def configure_labels(scene, render: dict[str, Any], seed: int) -> None:
-    """Label settings: ``render["label_samples"]`` spp, no bounces, no denoising, centre-sampling box filter."""
+def configure_labels(scene, render: RenderSpec, seed: int) -> None:
+    """Label settings: ``render.label_samples`` spp, no bounces, no denoising, centre-sampling box filter."""
     c = scene.cycles
-    c.samples = int(render["label_samples"])
+    c.samples = int(render.label_samples)
     c.use_denoising = False
     c.max_bounces = 0
     for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
@@ -290,35 +350,43 @@ class _Graph:
             target.default_value = (*value, 1.0) if is_color else float(value)
 
 
-def _texture_factor(g: _Graph, tex: dict[str, Any], p):
-    """Texture mix factor v(p) (a float socket) with the closed forms of ``generator.materials.texture_value``.
+TEXTURES = TagDispatch("material texture type")
+"""TextureSpec.type -> node graph of the mix factor v(p): ``(graph, texture, p socket) -> float socket``."""
 
-    checker: ``(floor(s x + φx) + floor(s y + φy) + floor(s z + φz)) mod 2``;
-    bands: ``clamp(0.5 + A0 sin(k0·p + A1 sin(k1·p + φ1) + φ0), 0, 1)``;
-    sines: ``clamp(0.5 + Σ_k A_k sin(k_k·p + φ_k), 0, 1)``.
-    """
-    kind = tex["type"]
-    if kind == "checker":
-        s = float(tex["scale"])
-        cells = [g.math("FLOOR", g.math("MULTIPLY_ADD", c, s, float(phi))) for c, phi in zip(g.xyz(p), tex["phases"])]
-        return g.math("FLOORED_MODULO", g.math("ADD", g.math("ADD", cells[0], cells[1]), cells[2]), 2.0)
-    k, a, phi = tex["wavevectors"], tex["amplitudes"], tex["phases"]
-    if kind == "bands":
-        warp = g.math("MULTIPLY", g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[1]), float(phi[1]))), a[1])
-        arg = g.math("ADD", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[0]), warp), float(phi[0]))
-        v = g.math("MULTIPLY_ADD", g.math("SINE", arg), float(a[0]), 0.5)
-    elif kind == "sines":
-        v = 0.5
-        for a_k, k_k, phi_k in zip(a, k, phi):
-            term = g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k_k), float(phi_k)))
-            v = g.math("MULTIPLY_ADD", term, float(a_k), v)
-    else:
-        raise ValueError(f"material texture: type = {kind!r}: expected 'checker', 'bands' or 'sines'")
+
+@TEXTURES.register("checker")
+def _checker(g: _Graph, tex: TextureSpec, p):
+    """``(floor(s x + φx) + floor(s y + φy) + floor(s z + φz)) mod 2``."""
+    s = float(tex.scale)
+    cells = [g.math("FLOOR", g.math("MULTIPLY_ADD", c, s, float(phi))) for c, phi in zip(g.xyz(p), tex.phases)]
+    return g.math("FLOORED_MODULO", g.math("ADD", g.math("ADD", cells[0], cells[1]), cells[2]), 2.0)
+
+
+@TEXTURES.register("bands")
+def _bands(g: _Graph, tex: TextureSpec, p):
+    """``clamp(0.5 + A0 sin(k0·p + A1 sin(k1·p + φ1) + φ0), 0, 1)``."""
+    k, a, phi = tex.wavevectors, tex.amplitudes, tex.phases
+    warp = g.math("MULTIPLY", g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[1]), float(phi[1]))), a[1])
+    arg = g.math("ADD", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[0]), warp), float(phi[0]))
+    return _clamp01(g, g.math("MULTIPLY_ADD", g.math("SINE", arg), float(a[0]), 0.5))
+
+
+@TEXTURES.register("sines")
+def _sines(g: _Graph, tex: TextureSpec, p):
+    """``clamp(0.5 + Σ_k A_k sin(k_k·p + φ_k), 0, 1)``."""
+    v = 0.5
+    for a_k, k_k, phi_k in zip(tex.amplitudes, tex.wavevectors, tex.phases):
+        term = g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k_k), float(phi_k)))
+        v = g.math("MULTIPLY_ADD", term, float(a_k), v)
+    return _clamp01(g, v)
+
+
+def _clamp01(g: _Graph, v):
     return g.math("MINIMUM", g.math("MAXIMUM", v, 0.0), 1.0)
 
 
-def build_material(key: str, m: dict[str, Any], passes: list[str]):
-    """A bpy material for spec material ``m`` (dict of the spec's MaterialSpec), with AOVs for ``passes``.
+def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...]):
+    """A bpy material for spec material ``m``, with AOVs for ``passes``.
 
     The sockets that feed the Principled BSDF (base colour, roughness) are the ones wired into the AOVs,
     so the passes are exactly the BSDF's parameters at the shading point (``generator.materials``):
@@ -336,36 +404,35 @@ def build_material(key: str, m: dict[str, Any], passes: list[str]):
     out = g.nodes.new("ShaderNodeOutputMaterial")
     g.links.new(out.inputs["Surface"], bsdf.outputs[0])
 
-    base = g.rgb(m["base_color"])
-    rough = g.value(m["roughness"])
-    tex = m.get("texture")
-    if tex:
+    base = g.rgb(m.base_color)
+    rough = g.value(m.roughness)
+    tex = m.texture
+    if tex is not None:
         coords = g.nodes.new("ShaderNodeTexCoord").outputs["Object"]
-        v = _texture_factor(g, tex, coords)
-        target = tex.get("target", "base_color")
-        if target in ("base_color", "both"):
-            base = g.mix_color(v, base, g.rgb(tex["color_b"]))
-        if target in ("roughness", "both"):
-            rough = g.mix_value(v, m["roughness"], tex["roughness_b"])
+        v = TEXTURES(tex.type, g, tex, coords, where=f"materials.{key}.texture")
+        if tex.target in ("base_color", "both"):
+            base = g.mix_color(v, base, g.rgb(tex.color_b))
+        if tex.target in ("roughness", "both"):
+            rough = g.mix_value(v, m.roughness, tex.roughness_b)
     g.links.new(bsdf.inputs["Base Color"], base)
     g.links.new(bsdf.inputs["Roughness"], rough)
     bsdf.inputs["Diffuse Roughness"].default_value = 0.0  # Lambertian base
     for field, name in _PRINCIPLED_INPUTS.items():
-        val = m[field]
-        bsdf.inputs[name].default_value = (*val, 1.0) if isinstance(val, (list, tuple)) and len(val) == 3 else val
+        val = getattr(m, field)
+        bsdf.inputs[name].default_value = (*val, 1.0) if isinstance(val, tuple) else val
 
-    metallic, transmission = float(m["metallic"]), float(m["transmission"])
+    metallic, transmission = float(m.metallic), float(m.transmission)
     if "diffuse" in passes:
         g.aov("diffuse", g.scale_color(base, (1.0 - metallic) * (1.0 - transmission)))
     if "specular" in passes:
-        f0 = g.rgb(f0_dielectric(m["ior"], m["specular_ior_level"], m["specular_tint"]).tolist())
+        f0 = g.rgb(f0_dielectric(m.ior, m.specular_ior_level, m.specular_tint).tolist())
         g.aov("specular", g.mix_color(metallic, f0, base) if metallic else f0)
     if "roughness" in passes:
         g.aov("roughness", rough)
     if "ior" in passes:
-        g.aov("ior", value=float(m["ior"]))
+        g.aov("ior", value=float(m.ior))
     if "emitter" in passes:
-        g.aov("emitter", value=1.0 if emits(float(m["emission_strength"]), m["emission_color"]) else 0.0)
+        g.aov("emitter", value=1.0 if emits(float(m.emission_strength), m.emission_color) else 0.0)
     return mat
 
 
@@ -410,7 +477,13 @@ def _channels(g: _Graph, color):
 
 
 def build_library_material(
-    key: str, maps, passes: list[str], *, texels_per_m: float, offset=(0.0, 0.0), world_normal: bool = False
+    key: str,
+    maps: SVBRDFMaps,
+    passes: tuple[str, ...],
+    *,
+    texels_per_m: float,
+    offset=(0.0, 0.0),
+    world_normal: bool = False,
 ):
     """A bpy material realising a library material's maps (``generator.svbrdf.SVBRDFMaps``) as image textures.
 
@@ -487,6 +560,13 @@ _SEGMENTS = 48  # around cylinders and spheres
 UV_LAYER = "UVMap"
 """The UV layer every mesh builder emits: coordinates in metres along the surface (``uv_metres``)."""
 
+PART_MESHES = TagDispatch("part shape")
+"""PartSpec.shape -> mesh builder ``(dims, origin) -> (vertices, faces, smooth, uvs)``; smooth: True (all faces),
+False, or "side" (the first ``_SEGMENTS`` faces, a cylinder's side); uvs: per face, one (u, v) in metres per
+corner. ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]: planar UVs are taken
+of (p_part + origin) = R^T p_world, so that the boxes of one wall (same R) continue each other's texture. A new
+shape's builder follows the same contract (rooms of issue 14)."""
+
 # Planar UV axes (t, b) per outward face normal, with t x b = n so that no face is mirrored (the tangent frame of a
 # normal map stays right-handed): u = p.t, v = p.b in metres.
 _PLANAR_AXES = {
@@ -509,6 +589,7 @@ def _planar_uvs(verts, face, origin) -> list[tuple[float, float]]:
     return [(float(q @ t), float(q @ b)) for q in p]
 
 
+@PART_MESHES.register("box")
 def _box(dims, origin):
     sx, sy, sz = (float(d) / 2 for d in dims)
     v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
@@ -517,12 +598,14 @@ def _box(dims, origin):
     return v, f, False, [_planar_uvs(v, face, origin) for face in f]
 
 
+@PART_MESHES.register("plane")
 def _plane(dims, origin):
     sx, sy = (float(d) / 2 for d in dims[:2])
     v, f = [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)]
     return v, f, False, [_planar_uvs(v, face, origin) for face in f]  # (x, y)
 
 
+@PART_MESHES.register("cylinder")
 def _cylinder(dims, origin):
     """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons.
 
@@ -542,6 +625,7 @@ def _cylinder(dims, origin):
     return v, f, "side", uvs
 
 
+@PART_MESHES.register("sphere")
 def _sphere(dims, origin):
     """UVs: u = r theta (longitude arc at the equator, from +x eastwards), v = r phi (latitude arc from the
     equator): lengths along the equator and the meridians, stretched along u towards the poles; a seam at theta = 0;
@@ -569,19 +653,14 @@ def _sphere(dims, origin):
     for j in range(m - 2):
         a, b = 1 + j * n, 1 + (j + 1) * n
         f += [(a + i, a + (i + 1) % n, b + (i + 1) % n, b + i) for i in range(n)]
-        uvs += [[(lon(i), lat(j + 1)), (lon(i + 1), lat(j + 1)), (lon(i + 1), lat(j + 2)), (lon(i), lat(j + 2))]
-                for i in range(n)]
+        uvs += [
+            [(lon(i), lat(j + 1)), (lon(i + 1), lat(j + 1)), (lon(i + 1), lat(j + 2)), (lon(i), lat(j + 2))]
+            for i in range(n)
+        ]
     last = 1 + (m - 2) * n
     f += [(last + i, last + (i + 1) % n, top) for i in range(n)]
     uvs += [[(lon(i), lat(m - 1)), (lon(i + 1), lat(m - 1)), ((lon(i) + lon(i + 1)) / 2, lat(m))] for i in range(n)]
     return v, f, True, uvs
-
-
-#: Part shape (spec) -> mesh builder(dims, origin) -> (vertices, faces, smooth: bool | "side", per-face corner UVs
-#: in metres). ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]: planar UVs
-#: are taken of (p_part + origin) = R^T p_world, so that the boxes of one wall (same R) continue each other's
-#: texture. A new shape's builder follows the same contract (rooms of issue 14).
-_PART_MESHES: dict[str, Callable] = {"box": _box, "plane": _plane, "cylinder": _cylinder, "sphere": _sphere}
 
 
 def uv_metres(mesh, uvs) -> None:
@@ -594,15 +673,11 @@ def uv_metres(mesh, uvs) -> None:
     layer.data.foreach_set("uv", flat)
 
 
-def add_part(name: str, part: dict[str, Any], material, instance: int):
+def add_part(name: str, part: PartSpec, material, instance: int):
     """Link a mesh object for one spec part (shape, dims, T_world_part) with ``pass_index = instance`` and its UV
     layer in metres (``uv_metres``)."""
-    try:
-        builder = _PART_MESHES[part["shape"]]
-    except KeyError:
-        raise ValueError(f"{name}: unknown part shape {part['shape']!r} (expected {sorted(_PART_MESHES)})") from None
-    T = np.asarray(part["T_world_part"], dtype=np.float64).reshape(4, 4)
-    verts, faces, smooth, uvs = builder(part["dims"], T[:3, :3].T @ T[:3, 3])
+    T = np.asarray(part.T_world_part, dtype=np.float64).reshape(4, 4)
+    verts, faces, smooth, uvs = PART_MESHES(part.shape, part.dims, T[:3, :3].T @ T[:3, 3], where=name)
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(verts, [], faces)
     uv_metres(mesh, uvs)
@@ -612,50 +687,60 @@ def add_part(name: str, part: dict[str, Any], material, instance: int):
     mesh.update()
     mesh.materials.append(material)
     obj = bpy.data.objects.new(name, mesh)
-    obj.matrix_world = _matrix(part["T_world_part"])
+    obj.matrix_world = _matrix(part.T_world_part)
     obj.pass_index = int(instance)
     bpy.context.scene.collection.objects.link(obj)
     return obj
 
 
 def _matrix(rows):
-    import mathutils
-
     return mathutils.Matrix([[float(x) for x in r] for r in np.asarray(rows, dtype=np.float64).reshape(4, 4)])
 
 
 # ----------------------------------------------------------------------------------------------------
 # Lights and camera
 # ----------------------------------------------------------------------------------------------------
-def _area(light, size):
-    light.shape = "SQUARE"
-    light.size = float(size)
+LIGHTS = TagDispatch("light type")
+"""LightSpec.type -> ``name -> bpy light data`` of the matching Blender type, its ``size`` set (the size means
+something different per type)."""
+
+#: Spec light field -> bpy light data attribute, for the fields every light type shares.
+_LIGHT_FIELDS = {"power": "energy", "color": "color"}
 
 
-def _point(light, size):
-    light.shadow_soft_size = float(size)  # spec size is the sphere's radius
+@LIGHTS.register("area")
+def _area(name: str, light: LightSpec):
+    data = bpy.data.lights.new(name, "AREA")
+    data.shape = "SQUARE"
+    data.size = float(light.size)  # side of the square
+    return data
 
 
-def _sun(light, size):
-    light.angle = float(size)  # spec size is the angular diameter (radians) for suns
+@LIGHTS.register("point")
+def _point(name: str, light: LightSpec):
+    data = bpy.data.lights.new(name, "POINT")
+    data.shadow_soft_size = float(light.size)  # spec size is the sphere's radius
+    return data
 
 
-#: Spec light type -> (Blender light type, size setter).
-_LIGHT_TYPES = {"area": ("AREA", _area), "point": ("POINT", _point), "sun": ("SUN", _sun)}
+@LIGHTS.register("sun")
+def _sun(name: str, light: LightSpec):
+    data = bpy.data.lights.new(name, "SUN")
+    data.angle = float(light.size)  # spec size is the angular diameter (radians) for suns
+    return data
 
 
-def add_light(name: str, spec_light: dict[str, Any]):
+def add_light(name: str, light: LightSpec):
     """Link a light (area: square of side ``size`` emitting along its local −z; point: sphere of radius
     ``size``; sun: shining along its local −z, ``size`` = angular diameter in rad). ``power`` is Blender's
     energy (W; irradiance in W/m² for suns). Camera rays see it only when ``visible``."""
-    kind, set_size = _LIGHT_TYPES[spec_light["type"]]
-    data = bpy.data.lights.new(name, kind)
-    set_size(data, spec_light["size"])
-    data.energy = float(spec_light["power"])
-    data.color = tuple(float(c) for c in spec_light["color"])
+    data = LIGHTS(light.type, name, light, where=name)
+    for field, attr in _LIGHT_FIELDS.items():
+        val = getattr(light, field)
+        setattr(data, attr, tuple(float(c) for c in val) if isinstance(val, tuple) else float(val))
     obj = bpy.data.objects.new(name, data)
-    obj.matrix_world = _matrix(spec_light["T_world_light"])
-    obj.visible_camera = bool(spec_light["visible"])
+    obj.matrix_world = _matrix(light.T_world_light)
+    obj.visible_camera = bool(light.visible)
     bpy.context.scene.collection.objects.link(obj)
     return obj
 
@@ -698,46 +783,61 @@ def set_camera_pose(camera, T_world_cam) -> None:
 
 
 # ----------------------------------------------------------------------------------------------------
-# Whole scenes
+# Whole scenes: one builder per scene family
 # ----------------------------------------------------------------------------------------------------
-def build_room(spec: dict[str, Any], surface_maps: dict[str, Any]):
-    """Build a room-family spec (the dict of ``SceneSpec.to_json()``); returns ``(scene, camera)``.
+@functools.singledispatch
+def build_scene(spec: SceneSpec):
+    """Build a validated scene spec in a fresh Blender session; returns ``(scene, camera)``.
 
-    ``surface_maps``: key of ``spec["surfaces"]`` -> its library maps (``generator.svbrdf.generate_maps`` of the
-    surface's material at its resolution), realised as image textures at its texel density."""
-    r = spec["render"]
-    scene = new_scene(r["width"], r["height"])
-    passes = [p for p in spec["passes"] if p != "normal"]  # room normals: Cycles' Normal pass
-    add_aovs(scene, passes)
-    mats = {key: build_material(key, m, spec["passes"]) for key, m in sorted(spec["materials"].items())}
-    for key, srf in sorted(spec.get("surfaces", {}).items()):
-        mats[key] = build_library_material(key, surface_maps[key], passes, texels_per_m=srf["texels_per_m"])
-    for obj in spec["objects"]:
-        for i, part in enumerate(obj["parts"]):
-            add_part(f"{obj['name']}.{i}", part, mats[obj["material"]], obj["instance"])
-    for i, light in enumerate(spec["lights"]):
+    Dispatches on the spec's type (one builder per family). Builders read ``spec.passes`` to decide which
+    AOVs to create, so a caller that renders other passes than the plan hands in
+    ``dataclasses.replace(spec, passes=...)``.
+    """
+    raise TypeError(f"no Blender builder for a {type(spec).__name__} (known: RoomSceneSpec, FlatSceneSpec)")
+
+
+@build_scene.register
+def build_room(spec: RoomSceneSpec):
+    """Room: every object's parts with their materials, the lights, the world, a perspective camera.
+
+    Library surfaces (``spec.surfaces``): their maps (``generate_maps(material, resolution)``) as image textures at
+    their texel density, normals through tangent-space normal maps."""
+    r = spec.render
+    scene = new_scene(r.width, r.height)
+    passes = tuple(p for p in spec.passes if p != "normal")  # room normals: Cycles' Normal pass
+    add_aovs(scene, list(passes))
+    mats = {key: build_material(key, m, spec.passes) for key, m in sorted(spec.materials.items())}
+    for key, srf in sorted(spec.surfaces.items()):
+        maps = generate_maps(srf.material, srf.resolution)
+        mats[key] = build_library_material(key, maps, passes, texels_per_m=srf.texels_per_m)
+    for obj in spec.objects:
+        for i, part in enumerate(obj.parts):
+            add_part(f"{obj.name}.{i}", part, mats[obj.material], obj.instance)
+    for i, light in enumerate(spec.lights):
         add_light(f"light.{i}", light)
-    set_world(scene, spec["world"]["color"], spec["world"]["strength"])
-    cam = add_camera(scene, spec["camera"]["lens_mm"], spec["camera"]["sensor_width_mm"])
+    set_world(scene, spec.world.color, spec.world.strength)
+    cam = add_camera(scene, spec.camera.lens_mm, spec.camera.sensor_width_mm)
     return scene, cam
 
 
-def build_flat(spec: dict[str, Any], maps):
-    """Build a flat-swatch spec: a ``size_m`` square plane at z = 0 (identity frame = swatch frame) carrying its
-    library material's ``maps`` (``generator.svbrdf.generate_maps(material, resolution)``) at one texel per pixel,
-    and an orthographic camera above it; returns ``(scene, camera)``.
+@build_scene.register
+def build_flat(spec: FlatSceneSpec):
+    """Flat swatch: a ``size_m`` square plane at z = 0 (identity frame = swatch frame) carrying its library
+    material's maps (``generate_maps(material, resolution)``) at one texel per pixel, and an orthographic camera
+    above it.
 
     The plane's UVs are (x, y) in metres; texture coordinates x / size_m + 1/2 put texel (row, col) under pixel
     centre (col, row) of the swatch frame. Blender's image has its top row at +y; the worker flips rows so that row r
     lies at ``y = (r + 0.5)/resolution·size_m − size_m/2`` (the spec's convention).
     """
-    res = int(spec["resolution"])
-    scene = new_scene(res, res)
-    add_aovs(scene, list(spec["passes"]))
-    size = float(spec["size_m"])
+    scene = new_scene(spec.resolution, spec.resolution)
+    add_aovs(scene, list(spec.passes))
+    size = float(spec.size_m)
+    maps = generate_maps(spec.material, spec.resolution)
     mat = build_library_material(
-        "swatch", maps, list(spec["passes"]), texels_per_m=res / size, offset=(0.5, 0.5), world_normal=True
+        "swatch", maps, spec.passes, texels_per_m=spec.resolution / size, offset=(0.5, 0.5), world_normal=True
     )
-    add_part("swatch", {"shape": "plane", "dims": [size, size], "T_world_part": np.eye(4)}, mat, 1)
+    identity = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
+    add_part("swatch", PartSpec(shape="plane", T_world_part=identity, dims=(size, size)), mat, 1)
     cam = add_ortho_camera(scene, size)
     return scene, cam

@@ -67,6 +67,14 @@ class LibraryMaterial:
         }
 
     @classmethod
+    def __decode__(cls, value: Any, *, where: str, error: type[Exception], path: str) -> LibraryMaterial:
+        """generator.decode's hook: ``from_dict`` with its errors raised as ``error`` ("{where}: {path} ...")."""
+        try:
+            return cls.from_dict(value, where=path or "material")
+        except MaterialError as e:
+            raise error(f"{where}: {e}") from None
+
+    @classmethod
     def from_dict(cls, d: dict[str, Any], where: str = "material") -> LibraryMaterial:
         """Parse and validate a dict written by ``to_dict``; errors name the field path (``where`` prefixes it)."""
         _keys(d, {"family", "params", "source", "mix"}, where)
