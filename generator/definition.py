@@ -76,6 +76,11 @@ class FlatSettings:
     """Number of flat swatches (>= 0)."""
     resolution: int
     """Swatch maps are resolution x resolution pixels (16..8192)."""
+    mix_fraction: float = 0.3
+    """Share of swatches whose material is a pairwise mix of two families (generator.svbrdf), in [0, 1]."""
+    crop: int = 0
+    """Side (pixels) of the random square crop a trainer takes from each swatch (the thesis trains on 256^2 crops
+    of larger maps); 0 = the whole swatch. Recorded for the consumers, the generator renders whole swatches."""
 
 
 @dataclass(frozen=True)
@@ -144,6 +149,10 @@ def _validate(defn: DatasetDefinition, v: Checker) -> None:
     if defn.flat is not None:
         _int_range(v, "flat.count", defn.flat.count, 0, 1_000_000)
         _int_range(v, "flat.resolution", defn.flat.resolution, 16, 8192)
+        f = defn.flat
+        v.check("flat.mix_fraction", f.mix_fraction, 0.0 <= f.mix_fraction <= 1.0, "a fraction in [0, 1]")
+        crop_ok = 0 <= f.crop <= f.resolution
+        v.check("flat.crop", f.crop, crop_ok, f"0 (no crop) or a side <= flat.resolution = {f.resolution}")
     fractions = dataclasses.asdict(defn.splits)
     for name, x in fractions.items():
         v.check(f"splits.{name}", x, 0.0 <= x <= 1.0, "a fraction in [0, 1]")
