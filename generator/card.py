@@ -283,7 +283,8 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]], materials: 
         "",
         "- Intended for: benchmarking RGB-D fusion and odometry with exact geometry, and training/evaluating "
         "per-pixel material (SVBRDF) prediction with exact diffuse, specular, roughness and normal targets.",
-        "- **Synthetic**: procedural rooms of primitives with procedural (closed-form) textures; no real "
+        "- **Synthetic**: procedural rooms of primitives with procedural SVBRDF materials (fourteen families "
+        "whose base values are measured, but whose patterns are noise and lattices, not scans); no real "
         "sensor noise, no motion blur, no rolling shutter; lighting and clutter are simpler than real homes. "
         "Expect a domain gap to real captures.",
         "- **Principled BSDF vs the benchmark's BRDF**: the beauty pass is Cycles' Principled BSDF (multiple "
