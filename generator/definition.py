@@ -65,7 +65,11 @@ class RoomSettings:
     frames: int
     """Frames per room (camera poses along the path), 1..10000."""
     objects: tuple[int, int] = (3, 12)
-    """[min, max] number of furniture/items per room (room shell not counted), 1 <= min <= max <= 24."""
+    """[min, max] number of furniture/items per room (room shell not counted), 1 <= min <= max <= 64."""
+    path_rate_hz: float = 30.0
+    """Sampling rate (Hz) of the handheld camera path, in (0, 1000]."""
+    stride: int = 1
+    """The dataset stores every stride-th pose of the path (1..1000): frame i is at i * stride / path_rate_hz s."""
 
 
 @dataclass(frozen=True)
@@ -134,9 +138,11 @@ _SCHEMA: dict[str, dict[str, tuple]] = {
         "frames": ("int", *_int_range(1, 10_000)),
         "objects": (
             "pair",
-            lambda v: 1 <= v[0] <= v[1] <= 24,
-            "[min, max] integers with 1 <= min <= max <= 24",
+            lambda v: 1 <= v[0] <= v[1] <= 64,
+            "[min, max] integers with 1 <= min <= max <= 64",
         ),
+        "path_rate_hz": ("float", lambda v: 0 < v <= 1000, "a rate in (0, 1000] Hz"),
+        "stride": ("int", *_int_range(1, 1000)),
     },
     "flat": {
         "count": ("int", *_int_range(0, 1_000_000)),

@@ -2,7 +2,8 @@
 
 Rules (the universe is ``dataformat.ALL_PASSES``):
     * room scenes always render rgb, depth, normal, diffuse, specular, roughness, instance;
-    * ``ior`` only when some object's material transmits (transmission > 0); otherwise implied
+    * a material is used when some part of some object wears it (the part's own material, or its object's);
+    * ``ior`` only when some used material transmits (transmission > 0); otherwise implied
       ior = the IOR input shared by every material of the scene (the sampler gives every opaque material 1.5;
       None if they differ: then the F0 in ``specular`` is all there is);
     * ``emitter`` only when some object's material emits (emission_strength > 0 and a non-black colour) or a
@@ -43,7 +44,8 @@ def plan_passes(spec) -> PassPlan:
         present = set(FLAT_PASSES)
         implied = {"rgb": None, "depth": None, "ior": spec.material.ior, "emitter": 0.0, "instance": 1.0}
     elif spec.family == "room":
-        used = [spec.materials[o.material] for o in spec.objects if o.material in spec.materials]
+        keys = {part.material or o.material for o in spec.objects for part in o.parts}
+        used = [spec.materials[k] for k in sorted(keys) if k in spec.materials]
         present = set(ROOM_ALWAYS)
         implied = {}
         if any(m.transmission > 0 for m in used):

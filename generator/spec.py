@@ -10,13 +10,16 @@ Conventions (world frame, metres):
     * world z up, floor at z = 0; the room interior spans x in [-sx/2, sx/2], y in [-sy/2, sy/2], z in [0, sz].
     * 4x4 matrices are row-major nested lists, ``T_a_b`` maps points in frame b to frame a (rigid: R orthonormal,
       det +1, last row 0 0 0 1).
-    * parts, in their own frame (``T_world_part``): ``box`` centred at the origin, ``dims`` = full extents
-      (dx, dy, dz); ``cylinder`` axis along local z, centred, ``dims`` = (radius, height); ``sphere`` centred,
-      ``dims`` = (radius,); ``plane`` in local z = 0 with normal +z, centred, ``dims`` = (sx, sy).
+    * parts, in their own frame (``T_world_part``): the shapes of ``generator.shapes`` (box, rbox = bevelled box,
+      cylinder, sphere, plane, lathe = surface of revolution of a 2-D profile, extrude = extruded 2-D polygon),
+      with their ``dims`` and ``profile``; exact AABBs and signed distances there. A part's ``material`` names its
+      own material ("" = the object's).
     * procedural textures are evaluated at ``p_obj`` = the point in the frame of the part it lies on
       (``T_world_part^-1 p_world``; Blender: Texture Coordinate "Object" of that part's object), see materials.py.
     * camera poses ``T_world_cam`` are OpenCV camera-to-world (x right, y down, z forward). Intrinsics:
       ``CameraSpec.K(width, height)``: fx = fy = lens_mm / sensor_width_mm * W, cx = W/2 - 0.5, cy = H/2 - 0.5.
+      The poses are every ``stride``-th pose of a handheld path sampled at ``path_rate_hz``: stored frame i is at
+      time i * stride / path_rate_hz seconds.
     * lights (Blender's light frame): area lights are squares of side ``size`` emitting along local -z; point
       lights are spheres of radius ``size``; the sun shines along its local -z, ``size`` = angular diameter (rad),
       ``power`` = irradiance (W/m^2); area/point ``power`` in W. ``visible`` false: lights are not seen by
@@ -40,6 +43,7 @@ from typing import Any, Union
 
 from generator.camera import intrinsics
 from generator.passes import plan_passes
+from generator.shapes import check_part
 
 __all__ = [
     "CameraSpec",
@@ -54,6 +58,7 @@ __all__ = [
     "RoomSceneSpec",
     "RoomSpec",
     "SceneSpec",
+    "SkySpec",
     "SpecError",
     "TextureSpec",
     "WorldSpec",
@@ -62,6 +67,7 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 Mat4 = tuple[tuple[float, ...], ...]
+
 
 class SpecError(ValueError):
     """A scene spec is invalid; the message names the scene, the field path, the value and what was expected."""
@@ -132,6 +138,9 @@ class OpeningSpec:
     size: tuple[float, float]
 
 
+ROOM_TYPES = ("bedroom", "living_room", "office", "kitchen", "bathroom")
+
+
 @dataclass(frozen=True)
 class RoomSpec:
     size: Vec3
@@ -139,13 +148,20 @@ class RoomSpec:
     wall_thickness: float
     """Walls, floor and ceiling are boxes this thick, outside the interior."""
     openings: tuple[OpeningSpec, ...]
+    type: str = "bedroom"
+    """One of ROOM_TYPES (what the furniture recipe was)."""
 
 
 @dataclass(frozen=True)
 class PartSpec:
     shape: str
+    """A shape of generator.shapes: "box" | "rbox" | "cylinder" | "sphere" | "plane" | "lathe" | "extrude"."""
     T_world_part: Mat4
     dims: tuple[float, ...]
+    profile: tuple[tuple[float, float], ...] = ()
+    """lathe: (r, z) vertices; extrude: (x, y) vertices (counter-clockwise, closed); () for the other shapes."""
+    material: str = ""
+    """Key into RoomSceneSpec.materials; "" = the material of the object."""
 
 
 @dataclass(frozen=True)
@@ -154,13 +170,12 @@ class ObjectSpec:
     """Value of the instance pass (>= 1, unique); 0 is background."""
     name: str
     category: str
-    """"floor" | "ceiling" | "wall" | "table" | "shelf" | "cabinet" | "box" | "cylinder" | "sphere" | "glass" |
-    "lamp" | "panel" | "pane"."""
+    """"floor" | "ceiling" | "wall" for the shell, else a furniture category of generator.sampling.furniture."""
     material: str
-    """Key into RoomSceneSpec.materials."""
+    """Key into RoomSceneSpec.materials: the material of parts whose own ``material`` is ""."""
     support: int
-    """Instance of the object this one rests on (the floor, a table, a shelf); 0 for the room shell and window
-    panes; ceiling panels hang from the ceiling (its instance, 2)."""
+    """Instance of the object this one rests on or hangs from (the floor, a table, a shelf, a wall, the ceiling
+    (instance 2)); 0 for the room shell."""
     parts: tuple[PartSpec, ...]
 
 
@@ -176,10 +191,34 @@ class LightSpec:
 
 
 @dataclass(frozen=True)
+class SkySpec:
+    """Daylight: Blender's physical sky texture (sky type ``MULTIPLE_SCATTERING``, Blender 5.0) without its sun
+    disc; the sun is a separate sun light of the scene shining from the same direction."""
+
+    time_of_day: float
+    """Local solar time (hours), the seeded quantity the sun position follows from."""
+    latitude_deg: float
+    day_of_year: int
+    north_azimuth: float
+    """Direction of north in the world x-y plane (rad, counter-clockwise from +x)."""
+    sun_elevation: float
+    """Sun elevation above the horizon (rad) at that time, latitude and day (generator.sampling.lights.sun_position)."""
+    sun_azimuth: float
+    """Direction towards the sun in the world x-y plane (rad, counter-clockwise from +x)."""
+    air_density: float
+    aerosol_density: float
+    ozone_density: float
+    strength: float
+    """Multiplier of the sky's radiance (Background strength)."""
+
+
+@dataclass(frozen=True)
 class WorldSpec:
     color: Vec3
-    """Background (world) emission colour, linear RGB: seen through openings, lights the room dimly."""
+    """Background (world) emission colour, linear RGB, where there is no sky (night, or a windowless room)."""
     strength: float
+    sky: SkySpec | None = None
+    """Daylight sky (replaces color/strength as the background); None: the uniform background."""
 
 
 @dataclass(frozen=True)
@@ -188,7 +227,11 @@ class CameraSpec:
     sensor_width_mm: float
     """Sensor fit horizontal: fx = lens_mm / sensor_width_mm * width (pixels)."""
     T_world_cam: tuple[Mat4, ...]
-    """One OpenCV camera-to-world pose per frame."""
+    """One OpenCV camera-to-world pose per stored frame."""
+    path_rate_hz: float = 30.0
+    """Sampling rate of the handheld camera path the poses come from (Hz)."""
+    stride: int = 1
+    """The dataset stores every stride-th pose of that path: frame i is at time i * stride / path_rate_hz (s)."""
 
     def K(self, width: int, height: int) -> list[list[float]]:
         """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md): ``generator.camera.intrinsics``."""
@@ -311,16 +354,20 @@ class RoomSceneSpec(SceneSpec):
         for key, m in self.materials.items():
             _validate_material(v, f"materials.{key}", m)
         seen: set[int] = set()
+        v.check("room.type", self.room.type, self.room.type in ROOM_TYPES, f"one of {list(ROOM_TYPES)}")
         for i, obj in enumerate(self.objects):
             p = f"objects[{i}]"
             v.check(
                 f"{p}.instance", obj.instance, obj.instance >= 1 and obj.instance not in seen, "a unique integer >= 1"
             )
             seen.add(obj.instance)
+            v.check(f"{p}.category", obj.category, re.fullmatch(r"[a-z_]+", obj.category), "a lower-case name")
             v.check(f"{p}.material", obj.material, obj.material in self.materials, "a key of materials")
             v.check(f"{p}.parts", len(obj.parts), len(obj.parts) >= 1, "at least one part")
             for j, part in enumerate(obj.parts):
                 _validate_part(v, f"{p}.parts[{j}]", part)
+                ok = part.material == "" or part.material in self.materials
+                v.check(f"{p}.parts[{j}].material", part.material, ok, "'' or a key of materials")
         for i, obj in enumerate(self.objects):
             v.check(f"objects[{i}].support", obj.support, obj.support == 0 or obj.support in seen, "0 or an instance")
         for i, light in enumerate(self.lights):
@@ -332,10 +379,22 @@ class RoomSceneSpec(SceneSpec):
             v.unit_rgb(f"{p}.color", light.color)
         v.unit_rgb("world.color", self.world.color)
         v.check("world.strength", self.world.strength, self.world.strength >= 0, ">= 0")
+        sky = self.world.sky
+        if sky is not None:
+            v.check("world.sky.time_of_day", sky.time_of_day, 0 <= sky.time_of_day <= 24, "[0, 24] h")
+            v.check("world.sky.latitude_deg", sky.latitude_deg, -90 <= sky.latitude_deg <= 90, "[-90, 90]")
+            v.check("world.sky.day_of_year", sky.day_of_year, 1 <= sky.day_of_year <= 366, "1..366")
+            v.check("world.sky.sun_elevation", sky.sun_elevation, 0 < sky.sun_elevation < 1.5708, "(0, pi/2) rad")
+            for name in ("air_density", "aerosol_density", "ozone_density"):
+                val = getattr(sky, name)
+                v.check(f"world.sky.{name}", val, 0 <= val <= 10, "[0, 10]")
+            v.check("world.sky.strength", sky.strength, sky.strength > 0, "> 0")
         c = self.camera
         v.check("camera.lens_mm", c.lens_mm, 1 <= c.lens_mm <= 500, "1..500 mm")
         v.check("camera.sensor_width_mm", c.sensor_width_mm, 1 <= c.sensor_width_mm <= 100, "1..100 mm")
         v.check("camera.T_world_cam", len(c.T_world_cam), len(c.T_world_cam) >= 1, "at least one pose")
+        v.check("camera.path_rate_hz", c.path_rate_hz, 0 < c.path_rate_hz <= 1000, "(0, 1000] Hz")
+        v.check("camera.stride", c.stride, c.stride >= 1, "an integer >= 1")
         for i, T in enumerate(c.T_world_cam):
             v.rigid(f"camera.T_world_cam[{i}]", T)
 
@@ -409,18 +468,11 @@ class _Validator:
         )
 
 
-_DIMS = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
-
-
 def _validate_part(v: _Validator, p: str, part: PartSpec) -> None:
-    v.check(f"{p}.shape", part.shape, part.shape in _DIMS, f"one of {sorted(_DIMS)}")
-    n = _DIMS[part.shape]
-    v.check(
-        f"{p}.dims",
-        part.dims,
-        len(part.dims) == n and all(d > 0 for d in part.dims),
-        f"{n} positive numbers for a {part.shape}",
-    )
+    problem = check_part(part.shape, part.dims, part.profile)
+    if problem is not None:
+        field, expected = problem.split(": ", 1)
+        v.check(f"{p}.{field}", getattr(part, field), False, expected.removeprefix("expected "))
     v.rigid(f"{p}.T_world_part", part.T_world_part)
 
 

@@ -1,133 +1,342 @@
-"""The camera path of a room: a smooth, collision-free OpenCV pose per frame.
+"""Handheld camera paths: a person walking through the room with an RGB-D camera, looking at its furniture.
 
-Positions on an elliptical arc (after 100 failed tries, every other try sweeps back and forth along an arc of
-<= 1.5 m with a (1 - cos) easing, for small rooms) at eye height (1.2-1.6 m, +-5 cm bob) around a point between
-the room centre and the content's centroid (axis ratio <= 2), 3-7 cm per frame, second differences <= 2 cm;
-the camera looks at a target moving with a smoothstep between the centres of up to ``2 + frames // 30``
-objects. Accepted only if every pose is >= 0.3 m inside the walls, >= 0.25 m outside every object's AABB,
-within 55 deg of horizontal, turns <= 8 deg per frame, and the optical axis hits an object's AABB in >= 60 %
-of frames (otherwise resampled, then the target motion is reduced).
+The path is sampled at ``path_rate_hz`` (the definition's rooms.path_rate_hz) for (frames - 1) * stride + 1
+poses; the dataset stores every ``stride``-th pose (frame i at time i * stride / path_rate_hz s).
+
+Construction (all bounds in ``LIMITS``):
+    * walk: waypoints 0.7-1.4 m apart on the walkable floor (``RoomBuilder.walkable``: 0.25 m from every part a
+      person would bump into), each step turning by at most 75 deg (reversing at dead ends, as a scan goes back
+      and forth), smoothed with a Gaussian of 0.35 m and re-sampled at a walking speed U[0.25, 0.5] m/s that
+      eases in and out over the first and last 0.8 s; the height is the eye height U[1.3, 1.6] m plus a slow
+      drift (+-4 cm) and a step bob (1 cm at 1.8 Hz);
+    * view: the camera looks at a sequence of targets (centres of placed objects 1-4.5 m away, one every
+      1.5-3.5 s), the yaw and pitch towards them blended with a smoothstep and smoothed with a Gaussian of 0.4 s,
+      plus small handheld noise (yaw/pitch +-2 deg, roll +-2 deg, smoothed over 0.5 s); pitch is clamped to
+      [-40, 10] deg;
+    * accepted when every pose keeps ``min_clearance`` from every part (exact signed distances of
+      generator.shapes) and 0.3 m from walls, floor and ceiling, speed, acceleration and angular rate stay under
+      their bounds, and every stored frame sees at least ``min_objects`` furniture objects (first hits of an 8 x 6
+      grid of rays against the exact part AABBs) with a median ray length >= ``min_depth`` (never an empty view,
+      never a wall filling the image); the best of several accepted candidates (most objects in view) is kept.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from generator.materials import _r
-from generator.sampling.geometry import object_aabb, pose_matrix
-from generator.sampling.placement import RoomBuilder
+from generator.sampling.geometry import pose_matrix
+from generator.sampling.placement import GRID, RoomBuilder
+from generator.shapes import sdf, world_aabb
 from generator.spec import CameraSpec, SpecError
 
-__all__ = ["look_rotation", "sample_camera"]
-
-CAMERA_WALL_MARGIN = 0.3
-CAMERA_OBJECT_MARGIN = 0.25
-MAX_TURN_DEG = 8.0
-MAX_PITCH_DEG = 55.0
-MIN_AXIS_HIT_FRACTION = 0.6
-MAX_ACCEL = 0.02
-"""Largest second difference |c[i+1] - 2 c[i] + c[i-1]| of camera positions (m): the path is smooth."""
+__all__ = ["LIMITS", "PathLimits", "look_rotation", "path_checks", "sample_camera", "view_stats"]
 
 
-def look_rotation(forward: np.ndarray) -> np.ndarray:
-    """OpenCV camera-to-world rotation: columns x right, y down, z forward (world z up, no roll)."""
-    f = forward / np.linalg.norm(forward)
-    right = np.cross(f, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
+@dataclass(frozen=True)
+class PathLimits:
+    max_speed: float = 0.8
+    """m/s."""
+    max_accel: float = 2.0
+    """m/s^2."""
+    max_angular_rate_deg: float = 60.0
+    """deg/s (of the camera rotation)."""
+    pitch_deg: tuple[float, float] = (-45.0, 15.0)
+    """Range of the optical axis's angle above the horizon."""
+    max_roll_deg: float = 5.0
+    height: tuple[float, float] = (1.1, 1.8)
+    min_clearance: float = 0.25
+    """Smallest distance (m) from the camera centre to any furniture part."""
+    wall_margin: float = 0.3
+    min_objects: int = 3
+    """Furniture objects a stored frame must see (ray grid)."""
+    min_depth: float = 0.8
+    """Smallest median ray length (m) of a stored frame."""
+
+
+LIMITS = PathLimits()
+TURN_ACCEL = 0.4
+"""Largest lateral acceleration (m/s^2) of the walk in turns."""
+WALK_ACCEL = 0.5
+"""Largest change of walking speed (m/s^2)."""
+TURN_RATE_DEG = 35.0
+"""Largest rate (deg/s) at which the view follows its target in yaw and in pitch (before smoothing and noise)."""
+LENS_MM = (18.0, 22.0)
+"""Focal length range (mm) on a 36 mm sensor: 79-90 deg horizontal field of view, a depth camera's."""
+SENSOR_MM = 36.0
+_CANDIDATES = 6
+_ATTEMPTS = 60
+
+
+def look_rotation(forward: np.ndarray, roll=0.0) -> np.ndarray:
+    """OpenCV camera-to-world rotations (..., 3, 3) for forward directions (..., 3): columns x right, y down,
+    z = forward (world z up, forward not vertical), then rolled by ``roll`` rad (...) about the optical axis."""
+    f = forward / np.linalg.norm(forward, axis=-1, keepdims=True)
+    right = np.stack([f[..., 1], -f[..., 0], np.zeros_like(f[..., 0])], axis=-1)  # f x (0, 0, 1)
+    right /= np.linalg.norm(right, axis=-1, keepdims=True)
     down = np.cross(f, right)
-    return np.stack([right, down, f], axis=1)
+    c, s = np.cos(roll)[..., None], np.sin(roll)[..., None]
+    return np.stack([c * right + s * down, -s * right + c * down, f], axis=-1)
 
 
-def _ray_hits_box(o, d, lo, hi) -> bool:
+def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing along axis 0 (sigma in samples), edges reflected."""
+    return ndimage.gaussian_filter1d(x, sigma, axis=0, mode="nearest") if sigma > 0 else x
+
+
+def _noise(rng, n: int, sigma_samples: float, amplitude: float) -> np.ndarray:
+    """Smooth noise (n,) of the given amplitude (its maximum magnitude), correlated over sigma_samples."""
+    x = _smooth(rng.normal(size=n + 1)[:n], sigma_samples)
+    return amplitude * x / max(np.abs(x).max(), 1e-12)
+
+
+def _walk(rng, b: RoomBuilder, grid: np.ndarray, length: float) -> np.ndarray | None:
+    """A polyline (K, 2) of waypoints on walkable cells, at least ``length`` long."""
+    labels, n = ndimage.label(grid)
+    if n == 0:
+        return None
+    sizes = ndimage.sum(grid, labels, range(1, n + 1))
+    cells = np.argwhere(labels == 1 + int(np.argmax(sizes)))
+    sx, sy = b.size[:2]
+
+    def xy(c):
+        return np.array([-sx / 2 + GRID * (c[0] + 0.5), -sy / 2 + GRID * (c[1] + 0.5)])
+
+    region = labels[tuple(cells[0])]
+
+    def ok(p, q):  # every grid cell along the segment p -> q is in the region
+        m = p + np.linspace(0.0, 1.0, max(2, int(np.linalg.norm(q - p) / (GRID / 2))))[:, None] * (q - p)
+        i, j = np.floor((m[:, 0] + sx / 2) / GRID).astype(int), np.floor((m[:, 1] + sy / 2) / GRID).astype(int)
+        inside = (i >= 0) & (j >= 0) & (i < grid.shape[0]) & (j < grid.shape[1])
+        return bool(inside.all() and np.all(labels[i, j] == region))
+
+    pts = [xy(cells[int(rng.integers(len(cells)))])]
+    heading = rng.uniform(0, 2 * math.pi)
+    total = 0.0
+    for _ in range(200):
+        if total >= length:
+            break
+        for _ in range(30):
+            h = heading + rng.uniform(-1.3, 1.3)
+            q = pts[-1] + rng.uniform(0.7, 1.4) * np.array([math.cos(h), math.sin(h)])
+            if ok(pts[-1], q):
+                break
+        else:
+            h = heading + math.pi  # dead end: turn back
+            q = pts[-1] + 0.7 * np.array([math.cos(h), math.sin(h)])
+            if not ok(pts[-1], q):
+                return None
+        total += float(np.linalg.norm(q - pts[-1]))
+        heading = h
+        pts.append(q)
+    return np.array(pts) if total >= length else None
+
+
+def _resample(poly: np.ndarray, n: int, rate: float, speed: float) -> np.ndarray | None:
+    """n points (n, 2) along the smoothed polyline, walked as a person does: at ``speed`` m/s on the straight,
+    slower in turns (lateral acceleration <= ``TURN_ACCEL``), speeding up and slowing down by <= ``WALK_ACCEL``
+    (and from and to rest when the path lasts >= 4 s); None if the polyline is too short for n samples."""
+    dense = []
+    for p, q in zip(poly[:-1], poly[1:]):
+        k = max(2, int(np.linalg.norm(q - p) / 0.02))
+        dense.append(p + np.linspace(0, 1, k, endpoint=False)[:, None] * (q - p))
+    dense = _smooth(np.concatenate(dense + [poly[-1:]]), 0.35 / 0.02)
+    seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)  # (D-1,)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    heading = np.unwrap(np.arctan2(*np.diff(dense, axis=0).T[::-1]))
+    kappa = np.abs(np.gradient(heading, s[:-1])) if len(heading) > 1 else np.zeros(1)
+    v = np.minimum(speed, np.sqrt(TURN_ACCEL / np.maximum(np.concatenate([kappa, kappa[-1:]]), 1e-9)))
+    rest = (n - 1) / rate >= 4.0
+    if rest:
+        v[0] = v[-1] = 0.0
+    for order in (range(1, len(v)), range(len(v) - 2, -1, -1)):  # v^2 grows by <= 2 a ds along the path
+        for i in order:
+            j = i - 1 if order.step == 1 else i + 1
+            v[i] = min(v[i], math.sqrt(v[j] ** 2 + 2 * WALK_ACCEL * seg[min(i, j)]))
+    v = np.maximum(v, 1e-3)
+    t_s = np.concatenate([[0.0], np.cumsum(seg / ((v[1:] + v[:-1]) / 2))])  # time at each dense point
+    t = np.arange(n) / rate
+    if t_s[-1] < t[-1]:
+        return None
+    xy = np.stack([np.interp(t, t_s, dense[:, 0]), np.interp(t, t_s, dense[:, 1])], axis=1)
+    return _smooth(xy, 0.1 * rate)  # the interpolation is piecewise linear in time: round its kinks
+
+
+def _rate_limit(x: np.ndarray, step: float) -> np.ndarray:
+    """x (N,) followed with at most ``step`` change per sample (a camera operator turns at a bounded rate)."""
+    out = np.empty_like(x)
+    out[0] = x[0]
+    for i in range(1, len(x)):
+        out[i] = out[i - 1] + np.clip(x[i] - out[i - 1], -step, step)
+    return out
+
+
+def _part_arrays(b: RoomBuilder):
+    parts = [p for o in b.content() for p in o.parts]
+    owners = [o.instance for o in b.content() for _ in o.parts]
+    boxes = [world_aabb(p.shape, p.dims, p.profile, p.T_world_part) for p in parts]
+    return parts, np.array(owners), np.array([bx[0] for bx in boxes]), np.array([bx[1] for bx in boxes])
+
+
+def _clearance(parts, pos: np.ndarray) -> np.ndarray:
+    """(N,) smallest signed distance from the points (N, 3) to the parts."""
+    d = np.full(len(pos), np.inf)
+    for p in parts:
+        T = np.asarray(p.T_world_part)
+        q = (pos - T[:3, 3]) @ T[:3, :3]
+        d = np.minimum(d, sdf(p.shape, p.dims, p.profile, q))
+    return d
+
+
+def view_stats(T_world_cam: np.ndarray, K: np.ndarray, W: int, H: int, owners, lo, hi, size) -> tuple[int, float]:
+    """(number of distinct objects hit first, median ray length (m)) of an 8 x 6 grid of pixel rays against the
+    part AABBs (lo, hi (P, 3), owner instance per part) and the room's walls, floor and ceiling."""
+    u, v = np.meshgrid((np.arange(8) + 0.5) / 8 * W - 0.5, (np.arange(6) + 0.5) / 6 * H - 0.5)
+    d_cam = np.stack([(u.ravel() - K[0, 2]) / K[0, 0], (v.ravel() - K[1, 2]) / K[1, 1], np.ones(u.size)], axis=1)
+    d = d_cam @ T_world_cam[:3, :3].T  # (R, 3) world directions
+    o = T_world_cam[:3, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d
-        t0, t1 = (lo - o) * inv, (hi - o) * inv
-    tmin = np.nanmax(np.minimum(t0, t1))
-    tmax = np.nanmin(np.maximum(t0, t1))
-    return bool(tmax >= max(tmin, 0.0))
+        inv = 1.0 / d  # (R, 3)
+        t0 = (lo[None] - o) * inv[:, None]  # (R, P, 3)
+        t1 = (hi[None] - o) * inv[:, None]
+        tmin = np.nanmax(np.minimum(t0, t1), axis=-1)
+        tmax = np.nanmin(np.maximum(t0, t1), axis=-1)
+        hit = (tmax >= np.maximum(tmin, 0.0)) & (tmin > 0)
+        t_hit = np.where(hit, tmin, np.inf)  # (R, P)
+        half = np.asarray(size) / 2
+        room_lo, room_hi = np.array([-half[0], -half[1], 0.0]), np.array([half[0], half[1], size[2]])
+        t_room = np.nanmin(np.where(d > 0, (room_hi - o) / d, (room_lo - o) / d), axis=1)  # exit through the shell
+    first = np.argmin(t_hit, axis=1) if lo.shape[0] else np.zeros(len(d), int)
+    t_first = t_hit[np.arange(len(d)), first] if lo.shape[0] else np.full(len(d), np.inf)
+    seen = {int(owners[k]) for k, t, tr in zip(first, t_first, t_room) if t < tr}
+    return len(seen), float(np.median(np.minimum(t_first, t_room)))
 
 
-def _camera_ok(positions, forwards, boxes, size) -> bool:
-    sx, sy, sz = size
-    if (
-        len(positions) >= 3
-        and np.linalg.norm(positions[2:] - 2 * positions[1:-1] + positions[:-2], axis=1).max() > MAX_ACCEL
-    ):
-        return False
-    m = CAMERA_WALL_MARGIN
-    if np.any(np.abs(positions[:, 0]) > sx / 2 - m) or np.any(np.abs(positions[:, 1]) > sy / 2 - m):
-        return False
-    if np.any(positions[:, 2] < m) or np.any(positions[:, 2] > sz - m):
-        return False
-    for lo, hi in boxes:
-        inside = np.all((positions > lo - CAMERA_OBJECT_MARGIN) & (positions < hi + CAMERA_OBJECT_MARGIN), axis=1)
-        if inside.any():
-            return False
-    f = forwards / np.linalg.norm(forwards, axis=1, keepdims=True)
-    if np.any(np.degrees(np.arcsin(np.abs(f[:, 2]))) > MAX_PITCH_DEG):
-        return False
-    if len(f) > 1:
-        R = np.stack([look_rotation(v) for v in f])
-        cos = np.clip((np.einsum("nij,nij->n", R[1:], R[:-1]) - 1) / 2, -1, 1)  # trace(R_a^T R_b)
-        if np.degrees(np.arccos(cos)).max() > MAX_TURN_DEG:
-            return False
-    hits = [any(_ray_hits_box(p, v, lo, hi) for lo, hi in boxes) for p, v in zip(positions, f)]
-    return np.mean(hits) >= MIN_AXIS_HIT_FRACTION
+def path_checks(positions: np.ndarray, R: np.ndarray, rate: float, limits: PathLimits = LIMITS) -> dict[str, float]:
+    """Largest speed (m/s), acceleration (m/s^2), angular rate (deg/s), |roll| (deg), and the pitch range (deg)
+    of a path of positions (N, 3) and OpenCV camera-to-world rotations (N, 3, 3) sampled at ``rate`` Hz."""
+    vel = np.diff(positions, axis=0) * rate
+    acc = np.diff(vel, axis=0) * rate
+    cos = np.clip((np.einsum("nij,nij->n", R[1:], R[:-1]) - 1) / 2, -1.0, 1.0)  # trace(R_a^T R_b) = 1 + 2 cos
+    f = R[:, :, 2]
+    right = R[:, :, 0]
+    pitch = np.degrees(np.arcsin(np.clip(f[:, 2], -1, 1)))
+    roll = np.degrees(np.arcsin(np.clip(right[:, 2], -1, 1)))
+    return {
+        "speed": float(np.linalg.norm(vel, axis=1).max()) if len(vel) else 0.0,
+        "accel": float(np.linalg.norm(acc, axis=1).max()) if len(acc) else 0.0,
+        "angular_rate_deg": float(np.degrees(np.arccos(cos)).max() * rate) if len(cos) else 0.0,
+        "roll_deg": float(np.abs(roll).max()),
+        "pitch_min_deg": float(pitch.min()),
+        "pitch_max_deg": float(pitch.max()),
+    }
 
 
-def sample_camera(rng: np.random.Generator, b: RoomBuilder, frames: int, index: int) -> CameraSpec:
-    """``frames`` poses around the content of ``b``; raises SpecError naming the room if none is found."""
-    sx, sy = b.size[0], b.size[1]
-    content = b.content()
-    targets_all = [object_aabb(o) for o in content if o.category != "panel"]
-    boxes = [object_aabb(o) for o in content]
-    centres = np.array([(lo + hi) / 2 for lo, hi in targets_all])
-    lens = _r(rng.uniform(18.0, 24.0))
-    n_anchor = min(len(centres), 2 + frames // 30)
-    mean_xy = centres[:, :2].mean(axis=0)
-    for attempt in range(400):
-        shrink = [1.0, 0.5, 0.25, 0.0][min(attempt // 100, 3)]
-        w = rng.uniform(0.2, 0.6)  # pull the path towards the content
-        centre = (1 - w) * np.array([rng.uniform(-0.15, 0.15) * sx, rng.uniform(-0.15, 0.15) * sy]) + w * mean_xy
-        ax = rng.uniform(0.1, 0.3) * sx
-        ay = float(np.clip(rng.uniform(0.1, 0.3) * sy, 0.5 * ax, 2.0 * ax))
-        eye = rng.uniform(1.2, 1.6)
-        step = rng.uniform(0.03, 0.07) / max((ax + ay) / 2, 0.05)
-        theta0 = rng.uniform(0, 2 * math.pi)
-        direction = 1 if rng.uniform() < 0.5 else -1
-        if attempt >= 100 and attempt % 2:
-            # sweep: back and forth along an arc of <= 1.5 m, eased (1 - cos), anywhere in the room; for small
-            # rooms where a loop around the content would pass over it
-            centre = np.array([rng.uniform(-0.3, 0.3) * sx, rng.uniform(-0.3, 0.3) * sy])
-            period = max(frames, 40)
-            arc = min(1.5 / max(ax, ay), step * period / math.pi)  # max speed = arc * pi / period = step
-            theta = theta0 + direction * arc * (1 - np.cos(2 * math.pi * np.arange(frames) / period)) / 2
-        else:
-            theta = theta0 + direction * step * np.arange(frames)
-        pos = np.stack(
-            [
-                centre[0] + ax * np.cos(theta),
-                centre[1] + ay * np.sin(theta),
-                eye + 0.05 * np.sin(2 * math.pi * np.arange(frames) / max(frames, 40)),
-            ],
-            axis=1,
-        )
-        order = rng.permutation(len(centres))[:n_anchor]
-        anchors = centres[order]
-        s = np.linspace(0.0, 1.0, frames) * (len(anchors) - 1) * shrink
-        k = np.minimum(np.floor(s).astype(int), len(anchors) - 2) if len(anchors) > 1 else np.zeros(frames, int)
-        if len(anchors) > 1:
-            u = s - k
-            u = u * u * (3 - 2 * u)  # smoothstep
-            target = anchors[k] + u[:, None] * (anchors[k + 1] - anchors[k])
-        else:
-            target = np.repeat(anchors[:1], frames, axis=0)
-        forwards = target - pos
-        if np.any(np.linalg.norm(forwards[:, :2], axis=1) < 0.8):
+def _views(rng, pos: np.ndarray, rate: float, targets: np.ndarray) -> np.ndarray:
+    """Rotations (N, 3, 3) looking at a sequence of targets (module docstring)."""
+    n = len(pos)
+    t = np.arange(n) / rate
+    seq, times = [], [0.0]
+    while times[-1] < t[-1] + 3.5:
+        times.append(times[-1] + rng.uniform(1.5, 3.5))
+    for tt in times:
+        k = int(np.clip(tt * rate, 0, n - 1))
+        dist = np.linalg.norm(targets[:, :2] - pos[k, :2], axis=1)
+        good = np.nonzero((dist > 1.0) & (dist < 4.5))[0]
+        pool = good if len(good) else np.arange(len(targets))
+        seq.append(targets[pool[int(rng.integers(len(pool)))]])
+    seq = np.array(seq)
+    idx = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(seq) - 2)
+    u = (t - np.array(times)[idx]) / (np.array(times)[idx + 1] - np.array(times)[idx])
+    u = u * u * (3 - 2 * u)
+    target = seq[idx] + u[:, None] * (seq[idx + 1] - seq[idx])
+    fwd = target - pos
+    yaw = np.unwrap(np.arctan2(fwd[:, 1], fwd[:, 0]))
+    pitch = np.arctan2(fwd[:, 2], np.linalg.norm(fwd[:, :2], axis=1))
+    yaw = _smooth(_rate_limit(yaw, math.radians(TURN_RATE_DEG) / rate), 0.4 * rate)
+    yaw = yaw + _noise(rng, n, 0.5 * rate, math.radians(2.0))
+    pitch = _smooth(_rate_limit(pitch, math.radians(TURN_RATE_DEG) / rate), 0.4 * rate)
+    pitch = np.clip(pitch, math.radians(-40), math.radians(10))
+    pitch = pitch + _noise(rng, n, 0.5 * rate, math.radians(2.0))
+    roll = _noise(rng, n, 0.5 * rate, math.radians(2.0))
+    f = np.stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)], axis=1)
+    return look_rotation(f, roll)
+
+
+def sample_camera(rng: np.random.Generator, b: RoomBuilder, settings, index: int) -> CameraSpec:
+    """A handheld path through the room in ``b`` for ``settings`` (frames, path_rate_hz, stride); raises
+    SpecError naming the room if no candidate passes the checks."""
+    frames, rate, stride = settings.frames, float(settings.path_rate_hz), int(settings.stride)
+    n = (frames - 1) * stride + 1
+    lens = _r(rng.uniform(*LENS_MM))
+    W, H = 160, 120  # the view test's image shape (only its aspect and the field of view matter)
+    K = np.array([[lens / SENSOR_MM * W, 0, W / 2 - 0.5], [0, lens / SENSOR_MM * W, H / 2 - 0.5], [0, 0, 1]])
+    parts, owners, lo, hi = _part_arrays(b)
+    targets = np.array([(lo[owners == o].min(0) + hi[owners == o].max(0)) / 2 for o in np.unique(owners)])
+    grid = b.walkable()
+    best, best_score = None, -1.0
+    accepted = 0
+    L = LIMITS
+    need = min(L.min_objects, max(1, len(targets) - 1))  # rooms with few objects (tests) need fewer in view
+    why: dict[str, int] = {}
+
+    def reject(reason: str) -> None:
+        why[reason] = why.get(reason, 0) + 1
+
+    for _ in range(_ATTEMPTS):
+        speed = rng.uniform(0.25, 0.5)
+        poly = _walk(rng, b, grid, 1.3 * speed * (n - 1) / rate + 1.0)
+        if poly is None:
+            reject("no walk")
             continue
-        if _camera_ok(pos, forwards, boxes, b.size):
-            poses = tuple(pose_matrix(look_rotation(f), p) for f, p in zip(forwards, pos))
-            return CameraSpec(lens_mm=lens, sensor_width_mm=36.0, T_world_cam=poses)
-    raise SpecError(f"room_{index:04d}: no collision-free camera path found")
+        xy = _resample(poly, n, rate, speed)
+        if xy is None:
+            reject("walk too short")
+            continue
+        t = np.arange(n) / rate
+        z = rng.uniform(1.3, 1.6) + _noise(rng, n, 1.5 * rate, 0.04) + 0.01 * np.sin(2 * math.pi * 1.8 * t)
+        pos = np.concatenate([xy, z[:, None]], axis=1)
+        R = _views(rng, pos, rate, targets)
+        stats = path_checks(pos, R, rate)
+        if (
+            stats["speed"] > L.max_speed
+            or stats["accel"] > L.max_accel
+            or stats["angular_rate_deg"] > L.max_angular_rate_deg
+            or stats["roll_deg"] > L.max_roll_deg
+            or stats["pitch_min_deg"] < L.pitch_deg[0]
+            or stats["pitch_max_deg"] > L.pitch_deg[1]
+        ):
+            reject("motion")
+            continue
+        half = b.size[:2] / 2 - L.wall_margin
+        if np.any(np.abs(pos[:, :2]) > half) or np.any(pos[:, 2] < L.height[0]) or np.any(pos[:, 2] > L.height[1]):
+            reject("room margin")
+            continue
+        if len(parts) and _clearance(parts, pos).min() < L.min_clearance:
+            reject("clearance")
+            continue
+        stored = np.arange(0, n, stride)
+        seen = []
+        for k in stored:
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R[k], pos[k]
+            count, depth = view_stats(T, K, W, H, owners, lo, hi, b.size)
+            if count < need or depth < L.min_depth:
+                reject("view")
+                break
+            seen.append(count)
+        else:
+            score = float(np.mean(seen))
+            accepted += 1
+            if score > best_score:
+                best, best_score = (pos[stored], R[stored]), score
+            if accepted >= _CANDIDATES:
+                break
+    if best is None:
+        raise SpecError(f"room_{index:04d}: no camera path passed the checks (camera_path.LIMITS; rejected: {why})")
+    poses = tuple(pose_matrix(Ri, p) for p, Ri in zip(*best))
+    return CameraSpec(lens_mm=lens, sensor_width_mm=SENSOR_MM, T_world_cam=poses, path_rate_hz=rate, stride=stride)

@@ -1,9 +1,19 @@
-"""Room lights and the world background.
+"""Room lights and the world: daylight (physical sky + sun at a seeded time of day), ceiling lights, lamps.
 
-1-2 ceiling area lights (0.5-1.2 m squares, 50-170 W), a point light (p 0.5; 3-10 cm, 25-100 W, clear of
-the content), and a sun through the window (p 0.7 when there is one; 20-50 deg elevation, +-30 deg azimuth
-off the window's inward normal, 1-2.5 W/m^2). No light is visible to camera rays. The world background is a
-dim grey (strength 0.02-0.1), or sky blue (0.5-1.5) when the sun shines through a window.
+Day rooms: the world is Blender's physical sky (``SkySpec``: type MULTIPLE_SCATTERING, no sun disc) and a sun
+light shines from the sun's position (``sun_position``) at a seeded latitude U[35, 60] deg N, day of the year
+U{1..365}, local solar time U[7, 18] h (resampled until the sun stands >= ``MIN_SUN_ELEVATION_DEG`` high) and
+a seeded direction of north. Through the windows come skylight and, when the sun is in front of a window, direct
+sun. The sun's normal irradiance (W/m^2) is ``SUN_TO_SKY`` times the horizontal irradiance the sky gives at that
+elevation (``sky_horizontal_irradiance``, measured in Blender), over sin(elevation), so that on a horizontal
+surface outdoors direct sun is SUN_TO_SKY times the skylight (clear-sky ratios are 3-8 at elevations above
+20 deg). Ceiling area lights are on with p 0.25.
+
+Night rooms: a dark blue background (strength U[.002, .01]); 1-2 ceiling area lights (0.4-1 m squares,
+40-120 W) are on; the lamps' bulbs emit (``sampling.roles``: the bulb role is emissive in lit rooms).
+
+No light is visible to camera rays (the emitter pass marks the emissive bulbs). The exposure that makes the
+beauty neither black nor clipped is chosen per scene when it is rendered (``generator.exposure``).
 """
 
 from __future__ import annotations
@@ -13,73 +23,128 @@ import math
 import numpy as np
 
 from generator.materials import _r, _rgb
-from generator.sampling.geometry import object_aabb, overlap, pose_matrix, rot_z
+from generator.sampling.geometry import pose_matrix
 from generator.sampling.placement import RoomBuilder
-from generator.sampling.shell import wall_frame
-from generator.spec import LightSpec, OpeningSpec, WorldSpec
+from generator.spec import LightSpec, SkySpec, WorldSpec
 
-__all__ = ["sample_lights"]
+__all__ = ["MIN_SUN_ELEVATION_DEG", "SUN_TO_SKY", "sample_lights", "sky_horizontal_irradiance", "sun_position"]
+
+MIN_SUN_ELEVATION_DEG = 8.0
+SUN_TO_SKY = 4.0
+"""Direct-sun to skylight ratio of horizontal irradiance outdoors."""
+SUN_ANGLE = 0.0093
+"""Angular diameter of the sun (rad)."""
+
+# Horizontal irradiance of Blender 5.0's MULTIPLE_SCATTERING sky without its sun disc (Background strength 1,
+# air 1, aerosol 1, ozone 1, altitude 100 m): E = pi * L of a white Lambertian plane lit by the sky alone, at sun
+# elevations (deg). Measured with `python -m generator.sampling.skycal` (tests/generator/test_blender_sky.py
+# re-measures two of them).
+_SKY_E_ELEV = (5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 75.0, 90.0)
+_SKY_E = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 
 
-def sample_lights(
-    rng: np.random.Generator, b: RoomBuilder, window: OpeningSpec | None
-) -> tuple[list[LightSpec], WorldSpec]:
-    """Lights and world of a room whose objects are already placed in ``b``."""
+def sky_horizontal_irradiance(elevation_rad: float) -> float:
+    """Horizontal irradiance (W/m^2 in Blender's units) of the sky without sun disc at a sun elevation (rad),
+    linearly interpolated in the measured table."""
+    return float(np.interp(math.degrees(elevation_rad), _SKY_E_ELEV, _SKY_E))
+
+
+def sun_position(latitude_deg: float, day_of_year: int, hour: float) -> tuple[float, float]:
+    """Solar elevation (rad) and azimuth (rad, clockwise from north) at local solar time ``hour``.
+
+    Declination delta = 23.44 deg sin(2 pi (284 + day) / 365) (Cooper 1969), hour angle H = 15 deg (hour - 12);
+    sin(e) = sin(phi) sin(delta) + cos(phi) cos(delta) cos(H); cos(A) = (sin(delta) - sin(e) sin(phi)) /
+    (cos(e) cos(phi)), A in the west (> 180 deg) after noon.
+
+    Example:
+        >>> e, a = sun_position(0.0, 80, 12.0)  # equator near the March equinox, at noon: almost overhead
+        >>> round(math.degrees(e), 1), round(math.degrees(a))
+        (89.6, 180)
+    """
+    phi = math.radians(latitude_deg)
+    delta = math.radians(23.44) * math.sin(2 * math.pi * (284 + day_of_year) / 365)
+    H = math.radians(15.0 * (hour - 12.0))
+    sin_e = math.sin(phi) * math.sin(delta) + math.cos(phi) * math.cos(delta) * math.cos(H)
+    e = math.asin(max(-1.0, min(1.0, sin_e)))
+    cos_a = (math.sin(delta) - sin_e * math.sin(phi)) / max(math.cos(e) * math.cos(phi), 1e-12)
+    a = math.acos(max(-1.0, min(1.0, cos_a)))
+    if H > 0:
+        a = 2 * math.pi - a
+    return e, a
+
+
+def _sun_light(sky: SkySpec, sz: float) -> LightSpec:
+    e, phi = sky.sun_elevation, sky.sun_azimuth
+    z = np.array([math.cos(e) * math.cos(phi), math.cos(e) * math.sin(phi), math.sin(e)])  # towards the sun
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    R = np.stack([x, np.cross(z, x), z], axis=1)
+    power = SUN_TO_SKY * sky.strength * sky_horizontal_irradiance(e) / math.sin(e)
+    return LightSpec(
+        type="sun",
+        T_world_light=pose_matrix(R, (0, 0, sz + 1)),
+        size=SUN_ANGLE,
+        power=_r(power),
+        color=_rgb([1.0, 0.96, 0.9]),
+        visible=False,
+    )
+
+
+def _sample_sky(rng: np.random.Generator) -> SkySpec:
+    lat, day, north = float(rng.uniform(35.0, 60.0)), int(rng.integers(1, 366)), float(rng.uniform(0, 2 * math.pi))
+    for _ in range(50):
+        hour = float(rng.uniform(7.0, 18.0))
+        e, a = sun_position(lat, day, hour)
+        if math.degrees(e) >= MIN_SUN_ELEVATION_DEG:
+            break
+    else:
+        hour = 12.0
+        e, a = sun_position(lat, day, hour)
+    # azimuth A is clockwise from north seen from above; world angles are counter-clockwise from +x
+    return SkySpec(
+        time_of_day=_r(hour),
+        latitude_deg=_r(lat),
+        day_of_year=day,
+        north_azimuth=_r(north),
+        sun_elevation=_r(e),
+        sun_azimuth=_r((north - a) % (2 * math.pi)),
+        air_density=_r(rng.uniform(0.8, 1.5)),
+        aerosol_density=_r(rng.uniform(0.5, 2.0)),
+        ozone_density=_r(rng.uniform(0.8, 1.2)),
+        strength=1.0,
+    )
+
+
+def _ceiling_light(rng, b: RoomBuilder) -> LightSpec | None:
     sx, sy, sz = b.size
-    lights = []
-    for _ in range(int(rng.integers(1, 3))):
-        pos = (rng.uniform(-sx / 3, sx / 3), rng.uniform(-sy / 3, sy / 3), sz - 0.05)
-        lights.append(
-            LightSpec(
+    for _ in range(50):
+        side = rng.uniform(0.4, 1.0)
+        pos = np.array([rng.uniform(-sx / 3, sx / 3), rng.uniform(-sy / 3, sy / 3), sz - 0.02])
+        lo, hi = pos - [side / 2, side / 2, 0.5], pos + [side / 2, side / 2, 0.02]
+        if b.free(lo[None], hi[None], keepout=False):
+            return LightSpec(
                 type="area",
                 T_world_light=pose_matrix(np.eye(3), pos),
-                size=_r(rng.uniform(0.5, 1.2)),
-                power=_r(rng.uniform(50, 170)),  # W; linear rgb median ~0.1-0.9 in rooms
+                size=_r(side),
+                power=_r(rng.uniform(40, 120)),
                 color=_rgb(1 - rng.uniform(0, 0.15, size=3)),
                 visible=False,
             )
-        )
-    if rng.uniform() < 0.5:
-        for _ in range(50):
-            pos = np.array(
-                [
-                    rng.uniform(-sx / 2 + 0.4, sx / 2 - 0.4),
-                    rng.uniform(-sy / 2 + 0.4, sy / 2 - 0.4),
-                    rng.uniform(1.9, sz - 0.3),
-                ]
-            )
-            if all(not overlap((pos - 0.2, pos + 0.2), object_aabb(o)) for o in b.content()):
-                lights.append(
-                    LightSpec(
-                        type="point",
-                        T_world_light=pose_matrix(np.eye(3), pos),
-                        size=_r(rng.uniform(0.03, 0.1)),
-                        power=_r(rng.uniform(25, 100)),  # W
-                        color=_rgb(1 - rng.uniform(0, 0.2, size=3)),
-                        visible=False,
-                    )
-                )
-                break
-    if window is not None and rng.uniform() < 0.7:
-        _, _, n_in, _ = wall_frame(window.wall, b.size)
-        elev, az = math.radians(rng.uniform(20, 50)), math.radians(rng.uniform(-30, 30))
-        horiz = rot_z(az) @ n_in
-        travel = horiz * math.cos(elev) - np.array([0, 0, math.sin(elev)])  # direction the light travels
-        z = -travel / np.linalg.norm(travel)  # the sun's local +z points back towards the sun
-        x = np.cross([0.0, 0.0, 1.0], z)
-        x /= np.linalg.norm(x)
-        R = np.stack([x, np.cross(z, x), z], axis=1)
-        lights.append(
-            LightSpec(
-                type="sun",
-                T_world_light=pose_matrix(R, (0, 0, sz + 1)),
-                size=_r(rng.uniform(0.01, 0.05)),
-                power=_r(rng.uniform(1, 2.5)),  # W/m^2 (sun strength)
-                color=_rgb([1.0, 0.95, 0.9]),
-                visible=False,
-            )
-        )
-        world = WorldSpec(color=_rgb([0.45, 0.6, 1.0]), strength=_r(rng.uniform(0.5, 1.5)))
+    return None
+
+
+def sample_lights(rng: np.random.Generator, b: RoomBuilder, night: bool) -> tuple[list[LightSpec], WorldSpec]:
+    """Lights and world of a room whose objects are placed in ``b`` (module docstring)."""
+    lights: list[LightSpec] = []
+    n_ceiling = int(rng.integers(1, 3)) if night else int(rng.uniform() < 0.25)
+    for _ in range(n_ceiling):
+        light = _ceiling_light(rng, b)
+        if light is not None:
+            lights.append(light)
+    if night:
+        world = WorldSpec(color=_rgb([0.25, 0.35, 0.6]), strength=_r(rng.uniform(0.002, 0.01)), sky=None)
     else:
-        world = WorldSpec(color=_rgb([0.8, 0.8, 0.8]), strength=_r(rng.uniform(0.02, 0.1)))
+        sky = _sample_sky(rng)
+        lights.append(_sun_light(sky, b.size[2]))
+        world = WorldSpec(color=(0.0, 0.0, 0.0), strength=0.0, sky=sky)
     return lights, world

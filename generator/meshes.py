@@ -1,0 +1,319 @@
+"""Polygon meshes of the part shapes (pure numpy): vertices, faces, exact vertex normals, UVs in metres.
+
+One builder per shape of ``generator.shapes`` (same frames and parameters). Each returns a :class:`Mesh` whose
+vertices lie on the analytic surface, whose per-vertex normals are the analytic surface normals there (vertices
+are duplicated where the surface has a crease, so per-vertex normals suffice: the backend sets them as custom
+normals and shades smoothly), and whose per-face-corner UVs are metres along the surface:
+
+    * box, plane, extrude caps: planar, u = p.t, v = p.b with (t, b) fixed per outward face normal and
+      t x b = n (``PLANAR_AXES``: no face is mirrored, so a tangent-space normal map stays right-handed);
+    * rbox: per face, the planar axes of that face, with the bevel unrolled (u = +-(a + r theta) past the flat
+      part's half extent a, theta the bevel angle);
+    * cylinder side and lathe: u = r phi (arc length at the vertex's radius r, azimuth phi from +x,
+      unwrapped: a seam at phi = 0), v = z (cylinder) or the profile's arc length from its first vertex (lathe);
+    * extrude sides: u = the perimeter's arc length from the first vertex, v = z;
+    * sphere: u = r phi at the equator, v = r * latitude (stretched along u towards the poles).
+
+Faceting: curved surfaces are inscribed polygons with ``SEGMENTS`` steps per turn, so a point of a face lies
+at most r (1 - cos(pi / SEGMENTS)) inside the analytic surface (0.21 % of r); rbox bevels use ``BEVEL_STEPS``
+steps per quarter turn (at most r (1 - cos(pi / (4 BEVEL_STEPS))) = 0.77 % of r inside).
+
+Example:
+    >>> m = part_mesh("rbox", (1.0, 0.6, 0.4, 0.05), ())
+    >>> m.vertices.min(axis=0).round(9).tolist(), m.vertices.max(axis=0).round(9).tolist()
+    ([-0.5, -0.3, -0.2], [0.5, 0.3, 0.2])
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from generator.shapes import SHAPE_DIMS
+
+__all__ = ["BEVEL_STEPS", "PLANAR_AXES", "SEGMENTS", "Mesh", "part_mesh"]
+
+SEGMENTS = 48
+"""Azimuth steps per full turn of cylinders, spheres and lathes."""
+BEVEL_STEPS = 3
+"""Steps per 45 degrees of an rbox bevel (a quarter turn has 2 * BEVEL_STEPS faces)."""
+
+PLANAR_AXES = {
+    (0, 1): ((0, 1, 0), (0, 0, 1)),  # +x: (y, z)
+    (0, -1): ((0, -1, 0), (0, 0, 1)),  # -x: (-y, z)
+    (1, 1): ((-1, 0, 0), (0, 0, 1)),  # +y: (-x, z)
+    (1, -1): ((1, 0, 0), (0, 0, 1)),  # -y: (x, z)
+    (2, 1): ((1, 0, 0), (0, 1, 0)),  # +z: (x, y)
+    (2, -1): ((-1, 0, 0), (0, 1, 0)),  # -z: (-x, y)
+}
+"""(axis, sign) of an outward face normal -> the UV axes (t, b), t x b = n."""
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A polygon mesh in the part frame (metres)."""
+
+    vertices: np.ndarray
+    """(V, 3) positions on the analytic surface."""
+    normals: np.ndarray
+    """(V, 3) unit outward normals of the analytic surface at the vertices."""
+    faces: tuple[tuple[int, ...], ...]
+    """Vertex indices per face, counter-clockwise seen from outside."""
+    uvs: tuple[tuple[tuple[float, float], ...], ...]
+    """Per face, one (u, v) in metres per corner, in the face's vertex order."""
+
+    def face_centres(self) -> np.ndarray:
+        """(F, 3) mean of each face's vertices."""
+        return np.array([self.vertices[list(f)].mean(axis=0) for f in self.faces])
+
+
+class _Builder:
+    def __init__(self):
+        self.v: list = []
+        self.n: list = []
+        self.f: list = []
+        self.uv: list = []
+
+    def vert(self, p, n) -> int:
+        self.v.append(tuple(float(x) for x in p))
+        nn = np.asarray(n, dtype=np.float64)
+        self.n.append(tuple(float(x) for x in nn / np.linalg.norm(nn)))
+        return len(self.v) - 1
+
+    def face(self, idx, uvs) -> None:
+        self.f.append(tuple(int(i) for i in idx))
+        self.uv.append(tuple((float(u), float(v)) for u, v in uvs))
+
+    def mesh(self) -> Mesh:
+        return Mesh(np.array(self.v), np.array(self.n), tuple(self.f), tuple(self.uv))
+
+
+def _planar_uv(p, normal_axis: int, sign: int) -> tuple[float, float]:
+    t, b = PLANAR_AXES[(normal_axis, sign)]
+    return float(np.dot(p, t)), float(np.dot(p, b))
+
+
+# ------------------------------------------------------------------------------------------------ builders
+def _rbox(dims, profile) -> Mesh:
+    """Six face grids of the rounded box; vertex p = c + r n with c = clamp(q, -a, a), n = (q - c)/|q - c| for a
+    grid point q on the outer box of half extents h = a + r. Grid lines on a face run at +-a and, on the bevel,
+    at +-(a + r tan theta_j), theta_j = j 45deg / BEVEL_STEPS, so bevel steps are equal in angle and the grid
+    lines of neighbouring faces meet at 45 degrees exactly (at q = +-h, computed the same way on both faces)."""
+    h = np.asarray(dims[:3], dtype=np.float64) / 2
+    r = float(dims[3])
+    a = h - r
+    k = BEVEL_STEPS
+    tans = [math.tan(math.radians(45.0 * j / k)) for j in range(1, k)]
+
+    def axis_values(i: int) -> list[float]:
+        pos = [a[i]] + [a[i] + r * t for t in tans] + [h[i]]
+        return [-x for x in reversed(pos)] + pos if a[i] > 0 else [-x for x in reversed(pos[1:])] + [0.0] + pos[1:]
+
+    def unroll(x: float, i: int) -> float:
+        excess = abs(x) - a[i]
+        return x if excess <= 0 else math.copysign(a[i] + r * math.atan2(excess, r), x)
+
+    b = _Builder()
+    for axis in range(3):
+        for sign in (1, -1):
+            u_ax, v_ax = [i for i in range(3) if i != axis]
+            us, vs = axis_values(u_ax), axis_values(v_ax)
+            ids = np.zeros((len(us), len(vs)), dtype=int)
+            for iu, x in enumerate(us):
+                for iv, y in enumerate(vs):
+                    q = np.zeros(3)
+                    q[axis], q[u_ax], q[v_ax] = sign * h[axis], x, y
+                    c = np.clip(q, -a, a)
+                    n = q - c
+                    p = c + r * n / np.linalg.norm(n)
+                    ids[iu, iv] = b.vert(p, n)
+            for iu in range(len(us) - 1):
+                for iv in range(len(vs) - 1):
+                    quad = [ids[iu, iv], ids[iu + 1, iv], ids[iu + 1, iv + 1], ids[iu, iv + 1]]
+                    # (u_ax, v_ax) is counter-clockwise seen from +axis when (axis, u_ax, v_ax) is cyclic
+                    cyclic = (u_ax - axis) % 3 == 1
+                    if (sign > 0) != cyclic:
+                        quad = quad[::-1]
+                    uvs = []
+                    for vid in quad:
+                        g = np.zeros(3)
+                        iu_, iv_ = np.argwhere(ids == vid)[0]
+                        g[u_ax], g[v_ax] = unroll(us[iu_], u_ax), unroll(vs[iv_], v_ax)
+                        uvs.append(_planar_uv(g, axis, sign))
+                    b.face(quad, uvs)
+    return b.mesh()
+
+
+def _box(dims, profile) -> Mesh:
+    h = np.asarray(dims, dtype=np.float64) / 2
+    b = _Builder()
+    for axis in range(3):
+        for sign in (1, -1):
+            u_ax, v_ax = [i for i in range(3) if i != axis]
+            n = np.zeros(3)
+            n[axis] = sign
+            corners = []
+            for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                p = np.zeros(3)
+                p[axis], p[u_ax], p[v_ax] = sign * h[axis], su * h[u_ax], sv * h[v_ax]
+                corners.append(p)
+            if (sign > 0) != ((u_ax - axis) % 3 == 1):
+                corners = corners[::-1]
+            ids = [b.vert(p, n) for p in corners]
+            b.face(ids, [_planar_uv(p, axis, sign) for p in corners])
+    return b.mesh()
+
+
+def _plane(dims, profile) -> Mesh:
+    sx, sy = dims[0] / 2, dims[1] / 2
+    b = _Builder()
+    corners = [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)]
+    ids = [b.vert(p, (0, 0, 1)) for p in corners]
+    b.face(ids, [_planar_uv(np.array(p), 2, 1) for p in corners])
+    return b.mesh()
+
+
+def _revolve(b: _Builder, prof: np.ndarray, closed: bool) -> None:
+    """Surface of revolution of the profile polyline prof (V, 2) of (r, z) about z: one band of quads per edge
+    (triangles where an end lies on the axis; edges on the axis are skipped), each band with its own vertices
+    (profile corners are creases), normals (n_r cos phi, n_r sin phi, n_z) from the edge's outward normal
+    (dz, -dr)/|d| (counter-clockwise profile), UVs (r phi, arc length)."""
+    n = SEGMENTS
+    phis = [2 * math.pi * j / n for j in range(n + 1)]
+    edges = len(prof) if closed else len(prof) - 1
+    s = 0.0
+    for e in range(edges):
+        (r0, z0), (r1, z1) = prof[e], prof[(e + 1) % len(prof)]
+        length = math.hypot(r1 - r0, z1 - z0)
+        s0, s = s, s + length
+        if r0 == 0.0 and r1 == 0.0:
+            continue
+        nr, nz = (z1 - z0) / length, -(r1 - r0) / length
+
+        def ring(r, z, phis_, nr=nr, nz=nz):
+            return [
+                b.vert((r * math.cos(p), r * math.sin(p), z), (nr * math.cos(p), nr * math.sin(p), nz)) for p in phis_
+            ]
+
+        mids = [(phis[j] + phis[j + 1]) / 2 for j in range(n)]
+        if r0 == 0.0:  # apex at the start: one vertex per segment (its own normal), triangles
+            apex, far = ring(0.0, z0, mids), ring(r1, z1, phis[:n])
+            for j in range(n):
+                b.face((apex[j], far[(j + 1) % n], far[j]), ((0.0, s0), (r1 * phis[j + 1], s), (r1 * phis[j], s)))
+        elif r1 == 0.0:  # apex at the end
+            near, apex = ring(r0, z0, phis[:n]), ring(0.0, z1, mids)
+            for j in range(n):
+                b.face((near[j], near[(j + 1) % n], apex[j]), ((r0 * phis[j], s0), (r0 * phis[j + 1], s0), (0.0, s)))
+        else:
+            near, far = ring(r0, z0, phis[:n]), ring(r1, z1, phis[:n])
+            for j in range(n):
+                jn = (j + 1) % n
+                b.face(
+                    (near[j], near[jn], far[jn], far[j]),
+                    ((r0 * phis[j], s0), (r0 * phis[j + 1], s0), (r1 * phis[j + 1], s), (r1 * phis[j], s)),
+                )
+
+
+def _lathe(dims, profile) -> Mesh:
+    b = _Builder()
+    _revolve(b, np.asarray(profile, dtype=np.float64), closed=True)
+    return b.mesh()
+
+
+def _cylinder(dims, profile) -> Mesh:
+    """The lathe of the rectangle (0, -h/2) (r, -h/2) (r, h/2) (0, h/2): side v = z (not the profile's arc length)."""
+    r, hh = float(dims[0]), float(dims[1]) / 2
+    b = _Builder()
+    _revolve(b, np.array([[0.0, -hh], [r, -hh], [r, hh], [0.0, hh]]), closed=True)
+    m = b.mesh()
+    uvs = []
+    for face, uv in zip(m.faces, m.uvs):
+        z = m.vertices[list(face), 2]
+        nz = m.normals[list(face), 2]
+        if abs(nz[0]) > 0.5:  # caps: planar
+            uvs.append(tuple(_planar_uv(m.vertices[i], 2, 1 if nz[0] > 0 else -1) for i in face))
+        else:
+            uvs.append(tuple((u, float(zz)) for (u, _), zz in zip(uv, z)))
+    return Mesh(m.vertices, m.normals, m.faces, tuple(uvs))
+
+
+def _sphere(dims, profile) -> Mesh:
+    r = float(dims[0])
+    n, m = SEGMENTS, SEGMENTS // 2
+    b = _Builder()
+    lat = [math.pi * j / m - math.pi / 2 for j in range(m + 1)]
+    phis = [2 * math.pi * i / n for i in range(n + 1)]
+
+    def vert(j, i):
+        c, s = math.cos(lat[j]), math.sin(lat[j])
+        p = (r * c * math.cos(phis[i]), r * c * math.sin(phis[i]), r * s)
+        return b.vert(p, p)
+
+    rings = {j: [vert(j, i) for i in range(n)] for j in range(1, m)}
+    for i in range(n):
+        mid = (phis[i] + phis[i + 1]) / 2
+        south = b.vert((0, 0, -r), (0, 0, -1))
+        b.face(
+            (south, rings[1][(i + 1) % n], rings[1][i]),
+            ((r * mid, r * lat[0]), (r * phis[i + 1], r * lat[1]), (r * phis[i], r * lat[1])),
+        )
+        north = b.vert((0, 0, r), (0, 0, 1))
+        b.face(
+            (rings[m - 1][i], rings[m - 1][(i + 1) % n], north),
+            ((r * phis[i], r * lat[m - 1]), (r * phis[i + 1], r * lat[m - 1]), (r * mid, r * lat[m])),
+        )
+        for j in range(1, m - 1):
+            b.face(
+                (rings[j][i], rings[j][(i + 1) % n], rings[j + 1][(i + 1) % n], rings[j + 1][i]),
+                (
+                    (r * phis[i], r * lat[j]),
+                    (r * phis[i + 1], r * lat[j]),
+                    (r * phis[i + 1], r * lat[j + 1]),
+                    (r * phis[i], r * lat[j + 1]),
+                ),
+            )
+    return b.mesh()
+
+
+def _extrude(dims, profile) -> Mesh:
+    """Caps (one n-gon each, planar UVs) and one quad per polygon edge (its own vertices: flat sides)."""
+    p = np.asarray(profile, dtype=np.float64)
+    h = float(dims[0]) / 2
+    V = len(p)
+    b = _Builder()
+    top = [b.vert((x, y, h), (0, 0, 1)) for x, y in p]
+    b.face(top, [_planar_uv(np.array([x, y, h]), 2, 1) for x, y in p])
+    bottom = [b.vert((x, y, -h), (0, 0, -1)) for x, y in p]
+    b.face(bottom[::-1], [_planar_uv(np.array([x, y, -h]), 2, -1) for x, y in p[::-1]])
+    s = 0.0
+    for i in range(V):
+        (x0, y0), (x1, y1) = p[i], p[(i + 1) % V]
+        length = math.hypot(x1 - x0, y1 - y0)
+        n = ((y1 - y0) / length, -(x1 - x0) / length, 0.0)
+        ids = [b.vert((x0, y0, -h), n), b.vert((x1, y1, -h), n), b.vert((x1, y1, h), n), b.vert((x0, y0, h), n)]
+        b.face(ids, ((s, -h), (s + length, -h), (s + length, h), (s, h)))
+        s += length
+    return b.mesh()
+
+
+_BUILDERS = {
+    "box": _box,
+    "rbox": _rbox,
+    "cylinder": _cylinder,
+    "sphere": _sphere,
+    "plane": _plane,
+    "lathe": _lathe,
+    "extrude": _extrude,
+}
+assert set(_BUILDERS) == set(SHAPE_DIMS)
+
+
+def part_mesh(shape: str, dims, profile) -> Mesh:
+    """The mesh of a part shape (``generator.shapes`` parameters) in the part frame (module docstring)."""
+    try:
+        builder = _BUILDERS[shape]
+    except KeyError:
+        raise ValueError(f"part shape = {shape!r}: expected one of {sorted(_BUILDERS)}") from None
+    return builder(tuple(float(d) for d in dims), profile)
