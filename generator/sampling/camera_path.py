@@ -34,7 +34,7 @@ from generator.sampling.placement import GRID, RoomBuilder
 from generator.shapes import sdf, world_aabb
 from generator.spec import CameraSpec, SpecError
 
-__all__ = ["LIMITS", "PathLimits", "look_rotation", "path_checks", "sample_camera", "view_stats"]
+__all__ = ["LIMITS", "PathLimits", "look_rotation", "path_checks", "sample_camera", "sample_path", "view_stats"]
 
 
 @dataclass(frozen=True)
@@ -268,8 +268,28 @@ def _views(rng, pos: np.ndarray, rate: float, targets: np.ndarray) -> np.ndarray
 
 
 def sample_camera(rng: np.random.Generator, b: RoomBuilder, settings, index: int) -> CameraSpec:
-    """A handheld path through the room in ``b`` for ``settings`` (frames, path_rate_hz, stride); raises
-    SpecError naming the room if no candidate passes the checks."""
+    """The CameraSpec of a handheld path (``sample_path``): its every stride-th pose."""
+    lens, positions, R = sample_path(rng, b, settings, index)
+    stride = int(settings.stride)
+    poses = tuple(pose_matrix(Ri, p) for p, Ri in zip(positions[::stride], R[::stride]))
+    return CameraSpec(
+        lens_mm=lens,
+        sensor_width_mm=SENSOR_MM,
+        T_world_cam=poses,
+        path_rate_hz=float(settings.path_rate_hz),
+        stride=stride,
+    )
+
+
+def sample_path(rng: np.random.Generator, b: RoomBuilder, settings, index: int):
+    """A handheld path through the room in ``b`` for ``settings`` (frames, path_rate_hz, stride).
+
+    Returns:
+        (lens_mm, positions (N, 3), R_world_cam (N, 3, 3) OpenCV) at path_rate_hz, N = (frames - 1) stride + 1.
+
+    Raises:
+        SpecError: naming the room, when no candidate passes the checks.
+    """
     frames, rate, stride = settings.frames, float(settings.path_rate_hz), int(settings.stride)
     n = (frames - 1) * stride + 1
     lens = _r(rng.uniform(*LENS_MM))
@@ -333,10 +353,9 @@ def sample_camera(rng: np.random.Generator, b: RoomBuilder, settings, index: int
             score = float(np.mean(seen))
             accepted += 1
             if score > best_score:
-                best, best_score = (pos[stored], R[stored]), score
+                best, best_score = (pos, R), score
             if accepted >= _CANDIDATES:
                 break
     if best is None:
         raise SpecError(f"room_{index:04d}: no camera path passed the checks (camera_path.LIMITS; rejected: {why})")
-    poses = tuple(pose_matrix(Ri, p) for p, Ri in zip(*best))
-    return CameraSpec(lens_mm=lens, sensor_width_mm=SENSOR_MM, T_world_cam=poses, path_rate_hz=rate, stride=stride)
+    return lens, best[0], best[1]
