@@ -32,3 +32,9 @@ def room_specs() -> dict[str, list]:
 def all_rooms(room_specs) -> list[tuple[str, object]]:
     """[(definition name, spec)] of every sampled room."""
     return [(name, s) for name, specs in room_specs.items() for s in specs]
+
+
+@pytest.fixture(scope="session")
+def definitions() -> dict:
+    """{"tiny", "default", "crowded"} -> DatasetDefinition."""
+    return DEFINITIONS

@@ -59,25 +59,24 @@ def _components(parts, tol=1e-6) -> list[set[int]]:
 @pytest.mark.parametrize("seed", [pytest.param(s, marks=pytest.mark.slow) if s else s for s in SEEDS])
 @pytest.mark.parametrize("category", ALL)
 def test_generator(category, seed):
-    if True:
-        item = _make(category, seed)
-        assert item.category == category
-        assert len(item.parts) >= 2, "several parts, not a single primitive"
-        assert any(p.shape in ("rbox", "lathe", "extrude") for p in item.parts), "bevels or profiles"
-        for p in item.parts:
-            assert check_part(p.shape, p.dims, p.profile) is None, (category, p)
-            assert p.role.rstrip("0123456789") in ROLES
-            R = p.T[:3, :3]
-            np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
-            assert np.linalg.det(R) > 0
-        comps = _components(item.parts)
-        assert len(comps) == 1, f"{category} seed {seed}: parts in {len(comps)} groups {comps}"
-        lo, hi = item.aabb()
-        # re-centred: footprint centred on x = y = 0, bottom at z = 0 (wall items: back at y = -depth/2)
-        np.testing.assert_allclose([lo[0] + hi[0], lo[1] + hi[1], lo[2]], 0.0, atol=1e-12)
-        for t in item.tops:
-            assert lo[0] - 1e-9 <= t.x0 < t.x1 <= hi[0] + 1e-9 and lo[1] - 1e-9 <= t.y0 < t.y1 <= hi[1] + 1e-9
-            assert 0 < t.z <= hi[2] + 1e-9 and t.clear > 0
+    item = _make(category, seed)
+    assert item.category == category
+    assert len(item.parts) >= 2, "several parts, not a single primitive"
+    assert any(p.shape in ("rbox", "lathe", "extrude") for p in item.parts), "bevels or profiles"
+    for p in item.parts:
+        assert check_part(p.shape, p.dims, p.profile) is None, (category, p)
+        assert p.role.rstrip("0123456789") in ROLES
+        R = p.T[:3, :3]
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) > 0
+    comps = _components(item.parts)
+    assert len(comps) == 1, f"{category} seed {seed}: parts in {len(comps)} groups {comps}"
+    lo, hi = item.aabb()
+    # re-centred: footprint centred on x = y = 0, bottom at z = 0 (wall items: back at y = -depth/2)
+    np.testing.assert_allclose([lo[0] + hi[0], lo[1] + hi[1], lo[2]], 0.0, atol=1e-12)
+    for t in item.tops:
+        assert lo[0] - 1e-9 <= t.x0 < t.x1 <= hi[0] + 1e-9 and lo[1] - 1e-9 <= t.y0 < t.y1 <= hi[1] + 1e-9
+        assert 0 < t.z <= hi[2] + 1e-9 and t.clear > 0
 
 
 @pytest.mark.parametrize("category", ALL)
