@@ -154,6 +154,9 @@ def new_scene(width: int, height: int):
     scene.render.film_transparent = False
     scene.view_settings.view_transform = "Standard"  # Combined is scene-linear regardless; keep it explicit
     scene.cycles.use_adaptive_sampling = False
+    # keep Cycles' synced geometry and BVH between renders (only the camera and render settings change between
+    # a room's renders); furnished rooms hold hundreds of part objects, whose sync dominated every render
+    scene.render.use_persistent_data = True
     scene.cycles.use_animated_seed = False
     im = scene.render.image_settings
     im.media_type = "MULTI_LAYER_IMAGE"
@@ -170,6 +173,58 @@ def set_world(scene, color, strength: float) -> None:
     bg.inputs["Color"].default_value = (*[float(c) for c in color], 1.0)
     bg.inputs["Strength"].default_value = float(strength)
     scene.world.color = tuple(float(c) for c in color)
+
+
+def set_sky(scene, sky) -> None:
+    """Background = Blender 5.0's physical sky (``MULTIPLE_SCATTERING``) without its sun disc (the sun is a sun
+    light of the scene), sun at ``sky.sun_elevation`` / ``sky.sun_azimuth`` (``_SKY_ROTATION``), times
+    ``sky.strength``."""
+    tree = scene.world.node_tree
+    bg = tree.nodes["Background"]
+    node = tree.nodes.new("ShaderNodeTexSky")
+    node.sky_type = "MULTIPLE_SCATTERING"
+    node.sun_disc = False
+    node.sun_elevation = float(sky.sun_elevation)
+    node.sun_rotation = _SKY_ROTATION(float(sky.sun_azimuth))
+    node.air_density = float(sky.air_density)
+    node.aerosol_density = float(sky.aerosol_density)
+    node.ozone_density = float(sky.ozone_density)
+    tree.links.new(bg.inputs["Color"], node.outputs["Color"])
+    bg.inputs["Strength"].default_value = float(sky.strength)
+
+
+def _SKY_ROTATION(azimuth: float) -> float:
+    """Blender's sky ``sun_rotation`` for a sun at world azimuth ``azimuth`` (rad, counter-clockwise from +x):
+    pi/2 - azimuth (measured on bpy 5.0.1: a camera looking along +x sees the sky brightest at rotation 90 deg,
+    one looking along +y at rotation 0; test_blender_room.py::test_sky_sun_direction checks it)."""
+    return math.pi / 2 - azimuth
+
+
+def measure_sky(elevation: float, *, disc: bool, samples: int = 256) -> float:
+    """Horizontal irradiance (W/m^2, Blender units) of the sky of ``set_sky`` (air, aerosol, ozone 1, strength 1)
+    at a sun elevation (rad), with (``disc``) or without the sun disc: E = pi L of a white Lambertian plane
+    (base 1, no specular, direct light only) seen from above, averaged over a 16 x 16 orthographic render."""
+    from generator.spec import SkySpec
+
+    scene = new_scene(16, 16)
+    sky = SkySpec(time_of_day=12.0, latitude_deg=0.0, day_of_year=80, north_azimuth=0.0, sun_elevation=elevation,
+                  sun_azimuth=0.0, air_density=1.0, aerosol_density=1.0, ozone_density=1.0, strength=1.0)
+    set_sky(scene, sky)
+    scene.world.node_tree.nodes["Sky Texture"].sun_disc = bool(disc)
+    mat = bpy.data.materials.new("white")
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
+    bsdf.inputs["Roughness"].default_value = 1.0
+    add_part("plane", PartSpec(shape="plane", T_world_part=tuple(tuple(float(i == j) for j in range(4))
+                                                                 for i in range(4)), dims=(1000.0, 1000.0)), mat, 1)
+    add_ortho_camera(scene, 1.0)
+    c = scene.cycles
+    c.samples, c.use_denoising, c.max_bounces = int(samples), False, 0
+    with tempfile.TemporaryDirectory() as d:
+        ch = render_to_channels(scene, d)
+    lum = 0.2126 * ch["Combined.R"] + 0.7152 * ch["Combined.G"] + 0.0722 * ch["Combined.B"]
+    return float(math.pi * lum.mean())
 
 
 def set_device(scene, device: str) -> str:
@@ -555,21 +610,71 @@ def _sphere(dims) -> tuple[list, list, bool]:
     return v, f, True
 
 
-def add_part(name: str, part: PartSpec, material, instance: int):
-    """Link a mesh object for one spec part (shape, dims, T_world_part) with ``pass_index = instance``."""
-    verts, faces, smooth = PART_MESHES(part.shape, part.dims, where=name)
+UV_LAYER = "UVMap"
+"""The UV layer of the meshes built from generator.meshes: coordinates in metres along the surface."""
+
+
+def uv_metres(mesh, uvs) -> None:
+    """Give ``mesh`` the UV layer UV_LAYER from per-face corner UVs in metres (faces in the order of
+    ``mesh.polygons``, corners in each face's vertex order)."""
+    layer = mesh.uv_layers.new(name=UV_LAYER)
+    flat = [c for face in uvs for corner in face for c in corner]
+    if len(flat) != 2 * len(mesh.loops):
+        raise ValueError(f"{mesh.name}: {len(flat) // 2} UV corners for {len(mesh.loops)} face corners")
+    layer.data.foreach_set("uv", flat)
+
+
+def _mesh_part(name: str, part: PartSpec):
+    """A bpy mesh of a generator.meshes shape: its vertices, faces, UV layer and its analytic vertex normals as
+    custom normals (smooth shading; creases are separate vertices in the mesh, so the normals stay exact there)."""
+    from generator.meshes import part_mesh
+
+    m = part_mesh(part.shape, part.dims, part.profile)
     mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(verts, [], faces)
-    if smooth:
-        n_side = _SEGMENTS if smooth == "side" else len(faces)
-        mesh.polygons.foreach_set("use_smooth", [i < n_side for i in range(len(faces))])
+    mesh.from_pydata(m.vertices.tolist(), [], [list(f) for f in m.faces])
+    mesh.polygons.foreach_set("use_smooth", [True] * len(m.faces))
     mesh.update()
+    mesh.normals_split_custom_set_from_vertices(m.normals.tolist())
+    uv_metres(mesh, m.uvs)
+    return mesh
+
+
+#: Shapes whose meshes come from generator.meshes (with UVs and exact normals); the others from PART_MESHES.
+MESH_SHAPES = ("rbox", "lathe", "extrude")
+
+
+def add_part(name: str, part: PartSpec, material, instance: int, *, shadow: bool = True):
+    """Link a mesh object for one spec part (shape, dims, profile, T_world_part) with ``pass_index = instance``.
+
+    ``shadow`` False: the part does not block shadow rays (Cycles ray visibility); build_room passes it for
+    transmissive parts (glass), so sun and sky light reach the room through window panes, while camera, label
+    and reflection rays see the glass as it is."""
+    if part.shape in MESH_SHAPES:
+        mesh = _mesh_part(name, part)
+    else:
+        verts, faces, smooth = PART_MESHES(part.shape, part.dims, where=name)
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata(verts, [], faces)
+        if smooth:
+            n_side = _SEGMENTS if smooth == "side" else len(faces)
+            mesh.polygons.foreach_set("use_smooth", [i < n_side for i in range(len(faces))])
+        mesh.update()
     mesh.materials.append(material)
     obj = bpy.data.objects.new(name, mesh)
     obj.matrix_world = _matrix(part.T_world_part)
     obj.pass_index = int(instance)
+    obj.visible_shadow = bool(shadow)
     bpy.context.scene.collection.objects.link(obj)
     return obj
+
+
+def _from_generator_meshes(dims):
+    raise ValueError("rbox, lathe and extrude parts are built by add_part from generator.meshes (they need the "
+                     "part's profile)")
+
+
+for _shape in MESH_SHAPES:  # registered so that PART_MESHES names every shape of the spec
+    PART_MESHES.register(_shape)(_from_generator_meshes)
 
 
 def _matrix(rows):
@@ -684,10 +789,14 @@ def build_room(spec: RoomSceneSpec):
     mats = {key: build_material(key, m, spec.passes) for key, m in sorted(spec.materials.items())}
     for obj in spec.objects:
         for i, part in enumerate(obj.parts):
-            add_part(f"{obj.name}.{i}", part, mats[obj.material], obj.instance)
+            key = part.material or obj.material
+            add_part(f"{obj.name}.{i}", part, mats[key], obj.instance, shadow=spec.materials[key].transmission == 0)
     for i, light in enumerate(spec.lights):
         add_light(f"light.{i}", light)
-    set_world(scene, spec.world.color, spec.world.strength)
+    if spec.world.sky is not None:
+        set_sky(scene, spec.world.sky)
+    else:
+        set_world(scene, spec.world.color, spec.world.strength)
     cam = add_camera(scene, spec.camera.lens_mm, spec.camera.sensor_width_mm)
     return scene, cam
 

@@ -210,9 +210,11 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
     atomic_write_json(scene_dir / "cameras.json", cameras_json(spec), indent=1)
     scene, camera = bb.build_scene(spec)
     _select_device(bb, scene, device)
-    build_s = time.perf_counter() - t0
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
+        stops = meter_room(bb, scene, camera, spec, work) if "rgb" in passes else 0.0
+        gain = np.float32(2.0**stops)
+        build_s = time.perf_counter() - t0  # the build includes the metering
         for f in frames:
             t = time.perf_counter()
             T = np.asarray(poses[f], dtype=np.float64).reshape(4, 4)
@@ -223,7 +225,8 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             if "rgb" in passes:
                 t = time.perf_counter()
                 bb.configure_beauty(scene, spec.render, frame_seed(spec, f))
-                channels.update(beauty_channels(bb.render_to_channels(scene, work)))
+                beauty = beauty_channels(bb.render_to_channels(scene, work))
+                channels.update({c: v * gain for c, v in beauty.items()})  # exposed (generator.exposure)
                 seconds["beauty"] = time.perf_counter() - t
             t = time.perf_counter()
             bb.configure_labels(scene, spec.render, frame_seed(spec, f))
@@ -231,7 +234,7 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             seconds["labels"] = time.perf_counter() - t
             t = time.perf_counter()
             rel = f"frames/{f:06d}.exr"
-            write_exr(scene_dir / rel, channels)
+            write_exr(scene_dir / rel, channels, attributes={"exposure_stops": repr(float(stops))})
             if "rgb" in passes:
                 preview = np.stack([channels[c] for c in "RGB"], axis=-1)
             else:
@@ -241,6 +244,23 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             _emit(f, rel, passes, seconds)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path) -> float:
+    """Exposure (stops) of a room (``generator.exposure``): its rule applied to beauty renders of the frames
+    ``meter_frames`` at a quarter of the samples (>= 2; noisier, so its peak errs on the dark side), the same
+    Cycles seeds in every process (frame_seed), whichever frames this process renders."""
+    from generator.exposure import exposure_stops, meter_frames
+
+    poses = spec.camera.T_world_cam
+    metered = []
+    render = dataclasses.replace(spec.render, samples=max(2, spec.render.samples // 4))
+    for f in meter_frames(len(poses)):
+        bb.set_camera_pose(camera, np.asarray(poses[f], dtype=np.float64).reshape(4, 4))
+        bb.configure_beauty(scene, render, frame_seed(spec, f))
+        ch = beauty_channels(bb.render_to_channels(scene, work))
+        metered.append(np.stack([ch[c] for c in "RGB"], axis=-1))
+    return exposure_stops(np.stack(metered))
 
 
 def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str) -> None:

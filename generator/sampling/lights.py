@@ -4,10 +4,11 @@ Day rooms: the world is Blender's physical sky (``SkySpec``: type MULTIPLE_SCATT
 light shines from the sun's position (``sun_position``) at a seeded latitude U[35, 60] deg N, day of the year
 U{1..365}, local solar time U[7, 18] h (resampled until the sun stands >= ``MIN_SUN_ELEVATION_DEG`` high) and
 a seeded direction of north. Through the windows come skylight and, when the sun is in front of a window, direct
-sun. The sun's normal irradiance (W/m^2) is ``SUN_TO_SKY`` times the horizontal irradiance the sky gives at that
-elevation (``sky_horizontal_irradiance``, measured in Blender), over sin(elevation), so that on a horizontal
-surface outdoors direct sun is SUN_TO_SKY times the skylight (clear-sky ratios are 3-8 at elevations above
-20 deg). Ceiling area lights are on with p 0.25.
+sun. The sun light's strength (its normal irradiance, W/m^2 in Blender's units) is what Blender's own sky gives:
+the horizontal irradiance of the sky's sun disc at that elevation (``daylight_irradiance``, measured with
+``python -m generator.skycal``: sky with its disc minus sky without) over sin(elevation); so sun and sky keep the
+sky model's ratio (direct / diffuse on a horizontal plane 0.8 at 5 deg, 3.9 at 20 deg, 7.4 at 45 deg, 9.6 at the
+zenith). Ceiling area lights are on with p 0.25.
 
 Night rooms: a dark blue background (strength U[.002, .01]); 1-2 ceiling area lights (0.4-1 m squares,
 40-120 W) are on; the lamps' bulbs emit (``sampling.roles``: the bulb role is emissive in lit rooms).
@@ -27,26 +28,26 @@ from generator.sampling.geometry import pose_matrix
 from generator.sampling.placement import RoomBuilder
 from generator.spec import LightSpec, SkySpec, WorldSpec
 
-__all__ = ["MIN_SUN_ELEVATION_DEG", "SUN_TO_SKY", "sample_lights", "sky_horizontal_irradiance", "sun_position"]
+__all__ = ["MIN_SUN_ELEVATION_DEG", "daylight_irradiance", "sample_lights", "sun_position"]
 
 MIN_SUN_ELEVATION_DEG = 8.0
-SUN_TO_SKY = 4.0
-"""Direct-sun to skylight ratio of horizontal irradiance outdoors."""
 SUN_ANGLE = 0.0093
 """Angular diameter of the sun (rad)."""
 
-# Horizontal irradiance of Blender 5.0's MULTIPLE_SCATTERING sky without its sun disc (Background strength 1,
-# air 1, aerosol 1, ozone 1, altitude 100 m): E = pi * L of a white Lambertian plane lit by the sky alone, at sun
-# elevations (deg). Measured with `python -m generator.sampling.skycal` (tests/generator/test_blender_sky.py
-# re-measures two of them).
-_SKY_E_ELEV = (5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 75.0, 90.0)
-_SKY_E = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+# Horizontal irradiance (W/m^2, Blender units) of Blender 5.0's MULTIPLE_SCATTERING sky (Background strength 1,
+# air, aerosol, ozone 1, altitude 100 m) at sun elevations (deg): of the sky without its sun disc, and of the disc
+# (with minus without). E = pi L of a white Lambertian plane; measured with `python -m generator.skycal` on
+# bpy 5.0.1 (128 and 1024 spp, 16 x 16 px; Monte Carlo noise ~1 %).
+_DAYLIGHT_ELEV = (5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 75.0, 89.9)
+_SKY_E = (4.63, 7.079, 9.767, 11.37, 13.06, 14.22, 14.93, 15.17)
+_SUN_E = (3.684, 13.37, 37.89, 62.86, 96.48, 122.5, 139.0, 144.9)
 
 
-def sky_horizontal_irradiance(elevation_rad: float) -> float:
-    """Horizontal irradiance (W/m^2 in Blender's units) of the sky without sun disc at a sun elevation (rad),
-    linearly interpolated in the measured table."""
-    return float(np.interp(math.degrees(elevation_rad), _SKY_E_ELEV, _SKY_E))
+def daylight_irradiance(elevation_rad: float) -> tuple[float, float]:
+    """(sky, sun) horizontal irradiance (W/m^2, Blender units) at a sun elevation (rad), linearly interpolated in
+    the measured table."""
+    e = math.degrees(elevation_rad)
+    return float(np.interp(e, _DAYLIGHT_ELEV, _SKY_E)), float(np.interp(e, _DAYLIGHT_ELEV, _SUN_E))
 
 
 def sun_position(latitude_deg: float, day_of_year: int, hour: float) -> tuple[float, float]:
@@ -79,7 +80,7 @@ def _sun_light(sky: SkySpec, sz: float) -> LightSpec:
     x = np.cross([0.0, 0.0, 1.0], z)
     x /= np.linalg.norm(x)
     R = np.stack([x, np.cross(z, x), z], axis=1)
-    power = SUN_TO_SKY * sky.strength * sky_horizontal_irradiance(e) / math.sin(e)
+    power = sky.strength * daylight_irradiance(e)[1] / math.sin(e)
     return LightSpec(
         type="sun",
         T_world_light=pose_matrix(R, (0, 0, sz + 1)),
