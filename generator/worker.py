@@ -14,6 +14,10 @@ bpy's state leaks from scene to scene (memory, and crashes after many), so every
 of its own running this module (``generator build`` and the render track start one per scene).
 ``--force-passes`` renders passes the plan leaves out as well (e.g. every pass, to measure what planning saves).
 
+Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (beauty renders of
+``meter_frames`` at a quarter of the samples, counted in ``build``) and stores the beauty times 2**stops; the
+stops are in every EXR header (``exposure_stops``).
+
 After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, wall seconds per stage:
 ``build`` — the scene build, counted in the first frame the process renders, then only the camera move;
 ``beauty``; ``labels``; ``write`` — EXR + preview). Stdout carries nothing else: Blender's own output

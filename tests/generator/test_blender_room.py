@@ -7,6 +7,7 @@ numpy evaluation (not from the node graph), both OpenEXR and OpenImageIO for rea
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import shutil
@@ -284,30 +285,39 @@ def test_reprojection_between_frames(room):
 
 # ------------------------------------------------------------------------------------------------ materials
 def part_frame_points(spec, instance: int, points_world):
-    """p_obj of world points on object ``instance``: in the frame of the part whose surface is nearest."""
+    """(p_obj, material key) of world points on object ``instance``: in the frame of the part whose surface is
+    nearest (exact signed distances of generator.shapes, tested against meshes in test_shapes.py), and that
+    part's material."""
+    from generator.shapes import sdf
+
     obj = next(o for o in spec.objects if o.instance == instance)
-    best, best_p = None, None
-    for part in obj.parts:
+    best, best_p, best_k = None, None, None
+    for k, part in enumerate(obj.parts):
         T = np.array(part.T_world_part)
         p = (points_world - T[:3, 3]) @ T[:3, :3]  # (N, 3) in the part frame
-        dims = np.array(part.dims)
-        if part.shape == "box":
-            q = np.abs(p) - dims / 2
-            dist = np.abs(np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0))
-        elif part.shape == "sphere":
-            dist = np.abs(np.linalg.norm(p, axis=-1) - dims[0])
-        elif part.shape == "cylinder":
-            q = np.stack([np.linalg.norm(p[:, :2], axis=-1) - dims[0], np.abs(p[:, 2]) - dims[1] / 2], -1)
-            dist = np.abs(np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0))
-        else:  # plane
-            q = np.stack([np.abs(p[:, 0]) - dims[0] / 2, np.abs(p[:, 1]) - dims[1] / 2], -1)
-            dist = np.hypot(np.linalg.norm(np.maximum(q, 0), axis=-1), p[:, 2])
+        dist = np.abs(sdf(part.shape, part.dims, part.profile, p))
         if best is None:
-            best, best_p = dist, p
+            best, best_p, best_k = dist, p, np.zeros(len(p), int)
         else:
             closer = dist < best
             best, best_p = np.where(closer, dist, best), np.where(closer[:, None], p, best_p)
-    return best_p
+            best_k = np.where(closer, k, best_k)
+    keys = np.array([part.material or obj.material for part in obj.parts])
+    return best_p, keys[best_k]
+
+
+def part_margin(spec, instance: int, points_world) -> np.ndarray:
+    """(N,) second-smallest minus smallest |signed distance| over the object's parts: small where two parts meet
+    (there the mesh faceting, <= 0.4 mm, can put a pixel on the other part)."""
+    from generator.shapes import sdf
+
+    obj = next(o for o in spec.objects if o.instance == instance)
+    d = []
+    for part in obj.parts:
+        T = np.array(part.T_world_part)
+        d.append(np.abs(sdf(part.shape, part.dims, part.profile, (points_world - T[:3, 3]) @ T[:3, :3])))
+    d = np.sort(np.array(d), axis=0)
+    return d[1] - d[0] if len(d) > 1 else np.full(len(points_world), np.inf)
 
 
 def check_materials(spec, ch, K, T, materials, *, where=""):
@@ -319,13 +329,27 @@ def check_materials(spec, ch, K, T, materials, *, where=""):
         m = (inst == o.instance) & (depth > 0)
         if m.sum() == 0:
             continue
-        mat = materials[o.material]
-        ref = evaluate_material(mat, part_frame_points(spec, o.instance, P[m]))
-        names = ["diffuse", "specular", "roughness"] + (["ior"] if "ior" in spec.passes else [])
+        p_obj, keys = part_frame_points(spec, o.instance, P[m])
+        clear = part_margin(spec, o.instance, P[m]) > 2e-3  # pixels not where two parts of the object meet
         err = np.zeros(int(m.sum()))
-        for name in names:
-            got = np.stack([ch[c][m] for c in CHANNELS[name]], -1)
-            err = np.maximum(err, np.abs(got - ref[name]).max(-1))
+        textured = []
+        for key in np.unique(keys):
+            sel = keys == key
+            mat = materials[key]
+            textured.append(mat.texture)
+            ref = evaluate_material(mat, p_obj[sel])
+            names = ["diffuse", "specular", "roughness"] + (["ior"] if "ior" in spec.passes else [])
+            for name in names:
+                got = np.stack([ch[c][m][sel] for c in CHANNELS[name]], -1)
+                err[sel] = np.maximum(err[sel], np.abs(got - ref[name]).max(-1))
+        mat = materials[o.material]
+        if all(t is None for t in textured):
+            mat = dataclasses.replace(mat, texture=None)
+        elif mat.texture is None:
+            mat = dataclasses.replace(mat, texture=next(t for t in textured if t is not None))
+        err = err[clear]
+        if err.size == 0:
+            continue
         if mat.texture is None:
             assert err.max() < 1e-6, f"{where} {o.name} (uniform): max pass error {err.max():.2e}"
         elif mat.texture.type == "checker":  # discontinuous: cells may flip within ~1e-4 m of a cell boundary
@@ -346,15 +370,28 @@ def test_materials_at_pixel_centres(room):
         errors = check_materials(spec, ch, K, T, spec.materials, where=f"frame {frame}")
         assert len(errors) >= 3, errors
         assert set(np.unique(ch["instance.Y"])) <= {0.0} | {float(o.instance) for o in spec.objects}
-        by_inst = {o.instance: spec.materials[o.material] for o in spec.objects}
-        assert any(by_inst[i].texture is not None for i in errors), "no textured object checked"
+        mats = spec.materials
+        textured = {o.instance for o in spec.objects for p in o.parts if mats[p.material or o.material].texture}
+        assert any(i in textured for i in errors), "no textured object checked"
         if "emitter" in spec.passes:
             # room lights are never visible to the camera: emitter = 1 exactly on emissive objects, 0 elsewhere
             # (also where the ray leaves through an opening and sees the lit world background)
             assert not any(light.visible for light in spec.lights)
-            emissive = [i for i, m in by_inst.items() if m.emission_strength > 0 and max(m.emission_color) > 0]
-            want = np.isin(ch["instance.Y"], emissive).astype(np.float32)
-            assert np.array_equal(ch["emitter.Y"], want), f"frame {frame}: {(ch['emitter.Y'] != want).sum()} pixels"
+            # emissive parts (lamp bulbs): emitter = 1 exactly on pixels whose nearest part emits
+            inst, depth = ch["instance.Y"], ch["depth.Z"]
+            P = backproject(depth, K, T)
+            want = np.zeros_like(ch["emitter.Y"])
+            for o in spec.objects:
+                m = (inst == o.instance) & (depth > 0)
+                if m.any():
+                    _, keys = part_frame_points(spec, o.instance, P[m])
+                    mats = spec.materials
+                    want[m] = [float(mats[k].emission_strength > 0 and max(mats[k].emission_color) > 0) for k in keys]
+                    near_joint = np.zeros_like(m)
+                    near_joint[m] = part_margin(spec, o.instance, P[m]) <= 2e-3
+                    want[near_joint] = ch["emitter.Y"][near_joint]  # where two parts meet, either is right
+            bad = interior(inst) & (ch["emitter.Y"] != want)
+            assert bad.sum() == 0, f"frame {frame}: {bad.sum()} pixels"
 
 
 def test_labels_bit_identical_across_processes(room):
