@@ -2,7 +2,8 @@
 
 :func:`decode` converts a parsed value to an annotated type — dataclasses (unknown keys rejected, missing keys
 taken from the field's default or reported), ``tuple[X, ...]``, ``tuple[X, Y]``, ``dict[str, X]``,
-``X | None``, ``int``, ``float`` (an int is accepted), ``bool`` (never an int), ``str`` — so that a structure
+``X | None``, ``int``, ``float`` (an int is accepted), ``bool`` (never an int), ``str``, and a class with a
+``__decode__(value, *, where, error, path)`` classmethod (it decodes itself) — so that a structure
 that decodes has the types its annotations promise. :class:`Checker` then checks values and relations
 between fields. Both report errors in one format, raised as the caller's exception class::
 
@@ -57,6 +58,9 @@ def decode(tp: Any, value: Any, *, where: str, error: type[Exception] = ValueErr
         error: a value of the wrong type, an unknown key, or a missing key without a default.
     """
     origin = typing.get_origin(tp)
+    own = getattr(tp, "__decode__", None)
+    if own is not None:  # a type whose fields' types depend on its values decodes itself (generator.svbrdf)
+        return own(value, where=where, error=error, path=path)
     if dataclasses.is_dataclass(tp):
         return _decode_dataclass(tp, value, where, error, path)
     if origin in (Union, types.UnionType):

@@ -4,12 +4,13 @@ Rules (the universe is ``dataformat.ALL_PASSES``):
     * room scenes always render rgb, depth, normal, diffuse, specular, roughness, instance;
     * a material is used when some part of some object wears it (the part's own material, or its object's);
     * ``ior`` only when some used material transmits (transmission > 0); otherwise implied
-      ior = the IOR input shared by every material of the scene (the sampler gives every opaque material 1.5;
-      None if they differ: then the F0 in ``specular`` is all there is);
+      ior = the IOR input shared by every material of the scene (None if they differ, or if some surface carries a
+      library material, whose IOR varies per texel: then the F0 in ``specular`` is all there is);
     * ``emitter`` only when some object's material emits (emission_strength > 0 and a non-black colour) or a
       light is visible to camera rays; otherwise implied emitter = 0;
-    * flat swatches render only normal, diffuse, roughness, specular; implied: ior = the material's IOR,
-      emitter = 0, instance = 1 (the whole swatch is one surface), rgb = depth = None (no beauty, no geometry).
+    * flat swatches render only normal, diffuse, roughness, specular; implied: ior = None (a library material's
+      IOR varies per texel: the F0 in ``specular`` is all there is), emitter = 0, instance = 1 (the whole swatch
+      is one surface), rgb = depth = None (no beauty, no geometry).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def plan_passes(spec) -> PassPlan:
     """Plan the passes of a RoomSceneSpec or FlatSceneSpec (duck-typed on ``spec.family``)."""
     if spec.family == "flat":
         present = set(FLAT_PASSES)
-        implied = {"rgb": None, "depth": None, "ior": spec.material.ior, "emitter": 0.0, "instance": 1.0}
+        implied = {"rgb": None, "depth": None, "ior": None, "emitter": 0.0, "instance": 1.0}
     elif spec.family == "room":
         keys = {part.material or o.material for o in spec.objects for part in o.parts}
         used = [spec.materials[k] for k in sorted(keys) if k in spec.materials]
@@ -52,7 +53,8 @@ def plan_passes(spec) -> PassPlan:
             present.add("ior")
         else:
             iors = {m.ior for m in used}
-            implied["ior"] = iors.pop() if len(iors) == 1 else None
+            textured = any(k in spec.surfaces for k in keys)
+            implied["ior"] = iors.pop() if len(iors) == 1 and not textured else None
         visible_light = any(light.visible for light in spec.lights)
         if visible_light or any(emits(m.emission_strength, m.emission_color) for m in used):
             present.add("emitter")

@@ -42,17 +42,16 @@ from generator.camera import intrinsics
 from generator.decode import Checker, decode
 from generator.passes import plan_passes
 from generator.shapes import SHAPE_DIMS, check_part
+from generator.svbrdf import FAMILIES, LibraryMaterial
 
 __all__ = [
     "LIGHT_TYPES",
-    "NORMAL_TYPES",
     "PART_SHAPES",
     "TEXTURE_TYPES",
     "CameraSpec",
     "FlatSceneSpec",
     "LightSpec",
     "MaterialSpec",
-    "NormalSpec",
     "ObjectSpec",
     "OpeningSpec",
     "PartSpec",
@@ -62,6 +61,7 @@ __all__ = [
     "SceneSpec",
     "SkySpec",
     "SpecError",
+    "SurfaceSpec",
     "TextureSpec",
     "WorldSpec",
     "scene_seed",
@@ -76,8 +76,6 @@ LIGHT_TYPES = ("area", "point", "sun")
 """Light types (Blender's light frame; see the module docstring for ``size`` and ``power``)."""
 TEXTURE_TYPES = ("checker", "bands", "sines")
 """Closed-form procedural textures (formulas in generator.materials)."""
-NORMAL_TYPES = ("flat", "bumps", "tiles")
-"""Flat-swatch normal perturbations (formulas in generator.materials)."""
 
 class SpecError(ValueError):
     """A scene spec is invalid; the message names the scene, the field path, the value and what was expected."""
@@ -139,6 +137,18 @@ class MaterialSpec:
 
 
 @dataclass(frozen=True)
+class SurfaceSpec:
+    """A library material (generator.svbrdf) on room surfaces, as image textures of ``resolution``^2 texels mapped
+    at ``texels_per_m`` texels per metre along the surface (the mesh's UVs are metres; the maps repeat, they tile)."""
+
+    material: LibraryMaterial
+    resolution: int
+    """Texels per side of its maps."""
+    texels_per_m: float
+    """Texel density on the surface: one map repeat spans resolution / texels_per_m metres."""
+
+
+@dataclass(frozen=True)
 class OpeningSpec:
     wall: str
     """"x-" | "x+" | "y-" | "y+"."""
@@ -182,7 +192,8 @@ class ObjectSpec:
     category: str
     """"floor" | "ceiling" | "wall" for the shell, else a furniture category of generator.sampling.furniture."""
     material: str
-    """Key into RoomSceneSpec.materials: the material of parts whose own ``material`` is ""."""
+    """Key into RoomSceneSpec.materials (constant or closed-form materials: glass, emitters) or
+    RoomSceneSpec.surfaces (library materials): the material of parts whose own ``material`` is ""."""
     support: int
     """Instance of the object this one rests on or hangs from (the floor, a table, a shelf, a wall, the ceiling
     (instance 2)); 0 for the room shell."""
@@ -246,28 +257,6 @@ class CameraSpec:
     def K(self, width: int, height: int) -> list[list[float]]:
         """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md): ``generator.camera.intrinsics``."""
         return intrinsics(self.lens_mm, self.sensor_width_mm, width, height).tolist()
-
-
-@dataclass(frozen=True)
-class NormalSpec:
-    """Procedural normal perturbation of a flat swatch (materials.evaluate_normal gives the formulas)."""
-
-    type: str
-    """"flat" | "bumps" | "tiles"."""
-    amplitudes: tuple[float, ...]
-    """bumps: height amplitudes a_k (m)."""
-    wavevectors: tuple[tuple[float, float], ...]
-    """bumps: (kx, ky) in rad/m per term."""
-    phases: tuple[float, ...]
-    """bumps: phi_k (rad)."""
-    tile_size: float
-    """tiles: period P (m); 0 otherwise."""
-    bevel_width: float
-    """tiles: bevel width b (m), < P/2; 0 otherwise."""
-    bevel_height: float
-    """tiles: height H (m) of a tile above its grout line; 0 otherwise."""
-    offset: tuple[float, float]
-    """tiles: grid offset (o_x, o_y) in tiles."""
 
 
 @dataclass(frozen=True)
@@ -343,6 +332,8 @@ class RoomSceneSpec(SceneSpec):
     lights: tuple[LightSpec, ...]
     world: WorldSpec
     camera: CameraSpec
+    surfaces: dict[str, SurfaceSpec] = dataclasses.field(default_factory=dict)
+    """Library materials of the room's surfaces, keyed like ``materials`` (the two key sets are disjoint)."""
 
     @property
     def num_frames(self) -> int:
@@ -363,6 +354,12 @@ class RoomSceneSpec(SceneSpec):
             v.check(f"{p}.size", o.size, inside, "an opening inside its wall")
         for key, m in self.materials.items():
             _validate_material(v, f"materials.{key}", m)
+        for key, srf in self.surfaces.items():
+            p = f"surfaces.{key}"
+            v.check(p, key, key not in self.materials, "a key not also in materials")
+            v.check(f"{p}.resolution", srf.resolution, 8 <= srf.resolution <= 8192, "8..8192")
+            v.check(f"{p}.texels_per_m", srf.texels_per_m, 1.0 <= srf.texels_per_m <= 1e5, "[1, 1e5]")
+            _validate_library_material(v, f"{p}.material", srf.material)
         seen: set[int] = set()
         v.check("room.type", self.room.type, self.room.type in ROOM_TYPES, f"one of {list(ROOM_TYPES)}")
         for i, obj in enumerate(self.objects):
@@ -372,12 +369,13 @@ class RoomSceneSpec(SceneSpec):
             )
             seen.add(obj.instance)
             v.check(f"{p}.category", obj.category, re.fullmatch(r"[a-z_]+", obj.category), "a lower-case name")
-            v.check(f"{p}.material", obj.material, obj.material in self.materials, "a key of materials")
+            known = obj.material in self.materials or obj.material in self.surfaces
+            v.check(f"{p}.material", obj.material, known, "a key of materials or surfaces")
             v.check(f"{p}.parts", len(obj.parts), len(obj.parts) >= 1, "at least one part")
             for j, part in enumerate(obj.parts):
                 _validate_part(v, f"{p}.parts[{j}]", part)
-                ok = part.material == "" or part.material in self.materials
-                v.check(f"{p}.parts[{j}].material", part.material, ok, "'' or a key of materials")
+                ok = part.material == "" or part.material in self.materials or part.material in self.surfaces
+                v.check(f"{p}.parts[{j}].material", part.material, ok, "'' or a key of materials or surfaces")
         for i, obj in enumerate(self.objects):
             v.check(f"objects[{i}].support", obj.support, obj.support == 0 or obj.support in seen, "0 or an instance")
         for i, light in enumerate(self.lights):
@@ -412,36 +410,20 @@ class RoomSceneSpec(SceneSpec):
 @dataclass(frozen=True)
 class FlatSceneSpec(SceneSpec):
     resolution: int
-    """Maps are resolution x resolution pixels."""
+    """Maps are resolution x resolution pixels (one texel of the material's maps per pixel)."""
     size_m: float
     """Side of the square swatch in metres; pixel (col, row) centre is at swatch coordinates
     x = (col + 0.5) / resolution * size_m - size_m / 2, y = (row + 0.5) / resolution * size_m - size_m / 2, z = 0."""
-    material: MaterialSpec
-    normal: NormalSpec
+    material: LibraryMaterial
+    """A material of the SVBRDF library (generator.svbrdf): its maps at ``resolution`` are the swatch's maps, and
+    the normal comes from their height (swatch frame: x along columns, y along rows, z out of the surface)."""
 
     def _validate_family(self, v: _Validator) -> None:
         v.check("resolution", self.resolution, 16 <= self.resolution <= 8192, "16..8192")
         v.check("render.width", self.render.width, self.render.width == self.resolution, "== resolution")
         v.check("render.height", self.render.height, self.render.height == self.resolution, "== resolution")
         v.check("size_m", self.size_m, 0.01 <= self.size_m <= 10, "0.01..10 m")
-        _validate_material(v, "material", self.material)
-        v.check(
-            "material.kind",
-            self.material.kind,
-            self.material.kind in ("dielectric", "metal"),
-            "'dielectric' or 'metal'",
-        )
-        n = self.normal
-        v.check("normal.type", n.type, n.type in NORMAL_TYPES, f"one of {list(NORMAL_TYPES)}")
-        if n.type == "bumps":
-            k = len(n.amplitudes)
-            ok = 1 <= k <= 8 and len(n.wavevectors) == k and len(n.phases) == k
-            v.check("normal.amplitudes", n.amplitudes, ok, "1..8 terms with as many wavevectors and phases")
-        if n.type == "tiles":
-            ok = n.tile_size > 0 and 0 < n.bevel_width < n.tile_size / 2 and n.bevel_height > 0
-            v.check(
-                "normal.tile_size", n.tile_size, ok, "tile_size > 0, 0 < bevel_width < tile_size/2, bevel_height > 0"
-            )
+        _validate_library_material(v, "material", self.material)
 
 
 # ------------------------------------------------------------------------------------------------ validation
@@ -525,6 +507,19 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
         k = len(t.amplitudes)
         ok = 1 <= k <= 4 and len(t.wavevectors) == k and len(t.phases) == k and t.scale == 0
         v.check(f"{q}.amplitudes", t.amplitudes, ok, "1..4 terms with as many wavevectors and phases for sines")
+
+
+def _validate_library_material(v: _Validator, p: str, m: LibraryMaterial) -> None:
+    """A library material built in code (parsed ones are checked by LibraryMaterial.from_dict): known family,
+    its Params type, and the source its parameters name; the same for a mix partner."""
+    v.check(f"{p}.family", m.family, m.family in FAMILIES, f"one of {sorted(FAMILIES)}")
+    fam = FAMILIES[m.family]
+    v.check(f"{p}.params", type(m.params).__name__, isinstance(m.params, fam.Params), f"{m.family}.Params")
+    v.check(f"{p}.source", m.source, tuple(m.source) == fam.sources(m.params), f"{fam.sources(m.params)}")
+    if m.mix is not None:
+        v.check(f"{p}.mix.weight", m.mix.weight, 0.0 <= m.mix.weight <= 1.0, "[0, 1]")
+        v.check(f"{p}.mix.other.mix", m.mix.other.mix, m.mix.other.mix is None, "null (no nested mix)")
+        _validate_library_material(v, f"{p}.mix.other", m.mix.other)
 
 
 # ------------------------------------------------------------------------------------------------ seeds

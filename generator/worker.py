@@ -11,7 +11,10 @@ then the label passes in their own cheap render, and writes atomically (temp nam
 * ``cameras.json`` (rooms) — exported from the spec, never read back from Blender.
 
 bpy's state leaks from scene to scene (memory, and crashes after many), so every scene is rendered by a process
-of its own running this module (``generator build`` and the render track start one per scene).
+of its own running this module (``generator build`` and the render track start one per scene) — except flat
+swatches, whose process start (Python, ``import bpy``) costs more than their render: ``python -m generator.worker
+FLAT_DIR FLAT_DIR ...`` renders several in turn, each in a fresh factory-settings scene (``new_scene``), and their
+FRAME lines carry ``"scene"`` = the directory's name (``generator build`` batches FLAT_BATCH per process).
 ``--force-passes`` renders passes the plan leaves out as well (e.g. every pass, to measure what planning saves).
 
 Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (beauty renders of
@@ -50,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from dataformat import ALL_PASSES, PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
-from dataformat.cameras import cameras_dict
+from dataformat.cameras import cameras_dict, exr_camera_attributes
 from generator.camera import normals_world_to_cam
 from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec
 
@@ -91,8 +94,9 @@ def label_channels(raw: dict[str, np.ndarray], passes: list[str], T_world_cam: n
         out["depth.Z"] = np.where(z < _NO_HIT_DEPTH, z, 0.0).astype(np.float32)
     if "normal" in passes:
         if T_world_cam is None:
-            n = np.stack([raw[f"normal.{c}"] for c in "RGB"], axis=-1)  # (H, W, 3) swatch frame (AOV)
-            n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+            # (H, W, 3) swatch frame: the AOV carries the library's unit normal texture as is (no renormalising,
+            # which would change last bits)
+            n = np.stack([raw[f"normal.{c}"] for c in "RGB"], axis=-1)
         else:
             n = normals_world_to_cam(np.stack([raw[f"Normal.{c}"] for c in "XYZ"], axis=-1), T_world_cam)
         for i, c in enumerate("XYZ"):
@@ -119,16 +123,21 @@ def srgb8(linear: np.ndarray) -> np.ndarray:
     return np.rint(y * 255.0).astype(np.uint8)
 
 
-def write_png(path: Path, image_u8: np.ndarray) -> None:
-    """Write an (H, W, C) uint8 PNG atomically with OpenImageIO."""
+def write_png(path: Path, image: np.ndarray) -> None:
+    """Write an (H, W, C) or (H, W) uint8 or uint16 PNG (8 or 16 bits per channel) atomically with OpenImageIO."""
     import OpenImageIO as oiio
 
+    if image.dtype not in (np.uint8, np.uint16) or image.ndim not in (2, 3):
+        raise ValueError(f"{path}: expected a uint8 or uint16 (H, W[, C]) image, got {image.dtype} {image.shape}")
+    if image.ndim == 2:  # OpenImageIO misplaces the pixels of a 2-D (H, W) array (measured, 3.0.21): give (H, W, 1)
+        image = image[..., None]
+    channels = image.shape[2]
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
-        spec = oiio.ImageSpec(image_u8.shape[1], image_u8.shape[0], image_u8.shape[2], "uint8")
+        spec = oiio.ImageSpec(image.shape[1], image.shape[0], channels, str(image.dtype))
         if out is None or not out.open(str(tmp), spec):
             raise OSError(f"{path}: cannot write PNG ({oiio.geterror()})")
-        out.write_image(np.ascontiguousarray(image_u8))
+        out.write_image(np.ascontiguousarray(image))
         out.close()
 
 
@@ -168,8 +177,10 @@ _FRAME_OUT = sys.stdout
 """Where FRAME lines go; :func:`main` points it at the real stdout and sends fd 1 to stderr."""
 
 
-def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float]) -> None:
+def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float], scene: str | None = None) -> None:
     line = {"frame": frame, "file": file, "passes": passes, "seconds": {k: round(v, 4) for k, v in seconds.items()}}
+    if scene is not None:
+        line["scene"] = scene
     print("FRAME " + json.dumps(line, sort_keys=True), file=_FRAME_OUT, flush=True)
 
 
@@ -211,7 +222,9 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
         )
     passes = list(spec.passes)
     t0 = time.perf_counter()
-    atomic_write_json(scene_dir / "cameras.json", cameras_json(spec), indent=1)
+    cams = cameras_json(spec)
+    atomic_write_json(scene_dir / "cameras.json", cams, indent=1)
+    K, width, height = np.asarray(cams["K"]), cams["width"], cams["height"]  # the header camera (DESIGN.md)
     scene, camera = bb.build_scene(spec)
     _select_device(bb, scene, device)
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
@@ -238,7 +251,8 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             seconds["labels"] = time.perf_counter() - t
             t = time.perf_counter()
             rel = f"frames/{f:06d}.exr"
-            write_exr(scene_dir / rel, channels, attributes={"exposure_stops": repr(float(stops))})
+            attributes = {**exr_camera_attributes(K, T, width, height), "exposure_stops": repr(float(stops))}
+            write_exr(scene_dir / rel, channels, attributes=attributes)
             if "rgb" in passes:
                 preview = np.stack([channels[c] for c in "RGB"], axis=-1)
             else:
@@ -267,8 +281,9 @@ def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path) -> float:
     return exposure_stops(np.stack(metered))
 
 
-def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str) -> None:
-    """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses."""
+def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene: bool = False) -> None:
+    """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses.
+    ``name_scene``: the FRAME line names the scene directory (several swatches in one process)."""
     bb = _backend()
     passes = list(spec.passes)
     t = time.perf_counter()
@@ -290,7 +305,7 @@ def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str) -> None:
     write_exr(scene_dir / rel, channels)
     write_png(scene_dir / "preview" / "000000.png", srgb8(np.stack([channels[c] for c in CHANNELS["diffuse"]], -1)))
     seconds["write"] = time.perf_counter() - t
-    _emit(0, rel, passes, seconds)
+    _emit(0, rel, passes, seconds, scene_dir.name if name_scene else None)
 
 
 def render_scene(
@@ -300,6 +315,7 @@ def render_scene(
     frames: Sequence[int] | None = None,
     force_passes: Sequence[str] = (),
     device: str = "cpu",
+    name_scene: bool = False,
 ) -> list[str]:
     """Render a scene spec into ``scene_dir`` in this process: the generator's public render entry point.
 
@@ -315,6 +331,7 @@ def render_scene(
             frames then hold ``spec.passes`` plus these, in channel order. A flat swatch has no beauty and no
             geometry, so it cannot be forced to render ``rgb`` or ``depth``.
         device: ``"cpu"`` or ``"gpu"`` (Cycles; falls back to the CPU with a warning when no GPU is found).
+        name_scene: the FRAME lines carry ``"scene"`` (flat swatches rendered several to a process).
 
     Returns:
         the passes rendered, in ``ALL_PASSES`` order.
@@ -334,33 +351,37 @@ def render_scene(
         implied = {k: v for k, v in spec.implied.items() if k not in passes}
         spec = dataclasses.replace(spec, passes=passes, implied=implied)  # what the backend builds AOVs for
     scene_dir.mkdir(parents=True, exist_ok=True)
-    _render_family(spec, scene_dir, None if frames is None else list(frames), device)
+    _render_family(spec, scene_dir, None if frames is None else list(frames), device, name_scene)
     return list(passes)
 
 
 @functools.singledispatch
-def _render_family(spec: SceneSpec, scene_dir: Path, frames: list[int] | None, device: str) -> None:
+def _render_family(spec: SceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool) -> None:
     raise ValueError(f"{spec.scene_id}: family = {spec.family!r}: the worker renders 'room' and 'flat' scenes")
 
 
 @_render_family.register
-def _(spec: RoomSceneSpec, scene_dir: Path, frames: list[int] | None, device: str) -> None:
+def _(spec: RoomSceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool) -> None:
+    if name:
+        raise ValueError(f"{scene_dir / 'scene.json'}: a room cannot share a worker process with other scenes")
     render_room(scene_dir, spec, list(range(spec.num_frames)) if not frames else frames, device)
 
 
 @_render_family.register
-def _(spec: FlatSceneSpec, scene_dir: Path, frames: list[int] | None, device: str) -> None:
+def _(spec: FlatSceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool) -> None:
     if frames not in (None, [], [0]):
         raise ValueError(f"{scene_dir / 'scene.json'}: --frames {frames}: a flat swatch has the single frame 0")
     cannot = [p for p in spec.passes if p in ("rgb", "depth")]
     if cannot:
         raise ValueError(f"{spec.scene_id}: --force-passes {cannot}: a flat swatch has no beauty and no geometry")
-    render_flat(scene_dir, spec, device)
+    render_flat(scene_dir, spec, device, name_scene=name)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m generator.worker", description=__doc__.split("\n\n")[0])
-    ap.add_argument("scene_dir", type=Path, help="directory holding scene.json; outputs are written there")
+    ap.add_argument(
+        "scene_dir", type=Path, nargs="+", help="directory holding scene.json (several: flat swatches only)"
+    )
     ap.add_argument("--frames", type=int, nargs="*", default=None, help="frame indices (default: all)")
     ap.add_argument(
         "--force-passes",
@@ -374,8 +395,13 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     _stdout_for_frames_only()
     try:
-        spec = load_spec(args.scene_dir)
-        render_scene(spec, args.scene_dir, frames=args.frames, force_passes=args.force_passes, device=args.device)
+        batch = len(args.scene_dir) > 1
+        for scene_dir in args.scene_dir:
+            spec = load_spec(scene_dir)
+            render_scene(
+                spec, scene_dir, frames=args.frames, force_passes=args.force_passes, device=args.device,
+                name_scene=batch,
+            )
     except Exception as e:  # noqa: BLE001 - the worker contract: message on stderr, non-zero exit
         print(f"generator.worker: {type(e).__name__}: {e}", file=sys.stderr)
         return 1

@@ -19,7 +19,6 @@ Rules (metres; the room interior is x in [-sx/2, sx/2], y in [-sy/2, sy/2], z in
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -31,7 +30,7 @@ from generator.sampling.geometry import GAP, pose_matrix, rot_z
 from generator.sampling.roles import material_for
 from generator.sampling.shell import WALLS, wall_frame
 from generator.shapes import world_aabb
-from generator.spec import MaterialSpec, ObjectSpec, OpeningSpec, PartSpec
+from generator.spec import MaterialSpec, ObjectSpec, OpeningSpec, PartSpec, SurfaceSpec
 
 __all__ = [
     "DOOR_KEEPOUT",
@@ -39,7 +38,6 @@ __all__ = [
     "PERSON_RADIUS",
     "WALL_CLEAR",
     "RoomBuilder",
-    "fit_checker",
 ]
 
 WALL_CLEAR = 0.02
@@ -77,6 +75,8 @@ class RoomBuilder:
         """Lamps are on (their bulbs emit)."""
         self.objects: list[ObjectSpec] = []
         self.materials: dict[str, MaterialSpec] = {}
+        self.surfaces: dict[str, SurfaceSpec] = {}
+        """Library materials (generator.svbrdf), keyed like ``materials``."""
         self.items: dict[int, tuple[Item, np.ndarray]] = {}
         """instance -> (item, T_world_obj (4, 4)) of placed furniture."""
         self.keepout: list[tuple[np.ndarray, np.ndarray]] = []
@@ -97,8 +97,10 @@ class RoomBuilder:
         """Add an object whose parts all wear ``material`` (the room shell)."""
         inst = self.next_instance
         key = key or f"m{inst:02d}_{category}"
-        if key not in self.materials:
-            self.materials[key] = fit_checker(self.rng, material, parts)
+        if isinstance(material, SurfaceSpec):
+            self.surfaces.setdefault(key, material)
+        else:
+            self.materials.setdefault(key, material)
         obj = ObjectSpec(
             instance=inst,
             name=f"{category}_{inst:02d}",
@@ -122,7 +124,8 @@ class RoomBuilder:
                 keys[p.role] = shared[p.role]
                 continue
             key = f"m{inst:02d}_{p.role}"
-            self.materials[key] = material_for(self.rng, _base_role(p.role), lit=self.lit)
+            m = material_for(self.rng, _base_role(p.role), lit=self.lit)
+            (self.surfaces if isinstance(m, SurfaceSpec) else self.materials)[key] = m
             keys[p.role] = key
         if shared is not None:
             shared.update(keys)
@@ -443,28 +446,3 @@ def _pose(yaw: float, t) -> np.ndarray:
     T[:3, :3] = rot_z(yaw)
     T[:3, 3] = t
     return T
-
-
-def fit_checker(rng, material, parts):
-    """Resample a checker's phases until no planar face of the parts lies within 0.05 cells of a cell
-    boundary (numpy and Blender would pick different cells there); objects with > 2 parts get no checker."""
-    tex = material.texture
-    if tex is None or tex.type != "checker":
-        return material
-    if len(parts) > 2 or any(p.shape not in ("box", "plane", "cylinder") for p in parts):
-        return dataclasses.replace(material, texture=None)
-    faces = [[], [], []]
-    for p in parts:
-        if p.shape == "box":
-            for a in range(3):
-                faces[a] += [p.dims[a] / 2, -p.dims[a] / 2]
-        elif p.shape == "cylinder":
-            faces[2] += [p.dims[1] / 2, -p.dims[1] / 2]
-        elif p.shape == "plane":
-            faces[2] += [0.0]
-    for _ in range(100):
-        phases = rng.uniform(0.1, 0.9, size=3)
-        ok = all(0.05 <= (tex.scale * c + phases[a]) % 1.0 <= 0.95 for a in range(3) for c in faces[a])
-        if ok:
-            return dataclasses.replace(material, texture=dataclasses.replace(tex, phases=tuple(_r(x) for x in phases)))
-    return dataclasses.replace(material, texture=None)

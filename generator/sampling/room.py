@@ -15,6 +15,8 @@ Room layout (metres, world z up, interior x in [-sx/2, sx/2], y in [-sy/2, sy/2]
       glazed windows, lamps on (glass + emitter); 1: day, open windows (no glass), lamps off (neither); 2: day,
       glazed, lamps off (glass only); 3: night, open windows, lamps on (emitter only). Daylight in 3 of 4 rooms,
       night scenes (lit by lamps and ceiling lights alone) in 1 of 4;
+    * materials: the shell (floor, ceiling, walls) takes library materials (``sampling.surfaces``), furniture parts
+      materials by role (``sampling.roles.material_for``: library families, constant glass, emissive bulbs);
     * lights: ``sampling.lights``; camera path: ``sampling.camera_path``.
 """
 
@@ -29,8 +31,7 @@ from generator.sampling.camera_path import sample_camera
 from generator.sampling.furniture import Item, make_item
 from generator.sampling.geometry import pose_matrix
 from generator.sampling.lights import sample_lights
-from generator.sampling.placement import DOOR_KEEPOUT, WINDOW_KEEPOUT, RoomBuilder, fit_checker
-from generator.sampling.roles import material_for
+from generator.sampling.placement import DOOR_KEEPOUT, WINDOW_KEEPOUT, RoomBuilder
 from generator.sampling.scene import render_spec, with_passes
 from generator.sampling.shell import (
     WALL_THICKNESS,
@@ -42,6 +43,7 @@ from generator.sampling.shell import (
     wall_parts,
     window_item,
 )
+from generator.sampling.surfaces import sample_surface
 from generator.spec import ROOM_TYPES, PartSpec, RoomSceneSpec, RoomSpec, SpecError
 
 __all__ = ["AREA", "EXTRAS", "EXTRA_CAP", "LIGHTING", "RECIPES", "sample_room_scene"]
@@ -261,13 +263,13 @@ def _walls_by_length(b: RoomBuilder) -> tuple[str, ...]:
 def _shell(b: RoomBuilder, rng, size, openings) -> None:
     sx, sy, sz = size
     t = WALL_THICKNESS
-    floor_mat = fit_checker(rng, material_for(rng, "floor"), [])
+    floor_mat = sample_surface(rng, "floor")
     floor_part = PartSpec("box", pose_matrix(np.eye(3), (0, 0, -t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))
     b.add("floor", [floor_part], floor_mat, 0)
     ceiling = PartSpec("box", pose_matrix(np.eye(3), (0, 0, sz + t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))
-    b.add("ceiling", [ceiling], material_for(rng, "paint"), 0)
+    b.add("ceiling", [ceiling], sample_surface(rng, "ceiling"), 0)
     walls = {w: wall_parts(w, size, next((o for o in openings if o.wall == w), None)) for w in WALLS}
-    wall_mat = material_for(rng, "paint")
+    wall_mat = sample_surface(rng, "wall")
     for wall in WALLS:
         b.add("wall", walls[wall], wall_mat, 0, key="walls")
 
@@ -358,6 +360,7 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         ),
         objects=tuple(b.objects),
         materials=dict(sorted(b.materials.items())),
+        surfaces=dict(sorted(b.surfaces.items())),
         lights=tuple(lights),
         world=world,
         camera=camera,

@@ -17,7 +17,7 @@ import pytest
 
 from generator.definition import load_definition
 from generator.sampling import make_scene_spec
-from generator.spec import LIGHT_TYPES, NORMAL_TYPES, PART_SHAPES, TEXTURE_TYPES, LightSpec, PartSpec, SceneSpec
+from generator.spec import LIGHT_TYPES, PART_SHAPES, TEXTURE_TYPES, LightSpec, PartSpec, SceneSpec, TextureSpec
 
 pytestmark = [
     pytest.mark.blender,
@@ -41,7 +41,6 @@ def test_backend_covers_the_model(bb):
     assert set(bb.PART_MESHES.table) == set(PART_SHAPES)
     assert set(bb.LIGHTS.table) == set(LIGHT_TYPES)
     assert set(bb.TEXTURES.table) == set(TEXTURE_TYPES)
-    assert set(bb.NORMALS.table) == set(NORMAL_TYPES)
 
 
 def test_unknown_tags_are_clear_errors(bb):
@@ -54,20 +53,18 @@ def test_unknown_tags_are_clear_errors(bb):
     spec = make_scene_spec(TINY, "room", 0)
     key = min(spec.materials)
     m = spec.materials[key]
-    tex = dataclasses.replace(m.texture or _any_texture(), type="voronoi")
+    tex = TextureSpec(
+        type="voronoi",
+        target="both",
+        color_b=(0.1, 0.2, 0.3),
+        roughness_b=0.5,
+        scale=2.0,
+        wavevectors=(),
+        amplitudes=(),
+        phases=(0.1, 0.2, 0.3),
+    )
     with pytest.raises(ValueError, match=rf"materials\.{key}\.texture: unknown material texture type 'voronoi'"):
         bb.build_material(key, dataclasses.replace(m, texture=tex), spec.passes)
-    flat = make_scene_spec(TINY, "flat", 0)
-    with pytest.raises(ValueError, match="unknown swatch normal type 'waves'"):
-        bb.build_material("s", flat.material, flat.passes, normal=dataclasses.replace(flat.normal, type="waves"))
-
-
-def _any_texture():
-    for i in range(TINY.flat.count):
-        t = make_scene_spec(TINY, "flat", i).material.texture
-        if t is not None:
-            return t
-    raise AssertionError("no textured swatch in tiny")
 
 
 def test_unknown_family_is_a_clear_error(bb):
@@ -127,6 +124,13 @@ def test_room_built_from_the_typed_spec(bb):
         for field, name in inputs.items():
             assert bsdf.inputs[name].default_value == pytest.approx(getattr(m, field), rel=1e-6), (key, field)
         assert tuple(bsdf.inputs["Emission Color"].default_value)[:3] == pytest.approx(m.emission_color, rel=1e-6)
+    # library surfaces: image textures looked up with Closest interpolation through the "UVMap" layer
+    for key in spec.surfaces:
+        nodes = bpy.data.materials[key].node_tree.nodes
+        images = [n for n in nodes if n.type == "TEX_IMAGE"]
+        assert len(images) == 3 and all(n.interpolation == "Closest" and n.extension == "REPEAT" for n in images)
+        assert all(n.image.colorspace_settings.name == "Non-Color" and n.image.is_float for n in images)
+        assert [n.uv_map for n in nodes if n.type == "UVMAP"] == ["UVMap"]
     # AOVs: the planned passes only (room normals come from Cycles' Normal pass, not an AOV)
     aovs = {a.name for a in scene.view_layers["ViewLayer"].aovs}
     assert aovs == {p for p in spec.passes if p in ("diffuse", "specular", "roughness", "ior", "emitter")}
@@ -146,3 +150,48 @@ def test_flat_built_from_the_typed_spec(bb):
     assert plane.pass_index == 1
     assert {a.name for a in scene.view_layers["ViewLayer"].aovs} == set(spec.passes)
     assert not math.isnan(plane.active_material.node_tree.nodes["Principled BSDF"].inputs["IOR"].default_value)
+    images = [n for n in plane.active_material.node_tree.nodes if n.type == "TEX_IMAGE"]
+    assert {n.image.size[0] for n in images} == {spec.resolution} and len(images) == 3
+
+
+def _uvs(obj) -> np.ndarray:
+    """(loops, 2) UVs of a mesh object's UVMap layer."""
+    layer = obj.data.uv_layers["UVMap"]
+    out = np.zeros(2 * len(obj.data.loops))
+    layer.data.foreach_get("uv", out)
+    return out.reshape(-1, 2)
+
+
+def test_uvs_are_metres_along_the_surface(bb):
+    """Every shape's UV layer spans the surface's lengths in metres (formulas written here): a box face's UV
+    extents are its two side lengths, a cylinder side's u runs over the circumference 2 pi r and v over the height,
+    a sphere's v over the meridian pi r; a box's UVs are its corners plus R^T t projected on the face axes."""
+    import bpy
+
+    bb.new_scene(16, 16)
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
+    t = np.array([1.0, 2.0, 0.5])
+    T = tuple(tuple(float(x) for x in row) for row in np.block([[R, t[:, None]], [np.zeros((1, 3)), np.ones((1, 1))]]))
+    dims = {"box": (0.4, 0.6, 0.8), "cylinder": (0.3, 0.5), "sphere": (0.25,), "plane": (1.5, 0.5)}
+    for shape, d in dims.items():
+        obj = bb.add_part(shape, PartSpec(shape=shape, T_world_part=T, dims=d), bpy.data.materials.new(shape), 1)
+        uv = _uvs(obj)
+        loops = np.array([lp.vertex_index for lp in obj.data.loops])
+        polys = [list(range(p.loop_start, p.loop_start + p.loop_total)) for p in obj.data.polygons]
+        ext = [np.ptp(uv[idx], axis=0) for idx in polys]
+        if shape == "box":
+            sides = sorted(tuple(sorted(np.round(e, 6))) for e in ext)
+            assert sides == sorted([(0.4, 0.6), (0.4, 0.6), (0.4, 0.8), (0.4, 0.8), (0.6, 0.8), (0.6, 0.8)])
+            local = np.array([tuple(v.co) for v in obj.data.vertices])
+            origin = R.T @ t  # the world origin seen from the part
+            top = next(idx for idx in polys if np.allclose(local[loops[idx], 2], 0.4))  # +z face: (x, y)
+            assert np.allclose(uv[top], (local[loops[top]] + origin)[:, :2], atol=1e-6)
+        elif shape == "plane":
+            assert np.allclose(ext[0], (1.5, 0.5), atol=1e-6)
+        elif shape == "cylinder":
+            side = np.concatenate(polys[:48])
+            assert np.ptp(uv[side, 0]) == pytest.approx(2 * math.pi * 0.3, rel=1e-6)
+            assert np.ptp(uv[side, 1]) == pytest.approx(0.5, rel=1e-6)
+        else:
+            assert np.ptp(uv[:, 1]) == pytest.approx(math.pi * 0.25, rel=1e-6)
+            assert np.ptp(uv[:, 0]) == pytest.approx(2 * math.pi * 0.25, rel=1e-6)

@@ -86,7 +86,7 @@ def test_cli_rejects_unknown_pass_names(tmp_path):
 def test_forced_passes_render_what_was_asked(tmp_path):
     spec = make_scene_spec(TINY, "room", 1)  # no glass, no emitter (index % 4 == 1): no ior, no emitter planned
     assert "ior" not in spec.passes and "emitter" not in spec.passes
-    assert spec.implied == {"ior": 1.5, "emitter": 0.0}
+    assert spec.implied == {"ior": None, "emitter": 0.0}  # library surfaces: the IOR varies per texel
     planned_dir, forced_dir = _scene(tmp_path, "planned", spec), _scene(tmp_path, "forced", spec)
     proc, planned = _worker(planned_dir, "--frames", "0")
     assert proc.returncode == 0, proc.stderr
@@ -100,10 +100,17 @@ def test_forced_passes_render_what_was_asked(tmp_path):
     b = read_exr(forced_dir / "frames" / "000000.exr")
     assert sorted(b) == sorted(c for p in want for c in CHANNELS[p])
     assert sorted(a) == sorted(c for p in spec.passes for c in CHANNELS[p])
-    # the forced passes hold what the plan said they would imply: ior 1.5 on every surface, no emitter anywhere
+    # the forced passes hold what the plan implies: no emitter anywhere; the library materials' IOR, no single
+    # value, but on dielectric texels (diffuse > 0: metallic 0, specular = F0) the IOR of that F0,
+    # (1 + sqrt F0) / (1 - sqrt F0), within float32 error, and a measured-dielectric IOR everywhere
     hit = b["instance.Y"] > 0
     assert hit.mean() > 0.5
-    np.testing.assert_array_equal(b["ior.Y"][hit], np.float32(spec.implied["ior"]))
+    ior = b["ior.Y"][hit].astype(np.float64)
+    assert ior.min() > 1.3 and ior.max() < 1.8
+    f0 = b["specular.R"][hit].astype(np.float64)
+    diel = b["diffuse.R"][hit] + b["diffuse.G"][hit] + b["diffuse.B"][hit] > 0.05
+    want_ior = (1 + np.sqrt(f0)) / (1 - np.sqrt(f0))
+    assert np.mean(np.abs(ior - want_ior)[diel] < 1e-4) > 0.99
     np.testing.assert_array_equal(b["emitter.Y"], np.float32(spec.implied["emitter"]))
     # the planned label passes are those of the planned render, bit for bit; the beauty within noise
     for p in spec.passes:
