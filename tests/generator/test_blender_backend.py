@@ -93,7 +93,7 @@ def test_room_built_from_the_typed_spec(bb):
     for obj in spec.objects:
         for i, part in enumerate(obj.parts):
             b = bpy.data.objects[f"{obj.name}.{i}"]
-            assert b.pass_index == obj.instance and b.active_material.name == obj.material
+            assert b.pass_index == obj.instance and b.active_material.name == (part.material or obj.material)
             T = np.asarray(part.T_world_part)
             v = _world_vertices(b)
             local = (v - T[:3, 3]) @ T[:3, :3]  # (V, 3) back in the part frame

@@ -53,14 +53,14 @@ def _parts():
 def labels():
     from generator import blender_backend as bb
     from generator.camera import intrinsics
-    from generator.materials import sample_material
+    from generator.sampling.roles import material_for
     from generator.spec import RenderSpec
     from generator.worker import label_channels
 
     scene = bb.new_scene(W, H)
     passes = ("depth", "normal", "diffuse", "instance")
     bb.add_aovs(scene, ["diffuse"])
-    mat = bb.build_material("m", sample_material(np.random.default_rng(0), "dielectric", textured=False), passes)
+    mat = bb.build_material("m", material_for(np.random.default_rng(0), "mirror"), passes)  # a constant material
     for i, p in enumerate(_parts()):
         bb.add_part(f"p{i}", p, mat, i + 1)
     cam = bb.add_camera(scene, 30.0, 36.0)
