@@ -67,7 +67,11 @@ class RoomSettings:
     frames: int
     """Frames per room (camera poses along the path), 1..10000."""
     objects: tuple[int, int] = (3, 12)
-    """[min, max] number of furniture/items per room (room shell not counted), 1 <= min <= max <= 24."""
+    """[min, max] number of furniture/items per room (room shell not counted), 1 <= min <= max <= 64."""
+    path_rate_hz: float = 30.0
+    """Sampling rate (Hz) of the handheld camera path, in (0, 1000]."""
+    stride: int = 1
+    """The dataset stores every stride-th pose of the path (1..1000): frame i is at i * stride / path_rate_hz s."""
 
 
 @dataclass(frozen=True)
@@ -145,7 +149,10 @@ def _validate(defn: DatasetDefinition, v: Checker) -> None:
         _int_range(v, "rooms.count", defn.rooms.count, 0, 1_000_000)
         _int_range(v, "rooms.frames", defn.rooms.frames, 1, 10_000)
         lo, hi = defn.rooms.objects
-        v.check("rooms.objects", list(defn.rooms.objects), 1 <= lo <= hi <= 24, "[min, max] with 1 <= min <= max <= 24")
+        v.check("rooms.objects", list(defn.rooms.objects), 1 <= lo <= hi <= 64, "[min, max] with 1 <= min <= max <= 64")
+        rate = defn.rooms.path_rate_hz
+        v.check("rooms.path_rate_hz", rate, 0 < rate <= 1000, "a rate in (0, 1000] Hz")
+        _int_range(v, "rooms.stride", defn.rooms.stride, 1, 1000)
     if defn.flat is not None:
         _int_range(v, "flat.count", defn.flat.count, 0, 1_000_000)
         _int_range(v, "flat.resolution", defn.flat.resolution, 16, 8192)
