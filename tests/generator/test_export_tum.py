@@ -7,6 +7,7 @@ IEC 61966-2-1 sRGB encoding, computed here independently.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -108,7 +109,9 @@ def test_tiny_dataset_round_trip(tiny_dataset, tmp_path):
     rooms = sorted({r["scene_id"] for r in read_manifest(tiny_dataset / "manifest.jsonl") if r["family"] == "room"})
     assert rooms
     for sid in rooms:
-        check_scene(tiny_dataset, tmp_path / "tum" / sid, sid, fps=30.0)
+        cam = json.loads((tiny_dataset / "scenes" / sid / "scene.json").read_text())["camera"]
+        assert cam["path_rate_hz"] > 0 and cam["stride"] >= 1  # the handheld path's rate and the kept poses
+        check_scene(tiny_dataset, tmp_path / "tum" / sid, sid, fps=cam["path_rate_hz"] / cam["stride"])
 
 
 def test_open3d_reads_the_export_into_the_right_world_points(tmp_path):
