@@ -10,13 +10,16 @@ Conventions (world frame, metres):
     * world z up, floor at z = 0; the room interior spans x in [-sx/2, sx/2], y in [-sy/2, sy/2], z in [0, sz].
     * 4x4 matrices are row-major nested lists, ``T_a_b`` maps points in frame b to frame a (rigid: R orthonormal,
       det +1, last row 0 0 0 1).
-    * parts, in their own frame (``T_world_part``): ``box`` centred at the origin, ``dims`` = full extents
-      (dx, dy, dz); ``cylinder`` axis along local z, centred, ``dims`` = (radius, height); ``sphere`` centred,
-      ``dims`` = (radius,); ``plane`` in local z = 0 with normal +z, centred, ``dims`` = (sx, sy).
+    * parts, in their own frame (``T_world_part``): the shapes of ``generator.shapes`` (box, rbox = bevelled box,
+      cylinder, sphere, plane, lathe = surface of revolution of a 2-D profile, extrude = extruded 2-D polygon),
+      with their ``dims`` and ``profile``; exact AABBs and signed distances there. A part's ``material`` names its
+      own material ("" = the object's).
     * procedural textures are evaluated at ``p_obj`` = the point in the frame of the part it lies on
       (``T_world_part^-1 p_world``; Blender: Texture Coordinate "Object" of that part's object), see materials.py.
     * camera poses ``T_world_cam`` are OpenCV camera-to-world (x right, y down, z forward). Intrinsics:
       ``CameraSpec.K(width, height)``: fx = fy = lens_mm / sensor_width_mm * W, cx = W/2 - 0.5, cy = H/2 - 0.5.
+      The poses are every ``stride``-th pose of a handheld path sampled at ``path_rate_hz``: stored frame i is at
+      time i * stride / path_rate_hz seconds.
     * lights (Blender's light frame): area lights are squares of side ``size`` emitting along local -z; point
       lights are spheres of radius ``size``; the sun shines along its local -z, ``size`` = angular diameter (rad),
       ``power`` = irradiance (W/m^2); area/point ``power`` in W. ``visible`` false: lights are not seen by
@@ -31,22 +34,24 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import re
-import types
-import typing
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any
 
 from generator.camera import intrinsics
+from generator.decode import Checker, decode
 from generator.passes import plan_passes
+from generator.shapes import SHAPE_DIMS, check_part
+from generator.svbrdf import FAMILIES, LibraryMaterial
 
 __all__ = [
+    "LIGHT_TYPES",
+    "PART_SHAPES",
+    "TEXTURE_TYPES",
     "CameraSpec",
     "FlatSceneSpec",
     "LightSpec",
     "MaterialSpec",
-    "NormalSpec",
     "ObjectSpec",
     "OpeningSpec",
     "PartSpec",
@@ -54,7 +59,9 @@ __all__ = [
     "RoomSceneSpec",
     "RoomSpec",
     "SceneSpec",
+    "SkySpec",
     "SpecError",
+    "SurfaceSpec",
     "TextureSpec",
     "WorldSpec",
     "scene_seed",
@@ -62,6 +69,13 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 Mat4 = tuple[tuple[float, ...], ...]
+
+PART_SHAPES = dict(SHAPE_DIMS)
+"""Part shapes -> number of ``dims`` (generator.shapes: frames, meaning, bounds). A backend builds each."""
+LIGHT_TYPES = ("area", "point", "sun")
+"""Light types (Blender's light frame; see the module docstring for ``size`` and ``power``)."""
+TEXTURE_TYPES = ("checker", "bands", "sines")
+"""Closed-form procedural textures (formulas in generator.materials)."""
 
 class SpecError(ValueError):
     """A scene spec is invalid; the message names the scene, the field path, the value and what was expected."""
@@ -123,6 +137,18 @@ class MaterialSpec:
 
 
 @dataclass(frozen=True)
+class SurfaceSpec:
+    """A library material (generator.svbrdf) on room surfaces, as image textures of ``resolution``^2 texels mapped
+    at ``texels_per_m`` texels per metre along the surface (the mesh's UVs are metres; the maps repeat, they tile)."""
+
+    material: LibraryMaterial
+    resolution: int
+    """Texels per side of its maps."""
+    texels_per_m: float
+    """Texel density on the surface: one map repeat spans resolution / texels_per_m metres."""
+
+
+@dataclass(frozen=True)
 class OpeningSpec:
     wall: str
     """"x-" | "x+" | "y-" | "y+"."""
@@ -132,6 +158,9 @@ class OpeningSpec:
     size: tuple[float, float]
 
 
+ROOM_TYPES = ("bedroom", "living_room", "office", "kitchen", "bathroom")
+
+
 @dataclass(frozen=True)
 class RoomSpec:
     size: Vec3
@@ -139,13 +168,20 @@ class RoomSpec:
     wall_thickness: float
     """Walls, floor and ceiling are boxes this thick, outside the interior."""
     openings: tuple[OpeningSpec, ...]
+    type: str = "bedroom"
+    """One of ROOM_TYPES (what the furniture recipe was)."""
 
 
 @dataclass(frozen=True)
 class PartSpec:
     shape: str
+    """A shape of generator.shapes: "box" | "rbox" | "cylinder" | "sphere" | "plane" | "lathe" | "extrude"."""
     T_world_part: Mat4
     dims: tuple[float, ...]
+    profile: tuple[tuple[float, float], ...] = ()
+    """lathe: (r, z) vertices; extrude: (x, y) vertices (counter-clockwise, closed); () for the other shapes."""
+    material: str = ""
+    """Key into RoomSceneSpec.materials; "" = the material of the object."""
 
 
 @dataclass(frozen=True)
@@ -154,13 +190,13 @@ class ObjectSpec:
     """Value of the instance pass (>= 1, unique); 0 is background."""
     name: str
     category: str
-    """"floor" | "ceiling" | "wall" | "table" | "shelf" | "cabinet" | "box" | "cylinder" | "sphere" | "glass" |
-    "lamp" | "panel" | "pane"."""
+    """"floor" | "ceiling" | "wall" for the shell, else a furniture category of generator.sampling.furniture."""
     material: str
-    """Key into RoomSceneSpec.materials."""
+    """Key into RoomSceneSpec.materials (constant or closed-form materials: glass, emitters) or
+    RoomSceneSpec.surfaces (library materials): the material of parts whose own ``material`` is ""."""
     support: int
-    """Instance of the object this one rests on (the floor, a table, a shelf); 0 for the room shell and window
-    panes; ceiling panels hang from the ceiling (its instance, 2)."""
+    """Instance of the object this one rests on or hangs from (the floor, a table, a shelf, a wall, the ceiling
+    (instance 2)); 0 for the room shell."""
     parts: tuple[PartSpec, ...]
 
 
@@ -176,10 +212,34 @@ class LightSpec:
 
 
 @dataclass(frozen=True)
+class SkySpec:
+    """Daylight: Blender's physical sky texture (sky type ``MULTIPLE_SCATTERING``, Blender 5.0) without its sun
+    disc; the sun is a separate sun light of the scene shining from the same direction."""
+
+    time_of_day: float
+    """Local solar time (hours), the seeded quantity the sun position follows from."""
+    latitude_deg: float
+    day_of_year: int
+    north_azimuth: float
+    """Direction of north in the world x-y plane (rad, counter-clockwise from +x)."""
+    sun_elevation: float
+    """Sun elevation above the horizon (rad) at that time, latitude and day (generator.sampling.lights.sun_position)."""
+    sun_azimuth: float
+    """Direction towards the sun in the world x-y plane (rad, counter-clockwise from +x)."""
+    air_density: float
+    aerosol_density: float
+    ozone_density: float
+    strength: float
+    """Multiplier of the sky's radiance (Background strength)."""
+
+
+@dataclass(frozen=True)
 class WorldSpec:
     color: Vec3
-    """Background (world) emission colour, linear RGB: seen through openings, lights the room dimly."""
+    """Background (world) emission colour, linear RGB, where there is no sky (night, or a windowless room)."""
     strength: float
+    sky: SkySpec | None = None
+    """Daylight sky (replaces color/strength as the background); None: the uniform background."""
 
 
 @dataclass(frozen=True)
@@ -188,33 +248,15 @@ class CameraSpec:
     sensor_width_mm: float
     """Sensor fit horizontal: fx = lens_mm / sensor_width_mm * width (pixels)."""
     T_world_cam: tuple[Mat4, ...]
-    """One OpenCV camera-to-world pose per frame."""
+    """One OpenCV camera-to-world pose per stored frame."""
+    path_rate_hz: float = 30.0
+    """Sampling rate of the handheld camera path the poses come from (Hz)."""
+    stride: int = 1
+    """The dataset stores every stride-th pose of that path: frame i is at time i * stride / path_rate_hz (s)."""
 
     def K(self, width: int, height: int) -> list[list[float]]:
         """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md): ``generator.camera.intrinsics``."""
         return intrinsics(self.lens_mm, self.sensor_width_mm, width, height).tolist()
-
-
-@dataclass(frozen=True)
-class NormalSpec:
-    """Procedural normal perturbation of a flat swatch (materials.evaluate_normal gives the formulas)."""
-
-    type: str
-    """"flat" | "bumps" | "tiles"."""
-    amplitudes: tuple[float, ...]
-    """bumps: height amplitudes a_k (m)."""
-    wavevectors: tuple[tuple[float, float], ...]
-    """bumps: (kx, ky) in rad/m per term."""
-    phases: tuple[float, ...]
-    """bumps: phi_k (rad)."""
-    tile_size: float
-    """tiles: period P (m); 0 otherwise."""
-    bevel_width: float
-    """tiles: bevel width b (m), < P/2; 0 otherwise."""
-    bevel_height: float
-    """tiles: height H (m) of a tile above its grout line; 0 otherwise."""
-    offset: tuple[float, float]
-    """tiles: grid offset (o_x, o_y) in tiles."""
 
 
 @dataclass(frozen=True)
@@ -253,7 +295,7 @@ class SceneSpec:
         if target is None:
             raise SpecError(f"scene spec: family = {family!r}: expected 'room' or 'flat'")
         where = str(data.get("scene_id", "scene spec"))
-        spec = _build(target, data, "", where)
+        spec = decode(target, data, where=where, error=SpecError)
         spec.validate()
         return spec
 
@@ -290,6 +332,8 @@ class RoomSceneSpec(SceneSpec):
     lights: tuple[LightSpec, ...]
     world: WorldSpec
     camera: CameraSpec
+    surfaces: dict[str, SurfaceSpec] = dataclasses.field(default_factory=dict)
+    """Library materials of the room's surfaces, keyed like ``materials`` (the two key sets are disjoint)."""
 
     @property
     def num_frames(self) -> int:
@@ -310,32 +354,55 @@ class RoomSceneSpec(SceneSpec):
             v.check(f"{p}.size", o.size, inside, "an opening inside its wall")
         for key, m in self.materials.items():
             _validate_material(v, f"materials.{key}", m)
+        for key, srf in self.surfaces.items():
+            p = f"surfaces.{key}"
+            v.check(p, key, key not in self.materials, "a key not also in materials")
+            v.check(f"{p}.resolution", srf.resolution, 8 <= srf.resolution <= 8192, "8..8192")
+            v.check(f"{p}.texels_per_m", srf.texels_per_m, 1.0 <= srf.texels_per_m <= 1e5, "[1, 1e5]")
+            _validate_library_material(v, f"{p}.material", srf.material)
         seen: set[int] = set()
+        v.check("room.type", self.room.type, self.room.type in ROOM_TYPES, f"one of {list(ROOM_TYPES)}")
         for i, obj in enumerate(self.objects):
             p = f"objects[{i}]"
             v.check(
                 f"{p}.instance", obj.instance, obj.instance >= 1 and obj.instance not in seen, "a unique integer >= 1"
             )
             seen.add(obj.instance)
-            v.check(f"{p}.material", obj.material, obj.material in self.materials, "a key of materials")
+            v.check(f"{p}.category", obj.category, re.fullmatch(r"[a-z_]+", obj.category), "a lower-case name")
+            known = obj.material in self.materials or obj.material in self.surfaces
+            v.check(f"{p}.material", obj.material, known, "a key of materials or surfaces")
             v.check(f"{p}.parts", len(obj.parts), len(obj.parts) >= 1, "at least one part")
             for j, part in enumerate(obj.parts):
                 _validate_part(v, f"{p}.parts[{j}]", part)
+                ok = part.material == "" or part.material in self.materials or part.material in self.surfaces
+                v.check(f"{p}.parts[{j}].material", part.material, ok, "'' or a key of materials or surfaces")
         for i, obj in enumerate(self.objects):
             v.check(f"objects[{i}].support", obj.support, obj.support == 0 or obj.support in seen, "0 or an instance")
         for i, light in enumerate(self.lights):
             p = f"lights[{i}]"
-            v.check(f"{p}.type", light.type, light.type in ("area", "point", "sun"), "'area', 'point' or 'sun'")
+            v.check(f"{p}.type", light.type, light.type in LIGHT_TYPES, f"one of {list(LIGHT_TYPES)}")
             v.rigid(f"{p}.T_world_light", light.T_world_light)
             v.check(f"{p}.size", light.size, light.size > 0, "> 0")
             v.check(f"{p}.power", light.power, light.power > 0, "> 0")
             v.unit_rgb(f"{p}.color", light.color)
         v.unit_rgb("world.color", self.world.color)
         v.check("world.strength", self.world.strength, self.world.strength >= 0, ">= 0")
+        sky = self.world.sky
+        if sky is not None:
+            v.check("world.sky.time_of_day", sky.time_of_day, 0 <= sky.time_of_day <= 24, "[0, 24] h")
+            v.check("world.sky.latitude_deg", sky.latitude_deg, -90 <= sky.latitude_deg <= 90, "[-90, 90]")
+            v.check("world.sky.day_of_year", sky.day_of_year, 1 <= sky.day_of_year <= 366, "1..366")
+            v.check("world.sky.sun_elevation", sky.sun_elevation, 0 < sky.sun_elevation < 1.5708, "(0, pi/2) rad")
+            for name in ("air_density", "aerosol_density", "ozone_density"):
+                val = getattr(sky, name)
+                v.check(f"world.sky.{name}", val, 0 <= val <= 10, "[0, 10]")
+            v.check("world.sky.strength", sky.strength, sky.strength > 0, "> 0")
         c = self.camera
         v.check("camera.lens_mm", c.lens_mm, 1 <= c.lens_mm <= 500, "1..500 mm")
         v.check("camera.sensor_width_mm", c.sensor_width_mm, 1 <= c.sensor_width_mm <= 100, "1..100 mm")
         v.check("camera.T_world_cam", len(c.T_world_cam), len(c.T_world_cam) >= 1, "at least one pose")
+        v.check("camera.path_rate_hz", c.path_rate_hz, 0 < c.path_rate_hz <= 1000, "(0, 1000] Hz")
+        v.check("camera.stride", c.stride, c.stride >= 1, "an integer >= 1")
         for i, T in enumerate(c.T_world_cam):
             v.rigid(f"camera.T_world_cam[{i}]", T)
 
@@ -343,46 +410,28 @@ class RoomSceneSpec(SceneSpec):
 @dataclass(frozen=True)
 class FlatSceneSpec(SceneSpec):
     resolution: int
-    """Maps are resolution x resolution pixels."""
+    """Maps are resolution x resolution pixels (one texel of the material's maps per pixel)."""
     size_m: float
     """Side of the square swatch in metres; pixel (col, row) centre is at swatch coordinates
     x = (col + 0.5) / resolution * size_m - size_m / 2, y = (row + 0.5) / resolution * size_m - size_m / 2, z = 0."""
-    material: MaterialSpec
-    normal: NormalSpec
+    material: LibraryMaterial
+    """A material of the SVBRDF library (generator.svbrdf): its maps at ``resolution`` are the swatch's maps, and
+    the normal comes from their height (swatch frame: x along columns, y along rows, z out of the surface)."""
 
     def _validate_family(self, v: _Validator) -> None:
         v.check("resolution", self.resolution, 16 <= self.resolution <= 8192, "16..8192")
         v.check("render.width", self.render.width, self.render.width == self.resolution, "== resolution")
         v.check("render.height", self.render.height, self.render.height == self.resolution, "== resolution")
         v.check("size_m", self.size_m, 0.01 <= self.size_m <= 10, "0.01..10 m")
-        _validate_material(v, "material", self.material)
-        v.check(
-            "material.kind",
-            self.material.kind,
-            self.material.kind in ("dielectric", "metal"),
-            "'dielectric' or 'metal'",
-        )
-        n = self.normal
-        v.check("normal.type", n.type, n.type in ("flat", "bumps", "tiles"), "'flat', 'bumps' or 'tiles'")
-        if n.type == "bumps":
-            k = len(n.amplitudes)
-            ok = 1 <= k <= 8 and len(n.wavevectors) == k and len(n.phases) == k
-            v.check("normal.amplitudes", n.amplitudes, ok, "1..8 terms with as many wavevectors and phases")
-        if n.type == "tiles":
-            ok = n.tile_size > 0 and 0 < n.bevel_width < n.tile_size / 2 and n.bevel_height > 0
-            v.check(
-                "normal.tile_size", n.tile_size, ok, "tile_size > 0, 0 < bevel_width < tile_size/2, bevel_height > 0"
-            )
+        _validate_library_material(v, "material", self.material)
 
 
 # ------------------------------------------------------------------------------------------------ validation
-class _Validator:
-    def __init__(self, where: str):
-        self.where = where
+class _Validator(Checker):
+    """generator.decode's Checker raising SpecError, with the spec's colour and rigid-transform checks."""
 
-    def check(self, field: str, value: Any, ok: Any, expected: str) -> None:
-        if not ok:
-            raise SpecError(f"{self.where}: {field} = {value!r}: expected {expected}")
+    def __init__(self, where: str):
+        super().__init__(where, SpecError)
 
     def unit_rgb(self, field: str, rgb: tuple) -> None:
         self.check(field, rgb, len(rgb) == 3 and all(0.0 <= c <= 1.0 for c in rgb), "3 values in [0, 1]")
@@ -409,18 +458,11 @@ class _Validator:
         )
 
 
-_DIMS = {"box": 3, "cylinder": 2, "sphere": 1, "plane": 2}
-
-
 def _validate_part(v: _Validator, p: str, part: PartSpec) -> None:
-    v.check(f"{p}.shape", part.shape, part.shape in _DIMS, f"one of {sorted(_DIMS)}")
-    n = _DIMS[part.shape]
-    v.check(
-        f"{p}.dims",
-        part.dims,
-        len(part.dims) == n and all(d > 0 for d in part.dims),
-        f"{n} positive numbers for a {part.shape}",
-    )
+    problem = check_part(part.shape, part.dims, part.profile)
+    if problem is not None:
+        field, expected = problem.split(": ", 1)
+        v.check(f"{p}.{field}", getattr(part, field), False, expected.removeprefix("expected "))
     v.rigid(f"{p}.T_world_part", part.T_world_part)
 
 
@@ -449,7 +491,7 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
     if t is None:
         return
     q = f"{p}.texture"
-    v.check(f"{q}.type", t.type, t.type in ("checker", "bands", "sines"), "'checker', 'bands' or 'sines'")
+    v.check(f"{q}.type", t.type, t.type in TEXTURE_TYPES, f"one of {list(TEXTURE_TYPES)}")
     v.check(
         f"{q}.target", t.target, t.target in ("base_color", "roughness", "both"), "'base_color', 'roughness' or 'both'"
     )
@@ -467,68 +509,20 @@ def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
         v.check(f"{q}.amplitudes", t.amplitudes, ok, "1..4 terms with as many wavevectors and phases for sines")
 
 
-# ------------------------------------------------------------------------------------------------ parsing
-def _type_error(where: str, path: str, value: Any, expected: str) -> SpecError:
-    return SpecError(f"{where}: {path or '<root>'} = {value!r}: expected {expected}")
+def _validate_library_material(v: _Validator, p: str, m: LibraryMaterial) -> None:
+    """A library material built in code (parsed ones are checked by LibraryMaterial.from_dict): known family,
+    its Params type, and the source its parameters name; the same for a mix partner."""
+    v.check(f"{p}.family", m.family, m.family in FAMILIES, f"one of {sorted(FAMILIES)}")
+    fam = FAMILIES[m.family]
+    v.check(f"{p}.params", type(m.params).__name__, isinstance(m.params, fam.Params), f"{m.family}.Params")
+    v.check(f"{p}.source", m.source, tuple(m.source) == fam.sources(m.params), f"{fam.sources(m.params)}")
+    if m.mix is not None:
+        v.check(f"{p}.mix.weight", m.mix.weight, 0.0 <= m.mix.weight <= 1.0, "[0, 1]")
+        v.check(f"{p}.mix.other.mix", m.mix.other.mix, m.mix.other.mix is None, "null (no nested mix)")
+        _validate_library_material(v, f"{p}.mix.other", m.mix.other)
 
 
-def _build(tp: Any, value: Any, path: str, where: str) -> Any:
-    """Convert parsed JSON to the annotated type ``tp`` (dataclasses, tuples, dicts, unions), checking types."""
-    origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise _type_error(where, path, value, f"an object ({tp.__name__})")
-        hints = typing.get_type_hints(tp)
-        names = [f.name for f in dataclasses.fields(tp)]
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            raise _type_error(where, _join(path, unknown[0]), value[unknown[0]], f"no such field (fields: {names})")
-        missing = [n for n in names if n not in value]
-        if missing:
-            raise SpecError(f"{where}: {_join(path, missing[0])} is missing")
-        return tp(**{n: _build(hints[n], value[n], _join(path, n), where) for n in names})
-    if origin in (Union, types.UnionType):
-        args = typing.get_args(tp)
-        if value is None:
-            if type(None) in args:
-                return None
-            raise _type_error(where, path, value, "a value, not null")
-        (inner,) = [a for a in args if a is not type(None)]
-        return _build(inner, value, path, where)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, list):
-            raise _type_error(where, path, value, "a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_build(args[0], x, f"{path}[{i}]", where) for i, x in enumerate(value))
-        if len(value) != len(args):
-            raise _type_error(where, path, value, f"a list of {len(args)}")
-        return tuple(_build(a, x, f"{path}[{i}]", where) for i, (a, x) in enumerate(zip(args, value)))
-    if origin is dict:
-        _, vt = typing.get_args(tp)
-        if not isinstance(value, dict):
-            raise _type_error(where, path, value, "an object")
-        return {k: _build(vt, x, _join(path, k), where) for k, x in value.items()}
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise _type_error(where, path, value, "a finite number")
-        return float(value)
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _type_error(where, path, value, "an integer")
-        return value
-    if tp is bool or tp is str:
-        if not isinstance(value, tp):
-            raise _type_error(where, path, value, tp.__name__)
-        return value
-    raise AssertionError(f"unsupported annotation {tp!r}")
-
-
-def _join(path: str, name: str) -> str:
-    return f"{path}.{name}" if path else name
-
-
-# ------------------------------------------------------------------------------------------------ entry point
+# ------------------------------------------------------------------------------------------------ seeds
 def scene_seed(dataset_seed: int, family: str, index: int) -> int:
     """Stable 63-bit scene seed: the first 8 bytes of sha256("{dataset_seed}/{family}/{index}"), >> 1."""
     digest = hashlib.sha256(f"{dataset_seed}/{family}/{index}".encode()).digest()
