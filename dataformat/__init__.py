@@ -6,6 +6,7 @@ documentation:
 
 - :mod:`dataformat.channels` — the passes and their EXR channel names, the four map names;
 - :mod:`dataformat.exr` — EXR read / write (atomic);
+- :mod:`dataformat.beauty` — the stored (exposed) beauty and the scene-linear radiance behind it;
 - :mod:`dataformat.layout` — the paths of a dataset folder;
 - :mod:`dataformat.manifest` — manifest.jsonl (schema, reader, writer, repair), frames.csv, dataset.json;
 - :mod:`dataformat.cameras` — cameras.json;
@@ -22,6 +23,7 @@ from dataformat.atomic import (
     is_temp_name,
     remove_temp_files,
 )
+from dataformat.beauty import EXPOSURE_ATTRIBUTE, exposure_of, read_radiance, scene_radiance
 from dataformat.cameras import Cameras, read_cameras, write_cameras
 from dataformat.channels import ALL_PASSES, MAP_CHANNELS, MAP_NAMES, PASS_CHANNELS
 from dataformat.checksums import list_files, read_sha256sums, sha256_file, write_sha256sums
@@ -31,6 +33,7 @@ from dataformat.splits import SPLITS, assign_splits
 
 __all__ = [
     "ALL_PASSES",
+    "EXPOSURE_ATTRIBUTE",
     "MAP_CHANNELS",
     "MAP_NAMES",
     "PASS_CHANNELS",
@@ -41,6 +44,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "exposure_of",
     "is_temp_name",
     "latest_records",
     "list_files",
@@ -48,8 +52,10 @@ __all__ = [
     "read_exr",
     "read_exr_header",
     "read_manifest",
+    "read_radiance",
     "read_sha256sums",
     "remove_temp_files",
+    "scene_radiance",
     "sha256_file",
     "write_cameras",
     "write_exr",

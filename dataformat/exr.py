@@ -83,7 +83,9 @@ def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], *, half:
             name is in ``half`` (16-bit; only for values known to stay below 65504).
         half: channel names to store as half floats.
         attributes: extra header attributes (a float32 (4, 4) array is stored as M44f, (3, 3) as M33f,
-            a str as a string attribute), e.g. the camera of :func:`dataformat.cameras.exr_camera_attributes`.
+            a float or numpy floating scalar as a (32-bit) float, an int as an int, a str as a string attribute),
+            e.g. the camera of :func:`dataformat.cameras.exr_camera_attributes`, or the exposure
+            (:data:`dataformat.beauty.EXPOSURE_ATTRIBUTE`).
     """
     path = Path(path)
     if not channels:
@@ -100,7 +102,9 @@ def write_exr(path: str | os.PathLike, channels: dict[str, np.ndarray], *, half:
         data[name] = np.ascontiguousarray(arr, dtype=dt)
     # The OpenEXR binding reads an array attribute's buffer in memory order, ignoring strides: a transposed
     # view would be stored untransposed. Copy every array to C order first.
-    attrs = {k: np.ascontiguousarray(v) if isinstance(v, np.ndarray) else v for k, v in (attributes or {}).items()}
+    # numpy scalars (np.float32 ...) are not attribute types of the binding: store them as Python scalars
+    attrs = {k: np.ascontiguousarray(v) if isinstance(v, np.ndarray) else v.item() if isinstance(v, np.generic) else v
+             for k, v in (attributes or {}).items()}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **attrs}
     with atomic_path(path) as tmp:
         with OpenEXR.File(header, data) as f:

@@ -27,7 +27,17 @@ from collections import Counter, defaultdict
 from pathlib import Path
 from typing import Any
 
-from dataformat import PASS_CHANNELS, atomic, checksums, layout, manifest, read_exr, read_exr_header, write_exr
+from dataformat import (
+    EXPOSURE_ATTRIBUTE,
+    PASS_CHANNELS,
+    atomic,
+    checksums,
+    layout,
+    manifest,
+    read_exr,
+    read_exr_header,
+    write_exr,
+)
 from dataformat.cameras import EXR_CAMERA_ATTRIBUTES
 from dataformat.splits import SPLITS, assign_splits
 from generator.executors import WORKER_MODULE, LocalExecutor, RayExecutor, Shard
@@ -136,9 +146,11 @@ def _frame_ok(root: Path, r: dict[str, Any], plan: ScenePlan) -> bool:
         p = root / r["preview"]
         if not p.is_file() or checksums.sha256_file(p) != r.get("preview_sha256"):
             return False
-    if plan.family == "room":  # a frame written before the EXR header carried the camera is re-rendered
-        _, attrs = read_exr_header(f)
+    if plan.family == "room":  # a frame written before the EXR header carried the camera is re-rendered,
+        _, attrs = read_exr_header(f)  # and so is one whose exposure is not a float (an early string attribute)
         if any(k not in attrs for k in EXR_CAMERA_ATTRIBUTES):
+            return False
+        if "rgb" in r.get("passes", ()) and not isinstance(attrs.get(EXPOSURE_ATTRIBUTE), float):
             return False
     return True
 

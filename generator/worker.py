@@ -19,7 +19,8 @@ FRAME lines carry ``"scene"`` = the directory's name (``generator build`` batche
 
 Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (beauty renders of
 ``meter_frames`` at a quarter of the samples, counted in ``build``) and stores the beauty times 2**stops; the
-stops are in every EXR header (``exposure_stops``).
+stops are a float attribute of every EXR header (``exposure_stops``, ``dataformat.EXPOSURE_ATTRIBUTE``), and
+``dataformat.read_radiance`` divides them out again (the scene-linear radiance).
 
 After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, wall seconds per stage:
 ``build`` — the scene build, counted in the first frame the process renders, then only the camera move;
@@ -52,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import ALL_PASSES, PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
+from dataformat import ALL_PASSES, EXPOSURE_ATTRIBUTE, PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
 from dataformat.cameras import cameras_dict, exr_camera_attributes
 from generator.camera import normals_world_to_cam
 from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec
@@ -251,7 +252,7 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             seconds["labels"] = time.perf_counter() - t
             t = time.perf_counter()
             rel = f"frames/{f:06d}.exr"
-            attributes = {**exr_camera_attributes(K, T, width, height), "exposure_stops": repr(float(stops))}
+            attributes = {**exr_camera_attributes(K, T, width, height), EXPOSURE_ATTRIBUTE: float(stops)}
             write_exr(scene_dir / rel, channels, attributes=attributes)
             if "rgb" in passes:
                 preview = np.stack([channels[c] for c in "RGB"], axis=-1)

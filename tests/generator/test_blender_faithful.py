@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dataformat import EXPOSURE_ATTRIBUTE, read_exr_header, read_radiance
 from dataformat.exr import read_exr
 from generator.passes import plan_passes
 from generator.spec import (
@@ -268,7 +269,7 @@ def test_faithful_direct_light(faithful_scene):
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
     ch = read_exr(out / "frames" / "000000.exr")
     H, W = ch["depth.Z"].shape
-    rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
+    rgb = read_radiance(out / "frames" / "000000.exr").astype(np.float64)  # the exposure divided out
     o, d = pixel_rays(K, T, H, W)
     # depth is z along the optical axis: the hit is at o + d·depth/(d·z_cam)
     p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
@@ -363,7 +364,7 @@ def test_faithful_direct_light_library_materials(library_scene):
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
     ch = read_exr(out / "frames" / "000000.exr")
     H, W = ch["depth.Z"].shape
-    rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
+    rgb = read_radiance(out / "frames" / "000000.exr").astype(np.float64)
     o, d = pixel_rays(K, T, H, W)
     p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
     n = np.stack([ch[f"normal.{c}"] for c in "XYZ"], -1).astype(np.float64) @ T[:3, :3].T
@@ -433,7 +434,13 @@ def test_point_light_convention(tmp_path):
     ref = D / np.pi * (to_light[..., 2] / dist)[..., None] * power / (4 * np.pi) / dist[..., None] ** 2
     m = ch["instance.Y"] == 1
     assert m.sum() > 1000
-    ratio = np.stack([ch[c] for c in "RGB"], -1)[m].sum(-1) / ref[m].sum(-1)
+    # the stored beauty is exposed (generator.exposure): 2**stops times the radiance, stops a float header attribute
+    _, attrs = read_exr_header(tmp_path / "frames" / "000000.exr")
+    stops = attrs[EXPOSURE_ATTRIBUTE]
+    assert isinstance(stops, float) and stops != 0.0 and stops * 8 == round(stops * 8), stops  # 1/8-stop steps
+    np.testing.assert_allclose(np.stack([ch[c] for c in "RGB"], -1),
+                               read_radiance(tmp_path / "frames" / "000000.exr") * 2.0**stops, rtol=1e-6)
+    ratio = read_radiance(tmp_path / "frames" / "000000.exr")[m].sum(-1) / ref[m].sum(-1)
     assert abs(np.median(ratio) - 1.0) < 5e-3 and np.percentile(np.abs(ratio - 1.0), 90) < 0.03, np.percentile(
         ratio, [10, 50, 90]
     )
@@ -479,7 +486,7 @@ def test_specular_f0_near_normal(tmp_path):
         S = np.stack([ch[f"specular.{c}"] for c in "RGB"], -1).astype(np.float64)
         R = ch["roughness.Y"].astype(np.float64)[..., None]
         ref = brdf_eq14(n, np.zeros_like(S), R, S, np.broadcast_to(toward, d.shape), -d) * E * toward[2]
-        rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
+        rgb = read_radiance(tmp_path / "frames" / f"{k:06d}.exr").astype(np.float64)
         m = interior(ch["instance.Y"]) & (ch["instance.Y"] == i)
         assert m.sum() > 500, (i, m.sum())
         np.testing.assert_allclose(S[m], np.broadcast_to(f0, S[m].shape), rtol=1e-6)
@@ -594,7 +601,8 @@ def test_emitter_mask(tmp_path):
     assert (others & (inst == 4)).sum() > 20  # the wall around the light
     assert others.sum() > 1000 and (emitter[others] == 0).all()
     background = (inst == 0) & core & a_out & p_out
-    assert background.sum() > 100 and (np.stack([ch[c] for c in "RGB"], -1)[background] > 0.1).all()  # it is lit
+    rgb = read_radiance(tmp_path / "frames" / "000000.exr")  # world radiance 0.8 * 0.5 = 0.4
+    assert background.sum() > 100 and (rgb[background] > 0.1).all()  # it is lit
 
 
 # ------------------------------------------------------------------------------------------------ glass
@@ -626,7 +634,7 @@ def test_glass_passes(tmp_path):
     ch = read_exr(tmp_path / "frames" / "000000.exr")
     inst = ch["instance.Y"]
     core = interior(inst)
-    rgb = np.stack([ch[c] for c in "RGB"], -1)
+    rgb = read_radiance(tmp_path / "frames" / "000000.exr")
     for i, key in ((2, "glass_box"), (4, "glass_ball")):
         m = core & (inst == i)
         assert m.sum() > 30, (key, m.sum())
