@@ -20,7 +20,8 @@ BRDF, rather than Blender's default multiscatter GGX.
 The backend receives the typed spec (``generator.spec`` dataclasses) and translates it by type:
 :func:`build_scene` is a ``functools.singledispatch`` over the scene family (``RoomSceneSpec``,
 ``FlatSceneSpec``); the string-tagged parts of a spec dispatch through :class:`TagDispatch` registries, one
-function per tag — part shapes (``PART_MESHES``), light types (``LIGHTS``) and texture types (``TEXTURES``).
+function per tag — part shapes (``PART_MESHES``, meshes from ``generator.meshes``), light types (``LIGHTS``) and
+texture types (``TEXTURES``).
 An unknown family, shape or type is a clear error naming it and the known ones. Library materials
 (``generator.svbrdf``: flat swatches, room surfaces) become image textures (``build_library_material``) looked up
 through every mesh's UV layer in metres (``uv_metres``). Name mappings (spec → bpy) live in one table each:
@@ -43,7 +44,9 @@ import numpy as np
 from dataformat.exr import read_exr
 from generator.camera import blender_matrix_world
 from generator.materials import f0_dielectric
+from generator.meshes import part_mesh, uv_origin
 from generator.passes import emits
+from generator.shapes import SHAPE_DIMS
 from generator.spec import (
     FlatSceneSpec,
     LightSpec,
@@ -609,118 +612,28 @@ def build_library_material(
 
 
 # ----------------------------------------------------------------------------------------------------
-# Geometry: one mesh builder per part shape (vertices in the part frame, metres)
+# Geometry: one mesh per part (generator.meshes: vertices in the part frame, exact normals, UVs in metres)
 # ----------------------------------------------------------------------------------------------------
-_SEGMENTS = 48  # around cylinders and spheres
 UV_LAYER = "UVMap"
-"""The UV layer every mesh builder emits: coordinates in metres along the surface (``uv_metres``)."""
+"""The UV layer every part's mesh carries: coordinates in metres along the surface (``uv_metres``)."""
 
 PART_MESHES = TagDispatch("part shape")
-"""PartSpec.shape -> mesh builder ``(dims, origin) -> (vertices, faces, smooth, uvs)``; smooth: True (all faces),
-False, or "side" (the first ``_SEGMENTS`` faces, a cylinder's side); uvs: per face, one (u, v) in metres per
-corner. ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]: planar UVs are taken
-of (p_part + origin) = R^T p_world, so that the boxes of one wall (same R) continue each other's texture. A new
-shape's builder follows the same contract (rooms of issue 14)."""
-
-# Planar UV axes (t, b) per outward face normal, with t x b = n so that no face is mirrored (the tangent frame of a
-# normal map stays right-handed): u = p.t, v = p.b in metres.
-_PLANAR_AXES = {
-    (0, 1): ((0, 1, 0), (0, 0, 1)),  # +x: (y, z)
-    (0, -1): ((0, -1, 0), (0, 0, 1)),  # -x: (-y, z)
-    (1, 1): ((-1, 0, 0), (0, 0, 1)),  # +y: (-x, z)
-    (1, -1): ((1, 0, 0), (0, 0, 1)),  # -y: (x, z)
-    (2, 1): ((1, 0, 0), (0, 1, 0)),  # +z: (x, y)
-    (2, -1): ((-1, 0, 0), (0, 1, 0)),  # -z: (-x, y)
-}
+"""PartSpec.shape -> mesh builder ``(dims, profile, origin) -> generator.meshes.Mesh``: one per shape of
+``generator.shapes``, all from ``generator.meshes.part_mesh`` (vertices, faces, exact vertex normals, per-corner UVs
+in metres). ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]
+(``generator.meshes.uv_origin``): every shape's UVs are anchored to it (planar faces take (p_part + origin) =
+R^T p_world on their axes), so that the boxes of one wall, or the slats of a shelf, continue each other's texture.
+A new shape is a builder in generator.meshes (and its parameters in generator.shapes); it follows the same
+contract."""
 
 
-def _planar_uvs(verts, face, origin) -> list[tuple[float, float]]:
-    """Per-corner UVs (metres) of a planar face: its points plus ``origin`` projected on the axes of its dominant
-    normal axis."""
-    p = np.asarray([verts[i] for i in face], dtype=np.float64) + np.asarray(origin, dtype=np.float64)
-    nrm = np.cross(p[1] - p[0], p[2] - p[0])
-    axis = int(np.argmax(np.abs(nrm)))
-    t, b = _PLANAR_AXES[(axis, 1 if nrm[axis] > 0 else -1)]
-    return [(float(q @ t), float(q @ b)) for q in p]
-
-
-@PART_MESHES.register("box")
-def _box(dims, origin):
-    sx, sy, sz = (float(d) / 2 for d in dims)
-    v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
-    # vertex i = 4·ix + 2·iy + iz; faces counter-clockwise seen from outside (outward normals)
-    f = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    return v, f, False, [_planar_uvs(v, face, origin) for face in f]
-
-
-@PART_MESHES.register("plane")
-def _plane(dims, origin):
-    sx, sy = (float(d) / 2 for d in dims[:2])
-    v, f = [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)]
-    return v, f, False, [_planar_uvs(v, face, origin) for face in f]  # (x, y)
-
-
-@PART_MESHES.register("cylinder")
-def _cylinder(dims, origin):
-    """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons.
-
-    UVs: side u = r theta (arc length from +x, counter-clockwise; the texture has a seam at theta = 0 unless the
-    circumference is a whole number of map repeats), v = z + origin_z; caps planar (x, y) / (-x, y)."""
-    r, h = float(dims[0]), float(dims[1]) / 2
-    n = _SEGMENTS
-    ring = [(r * math.cos(2 * math.pi * i / n), r * math.sin(2 * math.pi * i / n)) for i in range(n)]
-    v = [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # side
-    v += [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # caps (own vertices: flat normals)
-    f = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
-    arc = [2 * math.pi * r * i / n for i in range(n + 1)]  # unwrapped: the last face ends at 2 pi r, not 0
-    z0, z1 = -h + float(origin[2]), h + float(origin[2])
-    uvs = [[(arc[i], z0), (arc[i + 1], z0), (arc[i + 1], z1), (arc[i], z1)] for i in range(n)]
-    f += [tuple(2 * n + i for i in reversed(range(n))), tuple(3 * n + i for i in range(n))]
-    uvs += [_planar_uvs(v, face, origin) for face in f[n:]]
-    return v, f, "side", uvs
-
-
-@PART_MESHES.register("sphere")
-def _sphere(dims, origin):
-    """UVs: u = r theta (longitude arc at the equator, from +x eastwards), v = r phi (latitude arc from the
-    equator): lengths along the equator and the meridians, stretched along u towards the poles; a seam at theta = 0;
-    a pole corner takes the mean longitude of its triangle's other corners. (``origin`` is not used: the
-    coordinates are the sphere's own.)"""
-    r = float(dims[0])
-    n, m = _SEGMENTS, _SEGMENTS // 2
-    v = [(0.0, 0.0, -r)]
-    for j in range(1, m):
-        th = math.pi * j / m - math.pi / 2
-        v += [
-            (
-                r * math.cos(th) * math.cos(2 * math.pi * i / n),
-                r * math.cos(th) * math.sin(2 * math.pi * i / n),
-                r * math.sin(th),
-            )
-            for i in range(n)
-        ]
-    v.append((0.0, 0.0, r))
-    top = len(v) - 1
-    lon = lambda i: 2 * math.pi * r * i / n  # i in 0..n (unwrapped)
-    lat = lambda j: r * (math.pi * j / m - math.pi / 2)  # ring j in 0..m (0: south pole, m: north pole)
-    f = [(0, 1 + (i + 1) % n, 1 + i) for i in range(n)]
-    uvs = [[((lon(i) + lon(i + 1)) / 2, lat(0)), (lon(i + 1), lat(1)), (lon(i), lat(1))] for i in range(n)]
-    for j in range(m - 2):
-        a, b = 1 + j * n, 1 + (j + 1) * n
-        f += [(a + i, a + (i + 1) % n, b + (i + 1) % n, b + i) for i in range(n)]
-        uvs += [
-            [(lon(i), lat(j + 1)), (lon(i + 1), lat(j + 1)), (lon(i + 1), lat(j + 2)), (lon(i), lat(j + 2))]
-            for i in range(n)
-        ]
-    last = 1 + (m - 2) * n
-    f += [(last + i, last + (i + 1) % n, top) for i in range(n)]
-    uvs += [[(lon(i), lat(m - 1)), (lon(i + 1), lat(m - 1)), ((lon(i) + lon(i + 1)) / 2, lat(m))] for i in range(n)]
-    return v, f, True, uvs
+for _shape in SHAPE_DIMS:
+    PART_MESHES.register(_shape)(functools.partial(part_mesh, _shape))
 
 
 def uv_metres(mesh, uvs) -> None:
-    """Give ``mesh`` the UV layer UV_LAYER from per-face corner UVs in metres (the one place every mesh builder's
-    UVs enter Blender; faces in the order of ``mesh.polygons``, corners in each face's vertex order)."""
+    """Give ``mesh`` the UV layer UV_LAYER from per-face corner UVs in metres (the one place every mesh's UVs
+    enter Blender; faces in the order of ``mesh.polygons``, corners in each face's vertex order)."""
     layer = mesh.uv_layers.new(name=UV_LAYER)
     flat = [c for face in uvs for corner in face for c in corner]
     if len(flat) != 2 * len(mesh.loops):
@@ -728,45 +641,22 @@ def uv_metres(mesh, uvs) -> None:
     layer.data.foreach_set("uv", flat)
 
 
-def _mesh_part(name: str, part: PartSpec):
-    """A bpy mesh of a generator.meshes shape: its vertices, faces, UV layer and its analytic vertex normals as
-    custom normals (smooth shading; creases are separate vertices in the mesh, so the normals stay exact there)."""
-    from generator.meshes import part_mesh
+def add_part(name: str, part: PartSpec, material, instance: int, *, shadow: bool = True):
+    """Link a mesh object for one spec part (shape, dims, profile, T_world_part) with ``pass_index = instance``:
+    the shape's ``PART_MESHES`` mesh, its analytic vertex normals as custom normals (smooth shading; creases are
+    separate vertices in the mesh, so the normals stay exact there) and its UV layer in metres anchored to the world
+    origin (``uv_metres``).
 
-    m = part_mesh(part.shape, part.dims, part.profile)
+    ``shadow`` False: the part does not block shadow rays (Cycles ray visibility); build_room passes it for
+    transmissive parts (glass), so sun and sky light reach the room through window panes, while camera, label
+    and reflection rays see the glass as it is."""
+    m = PART_MESHES(part.shape, part.dims, part.profile, uv_origin(part.T_world_part), where=name)
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(m.vertices.tolist(), [], [list(f) for f in m.faces])
     mesh.polygons.foreach_set("use_smooth", [True] * len(m.faces))
     mesh.update()
     mesh.normals_split_custom_set_from_vertices(m.normals.tolist())
     uv_metres(mesh, m.uvs)
-    return mesh
-
-
-#: Shapes whose meshes come from generator.meshes (with UVs and exact normals); the others from PART_MESHES.
-MESH_SHAPES = ("rbox", "lathe", "extrude")
-
-
-def add_part(name: str, part: PartSpec, material, instance: int, *, shadow: bool = True):
-    """Link a mesh object for one spec part (shape, dims, profile, T_world_part) with ``pass_index = instance``
-    and its UV layer in metres (``uv_metres``; for rbox, lathe and extrude from generator.meshes, in the part's
-    frame).
-
-    ``shadow`` False: the part does not block shadow rays (Cycles ray visibility); build_room passes it for
-    transmissive parts (glass), so sun and sky light reach the room through window panes, while camera, label
-    and reflection rays see the glass as it is."""
-    if part.shape in MESH_SHAPES:
-        mesh = _mesh_part(name, part)
-    else:
-        T = np.asarray(part.T_world_part, dtype=np.float64).reshape(4, 4)
-        verts, faces, smooth, uvs = PART_MESHES(part.shape, part.dims, T[:3, :3].T @ T[:3, 3], where=name)
-        mesh = bpy.data.meshes.new(name)
-        mesh.from_pydata(verts, [], faces)
-        uv_metres(mesh, uvs)
-        if smooth:
-            n_side = _SEGMENTS if smooth == "side" else len(faces)
-            mesh.polygons.foreach_set("use_smooth", [i < n_side for i in range(len(faces))])
-        mesh.update()
     mesh.materials.append(material)
     obj = bpy.data.objects.new(name, mesh)
     obj.matrix_world = _matrix(part.T_world_part)
@@ -774,15 +664,6 @@ def add_part(name: str, part: PartSpec, material, instance: int, *, shadow: bool
     obj.visible_shadow = bool(shadow)
     bpy.context.scene.collection.objects.link(obj)
     return obj
-
-
-def _from_generator_meshes(dims, origin):
-    raise ValueError("rbox, lathe and extrude parts are built by add_part from generator.meshes (they need the "
-                     "part's profile)")
-
-
-for _shape in MESH_SHAPES:  # registered so that PART_MESHES names every shape of the spec
-    PART_MESHES.register(_shape)(_from_generator_meshes)
 
 
 def _matrix(rows):

@@ -3,16 +3,20 @@
 One builder per shape of ``generator.shapes`` (same frames and parameters). Each returns a :class:`Mesh` whose
 vertices lie on the analytic surface, whose per-vertex normals are the analytic surface normals there (vertices
 are duplicated where the surface has a crease, so per-vertex normals suffice: the backend sets them as custom
-normals and shades smoothly), and whose per-face-corner UVs are metres along the surface:
+normals and shades smoothly), and whose per-face-corner UVs are metres along the surface, **anchored to the world
+origin**: ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t] (``uv_origin``), and
+the UVs are taken of q = p + origin = R^T p_world, so that parts with the same rotation (the boxes of one wall, the
+slats of a shelf) continue each other's texture across their common planes:
 
-    * box, plane, extrude caps: planar, u = p.t, v = p.b with (t, b) fixed per outward face normal and
-      t x b = n (``PLANAR_AXES``: no face is mirrored, so a tangent-space normal map stays right-handed);
-    * rbox: per face, the planar axes of that face, with the bevel unrolled (u = +-(a + r theta) past the flat
-      part's half extent a, theta the bevel angle);
+    * box, plane, extrude caps, cylinder caps: planar, u = q.t, v = q.b with (t, b) fixed per outward face normal
+      and t x b = n (``PLANAR_AXES``: no face is mirrored, so a tangent-space normal map stays right-handed);
+    * rbox: per face, the planar axes of that face, with the bevel unrolled (p's coordinate past the flat part's
+      half extent a becomes +-(a + r theta), theta the bevel angle), then shifted by origin like a box face;
     * cylinder side and lathe: u = r phi (arc length at the vertex's radius r, azimuth phi from +x,
-      unwrapped: a seam at phi = 0), v = z (cylinder) or the profile's arc length from its first vertex (lathe);
-    * extrude sides: u = the perimeter's arc length from the first vertex, v = z;
-    * sphere: u = r phi at the equator, v = r * latitude (stretched along u towards the poles).
+      unwrapped: a seam at phi = 0), v = q_z (cylinder) or the profile's arc length from its first vertex plus
+      origin_z (lathe);
+    * extrude sides: u = the perimeter's arc length from the first vertex, v = q_z;
+    * sphere: u = r phi at the equator, v = r * latitude (stretched along u towards the poles; not shifted).
 
 Faceting: curved surfaces are inscribed polygons with ``SEGMENTS`` steps per turn, so a point of a face lies
 at most r (1 - cos(pi / SEGMENTS)) inside the analytic surface (0.21 % of r); rbox bevels use ``BEVEL_STEPS``
@@ -33,7 +37,7 @@ import numpy as np
 
 from generator.shapes import SHAPE_DIMS
 
-__all__ = ["BEVEL_STEPS", "PLANAR_AXES", "SEGMENTS", "Mesh", "part_mesh"]
+__all__ = ["BEVEL_STEPS", "PLANAR_AXES", "SEGMENTS", "Mesh", "part_mesh", "uv_origin"]
 
 SEGMENTS = 48
 """Azimuth steps per full turn of cylinders, spheres and lathes."""
@@ -90,13 +94,16 @@ class _Builder:
         return Mesh(np.array(self.v), np.array(self.n), tuple(self.f), tuple(self.uv))
 
 
-def _planar_uv(p, normal_axis: int, sign: int) -> tuple[float, float]:
+def _planar_uv(p, normal_axis: int, sign: int, origin) -> tuple[float, float]:
+    """(u, v) metres of part-frame point p on a planar face with outward normal sign * e_axis: (p + origin) on the
+    face's axes (``PLANAR_AXES``)."""
     t, b = PLANAR_AXES[(normal_axis, sign)]
-    return float(np.dot(p, t)), float(np.dot(p, b))
+    q = np.asarray(p, dtype=np.float64) + origin
+    return float(np.dot(q, t)), float(np.dot(q, b))
 
 
 # ------------------------------------------------------------------------------------------------ builders
-def _rbox(dims, profile) -> Mesh:
+def _rbox(dims, profile, origin) -> Mesh:
     """Six face grids of the rounded box; vertex p = c + r n with c = clamp(q, -a, a), n = (q - c)/|q - c| for a
     grid point q on the outer box of half extents h = a + r. Grid lines on a face run at +-a and, on the bevel,
     at +-(a + r tan theta_j), theta_j = j 45deg / BEVEL_STEPS, so bevel steps are equal in angle and the grid
@@ -141,12 +148,12 @@ def _rbox(dims, profile) -> Mesh:
                         g = np.zeros(3)
                         iu_, iv_ = np.argwhere(ids == vid)[0]
                         g[u_ax], g[v_ax] = unroll(us[iu_], u_ax), unroll(vs[iv_], v_ax)
-                        uvs.append(_planar_uv(g, axis, sign))
+                        uvs.append(_planar_uv(g, axis, sign, origin))
                     b.face(quad, uvs)
     return b.mesh()
 
 
-def _box(dims, profile) -> Mesh:
+def _box(dims, profile, origin) -> Mesh:
     h = np.asarray(dims, dtype=np.float64) / 2
     b = _Builder()
     for axis in range(3):
@@ -162,28 +169,28 @@ def _box(dims, profile) -> Mesh:
             if (sign > 0) != ((u_ax - axis) % 3 == 1):
                 corners = corners[::-1]
             ids = [b.vert(p, n) for p in corners]
-            b.face(ids, [_planar_uv(p, axis, sign) for p in corners])
+            b.face(ids, [_planar_uv(p, axis, sign, origin) for p in corners])
     return b.mesh()
 
 
-def _plane(dims, profile) -> Mesh:
+def _plane(dims, profile, origin) -> Mesh:
     sx, sy = dims[0] / 2, dims[1] / 2
     b = _Builder()
     corners = [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)]
     ids = [b.vert(p, (0, 0, 1)) for p in corners]
-    b.face(ids, [_planar_uv(np.array(p), 2, 1) for p in corners])
+    b.face(ids, [_planar_uv(p, 2, 1, origin) for p in corners])
     return b.mesh()
 
 
-def _revolve(b: _Builder, prof: np.ndarray, closed: bool) -> None:
+def _revolve(b: _Builder, prof: np.ndarray, closed: bool, v0: float = 0.0) -> None:
     """Surface of revolution of the profile polyline prof (V, 2) of (r, z) about z: one band of quads per edge
     (triangles where an end lies on the axis; edges on the axis are skipped), each band with its own vertices
     (profile corners are creases), normals (n_r cos phi, n_r sin phi, n_z) from the edge's outward normal
-    (dz, -dr)/|d| (counter-clockwise profile), UVs (r phi, arc length)."""
+    (dz, -dr)/|d| (counter-clockwise profile), UVs (r phi, v0 + arc length)."""
     n = SEGMENTS
     phis = [2 * math.pi * j / n for j in range(n + 1)]
     edges = len(prof) if closed else len(prof) - 1
-    s = 0.0
+    s = float(v0)
     for e in range(edges):
         (r0, z0), (r1, z1) = prof[e], prof[(e + 1) % len(prof)]
         length = math.hypot(r1 - r0, z1 - z0)
@@ -216,14 +223,15 @@ def _revolve(b: _Builder, prof: np.ndarray, closed: bool) -> None:
                 )
 
 
-def _lathe(dims, profile) -> Mesh:
+def _lathe(dims, profile, origin) -> Mesh:
     b = _Builder()
-    _revolve(b, np.asarray(profile, dtype=np.float64), closed=True)
+    _revolve(b, np.asarray(profile, dtype=np.float64), closed=True, v0=float(origin[2]))
     return b.mesh()
 
 
-def _cylinder(dims, profile) -> Mesh:
-    """The lathe of the rectangle (0, -h/2) (r, -h/2) (r, h/2) (0, h/2): side v = z (not the profile's arc length)."""
+def _cylinder(dims, profile, origin) -> Mesh:
+    """The lathe of the rectangle (0, -h/2) (r, -h/2) (r, h/2) (0, h/2): side v = z + origin_z (not the profile's
+    arc length), caps planar."""
     r, hh = float(dims[0]), float(dims[1]) / 2
     b = _Builder()
     _revolve(b, np.array([[0.0, -hh], [r, -hh], [r, hh], [0.0, hh]]), closed=True)
@@ -233,13 +241,13 @@ def _cylinder(dims, profile) -> Mesh:
         z = m.vertices[list(face), 2]
         nz = m.normals[list(face), 2]
         if abs(nz[0]) > 0.5:  # caps: planar
-            uvs.append(tuple(_planar_uv(m.vertices[i], 2, 1 if nz[0] > 0 else -1) for i in face))
+            uvs.append(tuple(_planar_uv(m.vertices[i], 2, 1 if nz[0] > 0 else -1, origin) for i in face))
         else:
-            uvs.append(tuple((u, float(zz)) for (u, _), zz in zip(uv, z)))
+            uvs.append(tuple((u, float(zz) + float(origin[2])) for (u, _), zz in zip(uv, z)))
     return Mesh(m.vertices, m.normals, m.faces, tuple(uvs))
 
 
-def _sphere(dims, profile) -> Mesh:
+def _sphere(dims, profile, origin) -> Mesh:
     r = float(dims[0])
     n, m = SEGMENTS, SEGMENTS // 2
     b = _Builder()
@@ -277,23 +285,24 @@ def _sphere(dims, profile) -> Mesh:
     return b.mesh()
 
 
-def _extrude(dims, profile) -> Mesh:
+def _extrude(dims, profile, origin) -> Mesh:
     """Caps (one n-gon each, planar UVs) and one quad per polygon edge (its own vertices: flat sides)."""
     p = np.asarray(profile, dtype=np.float64)
     h = float(dims[0]) / 2
     V = len(p)
     b = _Builder()
     top = [b.vert((x, y, h), (0, 0, 1)) for x, y in p]
-    b.face(top, [_planar_uv(np.array([x, y, h]), 2, 1) for x, y in p])
+    b.face(top, [_planar_uv((x, y, h), 2, 1, origin) for x, y in p])
     bottom = [b.vert((x, y, -h), (0, 0, -1)) for x, y in p]
-    b.face(bottom[::-1], [_planar_uv(np.array([x, y, -h]), 2, -1) for x, y in p[::-1]])
+    b.face(bottom[::-1], [_planar_uv((x, y, -h), 2, -1, origin) for x, y in p[::-1]])
     s = 0.0
     for i in range(V):
         (x0, y0), (x1, y1) = p[i], p[(i + 1) % V]
         length = math.hypot(x1 - x0, y1 - y0)
         n = ((y1 - y0) / length, -(x1 - x0) / length, 0.0)
         ids = [b.vert((x0, y0, -h), n), b.vert((x1, y1, -h), n), b.vert((x1, y1, h), n), b.vert((x0, y0, h), n)]
-        b.face(ids, ((s, -h), (s + length, -h), (s + length, h), (s, h)))
+        z0, z1 = -h + float(origin[2]), h + float(origin[2])
+        b.face(ids, ((s, z0), (s + length, z0), (s + length, z1), (s, z1)))
         s += length
     return b.mesh()
 
@@ -310,10 +319,26 @@ _BUILDERS = {
 assert set(_BUILDERS) == set(SHAPE_DIMS)
 
 
-def part_mesh(shape: str, dims, profile) -> Mesh:
-    """The mesh of a part shape (``generator.shapes`` parameters) in the part frame (module docstring)."""
+def part_mesh(shape: str, dims, profile, origin=(0.0, 0.0, 0.0)) -> Mesh:
+    """The mesh of a part shape (``generator.shapes`` parameters) in the part frame (module docstring).
+
+    ``origin`` (3,): the world origin seen from the part, R^T t of its T_world_part = [R t] (``uv_origin``), to
+    which the UVs are anchored; the default (0, 0, 0) gives UVs in the part's own frame.
+    """
     try:
         builder = _BUILDERS[shape]
     except KeyError:
         raise ValueError(f"part shape = {shape!r}: expected one of {sorted(_BUILDERS)}") from None
-    return builder(tuple(float(d) for d in dims), profile)
+    return builder(tuple(float(d) for d in dims), profile, np.asarray(origin, dtype=np.float64).reshape(3))
+
+
+def uv_origin(T_world_part) -> np.ndarray:
+    """The world origin seen from a part, R^T t (3,) of T_world_part = [R t] (4, 4): the anchor of its UVs
+    (p_part + R^T t = R^T p_world).
+
+    Example:
+        >>> uv_origin(((1, 0, 0, 2.0), (0, 0, -1, 0.5), (0, 1, 0, 1.0), (0, 0, 0, 1))).tolist()
+        [2.0, 1.0, -0.5]
+    """
+    T = np.asarray(T_world_part, dtype=np.float64).reshape(4, 4)
+    return T[:3, :3].T @ T[:3, 3]

@@ -101,8 +101,9 @@ def test_room_built_from_the_typed_spec(bb):
                 assert np.allclose(np.abs(local), np.asarray(part.dims) / 2, atol=1e-5)
             elif part.shape == "sphere":  # every vertex on the sphere of radius r
                 assert np.allclose(np.linalg.norm(local, axis=1), part.dims[0], atol=1e-5)
-            elif part.shape == "cylinder":  # on the circle of radius r, at z = +-h/2
-                assert np.allclose(np.linalg.norm(local[:, :2], axis=1), part.dims[0], atol=1e-5)
+            elif part.shape == "cylinder":  # on the circle of radius r or the axis (the caps' fan centres), z = +-h/2
+                rho = np.linalg.norm(local[:, :2], axis=1)
+                assert np.all((np.abs(rho - part.dims[0]) < 1e-5) | (rho < 1e-5))
                 assert np.allclose(np.abs(local[:, 2]), part.dims[1] / 2, atol=1e-5)
     # lights: Blender type, energy, colour and the per-type meaning of ``size`` (the spec module's docstring)
     size_attr = {"area": "size", "point": "shadow_soft_size", "sun": "angle"}
@@ -164,17 +165,24 @@ def _uvs(obj) -> np.ndarray:
 
 def test_uvs_are_metres_along_the_surface(bb):
     """Every shape's UV layer spans the surface's lengths in metres (formulas written here): a box face's UV
-    extents are its two side lengths, a cylinder side's u runs over the circumference 2 pi r and v over the height,
-    a sphere's v over the meridian pi r; a box's UVs are its corners plus R^T t projected on the face axes."""
+    extents are its two side lengths, a cylinder side's u runs over the circumference 2 pi r and v over the height
+    (from z + origin_z), a sphere's v over the meridian pi r; the UVs of a box's, an rbox's flat centre and an
+    extrusion's top face are their corners plus origin = R^T t (the world origin seen from the part) projected on the
+    face axes, as are an extrusion's side v and a lathe's v offset (origin_z)."""
     import bpy
 
     bb.new_scene(16, 16)
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
     t = np.array([1.0, 2.0, 0.5])
     T = tuple(tuple(float(x) for x in row) for row in np.block([[R, t[:, None]], [np.zeros((1, 3)), np.ones((1, 1))]]))
-    dims = {"box": (0.4, 0.6, 0.8), "cylinder": (0.3, 0.5), "sphere": (0.25,), "plane": (1.5, 0.5)}
+    dims = {"box": (0.4, 0.6, 0.8), "cylinder": (0.3, 0.5), "sphere": (0.25,), "plane": (1.5, 0.5),
+            "rbox": (0.4, 0.6, 0.8, 0.05), "extrude": (0.2,), "lathe": ()}
+    profiles = {"extrude": ((0.0, 0.0), (0.3, 0.0), (0.3, 0.1), (0.0, 0.4)), "lathe": ((0.0, 0.0), (0.2, 0.0),
+                                                                                      (0.1, 0.3), (0.0, 0.3))}
+    origin = R.T @ t  # the world origin seen from the part
     for shape, d in dims.items():
-        obj = bb.add_part(shape, PartSpec(shape=shape, T_world_part=T, dims=d), bpy.data.materials.new(shape), 1)
+        part = PartSpec(shape=shape, T_world_part=T, dims=d, profile=profiles.get(shape, ()))
+        obj = bb.add_part(shape, part, bpy.data.materials.new(shape), 1)
         uv = _uvs(obj)
         loops = np.array([lp.vertex_index for lp in obj.data.loops])
         polys = [list(range(p.loop_start, p.loop_start + p.loop_total)) for p in obj.data.polygons]
@@ -182,16 +190,30 @@ def test_uvs_are_metres_along_the_surface(bb):
         if shape == "box":
             sides = sorted(tuple(sorted(np.round(e, 6))) for e in ext)
             assert sides == sorted([(0.4, 0.6), (0.4, 0.6), (0.4, 0.8), (0.4, 0.8), (0.6, 0.8), (0.6, 0.8)])
-            local = np.array([tuple(v.co) for v in obj.data.vertices])
-            origin = R.T @ t  # the world origin seen from the part
-            top = next(idx for idx in polys if np.allclose(local[loops[idx], 2], 0.4))  # +z face: (x, y)
-            assert np.allclose(uv[top], (local[loops[top]] + origin)[:, :2], atol=1e-6)
+        local = np.array([tuple(v.co) for v in obj.data.vertices])
+        if shape in ("box", "rbox", "extrude"):  # the +z face (all corners at the top): (x, y) + origin
+            top_z = {"box": 0.4, "rbox": 0.4, "extrude": 0.1}[shape]
+            tops = [idx for idx in polys if np.allclose(local[loops[idx], 2], top_z)]
+            assert tops
+            for top in tops:
+                assert np.allclose(uv[top], (local[loops[top]] + origin)[:, :2], atol=1e-6)
+        if shape == "box":
+            sides = sorted(tuple(sorted(np.round(e, 6))) for e in ext)
+            assert sides == sorted([(0.4, 0.6), (0.4, 0.6), (0.4, 0.8), (0.4, 0.8), (0.6, 0.8), (0.6, 0.8)])
         elif shape == "plane":
             assert np.allclose(ext[0], (1.5, 0.5), atol=1e-6)
-        elif shape == "cylinder":
-            side = np.concatenate(polys[:48])
+        elif shape == "cylinder":  # side faces: every corner on the circle
+            side = np.concatenate([idx for idx in polys
+                                   if np.allclose(np.linalg.norm(local[loops[idx], :2], axis=1), 0.3, atol=1e-6)])
             assert np.ptp(uv[side, 0]) == pytest.approx(2 * math.pi * 0.3, rel=1e-6)
-            assert np.ptp(uv[side, 1]) == pytest.approx(0.5, rel=1e-6)
-        else:
+            assert np.allclose(uv[side, 1], local[loops[side], 2] + origin[2], atol=1e-6)
+        elif shape == "extrude":  # sides (corners at both z): v = z + origin_z
+            side = np.concatenate([idx for idx in polys if np.ptp(local[loops[idx], 2]) > 0.1])
+            assert np.allclose(uv[side, 1], local[loops[side], 2] + origin[2], atol=1e-6)
+        elif shape == "lathe":  # v = the profile's arc length + origin_z: from origin_z to the perimeter's length
+            perimeter = 0.2 + math.hypot(0.1, 0.3) + 0.1 + 0.3
+            assert uv[:, 1].min() == pytest.approx(origin[2], abs=1e-6)
+            assert uv[:, 1].max() == pytest.approx(origin[2] + perimeter - 0.3, abs=1e-5)  # the axis edge is skipped
+        elif shape == "sphere":
             assert np.ptp(uv[:, 1]) == pytest.approx(math.pi * 0.25, rel=1e-6)
             assert np.ptp(uv[:, 0]) == pytest.approx(2 * math.pi * 0.25, rel=1e-6)

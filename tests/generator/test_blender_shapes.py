@@ -3,8 +3,9 @@
 A bevelled box, a lathe (a vase) and an extrusion (an L prism), each rotated, in front of a camera: back-projected
 depth lands on the analytic surface (|signed distance| within the faceting bound of generator.meshes), the normal
 pass equals the analytic normal (finite-difference gradient of the signed distance, computed here), the instance
-pass names the right part, and glass casts no shadow. Run in a bpy subprocess-free way: the backend is imported
-here (bpy in this process).
+pass names the right part, and glass casts no shadow; library materials on them are looked up at the UVs of the
+backend's contract (anchored to the world origin). Run in a bpy subprocess-free way: the backend is imported here
+(bpy in this process).
 """
 
 from __future__ import annotations
@@ -118,3 +119,72 @@ def test_depth_normal_instance_against_analytic(labels):
         print(f"{part.shape}: {m.sum()} px, |sdf| max {np.abs(d).max():.1e} m (bound {bound:.1e}), "
               f"normal angle median {math.degrees(math.acos(min(1, np.median(cos)))):.3f} deg")
     assert set(np.unique(inst)) == {0.0, 1.0, 2.0, 3.0}
+
+
+@pytest.fixture(scope="module")
+def library_labels(labels):
+    """The three parts above with library materials (a wood, a leather, a worn metal: generator.sampling.roles at
+    the room surfaces' density), plus a second rbox abutting the first along its own x axis (same rotation), whose
+    texture must continue the first's: the label render's diffuse, specular and roughness."""
+    import dataclasses
+
+    from generator import blender_backend as bb
+    from generator.sampling.roles import material_for
+    from generator.spec import RenderSpec
+    from generator.svbrdf import generate_maps
+    from generator.worker import label_channels
+
+    _, _, T = labels
+    scene = bb.new_scene(W, H)
+    passes = ("depth", "diffuse", "specular", "roughness", "instance")
+    bb.add_aovs(scene, list(passes))
+    rng = np.random.default_rng(7)
+    surfaces = [material_for(rng, role) for role in ("wood", "leather", "metal")]
+    parts = _parts()
+    first = np.asarray(parts[0].T_world_part)
+    second = first.copy()
+    second[:3, 3] += first[:3, :3] @ np.array([parts[0].dims[0], 0.0, 0.0])
+    parts.append(dataclasses.replace(parts[0], T_world_part=tuple(tuple(float(x) for x in r) for r in second)))
+    surfaces.append(surfaces[0])  # the same wood
+    for i, (p, s) in enumerate(zip(parts, surfaces)):
+        mat = bb.build_library_material(f"lib{i}", generate_maps(s.material, s.resolution), passes,
+                                        texels_per_m=s.texels_per_m)
+        bb.add_part(f"p{i}", p, mat, i + 1)
+    cam = bb.add_camera(scene, 30.0, 36.0)
+    bb.set_camera_pose(cam, T)
+    render = RenderSpec(width=W, height=H, samples=1, denoise=False, max_bounces=0, label_samples=1, cycles_seed=0)
+    bb.configure_labels(scene, render, 0)
+    with tempfile.TemporaryDirectory() as d:
+        raw = bb.render_to_channels(scene, d)
+    return label_channels(raw, list(passes), T), parts, surfaces
+
+
+def test_library_materials_on_new_shapes(labels, library_labels):
+    """Library maps on an rbox, a lathe and an extrusion at the pixel centres: the texel under the UV that the
+    contract gives (tests/generator/surface_uv.py, UVs anchored to the world origin), or a neighbour where the facets
+    bend the UV (bevels, the lathe's turn). The abutting rbox with the same wood continues the first one's texture:
+    its texels are looked up at the same world-anchored UVs (a part-frame UV would shift them by R^T t)."""
+    from surface_uv import surface_uv, texel_match
+
+    ch, parts, surfaces = library_labels
+    _, K, T = labels
+    depth, inst = ch["depth.Z"].astype(np.float64), ch["instance.Y"]
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    p_cam = np.stack([(u - K[0, 2]) / K[0, 0] * depth, (v - K[1, 2]) / K[1, 1] * depth, depth], -1)
+    P = p_cam @ T[:3, :3].T + T[:3, 3]
+    got = np.stack([ch[f"{n}.{c}"] for n in ("diffuse", "specular") for c in "RGB"] + [ch["roughness.Y"]], -1)
+    for i, (part, srf) in enumerate(zip(parts, surfaces)):
+        m = (inst == i + 1) & (depth > 0)
+        pad = np.pad(inst == i + 1, 1)
+        m &= pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
+        assert m.sum() > 30, (i, part.shape, m.sum())
+        M = np.asarray(part.T_world_part)
+        uv, curved = surface_uv(part, (P[m] - M[:3, 3]) @ M[:3, :3])
+        exact, near = texel_match(srf, uv, got[m])
+        flat = ~curved
+        planar = float(exact[flat].mean()) if flat.any() else float("nan")
+        # measured: exact 0.98-0.99 on the rbox and the extrusion (1.00 on their flat faces), 0.73 on the lathe;
+        # every pixel within a texel of its lookup
+        print(f"{i} {part.shape}: {m.sum()} px, exact {exact.mean():.3f} (planar {planar:.3f}), near {near.mean():.3f}")
+        assert near.mean() > 0.98, (i, part.shape, near.mean())
+        assert not planar < 0.95, (i, part.shape, planar)

@@ -181,3 +181,59 @@ class TestPolygons:
         assert "r >= 0" in check_part("lathe", (), ((-0.1, 0.0), (0.1, 0.0), (0.1, 0.1)))
         assert "bevel radius" in check_part("rbox", (0.1, 0.1, 0.1, 0.06), ())
         assert check_part("box", (0.1, 0.1, 0.1), L_SHAPE) == "profile: expected no profile for a box"
+
+
+# UV axes (t, b) per outward normal of a planar face, t x b = n, written here from the contract of generator.meshes
+_AXES = {(0, 1): ((0, 1, 0), (0, 0, 1)), (0, -1): ((0, -1, 0), (0, 0, 1)), (1, 1): ((-1, 0, 0), (0, 0, 1)),
+         (1, -1): ((1, 0, 0), (0, 0, 1)), (2, 1): ((1, 0, 0), (0, 1, 0)), (2, -1): ((-1, 0, 0), (0, 1, 0))}
+
+
+@pytest.mark.parametrize("shape,a,b", CASES)
+def test_uvs_anchored_to_the_world_origin(shape, a, b):
+    """UVs with origin o = R^T t (the world origin seen from the part) are those in the part frame shifted as the
+    contract says: planar faces by (o.t, o.b) of their axes, cylinder and extrusion sides and lathes by o_z along v,
+    spheres not at all."""
+    shape, dims, profile = _case(shape, a, b)
+    o = np.array([0.37, -1.21, 2.05])
+    m0, m1 = part_mesh(shape, dims, profile), part_mesh(shape, dims, profile, o)
+    assert m0.faces == m1.faces and np.array_equal(m0.vertices, m1.vertices)
+    for f, uv0, uv1 in zip(m0.faces, m0.uvs, m1.uvs):
+        n = m0.normals[list(f)]
+        planar = np.allclose(n, n[0], atol=1e-12) and np.isclose(np.abs(n[0]).max(), 1.0)
+        if shape == "sphere":
+            shift = (0.0, 0.0)
+        elif shape == "rbox" or (planar and shape != "lathe" and not (shape in ("cylinder", "extrude")
+                                                                       and abs(n[0][2]) < 0.5)):
+            # box-like faces; an rbox's bevel cells take the axes of the face grid they belong to (the dominant
+            # component of their mean normal)
+            mean = n.mean(axis=0)
+            axis = int(np.argmax(np.abs(mean)))
+            t, bb = _AXES[(axis, int(np.sign(mean[axis])))]
+            shift = (o @ t, o @ bb)
+        else:  # lathes, and cylinder / extrusion sides
+            shift = (0.0, o[2])
+        np.testing.assert_allclose(np.asarray(uv1) - np.asarray(uv0), np.broadcast_to(shift, (len(f), 2)),
+                                   atol=1e-12)
+
+
+@pytest.mark.parametrize("shape,dims", [("box", (0.5, 0.3, 0.4)), ("rbox", (0.5, 0.3, 0.4, 0.04))])
+def test_uvs_continue_across_parts_of_one_rotation(shape, dims):
+    """Two parts with the same rotation side by side (a wall's boxes, a shelf's slats): on their coplanar front faces
+    (outward -y in the part frame) a vertex's UV is (R^T p_world).t, .b of those faces' axes, one function of the world
+    point for both parts, computed here from the world vertices (R p + t), not from generator.meshes."""
+    from generator.meshes import uv_origin
+
+    R = _rotation(np.random.default_rng(3))
+    t_a = np.array([0.4, -0.2, 1.1])
+    t_b = t_a + R @ np.array([dims[0], 0.0, 0.0])  # abutting along the part's x axis
+    t_ax, b_ax = (np.array(v, dtype=np.float64) for v in _AXES[(1, -1)])
+    for t in (t_a, t_b):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, t
+        m = part_mesh(shape, dims, (), uv_origin(T))
+        front = [(f, uv) for f, uv in zip(m.faces, m.uvs) if np.allclose(m.normals[list(f)], (0, -1, 0), atol=1e-12)]
+        assert front
+        for f, uv in front:
+            p_world = m.vertices[list(f)] @ R.T + t
+            q = p_world @ R  # R^T p_world
+            np.testing.assert_allclose(uv, np.stack([q @ t_ax, q @ b_ax], -1), atol=1e-12)
