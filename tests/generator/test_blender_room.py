@@ -2,8 +2,9 @@
 
 Independent references only: K from the lens formula written here, poses from the spec, rays and
 back-projection written here, part frames from the spec, material values from generator.materials'
-numpy evaluation (constant materials) or the library's maps looked up through UVs computed here from the
-backend's contract (library surfaces; not from the node graph), both OpenEXR and OpenImageIO for reading.
+numpy evaluation (constant materials) or the library's maps looked up through UVs computed from the
+backend's contract (library surfaces: tests/generator/surface_uv.py; not from the node graph or the meshes), both
+OpenEXR and OpenImageIO for reading.
 """
 
 from __future__ import annotations
@@ -287,170 +288,98 @@ def test_reprojection_between_frames(room):
 
 
 # ------------------------------------------------------------------------------------------------ materials
-def part_frame_points(spec, instance: int, points_world):
-    """p_obj of world points on object ``instance``: in the frame of the part whose surface is nearest."""
-    return nearest_part(spec, instance, points_world)[0]
+NEW_SHAPES = ("rbox", "lathe", "extrude")
 
 
-def nearest_part(spec, instance: int, points_world):
-    """(p_part (N, 3), part index (N,)) of world points on object ``instance``: the part whose surface is nearest."""
-    obj = next(o for o in spec.objects if o.instance == instance)
-    best, best_p, best_i = None, None, None
-    for i, part in enumerate(obj.parts):
-        T = np.array(part.T_world_part)
-        p = (points_world - T[:3, 3]) @ T[:3, :3]  # (N, 3) in the part frame
-        dims = np.array(part.dims)
-        if part.shape == "box":
-            q = np.abs(p) - dims / 2
-            dist = np.abs(np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0))
-        elif part.shape == "sphere":
-            dist = np.abs(np.linalg.norm(p, axis=-1) - dims[0])
-        elif part.shape == "cylinder":
-            q = np.stack([np.linalg.norm(p[:, :2], axis=-1) - dims[0], np.abs(p[:, 2]) - dims[1] / 2], -1)
-            dist = np.abs(np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(-1), 0))
-        else:  # plane
-            q = np.stack([np.abs(p[:, 0]) - dims[0] / 2, np.abs(p[:, 1]) - dims[1] / 2], -1)
-            dist = np.hypot(np.linalg.norm(np.maximum(q, 0), axis=-1), p[:, 2])
-        if best is None:
-            best, best_p, best_i = dist, p, np.zeros(len(p), dtype=int)
-        else:
-            closer = dist < best
-            best, best_p = np.where(closer, dist, best), np.where(closer[:, None], p, best_p)
-            best_i = np.where(closer, i, best_i)
-    return best_p, best_i
+def check_materials(spec, ch, K, T, *, where=""):
+    """Passes at pixel centres against each part's own material (``part.material or obj.material``), the part being
+    the one nearest the back-projected point (tests/generator/surface_uv.py; pixels within 2 mm of a second part,
+    where two parts meet, are left out):
 
+    * a constant material (glass, mirror, a bulb): diffuse, specular, roughness (and ior) equal evaluate_material's
+      within 1e-6;
+    * a library surface: the maps at the texel the contract's UV falls in (Closest), or a neighbour's.
 
-# UV axes (t, b) per outward normal of a planar face, t x b = n (written here from the contract of
-# blender_backend: u = (p + origin).t, v = (p + origin).b metres, origin = R^T t of T_world_part)
-_AXES = {
-    (0, 1.0): ((0, 1, 0), (0, 0, 1)),
-    (0, -1.0): ((0, -1, 0), (0, 0, 1)),
-    (1, 1.0): ((-1, 0, 0), (0, 0, 1)),
-    (1, -1.0): ((1, 0, 0), (0, 0, 1)),
-    (2, 1.0): ((1, 0, 0), (0, 1, 0)),
-    (2, -1.0): ((-1, 0, 0), (0, 1, 0)),
-}
+    Returns {(instance, part index): (pixels, exact share, near share, planar share, shape)} of library parts and
+    {(instance, part index): pixels} of constant ones."""
+    from surface_uv import nearest_part, part_points, surface_uv, texel_match
 
-
-def surface_uv(part, p):
-    """UVs in metres (N, 2) of part-frame points ``p`` (N, 3) on ``part``, by the backend's contract per shape:
-    planar faces project on their axes (box: the face the point lies on); cylinder side (r theta, z + origin_z);
-    sphere (r theta, r latitude), theta = atan2(y, x) in [0, 2 pi)."""
-    T = np.array(part.T_world_part)
-    origin = T[:3, :3].T @ T[:3, 3]
-    dims = np.array(part.dims, dtype=np.float64)
-    q = p + origin
-
-    def planar(axis, sign):
-        t, b = (np.array(x, dtype=np.float64) for x in _AXES[(axis, sign)])
-        return np.stack([q @ t, q @ b], axis=-1)
-
-    theta = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2 * np.pi)
-    if part.shape in ("box", "plane"):
-        if part.shape == "plane":
-            return planar(2, 1.0)
-        axis = np.argmax(np.abs(p) / (dims / 2), axis=-1)
-        out = np.zeros((len(p), 2))
-        for a in range(3):
-            for sign in (-1.0, 1.0):
-                sel = (axis == a) & (np.sign(p[:, a]) == sign)
-                out[sel] = planar(a, sign)[sel]
-        return out
-    if part.shape == "cylinder":
-        r, h = dims[0], dims[1] / 2
-        cap = np.abs(np.abs(p[:, 2]) - h) < 1e-4
-        out = np.stack([r * theta, p[:, 2] + origin[2]], axis=-1)
-        for sign in (-1.0, 1.0):
-            sel = cap & (np.sign(p[:, 2]) == sign)
-            out[sel] = planar(2, sign)[sel]
-        return out
-    r = dims[0]
-    lat = np.arcsin(np.clip(p[:, 2] / np.linalg.norm(p, axis=-1), -1.0, 1.0))
-    return np.stack([r * theta, r * lat], axis=-1)
-
-
-def check_surface(spec, o, P_world, got, *, where=""):
-    """Passes of a library surface == its maps at the texel its UV falls in (Closest: row floor(v * texels_per_m)
-    mod n, column floor(u * texels_per_m) mod n). Returns (share of pixels exactly equal, share equal to one of the
-    3 x 3 texels around)."""
-    from generator.svbrdf import generate_maps
-
-    srf = spec.surfaces[o.material]
-    maps = generate_maps(srf.material, srf.resolution)
-    obj = next(x for x in spec.objects if x.instance == o.instance)
-    p, idx = nearest_part(spec, o.instance, P_world)
-    uv = np.zeros((len(p), 2))
-    for i, part in enumerate(obj.parts):
-        uv[idx == i] = surface_uv(part, p[idx == i])
-    n = srf.resolution
-    col = np.floor(uv[:, 0] * srf.texels_per_m).astype(int)
-    row = np.floor(uv[:, 1] * srf.texels_per_m).astype(int)
-    table = np.concatenate([maps.diffuse, maps.specular, maps.roughness[..., None]], axis=-1)  # (n, n, 7)
-    exact = np.all(table[row % n, col % n] == got, axis=-1)
-    near = exact.copy()
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            near |= np.all(table[(row + dr) % n, (col + dc) % n] == got, axis=-1)
-    return float(exact.mean()), float(near.mean())
-
-
-def check_materials(spec, ch, K, T, materials, *, where=""):
-    """Passes at pixel centres == evaluate_material(spec material, p_obj); returns {instance: max error}."""
     inst, depth = ch["instance.Y"], ch["depth.Z"]
     P = backproject(depth, K, T)
-    errors = {}
+    names = ["diffuse", "specular", "roughness"]
+    library, constant = {}, {}
     for o in spec.objects:
         m = (inst == o.instance) & (depth > 0)
         if m.sum() == 0:
             continue
-        if o.material in spec.surfaces:
-            got = np.stack([ch[c][m] for name in ("diffuse", "specular", "roughness") for c in CHANNELS[name]], -1)
-            exact, near = check_surface(spec, o, P[m], got, where=where)
-            curved = any(part.shape in ("cylinder", "sphere") for part in o.parts)
-            errors[o.instance] = (exact, near, curved)
+        idx, margin = nearest_part(o, P[m])
+        got = np.stack([ch[c][m] for name in names for c in CHANNELS[name]], -1)  # (N, 7)
+        for k, part in enumerate(o.parts):
+            sel = (idx == k) & (margin > 2e-3)
+            if not sel.any():
+                continue
+            key = part.material or o.material
+            if key in spec.surfaces:
+                uv, curved = surface_uv(part, part_points(part, P[m][sel]))
+                exact, near = texel_match(spec.surfaces[key], uv, got[sel])
+                planar_exact = float(exact[~curved].mean()) if (~curved).any() else float("nan")
+                library[(o.instance, k)] = (int(sel.sum()), float(exact.mean()), float(near.mean()), planar_exact,
+                                            part.shape)
+                continue
+            mat = spec.materials[key]
+            ref = evaluate_material(mat, part_points(part, P[m][sel]))
+            err = np.zeros(int(sel.sum()))
+            for name in names + (["ior"] if "ior" in spec.passes else []):
+                g = np.stack([ch[c][m][sel] for c in CHANNELS[name]], -1)
+                err = np.maximum(err, np.abs(g - ref[name]).max(-1))
+            assert mat.texture is None and err.max() < 1e-6, f"{where} {o.name}.{k} ({key}): max error {err.max():.2e}"
+            constant[(o.instance, k)] = int(sel.sum())
+    return library, constant
+
+
+def emitter_reference(spec, ch, K, T):
+    """emitter (H, W) 1 where the nearest part of the object hit emits, 0 elsewhere; -1 where two parts meet (either
+    is right) — room lights are never visible to the camera."""
+    from surface_uv import nearest_part
+
+    inst, depth = ch["instance.Y"], ch["depth.Z"]
+    P = backproject(depth, K, T)
+    want = np.zeros(inst.shape, np.float32)
+    for o in spec.objects:
+        m = (inst == o.instance) & (depth > 0)
+        if not m.any():
             continue
-        mat = materials[o.material]
-        ref = evaluate_material(mat, part_frame_points(spec, o.instance, P[m]))
-        names = ["diffuse", "specular", "roughness"] + (["ior"] if "ior" in spec.passes else [])
-        err = np.zeros(int(m.sum()))
-        for name in names:
-            got = np.stack([ch[c][m] for c in CHANNELS[name]], -1)
-            err = np.maximum(err, np.abs(got - ref[name]).max(-1))
-        if mat.texture is None:
-            assert err.max() < 1e-6, f"{where} {o.name} (uniform): max pass error {err.max():.2e}"
-        elif mat.texture.type == "checker":  # discontinuous: cells may flip within ~1e-4 m of a cell boundary
-            assert (err > 1e-5).mean() < 0.03, f"{where} {o.name} (checker): {(err > 1e-5).mean():.1%} pixels differ"
-        else:  # smooth: the label sample is within ±0.005 px of the pixel centre
-            # (measured on this room and on data/default's rooms: p99 <= 4e-4, max 5e-4)
-            assert np.percentile(err, 99) < 2e-3, (
-                f"{where} {o.name} ({mat.texture.type}): p99 {np.percentile(err, 99):.2e}"
-            )
-        errors[o.instance] = float(np.median(err))
-    return errors
+        idx, margin = nearest_part(o, P[m])
+        keys = [p.material or o.material for p in o.parts]
+        emits = np.array([k in spec.materials and spec.materials[k].emission_strength > 0
+                          and max(spec.materials[k].emission_color) > 0 for k in keys])
+        want[m] = np.where(margin > 2e-3, emits[idx].astype(np.float32), -1.0)
+    return want
 
 
 def test_materials_at_pixel_centres(room):
+    """Every part's passes against its own material at the pixel centres (check_materials). Closest lookup: the texel
+    under the pixel's UV, or a neighbour where the back-projected point is within float error of a texel edge, lies
+    near a box edge (assigned to the other face here), or a curved part's facet bends the UV; measured on this room
+    (64 x 48, 3 frames): planar parts exact 0.97..1.00, every part a neighbour >= 0.99."""
     spec, [(d, _), _] = room
+    shapes_seen = set()
     for frame in range(FRAMES):
         ch, K, T = load(d, frame)
-        errors = check_materials(spec, ch, K, T, spec.materials, where=f"frame {frame}")
-        assert len(errors) >= 3, errors
+        library, constant = check_materials(spec, ch, K, T, where=f"frame {frame}")
         assert set(np.unique(ch["instance.Y"])) <= {0.0} | {float(o.instance) for o in spec.objects}
-        surfaces = {i: e for i, e in errors.items() if isinstance(e, tuple)}
-        assert len(surfaces) >= 3, "fewer than 3 library surfaces checked"
-        for i, (exact, near, curved) in surfaces.items():
-            # Closest lookup: the texel under the pixel's UV, or a neighbour where the back-projected point is within
-            # float error of a texel edge, lies near a box edge (assigned to the other face here), or a curved
-            # part's facet bends the UV; measured on this room: exact 0.972..1.000, a neighbour >= 0.993
-            assert near > 0.98 and (curved or exact > 0.95), (frame, i, exact, near)
-        by_inst = {o.instance: spec.materials.get(o.material) for o in spec.objects}
+        big = {key: v for key, v in library.items() if v[0] >= 20}
+        assert len(big) >= 3, f"frame {frame}: fewer than 3 library parts checked: {library}"
+        for key, (pixels, exact, near, planar, shape) in big.items():
+            assert near > 0.98 and not planar < 0.95, (frame, key, shape, pixels, exact, near, planar)
+            shapes_seen.add(shape)
+        print(f"frame {frame}: library parts (pixels, exact, near, planar exact, shape) {big}; constant {constant}")
         if "emitter" in spec.passes:
-            # room lights are never visible to the camera: emitter = 1 exactly on emissive objects, 0 elsewhere
-            # (also where the ray leaves through an opening and sees the lit world background)
             assert not any(light.visible for light in spec.lights)
-            emissive = [i for i, m in by_inst.items() if m and m.emission_strength > 0 and max(m.emission_color) > 0]
-            want = np.isin(ch["instance.Y"], emissive).astype(np.float32)
-            assert np.array_equal(ch["emitter.Y"], want), f"frame {frame}: {(ch['emitter.Y'] != want).sum()} pixels"
+            want = emitter_reference(spec, ch, K, T)
+            bad = interior(ch["instance.Y"]) & (want >= 0) & (ch["emitter.Y"] != want)
+            assert bad.sum() == 0, f"frame {frame}: {bad.sum()} pixels"
+    assert shapes_seen & set(NEW_SHAPES), f"no library material on a new shape checked: {shapes_seen}"
 
 
 def test_labels_bit_identical_across_processes(room):
