@@ -52,6 +52,7 @@ from dataformat import ALL_PASSES, PASS_CHANNELS, atomic_path, atomic_write_json
 from dataformat.cameras import cameras_dict
 from generator.camera import normals_world_to_cam
 from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec
+from generator.svbrdf.preview import srgb8  # the one sRGB encoding of the generator (previews, contact sheet)
 
 #: DESIGN.md channel names per pass.
 CHANNELS = PASS_CHANNELS
@@ -110,13 +111,6 @@ def label_channels(raw: dict[str, np.ndarray], passes: list[str], T_world_cam: n
     if "instance" in passes:
         out["instance.Y"] = np.rint(raw["Object Index.X"]).astype(np.float32)
     return out
-
-
-def srgb8(linear: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 sRGB encoding of linear values (clipped to [0, 1]) as uint8 (..., C)."""
-    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    y = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    return np.rint(y * 255.0).astype(np.uint8)
 
 
 def write_png(path: Path, image_u8: np.ndarray) -> None:
