@@ -64,15 +64,15 @@ from __future__ import annotations
 import numpy as np
 
 from generator.spec import MaterialSpec, TextureSpec
+from generator.svbrdf import round9
 
 __all__ = ["evaluate_material", "f0_dielectric", "sample_material", "texture_value"]
 
 WHITE = (1.0, 1.0, 1.0)
 BLACK = (0.0, 0.0, 0.0)
 
-def _r(x: float) -> float:
-    """Round a sampled float to 1e-9 (byte-stable JSON across platforms' last-ulp differences); -0.0 -> 0.0."""
-    return round(float(x), 9) + 0.0
+_r = round9
+"""Sampled floats are rounded to 1e-9 (generator.svbrdf.round9, the generator's one rounding rule)."""
 
 
 def _rgb(c) -> tuple[float, float, float]:

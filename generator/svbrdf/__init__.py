@@ -15,6 +15,7 @@ metres to texels at a texel density (TEXELS_PER_METRE).
 """
 
 from generator.svbrdf.families import FAMILIES, FAMILY_NAMES
+from generator.svbrdf.families._base import round9
 from generator.svbrdf.library import LibraryMaterial, MaterialError, Mix, generate_maps, sample_material
 from generator.svbrdf.maps import ROUGHNESS_MIN, SVBRDFMaps, normal_from_height
 from generator.svbrdf.measured import MeasuredEntry, MeasuredTableError, f0_from_ior, load_table
@@ -33,5 +34,6 @@ __all__ = [
     "generate_maps",
     "load_table",
     "normal_from_height",
+    "round9",
     "sample_material",
 ]

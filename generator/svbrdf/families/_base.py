@@ -7,12 +7,21 @@ import numpy as np
 from generator.svbrdf.maps import Layer
 from generator.svbrdf.measured import MeasuredEntry, f0_from_ior
 
-__all__ = ["choice", "f0", "integer", "layer", "lerp", "new_seed", "rgb", "uniform"]
+__all__ = ["choice", "f0", "integer", "layer", "lerp", "new_seed", "rgb", "round9", "uniform"]
 
 
-def _r(x: float) -> float:
-    """Round to 1e-9 so the JSON of a parameter set is byte-stable; -0.0 -> 0.0."""
+def round9(x: float) -> float:
+    """Round a sampled float to 1e-9 so that specs' JSON is byte-stable across platforms' last-ulp differences;
+    -0.0 -> 0.0. (The generator's one rounding rule: generator.materials and the samplers use it too.)
+
+    Example:
+        >>> round9(0.1234567891234), round9(-0.0)
+        (0.123456789, 0.0)
+    """
     return round(float(x), 9) + 0.0
+
+
+_r = round9
 
 
 def uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
