@@ -17,6 +17,10 @@ FLAT_DIR FLAT_DIR ...`` renders several in turn, each in a fresh factory-setting
 FRAME lines carry ``"scene"`` = the directory's name (``generator build`` batches FLAT_BATCH per process).
 ``--force-passes`` renders passes the plan leaves out as well (e.g. every pass, to measure what planning saves).
 
+Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (beauty renders of
+``meter_frames`` at a quarter of the samples, counted in ``build``) and stores the beauty times 2**stops; the
+stops are in every EXR header (``exposure_stops``).
+
 After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, wall seconds per stage:
 ``build`` — the scene build, counted in the first frame the process renders, then only the camera move;
 ``beauty``; ``labels``; ``write`` — EXR + preview). Stdout carries nothing else: Blender's own output
@@ -49,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from dataformat import ALL_PASSES, PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
-from dataformat.cameras import cameras_dict
+from dataformat.cameras import cameras_dict, exr_camera_attributes
 from generator.camera import normals_world_to_cam
 from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec
 from generator.svbrdf.preview import srgb8  # the one sRGB encoding of the generator (previews, contact sheet)
@@ -113,16 +117,21 @@ def label_channels(raw: dict[str, np.ndarray], passes: list[str], T_world_cam: n
     return out
 
 
-def write_png(path: Path, image_u8: np.ndarray) -> None:
-    """Write an (H, W, C) uint8 PNG atomically with OpenImageIO."""
+def write_png(path: Path, image: np.ndarray) -> None:
+    """Write an (H, W, C) or (H, W) uint8 or uint16 PNG (8 or 16 bits per channel) atomically with OpenImageIO."""
     import OpenImageIO as oiio
 
+    if image.dtype not in (np.uint8, np.uint16) or image.ndim not in (2, 3):
+        raise ValueError(f"{path}: expected a uint8 or uint16 (H, W[, C]) image, got {image.dtype} {image.shape}")
+    if image.ndim == 2:  # OpenImageIO misplaces the pixels of a 2-D (H, W) array (measured, 3.0.21): give (H, W, 1)
+        image = image[..., None]
+    channels = image.shape[2]
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
-        spec = oiio.ImageSpec(image_u8.shape[1], image_u8.shape[0], image_u8.shape[2], "uint8")
+        spec = oiio.ImageSpec(image.shape[1], image.shape[0], channels, str(image.dtype))
         if out is None or not out.open(str(tmp), spec):
             raise OSError(f"{path}: cannot write PNG ({oiio.geterror()})")
-        out.write_image(np.ascontiguousarray(image_u8))
+        out.write_image(np.ascontiguousarray(image))
         out.close()
 
 
@@ -207,12 +216,16 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
         )
     passes = list(spec.passes)
     t0 = time.perf_counter()
-    atomic_write_json(scene_dir / "cameras.json", cameras_json(spec), indent=1)
+    cams = cameras_json(spec)
+    atomic_write_json(scene_dir / "cameras.json", cams, indent=1)
+    K, width, height = np.asarray(cams["K"]), cams["width"], cams["height"]  # the header camera (DESIGN.md)
     scene, camera = bb.build_scene(spec)
     _select_device(bb, scene, device)
-    build_s = time.perf_counter() - t0
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
+        stops = meter_room(bb, scene, camera, spec, work) if "rgb" in passes else 0.0
+        gain = np.float32(2.0**stops)
+        build_s = time.perf_counter() - t0  # the build includes the metering
         for f in frames:
             t = time.perf_counter()
             T = np.asarray(poses[f], dtype=np.float64).reshape(4, 4)
@@ -223,7 +236,8 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             if "rgb" in passes:
                 t = time.perf_counter()
                 bb.configure_beauty(scene, spec.render, frame_seed(spec, f))
-                channels.update(beauty_channels(bb.render_to_channels(scene, work)))
+                beauty = beauty_channels(bb.render_to_channels(scene, work))
+                channels.update({c: v * gain for c, v in beauty.items()})  # exposed (generator.exposure)
                 seconds["beauty"] = time.perf_counter() - t
             t = time.perf_counter()
             bb.configure_labels(scene, spec.render, frame_seed(spec, f))
@@ -231,7 +245,8 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             seconds["labels"] = time.perf_counter() - t
             t = time.perf_counter()
             rel = f"frames/{f:06d}.exr"
-            write_exr(scene_dir / rel, channels)
+            attributes = {**exr_camera_attributes(K, T, width, height), "exposure_stops": repr(float(stops))}
+            write_exr(scene_dir / rel, channels, attributes=attributes)
             if "rgb" in passes:
                 preview = np.stack([channels[c] for c in "RGB"], axis=-1)
             else:
@@ -241,6 +256,23 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             _emit(f, rel, passes, seconds)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path) -> float:
+    """Exposure (stops) of a room (``generator.exposure``): its rule applied to beauty renders of the frames
+    ``meter_frames`` at a quarter of the samples (>= 2; noisier, so its peak errs on the dark side), the same
+    Cycles seeds in every process (frame_seed), whichever frames this process renders."""
+    from generator.exposure import exposure_stops, meter_frames
+
+    poses = spec.camera.T_world_cam
+    metered = []
+    render = dataclasses.replace(spec.render, samples=max(2, spec.render.samples // 4))
+    for f in meter_frames(len(poses)):
+        bb.set_camera_pose(camera, np.asarray(poses[f], dtype=np.float64).reshape(4, 4))
+        bb.configure_beauty(scene, render, frame_seed(spec, f))
+        ch = beauty_channels(bb.render_to_channels(scene, work))
+        metered.append(np.stack([ch[c] for c in "RGB"], axis=-1))
+    return exposure_stops(np.stack(metered))
 
 
 def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene: bool = False) -> None:
