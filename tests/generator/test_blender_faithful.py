@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dataformat.exr import read_exr
+from dataformat.exr import read_exr, read_exr_header
 from generator.passes import plan_passes
 from generator.spec import (
     CameraSpec,
@@ -121,6 +121,17 @@ def room_spec(
     spec = replace(spec, passes=tuple(plan.passes), implied=plan.implied)
     spec.validate()
     return spec
+
+
+def read_frame(path) -> dict:
+    """A frame's channels with the beauty as rendered: the worker stores rooms' beauty times 2**exposure_stops
+    (generator.exposure; the stops are in the EXR header), so R, G, B are divided by that here."""
+    ch = read_exr(path)
+    stops = float(read_exr_header(path)[1].get("exposure_stops", 0.0))
+    for c in "RGB":
+        if c in ch:
+            ch[c] = ch[c] / np.float32(2.0**stops)
+    return ch
 
 
 def run_worker(spec, scene_dir: Path) -> list[dict]:
@@ -266,7 +277,7 @@ def test_faithful_direct_light(faithful_scene):
     _, out = faithful_scene
     cams = json.loads((out / "cameras.json").read_text())
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
-    ch = read_exr(out / "frames" / "000000.exr")
+    ch = read_frame(out / "frames" / "000000.exr")
     H, W = ch["depth.Z"].shape
     rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
     o, d = pixel_rays(K, T, H, W)
@@ -361,7 +372,7 @@ def test_faithful_direct_light_library_materials(library_scene):
     assert spec.implied["ior"] is None and not spec.materials
     cams = json.loads((out / "cameras.json").read_text())
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
-    ch = read_exr(out / "frames" / "000000.exr")
+    ch = read_frame(out / "frames" / "000000.exr")
     H, W = ch["depth.Z"].shape
     rgb = np.stack([ch[c] for c in "RGB"], -1).astype(np.float64)
     o, d = pixel_rays(K, T, H, W)
@@ -424,7 +435,7 @@ def test_point_light_convention(tmp_path):
     run_worker(spec, tmp_path)
     cams = json.loads((tmp_path / "cameras.json").read_text())
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
-    ch = read_exr(tmp_path / "frames" / "000000.exr")
+    ch = read_frame(tmp_path / "frames" / "000000.exr")
     o, d = pixel_rays(K, T, *ch["depth.Z"].shape)
     p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
     to_light = light_pos - p
@@ -473,7 +484,7 @@ def test_specular_f0_near_normal(tmp_path):
     ratios = {}
     for k, (i, f0) in enumerate(want_f0.items()):
         K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][k])
-        ch = read_exr(tmp_path / "frames" / f"{k:06d}.exr")
+        ch = read_frame(tmp_path / "frames" / f"{k:06d}.exr")
         _, d = pixel_rays(K, T, *ch["depth.Z"].shape)
         n = np.broadcast_to([0.0, 0.0, 1.0], d.shape)  # the planes' normal, not the pass
         S = np.stack([ch[f"specular.{c}"] for c in "RGB"], -1).astype(np.float64)
@@ -499,7 +510,7 @@ def test_material_passes_match_numpy_textures(faithful_scene):
     spec, out = faithful_scene
     cams = json.loads((out / "cameras.json").read_text())
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
-    ch = read_exr(out / "frames" / "000000.exr")
+    ch = read_frame(out / "frames" / "000000.exr")
     H, W = ch["depth.Z"].shape
     o, d = pixel_rays(K, T, H, W)
     p = o + d * (ch["depth.Z"].astype(np.float64) / (d @ T[:3, 2]))[..., None]
@@ -565,7 +576,7 @@ def test_emitter_mask(tmp_path):
     run_worker(spec, tmp_path)
     cams = json.loads((tmp_path / "cameras.json").read_text())
     K, T = np.array(cams["K"]), np.array(cams["T_world_cam"][0])
-    ch = read_exr(tmp_path / "frames" / "000000.exr")
+    ch = read_frame(tmp_path / "frames" / "000000.exr")
     H, W = ch["emitter.Y"].shape
     o, d = pixel_rays(K, T, H, W)
     emitter, inst = ch["emitter.Y"], ch["instance.Y"]
@@ -623,7 +634,7 @@ def test_glass_passes(tmp_path):
     spec = room_spec(objects, mats, [sun], [pose], width=64, height=48, samples=4, max_bounces=4)
     assert "ior" in spec.passes and "emitter" in spec.passes
     run_worker(spec, tmp_path)
-    ch = read_exr(tmp_path / "frames" / "000000.exr")
+    ch = read_frame(tmp_path / "frames" / "000000.exr")
     inst = ch["instance.Y"]
     core = interior(inst)
     rgb = np.stack([ch[c] for c in "RGB"], -1)

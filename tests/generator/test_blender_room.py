@@ -320,6 +320,9 @@ def nearest_part(spec, instance: int, points_world):
     return best_p, best_i
 
 
+CLASSIC_SHAPES = ("box", "plane", "cylinder", "sphere")
+"""The shapes whose surfaces and UVs this file models (generator.meshes' rbox, lathe, extrude are not)."""
+
 # UV axes (t, b) per outward normal of a planar face, t x b = n (written here from the contract of
 # blender_backend: u = (p + origin).t, v = (p + origin).b metres, origin = R^T t of T_world_part)
 _AXES = {
@@ -403,6 +406,8 @@ def check_materials(spec, ch, K, T, materials, *, where=""):
         m = (inst == o.instance) & (depth > 0)
         if m.sum() == 0:
             continue
+        if any(part.shape not in CLASSIC_SHAPES or part.material not in ("", o.material) for part in o.parts):
+            continue  # rbox / lathe / extrude parts and per-part materials (issue 14): not modelled here
         if o.material in spec.surfaces:
             got = np.stack([ch[c][m] for name in ("diffuse", "specular", "roughness") for c in CHANNELS[name]], -1)
             exact, near = check_surface(spec, o, P[m], got, where=where)
