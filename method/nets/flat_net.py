@@ -14,7 +14,13 @@ Outputs (the map dict of DESIGN.md, channels first):
         surface), built as normalise(a_x, a_y, 1) from two unbounded outputs (Deschaintre 2018), so z > 0;
     diffuse (B, 3, H, W), roughness (B, 1, H, W), specular (B, 3, H, W): sigmoid outputs in (0, 1).
 
-Input images are linear radiance (B, V, 3, H, W), tone-mapped inside the network by log(1 + x).
+Inputs (B, V, 3, H, W): capture-like 8-bit images in [0, 1] (:mod:`method.material.capture`), mapped to
+[−1, 1] inside the network as the published code does (``input_transform="unit"``), or linear radiance,
+tone-mapped by log(1 + x) (``"log1p"``).
+
+Backbones: ``"unet"`` (:class:`method.nets.unet.UNet`, small padded 3×3 convolutions, sized for CPU) or
+``"deschaintre"`` (:class:`method.nets.deschaintre.DeschaintreUNet`, the published 8-level network with instance
+normalisation; the decoder after pooling then uses instance normalisation too, as published).
 """
 
 from __future__ import annotations
@@ -27,7 +33,11 @@ from torch import nn
 
 from method._check import check_shape
 from method.material.render_flat import MAP_CHANNELS  # noqa: F401 - re-exported: the maps the network predicts
+from method.nets.deschaintre import DeschaintreUNet
 from method.nets.unet import UNet
+
+BACKBONES = ("unet", "deschaintre")
+INPUT_TRANSFORMS = ("unit", "log1p")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,7 +51,23 @@ class FlatNetConfig:
     features: int = 32
     """Channels of the per-view feature map that is max-pooled over views."""
     head_width: int = 32
-    """Channels of the 3-layer convolutional decoder after pooling."""
+    """Channels of the 3-layer convolutional decoder after pooling (published: 64 then 32)."""
+    backbone: str = "unet"
+    """"unet" (``widths``) or "deschaintre" (``ngf``, ``levels``, ``dropout``; module docstring)."""
+    ngf: int = 64
+    """Base width of the "deschaintre" backbone (published 64)."""
+    levels: int = 8
+    """Encoder levels of the "deschaintre" backbone (published 8)."""
+    dropout: float = 0.5
+    """Dropout of the first three decoder levels of the "deschaintre" backbone (published 0.5)."""
+    input_transform: str = "unit"
+    """"unit": 8-bit captures in [0, 1] → 2x − 1; "log1p": linear radiance → log(1 + x)."""
+
+    def __post_init__(self):
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"backbone: expected one of {BACKBONES}, got {self.backbone!r}")
+        if self.input_transform not in INPUT_TRANSFORMS:
+            raise ValueError(f"input_transform: expected one of {INPUT_TRANSFORMS}, got {self.input_transform!r}")
 
 
 class FlatMultiViewNet(nn.Module):
@@ -62,20 +88,32 @@ class FlatMultiViewNet(nn.Module):
     def __init__(self, config: FlatNetConfig = FlatNetConfig()):
         super().__init__()
         self.config = config
-        self.per_view = UNet(3, config.features, widths=config.widths, global_width=config.global_width)
-        c_in = config.features + config.global_width
+        if config.backbone == "unet":
+            self.per_view = UNet(3, config.features, widths=config.widths, global_width=config.global_width)
+            c_in = config.features + config.global_width
+            norm = nn.Identity
+            second = config.head_width
+        else:
+            self.per_view = DeschaintreUNet(3, config.features, ngf=config.ngf, levels=config.levels,
+                                            dropout=config.dropout)
+            c_in = 2 * config.features  # pooled features and the pooled global vector (width = features)
+            norm = lambda c: nn.InstanceNorm2d(c, affine=True)  # noqa: E731
+            second = max(config.head_width // 2, 1)  # published 64 → 32 → 9
         self.head = nn.Sequential(
             nn.Conv2d(c_in, config.head_width, 3, padding=1),
+            norm(config.head_width),
             nn.LeakyReLU(0.2),
-            nn.Conv2d(config.head_width, config.head_width, 3, padding=1),
+            nn.Conv2d(config.head_width, second, 3, padding=1),
+            norm(second),
             nn.LeakyReLU(0.2),
-            nn.Conv2d(config.head_width, 2 + 3 + 1 + 3, 3, padding=1),
+            nn.Conv2d(second, 2 + 3 + 1 + 3, 3, padding=1),
         )
 
     def forward(self, images: torch.Tensor, view_valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         check_shape(images, "B V 3 H W", "images")
         B, V, _, H, W = images.shape
-        feats, g = self.per_view(torch.log1p(images.clamp_min(0)).reshape(B * V, 3, H, W))
+        x = 2 * images - 1 if self.config.input_transform == "unit" else torch.log1p(images.clamp_min(0))
+        feats, g = self.per_view(x.reshape(B * V, 3, H, W))
         feats = feats.reshape(B, V, -1, H, W)  # (B, V, F, H, W)
         g = g.reshape(B, V, -1)  # (B, V, G)
         if view_valid is not None:

@@ -4,29 +4,34 @@ Each step (all randomness from the step's generator, see :mod:`method.train.loop
 1. draws ``batch`` swatches (with replacement) and, when ``crop`` is set, one random ``crop``×``crop``
    window of each;
 2. draws the number of views V uniformly in [min_views, max_views] (thesis: 1–5), one V for the batch;
-3. renders the V input images on the fly with :func:`method.material.render_flat.render_flat` under
-   V configurations of :func:`method.material.lightview.sample_flat_lightview` (scheme ``input_scheme``);
-4. predicts the maps and returns the training loss (``loss``: "l1", "rendering" (L_R), "disentangled"
-   (L_DR) or "integrated" (L_IR): DESIGN.md's public losses, and "l1" is
-   ``method.material.losses.map_l1_loss``, the sum over the four maps of their mean absolute error).
+3. renders V capture-like input images (:func:`method.material.capture.capture` under ``capture``: view 0 a
+   flash shot, the others on the hemisphere, 1/d², exposure, white balance, noise, clip, gamma, 8 bits);
+4. predicts the maps and returns the training loss ``loss`` (:data:`FLAT_LOSSES`, in ``convention``):
+   "l1" (the map L1), "mixed" (L_R + 0.1·L1, Deschaintre's mixed loss), "rendering" (L_R), "disentangled"
+   (L_DR), "integrated" (L_IR), from :mod:`method.material.losses`.
 
-Evaluation (:func:`evaluate_flat`): fixed input renders (a seeded generator) of held-out swatches, SSIM
-(bench.ssim, DESIGN.md) per map with normals as (n + 1) / 2, and their mean.
+Evaluation (:func:`evaluate_flat_swatches`): every swatch at full resolution with ``views`` capture-like inputs
+drawn from a generator seeded by (seed, swatch index), so every model — and every chunking — sees the same
+inputs; SSIM per map by the one rule of :func:`method.metrics.maps.map_ssim`. The trivial predictors
+(:func:`constant_maps`, :func:`train_mean_maps`) are scored the same way.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from method.material.capture import CaptureConfig, capture
+from method.material.conventions import DEFAULT_CONVENTION, get_convention
 from method.metrics.maps import map_ssim
 from method.nets.flat_net import MAP_CHANNELS, FlatMultiViewNet, FlatNetConfig
 
-FLAT_LOSSES = ("l1", "rendering", "disentangled", "integrated")
+FLAT_LOSSES = ("l1", "mixed", "rendering", "disentangled", "integrated")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,6 +40,8 @@ class FlatTaskConfig:
 
     loss: str = "l1"
     """One of FLAT_LOSSES."""
+    convention: str = DEFAULT_CONVENTION
+    """Loss convention (method.material.conventions.CONVENTIONS): "deschaintre" or "thesis"."""
     batch: int = 2
     """Swatches per step (thesis: 2)."""
     min_views: int = 1
@@ -44,8 +51,8 @@ class FlatTaskConfig:
     """Side (px) of the random training crop; None trains on whole swatches."""
     n_renders: int = 9
     """Renders per sample for L_R / L_DR (published default 9)."""
-    input_scheme: str = "published"
-    """Light/view scheme of the input renders (method.material.lightview.SCHEMES)."""
+    capture: CaptureConfig = CaptureConfig()
+    """How the input images are simulated (shared with the evaluation)."""
     net: FlatNetConfig = FlatNetConfig()
 
     def __post_init__(self):
@@ -53,6 +60,7 @@ class FlatTaskConfig:
             raise ValueError(f"loss: expected one of {FLAT_LOSSES}, got {self.loss!r}")
         if not 1 <= self.min_views <= self.max_views:
             raise ValueError(f"min_views, max_views: expected 1 <= min <= max, got {self.min_views}, {self.max_views}")
+        get_convention(self.convention)
 
 
 def stack_swatches(swatches: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
@@ -95,31 +103,22 @@ def load_swatches(root: str | Path, scene_ids: list[str]) -> dict[str, torch.Ten
 
 
 def flat_loss(name: str, pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor], *, n_renders: int,
-              generator: torch.Generator | None) -> torch.Tensor:
-    """The training loss ``name`` (FLAT_LOSSES) of predicted against ground-truth maps."""
+              generator: torch.Generator | None, convention: str = DEFAULT_CONVENTION) -> torch.Tensor:
+    """The training loss ``name`` (FLAT_LOSSES) of predicted against ground-truth maps, in ``convention``."""
     from method.material import losses
 
+    kw = dict(n_renders=n_renders, generator=generator, convention=convention)
     if name == "l1":
-        return losses.map_l1_loss(pred, target)
+        return losses.map_l1_loss(pred, target, convention=convention)
+    if name == "mixed":
+        return losses.mixed_rendering_loss(pred, target, **kw)
     if name == "rendering":
-        return losses.rendering_loss(pred, target, n_renders=n_renders, generator=generator)
+        return losses.rendering_loss(pred, target, **kw)
     if name == "disentangled":
-        return losses.disentangled_rendering_loss(pred, target, n_renders=n_renders, generator=generator)
+        return losses.disentangled_rendering_loss(pred, target, **kw)
     if name == "integrated":
         return losses.integrated_rendering_loss(pred, target)
     raise ValueError(f"loss: expected one of {FLAT_LOSSES}, got {name!r}")
-
-
-def render_inputs(maps: dict[str, torch.Tensor], views: int, generator: torch.Generator,
-                  scheme: str = "published") -> torch.Tensor:
-    """Input images (B, V, 3, H, W) of the maps (B, C, H, W) under ``views`` random configurations."""
-    from method.material.lightview import sample_flat_lightview
-    from method.material.render_flat import render_flat
-
-    B, _, H, W = maps["diffuse"].shape
-    lv = sample_flat_lightview(B, H, W, n=views, generator=generator, scheme=scheme,
-                               dtype=maps["diffuse"].dtype, device=maps["diffuse"].device)
-    return render_flat(maps, lv)
 
 
 class FlatTask:
@@ -162,34 +161,71 @@ class FlatTask:
         c = self.config
         target = self.sample(generator, device)
         views = int(torch.randint(c.min_views, c.max_views + 1, (1,), generator=generator))
-        images = render_inputs(target, views, generator, c.input_scheme)  # (B, V, 3, h, w)
+        images = capture(target, views, generator, c.capture)  # (B, V, 3, h, w)
         pred = model(images)
-        return flat_loss(c.loss, pred, target, n_renders=c.n_renders, generator=generator)
+        return flat_loss(c.loss, pred, target, n_renders=c.n_renders, generator=generator, convention=c.convention)
+
+
+def swatch_generator(seed: int, index: int) -> torch.Generator:
+    """The CPU generator of the evaluation inputs of swatch ``index``: a stable hash of (seed, index)."""
+    digest = hashlib.sha256(f"eval:{seed}:{index}".encode()).digest()
+    return torch.Generator().manual_seed(int.from_bytes(digest[:8], "little") & (2**63 - 1))
+
+
+def evaluation_inputs(swatches: dict[str, torch.Tensor], index: int, *, views: int, seed: int,
+                      config: CaptureConfig) -> torch.Tensor:
+    """The ``views`` capture-like inputs (1, views, 3, H, W) of swatch ``index`` that every model is scored on."""
+    one = {k: v[index:index + 1] for k, v in swatches.items()}
+    return capture(one, views, swatch_generator(seed, index), config)
+
+
+def constant_maps(like: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The trivial predictor ``constant``: 0.5 in every albedo/roughness channel and the flat normal (0, 0, 1)."""
+    out = {k: torch.full_like(v, 0.5) for k, v in like.items() if k != "normal"}
+    n = torch.zeros_like(like["normal"])
+    n[:, 2] = 1.0
+    return {"normal": n, **out}
+
+
+def train_mean_maps(train: dict[str, torch.Tensor], like: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The trivial predictor ``train_mean``: each map's per-channel mean over the training swatches (all pixels),
+    the flat normal (0, 0, 1); shaped like ``like`` {map: (S, C, H, W)}."""
+    out = constant_maps(like)
+    for k in like:
+        if k != "normal":
+            mean = train[k].double().mean(dim=(0, 2, 3)).to(like[k].dtype)  # (C,)
+            out[k] = mean.view(1, -1, 1, 1).expand_as(like[k]).contiguous()
+    return out
+
+
+def score_maps(pred: dict[str, torch.Tensor], swatches: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """SSIM per swatch and map (S,) (method.metrics.map_ssim, the one rule), "mean" over the four maps."""
+    return {k: v.cpu() for k, v in map_ssim(pred, swatches).items()}
+
+
+def evaluate_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10,
+                           seed: int = 0, config: CaptureConfig | None = None,
+                           indices: list[int] | None = None) -> dict[str, torch.Tensor]:
+    """SSIM per swatch and map of ``model`` on ``swatches`` {map: (S, C, H, W)} (or the subset ``indices``):
+    {map: (S',)} and "mean", each swatch at full resolution with its :func:`evaluation_inputs`."""
+    config = CaptureConfig() if config is None else config
+    device = next(model.parameters()).device
+    was_training = model.training
+    model.eval()
+    idx = list(range(swatches["diffuse"].shape[0])) if indices is None else list(indices)
+    preds: dict[str, list[torch.Tensor]] = {k: [] for k in swatches}
+    with torch.no_grad():
+        for i in idx:
+            images = evaluation_inputs(swatches, i, views=views, seed=seed, config=config).to(device)
+            for k, v in model(images).items():
+                preds[k].append(v.cpu())
+    model.train(was_training)
+    sub = {k: v[idx] for k, v in swatches.items()}
+    return score_maps({k: torch.cat(v) for k, v in preds.items()}, sub)
 
 
 def evaluate_flat(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10, seed: int = 0,
-                  scheme: str = "published", chunk: int = 4) -> dict[str, float]:
-    """Mean SSIM per map (and "mean" over the maps) on ``swatches`` {map: (S, C, H, W)}.
-
-    The ``views`` input renders are drawn from a generator seeded with ``seed``, so every model is scored
-    on the same inputs (the thesis feeds 10 renders per test swatch, §4.5.1).
-    """
-    device = next(model.parameters()).device
-    generator = torch.Generator().manual_seed(seed)
-    was_training = model.training
-    model.eval()
-    scores: dict[str, list[torch.Tensor]] = {}
-    S = swatches["diffuse"].shape[0]
-    for s in range(0, S, chunk):
-        target = {k: v[s:s + chunk].to(device) for k, v in swatches.items()}
-        images = render_inputs(target, views, generator, scheme)
-        with torch.no_grad():
-            pred = model(images)
-        for k, v in map_ssim(pred, target).items():
-            if k == "mean":
-                continue
-            scores.setdefault(k, []).append(v.cpu())
-    model.train(was_training)
-    out = {k: float(torch.cat(v).mean()) for k, v in scores.items()}
-    out["mean"] = sum(out.values()) / len(out)
-    return out
+                  config: CaptureConfig | None = None, indices: list[int] | None = None) -> dict[str, float]:
+    """Mean SSIM per map (and "mean" over the maps) of :func:`evaluate_flat_swatches` (for SSIM-vs-time curves)."""
+    per = evaluate_flat_swatches(model, swatches, views=views, seed=seed, config=config, indices=indices)
+    return {k: float(v.double().mean()) for k, v in per.items()}

@@ -12,7 +12,7 @@ Frames can be subsampled by ``stride`` (every stride-th pixel; K scaled accordin
 old pixel stride·j, so fx, fy, cx, cy are divided by stride under the integer-pixel-centre convention).
 
 Evaluation (:func:`evaluate_scan2material`): per-point predictions splatted into each camera of the window
-(``bench.metrics.splat.splat_points``) and scored with SSIM (``bench.ssim``) against that frame's passes;
+(``splat_points``) and scored with SSIM (:func:`method.metrics.maps.map_ssim`) against that frame's passes;
 pixels that received no point, or have no depth, are set to 0 in both images before SSIM, and the
 coverage (fraction of depth pixels that got a point) is reported beside it.
 """
@@ -178,15 +178,32 @@ class Scan2MaterialTask:
         return point_loss(c.loss, out, n_samples=c.n_samples, generator=generator)
 
 
-def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, frames: int = 4) -> dict[str, float]:
-    """Mean SSIM per value (diffuse, specular, roughness present in the data), "mean" over them, and
-    "coverage", over the first ``frames`` frames of each sequence (module docstring)."""
-    from bench.metrics.splat import splat_points
+def train_mean_values(sequences: list[Sequence]) -> dict[str, torch.Tensor]:
+    """The trivial predictor ``train_mean`` of Scan2Material: per value the mean over every depth pixel of every
+    frame of ``sequences`` (C,) (float64)."""
+    sums: dict[str, torch.Tensor] = {}
+    count = 0
+    for seq in sequences:
+        has_depth = seq.depth[..., 0] > 0  # (1, L, H, W)
+        count += int(has_depth.sum())
+        for k, v in seq.material.items():
+            sums[k] = sums.get(k, 0) + v[has_depth].double().sum(0)  # (C,)
+    return {k: v / max(count, 1) for k, v in sums.items()}
+
+
+def evaluate_scan2material_sequences(model: Scan2Material, sequences: list[Sequence], *, frames: int = 4,
+                                     constant: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+    """Per sequence (n,): SSIM per value (diffuse, specular, roughness present in the data), "mean" over them, and
+    "coverage", over the first ``frames`` frames (module docstring).
+
+    ``constant`` {value: (C,)} replaces the model's per-point predictions by those constants (the trivial
+    predictors); the fused points, and so the splatted pixels, are the model's (they do not depend on its
+    weights: fusion uses the depth and the poses).
+    """
     from method.metrics.maps import map_ssim
 
     device = next(model.parameters()).device
     scores: dict[str, list[float]] = {}
-    coverage = []
     was_training = model.training
     model.eval()
     for seq in sequences:
@@ -196,18 +213,29 @@ def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, f
             out = model(rgbd, material)
         pts = out.points[0][out.valid[0]]  # (N, 3)
         H, W = rgbd.shape[2:]
+        per: dict[str, list[float]] = {}
+        cov = []
         for t in range(count):
             T = rgbd.poses[0, t]
             has_depth = rgbd.depth[0, t, ..., 0] > 0  # (H, W)
             for k, target in material.items():
-                img, hit = splat_points(pts, out.pred[k][0][out.valid[0]], seq.K.to(device), T, H, W)
+                values = out.pred[k][0][out.valid[0]]  # (N, C)
+                if constant is not None:
+                    values = constant[k].to(values).expand_as(values)
+                img, hit = splat_points(pts, values, seq.K.to(device), T, H, W)
                 m = (hit & has_depth).to(img.dtype)  # (H, W)
                 gt = target[0, t].permute(2, 0, 1)  # (C, H, W)
                 s = map_ssim({k: (img * m)[None]}, {k: (gt * m)[None]})[k]  # the one SSIM rule (method.metrics)
-                scores.setdefault(k, []).append(float(s))
-            coverage.append(float((hit & has_depth).sum() / has_depth.sum().clamp_min(1)))
+                per.setdefault(k, []).append(float(s))
+            cov.append(float((hit & has_depth).sum() / has_depth.sum().clamp_min(1)))
+        for k, v in per.items():
+            scores.setdefault(k, []).append(sum(v) / len(v))
+        scores.setdefault("mean", []).append(sum(sum(v) / len(v) for v in per.values()) / len(per))
+        scores.setdefault("coverage", []).append(sum(cov) / len(cov))
     model.train(was_training)
-    result = {k: sum(v) / len(v) for k, v in scores.items()}
-    result["mean"] = sum(result.values()) / len(result)
-    result["coverage"] = sum(coverage) / len(coverage)
-    return result
+    return {k: torch.tensor(v, dtype=torch.float64) for k, v in scores.items()}
+
+
+def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, frames: int = 4) -> dict[str, float]:
+    """Means over the sequences of :func:`evaluate_scan2material_sequences` (for SSIM-vs-time curves)."""
+    return {k: float(v.mean()) for k, v in evaluate_scan2material_sequences(model, sequences, frames=frames).items()}
