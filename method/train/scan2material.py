@@ -200,6 +200,7 @@ def evaluate_scan2material_sequences(model: Scan2Material, sequences: list[Seque
     predictors); the fused points, and so the splatted pixels, are the model's (they do not depend on its
     weights: fusion uses the depth and the poses).
     """
+    from method.geometry.zbuffer import splat_points
     from method.metrics.maps import map_ssim
 
     device = next(model.parameters()).device
