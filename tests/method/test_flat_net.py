@@ -65,3 +65,46 @@ def test_view_mask_equals_dropping_views():
 def test_rejects_sample_without_views():
     with pytest.raises(ValueError, match="view_valid"):
         _net()(torch.rand(1, 2, 3, 4, 4), torch.zeros(1, 2, dtype=torch.bool))
+
+
+class TestDeschaintreBackbone:
+    """The published 8-level network (the ``full`` profile's), built at a tiny width: shapes, a training step on
+    CPU, view-order invariance, and the published layer widths."""
+
+    CFG = FlatNetConfig(backbone="deschaintre", ngf=2, levels=8, dropout=0.0, features=4, head_width=4)
+
+    def test_one_training_step_on_cpu(self):
+        from method.material.losses import map_l1_loss
+
+        torch.manual_seed(0)
+        net = FlatMultiViewNet(self.CFG)
+        images = torch.rand(2, 3, 3, 32, 24)  # padded to 256 inside (2**8), cropped back
+        target = {k: v.detach() for k, v in FlatMultiViewNet(self.CFG)(images).items()}
+        out = net(images)
+        assert {k: tuple(v.shape) for k, v in out.items()} == {"normal": (2, 3, 32, 24), "diffuse": (2, 3, 32, 24),
+                                                              "roughness": (2, 1, 32, 24), "specular": (2, 3, 32, 24)}
+        opt = torch.optim.Adam(net.parameters(), lr=2e-5)  # the thesis's learning rate
+        before = [p.detach().clone() for p in net.parameters()]
+        loss = map_l1_loss(out, target)
+        loss.backward()
+        assert all(torch.isfinite(p.grad).all() for p in net.parameters() if p.grad is not None)
+        opt.step()
+        assert any(not torch.equal(a, p) for a, p in zip(before, net.parameters()))
+
+    def test_view_order_invariance_and_instance_norms(self):
+        torch.manual_seed(0)
+        net = FlatMultiViewNet(self.CFG).eval()
+        images = torch.rand(1, 4, 3, 16, 16)
+        a, b = net(images), net(images.flip(1))
+        for k in a:
+            torch.testing.assert_close(a[k], b[k])
+        norms = [m for m in net.modules() if isinstance(m, torch.nn.InstanceNorm2d)]
+        assert len(norms) == 6 + 7 + 2  # encoder levels 2–7, decoder levels 8…2, the two hidden head layers
+
+    def test_published_widths(self):
+        from method.nets.deschaintre import DeschaintreUNet
+
+        net = DeschaintreUNet(3, 64, ngf=64, levels=8)
+        assert [c.out_channels for c in net.enc] == [64, 128, 256, 512, 512, 512, 512, 512]
+        assert [c.out_channels for c in net.dec] == [512, 512, 512, 512, 256, 128, 64, 64]  # decoder_8 … decoder_1
+        assert [d.p for d in net.dropout] == [0.5, 0.5, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -1,12 +1,23 @@
-"""Flat-network training task: sampling, on-the-fly inputs, a short run lowers the loss, SSIM evaluation."""
+"""Flat-network training task: sampling, capture inputs, every loss, a short run lowers the loss, evaluation and
+the trivial predictors."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 
+from method.metrics.maps import map_ssim
 from method.nets.flat_net import FlatNetConfig
-from method.train.flat import FLAT_LOSSES, FlatTask, FlatTaskConfig, evaluate_flat, map_ssim
+from method.train.flat import (
+    FLAT_LOSSES,
+    FlatTask,
+    FlatTaskConfig,
+    constant_maps,
+    evaluate_flat,
+    evaluate_flat_swatches,
+    evaluation_inputs,
+    train_mean_maps,
+)
 from method.train.flat import synthetic_swatches as _synthetic
 from method.train.loop import LoopConfig, step_generator, train
 
@@ -46,10 +57,10 @@ def test_short_l1_run_reduces_loss(tmp_path):
     assert loss.tail(10).mean() < 0.8 * loss.head(10).mean()
 
 
-def test_every_loss_gives_finite_gradients():
-    pytest.importorskip("method.material.losses")
+@pytest.mark.parametrize("convention", ("thesis", "deschaintre"))
+def test_every_loss_gives_finite_gradients(convention):
     for name in FLAT_LOSSES:
-        task = FlatTask(FlatTaskConfig(loss=name, crop=8, net=NET), synthetic_swatches(2, 12))
+        task = FlatTask(FlatTaskConfig(loss=name, crop=8, net=NET, convention=convention), synthetic_swatches(2, 12))
         torch.manual_seed(0)
         model = task.build_model()
         loss = task.loss(model, step_generator(0, 0), torch.device("cpu"))
@@ -69,6 +80,36 @@ def test_ssim_of_ground_truth_is_one_and_evaluation_is_seeded():
     a, b = evaluate_flat(model, sw, views=3), evaluate_flat(model, sw, views=3)
     assert a == b and set(a) == {"normal", "diffuse", "roughness", "specular", "mean"}
     assert all(-1 <= v <= 1 for v in a.values()) and a["mean"] < 0.99
+    # per swatch: the inputs of swatch i depend on (seed, i) only, so a subset scores as in the whole set
+    per = evaluate_flat_swatches(model, sw, views=3)
+    sub = evaluate_flat_swatches(model, sw, views=3, indices=[1])
+    for k in per:
+        assert per[k].shape == (2,) and torch.equal(sub[k], per[k][1:])
+    assert torch.equal(evaluation_inputs(sw, 1, views=3, seed=0, config=model_cfg_capture()),
+                       evaluation_inputs(sw, 1, views=3, seed=0, config=model_cfg_capture()))
+    assert not torch.equal(evaluation_inputs(sw, 1, views=3, seed=0, config=model_cfg_capture()),
+                           evaluation_inputs(sw, 1, views=3, seed=1, config=model_cfg_capture()))
+
+
+def model_cfg_capture():
+    return FlatTaskConfig().capture
+
+
+def test_trivial_predictors():
+    sw = synthetic_swatches(3, 16)
+    const = constant_maps(sw)
+    assert torch.equal(const["normal"][:, 2], torch.ones(3, 16, 16)) and (const["normal"][:, :2] == 0).all()
+    assert all((const[k] == 0.5).all() for k in ("diffuse", "roughness", "specular"))
+    mean = train_mean_maps(sw, {k: v[:2] for k, v in sw.items()})
+    for k in ("diffuse", "roughness", "specular"):
+        want = sw[k].double().mean(dim=(0, 2, 3))  # per channel over every training pixel
+        torch.testing.assert_close(mean[k][1, :, 5, 7].double(), want.to(torch.float32).double())
+        assert mean[k].shape == (2, *sw[k].shape[1:])
+    # SSIM of a constant map against the target is the luminance term only where the target is constant too:
+    # a constant target 0.25 against the 0.5 prediction: (2·0.25·0.5 + C1)/(0.25² + 0.5² + C1), C1 = 1e-4
+    flat = {k: torch.full_like(v[:1], 0.25) for k, v in sw.items() if k != "normal"}
+    s = map_ssim(constant_maps(flat | {"normal": sw["normal"][:1]}), flat)
+    assert s["diffuse"].item() == pytest.approx((2 * 0.25 * 0.5 + 1e-4) / (0.25**2 + 0.5**2 + 1e-4), rel=1e-5)
 
 
 def test_flat_resume_equals_uninterrupted(tmp_path):
