@@ -1,26 +1,35 @@
-"""Materials track (the thesis's Table 1): SSIM of recovered maps per training loss, under equal wall-clock budgets.
+"""Materials track (the thesis's Table 1): SSIM of recovered maps per training loss, against trivial baselines,
+with 95 % intervals over seeds and paired verdicts on the thesis's claims.
 
-Two models, each trained with four losses and ``len(seeds)`` seeds, every run with the same budget of
-training seconds (:class:`method.train.loop.LoopConfig` ``budget_s``; evaluation time is excluded):
+Two models (each part is skipped, with the reason in notes.json, where the data lacks it):
 
-- **flat** — :class:`method.nets.FlatMultiViewNet` (thesis §4.6.1) on the ``flat`` swatches of the train split,
-  inputs rendered on the fly (1–5 views); losses L1, L_R, L_DR, L_IR (DESIGN.md). Scored on the held-out
-  swatches with 10 input renders each (thesis §4.5.1), SSIM (``bench.ssim``) per map: normal as (n+1)/2,
-  diffuse, roughness, specular, and their mean.
-- **scan2material** — :class:`method.nets.Scan2Material` (thesis §5.3) on the room sequences of the train
-  split; losses L1 on points and the reflection loss with its disentangled / integrated variants (the
-  point versions of L_R / L_DR / L_IR). Scored on held-out rooms: per-point predictions splatted into each
-  camera (``bench.metrics.splat.splat_points``) and compared with that frame's passes (diffuse, specular,
-  roughness; normals are not predicted); ``coverage`` is the fraction of depth pixels that got a point.
+- **flat** — :class:`method.nets.FlatMultiViewNet` (thesis §4.6.1) on the ``flat`` swatches of the train split.
+  Inputs: capture-like images (:mod:`method.material.capture`: view 0 a flash shot beside a near-frontal camera,
+  the others on the hemisphere with their own lights, 1/d², exposure, white balance, sensor noise, clip, gamma 2.2,
+  8 bits), 1–5 views per training sample; the profile's frozen :class:`CaptureConfig` is shared by training and
+  scoring and recorded in notes.json. Rows: ``constant`` (0.5 maps, flat normal), ``train_mean`` (each map's
+  train-set mean, flat normal), then trained with ``L1``, ``L_R+L1`` (L_R + 0.1·L1), ``L_R``, ``L_DR``, ``L_IR`` in
+  the profile's loss convention (:mod:`method.material.conventions`, said in the report). Scored on **every**
+  held-out swatch at full resolution with 10 capture-like inputs each, the same inputs for every model
+  (seeded by (track seed, swatch)), SSIM per map by :func:`method.metrics.map_ssim` (normals as (n+1)/2).
+- **scan2material** — :class:`method.nets.Scan2Material` (thesis §5.3) on the room sequences; rows ``constant``,
+  ``train_mean`` (per value, over the train frames' depth pixels), then ``L1``, ``L_R``, ``L_DR``, ``L_IR`` (the point
+  reflection losses); scored per held-out room by splatting into its first frames.
 
-Held-out scenes: the manifest's scene-level "test" split, else "val" (said in the report). Each run is
-evaluated every ``eval_every_s`` training seconds, giving SSIM against wall time.
+Every trained row: ``len(seeds)`` seeds, each run with the same budget of training seconds (``budget_s``; evaluation
+excluded) or steps. Held-out scenes: the manifest's "test" split, else "val".
 
-Files (in ctx.out_dir): ``curves.csv`` (every evaluation: model, loss, seed, step, wall_s = training
-seconds, eval_s, the SSIMs), ``final.csv`` (the last evaluation of each run, with steps and the run's
-total wall seconds), ``summary.csv`` (mean/std over seeds), ``thesis_table1.csv``, ``notes.json``
-(splits used, parts skipped and why, settings), ``ssim_vs_time.png``; runs/ holds each run's config,
-checkpoint and loss curve (a rerun resumes them).
+Statistics (:mod:`method.metrics.intervals`, written once): a cell is the mean over seeds of the per-seed mean over
+swatches with Student's t 95 % interval over seeds (baselines are deterministic: one "seed", no interval); a claim
+"A > B on map m" is the paired difference A − B over seeds × swatches with the crossed two-factor 95 % interval and
+the verdict ``supports`` / ``contradicts`` only where the interval excludes 0, else ``inconclusive``.
+
+Files (in ctx.out_dir, tidy, written atomically by :mod:`bench.io`):
+``scores.csv`` (model, loss, seed, swatch, map, ssim, wall_s: every score of every run), ``summary.csv`` (model,
+loss, map, ssim_mean, ci95_low, ci95_high, n_seeds, n_swatches, wall_s; DESIGN.md), ``claims.csv`` (claim, verdict,
+diff, ci95_low, ci95_high), ``runs.csv`` (model, loss, seed, steps, train_s, wall_s), ``curves.csv`` (SSIM on the
+first ``curve_swatches`` held-out swatches against training seconds), ``thesis_table1.csv``, ``notes.json``,
+``ssim_vs_time.png``; runs/ holds each run's config, checkpoint, loss curve and scores (a rerun resumes them).
 """
 
 from __future__ import annotations
@@ -28,50 +37,79 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from bench.tracks.base import TrackContext
+from bench.io import read_csv, save_figure, write_csv, write_json
+from bench.tables import Figure, Table
+from bench.tracks.base import ReportFromItems, TrackContext
+from dataformat.channels import MAP_NAMES
 
-MAPS = ("normal", "diffuse", "roughness", "specular")
-LOSSES = {  # display name -> (flat task loss, Scan2Material task loss)
+MAPS = MAP_NAMES
+BASELINES = ("constant", "train_mean")
+TRAINED = {  # row name -> (flat task loss, Scan2Material task loss or None)
     "L1": ("l1", "l1"),
+    "L_R+L1": ("mixed", None),
     "L_R": ("rendering", "reflection"),
     "L_DR": ("disentangled", "disentangled"),
     "L_IR": ("integrated", "integrated"),
 }
-
+ROWS = (*BASELINES, *TRAINED)
+THESIS_CLAIMS = (  # (claim, better, other, map): thesis §4.5.1, Table 1
+    ("L_IR > L_R (specular)", "L_IR", "L_R", "specular"),  # "L_IR can recover better specular maps"
+    ("L_IR > L_DR (specular)", "L_IR", "L_DR", "specular"),
+    ("L_DR > L_R (mean)", "L_DR", "L_R", "mean"),  # "L_DR also produces more accurate property maps on average"
+    ("L_DR > L_R (roughness)", "L_DR", "L_R", "roughness"),  # 0.836 vs 0.780
+    ("L_IR > L_R (roughness)", "L_IR", "L_R", "roughness"),
+)
 THESIS_TABLE1 = {
     # Thesis §4.5.1, "Table 1: Average SSIM on test set map predictions. Higher is better." (p. 45 in the list of
     # tables): flat multi-image network, 300K iterations on Deschaintre et al. 2019's 1,850 maps, 200 test map
-    # sets with 10 input renders each. The thesis has no L1 row.
+    # sets with 10 input renders each. The thesis has no L1, L_R+L1 or baseline rows.
     "L_R": {"normal": 0.948, "diffuse": 0.861, "roughness": 0.780, "specular": 0.873, "mean": 0.866},
     "L_DR": {"normal": 0.95, "diffuse": 0.839, "roughness": 0.836, "specular": 0.887, "mean": 0.878},
     "L_IR": {"normal": 0.917, "diffuse": 0.811, "roughness": 0.836, "specular": 0.908, "mean": 0.868},
 }
+SUMMARY_COLUMNS = ["model", "loss", "map", "ssim_mean", "ci95_low", "ci95_high", "n_seeds", "n_swatches", "wall_s"]
+CLAIM_COLUMNS = ["claim", "verdict", "diff", "ci95_low", "ci95_high"]
 
 
 @dataclasses.dataclass(frozen=True)
 class MaterialsProfile:
-    """Sizes of one profile."""
+    """Sizes of one profile (the network, the budget, the evaluation)."""
 
-    budget_s: float
-    """Training seconds per run (equal for every loss)."""
+    budget_s: float | None
+    """Training seconds per run, equal for every loss (None: ``steps`` only)."""
     eval_every_s: float
-    """Evaluate every this many training seconds."""
-    seeds: tuple[int, ...] = (0, 1, 2)
-    losses: tuple[str, ...] = tuple(LOSSES)
+    """Evaluate the curve subset every this many training seconds."""
+    steps: int = 10**9
+    """Stop after this many optimiser steps (the ``full`` profile: the thesis's 300K)."""
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    losses: tuple[str, ...] = tuple(TRAINED)
     lr: float = 1e-3
+    convention: str = "deschaintre"
+    """Loss convention of every trained row (method.material.conventions.CONVENTIONS)."""
+    workers: int = 1
+    """Runs trained at once, one process each (``threads`` torch threads per process)."""
     flat_widths: tuple[int, ...] = (8, 16, 32)
     flat_features: int = 16
-    flat_crop: int = 32
-    flat_eval_views: int = 10
-    flat_eval_max: int | None = None
-    """Score at most this many held-out swatches (None: all)."""
-    flat_eval_size: int | None = None
-    """Score the central size×size window of each held-out swatch (None: the whole swatch)."""
+    flat_backbone: str = "unet"
+    """"unet" (``flat_widths``) or "deschaintre" (the published 8-level network, ``flat_ngf``)."""
+    flat_ngf: int = 64
+    flat_crop: int = 64
+    flat_batch: int = 2
+    eval_views: int = 10
+    """Capture-like inputs per held-out swatch (thesis §4.5.1: 10)."""
+    curve_swatches: int = 4
+    """Held-out swatches scored at every curve point (all of them are scored at the end)."""
+    max_eval_swatches: int | None = None
+    """Score at most this many held-out swatches (None: all; only the quick profile limits it)."""
+    s2m_losses: tuple[str, ...] = ("L1", "L_R", "L_DR", "L_IR")
+    s2m_budget_s: float | None = None
+    """Training seconds per Scan2Material run (None: ``budget_s``)."""
     s2m_stride: int = 2
     s2m_frames: int = 4
     s2m_unet: tuple[int, ...] = (8, 16)
@@ -81,18 +119,19 @@ class MaterialsProfile:
     max_train_scenes: int = 16
     """At most this many training rooms are held in memory."""
     threads: int | None = 1
-    """torch CPU threads during the runs (None: leave torch's default). One thread: these small convolutions
-    gain little from two, and OpenMP's spin-waiting on a shared 2-core machine made a step ~30x slower."""
+    """torch CPU threads per run (None: leave torch's default). One thread: these small convolutions gain little
+    from two, and OpenMP's spin-waiting on a shared 2-core machine made a step ~30x slower."""
 
 
 PROFILES = {
-    "quick": MaterialsProfile(budget_s=2.5, eval_every_s=1.25),
-    "default": MaterialsProfile(budget_s=30.0, eval_every_s=10.0, flat_widths=(16, 32, 64), flat_features=32,
-                                flat_crop=64, flat_eval_max=4, flat_eval_size=64,
-                                s2m_unet=(8, 16, 32), s2m_embedding=16, s2m_pv=(32, 32), s2m_resolutions=(16, 8)),
-    "full": MaterialsProfile(budget_s=900.0, eval_every_s=60.0, flat_widths=(32, 64, 128, 256), flat_features=64,
-                             flat_crop=128, s2m_stride=1, s2m_unet=(16, 32, 64), s2m_embedding=32, s2m_pv=(64, 64),
-                             s2m_resolutions=(32, 16), max_train_scenes=512, threads=None),
+    "quick": MaterialsProfile(budget_s=2.0, eval_every_s=1.0, seeds=(0, 1), flat_widths=(4, 8), flat_features=8,
+                              flat_crop=32, curve_swatches=1, max_eval_swatches=2, eval_views=3),
+    "default": MaterialsProfile(budget_s=20.0, eval_every_s=10.0, workers=2, flat_widths=(8, 16, 32),
+                                flat_features=16, flat_crop=64, curve_swatches=2, s2m_budget_s=6.0),
+    "full": MaterialsProfile(budget_s=None, eval_every_s=600.0, steps=300_000, lr=2e-5, flat_backbone="deschaintre",
+                             flat_features=64, flat_crop=256, curve_swatches=16, s2m_budget_s=900.0, s2m_stride=1,
+                             s2m_unet=(16, 32, 64), s2m_embedding=32, s2m_pv=(64, 64), s2m_resolutions=(32, 16),
+                             max_train_scenes=512, threads=None),
 }
 
 
@@ -123,8 +162,190 @@ def _split_scenes(usable: dict[str, list[str]]) -> tuple[list[str], list[str], s
     return usable.get("train", []), [], None
 
 
-class MaterialsTrack:
+# ---------------------------------------------------------------------------------------------- data and tasks
+_CACHE: dict[tuple, Any] = {}
+"""Per process: the loaded swatches / sequences of a (dataset, ids, …) key (workers load them once)."""
+
+
+def _flat_data(dataset: str, train_ids: tuple[str, ...], held_ids: tuple[str, ...]):
+    key = ("flat", dataset, train_ids, held_ids)
+    if key not in _CACHE:
+        from method.train import load_swatches
+
+        _CACHE[key] = (load_swatches(dataset, list(train_ids)), load_swatches(dataset, list(held_ids)))
+    return _CACHE[key]
+
+
+def _s2m_data(dataset: str, train_ids: tuple[str, ...], held_ids: tuple[str, ...], stride: int):
+    key = ("room", dataset, train_ids, held_ids, stride)
+    if key not in _CACHE:
+        from method.train import load_sequences
+
+        _CACHE[key] = (load_sequences(dataset, list(train_ids), stride),
+                       load_sequences(dataset, list(held_ids), stride))
+    return _CACHE[key]
+
+
+def _flat_task_config(prof: MaterialsProfile, loss: str, side: int):
+    from method.material.capture import CaptureConfig
+    from method.nets import FlatNetConfig
+    from method.train import FlatTaskConfig
+
+    net = FlatNetConfig(widths=prof.flat_widths, global_width=prof.flat_features, features=prof.flat_features,
+                        head_width=prof.flat_features, backbone=prof.flat_backbone, ngf=prof.flat_ngf)
+    return FlatTaskConfig(loss=loss, convention=prof.convention, batch=prof.flat_batch, crop=min(prof.flat_crop, side),
+                          capture=CaptureConfig(), net=net)
+
+
+def _s2m_task_config(prof: MaterialsProfile, loss: str, frames: int):
+    from method.nets import Scan2MaterialConfig
+    from method.train import Scan2MaterialTaskConfig
+
+    net = Scan2MaterialConfig(unet_widths=prof.s2m_unet, embedding=prof.s2m_embedding, pv_widths=prof.s2m_pv,
+                              pv_resolutions=prof.s2m_resolutions, head_width=2 * prof.s2m_pv[-1])
+    return Scan2MaterialTaskConfig(loss=loss, frames=frames, stride=prof.s2m_stride, net=net)
+
+
+def _tidy_scores(per: dict, model: str, loss: str, seed: int, swatches: list[str], wall_s: float) -> pd.DataFrame:
+    rows = [{"model": model, "loss": loss, "seed": seed, "swatch": sw, "map": k, "ssim": float(v[i])}
+            for k, v in per.items() if k in (*MAPS, "mean", "coverage") for i, sw in enumerate(swatches)]
+    df = pd.DataFrame(rows)
+    df["wall_s"] = wall_s / max(len(swatches), 1)  # what scoring one swatch of this run cost (its share)
+    return df
+
+
+def run_job(job: dict) -> dict:
+    """Train and score one (model, loss, seed) run; resumable. Returns its runs.csv row. Top level: picklable."""
+    import torch
+
+    from method.train import (
+        FlatTask,
+        LoopConfig,
+        Scan2MaterialTask,
+        evaluate_flat,
+        evaluate_flat_swatches,
+        evaluate_scan2material,
+        evaluate_scan2material_sequences,
+        train,
+    )
+
+    prof = MaterialsProfile(**{**job["profile"], **{k: tuple(v) for k, v in job["profile"].items()
+                                                   if isinstance(v, list)}})
+    if prof.threads is not None:
+        torch.set_num_threads(prof.threads)
+    out = Path(job["out_dir"])
+    done = out / "final.json"
+    if done.is_file() and (out / "scores.csv").is_file():
+        return json.loads(done.read_text())
+    t0 = time.perf_counter()
+    model, loss, seed = job["model"], job["loss"], job["seed"]
+    if model == "flat":
+        train_sw, held_sw = _flat_data(job["dataset"], tuple(job["train_ids"]), tuple(job["held_ids"]))
+        side = min(train_sw["diffuse"].shape[-2:])
+        task = FlatTask(_flat_task_config(prof, TRAINED[loss][0], side), train_sw,
+                        source={"dataset": job["dataset"], "scenes": job["train_ids"]})
+        curve_idx = list(range(min(prof.curve_swatches, held_sw["diffuse"].shape[0])))
+        capture_cfg = task.config.capture
+
+        def evaluate(m):
+            return evaluate_flat(m, held_sw, views=prof.eval_views, seed=job["eval_seed"], config=capture_cfg,
+                                 indices=curve_idx)
+    else:
+        train_seq, held_seq = _s2m_data(job["dataset"], tuple(job["train_ids"]), tuple(job["held_ids"]),
+                                        prof.s2m_stride)
+        task = Scan2MaterialTask(_s2m_task_config(prof, TRAINED[loss][1], job["frames"]), train_seq,
+                                 source={"dataset": job["dataset"]})
+
+        def evaluate(m):
+            return evaluate_scan2material(m, held_seq[: prof.curve_swatches], frames=job["frames"])
+    budget = prof.budget_s if model == "flat" or prof.s2m_budget_s is None else prof.s2m_budget_s
+    loop = LoopConfig(seed=job["loop_seed"], steps=prof.steps, budget_s=budget, lr=prof.lr, checkpoint_every=200,
+                      eval_every_s=prof.eval_every_s, device=job["device"])
+    res = train(task, loop, out, evaluate=evaluate)
+    t1 = time.perf_counter()
+    if model == "flat":
+        per = evaluate_flat_swatches(res.model, held_sw, views=prof.eval_views, seed=job["eval_seed"],
+                                     config=capture_cfg)
+    else:
+        per = evaluate_scan2material_sequences(res.model, held_seq, frames=job["frames"])
+    scores = _tidy_scores(per, model, loss, seed, job["held_ids"], time.perf_counter() - t1)
+    write_csv(out / "scores.csv", scores)
+    curves = res.evals.assign(model=model, loss=loss, seed=seed)
+    write_csv(out / "curve.csv", curves)
+    row = {"model": model, "loss": loss, "seed": seed, "steps": res.steps, "train_s": res.train_s,
+           "wall_s": time.perf_counter() - t0}
+    write_json(done, row)
+    print(f"materials: {model} {loss} seed {seed}: {res.steps} steps, mean SSIM "
+          f"{scores[scores['map'] == 'mean']['ssim'].mean():.3f}", flush=True)
+    return row
+
+
+# ---------------------------------------------------------------------------------------------- statistics
+def summarize_scores(scores: pd.DataFrame, wall: pd.DataFrame) -> pd.DataFrame:
+    """summary.csv from scores.csv: per (model, loss, map) the mean over seeds of the per-seed swatch means with
+    the t 95 % interval over seeds; ``wall_s`` = the row's runs (or scoring) together, from ``wall`` (model, loss,
+    wall_s)."""
+    from method.metrics.intervals import seed_interval
+
+    rows = []
+    for (model, loss, m), g in scores[scores["map"].isin([*MAPS, "mean"])].groupby(["model", "loss", "map"],
+                                                                                   sort=False):
+        per_seed = g.groupby("seed")["ssim"].mean()
+        iv = seed_interval(per_seed.to_numpy())
+        w = wall[(wall["model"] == model) & (wall["loss"] == loss)]["wall_s"].sum()
+        rows.append({"model": model, "loss": loss, "map": m, "ssim_mean": iv.mean, "ci95_low": iv.low,
+                     "ci95_high": iv.high, "n_seeds": len(per_seed), "n_swatches": g["swatch"].nunique(),
+                     "wall_s": float(w)})
+    return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
+
+
+def paired_claim(scores: pd.DataFrame, model: str, better: str, other: str, m: str):
+    """The crossed interval of score(better) − score(other) on map ``m`` over seeds × swatches (None if a side
+    is missing). A deterministic baseline (one "seed") is paired with every seed of the other side."""
+    from method.metrics.intervals import crossed_interval
+
+    sub = scores[(scores["model"] == model) & (scores["map"] == m)]
+    a = sub[sub["loss"] == better].pivot_table(index="seed", columns="swatch", values="ssim")
+    b = sub[sub["loss"] == other].pivot_table(index="seed", columns="swatch", values="ssim")
+    if a.empty or b.empty:
+        return None
+    cols = sorted(set(a.columns) & set(b.columns))
+    a, b = a[cols], b[cols]
+    if len(b) == 1:
+        diff = a.to_numpy() - b.to_numpy()
+    elif len(a) == 1:
+        diff = a.to_numpy() - b.to_numpy()
+    else:
+        seeds = sorted(set(a.index) & set(b.index))
+        diff = a.loc[seeds].to_numpy() - b.loc[seeds].to_numpy()
+    return crossed_interval(diff)
+
+
+def claims_table(scores: pd.DataFrame) -> pd.DataFrame:
+    """claims.csv: the thesis's claims (flat) and "trained beats the trivial baselines" (every model, mean SSIM)."""
+    from method.metrics.intervals import verdict
+
+    specs = [("flat", *c) for c in THESIS_CLAIMS]
+    for model in scores["model"].unique():
+        have = set(scores[scores["model"] == model]["loss"])
+        for loss in TRAINED:
+            for base in BASELINES:
+                if loss in have and base in have:
+                    specs.append((model, f"{loss} > {base} (mean)", loss, base, "mean"))
+    rows = []
+    for model, claim, better, other, m in specs:
+        iv = paired_claim(scores, model, better, other, m)
+        if iv is None:
+            continue
+        rows.append({"claim": f"{model}: {claim}", "verdict": verdict(iv), "diff": iv.mean, "ci95_low": iv.low,
+                     "ci95_high": iv.high})
+    return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
+
+
+# ---------------------------------------------------------------------------------------------- the track
+class MaterialsTrack(ReportFromItems):
     name = "materials"
+    sources = ("method.material", "method.metrics", "method.nets", "method.train")
 
     def skip_reason(self, ctx: TrackContext) -> str | None:
         usable = usable_scenes(ctx.dataset_dir)
@@ -135,7 +356,6 @@ class MaterialsTrack:
         return ("needs, in the train and in the test (or val) split, flat swatches with the maps "
                 f"{list(MAPS)} or rooms with depth and material passes; usable scenes: {usable}")
 
-    # ------------------------------------------------------------------------------------------ run
     def run(self, ctx: TrackContext) -> None:
         import torch
 
@@ -149,222 +369,192 @@ class MaterialsTrack:
             torch.set_num_threads(threads_before)
 
     def _run(self, ctx: TrackContext, prof: MaterialsProfile) -> None:
-        import torch
+        from method.material.capture import CaptureConfig
 
-        from method.nets import FlatNetConfig, Scan2MaterialConfig
-        from method.train import (
-            FlatTask,
-            FlatTaskConfig,
-            LoopConfig,
-            Scan2MaterialTask,
-            Scan2MaterialTaskConfig,
-            evaluate_flat,
-            evaluate_scan2material,
-            load_sequences,
-            load_swatches,
-            train,
-        )
-
+        t_start = time.perf_counter()
         out = Path(ctx.out_dir)
         out.mkdir(parents=True, exist_ok=True)
         notes: dict[str, Any] = {"profile": dataclasses.asdict(prof), "skipped": {}, "held_out_split": {},
-                                 "device": ctx.device, "torch_threads": torch.get_num_threads()}
-        parts = []  # (model, make_task(loss), evaluate)
-
+                                 "device": ctx.device, "convention": prof.convention,
+                                 "capture": dataclasses.asdict(CaptureConfig())}
         usable = usable_scenes(ctx.dataset_dir)
+        jobs, baseline_frames = [], []
+        base = {"profile": dataclasses.asdict(prof), "dataset": str(ctx.dataset_dir), "device": ctx.device,
+                "eval_seed": ctx.seed}
+
         train_ids, held_ids, split = _split_scenes(usable["flat"])
+        held_ids = held_ids[: prof.max_eval_swatches]
         if not train_ids or not held_ids:
             notes["skipped"]["flat"] = (f"flat swatches: {len(train_ids)} in train, {len(held_ids)} held out "
                                         "(need at least one of each)")
         else:
             notes["held_out_split"]["flat"] = {"split": split, "train": train_ids, "held_out": held_ids}
-            train_sw = load_swatches(ctx.dataset_dir, train_ids)
-            test_sw = load_swatches(ctx.dataset_dir, held_ids[: prof.flat_eval_max])
-            if prof.flat_eval_size is not None and prof.flat_eval_size < min(test_sw["diffuse"].shape[-2:]):
-                H, W = test_sw["diffuse"].shape[-2:]
-                r0, c0, e = (H - prof.flat_eval_size) // 2, (W - prof.flat_eval_size) // 2, prof.flat_eval_size
-                test_sw = {k: v[..., r0:r0 + e, c0:c0 + e].contiguous() for k, v in test_sw.items()}
-            notes["held_out_split"]["flat_scored"] = {"swatches": int(test_sw["diffuse"].shape[0]),
-                                                      "size": list(test_sw["diffuse"].shape[-2:])}
-            side = min(train_sw["diffuse"].shape[-2:])
-            net = FlatNetConfig(widths=prof.flat_widths, global_width=prof.flat_features,
-                                features=prof.flat_features, head_width=prof.flat_features)
-
-            def flat_task(loss, _sw=train_sw, _net=net, _side=side, _ids=train_ids):
-                cfg = FlatTaskConfig(loss=loss, crop=min(prof.flat_crop, _side), net=_net)
-                return FlatTask(cfg, _sw, source={"dataset": str(ctx.dataset_dir), "scenes": _ids})
-
-            parts.append(("flat", flat_task, lambda m, _t=test_sw: evaluate_flat(
-                m, _t, views=prof.flat_eval_views, seed=ctx.seed)))
+            t0 = time.perf_counter()
+            baseline_frames += self._flat_baselines(ctx, train_ids, held_ids, t0)
+            for loss in prof.losses:
+                for seed in prof.seeds:
+                    jobs.append({**base, "model": "flat", "loss": loss, "seed": seed, "train_ids": train_ids,
+                                 "held_ids": held_ids, "loop_seed": ctx.seed * 1000 + seed,
+                                 "out_dir": str(out / "runs" / "flat" / loss / f"seed{seed}")})
 
         train_ids, held_ids, split = _split_scenes(usable["room"])
         try:
             if not train_ids or not held_ids:
                 raise ValueError(f"room sequences: {len(train_ids)} in train, {len(held_ids)} held out "
                                  "(need at least one of each)")
-            train_seq = load_sequences(ctx.dataset_dir, train_ids[: prof.max_train_scenes], prof.s2m_stride)
-            test_seq = load_sequences(ctx.dataset_dir, held_ids, prof.s2m_stride)
+            train_ids = train_ids[: prof.max_train_scenes]
+            train_seq, held_seq = _s2m_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids), prof.s2m_stride)
         except ValueError as e:
             notes["skipped"]["scan2material"] = str(e)
         else:
-            frames = min(prof.s2m_frames, min(s.num_frames for s in train_seq + test_seq))
-            notes["held_out_split"]["scan2material"] = {"split": split, "train": [s.scene_id for s in train_seq],
-                                                        "held_out": held_ids, "frames": frames,
+            frames = min(prof.s2m_frames, min(s.num_frames for s in train_seq + held_seq))
+            notes["held_out_split"]["scan2material"] = {"split": split, "train": train_ids, "held_out": held_ids,
+                                                        "frames": frames,
                                                         "image_hw": list(train_seq[0].rgb.shape[2:4])}
-            net = Scan2MaterialConfig(unet_widths=prof.s2m_unet, embedding=prof.s2m_embedding, pv_widths=prof.s2m_pv,
-                                      pv_resolutions=prof.s2m_resolutions, head_width=2 * prof.s2m_pv[-1])
-
-            def s2m_task(loss, _seq=train_seq, _net=net, _frames=frames):
-                cfg = Scan2MaterialTaskConfig(loss=loss, frames=_frames, stride=prof.s2m_stride, net=_net)
-                return Scan2MaterialTask(cfg, _seq, source={"dataset": str(ctx.dataset_dir)})
-
-            parts.append(("scan2material", s2m_task, lambda m, _t=test_seq, _f=frames: evaluate_scan2material(
-                m, _t, frames=_f)))
-
-        _write_json(out / "notes.json", notes)
-        curves, finals = [], []
-        for model_name, make_task, evaluate in parts:
-            for loss in prof.losses:
-                task_loss = LOSSES[loss][0 if model_name == "flat" else 1]
+            baseline_frames += self._s2m_baselines(ctx, prof, train_seq, held_seq, held_ids, frames)
+            for loss in prof.s2m_losses:
                 for seed in prof.seeds:
-                    t0 = time.perf_counter()
-                    loop = LoopConfig(seed=ctx.seed * 1000 + seed, steps=10**9, budget_s=prof.budget_s, lr=prof.lr,
-                                      checkpoint_every=100, eval_every_s=prof.eval_every_s, device=ctx.device)
-                    res = train(make_task(task_loss), loop, out / "runs" / model_name / loss / f"seed{seed}",
-                                evaluate=evaluate)
-                    ev = res.evals.assign(model=model_name, loss=loss, seed=seed)
-                    curves.append(ev)
-                    last = ev.iloc[-1].to_dict()
-                    last.update(steps=res.steps, train_s=res.train_s, run_wall_s=time.perf_counter() - t0)
-                    finals.append(last)
-                    print(f"materials: {model_name} {loss} seed {seed}: {res.steps} steps, "
-                          f"mean SSIM {last['mean']:.3f}", flush=True)
-        if not parts:
+                    jobs.append({**base, "model": "scan2material", "loss": loss, "seed": seed, "train_ids": train_ids,
+                                 "held_ids": held_ids, "frames": frames, "loop_seed": ctx.seed * 1000 + seed,
+                                 "out_dir": str(out / "runs" / "scan2material" / loss / f"seed{seed}")})
+        write_json(out / "notes.json", notes)
+        if not jobs and not baseline_frames:
             return
-        curves_df = pd.concat(curves, ignore_index=True)
-        final_df = pd.DataFrame(finals)
-        final_df["wall_s"] = final_df["run_wall_s"]  # what the row cost: training + evaluations (+ resume)
-        _write_csv(out / "curves.csv", curves_df)
-        _write_csv(out / "final.csv", final_df)
-        from bench.tables import summarize
+        if prof.workers > 1 and len(jobs) > 1:
+            import multiprocessing as mp
 
-        values = [c for c in [*MAPS, "mean", "coverage", "steps", "train_s", "wall_s"] if c in final_df]
-        summary = summarize(final_df, ["model", "loss"], values)
-        cost = final_df.groupby(["model", "loss"], sort=False)["wall_s"].sum().rename("wall_s").reset_index()
-        summary = summary.merge(cost, on=["model", "loss"])  # wall_s: what the row's runs cost together
-        _write_csv(out / "summary.csv", summary)
-        thesis = pd.DataFrame([{"loss": k, **v, "wall_s": float("nan")} for k, v in THESIS_TABLE1.items()])
-        _write_csv(out / "thesis_table1.csv", thesis)
-        _plot(curves_df, out / "ssim_vs_time.png", prof.budget_s)
+            with ProcessPoolExecutor(max_workers=prof.workers, mp_context=mp.get_context("spawn")) as pool:
+                runs = list(pool.map(run_job, jobs))
+        else:
+            runs = [run_job(j) for j in jobs]
+        runs_df = pd.DataFrame(runs, columns=["model", "loss", "seed", "steps", "train_s", "wall_s"])
+        scores = pd.concat([*baseline_frames, *[read_csv(Path(j["out_dir"]) / "scores.csv") for j in jobs]],
+                           ignore_index=True)
+        curves = pd.concat([read_csv(Path(j["out_dir"]) / "curve.csv") for j in jobs], ignore_index=True) \
+            if jobs else pd.DataFrame(columns=["model", "loss", "seed", "step", "wall_s", "mean"])
+        wall = pd.concat([runs_df[["model", "loss", "wall_s"]],
+                          scores.groupby(["model", "loss"], as_index=False)["wall_s"].sum()
+                          .query("loss in @BASELINES")], ignore_index=True)
+        write_csv(out / "scores.csv", scores)
+        write_csv(out / "runs.csv", runs_df)
+        write_csv(out / "curves.csv", curves)
+        write_csv(out / "summary.csv", summarize_scores(scores, wall))
+        write_csv(out / "claims.csv", claims_table(scores))
+        write_csv(out / "thesis_table1.csv", pd.DataFrame([{"loss": k, **v} for k, v in THESIS_TABLE1.items()]))
+        _plot(curves, summarize_scores(scores, wall), out / "ssim_vs_time.png")
+        notes["wall_s"] = time.perf_counter() - t_start
+        write_json(out / "notes.json", notes)
+
+    @staticmethod
+    def _flat_baselines(ctx, train_ids, held_ids, t0) -> list[pd.DataFrame]:
+        from method.train import constant_maps, score_maps, train_mean_maps
+
+        train_sw, held_sw = _flat_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids))
+        out = []
+        for name, pred in (("constant", constant_maps(held_sw)), ("train_mean", train_mean_maps(train_sw, held_sw))):
+            t = time.perf_counter()
+            out.append(_tidy_scores(score_maps(pred, held_sw), "flat", name, 0, held_ids, time.perf_counter() - t))
+        return out
+
+    @staticmethod
+    def _s2m_baselines(ctx, prof, train_seq, held_seq, held_ids, frames) -> list[pd.DataFrame]:
+        import torch
+
+        from method.nets import Scan2Material
+        from method.train import evaluate_scan2material_sequences, train_mean_values
+
+        torch.manual_seed(ctx.seed)
+        model = Scan2Material(_s2m_task_config(prof, "l1", frames).net)  # its fusion only: the points
+        consts = {"constant": {k: torch.full((v.shape[-1],), 0.5) for k, v in held_seq[0].material.items()},
+                  "train_mean": train_mean_values(train_seq)}
+        out = []
+        for name, c in consts.items():
+            t = time.perf_counter()
+            per = evaluate_scan2material_sequences(model, held_seq, frames=frames, constant=c)
+            out.append(_tidy_scores(per, "scan2material", name, 0, held_ids, time.perf_counter() - t))
+        return out
 
     # ------------------------------------------------------------------------------------------ report
-    def report(self, out_dir: Path) -> str:
-        from bench.tables import frame_markdown, markdown_table
-
+    def report_items(self, out_dir: Path) -> list:
         out_dir = Path(out_dir)
         notes = json.loads((out_dir / "notes.json").read_text()) if (out_dir / "notes.json").exists() else {}
-        lines = ["## Materials (thesis Table 1)", ""]
-        if not (out_dir / "final.csv").exists():
-            lines.append("No runs: " + "; ".join(f"{k}: {v}" for k, v in notes.get("skipped", {}).items()))
-            return "\n".join(lines) + "\n"
-        final = pd.read_csv(out_dir / "final.csv")
-        thesis = pd.read_csv(out_dir / "thesis_table1.csv")
+        if not (out_dir / "summary.csv").exists():
+            return ["No runs: " + "; ".join(f"{k}: {v}" for k, v in notes.get("skipped", {}).items())]
+        summary = read_csv(out_dir / "summary.csv")
+        claims = read_csv(out_dir / "claims.csv")
+        runs = read_csv(out_dir / "runs.csv")
         prof = notes.get("profile", {})
-        lines += [
-            f"Each run trains for the same budget of {prof.get('budget_s')} s of training steps (evaluation excluded) "
-            f"with Adam (lr {prof.get('lr')}), seeds {prof.get('seeds')}; SSIM = `bench.ssim` (DESIGN.md), normals "
-            "as (n+1)/2, mean ± sample std over seeds. Device: " + str(notes.get("device")) + ".",
-            "",
-        ]
-        for model in final["model"].unique():
-            df = final[final["model"] == model]
-            held = notes.get("held_out_split", {}).get(model, {})
-            values = [m for m in [*MAPS, "mean"] if m in df and df[m].notna().any()]
-            extra = ["coverage"] if "coverage" in df and df["coverage"].notna().any() else []
-            lines += [f"### {model}", "",
-                      f"Held-out split: {held.get('split')} ({len(held.get('held_out', []))} scenes); "
-                      f"trained on {len(held.get('train', []))} scenes." + _scored(notes, model), "",
-                      markdown_table(df, ["loss"], values + extra + ["steps"]), ""]
-            if model == "flat":
-                lines += ["Thesis Table 1 (§4.5.1, p. 45; 300K iterations on 1,850 maps, GTX 1080 Ti):", "",
-                          frame_markdown(thesis, ["loss", *MAPS, "mean"]), "", *_claims(df, thesis), ""]
+        budget = (f"{prof.get('budget_s')} s of training steps per run (evaluation excluded)"
+                  if prof.get("budget_s") is not None else f"{prof.get('steps')} steps per run")
+        items: list = [
+            f"Loss convention: **{notes.get('convention')}** (method.material.conventions). Inputs: capture-like "
+            f"images (flash shot + hemisphere views, 1/d², exposure, white balance, noise, clip, gamma, 8 bits; "
+            f"config in notes.json), {prof.get('eval_views')} per held-out swatch, the same for every model. "
+            f"Budget: {budget}, Adam lr {prof.get('lr')}, seeds {prof.get('seeds')}, device {notes.get('device')}. "
+            "Cells: mean over seeds of the per-seed mean SSIM over the held-out swatches ± the half-width of its "
+            "t 95 % interval over seeds (baselines are deterministic: one value). SSIM = method.metrics.map_ssim "
+            "(normals as (n+1)/2; predictions clipped to [0, 1])."]
+        for model in summary["model"].unique():
+            items += self._model_items(model, summary, runs, notes)
+        items.append(Table(claims, title="Claims (paired over seeds × swatches)",
+                           caption="diff = claimed-better minus other (mean SSIM); 95 % interval from the crossed "
+                                   "seed × swatch variance (method.metrics.intervals); a verdict only where it "
+                                   "excludes 0."))
+        thesis = read_csv(out_dir / "thesis_table1.csv")
+        items.append(Table(thesis, title="Thesis Table 1 (§4.5.1)",
+                           caption="300K iterations on 1,850 maps, 200 test sets, GTX 1080 Ti; CPU seconds here."))
         for k, v in notes.get("skipped", {}).items():
-            lines.append(f"- {k} skipped: {v}")
-        lines += ["", "![SSIM against training time](materials/ssim_vs_time.png)", ""]
-        return "\n".join(lines) + "\n"
+            items.append(f"- {k} skipped: {v}")
+        items.append(Figure("ssim_vs_time.png", "SSIM against training time",
+                            "Mean SSIM on the first held-out swatches against training seconds; dashed: baselines."))
+        return items
+
+    @staticmethod
+    def _model_items(model: str, summary: pd.DataFrame, runs: pd.DataFrame, notes: dict) -> list:
+        s = summary[summary["model"] == model]
+        maps = [m for m in (*MAPS, "mean") if m in set(s["map"])]
+        wide = []
+        for loss in [r for r in ROWS if r in set(s["loss"])]:
+            g = s[s["loss"] == loss].set_index("map")
+            row = {"loss": loss}
+            for m in maps:
+                row[m] = g.loc[m, "ssim_mean"]
+                row[f"{m}_pm"] = (g.loc[m, "ci95_high"] - g.loc[m, "ci95_low"]) / 2
+            r = runs[(runs["model"] == model) & (runs["loss"] == loss)]
+            row["steps"] = float(r["steps"].mean()) if len(r) else float("nan")
+            row["n_seeds"] = int(g["n_seeds"].iloc[0])
+            row["n_swatches"] = int(g["n_swatches"].iloc[0])
+            row["wall_s"] = float(g["wall_s"].iloc[0])
+            wide.append(row)
+        frame = pd.DataFrame(wide)
+        held = notes.get("held_out_split", {}).get(model, {})
+        caption = (f"Held-out split: {held.get('split')} ({len(held.get('held_out', []))} scenes); trained on "
+                   f"{len(held.get('train', []))} scenes. `steps`: mean over seeds.")
+        return [Table(frame, title=model, caption=caption,
+                      columns=("loss", *maps, "steps", "n_seeds", "n_swatches", "wall_s"),
+                      pm={m: f"{m}_pm" for m in maps})]
 
 
-def _scored(notes: dict, model: str) -> str:
-    if model == "flat" and "flat_scored" in notes.get("held_out_split", {}):
-        sc = notes["held_out_split"]["flat_scored"]
-        return (f" Scored: {sc['swatches']} held-out swatches, {sc['size'][0]}×{sc['size'][1]} px, "
-                "10 input renders each.")
-    if model == "scan2material":
-        h = notes.get("held_out_split", {}).get(model, {})
-        return f" {h.get('frames')} frames of {h.get('image_hw')} px per sample; scored by splatting into each frame."
-    return ""
+def _plot(curves: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
+    from bench.plots import new_figure
 
-
-def _claims(ours: pd.DataFrame, thesis: pd.DataFrame) -> list[str]:
-    """One sentence per Table 1 claim, saying whether our mean-over-seeds numbers agree."""
-    m = ours.groupby("loss")[[*MAPS, "mean"]].mean()
-    out = []
-
-    def best(col: str, among: list[str]) -> str | None:
-        have = [l for l in among if l in m.index]
-        return max(have, key=lambda l: m.loc[l, col]) if len(have) >= 2 else None
-
-    b = best("specular", ["L_R", "L_DR", "L_IR"])
-    if b:
-        out.append(f"- Thesis: L_IR recovers the best specular maps (0.908). Ours: best specular is {b} "
-                   f"({m.loc[b, 'specular']:.3f}) — {'supports' if b == 'L_IR' else 'does not support'} the claim.")
-    if {"L_DR", "L_R"} <= set(m.index):
-        agrees = m.loc["L_DR", "mean"] > m.loc["L_R", "mean"]
-        out.append(f"- Thesis: L_DR beats L_R on average (0.878 vs 0.866). Ours: {m.loc['L_DR', 'mean']:.3f} vs "
-                   f"{m.loc['L_R', 'mean']:.3f} — {'supports' if agrees else 'does not support'} the claim.")
-    if {"L_DR", "L_IR", "L_R"} <= set(m.index):
-        agrees = min(m.loc["L_DR", "roughness"], m.loc["L_IR", "roughness"]) > m.loc["L_R", "roughness"]
-        out.append(f"- Thesis: both new losses recover roughness better than L_R (0.836 vs 0.780). Ours: L_DR "
-                   f"{m.loc['L_DR', 'roughness']:.3f}, L_IR {m.loc['L_IR', 'roughness']:.3f}, L_R "
-                   f"{m.loc['L_R', 'roughness']:.3f} — {'supports' if agrees else 'does not support'} the claim.")
-    out.append("- Budgets here are seconds on a CPU against the thesis's 3 GPU-days, so only orderings are compared.")
-    return out
-
-
-def _plot(curves: pd.DataFrame, path: Path, budget_s: float) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    models = list(curves["model"].unique())
-    fig, axes = plt.subplots(1, len(models), figsize=(5 * len(models), 3.6), squeeze=False)
-    colours = dict(zip(LOSSES, ["tab:gray", "tab:blue", "tab:orange", "tab:green"]))
+    models = list(dict.fromkeys(summary["model"]))
+    fig, axes = new_figure(max(len(models), 1))
+    colours = dict(zip(TRAINED, ["tab:gray", "tab:purple", "tab:blue", "tab:orange", "tab:green"]))
     for ax, model in zip(axes[0], models):
-        df = curves[curves["model"] == model]
-        for (loss, seed), run in df.groupby(["loss", "seed"], sort=False):
-            ax.plot(run["wall_s"], run["mean"], color=colours.get(loss), alpha=0.8, marker=".",
-                    label=loss if seed == df[df["loss"] == loss]["seed"].min() else None)
-        ax.set_title(f"{model}: mean SSIM of the maps")
+        df = curves[curves["model"] == model] if len(curves) else curves
+        for (loss, seed), run in (df.groupby(["loss", "seed"], sort=False) if len(df) else []):
+            first = seed == df[df["loss"] == loss]["seed"].min()
+            ax.plot(run["wall_s"], run["mean"], color=colours.get(loss), alpha=0.7, marker=".",
+                    label=loss if first else None)
+        for base, style in zip(BASELINES, ("--", ":")):
+            row = summary[(summary["model"] == model) & (summary["loss"] == base) & (summary["map"] == "mean")]
+            if len(row):
+                ax.axhline(float(row["ssim_mean"].iloc[0]), color="black", ls=style, lw=1, label=base)
+        ax.set_title(f"{model}: mean SSIM of the maps", fontsize=9)
         ax.set_xlabel("training time (s)")
         ax.set_ylabel("SSIM (held out)")
-        ax.set_xlim(0, budget_s * 1.1)
         ax.grid(alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize=7)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-
-
-def _write_csv(path: Path, df: pd.DataFrame) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    df.to_csv(tmp, index=False)
-    tmp.replace(path)
-
-
-def _write_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=str))
-    tmp.replace(path)
+    save_figure(fig, path)
