@@ -110,6 +110,8 @@ class MaterialsProfile:
     s2m_losses: tuple[str, ...] = ("L1", "L_R", "L_DR", "L_IR")
     s2m_budget_s: float | None = None
     """Training seconds per Scan2Material run (None: ``budget_s``)."""
+    s2m_steps: int | None = None
+    """Optimiser steps per Scan2Material run (None: ``steps``)."""
     s2m_stride: int = 2
     s2m_frames: int = 4
     s2m_unet: tuple[int, ...] = (8, 16)
@@ -126,8 +128,10 @@ class MaterialsProfile:
 PROFILES = {
     "quick": MaterialsProfile(budget_s=2.0, eval_every_s=1.0, seeds=(0, 1), flat_widths=(4, 8), flat_features=8,
                               flat_crop=32, curve_swatches=1, max_eval_swatches=2, eval_views=3),
-    "default": MaterialsProfile(budget_s=20.0, eval_every_s=10.0, workers=2, flat_widths=(8, 16, 32),
-                                flat_features=16, flat_crop=64, curve_swatches=2, s2m_budget_s=6.0),
+    # default: equal *steps* for every loss (the thesis compares losses at equal iterations); seconds on a shared
+    # 2-core machine measure the neighbours as much as the loss (a loaded machine gave 20 steps in 20 s)
+    "default": MaterialsProfile(budget_s=None, steps=300, eval_every_s=15.0, workers=2, flat_widths=(8, 16, 32),
+                                flat_features=16, flat_crop=64, curve_swatches=2, s2m_steps=60),
     "full": MaterialsProfile(budget_s=None, eval_every_s=600.0, steps=300_000, lr=2e-5, flat_backbone="deschaintre",
                              flat_features=64, flat_crop=256, curve_swatches=16, s2m_budget_s=900.0, s2m_stride=1,
                              s2m_unet=(16, 32, 64), s2m_embedding=32, s2m_pv=(64, 64), s2m_resolutions=(32, 16),
@@ -259,7 +263,8 @@ def run_job(job: dict) -> dict:
         def evaluate(m):
             return evaluate_scan2material(m, held_seq[: prof.curve_swatches], frames=job["frames"])
     budget = prof.budget_s if model == "flat" or prof.s2m_budget_s is None else prof.s2m_budget_s
-    loop = LoopConfig(seed=job["loop_seed"], steps=prof.steps, budget_s=budget, lr=prof.lr, checkpoint_every=200,
+    steps = prof.steps if model == "flat" or prof.s2m_steps is None else prof.s2m_steps
+    loop = LoopConfig(seed=job["loop_seed"], steps=steps, budget_s=budget, lr=prof.lr, checkpoint_every=200,
                       eval_every_s=prof.eval_every_s, device=job["device"])
     res = train(task, loop, out, evaluate=evaluate)
     t1 = time.perf_counter()
@@ -485,7 +490,9 @@ class MaterialsTrack(ReportFromItems):
         runs = read_csv(out_dir / "runs.csv")
         prof = notes.get("profile", {})
         budget = (f"{prof.get('budget_s')} s of training steps per run (evaluation excluded)"
-                  if prof.get("budget_s") is not None else f"{prof.get('steps')} steps per run")
+                  if prof.get("budget_s") is not None else
+                  f"{prof.get('steps')} steps per flat run, {prof.get('s2m_steps') or prof.get('steps')} per "
+                  "Scan2Material run (equal for every loss)")
         items: list = [
             f"Loss convention: **{notes.get('convention')}** (method.material.conventions). Inputs: capture-like "
             f"images (flash shot + hemisphere views, 1/d², exposure, white balance, noise, clip, gamma, 8 bits; "

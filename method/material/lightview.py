@@ -30,7 +30,7 @@ import torch
 from method._check import check_shape
 from method.material import numerics as nm
 
-SCHEMES = ("published", "hemisphere")
+SCHEMES = ("published", "hemisphere", "coincident")
 
 
 @dataclass(frozen=True)
@@ -112,8 +112,9 @@ def sample_flat_lightview(
         n: number of configurations (renders), n ≥ 1.
         generator: the seeded source of randomness.
         scheme: "published" (``n // 3`` directional pairs then ``n − n//3`` mirrored point
-            configurations, see the module docstring) or "hemisphere" (n directional pairs, light
-            and view independent and uniform in solid angle over the upper hemisphere).
+            configurations, see the module docstring), "hemisphere" (n directional pairs, light
+            and view independent and uniform in solid angle over the upper hemisphere) or "coincident"
+            (n directions uniform in solid angle, light = view: the l = v of thesis §4.6.3, eq. 15–18).
         dtype, device: of the returned vectors.
 
     Returns:
@@ -124,9 +125,9 @@ def sample_flat_lightview(
     if scheme not in SCHEMES:
         raise ValueError(f"scheme: expected one of {SCHEMES}, got {scheme!r}")
     out = dict(dtype=dtype, device=device)
-    if scheme == "hemisphere":
+    if scheme in ("hemisphere", "coincident"):
         light = uniform_hemisphere((batch, n), generator)
-        view = uniform_hemisphere((batch, n), generator)
+        view = uniform_hemisphere((batch, n), generator) if scheme == "hemisphere" else light
         shape = (batch, n, height, width, 3)
         light = light[:, :, None, None].to(**out).expand(shape)  # (B, n, H, W, 3)
         return LightView(light, view[:, :, None, None].to(**out).expand(shape))
