@@ -53,6 +53,7 @@ import pandas as pd
 import torch
 
 from bench.tracks.base import TrackContext
+from method.material.conventions import DEFAULT_CONVENTION
 
 MAPS = ("normal", "diffuse", "roughness", "specular")
 N_GRID = (1, 2, 3, 5, 9, 15, 27, 45, 81)
@@ -264,25 +265,49 @@ def measure_estimator_error(target, pred, prof: LossEstimatorProfile, seed: int,
 
 
 def measure_lir_gap(target, prof: LossEstimatorProfile, seed: int, device) -> pd.DataFrame:
+    """L_IR per map term and in total against what it approximates, stage by stage (method.material.lir_exact):
+    eq. 18 exact (l = v, log of the specular term, 1-D quadrature), eq. 20 linearised (factor 2 restored, and as
+    printed), and Monte-Carlo E[L_DR] (the default loss convention) with l = v ("coincident") and with l, v
+    independent on the hemisphere. ``gap_formula`` = L_IR − eq. 18 (linearisation and bound), ``gap_transform`` =
+    eq. 18 − E_{l=v}[L_DR] (log of the specular term vs the loss's quantity: cosine, ε, diffuse part),
+    ``gap_sampling`` = E_{l=v}[L_DR] − E_hemisphere[L_DR] (l = v vs independent l, v)."""
     from method.material import losses as L
     from method.material.estimators import monte_carlo_expectation
+    from method.material.lir_exact import lir_reference
 
     rows = []
     for alpha in prof.alphas:
         full = corrupt(target, alpha)
+        ref = lir_reference(full, target)
+        t = {k: v.double() for k, v in target.items()}
+        fd = {k: v.double() for k, v in full.items()}
+        exact = {"normal": float((fd["normal"] - t["normal"]).abs().mean()),  # eq. 17: L1 stands in for the normal
+                 "diffuse": float((fd["diffuse"] - t["diffuse"]).abs().mean() / math.pi),  # eq. 17: exact
+                 "roughness": ref.roughness_exact, "specular": ref.specular_exact}
+        exact["total"] = sum(exact.values())
         for term in (*MAPS, "total"):
             pred = full if term == "total" else {**target, term: full[term]}  # only that map wrong
             t0 = time.perf_counter()
             lir_s = _step(lambda p: L.integrated_rendering_loss(p, target), pred)[0]
             lir = L.integrated_rendering_loss(pred, target).item()
             t1 = time.perf_counter()
-            g = torch.Generator(device=device).manual_seed(seed + int(alpha * 1000))
-            mc = monte_carlo_expectation(L.disentangled_rendering_loss, pred, target, prof.n_mc_lir, g, chunk=64,
-                                         scheme="hemisphere")
+            mc = {}
+            for scheme in ("coincident", "hemisphere"):
+                g = torch.Generator(device=device).manual_seed(seed + int(alpha * 1000))
+                mc[scheme] = monte_carlo_expectation(L.disentangled_rendering_loss, pred, target, prof.n_mc_lir, g,
+                                                     chunk=64, scheme=scheme)
             mc_s = time.perf_counter() - t1
-            rows.append({"alpha": alpha, "term": term, "L_IR": lir, "E_LDR_mc": mc.mean, "E_LDR_stderr": mc.stderr,
-                         "gap": lir - mc.mean, "ratio": lir / mc.mean if mc.mean > 0 else float("nan"),
-                         "mc_n": mc.n, "lir_step_s": lir_s, "mc_s": mc_s, "wall_s": time.perf_counter() - t0})
+            hemi, coin = mc["hemisphere"], mc["coincident"]
+            lin = ref.roughness_linearised if term == "roughness" else float("nan")
+            printed = ref.roughness_linearised_printed if term == "roughness" else float("nan")
+            rows.append({"alpha": alpha, "term": term, "L_IR": lir, "eq18_exact": exact[term],
+                         "eq20_linearised": lin, "eq20_printed": printed,
+                         "E_LDR_coincident": coin.mean, "E_LDR_coincident_stderr": coin.stderr,
+                         "E_LDR_mc": hemi.mean, "E_LDR_stderr": hemi.stderr,
+                         "gap": lir - hemi.mean, "ratio": lir / hemi.mean if hemi.mean > 0 else float("nan"),
+                         "gap_formula": lir - exact[term], "gap_transform": exact[term] - coin.mean,
+                         "gap_sampling": coin.mean - hemi.mean,
+                         "mc_n": hemi.n, "lir_step_s": lir_s, "mc_s": mc_s, "wall_s": time.perf_counter() - t0})
     return pd.DataFrame(rows)
 
 
@@ -324,6 +349,7 @@ class LossEstimatorTrack:
 
     name = "loss_estimators"
     sources = ("method.material.losses", "method.material.disentangled", "method.material.brdf",
+               "method.material.lir_exact", "method.material.conventions",
                "method.material.numerics",
                "method.material.lightview", "method.material.render_flat", "method.material.render_points",
                "method.material.estimators", "method.io.dataset")
@@ -362,7 +388,8 @@ class LossEstimatorTrack:
                  "prediction": "corrupt(target, 0.5): blend with the complement of the mirror image; "
                                "normals mirrored, tilted",
                  "estimator_reference": "large-n Monte Carlo under the same (published) light/view distribution",
-                 "lir_reference": "Monte Carlo E[L_DR] with light and view uniform on the hemisphere",
+                 "lir_reference": "eq. 18 by quadrature (l = v) and Monte Carlo E[L_DR] (convention "
+                                  f"{DEFAULT_CONVENTION}) with l = v and with l, v independent on the hemisphere",
                  "wall_s": time.perf_counter() - t0}
         tmp = ctx.out_dir / ".notes.json.tmp"
         tmp.write_text(json.dumps(notes, indent=2) + "\n")
@@ -394,9 +421,15 @@ class LossEstimatorTrack:
             frame_markdown(err[~err["reference"]], ["loss", "n_renders", "n_directional", "step_s", "estimate_mean",
                                                     "rms_error", "rel_rms_error", "wall_s"]),
             f"\n![estimator error vs time]({out_dir.name}/estimator_error.png)\n",
-            f"\nL_IR (closed form, eq. 22) against {notes['lir_reference']}; `term` = only that map wrong "
-            "(`total`: all four), α = corruption strength.\n",
-            frame_markdown(gap, ["alpha", "term", "L_IR", "E_LDR_mc", "E_LDR_stderr", "gap", "ratio", "lir_step_s",
-                                 "mc_s", "wall_s"]),
+            "\nL_IR (closed form, eq. 22) against what it approximates; `term` = only that map wrong "
+            "(`total`: all four), α = corruption strength. Stages: `eq18_exact` (l = v, log of the specular term, "
+            "1-D quadrature; normal: eq. 17's L1), `eq20_linearised` (log(1+x) → x; the thesis's eq. 20 drops a "
+            "factor 2 on the t-term, `eq20_printed`, which its eq. 21 restores), Monte-Carlo E[L_DR] with l = v "
+            "(`E_LDR_coincident`) and with l, v independent on the hemisphere (`E_LDR_mc`). The gap L_IR − E_LDR_mc "
+            "splits into `gap_formula` (linearisation and bound), `gap_transform` (log of the specular term vs the "
+            "loss's radiance, cosine and ε) and `gap_sampling` (l = v vs independent l, v).\n",
+            frame_markdown(gap, ["alpha", "term", "L_IR", "eq18_exact", "eq20_linearised", "eq20_printed",
+                                 "E_LDR_coincident", "E_LDR_mc", "E_LDR_stderr", "gap", "gap_formula",
+                                 "gap_transform", "gap_sampling", "wall_s"]),
         ]
         return "\n".join(md)

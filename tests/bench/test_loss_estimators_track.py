@@ -89,6 +89,17 @@ def test_lir_rows_match_the_closed_form_by_hand_and_the_terms_add_up(measured):
         terms = rows.drop(index="total")
         assert rows.loc["total", "E_LDR_mc"] == pytest.approx(terms["E_LDR_mc"].sum(), rel=1e-6)
         assert rows["gap"].tolist() == pytest.approx((rows["L_IR"] - rows["E_LDR_mc"]).tolist(), rel=1e-12, abs=1e-12)
+        assert rows.loc["total", "E_LDR_coincident"] == pytest.approx(terms["E_LDR_coincident"].sum(), rel=1e-6)
+        # the decomposition adds up: formula + transform + sampling = the whole gap
+        parts = rows["gap_formula"] + rows["gap_transform"] + rows["gap_sampling"]
+        assert parts.tolist() == pytest.approx(rows["gap"].tolist(), rel=1e-9, abs=1e-9)
+        # the stages of the roughness term: exact ≤ … the linearised integral ≤ its bound (= L_IR's term); the
+        # printed eq. 20 (a factor 2 lost) is smaller still than the correct linearisation here
+        rr = rows.loc["roughness"]
+        assert rr["eq20_linearised"] <= rr["L_IR"] * (1 + 1e-9) and rr["eq20_printed"] < rr["eq20_linearised"]
+        # eq. 17's normal and diffuse stages are L_IR's own terms (the L1 substitute, and exact)
+        assert rows.loc["normal", "eq18_exact"] == pytest.approx(rows.loc["normal", "L_IR"], rel=1e-5)
+        assert rows.loc["diffuse", "eq18_exact"] == pytest.approx(rows.loc["diffuse", "L_IR"], rel=1e-5)
 
 
 def test_corrupt_is_the_identity_at_zero_and_moves_constant_maps():
