@@ -1,79 +1,173 @@
-"""Materials track on the tiny dataset: every table and plot, numbers recomputed from the raw CSVs, skipping."""
+"""Materials track on a small flat-swatch dataset written here through dataformat: the tidy frames (summary,
+claims, report tables) recomputed from the per-swatch scores, baselines by hand, resume, skipping."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
+import numpy as np
 import pandas as pd
 import pytest
+import torch
+from scipy import stats
 
 import bench.tracks.materials as mt
+from bench.tables import Figure, Table
 from bench.tracks.base import TrackContext
+from dataformat.channels import PASS_CHANNELS
+from dataformat.checksums import sha256_file
+from dataformat.exr import write_exr
+from dataformat.manifest import append_manifest
+from method.metrics.intervals import crossed_interval, verdict
+from method.metrics.maps import map_ssim
+from method.train.flat import constant_maps, synthetic_swatches, train_mean_maps
+
+TINY = mt.MaterialsProfile(budget_s=None, steps=3, eval_every_s=1e9, seeds=(0, 1, 2), losses=("L1", "L_R", "L_DR",
+                           "L_IR"), flat_widths=(4, 8), flat_features=4, flat_crop=16, eval_views=2, curve_swatches=1)
+
+
+def write_flat_dataset(root, n_train=5, n_test=3, size=24, seed=0):
+    """A dataset of flat swatches only (manifest + one EXR per swatch, channels of DESIGN.md)."""
+    sw = synthetic_swatches(n_train + n_test, size, torch.Generator().manual_seed(seed))
+    root.mkdir(parents=True, exist_ok=True)
+    for i in range(n_train + n_test):
+        sid = f"flat_{i:04d}"
+        rel = f"scenes/{sid}/frames/000000.exr"
+        path = root / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        ch = {}
+        for k, v in sw.items():
+            for c, name in enumerate(PASS_CHANNELS[k]):
+                ch[name] = v[i, c].numpy().astype(np.float32)
+        write_exr(path, ch)
+        append_manifest(root / "manifest.jsonl", {
+            "scene_id": sid, "family": "flat", "split": "train" if i < n_train else "test", "frame": 0,
+            "file": rel, "sha256": sha256_file(path), "passes": list(sw), "implied": {}, "seconds": {}, "seed": i})
+    return sw
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("mat")
+    sw = write_flat_dataset(root / "data")
+    out = root / "results" / "materials"
+    out.mkdir(parents=True)
+    saved = dict(mt.PROFILES)
+    mt.PROFILES["tiny"] = TINY
+    try:
+        ctx = TrackContext(root / "data", out, "tiny", 0, "cpu")
+        track = mt.MaterialsTrack()
+        assert track.skip_reason(ctx) is None
+        track.run(ctx)
+        yield ctx, track, sw
+    finally:
+        mt.PROFILES.clear()
+        mt.PROFILES.update(saved)
 
 
 @pytest.mark.slow
-def test_tiny_run_tables_and_report(tiny_dataset, tmp_path, monkeypatch):
-    # a smaller "quick": 2 losses × 2 seeds × 2 models, 0.4 s budgets (the real quick profile: 4 × 3 × 2, 2.5 s)
-    tiny = dataclasses.replace(mt.PROFILES["quick"], budget_s=0.4, eval_every_s=0.2, seeds=(0, 1),
-                               losses=("L1", "L_IR"))
-    monkeypatch.setitem(mt.PROFILES, "quick", tiny)
-    ctx = TrackContext(dataset_dir=tiny_dataset, out_dir=tmp_path, profile="quick", seed=0, device="cpu")
-    track = mt.MaterialsTrack()
-    assert track.skip_reason(ctx) is None
+def test_summary_is_recomputed_from_the_scores(run):
+    ctx, _, _ = run
+    scores = pd.read_csv(ctx.out_dir / "scores.csv")
+    summary = pd.read_csv(ctx.out_dir / "summary.csv")
+    assert list(summary.columns) == mt.SUMMARY_COLUMNS  # DESIGN.md's schema
+    assert set(summary["map"]) == {*mt.MAPS, "mean"}
+    assert list(dict.fromkeys(summary["loss"])) == ["constant", "train_mean", "L1", "L_R", "L_DR", "L_IR"]
+    for (loss, m), g in scores[scores["model"] == "flat"].groupby(["loss", "map"]):
+        row = summary[(summary["loss"] == loss) & (summary["map"] == m)].iloc[0]
+        per_seed = g.groupby("seed")["ssim"].mean()
+        assert row["ssim_mean"] == pytest.approx(per_seed.mean(), abs=1e-12)
+        assert row["n_swatches"] == 3 and row["n_seeds"] == len(per_seed)
+        if loss in mt.BASELINES:  # deterministic: one value, no interval
+            assert row["n_seeds"] == 1 and math.isnan(row["ci95_low"])
+        else:
+            lo, hi = stats.t.interval(0.95, df=2, loc=per_seed.mean(), scale=stats.sem(per_seed))
+            assert (row["ci95_low"], row["ci95_high"]) == (pytest.approx(lo), pytest.approx(hi))
+    # "mean" is the mean of the four maps, swatch by swatch
+    wide = scores[scores["model"] == "flat"].pivot_table(index=["loss", "seed", "swatch"], columns="map", values="ssim")
+    assert wide["mean"].to_numpy() == pytest.approx(wide[list(mt.MAPS)].mean(axis=1).to_numpy())
+    # every cost is recorded: each trained row's wall seconds are its runs', summed
+    runs = pd.read_csv(ctx.out_dir / "runs.csv")
+    for loss, g in runs.groupby("loss"):
+        assert (g["steps"] == TINY.steps).all()
+        got = summary[(summary["loss"] == loss) & (summary["map"] == "mean")]["wall_s"].iloc[0]
+        assert got == pytest.approx(g["wall_s"].sum())
+
+
+@pytest.mark.slow
+def test_baselines_by_hand(run):
+    ctx, _, sw = run
+    scores = pd.read_csv(ctx.out_dir / "scores.csv")
+    train = {k: v[:5] for k, v in sw.items()}
+    held = {k: v[5:] for k, v in sw.items()}
+    for name, pred in (("constant", constant_maps(held)), ("train_mean", train_mean_maps(train, held))):
+        want = map_ssim(pred, held)
+        got = scores[(scores["loss"] == name)].pivot_table(index="swatch", columns="map", values="ssim")
+        for m in (*mt.MAPS, "mean"):
+            assert got[m].to_numpy() == pytest.approx(want[m].double().numpy(), abs=1e-6), (name, m)
+
+
+@pytest.mark.slow
+def test_claims_are_paired_intervals_with_the_stated_verdicts(run):
+    ctx, _, _ = run
+    scores = pd.read_csv(ctx.out_dir / "scores.csv")
+    claims = pd.read_csv(ctx.out_dir / "claims.csv").set_index("claim")
+    assert list(claims.columns) == mt.CLAIM_COLUMNS[1:]
+    for claim, better, other, m in mt.THESIS_CLAIMS:
+        row = claims.loc[f"flat: {claim}"]
+        s = scores[(scores["model"] == "flat") & (scores["map"] == m)]
+        a = s[s["loss"] == better].pivot_table(index="seed", columns="swatch", values="ssim")
+        b = s[s["loss"] == other].pivot_table(index="seed", columns="swatch", values="ssim")
+        iv = crossed_interval(a.to_numpy() - b.to_numpy())
+        assert (row["diff"], row["ci95_low"], row["ci95_high"]) == pytest.approx((iv.mean, iv.low, iv.high))
+        assert row["verdict"] == verdict(iv)
+    # baselines pair every seed of the trained row with the one deterministic baseline value per swatch
+    row = claims.loc["flat: L1 > train_mean (mean)"]
+    s = scores[(scores["model"] == "flat") & (scores["map"] == "mean")]
+    a = s[s["loss"] == "L1"].pivot_table(index="seed", columns="swatch", values="ssim").to_numpy()
+    b = s[s["loss"] == "train_mean"].pivot_table(index="seed", columns="swatch", values="ssim").to_numpy()
+    assert row["diff"] == pytest.approx((a - b).mean())
+    # the verdict rule, row by row
+    for _, r in claims.iterrows():
+        want = "supports" if r["ci95_low"] > 0 else "contradicts" if r["ci95_high"] < 0 else "inconclusive"
+        assert r["verdict"] == want
+
+
+@pytest.mark.slow
+def test_report_items_are_the_csvs(run):
+    ctx, track, _ = run
+    items = track.report_items(ctx.out_dir)
+    tables = {t.title: t for t in items if isinstance(t, Table)}
+    flat = tables["flat"].frame.set_index("loss")
+    summary = pd.read_csv(ctx.out_dir / "summary.csv")
+    for loss in flat.index:
+        for m in (*mt.MAPS, "mean"):
+            row = summary[(summary["loss"] == loss) & (summary["map"] == m)].iloc[0]
+            assert flat.loc[loss, m] == pytest.approx(row["ssim_mean"])
+            half = (row["ci95_high"] - row["ci95_low"]) / 2
+            assert (math.isnan(half) and math.isnan(flat.loc[loss, f"{m}_pm"])) or flat.loc[loss, f"{m}_pm"] == \
+                pytest.approx(half)
+    claims = tables["Claims (paired over seeds × swatches)"].frame
+    pd.testing.assert_frame_equal(claims, pd.read_csv(ctx.out_dir / "claims.csv"))
+    assert any(isinstance(i, Figure) and i.path == "ssim_vs_time.png" for i in items)
+    assert (ctx.out_dir / "ssim_vs_time.png").stat().st_size > 1000
+    notes = json.loads((ctx.out_dir / "notes.json").read_text())
+    assert notes["convention"] == "deschaintre" and notes["capture"]["gamma"] == 2.2
+    assert "scan2material" in notes["skipped"]  # a flat-only dataset: the room part says why it did not run
+    md = track.report(ctx.out_dir)
+    assert "**deschaintre**" in md and "| constant |" in md and "materials/ssim_vs_time.png" in md
+
+
+@pytest.mark.slow
+def test_rerun_resumes_without_training_again(run):
+    ctx, track, _ = run
+    before = pd.read_csv(ctx.out_dir / "runs.csv")
+    stamps = {p: p.stat().st_mtime_ns for p in (ctx.out_dir / "runs").rglob("checkpoint.pt")}
     track.run(ctx)
-    final = pd.read_csv(tmp_path / "final.csv")
-    curves = pd.read_csv(tmp_path / "curves.csv")
-    assert set(final["model"]) == {"flat", "scan2material"} and len(final) == 2 * 2 * 2
-    for df in (final, curves, pd.read_csv(tmp_path / "summary.csv"), pd.read_csv(tmp_path / "thesis_table1.csv")):
-        assert "wall_s" in df.columns
-    # equal budgets: every run stopped at the first step that reached it
-    assert (final["train_s"] >= 0.4).all()
-    # every run's curve starts untrained at 0 s and ends at its final row
-    for (model, loss, seed), run in curves.groupby(["model", "loss", "seed"]):
-        assert run["wall_s"].iloc[0] == 0 and run["wall_s"].is_monotonic_increasing
-        row = final[(final.model == model) & (final.loss == loss) & (final.seed == seed)].iloc[0]
-        assert run["mean"].iloc[-1] == pytest.approx(row["mean"])
-    # the summary is the mean/std over seeds of final.csv, recomputed here
-    summary = pd.read_csv(tmp_path / "summary.csv")
-    for (model, loss), g in final.groupby(["model", "loss"]):
-        s = summary[(summary.model == model) & (summary.loss == loss)].iloc[0]
-        assert s["mean_mean"] == pytest.approx(g["mean"].mean())
-        assert s["mean_std"] == pytest.approx(g["mean"].std(ddof=1))
-        assert s["n"] == 2
-    # flat "mean" is the mean of the four maps; Scan2Material's of its three
-    flat = final[final.model == "flat"]
-    assert flat["mean"].to_numpy() == pytest.approx(flat[list(mt.MAPS)].mean(axis=1).to_numpy())
-    s2m = final[final.model == "scan2material"]
-    assert s2m["normal"].isna().all() and (s2m["coverage"] > 0).all()
-    assert (tmp_path / "ssim_vs_time.png").stat().st_size > 1000
-    notes = json.loads((tmp_path / "notes.json").read_text())
-    assert notes["held_out_split"]["scan2material"]["split"] == "val"  # tiny has no test room
-    # equal budgets, honestly: no run went on past the first step that reached the budget
-    for (model, loss, seed), _ in final.groupby(["model", "loss", "seed"]):
-        steps = pd.read_csv(tmp_path / "runs" / model / loss / f"seed{seed}" / "losses.csv")
-        assert steps["wall_s"].iloc[-1] >= 0.4 > steps["wall_s"].iloc[-1] - steps["step_s"].iloc[-1]
-        assert steps["wall_s"].to_numpy() == pytest.approx(steps["step_s"].cumsum().to_numpy())  # no eval inside
-    md = track.report(tmp_path)
-    assert "0.908" in md and "0.878" in md  # the thesis's Table 1 beside ours
-    assert "| L_IR |" in md and "materials/ssim_vs_time.png" in md
-    # the report's per-model tables are mean ± sample std over seeds of final.csv, recomputed here
-    for model, g in final.groupby("model"):
-        section = md.split(f"### {model}\n", 1)[1]
-        lines = section.splitlines()
-        first = next(i for i, r in enumerate(lines) if r.startswith("|"))
-        rows = lines[first:first + next(i for i, r in enumerate(lines[first:]) if not r.startswith("|"))]
-        header = [c.strip() for c in rows[0].strip("|").split("|")]
-        shown = {c[0]: dict(zip(header, c)) for c in ([x.strip() for x in r.strip("|").split("|")] for r in rows[2:])}
-        for loss, runs in g.groupby("loss"):
-            for col in [m for m in [*mt.MAPS, "mean", "coverage", "steps"] if m in header]:
-                mean, std = (float(x) for x in shown[loss][col].split(" ± "))
-                assert mean == pytest.approx(runs[col].mean(), rel=5e-3, abs=5e-4), (model, loss, col)
-                assert std == pytest.approx(runs[col].std(ddof=1), rel=5e-3, abs=5e-4), (model, loss, col)
-    # a rerun resumes: the finished runs are not trained again
-    track.run(ctx)
-    again = pd.read_csv(tmp_path / "final.csv")
-    assert again["steps"].tolist() == final["steps"].tolist()
+    pd.testing.assert_frame_equal(pd.read_csv(ctx.out_dir / "runs.csv"), before)
+    assert {p: p.stat().st_mtime_ns for p in (ctx.out_dir / "runs").rglob("checkpoint.pt")} == stamps
 
 
 def test_skips_dataset_without_material(tmp_path):
@@ -86,3 +180,10 @@ def test_skips_dataset_without_material(tmp_path):
     ctx = TrackContext(dataset_dir=tmp_path, out_dir=tmp_path / "out", profile="quick", seed=0, device="cpu")
     reason = mt.MaterialsTrack().skip_reason(ctx)
     assert reason is not None and "material" in reason
+
+
+def test_profiles_are_as_stated():
+    d, f = mt.PROFILES["default"], mt.PROFILES["full"]
+    assert len(d.seeds) >= 5 and d.eval_views == 10 and d.max_eval_swatches is None and d.losses == tuple(mt.TRAINED)
+    assert f.flat_backbone == "deschaintre" and f.lr == 2e-5 and f.steps == 300_000 and f.flat_crop == 256
+    assert dataclasses.asdict(d)["convention"] in ("thesis", "deschaintre")
