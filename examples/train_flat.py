@@ -1,12 +1,15 @@
 """Train the flat multi-image SVBRDF network (thesis §4.6.1) with each loss and score it on held-out swatches.
 
-    python examples/train_flat.py --data data/default --budget-s 120                 # all four losses
+    python examples/train_flat.py --data data/default --budget-s 120                 # all five losses
     python examples/train_flat.py --loss disentangled --steps 300        # one loss, analytic swatches, no dataset
+    python examples/train_flat.py --loss rendering --convention thesis   # the thesis's printed L_R (BRDF values)
 
-Inputs are rendered on the fly from the swatch maps (1–5 views per sample, random light/view); the losses
-are l1 / rendering (L_R) / disentangled (L_DR) / integrated (L_IR), each trained from the same seed and
-initialisation. Evaluation: 10 input renders per held-out swatch, SSIM per map (normals as (n+1)/2), at the
-start, every --eval-every-s training seconds and at the end. Writes, per loss, config.json, checkpoint.pt,
+Inputs are capture-like images rendered on the fly from the swatch maps (method.material.capture: a flash shot
+and hemisphere views, 1/d², exposure, white balance, noise, clip, gamma 2.2, 8 bits; 1–5 views per sample);
+the losses are l1 / mixed (L_R + 0.1·L1) / rendering (L_R) / disentangled (L_DR) / integrated (L_IR) in the
+loss convention --convention (method.material.conventions), each trained from the same seed and
+initialisation. Evaluation: 10 capture-like inputs per held-out swatch, SSIM per map (normals as (n+1)/2), at
+the start, every --eval-every-s training seconds and at the end. Writes, per loss, config.json, checkpoint.pt,
 losses.csv, evals.csv to --out/<loss>/ (rerunning with the same settings resumes from the checkpoints), and
 the figure --out/ssim_vs_time.png: mean SSIM against training seconds per loss, and the final SSIM per map.
 """
@@ -40,6 +43,8 @@ def main(argv=None) -> dict[str, dict[str, float]]:
     ap.add_argument("--data", type=Path, help="dataset root with flat swatches; without it, analytic swatches")
     ap.add_argument("--loss", nargs="+", default=list(FLAT_LOSSES), choices=FLAT_LOSSES,
                     help="one or more losses, each trained in its own run (default: all four)")
+    ap.add_argument("--convention", default="deschaintre", choices=("deschaintre", "thesis"),
+                    help="loss convention (method.material.conventions)")
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--budget-s", type=float, default=None, help="stop after this many training seconds")
     ap.add_argument("--eval-every-s", type=float, default=10.0, help="evaluate every this many training seconds")
@@ -72,7 +77,8 @@ def main(argv=None) -> dict[str, dict[str, float]]:
                       eval_every_s=args.eval_every_s, device=args.device)
     curves, finals = {}, {}
     for loss in args.loss:
-        task = FlatTask(FlatTaskConfig(loss=loss, crop=args.crop, net=net), train_sw, source=source)
+        task = FlatTask(FlatTaskConfig(loss=loss, convention=args.convention, crop=args.crop, net=net), train_sw,
+                        source=source)
         res = train(task, loop, args.out / loss, evaluate=lambda m: evaluate_flat(m, test_sw), progress=True)
         curves[loss], finals[loss] = res.evals, res.evals.iloc[-1].to_dict()
         first = res.evals.iloc[0].to_dict()
