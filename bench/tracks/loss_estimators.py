@@ -270,7 +270,8 @@ def measure_lir_gap(target, prof: LossEstimatorProfile, seed: int, device) -> pd
     printed), and Monte-Carlo E[L_DR] (the default loss convention) with l = v ("coincident") and with l, v
     independent on the hemisphere. ``gap_formula`` = L_IR − eq. 18 (linearisation and bound), ``gap_transform`` =
     eq. 18 − E_{l=v}[L_DR] (log of the specular term vs the loss's quantity: cosine, ε, diffuse part),
-    ``gap_sampling`` = E_{l=v}[L_DR] − E_hemisphere[L_DR] (l = v vs independent l, v)."""
+    ``gap_sampling`` = E_{l=v}[L_DR] − E_hemisphere[L_DR] (l = v vs independent l, v); for the roughness term
+    ``gap_formula`` = ``gap_linearisation`` (eq. 20 − eq. 18) + ``gap_bound`` (eq. 21 − eq. 20)."""
     from method.material import losses as L
     from method.material.estimators import monte_carlo_expectation
     from method.material.lir_exact import lir_reference
@@ -305,7 +306,8 @@ def measure_lir_gap(target, prof: LossEstimatorProfile, seed: int, device) -> pd
                          "E_LDR_coincident": coin.mean, "E_LDR_coincident_stderr": coin.stderr,
                          "E_LDR_mc": hemi.mean, "E_LDR_stderr": hemi.stderr,
                          "gap": lir - hemi.mean, "ratio": lir / hemi.mean if hemi.mean > 0 else float("nan"),
-                         "gap_formula": lir - exact[term], "gap_transform": exact[term] - coin.mean,
+                         "gap_formula": lir - exact[term], "gap_linearisation": lin - exact[term],
+                         "gap_bound": lir - lin, "gap_transform": exact[term] - coin.mean,
                          "gap_sampling": coin.mean - hemi.mean,
                          "mc_n": hemi.n, "lir_step_s": lir_s, "mc_s": mc_s, "wall_s": time.perf_counter() - t0})
     return pd.DataFrame(rows)

@@ -83,8 +83,10 @@ class MaterialsProfile:
 
     budget_s: float | None
     """Training seconds per run, equal for every loss (None: ``steps`` only)."""
-    eval_every_s: float
-    """Evaluate the curve subset every this many training seconds."""
+    eval_every_s: float | None
+    """Evaluate the curve subset every this many training seconds (None: by ``eval_every`` steps only)."""
+    eval_every: int | None = None
+    """Evaluate the curve subset every this many steps (None: by seconds only)."""
     steps: int = 10**9
     """Stop after this many optimiser steps (the ``full`` profile: the thesis's 300K)."""
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
@@ -130,10 +132,14 @@ PROFILES = {
                               flat_crop=32, curve_swatches=1, max_eval_swatches=2, eval_views=3),
     # default: equal *steps* for every loss (the thesis compares losses at equal iterations); seconds on a shared
     # 2-core machine measure the neighbours as much as the loss (a loaded machine gave 20 steps in 20 s)
-    "default": MaterialsProfile(budget_s=None, steps=300, eval_every_s=15.0, workers=2, flat_widths=(8, 16, 32),
-                                flat_features=16, flat_crop=64, curve_swatches=2, s2m_steps=60),
-    "full": MaterialsProfile(budget_s=None, eval_every_s=600.0, steps=300_000, lr=2e-5, flat_backbone="deschaintre",
-                             flat_features=64, flat_crop=256, curve_swatches=16, s2m_budget_s=900.0, s2m_stride=1,
+    # Sizes: a (4, 8, 16) U-Net with 8 pooled features scores a 256² swatch from 10 inputs in 2.3 s on a loaded
+    # 2-core machine (load 8–11), the (8, 16, 32)/16 one in 5.4 s: 25 runs × ≥ 32 swatches make evaluation the cost.
+    "default": MaterialsProfile(budget_s=None, steps=400, eval_every_s=None, eval_every=100, workers=2,
+                                flat_widths=(4, 8, 16), flat_features=8, flat_crop=64, curve_swatches=2, s2m_steps=60,
+                                s2m_budget_s=None),
+    "full": MaterialsProfile(budget_s=None, eval_every_s=None, eval_every=10_000, steps=300_000, lr=2e-5,
+                             flat_backbone="deschaintre", flat_features=64, flat_crop=256, curve_swatches=16,
+                             s2m_steps=30_000, s2m_stride=1,
                              s2m_unet=(16, 32, 64), s2m_embedding=32, s2m_pv=(64, 64), s2m_resolutions=(32, 16),
                              max_train_scenes=512, threads=None),
 }
@@ -264,8 +270,8 @@ def run_job(job: dict) -> dict:
             return evaluate_scan2material(m, held_seq[: prof.curve_swatches], frames=job["frames"])
     budget = prof.budget_s if model == "flat" or prof.s2m_budget_s is None else prof.s2m_budget_s
     steps = prof.steps if model == "flat" or prof.s2m_steps is None else prof.s2m_steps
-    loop = LoopConfig(seed=job["loop_seed"], steps=steps, budget_s=budget, lr=prof.lr, checkpoint_every=200,
-                      eval_every_s=prof.eval_every_s, device=job["device"])
+    loop = LoopConfig(seed=job["loop_seed"], steps=steps, budget_s=budget, lr=prof.lr, checkpoint_every=100,
+                      eval_every_s=prof.eval_every_s, eval_every=prof.eval_every, device=job["device"])
     res = train(task, loop, out, evaluate=evaluate)
     t1 = time.perf_counter()
     if model == "flat":

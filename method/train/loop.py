@@ -15,7 +15,8 @@ What a run guarantees:
   the saved config must match, or ``train`` refuses, naming the field.
 - **Budgets.** ``budget_s`` bounds the seconds spent in training steps (evaluation and checkpoint time are
   excluded and recorded separately), so runs with different losses can be compared at equal cost.
-  Evaluations run every ``eval_every_s`` training seconds and at the end, for error-against-time curves.
+  Evaluations run every ``eval_every_s`` training seconds and/or every ``eval_every`` steps, and at the end,
+  for error-against-time curves.
 
 Tables (pandas, every row with ``wall_s``): ``losses`` (step, loss, step_s, wall_s = training seconds so
 far) and ``evals`` (step, wall_s, eval_s, plus the task's metrics), also written as CSV beside the
@@ -63,6 +64,9 @@ class LoopConfig:
     """Write a checkpoint every this many steps (and always at the end)."""
     eval_every_s: float | None = None
     """Evaluate whenever this many more training seconds have passed (None: only at the end)."""
+    eval_every: int | None = None
+    """Evaluate every this many optimiser steps (None: only by ``eval_every_s`` and at the end). Steps do not
+    depend on the machine's load; seconds do (a loaded machine evaluates a seconds-based curve more often)."""
     device: str = "auto"
     """"cpu", "cuda", or "auto" (cuda when available)."""
 
@@ -233,6 +237,8 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
         if next_eval is not None and train_s >= next_eval and not done():
             run_eval()
             next_eval = (int(train_s // loop.eval_every_s) + 1) * loop.eval_every_s
+        if loop.eval_every and step % loop.eval_every == 0 and not done():
+            run_eval()
         if loop.checkpoint_every and step % loop.checkpoint_every == 0 and not done():
             checkpoint()
             if progress:

@@ -97,6 +97,7 @@ def test_lir_rows_match_the_closed_form_by_hand_and_the_terms_add_up(measured):
         # printed eq. 20 (a factor 2 lost) is smaller still than the correct linearisation here
         rr = rows.loc["roughness"]
         assert rr["eq20_linearised"] <= rr["L_IR"] * (1 + 1e-9) and rr["eq20_printed"] < rr["eq20_linearised"]
+        assert rr["gap_linearisation"] + rr["gap_bound"] == pytest.approx(rr["gap_formula"], rel=1e-12)
         # eq. 17's normal and diffuse stages are L_IR's own terms (the L1 substitute, and exact)
         assert rows.loc["normal", "eq18_exact"] == pytest.approx(rows.loc["normal", "L_IR"], rel=1e-5)
         assert rows.loc["diffuse", "eq18_exact"] == pytest.approx(rows.loc["diffuse", "L_IR"], rel=1e-5)

@@ -114,6 +114,12 @@ def test_evaluations_against_training_time(tmp_path):
     assert (tmp_path / "evals.csv").exists()
 
 
+def test_evaluations_every_n_steps(tmp_path):
+    res = train(_Regression(), LoopConfig(steps=7, eval_every=3, device="cpu"), tmp_path,
+                evaluate=lambda m: {"score": float(m[0].weight.sum())})
+    assert res.evals["step"].tolist() == [0, 3, 6, 7]  # the untrained model, every 3 steps, the end
+
+
 def test_training_reduces_loss(tmp_path):
     # 200 Adam steps on a noise-free-ish regression: the mean of the last 10 losses is below 10 % of the first 10.
     res = train(_Regression(), LoopConfig(steps=200, lr=1e-2, device="cpu"), tmp_path)
