@@ -27,7 +27,8 @@ the verdict ``supports`` / ``contradicts`` only where the interval excludes 0, e
 Files (in ctx.out_dir, tidy, written atomically by :mod:`bench.io`):
 ``scores.csv`` (model, loss, seed, swatch, map, ssim, wall_s: every score of every run), ``summary.csv`` (model,
 loss, map, ssim_mean, ci95_low, ci95_high, n_seeds, n_swatches, wall_s; DESIGN.md), ``claims.csv`` (claim, verdict,
-diff, ci95_low, ci95_high), ``runs.csv`` (model, loss, seed, steps, train_s, wall_s), ``curves.csv`` (SSIM on the
+diff, ci95_low, ci95_high), ``table1.csv`` (the Table 1 layout: mean SSIM per map, one row per model and loss),
+``runs.csv`` (model, loss, seed, steps, train_s, wall_s), ``curves.csv`` (SSIM on the
 first ``curve_swatches`` held-out swatches against training seconds), ``thesis_table1.csv``, ``notes.json``,
 ``ssim_vs_time.png``; runs/ holds each run's config, checkpoint, loss curve and scores (a rerun resumes them).
 """
@@ -353,6 +354,23 @@ def claims_table(scores: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
 
 
+def wide_table(summary: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """table1.csv: one row per (model, loss) in ROWS order with the mean SSIM per map (the Table 1 layout), the
+    mean steps per run, n_seeds, n_swatches and the row's wall seconds (from summary.csv and runs.csv)."""
+    rows = []
+    for model in dict.fromkeys(summary["model"]):
+        s = summary[summary["model"] == model]
+        for loss in [r for r in ROWS if r in set(s["loss"])]:
+            g = s[s["loss"] == loss].set_index("map")
+            r = runs[(runs["model"] == model) & (runs["loss"] == loss)]
+            rows.append({"model": model, "loss": loss, **{m: g.loc[m, "ssim_mean"] for m in (*MAPS, "mean")
+                                                           if m in g.index},
+                         "steps": float(r["steps"].mean()) if len(r) else float("nan"),
+                         "n_seeds": int(g["n_seeds"].iloc[0]), "n_swatches": int(g["n_swatches"].iloc[0]),
+                         "wall_s": float(g["wall_s"].iloc[0])})
+    return pd.DataFrame(rows)
+
+
 # ---------------------------------------------------------------------------------------------- the track
 class MaterialsTrack(ReportFromItems):
     name = "materials"
@@ -449,10 +467,12 @@ class MaterialsTrack(ReportFromItems):
         write_csv(out / "scores.csv", scores)
         write_csv(out / "runs.csv", runs_df)
         write_csv(out / "curves.csv", curves)
-        write_csv(out / "summary.csv", summarize_scores(scores, wall))
+        summary = summarize_scores(scores, wall)
+        write_csv(out / "summary.csv", summary)
+        write_csv(out / "table1.csv", wide_table(summary, runs_df))
         write_csv(out / "claims.csv", claims_table(scores))
         write_csv(out / "thesis_table1.csv", pd.DataFrame([{"loss": k, **v} for k, v in THESIS_TABLE1.items()]))
-        _plot(curves, summarize_scores(scores, wall), out / "ssim_vs_time.png")
+        _plot(curves, summary, out / "ssim_vs_time.png")
         notes["wall_s"] = time.perf_counter() - t_start
         write_json(out / "notes.json", notes)
 
@@ -492,8 +512,8 @@ class MaterialsTrack(ReportFromItems):
         if not (out_dir / "summary.csv").exists():
             return ["No runs: " + "; ".join(f"{k}: {v}" for k, v in notes.get("skipped", {}).items())]
         summary = read_csv(out_dir / "summary.csv")
+        table1 = read_csv(out_dir / "table1.csv")
         claims = read_csv(out_dir / "claims.csv")
-        runs = read_csv(out_dir / "runs.csv")
         prof = notes.get("profile", {})
         budget = (f"{prof.get('budget_s')} s of training steps per run (evaluation excluded)"
                   if prof.get("budget_s") is not None else
@@ -504,15 +524,23 @@ class MaterialsTrack(ReportFromItems):
             f"images (flash shot + hemisphere views, 1/d², exposure, white balance, noise, clip, gamma, 8 bits; "
             f"config in notes.json), {prof.get('eval_views')} per held-out swatch, the same for every model. "
             f"Budget: {budget}, Adam lr {prof.get('lr')}, seeds {prof.get('seeds')}, device {notes.get('device')}. "
-            "Cells: mean over seeds of the per-seed mean SSIM over the held-out swatches ± the half-width of its "
-            "t 95 % interval over seeds (baselines are deterministic: one value). SSIM = method.metrics.map_ssim "
-            "(normals as (n+1)/2; predictions clipped to [0, 1])."]
-        for model in summary["model"].unique():
-            items += self._model_items(model, summary, runs, notes)
+            "SSIM = method.metrics.map_ssim (normals as (n+1)/2; predictions clipped to [0, 1]). A cell is the mean "
+            "over seeds of the per-seed mean over the held-out swatches; baselines are deterministic (one value)."]
+        for model in dict.fromkeys(table1["model"]):
+            held = notes.get("held_out_split", {}).get(model, {})
+            t = table1[table1["model"] == model].drop(columns="model").dropna(axis=1, how="all")
+            items.append(Table(t.reset_index(drop=True), title=model,
+                               caption=f"Held-out split: {held.get('split')} ({len(held.get('held_out', []))} "
+                                       f"scenes); trained on {len(held.get('train', []))} scenes. `steps`: mean "
+                                       "over seeds; `wall_s`: the row's runs together."))
         items.append(Table(claims, title="Claims (paired over seeds × swatches)",
                            caption="diff = claimed-better minus other (mean SSIM); 95 % interval from the crossed "
                                    "seed × swatch variance (method.metrics.intervals); a verdict only where it "
                                    "excludes 0."))
+        for model in dict.fromkeys(summary["model"]):
+            s = summary[summary["model"] == model]
+            items.append(Table(s.reset_index(drop=True), title=f"{model}: 95 % intervals over seeds",
+                               columns=("loss", "map", "ssim_mean", "ci95_low", "ci95_high", "n_seeds", "n_swatches")))
         thesis = read_csv(out_dir / "thesis_table1.csv")
         items.append(Table(thesis, title="Thesis Table 1 (§4.5.1)",
                            caption="300K iterations on 1,850 maps, 200 test sets, GTX 1080 Ti; CPU seconds here."))
@@ -521,31 +549,6 @@ class MaterialsTrack(ReportFromItems):
         items.append(Figure("ssim_vs_time.png", "SSIM against training time",
                             "Mean SSIM on the first held-out swatches against training seconds; dashed: baselines."))
         return items
-
-    @staticmethod
-    def _model_items(model: str, summary: pd.DataFrame, runs: pd.DataFrame, notes: dict) -> list:
-        s = summary[summary["model"] == model]
-        maps = [m for m in (*MAPS, "mean") if m in set(s["map"])]
-        wide = []
-        for loss in [r for r in ROWS if r in set(s["loss"])]:
-            g = s[s["loss"] == loss].set_index("map")
-            row = {"loss": loss}
-            for m in maps:
-                row[m] = g.loc[m, "ssim_mean"]
-                row[f"{m}_pm"] = (g.loc[m, "ci95_high"] - g.loc[m, "ci95_low"]) / 2
-            r = runs[(runs["model"] == model) & (runs["loss"] == loss)]
-            row["steps"] = float(r["steps"].mean()) if len(r) else float("nan")
-            row["n_seeds"] = int(g["n_seeds"].iloc[0])
-            row["n_swatches"] = int(g["n_swatches"].iloc[0])
-            row["wall_s"] = float(g["wall_s"].iloc[0])
-            wide.append(row)
-        frame = pd.DataFrame(wide)
-        held = notes.get("held_out_split", {}).get(model, {})
-        caption = (f"Held-out split: {held.get('split')} ({len(held.get('held_out', []))} scenes); trained on "
-                   f"{len(held.get('train', []))} scenes. `steps`: mean over seeds.")
-        return [Table(frame, title=model, caption=caption,
-                      columns=("loss", *maps, "steps", "n_seeds", "n_swatches", "wall_s"),
-                      pm={m: f"{m}_pm" for m in maps})]
 
 
 def _plot(curves: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:

@@ -142,13 +142,13 @@ def test_report_items_are_the_csvs(run):
     tables = {t.title: t for t in items if isinstance(t, Table)}
     flat = tables["flat"].frame.set_index("loss")
     summary = pd.read_csv(ctx.out_dir / "summary.csv")
+    assert list(flat.index) == ["constant", "train_mean", "L1", "L_R", "L_DR", "L_IR"]
     for loss in flat.index:
         for m in (*mt.MAPS, "mean"):
             row = summary[(summary["loss"] == loss) & (summary["map"] == m)].iloc[0]
             assert flat.loc[loss, m] == pytest.approx(row["ssim_mean"])
-            half = (row["ci95_high"] - row["ci95_low"]) / 2
-            assert (math.isnan(half) and math.isnan(flat.loc[loss, f"{m}_pm"])) or flat.loc[loss, f"{m}_pm"] == \
-                pytest.approx(half)
+    intervals = tables["flat: 95 % intervals over seeds"].frame
+    pd.testing.assert_frame_equal(intervals, summary[summary["model"] == "flat"].reset_index(drop=True))
     claims = tables["Claims (paired over seeds × swatches)"].frame
     pd.testing.assert_frame_equal(claims, pd.read_csv(ctx.out_dir / "claims.csv"))
     assert any(isinstance(i, Figure) and i.path == "ssim_vs_time.png" for i in items)
