@@ -12,8 +12,8 @@ Frames can be subsampled by ``stride`` (every stride-th pixel; K scaled accordin
 old pixel stride·j, so fx, fy, cx, cy are divided by stride under the integer-pixel-centre convention).
 
 Evaluation (:func:`evaluate_scan2material`): per-point predictions splatted into each camera of the window
-(``method.geometry.zbuffer.splat_points``) and scored with SSIM (:func:`method.metrics.maps.map_ssim`) against that frame's passes;
-pixels that received no point, or have no depth, are set to 0 in both images before SSIM, and the
+(``method.geometry.zbuffer.splat_points``) and scored with SSIM (:func:`method.metrics.maps.map_ssim`) against
+that frame's passes; pixels that received no point, or have no depth, are set to 0 in both images before SSIM, and the
 coverage (fraction of depth pixels that got a point) is reported beside it.
 """
 
