@@ -472,7 +472,12 @@ class MaterialsTrack(ReportFromItems):
         write_csv(out / "table1.csv", wide_table(summary, runs_df))
         write_csv(out / "claims.csv", claims_table(scores))
         write_csv(out / "thesis_table1.csv", pd.DataFrame([{"loss": k, **v} for k, v in THESIS_TABLE1.items()]))
-        _plot(curves, summary, out / "ssim_vs_time.png")
+        # the curves score the first curve_swatches held-out scenes: draw the baselines on those same scenes
+        curve_ids = {m: v["held_out"][: prof.curve_swatches] for m, v in notes["held_out_split"].items()
+                     if isinstance(v, dict) and "held_out" in v}
+        levels = scores[(scores["loss"].isin(BASELINES)) & (scores["map"] == "mean")]
+        levels = levels[[sw in curve_ids.get(m, []) for m, sw in zip(levels["model"], levels["swatch"])]]
+        _plot(curves, levels.groupby(["model", "loss"], as_index=False)["ssim"].mean(), out / "ssim_vs_time.png")
         notes["wall_s"] = time.perf_counter() - t_start
         write_json(out / "notes.json", notes)
 
@@ -547,14 +552,16 @@ class MaterialsTrack(ReportFromItems):
         for k, v in notes.get("skipped", {}).items():
             items.append(f"- {k} skipped: {v}")
         items.append(Figure("ssim_vs_time.png", "SSIM against training time",
-                            "Mean SSIM on the first held-out swatches against training seconds; dashed: baselines."))
+                            "Mean SSIM on the first held-out scenes against training seconds; black lines: the "
+                            "baselines on the same scenes."))
         return items
 
 
-def _plot(curves: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
+def _plot(curves: pd.DataFrame, baselines: pd.DataFrame, path: Path) -> None:
+    """Mean SSIM against training seconds per run; ``baselines`` (model, loss, ssim) on the same scenes as lines."""
     from bench.plots import new_figure
 
-    models = list(dict.fromkeys(summary["model"]))
+    models = list(dict.fromkeys([*curves.get("model", []), *baselines["model"]]))
     fig, axes = new_figure(max(len(models), 1))
     colours = dict(zip(TRAINED, ["tab:gray", "tab:purple", "tab:blue", "tab:orange", "tab:green"]))
     for ax, model in zip(axes[0], models):
@@ -564,9 +571,9 @@ def _plot(curves: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
             ax.plot(run["wall_s"], run["mean"], color=colours.get(loss), alpha=0.7, marker=".",
                     label=loss if first else None)
         for base, style in zip(BASELINES, ("--", ":")):
-            row = summary[(summary["model"] == model) & (summary["loss"] == base) & (summary["map"] == "mean")]
+            row = baselines[(baselines["model"] == model) & (baselines["loss"] == base)]
             if len(row):
-                ax.axhline(float(row["ssim_mean"].iloc[0]), color="black", ls=style, lw=1, label=base)
+                ax.axhline(float(row["ssim"].iloc[0]), color="black", ls=style, lw=1, label=base)
         ax.set_title(f"{model}: mean SSIM of the maps", fontsize=9)
         ax.set_xlabel("training time (s)")
         ax.set_ylabel("SSIM (held out)")
