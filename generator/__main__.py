@@ -1,10 +1,11 @@
-"""python -m generator {build,verify,card}: build a dataset from a definition, check it, write its card.
+"""python -m generator {build,verify,card,materials}: build a dataset from a definition, check it, write its card.
 
     python -m generator build manifests/default.toml --out data/default [--workers N]
                               [--executor local|ray] [--address ADDR] [--device cpu|gpu]
     python -m generator verify data/default
     python -m generator card data/default
     python -m generator export {hf,tum,webdataset} data/default --out OUT [--overwrite] [--scene ID ...]
+    python -m generator materials data/default      # issue 13's material targets, measured on the files
 
 Exit codes: 0 OK; 1 a verify problem or a failed build (the message says what); 2 bad arguments or a bad
 definition (nothing rendered, nothing written).
@@ -69,10 +70,12 @@ def _card(args: argparse.Namespace) -> int:
     if not (root / layout.DATASET_JSON).is_file():
         print(f"generator card: {root / layout.DATASET_JSON}: missing (build the dataset first)", file=sys.stderr)
         return 1
+    from generator.material_report import SHEET
+
     path = write_card(root)
     if (root / layout.SHA256SUMS).is_file():  # keep SHA256SUMS covering the new card (only on a sealed build)
         sums = checksums.read_sha256sums(root / layout.SHA256SUMS)
-        checksums.write_sha256sums(root, {k: v for k, v in sums.items() if k != layout.CARD})
+        checksums.write_sha256sums(root, {k: v for k, v in sums.items() if k not in (layout.CARD, SHEET)})
     print(path)
     return 0
 
@@ -136,6 +139,14 @@ def _add_export_parser(sub) -> None:
         f.set_defaults(func=_export)
 
 
+def _materials(args: argparse.Namespace) -> int:
+    from generator.material_report import measure
+
+    for line in measure(args.dataset).lines():
+        print(line)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m generator", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -169,6 +180,10 @@ def main(argv: list[str] | None = None) -> int:
     c.set_defaults(func=_card)
 
     _add_export_parser(sub)
+    m = sub.add_parser("materials", help="measure the material targets (variation, relief, families, textured "
+                       "room surfaces) on data/NAME", description=__doc__.split("\n\n")[0])
+    m.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
+    m.set_defaults(func=_materials)
 
     args = ap.parse_args(argv)
     return args.func(args)

@@ -20,11 +20,13 @@ BRDF, rather than Blender's default multiscatter GGX.
 The backend receives the typed spec (``generator.spec`` dataclasses) and translates it by type:
 :func:`build_scene` is a ``functools.singledispatch`` over the scene family (``RoomSceneSpec``,
 ``FlatSceneSpec``); the string-tagged parts of a spec dispatch through :class:`TagDispatch` registries, one
-function per tag — part shapes (``PART_MESHES``), light types (``LIGHTS``), texture types (``TEXTURES``) and
-swatch normal types (``NORMALS``). An unknown family, shape or type is a clear error naming it and the known
-ones. Name mappings (spec → bpy) live in one table each: ``_PRINCIPLED_INPUTS`` (material fields → Principled
-BSDF inputs), ``_LIGHT_FIELDS`` (light fields → bpy light data), ``_AOVS`` (passes → AOV types); Blender pass
-channels → DESIGN.md channels in ``generator.worker.label_channels``.
+function per tag — part shapes (``PART_MESHES``), light types (``LIGHTS``) and texture types (``TEXTURES``).
+An unknown family, shape or type is a clear error naming it and the known ones. Library materials
+(``generator.svbrdf``: flat swatches, room surfaces) become image textures (``build_library_material``) looked up
+through every mesh's UV layer in metres (``uv_metres``). Name mappings (spec → bpy) live in one table each:
+``_PRINCIPLED_INPUTS`` (material fields → Principled BSDF inputs), ``_LIGHT_FIELDS`` (light fields → bpy light
+data), ``_AOVS`` (passes → AOV types); Blender pass channels → DESIGN.md channels in
+``generator.worker.label_channels``.
 """
 
 from __future__ import annotations
@@ -46,13 +48,13 @@ from generator.spec import (
     FlatSceneSpec,
     LightSpec,
     MaterialSpec,
-    NormalSpec,
     PartSpec,
     RenderSpec,
     RoomSceneSpec,
     SceneSpec,
     TextureSpec,
 )
+from generator.svbrdf import SVBRDFMaps, generate_maps
 
 
 def _import_bpy():
@@ -154,6 +156,9 @@ def new_scene(width: int, height: int):
     scene.render.film_transparent = False
     scene.view_settings.view_transform = "Standard"  # Combined is scene-linear regardless; keep it explicit
     scene.cycles.use_adaptive_sampling = False
+    # keep Cycles' synced geometry and BVH between renders (only the camera and render settings change between
+    # a room's renders); furnished rooms hold hundreds of part objects, whose sync dominated every render
+    scene.render.use_persistent_data = True
     scene.cycles.use_animated_seed = False
     im = scene.render.image_settings
     im.media_type = "MULTI_LAYER_IMAGE"
@@ -170,6 +175,58 @@ def set_world(scene, color, strength: float) -> None:
     bg.inputs["Color"].default_value = (*[float(c) for c in color], 1.0)
     bg.inputs["Strength"].default_value = float(strength)
     scene.world.color = tuple(float(c) for c in color)
+
+
+def set_sky(scene, sky) -> None:
+    """Background = Blender 5.0's physical sky (``MULTIPLE_SCATTERING``) without its sun disc (the sun is a sun
+    light of the scene), sun at ``sky.sun_elevation`` / ``sky.sun_azimuth`` (``_SKY_ROTATION``), times
+    ``sky.strength``."""
+    tree = scene.world.node_tree
+    bg = tree.nodes["Background"]
+    node = tree.nodes.new("ShaderNodeTexSky")
+    node.sky_type = "MULTIPLE_SCATTERING"
+    node.sun_disc = False
+    node.sun_elevation = float(sky.sun_elevation)
+    node.sun_rotation = _SKY_ROTATION(float(sky.sun_azimuth))
+    node.air_density = float(sky.air_density)
+    node.aerosol_density = float(sky.aerosol_density)
+    node.ozone_density = float(sky.ozone_density)
+    tree.links.new(bg.inputs["Color"], node.outputs["Color"])
+    bg.inputs["Strength"].default_value = float(sky.strength)
+
+
+def _SKY_ROTATION(azimuth: float) -> float:
+    """Blender's sky ``sun_rotation`` for a sun at world azimuth ``azimuth`` (rad, counter-clockwise from +x):
+    pi/2 - azimuth (measured on bpy 5.0.1: a camera looking along +x sees the sky brightest at rotation 90 deg,
+    one looking along +y at rotation 0; test_blender_room.py::test_sky_sun_direction checks it)."""
+    return math.pi / 2 - azimuth
+
+
+def measure_sky(elevation: float, *, disc: bool, samples: int = 256) -> float:
+    """Horizontal irradiance (W/m^2, Blender units) of the sky of ``set_sky`` (air, aerosol, ozone 1, strength 1)
+    at a sun elevation (rad), with (``disc``) or without the sun disc: E = pi L of a white Lambertian plane
+    (base 1, no specular, direct light only) seen from above, averaged over a 16 x 16 orthographic render."""
+    from generator.spec import SkySpec
+
+    scene = new_scene(16, 16)
+    sky = SkySpec(time_of_day=12.0, latitude_deg=0.0, day_of_year=80, north_azimuth=0.0, sun_elevation=elevation,
+                  sun_azimuth=0.0, air_density=1.0, aerosol_density=1.0, ozone_density=1.0, strength=1.0)
+    set_sky(scene, sky)
+    scene.world.node_tree.nodes["Sky Texture"].sun_disc = bool(disc)
+    mat = bpy.data.materials.new("white")
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
+    bsdf.inputs["Roughness"].default_value = 1.0
+    add_part("plane", PartSpec(shape="plane", T_world_part=tuple(tuple(float(i == j) for j in range(4))
+                                                                 for i in range(4)), dims=(1000.0, 1000.0)), mat, 1)
+    add_ortho_camera(scene, 1.0)
+    c = scene.cycles
+    c.samples, c.use_denoising, c.max_bounces = int(samples), False, 0
+    with tempfile.TemporaryDirectory() as d:
+        ch = render_to_channels(scene, d)
+    lum = 0.2126 * ch["Combined.R"] + 0.7152 * ch["Combined.G"] + 0.0722 * ch["Combined.B"]
+    return float(math.pi * lum.mean())
 
 
 def set_device(scene, device: str) -> str:
@@ -383,57 +440,7 @@ def _clamp01(g: _Graph, v):
     return g.math("MINIMUM", g.math("MAXIMUM", v, 0.0), 1.0)
 
 
-NORMALS = TagDispatch("swatch normal type")
-"""NormalSpec.type -> node graph of the height gradient: ``(graph, normal, x, y) -> (∂h/∂x, ∂h/∂y)`` (sockets or
-floats); the closed forms of ``generator.materials.evaluate_normal``."""
-
-
-@NORMALS.register("flat")
-def _flat_gradient(g: _Graph, n: NormalSpec, x, y):
-    return 0.0, 0.0
-
-
-@NORMALS.register("bumps")
-def _bumps_gradient(g: _Graph, n: NormalSpec, x, y):
-    """``h = Σ a_k sin(kx_k x + ky_k y + φ_k)``."""
-    hx = hy = 0.0
-    for a, (kx, ky), phi in zip(n.amplitudes, n.wavevectors, n.phases):
-        arg = g.math("ADD", g.math("MULTIPLY_ADD", x, float(kx), g.math("MULTIPLY", y, float(ky))), float(phi))
-        c = g.math("COSINE", arg)
-        hx = g.math("MULTIPLY_ADD", c, float(a) * float(kx), hx)
-        hy = g.math("MULTIPLY_ADD", c, float(a) * float(ky), hy)
-    return hx, hy
-
-
-@NORMALS.register("tiles")
-def _tiles_gradient(g: _Graph, n: NormalSpec, x, y):
-    """Bevelled square tiles of period P (see materials.py)."""
-    P, b, H = float(n.tile_size), float(n.bevel_width), float(n.bevel_height)
-    u = g.math("FRACT", g.math("MULTIPLY_ADD", x, 1.0 / P, float(n.offset[0])))
-    w = g.math("FRACT", g.math("MULTIPLY_ADD", y, 1.0 / P, float(n.offset[1])))
-    dx = g.math("MULTIPLY", g.math("MINIMUM", u, g.math("SUBTRACT", 1.0, u)), P)
-    dy = g.math("MULTIPLY", g.math("MINIMUM", w, g.math("SUBTRACT", 1.0, w)), P)
-    on_x = g.math("MULTIPLY", g.math("SUBTRACT", 1.0, g.math("GREATER_THAN", dx, dy)), g.math("LESS_THAN", dx, b))
-    on_y = g.math("MULTIPLY", g.math("LESS_THAN", dy, dx), g.math("LESS_THAN", dy, b))
-    sign_u = g.math("MULTIPLY_ADD", g.math("LESS_THAN", u, 0.5), 2.0, -1.0)  # +1 where u < 0.5, else -1
-    sign_w = g.math("MULTIPLY_ADD", g.math("LESS_THAN", w, 0.5), 2.0, -1.0)
-    hx = g.math("MULTIPLY", g.math("MULTIPLY", on_x, sign_u), H / b)
-    hy = g.math("MULTIPLY", g.math("MULTIPLY", on_y, sign_w), H / b)
-    return hx, hy
-
-
-def _swatch_normal(g: _Graph, n: NormalSpec, p):
-    """Unit swatch normal (a vector socket) ``normalize(−∂h/∂x, −∂h/∂y, 1)``, gradient from ``NORMALS``."""
-    x, y, _ = g.xyz(p)
-    hx, hy = NORMALS(n.type, g, n, x, y, where="normal")
-    comb = g.nodes.new("ShaderNodeCombineXYZ")
-    g._feed(comb.inputs[0], g.math("MULTIPLY", hx, -1.0) if not isinstance(hx, float) else -hx)
-    g._feed(comb.inputs[1], g.math("MULTIPLY", hy, -1.0) if not isinstance(hy, float) else -hy)
-    comb.inputs[2].default_value = 1.0
-    return g.vmath("NORMALIZE", comb.outputs[0])
-
-
-def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...], normal: NormalSpec | None = None):
+def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...]):
     """A bpy material for spec material ``m``, with AOVs for ``passes``.
 
     The sockets that feed the Principled BSDF (base colour, roughness) are the ones wired into the AOVs,
@@ -442,9 +449,6 @@ def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...], normal: N
     ``specular = mix(min(((ior−1)/(ior+1))²·2·specular_ior_level, 1)·specular_tint, base, metallic)``
     (base ≤ 1 by spec validation, so materials.py's ``min(base, 1)`` is the identity).
     Texture coordinates are Object coordinates of the shaded part (``T_world_part⁻¹ p_world``).
-
-    ``normal`` (flat swatches only): its closed-form normal (world = swatch frame) feeds the BSDF's Normal
-    input and the ``normal`` AOV.
     """
     mat = bpy.data.materials.new(key)
     tree = mat.node_tree
@@ -472,10 +476,6 @@ def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...], normal: N
         val = getattr(m, field)
         bsdf.inputs[name].default_value = (*val, 1.0) if isinstance(val, tuple) else val
 
-    if normal is not None:
-        n = _swatch_normal(g, normal, g.nodes.new("ShaderNodeTexCoord").outputs["Object"])
-        g.links.new(bsdf.inputs["Normal"], n)
-        g.aov("normal", n)
     metallic, transmission = float(m.metallic), float(m.transmission)
     if "diffuse" in passes:
         g.aov("diffuse", g.scale_color(base, (1.0 - metallic) * (1.0 - transmission)))
@@ -492,45 +492,200 @@ def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...], normal: N
 
 
 # ----------------------------------------------------------------------------------------------------
+# Library materials (generator.svbrdf): the maps as image textures, looked up through UVs in metres
+# ----------------------------------------------------------------------------------------------------
+#: Image texture interpolation of library maps: "Closest" returns the texel under the lookup point unchanged, so
+#: the material passes hold the library's texel values bit for bit (flat swatches: one texel per pixel centre).
+_INTERPOLATION = "Closest"
+
+
+def _image(name: str, rgb: np.ndarray):
+    """A float32 (H, W, 3) map as a Blender float image, colour space Non-Color (no transform), alpha 1.
+
+    Row i of ``rgb`` becomes Blender's image row i, which Blender counts from the bottom (v = (i + 0.5) / H): the
+    library's rows run along +v, so UV (u, v) in [0, 1)^2 reads map texel (floor(v H), floor(u W)).
+    """
+    H, W, _ = rgb.shape
+    img = bpy.data.images.new(name, width=W, height=H, alpha=True, float_buffer=True)
+    img.colorspace_settings.name = "Non-Color"
+    img.alpha_mode = "CHANNEL_PACKED"
+    rgba = np.concatenate([np.asarray(rgb, dtype=np.float32), np.ones((H, W, 1), dtype=np.float32)], axis=-1)
+    img.pixels.foreach_set(rgba.ravel())
+    img.update()
+    return img
+
+
+def _image_node(g: _Graph, img, vector):
+    node = g.nodes.new("ShaderNodeTexImage")
+    node.image = img
+    node.interpolation = _INTERPOLATION
+    node.extension = "REPEAT"  # library maps tile
+    g.links.new(node.inputs["Vector"], vector)
+    return node.outputs["Color"]
+
+
+def _channels(g: _Graph, color):
+    node = g.nodes.new("ShaderNodeSeparateColor")
+    node.mode = "RGB"
+    g.links.new(node.inputs[0], color)
+    return node.outputs[0], node.outputs[1], node.outputs[2]
+
+
+def build_library_material(
+    key: str,
+    maps: SVBRDFMaps,
+    passes: tuple[str, ...],
+    *,
+    texels_per_m: float,
+    offset=(0.0, 0.0),
+    world_normal: bool = False,
+):
+    """A bpy material realising a library material's maps (``generator.svbrdf.SVBRDFMaps``) as image textures.
+
+    Texture coordinates: the mesh's UV layer (metres along the surface, ``add_part``) times ``texels_per_m / n``
+    plus ``offset`` (map units), so one texel spans 1 / texels_per_m metres; the maps repeat (they tile).
+    The Principled BSDF gets Base Color, Metallic, Roughness from the textures, IOR = (1 + sqrt F0) / (1 - sqrt F0)
+    of the dielectric F0 texture at IOR Level 0.5 (Blender's F0 = ((IOR - 1) / (IOR + 1))^2 is that F0), and the
+    normal: with ``world_normal`` (flat swatches, whose swatch frame is the world frame) the normal texture itself,
+    otherwise the tangent-space normal map through a Normal Map node on the UV layer (x along +u, y along +v).
+    The AOVs are computed from the same texture outputs, one node per operation in the order of
+    ``generator.svbrdf.maps.finish`` (float32 each), so they equal the library's maps bit for bit:
+    diffuse = base * (1 - metallic), specular = (1 - metallic) * F0 + metallic * base, roughness, normal.
+    """
+    n = int(maps.roughness.shape[0])
+    mat = bpy.data.materials.new(key)
+    tree = mat.node_tree
+    tree.nodes.clear()
+    g = _Graph(tree)
+    bsdf = g.nodes.new("ShaderNodeBsdfPrincipled")
+    bsdf.distribution = _DISTRIBUTION
+    out = g.nodes.new("ShaderNodeOutputMaterial")
+    g.links.new(out.inputs["Surface"], bsdf.outputs[0])
+
+    uv = g.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = UV_LAYER
+    scale = float(texels_per_m) / n
+    vector = g.vmath("MULTIPLY_ADD", uv.outputs["UV"], (scale, scale, 0.0))
+    vector.node.inputs[2].default_value = (float(offset[0]), float(offset[1]), 0.0)
+    scalars = np.stack([maps.metallic, maps.roughness, maps.f0_dielectric], axis=-1)
+    base = _image_node(g, _image(f"{key}.base", maps.base_color), vector)
+    metal, rough, f0 = _channels(g, _image_node(g, _image(f"{key}.scalars", scalars), vector))
+    g.links.new(bsdf.inputs["Base Color"], base)
+    g.links.new(bsdf.inputs["Metallic"], metal)
+    g.links.new(bsdf.inputs["Roughness"], rough)
+    root = g.math("SQRT", f0)
+    ior = g.math("DIVIDE", g.math("ADD", 1.0, root), g.math("SUBTRACT", 1.0, root))
+    g.links.new(bsdf.inputs["IOR"], ior)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.5
+    bsdf.inputs["Specular Tint"].default_value = (1.0, 1.0, 1.0, 1.0)
+    bsdf.inputs["Transmission Weight"].default_value = 0.0
+    bsdf.inputs["Emission Strength"].default_value = 0.0
+    bsdf.inputs["Diffuse Roughness"].default_value = 0.0  # Lambertian base
+    if world_normal:
+        normal = _image_node(g, _image(f"{key}.normal", maps.normal), vector)
+    else:
+        nmap = g.nodes.new("ShaderNodeNormalMap")
+        nmap.space = "TANGENT"
+        nmap.uv_map = UV_LAYER
+        encoded = (maps.normal.astype(np.float32) + np.float32(1.0)) * np.float32(0.5)  # the node decodes 2c - 1
+        g.links.new(nmap.inputs["Color"], _image_node(g, _image(f"{key}.normal", encoded), vector))
+        normal = nmap.outputs["Normal"]
+    g.links.new(bsdf.inputs["Normal"], normal)
+
+    one_m = g.math("SUBTRACT", 1.0, metal)
+    if "normal" in passes and world_normal:
+        g.aov("normal", normal)
+    if "diffuse" in passes:
+        g.aov("diffuse", g.vmath("MULTIPLY", base, one_m))
+    if "specular" in passes:
+        g.aov("specular", g.vmath("ADD", g.vmath("MULTIPLY", one_m, f0), g.vmath("MULTIPLY", metal, base)))
+    if "roughness" in passes:
+        g.aov("roughness", rough)
+    if "ior" in passes:
+        g.aov("ior", ior)
+    if "emitter" in passes:
+        g.aov("emitter", value=0.0)
+    return mat
+
+
+# ----------------------------------------------------------------------------------------------------
 # Geometry: one mesh builder per part shape (vertices in the part frame, metres)
 # ----------------------------------------------------------------------------------------------------
 _SEGMENTS = 48  # around cylinders and spheres
+UV_LAYER = "UVMap"
+"""The UV layer every mesh builder emits: coordinates in metres along the surface (``uv_metres``)."""
 
 PART_MESHES = TagDispatch("part shape")
-"""PartSpec.shape -> mesh builder ``dims -> (vertices, faces, smooth)``; smooth: True (all faces), False, or
-"side" (the first ``_SEGMENTS`` faces, a cylinder's side)."""
+"""PartSpec.shape -> mesh builder ``(dims, origin) -> (vertices, faces, smooth, uvs)``; smooth: True (all faces),
+False, or "side" (the first ``_SEGMENTS`` faces, a cylinder's side); uvs: per face, one (u, v) in metres per
+corner. ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]: planar UVs are taken
+of (p_part + origin) = R^T p_world, so that the boxes of one wall (same R) continue each other's texture. A new
+shape's builder follows the same contract (rooms of issue 14)."""
+
+# Planar UV axes (t, b) per outward face normal, with t x b = n so that no face is mirrored (the tangent frame of a
+# normal map stays right-handed): u = p.t, v = p.b in metres.
+_PLANAR_AXES = {
+    (0, 1): ((0, 1, 0), (0, 0, 1)),  # +x: (y, z)
+    (0, -1): ((0, -1, 0), (0, 0, 1)),  # -x: (-y, z)
+    (1, 1): ((-1, 0, 0), (0, 0, 1)),  # +y: (-x, z)
+    (1, -1): ((1, 0, 0), (0, 0, 1)),  # -y: (x, z)
+    (2, 1): ((1, 0, 0), (0, 1, 0)),  # +z: (x, y)
+    (2, -1): ((-1, 0, 0), (0, 1, 0)),  # -z: (-x, y)
+}
+
+
+def _planar_uvs(verts, face, origin) -> list[tuple[float, float]]:
+    """Per-corner UVs (metres) of a planar face: its points plus ``origin`` projected on the axes of its dominant
+    normal axis."""
+    p = np.asarray([verts[i] for i in face], dtype=np.float64) + np.asarray(origin, dtype=np.float64)
+    nrm = np.cross(p[1] - p[0], p[2] - p[0])
+    axis = int(np.argmax(np.abs(nrm)))
+    t, b = _PLANAR_AXES[(axis, 1 if nrm[axis] > 0 else -1)]
+    return [(float(q @ t), float(q @ b)) for q in p]
 
 
 @PART_MESHES.register("box")
-def _box(dims) -> tuple[list, list, bool]:
+def _box(dims, origin):
     sx, sy, sz = (float(d) / 2 for d in dims)
     v = [(x, y, z) for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]
     # vertex i = 4·ix + 2·iy + iz; faces counter-clockwise seen from outside (outward normals)
     f = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    return v, f, False
+    return v, f, False, [_planar_uvs(v, face, origin) for face in f]
 
 
 @PART_MESHES.register("plane")
-def _plane(dims) -> tuple[list, list, bool]:
+def _plane(dims, origin):
     sx, sy = (float(d) / 2 for d in dims[:2])
-    return [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)], False
+    v, f = [(-sx, -sy, 0.0), (sx, -sy, 0.0), (sx, sy, 0.0), (-sx, sy, 0.0)], [(0, 1, 2, 3)]
+    return v, f, False, [_planar_uvs(v, face, origin) for face in f]  # (x, y)
 
 
 @PART_MESHES.register("cylinder")
-def _cylinder(dims) -> tuple[list, list, bool | str]:
-    """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons."""
+def _cylinder(dims, origin):
+    """Axis z, centred on the origin; the side is smooth-shaded, the caps are separate flat n-gons.
+
+    UVs: side u = r theta (arc length from +x, counter-clockwise; the texture has a seam at theta = 0 unless the
+    circumference is a whole number of map repeats), v = z + origin_z; caps planar (x, y) / (-x, y)."""
     r, h = float(dims[0]), float(dims[1]) / 2
     n = _SEGMENTS
     ring = [(r * math.cos(2 * math.pi * i / n), r * math.sin(2 * math.pi * i / n)) for i in range(n)]
     v = [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # side
     v += [(x, y, -h) for x, y in ring] + [(x, y, h) for x, y in ring]  # caps (own vertices: flat normals)
     f = [(i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
+    arc = [2 * math.pi * r * i / n for i in range(n + 1)]  # unwrapped: the last face ends at 2 pi r, not 0
+    z0, z1 = -h + float(origin[2]), h + float(origin[2])
+    uvs = [[(arc[i], z0), (arc[i + 1], z0), (arc[i + 1], z1), (arc[i], z1)] for i in range(n)]
     f += [tuple(2 * n + i for i in reversed(range(n))), tuple(3 * n + i for i in range(n))]
-    return v, f, "side"
+    uvs += [_planar_uvs(v, face, origin) for face in f[n:]]
+    return v, f, "side", uvs
 
 
 @PART_MESHES.register("sphere")
-def _sphere(dims) -> tuple[list, list, bool]:
+def _sphere(dims, origin):
+    """UVs: u = r theta (longitude arc at the equator, from +x eastwards), v = r phi (latitude arc from the
+    equator): lengths along the equator and the meridians, stretched along u towards the poles; a seam at theta = 0;
+    a pole corner takes the mean longitude of its triangle's other corners. (``origin`` is not used: the
+    coordinates are the sphere's own.)"""
     r = float(dims[0])
     n, m = _SEGMENTS, _SEGMENTS // 2
     v = [(0.0, 0.0, -r)]
@@ -546,30 +701,88 @@ def _sphere(dims) -> tuple[list, list, bool]:
         ]
     v.append((0.0, 0.0, r))
     top = len(v) - 1
+    lon = lambda i: 2 * math.pi * r * i / n  # i in 0..n (unwrapped)
+    lat = lambda j: r * (math.pi * j / m - math.pi / 2)  # ring j in 0..m (0: south pole, m: north pole)
     f = [(0, 1 + (i + 1) % n, 1 + i) for i in range(n)]
+    uvs = [[((lon(i) + lon(i + 1)) / 2, lat(0)), (lon(i + 1), lat(1)), (lon(i), lat(1))] for i in range(n)]
     for j in range(m - 2):
         a, b = 1 + j * n, 1 + (j + 1) * n
         f += [(a + i, a + (i + 1) % n, b + (i + 1) % n, b + i) for i in range(n)]
+        uvs += [
+            [(lon(i), lat(j + 1)), (lon(i + 1), lat(j + 1)), (lon(i + 1), lat(j + 2)), (lon(i), lat(j + 2))]
+            for i in range(n)
+        ]
     last = 1 + (m - 2) * n
     f += [(last + i, last + (i + 1) % n, top) for i in range(n)]
-    return v, f, True
+    uvs += [[(lon(i), lat(m - 1)), (lon(i + 1), lat(m - 1)), ((lon(i) + lon(i + 1)) / 2, lat(m))] for i in range(n)]
+    return v, f, True, uvs
 
 
-def add_part(name: str, part: PartSpec, material, instance: int):
-    """Link a mesh object for one spec part (shape, dims, T_world_part) with ``pass_index = instance``."""
-    verts, faces, smooth = PART_MESHES(part.shape, part.dims, where=name)
+def uv_metres(mesh, uvs) -> None:
+    """Give ``mesh`` the UV layer UV_LAYER from per-face corner UVs in metres (the one place every mesh builder's
+    UVs enter Blender; faces in the order of ``mesh.polygons``, corners in each face's vertex order)."""
+    layer = mesh.uv_layers.new(name=UV_LAYER)
+    flat = [c for face in uvs for corner in face for c in corner]
+    if len(flat) != 2 * len(mesh.loops):
+        raise ValueError(f"{mesh.name}: {len(flat) // 2} UV corners for {len(mesh.loops)} face corners")
+    layer.data.foreach_set("uv", flat)
+
+
+def _mesh_part(name: str, part: PartSpec):
+    """A bpy mesh of a generator.meshes shape: its vertices, faces, UV layer and its analytic vertex normals as
+    custom normals (smooth shading; creases are separate vertices in the mesh, so the normals stay exact there)."""
+    from generator.meshes import part_mesh
+
+    m = part_mesh(part.shape, part.dims, part.profile)
     mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(verts, [], faces)
-    if smooth:
-        n_side = _SEGMENTS if smooth == "side" else len(faces)
-        mesh.polygons.foreach_set("use_smooth", [i < n_side for i in range(len(faces))])
+    mesh.from_pydata(m.vertices.tolist(), [], [list(f) for f in m.faces])
+    mesh.polygons.foreach_set("use_smooth", [True] * len(m.faces))
     mesh.update()
+    mesh.normals_split_custom_set_from_vertices(m.normals.tolist())
+    uv_metres(mesh, m.uvs)
+    return mesh
+
+
+#: Shapes whose meshes come from generator.meshes (with UVs and exact normals); the others from PART_MESHES.
+MESH_SHAPES = ("rbox", "lathe", "extrude")
+
+
+def add_part(name: str, part: PartSpec, material, instance: int, *, shadow: bool = True):
+    """Link a mesh object for one spec part (shape, dims, profile, T_world_part) with ``pass_index = instance``
+    and its UV layer in metres (``uv_metres``; for rbox, lathe and extrude from generator.meshes, in the part's
+    frame).
+
+    ``shadow`` False: the part does not block shadow rays (Cycles ray visibility); build_room passes it for
+    transmissive parts (glass), so sun and sky light reach the room through window panes, while camera, label
+    and reflection rays see the glass as it is."""
+    if part.shape in MESH_SHAPES:
+        mesh = _mesh_part(name, part)
+    else:
+        T = np.asarray(part.T_world_part, dtype=np.float64).reshape(4, 4)
+        verts, faces, smooth, uvs = PART_MESHES(part.shape, part.dims, T[:3, :3].T @ T[:3, 3], where=name)
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata(verts, [], faces)
+        uv_metres(mesh, uvs)
+        if smooth:
+            n_side = _SEGMENTS if smooth == "side" else len(faces)
+            mesh.polygons.foreach_set("use_smooth", [i < n_side for i in range(len(faces))])
+        mesh.update()
     mesh.materials.append(material)
     obj = bpy.data.objects.new(name, mesh)
     obj.matrix_world = _matrix(part.T_world_part)
     obj.pass_index = int(instance)
+    obj.visible_shadow = bool(shadow)
     bpy.context.scene.collection.objects.link(obj)
     return obj
+
+
+def _from_generator_meshes(dims, origin):
+    raise ValueError("rbox, lathe and extrude parts are built by add_part from generator.meshes (they need the "
+                     "part's profile)")
+
+
+for _shape in MESH_SHAPES:  # registered so that PART_MESHES names every shape of the spec
+    PART_MESHES.register(_shape)(_from_generator_meshes)
 
 
 def _matrix(rows):
@@ -677,33 +890,50 @@ def build_scene(spec: SceneSpec):
 
 @build_scene.register
 def build_room(spec: RoomSceneSpec):
-    """Room: every object's parts with their materials, the lights, the world, a perspective camera."""
+    """Room: every object's parts with their materials, the lights, the world, a perspective camera.
+
+    Library surfaces (``spec.surfaces``): their maps (``generate_maps(material, resolution)``) as image textures at
+    their texel density, normals through tangent-space normal maps."""
     r = spec.render
     scene = new_scene(r.width, r.height)
-    add_aovs(scene, [p for p in spec.passes if p != "normal"])  # room normals: Cycles' Normal pass
+    passes = tuple(p for p in spec.passes if p != "normal")  # room normals: Cycles' Normal pass
+    add_aovs(scene, list(passes))
     mats = {key: build_material(key, m, spec.passes) for key, m in sorted(spec.materials.items())}
+    for key, srf in sorted(spec.surfaces.items()):
+        maps = generate_maps(srf.material, srf.resolution)
+        mats[key] = build_library_material(key, maps, passes, texels_per_m=srf.texels_per_m)
     for obj in spec.objects:
         for i, part in enumerate(obj.parts):
-            add_part(f"{obj.name}.{i}", part, mats[obj.material], obj.instance)
+            key = part.material or obj.material
+            glass = key in spec.materials and spec.materials[key].transmission > 0
+            add_part(f"{obj.name}.{i}", part, mats[key], obj.instance, shadow=not glass)
     for i, light in enumerate(spec.lights):
         add_light(f"light.{i}", light)
-    set_world(scene, spec.world.color, spec.world.strength)
+    if spec.world.sky is not None:
+        set_sky(scene, spec.world.sky)
+    else:
+        set_world(scene, spec.world.color, spec.world.strength)
     cam = add_camera(scene, spec.camera.lens_mm, spec.camera.sensor_width_mm)
     return scene, cam
 
 
 @build_scene.register
 def build_flat(spec: FlatSceneSpec):
-    """Flat swatch: a ``size_m`` square plane at z = 0 (identity frame = swatch frame), its material with the
-    closed-form normal, and an orthographic camera above it.
+    """Flat swatch: a ``size_m`` square plane at z = 0 (identity frame = swatch frame) carrying its library
+    material's maps (``generate_maps(material, resolution)``) at one texel per pixel, and an orthographic camera
+    above it.
 
-    Blender's image has its top row at +y; the worker flips rows so that row r lies at
-    ``y = (r + 0.5)/resolution·size_m − size_m/2`` (``generator.materials.swatch_points``).
+    The plane's UVs are (x, y) in metres; texture coordinates x / size_m + 1/2 put texel (row, col) under pixel
+    centre (col, row) of the swatch frame. Blender's image has its top row at +y; the worker flips rows so that row r
+    lies at ``y = (r + 0.5)/resolution·size_m − size_m/2`` (the spec's convention).
     """
     scene = new_scene(spec.resolution, spec.resolution)
     add_aovs(scene, list(spec.passes))
-    mat = build_material("swatch", spec.material, spec.passes, normal=spec.normal)
     size = float(spec.size_m)
+    maps = generate_maps(spec.material, spec.resolution)
+    mat = build_library_material(
+        "swatch", maps, spec.passes, texels_per_m=spec.resolution / size, offset=(0.5, 0.5), world_normal=True
+    )
     identity = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
     add_part("swatch", PartSpec(shape="plane", T_world_part=identity, dims=(size, size)), mat, 1)
     cam = add_ortho_camera(scene, size)

@@ -67,7 +67,11 @@ class RoomSettings:
     frames: int
     """Frames per room (camera poses along the path), 1..10000."""
     objects: tuple[int, int] = (3, 12)
-    """[min, max] number of furniture/items per room (room shell not counted), 1 <= min <= max <= 24."""
+    """[min, max] number of furniture/items per room (room shell not counted), 1 <= min <= max <= 64."""
+    path_rate_hz: float = 30.0
+    """Sampling rate (Hz) of the handheld camera path, in (0, 1000]."""
+    stride: int = 1
+    """The dataset stores every stride-th pose of the path (1..1000): frame i is at i * stride / path_rate_hz s."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,11 @@ class FlatSettings:
     """Number of flat swatches (>= 0)."""
     resolution: int
     """Swatch maps are resolution x resolution pixels (16..8192)."""
+    mix_fraction: float = 0.3
+    """Share of swatches whose material is a pairwise mix of two families (generator.svbrdf), in [0, 1]."""
+    crop: int = 0
+    """Side (pixels) of the random square crop a trainer takes from each swatch (the thesis trains on 256^2 crops
+    of larger maps); 0 = the whole swatch. Recorded for the consumers, the generator renders whole swatches."""
 
 
 @dataclass(frozen=True)
@@ -140,10 +149,17 @@ def _validate(defn: DatasetDefinition, v: Checker) -> None:
         _int_range(v, "rooms.count", defn.rooms.count, 0, 1_000_000)
         _int_range(v, "rooms.frames", defn.rooms.frames, 1, 10_000)
         lo, hi = defn.rooms.objects
-        v.check("rooms.objects", list(defn.rooms.objects), 1 <= lo <= hi <= 24, "[min, max] with 1 <= min <= max <= 24")
+        v.check("rooms.objects", list(defn.rooms.objects), 1 <= lo <= hi <= 64, "[min, max] with 1 <= min <= max <= 64")
+        rate = defn.rooms.path_rate_hz
+        v.check("rooms.path_rate_hz", rate, 0 < rate <= 1000, "a rate in (0, 1000] Hz")
+        _int_range(v, "rooms.stride", defn.rooms.stride, 1, 1000)
     if defn.flat is not None:
         _int_range(v, "flat.count", defn.flat.count, 0, 1_000_000)
         _int_range(v, "flat.resolution", defn.flat.resolution, 16, 8192)
+        f = defn.flat
+        v.check("flat.mix_fraction", f.mix_fraction, 0.0 <= f.mix_fraction <= 1.0, "a fraction in [0, 1]")
+        crop_ok = 0 <= f.crop <= f.resolution
+        v.check("flat.crop", f.crop, crop_ok, f"0 (no crop) or a side <= flat.resolution = {f.resolution}")
     fractions = dataclasses.asdict(defn.splits)
     for name, x in fractions.items():
         v.check(f"splits.{name}", x, 0.0 <= x <= 1.0, "a fraction in [0, 1]")

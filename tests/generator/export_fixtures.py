@@ -88,6 +88,8 @@ def make_dataset(root: Path, seed: int = 0) -> Path:
         spec = {"family": family, "passes": passes, "implied": implied, "seed": 7}
         if camera is not None:
             spec["camera"] = camera
+        else:  # a swatch names its library material (the card's materials part reads it)
+            spec["material"] = {"family": "plaster", "mix": None}
         (root / layout.scene_file(sid)).write_text(json.dumps(spec, sort_keys=True))
         if family == "room":
             K = np.array([[9.0, 0.0, W / 2 - 0.5], [0.0, 9.5, H / 2 - 0.5], [0.0, 0.0, 1.0]])
