@@ -75,7 +75,8 @@ THESIS_TABLE1 = {
     "L_IR": {"normal": 0.917, "diffuse": 0.811, "roughness": 0.836, "specular": 0.908, "mean": 0.868},
 }
 SUMMARY_COLUMNS = ["model", "loss", "map", "ssim_mean", "ci95_low", "ci95_high", "n_seeds", "n_swatches", "wall_s"]
-CLAIM_COLUMNS = ["claim", "verdict", "diff", "ci95_low", "ci95_high"]
+CLAIM_COLUMNS = ["claim", "verdict", "diff", "ci95_low", "ci95_high", "wall_s"]
+"""DESIGN.md's five columns, then ``wall_s`` (bench/tracks/base.py: what the row cost, here the runs of both sides)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,7 +222,7 @@ def _tidy_scores(per: dict, model: str, loss: str, seed: int, swatches: list[str
     rows = [{"model": model, "loss": loss, "seed": seed, "swatch": sw, "map": k, "ssim": float(v[i])}
             for k, v in per.items() if k in (*MAPS, "mean", "coverage") for i, sw in enumerate(swatches)]
     df = pd.DataFrame(rows)
-    df["wall_s"] = wall_s / max(len(swatches), 1)  # what scoring one swatch of this run cost (its share)
+    df["wall_s"] = wall_s / max(len(df), 1)  # each row's share of the scoring time: the rows sum to it
     return df
 
 
@@ -333,8 +334,9 @@ def paired_claim(scores: pd.DataFrame, model: str, better: str, other: str, m: s
     return crossed_interval(diff)
 
 
-def claims_table(scores: pd.DataFrame) -> pd.DataFrame:
-    """claims.csv: the thesis's claims (flat) and "trained beats the trivial baselines" (every model, mean SSIM)."""
+def claims_table(scores: pd.DataFrame, wall: pd.DataFrame | None = None) -> pd.DataFrame:
+    """claims.csv: the thesis's claims (flat) and "trained beats the trivial baselines" (every model, mean SSIM);
+    ``wall_s`` = the wall seconds of both sides' runs (from ``wall``: model, loss, wall_s; NaN without it)."""
     from method.metrics.intervals import verdict
 
     specs = [("flat", *c) for c in THESIS_CLAIMS]
@@ -349,8 +351,10 @@ def claims_table(scores: pd.DataFrame) -> pd.DataFrame:
         iv = paired_claim(scores, model, better, other, m)
         if iv is None:
             continue
+        cost = float("nan") if wall is None else float(
+            wall[(wall["model"] == model) & wall["loss"].isin([better, other])]["wall_s"].sum())
         rows.append({"claim": f"{model}: {claim}", "verdict": verdict(iv), "diff": iv.mean, "ci95_low": iv.low,
-                     "ci95_high": iv.high})
+                     "ci95_high": iv.high, "wall_s": cost})
     return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
 
 
@@ -470,8 +474,9 @@ class MaterialsTrack(ReportFromItems):
         summary = summarize_scores(scores, wall)
         write_csv(out / "summary.csv", summary)
         write_csv(out / "table1.csv", wide_table(summary, runs_df))
-        write_csv(out / "claims.csv", claims_table(scores))
-        write_csv(out / "thesis_table1.csv", pd.DataFrame([{"loss": k, **v} for k, v in THESIS_TABLE1.items()]))
+        write_csv(out / "claims.csv", claims_table(scores, wall))
+        write_csv(out / "thesis_table1.csv", pd.DataFrame([{"loss": k, **v, "wall_s": float("nan")}  # not ours to time
+                                                           for k, v in THESIS_TABLE1.items()]))
         # the curves score the first curve_swatches held-out scenes: draw the baselines on those same scenes
         curve_ids = {m: v["held_out"][: prof.curve_swatches] for m, v in notes["held_out_split"].items()
                      if isinstance(v, dict) and "held_out" in v}
@@ -547,7 +552,7 @@ class MaterialsTrack(ReportFromItems):
             items.append(Table(s.reset_index(drop=True), title=f"{model}: 95 % intervals over seeds",
                                columns=("loss", "map", "ssim_mean", "ci95_low", "ci95_high", "n_seeds", "n_swatches")))
         thesis = read_csv(out_dir / "thesis_table1.csv")
-        items.append(Table(thesis, title="Thesis Table 1 (§4.5.1)",
+        items.append(Table(thesis, title="Thesis Table 1 (§4.5.1)", columns=("loss", *MAPS, "mean"),
                            caption="300K iterations on 1,850 maps, 200 test sets, GTX 1080 Ti; CPU seconds here."))
         for k, v in notes.get("skipped", {}).items():
             items.append(f"- {k} skipped: {v}")

@@ -115,6 +115,7 @@ def test_claims_are_paired_intervals_with_the_stated_verdicts(run):
     scores = pd.read_csv(ctx.out_dir / "scores.csv")
     claims = pd.read_csv(ctx.out_dir / "claims.csv").set_index("claim")
     assert list(claims.columns) == mt.CLAIM_COLUMNS[1:]
+    assert mt.CLAIM_COLUMNS[:5] == ["claim", "verdict", "diff", "ci95_low", "ci95_high"]  # DESIGN.md's schema
     for claim, better, other, m in mt.THESIS_CLAIMS:
         row = claims.loc[f"flat: {claim}"]
         s = scores[(scores["model"] == "flat") & (scores["map"] == m)]
@@ -125,6 +126,9 @@ def test_claims_are_paired_intervals_with_the_stated_verdicts(run):
         assert row["verdict"] == verdict(iv)
     # baselines pair every seed of the trained row with the one deterministic baseline value per swatch
     row = claims.loc["flat: L1 > train_mean (mean)"]
+    runs = pd.read_csv(ctx.out_dir / "runs.csv")
+    base_cost = scores[(scores["loss"] == "train_mean") & (scores["model"] == "flat")]["wall_s"].sum()
+    assert row["wall_s"] == pytest.approx(runs[runs["loss"] == "L1"]["wall_s"].sum() + base_cost)
     s = scores[(scores["model"] == "flat") & (scores["map"] == "mean")]
     a = s[s["loss"] == "L1"].pivot_table(index="seed", columns="swatch", values="ssim").to_numpy()
     b = s[s["loss"] == "train_mean"].pivot_table(index="seed", columns="swatch", values="ssim").to_numpy()
