@@ -18,7 +18,8 @@ Quality: ATE RMSE (``bench.metrics.trajectory.ate_rmse``) and map accuracy/compl
 An in-process sweep gives odometry error against run time over ICP iterations and downsampling, ours
 and Open3D's.
 
-Outputs (ctx.out_dir, written through :mod:`bench.io`): measurements.csv, sweep.csv, error_vs_time.png,
+Outputs (ctx.out_dir, written through :mod:`bench.io`): measurements.csv, sweep.csv, ate_by_step.csv and targets.csv
+(derived from measurements.csv), error_vs_time.png,
 ate_vs_step.png, env.json, inputs/ and runs/. The report is built from those files as tidy frames
 (:meth:`GeometryTrack.report_items`).
 """
@@ -288,7 +289,18 @@ class GeometryTrack(ReportFromItems):
             row = self._measure(job, sequences[job.sequence], out, gs_python, gs_status)
             append_row(csv, row)
         self._sweep(ctx, sequences, out)
+        self._derive(out)
         self._plot(out)
+
+    @staticmethod
+    def _derive(out: Path) -> None:
+        """The report's derived tables as CSVs of their own (every number of the report is a CSV row):
+        ate_by_step.csv and targets.csv, both from measurements.csv."""
+        df = read_csv(out / "measurements.csv")
+        for name, frame in (("ate_by_step.csv", GeometryTrack.ate_by_step(df)), ("targets.csv",
+                                                                                GeometryTrack.targets(df))):
+            if len(frame):
+                write_csv(out / name, frame)
 
     # --- one subprocess measurement -------------------------------------------------------------------
     def _measure(self, job: Job, seq, out: Path, gs_python, gs_status) -> dict:
@@ -447,7 +459,7 @@ class GeometryTrack(ReportFromItems):
         ax.legend(fontsize=6)
         fig.tight_layout()
         save_figure(fig, out / "error_vs_time.png", dpi=120)
-        jerky = GeometryTrack.ate_by_step(read_csv(out / "measurements.csv"))
+        jerky = read_csv(out / "ate_by_step.csv") if (out / "ate_by_step.csv").exists() else pd.DataFrame()
         if len(jerky):
             long = jerky.melt(id_vars=["step_deg", "step_cm"], value_vars=[m for m in JERKY_METHODS if m in jerky],
                               var_name="method", value_name="ate_mm")
@@ -458,12 +470,13 @@ class GeometryTrack(ReportFromItems):
     # --- report: tidy frames ----------------------------------------------------------------------------
     @staticmethod
     def ate_by_step(df: pd.DataFrame) -> pd.DataFrame:
-        """ATE (mm) of every jerky sequence: one row per step size, one column per method, and the ratios of
-        ours to Open3D's multi-scale ICP."""
+        """ATE (mm) of every jerky sequence: one row per step size, one column per method, the ratios of
+        ours to Open3D's multi-scale ICP, and ``wall_s`` (the sequence's measurements summed)."""
         ok = df[(df["status"] == "ok") & df["sequence"].str.startswith("jerky_")]
         if not len(ok):
             return pd.DataFrame()
         t = ok.pivot_table(index="sequence", columns="method", values="ate_m", aggfunc="first") * 1e3
+        wall = ok.groupby("sequence")["wall_s"].sum().reindex(t.index)
         steps = t.index.str.extract(r"jerky_([0-9.]+)deg_([0-9.]+)cm").astype(float)
         t = t.reset_index(drop=True)
         t.insert(0, "step_cm", steps[1].to_numpy())
@@ -472,12 +485,14 @@ class GeometryTrack(ReportFromItems):
         for ours in ("ours_icp", "ours_icp_prev_pose"):
             if ours in t and "open3d_icp_multiscale" in t:
                 t[f"{ours}/open3d_multiscale"] = t[ours] / t["open3d_icp_multiscale"]
+        t["wall_s"] = wall.to_numpy()  # the measurements of the step's sequence, all methods
         return t.sort_values("step_deg").reset_index(drop=True)
 
     @staticmethod
     def targets(df: pd.DataFrame) -> pd.DataFrame:
         """Issue targets read from the measured rows: one row per (target, sequence) with the measured value,
-        the reference it is compared with, their ratio and whether the target is met."""
+        the reference it is compared with, their ratio, whether the target is met and ``wall_s`` (the measured
+        row's run time)."""
         ok = df[df["status"] == "ok"]
 
         def val(seq, method, frames, mode, col):
@@ -516,6 +531,11 @@ class GeometryTrack(ReportFromItems):
                 if seq.startswith("jerky_"):
                     rows.append(dict(target="ATE ≤ 5 mm", sequence=seq, frames=np.nan, method=m, measured=a,
                                      reference=0.005, ratio=a / 0.005, met=a <= 0.005))
+        for r in rows:  # the measured row's run time
+            L = r["frames"]
+            if math.isnan(L):
+                L = int(ok.loc[ok["sequence"] == r["sequence"], "frames"].max())
+            r["wall_s"] = val(r["sequence"], r["method"], L, "forward", "wall_s")
         return pd.DataFrame(rows)
 
     def report_items(self, out_dir: Path) -> list:
@@ -531,17 +551,16 @@ class GeometryTrack(ReportFromItems):
                                 "peak_growth_mb", "map_points", "ate_m", "accuracy_mean_m", "recall", "status",
                                 "wall_s") if c in df.columns]
             items.append(Table(df[cols].reset_index(drop=True), title="Measurements"))
-            jerky = self.ate_by_step(df)
-            if len(jerky):
-                items += [Table(jerky, title="ATE (mm) against step size: jerky paths, 120×160",
+            if (out / "ate_by_step.csv").exists():
+                items += [Table(read_csv(out / "ate_by_step.csv"),
+                                title="ATE (mm) against step size: jerky paths, 120×160",
                                 caption="Every frame-to-frame motion is the stated rotation and camera travel in a "
                                         "random direction. Open3D runs frame to frame from the identity; ours "
                                         "frame to model, with (ours_icp) and without (ours_icp_prev_pose) the "
                                         "motion model."),
                           Figure("ate_vs_step.png", "ATE against step size")]
-            t = self.targets(df)
-            if len(t):
-                items.append(Table(t, title="Targets"))
+            if (out / "targets.csv").exists():
+                items.append(Table(read_csv(out / "targets.csv"), title="Targets"))
         if (out / "sweep.csv").exists():
             items += [Table(read_csv(out / "sweep.csv"), title="Error against run time (frame-to-frame, 240×320)"),
                       Figure("error_vs_time.png", "error vs time")]

@@ -11,6 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from bench.io import read_csv, write_csv
+from bench.tables import Table
 from bench.tracks.geometry import (
     COLUMNS,
     GeometryTrack,
@@ -103,7 +105,7 @@ def test_append_row_keeps_columns_aligned(tmp_path):
 
 
 def _row(seq, method, **kw):
-    return {"sequence": seq, "method": method, "frames": 8, "mode": "forward", "status": "ok", **kw}
+    return {"sequence": seq, "method": method, "frames": 8, "mode": "forward", "status": "ok", "wall_s": 1.5, **kw}
 
 
 def test_ate_by_step_and_targets_are_tidy_frames():
@@ -131,6 +133,21 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     assert room["ratio"] == pytest.approx(1.5) and not bool(room["met"])
     big = g[(g["sequence"] == jerky_name(10.0, 0.2)) & (g["target"] == "ATE ≤ 5 mm")].iloc[0]
     assert bool(big["met"]) and not (g[g["sequence"] == "room_0000"]["target"] == "ATE ≤ 5 mm").any()
+    assert t["wall_s"].tolist() == [3.0, 3.0]  # the track's wall_s contract: the sequence's rows summed
+    assert (g["wall_s"].dropna() == 1.5).all() and g["wall_s"].notna().sum() >= 8  # the measured row's
+
+
+def test_report_tables_are_the_derived_csvs(tmp_path):
+    """The report's step and target tables are read from ate_by_step.csv / targets.csv, written by _derive from
+    measurements.csv (every number in the report is a CSV row)."""
+    rows = [_row(jerky_name(2.0, 0.04), "ours_icp", ate_m=0.0001),
+            _row(jerky_name(2.0, 0.04), "open3d_icp_multiscale", ate_m=0.002)]
+    write_csv(tmp_path / "measurements.csv", pd.DataFrame(rows).reindex(columns=COLUMNS))
+    GeometryTrack._derive(tmp_path)
+    t = read_csv(tmp_path / "ate_by_step.csv")
+    assert t["ours_icp"].tolist() == pytest.approx([0.1]) and (tmp_path / "targets.csv").exists()
+    titles = [i.title for i in GeometryTrack().report_items(tmp_path) if isinstance(i, Table)]
+    assert "Targets" in titles and any(x.startswith("ATE (mm) against step size") for x in titles)
 
 
 @pytest.mark.slow
