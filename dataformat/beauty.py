@@ -9,20 +9,32 @@ light levels across scenes) divides the exposure out with :func:`read_radiance` 
 scalings are float32 multiplies, so the radiance they return is the rendered one to float32 rounding (relative
 error <= 2**-23, two roundings of 2**-24; exact where the stops are whole).
 
-A frame without the attribute (flat swatches, which have no beauty) has 0 stops.
+A frame without the attribute (flat swatches, which have no beauty) has 0 stops. The scene's exposure is metered
+once and recorded beside its frames (:data:`EXPOSURE_FILE`), so a resumed render reuses it.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dataformat.atomic import TMP_MARK
 from dataformat.exr import read_exr, read_exr_header
 
-__all__ = ["EXPOSURE_ATTRIBUTE", "exposure_of", "read_radiance", "scene_radiance"]
+__all__ = [
+    "EXPOSURE_ATTRIBUTE",
+    "EXPOSURE_FILE",
+    "exposure_of",
+    "read_radiance",
+    "record_exposure",
+    "recorded_exposure",
+    "scene_radiance",
+]
 
 EXPOSURE_ATTRIBUTE = "exposure_stops"
 """EXR header attribute (float) holding the exposure of the stored beauty, in stops."""
@@ -65,3 +77,46 @@ def read_radiance(path: str | os.PathLike) -> np.ndarray:
     """Scene-linear radiance (H, W, 3) float32 of a frame EXR: :func:`scene_radiance` of its pixels and header."""
     _, attributes = read_exr_header(path)
     return scene_radiance(read_exr(path), attributes, where=str(path))
+
+
+# ------------------------------------------------------------------------------------------------ the scene's record
+EXPOSURE_FILE = "exposure.json"
+"""Per room, ``scenes/<id>/exposure.json``: ``{"exposure_stops": float, "key": str}``, the exposure metered once
+for the scene whose beauty-relevant spec hashes to ``key``; every later render of that scene (a resumed build, a
+retried or
+parallel shard, another process) reuses it, so all of a scene's frames share one exposure."""
+
+
+def recorded_exposure(scene_dir: str | os.PathLike, key: str) -> float | None:
+    """The stops recorded in ``scene_dir/exposure.json`` for ``key``; None when there is no record, it is for another
+    key (a changed scene), or it does not parse."""
+    path = Path(scene_dir) / EXPOSURE_FILE
+    try:
+        rec = json.loads(path.read_text())
+        ok = rec.get("key") == key and EXPOSURE_ATTRIBUTE in rec
+        stops = exposure_of(rec, where=str(path)) if ok else None
+    except (OSError, ValueError, AttributeError):
+        return None
+    return stops
+
+
+def record_exposure(scene_dir: str | os.PathLike, key: str, stops: float) -> float:
+    """Record ``stops`` for ``key`` in ``scene_dir/exposure.json`` unless a record for ``key`` is there already;
+    returns the recorded stops (the first writer's: two processes metering one scene at once agree on the one that
+    got there first). Complete or absent at every moment: written to a temporary (``atomic``'s naming), then hard
+    linked into place, which fails where a record exists; a stale record (another key, or damaged) is replaced."""
+    path = Path(scene_dir) / EXPOSURE_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}{path.suffix}")
+    try:
+        tmp.write_text(json.dumps({"key": key, EXPOSURE_ATTRIBUTE: float(stops)}, sort_keys=True) + "\n")
+        try:
+            os.link(tmp, path)  # the first writer wins
+        except FileExistsError:
+            have = recorded_exposure(scene_dir, key)
+            if have is not None:
+                return have
+            os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return float(stops)

@@ -5,7 +5,7 @@
     data/<name>/
       dataset.json  manifest.jsonl  frames.csv  SHA256SUMS  README.md (the card)
       scenes/<scene_id>/
-        scene.json  meta.json  cameras.json (rooms)
+        scene.json  meta.json  cameras.json (rooms)  exposure.json (rooms)
         frames/<frame:06d>.exr
         preview/<frame:06d>.png
 
@@ -26,6 +26,7 @@ __all__ = [
     "SCENES",
     "SHA256SUMS",
     "cameras_file",
+    "exposure_file",
     "frame_file",
     "meta_file",
     "preview_file",
@@ -70,6 +71,14 @@ def meta_file(scene_id: str) -> str:
 def cameras_file(scene_id: str) -> str:
     """``scenes/<scene_id>/cameras.json`` (rooms only; :mod:`dataformat.cameras`)."""
     return f"{scene_dir(scene_id)}/cameras.json"
+
+
+def exposure_file(scene_id: str) -> str:
+    """``scenes/<scene_id>/exposure.json`` (rooms only; :data:`dataformat.beauty.EXPOSURE_FILE`): the exposure of
+    its beauty, metered once."""
+    from dataformat.beauty import EXPOSURE_FILE
+
+    return f"{scene_dir(scene_id)}/{EXPOSURE_FILE}"
 
 
 def frame_file(scene_id: str, frame: int) -> str:

@@ -13,7 +13,8 @@ Checks, each problem reported as one line naming the file (and what was expected
    each room's cameras.json (not in the manifest) exists and holds the cameras of its scene.json.
 5. Each frame EXR's channel names are exactly those of its passes, and a room frame's header carries its
    camera — ``worldToCamera``, ``worldToNDC`` and ``intrinsics`` equal (to float32) to those made from its
-   scene's cameras.json (:func:`dataformat.cameras.exr_camera_problems`). Headers only, no pixels.
+   scene's cameras.json (:func:`dataformat.cameras.exr_camera_problems`), and one with a beauty its exposure —
+   ``exposure_stops``, a float equal to its scene's exposure.json. Headers only, no pixels.
 6. dataset.json's totals equal the manifest's.
 """
 
@@ -24,7 +25,16 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from dataformat import PASS_CHANNELS, checksums, layout, manifest, read_cameras, read_exr_header
+from dataformat import (
+    EXPOSURE_ATTRIBUTE,
+    PASS_CHANNELS,
+    checksums,
+    exposure_of,
+    layout,
+    manifest,
+    read_cameras,
+    read_exr_header,
+)
 from dataformat.cameras import exr_camera_problems
 
 
@@ -102,6 +112,7 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
     # 5. channels and the header camera
     if check_channels:
         cameras: dict[str, object] = {}  # scene_id -> Cameras, or None where cameras.json is unreadable
+        exposures: dict[str, object] = {}  # scene_id -> the stops of exposure.json, or a problem (str)
         for r in records:
             f = root / r["file"]
             if not f.is_file():
@@ -113,6 +124,8 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
                 continue
             if r["family"] == "room":
                 problems += _header_camera_problems(root, f, r, attrs, cameras)
+                if "rgb" in r["passes"]:
+                    problems += _exposure_problems(root, f, r, attrs, exposures)
             try:
                 want = expected_channels(r["passes"])
             except KeyError as e:
@@ -145,6 +158,32 @@ def _header_camera_problems(root: Path, f: Path, r: dict, attrs: dict, cameras: 
         return [f"{root / layout.cameras_file(sid)}: has {cams.num_frames} poses, the manifest has frame {i}"]
     found = exr_camera_problems(attrs, cams.K, cams.T_world_cam[i], cams.width, cams.height)
     return [f"{f}: {p}" for p in found]
+
+
+def _exposure_problems(root: Path, f: Path, r: dict, attrs: dict, exposures: dict) -> list[str]:
+    """A room frame's ``exposure_stops``: a float header attribute, equal to its scene's exposure.json (read once per
+    scene; a missing or unreadable record is reported once)."""
+    sid = r["scene_id"]
+    try:
+        stops = exposure_of(attrs, where=str(f)) if EXPOSURE_ATTRIBUTE in attrs else None
+    except ValueError as e:
+        return [str(e)]
+    if stops is None:
+        return [f"{f}: no {EXPOSURE_ATTRIBUTE} in the header (the beauty's exposure; re-run the build)"]
+    if sid not in exposures:
+        path = root / layout.exposure_file(sid)
+        try:
+            rec = json.loads(path.read_text())
+            if EXPOSURE_ATTRIBUTE not in rec:
+                raise ValueError(f"no {EXPOSURE_ATTRIBUTE}")
+            exposures[sid] = exposure_of(rec, where=str(path))
+        except (OSError, ValueError, TypeError) as e:
+            exposures[sid] = None
+            return [f"{path}: missing or unreadable ({e})"]
+    want = exposures[sid]
+    if want is None or stops == want:
+        return []
+    return [f"{f}: {EXPOSURE_ATTRIBUTE} = {stops}, its scene's exposure.json says {want}"]
 
 
 def _check_against_definition(root: Path, info: dict, records: list[dict]) -> list[str]:

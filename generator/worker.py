@@ -8,7 +8,8 @@ then the label passes in their own cheap render, and writes atomically (temp nam
 * ``frames/%06d.exr`` — one single-part EXR with the passes in ``spec.passes`` (DESIGN.md channel
   names; see :func:`label_channels`),
 * ``preview/%06d.png`` — sRGB preview of ``rgb`` (or of ``diffuse`` for flat swatches),
-* ``cameras.json`` (rooms) — exported from the spec, never read back from Blender.
+* ``cameras.json`` (rooms) — exported from the spec, never read back from Blender,
+* ``exposure.json`` (rooms) — the scene's exposure, metered once (``dataformat.beauty.EXPOSURE_FILE``).
 
 bpy's state leaks from scene to scene (memory, and crashes after many), so every scene is rendered by a process
 of its own running this module (``generator build`` and the render track start one per scene) — except flat
@@ -20,7 +21,9 @@ FRAME lines carry ``"scene"`` = the directory's name (``generator build`` batche
 Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (beauty renders of
 ``meter_frames`` at a quarter of the samples, counted in ``build``) and stores the beauty times 2**stops; the
 stops are a float attribute of every EXR header (``exposure_stops``, ``dataformat.EXPOSURE_ATTRIBUTE``), and
-``dataformat.read_radiance`` divides them out again (the scene-linear radiance).
+``dataformat.read_radiance`` divides them out again (the scene-linear radiance). The stops are metered once per
+scene and recorded in ``exposure.json`` beside the frames (:func:`scene_exposure`): a later process rendering
+frames of the same spec reuses them instead of metering again.
 
 After each frame it prints ``FRAME {json}`` on stdout (frame, file, passes, wall seconds per stage:
 ``build`` — the scene build, counted in the first frame the process renders, then only the camera move;
@@ -41,6 +44,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
+import hashlib
 import json
 import os
 import shutil
@@ -54,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from dataformat import ALL_PASSES, EXPOSURE_ATTRIBUTE, PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
+from dataformat.beauty import record_exposure, recorded_exposure
 from dataformat.cameras import cameras_dict, exr_camera_attributes
 from generator.camera import normals_world_to_cam
 from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec
@@ -224,7 +229,7 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
     _select_device(bb, scene, device)
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
-        stops = meter_room(bb, scene, camera, spec, work) if "rgb" in passes else 0.0
+        stops = scene_exposure(bb, scene, camera, spec, scene_dir, work) if "rgb" in passes else 0.0
         gain = np.float32(2.0**stops)
         build_s = time.perf_counter() - t0  # the build includes the metering
         for f in frames:
@@ -257,6 +262,24 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             _emit(f, rel, passes, seconds)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def exposure_key(spec: RoomSceneSpec) -> str:
+    """sha256 of what a room's metering depends on: its spec without the pass plan (forcing passes changes nothing)."""
+    return hashlib.sha256(dataclasses.replace(spec, passes=(), implied={}).to_json().encode()).hexdigest()
+
+
+def scene_exposure(bb, scene, camera, spec: RoomSceneSpec, scene_dir: Path, work: Path) -> float:
+    """The room's exposure (stops): the one recorded in ``scene_dir/exposure.json`` for this spec
+    (``dataformat.beauty.recorded_exposure``), else metered here (:func:`meter_room`) and recorded, the first
+    process's record winning (``record_exposure``). So a resumed, retried or parallel render of a scene uses the
+    stops of its first metering, never a re-metering that the beauty's process-to-process noise (~1e-5) could move
+    by 1/8 stop."""
+    key = exposure_key(spec)
+    stops = recorded_exposure(scene_dir, key)
+    if stops is None:
+        stops = record_exposure(scene_dir, key, meter_room(bb, scene, camera, spec, work))
+    return stops
 
 
 def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path) -> float:

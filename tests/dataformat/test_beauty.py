@@ -39,3 +39,20 @@ def test_exposure_absent_and_malformed(tmp_path):
         scene_radiance(ch, {EXPOSURE_ATTRIBUTE: float("nan")})
     with pytest.raises(ValueError, match=r"frame: no beauty \(channels \['B'\] missing"):
         scene_radiance({"R": ch["R"], "G": ch["G"]}, {})
+
+
+def test_exposure_record_first_writer_wins(tmp_path):
+    """A scene's exposure record: absent -> None; the first record for a key stays (a second writer gets its stops
+    back); another key (a changed scene) or a damaged file is replaced; no temporary is left."""
+    from dataformat import layout
+    from dataformat.beauty import EXPOSURE_FILE, record_exposure, recorded_exposure
+
+    assert recorded_exposure(tmp_path, "k1") is None
+    assert record_exposure(tmp_path, "k1", 1.25) == 1.25
+    assert record_exposure(tmp_path, "k1", 1.375) == 1.25  # a second process metering the same scene adopts it
+    assert recorded_exposure(tmp_path, "k1") == 1.25 and recorded_exposure(tmp_path, "k2") is None
+    assert record_exposure(tmp_path, "k2", -2.0) == -2.0 and recorded_exposure(tmp_path, "k2") == -2.0
+    (tmp_path / EXPOSURE_FILE).write_text('{"key": "k2", "sto')  # torn by hand
+    assert recorded_exposure(tmp_path, "k2") is None and record_exposure(tmp_path, "k2", 0.5) == 0.5
+    assert sorted(p.name for p in tmp_path.iterdir()) == [EXPOSURE_FILE]
+    assert layout.exposure_file("room_0003") == f"scenes/room_0003/{EXPOSURE_FILE}"

@@ -382,6 +382,28 @@ def test_materials_at_pixel_centres(room):
     assert shapes_seen & set(NEW_SHAPES), f"no library material on a new shape checked: {shapes_seen}"
 
 
+def test_exposure_recorded_once_per_scene(room, tmp_path):
+    """The first process meters the room and records its stops in exposure.json (the same as the full render's, in
+    every header); a later process rendering another frame of the same spec takes the recorded stops, not a
+    re-metering: a sentinel written into the record (+2 stops) is what frame 1's header then holds; a record for
+    another spec (stale key) is metered over."""
+    from dataformat import EXPOSURE_ATTRIBUTE, read_exr_header
+
+    spec, [(a, _), (b, _)] = room
+    stops = {read_exr_header(d / "frames" / f"{f:06d}.exr")[1][EXPOSURE_ATTRIBUTE] for d, f in ((a, 0), (a, 2), (b, 0))}
+    rec = json.loads((b / "exposure.json").read_text())
+    assert stops == {rec[EXPOSURE_ATTRIBUTE]} and isinstance(rec[EXPOSURE_ATTRIBUTE], float), (stops, rec)
+    (tmp_path / "scene.json").write_text(spec.to_json())
+    sentinel = rec[EXPOSURE_ATTRIBUTE] + 2.0
+    (tmp_path / "exposure.json").write_text(json.dumps({**rec, EXPOSURE_ATTRIBUTE: sentinel}))
+    frame_lines(run_worker(tmp_path, "--frames", "1"))
+    assert read_exr_header(tmp_path / "frames" / "000001.exr")[1][EXPOSURE_ATTRIBUTE] == sentinel
+    (tmp_path / "exposure.json").write_text(json.dumps({"key": "another spec", EXPOSURE_ATTRIBUTE: sentinel}))
+    frame_lines(run_worker(tmp_path, "--frames", "1"))
+    assert read_exr_header(tmp_path / "frames" / "000001.exr")[1][EXPOSURE_ATTRIBUTE] == rec[EXPOSURE_ATTRIBUTE]
+    assert json.loads((tmp_path / "exposure.json").read_text()) == rec
+
+
 def test_labels_bit_identical_across_processes(room):
     _, [(a, _), (b, _)] = room
     cha, chb = read_exr(a / "frames" / "000000.exr"), read_exr(b / "frames" / "000000.exr")

@@ -152,3 +152,30 @@ def test_header_camera_must_match_cameras_json(copy):
     assert f"{copy / wrong['file']}: header attribute 'worldToNDC' differs" in " ".join(problems)
     assert f"{copy / bare['file']}: lacks the header attribute 'worldToCamera'" in problems
     assert all(str(copy / wrong["file"]) in p or str(copy / bare["file"]) in p for p in problems), problems
+
+
+def test_exposure_must_be_a_float_equal_to_the_scene_record(copy):
+    """A room frame whose exposure_stops is a string (early builds), or differs from its scene's exposure.json, and a
+    room without exposure.json are named (sha256 records kept consistent, so only the exposure differs)."""
+    from dataformat import EXPOSURE_ATTRIBUTE, checksums, read_exr, read_exr_header, write_exr
+
+    lines = _lines(copy)
+    rooms = [r for r in lines if r["family"] == "room" and "rgb" in r["passes"]]
+    text, other = rooms[0], next(r for r in rooms if r["scene_id"] == rooms[0]["scene_id"] and r is not rooms[0])
+    for r, value in ((text, "1.25"), (other, None)):
+        _, attrs = read_exr_header(copy / r["file"])
+        value = attrs[EXPOSURE_ATTRIBUTE] + 0.125 if value is None else value
+        write_exr(copy / r["file"], read_exr(copy / r["file"]), attributes={**attrs, EXPOSURE_ATTRIBUTE: value})
+        r["sha256"] = checksums.sha256_file(copy / r["file"])
+    _rewrite_lines(copy, lines)
+    missing = next(r["scene_id"] for r in rooms if r["scene_id"] != text["scene_id"])
+    (copy / "scenes" / missing / "exposure.json").unlink()
+    sums = checksums.read_sha256sums(copy / "SHA256SUMS")
+    changed = (text["file"], other["file"], "manifest.jsonl", f"scenes/{missing}/exposure.json")
+    checksums.write_sha256sums(copy, {k: v for k, v in sums.items() if k not in changed})
+    problems = verify(copy)
+    assert f"{copy / text['file']}: exposure_stops = '1.25': expected a finite float attribute (stops)" in problems
+    assert any(p.startswith(f"{copy / other['file']}: exposure_stops = ") and "exposure.json says" in p
+               for p in problems), problems
+    assert any(p.startswith(f"{copy / 'scenes' / missing / 'exposure.json'}: missing") for p in problems), problems
+    assert len(problems) == 3, problems
