@@ -83,8 +83,7 @@ def read_radiance(path: str | os.PathLike) -> np.ndarray:
 EXPOSURE_FILE = "exposure.json"
 """Per room, ``scenes/<id>/exposure.json``: ``{"exposure_stops": float, "key": str}``, the exposure metered once
 for the scene whose beauty-relevant spec hashes to ``key``; every later render of that scene (a resumed build, a
-retried or
-parallel shard, another process) reuses it, so all of a scene's frames share one exposure."""
+retried or parallel shard, another process) reuses it, so all of a scene's frames share one exposure."""
 
 
 def recorded_exposure(scene_dir: str | os.PathLike, key: str) -> float | None:
