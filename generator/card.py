@@ -121,6 +121,14 @@ def front_matter(info: dict[str, Any], records: list[dict[str, Any]],
         "size_categories": [_size_category(len(records))],
     }
     if data_files:
+        # datasets caches a loaded folder by its name and this header alone (not the files' contents): a
+        # description naming the frames' digest makes a re-export of other frames a new cache entry, never a
+        # stale copy of the last one
+        from generator.export.source import source_digest
+
+        digest = source_digest((str(r.get("file")), str(r.get("sha256"))) for r in records)
+        head["dataset_info"] = [{"config_name": family, "description": f"{family} frames of {info['name']}; "
+                                 f"frames digest sha256:{digest}"} for family in sorted(data_files)]
         head["configs"] = [
             {"config_name": family,
              "data_files": [{"split": s, "path": list(data_files[family][s])} for s in SPLITS

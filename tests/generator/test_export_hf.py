@@ -75,6 +75,19 @@ def test_rows_equal_the_exr_channels(tmp_path):
     assert "exr" not in head  # the configs name Parquet files only
 
 
+def test_reexport_of_other_frames_is_not_read_from_the_cache(tmp_path):
+    """datasets caches a folder by its name and card header: a second export of other frames (another seed) to a
+    folder of the same name, read with the same cache, gives the new values, not the cached first export."""
+    cache = tmp_path / "cache"
+    for seed in (0, 1):
+        root = make_dataset(tmp_path / f"hand{seed}", seed=seed)
+        out = tmp_path / f"run{seed}" / "same_name"
+        export_hf(root, out, progress=False)
+        assert check_against_dataset(root, out, cache) == 6
+    heads = [(tmp_path / f"run{s}" / "same_name" / "README.md").read_text().split("---")[1] for s in (0, 1)]
+    assert heads[0] != heads[1] and "frames digest sha256:" in heads[0]
+
+
 def test_shards_split_by_size(tmp_path):
     root = make_dataset(tmp_path / "hand")
     # room frames: 8·6 px · 4 B · (3+1+3+3+3+1+1+1+1 = 17 channels) = 3264 B; 0.007 MiB = 7340 B → 2 per shard
