@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -84,6 +83,8 @@ def make_figure(root: Path, out: Path, scene_id: str | None = None, frame: int =
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from bench.io import save_figure
+
     recs = [json.loads(line) for line in (root / "manifest.jsonl").read_text().splitlines() if line.strip()]
     rooms = sorted({r["scene_id"] for r in recs if r.get("family") == "room"})
     if not rooms:
@@ -134,11 +135,7 @@ def make_figure(root: Path, out: Path, scene_id: str | None = None, frame: int =
     fig.suptitle(f"{root.name}/{scene_id}, frame {frame}: passes; {len(pts)} fused points from "
                  f"{len(frames)} frames (seen from 1 m behind frame {frames[0]})")
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=72)
-    plt.close(fig)
-    os.replace(tmp, out)
+    save_figure(fig, out, dpi=72)
     return {"dataset": str(root), "scene_id": scene_id, "frame": frame, "frames_fused": len(frames),
             "points": int(len(pts)), "passes": sorted(passes), "bytes": out.stat().st_size}
 

@@ -24,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
 
+from dataformat.atomic import atomic_path  # noqa: E402
 from method.nets.flat_net import FlatNetConfig  # noqa: E402
 from method.train.flat import (  # noqa: E402
     FLAT_LOSSES,
@@ -92,8 +93,6 @@ def main(argv=None) -> dict[str, dict[str, float]]:
 
 def _figure(curves: dict, finals: dict, path: Path) -> None:
     """Mean SSIM against training seconds per loss (left) and the final SSIM of each map per loss (right)."""
-    import os
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -112,11 +111,9 @@ def _figure(curves: dict, finals: dict, path: Path) -> None:
     ax2.set(ylabel="SSIM (held out)", title="final SSIM per map")
     ax2.legend(fontsize=8)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:  # the temporary keeps the .png suffix
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
 
 if __name__ == "__main__":
     main()

@@ -229,6 +229,8 @@ def main(spec_path: str) -> None:
                   seconds=wall, s_per_frame=wall / L, odometry_s_per_frame=(float(np.mean(odo)) if odo else None),
                   rss_before_mb=rss0 / 2**20, peak_rss_mb=peak / 2**20, peak_growth_mb=max(0, peak - rss0) / 2**20,
                   map_points=int(len(points)), python=sys.executable)
+    # Written atomically by hand, not through dataformat.atomic / bench.io: this script also runs under the
+    # gradslam venv, which has numpy and torch but neither OpenEXR (imported by the dataformat package) nor pandas.
     tmp = out + ".tmp"
     with open(tmp, "w") as f:
         json.dump(result, f)

@@ -52,7 +52,9 @@ from pathlib import Path
 import pandas as pd
 import torch
 
+from bench.io import save_figure, write_csv
 from bench.tracks.base import TrackContext
+from dataformat.atomic import atomic_write_text
 from method.material.conventions import DEFAULT_CONVENTION
 
 MAPS = ("normal", "diffuse", "roughness", "specular")
@@ -314,12 +316,6 @@ def measure_lir_gap(target, prof: LossEstimatorProfile, seed: int, device) -> pd
 
 
 # --------------------------------------------------------------------------------------- track
-def _write_csv(df: pd.DataFrame, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    df.to_csv(tmp, index=False)
-    tmp.replace(path)
-
-
 def _plot(err: pd.DataFrame, step: pd.DataFrame, path: Path) -> None:
     import matplotlib
 
@@ -340,10 +336,7 @@ def _plot(err: pd.DataFrame, step: pd.DataFrame, path: Path) -> None:
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path, dpi=120)
 
 
 class LossEstimatorTrack:
@@ -378,11 +371,11 @@ class LossEstimatorTrack:
         pred = corrupt(target, 0.5)
         t0 = time.perf_counter()
         step = measure_step_times(target, pred, prof, device)
-        _write_csv(step, ctx.out_dir / "step_time.csv")
+        write_csv(ctx.out_dir / "step_time.csv", step)
         err = measure_estimator_error(target, pred, prof, ctx.seed, device)
-        _write_csv(err, ctx.out_dir / "estimator_error.csv")
+        write_csv(ctx.out_dir / "estimator_error.csv", err)
         gap = measure_lir_gap(target, prof, ctx.seed, device)
-        _write_csv(gap, ctx.out_dir / "lir.csv")
+        write_csv(ctx.out_dir / "lir.csv", gap)
         _plot(err, step, ctx.out_dir / "estimator_error.png")
         notes = {"source": source, "profile": dataclasses.asdict(prof), "device": str(device),
                  "threads": torch.get_num_threads(), "shape": list(target["diffuse"].shape),
@@ -393,9 +386,7 @@ class LossEstimatorTrack:
                  "lir_reference": "eq. 18 by quadrature (l = v) and Monte Carlo E[L_DR] (convention "
                                   f"{DEFAULT_CONVENTION}) with l = v and with l, v independent on the hemisphere",
                  "wall_s": time.perf_counter() - t0}
-        tmp = ctx.out_dir / ".notes.json.tmp"
-        tmp.write_text(json.dumps(notes, indent=2) + "\n")
-        tmp.replace(ctx.out_dir / "notes.json")
+        atomic_write_text(ctx.out_dir / "notes.json", json.dumps(notes, indent=2) + "\n")
 
     def report(self, out_dir: Path) -> str:
         from bench.tables import frame_markdown

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -39,6 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from bench.io import save_figure, write_csv
 from bench.tracks.base import TrackContext
 from dataformat.atomic import atomic_write_text
 
@@ -185,10 +185,10 @@ class RenderTrack:
         # frame's whole cost adds beauty + labels (the same split as ``overhead_share``: overhead / everything).
         overhead = (runs["process_s"] + runs["build_s"]) / shard + runs["write_s"] / runs["frames"]
         runs["overhead_share_shard"] = overhead / (overhead + per_frame)
-        atomic_write_text(out / "runs.csv", runs.drop(columns=["scene_dir"]).to_csv(index=False))
+        write_csv(out / "runs.csv", runs.drop(columns=["scene_dir"]))
         planning, summary = self._planning(out, defn, prof, device)
-        atomic_write_text(out / "planning.csv", planning.to_csv(index=False))
-        atomic_write_text(out / "planning_summary.csv", summary.to_csv(index=False))
+        write_csv(out / "planning.csv", planning)
+        write_csv(out / "planning_summary.csv", summary)
         self._plot(out, runs)
 
     def _timed(
@@ -292,10 +292,7 @@ class RenderTrack:
         for ax in (ax1, ax2):
             ax.xaxis.set_minor_formatter(NullFormatter())
         fig.tight_layout()
-        tmp = out / ".render.png.tmp.png"
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, out / "render.png")
-        plt.close(fig)
+        save_figure(fig, out / "render.png", dpi=110)
 
     # ------------------------------------------------------------------------------------------- report
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dataformat.atomic import atomic_path
 from method.io.tum import read_tum_trajectory, write_tum_trajectory
 from method.structures.pointclouds import Pointclouds
 
@@ -59,16 +60,9 @@ def save_ply(path: str | os.PathLike, pointclouds: Pointclouds, i: int = 0) -> l
     header = ["ply", "format binary_little_endian 1.0", f"element vertex {n}"]
     header += [f"property {ply_type[t]} {name}" for name, t, _ in cols]
     header.append("end_header")
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(("\n".join(header) + "\n").encode("ascii"))
-            fh.write(rec.tobytes())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(("\n".join(header) + "\n").encode("ascii"))
+        fh.write(rec.tobytes())
     return [c[0] for c in cols]
 
 

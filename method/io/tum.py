@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from dataformat.atomic import atomic_write_text
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["TUM_INTRINSICS", "TUM_DEPTH_SCALE", "RGBDSequence", "load_tum", "read_tum_trajectory",
@@ -140,10 +141,7 @@ def write_tum_trajectory(path: str | os.PathLike, timestamps, T_world_cam) -> No
     q = matrix_to_quaternion(T[:, :3, :3])
     lines = ["# timestamp tx ty tz qx qy qz qw"]
     lines += [" ".join([f"{t:.6f}"] + [f"{v:.9f}" for v in (*T[i, :3, 3], *q[i])]) for i, t in enumerate(ts)]
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def _nearest(query: np.ndarray, ref: np.ndarray, max_dt: float) -> np.ndarray:

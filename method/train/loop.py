@@ -8,7 +8,8 @@ What a run guarantees:
   (seed, step) that the task must use for all its sampling (batches, light/view directions). A step's
   randomness therefore depends on nothing but the seed and the step number.
 - **Checkpoints.** ``out_dir/checkpoint.pt`` (model, Adam state, step, training seconds, history) is
-  written to a temporary name and moved into place with ``os.replace``; a crash never leaves half a file.
+  written atomically (:func:`dataformat.atomic_path`: a temporary name, then a rename); a crash never leaves
+  half a file.
 - **Resume.** ``train`` on an ``out_dir`` that holds a checkpoint continues from it. Resuming reproduces
   the uninterrupted run exactly (2 + 2 steps give the parameters of 4 steps, tested) on a deterministic
   device. The stopping rule (``steps``, ``budget_s``) may change between the runs; every other field of
@@ -28,7 +29,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 import random
 import time
 from collections.abc import Callable
@@ -39,6 +39,8 @@ import numpy as np
 import pandas as pd
 import torch
 from torch import nn
+
+from dataformat.atomic import atomic_path, atomic_write_text
 
 CHECKPOINT = "checkpoint.pt"
 CONFIG = "config.json"
@@ -118,10 +120,11 @@ def step_generator(seed: int, step: int) -> torch.Generator:
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write ``obj`` as sorted, indented JSON to ``path`` via a temporary file and ``os.replace``."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=_jsonable))
-    os.replace(tmp, path)
+    """Write ``obj`` as sorted, indented JSON to ``path`` atomically (:func:`dataformat.atomic_write_text`).
+
+    Tuples and sets become lists, paths strings; any other non-JSON value is a ``TypeError`` naming it.
+    """
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=_jsonable))
 
 
 def _jsonable(x: Any) -> Any:
@@ -133,9 +136,8 @@ def _jsonable(x: Any) -> Any:
 
 
 def _save_checkpoint(path: Path, state: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
 
 
 def _check_same_config(saved: dict[str, Any], now: dict[str, Any], path: Path) -> None:
@@ -196,11 +198,10 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
     def checkpoint() -> None:
         _save_checkpoint(ckpt_path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
                                      "step": step, "train_s": train_s, "losses": loss_rows, "evals": eval_rows})
-        pd.DataFrame(loss_rows, columns=["step", "loss", "step_s", "wall_s"]).to_csv(out / "losses.csv.tmp",
-                                                                                    index=False)
-        os.replace(out / "losses.csv.tmp", out / "losses.csv")
-        pd.DataFrame(eval_rows).to_csv(out / "evals.csv.tmp", index=False)
-        os.replace(out / "evals.csv.tmp", out / "evals.csv")
+        with atomic_path(out / "losses.csv") as tmp:
+            pd.DataFrame(loss_rows, columns=["step", "loss", "step_s", "wall_s"]).to_csv(tmp, index=False)
+        with atomic_path(out / "evals.csv") as tmp:
+            pd.DataFrame(eval_rows).to_csv(tmp, index=False)
 
     def run_eval() -> None:
         if evaluate is None or (eval_rows and eval_rows[-1]["step"] == step):

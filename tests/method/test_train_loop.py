@@ -82,7 +82,7 @@ def test_damaged_checkpoint_is_named(tmp_path):
 
 def test_checkpoint_is_complete_and_atomic(tmp_path):
     train(_Regression(), LoopConfig(steps=5, checkpoint_every=2, device="cpu"), tmp_path)
-    assert not list(tmp_path.glob("*.tmp"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.pt", "config.json", "evals.csv", "losses.csv"]
     state = torch.load(tmp_path / CHECKPOINT, weights_only=False)
     assert state["step"] == 5 and len(state["losses"]) == 5 and set(state) >= {"model", "optimizer", "train_s"}
 
