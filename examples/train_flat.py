@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import torch  # noqa: E402
 
 from dataformat.atomic import atomic_path  # noqa: E402
+from dataformat.channels import MAP_NAMES  # noqa: E402
 from method.nets.flat_net import FlatNetConfig  # noqa: E402
 from method.train.flat import (  # noqa: E402
     FLAT_LOSSES,
@@ -36,7 +37,7 @@ from method.train.flat import (  # noqa: E402
 )
 from method.train.loop import LoopConfig, train  # noqa: E402
 
-MAPS = ("normal", "diffuse", "roughness", "specular", "mean")
+MAPS = (*MAP_NAMES, "mean")
 
 
 def main(argv=None) -> dict[str, dict[str, float]]:

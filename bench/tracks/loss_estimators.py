@@ -55,9 +55,9 @@ import torch
 from bench.io import save_figure, write_csv
 from bench.tracks.base import TrackContext
 from dataformat.atomic import atomic_write_text
+from dataformat.channels import MAP_NAMES
 from method.material.conventions import DEFAULT_CONVENTION
 
-MAPS = ("normal", "diffuse", "roughness", "specular")
 N_GRID = (1, 2, 3, 5, 9, 15, 27, 45, 81)
 TARGETS = {"L_IR": 0.2, "L_DR": 1.0}
 
@@ -118,7 +118,7 @@ def load_material(ctx: TrackContext, batch: int, res: int) -> tuple[dict[str, to
     sw, used = [], []
     for sid in ids:  # swatches holding all four maps (a rendering loss needs every map; none is invented)
         maps = load_swatch(ctx.dataset_dir, sid)
-        if all(k in maps for k in MAPS):
+        if all(k in maps for k in MAP_NAMES):
             sw.append(maps)
             used.append(sid)
         if len(sw) == batch:
@@ -128,7 +128,7 @@ def load_material(ctx: TrackContext, batch: int, res: int) -> tuple[dict[str, to
     if sw:
         sw = [sw[i % len(sw)] for i in range(batch)]
         out = {}
-        for k in MAPS:
+        for k in MAP_NAMES:
             x = torch.stack([s[k] for s in sw]).float()  # (B, C, H, W)
             H, W = x.shape[-2:]
             r = min(res, H, W)
@@ -288,7 +288,7 @@ def measure_lir_gap(target, prof: LossEstimatorProfile, seed: int, device) -> pd
                  "diffuse": float((fd["diffuse"] - t["diffuse"]).abs().mean() / math.pi),  # eq. 17: exact
                  "roughness": ref.roughness_exact, "specular": ref.specular_exact}
         exact["total"] = sum(exact.values())
-        for term in (*MAPS, "total"):
+        for term in (*MAP_NAMES, "total"):
             pred = full if term == "total" else {**target, term: full[term]}  # only that map wrong
             t0 = time.perf_counter()
             lir_s = _step(lambda p: L.integrated_rendering_loss(p, target), pred)[0]

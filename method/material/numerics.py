@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import torch
 
+from dataformat.channels import MAP_NAMES
+
 DIFFUSE_MODEL = "D/pi"
 """Diffuse term of the BRDF: ``D/π`` (thesis eq. 13). (The deschaintre loss convention renders ``D(1−S)/π``.)"""
 
@@ -172,7 +174,7 @@ class ExtremeGrid:
         """The material as flat maps {"normal": (1,3,1,M), "diffuse", "roughness" (1,1,1,M), "specular"}."""
         return {
             k: getattr(self, k).t().reshape(1, -1, 1, len(self))  # (1, C, 1, M)
-            for k in ("normal", "diffuse", "roughness", "specular")
+            for k in MAP_NAMES
         }
 
 
