@@ -22,10 +22,13 @@ import hashlib
 import json
 import os
 import subprocess
+import tempfile
 import time
 from collections import Counter, defaultdict
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from dataformat import (
     EXPOSURE_ATTRIBUTE,
@@ -40,7 +43,12 @@ from dataformat import (
 )
 from dataformat.cameras import EXR_CAMERA_ATTRIBUTES
 from dataformat.splits import SPLITS, assign_splits
+from generator import __version__
+from generator.card import write_card
+from generator.definition import load_definition, scene_ids
 from generator.executors import WORKER_MODULE, LocalExecutor, RayExecutor, Shard
+from generator.sampling import make_scene_spec
+from generator.worker import cameras_json
 
 _REPO = Path(__file__).resolve().parents[1]
 
@@ -97,9 +105,6 @@ class BuildResult:
 
 def plan_scenes(defn: Any) -> list[ScenePlan]:
     """Make every scene spec of a validated definition (pure Python, no bpy) and assign splits."""
-    from generator.definition import scene_ids
-    from generator.sampling import make_scene_spec
-
     d = defn.to_dict()
     ids = scene_ids(defn)
     splits = assign_splits([(fam, sid) for fam, _, sid in ids], d["splits"], int(d["seed"]))
@@ -126,8 +131,6 @@ def plan_scenes(defn: Any) -> list[ScenePlan]:
 
 def load_plan(definition_path: str | os.PathLike) -> tuple[Any, list[ScenePlan]]:
     """Load + validate the definition TOML and plan its scenes. Raises DefinitionError (a ValueError)."""
-    from generator.definition import load_definition
-
     defn = load_definition(definition_path)
     return defn, plan_scenes(defn)
 
@@ -160,8 +163,6 @@ def cameras_ok(root: Path, plan: ScenePlan) -> bool:
     swatches, which have none). Not covered by the manifest, so checked on its own."""
     if plan.family != "room":
         return True
-    from generator.worker import cameras_json
-
     path = root / "scenes" / plan.scene_id / "cameras.json"
     try:
         return json.loads(path.read_text()) == json.loads(json.dumps(cameras_json(json.loads(plan.spec_json))))
@@ -209,10 +210,6 @@ def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str
 
 def _ranges(path: Path) -> dict[str, list[float]]:
     """{pass: [min, max]} over the finite values of a frame EXR's channels (for the card's value ranges)."""
-    import numpy as np
-
-    from dataformat.exr import read_exr
-
     out: dict[str, list[float]] = {}
     for name, px in read_exr(path).items():
         p = name.split(".")[0] if "." in name else "rgb"  # "R G B" are the beauty pass
@@ -389,8 +386,6 @@ def generator_version() -> str:
             return out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
         pass
-    from generator import __version__
-
     return __version__
 
 
@@ -438,10 +433,6 @@ PLANNING_SAMPLE_FRAMES = 4
 def _bytes_with_constants(root: Path, file: str, constants: dict[str, float]) -> int:
     """Bytes of frame ``file`` rewritten (to a temporary file) with the left-out passes ``constants``
     ({pass: implied value}) filled in: what the frame would weigh without planning."""
-    import tempfile
-
-    import numpy as np
-
     channels = read_exr(root / file)
     shape = next(iter(channels.values())).shape
     for p, v in constants.items():
@@ -572,8 +563,6 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
 
 def finalize(root: Path, defn: Any, plans: list[ScenePlan], **extra: Any) -> None:
     """Compact the manifest and write frames.csv, dataset.json, README.md (card) and SHA256SUMS (last)."""
-    from generator.card import write_card
-
     latest = manifest.latest_records(manifest.read_manifest(root / layout.MANIFEST))
     # A frame kept from an earlier build keeps its pixels, but its split is the current definition's: splits
     # are not part of the scene spec, so changed fractions re-assign scenes without re-rendering them.

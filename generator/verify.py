@@ -36,6 +36,10 @@ from dataformat import (
     read_exr_header,
 )
 from dataformat.cameras import exr_camera_problems
+from dataformat.splits import assign_splits
+from generator.build import generator_version, plan_scenes
+from generator.definition import definition_from_dict, scene_ids
+from generator.worker import cameras_json
 
 
 def expected_channels(passes: list[str]) -> list[str]:
@@ -188,10 +192,6 @@ def _exposure_problems(root: Path, f: Path, r: dict, attrs: dict, exposures: dic
 
 def _check_against_definition(root: Path, info: dict, records: list[dict]) -> list[str]:
     """Scenes, frames and splits from the definition; passes, implied and seed from each scene.json."""
-    from dataformat.splits import assign_splits
-    from generator.build import generator_version, plan_scenes
-    from generator.definition import definition_from_dict, scene_ids
-
     problems = []
     info_path = root / layout.DATASET_JSON
     try:
@@ -232,8 +232,6 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
             if p.scene_id in specs and (root / "scenes" / p.scene_id / "scene.json").read_text() != p.spec_json:
                 problems.append(f"{root / 'scenes' / p.scene_id / 'scene.json'}: differs from the spec this "
                                 "generator makes from the definition")
-    from generator.worker import cameras_json
-
     for fam, _, sid in ids:
         cams = root / "scenes" / sid / "cameras.json"
         if fam != "room" or sid not in specs:
