@@ -45,14 +45,15 @@ def fuse_scene(root: Path, scene_id: str, frames: list[int]):
     """Fused points (N, 3), colours (N, 3) and diffuse (N, 3) of ``frames`` with ground-truth poses."""
     import torch
 
+    from dataformat import layout, read_cameras
     from method import PointFusion, RGBDImages
 
-    cams = json.loads((root / "scenes" / scene_id / "cameras.json").read_text())
-    per = [frame_passes(root / "scenes" / scene_id / "frames" / f"{f:06d}.exr") for f in frames]
+    cams = read_cameras(root / layout.cameras_file(scene_id))
+    per = [frame_passes(root / layout.frame_file(scene_id, f)) for f in frames]
     stack = lambda p: torch.from_numpy(np.stack([d[p] for d in per]))[None].float()  # noqa: E731  (1, L, H, W, C)
     K4 = torch.eye(4)
-    K4[:3, :3] = torch.tensor(cams["K"])
-    poses = torch.tensor(np.asarray(cams["T_world_cam"])[frames], dtype=torch.float32)[None]  # (1, L, 4, 4)
+    K4[:3, :3] = torch.from_numpy(cams.K)
+    poses = torch.tensor(cams.T_world_cam[frames], dtype=torch.float32)[None]  # (1, L, 4, 4)
     rgbd = RGBDImages(stack("rgb"), stack("depth"), K4[None, None], poses, {"diffuse": stack("diffuse")})
     with torch.no_grad():
         pcs, _ = PointFusion(odom="gt")(rgbd)
@@ -84,14 +85,15 @@ def make_figure(root: Path, out: Path, scene_id: str | None = None, frame: int =
     import matplotlib.pyplot as plt
 
     from bench.io import save_figure
+    from dataformat import layout, read_cameras, read_manifest
 
-    recs = [json.loads(line) for line in (root / "manifest.jsonl").read_text().splitlines() if line.strip()]
+    recs = read_manifest(root / layout.MANIFEST, strict=True)
     rooms = sorted({r["scene_id"] for r in recs if r.get("family") == "room"})
     if not rooms:
         raise SystemExit(f"{root}: no room scenes in manifest.jsonl")
     scene_id = scene_id or rooms[0]
     frames = sorted({int(r["frame"]) for r in recs if r["scene_id"] == scene_id})
-    passes = frame_passes(root / "scenes" / scene_id / "frames" / f"{frame:06d}.exr")
+    passes = frame_passes(root / layout.frame_file(scene_id, frame))
     pts, cols, diff, _ = fuse_scene(root, scene_id, frames)
 
     fig, axes = plt.subplots(3, 3, figsize=(10.5, 8.4))
@@ -118,8 +120,8 @@ def make_figure(root: Path, out: Path, scene_id: str | None = None, frame: int =
         else:
             ax.imshow(np.clip(x, 0, 1))
         ax.set_title(name)
-    K = np.asarray(json.loads((root / "scenes" / scene_id / "cameras.json").read_text())["K"])
-    T0 = np.asarray(json.loads((root / "scenes" / scene_id / "cameras.json").read_text())["T_world_cam"][frames[0]])
+    cams = read_cameras(root / layout.cameras_file(scene_id))
+    K, T0 = cams.K, cams.T_world_cam[frames[0]]
     H, W = passes["depth"].shape[:2]
     for ax, c, title in ((axes.flat[7], srgb(cols), "fused map: rgb"),
                          (axes.flat[8], np.clip(diff, 0, 1), "fused map: diffuse")):
