@@ -38,8 +38,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from bench.io import save_figure, write_csv
-from bench.tracks.base import TrackContext
+from bench.io import read_csv, save_figure, write_csv
+from bench.tables import Figure, Table
+from bench.tracks.base import ReportFromItems, TrackContext
 from dataformat.atomic import atomic_write_text
 
 LABELS_TARGET = 0.05
@@ -141,7 +142,7 @@ def _rgb(path: Path) -> np.ndarray:
     return np.stack([ch[c] for c in "RGB"], axis=-1).astype(np.float64)
 
 
-class RenderTrack:
+class RenderTrack(ReportFromItems):
     name = "render"
 
     def skip_reason(self, ctx: TrackContext) -> str | None:
@@ -296,47 +297,58 @@ class RenderTrack:
 
     # ------------------------------------------------------------------------------------------- report
 
-    def report(self, out_dir: Path) -> str:
-        from bench.tables import format_number, frame_markdown
-
+    def report_items(self, out_dir: Path) -> list[Table | Figure | str]:
+        """The runs table, the 64-spp rows against the targets (verdicts as text), the pass-planning table and
+        what planning saved, and the plot; every number a row of runs.csv or planning_summary.csv."""
         out_dir = Path(out_dir)
-        runs = pd.read_csv(out_dir / "runs.csv")
-        md = [
+        runs = read_csv(out_dir / "runs.csv")
+        plan = read_csv(out_dir / "planning_summary.csv")
+        at64 = runs[(runs["samples"] == 64) & (~runs["denoise"])].reset_index(drop=True)
+        targets = at64[["width", "height", "samples", "labels_share"]].copy()
+        targets[LABELS_COLUMN] = [verdict(x, LABELS_TARGET) for x in at64["labels_share"]]
+        targets[["shard_frames", "overhead_share_shard"]] = at64[["shard_frames", "overhead_share_shard"]]
+        targets[OVERHEAD_COLUMN] = [verdict(x, OVERHEAD_TARGET) for x in at64["overhead_share_shard"]]
+        targets["wall_s"] = at64["wall_s"]
+        planned = plan[plan["arm"] == "planned"].reset_index(drop=True)
+        p = planned.iloc[0]
+        return [
             "One room of the dataset's definition rendered by the real worker (one fresh process per run). "
             "Seconds per frame are the worker's own stage timings; process = wall − stages. Labels share = "
             "labels / (beauty + labels); overhead share = (process + scene build + write) / wall, for the run's "
             f"{int(runs['frames'].iloc[0])} frames and amortised over a shard of {int(runs['shard_frames'].iloc[0])} "
             f"frames (the dataset's scenes). Targets: labels ≤ {LABELS_TARGET:.0%} at 64 spp, overhead ≤ "
             f"{OVERHEAD_TARGET:.0%}. RMSE of linear RGB against a {int(runs['reference_samples'].iloc[0])}-spp "
-            "render (denoise off) at the reference size.\n",
-            frame_markdown(runs, ["width", "height", "samples", "denoise", "beauty_s", "labels_s", "labels_share",
-                                  "process_s", "build_s", "write_s", "overhead_share", "overhead_share_shard", "rmse",
-                                  "frame_bytes", "wall_s"]),
+            "render (denoise off) at the reference size.",
+            Table(runs[list(RUNS_COLUMNS)].reset_index(drop=True), title="Cost per frame"),
+            Table(targets, title="Targets at 64 spp",
+                  caption=f"The runs at 64 spp with denoise off: labels share against the {LABELS_TARGET:.0%} "
+                          f"target, overhead per frame of a shard as long as the dataset's scenes against the "
+                          f"{OVERHEAD_TARGET:.0%} target."),
+            Table(plan[list(PLANNING_COLUMNS)].reset_index(drop=True), title="Pass planning",
+                  caption=f"Measured on room {int(p['room'])} (the one of the first rooms whose plan leaves out the "
+                          "most): the same frames rendered with its planned passes and with every pass forced on; "
+                          f"medians over {int(p['n'])} frames per arm."),
+            Table(planned[["arm", "room", "n", "labels_s_saved_share", "frame_s_saved_share",
+                           "frame_bytes_saved_share", "wall_s"]], title="What planning saved",
+                  caption="Shares of the all-passes arm saved by planning on this room: of the label render, of the "
+                          "frame time (labels + write; the beauty is the same) and of the frame's bytes (flat "
+                          "swatches, which skip beauty and depth altogether, are estimated in dataset.json's "
+                          "pass_planning)."),
+            Figure("render.png", "render"),
         ]
-        at64 = runs[(runs["samples"] == 64) & (~runs["denoise"])]
-        for _, r in at64.iterrows():
-            ok = "meets" if r["labels_share"] <= LABELS_TARGET else "misses"
-            md.append(f"- {int(r['width'])}×{int(r['height'])} at 64 spp: labels "
-                      f"{format_number(100 * r['labels_share'])} % "
-                      f"of the frame ({ok} the {LABELS_TARGET:.0%} target); overhead "
-                      f"{format_number(100 * r['overhead_share_shard'])} % per frame of a "
-                      f"{int(r['shard_frames'])}-frame "
-                      f"shard ({'meets' if r['overhead_share_shard'] <= OVERHEAD_TARGET else 'misses'} the "
-                      f"{OVERHEAD_TARGET:.0%} target).")
-        plan = pd.read_csv(out_dir / "planning_summary.csv")
-        p = plan.set_index("arm").loc["planned"]
-        md += [
-            f"\nPass planning, measured on room {int(p['room'])} (the one of the first rooms whose plan leaves out "
-            "the most): the same frames rendered with its planned passes and with every pass forced on; medians "
-            f"over {int(p['n'])} frames per arm:\n",
-            frame_markdown(plan, ["arm", "passes", "channels", "labels_s", "beauty_s", "write_s", "frame_s",
-                                  "frame_bytes", "saved_s", "labels_s_saved_share", "frame_s_saved_share",
-                                  "frame_bytes_saved_share", "wall_s"]),
-            f"\nPlanning saved {format_number(100 * p['labels_s_saved_share'])} % of the label render, "
-            f"{format_number(100 * p['frame_s_saved_share'])} % of the frame time (labels + write; the beauty is the "
-            "same) and "
-            f"{format_number(100 * p['frame_bytes_saved_share'])} % of the frame's bytes on this room "
-            "(flat swatches, which skip beauty and depth altogether, are estimated in dataset.json's pass_planning).",
-            f"\n![render]({out_dir.name}/render.png)\n",
-        ]
-        return "\n".join(md)
+
+
+RUNS_COLUMNS = ("width", "height", "samples", "denoise", "beauty_s", "labels_s", "labels_share", "process_s",
+                "build_s", "write_s", "overhead_share", "overhead_share_shard", "rmse", "frame_bytes", "wall_s")
+"""Columns of runs.csv in the report's "Cost per frame" table."""
+PLANNING_COLUMNS = ("arm", "passes", "channels", "labels_s", "beauty_s", "write_s", "frame_s", "frame_bytes",
+                    "saved_s", "labels_s_saved_share", "frame_s_saved_share", "frame_bytes_saved_share", "wall_s")
+"""Columns of planning_summary.csv in the report's "Pass planning" table."""
+LABELS_COLUMN = f"labels ≤ {LABELS_TARGET:.0%}"
+OVERHEAD_COLUMN = f"overhead ≤ {OVERHEAD_TARGET:.0%}"
+"""Verdict columns of the "Targets at 64 spp" table ("meets" / "misses")."""
+
+
+def verdict(share: float, target: float) -> str:
+    """"meets" if ``share`` ≤ ``target``, else "misses" (a NaN share misses)."""
+    return "meets" if share <= target else "misses"

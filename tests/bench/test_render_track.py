@@ -3,7 +3,8 @@
 Independent references: OpenImageIO (not dataformat.exr) reads the EXRs the runs left behind for the RMSE
 column and the channel counts; file sizes come from the file system; the channel table is DESIGN.md's,
 typed in here; each derived column is recomputed from its definition in the track's docstring; the
-report's tables and sentences are parsed back and compared with the CSVs at the digits shown.
+report's frames (report_items) are the CSVs' rows, its verdicts the shares against the targets (the
+same on hand-made CSVs without Blender: test_render_report.py).
 Physical checks (can fail on a wrong column): Monte-Carlo error falls with samples per pixel, beauty
 time grows with them.
 """
@@ -12,15 +13,24 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from bench.tables import Figure, Table
 from bench.tracks.base import TrackContext
-from bench.tracks.render import LABELS_TARGET, OVERHEAD_TARGET, PROFILES, RenderTrack
+from bench.tracks.render import (
+    LABELS_COLUMN,
+    LABELS_TARGET,
+    OVERHEAD_COLUMN,
+    OVERHEAD_TARGET,
+    PLANNING_COLUMNS,
+    PROFILES,
+    RUNS_COLUMNS,
+    RenderTrack,
+)
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
@@ -148,59 +158,26 @@ def test_planning_tables_recomputed(quick, tiny_dataset):
     assert a["saved_s"] == 0 and p["frame_bytes"] < a["frame_bytes"]  # fewer channels, fewer bytes
 
 
-def _tables(md: str) -> list[list[list[str]]]:
-    """Every Markdown table of ``md`` as [header, row, ...] lists of cell strings (separator dropped)."""
-    tables, cur = [], []
-    for line in md.splitlines() + [""]:
-        if line.startswith("|"):
-            if not re.fullmatch(r"\|(-+\|)+", line.strip()):  # not the |---|---| separator
-                cur.append([c.strip() for c in line.strip().strip("|").split(" | ")])
-        elif cur:
-            tables.append(cur)
-            cur = []
-    return tables
-
-
-def _shown(cell: str, value) -> bool:
-    """Does a Markdown cell show ``value`` (to the digits it prints)?"""
-    if isinstance(value, (bool, np.bool_)):
-        return cell == str(bool(value))
-    if isinstance(value, str):
-        return cell == value
-    v = float(value)
-    if math.isnan(v):
-        return cell == "–"
-    mantissa, _, exp = cell.partition("e")
-    half_unit = 0.5 * 10.0 ** ((int(exp) if exp else 0) - len(mantissa.partition(".")[2]))  # of the last digit
-    return abs(float(cell) - v) <= half_unit * (1 + 1e-9)
-
-
-def test_report_shows_the_csv_numbers(quick):
+def test_report_items_are_the_csv_rows(quick):
     track, _, out = quick
-    md = track.report(out)
+    items = track.report_items(out)
+    tables = {t.title: t.frame for t in items if isinstance(t, Table)}
+    assert list(tables) == ["Cost per frame", "Targets at 64 spp", "Pass planning", "What planning saved"]
     runs = pd.read_csv(out / "runs.csv")
     plan = pd.read_csv(out / "planning_summary.csv")
-    t_runs, t_plan = _tables(md)
-    for table, df in ((t_runs, runs), (t_plan, plan)):
-        header, rows = table[0], table[1:]
-        assert len(rows) == len(df)
-        for cells, (_, row) in zip(rows, df.iterrows()):
-            for col, cell in zip(header, cells):
-                assert _shown(cell, row[col]), f"{col}: report shows {cell}, CSV has {row[col]}"
-    for _, r in runs[(runs["samples"] == 64) & ~runs["denoise"]].iterrows():
-        line = next(s for s in md.splitlines() if s.startswith(f"- {r['width']}×{r['height']} at 64 spp"))
-        labels_pct, over_pct = map(float, re.findall(r"([\d.]+) %", line))
-        assert labels_pct == pytest.approx(100 * r["labels_share"], rel=5e-3)
-        assert over_pct == pytest.approx(100 * r["overhead_share_shard"], rel=5e-3)
-        verdicts = re.findall(r"(meets|misses) the", line)
-        assert verdicts == ["meets" if r["labels_share"] <= LABELS_TARGET else "misses",
-                            "meets" if r["overhead_share_shard"] <= OVERHEAD_TARGET else "misses"]
-    p = plan.set_index("arm").loc["planned"]
-    saved = re.search(r"Planning saved ([-\d.]+) % of the label render, ([-\d.]+) % of the frame time.*? and "
-                      r"([-\d.]+) % of the frame's bytes", md)
-    for got, col in zip(saved.groups(), ("labels_s_saved_share", "frame_s_saved_share", "frame_bytes_saved_share")):
-        assert float(got) == pytest.approx(100 * p[col], rel=5e-3, abs=1e-9)
-    assert "![render](render/render.png)" in md and (out / "render.png").stat().st_size > 0
+    pd.testing.assert_frame_equal(tables["Cost per frame"], runs[list(RUNS_COLUMNS)])
+    pd.testing.assert_frame_equal(tables["Pass planning"], plan[list(PLANNING_COLUMNS)])
+    saved = tables["What planning saved"]
+    pd.testing.assert_frame_equal(saved, plan[plan["arm"] == "planned"][list(saved.columns)].reset_index(drop=True))
+    at64 = runs[(runs["samples"] == 64) & ~runs["denoise"]].reset_index(drop=True)
+    targets = tables["Targets at 64 spp"]
+    assert len(at64) == len(targets) > 0
+    numeric = ["width", "height", "samples", "labels_share", "shard_frames", "overhead_share_shard", "wall_s"]
+    pd.testing.assert_frame_equal(targets[numeric], at64[numeric])
+    assert list(targets[LABELS_COLUMN]) == ["meets" if x <= LABELS_TARGET else "misses" for x in at64["labels_share"]]
+    assert list(targets[OVERHEAD_COLUMN]) == ["meets" if x <= OVERHEAD_TARGET else "misses"
+                                              for x in at64["overhead_share_shard"]]
+    assert [i.path for i in items if isinstance(i, Figure)] == ["render.png"] and (out / "render.png").stat().st_size
 
 
 def test_rerun_resumes_without_rendering(quick, monkeypatch):
