@@ -4,10 +4,11 @@
     python docs/splice_results.py --results results/README.md --readme README.md --dataset default
 
 The excerpt is taken from the ``## <dataset>`` section that :func:`bench.tables.render_readme` writes: the
-wall-time table, the geometry track's "Targets" table, the loss-estimator track's step-time table (with its
-intro), and the materials track's intro, its ``flat`` table, its claims and the thesis's Table 1. Tracks'
-own headings are found at whatever depth ``bench.tables.demote_headings`` put them. It replaces what lies
-between README.md's ``## Results`` and ``## What is where`` (written atomically) and prints "ok".
+wall-time table, the geometry track's "Targets" table, the loss-estimator track's "Cost per training step"
+table (with the track's intro), and the materials track's intro, its ``flat`` table, its claims and the
+thesis's Table 1. Tracks' own headings are found at whatever depth ``bench.tables.demote_headings`` put
+them. It replaces what lies between README.md's ``## Results`` and ``## What is where`` (written atomically)
+and prints "ok".
 
 It never copies the Settings section (command, dataset folder, machine, versions), and it refuses — naming
 what it found — when the excerpt would carry a commit hash, a ``-dirty`` build state or a machine path, or
@@ -30,7 +31,7 @@ README_START = "## Results\n"
 README_END = "\n## What is where"
 WALL = "Wall time per track (s)"
 TARGETS = ("geometry", "Targets")
-STEPS_END = "\nL_R / L_DR with n renders"
+STEPS = ("loss_estimators", "Cost per training step")
 FLAT = ("materials", "flat")
 CLAIMS = ("materials", "Claims (paired over seeds × swatches)")
 THESIS = ("materials", "Thesis Table 1 (§4.5.1)")
@@ -104,10 +105,8 @@ def excerpt(results_md: str, dataset: str = "default", where: str = "results/REA
                                                                                  "materials")}
     wall = _subsection(ds, WALL, f"{where} ## {dataset}")
     targets = _subsection(track[TARGETS[0]], TARGETS[1], f"{where} ### {TARGETS[0]}")
-    steps = track["loss_estimators"].strip()
-    if STEPS_END.strip() not in steps:
-        raise SpliceError(f"{where} ### loss_estimators: no '{STEPS_END.strip()}' paragraph after the step table")
-    steps = steps[:steps.index(STEPS_END.strip())].strip()
+    steps = (_prose_before_headings(track[STEPS[0]]) + "\n\n"
+             + _subsection(track[STEPS[0]], STEPS[1], f"{where} ### {STEPS[0]}"))
     mat_intro = _prose_before_headings(track["materials"])
     flat, claims, thesis = (_subsection(track[t], title, f"{where} ### {t}") for t, title in (FLAT, CLAIMS, THESIS))
     body = f"""From `results/README.md` of one {dataset} run (the full file also has the render, loss-estimator and

@@ -52,8 +52,9 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-from bench.io import save_figure, write_csv
-from bench.tracks.base import TrackContext
+from bench.io import read_csv, save_figure, write_csv
+from bench.tables import Figure, Table
+from bench.tracks.base import ReportFromItems, TrackContext
 from dataformat.atomic import atomic_write_text
 from dataformat.channels import MAP_NAMES
 from method.material.conventions import DEFAULT_CONVENTION
@@ -339,7 +340,7 @@ def _plot(err: pd.DataFrame, step: pd.DataFrame, path: Path) -> None:
     save_figure(fig, path, dpi=120)
 
 
-class LossEstimatorTrack:
+class LossEstimatorTrack(ReportFromItems):
     """Per-loss step time (ratio to L_R with 9 renders), L_R's n-sample error vs time, L_IR's gap to E[L_DR]."""
 
     name = "loss_estimators"
@@ -388,41 +389,57 @@ class LossEstimatorTrack:
                  "wall_s": time.perf_counter() - t0}
         atomic_write_text(ctx.out_dir / "notes.json", json.dumps(notes, indent=2) + "\n")
 
-    def report(self, out_dir: Path) -> str:
-        from bench.tables import frame_markdown
-
+    def report_items(self, out_dir: Path) -> list[Table | Figure | str]:
+        """Step times with their verdicts against the targets (text), the reference expectations and the
+        n-render errors, the error-vs-time plot and the L_IR gap rows; every number a row of a CSV."""
         out_dir = Path(out_dir)
         notes = json.loads((out_dir / "notes.json").read_text())
-        step = pd.read_csv(out_dir / "step_time.csv")
-        err = pd.read_csv(out_dir / "estimator_error.csv")
-        gap = pd.read_csv(out_dir / "lir.csv")
-        step["meets_target"] = [
-            "" if pd.isna(t) else ("yes" if r <= t else "no")
-            for r, t in zip(step["ratio_to_lr9"], step["target_ratio"])
-        ]
-        refs = err[err["reference"]]
-        md = [
+        step = read_csv(out_dir / "step_time.csv")
+        err = read_csv(out_dir / "estimator_error.csv")
+        gap = read_csv(out_dir / "lir.csv")
+        step["meets_target"] = [meets_target(r, t) for r, t in zip(step["ratio_to_lr9"], step["target_ratio"])]
+        refs = err[err["reference"]].reset_index(drop=True)
+        draws = err[~err["reference"]].reset_index(drop=True)
+        return [
             f"Material: {notes['source']}, maps {notes['shape']} on {notes['device']} ({notes['threads']} threads). "
             f"One step = {notes['step']}; median of {notes['profile']['reps']} interleaved repetitions, timer "
-            f"`{step['timer'].iloc[0]}` (`median_s`; wall per step in `wall_median_s`).\n",
-            frame_markdown(step, ["loss", "domain", "n_renders", "median_s", "ratio_to_lr9", "target_ratio",
-                                  "meets_target", "wall_median_s", "wall_s"]),
-            f"\nL_R / L_DR with n renders as estimates of their expectation (reference: "
-            f"{notes['estimator_reference']}, n = {int(refs['n_renders'].iloc[0])}: "
-            + ", ".join(f"{r.loss} {r.reference_mean:.4g} ± {r.reference_stderr:.2g}" for r in refs.itertuples())
-            + f"); RMS over {notes['profile']['repeats']} draws.\n",
-            frame_markdown(err[~err["reference"]], ["loss", "n_renders", "n_directional", "step_s", "estimate_mean",
-                                                    "rms_error", "rel_rms_error", "wall_s"]),
-            f"\n![estimator error vs time]({out_dir.name}/estimator_error.png)\n",
-            "\nL_IR (closed form, eq. 22) against what it approximates; `term` = only that map wrong "
-            "(`total`: all four), α = corruption strength. Stages: `eq18_exact` (l = v, log of the specular term, "
-            "1-D quadrature; normal: eq. 17's L1), `eq20_linearised` (log(1+x) → x; the thesis's eq. 20 drops a "
-            "factor 2 on the t-term, `eq20_printed`, which its eq. 21 restores), Monte-Carlo E[L_DR] with l = v "
-            "(`E_LDR_coincident`) and with l, v independent on the hemisphere (`E_LDR_mc`). The gap L_IR − E_LDR_mc "
-            "splits into `gap_formula` (linearisation and bound), `gap_transform` (log of the specular term vs the "
-            "loss's radiance, cosine and ε) and `gap_sampling` (l = v vs independent l, v).\n",
-            frame_markdown(gap, ["alpha", "term", "L_IR", "eq18_exact", "eq20_linearised", "eq20_printed",
-                                 "E_LDR_coincident", "E_LDR_mc", "E_LDR_stderr", "gap", "gap_formula",
-                                 "gap_transform", "gap_sampling", "wall_s"]),
+            f"`{step['timer'].iloc[0]}` (`median_s`; wall per step in `wall_median_s`).",
+            Table(step[list(STEP_COLUMNS)], title=STEP_TITLE),
+            Table(refs[["loss", "n_renders", "n_directional", "reference_mean", "reference_stderr", "wall_s"]],
+                  title="Reference expectations",
+                  caption="L_R / L_DR with n renders as estimates of their expectation; the reference: "
+                          f"{notes['estimator_reference']} (`reference_stderr`: its standard error)."),
+            Table(draws[["loss", "n_renders", "n_directional", "step_s", "estimate_mean", "rms_error",
+                         "rel_rms_error", "wall_s"]], title="Estimator error against renders",
+                  caption=f"RMS error against the reference over {notes['profile']['repeats']} draws per n; "
+                          "`step_s`: one training step at that n. Only for n a multiple of 3 (`n_directional` = "
+                          "n // 3 directional pairs) is the n-render value an unbiased estimate of the "
+                          "reference's mixture."),
+            Figure("estimator_error.png", "estimator error vs time"),
+            Table(gap[list(LIR_COLUMNS)], title="L_IR against E[L_DR]",
+                  caption="L_IR (closed form, eq. 22) against what it approximates; `term` = only that map wrong "
+                          "(`total`: all four), α = corruption strength. Stages: `eq18_exact` (l = v, log of the "
+                          "specular term, 1-D quadrature; normal: eq. 17's L1), `eq20_linearised` (log(1+x) → x; "
+                          "the thesis's eq. 20 drops a factor 2 on the t-term, `eq20_printed`, which its eq. 21 "
+                          "restores), Monte-Carlo E[L_DR] with l = v (`E_LDR_coincident`) and with l, v "
+                          "independent on the hemisphere (`E_LDR_mc`). The gap L_IR − E_LDR_mc splits into "
+                          "`gap_formula` (linearisation and bound), `gap_transform` (log of the specular term vs "
+                          "the loss's radiance, cosine and ε) and `gap_sampling` (l = v vs independent l, v)."),
         ]
-        return "\n".join(md)
+
+
+STEP_TITLE = "Cost per training step"
+"""Title of the step-time table (docs/splice_results.py copies it into README.md)."""
+STEP_COLUMNS = ("loss", "domain", "n_renders", "median_s", "ratio_to_lr9", "target_ratio", "meets_target",
+                "wall_median_s", "wall_s")
+"""Columns of the step-time table: step_time.csv's, and the textual verdict ``meets_target``."""
+LIR_COLUMNS = ("alpha", "term", "L_IR", "eq18_exact", "eq20_linearised", "eq20_printed", "E_LDR_coincident",
+               "E_LDR_mc", "E_LDR_stderr", "gap", "gap_formula", "gap_transform", "gap_sampling", "wall_s")
+"""Columns of lir.csv in the L_IR table."""
+
+
+def meets_target(ratio: float, target: float) -> str:
+    """"yes" if a step's ``ratio`` to L_R(9) is ≤ its ``target``, "no" if not, "" where there is no target (NaN)."""
+    if pd.isna(target):
+        return ""
+    return "yes" if ratio <= target else "no"

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 import torch
 
+from bench.tables import Figure, Table
 from bench.tracks import loss_estimators as LE
 from bench.tracks.base import TrackContext
 
@@ -27,15 +28,15 @@ def measured(tmp_path_factory):
     try:
         assert track.skip_reason(ctx) is None
         track.run(ctx)
-        report = track.report(out)
+        items = track.report_items(out)
     finally:
         LE.PROFILES.clear()
         LE.PROFILES.update(saved)
-    return ctx, report
+    return ctx, items
 
 
 def test_step_times_cover_every_loss_with_ratios_to_lr9(measured):
-    ctx, report = measured
+    ctx, _ = measured
     step = pd.read_csv(ctx.out_dir / "step_time.csv").set_index("loss")
     assert {"L1", "L_R", "L_DR", "L_DR(5)", "L_DR(3)", "L_DR autograd", "L_IR", "reflection",
             "disentangled_reflection", "disentangled_reflection autograd", "integrated_reflection"} == set(step.index)
@@ -44,11 +45,37 @@ def test_step_times_cover_every_loss_with_ratios_to_lr9(measured):
     for _, r in step.iterrows():
         assert r["ratio_to_lr9"] == pytest.approx(r["median_s"] / step.loc["L_R", "median_s"], rel=1e-12)
     assert step.loc["L_IR", "target_ratio"] == 0.2 and step.loc["L_DR", "target_ratio"] == 1.0
-    # the report's verdicts are the ratios against the targets
-    for name in ("L_IR", "L_DR"):
-        row = next(l for l in report.splitlines() if l.startswith(f"| {name} |"))
-        want = "yes" if step.loc[name, "ratio_to_lr9"] <= step.loc[name, "target_ratio"] else "no"
-        assert f"| {want} |" in row
+
+
+def test_report_items_are_the_csv_rows_and_the_verdicts_the_ratios(measured):
+    ctx, items = measured
+    out = ctx.out_dir
+    tables = {t.title: t.frame for t in items if isinstance(t, Table)}
+    assert list(tables) == ["Cost per training step", "Reference expectations", "Estimator error against renders",
+                            "L_IR against E[L_DR]"]
+    assert [f.path for f in items if isinstance(f, Figure)] == ["estimator_error.png"]
+    step = pd.read_csv(out / "step_time.csv")
+    shown = tables["Cost per training step"]
+    numeric = [c for c in shown.columns if c != "meets_target"]
+    pd.testing.assert_frame_equal(shown[numeric], step[numeric])
+    # the verdicts: "yes"/"no" where a target exists (L_IR ≤ 0.2, L_DR ≤ 1 × L_R(9)), empty elsewhere
+    want = {"L_IR": 0.2, "L_DR": 1.0}
+    for loss, verdict, ratio in zip(shown["loss"], shown["meets_target"], step["ratio_to_lr9"]):
+        assert verdict == ("" if loss not in want else "yes" if ratio <= want[loss] else "no"), loss
+    err = pd.read_csv(out / "estimator_error.csv")
+    refs, draws = tables["Reference expectations"], tables["Estimator error against renders"]
+    assert list(refs["loss"]) == ["L_R", "L_DR"] and len(draws) == 2 * len(TINY.n_grid)
+    for frame, rows in ((refs, err[err["reference"]]), (draws, err[~err["reference"]])):
+        pd.testing.assert_frame_equal(frame, rows[list(frame.columns)].reset_index(drop=True))
+    gap = pd.read_csv(out / "lir.csv")
+    pd.testing.assert_frame_equal(tables["L_IR against E[L_DR]"], gap[list(LE.LIR_COLUMNS)])
+    assert "wall_s" in gap.columns and all("wall_s" in f.columns for f in tables.values())
+
+
+@pytest.mark.parametrize(("ratio", "target", "want"), [(0.2, 0.2, "yes"), (0.2000001, 0.2, "no"),
+                                                       (0.0, 1.0, "yes"), (5.0, float("nan"), "")])
+def test_meets_target_at_the_boundary(ratio, target, want):
+    assert LE.meets_target(ratio, target) == want
 
 
 def test_estimator_error_falls_with_renders_and_reference_is_consistent(measured):

@@ -48,9 +48,10 @@ class _Geometry:
 class _LossEstimators:
     def report(self, out_dir):
         step = pd.DataFrame({"loss": ["L_R", "L_IR"], "median_s": [0.0286, 0.00136], "wall_s": [0.27, 0.014]})
-        return render_report(["Material: two swatches on cpu.", Table(step),
-                              "L_R / L_DR with n renders as estimates of their expectation.",
-                              Table(pd.DataFrame({"loss": ["L_R"], "rms_error": [0.5]}))], "loss_estimators")
+        return render_report(["Material: two swatches on cpu.", Table(step, title="Cost per training step"),
+                              Table(pd.DataFrame({"loss": ["L_R"], "rms_error": [0.5]}),
+                                    title="Estimator error against renders", caption="RMS over 4 draws."),
+                              Figure("estimator_error.png", "error")], "loss_estimators")
 
 
 class _Materials:
@@ -109,6 +110,7 @@ def test_splices_the_sections_and_nothing_else(tmp_path):
     assert "| L_IR | 0.868 |" in rows and "Held-out split: test (11 scenes)." in section
     assert "Loss convention: **deschaintre**. Budget: 30 s." in section and "Material: two swatches" in section
     assert "Measurements" not in section and "95 % intervals" not in section and "![" not in section
+    assert "Cost per training step" not in section and "RMS over 4 draws" not in section  # heading, next table
     for leak in ("/home/someone", "1a2b3c4", "-dirty", "python -m bench run"):
         assert leak not in section
     # splicing again gives the same README (the Results section is replaced, not appended to)
@@ -137,3 +139,5 @@ def test_names_a_missing_section(tmp_path):
         splice_results.excerpt(text, dataset="tiny")
     with pytest.raises(splice_results.SpliceError, match=r"### geometry: no heading 'Targets'"):
         splice_results.excerpt(text.replace("##### Targets", "##### Goals"))
+    with pytest.raises(splice_results.SpliceError, match=r"### loss_estimators: no heading 'Cost per training step'"):
+        splice_results.excerpt(text.replace("# Cost per training step", "# Step cost"))
