@@ -109,18 +109,19 @@ def excerpt(results_md: str, dataset: str = "default", where: str = "results/REA
              + _subsection(track[STEPS[0]], STEPS[1], f"{where} ### {STEPS[0]}"))
     mat_intro = _prose_before_headings(track["materials"])
     flat, claims, thesis = (_subsection(track[t], title, f"{where} ### {t}") for t, title in (FLAT, CLAIMS, THESIS))
-    body = f"""From `results/README.md` of one {dataset} run (the full file also has the render, loss-estimator and
-stability tables, the plots and every setting):
+    body = f"""From `results/README.md` of one {dataset} run on 2 CPU cores (the full file also has the render,
+loss-estimator and stability tables, the plots and every setting, the machine included):
 
 **Wall time per track (s)**
 
 {wall}
 
-**Geometry: targets at 240×320** (∇PointFusion and ICP against gradslam 0.1.0, same run)
+**Geometry: the targets on every sequence** (∇PointFusion and ICP against gradslam 0.1.0 and Open3D's
+multi-scale ICP, same run; `ratio` is measured / reference, `met` whether the target holds)
 
 {targets}
 
-**Loss cost per training step** (issue #4's targets: L_IR ≤ 0.2×, L_DR ≤ 1× L_R with 9 renders).
+**Loss cost per training step** (targets: L_IR ≤ 0.2×, L_DR ≤ 1× L_R with 9 renders).
 L_R is autograd through the renderer, as the published L_R code; `L_DR` is timed as used (closed-form
 per-pixel gradients, `method.material.disentangled`), `L_DR autograd` the like-for-like row.
 {steps}
