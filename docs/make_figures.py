@@ -137,7 +137,7 @@ def make_figure(root: Path, out: Path, scene_id: str | None = None, frame: int =
     fig.suptitle(f"{root.name}/{scene_id}, frame {frame}: passes; {len(pts)} fused points from "
                  f"{len(frames)} frames (seen from 1 m behind frame {frames[0]})")
     fig.tight_layout()
-    save_figure(fig, out, dpi=72)
+    save_figure(fig, out, dpi=64)  # docs/images stay under tests/test_docs.py MAX_IMAGE_BYTES
     return {"dataset": str(root), "scene_id": scene_id, "frame": frame, "frames_fused": len(frames),
             "points": int(len(pts)), "passes": sorted(passes), "bytes": out.stat().st_size}
 
