@@ -200,6 +200,20 @@ def materials_section(report, sheet: str | None) -> list[str]:
     return out + [""]
 
 
+def _room_previews(records: list[dict[str, Any]]) -> list[str]:
+    """Markdown lines showing each room's first stored frame (its sRGB preview, a path relative to the card);
+    nothing where no room has a preview."""
+    first: dict[str, dict[str, Any]] = {}
+    for r in records:
+        if r.get("family") == "room" and r.get("preview"):
+            if r["scene_id"] not in first or int(r["frame"]) < int(first[r["scene_id"]]["frame"]):
+                first[r["scene_id"]] = r
+    if not first:
+        return []
+    images = " ".join(f"![{sid} frame {int(r['frame'])}]({r['preview']})" for sid, r in sorted(first.items()))
+    return ["Each room's first stored frame (sRGB preview of the exposed beauty):", "", images, ""]
+
+
 def render_card(info: dict[str, Any], records: list[dict[str, Any]],
                 data_files: dict[str, dict[str, list[str]]] | None = None, materials: list[str] | None = None) -> str:
     """README.md text from dataset.json (``info``), the manifest records, the loadable ``data_files`` (see
@@ -245,10 +259,12 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
         _table(["family", "split", "scenes", "frames", "bytes", "render_seconds"],
                [[c[k] for k in ("family", "split", "scenes", "frames", "bytes", "render_seconds")] for c in comp]),
         "",
-        "Families: `room` — a procedural room (floor, walls, ceiling, openings, furniture from primitives, "
-        "lights) seen along a smooth camera path, one EXR per frame; `flat` — a planar material swatch, one "
-        "EXR with its normal, diffuse, roughness and specular maps.",
+        "Families: `room` — a procedural furnished room (a room type's furniture from multi-part generators, "
+        "library materials on every surface, sun and sky through its windows and lamps, or lamps alone at "
+        "night) seen along a handheld camera path, one EXR per stored frame; `flat` — a planar material swatch "
+        "of the procedural SVBRDF library, one EXR with its normal, diffuse, roughness and specular maps.",
         "",
+        *_room_previews(records),
         "### Passes (EXR channels)",
         "",
         "A pass is rendered only where the scene makes it informative; where it is left out, the value it "

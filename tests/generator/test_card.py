@@ -52,6 +52,13 @@ def test_card_header_and_numbers(tiny_dataset):
     head, body = split_card((root / "README.md").read_text())
     assert head["license"] == "cc-by-4.0" and head["pretty_name"] and head["task_categories"]
 
+    # every room is shown by its first stored frame's preview, and the link resolves in the folder
+    rooms = sorted({r["scene_id"] for r in lines if r["family"] == "room"})
+    assert rooms
+    for sid in rooms:
+        link = f"scenes/{sid}/preview/000000.png"
+        assert f"]({link})" in body and (root / link).is_file(), sid
+
     # no configs: the folder holds EXRs, which datasets cannot read (export hf --beside adds them:
     # tests/generator/test_export_hf.py); the body says how to get loadable files
     assert "configs" not in head
