@@ -128,6 +128,7 @@ def _rbox(dims, profile, origin) -> Mesh:
             u_ax, v_ax = [i for i in range(3) if i != axis]
             us, vs = axis_values(u_ax), axis_values(v_ax)
             ids = np.zeros((len(us), len(vs)), dtype=int)
+            uv = {}  # (iu, iv) -> the grid point's (u, v): the unrolled grid point on the face's planar axes
             for iu, x in enumerate(us):
                 for iv, y in enumerate(vs):
                     q = np.zeros(3)
@@ -136,20 +137,17 @@ def _rbox(dims, profile, origin) -> Mesh:
                     n = q - c
                     p = c + r * n / np.linalg.norm(n)
                     ids[iu, iv] = b.vert(p, n)
+                    g = np.zeros(3)
+                    g[u_ax], g[v_ax] = unroll(x, u_ax), unroll(y, v_ax)
+                    uv[iu, iv] = _planar_uv(g, axis, sign, origin)
+            # (u_ax, v_ax) is counter-clockwise seen from +axis when (axis, u_ax, v_ax) is cyclic
+            flip = (sign > 0) != ((u_ax - axis) % 3 == 1)
             for iu in range(len(us) - 1):
                 for iv in range(len(vs) - 1):
-                    quad = [ids[iu, iv], ids[iu + 1, iv], ids[iu + 1, iv + 1], ids[iu, iv + 1]]
-                    # (u_ax, v_ax) is counter-clockwise seen from +axis when (axis, u_ax, v_ax) is cyclic
-                    cyclic = (u_ax - axis) % 3 == 1
-                    if (sign > 0) != cyclic:
-                        quad = quad[::-1]
-                    uvs = []
-                    for vid in quad:
-                        g = np.zeros(3)
-                        iu_, iv_ = np.argwhere(ids == vid)[0]
-                        g[u_ax], g[v_ax] = unroll(us[iu_], u_ax), unroll(vs[iv_], v_ax)
-                        uvs.append(_planar_uv(g, axis, sign, origin))
-                    b.face(quad, uvs)
+                    corners = [(iu, iv), (iu + 1, iv), (iu + 1, iv + 1), (iu, iv + 1)]
+                    if flip:
+                        corners = corners[::-1]
+                    b.face([ids[c] for c in corners], [uv[c] for c in corners])
     return b.mesh()
 
 
