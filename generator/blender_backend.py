@@ -259,8 +259,9 @@ def set_device(scene, device: str) -> str:
     return "cpu"
 
 
-def configure_beauty(scene, render: RenderSpec, seed: int) -> None:
-    """Beauty settings: ``render.samples``, ``render.denoise``, ``render.max_bounces``; Cycles seed ``seed``."""
+def configure_beauty(scene, render: RenderSpec, seed: int, *, object_index: bool = False) -> None:
+    """Beauty settings: ``render.samples``, ``render.denoise``, ``render.max_bounces``; Cycles seed ``seed``.
+    ``object_index``: also the ``Object Index`` pass (Cycles writes it from the first sample; exposure metering)."""
     c = scene.cycles
     c.samples = int(render.samples)
     c.use_denoising = bool(render.denoise)
@@ -275,7 +276,8 @@ def configure_beauty(scene, render: RenderSpec, seed: int) -> None:
     c.seed = int(seed) % (2**31)
     vl = scene.view_layers[_VIEW_LAYER]
     vl.use_pass_combined = True
-    vl.use_pass_z = vl.use_pass_normal = vl.use_pass_object_index = vl.use_pass_emit = False
+    vl.use_pass_z = vl.use_pass_normal = vl.use_pass_emit = False
+    vl.use_pass_object_index = bool(object_index)
 
 
 def configure_labels(scene, render: RenderSpec, seed: int) -> None:

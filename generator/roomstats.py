@@ -4,7 +4,9 @@ DIR is a dataset (``data/<name>``, its ``scenes/room_*``) or a folder of scene f
 frames/*.exr). Per dataset it reports, from the specs: categories across the rooms, objects per room, parts per
 object (median), the share of rooms with daylight; from the frames: furniture objects visible per frame (instance
 ids other than background and the shell seen on >= ``MIN_PIXELS`` pixels; median), the fraction of clipped beauty
-pixels per frame (a channel >= 1 in the exposed rgb; median and max).
+pixels per frame (a channel >= 1 in the exposed rgb; median and max), the same over the pixels that show a surface
+(not one of ``generator.exposure.light_instances``: sky, windows, lamps, which the exposure lets clip), and per room
+the median luminance of its frames' median pixel (8-bit black is below ~0.003).
 """
 
 from __future__ import annotations
@@ -30,11 +32,12 @@ def _scene_dirs(root: Path) -> list[Path]:
 def room_stats(root: str | Path) -> dict:
     """The measurements above for one dataset folder (a JSON-serialisable dict)."""
     from dataformat.exr import read_exr
+    from generator.exposure import light_instances, luminance
     from generator.spec import SceneSpec
 
     categories: set[str] = set()
     parts, objects, daylight = [], [], []
-    visible, clipped = [], []
+    visible, clipped, clipped_surface, room_luminance = [], [], [], {}
     for d in _scene_dirs(Path(root)):
         spec = SceneSpec.from_json((d / "scene.json").read_text())
         content = [o for o in spec.objects if o.category not in _SHELL]
@@ -43,12 +46,19 @@ def room_stats(root: str | Path) -> dict:
         parts += [len(o.parts) for o in content]
         objects.append(len(content))
         daylight.append(spec.world.sky is not None)
+        lights, medians = sorted(light_instances(spec)), []
         for f in sorted((d / "frames").glob("*.exr")):
             ch = read_exr(f)
             ids, counts = np.unique(ch["instance.Y"], return_counts=True)
             visible.append(int(sum(c >= MIN_PIXELS for i, c in zip(ids, counts) if i > 0 and int(i) not in shell)))
             rgb = np.stack([ch[c] for c in "RGB"], axis=-1)
-            clipped.append(float(np.mean(rgb.max(axis=-1) >= 1.0)))
+            clip = rgb.max(axis=-1) >= 1.0
+            clipped.append(float(np.mean(clip)))
+            surface = ~np.isin(np.rint(ch["instance.Y"]).astype(np.int64), lights)
+            clipped_surface.append(float(np.mean(clip[surface])) if surface.any() else 0.0)
+            medians.append(float(np.median(luminance(rgb))))
+        if medians:
+            room_luminance[spec.scene_id] = float(np.median(medians))
     return {
         "rooms": len(objects),
         "categories": len(categories),
@@ -60,6 +70,8 @@ def room_stats(root: str | Path) -> dict:
         "visible_objects_median": float(np.median(visible)) if visible else None,
         "clipped_fraction_median": float(np.median(clipped)) if clipped else None,
         "clipped_fraction_max": float(np.max(clipped)) if clipped else None,
+        "clipped_surface_fraction_median": float(np.median(clipped_surface)) if clipped_surface else None,
+        "luminance_median_by_room": room_luminance,
     }
 
 

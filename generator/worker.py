@@ -285,18 +285,22 @@ def scene_exposure(bb, scene, camera, spec: RoomSceneSpec, scene_dir: Path, work
 def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path) -> float:
     """Exposure (stops) of a room (``generator.exposure``): its rule applied to beauty renders of the frames
     ``meter_frames`` at a quarter of the samples (>= 2; noisier, so its peak errs on the dark side), the same
-    Cycles seeds in every process (frame_seed), whichever frames this process renders."""
-    from generator.exposure import exposure_stops, meter_frames
+    Cycles seeds in every process (frame_seed), whichever frames this process renders. The renders carry the
+    object-index pass, so the pixels of ``light_instances`` (sky, windows, lamps) are left out of the metering."""
+    from generator.exposure import exposure_stops, light_instances, meter_frames
 
     poses = spec.camera.T_world_cam
-    metered = []
+    rgbs, surfaces = [], []
+    lights = sorted(light_instances(spec))
     render = dataclasses.replace(spec.render, samples=max(2, spec.render.samples // 4))
     for f in meter_frames(len(poses)):
         bb.set_camera_pose(camera, np.asarray(poses[f], dtype=np.float64).reshape(4, 4))
-        bb.configure_beauty(scene, render, frame_seed(spec, f))
-        ch = beauty_channels(bb.render_to_channels(scene, work))
-        metered.append(np.stack([ch[c] for c in "RGB"], axis=-1))
-    return exposure_stops(np.stack(metered))
+        bb.configure_beauty(scene, render, frame_seed(spec, f), object_index=True)
+        raw = bb.render_to_channels(scene, work)
+        ch = beauty_channels(raw)
+        rgbs.append(np.stack([ch[c] for c in "RGB"], axis=-1))
+        surfaces.append(~np.isin(np.rint(raw["Object Index.X"]).astype(np.int64), lights))
+    return exposure_stops(np.stack(rgbs), np.stack(surfaces))
 
 
 def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene: bool = False) -> None:

@@ -404,6 +404,21 @@ def test_exposure_recorded_once_per_scene(room, tmp_path):
     assert json.loads((tmp_path / "exposure.json").read_text()) == rec
 
 
+def test_exposure_meters_the_surfaces(room):
+    """The recorded stops are the rule of generator.exposure applied to the room's surface pixels: recomputed here
+    from the stored frames (full samples; exposure undone) with the sky, window and lamp pixels of their instance
+    pass left out, they agree within the metering's noise (quarter samples) and 1/8-stop rounding."""
+    from dataformat import EXPOSURE_ATTRIBUTE
+    from generator.exposure import exposure_stops, light_instances, meter_frames
+
+    spec, [(a, _), _] = room
+    rec = json.loads((a / "exposure.json").read_text())[EXPOSURE_ATTRIBUTE]
+    chs = [read_exr(a / "frames" / f"{f:06d}.exr") for f in meter_frames(FRAMES)]
+    rgb = np.stack([np.stack([ch[c] for c in "RGB"], -1) for ch in chs]) * 2.0**-rec
+    surface = ~np.isin(np.stack([ch["instance.Y"] for ch in chs]).astype(np.int64), sorted(light_instances(spec)))
+    assert abs(exposure_stops(rgb, surface) - rec) <= 0.25, (exposure_stops(rgb, surface), rec)
+
+
 def test_labels_bit_identical_across_processes(room):
     _, [(a, _), (b, _)] = room
     cha, chb = read_exr(a / "frames" / "000000.exr"), read_exr(b / "frames" / "000000.exr")

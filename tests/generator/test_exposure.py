@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
-from generator.exposure import CLIP_FRACTION, KEY, clipped_fraction, exposure_stops, meter_frames
+from generator.exposure import CLIP_FRACTION, KEY, clipped_fraction, exposure_stops, light_instances, meter_frames
+from generator.passes import emits
 
 
 def _scene(rng, base: float, n_bright: int, bright: float, n: int = 10_000) -> np.ndarray:
@@ -48,6 +50,45 @@ def test_scale_invariance_black_and_extremes():
         assert abs(exposure_stops(c * rgb) - (a - math.log2(c))) <= 1 / 8 + 1e-9
     assert exposure_stops(np.zeros((10, 3))) == 30.0  # black: the clamp, not infinity
     assert exposure_stops(np.full((10, 3), np.nan)) == 30.0
+
+
+def test_sunlit_window_is_left_to_clip():
+    """A day room as the default set has them: an interior ~1e-3 and 5 % of window pixels at 40 (sky, 2**15 brighter).
+    Metering all pixels exposes for the window (interior black: its luminance ~1e-3 / 40); metering the surfaces puts
+    the interior's key at KEY (within 1/8 stop) and lets exactly the window clip."""
+    rgb = _scene(np.random.default_rng(3), 1e-3, 500, 40.0)
+    window = np.zeros(len(rgb), bool)
+    window[:500] = True
+    L = 0.2126 * rgb[:, 0] + 0.7152 * rgb[:, 1] + 0.0722 * rgb[:, 2]
+    every = exposure_stops(rgb)
+    assert np.median(L * 2**every) < 1e-3  # the old rule: a black interior
+    stops = exposure_stops(rgb, ~window)
+    inside = rgb[~window]
+    Li = L[~window]
+    key = math.exp(np.mean(np.log(Li + 1e-4 * np.quantile(inside.max(axis=1), 0.99))))
+    assert KEY / 2 ** (1 / 8) <= 2**stops * key <= KEY + 1e-12
+    exposed = rgb * 2**stops
+    assert clipped_fraction(exposed[~window]) == 0.0 and clipped_fraction(exposed[window]) == 1.0
+    # nothing metered (a frame of sky): all pixels, as without a mask; a mask of the wrong size is an error
+    assert exposure_stops(rgb, np.zeros(len(rgb), bool)) == every
+    with pytest.raises(ValueError, match="metered: expected one bool per pixel"):
+        exposure_stops(rgb, np.ones(7, bool))
+
+
+def test_light_instances_of_the_default_rooms(room_specs):
+    """The world (0: the sky through an open window), every object with glass and every lamp is left out of the
+    metering, nothing else; the default rooms have glazed windows and lamps among them."""
+    categories = set()
+    for spec in room_specs["default"]:
+        lights = light_instances(spec)
+        assert 0 in lights
+        for o in spec.objects:
+            mats = [spec.materials.get(p.material or o.material) for p in o.parts]
+            light = any(m is not None and (m.transmission > 0 or emits(m.emission_strength, m.emission_color))
+                        for m in mats)
+            assert (o.instance in lights) == light, (spec.scene_id, o.category)
+            categories |= {o.category} if light else set()
+    assert "window" in categories and categories & {"ceiling_lamp", "floor_lamp", "desk_lamp"}, categories
 
 
 def test_meter_frames():
