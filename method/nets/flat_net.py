@@ -37,6 +37,9 @@ from method.nets.deschaintre import DeschaintreUNet
 from method.nets.unet import UNet
 
 BACKBONES = ("unet", "deschaintre")
+PRIOR_EPS = 1e-3
+"""Clamp of a map mean before the sigmoid's inverse (:meth:`FlatMultiViewNet.start_at`): logit(1e-3) = −6.9, so a
+map that is 0 in every training texel (a metal's diffuse) still starts where its gradient is not vanishing."""
 INPUT_TRANSFORMS = ("unit", "log1p")
 
 
@@ -108,6 +111,20 @@ class FlatMultiViewNet(nn.Module):
             nn.LeakyReLU(0.2),
             nn.Conv2d(second, 2 + 3 + 1 + 3, 3, padding=1),
         )
+
+    def start_at(self, means: dict[str, torch.Tensor]) -> None:
+        """Set the last layer's bias so that the outputs start at ``means`` {diffuse (3,), roughness (1,), specular
+        (3,)}: the sigmoid's inverse of each (clamped to [PRIOR_EPS, 1 − PRIOR_EPS]), and a flat normal (a_xy = 0).
+        The network then starts at the trivial ``train_mean`` predictor up to its last layer's weights (He-scaled,
+        so the inputs still reach the outputs), and what a loss adds over that predictor is what it taught."""
+        bias = self.head[-1].bias
+        with torch.no_grad():
+            bias[:2] = 0.0
+            for name, (lo, hi) in (("diffuse", (2, 5)), ("roughness", (5, 6)), ("specular", (6, 9))):
+                m = torch.as_tensor(means[name], dtype=torch.float64).reshape(-1)
+                if m.numel() != hi - lo:
+                    raise ValueError(f"means[{name!r}]: expected {hi - lo} channels, got shape {tuple(m.shape)}")
+                bias[lo:hi] = torch.logit(m.clamp(PRIOR_EPS, 1 - PRIOR_EPS)).to(bias.dtype)
 
     def forward(self, images: torch.Tensor, view_valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         check_shape(images, "B V 3 H W", "images")

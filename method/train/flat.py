@@ -54,6 +54,10 @@ class FlatTaskConfig:
     capture: CaptureConfig = CaptureConfig()
     """How the input images are simulated (shared with the evaluation)."""
     net: FlatNetConfig = FlatNetConfig()
+    start_at_mean: bool = True
+    """Start the network's outputs at the training swatches' mean maps (FlatMultiViewNet.start_at): every loss then
+    starts from the ``train_mean`` baseline. At a sigmoid's 0.5, a dielectric's specular (F0 ~ 0.04) is far off, and
+    in 400 steps L_R did not bring it back (its mean SSIM stayed under train_mean's)."""
 
     def __post_init__(self):
         if self.loss not in FLAT_LOSSES:
@@ -143,7 +147,12 @@ class FlatTask:
                 "swatches": int(self.swatches["diffuse"].shape[0])}
 
     def build_model(self) -> FlatMultiViewNet:
-        return FlatMultiViewNet(self.config.net)
+        """The network, started at the training swatches' mean maps (``start_at`` of :func:`map_means`) when
+        ``config.start_at_mean``."""
+        model = FlatMultiViewNet(self.config.net)
+        if self.config.start_at_mean:
+            model.start_at(map_means(self.swatches))
+        return model
 
     def sample(self, generator: torch.Generator, device: torch.device) -> dict[str, torch.Tensor]:
         """A training batch of maps {map: (B, C, h, w)} on ``device``."""
@@ -187,14 +196,19 @@ def constant_maps(like: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {"normal": n, **out}
 
 
+def map_means(train: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Each map's per-channel mean (C,) float64 over the training swatches {map: (S, C, H, W)} (all pixels), the
+    normal left out: what ``train_mean`` predicts."""
+    return {k: v.double().mean(dim=(0, 2, 3)) for k, v in train.items() if k != "normal"}
+
+
 def train_mean_maps(train: dict[str, torch.Tensor], like: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    """The trivial predictor ``train_mean``: each map's per-channel mean over the training swatches (all pixels),
-    the flat normal (0, 0, 1); shaped like ``like`` {map: (S, C, H, W)}."""
+    """The trivial predictor ``train_mean``: :func:`map_means` of the training swatches, the flat normal (0, 0, 1);
+    shaped like ``like`` {map: (S, C, H, W)}."""
     out = constant_maps(like)
-    for k in like:
-        if k != "normal":
-            mean = train[k].double().mean(dim=(0, 2, 3)).to(like[k].dtype)  # (C,)
-            out[k] = mean.view(1, -1, 1, 1).expand_as(like[k]).contiguous()
+    for k, mean in map_means(train).items():
+        if k in like:
+            out[k] = mean.to(like[k].dtype).view(1, -1, 1, 1).expand_as(like[k]).contiguous()
     return out
 
 

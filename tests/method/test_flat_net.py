@@ -108,3 +108,27 @@ class TestDeschaintreBackbone:
         assert [c.out_channels for c in net.enc] == [64, 128, 256, 512, 512, 512, 512, 512]
         assert [c.out_channels for c in net.dec] == [512, 512, 512, 512, 256, 128, 64, 64]  # decoder_8 … decoder_1
         assert [d.p for d in net.dropout] == [0.5, 0.5, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def test_start_at_means():
+    """start_at: with the last layer's weights zeroed, every output is exactly the given means (and the normal flat);
+    with its weights as built, the outputs' spatial means stay near them. Extreme means (0 and 1, a metal's diffuse)
+    are clamped to PRIOR_EPS, so their logits stay finite; a wrong channel count names the map."""
+    from method.nets.flat_net import PRIOR_EPS
+
+    means = {"diffuse": torch.tensor([0.0, 0.3, 1.0]), "roughness": torch.tensor([0.6]),
+             "specular": torch.tensor([0.04, 0.04, 0.05])}
+    net = _net()
+    net.start_at(means)
+    images = torch.rand(2, 3, 3, 12, 10)
+    loose = net(images)
+    with torch.no_grad():
+        net.head[-1].weight.zero_()
+    exact = net(images)
+    want = {k: v.clamp(PRIOR_EPS, 1 - PRIOR_EPS) for k, v in means.items()}
+    for k, m in want.items():
+        torch.testing.assert_close(exact[k], m.view(1, -1, 1, 1).expand_as(exact[k]), rtol=1e-5, atol=1e-6)
+        assert (loose[k].mean(dim=(0, 2, 3)) - m).abs().max() < 0.15, k
+    torch.testing.assert_close(exact["normal"][:, :2], torch.zeros_like(exact["normal"][:, :2]))
+    with pytest.raises(ValueError, match=r"means\['roughness'\]: expected 1 channels"):
+        net.start_at({**means, "roughness": torch.tensor([0.5, 0.5])})

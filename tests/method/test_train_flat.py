@@ -50,8 +50,9 @@ def test_config_rejects_bad_values():
 @pytest.mark.slow
 def test_short_l1_run_reduces_loss(tmp_path):
     # 60 Adam steps (lr 2e-3) on 4 smooth swatches: the mean L1 of the last 10 steps falls below 80 % of the
-    # first 10 (measured here, first/last 5 steps: 0.88 -> 0.56, 64 %; a frozen network stays at 100 %).
-    task = FlatTask(FlatTaskConfig(loss="l1", crop=16, net=NET), synthetic_swatches(4, 32))
+    # first 10 (measured here, first/last 5 steps: 0.88 -> 0.56, 64 %; a frozen network stays at 100 %). Started
+    # at the sigmoid's 0.5, not at the mean maps (from there, 60 steps move the loss by ~1 %).
+    task = FlatTask(FlatTaskConfig(loss="l1", crop=16, net=NET, start_at_mean=False), synthetic_swatches(4, 32))
     res = train(task, LoopConfig(steps=60, lr=2e-3, device="cpu", checkpoint_every=0), tmp_path)
     loss = res.losses["loss"]
     assert loss.tail(10).mean() < 0.8 * loss.head(10).mean()
@@ -122,3 +123,19 @@ def test_flat_resume_equals_uninterrupted(tmp_path):
     for (k, a), b in zip(full.model.state_dict().items(), resumed.model.state_dict().values()):
         assert torch.equal(a, b), k
     assert full.losses["loss"].tolist() == resumed.losses["loss"].tolist()
+
+
+def test_training_starts_at_train_mean():
+    """A FlatTask's model starts at map_means of its swatches (start_at_mean, the default), and off it starts at
+    the sigmoid's 0.5 (a zero bias)."""
+    from method.train.flat import map_means
+
+    sw = synthetic_swatches(4, 16, seed=3)
+    torch.manual_seed(0)
+    model = FlatTask(FlatTaskConfig(crop=8, net=NET), sw).build_model()
+    bias = model.head[-1].bias.detach().double()
+    m = map_means(sw)
+    torch.testing.assert_close(torch.sigmoid(bias[2:5]), m["diffuse"], rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(torch.sigmoid(bias[6:9]), m["specular"], rtol=1e-5, atol=1e-6)
+    off = FlatTask(FlatTaskConfig(crop=8, net=NET, start_at_mean=False), sw).build_model()
+    assert torch.sigmoid(off.head[-1].bias[2:9]).sub(0.5).abs().max() < 0.3  # PyTorch's uniform bias init
