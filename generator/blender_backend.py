@@ -6,8 +6,8 @@ spec and only takes *pixels* from Blender.
 
 Two renders per frame (DESIGN.md, measured bpy facts):
 
-* **beauty** — ``render.samples`` spp, ``render.max_bounces``, OpenImageDenoise when ``render.denoise``,
-  Blender's default pixel filter; only the Combined pass is used.
+* **beauty** — ``render.samples`` spp, ``render.max_bounces``, OpenImageDenoise (its guides not prefiltered) when
+  ``render.denoise``, Blender's default pixel filter; only the Combined pass is used.
 * **labels** — ``render.label_samples`` (1) spp, no bounces, no denoising, a box pixel filter
   ``_LABEL_FILTER_PX`` wide, so every label is the first hit of the ray through the pixel centre (no
   edge blending). Depth, world normal, object index and Emission passes, plus Shader AOVs that carry
@@ -267,6 +267,10 @@ def configure_beauty(scene, render: RenderSpec, seed: int, *, object_index: bool
     c.use_denoising = bool(render.denoise)
     if c.use_denoising:
         c.denoiser = "OPENIMAGEDENOISE"
+        # the albedo and normal guides go to the denoiser as rendered, not denoised first ("ACCURATE", Blender's
+        # default, runs OIDN on each of them too): on a furnished room at 160×120 and 16 spp that prefiltering was
+        # 1.5 of a frame's 5.5 s of beauty (one core), the denoiser itself ~0.1 s
+        c.denoising_prefilter = "FAST"
     c.max_bounces = int(render.max_bounces)
     for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
         setattr(c, name, int(render.max_bounces))
