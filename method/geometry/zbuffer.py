@@ -12,7 +12,10 @@ Tie rule (deterministic):
     other per-element key, e.g. the distance to a live vertex for Keller's index map); among equal
     scores the lowest element index wins. Implemented with two ``scatter_reduce`` passes ("amin" on the
     score, then "amin" on the index of the elements that reach it), so the result does not depend on the
-    order in which the hardware visits the elements.
+    order in which the hardware visits the elements. For float32 (and narrower) scores one pass suffices:
+    the score's bits, mapped to an order-preserving int32, and the element index are packed into one int64
+    key (score in the high 32 bits, index in the low 32), whose "amin" is the same winner (−0 counts as +0).
+    A pixel reached by a NaN score stays empty, in both passes.
 
 Everything here is piecewise constant and runs without autograd (indices only); callers gather the
 values they need and gradients flow through those gathers.
@@ -83,6 +86,8 @@ def zbuffer(pixel: torch.Tensor, score: torch.Tensor, valid: torch.Tensor, num_p
     N = pixel.shape[0]
     check_shape(score, f"{N}", "score")
     check_shape(valid, f"{N}", "valid")
+    if score.dtype != torch.float64 and N < 2**32:
+        return _zbuffer_packed(pixel, score.float(), valid, num_pixels)
     idx = valid.nonzero()[:, 0]  # (M,) taking part
     pix, s = pixel.index_select(0, idx), score.index_select(0, idx)
     best = torch.full((num_pixels,), float("inf"), dtype=s.dtype, device=s.device).scatter_reduce(0, pix, s, "amin")
@@ -90,6 +95,26 @@ def zbuffer(pixel: torch.Tensor, score: torch.Tensor, valid: torch.Tensor, num_p
     winner = torch.full((num_pixels,), N, dtype=torch.long, device=s.device)
     winner = winner.scatter_reduce(0, pix[front], idx[front], "amin")  # lowest index among the front elements
     return torch.where(winner < N, winner, torch.full_like(winner, -1))
+
+
+_EMPTY = torch.iinfo(torch.long).max
+"""Key of a pixel no element reached (above every packed key: its high half would be a NaN's)."""
+_NAN = torch.iinfo(torch.long).min
+"""Key of a NaN score (below every packed key), so that a pixel it reaches comes out empty."""
+
+
+def _zbuffer_packed(pixel: torch.Tensor, score: torch.Tensor, valid: torch.Tensor, num_pixels: int) -> torch.Tensor:
+    """:func:`zbuffer` for float32 scores (N,) and N < 2^32 elements in one "amin" pass over packed int64 keys."""
+    N = pixel.shape[0]
+    bits = (score + 0.0).view(torch.int32).long()  # + 0.0 turns −0 into +0
+    ordered = bits ^ ((bits >> 31) & 0x7FFFFFFF)  # int32 with the order of the floats (negatives flipped)
+    key = (ordered << 32) | torch.arange(N, device=pixel.device)  # (N,) score first, then index
+    key = torch.where(torch.isnan(score), torch.full_like(key, _NAN), key)
+    key = torch.where(valid, key, torch.full_like(key, _EMPTY))
+    best = torch.full((num_pixels,), _EMPTY, dtype=torch.long, device=pixel.device)
+    best = best.scatter_reduce(0, torch.where(valid, pixel, torch.zeros_like(pixel)), key, "amin")
+    filled = (best != _EMPTY) & (best != _NAN)
+    return torch.where(filled, best & 0xFFFFFFFF, torch.full_like(best, -1))
 
 
 def splat_points(

@@ -117,3 +117,22 @@ class TestZBuffer:
                                    4), torch.full((4,), -1))
         with pytest.raises(ValueError, match="score: expected shape"):
             zbuffer(torch.zeros(3, dtype=torch.long), torch.zeros(2), torch.ones(3, dtype=torch.bool), 4)
+
+    def test_packed_pass_matches_two_passes(self):
+        # float32 scores take the one-pass packed key, float64 the two scatter passes: same winners with
+        # negative scores, ±0, ±inf, many ties and NaN (a pixel a NaN reaches stays empty)
+        g = torch.Generator().manual_seed(1)
+        N, P = 2000, 97
+        pixel = torch.randint(0, P, (N,), generator=g)
+        score = torch.randint(-3, 4, (N,), generator=g).float() * 0.37
+        for value, share in ((float("nan"), 0.005), (-0.0, 0.1), (float("-inf"), 0.01), (float("inf"), 0.01)):
+            score[torch.rand(N, generator=g) < share] = value
+        valid = torch.rand(N, generator=g) < 0.8
+        got, ref = zbuffer(pixel, score, valid, P), zbuffer(pixel, score.double(), valid, P)
+        assert torch.equal(got, ref) and (ref == -1).sum() > 3 and (ref >= 0).sum() > 50
+
+    def test_nan_and_signed_zero(self):
+        nan = float("nan")
+        got = zbuffer(torch.tensor([0, 0, 1, 1, 2, 2]), torch.tensor([nan, 1.0, 0.0, -0.0, 2.0, nan]),
+                      torch.tensor([True, True, True, True, True, False]), 4)
+        assert got.tolist() == [-1, 2, 4, -1]  # NaN empties pixel 0; −0 ties +0 (lower index); invalid NaN ignored
