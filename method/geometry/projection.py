@@ -18,7 +18,7 @@ import torch
 
 from method._check import check_shape
 
-__all__ = ["project_points", "unproject_depth", "pixel_grid", "pixel_rays", "broadcast_K"]
+__all__ = ["project_points", "project_xyz", "unproject_depth", "pixel_grid", "pixel_rays", "broadcast_K"]
 
 
 def broadcast_K(K: torch.Tensor, points_dim: int) -> torch.Tensor:
@@ -53,12 +53,27 @@ def project_points(points_cam: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
     """
     check_shape(points_cam, "* 3", "points_cam")
     check_shape(K, "* 3 3", "K")
-    K = broadcast_K(K, points_cam.dim())
-    x, y, z = points_cam.unbind(-1)
+    return torch.stack(project_xyz(*points_cam.unbind(-1), K), dim=-1)
+
+
+def project_xyz(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, K: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`project_points` on the coordinates given apart: x, y, z (...) (m) → u, v (...) (px).
+
+    The one projection formula (``project_points`` stacks its result); callers that hold the coordinates
+    apart (e.g. with z replaced where it is invalid) skip building and splitting (..., 3) and (..., 2)
+    tensors. ``K`` (..., 3, 3) aligns with the leading dims of x as in ``project_points``.
+
+    Example:
+        >>> K = torch.tensor([[100.0, 0, 1.5], [0, 100.0, 0.5], [0, 0, 1]])
+        >>> project_xyz(torch.tensor(0.02), torch.tensor(0.0), torch.tensor(2.0), K)
+        (tensor(2.5000), tensor(0.5000))
+    """
+    K = broadcast_K(K, x.dim() + 1)
     xn, yn = x / z, y / z
     u = K[..., 0, 0] * xn + K[..., 0, 1] * yn + K[..., 0, 2]
     v = K[..., 1, 1] * yn + K[..., 1, 2]
-    return torch.stack([u, v], dim=-1)
+    return u, v
 
 
 def pixel_grid(H: int, W: int, *, device=None, dtype=torch.float32) -> torch.Tensor:

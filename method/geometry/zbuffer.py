@@ -26,7 +26,7 @@ from __future__ import annotations
 import torch
 
 from method._check import check_shape
-from method.geometry.projection import project_points
+from method.geometry.projection import project_xyz
 
 __all__ = ["pixel_index", "zbuffer", "splat_points", "SPLAT_MIN_DEPTH"]
 
@@ -54,13 +54,13 @@ def pixel_index(points_cam: torch.Tensor, K: torch.Tensor, H: int, W: int, *, mi
         (tensor([ 7, 13,  0]), tensor([ True,  True, False]))
     """
     check_shape(points_cam, "* 3", "points_cam")
-    z = points_cam[..., 2]
+    check_shape(K, "* 3 3", "K")
+    x, y, z = points_cam.unbind(-1)
     in_front = z > min_depth
-    z_safe = torch.where(in_front, z, torch.ones_like(z))
-    uv = project_points(torch.cat([points_cam[..., :2], z_safe[..., None]], -1), K)  # (..., 2)
-    cr = torch.floor(uv + 0.5)
-    col, row = cr[..., 0], cr[..., 1]
-    ok = in_front & torch.isfinite(cr).all(-1) & (col >= 0) & (col < W) & (row >= 0) & (row < H)
+    u, v = project_xyz(x, y, torch.where(in_front, z, torch.ones_like(z)), K)
+    col, row = torch.floor(u + 0.5), torch.floor(v + 0.5)
+    # NaN fails every comparison and ±inf one of each pair, so the bounds also demand a finite (col, row)
+    ok = in_front & (col >= 0) & (col < W) & (row >= 0) & (row < H)
     pix = torch.where(ok, row * W + col, torch.zeros_like(col)).long()
     return pix, ok
 
