@@ -136,3 +136,12 @@ class TestZBuffer:
         got = zbuffer(torch.tensor([0, 0, 1, 1, 2, 2]), torch.tensor([nan, 1.0, 0.0, -0.0, 2.0, nan]),
                       torch.tensor([True, True, True, True, True, False]), 4)
         assert got.tolist() == [-1, 2, 4, -1]  # NaN empties pixel 0; −0 ties +0 (lower index); invalid NaN ignored
+
+    def test_non_finite_points_do_not_land(self):
+        # NaN or infinite x, y (or a NaN z) never land; an infinite z projects to the principal point, like any
+        # finite point far along the axis
+        K = torch.tensor([[10.0, 0, 2.0], [0, 10.0, 1.0], [0, 0, 1]])
+        inf, nan = float("inf"), float("nan")
+        p = torch.tensor([[inf, 0, 1], [-inf, 0, 1], [0, inf, 1], [nan, 0, 1], [0, nan, 1], [0, 0, nan], [0, 0, inf]])
+        pix, ok = pixel_index(p, K, 3, 5, min_depth=1e-3)
+        assert ok.tolist() == [False] * 6 + [True] and pix.tolist() == [0] * 6 + [1 * 5 + 2]
