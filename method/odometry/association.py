@@ -65,10 +65,14 @@ class ProjectiveAssociation:
 
 def gather_pairs(target_points: torch.Tensor, target_normals: torch.Tensor, idx: torch.Tensor
                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Target points and normals (B, N, 3) for indices (B, N) (−1 → index 0, flagged False in the mask)."""
+    """Target points and normals (B, N, 3) for indices (B, N) into (B, M, 3) (−1 → index 0, flagged False
+    in the mask). One row ``index_select`` per tensor on the flattened batch (b·M + m), instead of a
+    ``gather`` with an index expanded to (B, N, 3); the same values, gradients flow to the gathered rows."""
     has = idx >= 0
-    safe = torch.where(has, idx, torch.zeros_like(idx))[..., None].expand(*idx.shape, 3)
-    return torch.gather(target_points, 1, safe), torch.gather(target_normals, 1, safe), has
+    B, M = target_points.shape[:2]
+    flat = (torch.where(has, idx, torch.zeros_like(idx)) + torch.arange(B, device=idx.device)[:, None] * M).reshape(-1)
+    return (target_points.reshape(B * M, 3).index_select(0, flat).reshape(*idx.shape, 3),
+            target_normals.reshape(B * M, 3).index_select(0, flat).reshape(*idx.shape, 3), has)
 
 
 def gate_pairs(src_world: torch.Tensor, src_normals_world: torch.Tensor, q: torch.Tensor, n: torch.Tensor,
