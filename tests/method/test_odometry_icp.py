@@ -340,3 +340,20 @@ def test_orthonormalised_removes_drift_only():
     R = orthonormalised(bent)[0, :3, :3]
     assert torch.allclose(R.T @ R, torch.eye(3, dtype=torch.float64), atol=1e-14) and torch.det(R) > 0
     assert (R - T[0, :3, :3]).abs().max() < 3e-4 and torch.equal(orthonormalised(bent)[0, :, 3], T[0, :, 3])
+
+
+def test_gather_pairs_matches_per_element_lookup():
+    # B = 2 targets of M = 5 points; index −1 → index 0 flagged False; gradients reach the gathered rows
+    from method.odometry.association import gather_pairs
+
+    g = torch.Generator().manual_seed(0)
+    pts = torch.randn(2, 5, 3, generator=g, dtype=torch.float64, requires_grad=True)
+    nrm = torch.randn(2, 5, 3, generator=g, dtype=torch.float64)
+    idx = torch.tensor([[4, -1, 0, 4], [1, 3, -1, 2]])
+    q, n, has = gather_pairs(pts, nrm, idx)
+    for b in range(2):
+        for i, j in enumerate(idx[b].tolist()):
+            assert bool(has[b, i]) == (j >= 0)
+            assert torch.equal(q[b, i], pts[b, max(j, 0)]) and torch.equal(n[b, i], nrm[b, max(j, 0)])
+    q.sum().backward()
+    assert pts.grad.sum(-1).tolist() == [[6.0, 0, 0, 0, 6.0], [3.0, 3.0, 3.0, 3.0, 0]]  # −1 pairs still reach row 0
