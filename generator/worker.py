@@ -18,8 +18,9 @@ FLAT_DIR FLAT_DIR ...`` renders several in turn, each in a fresh factory-setting
 FRAME lines carry ``"scene"`` = the directory's name (``generator build`` batches FLAT_BATCH per process).
 ``--force-passes`` renders passes the plan leaves out as well (e.g. every pass, to measure what planning saves).
 
-Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (beauty renders of
-``meter_frames`` at a quarter of the samples, counted in ``build``) and stores the beauty times 2**stops; the
+Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (the beauty renders
+of ``meter_frames``, which the frame loop then writes instead of rendering them again) and stores the beauty times
+2**stops; the
 stops are a float attribute of every EXR header (``exposure_stops``, ``dataformat.EXPOSURE_ATTRIBUTE``), and
 ``dataformat.read_radiance`` divides them out again (the scene-linear radiance). The stops are metered once per
 scene and recorded in ``exposure.json`` beside the frames (:func:`scene_exposure`): a later process rendering
@@ -229,9 +230,11 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
     _select_device(bb, scene, device)
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
-        stops = scene_exposure(bb, scene, camera, spec, scene_dir, work) if "rgb" in passes else 0.0
+        build_s = time.perf_counter() - t0
+        metered: dict[int, tuple[dict[str, np.ndarray], float]] = {}  # the metering's renders, written below
+        stops = scene_exposure(bb, scene, camera, spec, scene_dir, work, metered) if "rgb" in passes else 0.0
+        build_s += sum(metered.pop(f)[1] for f in sorted(set(metered) - set(frames)))  # metered, not written here
         gain = np.float32(2.0**stops)
-        build_s = time.perf_counter() - t0  # the build includes the metering
         for f in frames:
             t = time.perf_counter()
             T = np.asarray(poses[f], dtype=np.float64).reshape(4, 4)
@@ -241,10 +244,12 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             channels: dict[str, np.ndarray] = {}
             if "rgb" in passes:
                 t = time.perf_counter()
-                bb.configure_beauty(scene, spec.render, frame_seed(spec, f))
-                beauty = beauty_channels(bb.render_to_channels(scene, work))
+                if f in metered:
+                    beauty, seconds["beauty"] = metered.pop(f)
+                else:
+                    beauty = beauty_channels(render_beauty(bb, scene, camera, spec, f, work))
+                    seconds["beauty"] = time.perf_counter() - t
                 channels.update({c: v * gain for c, v in beauty.items()})  # exposed (generator.exposure)
-                seconds["beauty"] = time.perf_counter() - t
             t = time.perf_counter()
             bb.configure_labels(scene, spec.render, frame_seed(spec, f))
             channels.update(label_channels(bb.render_to_channels(scene, work), passes, T))
@@ -269,35 +274,45 @@ def exposure_key(spec: RoomSceneSpec) -> str:
     return hashlib.sha256(dataclasses.replace(spec, passes=(), implied={}).to_json().encode()).hexdigest()
 
 
-def scene_exposure(bb, scene, camera, spec: RoomSceneSpec, scene_dir: Path, work: Path) -> float:
+def scene_exposure(bb, scene, camera, spec: RoomSceneSpec, scene_dir: Path, work: Path,
+                   rendered: dict[int, tuple[dict[str, np.ndarray], float]] | None = None) -> float:
     """The room's exposure (stops): the one recorded in ``scene_dir/exposure.json`` for this spec
-    (``dataformat.beauty.recorded_exposure``), else metered here (:func:`meter_room`) and recorded, the first
-    process's record winning (``record_exposure``). So a resumed, retried or parallel render of a scene uses the
-    stops of its first metering, never a re-metering that the beauty's process-to-process noise (~1e-5) could move
-    by 1/8 stop."""
+    (``dataformat.beauty.recorded_exposure``), else metered here (:func:`meter_room`, its renders kept in
+    ``rendered``) and recorded, the first process's record winning (``record_exposure``). So a resumed, retried or
+    parallel render of a scene uses the stops of its first metering, never a re-metering that the beauty's
+    process-to-process noise (~1e-5) could move by 1/8 stop."""
     key = exposure_key(spec)
     stops = recorded_exposure(scene_dir, key)
     if stops is None:
-        stops = record_exposure(scene_dir, key, meter_room(bb, scene, camera, spec, work))
+        stops = record_exposure(scene_dir, key, meter_room(bb, scene, camera, spec, work, rendered))
     return stops
 
 
-def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path) -> float:
-    """Exposure (stops) of a room (``generator.exposure``): its rule applied to beauty renders of the frames
-    ``meter_frames`` at a quarter of the samples (>= 2; noisier, so its peak errs on the dark side), the same
-    Cycles seeds in every process (frame_seed), whichever frames this process renders. The renders carry the
-    object-index pass, so the pixels of ``light_instances`` (sky, windows, lamps) are left out of the metering."""
+def render_beauty(bb, scene, camera, spec: RoomSceneSpec, frame: int, work: Path, *,
+                  object_index: bool = False) -> dict[str, np.ndarray]:
+    """One frame's beauty render (linear radiance, not exposed): ``render_to_channels`` of the frame's pose under
+    ``spec.render`` and the frame's Cycles seed (``frame_seed``, the same in every process)."""
+    bb.set_camera_pose(camera, np.asarray(spec.camera.T_world_cam[frame], dtype=np.float64).reshape(4, 4))
+    bb.configure_beauty(scene, spec.render, frame_seed(spec, frame), object_index=object_index)
+    return bb.render_to_channels(scene, work)
+
+
+def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path,
+               rendered: dict[int, tuple[dict[str, np.ndarray], float]] | None = None) -> float:
+    """Exposure (stops) of a room (``generator.exposure``): its rule applied to the beauty renders of the frames
+    ``meter_frames`` (:func:`render_beauty`, with the object-index pass, so the pixels of ``light_instances`` —
+    sky, windows, lamps — are left out). Each render goes into ``rendered`` {frame: (``beauty_channels``,
+    seconds)}, so the frame loop writes it instead of rendering that frame again."""
     from generator.exposure import exposure_stops, light_instances, meter_frames
 
-    poses = spec.camera.T_world_cam
     rgbs, surfaces = [], []
     lights = sorted(light_instances(spec))
-    render = dataclasses.replace(spec.render, samples=max(2, spec.render.samples // 4))
-    for f in meter_frames(len(poses)):
-        bb.set_camera_pose(camera, np.asarray(poses[f], dtype=np.float64).reshape(4, 4))
-        bb.configure_beauty(scene, render, frame_seed(spec, f), object_index=True)
-        raw = bb.render_to_channels(scene, work)
+    for f in meter_frames(len(spec.camera.T_world_cam)):
+        t = time.perf_counter()
+        raw = render_beauty(bb, scene, camera, spec, f, work, object_index=True)
         ch = beauty_channels(raw)
+        if rendered is not None:
+            rendered[f] = (ch, time.perf_counter() - t)
         rgbs.append(np.stack([ch[c] for c in "RGB"], axis=-1))
         surfaces.append(~np.isin(np.rint(raw["Object Index.X"]).astype(np.int64), lights))
     return exposure_stops(np.stack(rgbs), np.stack(surfaces))

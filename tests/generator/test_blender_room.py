@@ -405,9 +405,10 @@ def test_exposure_recorded_once_per_scene(room, tmp_path):
 
 
 def test_exposure_meters_the_surfaces(room):
-    """The recorded stops are the rule of generator.exposure applied to the room's surface pixels: recomputed here
-    from the stored frames (full samples; exposure undone) with the sky, window and lamp pixels of their instance
-    pass left out, they agree within the metering's noise (quarter samples) and 1/8-stop rounding."""
+    """The recorded stops are the rule of generator.exposure applied to the room's surface pixels: the metering
+    renders are the stored frames of meter_frames (exposure undone exactly: a power of 2), so recomputed here with
+    the sky, window and lamp pixels of their instance pass left out, they are equal; metering every pixel differs
+    when a light source binds the clip rule."""
     from dataformat import EXPOSURE_ATTRIBUTE
     from generator.exposure import exposure_stops, light_instances, meter_frames
 
@@ -416,7 +417,9 @@ def test_exposure_meters_the_surfaces(room):
     chs = [read_exr(a / "frames" / f"{f:06d}.exr") for f in meter_frames(FRAMES)]
     rgb = np.stack([np.stack([ch[c] for c in "RGB"], -1) for ch in chs]) * 2.0**-rec
     surface = ~np.isin(np.stack([ch["instance.Y"] for ch in chs]).astype(np.int64), sorted(light_instances(spec)))
-    assert abs(exposure_stops(rgb, surface) - rec) <= 0.25, (exposure_stops(rgb, surface), rec)
+    assert exposure_stops(rgb, surface) == rec, (exposure_stops(rgb, surface), exposure_stops(rgb), rec)
+    # this room's window and lamp bind: metering every pixel gave 0.75 stops against 5.125 (19 % light pixels)
+    assert exposure_stops(rgb) < rec - 1, (exposure_stops(rgb), rec, 1 - surface.mean())
 
 
 def test_labels_bit_identical_across_processes(room):
