@@ -6,8 +6,8 @@ spec and only takes *pixels* from Blender.
 
 Two renders per frame (DESIGN.md, measured bpy facts):
 
-* **beauty** — ``render.samples`` spp, ``render.max_bounces``, OpenImageDenoise (its guides not prefiltered) when
-  ``render.denoise``, Blender's default pixel filter; only the Combined pass is used.
+* **beauty** — ``render.samples`` spp, ``render.max_bounces``, no caustics, OpenImageDenoise (guides not
+  prefiltered) when ``render.denoise``, Blender's default pixel filter; only the Combined pass is used.
 * **labels** — ``render.label_samples`` (1) spp, no bounces, no denoising, a box pixel filter
   ``_LABEL_FILTER_PX`` wide, so every label is the first hit of the ray through the pixel centre (no
   edge blending). Depth, world normal, object index and Emission passes, plus Shader AOVs that carry
@@ -275,6 +275,10 @@ def configure_beauty(scene, render: RenderSpec, seed: int, *, object_index: bool
     for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
         setattr(c, name, int(render.max_bounces))
     c.transparent_max_bounces = max(8, int(render.max_bounces))
+    # no caustics: light that reaches a diffuse surface through a specular bounce (off a mirror, through glass) is
+    # not traced; sun and sky still light a room through its window panes, by shadow rays (glass casts no shadow,
+    # add_part). At 16 spp such paths are fireflies, and leaving them out took ~10 % off a room frame's beauty.
+    c.caustics_reflective = c.caustics_refractive = False
     c.pixel_filter_type = "BLACKMAN_HARRIS"
     c.filter_width = 1.5
     c.seed = int(seed) % (2**31)

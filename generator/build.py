@@ -234,9 +234,10 @@ def _lock(root: Path):
     return f
 
 
-FLAT_BATCH = 8
-"""Flat swatches per worker process: the process start (Python, ``import bpy``, ~1 s) costs more than rendering a
-swatch's labels, so one process renders this many in turn (each in a fresh factory-settings scene)."""
+FLAT_BATCH = 24
+"""Flat swatches per worker process: the process start (Python, ``import bpy``, ~2.4 s) costs more than rendering a
+swatch's labels (~0.35 s at 256²), so one process renders this many in turn (each in a fresh factory-settings
+scene); the default set's 192 swatches take 8 processes."""
 
 
 def batch_flats(shards: list[Shard], family: dict[str, str], size: int = FLAT_BATCH) -> list[Shard]:
