@@ -174,16 +174,13 @@ def export_hf(root: str | os.PathLike, out: str | os.PathLike | None = None, *, 
     params = {"format": "hf", "source": source.digest(), "shard_mb": shard_mb, "scenes": source.scene_ids()}
     staging = open_staging(out, params, overwrite=overwrite)
     features = {f: hf_features(source, f) for f in source.families()}
-    written = skipped = 0
+
+    def write(s):
+        _write_shard(source, features[s.family], s, staging.dir / _shard_path(s), bar)
+        return {"file": _shard_path(s), "frames": len(s.frames)}
+
     with ProgressBar(len(source.refs), f"export hf {source.name}", progress) as bar:
-        for s in shards:
-            if staging.done(s.unit) is not None:
-                skipped += len(s.frames)
-                bar.update(len(s.frames))
-                continue
-            _write_shard(source, features[s.family], s, staging.dir / _shard_path(s), bar)
-            staging.mark_done(s.unit, {"file": _shard_path(s), "frames": len(s.frames)})
-            written += len(s.frames)
+        written, skipped = staging.write_shards(shards, bar, write)
     summary = {
         "format": "hf",
         "dataset": source.name,

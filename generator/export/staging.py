@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,6 +71,20 @@ class Staging:
         """Record a unit as finished (after all its files are in place)."""
         atomic_write_json(self.dir / _DONE / f"{unit}.json", result)
         self._done[unit] = result
+
+    def write_shards(self, shards: list, bar, write: Callable[[Any], Any]) -> tuple[int, int]:
+        """Write every shard (``generator.export.common.Shard``: ``unit``, ``frames``) not yet done: ``write(shard)``
+        writes its files (advancing ``bar`` by its frames) and returns the result :meth:`mark_done` records; a done
+        shard only advances ``bar``. Returns (frames written, frames skipped)."""
+        written = skipped = 0
+        for s in shards:
+            if self.done(s.unit) is not None:
+                skipped += len(s.frames)
+                bar.update(len(s.frames))
+                continue
+            self.mark_done(s.unit, write(s))
+            written += len(s.frames)
+        return written, skipped
 
     def publish(self) -> Path:
         """Drop the bookkeeping and rename the folder to ``out`` (replacing it if ``overwrite``)."""

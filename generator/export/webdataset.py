@@ -98,16 +98,13 @@ def export_webdataset(root: str | os.PathLike, out: str | os.PathLike, *, scenes
     shards = plan_shards(source, shard_mb)
     params = {"format": "webdataset", "source": source.digest(), "shard_mb": shard_mb, "scenes": source.scene_ids()}
     staging = open_staging(out, params, overwrite=overwrite)
-    written = skipped = 0
+
+    def write(s):
+        _write_shard(source, s, staging.dir / _shard_name(s), bar)
+        return {"file": _shard_name(s), "samples": len(s.frames)}
+
     with ProgressBar(len(source.refs), f"export webdataset {source.name}", progress) as bar:
-        for s in shards:
-            if staging.done(s.unit) is not None:
-                skipped += len(s.frames)
-                bar.update(len(s.frames))
-                continue
-            _write_shard(source, s, staging.dir / _shard_name(s), bar)
-            staging.mark_done(s.unit, {"file": _shard_name(s), "samples": len(s.frames)})
-            written += len(s.frames)
+        written, skipped = staging.write_shards(shards, bar, write)
     groups: dict[str, dict[str, Any]] = {}
     for s in shards:
         g = groups.setdefault(s.family, {}).setdefault(s.split, {"shards": [], "samples": []})
