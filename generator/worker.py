@@ -230,6 +230,10 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
     _select_device(bb, scene, device)
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
+        # Cycles syncs the scene (BVH, shaders, images) on its first render; a throwaway label render (1 spp, no
+        # bounces) does that here, in the build, so the beauty seconds below are each frame's own
+        bb.configure_labels(scene, spec.render, frame_seed(spec, frames[0] if frames else 0))
+        bb.render_to_channels(scene, work)
         build_s = time.perf_counter() - t0
         metered: dict[int, tuple[dict[str, np.ndarray], float]] = {}  # the metering's renders, written below
         stops = scene_exposure(bb, scene, camera, spec, scene_dir, work, metered) if "rgb" in passes else 0.0
