@@ -30,12 +30,12 @@ import math
 import numpy as np
 
 __all__ = ["CLIP_FRACTION", "EPS", "KEY", "clipped_fraction", "exposure_stops", "light_instances", "luminance",
-           "meter_frames"]
+           "meter_frames", "surface_pixels"]
 
 KEY = 0.10
 """Target log-average luminance of the metered pixels: 0.7 stop under photographic mid-grey (0.18), as cameras
-meter scenes with highlights (on the default rooms, 0.18 clipped sun patches on 1.1 % of the pixels of the median
-frame, 0.10 on 0.2 %)."""
+meter scenes with highlights; on the default set's rooms it leaves 0.68 % of the pixels of the median frame clipped
+(``python -m generator.roomstats data/default``)."""
 CLIP_FRACTION = 0.01
 """Largest fraction of metered pixels the exposure may clip."""
 EPS = 1e-4
@@ -62,6 +62,12 @@ def light_instances(spec) -> set[int]:
             if m is not None and (m.transmission > 0 or emits(m.emission_strength, m.emission_color)):
                 out.add(int(o.instance))
     return out
+
+
+def surface_pixels(instance: np.ndarray, spec) -> np.ndarray:
+    """(...) bool: the pixels of an instance-id image (...) (float ids, as the ``instance`` pass or Cycles' object
+    index) that show a surface, i.e. none of the spec's :func:`light_instances`."""
+    return ~np.isin(np.rint(np.asarray(instance)).astype(np.int64), sorted(light_instances(spec)))
 
 
 def exposure_stops(rgb: np.ndarray, metered: np.ndarray | None = None) -> float:

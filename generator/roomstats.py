@@ -32,7 +32,7 @@ def _scene_dirs(root: Path) -> list[Path]:
 def room_stats(root: str | Path) -> dict:
     """The measurements above for one dataset folder (a JSON-serialisable dict)."""
     from dataformat.exr import read_exr
-    from generator.exposure import light_instances, luminance
+    from generator.exposure import luminance, surface_pixels
     from generator.spec import SceneSpec
 
     categories: set[str] = set()
@@ -46,7 +46,7 @@ def room_stats(root: str | Path) -> dict:
         parts += [len(o.parts) for o in content]
         objects.append(len(content))
         daylight.append(spec.world.sky is not None)
-        lights, medians = sorted(light_instances(spec)), []
+        medians = []
         for f in sorted((d / "frames").glob("*.exr")):
             ch = read_exr(f)
             ids, counts = np.unique(ch["instance.Y"], return_counts=True)
@@ -54,7 +54,7 @@ def room_stats(root: str | Path) -> dict:
             rgb = np.stack([ch[c] for c in "RGB"], axis=-1)
             clip = rgb.max(axis=-1) >= 1.0
             clipped.append(float(np.mean(clip)))
-            surface = ~np.isin(np.rint(ch["instance.Y"]).astype(np.int64), lights)
+            surface = surface_pixels(ch["instance.Y"], spec)
             clipped_surface.append(float(np.mean(clip[surface])) if surface.any() else 0.0)
             medians.append(float(np.median(luminance(rgb))))
         if medians:

@@ -307,10 +307,9 @@ def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path,
     ``meter_frames`` (:func:`render_beauty`, with the object-index pass, so the pixels of ``light_instances`` —
     sky, windows, lamps — are left out). Each render goes into ``rendered`` {frame: (``beauty_channels``,
     seconds)}, so the frame loop writes it instead of rendering that frame again."""
-    from generator.exposure import exposure_stops, light_instances, meter_frames
+    from generator.exposure import exposure_stops, meter_frames, surface_pixels
 
     rgbs, surfaces = [], []
-    lights = sorted(light_instances(spec))
     for f in meter_frames(len(spec.camera.T_world_cam)):
         t = time.perf_counter()
         raw = render_beauty(bb, scene, camera, spec, f, work, object_index=True)
@@ -318,7 +317,7 @@ def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path,
         if rendered is not None:
             rendered[f] = (ch, time.perf_counter() - t)
         rgbs.append(np.stack([ch[c] for c in "RGB"], axis=-1))
-        surfaces.append(~np.isin(np.rint(raw["Object Index.X"]).astype(np.int64), lights))
+        surfaces.append(surface_pixels(raw["Object Index.X"], spec))
     return exposure_stops(np.stack(rgbs), np.stack(surfaces))
 
 

@@ -37,6 +37,8 @@ from method.nets.deschaintre import DeschaintreUNet
 from method.nets.unet import UNet
 
 BACKBONES = ("unet", "deschaintre")
+HEAD_CHANNELS = {"normal": 2, "diffuse": 3, "roughness": 1, "specular": 3}
+"""The last layer's output channels per map, in order (the normal's two are a_x, a_y)."""
 PRIOR_EPS = 1e-3
 """Clamp of a map mean before the sigmoid's inverse (:meth:`FlatMultiViewNet.start_at`): logit(1e-3) = −6.9, so a
 map that is 0 in every training texel (a metal's diffuse) still starts where its gradient is not vanishing."""
@@ -109,7 +111,7 @@ class FlatMultiViewNet(nn.Module):
             nn.Conv2d(config.head_width, second, 3, padding=1),
             norm(second),
             nn.LeakyReLU(0.2),
-            nn.Conv2d(second, 2 + 3 + 1 + 3, 3, padding=1),
+            nn.Conv2d(second, sum(HEAD_CHANNELS.values()), 3, padding=1),
         )
 
     def start_at(self, means: dict[str, torch.Tensor]) -> None:
@@ -117,14 +119,15 @@ class FlatMultiViewNet(nn.Module):
         (3,)}: the sigmoid's inverse of each (clamped to [PRIOR_EPS, 1 − PRIOR_EPS]), and a flat normal (a_xy = 0).
         The network then starts at the trivial ``train_mean`` predictor up to its last layer's weights (He-scaled,
         so the inputs still reach the outputs), and what a loss adds over that predictor is what it taught."""
-        bias = self.head[-1].bias
         with torch.no_grad():
-            bias[:2] = 0.0
-            for name, (lo, hi) in (("diffuse", (2, 5)), ("roughness", (5, 6)), ("specular", (6, 9))):
+            for name, bias in zip(HEAD_CHANNELS, self.head[-1].bias.split(list(HEAD_CHANNELS.values()))):
+                if name == "normal":
+                    bias.zero_()
+                    continue
                 m = torch.as_tensor(means[name], dtype=torch.float64).reshape(-1)
-                if m.numel() != hi - lo:
-                    raise ValueError(f"means[{name!r}]: expected {hi - lo} channels, got shape {tuple(m.shape)}")
-                bias[lo:hi] = torch.logit(m.clamp(PRIOR_EPS, 1 - PRIOR_EPS)).to(bias.dtype)
+                if m.numel() != bias.numel():
+                    raise ValueError(f"means[{name!r}]: expected {bias.numel()} channels, got shape {tuple(m.shape)}")
+                bias.copy_(torch.logit(m.clamp(PRIOR_EPS, 1 - PRIOR_EPS)))
 
     def forward(self, images: torch.Tensor, view_valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         check_shape(images, "B V 3 H W", "images")
@@ -142,7 +145,7 @@ class FlatMultiViewNet(nn.Module):
         pooled = feats.amax(dim=1)  # (B, F, H, W): max over views
         g = g.amax(dim=1)[:, :, None, None].expand(B, -1, H, W)  # (B, G, H, W)
         out = self.head(torch.cat([pooled, g], dim=1))  # (B, 9, H, W)
-        a_xy, diffuse, roughness, specular = out.split([2, 3, 1, 3], dim=1)
+        a_xy, diffuse, roughness, specular = out.split(list(HEAD_CHANNELS.values()), dim=1)
         normal = F.normalize(torch.cat([a_xy, torch.ones_like(a_xy[:, :1])], dim=1), dim=1)  # (B, 3, H, W)
         return {
             "normal": normal,

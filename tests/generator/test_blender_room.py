@@ -410,13 +410,13 @@ def test_exposure_meters_the_surfaces(room):
     the sky, window and lamp pixels of their instance pass left out, they are equal; metering every pixel differs
     when a light source binds the clip rule."""
     from dataformat import EXPOSURE_ATTRIBUTE
-    from generator.exposure import exposure_stops, light_instances, meter_frames
+    from generator.exposure import exposure_stops, meter_frames, surface_pixels
 
     spec, [(a, _), _] = room
     rec = json.loads((a / "exposure.json").read_text())[EXPOSURE_ATTRIBUTE]
     chs = [read_exr(a / "frames" / f"{f:06d}.exr") for f in meter_frames(FRAMES)]
     rgb = np.stack([np.stack([ch[c] for c in "RGB"], -1) for ch in chs]) * 2.0**-rec
-    surface = ~np.isin(np.stack([ch["instance.Y"] for ch in chs]).astype(np.int64), sorted(light_instances(spec)))
+    surface = surface_pixels(np.stack([ch["instance.Y"] for ch in chs]), spec)
     assert exposure_stops(rgb, surface) == rec, (exposure_stops(rgb, surface), exposure_stops(rgb), rec)
     # this room's window and lamp bind: metering every pixel gave 0.75 stops against 5.125 (19 % light pixels)
     assert exposure_stops(rgb) < rec - 1, (exposure_stops(rgb), rec, 1 - surface.mean())
