@@ -166,7 +166,9 @@ def new_scene(width: int, height: int):
     im = scene.render.image_settings
     im.media_type = "MULTI_LAYER_IMAGE"
     im.color_depth = "32"
-    im.exr_codec = "ZIP"
+    # the render's EXR is a temp file read back once (render_to_channels): uncompressed, it wrote and read 0.05 s
+    # faster a 256² swatch's label render (0.23 s with ZIP; bpy 5.0.1, 2 cores)
+    im.exr_codec = "NONE"
     scene.world = bpy.data.worlds.new("world")
     set_world(scene, (0.0, 0.0, 0.0), 0.0)
     return scene
@@ -178,6 +180,13 @@ def set_world(scene, color, strength: float) -> None:
     bg.inputs["Color"].default_value = (*[float(c) for c in color], 1.0)
     bg.inputs["Strength"].default_value = float(strength)
     scene.world.color = tuple(float(c) for c in color)
+
+
+SKY_MAP_RESOLUTION = 256
+"""Width (texels) of the world importance map of a sky (the map is that by half). The sky without its disc is smooth
+(the sun is a sun light), so 256 samples it as well as Blender's automatic 1024: on a sunlit default room at 160×120
+and 16 spp the mean beauty moved 0.1 % (within the noise), and the map's build, paid on the scene's first render and
+on every frame, fell from ~2.2 s to ~0.2 s of the first render and ~0.3 s a frame (bpy 5.0.1, 2 cores)."""
 
 
 def set_sky(scene, sky) -> None:
@@ -196,6 +205,9 @@ def set_sky(scene, sky) -> None:
     node.ozone_density = float(sky.ozone_density)
     tree.links.new(bg.inputs["Color"], node.outputs["Color"])
     bg.inputs["Strength"].default_value = float(sky.strength)
+    # the importance map Cycles samples the world by: SKY_MAP_RESOLUTION instead of Blender's automatic 1024
+    scene.world.cycles.sampling_method = "MANUAL"
+    scene.world.cycles.sample_map_resolution = SKY_MAP_RESOLUTION
 
 
 def _SKY_ROTATION(azimuth: float) -> float:

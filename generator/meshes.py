@@ -81,10 +81,20 @@ class _Builder:
         self.uv: list = []
 
     def vert(self, p, n) -> int:
-        self.v.append(tuple(float(x) for x in p))
-        nn = np.asarray(n, dtype=np.float64)
-        self.n.append(tuple(float(x) for x in nn / np.linalg.norm(nn)))
+        x, y, z = (float(c) for c in n)
+        length = math.sqrt(x * x + y * y + z * z)
+        self.v.append(tuple(float(c) for c in p))
+        self.n.append((x / length, y / length, z / length))
         return len(self.v) - 1
+
+    def verts(self, p: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """Append (..., 3) positions with (..., 3) normals (normalised here); their indices, shaped (...)."""
+        shape = np.shape(p)[:-1]
+        p, n = np.asarray(p, dtype=np.float64).reshape(-1, 3), np.asarray(n, dtype=np.float64).reshape(-1, 3)
+        start = len(self.v)
+        self.v.extend(map(tuple, p.tolist()))
+        self.n.extend(map(tuple, (n / np.sqrt((n * n).sum(axis=1, keepdims=True))).tolist()))
+        return np.arange(start, len(self.v)).reshape(shape)
 
     def face(self, idx, uvs) -> None:
         self.f.append(tuple(int(i) for i in idx))
@@ -92,6 +102,13 @@ class _Builder:
 
     def mesh(self) -> Mesh:
         return Mesh(np.array(self.v), np.array(self.n), tuple(self.f), tuple(self.uv))
+
+
+def _planar_uvs(p: np.ndarray, normal_axis: int, sign: int, origin) -> np.ndarray:
+    """(..., 2) metres of (..., 3) part-frame points on a planar face: :func:`_planar_uv` of each."""
+    t, b = PLANAR_AXES[(normal_axis, sign)]
+    q = np.asarray(p, dtype=np.float64) + origin
+    return np.stack([q @ np.asarray(t, dtype=np.float64), q @ np.asarray(b, dtype=np.float64)], axis=-1)
 
 
 def _planar_uv(p, normal_axis: int, sign: int, origin) -> tuple[float, float]:
@@ -118,28 +135,25 @@ def _rbox(dims, profile, origin) -> Mesh:
         pos = [a[i]] + [a[i] + r * t for t in tans] + [h[i]]
         return [-x for x in reversed(pos)] + pos if a[i] > 0 else [-x for x in reversed(pos[1:])] + [0.0] + pos[1:]
 
-    def unroll(x: float, i: int) -> float:
-        excess = abs(x) - a[i]
-        return x if excess <= 0 else math.copysign(a[i] + r * math.atan2(excess, r), x)
+    def unroll(x: list[float], i: int) -> np.ndarray:
+        x = np.asarray(x)
+        excess = np.abs(x) - a[i]
+        return np.where(excess <= 0, x, np.copysign(a[i] + r * np.arctan2(np.maximum(excess, 0.0), r), x))
 
     b = _Builder()
     for axis in range(3):
         for sign in (1, -1):
             u_ax, v_ax = [i for i in range(3) if i != axis]
             us, vs = axis_values(u_ax), axis_values(v_ax)
-            ids = np.zeros((len(us), len(vs)), dtype=int)
-            uv = {}  # (iu, iv) -> the grid point's (u, v): the unrolled grid point on the face's planar axes
-            for iu, x in enumerate(us):
-                for iv, y in enumerate(vs):
-                    q = np.zeros(3)
-                    q[axis], q[u_ax], q[v_ax] = sign * h[axis], x, y
-                    c = np.clip(q, -a, a)
-                    n = q - c
-                    p = c + r * n / np.linalg.norm(n)
-                    ids[iu, iv] = b.vert(p, n)
-                    g = np.zeros(3)
-                    g[u_ax], g[v_ax] = unroll(x, u_ax), unroll(y, v_ax)
-                    uv[iu, iv] = _planar_uv(g, axis, sign, origin)
+            q = np.zeros((len(us), len(vs), 3))  # the grid points on the outer box's face
+            q[..., axis] = sign * h[axis]
+            q[..., u_ax], q[..., v_ax] = np.meshgrid(us, vs, indexing="ij")
+            c = np.clip(q, -a, a)
+            n = q - c
+            ids = b.verts(c + r * n / np.linalg.norm(n, axis=-1, keepdims=True), n).tolist()
+            g = np.zeros_like(q)  # the unrolled grid points, on the face's planar axes
+            g[..., u_ax], g[..., v_ax] = np.meshgrid(unroll(us, u_ax), unroll(vs, v_ax), indexing="ij")
+            uv = _planar_uvs(g, axis, sign, origin).tolist()
             # (u_ax, v_ax) is counter-clockwise seen from +axis when (axis, u_ax, v_ax) is cyclic
             flip = (sign > 0) != ((u_ax - axis) % 3 == 1)
             for iu in range(len(us) - 1):
@@ -147,7 +161,7 @@ def _rbox(dims, profile, origin) -> Mesh:
                     corners = [(iu, iv), (iu + 1, iv), (iu + 1, iv + 1), (iu, iv + 1)]
                     if flip:
                         corners = corners[::-1]
-                    b.face([ids[c] for c in corners], [uv[c] for c in corners])
+                    b.face([ids[i][j] for i, j in corners], [uv[i][j] for i, j in corners])
     return b.mesh()
 
 
@@ -198,9 +212,9 @@ def _revolve(b: _Builder, prof: np.ndarray, closed: bool, v0: float = 0.0) -> No
         nr, nz = (z1 - z0) / length, -(r1 - r0) / length
 
         def ring(r, z, phis_, nr=nr, nz=nz):
-            return [
-                b.vert((r * math.cos(p), r * math.sin(p), z), (nr * math.cos(p), nr * math.sin(p), nz)) for p in phis_
-            ]
+            cos, sin = np.array([math.cos(p) for p in phis_]), np.array([math.sin(p) for p in phis_])
+            p = np.stack([r * cos, r * sin, np.full_like(cos, z)], axis=-1)
+            return b.verts(p, np.stack([nr * cos, nr * sin, np.full_like(cos, nz)], axis=-1)).tolist()
 
         mids = [(phis[j] + phis[j + 1]) / 2 for j in range(n)]
         if r0 == 0.0:  # apex at the start: one vertex per segment (its own normal), triangles
@@ -234,14 +248,15 @@ def _cylinder(dims, profile, origin) -> Mesh:
     b = _Builder()
     _revolve(b, np.array([[0.0, -hh], [r, -hh], [r, hh], [0.0, hh]]), closed=True)
     m = b.mesh()
+    caps = {sign: _planar_uvs(m.vertices, 2, sign, origin).tolist() for sign in (1, -1)}
+    z, nz, oz = m.vertices[:, 2].tolist(), m.normals[:, 2].tolist(), float(origin[2])
     uvs = []
     for face, uv in zip(m.faces, m.uvs):
-        z = m.vertices[list(face), 2]
-        nz = m.normals[list(face), 2]
-        if abs(nz[0]) > 0.5:  # caps: planar
-            uvs.append(tuple(_planar_uv(m.vertices[i], 2, 1 if nz[0] > 0 else -1, origin) for i in face))
+        if abs(nz[face[0]]) > 0.5:  # caps: planar
+            planar = caps[1 if nz[face[0]] > 0 else -1]
+            uvs.append(tuple(tuple(planar[i]) for i in face))
         else:
-            uvs.append(tuple((u, float(zz) + float(origin[2])) for (u, _), zz in zip(uv, z)))
+            uvs.append(tuple((u, z[i] + oz) for (u, _), i in zip(uv, face)))
     return Mesh(m.vertices, m.normals, m.faces, tuple(uvs))
 
 
@@ -252,12 +267,14 @@ def _sphere(dims, profile, origin) -> Mesh:
     lat = [math.pi * j / m - math.pi / 2 for j in range(m + 1)]
     phis = [2 * math.pi * i / n for i in range(n + 1)]
 
-    def vert(j, i):
-        c, s = math.cos(lat[j]), math.sin(lat[j])
-        p = (r * c * math.cos(phis[i]), r * c * math.sin(phis[i]), r * s)
-        return b.vert(p, p)
+    cos, sin = np.array([math.cos(p) for p in phis[:n]]), np.array([math.sin(p) for p in phis[:n]])
 
-    rings = {j: [vert(j, i) for i in range(n)] for j in range(1, m)}
+    def ring(j):
+        c, s = math.cos(lat[j]), math.sin(lat[j])
+        p = np.stack([r * c * cos, r * c * sin, np.full_like(cos, r * s)], axis=-1)
+        return b.verts(p, p).tolist()
+
+    rings = {j: ring(j) for j in range(1, m)}
     for i in range(n):
         mid = (phis[i] + phis[i + 1]) / 2
         south = b.vert((0, 0, -r), (0, 0, -1))
