@@ -10,12 +10,14 @@ with the same code for timing and memory so that the numbers compare:
   imported. tracemalloc does not see torch's allocator, and getrusage's ru_maxrss keeps the forking
   parent's peak across exec, so neither is used.
 
-SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam), method, frames, mode
+SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam, and optionally rgb (L,H,W,3)
+linear colour, which our methods fuse and ours_icp_color tracks with; without it, grey), method, frames, mode
 ("forward" = no autograd graph; "backward" = depth requires grad, loss = sum of map points, backward),
 options, output (json path; the map points and poses go to the same name with .npz).
 Methods: ours_fusion (options["fusion"]: PointFusion keywords, e.g. the merge radius or association="soft"),
 ours_icp, ours_icp_prev_pose (ours_icp with ``motion_model="none"``: a failed frame keeps the previous pose instead
-of a retry from the constant-velocity prediction), ours_gradicp, open3d_icp (options "voxels", "level_iterations",
+of a retry from the constant-velocity prediction), ours_icp_color (ours_icp with the colour term,
+options["odometry"]["color_weight"]), ours_gradicp, open3d_icp (options "voxels", "level_iterations",
 "distance_factor": multi-scale point-to-plane ICP on voxel-downsampled clouds, normals from a 2-voxel radius,
 correspondence distance distance_factor × voxel), open3d_tsdf, gradslam_fusion, gradslam_icp.
 """
@@ -45,7 +47,7 @@ def _peak_bytes() -> int:
     raise RuntimeError("VmHWM missing from /proc/self/status")
 
 
-def _ours(depth, K, poses, method, mode, options):
+def _ours(depth, K, poses, method, mode, options, rgb=None):
     import torch
 
     from method.fusion.pointfusion import PointFusion
@@ -59,11 +61,12 @@ def _ours(depth, K, poses, method, mode, options):
     intr[..., :3, :3] = torch.from_numpy(K)
     P = torch.from_numpy(poses)[None]
     odom = {"ours_fusion": "gt", "ours_fusion_merge": "gt", "ours_fusion_soft": "gt", "ours_icp": "icp",
-            "ours_icp_prev_pose": "icp", "ours_gradicp": "gradicp"}[method]
+            "ours_icp_prev_pose": "icp", "ours_icp_color": "icp", "ours_gradicp": "gradicp"}[method]
     if odom == "gt":
         slam = PointFusion(odom="gt", **options.get("fusion", {}))
     else:
         slam = PointFusion(odom=odom, odom_target=options.get("odom_target", "model"),
+                           odom_options=options.get("odometry", {}),
                            motion_model=options.get("motion_model", "constant_velocity"), **options.get("fusion", {}))
     odo_seconds = []
     if odom != "gt":
@@ -77,7 +80,7 @@ def _ours(depth, K, poses, method, mode, options):
 
         slam._odom = timed
         P = P[:, :1].expand(1, L, 4, 4).contiguous()  # only frame 0's pose anchors the trajectory
-    rgb = torch.full((1, L, H, W, 3), 0.5)
+    rgb = torch.full((1, L, H, W, 3), 0.5) if rgb is None else torch.from_numpy(rgb)[None].contiguous()
 
     def run():
         if mode == "backward":
@@ -213,7 +216,8 @@ def main(spec_path: str) -> None:
     poses = data["poses"][:L].astype(np.float32)
     method, mode, options = spec["method"], spec["mode"], spec.get("options", {})
     if method.startswith("ours"):
-        run, odo = _ours(depth, K, poses, method, mode, options)
+        rgb = data["rgb"][:L].astype(np.float32) if "rgb" in data else None
+        run, odo = _ours(depth, K, poses, method, mode, options, rgb)
     elif method.startswith("gradslam"):
         run, odo = _gradslam(depth, K, poses, method, mode, options)
     else:

@@ -8,7 +8,9 @@ single- and multi-scale point-to-plane ICP; and the dataset's rooms where the lo
 (the first room in quick, up to six in default/full, 8 frames each). ``ours_icp`` is PointFusion's default
 (ICP from the previous pose, retried from the constant-velocity prediction where it reports failure); on the
 rooms ``ours_icp_prev_pose`` keeps the previous pose instead (``motion_model="none"``, as gradslam does), so
-the motion model's effect is measured.
+the motion model's effect is measured. ``ours_icp_color`` is ``ours_icp`` with the colour term
+(:mod:`method.odometry.color`, ``color_weight`` = ``COLOR_WEIGHT``) on the jerky paths and the rooms: the analytic
+room carries :func:`method.io.synthetic.colour`, the rooms their rendered beauty.
 Every measurement runs in a fresh process (:mod:`bench.baselines.measure`; gradslam in its throwaway
 venv built by ``bench/baselines/gradslam_env.sh``) and reports seconds per frame and **peak RSS growth**
 (VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).
@@ -72,7 +74,11 @@ JERKY_SIZE = (120, 160)
 """Resolution of the jerky sequences (the issue's measurement: 120×160)."""
 JERKY_STEPS = ((2.0, 0.04), (4.0, 0.08), (6.0, 0.12), (8.0, 0.16), (10.0, 0.2))
 """(degrees, metres) per frame of the jerky sequences (quick: the second and the last)."""
-JERKY_METHODS = ("ours_icp", "ours_icp_prev_pose", "open3d_icp", "open3d_icp_multiscale")
+JERKY_METHODS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color", "open3d_icp", "open3d_icp_multiscale")
+TRACKERS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color")
+"""Our tracking rows read against Open3D's multi-scale ICP (ATE targets, ratio columns)."""
+COLOR_WEIGHT = 0.033
+"""``color_weight`` of ``ours_icp_color``: Park et al.'s σ = 0.968 as (1 − σ)/σ (method.odometry.color)."""
 FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_soft")
 
 
@@ -125,6 +131,7 @@ OPTIONS = {
     "ours_fusion_soft": {"threads": THREADS, "fusion": {"association": "soft"}},
     "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "ours_icp_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2}, "motion_model": "none"},
+    "ours_icp_color": {"threads": THREADS, "odometry": {"downsample": 2, "color_weight": COLOR_WEIGHT}},
     "ours_gradicp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "open3d_icp": {"iterations": 30, "max_distance": 0.1},
     # Open3D's multi-scale recipe (voxels 8, 4, 2 cm; 50, 30, 14 iterations; correspondences within 2 voxels)
@@ -141,10 +148,11 @@ def _synthetic_sequence(h: int, w: int, n: int, poses=None) -> dict[str, np.ndar
 
     from method.io import synthetic as S
 
-    K = S.intrinsics(h, w, dtype=torch.float64)
     poses = S.orbit_trajectory(n, dtype=torch.float64) if poses is None else poses
-    depth, _, _ = S.render(S.box_room(), poses, K[None].expand(n, 3, 3), h, w)
-    return {"depth": depth[..., 0].float().numpy(), "K": K.float().numpy(), "poses": poses.float().numpy(),
+    frames = S.scene_frames(S.box_room(), poses, h, w, dtype=torch.float64)  # exact depth, the procedural colour
+    K = frames.K[0]
+    return {"depth": frames.depth[0, ..., 0].float().numpy(), "rgb": frames.rgb[0].float().numpy(),
+            "K": K.float().numpy(), "poses": poses.float().numpy(),
             "gt_scale": np.array(max(1, -(-240 // h)))}  # ground truth rendered at ≥ 240 rows
 
 
@@ -173,7 +181,7 @@ def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, n
         sf = load_scene(ctx.dataset_dir, sid)
         L = min(n, sf.rgbd.depth.shape[1])
         out[f"{sid}"] = {"depth": sf.rgbd.depth[0, :L, ..., 0].float().numpy(), "K": sf.K.float().numpy(),
-                         "poses": sf.T_world_cam[:L].float().numpy()}
+                         "rgb": sf.rgbd.rgb[0, :L].float().numpy(), "poses": sf.T_world_cam[:L].float().numpy()}
     return out, "" if out else "dataset has no rooms"
 
 
@@ -263,8 +271,8 @@ class GeometryTrack(ReportFromItems):
         sequences.update(rooms)
         for sid in rooms:
             jobs += [Job(sid, m, min(8, len(rooms[sid]["depth"]))) for m in (
-                "ours_fusion", "ours_icp", "ours_icp_prev_pose", "open3d_icp", "open3d_icp_multiscale", "open3d_tsdf",
-                "gradslam_fusion")]
+                "ours_fusion", "ours_icp", "ours_icp_prev_pose", "ours_icp_color", "open3d_icp",
+                "open3d_icp_multiscale", "open3d_tsdf", "gradslam_fusion")]
         steps, n_jerky = _jerky_plan(ctx.profile)
         first = []  # the jerky and room sequences run first: the cheapest rows that answer the tracking questions
         for deg, m in steps:
@@ -482,7 +490,7 @@ class GeometryTrack(ReportFromItems):
         t.insert(0, "step_cm", steps[1].to_numpy())
         t.insert(0, "step_deg", steps[0].to_numpy())
         t.columns.name = None
-        for ours in ("ours_icp", "ours_icp_prev_pose"):
+        for ours in TRACKERS:
             if ours in t and "open3d_icp_multiscale" in t:
                 t[f"{ours}/open3d_multiscale"] = t[ours] / t["open3d_icp_multiscale"]
         t["wall_s"] = wall.to_numpy()  # the measurements of the step's sequence, all methods
@@ -522,7 +530,7 @@ class GeometryTrack(ReportFromItems):
             if seq.startswith("synthetic_"):
                 continue
             ref = ate(seq, "open3d_icp_multiscale")
-            for m in ("ours_icp", "ours_icp_prev_pose"):
+            for m in TRACKERS:
                 a = ate(seq, m)
                 if math.isnan(a):
                     continue
@@ -557,7 +565,7 @@ class GeometryTrack(ReportFromItems):
                                 caption="Every frame-to-frame motion is the stated rotation and camera travel in a "
                                         "random direction. Open3D runs frame to frame from the identity; ours "
                                         "frame to model, with (ours_icp) and without (ours_icp_prev_pose) the "
-                                        "motion model."),
+                                        "motion model, and with the colour term (ours_icp_color)."),
                           Figure("ate_vs_step.png", "ATE against step size")]
             if (out / "targets.csv").exists():
                 items.append(Table(read_csv(out / "targets.csv"), title="Targets"))

@@ -391,14 +391,16 @@ class PointFusion(torch.nn.Module):
     def _localise(self, pointclouds, live_frame, prev_frame, T_init, T_retry):
         from method.odometry import make_odometry
         from method.odometry.base import LiveFrame, OdometryResult, OdometryTarget
+        from method.odometry.color import luminance
 
         if prev_frame is None or prev_frame.poses is None:
             raise ValueError(f"prev_frame: odom={self.odom_name!r} needs the previous frame with its pose")
         if self._odom is None:
             self._odom = make_odometry(self.odom_name, **self.odom_options)
         cfg = self.config
+        colored = float(self.odom_options.get("color_weight", 0.0)) > 0  # the colour term needs intensities
         V, N, ok = live_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg)
-        live = LiveFrame(V[:, 0], N[:, 0], ok[:, 0], live_frame.K)
+        live = LiveFrame(V[:, 0], N[:, 0], ok[:, 0], live_frame.K, luminance(live_frame.rgb[:, 0]) if colored else None)
         T_prev = prev_frame.poses[:, -1]
         if T_init is None:
             T_init = T_prev
@@ -407,20 +409,24 @@ class PointFusion(torch.nn.Module):
         if T_retry is not None:
             check_shape(T_retry, f"{len(live_frame)} 4 4", "T_world_cam_retry")
         if self.odom_target == "model":
-            target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask)
+            colors = pointclouds.colors_padded
+            if colored and colors is None:
+                raise ValueError("pointclouds.colors_padded: the colour term (color_weight > 0) needs the map's "
+                                 "colours")
+            target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask,
+                                    luminance(colors) if colored else None)
         else:
             Vp, Np, okp = (m[:, -1:] for m in prev_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump,
                                                                             max_bend_deg=cfg.max_bend_deg))
-            target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K), T_prev)
+            target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K,
+                                                         luminance(prev_frame.rgb[:, -1]) if colored else None), T_prev)
         result = self._odom(live, target, T_init)
         start = T_init
         if T_retry is not None and bool(result.failed.any()):
             # start the failed batch elements once more at T_retry; keep the retry's outcome where it succeeded
             # or where the first start found no overlap at all (a degenerate first estimate is kept otherwise)
             idx = result.failed.nonzero()[:, 0]
-            again = self._odom(
-                LiveFrame(live.vertex_map_cam[idx], live.normal_map_cam[idx], live.valid[idx], live.K[idx]),
-                OdometryTarget(target.points_world[idx], target.normals_world[idx], target.valid[idx]), T_retry[idx])
+            again = self._odom(live.select(idx), target.select(idx), T_retry[idx])
             use = ~again.failed | result.no_overlap[idx]
             idx, again_rows = idx[use], use.nonzero()[:, 0]
             reason = list(result.reason)

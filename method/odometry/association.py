@@ -19,7 +19,7 @@ import torch
 from method.geometry.se3 import se3_inverse, transform_points
 from method.geometry.zbuffer import pixel_index, zbuffer
 
-__all__ = ["MIN_RENDER_DEPTH", "ProjectiveAssociation", "gather_pairs", "gate_pairs"]
+__all__ = ["MIN_RENDER_DEPTH", "ProjectiveAssociation", "gather_pairs", "gather_rows", "gate_pairs"]
 
 MIN_RENDER_DEPTH = 1e-3
 """Target points closer than 1 mm to the reference camera (or behind it) are not rendered (m)."""
@@ -63,16 +63,26 @@ class ProjectiveAssociation:
             return torch.where(ok, idx, torch.full_like(idx, -1))
 
 
+def _flat_index(idx: torch.Tensor, M: int) -> torch.Tensor:
+    """Row (b·M + m) of the flattened batch for indices (B, N) into M rows (−1 → row 0), flattened (B·N,)."""
+    return (idx.clamp_min(0) + torch.arange(idx.shape[0], device=idx.device)[:, None] * M).reshape(-1)
+
+
+def gather_rows(rows: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    """rows (B, M, C) at indices (B, N) → (B, N, C) (−1 → row 0). One row ``index_select`` on the flattened batch,
+    instead of a ``gather`` with an index expanded to (B, N, C); gradients flow to the gathered rows."""
+    B, M, C = rows.shape
+    return rows.reshape(B * M, C).index_select(0, _flat_index(idx, M)).reshape(*idx.shape, C)
+
+
 def gather_pairs(target_points: torch.Tensor, target_normals: torch.Tensor, idx: torch.Tensor
                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Target points and normals (B, N, 3) for indices (B, N) into (B, M, 3) (−1 → index 0, flagged False
-    in the mask). One row ``index_select`` per tensor on the flattened batch (b·M + m), instead of a
-    ``gather`` with an index expanded to (B, N, 3); the same values, gradients flow to the gathered rows."""
-    has = idx >= 0
+    in the mask), as :func:`gather_rows` with one flattened index for both."""
     B, M = target_points.shape[:2]
-    flat = (torch.where(has, idx, torch.zeros_like(idx)) + torch.arange(B, device=idx.device)[:, None] * M).reshape(-1)
+    flat = _flat_index(idx, M)
     return (target_points.reshape(B * M, 3).index_select(0, flat).reshape(*idx.shape, 3),
-            target_normals.reshape(B * M, 3).index_select(0, flat).reshape(*idx.shape, 3), has)
+            target_normals.reshape(B * M, 3).index_select(0, flat).reshape(*idx.shape, 3), idx >= 0)
 
 
 def gate_pairs(src_world: torch.Tensor, src_normals_world: torch.Tensor, q: torch.Tensor, n: torch.Tensor,

@@ -29,12 +29,15 @@ class LiveFrame:
         normal_map_cam: (B, H, W, 3) unit camera-frame normals; anything at invalid pixels.
         valid: (B, H, W) bool, pixels with a point and a normal.
         K: (B, 3, 3) intrinsics (OpenCV, integer pixel centres).
+        intensity: (B, H, W) per-pixel intensity (``method.odometry.color.luminance`` of linear colour), or None;
+            needed by the colour term (``color_weight`` > 0).
     """
 
     vertex_map_cam: torch.Tensor
     normal_map_cam: torch.Tensor
     valid: torch.Tensor
     K: torch.Tensor
+    intensity: torch.Tensor | None = None
 
     def __post_init__(self):
         check_shape(self.vertex_map_cam, "B H W 3", "vertex_map_cam")
@@ -46,11 +49,19 @@ class LiveFrame:
         check_same_device_dtype("vertex_map_cam", self.vertex_map_cam, "K", self.K)
         if self.valid.dtype != torch.bool:
             raise ValueError(f"valid: expected dtype torch.bool, got {self.valid.dtype}")
+        if self.intensity is not None:
+            check_shape(self.intensity, f"{B} {H} {W}", "intensity")
+            check_same_device_dtype("vertex_map_cam", self.vertex_map_cam, "intensity", self.intensity)
 
     @property
     def shape(self) -> tuple[int, int, int]:
         """(B, H, W)."""
         return tuple(self.valid.shape)
+
+    def select(self, idx: torch.Tensor) -> LiveFrame:
+        """The batch elements ``idx`` (long (k,))."""
+        return LiveFrame(self.vertex_map_cam[idx], self.normal_map_cam[idx], self.valid[idx], self.K[idx],
+                         None if self.intensity is None else self.intensity[idx])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,11 +72,13 @@ class OdometryTarget:
         points_world: (B, M, 3) points (m).
         normals_world: (B, M, 3) unit normals.
         valid: (B, M) bool; padded entries are False.
+        intensity: (B, M) per-point intensity, or None (as ``LiveFrame.intensity``).
     """
 
     points_world: torch.Tensor
     normals_world: torch.Tensor
     valid: torch.Tensor
+    intensity: torch.Tensor | None = None
 
     def __post_init__(self):
         check_shape(self.points_world, "B M 3", "points_world")
@@ -75,16 +88,25 @@ class OdometryTarget:
         check_same_device_dtype("points_world", self.points_world, "normals_world", self.normals_world)
         if self.valid.dtype != torch.bool:
             raise ValueError(f"valid: expected dtype torch.bool, got {self.valid.dtype}")
+        if self.intensity is not None:
+            check_shape(self.intensity, f"{B} {M}", "intensity")
+            check_same_device_dtype("points_world", self.points_world, "intensity", self.intensity)
+
+    def select(self, idx: torch.Tensor) -> OdometryTarget:
+        """The batch elements ``idx`` (long (k,))."""
+        return OdometryTarget(self.points_world[idx], self.normals_world[idx], self.valid[idx],
+                              None if self.intensity is None else self.intensity[idx])
 
     @classmethod
     def from_frame(cls, frame: LiveFrame, T_world_cam: torch.Tensor) -> OdometryTarget:
-        """Frame-to-frame target: every pixel of ``frame`` (B, H·W points) moved to the world by
-        ``T_world_cam`` (B, 4, 4)."""
+        """Frame-to-frame target: every pixel of ``frame`` (B, H·W points, with its intensities if any) moved to
+        the world by ``T_world_cam`` (B, 4, 4)."""
         check_shape(T_world_cam, f"{frame.shape[0]} 4 4", "T_world_cam")
         B = frame.shape[0]
         p = transform_points(T_world_cam, frame.vertex_map_cam.reshape(B, -1, 3))  # (B, H*W, 3)
         n = frame.normal_map_cam.reshape(B, -1, 3) @ T_world_cam[:, :3, :3].transpose(-1, -2)
-        return cls(p, n, frame.valid.reshape(B, -1))
+        i = None if frame.intensity is None else frame.intensity.reshape(B, -1)
+        return cls(p, n, frame.valid.reshape(B, -1), i)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,6 +23,7 @@ import dataclasses
 import torch
 
 from method.geometry.se3 import transform_points
+from method.odometry.color import ColorPairs
 from method.odometry.icp import ICPOdometry, ICPOptions, orthonormalised
 from method.odometry.lm import mean_square_residual, point_to_plane_system, pose_update, solve_damped
 
@@ -43,7 +44,8 @@ class GradICPOptions(ICPOptions):
 
 
 def soft_lm_update(T: torch.Tensor, points_cam: torch.Tensor, q: torch.Tensor, n: torch.Tensor, w: torch.Tensor,
-                   lam: torch.Tensor, options: GradICPOptions) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                   lam: torch.Tensor, options: GradICPOptions, color: ColorPairs | None = None
+                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """One ∇LM iteration with fixed pairs (differentiable in every tensor argument).
 
     Args:
@@ -53,15 +55,16 @@ def soft_lm_update(T: torch.Tensor, points_cam: torch.Tensor, q: torch.Tensor, n
         w: (B, N) pair weights.
         lam: (B,) damping λ.
         options: gate parameters and step bounds.
+        color: the pairs' colour term (:mod:`method.odometry.color`), or None.
 
     Returns:
         (T₁ (B, 4, 4), λ₁ (B,), size of the applied twist (B,)).
     """
     x = transform_points(T, points_cam)
-    system = point_to_plane_system(x, q, n, w)
+    system = point_to_plane_system(x, q, n, w, color)
     xi = solve_damped(system.H, system.g, lam)
     D, twist = pose_update(xi, system.centroid, system.spread, options.max_translation, options.max_rotation)
-    e1 = mean_square_residual(transform_points(D, x), q, n, w)
+    e1 = mean_square_residual(transform_points(D, x), q, n, w, color)
     return _gated(T, twist, system, e1, lam, options)
 
 

@@ -24,8 +24,9 @@ import torch
 
 from method._check import check_shape
 from method.geometry.se3 import transform_points
-from method.odometry.association import ProjectiveAssociation, gate_pairs, gather_pairs
+from method.odometry.association import ProjectiveAssociation, gate_pairs, gather_pairs, gather_rows
 from method.odometry.base import LiveFrame, OdometryResult, OdometryTarget
+from method.odometry.color import ColorPairs, huber_weighted, relative_intensity, tangent_gradients
 from method.odometry.lm import (
     constrained_directions,
     mean_square_residual,
@@ -90,6 +91,16 @@ class ICPOptions:
     """Stop a level when every batch element's proposed step is below this (m and rad)."""
     min_inliers: int = 100
     """Fewer gated pairs than this at the final estimate ⇒ failed ("no overlap")."""
+    color_weight: float = 0.0
+    """Weight (m² per unit intensity²) of the colour term (:mod:`method.odometry.color`, Park et al. 2017); 0 =
+    geometry only. Needs ``LiveFrame.intensity``, ``OdometryTarget.intensity`` and projective association. Park et
+    al.'s σ = 0.968 is (1 − σ)/σ = 0.033."""
+    color_huber: float = 0.02
+    """Huber threshold δ of the colour residual (relative intensity, ``method.odometry.color.relative_intensity``);
+    0 = plain least squares. Each linearisation weights a pair's colour term by min(1, δ / |r_C|) (fixed weights,
+    no gradient through them), so specular highlights and noisy texels that break brightness constancy count
+    linearly. Measured on the default rooms (8 frames, 120×160): δ = 0.02 kept the colour ICP's ATE at 0.2–0.4 mm
+    where the plain term reached 1.4–6 mm (geometry alone: 0.1–0.3 mm)."""
     max_condition: float = 1e2
     """Eigenvalue ratio of the scaled normal matrix below 1/max_condition ⇒ failed ("degenerate geometry").
     Measured: views of the analytic box room have ratios ≥ 0.024; the tiny rendered room whose pairs ICP
@@ -101,6 +112,13 @@ class ICPOptions:
         if self.downsample < 1 or self.iterations < 0 or self.coarse_iterations < 0:
             raise ValueError(f"downsample >= 1, iterations >= 0 and coarse_iterations >= 0 expected, got "
                              f"{self.downsample}, {self.iterations}, {self.coarse_iterations}")
+        if not (self.color_weight >= 0 and self.color_huber >= 0):
+            raise ValueError(f"color_weight and color_huber: expected >= 0, got {self.color_weight}, "
+                             f"{self.color_huber}")
+        if self.color_weight > 0 and self.association != "projective":
+            raise ValueError(f"color_weight = {self.color_weight}: the colour term needs association='projective' "
+                             f"(its gradients come from the target rendered into the reference camera), got "
+                             f"{self.association!r}")
         if self.levels < 1 or not self.coarse_gate_scale >= 1:
             raise ValueError(f"levels >= 1 and coarse_gate_scale >= 1 expected, got {self.levels}, "
                              f"{self.coarse_gate_scale}")
@@ -121,14 +139,16 @@ class ICPOptions:
 
 
 def _level(live: LiveFrame, stride: int):
-    """Level of the live pyramid: points, normals (B, N, 3) and mask (B, N) of the subsample."""
+    """Level of the live pyramid: points, normals (B, N, 3), mask (B, N) and intensities (B, N) or None of the
+    subsample."""
     B = live.shape[0]
     p = live.vertex_map_cam[:, ::stride, ::stride].reshape(B, -1, 3)  # (B, N, 3)
     n = live.normal_map_cam[:, ::stride, ::stride].reshape(B, -1, 3)
     ok = live.valid[:, ::stride, ::stride].reshape(B, -1) & torch.isfinite(p).all(-1) & torch.isfinite(n).all(-1)
     p = torch.where(ok[..., None], p, torch.zeros_like(p))
     n = torch.where(ok[..., None], n, torch.zeros_like(n))
-    return p, n, ok
+    i = None if live.intensity is None else live.intensity[:, ::stride, ::stride].reshape(B, -1)
+    return p, n, ok, i
 
 
 def orthonormalised(T: torch.Tensor) -> torch.Tensor:
@@ -160,22 +180,39 @@ class ICPOdometry:
                   & torch.isfinite(target.normals_world).all(-1))
         q_all = torch.where(tgt_ok[..., None], target.points_world, torch.zeros_like(target.points_world))
         nq_all = torch.where(tgt_ok[..., None], target.normals_world, torch.zeros_like(target.normals_world))
+        colored = o.color_weight > 0
+        if colored and (live.intensity is None or target.intensity is None):
+            raise ValueError(f"color_weight = {o.color_weight}: live.intensity (B, H, W) and target.intensity (B, M) "
+                             f"are needed, got {'None' if live.intensity is None else 'a tensor'} and "
+                             f"{'None' if target.intensity is None else 'a tensor'}")
+        if colored:
+            live_i, tgt_i = relative_intensity(live.intensity, target.intensity, tgt_ok)
+            live = dataclasses.replace(live, intensity=live_i)
         T = T_world_cam_init
         iterations = 0
         for stride, n_iter, max_distance, min_cos, cell in o.pyramid(H, W):
-            p_cam, n_cam, ok = _level(live, stride)
+            p_cam, n_cam, ok, i_cam = _level(live, stride)
             assoc = self._association(q_all, tgt_ok, T, live.K, H, W, cell)
+            # the colour model of the target at this level's reference camera: (B, M, 4) gradient and intensity
+            color_all = (torch.cat([tangent_gradients(assoc, q_all, nq_all, tgt_i), tgt_i[..., None]], -1)
+                         if colored else None)
 
-            def linearise(T, last, p_cam=p_cam, n_cam=n_cam, ok=ok, assoc=assoc, max_distance=max_distance,
-                          min_cos=min_cos):
+            def linearise(T, last, p_cam=p_cam, n_cam=n_cam, ok=ok, i_cam=i_cam, assoc=assoc, color_all=color_all,
+                          max_distance=max_distance, min_cos=min_cos):
                 """(T, pairs, normal equations) at T; a step that changed nothing returns T itself (``last`` holds)."""
                 if last is not None and last[0] is T:
                     return last
                 x = transform_points(T, p_cam)  # (B, N, 3) world
                 nx = n_cam @ T[:, :3, :3].transpose(-1, -2)
-                q, nq, has = gather_pairs(q_all, nq_all, assoc.lookup(x))
+                idx = assoc.lookup(x)
+                q, nq, has = gather_pairs(q_all, nq_all, idx)
                 w = gate_pairs(x, nx, q, nq, has & ok, max_distance, min_cos).to(x.dtype)
-                return T, (x, q, nq, w), point_to_plane_system(x, q, nq, w)
+                color = None
+                if color_all is not None:
+                    c = gather_rows(color_all, idx)  # (B, N, 4)
+                    color = huber_weighted(ColorPairs(c[..., :3], c[..., 3] - i_cam, o.color_weight), x, q,
+                                           o.color_huber)
+                return T, (x, q, nq, w, color), point_to_plane_system(x, q, nq, w, color)
 
             lam = torch.full((B,), o.lambda_init, dtype=p_cam.dtype, device=p_cam.device)
             active = torch.ones(B, dtype=torch.bool, device=p_cam.device)
@@ -183,10 +220,10 @@ class ICPOdometry:
             for _ in range(n_iter):
                 iterations += 1
                 last = linearise(T, last)
-                _, (x, q, nq, w), system = last
+                _, (x, q, nq, w, color), system = last
                 xi = solve_damped(system.H, system.g, lam)
                 D, twist = pose_update(xi, system.centroid, system.spread, o.max_translation, o.max_rotation)
-                e1 = mean_square_residual(transform_points(D, x), q, nq, w)
+                e1 = mean_square_residual(transform_points(D, x), q, nq, w, color)
                 T, lam, step = self._step(T, D, twist, system, e1, lam, active, xi)
                 with torch.no_grad():
                     converged = (step < o.tolerance) | (lam >= o.lambda_bounds[1])

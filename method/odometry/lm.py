@@ -19,10 +19,14 @@ Numerics (all clamps in one place):
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import torch
 
 from method.geometry.se3 import se3_exp
+
+if TYPE_CHECKING:
+    from method.odometry.color import ColorPairs
 
 __all__ = ["REG_RELATIVE", "REG_ABSOLUTE", "MIN_SPREAD", "PlaneSystem", "point_to_plane_system", "solve_damped",
            "pose_update", "mean_square_residual", "constrained_directions"]
@@ -56,14 +60,17 @@ class PlaneSystem:
     """(B,) Σ w (number of inlier pairs for 0/1 weights)."""
 
 
-def point_to_plane_system(x: torch.Tensor, q: torch.Tensor, n: torch.Tensor, w: torch.Tensor) -> PlaneSystem:
-    """Build H, g for residuals r = n · (x − q).
+def point_to_plane_system(x: torch.Tensor, q: torch.Tensor, n: torch.Tensor, w: torch.Tensor,
+                          color: ColorPairs | None = None) -> PlaneSystem:
+    """Build H, g for residuals r = n · (x − q) (plus ``color.weight`` · r_C² of the colour term, if given).
 
     Args:
         x: (B, N, 3) source points at the current estimate (world, m).
         q: (B, N, 3) paired target points (world, m).
         n: (B, N, 3) unit target normals.
         w: (B, N) pair weights ≥ 0 (0 drops a pair).
+        color: the pairs' colour part (:mod:`method.odometry.color`): rows [d, (x − c) × d / L] and residuals r_C
+            join the system with weight ``color.weight``, so ``error`` is then Σ w (r² + weight r_C²) / Σ w.
     """
     count = w.sum(-1)  # (B,)
     sw = count.clamp_min(1.0)
@@ -76,6 +83,13 @@ def point_to_plane_system(x: torch.Tensor, q: torch.Tensor, n: torch.Tensor, w: 
     H = wJ.transpose(1, 2) @ J / sw[:, None, None]  # (B, 6, 6)
     g = (wJ * r[..., None]).sum(1) / sw[:, None]  # (B, 6)
     error = (w * r * r).sum(-1) / sw
+    if color is not None:
+        d, rc = color.gradient, color.residual(x, q)
+        Jc = torch.cat([d, torch.linalg.cross(y, d) / L[:, None, None]], dim=-1)  # (B, N, 6)
+        wJc = (color.weight * w)[..., None] * Jc
+        H = H + wJc.transpose(1, 2) @ Jc / sw[:, None, None]
+        g = g + (wJc * rc[..., None]).sum(1) / sw[:, None]
+        error = error + color.weight * (w * rc * rc).sum(-1) / sw
     return PlaneSystem(H, g, error, c, L, count)
 
 
@@ -106,10 +120,15 @@ def pose_update(xi_scaled: torch.Tensor, centroid: torch.Tensor, spread: torch.T
     return D, twist
 
 
-def mean_square_residual(x: torch.Tensor, q: torch.Tensor, n: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """Σ w (n · (x − q))² / Σ w, (B,)."""
+def mean_square_residual(x: torch.Tensor, q: torch.Tensor, n: torch.Tensor, w: torch.Tensor,
+                         color: ColorPairs | None = None) -> torch.Tensor:
+    """Σ w (n · (x − q))² / Σ w, (B,) (plus ``color.weight`` · Σ w r_C² / Σ w, as ``point_to_plane_system``)."""
     r = (n * (x - q)).sum(-1)
-    return (w * r * r).sum(-1) / w.sum(-1).clamp_min(1.0)
+    e = (w * r * r).sum(-1)
+    if color is not None:
+        rc = color.residual(x, q)
+        e = e + color.weight * (w * rc * rc).sum(-1)
+    return e / w.sum(-1).clamp_min(1.0)
 
 
 def constrained_directions(H: torch.Tensor, max_condition: float) -> tuple[torch.Tensor, torch.Tensor]:
