@@ -34,8 +34,8 @@ __all__ = ["CLIP_FRACTION", "EPS", "KEY", "clipped_fraction", "exposure_stops", 
 
 KEY = 0.10
 """Target log-average luminance of the metered pixels: 0.7 stop under photographic mid-grey (0.18), as cameras
-meter scenes with highlights; on the default set's rooms it leaves 0.68 % of the pixels of the median frame clipped
-(``python -m generator.roomstats data/default``)."""
+meter scenes with highlights; on the default set's rooms it leaves 0.92 % of the pixels of the median frame clipped,
+0.36 % of its surface pixels (``python -m generator.roomstats data/default``)."""
 CLIP_FRACTION = 0.01
 """Largest fraction of metered pixels the exposure may clip."""
 EPS = 1e-4
