@@ -14,12 +14,14 @@ SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam,
 linear colour, which our methods fuse and ours_icp_color tracks with; without it, grey), method, frames, mode
 ("forward" = no autograd graph; "backward" = depth requires grad, loss = sum of map points, backward),
 options, output (json path; the map points and poses go to the same name with .npz).
-Methods: ours_fusion (options["fusion"]: PointFusion keywords, e.g. the merge radius or association="soft"),
+Methods: ours_fusion, ours_fusion_merge, ours_fusion_compact, ours_fusion_soft (options["fusion"]: PointFusion
+keywords, e.g. the merge radius, the new-point voxel or association="soft"),
 ours_icp, ours_icp_prev_pose (ours_icp with ``motion_model="none"``: a failed frame keeps the previous pose instead
 of a retry from the constant-velocity prediction), ours_icp_color (ours_icp with the colour term,
-options["odometry"]["color_weight"]), ours_gradicp, open3d_icp (options "voxels", "level_iterations",
-"distance_factor": multi-scale point-to-plane ICP on voxel-downsampled clouds, normals from a 2-voxel radius,
-correspondence distance distance_factor × voxel), open3d_tsdf, gradslam_fusion, gradslam_icp.
+options["odometry"]["color_weight"]), ours_icp_color_prev_pose (both), ours_gradicp, open3d_icp (options
+"voxels", "level_iterations", "distance_factor": multi-scale point-to-plane ICP on voxel-downsampled clouds,
+normals from a 2-voxel radius, correspondence distance distance_factor × voxel),
+open3d_tsdf, gradslam_fusion, gradslam_icp.
 """
 
 from __future__ import annotations
@@ -60,8 +62,9 @@ def _ours(depth, K, poses, method, mode, options, rgb=None):
     intr = torch.eye(4)[None, None].clone()
     intr[..., :3, :3] = torch.from_numpy(K)
     P = torch.from_numpy(poses)[None]
-    odom = {"ours_fusion": "gt", "ours_fusion_merge": "gt", "ours_fusion_soft": "gt", "ours_icp": "icp",
-            "ours_icp_prev_pose": "icp", "ours_icp_color": "icp", "ours_gradicp": "gradicp"}[method]
+    odom = {"ours_fusion": "gt", "ours_fusion_merge": "gt", "ours_fusion_compact": "gt", "ours_fusion_soft": "gt",
+            "ours_icp": "icp", "ours_icp_prev_pose": "icp", "ours_icp_color": "icp", "ours_icp_color_prev_pose": "icp",
+            "ours_gradicp": "gradicp"}[method]
     if odom == "gt":
         slam = PointFusion(odom="gt", **options.get("fusion", {}))
     else:

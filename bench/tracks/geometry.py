@@ -74,12 +74,14 @@ JERKY_SIZE = (120, 160)
 """Resolution of the jerky sequences (the issue's measurement: 120×160)."""
 JERKY_STEPS = ((2.0, 0.04), (4.0, 0.08), (6.0, 0.12), (8.0, 0.16), (10.0, 0.2))
 """(degrees, metres) per frame of the jerky sequences (quick: the second and the last)."""
-JERKY_METHODS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color", "open3d_icp", "open3d_icp_multiscale")
-TRACKERS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color")
+TRACKERS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color", "ours_icp_color_prev_pose")
 """Our tracking rows read against Open3D's multi-scale ICP (ATE targets, ratio columns)."""
+JERKY_METHODS = (*TRACKERS, "open3d_icp", "open3d_icp_multiscale")
 COLOR_WEIGHT = 0.033
 """``color_weight`` of ``ours_icp_color``: Park et al.'s σ = 0.968 as (1 − σ)/σ (method.odometry.color)."""
-FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_soft")
+FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_compact", "ours_fusion_soft")
+MAP_TARGET_FRAMES = 32
+"""The map-size and recall targets are read after this many frames (the issue: "after 32 frames")."""
 
 
 def jerky_name(deg: float, m: float) -> str:
@@ -123,15 +125,32 @@ on the shared 2-core machine, 2 torch threads made our ICP 5–8× slower (OpenM
 descheduled threads), which would measure the machine's load rather than the methods."""
 
 MERGE_RADIUS_M = 0.01
-"""Merge radius of ``ours_fusion_merge`` (m, along the surface; no pixel-relative part)."""
+"""Merge radius and new-point voxel of ``ours_fusion_merge`` (m; no pixel-relative part). Measured on the
+analytic room after 32 frames (``/`` = 120×160, 240×320): 0.74×, 0.33× gradslam's points at recall@1cm 0.93,
+0.99 (gradslam's: 0.78, 0.99)."""
+COMPACT_RADIUS_M = 0.0135
+"""The same for ``ours_fusion_compact``: 0.48×, 0.24× the points at recall 0.81, 0.97 (a radius from
+0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps 120×160's recall above
+gradslam's)."""
+
+
+def _merging(radius_m: float) -> dict:
+    """PointFusion options of a merging variant: rule 3' (method.fusion.associate) within radius_m along the
+    surface over a 5×5 neighbourhood (the radius spans 2 pixels at 240×320), new points grouped per voxel of
+    that edge (method.fusion.voxelgroup)."""
+    return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "new_point_voxel_m": radius_m, "search_px": 2}
+
 
 OPTIONS = {
     "ours_fusion": {"threads": THREADS},
-    "ours_fusion_merge": {"threads": THREADS, "fusion": {"merge_radius_px": 0.0, "merge_radius_m": MERGE_RADIUS_M}},
+    "ours_fusion_merge": {"threads": THREADS, "fusion": _merging(MERGE_RADIUS_M)},
+    "ours_fusion_compact": {"threads": THREADS, "fusion": _merging(COMPACT_RADIUS_M)},
     "ours_fusion_soft": {"threads": THREADS, "fusion": {"association": "soft"}},
     "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "ours_icp_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2}, "motion_model": "none"},
     "ours_icp_color": {"threads": THREADS, "odometry": {"downsample": 2, "color_weight": COLOR_WEIGHT}},
+    "ours_icp_color_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2, "color_weight": COLOR_WEIGHT},
+                                 "motion_model": "none"},
     "ours_gradicp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "open3d_icp": {"iterations": 30, "max_distance": 0.1},
     # Open3D's multi-scale recipe (voxels 8, 4, 2 cm; 50, 30, 14 iterations; correspondences within 2 voxels)
@@ -271,8 +290,7 @@ class GeometryTrack(ReportFromItems):
         sequences.update(rooms)
         for sid in rooms:
             jobs += [Job(sid, m, min(8, len(rooms[sid]["depth"]))) for m in (
-                "ours_fusion", "ours_icp", "ours_icp_prev_pose", "ours_icp_color", "open3d_icp",
-                "open3d_icp_multiscale", "open3d_tsdf", "gradslam_fusion")]
+                "ours_fusion", *TRACKERS, "open3d_icp", "open3d_icp_multiscale", "open3d_tsdf", "gradslam_fusion")]
         steps, n_jerky = _jerky_plan(ctx.profile)
         first = []  # the jerky and room sequences run first: the cheapest rows that answer the tracking questions
         for deg, m in steps:
@@ -512,7 +530,7 @@ class GeometryTrack(ReportFromItems):
             for L in sorted(ok.loc[ok["sequence"] == seq, "frames"].unique()):
                 g_pts, g_rec = val(seq, "gradslam_fusion", L, "forward", "map_points"), val(
                     seq, "gradslam_fusion", L, "forward", "recall")
-                for m in FUSION_METHODS:
+                for m in FUSION_METHODS if L >= MAP_TARGET_FRAMES else ():
                     p, rec = val(seq, m, L, "forward", "map_points"), val(seq, m, L, "forward", "recall")
                     rows.append(dict(target="map ≤ 0.5× gradslam's points", sequence=seq, frames=L, method=m,
                                      measured=p, reference=g_pts, ratio=p / g_pts, met=p <= 0.5 * g_pts))

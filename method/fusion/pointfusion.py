@@ -10,7 +10,10 @@ Per live frame (all vectorised over pixels, points and the batch):
    optionally, creases masked), confidence α (radial falloff) and surfel radius per pixel
    (:mod:`method.fusion.surfel`).
 2. Projective association (:mod:`method.fusion.associate`, no autograd): each valid pixel either
-   matches one map point (distance and normal-angle gates) or becomes a new point.
+   matches one map point (distance and normal-angle gates) or becomes a new point; optionally
+   (``association="soft"``, :mod:`method.fusion.soft`) it fuses into every candidate of its neighbourhood
+   with differentiable weights, and (``new_point_voxel_m``, :mod:`method.fusion.voxelgroup`) the new points
+   of a frame that share a world voxel become one.
 3. Fusion of matched pixels into their map point with confidence weights:
    x̄ ← (c̄ x̄ + Σ αᵢ xᵢ) / (c̄ + Σ αᵢ) for points, normals (re-normalised afterwards, unlike gradslam),
    colours, radius and "mean" features; x̄ ← max(x̄, maxᵢ xᵢ) element-wise for "max" features
@@ -19,9 +22,9 @@ Per live frame (all vectorised over pixels, points and the batch):
    frames have passed since the point was created.
 
 Gradients flow from every fused attribute to depth, colour, features, poses and intrinsics (through
-the vertex map, α and the radius); the association itself is piecewise constant. Deviation from the
-thesis (§3.3.2–3.3.3): its soft association (Gaussian falloff about the viewing ray) and logistic
-falloff at the fusion thresholds are not implemented; the gates are hard (see method.fusion.surfel).
+the vertex map, α and the radius, and with the soft association through its weights); the hard
+association and the new-point decision are piecewise constant. Hard is the default (the thesis's soft
+association, §3.3.2–3.3.3, measured 2.5× slower at equal accuracy: docs/methods.md).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from method._check import check_shape
 from method.fusion.associate import associate, candidates, transform_packed
 from method.fusion.soft import soft_weights
 from method.fusion.surfel import DEFAULT_SIGMA, radial_confidence, surfel_radius
+from method.fusion.voxelgroup import group_by_voxel
 from method.geometry.se3 import se3_inverse
 from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP
 from method.structures.pointclouds import Pointclouds
@@ -86,6 +90,9 @@ class FusionConfig:
     """Soft association: σ of the ray-distance Gaussian, in pixel footprints at the live depth."""
     soft_gate_width: float = 0.1
     """Soft association: width of the logistic gates relative to their thresholds."""
+    new_point_voxel_m: float | None = None
+    """If set, a frame's unmatched pixels that share a world voxel of this edge (m) become one new point
+    (:mod:`method.fusion.voxelgroup`) instead of one point each."""
 
     def __post_init__(self):
         for name in ("dist_th", "angle_th_deg", "sigma"):
@@ -98,6 +105,8 @@ class FusionConfig:
         for name in ("soft_sigma_px", "soft_gate_width"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: expected > 0, got {getattr(self, name)}")
+        if self.new_point_voxel_m is not None and not self.new_point_voxel_m > 0:
+            raise ValueError(f"new_point_voxel_m: expected None or > 0, got {self.new_point_voxel_m}")
 
 
 def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfig):
@@ -244,9 +253,14 @@ def fuse_frame(
     appended = {k: live[k].index_select(0, add) for k in ("points", "normals", "colors", "radius")}
     appended["confidence"] = alpha.index_select(0, add)
     appended["first_seen"] = torch.full_like(appended["confidence"], float(t))
+    added_feats = {k: lfeats[k].index_select(0, add) for k in lfeats}
+    added_cidx = bq.index_select(0, add)
+    if config.new_point_voxel_m is not None:
+        appended, added_feats, added_cidx = group_by_voxel(appended, added_feats, added_cidx, config.new_point_voxel_m,
+                                                           rules, NORMAL_FLOOR)
     attrs = {k: torch.cat([new[k] if new[k] is not None else appended[k][:0], appended[k]], 0) for k in appended}
-    feats = {k: torch.cat([nfeats[k], lfeats[k].index_select(0, add)], 0) for k in lfeats}
-    cidx = torch.cat([cloud_idx, bq.index_select(0, add)], 0)
+    feats = {k: torch.cat([nfeats[k], added_feats[k]], 0) for k in lfeats}
+    cidx = torch.cat([cloud_idx, added_cidx], 0)
     keep = None
     if config.unstable_after is not None:
         unstable = (attrs["confidence"].detach() < config.stable_confidence) & (

@@ -15,6 +15,7 @@ from bench.io import read_csv, write_csv
 from bench.tables import Table
 from bench.tracks.geometry import (
     COLUMNS,
+    MAP_TARGET_FRAMES,
     GeometryTrack,
     Job,
     _gt_points,
@@ -114,9 +115,11 @@ def test_ate_by_step_and_targets_are_tidy_frames():
                                                                           ate_m=0.002),
             _row(jerky_name(10.0, 0.2), "ours_icp", ate_m=0.004), _row(jerky_name(10.0, 0.2), "open3d_icp_multiscale",
                                                                          ate_m=0.002),
-            _row("synthetic_24x32", "ours_fusion", map_points=40, recall=0.9, s_per_frame=0.1),
-            _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0),
-            _row("synthetic_24x32", "ours_icp", odometry_s_per_frame=0.05),
+            _row("synthetic_24x32", "ours_fusion", map_points=40, recall=0.9, s_per_frame=0.1) | {"frames": 32},
+            _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0) | {"frames": 32},
+            _row("synthetic_24x32", "ours_icp", odometry_s_per_frame=0.05) | {"frames": 32},
+            _row("synthetic_24x32", "ours_fusion", map_points=90, recall=0.5, s_per_frame=0.1),  # 8 frames: no map
+            _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0),  # target rows
             _row("room_0000", "ours_icp", ate_m=0.003), _row("room_0000", "open3d_icp_multiscale", ate_m=0.002),
             _row(jerky_name(4.0, 0.08), "ours_icp", ate_m=0.1) | {"status": "error: x"}]
     df = pd.DataFrame(rows).reindex(columns=COLUMNS)
@@ -126,7 +129,9 @@ def test_ate_by_step_and_targets_are_tidy_frames():
         pytest.approx([0.05, 2.0])
     g = GeometryTrack.targets(df)
     pts = g[(g["target"] == "map ≤ 0.5× gradslam's points") & (g["method"] == "ours_fusion")].iloc[0]
-    assert pts["ratio"] == pytest.approx(0.4) and bool(pts["met"])
+    assert pts["ratio"] == pytest.approx(0.4) and bool(pts["met"]) and pts["frames"] == MAP_TARGET_FRAMES
+    assert not ((g["target"] == "map ≤ 0.5× gradslam's points") & (g["frames"] == 8)).any()
+    assert ((g["target"] == "fusion ≥ 5× gradslam's speed") & (g["frames"] == 8)).any()  # speed at every length
     speed = g[g["target"] == "fusion ≥ 5× gradslam's speed"].iloc[0]
     assert speed["ratio"] == pytest.approx(10.0) and bool(speed["met"])
     room = g[(g["sequence"] == "room_0000") & (g["target"] == "ATE ≤ 1.25× Open3D multi-scale")].iloc[0]

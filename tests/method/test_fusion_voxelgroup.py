@@ -1,0 +1,163 @@
+"""method.fusion.voxelgroup: new points merged per world voxel (naive reference, analytic plane, gradcheck)."""
+
+import math
+
+import pytest
+import torch
+
+from method import PointFusion, RGBDImages
+from method.fusion.pointfusion import NORMAL_FLOOR, FusionConfig
+from method.fusion.voxelgroup import group_by_voxel
+from method.io import synthetic as S
+
+F64 = torch.float64
+
+
+def _points(A, seed=0, spread=0.05):
+    g = torch.Generator().manual_seed(seed)
+    n = torch.randn(A, 3, generator=g, dtype=F64)
+    attrs = {
+        "points": torch.rand(A, 3, generator=g, dtype=F64) * spread,
+        "normals": n / n.norm(dim=-1, keepdim=True),
+        "colors": torch.rand(A, 3, generator=g, dtype=F64),
+        "radius": torch.rand(A, generator=g, dtype=F64) * 0.01,
+        "confidence": 0.1 + torch.rand(A, generator=g, dtype=F64),
+        "first_seen": torch.full((A,), 3.0, dtype=F64),
+    }
+    feats = {"emb": torch.randn(A, 4, generator=g, dtype=F64), "mat": torch.rand(A, 2, generator=g, dtype=F64)}
+    cloud = (torch.rand(A, generator=g) < 0.5).long()
+    return attrs, feats, cloud
+
+
+def _naive(attrs, feats, cloud, v, rules):
+    """Python-loop reference: one dict entry per (cloud, voxel)."""
+    groups = {}
+    for i in range(len(cloud)):
+        key = (int(cloud[i]), *(math.floor(float(x) / v) for x in attrs["points"][i]))
+        groups.setdefault(key, []).append(i)
+    out = []
+    for key in sorted(groups):
+        idx = torch.tensor(groups[key])
+        w = attrs["confidence"][idx]
+
+        def m(x, w=w, idx=idx):
+            return (w[:, None] * x[idx]).sum(0) / w.sum()
+
+        n = m(attrs["normals"])
+        r = (w * attrs["radius"][idx]).sum() / w.sum()
+        emb = feats["emb"][idx].amax(0) if rules.get("emb") == "max" else m(feats["emb"])
+        out.append(dict(cloud=key[0], points=m(attrs["points"]), normals=n / n.norm(), colors=m(attrs["colors"]),
+                        radius=max(float(r), v / math.sqrt(2)), confidence=w.sum(), emb=emb, mat=m(feats["mat"])))
+    return out
+
+
+@pytest.mark.parametrize("rules", [{}, {"emb": "max"}])
+def test_matches_the_naive_reference(rules):
+    attrs, feats, cloud = _points(300)
+    v = 0.012
+    got, gf, gc = group_by_voxel(attrs, feats, cloud, v, rules, NORMAL_FLOOR)
+    ref = _naive(attrs, feats, cloud, v, rules)
+    assert len(ref) < 300 and got["points"].shape == (len(ref), 3)  # some points share voxels
+    for k, r in enumerate(ref):
+        assert int(gc[k]) == r["cloud"]
+        for name in ("points", "normals", "colors"):
+            torch.testing.assert_close(got[name][k], r[name], rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(got["radius"][k], torch.tensor(r["radius"], dtype=F64))
+        torch.testing.assert_close(got["confidence"][k], r["confidence"])
+        torch.testing.assert_close(gf["emb"][k], r["emb"])
+        torch.testing.assert_close(gf["mat"][k], r["mat"])
+    assert torch.all(got["first_seen"] == 3.0)
+
+
+def test_clouds_never_merge():
+    attrs, feats, _ = _points(50, spread=1e-3)  # all in one voxel
+    cloud = torch.arange(50) % 2
+    got, _, gc = group_by_voxel(attrs, feats, cloud, 0.01, {}, NORMAL_FLOOR)
+    assert gc.tolist() == [0, 1]
+
+
+def test_gradcheck_float64():
+    attrs, feats, cloud = _points(40, spread=0.03)
+    v = 0.01
+    # keep every point 1e-4 m away from the voxel faces so that finite differences do not regroup
+    frac = attrs["points"] / v - torch.floor(attrs["points"] / v)
+    attrs["points"] = (torch.floor(attrs["points"] / v) + 0.05 + 0.9 * frac) * v
+    names = ("points", "normals", "colors", "confidence")
+
+    def f(*xs):
+        a = dict(attrs) | dict(zip(names, xs))
+        out, of, _ = group_by_voxel(a, feats, cloud, v, {}, NORMAL_FLOOR)
+        return out["points"], out["normals"], out["colors"], out["confidence"]
+
+    xs = tuple(attrs[k].clone().requires_grad_(True) for k in names)
+    assert torch.autograd.gradcheck(f, xs, eps=1e-7, atol=1e-6)
+
+
+def test_empty_and_bad_voxel():
+    attrs, feats, cloud = _points(0)
+    out, _, c = group_by_voxel(attrs, feats, cloud, 0.01, {}, NORMAL_FLOOR)
+    assert out["points"].shape == (0, 3) and c.shape == (0,)
+    with pytest.raises(ValueError, match="voxel_m"):
+        group_by_voxel(attrs, feats, cloud, 0.0, {}, NORMAL_FLOOR)
+    with pytest.raises(ValueError, match="new_point_voxel_m"):
+        FusionConfig(new_point_voxel_m=-1.0)
+
+
+def _plane_frame(H=60, W=80, f=200.0, z=1.0):
+    """A fronto-parallel plane at depth z: pixel footprint z/f = 5 mm."""
+    K = torch.eye(4, dtype=F64)
+    K[0, 0] = K[1, 1] = f
+    K[0, 2], K[1, 2] = (W - 1) / 2, (H - 1) / 2
+    depth = torch.full((1, 1, H, W, 1), z, dtype=F64)
+    rgb = torch.full((1, 1, H, W, 3), 0.5, dtype=F64)
+    return RGBDImages(rgb, depth, K[None, None], torch.eye(4, dtype=F64)[None, None])
+
+
+def test_plane_holds_one_point_per_voxel_face():
+    frame = _plane_frame()
+    plain = PointFusion()(frame)[0]
+    v = 0.02  # 4 × 4 pixels a voxel face
+    pcs = PointFusion(new_point_voxel_m=v)(frame)[0]
+    p = plane = plain.points_padded[0]
+    occupied = torch.unique(torch.floor(plane / v).long(), dim=0).shape[0]
+    assert pcs.num_points_per_pointcloud().item() == occupied < plain.num_points_per_pointcloud().item() / 10
+    # every valid pixel's vertex lies within v/√2 (in the plane) of a new point, and the new points stay on the plane
+    q = pcs.points_padded[0]
+    d = torch.cdist(p[:, :2], q[:, :2]).amin(1)
+    assert d.max() <= v / math.sqrt(2) + 1e-9
+    torch.testing.assert_close(q[:, 2], torch.ones_like(q[:, 2]))
+    assert torch.all(pcs.radius_packed >= v / math.sqrt(2) - 1e-12)
+
+
+def test_a_tiny_voxel_changes_nothing():
+    poses = torch.stack([S.look_at((0.1 * i, 0.0, 0.0), (0.5, 0.3, 1.5)) for i in range(3)]).to(F64)
+    K = torch.eye(3, dtype=F64)
+    K[0, 0] = K[1, 1] = 30.0
+    K[0, 2], K[1, 2] = 15.5, 11.5
+    depth = S.render(S.box_interior((-1.0, -1.0, -1.0), (1.0, 1.0, 2.0)), poses, K, 24, 32)[0]
+    K4 = torch.eye(4, dtype=F64)
+    K4[:3, :3] = K
+    frames = RGBDImages(torch.rand(1, 3, 24, 32, 3, dtype=F64, generator=torch.Generator().manual_seed(1)),
+                        depth[None], K4[None, None], poses[None])
+    a = PointFusion()(frames)[0]
+    b = PointFusion(new_point_voxel_m=1e-6)(frames)[0]
+    n = a.num_points_per_pointcloud().item()
+    assert b.num_points_per_pointcloud().item() == n
+    # grouping sorts the new points by voxel: compare as sets of rows
+    ka = torch.cat([a.points_padded[0, :n], a.colors_padded[0, :n]], -1)
+    kb = torch.cat([b.points_padded[0, :n], b.colors_padded[0, :n]], -1)
+    sort = lambda x: x[torch.argsort(x[:, 0] * 1e6 + x[:, 1] * 1e3 + x[:, 2])]  # noqa: E731
+    torch.testing.assert_close(sort(ka), sort(kb))
+
+
+def test_gradients_reach_depth_through_the_groups():
+    frame = _plane_frame(H=20, W=24)
+    d = frame.depth.clone().requires_grad_(True)
+    f = RGBDImages(frame.rgb, d, frame.intrinsics, frame.poses)
+    pcs = PointFusion(new_point_voxel_m=0.02)(f)[0]
+    pcs.points_padded[0, :, 2].sum().backward()
+    # each group's z is the confidence-weighted mean of its pixels' z (= depth here): the group's z-gradients
+    # sum to 1 per group
+    n = pcs.num_points_per_pointcloud().item()
+    torch.testing.assert_close(d.grad.sum(), torch.tensor(float(n), dtype=F64))
+    assert torch.isfinite(d.grad).all() and (d.grad >= 0).all()
