@@ -58,9 +58,17 @@ def test_measure_rows(tmp_path):
     np.savez(tmp_path / "inputs" / "s.npz", **seq)
     track = GeometryTrack()
     rows = {m: track._measure(Job("s", m, 4), seq, tmp_path, None, "absent") for m in
-            ("ours_fusion", "ours_icp", "open3d_icp", "gradslam_fusion")}
+            ("ours_fusion", "ours_fusion_compact", "ours_icp", "ours_icp_color_prev_pose", "open3d_icp",
+             "gradslam_fusion")}
     fusion, icp, o3d_icp, gs = rows["ours_fusion"], rows["ours_icp"], rows["open3d_icp"], rows["gradslam_fusion"]
     assert fusion["status"] == "ok" and icp["status"] == "ok" and o3d_icp["status"] == "ok", rows
+    # the merging variant and the colour tracker without motion model run through the same measurement
+    compact, color = rows["ours_fusion_compact"], rows["ours_icp_color_prev_pose"]
+    assert compact["status"] == "ok" and compact["accuracy_mean_m"] < 8e-3, compact
+    # at 48×64 a pixel spans ~3 cm, more than the 1.35 cm merge radius: the merging map keeps more points
+    # than the default's absorb-the-neighbourhood rule, and covers more of the surface
+    assert compact["map_points"] > fusion["map_points"] and compact["recall"] > fusion["recall"], (compact, fusion)
+    assert color["status"] == "ok" and color["ate_m"] < 1e-3, color
     # exact depth at true poses: the fused map lies on the surface; at 48×64 the ground-truth samples are
     # ~3 cm apart (one per pixel), which alone puts the mean nearest-sample distance near 5 mm
     assert fusion["accuracy_mean_m"] < 8e-3 and fusion["precision"] > 0.9
