@@ -125,26 +125,28 @@ on the shared 2-core machine, 2 torch threads made our ICP 5–8× slower (OpenM
 descheduled threads), which would measure the machine's load rather than the methods."""
 
 MERGE_RADIUS_M = 0.01
-"""Merge radius and new-point voxel of ``ours_fusion_merge`` (m; no pixel-relative part). Measured on the
-analytic room after 32 frames (``/`` = 120×160, 240×320): 0.74×, 0.33× gradslam's points at recall@1cm 0.93,
-0.99 (gradslam's: 0.78, 0.99)."""
+"""Merge radius and new-point voxel of ``ours_fusion_merge`` (m; no pixel-relative part), which also takes
+the border and depth-edge pixels in with one-sided normals. Measured on the analytic room after 32 frames
+(120×160, 240×320): 0.80×, 0.35× gradslam's points at recall@1cm 0.96, 1.000 (gradslam's: 0.78, 0.994);
+with central-difference normals only, 240×320's recall stopped at 0.9925 (those pixels never enter)."""
 COMPACT_RADIUS_M = 0.0135
-"""The same for ``ours_fusion_compact``: 0.48×, 0.24× the points at recall 0.81, 0.97 (a radius from
-0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps 120×160's recall above
-gradslam's)."""
+"""The same for ``ours_fusion_compact`` (central-difference normals only): 0.48×, 0.24× the points at
+recall 0.81, 0.97. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps
+120×160's recall above gradslam's (with one-sided normals it needs 0.014 m, at precision 0.995 not 0.998)."""
 
 
-def _merging(radius_m: float) -> dict:
+def _merging(radius_m: float, *, one_sided_normals: bool) -> dict:
     """PointFusion options of a merging variant: rule 3' (method.fusion.associate) within radius_m along the
     surface over a 5×5 neighbourhood (the radius spans 2 pixels at 240×320), new points grouped per voxel of
-    that edge (method.fusion.voxelgroup)."""
-    return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "new_point_voxel_m": radius_m, "search_px": 2}
+    that edge (method.fusion.voxelgroup), optionally one-sided normals (FusionConfig.one_sided_normals)."""
+    return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "new_point_voxel_m": radius_m, "search_px": 2,
+            "one_sided_normals": one_sided_normals}
 
 
 OPTIONS = {
     "ours_fusion": {"threads": THREADS},
-    "ours_fusion_merge": {"threads": THREADS, "fusion": _merging(MERGE_RADIUS_M)},
-    "ours_fusion_compact": {"threads": THREADS, "fusion": _merging(COMPACT_RADIUS_M)},
+    "ours_fusion_merge": {"threads": THREADS, "fusion": _merging(MERGE_RADIUS_M, one_sided_normals=True)},
+    "ours_fusion_compact": {"threads": THREADS, "fusion": _merging(COMPACT_RADIUS_M, one_sided_normals=False)},
     "ours_fusion_soft": {"threads": THREADS, "fusion": {"association": "soft"}},
     "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "ours_icp_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2}, "motion_model": "none"},

@@ -73,6 +73,10 @@ class FusionConfig:
     """Relative depth jump to a neighbour that masks a pixel's normal (depth discontinuity)."""
     max_bend_deg: float | None = None
     """If set, also mask normals at creases bending more than this (exact planes on synthetic data)."""
+    one_sided_normals: bool = False
+    """If set, live pixels on the image border and next to holes or depth jumps get one-sided-difference
+    normals and enter the map (``normal_map(one_sided=True)``) instead of being left out. Odometry keeps
+    the central-difference normals."""
     unstable_after: int | None = None
     """If set, drop points still below ``stable_confidence`` this many frames after they were created."""
     stable_confidence: float = 3.0
@@ -112,7 +116,8 @@ class FusionConfig:
 def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfig):
     """Valid pixels of a one-frame RGBDImages as world-frame surfels (flat over B·H·W)."""
     B, L, H, W = frame.shape
-    V, N, ok = frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg)
+    V, N, ok = frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg,
+                                        one_sided=cfg.one_sided_normals)
     V, N, ok = V[:, 0], N[:, 0], ok[:, 0]  # (B, H, W, 3), (B, H, W)
     K = frame.K
     q = ok.reshape(-1).nonzero()[:, 0]  # (Q,) flat pixel index b·HW + row·W + col

@@ -6,6 +6,8 @@ is not on the image border, no neighbour jumps in depth by more than ``max_depth
 a depth discontinuity — and, if ``max_bend_deg`` is given, the one-sided differences on either side
 bend by at most that angle (masks creases such as box edges, where a central difference mixes two
 faces; off by default because sensor noise makes one-sided differences of real depth unreliable).
+With ``one_sided=True`` a pixel needs only one counting neighbour per axis: where the other is missing (the
+border, a hole, a depth jump) the one-sided difference takes the central one's place.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ def normal_map(
     *,
     max_depth_jump: float = DEFAULT_MAX_DEPTH_JUMP,
     max_bend_deg: float | None = None,
+    one_sided: bool = False,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Normals by central differences of a vertex map.
 
@@ -67,12 +70,18 @@ def normal_map(
         max_depth_jump: relative depth change to a 4-neighbour that counts as a discontinuity.
         max_bend_deg: if given, also invalid where the forward and backward differences (along u or v)
             differ in direction by more than this angle (creases). Collinear on any plane, so planes pass.
+        one_sided: where only one neighbour along an axis counts (the image border, a hole, a depth jump),
+            use that one-sided difference (V[u+1] − V[u] or V[u] − V[u−1]) instead of marking the pixel
+            invalid; a pixel then needs one neighbour per axis. The crease test applies where both count.
+            First-order accurate there (central differences are second-order).
 
     Returns:
         normals (B, H, W, 3) unit, camera frame, 0 where invalid; valid (B, H, W) bool.
     """
     check_shape(vertices, "B H W 3", "vertices")
     check_shape(valid, "B H W", "valid")
+    if one_sided:
+        return _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg)
     right, left = _shift(vertices, 0, 1), _shift(vertices, 0, -1)
     down, up = _shift(vertices, 1, 0), _shift(vertices, -1, 0)
     ok = valid.clone()
@@ -93,3 +102,29 @@ def normal_map(
     n = n / sq.clamp_min(NORMAL_EPS).sqrt()
     n = torch.where(ok[..., None], n, torch.zeros_like(n))
     return n, ok
+
+
+def _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg):
+    """:func:`normal_map` with ``one_sided=True``."""
+    z = vertices[..., 2].detach()
+
+    def counts(dv, du):  # the neighbour exists, has depth and no jump
+        return _shift(valid, dv, du) & ((_shift(vertices, dv, du)[..., 2].detach() - z).abs() <= max_depth_jump * z)
+
+    diffs, ok = [], valid.clone()
+    for fwd_off, bwd_off in (((1, 0), (-1, 0)), ((0, 1), (0, -1))):  # rows (down − up), then columns
+        fwd, bwd = _shift(vertices, *fwd_off), _shift(vertices, *bwd_off)
+        ok_f, ok_b = counts(*fwd_off), counts(*bwd_off)
+        both = ok_f & ok_b
+        d = torch.where(both[..., None], fwd - bwd, torch.where(ok_f[..., None], fwd - vertices, vertices - bwd))
+        ok &= ok_f | ok_b
+        if max_bend_deg is not None:
+            f, b = (fwd - vertices).detach(), (vertices - bwd).detach()
+            bent = (f * b).sum(-1) < math.cos(math.radians(max_bend_deg)) * f.norm(dim=-1) * b.norm(dim=-1)
+            ok &= ~(both & bent)
+        diffs.append(d)
+    n = torch.cross(diffs[0], diffs[1], dim=-1)  # faces the camera, as the central differences
+    sq = (n * n).sum(-1, keepdim=True)
+    ok &= sq[..., 0].detach() > NORMAL_EPS
+    n = n / sq.clamp_min(NORMAL_EPS).sqrt()
+    return torch.where(ok[..., None], n, torch.zeros_like(n)), ok

@@ -170,21 +170,24 @@ class RGBDImages:
         return self.depth[..., 0] > 0
 
     def vertex_normal_maps(
-        self, *, max_depth_jump: float = DEFAULT_MAX_DEPTH_JUMP, max_bend_deg: float | None = None
+        self, *, max_depth_jump: float = DEFAULT_MAX_DEPTH_JUMP, max_bend_deg: float | None = None,
+        one_sided: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Camera-frame vertex and normal maps of every frame (cached per option set).
+        """Camera-frame vertex and normal maps of every frame (cached per option set; the options are
+        :func:`method.geometry.vertex_normal.normal_map`'s).
 
         Returns:
             vertices (B, L, H, W, 3), normals (B, L, H, W, 3) facing the camera, valid (B, L, H, W) bool
             (depth present and a valid normal, see :func:`method.geometry.vertex_normal.normal_map`).
         """
-        key = (max_depth_jump, max_bend_deg)
+        key = (max_depth_jump, max_bend_deg, one_sided)
         if key not in self._cache:
             B, L, H, W = self.shape
             depth = self.depth.reshape(B * L, H, W, 1)
             K = self.K[:, None].expand(B, L, 3, 3).reshape(B * L, 3, 3)
             V = vertex_map(depth, K)  # (B*L, H, W, 3)
-            N, ok = normal_map(V, depth[..., 0] > 0, max_depth_jump=max_depth_jump, max_bend_deg=max_bend_deg)
+            N, ok = normal_map(V, depth[..., 0] > 0, max_depth_jump=max_depth_jump, max_bend_deg=max_bend_deg,
+                               one_sided=one_sided)
             self._cache[key] = (V.reshape(B, L, H, W, 3), N.reshape(B, L, H, W, 3), ok.reshape(B, L, H, W))
         return self._cache[key]
 

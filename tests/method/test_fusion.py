@@ -570,3 +570,17 @@ class TestSoftAssociation:
             PointFusion(association="fuzzy")
         with pytest.raises(ValueError, match="soft_sigma_px: expected > 0"):
             PointFusion(association="soft", soft_sigma_px=0.0)
+
+
+def test_one_sided_normals_bring_the_border_into_the_map():
+    # a fronto-parallel plane: central differences leave the 1-pixel border out of the map, one-sided
+    # differences keep every pixel, with the same exact normal
+    H, W = 12, 16
+    K = intrinsics(H, W)
+    depth = torch.full((1, H, W, 1), 1.5, dtype=F64)
+    frames = frames_of(depth, torch.eye(4, dtype=F64)[None], K)
+    plain = PointFusion()(frames)[0]
+    full = PointFusion(one_sided_normals=True)(frames)[0]
+    assert plain.num_points_per_pointcloud().item() == (H - 2) * (W - 2)
+    assert full.num_points_per_pointcloud().item() == H * W
+    torch.testing.assert_close(full.normals_packed, torch.tensor([0.0, 0.0, -1.0], dtype=F64).expand(H * W, 3))

@@ -90,3 +90,54 @@ def test_degenerate_stencil_is_invalid_with_finite_gradients():
     assert not ok.any() and (N == 0).all()
     N.sum().backward()
     assert torch.isfinite(V.grad).all()
+
+
+class TestOneSided:
+    """normal_map(one_sided=True): one-sided differences where only one neighbour along an axis counts."""
+
+    def test_plane_exact_everywhere_borders_included(self):
+        n = torch.tensor([0.3, -0.2, -1.0], dtype=torch.float64)
+        n = n / n.norm()
+        depth = plane_depth(n, -2.0)
+        V = vertex_map(depth, K)
+        N, ok = normal_map(V, depth[..., 0] > 0, one_sided=True, max_bend_deg=1.0)
+        assert ok.all()  # corners too: one neighbour per axis is enough
+        assert (N[ok] - n).abs().max() < 1e-12
+
+    def test_equals_central_differences_where_both_neighbours_count(self):
+        g = torch.Generator().manual_seed(3)
+        depth = 2.0 + 0.05 * torch.rand(1, H, W, 1, generator=g, dtype=torch.float64)
+        depth[0, 5, 5] = 0.0
+        depth[0, :, 14:] += 1.0
+        V = vertex_map(depth, K)
+        N0, ok0 = normal_map(V, depth[..., 0] > 0)
+        N1, ok1 = normal_map(V, depth[..., 0] > 0, one_sided=True)
+        assert (ok1 | ~ok0).all() and ok1.sum() > ok0.sum()  # a superset
+        assert torch.equal(N1[ok0], N0[ok0])
+
+    def test_each_side_of_a_depth_jump_keeps_its_own_plane(self):
+        # two fronto-parallel planes at 2 m and 3 m split at column 14: central differences mask columns 13
+        # and 14; one-sided ones give both columns the exact normal (0, 0, −1) of their own plane
+        depth = torch.full((1, H, W, 1), 2.0, dtype=torch.float64)
+        depth[0, :, 14:] = 3.0
+        depth[0, 5, 5] = 0.0  # a hole: its neighbours keep a normal, the hole itself does not
+        N, ok = normal_map(vertex_map(depth, K), depth[..., 0] > 0, one_sided=True)
+        assert ok[0, :, 13].all() and ok[0, :, 14].all() and not ok[0, 5, 5] and ok[0, 4, 5] and ok[0, 5, 4]
+        torch.testing.assert_close(N[ok], torch.tensor([0.0, 0.0, -1.0], dtype=torch.float64).expand_as(N[ok]))
+
+    def test_isolated_pixel_stays_invalid(self):
+        depth = torch.zeros(1, 5, 5, 1, dtype=torch.float64)
+        depth[0, 2, 2] = 1.0
+        depth[0, 2, 3] = 1.0  # a neighbour along u only: no difference along v
+        _, ok = normal_map(vertex_map(depth, K), depth[..., 0] > 0, one_sided=True)
+        assert not ok.any()
+
+    def test_gradcheck_at_the_border(self):
+        n = torch.tensor([0.1, 0.2, -1.0], dtype=torch.float64)
+        depth = plane_depth(n / n.norm(), -1.5)[:, :4, :5] + 0.01 * torch.rand(1, 4, 5, 1, dtype=torch.float64)
+        valid = depth[..., 0] > 0
+
+        def f(d):
+            return normal_map(vertex_map(d, K), valid, one_sided=True)[0]
+
+        assert torch.autograd.gradcheck(f, (depth.requires_grad_(),))
