@@ -170,6 +170,13 @@ def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, N, cfg: Fu
     return rows, cand[rows, col], alpha.index_select(0, rows) * a[rows, col], is_new
 
 
+def _touched_rows(m: torch.Tensor, P: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``torch.unique(m, sorted=True, return_inverse=True)`` for map rows m (M,) in [0, P): the sorted touched
+    rows (U,) and each pair's position among them (M,), by a mark and a running count (O(P + M), no sort)."""
+    hit = torch.zeros(P, dtype=torch.bool, device=m.device).index_fill_(0, m, True)
+    return hit.nonzero()[:, 0], (torch.cumsum(hit, 0) - 1).index_select(0, m)
+
+
 def fuse_frame(
     pointclouds: Pointclouds,
     frame: RGBDImages,
@@ -220,7 +227,7 @@ def fuse_frame(
     if P > 0:
         # Only the U touched map rows are recomputed and written back with index_copy, which saves no
         # tensors for backward: a frame costs O(U + Q) autograd memory, not O(P).
-        U, inv = torch.unique(m, sorted=True, return_inverse=True)  # (U,), (M,) position of each pair's map row
+        U, inv = _touched_rows(m, P)  # (U,), (M,) position of each pair's map row
         c_U = old["confidence"].index_select(0, U)
         c_new_U = c_U.index_add(0, inv, w)  # c̄ + Σ w
 

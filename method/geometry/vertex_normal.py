@@ -82,26 +82,32 @@ def normal_map(
     check_shape(valid, "B H W", "valid")
     if one_sided:
         return _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg)
-    right, left = _shift(vertices, 0, 1), _shift(vertices, 0, -1)
-    down, up = _shift(vertices, 1, 0), _shift(vertices, -1, 0)
-    ok = valid.clone()
-    ok[:, 0], ok[:, -1], ok[:, :, 0], ok[:, :, -1] = False, False, False, False
-    z = vertices[..., 2].detach()
-    for nb, nbv in ((right, (0, 1)), (left, (0, -1)), (down, (1, 0)), (up, (-1, 0))):
-        ok &= _shift(valid, *nbv)
-        ok &= (nb[..., 2].detach() - z).abs() <= max_depth_jump * z
+    B, H, W, _ = vertices.shape
+    if H < 3 or W < 3:  # no interior pixel
+        return torch.zeros_like(vertices), torch.zeros_like(valid)
+    # every quantity on the interior (B, H−2, W−2), read through slices: the border has no central difference
+    inner = lambda x, dv, du: x[:, 1 + dv:H - 1 + dv, 1 + du:W - 1 + du]  # noqa: E731  neighbour (dv, du)
+    centre = inner(vertices, 0, 0)
+    z = centre[..., 2].detach()
+    ok = inner(valid, 0, 0).clone()
+    for nbv in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+        ok &= inner(valid, *nbv)
+        ok &= (inner(vertices, *nbv)[..., 2].detach() - z).abs() <= max_depth_jump * z
+    right, left, down, up = (inner(vertices, 0, 1), inner(vertices, 0, -1), inner(vertices, 1, 0),
+                             inner(vertices, -1, 0))
     if max_bend_deg is not None:
         cos_max = math.cos(math.radians(max_bend_deg))
-        for fwd, bwd in ((right - vertices, vertices - left), (down - vertices, vertices - up)):
+        for fwd, bwd in ((right - centre, centre - left), (down - centre, centre - up)):
             fwd, bwd = fwd.detach(), bwd.detach()
             dot = (fwd * bwd).sum(-1)
             ok &= dot >= cos_max * fwd.norm(dim=-1) * bwd.norm(dim=-1)
-    n = torch.cross(down - up, right - left, dim=-1)  # (B, H, W, 3), faces the camera
+    n = torch.cross(down - up, right - left, dim=-1)  # (B, H−2, W−2, 3), faces the camera
     sq = (n * n).sum(-1, keepdim=True)
     ok &= sq[..., 0].detach() > NORMAL_EPS
     n = n / sq.clamp_min(NORMAL_EPS).sqrt()
     n = torch.where(ok[..., None], n, torch.zeros_like(n))
-    return n, ok
+    pad = lambda x: torch.nn.functional.pad(x, (0, 0, 1, 1, 1, 1))  # noqa: E731  back to (B, H, W, ·): 0, False
+    return pad(n), pad(ok[..., None].to(torch.uint8))[..., 0].bool()
 
 
 def _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg):

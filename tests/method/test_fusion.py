@@ -584,3 +584,14 @@ def test_one_sided_normals_bring_the_border_into_the_map():
     assert plain.num_points_per_pointcloud().item() == (H - 2) * (W - 2)
     assert full.num_points_per_pointcloud().item() == H * W
     torch.testing.assert_close(full.normals_packed, torch.tensor([0.0, 0.0, -1.0], dtype=F64).expand(H * W, 3))
+
+
+def test_touched_rows_equal_torch_unique():
+    from method.fusion.pointfusion import _touched_rows
+
+    g = torch.Generator().manual_seed(5)
+    for P, M in ((1, 1), (7, 30), (1000, 300)):
+        m = torch.randint(0, P, (M,), generator=g)
+        U, inv = _touched_rows(m, P)
+        U_ref, inv_ref = torch.unique(m, sorted=True, return_inverse=True)
+        assert torch.equal(U, U_ref) and torch.equal(inv, inv_ref)

@@ -141,3 +141,10 @@ class TestOneSided:
             return normal_map(vertex_map(d, K), valid, one_sided=True)[0]
 
         assert torch.autograd.gradcheck(f, (depth.requires_grad_(),))
+
+
+def test_images_without_interior_have_no_normals():
+    for h, w in ((2, 5), (5, 2), (1, 1)):
+        V = torch.ones(1, h, w, 3, dtype=torch.float64)
+        N, ok = normal_map(V, torch.ones(1, h, w, dtype=torch.bool))
+        assert N.shape == (1, h, w, 3) and ok.shape == (1, h, w) and not ok.any() and (N == 0).all()
