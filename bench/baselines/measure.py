@@ -62,9 +62,11 @@ def _ours(depth, K, poses, method, mode, options, rgb=None):
     intr = torch.eye(4)[None, None].clone()
     intr[..., :3, :3] = torch.from_numpy(K)
     P = torch.from_numpy(poses)[None]
-    odom = {"ours_fusion": "gt", "ours_fusion_merge": "gt", "ours_fusion_compact": "gt", "ours_fusion_soft": "gt",
-            "ours_icp": "icp", "ours_icp_prev_pose": "icp", "ours_icp_color": "icp", "ours_icp_color_prev_pose": "icp",
-            "ours_gradicp": "gradicp"}[method]
+    # the row's name says its odometry (its options say the rest): ours_fusion* = ground-truth poses
+    odom = next((o for prefix, o in (("ours_fusion", "gt"), ("ours_icp", "icp"), ("ours_gradicp", "gradicp"))
+                 if method.startswith(prefix)), None)
+    if odom is None:
+        raise ValueError(f"method: expected ours_fusion*, ours_icp* or ours_gradicp*, got {method!r}")
     if odom == "gt":
         slam = PointFusion(odom="gt", **options.get("fusion", {}))
     else:

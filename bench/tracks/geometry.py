@@ -128,7 +128,8 @@ MERGE_RADIUS_M = 0.01
 """Merge radius and new-point voxel of ``ours_fusion_merge`` (m; no pixel-relative part), which also takes
 the border and depth-edge pixels in with one-sided normals. Measured on the analytic room after 32 frames
 (120×160, 240×320): 0.80×, 0.35× gradslam's points at recall@1cm 0.96, 1.000 (gradslam's: 0.78, 0.994);
-with central-difference normals only, 240×320's recall stopped at 0.9925 (those pixels never enter)."""
+with central-difference normals only, 240×320's recall stopped at 0.9925 (those pixels never enter).
+Other radii: ``python -m bench.baselines.map_sweep``."""
 COMPACT_RADIUS_M = 0.0135
 """The same for ``ours_fusion_compact`` (central-difference normals only): 0.48×, 0.24× the points at
 recall 0.81, 0.97. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps

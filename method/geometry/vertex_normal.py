@@ -96,18 +96,27 @@ def normal_map(
     right, left, down, up = (inner(vertices, 0, 1), inner(vertices, 0, -1), inner(vertices, 1, 0),
                              inner(vertices, -1, 0))
     if max_bend_deg is not None:
-        cos_max = math.cos(math.radians(max_bend_deg))
         for fwd, bwd in ((right - centre, centre - left), (down - centre, centre - up)):
-            fwd, bwd = fwd.detach(), bwd.detach()
-            dot = (fwd * bwd).sum(-1)
-            ok &= dot >= cos_max * fwd.norm(dim=-1) * bwd.norm(dim=-1)
-    n = torch.cross(down - up, right - left, dim=-1)  # (B, H−2, W−2, 3), faces the camera
-    sq = (n * n).sum(-1, keepdim=True)
-    ok &= sq[..., 0].detach() > NORMAL_EPS
-    n = n / sq.clamp_min(NORMAL_EPS).sqrt()
-    n = torch.where(ok[..., None], n, torch.zeros_like(n))
+            ok &= _straight(fwd, bwd, max_bend_deg)
+    n, ok = _unit_normals(down - up, right - left, ok)  # (B, H−2, W−2, 3)
     pad = lambda x: torch.nn.functional.pad(x, (0, 0, 1, 1, 1, 1))  # noqa: E731  back to (B, H, W, ·): 0, False
     return pad(n), pad(ok[..., None].to(torch.uint8))[..., 0].bool()
+
+
+def _straight(fwd: torch.Tensor, bwd: torch.Tensor, max_bend_deg: float) -> torch.Tensor:
+    """(...,) bool: the forward and backward differences (..., 3) bend by at most ``max_bend_deg`` (no crease)."""
+    fwd, bwd = fwd.detach(), bwd.detach()
+    return (fwd * bwd).sum(-1) >= math.cos(math.radians(max_bend_deg)) * fwd.norm(dim=-1) * bwd.norm(dim=-1)
+
+
+def _unit_normals(d_v: torch.Tensor, d_u: torch.Tensor, ok: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Unit normals d_v × d_u (..., 3) (facing the camera) of the row and column differences, 0 and invalid where
+    ``ok`` (...,) is False or |d_v × d_u|² ≤ NORMAL_EPS; the valid mask."""
+    n = torch.cross(d_v, d_u, dim=-1)
+    sq = (n * n).sum(-1, keepdim=True)
+    ok = ok & (sq[..., 0].detach() > NORMAL_EPS)
+    n = n / sq.clamp_min(NORMAL_EPS).sqrt()
+    return torch.where(ok[..., None], n, torch.zeros_like(n)), ok
 
 
 def _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg):
@@ -124,13 +133,7 @@ def _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg):
         both = ok_f & ok_b
         d = torch.where(both[..., None], fwd - bwd, torch.where(ok_f[..., None], fwd - vertices, vertices - bwd))
         ok &= ok_f | ok_b
-        if max_bend_deg is not None:
-            f, b = (fwd - vertices).detach(), (vertices - bwd).detach()
-            bent = (f * b).sum(-1) < math.cos(math.radians(max_bend_deg)) * f.norm(dim=-1) * b.norm(dim=-1)
-            ok &= ~(both & bent)
+        if max_bend_deg is not None:  # the crease test where both neighbours count
+            ok &= ~both | _straight(fwd - vertices, vertices - bwd, max_bend_deg)
         diffs.append(d)
-    n = torch.cross(diffs[0], diffs[1], dim=-1)  # faces the camera, as the central differences
-    sq = (n * n).sum(-1, keepdim=True)
-    ok &= sq[..., 0].detach() > NORMAL_EPS
-    n = n / sq.clamp_min(NORMAL_EPS).sqrt()
-    return torch.where(ok[..., None], n, torch.zeros_like(n)), ok
+    return _unit_normals(diffs[0], diffs[1], ok)

@@ -139,9 +139,7 @@ def tangent_gradients(assoc: ProjectiveAssociation, points_world: torch.Tensor, 
     # Cramer: d = (δ_u (t_v × n) + δ_v (n × t_u) + 0 · (t_u × t_v)) / det
     d = (d_u[..., None] * c_vn + d_v[..., None] * c_nu) / safe[..., None]
     d = torch.where(good[..., None], d, torch.zeros_like(d))
-    grad_img = torch.zeros(B, H, W, 3, dtype=d.dtype, device=d.device)
-    grad_img = torch.cat([grad_img[:, :1], torch.cat([grad_img[:, 1:-1, :1], d, grad_img[:, 1:-1, -1:]], 2),
-                          grad_img[:, -1:]], 1).reshape(B * H * W, 3)
+    grad_img = torch.nn.functional.pad(d, (0, 0, 1, 1, 1, 1)).reshape(B * H * W, 3)  # border pixels: 0
     # every target point wins at most one pixel: scatter the pixels' gradients back to their points
     won = has.reshape(-1)
     rows = (idx + torch.arange(B, device=idx.device)[:, None] * M).reshape(-1)[won]  # b·M + m of each winner

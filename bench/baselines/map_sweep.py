@@ -1,0 +1,104 @@
+"""Map size against completeness for fusion's merge radius, on the geometry track's analytic room.
+
+    python -m bench.baselines.map_sweep --sizes 120x160 240x320 --frames 32 --radii 0.01 0.0135 --one-sided both
+    python -m bench.baselines.map_sweep --sizes 240x320 --frames 32 --radii --ceiling
+
+One row per (size, radius, one-sided normals): PointFusion with ground-truth poses and the options of the track's
+merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point voxel,
+5×5 search), scored as the track scores its maps: points, recall and precision at ``MAP_THRESHOLD_M``, mean
+accuracy (m), seconds per frame. ``--ceiling`` adds, per size, the unfused clouds of every pixel with a
+central-difference normal, every pixel with a one-sided normal, and every pixel with depth: the recall that no
+map made of those pixels can exceed. Single-threaded, in this process (not a timing benchmark: the track's
+fresh-process rows are).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pandas as pd
+import torch
+
+from bench.metrics.mapquality import accuracy_completeness
+from bench.tracks.geometry import MAP_THRESHOLD_M, _gt_points, _merging, _synthetic_sequence
+
+__all__ = ["sweep"]
+
+
+def _frames(seq: dict[str, np.ndarray], dtype=torch.float32):
+    from method.structures.rgbdimages import RGBDImages
+
+    depth = torch.from_numpy(seq["depth"])[None, ..., None].to(dtype)
+    K = torch.eye(4, dtype=dtype)[None, None].clone()
+    K[..., :3, :3] = torch.from_numpy(seq["K"]).to(dtype)
+    rgb, poses = torch.from_numpy(seq["rgb"])[None].to(dtype), torch.from_numpy(seq["poses"])[None].to(dtype)
+    return RGBDImages(rgb, depth, K, poses)
+
+
+def _score(points: np.ndarray, gt: np.ndarray) -> dict:
+    q = accuracy_completeness(points.astype(np.float64), gt, MAP_THRESHOLD_M)
+    return dict(points=len(points), recall=q.recall, precision=q.precision, accuracy_mean_m=q.accuracy_mean_m)
+
+
+def _ceiling_rows(frames, gt: np.ndarray) -> list[dict]:
+    """The unfused clouds (module docstring), world frame."""
+    T = frames.poses[0].double()  # (L, 4, 4)
+    rows = []
+    for name, one_sided in (("central normals", False), ("one-sided normals", True), ("every pixel", None)):
+        V, _, ok = frames.vertex_normal_maps(one_sided=bool(one_sided))
+        if one_sided is None:
+            ok = frames.valid
+        V, ok = V[0].double(), ok[0]  # (L, H, W, 3), (L, H, W)
+        world = V @ T[:, None, :3, :3].transpose(-1, -2) + T[:, None, None, :3, 3]
+        rows.append(dict(method=f"unfused: {name}", **_score(world[ok].numpy(), gt)))
+    return rows
+
+
+def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sided: list[bool],
+          ceiling: bool = False) -> pd.DataFrame:
+    """The rows of the module docstring, one DataFrame."""
+    from method.fusion.pointfusion import PointFusion
+
+    rows = []
+    for H, W in sizes:
+        seq = _synthetic_sequence(H, W, frames)
+        gt = _gt_points(seq, frames)
+        fr = _frames(seq)
+        base = dict(size=f"{H}x{W}", frames=frames)
+        if ceiling:
+            rows += [base | r for r in _ceiling_rows(fr, gt)]
+        for r in radii:
+            for side in one_sided:
+                slam = PointFusion(odom="gt", **_merging(r, one_sided_normals=side))
+                t0 = time.perf_counter()
+                with torch.no_grad():
+                    pcs, _ = slam(fr)
+                s = (time.perf_counter() - t0) / frames
+                n = int(pcs.num_points_per_pointcloud()[0])
+                rows.append(base | dict(method="merge", radius_m=r, one_sided=side, s_per_frame=s,
+                                        **_score(pcs.points_padded[0, :n].numpy(), gt)))
+    return pd.DataFrame(rows)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description="Map size against recall for fusion's merge radius (analytic room)")
+    p.add_argument("--sizes", nargs="+", default=["120x160", "240x320"])
+    p.add_argument("--frames", type=int, default=32)
+    p.add_argument("--radii", nargs="*", type=float, default=[0.008, 0.01, 0.0135, 0.015])
+    p.add_argument("--one-sided", choices=("no", "yes", "both"), default="both")
+    p.add_argument("--ceiling", action="store_true", help="add the unfused clouds' rows")
+    p.add_argument("--csv", help="also write the rows to this CSV")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes]
+    sides = {"no": [False], "yes": [True], "both": [False, True]}[args.one_sided]
+    df = sweep(sizes, args.frames, args.radii, sides, args.ceiling)
+    print(df.to_string(index=False))
+    if args.csv:
+        df.to_csv(args.csv, index=False)
+
+
+if __name__ == "__main__":
+    main()
