@@ -531,14 +531,16 @@ class GeometryTrack(ReportFromItems):
         rows = []
         for seq in sorted(s for s in ok["sequence"].unique() if s.startswith("synthetic_")):
             for L in sorted(ok.loc[ok["sequence"] == seq, "frames"].unique()):
-                g_pts, g_rec = val(seq, "gradslam_fusion", L, "forward", "map_points"), val(
-                    seq, "gradslam_fusion", L, "forward", "recall")
+                g_pts, g_rec, g_acc = (val(seq, "gradslam_fusion", L, "forward", c) for c in (
+                    "map_points", "recall", "accuracy_mean_m"))
                 for m in FUSION_METHODS if L >= MAP_TARGET_FRAMES else ():
-                    p, rec = val(seq, m, L, "forward", "map_points"), val(seq, m, L, "forward", "recall")
+                    p, rec, acc = (val(seq, m, L, "forward", c) for c in ("map_points", "recall", "accuracy_mean_m"))
                     rows.append(dict(target="map ≤ 0.5× gradslam's points", sequence=seq, frames=L, method=m,
                                      measured=p, reference=g_pts, ratio=p / g_pts, met=p <= 0.5 * g_pts))
                     rows.append(dict(target="recall@1cm ≥ gradslam's", sequence=seq, frames=L, method=m,
                                      measured=rec, reference=g_rec, ratio=rec / g_rec, met=rec >= g_rec))
+                    rows.append(dict(target="mean accuracy ≤ gradslam's (m)", sequence=seq, frames=L, method=m,
+                                     measured=acc, reference=g_acc, ratio=acc / g_acc, met=acc <= g_acc))
                 f, g = val(seq, "ours_fusion", L, "forward", "s_per_frame"), val(seq, "gradslam_fusion", L, "forward",
                                                                               "s_per_frame")
                 rows.append(dict(target="fusion ≥ 5× gradslam's speed", sequence=seq, frames=L, method="ours_fusion",
@@ -586,7 +588,8 @@ class GeometryTrack(ReportFromItems):
                                 caption="Every frame-to-frame motion is the stated rotation and camera travel in a "
                                         "random direction. Open3D runs frame to frame from the identity; ours "
                                         "frame to model, with (ours_icp) and without (ours_icp_prev_pose) the "
-                                        "motion model, and with the colour term (ours_icp_color)."),
+                                        "motion model, and the same two with the colour term (ours_icp_color, "
+                                        "ours_icp_color_prev_pose)."),
                           Figure("ate_vs_step.png", "ATE against step size")]
             if (out / "targets.csv").exists():
                 items.append(Table(read_csv(out / "targets.csv"), title="Targets"))

@@ -123,8 +123,10 @@ def test_ate_by_step_and_targets_are_tidy_frames():
                                                                           ate_m=0.002),
             _row(jerky_name(10.0, 0.2), "ours_icp", ate_m=0.004), _row(jerky_name(10.0, 0.2), "open3d_icp_multiscale",
                                                                          ate_m=0.002),
-            _row("synthetic_24x32", "ours_fusion", map_points=40, recall=0.9, s_per_frame=0.1) | {"frames": 32},
-            _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0) | {"frames": 32},
+            _row("synthetic_24x32", "ours_fusion", map_points=40, recall=0.9, s_per_frame=0.1,
+                 accuracy_mean_m=0.003) | {"frames": 32},
+            _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0,
+                 accuracy_mean_m=0.002) | {"frames": 32},
             _row("synthetic_24x32", "ours_icp", odometry_s_per_frame=0.05) | {"frames": 32},
             _row("synthetic_24x32", "ours_fusion", map_points=90, recall=0.5, s_per_frame=0.1),  # 8 frames: no map
             _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0),  # target rows
@@ -139,6 +141,8 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     pts = g[(g["target"] == "map ≤ 0.5× gradslam's points") & (g["method"] == "ours_fusion")].iloc[0]
     assert pts["ratio"] == pytest.approx(0.4) and bool(pts["met"]) and pts["frames"] == MAP_TARGET_FRAMES
     assert not ((g["target"] == "map ≤ 0.5× gradslam's points") & (g["frames"] == 8)).any()
+    acc = g[(g["target"] == "mean accuracy ≤ gradslam's (m)") & (g["method"] == "ours_fusion")].iloc[0]
+    assert acc["ratio"] == pytest.approx(1.5) and not bool(acc["met"])
     assert ((g["target"] == "fusion ≥ 5× gradslam's speed") & (g["frames"] == 8)).any()  # speed at every length
     speed = g[g["target"] == "fusion ≥ 5× gradslam's speed"].iloc[0]
     assert speed["ratio"] == pytest.approx(10.0) and bool(speed["met"])
