@@ -123,13 +123,13 @@ def _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg):
     """:func:`normal_map` with ``one_sided=True``."""
     z = vertices[..., 2].detach()
 
-    def counts(dv, du):  # the neighbour exists, has depth and no jump
-        return _shift(valid, dv, du) & ((_shift(vertices, dv, du)[..., 2].detach() - z).abs() <= max_depth_jump * z)
+    def counts(nb, offset):  # the neighbour nb (shifted by offset) exists, has depth and no jump
+        return _shift(valid, *offset) & ((nb[..., 2].detach() - z).abs() <= max_depth_jump * z)
 
     diffs, ok = [], valid.clone()
     for fwd_off, bwd_off in (((1, 0), (-1, 0)), ((0, 1), (0, -1))):  # rows (down − up), then columns
         fwd, bwd = _shift(vertices, *fwd_off), _shift(vertices, *bwd_off)
-        ok_f, ok_b = counts(*fwd_off), counts(*bwd_off)
+        ok_f, ok_b = counts(fwd, fwd_off), counts(bwd, bwd_off)
         both = ok_f & ok_b
         d = torch.where(both[..., None], fwd - bwd, torch.where(ok_f[..., None], fwd - vertices, vertices - bwd))
         ok &= ok_f | ok_b

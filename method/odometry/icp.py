@@ -99,8 +99,9 @@ class ICPOptions:
     """Huber threshold δ of the colour residual (relative intensity, ``method.odometry.color.relative_intensity``);
     0 = plain least squares. Each linearisation weights a pair's colour term by min(1, δ / |r_C|) (fixed weights,
     no gradient through them), so specular highlights and noisy texels that break brightness constancy count
-    linearly. Measured on the default rooms (8 frames, 120×160): δ = 0.02 kept the colour ICP's ATE at 0.2–0.4 mm
-    where the plain term reached 1.4–6 mm (geometry alone: 0.1–0.3 mm)."""
+    linearly. Measured once, with a one-off script, on the default rooms (8 frames, 120×160): δ = 0.02 kept the
+    colour ICP's ATE at 0.2–0.4 mm where the plain term reached 1.4–6 mm (geometry alone: 0.1–0.3 mm); the
+    geometry track's rows use the default."""
     max_condition: float = 1e2
     """Eigenvalue ratio of the scaled normal matrix below 1/max_condition ⇒ failed ("degenerate geometry").
     Measured: views of the analytic box room have ratios ≥ 0.024; the tiny rendered room whose pairs ICP
