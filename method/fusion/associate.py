@@ -19,6 +19,12 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    within ρ; otherwise it becomes a new map point. Every observed surface location then lies within ρ
    of a map point, and new points are never created within ρ of a visible one (a Poisson-disk-like
    density of one point per ~ρ²: Keller's merge radius in place of "absorb the neighbourhood").
+
+Layout: every per-point and per-pixel vector here is a channel-first plane (3, N) (map points, the live
+pixels' vertices and normals) and images are (B, 3, H, W): the distance and angle gates are then sums over
+whole rows, which this CPU build runs ~5–10× faster than over a trailing axis of size 3. The gates compare
+the map with the live pixels in the world frame (distances and angles do not depend on the frame); the
+index map's "closest landing point" compares them in the live camera's frame.
 """
 
 from __future__ import annotations
@@ -29,37 +35,38 @@ import torch
 
 from method.geometry.zbuffer import pixel_index, zbuffer
 
-__all__ = ["associate", "candidates", "transform_packed"]
+__all__ = ["associate", "candidates", "transform_planes"]
 
 
-def transform_packed(T: torch.Tensor, x: torch.Tensor, cloud_idx: torch.Tensor, *, rotate_only: bool = False):
-    """Apply per-cloud rigid transforms T (B, 4, 4) to packed vectors x (P, 3) of clouds ``cloud_idx`` (P,)."""
+def transform_planes(T: torch.Tensor, x: torch.Tensor, cloud_idx: torch.Tensor, *, rotate_only: bool = False):
+    """Apply per-cloud rigid transforms T (B, 4, 4) to vectors x (3, N) of clouds ``cloud_idx`` (N,): (3, N)."""
     R, t = T[:, :3, :3], T[:, :3, 3]
     if T.shape[0] == 1:
-        y = x @ R[0].transpose(0, 1)
-        return y if rotate_only else y + t[0]
-    y = torch.einsum("pij,pj->pi", R[cloud_idx], x)  # (P, 3)
-    return y if rotate_only else y + t[cloud_idx]
+        y = R[0] @ x
+        return y if rotate_only else y + t[0, :, None]
+    y = torch.einsum("nij,jn->in", R.index_select(0, cloud_idx), x)  # (3, N)
+    return y if rotate_only else y + t.index_select(0, cloud_idx).T
 
 
 def _index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam):
-    """Keller's index map (B·H·W,) long (−1: empty) and the map points in the live camera (P, 3)."""
-    B, H, W, _ = vertices_cam.shape
+    """Keller's index map (B·H·W,) long (−1: empty): per pixel, the landing map point closest to the live vertex."""
+    B, _, H, W = vertices_cam.shape
     HW = H * W
-    p_c = transform_packed(T_cam_world, points_world, cloud_idx)  # (P, 3)
+    p_c = transform_planes(T_cam_world, points_world, cloud_idx)  # (3, P) map in the live camera
     Kp = K.index_select(0, cloud_idx) if B > 1 else K[0]  # (P, 3, 3) or (3, 3)
-    pix, inview = pixel_index(p_c, Kp, H, W)  # the shared rounding rule (nearest pixel centre, z > 0)
-    key = cloud_idx * HW + pix  # (P,) flat pixel id b·HW + row·W + col
-    d = ((p_c - vertices_cam.reshape(-1, 3).index_select(0, key)) ** 2).sum(-1)  # (P,) squared distance to the
-    # live vertex there; per pixel the landing map point closest to it wins (Keller's index map)
-    return zbuffer(key, d, inview, B * HW), p_c
+    pix, inview = pixel_index(p_c.T, Kp, H, W)  # the shared rounding rule (nearest pixel centre, z > 0)
+    key = cloud_idx * HW + pix if B > 1 else pix  # (P,) flat pixel id b·HW + row·W + col
+    v = vertices_cam.transpose(0, 1).reshape(3, B * HW) if B > 1 else vertices_cam.reshape(3, HW)
+    d = ((p_c - v.index_select(1, key)) ** 2).sum(0)  # (P,) squared distance to the live vertex there
+    return zbuffer(key, d, inview, B * HW)
 
 
-def _padded_base(pixel_idx, H, W, S):
-    """Index (Q,) of each live pixel b·HW + row·W + col in grids padded by S on every side, and the padded width."""
+def _padded(index_map, B, H, W, S, pixel_idx):
+    """The index map padded by S (−1) on every side (B·Hp·Wp,), each live pixel's position in it (Q,) and Wp."""
     Hp, Wp = H + 2 * S, W + 2 * S
+    gi = torch.nn.functional.pad(index_map.reshape(B, H, W), (S,) * 4, value=-1).reshape(-1)
     b, rc = pixel_idx // (H * W), pixel_idx % (H * W)
-    return b * (Hp * Wp) + (rc // W + S) * Wp + (rc % W + S), Wp
+    return gi, b * (Hp * Wp) + (rc // W + S) * Wp + (rc % W + S), Wp
 
 
 @torch.no_grad()
@@ -81,11 +88,9 @@ def candidates(
         (Q, (2s+1)²) long packed map indices, −1 where a cell holds no map point; column 0 is the pixel's
         own cell, the others follow row by row.
     """
-    B, H, W, _ = vertices_cam.shape
+    B, _, H, W = vertices_cam.shape
     S = search_px
-    index_map, _ = _index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam)
-    gi = torch.nn.functional.pad(index_map.reshape(B, H, W), (S,) * 4, value=-1).reshape(-1)  # (B·Hp·Wp,)
-    base, Wp = _padded_base(pixel_idx, H, W, S)
+    gi, base, Wp = _padded(_index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam), B, H, W, S, pixel_idx)
     offsets = [0] + [dv * Wp + du for dv in range(-S, S + 1) for du in range(-S, S + 1) if dv or du]
     off = torch.tensor(offsets, dtype=base.dtype, device=base.device)
     return gi[base[:, None] + off]  # (Q, C)
@@ -99,7 +104,8 @@ def associate(
     T_cam_world: torch.Tensor,
     K: torch.Tensor,
     vertices_cam: torch.Tensor,
-    normals_cam: torch.Tensor,
+    live_points_world: torch.Tensor,
+    live_normals_world: torch.Tensor,
     pixel_idx: torch.Tensor,
     *,
     dist_th: float,
@@ -110,11 +116,12 @@ def associate(
     """Match live pixels to map points.
 
     Args:
-        points_world, normals_world: (P, 3) packed map.
+        points_world, normals_world: (3, P) map points (m) and unit normals, world frame.
         cloud_idx: (P,) long, cloud (batch) index of each map point.
         T_cam_world: (B, 4, 4) world → live camera.
         K: (B, 3, 3) live intrinsics.
-        vertices_cam, normals_cam: (B, H, W, 3) live vertex and normal maps (camera frame).
+        vertices_cam: (B, 3, H, W) live vertex planes (camera frame; for the index map).
+        live_points_world, live_normals_world: (3, Q) the live pixels' vertices and unit normals, world frame.
         pixel_idx: (Q,) long, flat indices b·H·W + row·W + col of the live pixels to match (valid ones).
         dist_th: metres; angle_th_deg: degrees; search_px: neighbourhood half-size in pixels.
         merge_radius: None (rule 3 of the module docstring) or (Q,) metres per live pixel (rule 3'): the
@@ -125,43 +132,30 @@ def associate(
     Returns:
         (Q,) long: the matched map point's packed index, −1 for none.
     """
-    B, H, W, _ = vertices_cam.shape
-    HW, S = H * W, search_px
-    index_map, p_c = _index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam)
-    # dense channel-first grids of the winners (camera frame), padded by the search radius
-    has = index_map >= 0
-    safe = index_map.clamp_min(0)
-    nw = normals_world.index_select(0, safe).reshape(B, HW, 3)
-    n_c = (nw @ T_cam_world[:, :3, :3].transpose(1, 2)).reshape(-1, 3)  # winners' normals, camera frame
-    zero = p_c.new_zeros(())
-    grid_p = torch.where(has[:, None], p_c.index_select(0, safe), zero)  # (B·HW, 3)
-    grid_n = torch.where(has[:, None], n_c, zero)
-    planes = lambda x, v: torch.nn.functional.pad(  # noqa: E731
-        x.reshape(B, H, W, -1).permute(3, 0, 1, 2), (S,) * 4, value=v).reshape(x.shape[-1], -1)  # (C, B·Hp·Wp)
-    gp, gn, gi = planes(grid_p, 0.0), planes(grid_n, 0.0), planes(index_map[:, None], -1)[0]
-    base, Wp = _padded_base(pixel_idx, H, W, S)
-    v = vertices_cam.reshape(-1, 3).index_select(0, pixel_idx).T.contiguous()  # (3, Q)
-    n = normals_cam.reshape(-1, 3).index_select(0, pixel_idx).T.contiguous()
+    B, _, H, W = vertices_cam.shape
+    S = search_px
+    gi, base, Wp = _padded(_index_map(points_world, cloud_idx, T_cam_world, K, vertices_cam), B, H, W, S, pixel_idx)
     cos_th = math.cos(math.radians(angle_th_deg))
+    if merge_radius is not None:
+        return _merge_within(points_world, normals_world, gi, base, Wp, live_points_world, live_normals_world, S,
+                             dist_th, cos_th, merge_radius)
 
-    def test(idx, best_d):
-        """Candidates at padded-grid positions idx (R,) for live points v, n[:, rows]: (cand, dist, ok)."""
-        g = gp.index_select(1, idx)
-        h = gn.index_select(1, idx)
+    def test(idx, v, n, best_d):
+        """Candidates at padded-grid positions idx (R,) for live points v, normals n (3, R): (cand, dist, ok)."""
         cand = gi.index_select(0, idx)
-        dist = (g[0] - vr[0]) ** 2 + (g[1] - vr[1]) ** 2 + (g[2] - vr[2]) ** 2
-        ok = (cand >= 0) & (dist < best_d) & (h[0] * nr[0] + h[1] * nr[1] + h[2] * nr[2] > cos_th)
+        safe = cand.clamp_min(0)
+        e = points_world.index_select(1, safe) - v
+        dist = (e * e).sum(0)
+        ok = (cand >= 0) & (dist < best_d) & ((normals_world.index_select(1, safe) * n).sum(0) > cos_th)
         return cand, dist, ok
 
-    if merge_radius is not None:
-        return _merge_within(gp, gn, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius)
     # 1) the pixel's own cell; 2) for pixels it does not explain, the closest passing neighbour
-    vr, nr = v, n
-    cand, dist, ok = test(base, torch.full_like(v[0], dist_th * dist_th))
+    v, n = live_points_world, live_normals_world
+    cand, dist, ok = test(base, v, n, torch.full_like(v[0], dist_th * dist_th))
     match = torch.where(ok, cand, torch.full_like(cand, -1))
     rest = (~ok).nonzero()[:, 0]
     if S > 0 and rest.numel():
-        vr, nr = v[:, rest], n[:, rest]
+        vr, nr = v.index_select(1, rest), n.index_select(1, rest)
         base_r = base.index_select(0, rest)
         best_d = torch.full_like(vr[0], dist_th * dist_th)
         best_c = torch.full_like(base_r, -1)
@@ -169,14 +163,14 @@ def associate(
             for du in range(-S, S + 1):
                 if dv == 0 and du == 0:
                     continue
-                cand, dist, ok = test(base_r + dv * Wp + du, best_d)
+                cand, dist, ok = test(base_r + dv * Wp + du, vr, nr, best_d)
                 best_d = torch.where(ok, dist, best_d)
                 best_c = torch.where(ok, cand, best_c)
         match = match.index_copy(0, rest, best_c)
     return match
 
 
-def _merge_within(gp, gn, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
+def _merge_within(pw, nw, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
     """Rule 3': the candidate of the (2S+1)² cells nearest to the live vertex along its surface, within
     ``merge_radius`` (Q,) along it and ``dist_th`` along the normal, normals within the angle gate."""
     best_t = torch.full_like(v[0], float("inf"))
@@ -184,14 +178,13 @@ def _merge_within(gp, gn, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
     r_sq = merge_radius * merge_radius
     offsets = [(0, 0)] + [(dv, du) for dv in range(-S, S + 1) for du in range(-S, S + 1) if dv or du]
     for dv, du in offsets:  # own cell first: it wins ties
-        idx = base + dv * Wp + du
-        e = gp.index_select(1, idx) - v  # (3, Q) candidate minus live vertex (camera frame)
-        h = gn.index_select(1, idx)
-        cand = gi.index_select(0, idx)
+        cand = gi.index_select(0, base + dv * Wp + du)
+        safe = cand.clamp_min(0)
+        e = pw.index_select(1, safe) - v  # (3, Q) candidate minus live vertex (world frame)
         dn = (e * n).sum(0)  # along the live normal
         t_sq = (e * e).sum(0) - dn * dn  # along the surface (squared)
-        ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((h * n).sum(0) > cos_th) & (t_sq <= r_sq)
-              & (t_sq < best_t))
+        ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((nw.index_select(1, safe) * n).sum(0) > cos_th)
+              & (t_sq <= r_sq) & (t_sq < best_t))
         best_t = torch.where(ok, t_sq, best_t)
         best_c = torch.where(ok, cand, best_c)
     return best_c

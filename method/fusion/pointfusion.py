@@ -36,9 +36,9 @@ from dataclasses import dataclass
 import torch
 
 from method._check import check_shape
-from method.fusion.associate import associate, candidates, transform_packed
+from method.fusion.associate import associate, candidates, transform_planes
 from method.fusion.soft import soft_weights
-from method.fusion.surfel import DEFAULT_SIGMA, radial_confidence, surfel_radius
+from method.fusion.surfel import DEFAULT_SIGMA, radial_confidence, radius_of
 from method.fusion.voxelgroup import group_by_voxel
 from method.geometry.se3 import se3_inverse
 from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP
@@ -113,26 +113,39 @@ class FusionConfig:
             raise ValueError(f"new_point_voxel_m: expected None or > 0, got {self.new_point_voxel_m}")
 
 
+def _planes(x: torch.Tensor | None) -> torch.Tensor | None:
+    """A packed attribute (P, C) as channel-first planes (C, P) ((P,) stays): free for maps that fusion wrote
+    (their (P, C) tensors are transposed views of (C, P) planes), one copy for any other."""
+    return x if x is None or x.dim() == 1 else x.T.contiguous()
+
+
+def _take(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    """Columns idx of planes (C, N), or elements of (N,)."""
+    return x.index_select(x.dim() - 1, idx)
+
+
 def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfig):
-    """Valid pixels of a one-frame RGBDImages as world-frame surfels (flat over B·H·W)."""
+    """Valid pixels of a one-frame RGBDImages as world-frame surfels: planes (3, Q) and vectors (Q,)."""
     B, L, H, W = frame.shape
-    V, N, ok = frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg,
-                                        one_sided=cfg.one_sided_normals)
-    V, N, ok = V[:, 0], N[:, 0], ok[:, 0]  # (B, H, W, 3), (B, H, W)
+    V, N, ok = frame.vertex_normal_planes(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg,
+                                          one_sided=cfg.one_sided_normals)
+    V, N, ok = V[:, 0], N[:, 0], ok[:, 0]  # (B, 3, H, W), (B, H, W)
     K = frame.K
     q = ok.reshape(-1).nonzero()[:, 0]  # (Q,) flat pixel index b·HW + row·W + col
     bq = q // (H * W)
+    flat = lambda x: x.reshape(3, H * W) if B == 1 else x.transpose(0, 1).reshape(3, B * H * W)  # noqa: E731
+    V_q, N_q = flat(V).index_select(1, q), flat(N).index_select(1, q)  # (3, Q) camera frame
     alpha = radial_confidence(K, H, W, cfg.sigma).reshape(-1).index_select(0, q)  # (Q,)
-    radius = surfel_radius(frame.depth[:, 0, ..., 0], N, K).reshape(-1).index_select(0, q)
+    f = 0.5 * (K[:, 0, 0] + K[:, 1, 1])  # (B,) focal length (px)
     live = {
-        "points": transform_packed(T_world_cam, V.reshape(-1, 3).index_select(0, q), bq),
-        "normals": transform_packed(T_world_cam, N.reshape(-1, 3).index_select(0, q), bq, rotate_only=True),
-        "colors": frame.rgb[:, 0].reshape(-1, 3).index_select(0, q),
-        "radius": radius,
-        "depth": V[..., 2].reshape(-1).index_select(0, q),
+        "points": transform_planes(T_world_cam, V_q, bq),
+        "normals": transform_planes(T_world_cam, N_q, bq, rotate_only=True),
+        "colors": frame.rgb[:, 0].reshape(-1, 3).T.index_select(1, q),
+        "radius": radius_of(V_q[2], N_q[2], f if B == 1 else f.index_select(0, bq)),
+        "depth": V_q[2],
     }
-    feats = {k: f[:, 0].reshape(-1, f.shape[-1]).index_select(0, q) for k, f in frame.features.items()}
-    return live, feats, alpha, q, bq, (V, N)
+    feats = {k: x[:, 0].reshape(-1, x.shape[-1]).T.index_select(1, q) for k, x in frame.features.items()}
+    return live, feats, alpha, q, bq, V
 
 
 def passes_angle(n_map: torch.Tensor, n_live: torch.Tensor, angle_th_deg: float) -> torch.Tensor:
@@ -140,41 +153,46 @@ def passes_angle(n_map: torch.Tensor, n_live: torch.Tensor, angle_th_deg: float)
     return (n_map * n_live[:, None]).sum(-1) > math.cos(math.radians(angle_th_deg))
 
 
-def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, N, cfg: FusionConfig):
+def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, cfg: FusionConfig):
     """Fusion pairs: live rows (M,), map rows (M,), weights (M,) and the new-point mask (Q,) of the live rows."""
     T_cam_world = se3_inverse(T_world_cam.detach())
     pts, nrm, K = old["points"].detach(), old["normals"].detach(), frame.K.detach()
-    f = 0.5 * (frame.K[:, 0, 0] + frame.K[:, 1, 1]).index_select(0, bq)  # (Q,) focal length (px)
+    f = 0.5 * (K[:, 0, 0] + K[:, 1, 1]).index_select(0, bq)  # (Q,) focal length (px)
     merge = None
     if cfg.merge_radius_px is not None:
-        merge = (cfg.merge_radius_px * live["depth"].detach() / f.detach()).clamp_min(cfg.merge_radius_m)  # (Q,) m
+        merge = (cfg.merge_radius_px * live["depth"].detach() / f).clamp_min(cfg.merge_radius_m)  # (Q,) m
     if cfg.association == "hard":
-        match = associate(pts, nrm, cloud_idx, T_cam_world, K, V.detach(), N.detach(), q, dist_th=cfg.dist_th,
-                          angle_th_deg=cfg.angle_th_deg, search_px=cfg.search_px, merge_radius=merge)
+        match = associate(pts, nrm, cloud_idx, T_cam_world, K, V.detach(), live["points"].detach(),
+                          live["normals"].detach(), q, dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg,
+                          search_px=cfg.search_px, merge_radius=merge)
         rows = (match >= 0).nonzero()[:, 0]  # live rows that fuse
         return rows, match.index_select(0, rows), alpha.index_select(0, rows), match < 0
     cand = candidates(pts, cloud_idx, T_cam_world, K, V.detach(), q, search_px=cfg.search_px)  # (Q, C)
     has = cand >= 0
     safe = cand.clamp_min(0)
-    a, passes = soft_weights(live["points"], live["normals"], T_world_cam[:, :3, 3].index_select(0, bq),
-                             cfg.soft_sigma_px * live["depth"] / f, old["points"][safe], old["normals"][safe],
+    x_live, n_live = live["points"].T, live["normals"].T  # (Q, 3) views
+    x_map, n_map = old["points"].T[safe], old["normals"].T[safe]  # (Q, C, 3)
+    a, passes = soft_weights(x_live, n_live, T_world_cam[:, :3, 3].index_select(0, bq),
+                             cfg.soft_sigma_px * live["depth"] / f, x_map, n_map,
                              dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg, gate_width=cfg.soft_gate_width)
     if merge is not None:  # the hard rule 3': within the merge radius along the surface, the gate along the normal
-        e = old["points"].detach()[safe] - live["points"].detach()[:, None]  # (Q, C, 3)
-        dn = (e * live["normals"].detach()[:, None]).sum(-1)
+        e = x_map.detach() - x_live.detach()[:, None]  # (Q, C, 3)
+        dn = (e * n_live.detach()[:, None]).sum(-1)
         passes = ((e * e).sum(-1) - dn * dn <= merge[:, None] ** 2) & (dn * dn < cfg.dist_th**2) & passes_angle(
-            old["normals"].detach()[safe], live["normals"].detach(), cfg.angle_th_deg)
+            n_map.detach(), n_live.detach(), cfg.angle_th_deg)
     is_new = ~(passes & has).any(-1)  # (Q,) exactly the hard rule's new points
     keep = has & ~is_new[:, None]  # (Q, C) pairs that fuse
     rows, col = keep.nonzero().unbind(-1)
     return rows, cand[rows, col], alpha.index_select(0, rows) * a[rows, col], is_new
 
 
-def _touched_rows(m: torch.Tensor, P: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _touched_rows(m: torch.Tensor, P: int) -> tuple[torch.Tensor, ...]:
     """``torch.unique(m, sorted=True, return_inverse=True)`` for map rows m (M,) in [0, P): the sorted touched
-    rows (U,) and each pair's position among them (M,), by a mark and a running count (O(P + M), no sort)."""
+    rows (U,) and each pair's position among them (M,), by a mark and a running count (O(P + M), no sort);
+    also the mark (P,) bool and every row's position among the touched ones (P,) (valid where marked)."""
     hit = torch.zeros(P, dtype=torch.bool, device=m.device).index_fill_(0, m, True)
-    return hit.nonzero()[:, 0], (torch.cumsum(hit, 0) - 1).index_select(0, m)
+    pos = torch.cumsum(hit, 0) - 1
+    return hit.nonzero()[:, 0], pos.index_select(0, m), hit, pos
 
 
 def fuse_frame(
@@ -194,7 +212,9 @@ def fuse_frame(
         feature_rules: {feature name: "mean" | "max"}; unnamed features use "mean".
 
     Returns:
-        The new map; ``timestep`` is one more than the input's.
+        The new map; ``timestep`` is one more than the input's. Its packed (P, C) attributes and features are
+        transposed views of channel-first (C, P) tensors (the layout fusion computes in; see
+        :mod:`method.fusion.associate`), so the next frame reads them without a copy.
     """
     check_shape(T_world_cam, f"{len(frame)} 4 4", "T_world_cam")
     if frame.shape[1] != 1:
@@ -207,86 +227,88 @@ def fuse_frame(
             raise ValueError(f"feature_rules[{k!r}]: expected one of {FEATURE_RULES}, got {r!r}")
     t = pointclouds.timestep
     B, _, H, W = frame.shape
-    live, lfeats, alpha, q, bq, (V, N) = _live_surfels(frame, T_world_cam, config)
-    old = {k: pointclouds.attribute_packed(k) for k in ("points", "normals", "colors", "confidence", "radius",
-                                                        "first_seen")}
+    live, lfeats, alpha, q, bq, V = _live_surfels(frame, T_world_cam, config)
+    old = {k: _planes(pointclouds.attribute_packed(k)) for k in ("points", "normals", "colors", "confidence",
+                                                                 "radius", "first_seen")}
     if pointclouds.has_points:
         missing = [k for k, v in old.items() if v is None]
         if missing:
             raise ValueError(f"pointclouds: fusion needs per-point {missing} (build the map with PointFusion)")
-    ofeats = {k: pointclouds.feature_packed(k) for k in pointclouds.feature_names}
+    ofeats = {k: _planes(pointclouds.feature_packed(k)) for k in pointclouds.feature_names}
     if pointclouds.has_points and set(ofeats) != set(lfeats):
         raise ValueError(f"frame.features: expected the map's channels {sorted(ofeats)}, got {sorted(lfeats)}")
     cloud_idx = pointclouds.packed_to_cloud_idx()
-    P = old["points"].shape[0]
+    P = old["points"].shape[1]
     if P > 0:
-        rows, m, w, is_new = _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, N, config)
+        rows, m, w, is_new = _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, config)
     else:
         rows, m, w, is_new = q[:0], q[:0], alpha[:0], torch.ones_like(q, dtype=torch.bool)
-    new = {}
+    # The new map is one gather per attribute from [old map | its U updated points | the appended points]:
+    # ``src`` (P′,) says which column each new point comes from. Only the U touched points are recomputed, and
+    # a gather saves just ``src`` for backward, so a frame costs O(U + Q) autograd memory plus one (P′,) index.
+    # (Gathers run ~3× faster than index_copy's scatter on this CPU build.)
+    upd, ufeats = {}, {}
     if P > 0:
-        # Only the U touched map rows are recomputed and written back with index_copy, which saves no
-        # tensors for backward: a frame costs O(U + Q) autograd memory, not O(P).
-        U, inv = _touched_rows(m, P)  # (U,), (M,) position of each pair's map row
+        U, inv, hit, pos = _touched_rows(m, P)  # (U,), (M,) position of each pair's map row among the U
         c_U = old["confidence"].index_select(0, U)
         c_new_U = c_U.index_add(0, inv, w)  # c̄ + Σ w
+        dim = lambda x: x.dim() - 1  # noqa: E731  the point axis of planes (C, P) and vectors (P,)
 
         def mean(x_old, x_live):
-            x_old2 = x_old if x_old.dim() == 2 else x_old[:, None]
-            x_live2 = x_live if x_live.dim() == 2 else x_live[:, None]
-            num = c_U[:, None] * x_old2.index_select(0, U)  # (U, C)
-            num = num.index_add(0, inv, w[:, None] * x_live2.index_select(0, rows))
-            return num / c_new_U[:, None]
+            num = c_U * _take(x_old, U)  # (C, U) or (U,)
+            return num.index_add(dim(num), inv, w * _take(x_live, rows)) / c_new_U
 
-        def write(x_old, x_U):
-            return x_old.index_copy(0, U, x_U if x_old.dim() == 2 else x_U[:, 0])
-
-        new["points"] = write(old["points"], mean(old["points"], live["points"]))
-        nrm = mean(old["normals"], live["normals"])
-        new["normals"] = write(old["normals"], nrm / nrm.norm(dim=-1, keepdim=True).clamp_min(NORMAL_FLOOR))
-        new["colors"] = write(old["colors"], mean(old["colors"], live["colors"]))
-        new["radius"] = write(old["radius"], mean(old["radius"], live["radius"]))
-        new["confidence"] = old["confidence"].index_copy(0, U, c_new_U)
-        new["first_seen"] = old["first_seen"]
-        nfeats = {}
+        upd["points"] = mean(old["points"], live["points"])
+        nrm = mean(old["normals"], live["normals"])  # (3, U); the norm as a sum over rows (linalg's is slow here)
+        upd["normals"] = nrm / (nrm * nrm).sum(0, keepdim=True).sqrt().clamp_min(NORMAL_FLOOR)
+        upd["colors"] = mean(old["colors"], live["colors"])
+        upd["radius"] = mean(old["radius"], live["radius"])
+        upd["confidence"] = c_new_U
+        upd["first_seen"] = old["first_seen"].index_select(0, U)
         for k, x_old in ofeats.items():
             if rules.get(k, "mean") == "max":
-                idx = inv[:, None].expand(-1, x_old.shape[1])
-                x_U = x_old.index_select(0, U).scatter_reduce(0, idx, lfeats[k].index_select(0, rows), "amax",
-                                                              include_self=True)
+                idx = inv[None].expand(x_old.shape[0], -1)
+                ufeats[k] = x_old.index_select(1, U).scatter_reduce(1, idx, lfeats[k].index_select(1, rows), "amax",
+                                                                    include_self=True)
             else:
-                x_U = mean(x_old, lfeats[k])
-            nfeats[k] = write(x_old, x_U)
+                ufeats[k] = mean(x_old, lfeats[k])
+        src = torch.where(hit, P + pos, torch.arange(P, device=q.device))  # (P,) old column or updated one
     else:
-        new = {k: v for k, v in old.items()}
-        nfeats = dict(ofeats) if ofeats else {k: v[:0] for k, v in lfeats.items()}
+        U, src = q[:0], q[:0]
     # append the unmatched live pixels as new points
     add = is_new.nonzero()[:, 0]
-    appended = {k: live[k].index_select(0, add) for k in ("points", "normals", "colors", "radius")}
+    appended = {k: _take(live[k], add) for k in ("points", "normals", "colors", "radius")}
     appended["confidence"] = alpha.index_select(0, add)
     appended["first_seen"] = torch.full_like(appended["confidence"], float(t))
-    added_feats = {k: lfeats[k].index_select(0, add) for k in lfeats}
+    added_feats = {k: _take(lfeats[k], add) for k in lfeats}
     added_cidx = bq.index_select(0, add)
-    if config.new_point_voxel_m is not None:
-        appended, added_feats, added_cidx = group_by_voxel(appended, added_feats, added_cidx, config.new_point_voxel_m,
-                                                           rules, NORMAL_FLOOR)
-    attrs = {k: torch.cat([new[k] if new[k] is not None else appended[k][:0], appended[k]], 0) for k in appended}
-    feats = {k: torch.cat([nfeats[k], added_feats[k]], 0) for k in lfeats}
+    if config.new_point_voxel_m is not None:  # group_by_voxel reads and writes (A, C) rows
+        rows_of = lambda d: {k: v.T if v.dim() == 2 else v for k, v in d.items()}  # noqa: E731
+        appended, added_feats, added_cidx = group_by_voxel(rows_of(appended), rows_of(added_feats), added_cidx,
+                                                           config.new_point_voxel_m, rules, NORMAL_FLOOR)
+        appended, added_feats = rows_of(appended), rows_of(added_feats)
+    A = added_cidx.shape[0]
+    src = torch.cat([src, P + U.shape[0] + torch.arange(A, device=q.device)])  # (P + A,)
+
+    def gather(k, parts):
+        x_app = parts[2]
+        x_old = parts[0] if parts[0] is not None else _take(x_app, add[:0])  # an empty map may lack it
+        x_upd = parts[1].get(k, _take(x_app, add[:0]))
+        return torch.cat([x_old, x_upd, x_app], -1).index_select(-1, src)
+
     cidx = torch.cat([cloud_idx, added_cidx], 0)
-    keep = None
-    if config.unstable_after is not None:
-        unstable = (attrs["confidence"].detach() < config.stable_confidence) & (
-            t - attrs["first_seen"].detach() >= config.unstable_after)
-        keep = ~unstable
-    if B > 1 or keep is not None:
+    if config.unstable_after is not None or B > 1:
         order = torch.argsort(cidx, stable=True)
-        if keep is not None:
+        if config.unstable_after is not None:
+            conf, seen = (gather(k, (old[k], upd, appended[k])).detach() for k in ("confidence", "first_seen"))
+            keep = ~((conf < config.stable_confidence) & (t - seen >= config.unstable_after))
             order = order[keep[order]]
-        attrs = {k: v.index_select(0, order) for k, v in attrs.items()}
-        feats = {k: v.index_select(0, order) for k, v in feats.items()}
-        cidx = cidx.index_select(0, order)
+        src, cidx = src.index_select(0, order), cidx.index_select(0, order)
+    attrs = {k: gather(k, (old[k], upd, appended[k])) for k in appended}
+    feats = {k: gather(k, (ofeats.get(k), ufeats, added_feats[k])) for k in lfeats}
     lengths = torch.bincount(cidx, minlength=B)
-    return Pointclouds.from_packed(attrs, feats, lengths, timestep=t + 1)
+    packed = lambda d: {k: v.T if v.dim() == 2 else v for k, v in d.items()}  # noqa: E731  (C, P) → (P, C) views
+    return Pointclouds.from_packed(packed(attrs), packed(feats), lengths, timestep=t + 1)
 
 
 MOTION_MODELS = ("constant_velocity", "none")

@@ -32,9 +32,8 @@ import math
 import torch
 
 from method._check import check_shape
-from method.geometry.projection import pixel_grid
 
-__all__ = ["DEFAULT_SIGMA", "RADIUS_MAX_STRETCH", "radial_confidence", "surfel_radius"]
+__all__ = ["DEFAULT_SIGMA", "RADIUS_MAX_STRETCH", "radial_confidence", "radius_of", "surfel_radius"]
 
 DEFAULT_SIGMA = 0.6
 """σ of the radial confidence falloff (Keller et al. 2013)."""
@@ -60,10 +59,11 @@ def radial_confidence(K: torch.Tensor, H: int, W: int, sigma: float = DEFAULT_SI
         tensor(0.2494)
     """
     check_shape(K, "B 3 3", "K")
-    uv = pixel_grid(H, W, device=K.device, dtype=K.dtype)  # (H, W, 2)
-    c = K[:, None, None, :2, 2]  # (B, 1, 1, 2)
+    u = torch.arange(W, device=K.device, dtype=K.dtype)[None, None, :]  # (1, 1, W) pixel-centre columns
+    v = torch.arange(H, device=K.device, dtype=K.dtype)[None, :, None]  # (1, H, 1) rows
+    cx, cy = K[:, 0, 2, None, None], K[:, 1, 2, None, None]  # (B, 1, 1)
     r_max = 0.5 * math.hypot(W - 1, H - 1) if max(H, W) > 1 else 1.0
-    gamma_sq = ((uv - c) ** 2).sum(-1) / r_max**2  # (B, H, W)
+    gamma_sq = ((u - cx) ** 2 + (v - cy) ** 2) / r_max**2  # (B, H, W)
     return torch.exp(-gamma_sq / (2.0 * sigma * sigma))
 
 
@@ -80,6 +80,10 @@ def surfel_radius(depth: torch.Tensor, normals_cam: torch.Tensor, K: torch.Tenso
     """
     check_shape(depth, "B H W", "depth")
     check_shape(normals_cam, "B H W 3", "normals_cam")
-    f = 0.5 * (K[:, 0, 0] + K[:, 1, 1])[:, None, None]  # (B, 1, 1)
-    nz = normals_cam[..., 2].abs().clamp_min(1.0 / RADIUS_MAX_STRETCH)
-    return depth / (math.sqrt(2.0) * f) / nz
+    return radius_of(depth, normals_cam[..., 2], 0.5 * (K[:, 0, 0] + K[:, 1, 1])[:, None, None])
+
+
+def radius_of(depth: torch.Tensor, normal_z: torch.Tensor, f: torch.Tensor) -> torch.Tensor:
+    """:func:`surfel_radius` of z-depths (...) (m) with their normals' camera-frame z components (...) and focal
+    lengths f (...) (px), all broadcastable: ``depth / (√2 f) / max(|n_z|, 1/RADIUS_MAX_STRETCH)``."""
+    return depth / (math.sqrt(2.0) * f) / normal_z.abs().clamp_min(1.0 / RADIUS_MAX_STRETCH)

@@ -1,6 +1,7 @@
 """Timing of ∇PointFusion with ground-truth poses on the analytic room (for reports and bench/; not a test).
 
     .venv/bin/python -m method.fusion.timing --sizes 120x160 240x320 480x640 --frames 32 --threads 1
+    .venv/bin/python -m method.fusion.timing --sizes 120x160 --frames 8 --association hard soft
 
 Prints and optionally writes (``--csv``) one row per (size, frame): wall and CPU seconds of
 ``fuse_frame`` and the map size, so that callers can take medians and the counts after 8 / 32 frames.
@@ -60,6 +61,8 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--device", default="cpu")
     p.add_argument("--backward", action="store_true")
+    p.add_argument("--association", nargs="+", choices=("hard", "soft"), default=["hard"],
+                   help="FusionConfig.association of each run (one summary row per size and association)")
     p.add_argument("--csv", help="write every row to this CSV")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -68,12 +71,16 @@ def main(argv=None):
     rows = []
     for s in args.sizes:
         H, W = (int(v) for v in s.split("x"))
-        rows += time_fusion(H, W, args.frames, device=args.device, backward=args.backward)
+        for a in args.association:
+            rows += [r | {"association": a} for r in time_fusion(H, W, args.frames, device=args.device,
+                                                                 backward=args.backward,
+                                                                 config=FusionConfig(association=a))]
     df = pd.DataFrame(rows)
     warm = df[df.frame >= 1]  # frame 0 has no association step
-    summary = warm.groupby("size", sort=False).agg(wall_s_median=("wall_s", "median"), cpu_s_median=("cpu_s", "median"),
-                                                   wall_s_min=("wall_s", "min"))
-    counts = df[df.frame.isin([7, args.frames - 1])].pivot(index="size", columns="frame", values="points")
+    keys = ["size", "association"]
+    summary = warm.groupby(keys, sort=False).agg(wall_s_median=("wall_s", "median"), cpu_s_median=("cpu_s", "median"),
+                                                 wall_s_min=("wall_s", "min"))
+    counts = df[df.frame.isin([7, args.frames - 1])].pivot(index=keys, columns="frame", values="points")
     counts.columns = [f"points_after_{c + 1}" for c in counts.columns]
     print(summary.join(counts).to_string())
     if args.csv:

@@ -18,7 +18,8 @@ import torch
 
 from method._check import check_shape
 
-__all__ = ["project_points", "project_xyz", "unproject_depth", "pixel_grid", "pixel_rays", "broadcast_K"]
+__all__ = ["project_points", "project_xyz", "unproject_depth", "pixel_grid", "pixel_rays", "pixel_ray_planes",
+           "broadcast_K"]
 
 
 def broadcast_K(K: torch.Tensor, points_dim: int) -> torch.Tensor:
@@ -93,13 +94,21 @@ def pixel_rays(K: torch.Tensor, H: int, W: int) -> torch.Tensor:
     Returns:
         (B, H, W, 3) camera-frame directions with z component 1.
     """
+    xn, yn = pixel_ray_planes(K, H, W)
+    return torch.stack([xn, yn, torch.ones_like(xn)], dim=-1)  # (B, H, W, 3)
+
+
+def pixel_ray_planes(K: torch.Tensor, H: int, W: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The x and y components (B, H, W) each of :func:`pixel_rays` (z is 1), as contiguous planes."""
     check_shape(K, "B 3 3", "K")
-    uv = pixel_grid(H, W, device=K.device, dtype=K.dtype)  # (H, W, 2)
+    dev, dt = K.device, K.dtype
+    u = torch.arange(W, device=dev, dtype=dt)[None, None, :]  # (1, 1, W) column of each pixel centre
+    v = torch.arange(H, device=dev, dtype=dt)[None, :, None]  # (1, H, 1) row
     fx, s, cx = K[:, 0, 0, None, None], K[:, 0, 1, None, None], K[:, 0, 2, None, None]  # (B, 1, 1)
     fy, cy = K[:, 1, 1, None, None], K[:, 1, 2, None, None]
-    yn = (uv[..., 1] - cy) / fy  # (B, H, W)
-    xn = (uv[..., 0] - cx - s * yn) / fx
-    return torch.stack([xn, yn, torch.ones_like(xn)], dim=-1)  # (B, H, W, 3)
+    yn = ((v - cy) / fy).expand(-1, H, W)  # (B, H, W)
+    xn = (u - cx - s * yn) / fx
+    return xn, yn.contiguous()
 
 
 def unproject_depth(depth: torch.Tensor, K: torch.Tensor) -> torch.Tensor:

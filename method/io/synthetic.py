@@ -27,7 +27,8 @@ from method.geometry.projection import pixel_rays
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["Primitive", "box_room", "orbit_room", "box_interior", "single_plane", "intrinsics", "look_at", "render",
-           "colour", "scene_frames", "orbit_trajectory", "jerky_trajectory", "room_frames", "ROOM", "OBJECT"]
+           "colour", "surface_distance", "scene_frames", "orbit_trajectory", "jerky_trajectory", "room_frames",
+           "ROOM", "OBJECT"]
 
 _NO_HIT = float("inf")
 _DIR_EPS = 1e-12
@@ -183,6 +184,35 @@ def render(scene: list[Primitive], T_world_cam: torch.Tensor, K: torch.Tensor, H
     depth = torch.where(valid, best_t, torch.zeros_like(best_t))[..., None]
     normals_cam = (R.transpose(-1, -2) @ best_n[..., None])[..., 0]
     return depth, normals_cam, valid
+
+
+def surface_distance(scene: list[Primitive], points_world: torch.Tensor) -> torch.Tensor:
+    """Unsigned distance (m) from world points (N, 3) to the nearest surface of a scene: (N,).
+
+    Exact for every primitive (|signed distance| of a box — the room's inside shares its faces —, of a sphere
+    and of a plane), so a reconstructed point's value is its true surface error, independent of how the
+    ground truth is sampled. Faces hidden by other primitives (a box's base on the floor) count as surface.
+
+    Example:
+        >>> surface_distance(box_room(), torch.tensor([[0.0, 0.0, 2.4], [1.5, 0.6, 0.3]], dtype=torch.float64))
+        tensor([0.1000, 0.3000], dtype=torch.float64)
+    """
+    check_shape(points_world, "N 3", "points_world")
+    best = torch.full(points_world.shape[:1], _NO_HIT, dtype=points_world.dtype, device=points_world.device)
+    for prim in scene:
+        par = torch.tensor(prim.params, dtype=points_world.dtype, device=points_world.device)
+        if prim.kind in ("room", "box"):
+            centre, half = 0.5 * (par[:3] + par[3:]), 0.5 * (par[3:] - par[:3])
+            e = (points_world - centre).abs() - half  # (N, 3) > 0 outside along an axis
+            d = e.clamp_min(0).norm(dim=-1) + e.max(-1).values.clamp_max(0)  # signed distance to the box
+        elif prim.kind == "sphere":
+            d = (points_world - par[:3]).norm(dim=-1) - par[3]
+        elif prim.kind == "plane":
+            d = (points_world @ par[:3] - par[3]) / par[:3].norm()
+        else:
+            raise ValueError(f"scene: unknown primitive kind {prim.kind!r}")
+        best = torch.minimum(best, d.abs())
+    return best
 
 
 def colour(points_world: torch.Tensor) -> torch.Tensor:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import torch
 
 from method._check import check_shape
-from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP, normal_map, vertex_map
+from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP, normal_planes, vertex_planes
 
 __all__ = ["RGBDImages"]
 
@@ -180,15 +180,28 @@ class RGBDImages:
             vertices (B, L, H, W, 3), normals (B, L, H, W, 3) facing the camera, valid (B, L, H, W) bool
             (depth present and a valid normal, see :func:`method.geometry.vertex_normal.normal_map`).
         """
-        key = (max_depth_jump, max_bend_deg, one_sided)
+        key = ("maps", max_depth_jump, max_bend_deg, one_sided)
+        if key not in self._cache:
+            V, N, ok = self.vertex_normal_planes(max_depth_jump=max_depth_jump, max_bend_deg=max_bend_deg,
+                                                 one_sided=one_sided)
+            last = lambda x: x.permute(0, 1, 3, 4, 2).contiguous()  # noqa: E731  (B, L, 3, H, W) → (B, L, H, W, 3)
+            self._cache[key] = (last(V), last(N), ok)
+        return self._cache[key]
+
+    def vertex_normal_planes(
+        self, *, max_depth_jump: float = DEFAULT_MAX_DEPTH_JUMP, max_bend_deg: float | None = None,
+        one_sided: bool = False,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`vertex_normal_maps` as channel-first planes (cached; what fusion reads): vertices and normals
+        (B, L, 3, H, W), valid (B, L, H, W) bool."""
+        key = ("planes", max_depth_jump, max_bend_deg, one_sided)
         if key not in self._cache:
             B, L, H, W = self.shape
-            depth = self.depth.reshape(B * L, H, W, 1)
             K = self.K[:, None].expand(B, L, 3, 3).reshape(B * L, 3, 3)
-            V = vertex_map(depth, K)  # (B*L, H, W, 3)
-            N, ok = normal_map(V, depth[..., 0] > 0, max_depth_jump=max_depth_jump, max_bend_deg=max_bend_deg,
-                               one_sided=one_sided)
-            self._cache[key] = (V.reshape(B, L, H, W, 3), N.reshape(B, L, H, W, 3), ok.reshape(B, L, H, W))
+            V = vertex_planes(self.depth.reshape(B * L, H, W), K)  # (B·L, 3, H, W)
+            N, ok = normal_planes(V, self.depth.reshape(B * L, H, W) > 0, max_depth_jump=max_depth_jump,
+                                  max_bend_deg=max_bend_deg, one_sided=one_sided)
+            self._cache[key] = (V.reshape(B, L, 3, H, W), N.reshape(B, L, 3, H, W), ok.reshape(B, L, H, W))
         return self._cache[key]
 
     def __repr__(self) -> str:

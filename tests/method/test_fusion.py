@@ -200,12 +200,14 @@ class TestFeatureRules:
         pcs = Pointclouds.empty(1, dtype=F64, features={"emb": 4, "roughness": 1})
         for i in range(3):
             live = frames[:, i:i + 1]
-            V, N, ok = live.vertex_normal_maps()
+            V, N, ok = live.vertex_normal_planes()
             q = ok.reshape(-1).nonzero()[:, 0]
             if pcs.has_points:
                 Tcw = torch.linalg.inv(poses[i])[None]
-                match = associate(pcs.points_packed, pcs.normals_packed, pcs.packed_to_cloud_idx(), Tcw, live.K,
-                                  V[:, 0], N[:, 0], q, dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg)
+                R, t = poses[i][:3, :3], poses[i][:3, 3:]
+                v, n = (x[0, 0].reshape(3, -1)[:, q] for x in (V, N))  # (3, Q) camera frame
+                match = associate(pcs.points_packed.T, pcs.normals_packed.T, pcs.packed_to_cloud_idx(), Tcw, live.K,
+                                  V[:, 0], R @ v + t, R @ n, q, dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg)
             else:
                 match = torch.full_like(q, -1)
             # naive reference: a Python loop over pixels
@@ -482,7 +484,8 @@ class TestSoftAssociation:
         live = frames[:, 1:]
         V, N, ok = live.vertex_normal_maps()
         q = ok.reshape(-1).nonzero()[:, 0]
-        cand = candidates(pcs0.points_packed, pcs0.packed_to_cloud_idx(), torch.linalg.inv(T1), live.K, V[:, 0], q)
+        cand = candidates(pcs0.points_packed.T, pcs0.packed_to_cloud_idx(), torch.linalg.inv(T1), live.K,
+                          live.vertex_normal_planes()[0][:, 0], q)
         # naive reference: loops over live pixels and candidates with the formulas of method.fusion.soft
         P0, N0, C0, c0 = (x.tolist() for x in (pcs0.points_packed, pcs0.normals_packed, pcs0.colors_packed,
                                                 pcs0.confidence_packed))
@@ -592,6 +595,48 @@ def test_touched_rows_equal_torch_unique():
     g = torch.Generator().manual_seed(5)
     for P, M in ((1, 1), (7, 30), (1000, 300)):
         m = torch.randint(0, P, (M,), generator=g)
-        U, inv = _touched_rows(m, P)
+        U, inv, hit, pos = _touched_rows(m, P)
         U_ref, inv_ref = torch.unique(m, sorted=True, return_inverse=True)
         assert torch.equal(U, U_ref) and torch.equal(inv, inv_ref)
+        assert torch.equal(hit.nonzero()[:, 0], U_ref) and torch.equal(pos[U], torch.arange(len(U_ref)))
+
+
+@pytest.mark.parametrize("config", [FusionConfig(), FusionConfig(unstable_after=1, search_px=2),
+                                    FusionConfig(association="soft"),
+                                    FusionConfig(merge_radius_px=0.0, merge_radius_m=0.05, new_point_voxel_m=0.05)])
+def test_fusion_reads_any_layout_of_the_map(config):
+    """A map's packed tensors are (C, P) planes seen as (P, C) after fusion; a map given as ordinary contiguous
+    (P, C) rows (the constructor's) fuses to the same values, and the output's views read like rows."""
+    K = intrinsics(12, 16)
+    poses = orbit_poses(3)
+    depth = render_box_interior(poses, K, 12, 16)
+    g = torch.Generator().manual_seed(3)
+    frames = frames_of(depth, poses, K, rgb=torch.rand(3, 12, 16, 3, generator=g, dtype=F64),
+                       features={"emb": torch.rand(3, 12, 16, 2, generator=g, dtype=F64)})
+    rules = {"emb": "max"}
+    pcs = Pointclouds.empty(1, dtype=F64, features={"emb": 2})
+    for i in range(2):
+        pcs = fuse_frame(pcs, frames[:, i:i + 1], poses[i][None], config, rules)
+    assert pcs.points_packed.T.is_contiguous() and pcs.feature_packed("emb").T.is_contiguous()
+    rows = Pointclouds([pcs.points_packed.contiguous()], [pcs.normals_packed.contiguous()],
+                       [pcs.colors_packed.contiguous()], [pcs.confidence_packed], [pcs.radius_packed],
+                       [pcs.first_seen_packed], features={"emb": [pcs.feature_packed("emb").contiguous()]})
+    rows.timestep = pcs.timestep
+    assert rows.points_packed.is_contiguous() and not rows.points_packed.T.is_contiguous()
+    a = fuse_frame(pcs, frames[:, 2:], poses[2][None], config, rules)
+    b = fuse_frame(rows, frames[:, 2:], poses[2][None], config, rules)
+    for name in ("points", "normals", "colors", "confidence", "radius", "first_seen"):
+        assert torch.equal(a.attribute_packed(name), b.attribute_packed(name)), name
+    assert torch.equal(a.feature_packed("emb"), b.feature_packed("emb"))
+    assert torch.equal(a.points_padded[0], a.points_packed.contiguous())  # the views read as rows
+
+
+def test_vertex_normal_planes_are_the_maps_channel_first():
+    K = intrinsics(10, 14)
+    poses = orbit_poses(2)
+    frames = frames_of(render_box_interior(poses, K, 10, 14), poses, K)
+    for one_sided in (False, True):
+        V, N, ok = frames.vertex_normal_maps(one_sided=one_sided)
+        Vp, Np, okp = frames.vertex_normal_planes(one_sided=one_sided)
+        assert Vp.shape == (1, 2, 3, 10, 14) and torch.equal(ok, okp) and ok.any()
+        assert torch.equal(Vp.permute(0, 1, 3, 4, 2), V) and torch.equal(Np.permute(0, 1, 3, 4, 2), N)

@@ -60,3 +60,51 @@ def test_jerky_trajectory_steps_are_exact_and_bounded(step_deg, step_m):
     assert off.max() < 2.5 * step_m
     again = S.jerky_trajectory(40, step_deg, step_m, np.random.default_rng(3), dtype=F64)
     assert torch.equal(P, again)  # seeded
+
+
+class TestSurfaceDistance:
+    def test_rendered_points_lie_on_the_surface_and_offsets_are_measured(self):
+        # every rendered pixel of box_room is on a surface (distance ~0); moved 3 mm along its normal towards
+        # the camera it is 3 mm away, or nearer where another face is closer (at creases and silhouettes)
+        T = torch.stack([S.look_at((0.3, 0.2, 1.3), (1.5, 0.6, 0.3)), S.look_at((-0.5, 0.4, 1.6), (0.2, -0.8, 0.5))])
+        H, W = 40, 60
+        K = S.intrinsics(H, W, dtype=F64)
+        depth, n, ok = S.render(S.box_room(), T, K, H, W)
+        p_cam = unproject_depth(depth, K.expand(2, 3, 3))
+        R, t = T[:, None, None, :3, :3], T[:, None, None, :3, 3]
+        p = ((R @ p_cam[..., None])[..., 0] + t)[ok]  # (N, 3) world
+        n_w = (R @ n[..., None])[..., 0][ok]
+        assert S.surface_distance(S.box_room(), p).max() < 1e-9
+        d = S.surface_distance(S.box_room(), p + 0.003 * n_w)
+        assert d.max() < 0.003 + 1e-12 and ((d - 0.003).abs() < 1e-9).float().mean() > 0.95
+
+    def test_against_dense_surface_samples(self):
+        # a naive reference: the nearest of dense samples (1 mm grid) on the sphere and a box's faces
+        g = torch.Generator().manual_seed(0)
+        box = S.Primitive("box", (0.0, 0.0, 0.0, 0.2, 0.1, 0.3))
+        sphere = S.Primitive("sphere", (0.5, 0.0, 0.0, 0.1))
+        u = torch.linspace(0, 1, 101, dtype=F64)
+        a, b = torch.meshgrid(u, u, indexing="ij")
+        a, b = a.reshape(-1), b.reshape(-1)
+        faces = []
+        for ax in range(3):
+            i, j = [k for k in range(3) if k != ax]
+            for side in (0.0, 1.0):
+                f = torch.zeros(len(a), 3, dtype=F64)
+                f[:, ax], f[:, i], f[:, j] = side, a, b
+                faces.append(f * torch.tensor([0.2, 0.1, 0.3], dtype=F64))
+        th, ph = torch.meshgrid(torch.linspace(0, math.pi, 400, dtype=F64), torch.linspace(0, 2 * math.pi, 800,
+                                                                                             dtype=F64), indexing="ij")
+        sph = torch.stack([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()], -1).reshape(-1, 3) * 0.1
+        samples = torch.cat(faces + [sph + torch.tensor([0.5, 0.0, 0.0], dtype=F64)])
+        q = torch.rand(300, 3, generator=g, dtype=F64) * torch.tensor([0.8, 0.4, 0.5], dtype=F64) - torch.tensor(
+            [0.1, 0.15, 0.1], dtype=F64)
+        ref = torch.cdist(q, samples).amin(-1)
+        d = S.surface_distance([box, sphere], q)
+        assert (d <= ref + 1e-12).all() and (ref - d).max() < 0.002  # samples ≤ ~1.4 mm apart
+
+    def test_plane_and_bad_kind(self):
+        d = S.surface_distance(S.single_plane(), torch.tensor([[1.0, 2.0, -0.25]], dtype=F64))
+        assert d.tolist() == [0.25]
+        with pytest.raises(ValueError, match="unknown primitive kind 'cone'"):
+            S.surface_distance([S.Primitive("cone", (0.0,))], torch.zeros(1, 3, dtype=F64))
