@@ -4,12 +4,12 @@
     python -m bench.baselines.map_sweep --sizes 240x320 --frames 32 --radii --ceiling
 
 One row per (size, radius, one-sided normals): PointFusion with ground-truth poses and the options of the track's
-merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point voxel,
-5×5 search), scored as the track scores its maps: points, recall and precision at ``MAP_THRESHOLD_M``, mean
-accuracy (m), seconds per frame. ``--ceiling`` adds, per size, the unfused clouds of every pixel with a
-central-difference normal, every pixel with a one-sided normal, and every pixel with depth: the recall that no
-map made of those pixels can exceed. Single-threaded, in this process (not a timing benchmark: the track's
-fresh-process rows are).
+merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point voxel, 5×5
+search), scored as the track scores its maps: points, recall and precision at ``MAP_THRESHOLD_M``, mean accuracy (m,
+to the ground-truth samples), mean surface error (m, exact), seconds per frame. ``--ceiling`` adds, per size, the
+unfused clouds of every pixel with a central-difference normal, every pixel with a one-sided normal, and every pixel
+with depth: the recall that no map made of those pixels can exceed. Single-threaded, in this process (not a timing
+benchmark: the track's fresh-process rows are).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import pandas as pd
 import torch
 
 from bench.metrics.mapquality import accuracy_completeness
-from bench.tracks.geometry import MAP_THRESHOLD_M, _gt_points, _merging, _synthetic_sequence
+from bench.tracks.geometry import MAP_THRESHOLD_M, _analytic_scene, _gt_points, _merging, _synthetic_sequence
 
 __all__ = ["sweep"]
 
@@ -37,12 +37,16 @@ def _frames(seq: dict[str, np.ndarray], dtype=torch.float32):
     return RGBDImages(rgb, depth, K, poses)
 
 
-def _score(points: np.ndarray, gt: np.ndarray) -> dict:
+def _score(points: np.ndarray, gt: np.ndarray, scene) -> dict:
+    from method.io.synthetic import surface_distance
+
     q = accuracy_completeness(points.astype(np.float64), gt, MAP_THRESHOLD_M)
-    return dict(points=len(points), recall=q.recall, precision=q.precision, accuracy_mean_m=q.accuracy_mean_m)
+    err = surface_distance(scene, torch.from_numpy(points.astype(np.float64))).mean()
+    return dict(points=len(points), recall=q.recall, precision=q.precision, accuracy_mean_m=q.accuracy_mean_m,
+                surface_error_mean_m=float(err))
 
 
-def _ceiling_rows(frames, gt: np.ndarray) -> list[dict]:
+def _ceiling_rows(frames, gt: np.ndarray, scene) -> list[dict]:
     """The unfused clouds (module docstring), world frame."""
     T = frames.poses[0].double()  # (L, 4, 4)
     rows = []
@@ -52,7 +56,7 @@ def _ceiling_rows(frames, gt: np.ndarray) -> list[dict]:
             ok = frames.valid
         V, ok = V[0].double(), ok[0]  # (L, H, W, 3), (L, H, W)
         world = V @ T[:, None, :3, :3].transpose(-1, -2) + T[:, None, None, :3, 3]
-        rows.append(dict(method=f"unfused: {name}", **_score(world[ok].numpy(), gt)))
+        rows.append(dict(method=f"unfused: {name}", **_score(world[ok].numpy(), gt, scene)))
     return rows
 
 
@@ -64,11 +68,11 @@ def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sid
     rows = []
     for H, W in sizes:
         seq = _synthetic_sequence(H, W, frames)
-        gt = _gt_points(seq, frames)
+        gt, scene = _gt_points(seq, frames), _analytic_scene(seq)
         fr = _frames(seq)
         base = dict(size=f"{H}x{W}", frames=frames)
         if ceiling:
-            rows += [base | r for r in _ceiling_rows(fr, gt)]
+            rows += [base | r for r in _ceiling_rows(fr, gt, scene)]
         for r in radii:
             for side in one_sided:
                 slam = PointFusion(odom="gt", **_merging(r, one_sided_normals=side))
@@ -78,7 +82,7 @@ def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sid
                 s = (time.perf_counter() - t0) / frames
                 n = int(pcs.num_points_per_pointcloud()[0])
                 rows.append(base | dict(method="merge", radius_m=r, one_sided=side, s_per_frame=s,
-                                        **_score(pcs.points_padded[0, :n].numpy(), gt)))
+                                        **_score(pcs.points_padded[0, :n].numpy(), gt, scene)))
     return pd.DataFrame(rows)
 
 

@@ -16,7 +16,11 @@ venv built by ``bench/baselines/gradslam_env.sh``) and reports seconds per frame
 (VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).
 Quality: ATE RMSE (``bench.metrics.trajectory.ate_rmse``) and map accuracy/completeness
 (``bench.metrics.mapquality``, threshold ``MAP_THRESHOLD_M``) against the exact surface samples
-(ground-truth depth at ground-truth poses, one point per ``GT_VOXEL_M`` voxel).
+(ground-truth depth at ground-truth poses, one point per ``GT_VOXEL_M`` voxel). Those samples are 5 mm
+apart, so a point exactly on the surface is still ~1–2 mm from the nearest one: ``accuracy_mean_m`` mixes the
+map's error with where its points fall between samples. On the analytic sequences the map is also scored by
+its exact distance to the surface (``surface_error_mean_m``, :func:`_analytic_scene`), the accuracy that the
+targets' "mean surface error" row compares.
 An in-process sweep gives odometry error against run time over ICP iterations and downsampling, ours
 and Open3D's.
 
@@ -54,7 +58,7 @@ GT_VOXEL_M = 0.005
 RUN_TIMEOUT_S = 600
 COLUMNS = ["sequence", "method", "frames", "mode", "key", "height", "width", "s_per_frame", "odometry_s_per_frame",
            "peak_growth_mb", "peak_rss_mb", "map_points", "status", "ate_m", "accuracy_mean_m",
-           "completeness_mean_m", "precision", "recall", "wall_s"]
+           "surface_error_mean_m", "completeness_mean_m", "precision", "recall", "wall_s"]
 """Column order of measurements.csv (rows are appended one by one; a row lacks what its method has not)."""
 
 
@@ -176,6 +180,17 @@ def _synthetic_sequence(h: int, w: int, n: int, poses=None) -> dict[str, np.ndar
     return {"depth": frames.depth[0, ..., 0].float().numpy(), "rgb": frames.rgb[0].float().numpy(),
             "K": K.float().numpy(), "poses": poses.float().numpy(),
             "gt_scale": np.array(max(1, -(-240 // h)))}  # ground truth rendered at ≥ 240 rows
+
+
+def _analytic_scene(seq: dict[str, np.ndarray]):
+    """The primitives a sequence was ray-cast from (those of :func:`_synthetic_sequence`, which carry
+    "gt_scale": the box room), or None for rendered rooms. Their maps get ``surface_error_mean_m``, the mean
+    exact distance of the map's points to the scene's surface (``method.io.synthetic.surface_distance``)."""
+    if "gt_scale" not in seq:
+        return None
+    from method.io import synthetic as S
+
+    return S.box_room()
 
 
 def _jerky_sequence(deg: float, m: float, n: int, seed: int) -> dict[str, np.ndarray]:
@@ -377,6 +392,14 @@ class GeometryTrack(ReportFromItems):
             q = accuracy_completeness(arrays["points"].astype(np.float64), self._gt_cache[gt_key], MAP_THRESHOLD_M)
             row |= {"accuracy_mean_m": q.accuracy_mean_m, "completeness_mean_m": q.completeness_mean_m,
                     "precision": q.precision, "recall": q.recall}
+            scene = _analytic_scene(seq)
+            if scene is not None:
+                import torch
+
+                from method.io.synthetic import surface_distance
+
+                points = torch.from_numpy(arrays["points"].astype(np.float64))
+                row["surface_error_mean_m"] = float(surface_distance(scene, points).mean())
         row["wall_s"] = time.perf_counter() - t0
         return row
 
@@ -526,21 +549,24 @@ class GeometryTrack(ReportFromItems):
 
         def val(seq, method, frames, mode, col):
             r = ok[(ok["sequence"] == seq) & (ok["method"] == method) & (ok["frames"] == frames) & (ok["mode"] == mode)]
-            return float(r[col].iloc[0]) if len(r) else float("nan")
+            return float(r[col].iloc[0]) if len(r) and col in r else float("nan")
 
         rows = []
         for seq in sorted(s for s in ok["sequence"].unique() if s.startswith("synthetic_")):
             for L in sorted(ok.loc[ok["sequence"] == seq, "frames"].unique()):
-                g_pts, g_rec, g_acc = (val(seq, "gradslam_fusion", L, "forward", c) for c in (
-                    "map_points", "recall", "accuracy_mean_m"))
+                g_pts, g_rec, g_acc, g_err = (val(seq, "gradslam_fusion", L, "forward", c) for c in (
+                    "map_points", "recall", "accuracy_mean_m", "surface_error_mean_m"))
                 for m in FUSION_METHODS if L >= MAP_TARGET_FRAMES else ():
-                    p, rec, acc = (val(seq, m, L, "forward", c) for c in ("map_points", "recall", "accuracy_mean_m"))
+                    p, rec, acc, err = (val(seq, m, L, "forward", c) for c in (
+                        "map_points", "recall", "accuracy_mean_m", "surface_error_mean_m"))
                     rows.append(dict(target="map ≤ 0.5× gradslam's points", sequence=seq, frames=L, method=m,
                                      measured=p, reference=g_pts, ratio=p / g_pts, met=p <= 0.5 * g_pts))
                     rows.append(dict(target="recall@1cm ≥ gradslam's", sequence=seq, frames=L, method=m,
                                      measured=rec, reference=g_rec, ratio=rec / g_rec, met=rec >= g_rec))
                     rows.append(dict(target="mean accuracy ≤ gradslam's (m)", sequence=seq, frames=L, method=m,
                                      measured=acc, reference=g_acc, ratio=acc / g_acc, met=acc <= g_acc))
+                    rows.append(dict(target="mean surface error ≤ gradslam's (m)", sequence=seq, frames=L, method=m,
+                                     measured=err, reference=g_err, ratio=err / g_err, met=err <= g_err))
                 f, g = val(seq, "ours_fusion", L, "forward", "s_per_frame"), val(seq, "gradslam_fusion", L, "forward",
                                                                               "s_per_frame")
                 rows.append(dict(target="fusion ≥ 5× gradslam's speed", sequence=seq, frames=L, method="ours_fusion",
@@ -579,7 +605,8 @@ class GeometryTrack(ReportFromItems):
         if (out / "measurements.csv").exists():
             df = read_csv(out / "measurements.csv")
             cols = [c for c in ("sequence", "method", "frames", "mode", "s_per_frame", "odometry_s_per_frame",
-                                "peak_growth_mb", "map_points", "ate_m", "accuracy_mean_m", "recall", "status",
+                                "peak_growth_mb", "map_points", "ate_m", "accuracy_mean_m", "surface_error_mean_m",
+                                "recall", "status",
                                 "wall_s") if c in df.columns]
             items.append(Table(df[cols].reset_index(drop=True), title="Measurements"))
             if (out / "ate_by_step.csv").exists():

@@ -72,6 +72,13 @@ def test_measure_rows(tmp_path):
     # exact depth at true poses: the fused map lies on the surface; at 48×64 the ground-truth samples are
     # ~3 cm apart (one per pixel), which alone puts the mean nearest-sample distance near 5 mm
     assert fusion["accuracy_mean_m"] < 8e-3 and fusion["precision"] > 0.9
+    # the exact distance to the surface is not limited by the samples' spacing: only the creases, where the
+    # normals' and merged points' averages leave the faces, put points off it
+    assert fusion["surface_error_mean_m"] < 0.25 * fusion["accuracy_mean_m"], fusion
+    assert compact["surface_error_mean_m"] < 0.25 * compact["accuracy_mean_m"], compact
+    print(f"surface error / accuracy (mm): fusion {fusion['surface_error_mean_m'] * 1e3:.3f} / "
+          f"{fusion['accuracy_mean_m'] * 1e3:.3f}, compact {compact['surface_error_mean_m'] * 1e3:.3f} / "
+          f"{compact['accuracy_mean_m'] * 1e3:.3f}")
     # Open3D at 48×64 estimates normals from ~3 cm-spaced points: 2.3 cm ATE measured; ours pairs by pixel
     assert icp["ate_m"] < 1e-3 and o3d_icp["ate_m"] < 0.05
     assert fusion["map_points"] > 1000 and fusion["s_per_frame"] > 0 and fusion["peak_growth_mb"] >= 0
@@ -124,9 +131,9 @@ def test_ate_by_step_and_targets_are_tidy_frames():
             _row(jerky_name(10.0, 0.2), "ours_icp", ate_m=0.004), _row(jerky_name(10.0, 0.2), "open3d_icp_multiscale",
                                                                          ate_m=0.002),
             _row("synthetic_24x32", "ours_fusion", map_points=40, recall=0.9, s_per_frame=0.1,
-                 accuracy_mean_m=0.003) | {"frames": 32},
+                 accuracy_mean_m=0.003, surface_error_mean_m=0.0001) | {"frames": 32},
             _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0,
-                 accuracy_mean_m=0.002) | {"frames": 32},
+                 accuracy_mean_m=0.002, surface_error_mean_m=0.0004) | {"frames": 32},
             _row("synthetic_24x32", "ours_icp", odometry_s_per_frame=0.05) | {"frames": 32},
             _row("synthetic_24x32", "ours_fusion", map_points=90, recall=0.5, s_per_frame=0.1),  # 8 frames: no map
             _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0),  # target rows
@@ -143,6 +150,8 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     assert not ((g["target"] == "map ≤ 0.5× gradslam's points") & (g["frames"] == 8)).any()
     acc = g[(g["target"] == "mean accuracy ≤ gradslam's (m)") & (g["method"] == "ours_fusion")].iloc[0]
     assert acc["ratio"] == pytest.approx(1.5) and not bool(acc["met"])
+    err = g[(g["target"] == "mean surface error ≤ gradslam's (m)") & (g["method"] == "ours_fusion")].iloc[0]
+    assert err["ratio"] == pytest.approx(0.25) and bool(err["met"]) and err["reference"] == pytest.approx(4e-4)
     assert ((g["target"] == "fusion ≥ 5× gradslam's speed") & (g["frames"] == 8)).any()  # speed at every length
     speed = g[g["target"] == "fusion ≥ 5× gradslam's speed"].iloc[0]
     assert speed["ratio"] == pytest.approx(10.0) and bool(speed["met"])

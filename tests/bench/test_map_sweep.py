@@ -34,3 +34,8 @@ def test_sweep_scores_like_the_track():
     q = accuracy_completeness(pcs.points_padded[0, :n].detach().double().numpy(), _gt_points(seq, 3), MAP_THRESHOLD_M)
     row = sweep([(24, 32)], 3, [0.02], [True]).iloc[0]
     assert row["points"] == n and np.isclose(row["recall"], q.recall) and np.isclose(row["precision"], q.precision)
+    assert np.isclose(row["accuracy_mean_m"], q.accuracy_mean_m)
+    # the unfused pixels of exact depth lie on the surface (float32 vertices: ~µm); the fused map is as near
+    ceil = sweep([(24, 32)], 3, [], [True], ceiling=True).set_index("method")
+    assert (ceil["surface_error_mean_m"] < 1e-5).all(), ceil
+    assert 0 <= row["surface_error_mean_m"] < row["accuracy_mean_m"]
