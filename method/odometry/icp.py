@@ -13,6 +13,9 @@ Failure (``OdometryResult.failed``) is reported, never NaN:
     * "degenerate geometry": the normal matrix constrains fewer than 6 directions (eigenvalue ratio
       below 1/``max_condition``), e.g. a single plane or a sphere seen from its centre; the returned
       pose is the bounded, regularised estimate.
+
+A poorly conditioned estimate (ratio below ``wide_retry_ratio``, degenerate or not) is first tracked once more
+with wider distance gates (``wide_gate_scale``), and the better-conditioned of the two is returned.
 """
 
 from __future__ import annotations
@@ -102,6 +105,18 @@ class ICPOptions:
     linearly. Measured once, with a one-off script, on the default rooms (8 frames, 120×160): δ = 0.02 kept the
     colour ICP's ATE at 0.2–0.4 mm where the plain term reached 1.4–6 mm (geometry alone: 0.1–0.3 mm); the
     geometry track's rows use the default."""
+    wide_gate_scale: float | None = 2.0
+    """If set, a batch element whose estimate has an eigenvalue ratio below ``wide_retry_ratio`` is tracked once
+    more from the same start with every level's distance gate × this factor, then refined at the finest level
+    with the usual gates; the retry is kept where its normal matrix is better conditioned (a larger ratio).
+    A poorly conditioned outcome of a view that is well conditioned at its true pose is a wrong basin: on the
+    jerky 10°/20 cm path of the geometry track the estimate slid 0.4 m along a corner (ratio 8e-4 there, 0.03
+    at the true pose), and on one default room (14 cm and up to 17° per frame) 1.4 m (ratio 1.1e-2, 23 % of
+    the points paired). With the retry every tracker of the track reaches ≤ 0.81 mm ATE on both (measured
+    with the track's sequences and options). Wider gates on every frame instead cost another room its basin
+    (147 mm ATE without the motion model), so they are only the second try. None = no retry."""
+    wide_retry_ratio: float = 0.03
+    """Eigenvalue ratio below which an estimate is tracked once more with wider gates (``wide_gate_scale``)."""
     max_condition: float = 1e2
     """Eigenvalue ratio of the scaled normal matrix below 1/max_condition ⇒ failed ("degenerate geometry").
     Measured: views of the analytic box room have ratios ≥ 0.024; the tiny rendered room whose pairs ICP
@@ -120,6 +135,10 @@ class ICPOptions:
             raise ValueError(f"color_weight = {self.color_weight}: the colour term needs association='projective' "
                              f"(its gradients come from the target rendered into the reference camera), got "
                              f"{self.association!r}")
+        if self.wide_gate_scale is not None and not self.wide_gate_scale > 1:
+            raise ValueError(f"wide_gate_scale: expected None or > 1, got {self.wide_gate_scale}")
+        if not 0 <= self.wide_retry_ratio <= 1:
+            raise ValueError(f"wide_retry_ratio: expected an eigenvalue ratio in [0, 1], got {self.wide_retry_ratio}")
         if self.levels < 1 or not self.coarse_gate_scale >= 1:
             raise ValueError(f"levels >= 1 and coarse_gate_scale >= 1 expected, got {self.levels}, "
                              f"{self.coarse_gate_scale}")
@@ -186,12 +205,40 @@ class ICPOdometry:
             raise ValueError(f"color_weight = {o.color_weight}: live.intensity (B, H, W) and target.intensity (B, M) "
                              f"are needed, got {'None' if live.intensity is None else 'a tensor'} and "
                              f"{'None' if target.intensity is None else 'a tensor'}")
+        tgt_i = None
         if colored:
             live_i, tgt_i = relative_intensity(live.intensity, target.intensity, tgt_ok)
             live = dataclasses.replace(live, intensity=live_i)
+        T, last, iterations = self._track(live, q_all, nq_all, tgt_ok, tgt_i, T_world_cam_init, 1.0)
+        result, ratio = self._result(T, T_world_cam_init, last, iterations)
+        retry = ~result.no_overlap & (ratio < o.wide_retry_ratio)
+        if o.wide_gate_scale is None or not bool(retry.any()):
+            return result
+        # a second try with wider distance gates where the first came out degenerate (ICPOptions.wide_gate_scale)
+        T2, _, it2 = self._track(live, q_all, nq_all, tgt_ok, tgt_i, T_world_cam_init, o.wide_gate_scale)
+        T2, last2, it3 = self._track(live, q_all, nq_all, tgt_ok, tgt_i, T2, 1.0, finest_only=True)  # the usual gates
+        it2 += it3
+        again, ratio2 = self._result(T2, T_world_cam_init, last2, it2)
+        use = retry & ~again.no_overlap & (ratio2 > ratio)
+        if not bool(use.any()):
+            return dataclasses.replace(result, iterations=iterations + it2)
+        pick = lambda a, b: torch.where(use.reshape((-1,) + (1,) * (a.dim() - 1)), b, a)  # noqa: E731
+        return OdometryResult(pick(result.T_world_cam, again.T_world_cam), pick(result.failed, again.failed),
+                              [r2 if u else r1 for r1, r2, u in zip(result.reason, again.reason, use.tolist())],
+                              iterations + it2, pick(result.residual, again.residual))
+
+    def _track(self, live, q_all, nq_all, tgt_ok, tgt_i, T_world_cam_init, gate_scale: float, *,
+               finest_only: bool = False):
+        """The coarse-to-fine LM loop from ``T_world_cam_init`` with every distance gate × ``gate_scale`` (only the
+        finest level if ``finest_only``): (T (B, 4, 4), its (T, pairs, normal equations), iterations)."""
+        o = self.options
+        B, H, W = live.shape
+        colored = tgt_i is not None
         T = T_world_cam_init
         iterations = 0
-        for stride, n_iter, max_distance, min_cos, cell in o.pyramid(H, W):
+        last = None
+        for stride, n_iter, max_distance, min_cos, cell in o.pyramid(H, W)[-1:] if finest_only else o.pyramid(H, W):
+            max_distance = max_distance * gate_scale
             p_cam, n_cam, ok, i_cam = _level(live, stride)
             assoc = self._association(q_all, tgt_ok, T, live.K, H, W, cell)
             # the colour model of the target at this level's reference camera: (B, M, 4) gradient and intensity
@@ -231,7 +278,7 @@ class ICPOdometry:
                     active = active & ~converged
                 if not bool(active.any()):
                     break
-        return self._result(T, T_world_cam_init, linearise(T, last), iterations)
+        return T, linearise(T, last), iterations
 
     def _association(self, q_all, tgt_ok, T_ref, K, H, W, cell):
         if self.options.association == "nn":
@@ -254,8 +301,9 @@ class ICPOdometry:
         T = torch.where(accept[:, None, None], orthonormalised(D @ T), T)
         return T, lam, step
 
-    def _result(self, T, T_init, linearised, iterations) -> OdometryResult:
-        """Failure flags and residual at the final T; ``linearised`` = (T, pairs, normal equations) there."""
+    def _result(self, T, T_init, linearised, iterations) -> tuple[OdometryResult, torch.Tensor]:
+        """Failure flags and residual at the final T, and the normal matrix's eigenvalue ratio (B,) there;
+        ``linearised`` = (T, pairs, normal equations) there."""
         o = self.options
         system = linearised[2]
         n_ok, ratio = constrained_directions(system.H, o.max_condition)
@@ -275,4 +323,4 @@ class ICPOdometry:
         pos = system.error > 0
         residual = torch.where(pos, torch.where(pos, system.error, torch.ones_like(system.error)).sqrt(),
                                torch.zeros_like(system.error))  # sqrt without an infinite gradient at 0
-        return OdometryResult(T, no_overlap | degenerate, reasons, iterations, residual)
+        return OdometryResult(T, no_overlap | degenerate, reasons, iterations, residual), ratio

@@ -368,13 +368,14 @@ class TestOdometry:
         assert not slam.last_odometry.failed.any() and (T[0, :3, 3] - truth[0, :3, 3]).norm() < 1e-3
 
     def test_step_starts_at_the_given_pose_and_keeps_the_previous_frame_as_target(self):
-        # 6° (12 cm) per frame: from the previous pose, single-level frame-to-frame ICP does not converge to the
-        # truth (the coarse-to-fine default does); started at the true pose it stays there, while the target is
-        # still placed at frame 0's pose
+        # 6° (12 cm) per frame: from the previous pose, single-level frame-to-frame ICP without the wide-gate retry
+        # does not converge to the truth (the coarse-to-fine default does); started at the true pose it stays
+        # there, while the target is still placed at frame 0's pose
         frames = S.room_frames(60, 80, 2, step_deg=6.0, dtype=F64)
         errs = {}
         for name, init, levels in (("previous", None, 1), ("truth", frames.poses[:, 1], 1), ("pyramid", None, 3)):
-            slam = PointFusion(odom="icp", odom_target="frame", odom_options={"levels": levels})
+            slam = PointFusion(odom="icp", odom_target="frame", odom_options={"levels": levels,
+                                                                              "wide_gate_scale": None})
             pcs, _ = slam.step(None, frames[:, :1])
             _, T = slam.step(pcs, frames[:, 1:].with_poses(None), prev_frame=frames[:, :1], T_world_cam_init=init)
             errs[name] = (T[0, :3, 3] - frames.poses[0, 1, :3, 3]).norm().item()
@@ -397,13 +398,15 @@ class TestOdometry:
         assert torch.autograd.gradcheck(lambda x: predict_constant_velocity(se3_exp(x[:1]), se3_exp(x[1:])), (zero,))
 
     def test_constant_velocity_tracks_a_fast_orbit_the_previous_pose_loses(self):
-        # single-level ICP (odom_options levels=1), whose basin the 3° (6 cm) steps leave; the coarse-to-fine
-        # default tracks this orbit from the previous pose as well (test_odometry_icp.py)
+        # single-level ICP without the wide-gate retry (odom_options levels=1, wide_gate_scale=None), whose basin
+        # the 3° (6 cm) steps leave; the coarse-to-fine default tracks this orbit from the previous pose as well
+        # (test_odometry_icp.py)
         frames = S.room_frames(60, 80, 6, step_deg=3.0, dtype=F64)
         anchored = frames.with_poses(frames.poses[:, :1].expand_as(frames.poses).contiguous())
         err = {}
         for model in ("constant_velocity", "none"):
-            _, poses = PointFusion(odom="icp", motion_model=model, odom_options={"levels": 1})(anchored)
+            _, poses = PointFusion(odom="icp", motion_model=model,
+                                   odom_options={"levels": 1, "wide_gate_scale": None})(anchored)
             err[model] = (poses[0, :, :3, 3] - frames.poses[0, :, :3, 3]).norm(dim=-1).max().item()
         assert err["constant_velocity"] < 5e-3, err
         assert err["none"] > 10 * err["constant_velocity"], err  # the sequence needs the motion model

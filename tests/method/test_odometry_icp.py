@@ -314,7 +314,7 @@ def test_pyramid_levels_and_gates():
 @pytest.mark.parametrize("association, step_deg, step_m", [("projective", 10.0, 0.2), ("nn", 6.0, 0.12)])
 def test_pyramid_recovers_large_jerky_motion(association, step_deg, step_m):
     # 10° and 20 cm between frames in a random direction (method.io.synthetic.jerky_trajectory): the single-level
-    # ICP leaves its basin on pair 0→1 (measured error 0.23 m, reported failed); coarse to fine recovers every
+    # ICP (without the wide-gate retry) leaves its basin on pair 0→1 (measured error 0.23 m, reported failed); coarse to fine recovers every
     # pair to well under a millimetre (measured ≤ 0.3 mm projective). The voxel-grid NN association searches
     # only the 27 voxels around a point (cell 2 cm · 2^l), so its basin is smaller: 6° / 12 cm.
     P = S.jerky_trajectory(4, step_deg, step_m, np.random.default_rng(0), dtype=torch.float64)
@@ -325,7 +325,7 @@ def test_pyramid_recovers_large_jerky_motion(association, step_deg, step_m):
         dt, dr = pose_error(res.T_world_cam, P[i:i + 1])
         assert not res.failed.any() and dt < 1e-3 and dr < 1e-3, (i, dt, dr, res.reason)
         if i == 1 and association == "projective":
-            single = make_odometry("icp", levels=1)(live, target, P[i - 1:i])
+            single = make_odometry("icp", levels=1, wide_gate_scale=None)(live, target, P[i - 1:i])
             assert pose_error(single.T_world_cam, P[i:i + 1])[0] > 0.05
 
 
@@ -357,3 +357,28 @@ def test_gather_pairs_matches_per_element_lookup():
             assert torch.equal(q[b, i], pts[b, max(j, 0)]) and torch.equal(n[b, i], nrm[b, max(j, 0)])
     q.sum().backward()
     assert pts.grad.sum(-1).tolist() == [[6.0, 0, 0, 0, 6.0], [3.0, 3.0, 3.0, 3.0, 0]]  # −1 pairs still reach row 0
+
+
+@pytest.mark.parametrize("name", ["icp", "gradicp"])
+def test_wide_gate_retry_leaves_a_wrong_basin(name):
+    # frame 5 of the geometry track's jerky 10° / 20 cm path (seed 0), tracked against the map of frames 0–4
+    # from the previous pose: the usual gates end 0.4 m off along a corner, with a normal matrix of ratio 8e-4
+    # there (0.03 at the true pose); the retry with doubled distance gates (ICPOptions.wide_gate_scale) finds
+    # the pose, and is kept because it is better conditioned
+    from method.fusion.pointfusion import PointFusion
+
+    P = S.jerky_trajectory(16, 10.0, 0.2, np.random.default_rng([0, 1000, 2000]), dtype=torch.float64)
+    frames = S.scene_frames(S.box_room(), P[:6], 120, 160)
+    pcs, _ = PointFusion(odom="gt")(frames[:, :5])
+    V, N, ok = frames[:, 5:6].vertex_normal_maps()
+    live = LiveFrame(V[:, 0], N[:, 0], ok[:, 0], frames.K)
+    target = OdometryTarget(pcs.points_padded, pcs.normals_padded, pcs.padded_mask)
+    start = frames.poses[:, 4]
+    once = make_odometry(name, downsample=2, wide_gate_scale=None)(live, target, start)
+    assert pose_error(once.T_world_cam.double(), P[5:6])[0] > 0.1 and once.failed.all(), once.reason
+    res = make_odometry(name, downsample=2)(live, target, start)
+    dt, dr = pose_error(res.T_world_cam.double(), P[5:6])
+    assert dt < 1e-3 and dr < 1e-3 and not res.failed.any(), (dt, dr, res.reason)
+    assert res.iterations > once.iterations  # the retry's iterations are counted
+    with pytest.raises(ValueError, match="wide_gate_scale: expected None or > 1"):
+        make_odometry(name, wide_gate_scale=1.0)
