@@ -131,21 +131,29 @@ descheduled threads), which would measure the machine's load rather than the met
 MERGE_RADIUS_M = 0.01
 """Merge radius and new-point voxel of ``ours_fusion_merge`` (m; no pixel-relative part), which also takes
 the border and depth-edge pixels in with one-sided normals. Measured on the analytic room after 32 frames
-(120×160, 240×320): 0.80×, 0.35× gradslam's points at recall@1cm 0.96, 1.000 (gradslam's: 0.78, 0.994);
-with central-difference normals only, 240×320's recall stopped at 0.9925 (those pixels never enter).
-Other radii: ``python -m bench.baselines.map_sweep``."""
+(120×160, 240×320; with the crease mask of ``MERGE_CREASE_DEG``): 0.77×, 0.34× gradslam's points at
+recall@1cm 0.944, 0.9954 (gradslam's: 0.776, 0.9941); with central-difference normals only, 240×320's
+recall stops at 0.9866 (those pixels never enter). Other radii: ``python -m bench.baselines.map_sweep``."""
 COMPACT_RADIUS_M = 0.0135
-"""The same for ``ours_fusion_compact`` (central-difference normals only): 0.48×, 0.24× the points at
-recall 0.81, 0.97. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps
+"""The same for ``ours_fusion_compact`` (central-difference normals only): 0.47×, 0.23× the points at
+recall 0.797, 0.966. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps
 120×160's recall above gradslam's (with one-sided normals it needs 0.014 m, at precision 0.995 not 0.998)."""
+MERGE_CREASE_DEG = 30.0
+"""``max_bend_deg`` of the merging rows: pixels whose one-sided differences bend by more than this (the
+pixels on a crease, whose central difference mixes two faces) get no normal and do not enter the map. Without
+it those pixels fuse the two faces' points into means off both, up to ~3 mm (0.5 % of the map's points past
+0.1 mm), and the mean exact surface error after 32 frames was 3.7 µm at 240×320 against gradslam's 1.7 µm;
+with it 1.2 µm (120×160: 2.2 µm against 5.2 µm). The depth here is exact; on noisy depth one-sided
+differences bend everywhere, and this mask would need a tolerance above the noise."""
 
 
 def _merging(radius_m: float, *, one_sided_normals: bool) -> dict:
     """PointFusion options of a merging variant: rule 3' (method.fusion.associate) within radius_m along the
     surface over a 5×5 neighbourhood (the radius spans 2 pixels at 240×320), new points grouped per voxel of
-    that edge (method.fusion.voxelgroup), optionally one-sided normals (FusionConfig.one_sided_normals)."""
+    that edge (method.fusion.voxelgroup), creases masked (``MERGE_CREASE_DEG``), optionally one-sided normals
+    (FusionConfig.one_sided_normals)."""
     return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "new_point_voxel_m": radius_m, "search_px": 2,
-            "one_sided_normals": one_sided_normals}
+            "one_sided_normals": one_sided_normals, "max_bend_deg": MERGE_CREASE_DEG}
 
 
 OPTIONS = {
