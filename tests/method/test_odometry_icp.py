@@ -314,9 +314,9 @@ def test_pyramid_levels_and_gates():
 @pytest.mark.parametrize("association, step_deg, step_m", [("projective", 10.0, 0.2), ("nn", 6.0, 0.12)])
 def test_pyramid_recovers_large_jerky_motion(association, step_deg, step_m):
     # 10° and 20 cm between frames in a random direction (method.io.synthetic.jerky_trajectory): the single-level
-    # ICP (without the wide-gate retry) leaves its basin on pair 0→1 (measured error 0.23 m, reported failed); coarse to fine recovers every
-    # pair to well under a millimetre (measured ≤ 0.3 mm projective). The voxel-grid NN association searches
-    # only the 27 voxels around a point (cell 2 cm · 2^l), so its basin is smaller: 6° / 12 cm.
+    # ICP (without the wide-gate retry) leaves its basin on pair 0→1 (measured error 0.23 m, reported failed);
+    # coarse to fine recovers every pair to well under a millimetre (measured ≤ 0.3 mm projective). The voxel-grid
+    # NN association searches only the 27 voxels around a point (cell 2 cm · 2^l), so its basin is smaller: 6°/12 cm.
     P = S.jerky_trajectory(4, step_deg, step_m, np.random.default_rng(0), dtype=torch.float64)
     for i in (1, 2, 3):
         ref, live = Scene.frame(P[i - 1:i]), Scene.frame(P[i:i + 1])
