@@ -282,11 +282,9 @@ def fuse_frame(
     appended["first_seen"] = torch.full_like(appended["confidence"], float(t))
     added_feats = {k: _take(lfeats[k], add) for k in lfeats}
     added_cidx = bq.index_select(0, add)
-    if config.new_point_voxel_m is not None:  # group_by_voxel reads and writes (A, C) rows
-        rows_of = lambda d: {k: v.T if v.dim() == 2 else v for k, v in d.items()}  # noqa: E731
-        appended, added_feats, added_cidx = group_by_voxel(rows_of(appended), rows_of(added_feats), added_cidx,
-                                                           config.new_point_voxel_m, rules, NORMAL_FLOOR)
-        appended, added_feats = rows_of(appended), rows_of(added_feats)
+    if config.new_point_voxel_m is not None:
+        appended, added_feats, added_cidx = group_by_voxel(appended, added_feats, added_cidx, config.new_point_voxel_m,
+                                                           rules, NORMAL_FLOOR)
     A = added_cidx.shape[0]
     src = torch.cat([src, P + U.shape[0] + torch.arange(A, device=q.device)])  # (P + A,)
 

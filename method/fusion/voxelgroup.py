@@ -24,11 +24,11 @@ __all__ = ["group_by_voxel"]
 
 @torch.no_grad()
 def _voxel_groups(points: torch.Tensor, cloud_idx: torch.Tensor, voxel_m: float) -> tuple[torch.Tensor, int]:
-    """Group id (A,) long of each point (sorted by cloud, then voxel) and the group count."""
-    ijk = torch.floor(points / voxel_m).to(torch.int64)  # (A, 3)
-    ijk = ijk - ijk.min(0).values
-    span = ijk.max(0).values + 1  # (3,) extent per axis (≥ 1)
-    key = ((cloud_idx.to(torch.int64) * span[0] + ijk[:, 0]) * span[1] + ijk[:, 1]) * span[2] + ijk[:, 2]
+    """Group id (A,) long of each point (3, A) (sorted by cloud, then voxel) and the group count."""
+    ijk = torch.floor(points / voxel_m).to(torch.int64)  # (3, A)
+    ijk = ijk - ijk.min(1, keepdim=True).values
+    span = ijk.max(1).values + 1  # (3,) extent per axis (≥ 1)
+    key = ((cloud_idx.to(torch.int64) * span[0] + ijk[0]) * span[1] + ijk[1]) * span[2] + ijk[2]
     uniq, inv = torch.unique(key, sorted=True, return_inverse=True)
     return inv, int(uniq.numel())
 
@@ -44,37 +44,36 @@ def group_by_voxel(
     """Merge new points that share a world voxel (module docstring).
 
     Args:
-        attrs: per new point (A rows): "points" (A, 3) m world, "normals" (A, 3) unit world, "colors" (A, 3),
-            "radius" (A,) m, "confidence" (A,) > 0, "first_seen" (A,) (equal within a frame).
-        feats: {name: (A, C)} feature channels.
+        attrs: per new point (A columns, channel-first as fusion computes): "points" (3, A) m world, "normals"
+            (3, A) unit world, "colors" (3, A), "radius" (A,) m, "confidence" (A,) > 0, "first_seen" (A,)
+            (equal within a frame).
+        feats: {name: (C, A)} feature channels.
         cloud_idx: (A,) long cloud of each point.
         voxel_m: voxel edge v (m), > 0.
         feature_rules: {name: "mean" | "max"} (unnamed: "mean").
         normal_floor: norm floor when re-normalising the averaged normals.
 
     Returns:
-        (attrs, feats, cloud_idx) of the G ≤ A groups, ordered by cloud then voxel.
+        (attrs, feats, cloud_idx) of the G ≤ A groups, ordered by cloud then voxel, in the same layout.
     """
     if not voxel_m > 0:
         raise ValueError(f"voxel_m: expected > 0, got {voxel_m}")
-    A = attrs["points"].shape[0]
+    A = attrs["points"].shape[-1]
     if A == 0:
         return attrs, feats, cloud_idx
     g, G = _voxel_groups(attrs["points"].detach(), cloud_idx, voxel_m)
     w = attrs["confidence"]  # (A,)
     w_sum = w.new_zeros(G).index_add(0, g, w)  # (G,)
 
-    def mean(x):
-        x2 = x if x.dim() == 2 else x[:, None]
-        m = x2.new_zeros(G, x2.shape[1]).index_add(0, g, w[:, None] * x2) / w_sum[:, None]
-        return m if x.dim() == 2 else m[:, 0]
+    def mean(x):  # (C, A) or (A,) → (C, G) or (G,)
+        return x.new_zeros(x.shape[:-1] + (G,)).index_add(x.dim() - 1, g, w * x) / w_sum
 
     first = torch.full((G,), A, dtype=torch.int64, device=g.device).scatter_reduce(
-        0, g, torch.arange(A, device=g.device), "amin")  # a representative row of each group
+        0, g, torch.arange(A, device=g.device), "amin")  # a representative column of each group
     nrm = mean(attrs["normals"])
     out = {
         "points": mean(attrs["points"]),
-        "normals": nrm / nrm.norm(dim=-1, keepdim=True).clamp_min(normal_floor),
+        "normals": nrm / (nrm * nrm).sum(0, keepdim=True).sqrt().clamp_min(normal_floor),
         "colors": mean(attrs["colors"]),
         "radius": mean(attrs["radius"]).clamp_min(voxel_m / math.sqrt(2.0)),
         "confidence": w_sum,
@@ -83,8 +82,8 @@ def group_by_voxel(
     out_feats = {}
     for k, x in feats.items():
         if feature_rules.get(k, "mean") == "max":
-            idx = g[:, None].expand(-1, x.shape[1])
-            out_feats[k] = x.new_zeros(G, x.shape[1]).scatter_reduce(0, idx, x, "amax", include_self=False)
+            idx = g[None].expand(x.shape[0], -1)
+            out_feats[k] = x.new_zeros(x.shape[0], G).scatter_reduce(1, idx, x, "amax", include_self=False)
         else:
             out_feats[k] = mean(x)
     return out, out_feats, cloud_idx.index_select(0, first)

@@ -29,6 +29,11 @@ def _points(A, seed=0, spread=0.05):
     return attrs, feats, cloud
 
 
+def _planes(d):
+    """(A, C) rows → the (C, A) columns group_by_voxel reads (and back: the transpose is its own inverse)."""
+    return {k: v.T.contiguous() if v.dim() == 2 else v for k, v in d.items()}
+
+
 def _naive(attrs, feats, cloud, v, rules):
     """Python-loop reference: one dict entry per (cloud, voxel)."""
     groups = {}
@@ -55,7 +60,8 @@ def _naive(attrs, feats, cloud, v, rules):
 def test_matches_the_naive_reference(rules):
     attrs, feats, cloud = _points(300)
     v = 0.012
-    got, gf, gc = group_by_voxel(attrs, feats, cloud, v, rules, NORMAL_FLOOR)
+    got, gf, gc = (_planes(x) if isinstance(x, dict) else x
+                   for x in group_by_voxel(_planes(attrs), _planes(feats), cloud, v, rules, NORMAL_FLOOR))
     ref = _naive(attrs, feats, cloud, v, rules)
     assert len(ref) < 300 and got["points"].shape == (len(ref), 3)  # some points share voxels
     for k, r in enumerate(ref):
@@ -72,8 +78,8 @@ def test_matches_the_naive_reference(rules):
 def test_clouds_never_merge():
     attrs, feats, _ = _points(50, spread=1e-3)  # all in one voxel
     cloud = torch.arange(50) % 2
-    got, _, gc = group_by_voxel(attrs, feats, cloud, 0.01, {}, NORMAL_FLOOR)
-    assert gc.tolist() == [0, 1]
+    got, _, gc = group_by_voxel(_planes(attrs), _planes(feats), cloud, 0.01, {}, NORMAL_FLOOR)
+    assert gc.tolist() == [0, 1] and got["points"].shape == (3, 2)
 
 
 def test_gradcheck_float64():
@@ -85,8 +91,8 @@ def test_gradcheck_float64():
     names = ("points", "normals", "colors", "confidence")
 
     def f(*xs):
-        a = dict(attrs) | dict(zip(names, xs))
-        out, of, _ = group_by_voxel(a, feats, cloud, v, {}, NORMAL_FLOOR)
+        a = _planes(dict(attrs) | dict(zip(names, xs)))
+        out, of, _ = group_by_voxel(a, _planes(feats), cloud, v, {}, NORMAL_FLOOR)
         return out["points"], out["normals"], out["colors"], out["confidence"]
 
     xs = tuple(attrs[k].clone().requires_grad_(True) for k in names)
@@ -95,8 +101,8 @@ def test_gradcheck_float64():
 
 def test_empty_and_bad_voxel():
     attrs, feats, cloud = _points(0)
-    out, _, c = group_by_voxel(attrs, feats, cloud, 0.01, {}, NORMAL_FLOOR)
-    assert out["points"].shape == (0, 3) and c.shape == (0,)
+    out, _, c = group_by_voxel(_planes(attrs), _planes(feats), cloud, 0.01, {}, NORMAL_FLOOR)
+    assert out["points"].shape == (3, 0) and c.shape == (0,)
     with pytest.raises(ValueError, match="voxel_m"):
         group_by_voxel(attrs, feats, cloud, 0.0, {}, NORMAL_FLOOR)
     with pytest.raises(ValueError, match="new_point_voxel_m"):
