@@ -83,7 +83,8 @@ TRACKERS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color", "ours_icp_color_
 JERKY_METHODS = (*TRACKERS, "open3d_icp", "open3d_icp_multiscale")
 COLOR_WEIGHT = 0.033
 """``color_weight`` of ``ours_icp_color``: Park et al.'s σ = 0.968 as (1 − σ)/σ (method.odometry.color)."""
-FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_compact", "ours_fusion_soft")
+FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_compact", "ours_fusion_scaled",
+                  "ours_fusion_soft")
 MAP_TARGET_FRAMES = 32
 """The map-size and recall targets are read after this many frames (the issue: "after 32 frames")."""
 
@@ -138,6 +139,16 @@ COMPACT_RADIUS_M = 0.0135
 """The same for ``ours_fusion_compact`` (central-difference normals only): 0.47×, 0.23× the points at
 recall 0.797, 0.966. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps
 120×160's recall above gradslam's (with one-sided normals it needs 0.014 m, at precision 0.995 not 0.998)."""
+SCALED_RADIUS_PX = 0.82
+"""``ours_fusion_scaled``: one setting for every resolution. Its merge radius is this many pixel footprints at
+``SCALED_REFERENCE_DEPTH_M`` (FusionConfig.merge_reference_depth_m), floored at ``MERGE_RADIUS_M``, with new
+points per ``MERGE_RADIUS_M`` voxel, one-sided normals and the crease mask: 1.44 cm at 120×160 (f = 114 px),
+the 1 cm floor at 240×320 and 480×640. Measured after 32 frames (120×160, 240×320): 0.484×, 0.339× gradslam's
+points at recall 0.7835, 0.9954 (gradslam's: 0.7761, 0.9941). A radius that follows each pixel's own depth
+instead does not serve both: at 120×160 the far pixels' radii cost recall (0.8 footprints with the 1 cm floor:
+0.40× the points at recall 0.62)."""
+SCALED_REFERENCE_DEPTH_M = 2.0
+"""Reference depth (m) of ``SCALED_RADIUS_PX``: about the analytic room's median depth (0.6–2.1 m per frame)."""
 MERGE_CREASE_DEG = 30.0
 """``max_bend_deg`` of the merging rows: pixels whose one-sided differences bend by more than this (the
 pixels on a crease, whose central difference mixes two faces) get no normal and do not enter the map. Without
@@ -160,6 +171,8 @@ OPTIONS = {
     "ours_fusion": {"threads": THREADS},
     "ours_fusion_merge": {"threads": THREADS, "fusion": _merging(MERGE_RADIUS_M, one_sided_normals=True)},
     "ours_fusion_compact": {"threads": THREADS, "fusion": _merging(COMPACT_RADIUS_M, one_sided_normals=False)},
+    "ours_fusion_scaled": {"threads": THREADS, "fusion": _merging(MERGE_RADIUS_M, one_sided_normals=True) | {
+        "merge_radius_px": SCALED_RADIUS_PX, "merge_reference_depth_m": SCALED_REFERENCE_DEPTH_M}},
     "ours_fusion_soft": {"threads": THREADS, "fusion": {"association": "soft"}},
     "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "ours_icp_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2}, "motion_model": "none"},

@@ -87,6 +87,10 @@ class FusionConfig:
     merge_radius_m: float = 0.0
     """Floor (m) of the merge radius (used with ``merge_radius_px``): the map's density stops growing
     below this spacing when the camera comes close."""
+    merge_reference_depth_m: float | None = None
+    """If set, ``merge_radius_px`` counts pixel footprints at this depth (m) instead of each pixel's own: one
+    radius per camera, ρ = max(merge_radius_m, merge_radius_px · z_ref / f), that follows the image's
+    resolution (a coarser camera merges over a larger radius) but not the distance to the surface."""
     association: str = "hard"
     """"hard" (one map point per live pixel, hard gates) or "soft" (thesis §3.3: every candidate of the
     neighbourhood weighted by its distance from the viewing ray and logistic gates; :mod:`method.fusion.soft`)."""
@@ -109,6 +113,8 @@ class FusionConfig:
         for name in ("soft_sigma_px", "soft_gate_width"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: expected > 0, got {getattr(self, name)}")
+        if self.merge_reference_depth_m is not None and not self.merge_reference_depth_m > 0:
+            raise ValueError(f"merge_reference_depth_m: expected None or > 0, got {self.merge_reference_depth_m}")
         if self.new_point_voxel_m is not None and not self.new_point_voxel_m > 0:
             raise ValueError(f"new_point_voxel_m: expected None or > 0, got {self.new_point_voxel_m}")
 
@@ -160,7 +166,8 @@ def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, cfg: Fusio
     f = 0.5 * (K[:, 0, 0] + K[:, 1, 1]).index_select(0, bq)  # (Q,) focal length (px)
     merge = None
     if cfg.merge_radius_px is not None:
-        merge = (cfg.merge_radius_px * live["depth"].detach() / f).clamp_min(cfg.merge_radius_m)  # (Q,) m
+        z = live["depth"].detach() if cfg.merge_reference_depth_m is None else cfg.merge_reference_depth_m
+        merge = (cfg.merge_radius_px * z / f).clamp_min(cfg.merge_radius_m)  # (Q,) m
     if cfg.association == "hard":
         match = associate(pts, nrm, cloud_idx, T_cam_world, K, V.detach(), live["points"].detach(),
                           live["normals"].detach(), q, dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg,

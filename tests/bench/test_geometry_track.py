@@ -58,7 +58,8 @@ def test_measure_rows(tmp_path):
     np.savez(tmp_path / "inputs" / "s.npz", **seq)
     track = GeometryTrack()
     rows = {m: track._measure(Job("s", m, 4), seq, tmp_path, None, "absent") for m in
-            ("ours_fusion", "ours_fusion_compact", "ours_icp", "ours_icp_color_prev_pose", "open3d_icp",
+            ("ours_fusion", "ours_fusion_compact", "ours_fusion_scaled", "ours_icp", "ours_icp_color_prev_pose",
+             "open3d_icp",
              "gradslam_fusion")}
     fusion, icp, o3d_icp, gs = rows["ours_fusion"], rows["ours_icp"], rows["open3d_icp"], rows["gradslam_fusion"]
     assert fusion["status"] == "ok" and icp["status"] == "ok" and o3d_icp["status"] == "ok", rows
@@ -76,6 +77,8 @@ def test_measure_rows(tmp_path):
     # normals' and merged points' averages leave the faces, put points off it
     assert fusion["surface_error_mean_m"] < 0.25 * fusion["accuracy_mean_m"], fusion
     assert compact["surface_error_mean_m"] < 0.25 * compact["accuracy_mean_m"], compact
+    scaled = rows["ours_fusion_scaled"]  # at 48×64 its radius is 0.82 footprints at 2 m = 3.6 cm, above compact's
+    assert scaled["status"] == "ok" and scaled["map_points"] < compact["map_points"], (scaled, compact)
     print(f"surface error / accuracy (mm): fusion {fusion['surface_error_mean_m'] * 1e3:.3f} / "
           f"{fusion['accuracy_mean_m'] * 1e3:.3f}, compact {compact['surface_error_mean_m'] * 1e3:.3f} / "
           f"{compact['accuracy_mean_m'] * 1e3:.3f}")

@@ -186,6 +186,13 @@ class TestMapSize:
         px = {r: PointFusion(association=assoc, merge_radius_px=r)(frames)[0].num_points_per_pointcloud().item()
               for r in (0.18, 0.22)}
         assert px == {0.18: 2 * n, 0.22: n}, px
+        # footprints at a reference depth instead of the pixel's (2 m here): 0.11 px is 0.55 cm at 2 m but
+        # 1.1 cm at 4 m, so only the reference depth fuses them
+        ref = {z: PointFusion(association=assoc, merge_radius_px=0.11, merge_reference_depth_m=z)(frames)[0]
+               .num_points_per_pointcloud().item() for z in (None, 4.0)}
+        assert ref == {None: 2 * n, 4.0: n}, ref
+        with pytest.raises(ValueError, match="merge_reference_depth_m: expected None or > 0"):
+            FusionConfig(merge_reference_depth_m=0.0)
 
 
 class TestFeatureRules:
