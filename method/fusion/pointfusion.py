@@ -24,7 +24,7 @@ Per live frame (all vectorised over pixels, points and the batch):
 Gradients flow from every fused attribute to depth, colour, features, poses and intrinsics (through
 the vertex map, α and the radius, and with the soft association through its weights); the hard
 association and the new-point decision are piecewise constant. Hard is the default (the thesis's soft
-association, §3.3.2–3.3.3, measured 2.5× slower at equal accuracy: docs/methods.md).
+association, §3.3.2–3.3.3, measured 4.0× slower per frame: docs/methods.md).
 """
 
 from __future__ import annotations
