@@ -2,14 +2,15 @@
 
     python -m bench.baselines.map_sweep --sizes 120x160 240x320 --frames 32 --radii 0.01 0.0135 --one-sided both
     python -m bench.baselines.map_sweep --sizes 240x320 --frames 32 --radii --ceiling
+    python -m bench.baselines.map_sweep --sizes 240x320 --radii 0.01 --one-sided yes --crease-deg 30 none
 
-One row per (size, radius, one-sided normals): PointFusion with ground-truth poses and the options of the track's
-merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point voxel, 5×5
-search), scored as the track scores its maps: points, recall and precision at ``MAP_THRESHOLD_M``, mean accuracy (m,
-to the ground-truth samples), mean surface error (m, exact), seconds per frame. ``--ceiling`` adds, per size, the
-unfused clouds of every pixel with a central-difference normal, every pixel with a one-sided normal, and every pixel
-with depth: the recall that no map made of those pixels can exceed. Single-threaded, in this process (not a timing
-benchmark: the track's fresh-process rows are).
+One row per (size, radius, one-sided normals, crease mask): PointFusion with ground-truth poses and the options of
+the track's merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point
+voxel, 5×5 search), scored as the track scores its maps: points, recall and precision at ``MAP_THRESHOLD_M``, mean
+accuracy (m, to the ground-truth samples), mean surface error (m, exact), seconds per frame. ``--ceiling`` adds, per
+size, the unfused clouds of every pixel with a central-difference normal, every pixel with a one-sided normal, and
+every pixel with depth: the recall that no map made of those pixels can exceed. Single-threaded, in this process
+(not a timing benchmark: the track's fresh-process rows are).
 """
 
 from __future__ import annotations
@@ -21,8 +22,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from bench.metrics.mapquality import accuracy_completeness
-from bench.tracks.geometry import MAP_THRESHOLD_M, _analytic_scene, _gt_points, _merging, _synthetic_sequence
+from bench.tracks.geometry import MERGE_CREASE_DEG, _gt_points, _merging, _synthetic_sequence, score_map
 
 __all__ = ["sweep"]
 
@@ -37,16 +37,13 @@ def _frames(seq: dict[str, np.ndarray], dtype=torch.float32):
     return RGBDImages(rgb, depth, K, poses)
 
 
-def _score(points: np.ndarray, gt: np.ndarray, scene) -> dict:
-    from method.io.synthetic import surface_distance
-
-    q = accuracy_completeness(points.astype(np.float64), gt, MAP_THRESHOLD_M)
-    err = surface_distance(scene, torch.from_numpy(points.astype(np.float64))).mean()
-    return dict(points=len(points), recall=q.recall, precision=q.precision, accuracy_mean_m=q.accuracy_mean_m,
-                surface_error_mean_m=float(err))
+def _score(points: np.ndarray, gt: np.ndarray, seq: dict[str, np.ndarray]) -> dict:
+    q = score_map(points, gt, seq)  # the track's own scoring
+    return dict(points=len(points), recall=q["recall"], precision=q["precision"],
+                accuracy_mean_m=q["accuracy_mean_m"], surface_error_mean_m=q["surface_error_mean_m"])
 
 
-def _ceiling_rows(frames, gt: np.ndarray, scene) -> list[dict]:
+def _ceiling_rows(frames, gt: np.ndarray, seq: dict[str, np.ndarray]) -> list[dict]:
     """The unfused clouds (module docstring), world frame."""
     T = frames.poses[0].double()  # (L, 4, 4)
     rows = []
@@ -56,33 +53,34 @@ def _ceiling_rows(frames, gt: np.ndarray, scene) -> list[dict]:
             ok = frames.valid
         V, ok = V[0].double(), ok[0]  # (L, H, W, 3), (L, H, W)
         world = V @ T[:, None, :3, :3].transpose(-1, -2) + T[:, None, None, :3, 3]
-        rows.append(dict(method=f"unfused: {name}", **_score(world[ok].numpy(), gt, scene)))
+        rows.append(dict(method=f"unfused: {name}", **_score(world[ok].numpy(), gt, seq)))
     return rows
 
 
 def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sided: list[bool],
-          ceiling: bool = False) -> pd.DataFrame:
+          ceiling: bool = False, crease_degs: tuple[float | None, ...] = (MERGE_CREASE_DEG,)) -> pd.DataFrame:
     """The rows of the module docstring, one DataFrame."""
     from method.fusion.pointfusion import PointFusion
 
     rows = []
     for H, W in sizes:
         seq = _synthetic_sequence(H, W, frames)
-        gt, scene = _gt_points(seq, frames), _analytic_scene(seq)
+        gt = _gt_points(seq, frames)
         fr = _frames(seq)
         base = dict(size=f"{H}x{W}", frames=frames)
         if ceiling:
-            rows += [base | r for r in _ceiling_rows(fr, gt, scene)]
+            rows += [base | r for r in _ceiling_rows(fr, gt, seq)]
         for r in radii:
             for side in one_sided:
-                slam = PointFusion(odom="gt", **_merging(r, one_sided_normals=side))
-                t0 = time.perf_counter()
-                with torch.no_grad():
-                    pcs, _ = slam(fr)
-                s = (time.perf_counter() - t0) / frames
-                n = int(pcs.num_points_per_pointcloud()[0])
-                rows.append(base | dict(method="merge", radius_m=r, one_sided=side, s_per_frame=s,
-                                        **_score(pcs.points_padded[0, :n].numpy(), gt, scene)))
+                for crease in crease_degs:
+                    slam = PointFusion(odom="gt", **_merging(r, one_sided_normals=side, crease_deg=crease))
+                    t0 = time.perf_counter()
+                    with torch.no_grad():
+                        pcs, _ = slam(fr)
+                    s = (time.perf_counter() - t0) / frames
+                    n = int(pcs.num_points_per_pointcloud()[0])
+                    rows.append(base | dict(method="merge", radius_m=r, one_sided=side, crease_deg=crease,
+                                            s_per_frame=s, **_score(pcs.points_padded[0, :n].numpy(), gt, seq)))
     return pd.DataFrame(rows)
 
 
@@ -93,12 +91,15 @@ def main(argv=None) -> None:
     p.add_argument("--radii", nargs="*", type=float, default=[0.008, 0.01, 0.0135, 0.015])
     p.add_argument("--one-sided", choices=("no", "yes", "both"), default="both")
     p.add_argument("--ceiling", action="store_true", help="add the unfused clouds' rows")
+    p.add_argument("--crease-deg", nargs="+", default=[str(MERGE_CREASE_DEG)],
+                   help="max_bend_deg of the merging rows, one run per value ('none': creases not masked)")
     p.add_argument("--csv", help="also write the rows to this CSV")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes]
     sides = {"no": [False], "yes": [True], "both": [False, True]}[args.one_sided]
-    df = sweep(sizes, args.frames, args.radii, sides, args.ceiling)
+    creases = tuple(None if c == "none" else float(c) for c in args.crease_deg)
+    df = sweep(sizes, args.frames, args.radii, sides, args.ceiling, creases)
     print(df.to_string(index=False))
     if args.csv:
         df.to_csv(args.csv, index=False)

@@ -146,7 +146,7 @@ points per ``MERGE_RADIUS_M`` voxel, one-sided normals and the crease mask: 1.44
 the 1 cm floor at 240×320 and 480×640. Measured after 32 frames (120×160, 240×320): 0.484×, 0.339× gradslam's
 points at recall 0.7835, 0.9954 (gradslam's: 0.7761, 0.9941). A radius that follows each pixel's own depth
 instead does not serve both: at 120×160 the far pixels' radii cost recall (0.8 footprints with the 1 cm floor:
-0.40× the points at recall 0.62)."""
+0.40× the points at recall 0.62, measured once with a one-off script)."""
 SCALED_REFERENCE_DEPTH_M = 2.0
 """Reference depth (m) of ``SCALED_RADIUS_PX``: about the analytic room's median depth (0.6–2.1 m per frame)."""
 MERGE_CREASE_DEG = 30.0
@@ -155,16 +155,17 @@ pixels on a crease, whose central difference mixes two faces) get no normal and 
 it those pixels fuse the two faces' points into means off both, up to ~3 mm (0.5 % of the map's points past
 0.1 mm), and the mean exact surface error after 32 frames was 3.7 µm at 240×320 against gradslam's 1.7 µm;
 with it 1.2 µm (120×160: 2.2 µm against 5.2 µm). The depth here is exact; on noisy depth one-sided
-differences bend everywhere, and this mask would need a tolerance above the noise."""
+differences bend everywhere, and this mask would need a tolerance above the noise. Reproduce (ours):
+``python -m bench.baselines.map_sweep --sizes 240x320 --radii 0.01 --one-sided yes --crease-deg 30 none``."""
 
 
-def _merging(radius_m: float, *, one_sided_normals: bool) -> dict:
+def _merging(radius_m: float, *, one_sided_normals: bool, crease_deg: float | None = MERGE_CREASE_DEG) -> dict:
     """PointFusion options of a merging variant: rule 3' (method.fusion.associate) within radius_m along the
     surface over a 5×5 neighbourhood (the radius spans 2 pixels at 240×320), new points grouped per voxel of
-    that edge (method.fusion.voxelgroup), creases masked (``MERGE_CREASE_DEG``), optionally one-sided normals
-    (FusionConfig.one_sided_normals)."""
+    that edge (method.fusion.voxelgroup), creases masked (``crease_deg``, None = not), optionally one-sided
+    normals (FusionConfig.one_sided_normals)."""
     return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "new_point_voxel_m": radius_m, "search_px": 2,
-            "one_sided_normals": one_sided_normals, "max_bend_deg": MERGE_CREASE_DEG}
+            "one_sided_normals": one_sided_normals, "max_bend_deg": crease_deg}
 
 
 OPTIONS = {
@@ -243,9 +244,29 @@ def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, n
     return out, "" if out else "dataset has no rooms"
 
 
+def score_map(points: np.ndarray, gt: np.ndarray, seq: dict[str, np.ndarray]) -> dict[str, float]:
+    """The map-quality columns of a row: accuracy, completeness, precision and recall of points (N, 3) (m, world)
+    against the ground-truth samples gt (M, 3) at ``MAP_THRESHOLD_M``, and on an analytic sequence the mean exact
+    surface error (:func:`_analytic_scene`)."""
+    from bench.metrics.mapquality import accuracy_completeness
+
+    p = points.astype(np.float64)
+    q = accuracy_completeness(p, gt, MAP_THRESHOLD_M)
+    out = {"accuracy_mean_m": q.accuracy_mean_m, "completeness_mean_m": q.completeness_mean_m,
+           "precision": q.precision, "recall": q.recall}
+    scene = _analytic_scene(seq)
+    if scene is not None:
+        import torch
+
+        from method.io.synthetic import surface_distance
+
+        out["surface_error_mean_m"] = float(surface_distance(scene, torch.from_numpy(p)).mean())
+    return out
+
+
 def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
     """Surface samples seen by frames [0, L): ground-truth depth back-projected at ground-truth poses, one
-    point per GT_VOXEL_M voxel. For the analytic room (``seq["gt_scale"]``) the depth is re-rendered exactly
+    point per GT_VOXEL_M voxel. For the analytic room (:func:`_analytic_scene`) the depth is re-rendered exactly
     at ``gt_scale`` × the resolution, so that the samples are denser than the maps being scored."""
     K = seq["K"].astype(np.float64)
     depth = seq["depth"][:L]
@@ -261,7 +282,8 @@ def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
         K = Ks
         H, W = depth.shape[1] * scale, depth.shape[2] * scale
         Kt = torch.from_numpy(K)[None]
-        depth = np.concatenate([S.render(S.box_room(), torch.from_numpy(seq["poses"][i:i + 1].astype(np.float64)),
+        scene = _analytic_scene(seq)
+        depth = np.concatenate([S.render(scene, torch.from_numpy(seq["poses"][i:i + 1].astype(np.float64)),
                                          Kt, H, W)[0][..., 0].numpy() for i in range(L)])
     pts = []
     for i in range(L):
@@ -405,22 +427,10 @@ class GeometryTrack(ReportFromItems):
         # (the fusion and TSDF rows use the ground-truth poses)
         row["ate_m"] = float(ate_rmse(arrays["poses"], gt_poses)) if tracked else float("nan")
         if len(arrays["points"]):
-            from bench.metrics.mapquality import accuracy_completeness
-
             gt_key = (job.sequence, job.frames)  # every method of a sequence and length scores against the same samples
             if gt_key not in self._gt_cache:
                 self._gt_cache[gt_key] = _gt_points(seq, job.frames)
-            q = accuracy_completeness(arrays["points"].astype(np.float64), self._gt_cache[gt_key], MAP_THRESHOLD_M)
-            row |= {"accuracy_mean_m": q.accuracy_mean_m, "completeness_mean_m": q.completeness_mean_m,
-                    "precision": q.precision, "recall": q.recall}
-            scene = _analytic_scene(seq)
-            if scene is not None:
-                import torch
-
-                from method.io.synthetic import surface_distance
-
-                points = torch.from_numpy(arrays["points"].astype(np.float64))
-                row["surface_error_mean_m"] = float(surface_distance(scene, points).mean())
+            row |= score_map(arrays["points"], self._gt_cache[gt_key], seq)
         row["wall_s"] = time.perf_counter() - t0
         return row
 

@@ -143,12 +143,14 @@ def _live_surfels(frame: RGBDImages, T_world_cam: torch.Tensor, cfg: FusionConfi
     V_q, N_q = flat(V).index_select(1, q), flat(N).index_select(1, q)  # (3, Q) camera frame
     alpha = radial_confidence(K, H, W, cfg.sigma).reshape(-1).index_select(0, q)  # (Q,)
     f = 0.5 * (K[:, 0, 0] + K[:, 1, 1])  # (B,) focal length (px)
+    f = f if B == 1 else f.index_select(0, bq)  # (Q,) each pixel's camera ((1,) broadcasts for one camera)
     live = {
         "points": transform_planes(T_world_cam, V_q, bq),
         "normals": transform_planes(T_world_cam, N_q, bq, rotate_only=True),
         "colors": frame.rgb[:, 0].reshape(-1, 3).T.index_select(1, q),
-        "radius": radius_of(V_q[2], N_q[2], f if B == 1 else f.index_select(0, bq)),
+        "radius": radius_of(V_q[2], N_q[2], f),
         "depth": V_q[2],
+        "focal": f,
     }
     feats = {k: x[:, 0].reshape(-1, x.shape[-1]).T.index_select(1, q) for k, x in frame.features.items()}
     return live, feats, alpha, q, bq, V
@@ -163,11 +165,11 @@ def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, cfg: Fusio
     """Fusion pairs: live rows (M,), map rows (M,), weights (M,) and the new-point mask (Q,) of the live rows."""
     T_cam_world = se3_inverse(T_world_cam.detach())
     pts, nrm, K = old["points"].detach(), old["normals"].detach(), frame.K.detach()
-    f = 0.5 * (K[:, 0, 0] + K[:, 1, 1]).index_select(0, bq)  # (Q,) focal length (px)
+    f = live["focal"]  # (Q,) or (1,) focal length (px)
     merge = None
     if cfg.merge_radius_px is not None:
         z = live["depth"].detach() if cfg.merge_reference_depth_m is None else cfg.merge_reference_depth_m
-        merge = (cfg.merge_radius_px * z / f).clamp_min(cfg.merge_radius_m)  # (Q,) m
+        merge = (cfg.merge_radius_px * z / f.detach()).clamp_min(cfg.merge_radius_m)  # (Q,) m
     if cfg.association == "hard":
         match = associate(pts, nrm, cloud_idx, T_cam_world, K, V.detach(), live["points"].detach(),
                           live["normals"].detach(), q, dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg,
@@ -295,22 +297,21 @@ def fuse_frame(
     A = added_cidx.shape[0]
     src = torch.cat([src, P + U.shape[0] + torch.arange(A, device=q.device)])  # (P + A,)
 
-    def gather(k, parts):
-        x_app = parts[2]
-        x_old = parts[0] if parts[0] is not None else _take(x_app, add[:0])  # an empty map may lack it
-        x_upd = parts[1].get(k, _take(x_app, add[:0]))
-        return torch.cat([x_old, x_upd, x_app], -1).index_select(-1, src)
+    def gather(x_old, x_upd, x_app):  # (C, ·) or (·,) parts; x_old and x_upd may be absent (an empty map)
+        empty = x_app[..., :0]
+        return torch.cat([empty if x_old is None else x_old, empty if x_upd is None else x_upd, x_app],
+                         -1).index_select(-1, src)
 
     cidx = torch.cat([cloud_idx, added_cidx], 0)
     if config.unstable_after is not None or B > 1:
         order = torch.argsort(cidx, stable=True)
         if config.unstable_after is not None:
-            conf, seen = (gather(k, (old[k], upd, appended[k])).detach() for k in ("confidence", "first_seen"))
+            conf, seen = (gather(old[k], upd.get(k), appended[k]).detach() for k in ("confidence", "first_seen"))
             keep = ~((conf < config.stable_confidence) & (t - seen >= config.unstable_after))
             order = order[keep[order]]
         src, cidx = src.index_select(0, order), cidx.index_select(0, order)
-    attrs = {k: gather(k, (old[k], upd, appended[k])) for k in appended}
-    feats = {k: gather(k, (ofeats.get(k), ufeats, added_feats[k])) for k in lfeats}
+    attrs = {k: gather(old[k], upd.get(k), appended[k]) for k in appended}
+    feats = {k: gather(ofeats.get(k), ufeats.get(k), added_feats[k]) for k in lfeats}
     lengths = torch.bincount(cidx, minlength=B)
     packed = lambda d: {k: v.T if v.dim() == 2 else v for k, v in d.items()}  # noqa: E731  (C, P) → (P, C) views
     return Pointclouds.from_packed(packed(attrs), packed(feats), lengths, timestep=t + 1)

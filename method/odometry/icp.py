@@ -114,7 +114,8 @@ class ICPOptions:
     at the true pose), and on one default room (14 cm and up to 17° per frame) 1.4 m (ratio 1.1e-2, 23 % of
     the points paired). With the retry every tracker of the track reaches ≤ 0.81 mm ATE on both (measured
     with the track's sequences and options). Wider gates on every frame instead cost another room its basin
-    (147 mm ATE without the motion model), so they are only the second try. None = no retry."""
+    (147 mm ATE without the motion model, measured once with a one-off script over the track's sequences), so
+    they are only the second try. None = no retry."""
     wide_retry_ratio: float = 0.03
     """Eigenvalue ratio below which an estimate is tracked once more with wider gates (``wide_gate_scale``)."""
     max_condition: float = 1e2
@@ -214,18 +215,22 @@ class ICPOdometry:
         retry = ~result.no_overlap & (ratio < o.wide_retry_ratio)
         if o.wide_gate_scale is None or not bool(retry.any()):
             return result
-        # a second try with wider distance gates where the first came out degenerate (ICPOptions.wide_gate_scale)
-        T2, _, it2 = self._track(live, q_all, nq_all, tgt_ok, tgt_i, T_world_cam_init, o.wide_gate_scale)
-        T2, last2, it3 = self._track(live, q_all, nq_all, tgt_ok, tgt_i, T2, 1.0, finest_only=True)  # the usual gates
-        it2 += it3
-        again, ratio2 = self._result(T2, T_world_cam_init, last2, it2)
-        use = retry & ~again.no_overlap & (ratio2 > ratio)
-        if not bool(use.any()):
-            return dataclasses.replace(result, iterations=iterations + it2)
-        pick = lambda a, b: torch.where(use.reshape((-1,) + (1,) * (a.dim() - 1)), b, a)  # noqa: E731
-        return OdometryResult(pick(result.T_world_cam, again.T_world_cam), pick(result.failed, again.failed),
-                              [r2 if u else r1 for r1, r2, u in zip(result.reason, again.reason, use.tolist())],
-                              iterations + it2, pick(result.residual, again.residual))
+        # a second try, with wider distance gates, of the poorly conditioned batch elements only
+        # (ICPOptions.wide_gate_scale)
+        idx = retry.nonzero()[:, 0]
+        sub = lambda x: None if x is None else x.index_select(0, idx)  # noqa: E731
+        args = (live.select(idx), sub(q_all), sub(nq_all), sub(tgt_ok), sub(tgt_i))
+        T2, _, it2 = self._track(*args, sub(T_world_cam_init), o.wide_gate_scale)
+        T2, last2, it3 = self._track(*args, T2, 1.0, finest_only=True)  # refined with the usual gates
+        again, ratio2 = self._result(T2, sub(T_world_cam_init), last2, it2 + it3)
+        use = ~again.no_overlap & (ratio2 > ratio.index_select(0, idx))  # (k,) the retry is better conditioned
+        idx, rows = idx[use], use.nonzero()[:, 0]
+        reason = list(result.reason)
+        for j, b in zip(rows.tolist(), idx.tolist()):
+            reason[b] = again.reason[j]
+        put = lambda a, b: a.index_put((idx,), b.index_select(0, rows))  # noqa: E731
+        return OdometryResult(put(result.T_world_cam, again.T_world_cam), put(result.failed, again.failed), reason,
+                              iterations + it2 + it3, put(result.residual, again.residual))
 
     def _track(self, live, q_all, nq_all, tgt_ok, tgt_i, T_world_cam_init, gate_scale: float, *,
                finest_only: bool = False):

@@ -39,3 +39,11 @@ def test_sweep_scores_like_the_track():
     ceil = sweep([(24, 32)], 3, [], [True], ceiling=True).set_index("method")
     assert (ceil["surface_error_mean_m"] < 1e-5).all(), ceil
     assert 0 <= row["surface_error_mean_m"] < row["accuracy_mean_m"]
+
+
+def test_sweep_crease_mask_rows():
+    # one row per crease setting; the mask only takes crease pixels out of the map, so it keeps fewer points
+    df = sweep([(24, 32)], 3, [0.02], [True], crease_degs=(30.0, None))
+    masked, plain = df.iloc[0], df.iloc[1]
+    assert masked["crease_deg"] == 30.0 and np.isnan(plain["crease_deg"])
+    assert masked["points"] < plain["points"] and masked["recall"] <= plain["recall"]

@@ -380,5 +380,14 @@ def test_wide_gate_retry_leaves_a_wrong_basin(name):
     dt, dr = pose_error(res.T_world_cam.double(), P[5:6])
     assert dt < 1e-3 and dr < 1e-3 and not res.failed.any(), (dt, dr, res.reason)
     assert res.iterations > once.iterations  # the retry's iterations are counted
+    # in a batch only the poorly conditioned element is tracked again: each element equals its own run
+    two = lambda x: torch.cat([x, x])  # noqa: E731
+    live2 = LiveFrame(two(live.vertex_map_cam), two(live.normal_map_cam), two(live.valid), two(live.K))
+    target2 = OdometryTarget(two(target.points_world), two(target.normals_world), two(target.valid))
+    good = P[5:6].to(start.dtype)
+    both = make_odometry(name, downsample=2)(live2, target2, torch.cat([start, good]))
+    alone = make_odometry(name, downsample=2)(live, target, good)
+    torch.testing.assert_close(both.T_world_cam, torch.cat([res.T_world_cam, alone.T_world_cam]))
+    assert both.failed.tolist() == [False, bool(alone.failed)] and both.reason == res.reason + alone.reason
     with pytest.raises(ValueError, match="wide_gate_scale: expected None or > 1"):
         make_odometry(name, wide_gate_scale=1.0)
