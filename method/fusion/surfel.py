@@ -32,6 +32,7 @@ import math
 import torch
 
 from method._check import check_shape
+from method.geometry.projection import pixel_axes
 
 __all__ = ["DEFAULT_SIGMA", "RADIUS_MAX_STRETCH", "radial_confidence", "radius_of", "surfel_radius"]
 
@@ -59,8 +60,7 @@ def radial_confidence(K: torch.Tensor, H: int, W: int, sigma: float = DEFAULT_SI
         tensor(0.2494)
     """
     check_shape(K, "B 3 3", "K")
-    u = torch.arange(W, device=K.device, dtype=K.dtype)[None, None, :]  # (1, 1, W) pixel-centre columns
-    v = torch.arange(H, device=K.device, dtype=K.dtype)[None, :, None]  # (1, H, 1) rows
+    u, v = pixel_axes(H, W, device=K.device, dtype=K.dtype)  # (1, 1, W), (1, H, 1)
     cx, cy = K[:, 0, 2, None, None], K[:, 1, 2, None, None]  # (B, 1, 1)
     r_max = 0.5 * math.hypot(W - 1, H - 1) if max(H, W) > 1 else 1.0
     gamma_sq = ((u - cx) ** 2 + (v - cy) ** 2) / r_max**2  # (B, H, W)

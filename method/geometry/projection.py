@@ -18,8 +18,8 @@ import torch
 
 from method._check import check_shape
 
-__all__ = ["project_points", "project_xyz", "unproject_depth", "pixel_grid", "pixel_rays", "pixel_ray_planes",
-           "broadcast_K"]
+__all__ = ["project_points", "project_xyz", "unproject_depth", "pixel_axes", "pixel_grid", "pixel_rays",
+           "pixel_ray_planes", "broadcast_K"]
 
 
 def broadcast_K(K: torch.Tensor, points_dim: int) -> torch.Tensor:
@@ -77,6 +77,13 @@ def project_xyz(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, K: torch.Tens
     return u, v
 
 
+def pixel_axes(H: int, W: int, *, device=None, dtype=torch.float32) -> tuple[torch.Tensor, torch.Tensor]:
+    """Pixel-centre columns u (1, 1, W) and rows v (1, H, 1) as floats (OpenCV centres), which broadcast
+    against (B, 1, 1) camera parameters to (B, H, W) planes."""
+    return (torch.arange(W, device=device, dtype=dtype)[None, None, :],
+            torch.arange(H, device=device, dtype=dtype)[None, :, None])
+
+
 def pixel_grid(H: int, W: int, *, device=None, dtype=torch.float32) -> torch.Tensor:
     """Pixel-centre coordinates (H, W, 2) holding (u, v) = (column, row) as floats (OpenCV centres)."""
     v, u = torch.meshgrid(torch.arange(H, device=device, dtype=dtype), torch.arange(W, device=device, dtype=dtype),
@@ -101,9 +108,7 @@ def pixel_rays(K: torch.Tensor, H: int, W: int) -> torch.Tensor:
 def pixel_ray_planes(K: torch.Tensor, H: int, W: int) -> tuple[torch.Tensor, torch.Tensor]:
     """The x and y components (B, H, W) each of :func:`pixel_rays` (z is 1), as contiguous planes."""
     check_shape(K, "B 3 3", "K")
-    dev, dt = K.device, K.dtype
-    u = torch.arange(W, device=dev, dtype=dt)[None, None, :]  # (1, 1, W) column of each pixel centre
-    v = torch.arange(H, device=dev, dtype=dt)[None, :, None]  # (1, H, 1) row
+    u, v = pixel_axes(H, W, device=K.device, dtype=K.dtype)  # (1, 1, W), (1, H, 1)
     fx, s, cx = K[:, 0, 0, None, None], K[:, 0, 1, None, None], K[:, 0, 2, None, None]  # (B, 1, 1)
     fy, cy = K[:, 1, 1, None, None], K[:, 1, 2, None, None]
     yn = ((v - cy) / fy).expand(-1, H, W)  # (B, H, W)

@@ -641,12 +641,29 @@ def test_fusion_reads_any_layout_of_the_map(config):
     assert torch.equal(a.points_padded[0], a.points_packed.contiguous())  # the views read as rows
 
 
-def test_vertex_normal_planes_are_the_maps_channel_first():
-    K = intrinsics(10, 14)
+def test_vertex_normal_planes_against_the_renderer():
+    # independent references: vertices from K by hand, normals from the ray caster, exact wherever a pixel and
+    # its 4-neighbours lie on one face (elsewhere a difference may straddle a crease: the crease mask catches
+    # the central ones, a one-sided one at the border it cannot); the channel-last maps are the same values
+    H, W = 10, 14
+    K = intrinsics(H, W)
     poses = orbit_poses(2)
-    frames = frames_of(render_box_interior(poses, K, 10, 14), poses, K)
+    depth, normals, hit = S.render(S.box_interior(), poses, K[:3, :3], H, W)
+    frames = frames_of(depth, poses, K)
+    rows, cols = torch.meshgrid(torch.arange(H, dtype=F64), torch.arange(W, dtype=F64), indexing="ij")
+    z = depth[..., 0]
+    xyz = torch.stack([(cols - K[0, 2]) / K[0, 0] * z, (rows - K[1, 2]) / K[1, 1] * z, z], 1)  # (L, 3, H, W)
+    n_ref = normals.permute(0, 3, 1, 2)  # (L, 3, H, W)
+    pad = torch.nn.functional.pad(n_ref, (1, 1, 1, 1), mode="replicate")  # a missing neighbour changes nothing
+    one_face = torch.ones(2, H, W, dtype=torch.bool)
+    for dv, du in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+        one_face &= (pad[:, :, 1 + dv:1 + dv + H, 1 + du:1 + du + W] - n_ref).abs().amax(1) < 1e-9
     for one_sided in (False, True):
-        V, N, ok = frames.vertex_normal_maps(one_sided=one_sided)
-        Vp, Np, okp = frames.vertex_normal_planes(one_sided=one_sided)
-        assert Vp.shape == (1, 2, 3, 10, 14) and torch.equal(ok, okp) and ok.any()
-        assert torch.equal(Vp.permute(0, 1, 3, 4, 2), V) and torch.equal(Np.permute(0, 1, 3, 4, 2), N)
+        Vp, Np, ok = frames.vertex_normal_planes(one_sided=one_sided, max_bend_deg=1.0)
+        assert Vp.shape == (1, 2, 3, H, W) and (ok[0] & one_face).sum() > 0.5 * H * W
+        torch.testing.assert_close(Vp[0], xyz, rtol=0, atol=1e-12)
+        assert (Np[0] - n_ref).abs().amax(1)[ok[0] & one_face].max() < 1e-9
+        assert (Np[0].abs().sum(1)[~ok[0]] == 0).all()
+        V, N, ok_maps = frames.vertex_normal_maps(one_sided=one_sided, max_bend_deg=1.0)
+        assert torch.equal(ok_maps, ok) and torch.equal(V, Vp.permute(0, 1, 3, 4, 2))
+        assert torch.equal(N, Np.permute(0, 1, 3, 4, 2))
