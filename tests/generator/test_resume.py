@@ -72,9 +72,11 @@ def test_kill_9_then_resume(tmp_path):
     frames_dir = out / "scenes" / "room_0000" / "frames"
     done = manifest.read_manifest(out / "manifest.jsonl")
     assert 1 <= len(done) < 4
-    # no partial *final* file: every frame file that exists reads back completely
+    # no partial *final* file: every frame file that exists reads back completely (a hidden temp file that the
+    # kill interrupted, ".000001.exr.tmpN.exr", may be partial: the resume below must remove it)
     for f in frames_dir.glob("*.exr"):
-        assert read_exr(f)["depth.Z"].shape == (24, 32)
+        if not f.name.startswith("."):
+            assert read_exr(f)["depth.Z"].shape == (24, 32)
     assert not (out / "SHA256SUMS").exists()  # an interrupted build is never sealed
     mtimes = {r["file"]: (out / r["file"]).stat().st_mtime_ns for r in done}
 
