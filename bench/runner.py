@@ -51,8 +51,8 @@ SSIM_CALL = (
 VERSIONED = ("torch", "bpy", "numpy", "open3d", "scipy", "scikit-image", "pandas")
 _FIRST_PARTY = ("bench", "method", "generator")
 """Top-level packages whose sources are hashed into a track's key."""
-_NOT_RESULTS = {"bench.runner", "bench.__main__", "bench.tables", "bench.tracks", "bench.io", "bench.plots",
-                "bench.provenance"}
+_NOT_RESULTS = {"bench.runner", "bench.__main__", "bench.tables", "bench.report", "bench.tracks", "bench.io",
+                "bench.plots", "bench.provenance"}
 """Harness modules that do not decide a track's numbers (running, CLI, Markdown formatting, the track
 registry): not hashed, so that adding a track or editing a report's layout does not re-run the others."""
 REPO = Path(__file__).resolve().parents[1]

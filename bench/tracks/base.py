@@ -4,8 +4,8 @@ A track reads a dataset (``data/<name>/``), runs its measurements and writes raw
 (CSV, one row per run/setting, every row with a ``wall_s`` column: the wall seconds that row cost),
 JSON and PNG plots into ``results/<dataset>/<track>/`` (through :mod:`bench.io`: atomic writes). It never
 writes a number by hand into a table: :meth:`Track.report_items` reads its own CSVs back into tidy
-:class:`bench.tables.Table` frames (what tests check), and :meth:`Track.report` renders them with
-:func:`bench.tables.render_report` (:class:`ReportFromItems` gives that method).
+:class:`bench.report.Table` frames (what tests check), and :meth:`Track.report` renders them with
+:func:`bench.report.render_report` (:class:`ReportFromItems` gives that method).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import json
 from pathlib import Path
 from typing import Any, Protocol
 
-from bench.tables import Figure, Table, render_report
+from bench.report import Figure, Table, render_report
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,7 +56,7 @@ class Track(Protocol):
 
 
 class ReportFromItems:
-    """Mixin: ``report(out_dir)`` = :func:`bench.tables.render_report` of ``self.report_items(out_dir)``."""
+    """Mixin: ``report(out_dir)`` = :func:`bench.report.render_report` of ``self.report_items(out_dir)``."""
 
     def report(self, out_dir: Path) -> str:
         return render_report(self.report_items(Path(out_dir)), Path(out_dir).name)

@@ -1,0 +1,154 @@
+"""The import graph of the project's packages: no cycles, and the layering of DESIGN.md's Flow.
+
+Imports run one way: bench → method, bench → generator, both → dataformat. So method imports neither
+generator nor bench, generator imports neither method, torch nor bench, and dataformat imports none of
+them (nor torch or bpy). The graph is read from the sources (``ast``), every import statement counted,
+those inside functions too: a lazy import still ties two modules together. ``from pkg import name``
+is an edge to ``pkg.name`` where that is a module, else to ``pkg``. Nothing is imported to build it.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ("dataformat", "generator", "method", "bench")
+FORBIDDEN = {
+    "dataformat": {"generator", "method", "bench", "torch", "bpy"},
+    "generator": {"method", "bench", "torch"},
+    "method": {"generator", "bench"},
+    "bench": set(),
+}
+"""Top-level package -> the top-level names its modules may not import."""
+KNOWN_CYCLES: dict[frozenset[str], str] = {
+    frozenset({"generator.card", "generator.export.hf"}): "the card and the Hugging Face exporter import each "
+    "other; generator's split into subpackages removes it",
+}
+"""Cycles another change is removing: each fails as a strict xfail (the test then flags its removal)."""
+
+
+def _modules(repo: Path = REPO) -> dict[str, Path]:
+    """Dotted module name -> file, for every .py of the project's packages."""
+    mods = {}
+    for pkg in PACKAGES:
+        for f in sorted((repo / pkg).rglob("*.py")):
+            parts = list(f.relative_to(repo).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            mods[".".join(parts)] = f
+    return mods
+
+
+def import_graph(repo: Path = REPO) -> tuple[dict[str, set[str]], dict[str, set[str]]]:
+    """(first-party edges, third-party top-level names) per module of the project's packages."""
+    mods = _modules(repo)
+
+    def resolve(name: str) -> str | None:
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    edges: dict[str, set[str]] = {}
+    external: dict[str, set[str]] = {}
+    for mod, path in mods.items():
+        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        inside, outside = set(), set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:  # relative: from .x import y
+                    up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                    base = ".".join(up + ([node.module] if node.module else []))
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
+            else:
+                continue
+            for t in targets:
+                r = resolve(t)
+                (inside.add(r) if r else outside.add(t.split(".")[0]))
+        inside.discard(mod)
+        edges[mod], external[mod] = inside, outside
+    return edges, external
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:  # the graph is ~200 modules deep at most: recursion is fine
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+FOUND = cycles(import_graph()[0])
+
+
+def test_no_import_cycles():
+    """No group of the project's modules imports itself round (those named in KNOWN_CYCLES aside)."""
+    new = [c for c in FOUND if frozenset(c) not in KNOWN_CYCLES]
+    assert not new, "import cycles:\n" + "\n".join(" -> ".join(c) for c in new)
+
+
+@pytest.mark.parametrize("cycle", [pytest.param(sorted(k), id=" <-> ".join(sorted(k)),
+                                                marks=pytest.mark.xfail(strict=True, reason=why))
+                                   for k, why in KNOWN_CYCLES.items()])
+def test_known_cycle(cycle):
+    """Fails while the cycle lasts (an expected failure); passes once it is gone: then drop its entry."""
+    assert cycle not in FOUND, "import cycle: " + " -> ".join(cycle)
+
+
+def test_layering():
+    """dataformat ← generator, method ← bench: no module imports against the Flow."""
+    edges, external = import_graph()
+    bad = []
+    for mod in sorted(edges):
+        top = mod.split(".")[0]
+        names = {t.split(".")[0]: t for t in edges[mod]} | {t: t for t in external[mod]}
+        bad += [f"{mod} imports {names[n]}" for n in sorted(FORBIDDEN[top] & names.keys())]
+    assert not bad, "imports against the layering of DESIGN.md's Flow:\n" + "\n".join(bad)
+
+
+def test_the_graph_sees_lazy_relative_and_from_imports(tmp_path):
+    """The reader itself, on a made-up tree: a function-level import, a relative one, a cycle, torch."""
+    for rel, text in {"dataformat/__init__.py": "", "dataformat/a.py": "def f():\n    import torch\n",
+                      "generator/__init__.py": "", "generator/x.py": "from . import y\n",
+                      "generator/y.py": "def g():\n    from generator.x import h\n",
+                      "method/__init__.py": "from method import z\n", "method/z.py": "import numpy as np\n",
+                      "bench/__init__.py": ""}.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    edges, external = import_graph(tmp_path)
+    assert edges["generator.x"] == {"generator.y"} and edges["generator.y"] == {"generator.x"}
+    assert edges["method"] == {"method.z"} and external["method.z"] == {"numpy"}
+    assert external["dataformat.a"] == {"torch"}
+    assert cycles(edges) == [["generator.x", "generator.y"]]
