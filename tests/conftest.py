@@ -44,6 +44,23 @@ def _seed_everything():
     yield
 
 
+def _requests_tiny_dataset(item) -> bool:
+    """The test uses the ``tiny_dataset`` fixture: as an argument (directly or through another fixture) or
+    by ``request.getfixturevalue("tiny_dataset")`` (the name is then a constant of the test's code)."""
+    if "tiny_dataset" in getattr(item, "fixturenames", ()):
+        return True
+    code = getattr(getattr(item, "function", None), "__code__", None)
+    return code is not None and "tiny_dataset" in code.co_consts
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test that uses the Blender-built ``tiny_dataset`` is marked ``blender`` (``-m "not blender"``
+    then renders nothing), whatever its own marks say."""
+    for item in items:
+        if item.get_closest_marker("blender") is None and _requests_tiny_dataset(item):
+            item.add_marker(pytest.mark.blender)
+
+
 REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 

@@ -1,4 +1,4 @@
-"""Every command shown in README.md and docs/*.md runs on the tiny dataset and exits 0 (issue #6).
+"""Every command shown in README.md and docs/*.md runs on the tiny dataset and exits 0.
 
 Each fenced block tagged ``sh`` is run with bash (``set -e``, an ERR trap that names the failing
 command), each block tagged ``python`` with the venv's Python, in document order (README.md first,
@@ -28,9 +28,6 @@ RUNNABLE = {"sh", "python"}
 SHOWN = {"text"}
 BLOCK_TIMEOUT_S = 300
 FENCE = re.compile(r"^```(\S*)\s*$")
-
-pytestmark = [pytest.mark.slow, pytest.mark.blender]
-
 
 def extract_blocks(path: Path) -> list[tuple[str, int, str]]:
     """Fenced blocks of a Markdown file as (language, first line number, code)."""
@@ -164,6 +161,8 @@ def _run_block(lang: str, code: str, root: Path, env: dict) -> subprocess.Comple
                           timeout=BLOCK_TIMEOUT_S)
 
 
+@pytest.mark.slow
+@pytest.mark.blender  # the workspace starts from the Blender-built tiny dataset
 @pytest.mark.parametrize("path, lang, line, code", [p for p in BLOCKS if p.values[1] in RUNNABLE])
 def test_block_runs(workspace, path, lang, line, code):
     root, env = workspace
