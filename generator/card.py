@@ -1,7 +1,7 @@
-"""The dataset card: data/<name>/README.md in the Hugging Face form, followed by a datasheet (issue #6.1).
+"""The dataset card: data/<name>/README.md in the Hugging Face form, followed by a datasheet.
 
 Generated only from dataset.json and manifest.jsonl — never written by hand — so every number in it can
-be recomputed from the manifest (tests/generator/test_card.py does); its materials part (issue 13's targets and
+be recomputed from the manifest (tests/generator/test_card.py does); its materials part (the material targets and
 the contact sheet ``contact_sheet.png``) is measured from the frames by ``generator.material_report``. Layout:
 
 - YAML front matter between ``---`` lines: license, task_categories, tags, size_categories, pretty_name,
@@ -175,7 +175,7 @@ def _table(header: list[str], rows: list[list[Any]]) -> str:
 
 
 def materials_section(report, sheet: str | None) -> list[str]:
-    """The card's materials part: issue 13's targets measured on the built data (generator.material_report) and
+    """The card's materials part: the material targets measured on the built data (generator.material_report) and
     the contact sheet of every flat swatch."""
     out = ["### Materials", ""]
     out += [

@@ -1,8 +1,8 @@
-"""The materials of a built dataset, measured from its files: issue 13's targets and the card's contact sheet.
+"""The materials of a built dataset, measured from its files: the material targets and the card's contact sheet.
 
 Read from ``data/<name>/``: the manifest, each scene's scene.json (material families) and its frame EXRs.
 
-Targets (issue 13, default dataset):
+Targets (default dataset):
     * flat swatches: >= 90 % spatially varying and >= 60 % with relief (``generator.svbrdf.stats`` defines both),
       >= 12 material families present and none above 20 % of the swatches;
     * rooms: >= 60 % of the visible room surfaces textured. A surface is one (scene, instance) seen in at least

@@ -1,4 +1,4 @@
-"""Measure the rooms of a build against issue 14's targets: ``python -m generator.roomstats DIR [DIR ...]``.
+"""Measure the rooms of a build against the room targets: ``python -m generator.roomstats DIR [DIR ...]``.
 
 DIR is a dataset (``data/<name>``, its ``scenes/room_*``) or a folder of scene folders (each with scene.json and
 frames/*.exr). Per dataset it reports, from the specs: categories across the rooms, objects per room, parts per

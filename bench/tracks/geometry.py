@@ -75,7 +75,7 @@ class Job:
 
 
 JERKY_SIZE = (120, 160)
-"""Resolution of the jerky sequences (the issue's measurement: 120×160)."""
+"""Resolution of the jerky sequences (the targets' measurement: 120×160)."""
 JERKY_STEPS = ((2.0, 0.04), (4.0, 0.08), (6.0, 0.12), (8.0, 0.16), (10.0, 0.2))
 """(degrees, metres) per frame of the jerky sequences (quick: the second and the last)."""
 TRACKERS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color", "ours_icp_color_prev_pose")
@@ -86,7 +86,7 @@ COLOR_WEIGHT = 0.033
 FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_compact", "ours_fusion_scaled",
                   "ours_fusion_soft")
 MAP_TARGET_FRAMES = 32
-"""The map-size and recall targets are read after this many frames (the issue: "after 32 frames")."""
+"""The map-size and recall targets are read after this many frames (the targets: "after 32 frames")."""
 
 
 def jerky_name(deg: float, m: float) -> str:
@@ -573,7 +573,7 @@ class GeometryTrack(ReportFromItems):
 
     @staticmethod
     def targets(df: pd.DataFrame) -> pd.DataFrame:
-        """Issue targets read from the measured rows: one row per (target, sequence) with the measured value,
+        """The targets read from the measured rows: one row per (target, sequence) with the measured value,
         the reference it is compared with, their ratio, whether the target is met and ``wall_s`` (the measured
         row's run time)."""
         ok = df[df["status"] == "ok"]

@@ -1,4 +1,4 @@
-"""Loss-estimators track (issue #4): cost of each material loss, and how well L_R and L_IR estimate E[L].
+"""Loss-estimators track: cost of each material loss, and how well L_R and L_IR estimate E[L].
 
 Material: flat swatches of the dataset (``method.io.dataset.load_swatch``, the first swatches of the
 ``flat`` family, centre-cropped to the profile's resolution); where the dataset has none (or the
@@ -12,7 +12,7 @@ Three tables (CSV in ctx.out_dir, every row with ``wall_s``, the wall seconds th
 - ``step_time.csv`` — time per training step of each loss, **directly on the maps** (the predicted
   maps are leaf tensors; one step = forward + backward, no network), median over ``reps`` repetitions
   run interleaved with L_R(9) so drift hits all alike; ``ratio_to_lr9`` = median / median of L_R with
-  9 renders (targets of issue #4: L_IR ≤ 0.2×, L_DR ≤ 1×). Flat losses on the swatch (L_DR also at
+  9 renders (targets: L_IR ≤ 0.2×, L_DR ≤ 1×). Flat losses on the swatch (L_DR also at
   fewer renders) and the point reflection losses on the same pixels taken as a point cloud
   (N = H·W points). L_DR and its point variant are timed twice: as used (closed-form per-pixel
   gradients in a planar layout, method.material.disentangled) and on their autograd path

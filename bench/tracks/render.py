@@ -1,4 +1,4 @@
-"""Render track (issue #2, benchmark): what a frame costs, where the time goes, what pass planning saves.
+"""Render track: what a frame costs, where the time goes, what pass planning saves.
 
 On one room scene made from the dataset's own definition (``make_scene_spec`` with the render settings
 overridden per run through ``dataclasses.replace`` on the definition, so every spec is validated), the
@@ -44,9 +44,9 @@ from bench.tracks.base import ReportFromItems, TrackContext
 from dataformat.atomic import atomic_write_text
 
 LABELS_TARGET = 0.05
-"""Issue #2: label passes ≤ 5 % of a frame's cost at 64 spp."""
+"""Target: label passes ≤ 5 % of a frame's cost at 64 spp."""
 OVERHEAD_TARGET = 0.10
-"""Issue #2: process start + scene build + EXR write ≤ 10 % of frame time."""
+"""Target: process start + scene build + EXR write ≤ 10 % of frame time."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Stability track (issue #5, 2e): the stiff/extreme inputs of the BRDF, the losses, ∇LM and fusion.
+"""Stability track: the stiff/extreme inputs of the BRDF, the losses, ∇LM and fusion.
 
 For each component the track evaluates a grid of extreme cases in float32 (forward and backward) and
 the same inputs cast to float64, and records per case (one row of ``cases.csv``):

@@ -1,6 +1,6 @@
-"""The material targets of issue 13, measured on maps (pure numpy): spatial variation, relief, family shares.
+"""The material targets, measured on maps (pure numpy): spatial variation, relief, family shares.
 
-Definitions (issue 13, "Targets"):
+Definitions:
     * spatially varying: the standard deviation over the swatch's texels, per channel, of diffuse, roughness or
       specular reaches VARYING_STD (0.02) in at least one channel of one of them;
     * relief: at least RELIEF_FRACTION (10 %) of the texels have a normal tilted more than RELIEF_DEG (5 deg) from

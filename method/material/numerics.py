@@ -190,7 +190,7 @@ def _half_vector_ok(l: tuple[float, ...], v: tuple[float, ...]) -> bool:
 
 
 def extreme_grid(dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> ExtremeGrid:
-    """The stiff/extreme grid of issue #4, built in float64 and cast to ``dtype``.
+    """The stiff/extreme grid, built in float64 and cast to ``dtype``.
 
     The product of roughness ∈ {0, 1e-7, 1e-3, 0.013, 0.1, 1}, specular ∈ {0, 1e-45, 0.04, 1},
     N·l ∈ {−1e-3, 0, 1e-7, 1}, N·v ∈ {0, 0.5}, view azimuth ∈ {mirror side (π), π/2} and normal

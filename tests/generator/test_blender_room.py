@@ -250,7 +250,7 @@ def test_shell_pixels_on_room_planes(room):
 
 def test_reprojection_between_frames(room):
     """Frame a's pixels, back-projected with a's depth, K and pose, land in frame b where b's depth says the
-    same surface is (same instance in b, not occluded); median reprojection error < 0.05 px (issue: < 0.5 px).
+    same surface is (same instance in b, not occluded); median reprojection error < 0.05 px (target: < 0.5 px).
 
     The error is measured in b's image plane: |1/z_pred − w_b(uv)| / |∇w_b(uv)| px, with w_b = 1/depth_b
     interpolated bilinearly (exact on planes, where 1/z is affine in the pixel coordinates) — the distance

@@ -189,7 +189,7 @@ def test_lighting_schedule(room_specs):
 
 
 def test_targets_on_default(room_specs):
-    """Issue targets measurable on the specs: >= 15 categories across the default rooms, the median object made
+    """Room targets measurable on the specs: >= 15 categories across the default rooms, the median object made
     of >= 3 parts, 15-40 objects per room."""
     content = [o for s in room_specs["default"] for o in _content(s)]
     cats = Counter(o.category for o in content)

@@ -142,7 +142,7 @@ def test_gradcheck_float64_per_term_and_at_the_identity(key):
 
 def test_extreme_grid_closed_form_matches_autograd_path_in_float64_and_is_finite_in_float32():
     for dtype in (torch.float64, torch.float32):
-        maps = extreme_grid(dtype, "cpu").as_maps()  # (1, C, 1, M): every stiff value of the issue
+        maps = extreme_grid(dtype, "cpu").as_maps()  # (1, C, 1, M): every stiff value of the grid
         target = {k: v.clone() for k, v in maps.items()}
         target["roughness"] = torch.zeros_like(target["roughness"])  # ground-truth roughness exactly 0
         target["specular"] = target["specular"].roll(7, dims=-1)

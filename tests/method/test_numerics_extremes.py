@@ -1,4 +1,4 @@
-"""The stiff/extreme grid (issue #4): finite values and gradients in float32 for the BRDF and every loss,
+"""The stiff/extreme grid: finite values and gradients in float32 for the BRDF and every loss,
 float32 against float64 within a stated tolerance where the BRDF is defined, and the numerics helpers."""
 
 from __future__ import annotations
