@@ -197,3 +197,68 @@ class PointVoxelNet(nn.Module):
         pooled = masked.amax(dim=1, keepdim=True).expand_as(x)  # (B, N, C): the cloud's global descriptor
         y = torch.sigmoid(self.head(torch.cat([x, pooled], dim=-1)))  # (B, N, ΣC)
         return dict(zip(self.outputs, y.split(list(self.outputs.values()), dim=-1)))
+
+
+class PointMLP(nn.Module):
+    """The per-point counterpart of :class:`PointVoxelNet`: the same inputs (normalised coordinates and
+    features) and the same sigmoid outputs, through a stack of point-wise layers only — no voxel branch and no
+    global descriptor, so each point's prediction depends on that point alone (what "no 3-D context" means in
+    the Scan2Material ablation).
+
+    Args:
+        in_features: F, per-point input channels (besides the 3 normalised coordinates, always added).
+        outputs: {name: channels}, each squashed to (0, 1) by a sigmoid.
+        width: hidden width of every layer.
+        depth: number of hidden layers (Linear + LeakyReLU).
+
+    Shapes:
+        ``forward(points (B, N, 3), features (B, N, F), valid (B, N) bool | None) -> {name: (B, N, C)}``; the
+        coordinates are normalised per cloud as :func:`voxel_coordinates` does (the only place other points
+        enter), so a point's output changes with the others only through that normalisation.
+
+    Example:
+        >>> net = PointMLP(4, {"diffuse": 3, "roughness": 1}, width=8, depth=2)
+        >>> out = net(torch.rand(2, 10, 3), torch.rand(2, 10, 4))
+        >>> tuple(out["diffuse"].shape), tuple(out["roughness"].shape)
+        ((2, 10, 3), (2, 10, 1))
+    """
+
+    def __init__(self, in_features: int, outputs: dict[str, int], *, width: int = 64, depth: int = 4):
+        super().__init__()
+        if depth < 1 or width < 1:
+            raise ValueError(f"width, depth: expected ≥ 1, got {width}, {depth}")
+        self.in_features = in_features
+        self.outputs = dict(outputs)
+        layers: list[nn.Module] = []
+        c = in_features + 3
+        for _ in range(depth):
+            layers += [nn.Linear(c, width), nn.LeakyReLU(_NEG_SLOPE)]
+            c = width
+        layers.append(nn.Linear(c, sum(self.outputs.values())))
+        self.mlp = nn.Sequential(*layers)
+
+    @classmethod
+    def matching(cls, target_params: int, in_features: int, outputs: dict[str, int], *, depth: int = 4) -> PointMLP:
+        """The narrowest PointMLP of ``depth`` hidden layers with at least ``target_params`` parameters (the same
+        capacity as a given network, e.g. a :class:`PointVoxelNet`)."""
+        width = 1
+        while sum(p.numel() for p in cls(in_features, outputs, width=width, depth=depth).parameters()) < target_params:
+            width *= 2
+        lo, hi = width // 2 + 1, width  # the count grows with the width: bisect the last doubling
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if sum(p.numel() for p in cls(in_features, outputs, width=mid, depth=depth).parameters()) >= target_params:
+                hi = mid
+            else:
+                lo = mid + 1
+        return cls(in_features, outputs, width=hi, depth=depth)
+
+    def forward(self, points: torch.Tensor, features: torch.Tensor,
+                valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        check_shape(points, "B N 3", "points")
+        check_shape(features, f"B N {self.in_features}", "features")
+        unit = voxel_coordinates(points, 2, valid)  # (B, N, 3) in [0, 1], as PointVoxelNet's input
+        y = torch.sigmoid(self.mlp(torch.cat([unit - 0.5, features], dim=-1)))  # (B, N, ΣC)
+        if valid is not None:
+            y = y * valid[..., None].to(y.dtype)
+        return dict(zip(self.outputs, y.split(list(self.outputs.values()), dim=-1)))

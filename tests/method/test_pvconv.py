@@ -153,3 +153,65 @@ class TestPointVoxelNet:
     def test_rejects_wrong_feature_width(self):
         with pytest.raises(ValueError, match="features"):
             self._net()(torch.zeros(1, 5, 3), torch.zeros(1, 5, 3))
+
+
+class TestPointMLP:
+    @staticmethod
+    def _net(seed=0):
+        from method.nets.pvconv import PointMLP
+
+        torch.manual_seed(seed)
+        return PointMLP(4, {"diffuse": 3, "roughness": 1}, width=8, depth=2).double()
+
+    def test_shapes_and_range(self):
+        g = torch.Generator().manual_seed(0)
+        out = self._net()(torch.randn(3, 7, 3, generator=g, dtype=torch.float64),
+                          torch.randn(3, 7, 4, generator=g, dtype=torch.float64))
+        assert out["diffuse"].shape == (3, 7, 3) and out["roughness"].shape == (3, 7, 1)
+        assert all(((v > 0) & (v < 1)).all() for v in out.values())
+
+    def test_a_point_does_not_see_the_others_features(self):
+        # no voxel branch, no pooling: changing another point's features leaves this point's output unchanged
+        # (a PointVoxelNet would change it through the voxel means and the global max)
+        g = torch.Generator().manual_seed(1)
+        pts = torch.randn(1, 20, 3, generator=g, dtype=torch.float64)
+        f = torch.randn(1, 20, 4, generator=g, dtype=torch.float64)
+        f2 = f.clone()
+        f2[0, 1:] += 5.0
+        net = self._net()
+        a, b = net(pts, f), net(pts, f2)
+        torch.testing.assert_close(a["diffuse"][0, 0], b["diffuse"][0, 0], rtol=0, atol=0)
+        assert not torch.allclose(a["diffuse"][0, 1:], b["diffuse"][0, 1:])
+        pv = PointVoxelNet(4, {"diffuse": 3}, widths=(8,), resolutions=(4,), head_width=8).double()
+        assert not torch.allclose(pv(pts, f)["diffuse"][0, 0], pv(pts, f2)["diffuse"][0, 0])
+
+    def test_padding_changes_nothing(self):
+        g = torch.Generator().manual_seed(2)
+        pts = torch.randn(1, 9, 3, generator=g, dtype=torch.float64)
+        f = torch.randn(1, 9, 4, generator=g, dtype=torch.float64)
+        net = self._net()
+        valid = torch.ones(1, 12, dtype=torch.bool)
+        valid[0, 9:] = False
+        padded = net(torch.cat([pts, torch.full((1, 3, 3), 7.0, dtype=torch.float64)], 1),
+                     torch.cat([f, torch.zeros(1, 3, 4, dtype=torch.float64)], 1), valid)
+        torch.testing.assert_close(padded["diffuse"][:, :9], net(pts, f)["diffuse"])
+        assert (padded["diffuse"][:, 9:] == 0).all()
+
+    def test_matching_reaches_the_parameter_count(self):
+        from method.nets.pvconv import PointMLP
+
+        pv = PointVoxelNet(19, {"diffuse": 3, "specular": 3, "roughness": 1}, widths=(16, 16), resolutions=(8, 4),
+                           head_width=32)
+        target = sum(p.numel() for p in pv.parameters())
+        mlp = PointMLP.matching(target, 19, pv.outputs, depth=4)
+        n = sum(p.numel() for p in mlp.parameters())
+        w = mlp.mlp[0].out_features
+        narrower = sum(p.numel() for p in PointMLP(19, pv.outputs, width=w - 1, depth=4).parameters())
+        assert narrower < target <= n  # the narrowest width that reaches it
+
+    def test_gradcheck(self):
+        g = torch.Generator().manual_seed(3)
+        net = self._net()
+        pts = torch.randn(1, 5, 3, generator=g, dtype=torch.float64, requires_grad=True)
+        f = torch.randn(1, 5, 4, generator=g, dtype=torch.float64, requires_grad=True)
+        assert torch.autograd.gradcheck(lambda p, x: net(p, x)["diffuse"], (pts, f))
