@@ -5,7 +5,7 @@
     python -m generator verify data/default
     python -m generator card data/default
     python -m generator export {hf,tum,webdataset} data/default --out OUT [--overwrite] [--scene ID ...]
-    python -m generator materials data/default      # issue 13's material targets, measured on the files
+    python -m generator materials data/default      # the material targets, measured on the files
 
 Exit codes: 0 OK; 1 a verify problem or a failed build (the message says what); 2 bad arguments or a bad
 definition (nothing rendered, nothing written).
