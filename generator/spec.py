@@ -58,6 +58,7 @@ __all__ = [
     "RenderSpec",
     "RoomSceneSpec",
     "RoomSpec",
+    "SamplingSpec",
     "SceneSpec",
     "SkySpec",
     "SpecError",
@@ -260,6 +261,21 @@ class CameraSpec:
 
 
 @dataclass(frozen=True)
+class SamplingSpec:
+    """How a room was sampled when its first attempt failed (``generator.sampling.attempts``)."""
+
+    attempt: int
+    """Attempt number over all steps (0 = the first; a first attempt records no SamplingSpec)."""
+    sub_seed: int
+    """Seed of that attempt's ``np.random.Generator`` (``attempts.sub_seed(seed, attempt)``; the scene's
+    ``seed`` for attempt 0)."""
+    step: int
+    """Relaxation step (index into ``attempts.STEPS``; 0 = the definition as given)."""
+    relaxation: str
+    """The step's name (``attempts.STEPS[step].name``)."""
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     family: str
     scene_id: str
@@ -334,10 +350,19 @@ class RoomSceneSpec(SceneSpec):
     camera: CameraSpec
     surfaces: dict[str, SurfaceSpec] = dataclasses.field(default_factory=dict)
     """Library materials of the room's surfaces, keyed like ``materials`` (the two key sets are disjoint)."""
+    sampling: SamplingSpec | None = None
+    """The retry / relaxation that produced the room; None (left out of the JSON): the first attempt, from the
+    scene's seed, with the definition as given."""
 
     @property
     def num_frames(self) -> int:
         return len(self.camera.T_world_cam)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = super().to_dict()
+        if d["sampling"] is None:  # left out, so rooms planned at their first attempt keep their bytes
+            del d["sampling"]
+        return d
 
     def _validate_family(self, v: _Validator) -> None:
         sx, sy, sz = self.room.size
@@ -403,6 +428,11 @@ class RoomSceneSpec(SceneSpec):
         v.check("camera.T_world_cam", len(c.T_world_cam), len(c.T_world_cam) >= 1, "at least one pose")
         v.check("camera.path_rate_hz", c.path_rate_hz, 0 < c.path_rate_hz <= 1000, "(0, 1000] Hz")
         v.check("camera.stride", c.stride, c.stride >= 1, "an integer >= 1")
+        sm = self.sampling
+        if sm is not None:
+            v.check("sampling.attempt", sm.attempt, sm.attempt >= 1, "an integer >= 1 (attempt 0 records none)")
+            v.check("sampling.sub_seed", sm.sub_seed, 0 <= sm.sub_seed < 2**63, "an integer in [0, 2**63)")
+            v.check("sampling.step", sm.step, sm.step >= 0, "an integer >= 0")
         for i, T in enumerate(c.T_world_cam):
             v.rigid(f"camera.T_world_cam[{i}]", T)
 

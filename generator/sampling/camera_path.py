@@ -29,10 +29,11 @@ import numpy as np
 from scipy import ndimage
 
 from generator.materials import _r
+from generator.sampling.attempts import SamplingFailure
 from generator.sampling.geometry import pose_matrix
 from generator.sampling.placement import GRID, RoomBuilder
 from generator.shapes import sdf, world_aabb
-from generator.spec import CameraSpec, SpecError
+from generator.spec import CameraSpec
 
 __all__ = ["LIMITS", "PathLimits", "look_rotation", "path_checks", "sample_camera", "sample_path", "view_stats"]
 
@@ -267,9 +268,9 @@ def _views(rng, pos: np.ndarray, rate: float, targets: np.ndarray) -> np.ndarray
     return look_rotation(f, roll)
 
 
-def sample_camera(rng: np.random.Generator, b: RoomBuilder, settings, index: int) -> CameraSpec:
-    """The CameraSpec of a handheld path (``sample_path``): its every stride-th pose."""
-    lens, positions, R = sample_path(rng, b, settings, index)
+def sample_camera(rng: np.random.Generator, b: RoomBuilder, settings, index: int, **relax) -> CameraSpec:
+    """The CameraSpec of a handheld path (``sample_path``, which takes ``relax``): its every stride-th pose."""
+    lens, positions, R = sample_path(rng, b, settings, index, **relax)
     stride = int(settings.stride)
     poses = tuple(pose_matrix(Ri, p) for p, Ri in zip(positions[::stride], R[::stride]))
     return CameraSpec(
@@ -281,14 +282,25 @@ def sample_camera(rng: np.random.Generator, b: RoomBuilder, settings, index: int
     )
 
 
-def sample_path(rng: np.random.Generator, b: RoomBuilder, settings, index: int):
+def sample_path(
+    rng: np.random.Generator,
+    b: RoomBuilder,
+    settings,
+    index: int,
+    *,
+    walk_speed: tuple[float, float] = (0.25, 0.5),
+    min_objects: int = LIMITS.min_objects,
+):
     """A handheld path through the room in ``b`` for ``settings`` (frames, path_rate_hz, stride).
+
+    ``walk_speed`` (m/s, the range of the speed on the straight) and ``min_objects`` (in view of every stored
+    frame) are relaxed by ``sampling.attempts``; the defaults are the module docstring's.
 
     Returns:
         (lens_mm, positions (N, 3), R_world_cam (N, 3, 3) OpenCV) at path_rate_hz, N = (frames - 1) stride + 1.
 
     Raises:
-        SpecError: naming the room, when no candidate passes the checks.
+        SamplingFailure: naming the room, when no candidate passes the checks.
     """
     frames, rate, stride = settings.frames, float(settings.path_rate_hz), int(settings.stride)
     n = (frames - 1) * stride + 1
@@ -301,14 +313,14 @@ def sample_path(rng: np.random.Generator, b: RoomBuilder, settings, index: int):
     best, best_score = None, -1.0
     accepted = 0
     L = LIMITS
-    need = min(L.min_objects, max(1, len(targets) - 1))  # rooms with few objects (tests) need fewer in view
+    need = min(min_objects, max(1, len(targets) - 1))  # rooms with few objects (tests) need fewer in view
     why: dict[str, int] = {}
 
     def reject(reason: str) -> None:
         why[reason] = why.get(reason, 0) + 1
 
     for _ in range(_ATTEMPTS):
-        speed = rng.uniform(0.25, 0.5)
+        speed = rng.uniform(*walk_speed)
         poly = _walk(rng, b, grid, 1.3 * speed * (n - 1) / rate + 1.0)
         if poly is None:
             reject("no walk")
@@ -357,5 +369,7 @@ def sample_path(rng: np.random.Generator, b: RoomBuilder, settings, index: int):
             if accepted >= _CANDIDATES:
                 break
     if best is None:
-        raise SpecError(f"room_{index:04d}: no camera path passed the checks (camera_path.LIMITS; rejected: {why})")
+        raise SamplingFailure(
+            f"room_{index:04d}: no camera path passed the checks (camera_path.LIMITS; rejected: {why})"
+        )
     return lens, best[0], best[1]

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from generator.materials import _r
+from generator.sampling.attempts import STEPS, Relaxation, SamplingFailure
 from generator.sampling.camera_path import sample_camera
 from generator.sampling.furniture import Item, make_item
 from generator.sampling.geometry import pose_matrix
@@ -44,7 +45,7 @@ from generator.sampling.shell import (
     window_item,
 )
 from generator.sampling.surfaces import sample_surface
-from generator.spec import ROOM_TYPES, PartSpec, RoomSceneSpec, RoomSpec, SpecError
+from generator.spec import ROOM_TYPES, PartSpec, RoomSceneSpec, RoomSpec
 
 __all__ = ["AREA", "EXTRAS", "EXTRA_CAP", "LIGHTING", "RECIPES", "sample_room_scene"]
 
@@ -153,8 +154,9 @@ _MAIN_FIRST = 1
 """Index in a recipe after which the lamp of a lit room is placed (after the main piece)."""
 
 
-def _room_size(rng, rtype: str) -> np.ndarray:
-    area, aspect = rng.uniform(*AREA[rtype]), rng.uniform(1.0, 1.5)
+def _room_size(rng, rtype: str, area_scale: float = 1.0) -> np.ndarray:
+    lo, hi = AREA[rtype]
+    area, aspect = rng.uniform(lo * area_scale, hi * area_scale), rng.uniform(1.0, 1.5)
     sx = math.sqrt(area * aspect)
     size = np.array([sx, area / sx, rng.uniform(2.5, 3.0)])
     if rng.uniform() < 0.5:
@@ -287,14 +289,23 @@ def _keepouts(b: RoomBuilder, openings) -> None:
             b.access.append((origin + u_axis * o.center[0] + n_in * 0.6)[:2])
 
 
-def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> RoomSceneSpec:
-    """Sample room scene ``index`` (see the module docstring for the layout rules)."""
+def sample_room_scene(
+    defn, index: int, seed: int, rng: np.random.Generator, relax: Relaxation = STEPS[0]
+) -> RoomSceneSpec:
+    """Sample room scene ``index`` (see the module docstring for the layout rules) with the relaxation ``relax``
+    (``sampling.attempts``; the default is the definition as given).
+
+    Raises:
+        SamplingFailure: fewer than the definition's minimum of objects fit, or no camera path passed the checks.
+    """
     settings = defn.rooms
     n_min, n_max = settings.objects
     n_obj = int(rng.integers(n_min, n_max + 1))
+    if relax.fewest_objects:
+        n_obj = n_min
     rtype = ROOM_TYPES[index % len(ROOM_TYPES)]
     time, want_glass, lit = LIGHTING[index % 4]
-    size = _room_size(rng, rtype)
+    size = _room_size(rng, rtype, relax.area_scale)
     windows = 2 if rtype == "living_room" and rng.uniform() < 0.4 else 1
     openings = sample_openings(rng, size, door=n_obj >= 5, windows=windows)
     b = RoomBuilder(rng, size, tuple(openings), lit=lit)
@@ -334,7 +345,7 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
             f.step(cat, rule, int(rng.integers(lo, hi + 1)))
     extras = EXTRAS[rtype]
     misses = 0
-    while not f.full and misses < 40:
+    while not f.full and misses < relax.extra_misses:
         cat = extras[int(rng.integers(len(extras)))]
         if sum(o.category == cat for o in b.objects) >= EXTRA_CAP:
             misses += 1
@@ -343,10 +354,10 @@ def sample_room_scene(defn, index: int, seed: int, rng: np.random.Generator) -> 
         misses += f.step(cat, rule, 1) == 0
     placed = len(b.content())
     if placed < n_min:
-        raise SpecError(f"room_{index:04d}: could only place {placed} of {n_obj} objects (at least {n_min})")
+        raise SamplingFailure(f"room_{index:04d}: could only place {placed} of {n_obj} objects (at least {n_min})")
 
     lights, world = sample_lights(rng, b, time == "night")
-    camera = sample_camera(rng, b, settings, index)
+    camera = sample_camera(rng, b, settings, index, walk_speed=relax.walk_speed, min_objects=relax.min_objects)
     render = render_spec(defn.render, seed, defn.render.width, defn.render.height)
     spec = RoomSceneSpec(
         family="room",
