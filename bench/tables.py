@@ -31,7 +31,7 @@ from dataformat.atomic import atomic_write_text
 
 __all__ = ["DIGITS", "PM", "Figure", "Table", "UnpublishableError", "demote_headings", "format_number",
            "frame_markdown", "markdown_table", "mean_pm_std", "rebase_links", "render_dataset", "render_readme",
-           "render_report", "summarize", "unpublishable"]
+           "render_report", "summarize", "unpublishable", "unpublishable_tracks"]
 
 _LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s]+)(\))|(src=\")([^\"]+)(\")")
 
@@ -179,11 +179,19 @@ def unpublishable(results_root: Path, checkout_version: str | None) -> list[str]
     if not is_publishable(checkout_version):
         reasons.append(f"this checkout is {checkout_version or 'not a git checkout'}")
     for d in sorted(d for d in Path(results_root).iterdir() if (d / "run.json").exists()):
-        tracks = json.loads((d / "run.json").read_text()).get("tracks", {})
-        for name, t in tracks.items():
-            if t.get("status") in ("done", "current") and not is_publishable(t.get("code_version")):
-                reasons.append(f"{d.name}/{name} was run at {t.get('code_version') or 'an unknown version'}")
+        reasons += unpublishable_tracks(d)
     return reasons
+
+
+def unpublishable_tracks(results_dir: Path) -> list[str]:
+    """The finished tracks of one ``results/<dataset>/`` that no clean commit ran (their run.json
+    ``code_version`` is unknown or ``…-dirty``), as "<dataset>/<track> was run at <version>"."""
+    from bench.provenance import is_publishable
+
+    tracks = json.loads((Path(results_dir) / "run.json").read_text()).get("tracks", {})
+    return [f"{Path(results_dir).name}/{name} was run at {t.get('code_version') or 'an unknown version'}"
+            for name, t in tracks.items()
+            if t.get("status") in ("done", "current") and not is_publishable(t.get("code_version"))]
 
 
 def render_readme(results_root: Path, out: Path, registry=None, *, allow_dirty: bool = False,

@@ -123,10 +123,13 @@ class _SkipTrack(_TableTrack):
 
 @pytest.fixture(autouse=True)
 def _clean_checkout(monkeypatch):
-    """Tables tests run as from a clean commit, whatever the state of the checkout running them."""
+    """Tables tests run as from a clean commit, whatever the state of the checkout running them, on a stand-in
+    dataset (dataset.json only: the runner's seal check is switched off)."""
     import bench.provenance
+    import bench.runner
 
     monkeypatch.setattr(bench.provenance, "code_version", lambda repo=None: "1a2b3c4")
+    monkeypatch.setattr(bench.runner, "check_seal", lambda root: {}, raising=False)
 
 
 class TestReadme:
