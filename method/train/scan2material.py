@@ -15,19 +15,43 @@ Evaluation (:func:`evaluate_scan2material`): per-point predictions splatted into
 (``method.geometry.zbuffer.splat_points``) and scored with SSIM (:func:`method.metrics.maps.map_ssim`) against
 that frame's passes; pixels that received no point, or have no depth, are set to 0 in both images before SSIM, and the
 coverage (fraction of depth pixels that got a point) is reported beside it.
+
+Held-out evaluation with the fusion ablation (:func:`fuse_room`, :func:`score_room`; the ``scan2material`` benchmark
+track): every frame of a room is fused once (ground-truth poses, the material passes mean-fused onto the points:
+the per-point truth); each pixel of each frame is given the map point that the fusion's own association rule
+(:func:`method.fusion.associate.associate`, hard winner, the same gates and neighbourhood) picks for it against the
+final map — the point↔pixel index. A row's per-pixel prediction is then its per-point prediction written back
+through that index (:func:`write_back`), or, for the per-frame network, its own per-pixel output; normals are the
+fused ones for fused rows (rotated into each camera) and the frame's own vertex-map normals otherwise. Scored
+pixels: those with a point and not an emitter (both counted); SSIM per map and frame (:func:`method.metrics.map_ssim`,
+excluded pixels 0 in both images), averaged over the room's frames; per-point MAE against the fused truth, the
+prediction at a point being the mean over its scored pixels (for a fused row exactly its own per-point value).
+
+Model variants (:class:`Scan2MaterialVariant`, ``Scan2MaterialTaskConfig.fusion`` / ``.head``): the embedding fused
+by "max" (thesis) or "mean", or "none" (each frame alone: U-Net → per-pixel decoder); the head a PVConv network or
+a per-point MLP (:class:`method.nets.pvconv.PointMLP`) with at least as many parameters.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from method.nets.scan2material import POINT_MAPS, Scan2Material, Scan2MaterialConfig
+from method.nets.scan2material import POINT_MAPS, Scan2Material, Scan2MaterialConfig, Scan2MaterialOutput
 
 S2M_LOSSES = ("l1", "reflection", "disentangled", "integrated")
+FUSIONS = ("max", "mean", "none")
+"""How the per-pixel embeddings meet: fused by element-wise max (thesis) or confidence-weighted mean, or not at all."""
+HEADS = ("pvconv", "mlp")
+"""What turns (position, normal, embedding) into materials: PointVoxelNet, or a per-point MLP of the same capacity."""
+LABEL_PASSES = ("normal", "emitter")
+"""Passes a Sequence carries for scoring only."""
+SCORED_MAPS = ("normal", "diffuse", "roughness", "specular")
+"""The maps scored by SSIM (method.metrics.MAP_NAMES order); normals come from the geometry, not the network."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,10 +67,19 @@ class Scan2MaterialTaskConfig:
     n_samples: int = 9
     """Light/view samples per point of the reflection losses."""
     net: Scan2MaterialConfig = Scan2MaterialConfig()
+    fusion: str = "max"
+    """One of FUSIONS ("none": the per-frame network, which needs head "mlp")."""
+    head: str = "pvconv"
+    """One of HEADS."""
 
     def __post_init__(self):
         if self.loss not in S2M_LOSSES:
             raise ValueError(f"loss: expected one of {S2M_LOSSES}, got {self.loss!r}")
+        if self.fusion not in FUSIONS or self.head not in HEADS:
+            raise ValueError(f"fusion, head: expected one of {FUSIONS} and {HEADS}, got {self.fusion!r}, {self.head!r}")
+        if self.fusion == "none" and self.head != "mlp":
+            raise ValueError("fusion 'none' (each frame alone) decodes per pixel: expected head 'mlp', got "
+                             f"{self.head!r}")
         if self.frames < 1 or self.stride < 1:
             raise ValueError(f"frames, stride: expected ≥ 1, got {self.frames}, {self.stride}")
 
@@ -66,6 +99,9 @@ class Sequence:
     """(L, 4, 4) camera-to-world poses."""
     material: dict[str, torch.Tensor]
     """Ground-truth passes among diffuse/specular/roughness present in the data, (1, L, H, W, C)."""
+    labels: dict[str, torch.Tensor] = dataclasses.field(default_factory=dict)
+    """Passes used only for scoring, where present: "normal" (1, L, H, W, 3) unit shading normals in the OpenCV
+    camera frame, "emitter" (1, L, H, W, 1) 1 where the first hit emits light."""
 
     @property
     def num_frames(self) -> int:
@@ -82,6 +118,10 @@ class Sequence:
                             self.T_world_cam[None, sl].to(device))
         return frames, {k: v[:, sl].to(device) for k, v in self.material.items()}
 
+    def label_frames(self, start: int, count: int, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+        """``labels`` of frames start … start + count − 1, {k: (1, count, H, W, C)} on ``device``."""
+        return {k: v[:, start:start + count].to(device) for k, v in self.labels.items()}
+
 
 def subsample(seq: Sequence, stride: int) -> Sequence:
     """Every ``stride``-th pixel of every frame, with K scaled (module docstring)."""
@@ -91,7 +131,8 @@ def subsample(seq: Sequence, stride: int) -> Sequence:
     K[:2] /= stride  # fx, fy, cx, cy (K[0,1] skew too)
     sub = lambda x: x[:, :, ::stride, ::stride].contiguous()  # noqa: E731
     return dataclasses.replace(seq, rgb=sub(seq.rgb), depth=sub(seq.depth), K=K,
-                               material={k: sub(v) for k, v in seq.material.items()})
+                               material={k: sub(v) for k, v in seq.material.items()},
+                               labels={k: sub(v) for k, v in seq.labels.items()})
 
 
 def load_sequences(root: str | Path, scene_ids: list[str], stride: int = 1) -> list[Sequence]:
@@ -104,28 +145,37 @@ def load_sequences(root: str | Path, scene_ids: list[str], stride: int = 1) -> l
         material = {k: s.passes[k] for k in POINT_MAPS if k in s.passes}
         if not material:
             raise ValueError(f"{root}/scenes/{sid}: no material pass among {list(POINT_MAPS)}")
-        out.append(subsample(Sequence(sid, s.rgbd.rgb, s.rgbd.depth, s.K, s.T_world_cam, material), stride))
+        labels = {k: s.passes[k] for k in LABEL_PASSES if k in s.passes}
+        out.append(subsample(Sequence(sid, s.rgbd.rgb, s.rgbd.depth, s.K, s.T_world_cam, material, labels), stride))
     return out
 
 
-def synthetic_room_sequence(H: int = 48, W: int = 64, L: int = 4) -> Sequence:
+def synthetic_room_sequence(H: int = 48, W: int = 64, L: int = 4, *, index: int = 0) -> Sequence:
     """The analytic box room of ``method.io.synthetic.room_frames`` with a procedural material, for runs
-    without a dataset: per world point p (m), v = ½ + ½ sin(3 p_x + 2 p_y + 4 p_z); diffuse mixes
-    (0.8, 0.3, 0.2) and (0.2, 0.5, 0.8) by v; specular (grey) 0.02 + 0.3 v; roughness 0.15 + 0.7 (1 − v).
-    rgb is the room's own procedural colour (not a render of this material)."""
+    without a dataset: per world point p (m), v = ½ + ½ sin(a p_x + 2 p_y + 4 p_z) with a = 3 + index; diffuse
+    mixes (0.8, 0.3, 0.2) and (0.2, 0.5, 0.8) by v; specular (grey) 0.02 + 0.3 v; roughness 0.15 + 0.7 (1 − v).
+    ``index`` also turns the orbit's start by 40° · index, so different indices are different "rooms" (the
+    tests' train / val / test splits). rgb is the room's own procedural colour (not a render of this
+    material); labels: the exact normals of the ray caster (camera frame) and no emitter."""
     from method.geometry.projection import unproject_depth
-    from method.io.synthetic import room_frames
+    from method.io.synthetic import look_at, orbit_room, render, scene_frames
 
-    f = room_frames(H, W, L, step_deg=10.0)
+    poses = []
+    for i in range(L):
+        a = math.radians(40.0 * index + 10.0 * i)
+        poses.append(look_at((1.2 * math.cos(a), 1.2 * math.sin(a), 1.2), (0.0, 0.0, 0.5)))
+    f = scene_frames(orbit_room(), torch.stack(poses), H, W)
     K = f.K[0]
-    pts_cam = unproject_depth(f.depth[0], K.expand(L, 3, 3))  # (L, H, W, 3)
     T = f.poses[0]  # (L, 4, 4)
+    _, normals_cam, _ = render(orbit_room(), T.double(), K.double(), H, W)  # (L, H, W, 3)
+    pts_cam = unproject_depth(f.depth[0], K.expand(L, 3, 3))  # (L, H, W, 3)
     p = torch.einsum("lij,lhwj->lhwi", T[:, :3, :3], pts_cam) + T[:, None, None, :3, 3]  # (L, H, W, 3) world
-    v = (0.5 + 0.5 * torch.sin(3 * p[..., 0] + 2 * p[..., 1] + 4 * p[..., 2]))[None, ..., None]  # (1, L, H, W, 1)
+    v = (0.5 + 0.5 * torch.sin((3 + index) * p[..., 0] + 2 * p[..., 1] + 4 * p[..., 2]))[None, ..., None]
     a, b = torch.tensor([0.8, 0.3, 0.2]), torch.tensor([0.2, 0.5, 0.8])
-    material = {"diffuse": a * v + b * (1 - v), "specular": (0.02 + 0.3 * v).expand(1, L, H, W, 3),
+    material = {"diffuse": a * v + b * (1 - v), "specular": (0.02 + 0.3 * v).expand(1, L, H, W, 3).contiguous(),
                 "roughness": 0.15 + 0.7 * (1 - v)}
-    return Sequence("synthetic_room", f.rgb, f.depth, K, T, material)
+    labels = {"normal": normals_cam[None].float(), "emitter": torch.zeros(1, L, H, W, 1)}
+    return Sequence(f"synthetic_room_{index}", f.rgb, f.depth, K, T, material, labels)
 
 
 def point_l1(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor], mask: torch.Tensor) -> torch.Tensor:
@@ -167,7 +217,10 @@ class Scan2MaterialTask:
                 "scenes": [s.scene_id for s in self.sequences]}
 
     def build_model(self) -> Scan2Material:
-        return Scan2Material(self.config.net)
+        c = self.config
+        if c.fusion == "max" and c.head == "pvconv":
+            return Scan2Material(c.net)
+        return Scan2MaterialVariant(c.net, fusion=c.fusion, head=c.head)
 
     def loss(self, model: Scan2Material, generator: torch.Generator, device: torch.device) -> torch.Tensor:
         c = self.config
@@ -240,3 +293,271 @@ def evaluate_scan2material_sequences(model: Scan2Material, sequences: list[Seque
 def evaluate_scan2material(model: Scan2Material, sequences: list[Sequence], *, frames: int = 4) -> dict[str, float]:
     """Means over the sequences of :func:`evaluate_scan2material_sequences` (for SSIM-vs-time curves)."""
     return {k: float(v.mean()) for k, v in evaluate_scan2material_sequences(model, sequences, frames=frames).items()}
+
+
+# ---------------------------------------------------------------------------------------------- model variants
+def _n_params(module: torch.nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
+
+
+class Scan2MaterialVariant(Scan2Material):
+    """Scan2Material with the ablation's options (module docstring); ``fusion="max", head="pvconv"`` computes what
+    :class:`Scan2Material` computes.
+
+    Args:
+        config: widths and fusion options, as Scan2Material's.
+        fusion: one of FUSIONS. "none": every frame alone — the U-Net's embeddings of a frame's pixels, with their
+            world-frame vertices and normals (the frame's own vertex/normal maps), go through the per-pixel
+            decoder as one cloud per frame; nothing crosses frames.
+        head: one of HEADS; "mlp" is :meth:`PointMLP.matching` the PointVoxelNet's parameter count (4 hidden
+            layers), so the rows compare at equal capacity.
+
+    Shapes: as :class:`Scan2Material`. With fusion "none" the output's "points" are the pixels, frame after frame:
+    ``points (B, L·H·W, 3)``, ``valid (B, L·H·W)`` (pixels with a valid normal), ``target`` the per-pixel passes,
+    ``pointclouds`` None.
+    """
+
+    def __init__(self, config: Scan2MaterialConfig | None = None, *, fusion: str = "max",
+                 head: str = "pvconv"):
+        config = Scan2MaterialConfig() if config is None else config
+        super().__init__(config)
+        if fusion not in FUSIONS or head not in HEADS:
+            raise ValueError(f"fusion, head: expected one of {FUSIONS} and {HEADS}, got {fusion!r}, {head!r}")
+        if fusion == "none" and head != "mlp":
+            raise ValueError(f"fusion 'none' decodes per pixel: expected head 'mlp', got {head!r}")
+        self.fusion, self.head = fusion, head
+        if head == "mlp":
+            from method.nets.pvconv import PointMLP
+
+            self.pvcnn = PointMLP.matching(_n_params(self.pvcnn), 3 + config.embedding, POINT_MAPS)
+
+    def forward(self, frames, material: dict[str, torch.Tensor] | None = None) -> Scan2MaterialOutput:
+        if self.fusion == "none":
+            return self._per_frame(frames, material)
+        from method.fusion.pointfusion import PointFusion
+        from method.structures.rgbdimages import RGBDImages
+
+        material = {k: v for k, v in (material or {}).items() if k in POINT_MAPS}
+        features = {"embedding": self.embed(frames), **material}
+        fused_in = RGBDImages(frames.rgb, frames.depth, frames.intrinsics, frames.poses, features)
+        rules = {"embedding": self.fusion, **{k: "mean" for k in material}}
+        pcl, _ = PointFusion(odom=self.config.odom, feature_rules=rules)(fused_in)
+        points, normals, valid = pcl.points_padded, pcl.normals_padded, pcl.padded_mask  # (B, N, 3), (B, N)
+        pred = self.pvcnn(points, torch.cat([normals, pcl.feature("embedding")], dim=-1), valid)
+        return Scan2MaterialOutput(points=points, normals=normals, valid=valid, pred=pred,
+                                   target={k: pcl.feature(k) for k in material}, pointclouds=pcl)
+
+    def _per_frame(self, frames, material) -> Scan2MaterialOutput:
+        B, L, H, W = frames.shape
+        emb = self.embed(frames)  # (B, L, H, W, m)
+        V, N, ok = frames.vertex_normal_maps()  # (B, L, H, W, 3) camera frame, (B, L, H, W)
+        R, t = frames.poses[..., :3, :3], frames.poses[..., :3, 3]  # (B, L, 3, 3), (B, L, 3)
+        p_world = torch.einsum("blij,blhwj->blhwi", R, V) + t[:, :, None, None]  # (B, L, H, W, 3)
+        n_world = torch.einsum("blij,blhwj->blhwi", R, N)
+        flat = lambda x: x.reshape(B * L, H * W, x.shape[-1])  # noqa: E731  one cloud per frame
+        pred = self.pvcnn(flat(p_world), torch.cat([flat(n_world), flat(emb)], -1), ok.reshape(B * L, H * W))
+        per_b = lambda x: x.reshape(B, L * H * W, x.shape[-1])  # noqa: E731  (B, L·H·W, C)
+        material = {k: v for k, v in (material or {}).items() if k in POINT_MAPS}
+        return Scan2MaterialOutput(points=per_b(p_world), normals=per_b(n_world), valid=ok.reshape(B, L * H * W),
+                                   pred={k: per_b(v) for k, v in pred.items()},
+                                   target={k: per_b(v) for k, v in material.items()}, pointclouds=None)
+
+
+# ---------------------------------------------------------------------------------------------- held-out scoring
+@dataclasses.dataclass(frozen=True)
+class RoomFusion:
+    """One room's frames fused once, with each pixel's map point (what every row is scored through). B = 1."""
+
+    scene_id: str
+    frames: object
+    """RGBDImages (1, L, H, W) with poses (the fused frames)."""
+    points: torch.Tensor
+    """(P, 3) fused points, world frame (m)."""
+    normals: torch.Tensor
+    """(P, 3) fused unit normals, world frame."""
+    truth: dict[str, torch.Tensor]
+    """Per-point truth {value: (P, C)}: the material passes mean-fused onto the points."""
+    index: torch.Tensor
+    """(L, H, W) long: the point of each pixel (−1: no point covers it)."""
+    pixels: dict[str, torch.Tensor]
+    """Per-pixel truth {map: (L, H, W, C)} of the maps in SCORED_MAPS present (normal in the camera frame)."""
+    emitter: torch.Tensor
+    """(L, H, W) bool: pixels whose first hit emits (excluded from every score)."""
+    frame_normals: torch.Tensor
+    """(L, H, W, 3) each frame's own vertex-map normals (camera frame, 0 where invalid): the unfused rows' normals."""
+
+    @property
+    def scored(self) -> torch.Tensor:
+        """(L, H, W) bool: pixels with a point that are not emitters."""
+        return (self.index >= 0) & ~self.emitter
+
+
+def pixel_point_index(pointclouds, frames, config=None) -> torch.Tensor:
+    """The map point each pixel of each frame associates with (the fusion's own rule, module docstring).
+
+    Args:
+        pointclouds: ``method.Pointclouds`` (B clouds) with points and normals, world frame.
+        frames: RGBDImages (B, L, H, W) with poses T_world_cam.
+        config: the ``method.fusion.pointfusion.FusionConfig`` whose gates, neighbourhood, merge radius and normal
+            options to use (default: FusionConfig()); the association is always the hard winner.
+
+    Returns:
+        (B, L, H, W) long packed point indices, −1 where no point passes the gates or the pixel has no valid
+        normal (no depth, border, depth jump).
+    """
+    from method.fusion.associate import associate, transform_planes
+    from method.fusion.pointfusion import FusionConfig
+    from method.geometry.se3 import se3_inverse
+
+    cfg = FusionConfig() if config is None else config
+    B, L, H, W = frames.shape
+    out = torch.full((B, L, H * W), -1, dtype=torch.long, device=frames.device)
+    if not pointclouds.has_points:
+        return out.reshape(B, L, H, W)
+    with torch.no_grad():
+        pts = pointclouds.attribute_packed("points").T.contiguous()  # (3, P)
+        nrm = pointclouds.attribute_packed("normals").T.contiguous()
+        cloud_idx = pointclouds.packed_to_cloud_idx()
+        V, N, ok = frames.vertex_normal_planes(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg,
+                                               one_sided=cfg.one_sided_normals)  # (B, L, 3, H, W), (B, L, H, W)
+        K = frames.K
+        f = 0.5 * (K[:, 0, 0] + K[:, 1, 1])  # (B,) px
+        for t in range(L):
+            T = frames.poses[:, t]  # (B, 4, 4)
+            q = ok[:, t].reshape(-1).nonzero()[:, 0]  # (Q,) flat b·HW + row·W + col
+            bq = q // (H * W)
+            Vq = V[:, t].transpose(0, 1).reshape(3, B * H * W).index_select(1, q)  # (3, Q) camera frame
+            Nq = N[:, t].transpose(0, 1).reshape(3, B * H * W).index_select(1, q)
+            merge = None
+            if cfg.merge_radius_px is not None:
+                z = Vq[2] if cfg.merge_reference_depth_m is None else cfg.merge_reference_depth_m
+                merge = (cfg.merge_radius_px * z / f.index_select(0, bq)).clamp_min(cfg.merge_radius_m)  # (Q,) m
+            match = associate(pts, nrm, cloud_idx, se3_inverse(T), K, V[:, t], transform_planes(T, Vq, bq),
+                              transform_planes(T, Nq, bq, rotate_only=True), q, dist_th=cfg.dist_th,
+                              angle_th_deg=cfg.angle_th_deg, search_px=cfg.search_px, merge_radius=merge)
+            out[bq, t, q % (H * W)] = match
+    return out.reshape(B, L, H, W)
+
+
+def write_back(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """Per-point values written into the pixels that hold each point.
+
+    Args:
+        values: (P, C) per-point values.
+        index: (..., H, W) long point of each pixel, −1 for none.
+
+    Returns:
+        (..., H, W, C): ``values[index]``, 0 where index is −1.
+
+    Example:
+        >>> write_back(torch.tensor([[1.0], [2.0]]), torch.tensor([[1, -1], [0, 0]]))[..., 0]
+        tensor([[2., 0.],
+                [1., 1.]])
+    """
+    got = values.index_select(0, index.clamp_min(0).reshape(-1)).reshape(*index.shape, values.shape[-1])
+    return got * (index >= 0)[..., None].to(values.dtype)
+
+
+def fuse_room(seq: Sequence, count: int | None = None, device: torch.device | str = "cpu",
+              fusion_options: dict | None = None) -> RoomFusion:
+    """Fuse the first ``count`` frames of ``seq`` (None: all) with ground-truth poses and index its pixels.
+
+    ``fusion_options``: :class:`method.fusion.pointfusion.FusionConfig` fields (default: its defaults, what the
+    models' own fusion uses). An absent "emitter" label means no emitter.
+    """
+    from method.fusion.pointfusion import PointFusion
+    from method.structures.rgbdimages import RGBDImages
+
+    count = seq.num_frames if count is None else min(count, seq.num_frames)
+    rgbd, material = seq.frames(0, count, device)
+    labels = seq.label_frames(0, count, device)
+    slam = PointFusion(odom="gt", feature_rules={k: "mean" for k in material}, **(fusion_options or {}))
+    with torch.no_grad():
+        pcl, _ = slam(RGBDImages(rgbd.rgb, rgbd.depth, rgbd.intrinsics, rgbd.poses, material))
+        index = pixel_point_index(pcl, rgbd, slam.config)[0]  # (L, H, W)
+        _, N, ok = rgbd.vertex_normal_maps(max_depth_jump=slam.config.max_depth_jump,
+                                           max_bend_deg=slam.config.max_bend_deg,
+                                           one_sided=slam.config.one_sided_normals)
+    pixels = {k: v[0] for k, v in {**material, **labels}.items() if k in SCORED_MAPS}
+    emitter = labels["emitter"][0, ..., 0] > 0.5 if "emitter" in labels else torch.zeros_like(index, dtype=torch.bool)
+    return RoomFusion(seq.scene_id, rgbd, pcl.points_packed, pcl.normals_packed,
+                      {k: pcl.feature_packed(k) for k in material}, index, pixels, emitter,
+                      (N * ok[..., None])[0])
+
+
+def baseline_pixels(room: RoomFusion, values: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A trivial row's per-pixel prediction: the constant ``values`` {value: (C,)} at every pixel, and the frame's
+    own vertex-map normals."""
+    L, H, W = room.index.shape
+    out = {k: v.to(room.frame_normals).expand(L, H, W, v.shape[-1]) for k, v in values.items()}
+    return {**out, "normal": room.frame_normals}
+
+
+def network_pixels(model: torch.nn.Module, room: RoomFusion) -> dict[str, torch.Tensor]:
+    """A network's per-pixel prediction on a room {map: (L, H, W, C)} (under no_grad, eval mode; module docstring).
+
+    A fused model's own fusion must give the room's points (fusion is geometry-only: the same depth, poses and
+    options give the same map); a mismatch is an error.
+    """
+    was = model.training
+    model.eval()
+    with torch.no_grad():
+        out = model(room.frames, None)
+    model.train(was)
+    L, H, W = room.index.shape
+    if out.pointclouds is None:  # per-frame network: its pixels are the frames' pixels, in order
+        pix = {k: v[0].reshape(L, H, W, -1) for k, v in out.pred.items()}
+        return {**pix, "normal": room.frame_normals}
+    pts = out.points[0][out.valid[0]]  # (P, 3)
+    if pts.shape != room.points.shape or not torch.allclose(pts, room.points, atol=1e-5):
+        raise RuntimeError(f"{room.scene_id}: the model's fusion gave {pts.shape[0]} points, the room's "
+                           f"{room.points.shape[0]} (or different ones); both must fuse with the same options")
+    pix = {k: write_back(v[0][out.valid[0]], room.index) for k, v in out.pred.items()}
+    R_cam_world = room.frames.poses[0, :, :3, :3].transpose(-1, -2)  # (L, 3, 3)
+    n_cam = torch.einsum("lij,lhwj->lhwi", R_cam_world, write_back(room.normals, room.index))  # (L, H, W, 3)
+    return {**pix, "normal": n_cam}
+
+
+def score_room(room: RoomFusion, pixels: dict[str, torch.Tensor]) -> dict[str, float]:
+    """Scores of one row's per-pixel prediction on one room (module docstring).
+
+    Args:
+        room: from :func:`fuse_room`.
+        pixels: {map: (L, H, W, C)} for every map of ``room.pixels``.
+
+    Returns:
+        {"ssim_<map>": mean over frames, "ssim_mean": mean over the maps, "mae_<value>": per-point MAE of the values
+        in ``room.truth`` (mean over points with a scored pixel and channels), "mae_mean"}.
+    """
+    from method.metrics.maps import map_ssim
+
+    m = room.scored  # (L, H, W)
+    w = m[..., None].to(room.frame_normals.dtype)
+    per_frame = map_ssim({k: (pixels[k] * w).permute(0, 3, 1, 2) for k in room.pixels},
+                         {k: (room.pixels[k] * w).permute(0, 3, 1, 2) for k in room.pixels})  # {k: (L,)}
+    out = {f"ssim_{k}": float(v.mean()) for k, v in per_frame.items() if k != "mean"}
+    out["ssim_mean"] = float(per_frame["mean"].mean())
+    idx = room.index[m]  # (S,) point of each scored pixel
+    P = room.points.shape[0]
+    counts = torch.zeros(P, dtype=w.dtype, device=w.device).index_add_(0, idx, torch.ones_like(idx, dtype=w.dtype))
+    seen = counts > 0
+    maes = []
+    for k, truth in room.truth.items():
+        sums = torch.zeros(P, truth.shape[-1], dtype=w.dtype, device=w.device).index_add_(0, idx, pixels[k][m])
+        at_point = sums / counts.clamp_min(1)[:, None]  # (P, C) the row's mean prediction at each point
+        out[f"mae_{k}"] = float((at_point[seen] - truth[seen]).abs().mean())
+        maes.append(out[f"mae_{k}"])
+    if maes:
+        out["mae_mean"] = sum(maes) / len(maes)
+    return out
+
+
+def coverage_counts(room: RoomFusion) -> list[dict[str, int]]:
+    """Per frame: pixels, no_depth, emitter (excluded), uncovered (no point, not an emitter), scored."""
+    rows = []
+    has_depth = room.frames.depth[0, ..., 0] > 0  # (L, H, W)
+    for t in range(room.index.shape[0]):
+        e, c = room.emitter[t], room.index[t] >= 0
+        rows.append({"frame": t, "pixels": int(c.numel()), "no_depth": int((~has_depth[t]).sum()),
+                     "emitter": int(e.sum()), "uncovered": int((~c & ~e).sum()), "scored": int((c & ~e).sum())})
+    return rows

@@ -162,3 +162,132 @@ def test_short_training_reduces_loss_and_scores(tmp_path):
     scores = evaluate_scan2material(res.model, [seq])
     assert set(scores) == {"diffuse", "specular", "roughness", "mean", "coverage"}
     assert 0.5 < scores["coverage"] <= 1 and all(math.isfinite(v) for v in scores.values())
+
+
+# ------------------------------------------------------------------------------------------ held-out scoring
+def _plane_sequence(L: int = 1, hole=(2, 3), emitter=(3, 5), H: int = 6, W: int = 8) -> Sequence:
+    """A fronto-parallel wall at 2 m seen L times from the identity pose, random material, one depth hole and one
+    emitter pixel."""
+    g = torch.Generator().manual_seed(4)
+    Kp = torch.tensor([[10.0, 0, (W - 1) / 2], [0, 10.0, (H - 1) / 2], [0, 0, 1]], dtype=torch.float64)
+    depth = torch.full((1, L, H, W, 1), 2.0, dtype=torch.float64)
+    depth[0, :, hole[0], hole[1]] = 0
+    mat = {"diffuse": torch.rand(1, L, H, W, 3, generator=g, dtype=torch.float64),
+           "specular": torch.rand(1, L, H, W, 3, generator=g, dtype=torch.float64),
+           "roughness": torch.rand(1, L, H, W, 1, generator=g, dtype=torch.float64)}
+    em = torch.zeros(1, L, H, W, 1, dtype=torch.float64)
+    em[0, :, emitter[0], emitter[1]] = 1
+    normal = torch.tensor([0.0, 0.0, -1.0], dtype=torch.float64).expand(1, L, H, W, 3).contiguous()
+    return Sequence("plane", torch.rand(1, L, H, W, 3, generator=g, dtype=torch.float64), depth, Kp,
+                    torch.eye(4, dtype=torch.float64).repeat(L, 1, 1), mat, {"normal": normal, "emitter": em})
+
+
+class TestHeldOutScoring:
+    def test_uncovered_and_emitter_pixels_counted_on_a_hand_made_case(self):
+        # 6×8 image: central-difference normals need both 4-neighbours, so the border ring (6·8 − 4·6 = 24 pixels)
+        # has none; the hole at (2, 3) removes itself and its 4 neighbours (all interior): 24 − 5 = 19 pixels get a
+        # point. The emitter at (3, 5) has a point but is excluded: 18 scored, 48 − 19 = 29 uncovered, 1 no depth.
+        from method.train.scan2material import coverage_counts, fuse_room
+
+        room = fuse_room(_plane_sequence())
+        assert coverage_counts(room) == [{"frame": 0, "pixels": 48, "no_depth": 1, "emitter": 1, "uncovered": 29,
+                                          "scored": 18}]
+        assert room.points.shape == (19, 3)
+
+    def test_index_points_at_the_pixel_s_own_vertex(self):
+        from method.train.scan2material import fuse_room
+
+        seq = _plane_sequence()
+        room = fuse_room(seq)
+        rows, cols = (room.index[0] >= 0).nonzero().unbind(-1)
+        p = room.points[room.index[0, rows, cols]]  # (S, 3)
+        want = torch.stack([(cols - seq.K[0, 2]) / 10.0 * 2.0, (rows - seq.K[1, 2]) / 10.0 * 2.0,
+                            torch.full_like(rows, 2, dtype=torch.float64)], -1)  # z K⁻¹ [u, v, 1]
+        torch.testing.assert_close(p, want, rtol=0, atol=1e-12)
+
+    def test_write_back_of_true_values_reproduces_the_pixels_exactly(self):
+        # one frame: every point is one pixel, so its fused truth is that pixel's value and writing it back through
+        # the index must give the per-pixel truth bit for bit (a wrong or shifted index would not)
+        from method.train.scan2material import fuse_room, score_room, write_back
+
+        room = fuse_room(_plane_sequence(H=16, W=20))  # SSIM's window needs ≥ 11 px
+        m = room.scored
+        for k, v in room.truth.items():
+            got = write_back(v, room.index)
+            assert torch.equal(got[m], room.pixels[k][m]), k
+            assert (got[room.index < 0] == 0).all()
+        pixels = {k: write_back(v, room.index) for k, v in room.truth.items()}
+        pixels["normal"] = room.pixels["normal"]
+        s = score_room(room, pixels)
+        assert s["mae_diffuse"] == 0 and s["mae_roughness"] == 0 and s["ssim_mean"] == pytest.approx(1.0)
+
+    def test_two_views_of_one_pose_share_their_points(self):
+        from method.train.scan2material import fuse_room
+
+        room = fuse_room(_plane_sequence(L=2))
+        assert room.points.shape == (19, 3) and torch.equal(room.index[0], room.index[1])
+        for k, v in room.truth.items():  # equal confidences: the plain mean of the two frames
+            got = v[room.index[0][room.index[0] >= 0]]
+            want = room.pixels[k][:, room.index[0] >= 0].mean(0)
+            torch.testing.assert_close(got, want)
+
+    def test_every_row_scores_the_same_pixels(self):
+        from method.train.scan2material import (
+            Scan2MaterialVariant,
+            baseline_pixels,
+            fuse_room,
+            network_pixels,
+            score_room,
+            synthetic_room_sequence,
+        )
+
+        room = fuse_room(synthetic_room_sequence(24, 32, 2, index=1))
+        rows = {"constant": baseline_pixels(room, {k: torch.full((v.shape[-1],), 0.5) for k, v in room.truth.items()})}
+        for fusion, head in (("max", "pvconv"), ("mean", "pvconv"), ("max", "mlp"), ("none", "mlp")):
+            torch.manual_seed(0)
+            rows[fusion + head] = network_pixels(Scan2MaterialVariant(SMALL, fusion=fusion, head=head), room)
+        for name, pix in rows.items():
+            assert set(pix) == {"normal", "diffuse", "specular", "roughness"}, name
+            s = score_room(room, pix)
+            assert all(math.isfinite(v) for v in s.values()), name
+        # the per-point MLP has at least PVConv's parameters (the narrowest such width)
+        pv = Scan2MaterialVariant(SMALL, fusion="max", head="pvconv")
+        mlp = Scan2MaterialVariant(SMALL, fusion="max", head="mlp")
+        assert sum(p.numel() for p in mlp.pvcnn.parameters()) >= sum(p.numel() for p in pv.pvcnn.parameters())
+
+
+def test_unet_first_layer_gradient_through_fusion_matches_finite_differences():
+    # float64 end to end: U-Net → ∇PointFusion (max) → PVConv → L1 on the fused points. The association is
+    # geometry-only (it does not move with the U-Net's weights), so the loss is smooth in them away from the
+    # kinks of max/LeakyReLU/|·|; central differences with h = 1e-6 then agree to ~1e-6 relative.
+    from method.train.scan2material import point_l1
+
+    torch.manual_seed(0)
+    net = Scan2Material(SMALL).double()
+    seq = synthetic_sequence(2)
+    frames, mat = seq.frames(0, 2)
+    frames = frames.to(dtype=torch.float64)
+    mat = {k: v.double() for k, v in mat.items()}
+    weight = net.unet.down[0][0].weight  # the U-Net's first convolution
+
+    def loss():
+        out = net(frames, mat)
+        return point_l1(out.pred, out.target, out.valid)
+
+    loss().backward()
+    grad = weight.grad.clone()
+    assert torch.isfinite(grad).all() and grad.abs().sum() > 0
+    g = torch.Generator().manual_seed(5)
+    picks = torch.randint(0, weight.numel(), (4,), generator=g).tolist()
+    picks.append(int(grad.abs().argmax()))
+    h = 1e-6
+    with torch.no_grad():
+        for i in picks:
+            w = weight.view(-1)
+            w[i] += h
+            up = float(loss())
+            w[i] -= 2 * h
+            down = float(loss())
+            w[i] += h
+            fd = (up - down) / (2 * h)
+            assert fd == pytest.approx(float(grad.view(-1)[i]), rel=1e-4, abs=1e-9), (i, fd, float(grad.view(-1)[i]))
