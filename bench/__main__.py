@@ -7,6 +7,21 @@ import sys
 from pathlib import Path
 
 
+def check_device(device: str) -> str:
+    """``device`` if torch can run on it here (``cpu``, ``cuda``, ``cuda:N`` with that GPU present); else ValueError."""
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, ValueError):
+        raise ValueError(f"--device {device!r}: expected cpu, cuda or cuda:N") from None
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"--device {device!r}: expected cpu, cuda or cuda:N")
+    if dev.type == "cuda" and (not torch.cuda.is_available() or (dev.index or 0) >= torch.cuda.device_count()):
+        raise ValueError(f"--device {device!r}: no such CUDA device here (use --device cpu)")
+    return device
+
+
 def main(argv: list[str] | None = None, registry=None) -> int:
     """The CLI; ``registry`` replaces bench.tracks.TRACKS (tests)."""
     from bench.runner import PROFILES
@@ -33,18 +48,28 @@ def main(argv: list[str] | None = None, registry=None) -> int:
     if a.cmd == "run":
         from bench.runner import RunSettings, default_device, run
 
+        tracks = None if a.tracks is None else tuple(s.strip() for s in a.tracks.split(",") if s.strip())
+        if tracks == ():
+            print(f"error: --tracks {a.tracks!r} names no track (comma-separated names, or leave it out for all)",
+                  file=sys.stderr)
+            return 2
+        try:
+            device = check_device(a.device) if a.device else default_device()
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
         settings = RunSettings(
             dataset_dir=a.dataset_dir,
             out_dir=a.out or Path("results") / a.dataset_dir.resolve().name,
             profile=a.profile,
             seed=a.seed,
-            device=a.device or default_device(),
-            tracks=tuple(s.strip() for s in a.tracks.split(",") if s.strip()) if a.tracks else None,
+            device=device,
+            tracks=tracks,
             force=a.force,
         )
         try:
             outcomes = run(settings, progress=not a.no_progress, registry=registry)
-        except (ValueError, FileNotFoundError) as e:
+        except (ValueError, OSError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
         for o in outcomes:

@@ -39,6 +39,7 @@ from bench import provenance
 from bench.io import write_json
 from bench.tracks import TRACKS
 from bench.tracks.base import Track, TrackContext
+from dataformat import check_seal
 
 PROFILES = ("quick", "default", "full")
 STAMP = ".stamp.json"
@@ -274,8 +275,7 @@ def run(settings: RunSettings, progress: bool = True, registry: Registry | None 
 
     if settings.profile not in PROFILES:
         raise ValueError(f"--profile: expected one of {PROFILES}, got {settings.profile!r}")
-    if not (settings.dataset_dir / "dataset.json").exists():
-        raise FileNotFoundError(f"{settings.dataset_dir}: not a dataset (no dataset.json); build it with make dataset")
+    check_seal(settings.dataset_dir)  # an unsealed, half-built or changed dataset is refused (one line)
     names = list(settings.tracks) if settings.tracks is not None else list(registry)
     for n in names:
         if n not in registry:

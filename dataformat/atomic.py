@@ -1,10 +1,15 @@
 """Atomic writes: a file is either absent, its previous version or its new version, never half-written.
 
 Every writer of the project goes through :func:`atomic_path`: the content is written to a temporary
-name in the destination's folder (``.<name>.tmp<pid><suffix>``, so a library that picks its format
-from the suffix still sees it), flushed to disk, then moved into place with ``os.replace`` (atomic on
-POSIX within one file system). A ``kill -9`` at any moment leaves at most a temporary, which
-:func:`remove_temp_files` deletes and every listing skips (:func:`is_temp_name`).
+name in the destination's folder (``.s2m-tmp<pid>-<name>``, so a library that picks its format from the
+suffix still sees it), flushed to disk, then moved into place with ``os.replace`` (atomic on POSIX within
+one file system). A ``kill -9`` at any moment leaves at most a temporary, which :func:`remove_temp_files`
+deletes and every listing skips (:func:`is_temp_name`).
+
+**Our names.** Everything this program writes that is not part of a dataset or an export — temporaries,
+the unsealed marker, an export's staging folder and the folder it replaces — starts with :data:`OWN_PREFIX`
+(``.s2m-``), a prefix no other program writes. Only names with that prefix are ever removed by a cleanup;
+a user's hidden files (``.git``, ``.ssh``, ``.DS_Store`` …) are never touched.
 """
 
 from __future__ import annotations
@@ -18,17 +23,34 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
-    "TMP_MARK",
+    "OWN_PREFIX",
+    "TMP_PREFIX",
     "atomic_path",
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "is_own_name",
     "is_temp_name",
     "remove_temp_files",
+    "temp_name",
 ]
 
-TMP_MARK = ".tmp"
-"""Temporaries are named ``.<name>.tmp<pid><suffix>``: hidden, and marked."""
+OWN_PREFIX = ".s2m-"
+"""The prefix of every bookkeeping name this program writes (temporaries, markers, staging folders)."""
+TMP_PREFIX = OWN_PREFIX + "tmp"
+"""Temporaries are named ``.s2m-tmp<pid>-<name>``: hidden, marked as ours, the destination's suffix kept."""
+
+
+def temp_name(path: str | os.PathLike) -> Path:
+    """The temporary beside ``path`` that this process writes before renaming it into place.
+
+    Example:
+        >>> import os
+        >>> temp_name("a/b.exr").name == f".s2m-tmp{os.getpid()}-b.exr"
+        True
+    """
+    path = Path(path)
+    return path.with_name(f"{TMP_PREFIX}{os.getpid()}-{path.name}")
 
 
 def _fsync(path: Path) -> None:
@@ -57,7 +79,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}{path.suffix}")
+    tmp = temp_name(path)
     try:
         yield tmp
         if not tmp.exists():
@@ -94,12 +116,23 @@ def atomic_write_json(path: str | os.PathLike, obj: Any, *, indent: int | None =
 
 
 def is_temp_name(name: str) -> bool:
-    """True for temporaries and scratch folders: every name starting with "." (no dataset file does)."""
-    return name.startswith(".")
+    """True for a temporary of :func:`atomic_path` (``.s2m-tmp…``), the only names a cleanup removes.
+
+    Example:
+        >>> is_temp_name(".s2m-tmp12-000000.exr"), is_temp_name(".git"), is_temp_name("notes.txt")
+        (True, False, False)
+    """
+    return name.startswith(TMP_PREFIX)
+
+
+def is_own_name(name: str) -> bool:
+    """True for any bookkeeping name of this program (:data:`OWN_PREFIX`): skipped by dataset listings."""
+    return name.startswith(OWN_PREFIX)
 
 
 def remove_temp_files(root: str | os.PathLike) -> list[Path]:
-    """Delete leftover temporaries (of a killed run) under ``root``; return what was removed."""
+    """Delete leftover temporaries of a killed run (:func:`is_temp_name`, nothing else) under ``root``; return
+    what was removed. Symbolic links are not followed."""
     removed = []
     for dirpath, dirs, files in os.walk(root):
         for name in [d for d in dirs if is_temp_name(d)]:

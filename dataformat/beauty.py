@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from dataformat.atomic import TMP_MARK
+from dataformat.atomic import temp_name
 from dataformat.exr import read_exr, read_exr_header
 
 __all__ = [
@@ -106,7 +106,7 @@ def record_exposure(scene_dir: str | os.PathLike, key: str, stops: float) -> flo
     linked into place, which fails where a record exists; a stale record (another key, or damaged) is replaced."""
     path = Path(scene_dir) / EXPOSURE_FILE
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}{path.suffix}")
+    tmp = temp_name(path)
     try:
         tmp.write_text(json.dumps({"key": key, EXPOSURE_ATTRIBUTE: float(stops)}, sort_keys=True) + "\n")
         try:

@@ -1,7 +1,8 @@
 """sha256 of files and the ``SHA256SUMS`` file (``sha256sum -c`` compatible, run inside the dataset folder).
 
 Format: ``<64 hex>  <relative path>`` per line, sorted by path; every file below the folder except
-``SHA256SUMS`` itself and temporaries (:func:`dataformat.atomic.is_temp_name`).
+``SHA256SUMS`` itself and this program's bookkeeping names (:func:`dataformat.atomic.is_own_name`:
+temporaries, the unsealed marker).
 """
 
 from __future__ import annotations
@@ -10,8 +11,8 @@ import hashlib
 import os
 from pathlib import Path
 
-from dataformat.atomic import atomic_write_text, is_temp_name
-from dataformat.layout import SHA256SUMS
+from dataformat.atomic import atomic_write_text, is_own_name
+from dataformat.layout import SHA256SUMS, check_relpath
 
 __all__ = ["list_files", "read_sha256sums", "sha256_file", "write_sha256sums"]
 
@@ -26,13 +27,13 @@ def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
 
 
 def list_files(root: str | os.PathLike) -> list[str]:
-    """Relative paths ('/'-separated, sorted) of every regular file below root, temporaries excluded."""
+    """Relative paths ('/'-separated, sorted) of every file below root, our bookkeeping names excluded."""
     root = Path(root)
     out = []
     for dirpath, dirs, files in os.walk(root):
-        dirs[:] = sorted(d for d in dirs if not is_temp_name(d))
+        dirs[:] = sorted(d for d in dirs if not is_own_name(d))
         for name in files:
-            if not is_temp_name(name):
+            if not is_own_name(name):
                 out.append((Path(dirpath) / name).relative_to(root).as_posix())
     return sorted(out)
 
@@ -53,7 +54,8 @@ def write_sha256sums(root: str | os.PathLike, known: dict[str, str] | None = Non
 
 
 def read_sha256sums(path: str | os.PathLike) -> dict[str, str]:
-    """Parse a SHA256SUMS file into ``{relpath: hex}``; raises ValueError naming a malformed line."""
+    """Parse a SHA256SUMS file into ``{relpath: hex}``; raises ValueError naming a malformed line, or a path that is
+    not a confined relative path (:func:`dataformat.layout.check_relpath`)."""
     out = {}
     for i, line in enumerate(Path(path).read_text().splitlines(), 1):
         if not line.strip():
@@ -61,5 +63,9 @@ def read_sha256sums(path: str | os.PathLike) -> dict[str, str]:
         h, sep, rel = line.partition("  ")
         if not sep or len(h) != 64 or any(c not in "0123456789abcdef" for c in h):
             raise ValueError(f"{path}:{i}: expected '<64 hex>  <path>', got {line!r}")
+        try:
+            check_relpath(rel, "path")
+        except ValueError as e:
+            raise ValueError(f"{path}:{i}: {e}") from None
         out[rel] = h
     return out

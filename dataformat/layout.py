@@ -9,13 +9,17 @@
         frames/<frame:06d>.exr
         preview/<frame:06d>.png
 
-Paths stored in the records are relative to the dataset folder; :func:`resolve` joins them and refuses
-one that leaves the folder.
+Paths stored in the records are relative to the dataset folder. **Confinement is checked here, in one
+place**: :func:`check_scene_id` (a scene id is one plain name), :func:`check_relpath` (a stored path is
+relative, ``/``-separated, without ``..``, ``.`` or empty parts, and names no hidden file) and :func:`resolve`
+(which also follows symbolic links and refuses a result outside the folder). The manifest's reader, the
+SHA256SUMS reader, the dataset reader and the exports' tar members all go through them.
 """
 
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path, PurePosixPath
 
 __all__ = [
@@ -25,7 +29,11 @@ __all__ = [
     "MANIFEST",
     "SCENES",
     "SHA256SUMS",
+    "SCENE_ID_PATTERN",
     "cameras_file",
+    "check_member_name",
+    "check_relpath",
+    "check_scene_id",
     "exposure_file",
     "frame_file",
     "meta_file",
@@ -91,9 +99,62 @@ def preview_file(scene_id: str, frame: int) -> str:
     return f"{scene_dir(scene_id)}/preview/{int(frame):06d}.png"
 
 
+SCENE_ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,127}")
+"""A scene id: one plain name of letters, digits, ``_`` and ``-`` (at most 128 characters), e.g. ``room_0000``:
+never a path, never hidden, and the same in a file name, a tar member and a Parquet row."""
+
+
+def check_scene_id(scene_id: object, where: str = "scene_id") -> str:
+    """Return ``scene_id`` if it matches :data:`SCENE_ID_PATTERN`; else ``ValueError`` naming ``where``.
+
+    Example:
+        >>> check_scene_id("room_0000")
+        'room_0000'
+        >>> check_scene_id("../scenes/room_0000")
+        Traceback (most recent call last):
+        ...
+        ValueError: scene_id = '../scenes/room_0000': expected one plain name of letters, digits, '_' and '-'
+    """
+    if not isinstance(scene_id, str) or not SCENE_ID_PATTERN.fullmatch(scene_id):
+        raise ValueError(f"{where} = {scene_id!r}: expected one plain name of letters, digits, '_' and '-'")
+    return scene_id
+
+
+def check_relpath(rel: object, where: str = "path") -> str:
+    """Return ``rel`` if it is a confined relative path (module docstring); else ``ValueError`` naming ``where``.
+
+    Refused: a non-string, an empty path, an absolute path (``/x``, ``C:x``, ``\\x``), a backslash, a NUL, and any
+    part that is empty, ``.``, ``..`` or hidden (starts with ``.``).
+
+    Example:
+        >>> check_relpath("scenes/room_0000/frames/000000.exr")
+        'scenes/room_0000/frames/000000.exr'
+        >>> check_relpath("/etc/passwd", "file")
+        Traceback (most recent call last):
+        ...
+        ValueError: file = '/etc/passwd': expected a relative path that stays inside the dataset
+    """
+    ok = isinstance(rel, str) and rel and "\\" not in rel and "\x00" not in rel and not re.match(r"[A-Za-z]:", rel)
+    if ok:
+        parts = rel.split("/")
+        ok = all(part and part not in (".", "..") and not part.startswith(".") for part in parts)
+    if not ok:
+        raise ValueError(f"{where} = {rel!r}: expected a relative path that stays inside the dataset")
+    return rel
+
+
+def check_member_name(name: object) -> str:
+    """An archive member name we write or read, with the semantics of PEP 706's ``data`` filter: relative, no
+    ``..``, no absolute path or drive, no hidden part (:func:`check_relpath`). ``ValueError`` otherwise."""
+    return check_relpath(name, "archive member")
+
+
 def resolve(root: str | os.PathLike, rel: str) -> Path:
-    """``root / rel`` for a record's relative path; ``ValueError`` if ``rel`` is absolute or leaves root."""
-    p = PurePosixPath(rel)
-    if p.is_absolute() or ".." in p.parts:
-        raise ValueError(f"{root}: path {rel!r} in the records must be relative and stay inside the dataset")
-    return Path(root).joinpath(*p.parts)
+    """``root / rel`` for a record's relative path: ``ValueError`` naming the dataset if ``rel`` is not a confined
+    path (:func:`check_relpath`) or if, with symbolic links followed, it lands outside ``root``."""
+    check_relpath(rel, f"{root}: path")
+    path = Path(root).joinpath(*PurePosixPath(rel).parts)
+    real_root = Path(root).resolve()
+    if not path.resolve().is_relative_to(real_root):
+        raise ValueError(f"{root}: path {rel!r} leads outside the dataset (through a symbolic link)")
+    return path

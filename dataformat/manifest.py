@@ -31,6 +31,7 @@ from typing import Any
 
 from dataformat.atomic import atomic_write_json, atomic_write_text
 from dataformat.channels import ALL_PASSES
+from dataformat.layout import check_relpath, check_scene_id
 
 __all__ = [
     "REQUIRED_KEYS",
@@ -53,7 +54,9 @@ def validate_record(rec: Any) -> list[str]:
     """What is wrong with one parsed manifest line (empty list: nothing).
 
     Checks the required keys and their types: ``frame`` an integer ≥ 0, ``passes`` a list of known passes,
-    ``implied`` and ``seconds`` objects, ``file`` and ``scene_id`` strings.
+    ``implied`` and ``seconds`` objects, ``family`` and ``split`` strings, and confinement: ``scene_id`` a plain
+    name, ``file`` (and ``preview`` where present) a relative path inside the dataset
+    (:func:`dataformat.layout.check_scene_id`, :func:`dataformat.layout.check_relpath`).
     """
     if not isinstance(rec, dict):
         return [f"expected a JSON object, got {type(rec).__name__}"]
@@ -67,9 +70,17 @@ def validate_record(rec: Any) -> list[str]:
     for key in ("implied", "seconds"):
         if not isinstance(rec[key], dict):
             problems.append(f"{key} = {rec[key]!r}: expected an object")
-    for key in ("scene_id", "file", "family", "split"):
+    for key in ("family", "split"):
         if not isinstance(rec[key], str):
             problems.append(f"{key} = {rec[key]!r}: expected a string")
+    checks = [(check_scene_id, "scene_id"), (check_relpath, "file")]
+    if rec.get("preview") is not None:
+        checks.append((check_relpath, "preview"))
+    for check, key in checks:
+        try:
+            check(rec[key], key)
+        except ValueError as e:
+            problems.append(str(e))
     return problems
 
 

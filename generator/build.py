@@ -33,16 +33,15 @@ import numpy as np
 from dataformat import (
     EXPOSURE_ATTRIBUTE,
     PASS_CHANNELS,
-    atomic,
     checksums,
     layout,
-    manifest,
     read_exr,
     read_exr_header,
     write_exr,
 )
 from dataformat.cameras import EXR_CAMERA_ATTRIBUTES
 from dataformat.splits import SPLITS, assign_splits
+from dataformat.writer import DatasetWriter
 from generator import __version__
 from generator.card import write_card
 from generator.definition import load_definition, scene_ids
@@ -170,13 +169,10 @@ def cameras_ok(root: Path, plan: ScenePlan) -> bool:
         return False
 
 
-def _write_scene(root: Path, plan: ScenePlan) -> None:
-    sdir = root / "scenes" / plan.scene_id
+def _write_scene(writer: DatasetWriter, plan: ScenePlan) -> None:
     meta = json.dumps(plan.meta(), sort_keys=True, indent=2) + "\n"
-    for name, text in (("scene.json", plan.spec_json), ("meta.json", meta)):
-        p = sdir / name
-        if not p.is_file() or p.read_text() != text:
-            atomic.atomic_write_text(p, text)
+    writer.write_text_if_changed(layout.scene_file(plan.scene_id), plan.spec_json)
+    writer.write_text_if_changed(layout.meta_file(plan.scene_id), meta)
 
 
 def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str, Any]:
@@ -219,19 +215,6 @@ def _ranges(path: Path) -> dict[str, list[float]]:
             cur = out.get(p)
             out[p] = [lo, hi] if cur is None else [min(cur[0], lo), max(cur[1], hi)]
     return out
-
-
-def _lock(root: Path):
-    """An exclusive flock on ``<parent>/.<name>.lock`` (outside the folder: SHA256SUMS covers all inside)."""
-    import fcntl
-
-    f = open(root.parent / f".{root.name}.lock", "w")
-    try:
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.close()
-        raise BuildError(f"{root}: another build is running on this folder") from None
-    return f
 
 
 FLAT_BATCH = 24
@@ -304,24 +287,13 @@ def build(
         )
 
     root = Path(out_dir)
-    wanted = {p.scene_id for p in plans}
-    if (root / "scenes").is_dir():
-        foreign = sorted(p.name for p in (root / "scenes").iterdir() if p.is_dir() and p.name not in wanted)
-        if foreign:
-            raise BuildError(
-                f"{root}: holds scenes the definition {definition_path} does not have ({', '.join(foreign[:5])}"
-                f"{', …' if len(foreign) > 5 else ''}); build into a new --out or delete the folder"
-            )
-    root.mkdir(parents=True, exist_ok=True)
-    lock = _lock(root)  # one build per folder at a time; released when build() returns or raises
-    try:
-        atomic.remove_temp_files(root)
-        manifest_path = root / layout.MANIFEST
-        manifest.repair_manifest(manifest_path)
+    writer = DatasetWriter(root, name=str(defn.to_dict()["name"]), definition=definition_path)
+    # refuses a folder that is not this definition's dataset, locks it (by inode) and marks it unsealed
+    with writer.open(started=started, scene_ids=[p.scene_id for p in plans]):
         for plan in plans:
-            _write_scene(root, plan)
+            _write_scene(writer, plan)
 
-        existing = manifest.latest_records(manifest.read_manifest(manifest_path))
+        existing = writer.read_records()
         shards, skipped = [], 0
         by_id = {p.scene_id: p for p in plans}
         for plan in plans:
@@ -348,7 +320,7 @@ def build(
 
         def on_frame(shard: Shard, frame: dict[str, Any]) -> None:
             nonlocal rendered
-            manifest.append_manifest(manifest_path, _make_record(root, by_id[shard.scene_id], frame))
+            writer.append_record(_make_record(root, by_id[shard.scene_id], frame))
             rendered += 1
             if bar is not None:
                 bar.update(1)
@@ -365,12 +337,10 @@ def build(
                 "re-run to resume:\n" + "\n".join(f.error for f in failures)
             )
         wall = time.perf_counter() - t0
-        finalize(root, defn, plans, last_build={
+        finalize(writer, defn, plans, last_build={
             "started": started, "wall_s": wall, "frames_rendered": rendered, "frames_skipped": skipped,
             "executor": executor, "workers": getattr(runner, "workers", None), "device": device,
         })
-    finally:
-        lock.close()
     return BuildResult(root, total, rendered, skipped, time.perf_counter() - t0)
 
 
@@ -562,16 +532,11 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
     }
 
 
-def finalize(root: Path, defn: Any, plans: list[ScenePlan], **extra: Any) -> None:
-    """Compact the manifest and write frames.csv, dataset.json, README.md (card) and SHA256SUMS (last)."""
-    latest = manifest.latest_records(manifest.read_manifest(root / layout.MANIFEST))
+def finalize(writer: DatasetWriter, defn: Any, plans: list[ScenePlan], **extra: Any) -> None:
+    """Compact the manifest, write frames.csv, and seal: dataset.json, README.md (card), SHA256SUMS (last)."""
+    root = writer.root
+    latest = writer.read_records()
     # A frame kept from an earlier build keeps its pixels, but its split is the current definition's: splits
     # are not part of the scene spec, so changed fractions re-assign scenes without re-rendering them.
     records = [{**latest[(p.scene_id, f)], "split": p.split} for p in plans for f in p.frames]
-    manifest.write_manifest(root / layout.MANIFEST, records)
-    manifest.write_frames_csv(root / layout.FRAMES_CSV, records)
-    manifest.write_dataset_json(root / layout.DATASET_JSON, dataset_info(root, defn, plans, records, **extra))
-    write_card(root)
-    known = {r["file"]: r["sha256"] for r in records}
-    known.update({r["preview"]: r["preview_sha256"] for r in records if r.get("preview")})
-    checksums.write_sha256sums(root, known)
+    writer.seal(records, dataset_info(root, defn, plans, records, **extra), before_sums=write_card)

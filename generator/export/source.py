@@ -1,10 +1,12 @@
 """The dataset an export reads: a checked view of a dataset folder, through :mod:`dataformat` only.
 
-:class:`DatasetSource` checks everything an export needs **before** anything is written — dataset.json,
-the manifest (strict), every frame file the manifest lists, each room's cameras.json with a pose per frame,
-each scene's scene.json, the scene ids asked for — and raises :class:`ExportError` naming the file or the
-id and what was expected. Frames are then read one at a time (:meth:`DatasetSource.load`), each checked
-against its manifest sha256, so a frame changed since the build is named instead of exported.
+:class:`DatasetSource` checks everything an export needs **before** anything is written — the seal
+(:class:`dataformat.DatasetReader`: an unsealed or changed dataset is refused), the manifest (strict, confined
+paths), every frame file the manifest lists, each room's cameras.json with a pose per frame, each scene's
+scene.json (sealed, and the one its frames were rendered from), the scene ids asked for — and raises
+:class:`ExportError` naming the file or the id and what was expected. Frames are then read one at a time
+(:meth:`DatasetSource.load`), each checked against its manifest sha256, so a frame changed since the build is
+named instead of exported.
 
 Frame order, everywhere: family (room, flat), split (train, val, test), scene id, frame index.
 """
@@ -12,7 +14,6 @@ Frame order, everywhere: family (room, flat), split (train, val, test), scene id
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -21,9 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import PASS_CHANNELS, SPLITS, latest_records, layout, read_cameras, read_exr, read_manifest
+from dataformat import PASS_CHANNELS, SPLITS, DatasetReader, layout, read_exr
 from dataformat.cameras import Cameras
 from dataformat.checksums import sha256_file
+from dataformat.lock import FolderLock, LockedError
 
 __all__ = ["FAMILIES", "DatasetSource", "ExportError", "Frame", "FrameRef", "source_digest"]
 
@@ -101,20 +103,15 @@ class DatasetSource:
         self.root = Path(root)
         if not self.root.is_dir():
             raise ExportError(f"{self.root}: no such dataset folder")
-        info_path = self.root / layout.DATASET_JSON
-        if not info_path.is_file():
-            raise ExportError(f"{info_path}: missing (not a dataset folder, or its build did not complete)")
         try:
-            self.info: dict[str, Any] = json.loads(info_path.read_text())
-        except json.JSONDecodeError as e:
-            raise ExportError(f"{info_path}: not valid JSON ({e})") from e
-        man = self.root / layout.MANIFEST
-        if not man.is_file():
-            raise ExportError(f"{man}: missing (the dataset has no frames)")
-        try:
-            records = list(latest_records(read_manifest(man, strict=True)).values())
-        except ValueError as e:
+            # a shared lock for as long as the export reads: no build changes the dataset meanwhile
+            self._lock = FolderLock(self.root, "export", shared=True)
+            self._reader = DatasetReader(self.root)  # the seal, the manifest (strict, confined paths)
+        except (ValueError, LockedError, NotADirectoryError, FileNotFoundError) as e:
             raise ExportError(str(e)) from e
+        self.info: dict[str, Any] = self._reader.info
+        man = self.root / layout.MANIFEST
+        records = self._reader.records
         known = sorted({r["scene_id"] for r in records})
         if scenes:
             unknown = [s for s in scenes if s not in known]
@@ -156,17 +153,14 @@ class DatasetSource:
                 raise ExportError(f"{path}: missing (manifest: {ref.scene_id} frame {ref.frame}); "
                                   "re-run `python -m generator build` to render it")
         for sid in self.scene_ids():
-            spec_path = self.root / layout.scene_file(sid)
-            if not spec_path.is_file():
-                raise ExportError(f"{spec_path}: missing")
             try:
-                self._specs[sid] = json.loads(spec_path.read_text())
-            except json.JSONDecodeError as e:
-                raise ExportError(f"{spec_path}: not valid JSON ({e})") from e
+                self._specs[sid] = self._reader.scene_spec(sid)  # sealed, and the one its frames came from
+            except (OSError, ValueError) as e:
+                raise ExportError(str(e)) from e
         for sid in self.scene_ids("room"):
             try:
-                cams = read_cameras(self.root / layout.cameras_file(sid))
-            except (FileNotFoundError, ValueError) as e:
+                cams = self._reader.cameras(sid)
+            except (OSError, ValueError) as e:
                 raise ExportError(str(e)) from e
             frames = [r for r in self.refs if r.scene_id == sid]
             bad = [r.frame for r in frames if r.frame >= cams.num_frames or (r.width, r.height) != (cams.width,
@@ -211,8 +205,7 @@ class DatasetSource:
     def records(self) -> list[dict[str, Any]]:
         """The manifest records of the exported frames (for the card)."""
         keep = {(r.scene_id, r.frame) for r in self.refs}
-        recs = latest_records(read_manifest(self.root / layout.MANIFEST, strict=True))
-        return [rec for key, rec in recs.items() if key in keep]
+        return [rec for rec in self._reader.records if (rec["scene_id"], int(rec["frame"])) in keep]
 
     # -- pixels ---------------------------------------------------------------------------------------
     def load(self, ref: FrameRef) -> Frame:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dataformat import PASS_CHANNELS, SPLITS, latest_records, layout, read_cameras, read_exr, read_manifest
+from dataformat import PASS_CHANNELS, SPLITS, DatasetReader, layout, read_exr
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["SceneFrames", "list_scenes", "load_scene", "load_swatch", "read_records"]
@@ -49,13 +49,10 @@ class SceneFrames:
 
 
 def read_records(root: str | os.PathLike) -> list[dict]:
-    """The latest manifest record per (scene_id, frame), sorted (dataformat.manifest's rules: a torn last
-    line of an interrupted build is skipped, any other malformed line raises naming file and line)."""
-    path = Path(root) / layout.MANIFEST
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no manifest; is {root} a dataset folder (data/<name>/)?")
-    latest = latest_records(read_manifest(path, strict=True))
-    return [latest[k] for k in sorted(latest)]
+    """The latest manifest record per (scene_id, frame), sorted, of a sealed dataset (:class:`dataformat.DatasetReader`:
+    an unsealed, half-built or changed dataset raises ``dataformat.UnsealedError`` saying how to resume; a malformed
+    line raises naming file and line)."""
+    return DatasetReader(root).records
 
 
 def list_scenes(root: str | os.PathLike, family: str = "room", split: str | None = None) -> list[str]:
@@ -100,7 +97,8 @@ def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu"
         :class:`SceneFrames`.
     """
     root = Path(root)
-    recs = {r["frame"]: r for r in read_records(root) if r["scene_id"] == scene_id}
+    reader = DatasetReader(root)
+    recs = reader.scene_records(scene_id)
     if not recs:
         raise ValueError(f"scene_id: {scene_id!r} has no finished frames in {root / 'manifest.jsonl'}")
     frames = sorted(recs) if frames is None else [int(f) for f in frames]
@@ -116,14 +114,14 @@ def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu"
     if "rgb" not in passes or "depth" not in passes:
         raise ValueError(f"{scene_id}: passes {passes} lack rgb/depth; flat swatches load with load_swatch")
     cams_path = root / layout.cameras_file(scene_id)
-    cams = read_cameras(cams_path)
+    cams = reader.cameras(scene_id)
     poses_all = cams.T_world_cam
     if max(frames) >= len(poses_all):
         raise ValueError(f"{cams_path}: T_world_cam: expected poses covering frames {frames}, "
                          f"got {len(poses_all)}")
     data = {p: [] for p in passes}
     for f in frames:
-        for p, arr in _read_passes(layout.resolve(root, recs[f]["file"]), passes).items():
+        for p, arr in _read_passes(reader.frame_path(recs[f]), passes).items():
             data[p].append(arr)
     cast = dict(device=device, dtype=dtype)
     tens = {p: torch.from_numpy(np.stack(v))[None].to(**cast) for p, v in data.items()}  # (1, L, H, W, C)

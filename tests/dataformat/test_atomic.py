@@ -49,11 +49,19 @@ def test_writer_that_writes_nothing_is_an_error(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-def test_remove_temp_files(tmp_path):
+def test_remove_temp_files_removes_only_our_temporaries(tmp_path):
+    """Only ``.s2m-tmp`` names go: a user's hidden files (.git, .ssh, .config) and others' temporaries stay."""
     (tmp_path / "keep.json").write_text(json.dumps(1))
-    (tmp_path / ".keep.json.tmp123").write_text("torn")
-    (tmp_path / ".render_scratch").mkdir()
-    (tmp_path / ".render_scratch" / "a.exr").write_bytes(b"")
-    removed = {p.name for p in remove_temp_files(tmp_path)}
-    assert removed == {".keep.json.tmp123", ".render_scratch"}
-    assert [p.name for p in tmp_path.iterdir()] == ["keep.json"]
+    (tmp_path / ".s2m-tmp123-keep.json").write_text("torn")
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "scenes" / ".s2m-tmp9-000000.exr").write_bytes(b"")
+    for hidden in (".git", ".ssh", ".config"):
+        (tmp_path / hidden).mkdir()
+        (tmp_path / hidden / "config").write_text("user's")
+    (tmp_path / ".keep.json.tmp123").write_text("another program's temporary")
+    (tmp_path / "notes.txt").write_text("user's")
+    removed = {p.relative_to(tmp_path).as_posix() for p in remove_temp_files(tmp_path)}
+    assert removed == {".s2m-tmp123-keep.json", "scenes/.s2m-tmp9-000000.exr"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        ".config", ".git", ".keep.json.tmp123", ".ssh", "keep.json", "notes.txt", "scenes"]
+    assert all((tmp_path / h / "config").read_text() == "user's" for h in (".git", ".ssh", ".config"))

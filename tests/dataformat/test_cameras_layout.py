@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dataformat.cameras import CONVENTION, read_cameras, write_cameras
-from dataformat.layout import resolve
+from dataformat.layout import check_scene_id, resolve
 
 K = [[50.0, 0.0, 31.5], [0.0, 50.0, 23.5], [0.0, 0.0, 1.0]]
 
@@ -46,6 +46,22 @@ def test_missing_field_and_file(tmp_path):
 
 def test_resolve_stays_inside(tmp_path):
     assert resolve(tmp_path, "scenes/a/frames/000000.exr") == tmp_path / "scenes" / "a" / "frames" / "000000.exr"
-    for bad in ("/etc/passwd", "scenes/../../x"):
-        with pytest.raises(ValueError, match="must be relative and stay inside"):
+    for bad in ("/etc/passwd", "scenes/../../x", "", "C:/x", "scenes\\..\\x", ".ssh/id", "a//b", "./a", 7):
+        with pytest.raises(ValueError, match="expected a relative path that stays inside the dataset"):
             resolve(tmp_path, bad)
+
+
+def test_resolve_refuses_a_symbolic_link_out_of_the_dataset(tmp_path):
+    root, outside = tmp_path / "data", tmp_path / "elsewhere"
+    (root / "scenes").mkdir(parents=True)
+    outside.mkdir()
+    (root / "scenes" / "room_0000").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(ValueError, match="leads outside the dataset"):
+        resolve(root, "scenes/room_0000/frames/000000.exr")
+
+
+@pytest.mark.parametrize("sid", ["../scenes/room_0000", "room/0", "", ".hidden", "a b", "x" * 129, None, "room\n"])
+def test_scene_id_is_one_plain_name(sid):
+    with pytest.raises(ValueError, match="expected one plain name"):
+        check_scene_id(sid)
+    assert check_scene_id("room_0000-b") == "room_0000-b"

@@ -20,8 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from dataformat import PASS_CHANNELS, layout, write_cameras, write_exr
-from dataformat.checksums import sha256_file, write_sha256sums
+from dataformat.checksums import sha256_file
 from dataformat.manifest import append_manifest
+from dataformat.seal import seal
 
 ROOM_PASSES = ["rgb", "depth", "normal", "diffuse", "specular", "roughness", "instance"]
 FAR = {(0, 0): 0.0, (0, 1): 13.107, (0, 2): 13.2, (0, 3): 20.0}
@@ -114,6 +115,5 @@ def make_dataset(root: Path, seed: int = 0) -> Path:
             "passes": {fam: {"present": sorted({p for s in scenes if s[1] == fam for p in s[5]}), "left_out": [],
                              "implied": {}, "scenes_with": {}, "scenes": sum(s[1] == fam for s in scenes)}
                        for fam in ("room", "flat")}}
-    (root / layout.DATASET_JSON).write_text(json.dumps(info))
-    write_sha256sums(root)
+    seal(root, info)  # dataset.json with the seal, SHA256SUMS
     return root

@@ -222,19 +222,20 @@ def test_failed_shard_is_retried_for_its_missing_frames_only(tmp_path, monkeypat
     assert os.path.isfile(out / "scenes" / "room_0000" / "frames" / "000000.exr")
 
 
-def test_one_build_per_folder(tmp_path):
-    from generator.build import BuildError, _lock
+def test_one_build_per_folder_whatever_its_spelling(tmp_path, monkeypatch):
+    """The lock is the folder's inode: a symbolic link, ``./`` or a trailing slash name the same folder."""
+    from dataformat import LockedError, folder_lock
 
     definition = tmp_path / "tiny.toml"
     definition.write_text(TINY)
     out = tmp_path / "out"
     out.mkdir()
-    held = _lock(out)  # as a running build holds it
-    try:
-        with pytest.raises(BuildError, match="another build is running"):
-            build(definition, out, workers=1, progress=False)
-    finally:
-        held.close()
+    (tmp_path / "alias").symlink_to(out, target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    with folder_lock(out, "build"):  # as a running build holds it
+        for spelling in (out, Path("alias"), Path("./out/"), Path("alias/../out")):
+            with pytest.raises(LockedError, match="in use by another build or export"):
+                build(definition, spelling, workers=1, progress=False)
     assert list(out.iterdir()) == []
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 from export_fixtures import make_dataset
 
+from dataformat.seal import seal
 from generator.export import ExportError, export_hf, export_tum, export_webdataset
 from generator.export.source import DatasetSource
 
@@ -41,10 +42,10 @@ def test_missing_frame_file(hand, tmp_path, fmt):
 
 
 @pytest.mark.parametrize("missing, message", [
-    ("dataset.json", "dataset.json: missing"),
-    ("manifest.jsonl", "manifest.jsonl: missing"),
-    ("scenes/room_0001/cameras.json", "room_0001/cameras.json: no cameras.json"),
-    ("scenes/flat_0000/scene.json", "flat_0000/scene.json: missing"),
+    ("dataset.json", r"hand: not a complete dataset \(dataset.json missing\); build or resume it with"),
+    ("manifest.jsonl", r"hand: not a complete dataset \(manifest.jsonl missing\)"),
+    ("scenes/room_0001/cameras.json", r"room_0001/cameras.json: missing \(the sealed dataset has it\)"),
+    ("scenes/flat_0000/scene.json", r"flat_0000/scene.json: missing \(the sealed dataset has it\)"),
 ])
 def test_missing_dataset_files(hand, tmp_path, missing, message):
     (hand / missing).unlink()
@@ -60,9 +61,12 @@ def test_unknown_scene_and_bad_manifest(hand, tmp_path):
         export_tum(hand, tmp_path / "out", scenes=["room_9999"], progress=False)
     with open(hand / "manifest.jsonl", "a") as f:
         f.write('{"scene_id": "room_0000"}\n')
+    with pytest.raises(ExportError, match=r"manifest.jsonl: changed since the dataset was sealed"):
+        export_hf(hand, tmp_path / "out", progress=False)
+    seal(hand, json.loads((hand / "dataset.json").read_text()))  # a malformed line, sealed: named by its line
     with pytest.raises(ExportError, match=r"manifest.jsonl:7: manifest line lacks 'family'"):
         export_hf(hand, tmp_path / "out", progress=False)
-    assert not (tmp_path / "out").exists() and not (tmp_path / ".out.partial").exists()
+    assert not (tmp_path / "out").exists() and not (tmp_path / ".s2m-partial-out").exists()
 
 
 def test_existing_output_needs_overwrite(hand, tmp_path):
@@ -71,13 +75,20 @@ def test_existing_output_needs_overwrite(hand, tmp_path):
     (out / "mine.txt").write_text("keep me")
     with pytest.raises(ExportError, match=f"{out}: exists and is not empty; pass --overwrite"):
         export_webdataset(hand, out, progress=False)
-    assert _listing(out) == ["mine.txt"] and not (tmp_path / ".out.partial").exists()
+    assert _listing(out) == ["mine.txt"] and not (tmp_path / ".s2m-partial-out").exists()
     res = subprocess.run([sys.executable, "-m", "generator", "export", "webdataset", str(hand), "--out", str(out),
                           "--no-progress"], capture_output=True, text=True, cwd=REPO)
     assert res.returncode == 1 and f"{out}: exists and is not empty" in res.stderr
-    export_webdataset(hand, out, overwrite=True, progress=False)
-    assert "mine.txt" not in _listing(out) and "export.json" in _listing(out)
-    assert _listing(tmp_path) == ["hand", "out"]  # the old folder is gone, no temporaries
+    # --overwrite replaces only an earlier export: a folder of the user's is refused and kept as it was
+    with pytest.raises(ExportError, match=f"{out}: is not an export \\(no export.json\\); --overwrite replaces only"):
+        export_webdataset(hand, out, overwrite=True, progress=False)
+    assert _listing(out) == ["mine.txt"] and _listing(tmp_path) == ["hand", "out"]
+    (out / "mine.txt").unlink()
+    export_webdataset(hand, out, progress=False)
+    first = _listing(out)
+    export_webdataset(hand, out, overwrite=True, progress=False)  # an export replaces an export
+    assert _listing(out) == first and "export.json" in first
+    assert _listing(tmp_path) == ["hand", "out"]  # no staging folder, no old folder beside OUT
     (tmp_path / "empty").mkdir()
     export_tum(hand, tmp_path / "empty", progress=False)  # an empty OUT is fine
 
@@ -87,8 +98,8 @@ def test_changed_frame_is_named_and_out_not_published(hand, tmp_path):
     victim.write_bytes(victim.read_bytes()[:-10] + b"0" * 10)
     with pytest.raises(ExportError, match=f"{victim}: sha256 differs from the manifest"):
         export_hf(hand, tmp_path / "out", progress=False)
-    assert not (tmp_path / "out").exists()  # the finished shards wait in .out.partial for a resume
-    assert (tmp_path / ".out.partial").is_dir()
+    assert not (tmp_path / "out").exists()  # the finished shards wait in .s2m-partial-out for a resume
+    assert (tmp_path / ".s2m-partial-out").is_dir()
 
 
 class Killed(Exception):
@@ -114,7 +125,7 @@ def _files(d: Path) -> dict[str, bytes]:
 
 @pytest.mark.parametrize("fmt, kwargs, done_after_kill", [
     # 2 room frames per shard: room-train-00000 (2 frames) and -00001 (1) finished, room-test-00000 not
-    ("webdataset", {"shard_mb": 0.007}, 3),
+    ("webdataset", {"shard_mb": 0.007, "min_shards": 1}, 3),
     ("hf", {"shard_mb": 0.007}, 3),
     ("tum", {}, 3),  # room_0000 (3 frames) finished, room_0001 not
 ])
@@ -129,7 +140,7 @@ def test_resume_after_a_kill(hand, tmp_path, monkeypatch, fmt, kwargs, done_afte
     res = export(hand, tmp_path / "out", progress=False, **kwargs)
     assert (res.frames_skipped, res.frames) == (done_after_kill, 6 - (fmt == "tum") - done_after_kill)
     assert _files(tmp_path / "out") == _files(tmp_path / "ref")  # byte for byte what a clean run writes
-    assert not (tmp_path / ".out.partial").exists()
+    assert not (tmp_path / ".s2m-partial-out").exists()
 
 
 def test_other_options_start_afresh(hand, tmp_path, monkeypatch):
