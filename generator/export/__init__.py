@@ -6,15 +6,30 @@
 
 Each reads the dataset through :mod:`dataformat` (:mod:`generator.export.source`: everything checked before
 anything is written), writes into a temporary sibling of OUT that it renames into place when done, and
-resumes a killed run from its finished units (:mod:`generator.export.staging`). docs/dataset.md
-("Exports") shows how to load each.
+resumes a killed run from its finished units (:mod:`generator.export.staging`). docs/usage.md ("Use it
+with …") shows how to load each with the tools users have.
 """
 
-from generator.export.common import DEFAULT_SHARD_MB, ExportResult
-from generator.export.hf import export_hf
-from generator.export.source import DatasetSource, ExportError
-from generator.export.tum import export_tum
-from generator.export.webdataset import export_webdataset
+import importlib
 
-__all__ = ["DEFAULT_SHARD_MB", "DatasetSource", "ExportError", "ExportResult", "export_hf", "export_tum",
-           "export_webdataset"]
+# Lazy (PEP 562): ``import generator.export.source`` — what the card needs — loads no exporter, and the build
+# (which writes the card) never imports one.
+_NAMES = {
+    "DEFAULT_MIN_SHARDS": "common", "DEFAULT_SHARD_MB": "common", "ExportResult": "common",
+    "DatasetSource": "source", "ExportError": "source",
+    "export_hf": "hf", "export_tum": "tum", "export_webdataset": "webdataset",
+}
+
+__all__ = sorted(_NAMES)
+
+
+def __getattr__(name: str):
+    if name not in _NAMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_NAMES[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -11,12 +11,17 @@ from typing import Any
 from dataformat import SPLITS, atomic_write_json
 from generator.export.source import DatasetSource, FrameRef
 
-__all__ = ["DEFAULT_SHARD_MB", "SUMMARY", "ExportResult", "ProgressBar", "Shard", "iter_loaded", "plan_shards",
-           "write_summary"]
+__all__ = ["DEFAULT_MIN_SHARDS", "DEFAULT_SHARD_MB", "SUMMARY", "ExportResult", "ProgressBar", "Shard", "iter_loaded",
+           "plan_shards", "write_summary"]
 
 DEFAULT_SHARD_MB = 256.0
 """Default shard size: at most this many MiB of uncompressed arrays per shard (Parquet, tar). Hugging Face
 suggests Parquet shards of a few hundred MB; WebDataset suggests 100 MB to 1 GB per tar."""
+
+DEFAULT_MIN_SHARDS = 8
+"""Default least number of shards per split of the WebDataset export (fewer where a split has fewer frames): a
+``DataLoader`` splits shards between its workers, and a worker without a shard raises, so ``num_workers`` up to
+this works on every split."""
 
 SUMMARY = "export.json"
 """The summary every export writes into OUT: format, source, options, digest, what was written."""
@@ -48,19 +53,24 @@ class ExportResult:
     summary: dict[str, Any]
 
 
-def plan_shards(source: DatasetSource, shard_mb: float) -> list[Shard]:
+def plan_shards(source: DatasetSource, shard_mb: float, min_shards: int = 1) -> list[Shard]:
     """Frames grouped by (family, split) and cut into shards of at most ``shard_mb`` MiB of arrays (at least
-    one frame each). Depends only on the source's frames and ``shard_mb``: a resumed export plans the same."""
+    one frame each) and at least ``min(min_shards, frames of the split)`` shards per split, consecutive frames
+    spread evenly (shard sizes differ by at most one). Depends only on the source's frames and the two
+    options: a resumed export plans the same."""
     if not shard_mb > 0:
         raise ValueError(f"shard size: expected MiB > 0, got {shard_mb}")
+    if isinstance(min_shards, bool) or not isinstance(min_shards, int) or min_shards < 1:
+        raise ValueError(f"min_shards: expected an integer >= 1, got {min_shards!r}")
     shards = []
     for family in source.families():
         per_shard = max(1, math.floor(shard_mb * 2**20 / source.frame_bytes(family)))
         for split in SPLITS:
             refs = source.frames(family, split)
-            n = math.ceil(len(refs) / per_shard)
+            n = max(math.ceil(len(refs) / per_shard), min(min_shards, len(refs)))
+            bounds = [-(-i * len(refs) // n) for i in range(n + 1)] if n else []  # ceil: the larger shards first
             for i in range(n):
-                shards.append(Shard(family, split, i, n, tuple(refs[i * per_shard:(i + 1) * per_shard])))
+                shards.append(Shard(family, split, i, n, tuple(refs[bounds[i]:bounds[i + 1]])))
     return shards
 
 

@@ -1,17 +1,34 @@
-"""``python -m generator export tum DIR --out OUT [--scene ID ...]``: TUM RGB-D folders, one per room scene.
+"""``python -m generator export tum DIR --out OUT [--scene ID ...] [--names gradslam]``: TUM RGB-D folders, one per
+room scene, ready for SLAM systems.
 
-The layout of the TUM RGB-D benchmark (Sturm et al. 2012), which ORB-SLAM, Open3D's reconstruction
-system and gradslam's loader read::
+The layout of the TUM RGB-D benchmark (Sturm et al. 2012), written through :mod:`dataformat.tum` (the one
+definition of the format, which ``method.io.load_tum`` reads through too)::
 
-    OUT/export.json                 what was exported; per scene: frames, frame rate, depths cut to 0
-    OUT/<scene_id>/
+    OUT/export.json                 what was exported; per scene: folder, frames, frame rate, depths cut to 0
+    OUT/<folder>/                   <scene_id>, or rgbd_dataset_freiburg0_<scene_id> with names="gradslam"
       rgb/<frame:06d>.png           8-bit sRGB (IEC 61966-2-1) of the linear rgb pass, clipped to [0, 1]
       depth/<frame:06d>.png         16-bit, z along the optical axis × 5000 (per metre), rounded; 0 = no depth
-      rgb.txt  depth.txt            "timestamp filename" per frame, '#' comments
-      associations.txt              "timestamp rgb/… timestamp depth/…" (rgb and depth are registered 1:1)
-      groundtruth.txt               "timestamp tx ty tz qx qy qz qw": T_world_cam (camera-to-world, OpenCV
-                                    camera: x right, y down, z forward), quaternion with qw >= 0
+      rgb.txt  depth.txt            three '#' lines as TUM's files, then "timestamp filename" per frame
+      associations.txt              "timestamp rgb/… timestamp depth/…" (rgb and depth are registered 1:1), no header
+      groundtruth.txt               three '#' lines, then "timestamp tx ty tz qx qy qz qw": T_world_cam
+                                    (camera-to-world, OpenCV camera: x right, y down, z forward), qw >= 0
       intrinsics.txt                "fx fy cx cy width height" (pixels; pixel (col, row) centred at (col, row))
+      orbslam3.yaml                 ORB-SLAM3 settings: intrinsics, size, fps, RGBD.DepthMapFactor 5000
+      open3d_config.json            Open3D reconstruction-system config: depth_scale 5000, depth_max above the
+                                    scene's farthest depth, path_dataset "." (this folder), path_intrinsic:
+      open3d_intrinsic.json         the camera as open3d.io.read_pinhole_camera_intrinsic reads it
+
+Which tool reads what (docs/usage.md shows each):
+
+- ORB-SLAM3: ``rgbd_tum ORBvoc.txt OUT/<folder>/orbslam3.yaml OUT/<folder> OUT/<folder>/associations.txt``
+  (its RGB-D ``LoadImages`` reads associations.txt, every line; the monocular one skips rgb.txt's three
+  header lines).
+- Open3D: from inside the sequence folder (the config's paths are relative to it, so the folder can move),
+  ``python .../reconstruction_system/run_system.py --config open3d_config.json --make --register --refine
+  --integrate``. ``RGBDImage.create_from_tum_format`` reads any frame pair but cuts depth at 4 m (a room's
+  far walls lie beyond), so use ``create_from_color_and_depth(depth_scale=5000, depth_trunc=depth_max)``.
+- gradslam: ``gradslam.datasets.TUM(OUT, height=H, width=W)`` with ``names="gradslam"`` (it refuses sub-folders
+  not named ``rgbd_dataset_freiburgX_NAME``); its intrinsics are TUM's defaults, so take K from intrinsics.txt.
 
 Timestamps are ``frame / fps`` seconds with fps the rate of the *stored* frames: the scene's handheld
 path is sampled at ``camera.path_rate_hz`` and the dataset keeps every ``camera.stride``-th pose
@@ -31,15 +48,23 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import atomic_write_text
+from dataformat import atomic_write_json, atomic_write_text
+from dataformat import tum as tumfmt
+from dataformat.tum import DEPTH_SCALE as TUM_DEPTH_SCALE
+from dataformat.tum import depth_to_png16
 from generator.export.common import ExportResult, ProgressBar, write_summary
 from generator.export.source import DatasetSource, ExportError, FrameRef
 from generator.export.staging import open_staging
 
-__all__ = ["DEFAULT_FPS", "TUM_DEPTH_SCALE", "depth_to_png16", "export_tum", "frame_rate", "tum_pose_lines"]
+__all__ = ["DEFAULT_FPS", "NAMES", "ORBSLAM3_SETTINGS", "OPEN3D_CONFIG", "OPEN3D_INTRINSIC", "TUM_DEPTH_SCALE",
+           "depth_to_png16", "export_tum", "folder_name", "frame_rate"]
 
-TUM_DEPTH_SCALE = 5000.0
-"""Depth PNG units per metre (TUM RGB-D)."""
+NAMES = ("scene", "gradslam")
+"""How sequence folders are named: the scene id, or ``rgbd_dataset_freiburg0_<scene id>`` (gradslam's TUM loader)."""
+
+ORBSLAM3_SETTINGS = "orbslam3.yaml"
+OPEN3D_CONFIG = "open3d_config.json"
+OPEN3D_INTRINSIC = "open3d_intrinsic.json"
 
 DEFAULT_FPS = 30.0
 """Frame rate (Hz) of a scene whose scene.json states none: the TUM sequences' (Kinect) 30 Hz."""
@@ -59,51 +84,21 @@ def frame_rate(spec: dict[str, Any], where: str = "scene.json") -> float:
     return float(rate) / stride
 
 
-def depth_to_png16(depth: np.ndarray) -> tuple[np.ndarray, int]:
-    """TUM depth image from z-depth in metres.
-
-    Args:
-        depth: (H, W) metres along the optical axis, 0 = no depth.
-
-    Returns:
-        ``(png (H, W) uint16, cut)``: ``round(depth · 5000)``; 0 where depth is 0 or negative, not
-        finite, or beyond the 16-bit range (rounded > 65535, from 13.1071 m); ``cut`` counts the pixels
-        that had a depth and lost it (beyond the range, or not finite).
-
-    Example:
-        >>> png, cut = depth_to_png16(np.array([[0.0, 1.0, 13.107, 13.1071, np.inf]]))
-        >>> png.tolist(), cut
-        ([[0, 5000, 65535, 0, 0]], 2)
-    """
-    d = np.asarray(depth, dtype=np.float64)
-    q = np.rint(np.where(np.isfinite(d), d, 0.0) * TUM_DEPTH_SCALE)
-    cut = ~np.isfinite(d) | (q > np.iinfo(np.uint16).max)
-    q[cut | (q < 0)] = 0
-    return q.astype(np.uint16), int(np.count_nonzero(cut & ~(d == 0)))
-
-
-def tum_pose_lines(timestamps: np.ndarray, T_world_cam: np.ndarray) -> list[str]:
-    """groundtruth.txt lines "timestamp tx ty tz qx qy qz qw" for (N,) seconds and (N, 4, 4) poses.
-
-    The rotation is that of the nearest rotation matrix (scipy's ``Rotation.from_matrix``; our poses are
-    orthonormal to ~1e-9), written as a unit quaternion with qw >= 0; numbers in full precision.
-    """
-    from scipy.spatial.transform import Rotation
-
-    T = np.asarray(T_world_cam, dtype=np.float64)
-    q = Rotation.from_matrix(T[:, :3, :3]).as_quat()  # (N, 4): x, y, z, w
-    q = np.where(q[:, 3:] < 0, -q, q)
-    return [" ".join([f"{t:.6f}"] + [repr(float(v)) for v in (*T[i, :3, 3], *q[i])])
-            for i, t in enumerate(timestamps)]
+def folder_name(scene_id: str, names: str = "scene") -> str:
+    """A scene's folder in the export: its id, or gradslam's ``rgbd_dataset_freiburg0_<id>`` (``names``)."""
+    if names not in NAMES:
+        raise ExportError(f"export tum: names = {names!r}: expected one of {list(NAMES)}")
+    return scene_id if names == "scene" else tumfmt.gradslam_name(scene_id)
 
 
 def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: ProgressBar) -> dict[str, Any]:
+    """Write one scene's folder into ``dst``."""
     from generator.worker import srgb8, write_png
 
     refs: list[FrameRef] = source.frames(scene_id=sid)
     fps = frame_rate(source.spec(sid), str(source.root / "scenes" / sid / "scene.json"))
     cams = source.cameras(sid)
-    cut = 0
+    cut, far = 0, 0.0
     for ref in refs:
         missing = [p for p in ("rgb", "depth") if p not in ref.passes]
         if missing:
@@ -113,34 +108,39 @@ def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: ProgressBar) -
         png, n = depth_to_png16(f.arrays["depth"])
         write_png(dst / "depth" / f"{ref.frame:06d}.png", png)
         cut += n
+        far = max(far, float(png.max()) / TUM_DEPTH_SCALE)
         bar.update()
     ts = np.array([r.frame / fps for r in refs])
     names = [f"{r.frame:06d}.png" for r in refs]
-    head = f"# {source.name}/{sid}, exported by python -m generator export tum\n"
-    atomic_write_text(dst / "rgb.txt", head + "# timestamp filename\n"
+    where = f"{source.name}/{sid}"
+    atomic_write_text(dst / "rgb.txt", tumfmt.header("color images", where, "timestamp filename")
                       + "".join(f"{t:.6f} rgb/{n}\n" for t, n in zip(ts, names)))
-    atomic_write_text(dst / "depth.txt", head + "# timestamp filename (16-bit PNG, 5000 per metre, 0 = no depth)\n"
+    atomic_write_text(dst / "depth.txt", tumfmt.header("depth maps (16-bit PNG, 5000 per metre, 0 = no depth)", where,
+                                                       "timestamp filename")
                       + "".join(f"{t:.6f} depth/{n}\n" for t, n in zip(ts, names)))
     atomic_write_text(dst / "associations.txt", "".join(f"{t:.6f} rgb/{n} {t:.6f} depth/{n}\n"
                                                         for t, n in zip(ts, names)))
     T = cams.T_world_cam[[r.frame for r in refs]]
-    atomic_write_text(dst / "groundtruth.txt", head + "# timestamp tx ty tz qx qy qz qw (T_world_cam, OpenCV camera)\n"
-                      + "".join(line + "\n" for line in tum_pose_lines(ts, T)))
-    K = cams.K
-    atomic_write_text(dst / "intrinsics.txt", "# fx fy cx cy width height (pixels, OpenCV: pixel centres at integers)\n"
-                      + " ".join(repr(float(v)) for v in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
-                      + f" {cams.width} {cams.height}\n")
-    return {"frames": len(refs), "fps": fps, "depth_cut": cut, "pixels": len(refs) * cams.width * cams.height}
+    tumfmt.write_trajectory(dst / "groundtruth.txt", ts, T, title="ground truth trajectory (T_world_cam, OpenCV "
+                            "camera: x right, y down, z forward)", source=where)
+    tumfmt.write_intrinsics(dst / "intrinsics.txt", cams.K, cams.width, cams.height)
+    atomic_write_text(dst / ORBSLAM3_SETTINGS, tumfmt.orbslam3_settings(cams.K, cams.width, cams.height, fps))
+    depth_max = tumfmt.depth_cutoff(far)
+    atomic_write_json(dst / OPEN3D_INTRINSIC, tumfmt.open3d_intrinsic(cams.K, cams.width, cams.height))
+    atomic_write_json(dst / OPEN3D_CONFIG, tumfmt.open3d_config(".", OPEN3D_INTRINSIC, depth_max, where))
+    return {"folder": dst.name, "frames": len(refs), "fps": fps, "depth_cut": cut, "far_m": far,
+            "depth_max": depth_max, "pixels": len(refs) * cams.width * cams.height}
 
 
 def export_tum(root: str | os.PathLike, out: str | os.PathLike, *, scenes: list[str] | None = None,
-               overwrite: bool = False, progress: bool = True) -> ExportResult:
+               names: str = "scene", overwrite: bool = False, progress: bool = True) -> ExportResult:
     """Write one TUM RGB-D folder per room scene (module docstring).
 
     Args:
         root: the dataset folder.
         out: the output folder.
         scenes: room scene ids (default: every room).
+        names: "scene" (folders named by scene id) or "gradslam" (``rgbd_dataset_freiburg0_<scene id>``).
         overwrite: replace a non-empty output folder.
         progress: show a progress bar (frames).
 
@@ -148,16 +148,18 @@ def export_tum(root: str | os.PathLike, out: str | os.PathLike, *, scenes: list[
         :class:`ExportResult`; ``summary["scenes"][scene_id]["depth_cut"]`` counts the pixels whose depth
         became 0 for being beyond 13.107 m (or not finite).
     """
+    folder_name("", names)  # a bad option is refused before anything is read
     source = DatasetSource(root, scenes, families=("room",))
-    params = {"format": "tum", "source": source.digest(), "scenes": source.scene_ids()}
-    staging = open_staging(out, params, overwrite=overwrite)
+    folders = {sid: folder_name(sid, names) for sid in source.scene_ids()}
+    params = {"format": "tum", "source": source.digest(), "scenes": source.scene_ids(), "names": names}
+    staging = open_staging(out, params, overwrite=overwrite, source=source.root)
     per_scene: dict[str, Any] = {}
     written = skipped = 0
     with ProgressBar(len(source.refs), f"export tum {source.name}", progress) as bar:
         for sid in source.scene_ids():
             done = staging.done(sid)
             if done is None:
-                done = _write_scene(source, sid, staging.dir / sid, bar)
+                done = _write_scene(source, sid, staging.dir / folders[sid], bar)
                 staging.mark_done(sid, done)
                 written += done["frames"]
             else:
@@ -165,7 +167,7 @@ def export_tum(root: str | os.PathLike, out: str | os.PathLike, *, scenes: list[
                 bar.update(done["frames"])
             per_scene[sid] = done
     summary = {"format": "tum", "dataset": source.name, "source_digest": params["source"],
-               "depth_scale": TUM_DEPTH_SCALE, "scenes": per_scene,
+               "depth_scale": TUM_DEPTH_SCALE, "names": names, "scenes": per_scene,
                "depth_cut": sum(s["depth_cut"] for s in per_scene.values())}
     write_summary(staging.dir, summary)
     staging.publish()

@@ -4,7 +4,8 @@
 
     OUT/export.json                       what was exported; per family and split: shard names, samples,
                                           and the brace pattern to stream them
-    OUT/<family>-<split>-<i:06d>.tar      consecutive frames of one family and split
+    OUT/<family>-<split>-<i:06d>.tar      consecutive frames of one family and split; at least
+                                          ``min_shards`` (8) tars per split, or one per frame if it has fewer
 
 One sample per frame, keyed ``<scene_id>_<frame:06d>``; its members:
 
@@ -18,8 +19,11 @@ One sample per frame, keyed ``<scene_id>_<frame:06d>``; its members:
   height.
 
 ``webdataset.WebDataset(url).decode()`` gives ``sample["rgb.npy"]`` etc. as numpy arrays and
-``sample["json"]`` as a dict. The tars are deterministic (sorted members, mtime 0, uid 0): the same frames
-give the same bytes.
+``sample["json"]`` as a dict. A ``torch.utils.data.DataLoader`` over a ``WebDataset`` hands each worker its
+own shards (``webdataset.split_by_worker``) and a worker left without one raises "No samples found": the
+shard count per split (``export.json``: ``shards[family][split]["shards"]``) bounds ``num_workers``, which
+is why every split has at least ``min_shards`` of them. The tars are deterministic (sorted members, mtime 0,
+uid 0): the same frames give the same bytes.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import numpy as np
 
 from dataformat import atomic_path
 from generator.export.common import (
+    DEFAULT_MIN_SHARDS,
     DEFAULT_SHARD_MB,
     ExportResult,
     ProgressBar,
@@ -82,8 +87,8 @@ def _write_shard(source: DatasetSource, s: Shard, path: Path, bar: ProgressBar) 
 
 
 def export_webdataset(root: str | os.PathLike, out: str | os.PathLike, *, scenes: list[str] | None = None,
-                      shard_mb: float = DEFAULT_SHARD_MB, overwrite: bool = False,
-                      progress: bool = True) -> ExportResult:
+                      shard_mb: float = DEFAULT_SHARD_MB, min_shards: int = DEFAULT_MIN_SHARDS,
+                      overwrite: bool = False, progress: bool = True) -> ExportResult:
     """Write the WebDataset shards of a dataset (module docstring).
 
     Args:
@@ -91,13 +96,15 @@ def export_webdataset(root: str | os.PathLike, out: str | os.PathLike, *, scenes
         out: the output folder.
         scenes: only these scene ids (default: all).
         shard_mb: at most this many MiB of arrays per tar (at least one sample).
+        min_shards: at least this many tars per split (one per frame where a split has fewer frames).
         overwrite: replace a non-empty output folder.
         progress: show a progress bar (frames).
     """
     source = DatasetSource(root, scenes)
-    shards = plan_shards(source, shard_mb)
-    params = {"format": "webdataset", "source": source.digest(), "shard_mb": shard_mb, "scenes": source.scene_ids()}
-    staging = open_staging(out, params, overwrite=overwrite)
+    shards = plan_shards(source, shard_mb, min_shards)
+    params = {"format": "webdataset", "source": source.digest(), "shard_mb": shard_mb, "min_shards": min_shards,
+              "scenes": source.scene_ids()}
+    staging = open_staging(out, params, overwrite=overwrite, source=source.root)
 
     def write(s):
         _write_shard(source, s, staging.dir / _shard_name(s), bar)
@@ -112,7 +119,8 @@ def export_webdataset(root: str | os.PathLike, out: str | os.PathLike, *, scenes
         g["samples"].append(len(s.frames))
         g["url"] = f"{s.family}-{s.split}-{{000000..{s.count - 1:06d}}}.tar"
     summary = {"format": "webdataset", "dataset": source.name, "source_digest": params["source"],
-               "shard_mb": shard_mb, "scenes": source.scene_ids(), "frames": len(source.refs), "shards": groups}
+               "shard_mb": shard_mb, "min_shards": min_shards, "scenes": source.scene_ids(), "frames": len(source.refs),
+               "shards": groups}
     write_summary(staging.dir, summary)
     staging.publish()
     return ExportResult(Path(out), written, skipped, summary)

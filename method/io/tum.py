@@ -5,10 +5,14 @@ comments), ``rgb/*.png`` (8-bit sRGB), ``depth/*.png`` (16-bit, metres × 5000, 
 ``groundtruth.txt`` ("timestamp tx ty tz qx qy qz qw": the colour camera's optical centre and orientation
 in the motion-capture world, i.e. ``T_world_cam``). Depth and colour are registered 1:1 by the driver.
 
+The format itself (lists, quaternion order, trajectories, depth scale) is defined once, in :mod:`dataformat.tum`,
+which the generator's TUM export writes through; this module reads through it into torch.
+
 Association (the benchmark's ``associate.py`` rule): every depth frame takes the colour frame and the
 ground-truth pose nearest in time; it is dropped if either is further than ``max_dt`` seconds away.
-Intrinsics are the published Freiburg calibrations, chosen from "freiburg1/2/3" in the folder name (else
-the ROS default 525/525/319.5/239.5); they assume OpenCV integer pixel centres. The colour values are
+Intrinsics: the folder's ``intrinsics.txt`` where there is one (our export writes it), else the published
+Freiburg calibrations, chosen from "freiburg1/2/3" in the folder name (else the ROS default
+525/525/319.5/239.5); they assume OpenCV integer pixel centres. The colour values are
 returned as stored (sRGB-encoded, scaled to [0, 1]); images are not undistorted.
 """
 
@@ -22,14 +26,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dataformat.atomic import atomic_write_text
+from dataformat import tum as tumfmt
+from dataformat.tum import DEPTH_SCALE as TUM_DEPTH_SCALE
+from dataformat.tum import matrix_to_quaternion, quaternion_to_matrix
+from dataformat.tum import read_list as _read_list
+from dataformat.tum import read_trajectory as read_tum_trajectory
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["TUM_INTRINSICS", "TUM_DEPTH_SCALE", "RGBDSequence", "load_tum", "read_tum_trajectory",
            "write_tum_trajectory", "quaternion_to_matrix", "matrix_to_quaternion", "read_png"]
-
-TUM_DEPTH_SCALE = 5000.0
-"""Depth PNG value per metre."""
 
 TUM_INTRINSICS = {
     "freiburg1": (517.3, 516.5, 318.6, 255.3),
@@ -69,79 +74,12 @@ def read_png(path: Path) -> np.ndarray:
         return np.array(im)
 
 
-def _read_list(path: Path, ncols: int) -> list[list[str]]:
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: missing")
-    rows = []
-    for i, line in enumerate(path.read_text().splitlines(), 1):
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        parts = line.replace(",", " ").split()
-        if len(parts) < ncols:
-            raise ValueError(f"{path}:{i}: expected {ncols} fields, got {len(parts)}: {line!r}")
-        rows.append(parts)
-    return rows
-
-
-def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from quaternions (..., 4) in TUM's order (qx, qy, qz, qw); normalised first."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
-    """Quaternions (..., 4) as (qx, qy, qz, qw) with qw ≥ 0 from rotation matrices (..., 3, 3).
-
-    Shepperd's method: take the largest of 1 + tr, 1 + 2R₀₀ − tr, … under the square root (no cancellation).
-    """
-    R = np.asarray(R, dtype=np.float64)
-    tr = np.trace(R, axis1=-2, axis2=-1)
-    cand = np.stack([1 + tr, 1 + 2 * R[..., 0, 0] - tr, 1 + 2 * R[..., 1, 1] - tr, 1 + 2 * R[..., 2, 2] - tr], -1)
-    k = np.argmax(cand, -1)
-    s = np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))  # = 4·|component|/2
-    d = lambda i, j: R[..., i, j] - R[..., j, i]  # noqa: E731
-    a = lambda i, j: R[..., i, j] + R[..., j, i]  # noqa: E731
-    q = np.where(k[..., None] == 0, np.stack([d(2, 1), d(0, 2), d(1, 0), s * s], -1),
-        np.where(k[..., None] == 1, np.stack([s * s, a(0, 1), a(0, 2), d(2, 1)], -1),
-        np.where(k[..., None] == 2, np.stack([a(0, 1), s * s, a(1, 2), d(0, 2)], -1),
-                 np.stack([a(0, 2), a(1, 2), s * s, d(1, 0)], -1))))  # noqa: E128
-    q = q / (2 * s[..., None])
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., 3:] < 0, -q, q)
-
-
-def read_tum_trajectory(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Read "timestamp tx ty tz qx qy qz qw" lines.
-
-    Returns:
-        timestamps (N,) float64 and T_world_cam (N, 4, 4) float64.
-    """
-    rows = np.array([[float(v) for v in r[:8]] for r in _read_list(Path(path), 8)], dtype=np.float64)
-    if rows.size == 0:
-        raise ValueError(f"{path}: no poses")
-    T = np.tile(np.eye(4), (len(rows), 1, 1))
-    T[:, :3, :3] = quaternion_to_matrix(rows[:, 4:8])
-    T[:, :3, 3] = rows[:, 1:4]
-    return rows[:, 0], T
-
-
 def write_tum_trajectory(path: str | os.PathLike, timestamps, T_world_cam) -> None:
-    """Write poses (N, 4, 4) camera-to-world with timestamps (N,) as a TUM trajectory, atomically."""
+    """Write poses (N, 4, 4) camera-to-world (tensor or array) with timestamps (N,) as a TUM trajectory,
+    atomically (:func:`dataformat.tum.write_trajectory`: three header lines, qw >= 0)."""
     T = np.asarray(torch.as_tensor(T_world_cam).detach().cpu().double(), dtype=np.float64)
-    ts = np.asarray(timestamps, dtype=np.float64).reshape(-1)
-    if T.ndim != 3 or T.shape[1:] != (4, 4) or len(ts) != len(T):
-        raise ValueError(f"T_world_cam: expected ({len(ts)}, 4, 4) matching timestamps, got {T.shape}")
-    q = matrix_to_quaternion(T[:, :3, :3])
-    lines = ["# timestamp tx ty tz qx qy qz qw"]
-    lines += [" ".join([f"{t:.6f}"] + [f"{v:.9f}" for v in (*T[i, :3, 3], *q[i])]) for i, t in enumerate(ts)]
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    tumfmt.write_trajectory(path, np.asarray(timestamps, dtype=np.float64).reshape(-1), T,
+                            title="estimated trajectory (T_world_cam)", source=str(Path(path).name))
 
 
 def _nearest(query: np.ndarray, ref: np.ndarray, max_dt: float) -> np.ndarray:
@@ -155,6 +93,9 @@ def _nearest(query: np.ndarray, ref: np.ndarray, max_dt: float) -> np.ndarray:
 
 
 def _guess_intrinsics(root: Path) -> tuple[float, float, float, float]:
+    if (root / "intrinsics.txt").is_file():  # our export's
+        K, _, _ = tumfmt.read_intrinsics(root / "intrinsics.txt")
+        return float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])
     m = re.search(r"freiburg([123])", str(root.resolve()))
     return TUM_INTRINSICS[f"freiburg{m.group(1)}"] if m else TUM_INTRINSICS["default"]
 
@@ -190,7 +131,7 @@ def load_tum(root: str | os.PathLike, frames=None, *, max_dt: float = 0.02, intr
         root: folder with rgb.txt, depth.txt (and groundtruth.txt for poses).
         frames: indices into the associated frame list (default: all), e.g. ``range(0, 100, 5)``.
         max_dt: largest time offset (s) for colour and pose association.
-        intrinsics: (fx, fy, cx, cy) overriding the Freiburg calibration.
+        intrinsics: (fx, fy, cx, cy) overriding intrinsics.txt or the Freiburg calibration.
         depth_scale: PNG units per metre.
 
     Returns:

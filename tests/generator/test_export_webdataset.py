@@ -59,11 +59,11 @@ def check_samples(root: Path, out: Path) -> int:
 def test_stream_back_equal_and_deterministic(tmp_path):
     root = make_dataset(tmp_path / "hand")
     # 0.007 MiB = 7340 B of arrays per shard, room frames 3264 B: two per shard, room train (3 frames) → 2 shards
-    res = export_webdataset(root, tmp_path / "a", shard_mb=0.007, progress=False)
+    res = export_webdataset(root, tmp_path / "a", shard_mb=0.007, min_shards=1, progress=False)
     assert res.summary["shards"]["room"]["train"] == {"shards": ["room-train-000000.tar", "room-train-000001.tar"],
                                                       "samples": [2, 1], "url": "room-train-{000000..000001}.tar"}
     assert check_samples(root, tmp_path / "a") == 6
-    export_webdataset(root, tmp_path / "b", shard_mb=0.007, progress=False)
+    export_webdataset(root, tmp_path / "b", shard_mb=0.007, min_shards=1, progress=False)
     for tar in (tmp_path / "a").glob("*.tar"):
         assert tar.read_bytes() == (tmp_path / "b" / tar.name).read_bytes()  # same frames, same bytes
 
@@ -76,3 +76,43 @@ def test_tiny_dataset_through_the_cli(tiny_dataset, tmp_path):
     assert res.returncode == 0, res.stderr
     assert check_samples(tiny_dataset, tmp_path / "wds") == len(
         latest_records(read_manifest(tiny_dataset / "manifest.jsonl", strict=True)))
+    summary = json.loads((tmp_path / "wds" / "export.json").read_text())
+    for splits in summary["shards"].values():
+        for g in splits.values():
+            assert len(g["shards"]) == min(8, sum(g["samples"]))  # the default --min-shards
+
+
+def test_every_split_has_min_shards(tmp_path):
+    """At least min(min_shards, frames) tars per split, sizes differing by at most one frame, frames in order."""
+    root = make_dataset(tmp_path / "hand")
+    res = export_webdataset(root, tmp_path / "a", progress=False)  # default: 8, more than any split's frames here
+    got = {(fam, split): g["samples"] for fam, splits in res.summary["shards"].items() for split, g in splits.items()}
+    assert got == {("room", "train"): [1, 1, 1], ("room", "test"): [1, 1], ("flat", "val"): [1]}
+    res = export_webdataset(root, tmp_path / "b", min_shards=2, progress=False)
+    assert res.summary["shards"]["room"]["train"]["samples"] == [2, 1] and res.summary["min_shards"] == 2
+    assert check_samples(root, tmp_path / "b") == 6
+    with pytest.raises(ValueError, match="min_shards: expected an integer >= 1, got 0"):
+        export_webdataset(root, tmp_path / "c", min_shards=0, progress=False)
+
+
+def _loader_keys(url: str, num_workers: int) -> list[str]:
+    import torch.utils.data
+
+    ds = wds.WebDataset(url, shardshuffle=False).decode()
+    loader = torch.utils.data.DataLoader(ds, batch_size=None, num_workers=num_workers)
+    return [s["__key__"] for s in loader]
+
+
+def test_dataloader_with_two_workers_reads_one_split(tmp_path):
+    """torch's DataLoader at num_workers=2 over one split streams every sample once: each worker gets shards of its
+    own (webdataset.split_by_worker). With one shard per split the second worker has none and webdataset raises,
+    which is what the default min_shards prevents."""
+    root = make_dataset(tmp_path / "hand")
+    export_webdataset(root, tmp_path / "wds", progress=False)
+    url = json.loads((tmp_path / "wds" / "export.json").read_text())["shards"]["room"]["train"]["url"]
+    keys = _loader_keys(str(tmp_path / "wds" / url), num_workers=2)
+    assert sorted(keys) == [f"room_0000_{f:06d}" for f in range(3)]
+    export_webdataset(root, tmp_path / "one", min_shards=1, progress=False)  # one tar per split
+    url = json.loads((tmp_path / "one" / "export.json").read_text())["shards"]["room"]["train"]["url"]
+    with pytest.raises(ValueError, match="No samples found"):
+        _loader_keys(str(tmp_path / "one" / url), num_workers=2)

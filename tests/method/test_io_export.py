@@ -57,7 +57,9 @@ def test_trajectory_round_trip(tmp_path):
     t2, T2 = load_trajectory_tum(tmp_path / "traj.txt")
     assert np.abs(t2 - ts).max() < 1e-6  # written with 6 decimals, as TUM does
     assert np.abs(T2 - T).max() < 1e-8
-    line = (tmp_path / "traj.txt").read_text().splitlines()[1].split()
+    lines = (tmp_path / "traj.txt").read_text().splitlines()
+    assert [s.startswith("#") for s in lines[:4]] == [True, True, True, False]  # three header lines, as TUM's files
+    line = lines[3].split()
     assert len(line) == 8 and float(line[7]) >= 0  # qw last, canonical sign
     with pytest.raises(ValueError, match="T_world_cam: expected"):
         save_trajectory_tum(tmp_path / "bad.txt", torch.eye(4)[None], [0.0, 1.0])
