@@ -88,9 +88,10 @@ def _export(args: argparse.Namespace) -> int:
         if args.format == "hf":
             res = export_hf(args.dataset, args.out, beside=args.beside, shard_mb=args.shard_mb, **common)
         elif args.format == "tum":
-            res = export_tum(args.dataset, args.out, **common)
+            res = export_tum(args.dataset, args.out, names=args.names, **common)
         else:
-            res = export_webdataset(args.dataset, args.out, shard_mb=args.shard_mb, **common)
+            res = export_webdataset(args.dataset, args.out, shard_mb=args.shard_mb, min_shards=args.min_shards,
+                                    **common)
     except ExportError as e:
         print(f"generator export {args.format}: {e}", file=sys.stderr)
         return 1
@@ -107,7 +108,7 @@ def _export(args: argparse.Namespace) -> int:
 
 def _add_export_parser(sub) -> None:
     """``export {hf,tum,webdataset}``: the dataset in the formats users' tools read (generator/export/)."""
-    from generator.export import DEFAULT_SHARD_MB
+    from generator.export import DEFAULT_MIN_SHARDS, DEFAULT_SHARD_MB
 
     e = sub.add_parser("export", help="write the dataset as Parquet (hf), TUM RGB-D folders (tum) or tar shards "
                        "(webdataset)", description="Exports for the tools users already have; a killed export "
@@ -134,6 +135,14 @@ def _add_export_parser(sub) -> None:
         if fmt != "tum":
             f.add_argument("--shard-mb", type=float, default=DEFAULT_SHARD_MB,
                            help="at most this many MiB of uncompressed arrays per shard (default: %(default)s)")
+        if fmt == "webdataset":
+            f.add_argument("--min-shards", type=int, default=DEFAULT_MIN_SHARDS,
+                           help="at least this many shards per split, or one per frame where a split has fewer "
+                           "(DataLoader num_workers up to it all get data; default: %(default)s)")
+        if fmt == "tum":
+            f.add_argument("--names", choices=("scene", "gradslam"), default="scene",
+                           help="folder names: the scene id, or rgbd_dataset_freiburg0_<id> as gradslam's TUM loader "
+                           "expects (default: %(default)s)")
         f.add_argument("--overwrite", action="store_true", help="replace OUT if it exists and is not empty")
         f.add_argument("--no-progress", action="store_true", help="no progress bar")
         f.set_defaults(func=_export)
