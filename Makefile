@@ -1,4 +1,4 @@
-# The user's interface: make setup | dataset | benchmark | tables | test (| test-fast | lint)
+# The user's interface: make setup | dataset | benchmark | tables | publish | test (| test-fast | lint)
 # Every target installs what it needs on first use (system packages included).
 PY       ?= python3
 VENV     := .venv
@@ -10,7 +10,7 @@ STAMP    := $(VENV)/.installed
 # Extra arguments, e.g. make dataset ARGS="--executor ray --address auto"
 ARGS     ?=
 
-.PHONY: setup dataset benchmark tables test test-fast lint gradslam-env
+.PHONY: setup dataset benchmark tables publish test test-fast lint gradslam-env
 
 setup: $(STAMP)
 
@@ -34,6 +34,12 @@ benchmark: $(STAMP)
 
 tables: $(STAMP)
 	$(PYTHON) -m bench tables results --out results/README.md $(ARGS)
+
+# Copy results/$(DATASET)/'s tables and CSVs (no renders) to docs/results/$(DATASET)-$(PROFILE)/, only from a run
+# a clean commit made (and a clean checkout), then refresh README.md's Results from docs/results/default-default/.
+publish: $(STAMP)
+	$(PYTHON) -m bench.publish results/$(DATASET) --profile $(PROFILE) --out docs/results/$(DATASET)-$(PROFILE)
+	$(PYTHON) docs/splice_results.py
 
 # The whole suite: tests/ and every docstring example of the packages (pyproject's pytest options).
 test: $(STAMP)

@@ -1,24 +1,26 @@
-"""Copy selected sections of results/README.md (made by `make tables`) verbatim into README.md's Results.
+"""README.md's Results: the headline table, copied from the published tables under docs/results/.
 
-    python docs/splice_results.py            # repo root, after `make benchmark && make tables`
-    python docs/splice_results.py --results results/README.md --readme README.md --dataset default
+    python docs/splice_results.py            # repo root; `make publish` runs it after copying the tables
+    python docs/splice_results.py --check    # exit 1 when README.md's Results differ from docs/results
+    python docs/splice_results.py --published docs/results/default-default --readme README.md
 
-The excerpt is taken from the ``## <dataset>`` section that :func:`bench.tables.render_readme` writes: the
-wall-time table, the geometry track's "Targets" table, the loss-estimator track's "Cost per training step"
-table (with the track's intro), and the materials track's intro, its ``flat`` table, its claims and the
-thesis's Table 1. Tracks' own headings are found at whatever depth ``bench.tables.demote_headings`` put
-them. It replaces what lies between README.md's ``## Results`` and ``## What is where`` (written atomically)
-and prints "ok".
+The headline has one row per question the benchmark answers (:data:`HEADLINE`), each with the anchor it is
+read against (gradslam 0.1.0, Open3D, a target, the thesis's Table 1) and a verdict. Every cell is a cell
+of a CSV under ``<published>/tables/`` (``bench.publish`` writes them: each titled table of a track's
+report, exactly the frame shown), printed with ``bench.report.format_number``, so the headline and the
+published Markdown show the same digits. A row names its rows by column values; a value ending in ``*``
+matches a prefix; ``pick`` chooses one of several rows (the worst) and adds ``n`` and ``n_met``.
 
-It never copies the Settings section (command, dataset folder, machine, versions), and it refuses — naming
-what it found — when the excerpt would carry a commit hash, a ``-dirty`` build state or a machine path, or
-when the results were published with ``--allow-dirty`` (README.md speaks to users; provenance lives in
-dataset.json and run.json).
+It replaces what lies between README.md's ``## Results`` and the next ``## `` heading (written atomically)
+and prints "ok". It refuses — naming what it found — when a table or row is missing, or when the text
+would carry a commit hash, a ``-dirty`` build state or a machine path (README.md speaks to users; how the
+numbers were made is in the published folder's provenance.json).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 import sys
 from pathlib import Path
@@ -27,25 +29,75 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # run as a script from any folder
     sys.path.insert(0, str(REPO))
 
+PUBLISHED = Path("docs/results/default-default")
+"""The published run README.md's headline reads (relative to the repository root)."""
 README_START = "## Results\n"
-README_END = "\n## What is where"
-WALL = "Wall time per track (s)"
-TARGETS = ("geometry", "Targets")
-STEPS = ("loss_estimators", "Cost per training step")
-FLAT = ("materials", "flat")
-CLAIMS = ("materials", "Claims (paired over seeds × swatches)")
-THESIS = ("materials", "Thesis Table 1 (§4.5.1)")
-DIRTY_BANNER = "Published with `--allow-dirty`"
+_NEXT_SECTION = re.compile(r"^## ", re.M)
+TARGETS = "geometry/targets"
+STEPS = "loss_estimators/cost_per_training_step"
+CLAIMS = "materials/claims_paired_over_seeds_swatches"
+THESIS = "materials/thesis_table_1_4_5_1"
 
-INTRO = """
-The published table is `results/README.md`, rendered by `make tables` from the CSVs of every
-`results/<dataset>/` (`python -m bench tables results`); no number in it is typed by hand, and the
-excerpt below is copied from it. [docs/benchmark.md](docs/benchmark.md) explains every track and how
-to read error against run time.
 
-"""
+@dataclasses.dataclass(frozen=True)
+class Source:
+    """Rows of ``tables/<table>.csv`` whose columns equal ``where`` (a value ending in ``*``: a prefix)."""
 
-_HEADING = re.compile(r"^(#{1,6}) (.*)$", re.M)
+    table: str
+    where: dict
+    pick: str | None = None
+    """None: exactly one row must match; "max <column>": the matching row with the largest value there."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Row:
+    """One headline row: ``ours``, ``anchor`` and ``verdict`` are templates over the sources' cells."""
+
+    question: str
+    sources: dict[str, Source]
+    ours: str
+    anchor: str
+    verdict: str
+
+
+def _target(target: str, method: str, sequence: str = "synthetic_240x320", **more) -> Source:
+    return Source(TARGETS, {"target": target, "sequence": sequence, "method": method, **more})
+
+
+HEADLINE = (
+    Row("Is ∇PointFusion faster than gradslam? (s per frame, 240×320, 32 frames)",
+        {"r": _target("fusion ≥ 5× gradslam's speed", "ours_fusion", frames=32)},
+        "{r[measured]}", "gradslam 0.1.0: {r[reference]}", "{r[ratio]}× faster; target ≥ 5×: {r[met]}"),
+    Row("Is ICP fast enough? (s per frame, 240×320)", {"r": _target("ICP ≤ 0.1 s/frame", "ours_icp", frames=32)},
+        "{r[measured]}", "target: {r[reference]}", "{r[met]}"),
+    Row("Is the map smaller than gradslam's? (points after 32 frames, 240×320)",
+        {"r": _target("map ≤ 0.5× gradslam's points", "ours_fusion_scaled")},
+        "{r[measured]}", "gradslam 0.1.0: {r[reference]}", "{r[ratio]}×; target ≤ 0.5×: {r[met]}"),
+    Row("… and as complete? (recall within 1 cm)", {"r": _target("recall@1cm ≥ gradslam's", "ours_fusion_scaled")},
+        "{r[measured]}", "gradslam 0.1.0: {r[reference]}", "{r[met]}"),
+    Row("… and as accurate? (mean exact surface error, m)",
+        {"r": _target("mean surface error ≤ gradslam's (m)", "ours_fusion_scaled")},
+        "{r[measured]}", "gradslam 0.1.0: {r[reference]}", "{r[ratio]}×; {r[met]}"),
+    Row("Does ICP track the rendered rooms as well as Open3D? (ATE in m, the room where Open3D comes closest)",
+        {"r": Source(TARGETS, {"target": "ATE ≤ 1.25× Open3D multi-scale", "sequence": "room_*",
+                               "method": "ours_icp"}, pick="max ratio")},
+        "{r[measured]} ({r[sequence]})", "Open3D multi-scale ICP: {r[reference]}",
+        "≤ 1.25× Open3D's on {r[n_met]} of {r[n]} rooms"),
+    Row("Is L_IR cheap? (cost of a training step, × L_R with 9 renders)", {"r": Source(STEPS, {"loss": "L_IR"})},
+        "{r[ratio_to_lr9]}×", "target: ≤ {r[target_ratio]}×", "target met: {r[meets_target]}"),
+    Row("Is L_DR no dearer than L_R? (same)", {"r": Source(STEPS, {"loss": "L_DR"})},
+        "{r[ratio_to_lr9]}×", "target: ≤ {r[target_ratio]}×", "target met: {r[meets_target]}"),
+    Row("Does L_DR beat L_R on flat swatches? (mean SSIM, paired difference, 95 % interval)",
+        {"c": Source(CLAIMS, {"claim": "flat: L_DR > L_R (mean)"}), "a": Source(THESIS, {"loss": "L_DR"}),
+         "b": Source(THESIS, {"loss": "L_R"})},
+        "{c[diff]} [{c[ci95_low]}, {c[ci95_high]}]", "thesis: {a[mean]} vs {b[mean]}", "{c[verdict]}"),
+    Row("Does L_IR beat L_R on specular albedo? (SSIM, same)",
+        {"c": Source(CLAIMS, {"claim": "flat: L_IR > L_R (specular)"}), "a": Source(THESIS, {"loss": "L_IR"}),
+         "b": Source(THESIS, {"loss": "L_R"})},
+        "{c[diff]} [{c[ci95_low]}, {c[ci95_high]}]", "thesis: {a[specular]} vs {b[specular]}", "{c[verdict]}"),
+)
+"""The questions the benchmark answers, one row each (at most 10: the full tables are a link away)."""
+
 # What README.md must not carry: a git hash (7–40 hex digits with a letter and a digit), a build state, a path
 # under a machine's folders.
 _FORBIDDEN = {
@@ -56,119 +108,118 @@ _FORBIDDEN = {
 
 
 class SpliceError(ValueError):
-    """results/README.md lacks a section the excerpt needs, or the excerpt would leak provenance."""
+    """The published tables lack a table or row the headline needs, or the text would leak provenance."""
 
 
-def _block(md: str, level: int, title: str, where: str) -> str:
-    """The text of heading ``#*level title`` of ``md`` up to the next heading of that level or shallower."""
-    heads = [(m.start(), m.end(), len(m.group(1)), m.group(2).strip()) for m in _HEADING.finditer(md)]
-    for k, (_, end, depth, text) in enumerate(heads):
-        if depth == level and text == title:
-            stop = next((s for s, _, d, _ in heads[k + 1:] if d <= level), len(md))
-            return md[end:stop]
-    raise SpliceError(f"{where}: no '{'#' * level} {title}' section (is it the report of `make tables`?)")
+def _read(published: Path, table: str):
+    import pandas as pd
+
+    path = published / "tables" / f"{table}.csv"
+    if not path.exists():
+        raise SpliceError(f"{path}: missing (is {published} a folder `make publish` wrote?)")
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
 
 
-def _subsection(md: str, title: str, where: str) -> str:
-    """The table titled ``title`` (a heading of any depth): its caption and rows, up to the table's last row.
+def _cells(row, group) -> dict[str, str]:
+    import numpy as np
 
-    A titled table renders as heading, caption, rows (:func:`bench.tables.render_report`); what follows the
-    rows (prose, a figure) belongs to the next report item.
-    """
-    for m in _HEADING.finditer(md):
-        if m.group(2).strip() == title:
-            nxt = _HEADING.search(md, m.end())
-            lines, out = md[m.end():nxt.start() if nxt else len(md)].strip().split("\n"), []
-            for i, line in enumerate(lines):
-                out.append(line)
-                if line.startswith("|") and (i + 1 == len(lines) or not lines[i + 1].startswith("|")):
-                    return "\n".join(out)
-            raise SpliceError(f"{where}: '{title}' holds no table")
-    raise SpliceError(f"{where}: no heading '{title}' (has the track's report changed?)")
+    from bench.report import format_number
+
+    cells = {c: ("met" if v else "not met") if isinstance(v, bool | np.bool_) else format_number(v)
+             for c, v in row.items()}
+    cells["n"] = str(len(group))
+    if "met" in group.columns:
+        cells["n_met"] = str(int(group["met"].astype(bool).sum()))
+    return cells
 
 
-def _prose_before_headings(md: str) -> str:
-    m = _HEADING.search(md)
-    return md[:m.start() if m else len(md)].strip()
+def _select(published: Path, src: Source, question: str) -> dict[str, str]:
+    df = _read(published, src.table)
+    mask = df.index == df.index
+    for col, want in src.where.items():
+        if col not in df.columns:
+            raise SpliceError(f"tables/{src.table}.csv: no column {col!r} (has {list(df.columns)})")
+        if isinstance(want, str) and want.endswith("*"):
+            mask &= df[col].astype(str).str.startswith(want[:-1])
+        else:
+            mask &= df[col] == want
+    rows = df[mask]
+    if rows.empty or (src.pick is None and len(rows) != 1):
+        raise SpliceError(f"tables/{src.table}.csv: {len(rows)} rows where {src.where} (the headline row "
+                          f"{question!r} needs {'one' if src.pick is None else 'some'})")
+    if src.pick is None:
+        return _cells(rows.iloc[0], rows)
+    _, col = src.pick.split()
+    return _cells(rows.loc[rows[col].idxmax()], rows)
 
 
-def excerpt(results_md: str, dataset: str = "default", where: str = "results/README.md") -> str:
-    """The Markdown copied into README.md from the ``## dataset`` section of ``results_md``.
+def headline(published: Path) -> str:
+    """The Markdown of the headline table, every cell from ``published/tables/``."""
+    from bench.report import _markdown
 
-    Raises :class:`SpliceError` naming the missing section, or what would leak (see the module docstring).
-    """
-    if DIRTY_BANNER in results_md:
-        raise SpliceError(f"{where}: published with --allow-dirty; README.md shows only results of a clean "
-                          "commit (commit, re-run the tracks and `make tables`)")
-    ds = _block(results_md, 2, dataset, where)
-    track = {name: _block(ds, 3, name, f"{where} ## {dataset}") for name in ("geometry", "loss_estimators",
-                                                                                 "materials")}
-    wall = _subsection(ds, WALL, f"{where} ## {dataset}")
-    targets = _subsection(track[TARGETS[0]], TARGETS[1], f"{where} ### {TARGETS[0]}")
-    steps = (_prose_before_headings(track[STEPS[0]]) + "\n\n"
-             + _subsection(track[STEPS[0]], STEPS[1], f"{where} ### {STEPS[0]}"))
-    mat_intro = _prose_before_headings(track["materials"])
-    flat, claims, thesis = (_subsection(track[t], title, f"{where} ### {t}") for t, title in (FLAT, CLAIMS, THESIS))
-    body = f"""From `results/README.md` of one {dataset} run on 2 CPU cores (the full file also has the render,
-loss-estimator and stability tables, the plots and every setting, the machine included):
+    out = []
+    for row in HEADLINE:
+        cells = {name: _select(published, src, row.question) for name, src in row.sources.items()}
+        out.append([row.question, *(t.format(**cells) for t in (row.ours, row.anchor, row.verdict))])
+    return _markdown(["question", "this benchmark", "anchor", "verdict"], out)
 
-**Wall time per track (s)**
 
-{wall}
+def results_section(published: Path, link: str) -> str:
+    """README.md's Results section (without its heading) from ``published``; ``link``: its path from README."""
+    from bench.report import format_number
 
-**Geometry: the targets on every sequence** (∇PointFusion and ICP against gradslam 0.1.0 and Open3D's
-multi-scale ICP, same run; `ratio` is measured / reference, `met` whether the target holds)
+    wall = _read(published, "wall")
+    per_track = ", ".join(f"{t} {format_number(w)}" for t, w in zip(wall["track"], wall["wall_s"], strict=True))
+    body = f"""
+One run of the `default` profile on 2 CPU cores (`make benchmark`). Every number below is copied
+from [the published tables]({link}/README.md) (`make publish`: every table in full, its CSV, and
+how the run was made); [docs/benchmark.md](docs/benchmark.md) explains each track and how to read
+error against run time.
 
-{targets}
+{headline(published)}
+Wall seconds per track in that run: {per_track}.
 
-**Loss cost per training step** (targets: L_IR ≤ 0.2×, L_DR ≤ 1× L_R with 9 renders).
-L_R is autograd through the renderer, as the published L_R code; `L_DR` is timed as used (closed-form
-per-pixel gradients, `method.material.disentangled`), `L_DR autograd` the like-for-like row.
-{steps}
-
-**Materials, flat network (the thesis's Table 1).** {mat_intro}
-
-{flat}
-
-**{CLAIMS[1]}**
-
-{claims}
-
-**{THESIS[1]}**
-
-{thesis}
 """
-    from bench.tables import rebase_links
-
-    body = rebase_links(body, "results")  # links of results/README.md are relative to results/
     leaks = [f"{what} ({m.group(0)!r})" for what, rx in _FORBIDDEN.items() for m in [rx.search(body)] if m]
     if leaks:
-        raise SpliceError(f"{where}: the excerpt would put {', '.join(leaks)} into README.md")
+        raise SpliceError(f"{published}: the Results would put {', '.join(leaks)} into README.md")
     return body
 
 
-def splice(readme_md: str, results_md: str, dataset: str = "default", where: str = "results/README.md") -> str:
-    """``readme_md`` with its Results section (``## Results`` … ``## What is where``) replaced."""
-    if README_START not in readme_md or README_END not in readme_md:
-        raise SpliceError(f"README.md: needs a '{README_START.strip()}' section followed by '{README_END.strip()}'")
+def splice(readme_md: str, published: Path, link: str = str(PUBLISHED)) -> str:
+    """``readme_md`` with its Results section (``## Results`` up to the next ``## `` heading) replaced."""
+    if README_START not in readme_md:
+        raise SpliceError(f"README.md: needs a '{README_START.strip()}' section")
     start = readme_md.index(README_START) + len(README_START)
-    end = readme_md.index(README_END, start)
-    return readme_md[:start] + INTRO + excerpt(results_md, dataset, where) + "\n" + readme_md[end:]
+    nxt = _NEXT_SECTION.search(readme_md, start)
+    end = nxt.start() if nxt else len(readme_md)
+    return readme_md[:start] + results_section(published, link) + readme_md[end:]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--results", type=Path, default=Path("results/README.md"), help="made by `make tables`")
-    ap.add_argument("--readme", type=Path, default=Path("README.md"), help="rewritten in place")
-    ap.add_argument("--dataset", default="default", help="the ## section of --results to copy from")
+    ap.add_argument("--published", type=Path, default=REPO / PUBLISHED, help="a folder `make publish` wrote")
+    ap.add_argument("--readme", type=Path, default=REPO / "README.md", help="rewritten in place")
+    ap.add_argument("--check", action="store_true", help="change nothing; exit 1 if README.md is not up to date")
     args = ap.parse_args(argv)
+    import os
+
     from dataformat.atomic import atomic_write_text
 
+    link = Path(os.path.relpath(args.published.resolve(), args.readme.resolve().parent)).as_posix()
     try:
-        text = splice(args.readme.read_text(), args.results.read_text(), args.dataset, str(args.results))
+        old = args.readme.read_text()
+        text = splice(old, args.published, link)
     except (OSError, SpliceError) as e:
         print(f"splice_results: {e}", file=sys.stderr)
         return 1
+    if args.check:
+        if text != old:
+            print(f"splice_results: {args.readme}'s Results differ from {args.published}: run "
+                  "`python docs/splice_results.py`", file=sys.stderr)
+            return 1
+        print("ok")
+        return 0
     atomic_write_text(args.readme, text)
     print("ok")
     return 0

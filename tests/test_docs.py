@@ -92,6 +92,34 @@ def test_links_and_images():
     assert not big, f"images over {MAX_IMAGE_BYTES} bytes: {big}"
 
 
+README_MAX_LINES = 150
+_TRACKER = re.compile(r"\bissues?\s*#?\d+|\(#\d+\)", re.I)  # a tracker's number, bare or with '#'; '(#N)'
+
+
+def test_readme_speaks_to_users():
+    """README.md is short, and carries no build state, commit hash, machine path, tracker issue or file
+    that a clone lacks (results/ is made by the commands, not committed)."""
+    text = (REPO / "README.md").read_text()
+    assert len(text.splitlines()) <= README_MAX_LINES, f"README.md: {len(text.splitlines())} lines"
+    bad = {"a commit hash": r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}\b",
+           "a build state": r"(?<!--allow)-dirty\b",
+           "a machine path": r"(?<![\w.~])/(?:home|work|tmp|root|Users|mnt|scratch|var)/",
+           "a tracker issue": _TRACKER.pattern, "results/README.md": r"results/README\.md"}
+    found = {what: m.group(0) for what, rx in bad.items() if (m := re.search(rx, text, re.I if "issue" in what else 0))}
+    assert not found, f"README.md carries {found}"
+
+
+def test_no_tracker_issue_numbers():
+    """Code and docs say what a target or a fix is, not which tracker issue asked for it."""
+    hits = []
+    for rel in _workspace_files():
+        if rel.endswith((".py", ".md")) and not rel.startswith(("data/", "results/")):
+            for i, line in enumerate((REPO / rel).read_text(errors="replace").splitlines(), 1):
+                if _TRACKER.search(line):
+                    hits.append(f"{rel}:{i}: {line.strip()[:100]}")
+    assert not hits, "tracker issue numbers:\n" + "\n".join(hits)
+
+
 def test_extract_blocks(tmp_path):
     """The extractor itself: languages, line numbers, bodies, nested backticks inside a block."""
     md = tmp_path / "x.md"

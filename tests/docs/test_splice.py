@@ -1,143 +1,98 @@
-"""docs/splice_results.py on a tiny results/README.md rendered by bench.tables.render_readme.
+"""docs/splice_results.py: README.md's Results are the headline of docs/results/, cell for cell.
 
-The results README is made the way `make tables` makes it (render_readme over a hand-written run.json),
-with stand-in tracks whose reports hold the sections the splice copies, titled as the real tracks title
-them; Settings carry a machine path and a hash, which must not reach README.md.
+The committed README.md must be what the splice makes from the committed docs/results/default-default/
+(so the README's numbers are the published ones); on a copy of that folder, a changed cell changes the
+README, a missing row is named, and provenance (a hash, a build state, a machine path) never reaches it.
 """
 
 from __future__ import annotations
 
 import importlib.util
-import json
+import re
+import shutil
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from bench.tables import Figure, Table, render_readme, render_report
-
 REPO = Path(__file__).resolve().parents[2]
 _spec = importlib.util.spec_from_file_location("splice_results", REPO / "docs" / "splice_results.py")
 splice_results = importlib.util.module_from_spec(_spec)
+sys.modules["splice_results"] = splice_results  # dataclasses look their module up while the class is made
 _spec.loader.exec_module(splice_results)
+PUBLISHED = REPO / splice_results.PUBLISHED
+TARGETS = Path("tables") / f"{splice_results.TARGETS}.csv"
 
-README = """# Project
-
-Intro text.
-
-## Results
-
-Old results, to be replaced.
-
-## What is where
-
-| folder | what |
-|---|---|
-"""
+README = "# Project\n\nIntro.\n\n## Results\n\nOld results, to be replaced.\n\n## Conventions\n\n- metres\n"
 
 
-class _Geometry:
-    def report(self, out_dir):
-        targets = pd.DataFrame({"target": ["fusion ≤ 0.05 s/frame", "map ≤ ½ gradslam's points"],
-                                "measured": ["0.0335 s/frame", "86208 vs 124786 (0.691)"], "wall_s": [12.5, 3.25]})
-        meas = pd.DataFrame({"method": ["ours_fusion"], "s_per_frame": [0.0335], "wall_s": [1.5]})
-        return render_report(["## Geometry: ∇PointFusion vs gradslam", Table(meas, title="Measurements"),
-                              Table(targets, title="Targets"), Figure("ate.png", "ATE")], "geometry")
+def _section(readme_md: str) -> str:
+    return readme_md.split("## Results\n", 1)[1].split("\n## ", 1)[0]
 
 
-class _LossEstimators:
-    def report(self, out_dir):
-        step = pd.DataFrame({"loss": ["L_R", "L_IR"], "median_s": [0.0286, 0.00136], "wall_s": [0.27, 0.014]})
-        return render_report(["Material: two swatches on cpu.", Table(step, title="Cost per training step"),
-                              Table(pd.DataFrame({"loss": ["L_R"], "rms_error": [0.5]}),
-                                    title="Estimator error against renders", caption="RMS over 4 draws."),
-                              Figure("estimator_error.png", "error")], "loss_estimators")
+def _rows(md: str) -> list[list[str]]:
+    return [[c.strip() for c in line.strip("|").split("|")] for line in md.splitlines() if line.startswith("| ")]
 
 
-class _Materials:
-    def report(self, out_dir):
-        flat = pd.DataFrame({"loss": ["L1", "L_IR"], "mean": [0.795, 0.756], "wall_s": [90.0, 91.0]})
-        claims = pd.DataFrame({"claim": ["L_IR best specular"], "verdict": ["inconclusive"]})
-        thesis = pd.DataFrame({"loss": ["L_IR"], "mean": [0.868]})
-        return render_report(["Loss convention: **deschaintre**. Budget: 30 s.",
-                              Table(flat, title="flat", caption="Held-out split: test (11 scenes)."),
-                              Table(claims, title="Claims (paired over seeds × swatches)"),
-                              Table(flat, title="flat: 95 % intervals over seeds"),
-                              Table(thesis, title="Thesis Table 1 (§4.5.1)", caption="300K iterations."),
-                              Figure("ssim.png", "SSIM")], "materials")
+def test_committed_readme_is_the_published_headline(capsys):
+    assert splice_results.main(["--check"]) == 0, capsys.readouterr().err
 
 
-REGISTRY = {"geometry": _Geometry, "loss_estimators": _LossEstimators, "materials": _Materials}
+def test_every_headline_number_is_a_published_number():
+    """The measured and anchor cells' numbers appear in the published Markdown tables as printed."""
+    published = (PUBLISHED / "README.md").read_text()
+    cells = {c for row in _rows(_section((REPO / "README.md").read_text()))[1:] for c in row[1:3]}
+    numbers = {n for c in cells for n in re.findall(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e-?\d+)?(?![\w.])", c)}
+    assert numbers, "no numbers found in the headline"
+    missing = sorted(n for n in numbers if not re.search(rf"\| {re.escape(n)} \|", published))
+    assert not missing, f"headline numbers not in {PUBLISHED / 'README.md'}: {missing}"
 
 
-def _results(tmp_path: Path, *, allow_dirty: bool = False) -> Path:
-    d = tmp_path / "results" / "default"
-    d.mkdir(parents=True)
-    tracks = {n: {"status": "done", "wall_s": w, "code_version": "v0.1-dirty" if allow_dirty else "1a2b3c4"}
-              for n, w in (("geometry", 326.0), ("loss_estimators", 37.5), ("materials", 745.0))}
-    run = {"settings": {"profile": "default", "seed": 0, "device": "cpu", "dataset_dir": "/home/someone/data/default"},
-           "command": "python -m bench run /home/someone/data/default", "machine": {"cores": 2},
-           "versions": {"torch": "2.13.0", "code": "1a2b3c4d5e"}, "tracks": tracks}
-    (d / "run.json").write_text(json.dumps(run))
-    out = tmp_path / "results" / "README.md"
-    render_readme(tmp_path / "results", out, REGISTRY, allow_dirty=allow_dirty, checkout_version="1a2b3c4")
-    return out
+def test_headline_has_one_row_per_question_at_most_ten():
+    rows = _rows(splice_results.headline(PUBLISHED))
+    assert rows[0] == ["question", "this benchmark", "anchor", "verdict"]
+    assert len(rows) - 1 == len(splice_results.HEADLINE) <= 10
 
 
-def _table_rows(md: str) -> list[str]:
-    return [line for line in md.splitlines() if line.startswith("|")]
-
-
-def test_splices_the_sections_and_nothing_else(tmp_path):
-    results = _results(tmp_path)
-    text = results.read_text()
-    assert "/home/someone" in text and "1a2b3c4d5e" in text  # the settings the splice must leave out
+def test_a_changed_cell_changes_the_readme_and_check_notices(tmp_path, capsys):
+    pub = tmp_path / "default-default"
+    shutil.copytree(PUBLISHED, pub)
+    df = pd.read_csv(pub / TARGETS)
+    sel = (df.target == "fusion ≥ 5× gradslam's speed") & (df.sequence == "synthetic_240x320") & (df.frames == 32)
+    df.loc[sel, "measured"] = 0.0123456
+    df.to_csv(pub / TARGETS, index=False)
     readme = tmp_path / "README.md"
     readme.write_text(README)
-    assert splice_results.main(["--results", str(results), "--readme", str(readme)]) == 0
+    assert splice_results.main(["--published", str(pub), "--readme", str(readme), "--check"]) == 1
+    assert "differ from" in capsys.readouterr().err and readme.read_text() == README
+    assert splice_results.main(["--published", str(pub), "--readme", str(readme)]) == 0
     out = readme.read_text()
-    head, rest = out.split("## Results\n", 1)
-    section, tail = rest.split("\n## What is where", 1)
-    assert head == README.split("## Results\n")[0] and tail == README.split("\n## What is where")[1]
-    assert "Old results" not in section
-    rows = _table_rows(section)
-    # wall table, then targets, then the step table (not the estimator table after its paragraph), then materials
-    assert rows[:5] == ["| track | status | wall_s |", "|---|---|---|", "| geometry | done | 326 |",
-                        "| loss_estimators | done | 37.5 |", "| materials | done | 745 |"]
-    assert "| fusion ≤ 0.05 s/frame | 0.0335 s/frame | 12.5 |" in rows
-    assert "| L_IR | 0.00136 | 0.0140 |" in rows and "| L_R | 0.500 |" not in rows
-    assert "| L1 | 0.795 | 90.0 |" in rows and "| L_IR best specular | inconclusive |" in rows
-    assert "| L_IR | 0.868 |" in rows and "Held-out split: test (11 scenes)." in section
-    assert "Loss convention: **deschaintre**. Budget: 30 s." in section and "Material: two swatches" in section
-    assert "Measurements" not in section and "95 % intervals" not in section and "![" not in section
-    assert "Cost per training step" not in section and "RMS over 4 draws" not in section  # heading, next table
-    for leak in ("/home/someone", "1a2b3c4", "-dirty", "python -m bench run"):
-        assert leak not in section
-    # splicing again gives the same README (the Results section is replaced, not appended to)
-    assert splice_results.main(["--results", str(results), "--readme", str(readme)]) == 0
-    assert readme.read_text() == out
+    assert out.startswith("# Project\n\nIntro.\n\n## Results\n") and out.endswith("## Conventions\n\n- metres\n")
+    assert "Old results" not in out and "| 0.0123 | gradslam 0.1.0: 0.239 |" in out
+    assert "[the published tables](default-default/README.md)" in out  # relative to the README's folder
+    assert splice_results.main(["--published", str(pub), "--readme", str(readme), "--check"]) == 0
 
 
-def test_refuses_dirty_results_and_leaks(tmp_path, capsys):
-    results = _results(tmp_path, allow_dirty=True)
-    readme = tmp_path / "README.md"
-    readme.write_text(README)
-    assert splice_results.main(["--results", str(results), "--readme", str(readme)]) == 1
-    assert "published with --allow-dirty" in capsys.readouterr().err and readme.read_text() == README
-    clean = results.read_text().replace("> **Published with `--allow-dirty`:**", "")
-    with pytest.raises(splice_results.SpliceError, match=r"a build state \('-dirty'\)"):
-        splice_results.excerpt(clean.replace("| 12.5 |", "| 12.5 v0.1-dirty |"))
-    with pytest.raises(splice_results.SpliceError, match=r"a commit hash \('3f9c2ab'\)"):
-        splice_results.excerpt(clean.replace("0.0335 s/frame", "0.0335 s/frame at 3f9c2ab"))
-    with pytest.raises(splice_results.SpliceError, match=r"a machine path \('/home/'\)"):
-        splice_results.excerpt(clean.replace("Budget: 30 s.", "Budget: 30 s, /home/me/x."))
+def test_names_a_missing_table_or_row(tmp_path):
+    pub = tmp_path / "default-default"
+    shutil.copytree(PUBLISHED, pub)
+    df = pd.read_csv(pub / TARGETS)
+    df[df.method != "ours_fusion_scaled"].to_csv(pub / TARGETS, index=False)
+    with pytest.raises(splice_results.SpliceError, match=r"0 rows where .*ours_fusion_scaled.*smaller"):
+        splice_results.headline(pub)
+    (pub / TARGETS).unlink()
+    with pytest.raises(splice_results.SpliceError, match=r"targets\.csv: missing"):
+        splice_results.headline(pub)
 
 
-def test_names_a_missing_section(tmp_path):
-    text = _results(tmp_path).read_text()
-    with pytest.raises(splice_results.SpliceError, match=r"no '## tiny' section"):
-        splice_results.excerpt(text, dataset="tiny")
-    with pytest.raises(splice_results.SpliceError, match=r"### geometry: no heading 'Targets'"):
-        splice_results.excerpt(text.replace("##### Targets", "##### Goals"))
-    with pytest.raises(splice_results.SpliceError, match=r"### loss_estimators: no heading 'Cost per training step'"):
-        splice_results.excerpt(text.replace("# Cost per training step", "# Step cost"))
+@pytest.mark.parametrize("leak, what", [("room_0005 at 3f9c2ab", "a commit hash"), ("room_0005-dirty", "a build state"),
+                                        ("room_0005 /home/me/x", "a machine path")])
+def test_refuses_provenance_in_the_readme(tmp_path, leak, what):
+    pub = tmp_path / "default-default"
+    shutil.copytree(PUBLISHED, pub)
+    df = pd.read_csv(pub / TARGETS)
+    df["sequence"] = df["sequence"].replace("room_0005", leak)
+    df.to_csv(pub / TARGETS, index=False)
+    with pytest.raises(splice_results.SpliceError, match=re.escape(what)):
+        splice_results.splice(README, pub)
