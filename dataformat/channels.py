@@ -7,7 +7,8 @@ swatch frame (x along image columns, y along image rows, z out of the surface).
 
 from __future__ import annotations
 
-__all__ = ["ALL_PASSES", "MAP_CHANNELS", "MAP_NAMES", "PASS_CHANNELS", "pass_of_channel"]
+__all__ = ["ALL_PASSES", "INTEGER_PASSES", "MAP_CHANNELS", "MAP_NAMES", "PASS_CHANNELS", "PASS_VALUE_RANGES",
+           "pass_of_channel"]
 
 PASS_CHANNELS: dict[str, tuple[str, ...]] = {
     "rgb": ("R", "G", "B"),
@@ -27,6 +28,27 @@ axis in metres, 0 = no hit; normal: unit shading normal in the OpenCV camera fra
 flat swatches); diffuse: diffuse albedo D; specular: F0; roughness: R of the BRDF (GGX α = R²); ior;
 emitter: 1 where the first hit emits, else 0; instance: object index, 0 = background.
 """
+
+PASS_VALUE_RANGES: dict[str, tuple[float, float]] = {
+    "rgb": (0.0, float("inf")),
+    "depth": (0.0, float("inf")),
+    "normal": (-1.001, 1.001),
+    "diffuse": (0.0, 1.0),
+    "specular": (0.0, 1.0),
+    "roughness": (0.0, 1.0),
+    "ior": (1.0, 4.0),
+    "emitter": (0.0, 1.0),
+    "instance": (0.0, float(2**24)),
+}
+"""The values a stored pass may take, inclusive (``generator verify`` checks every pixel; all must also be finite).
+
+Radiance and depth are non-negative (depth 0 = no hit); normal components are those of a unit vector, with
+1e-3 for float32 rounding of the renderer's normalisation; albedos, roughness and the emitter mask lie in
+[0, 1]; an index of refraction in [1, 4] (dielectrics of interiors: 1.33 water to 2.42 diamond); instance
+indices are integers below 2²⁴ (exact in float32)."""
+
+INTEGER_PASSES: tuple[str, ...] = ("instance",)
+"""Passes whose values are integers (stored as float32)."""
 
 ALL_PASSES: tuple[str, ...] = tuple(PASS_CHANNELS)
 """Every pass, in channel order."""

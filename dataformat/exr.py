@@ -23,36 +23,44 @@ _STRUCTURAL = {"channels", "compression", "dataWindow", "displayWindow", "lineOr
 """Header attributes every EXR has (not metadata of ours)."""
 
 
-def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
+def read_exr(path: str | os.PathLike, *, as_stored: bool = False) -> dict[str, np.ndarray]:
     """Read every channel of every part of an EXR file.
 
     Args:
         path: the ``.exr`` file.
+        as_stored: return each channel in its stored pixel type (float16 for HALF, float32 for FLOAT, uint32 for
+            UINT) instead of float32; ``generator verify`` checks the types this way.
 
     Returns:
-        ``{channel_name: float32 array (H, W)}`` with the channel names as stored (a part's name is
-        not prefixed). Raises ``FileNotFoundError`` for a missing file and ``ValueError`` naming the
-        file if it cannot be read or if two parts disagree on the image size.
+        ``{channel_name: array (H, W)}`` (float32 unless ``as_stored``) with the channel names as stored (a
+        part's name is not prefixed). Raises ``FileNotFoundError`` for a missing file and ``ValueError`` naming
+        the file if its header cannot be read, if any of its pixel data cannot be decoded (the OpenEXR binding
+        only warns and returns fewer channels: every channel the header lists must come back), or if a channel
+        is not the size of the image.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such EXR file")
+    want, _ = read_exr_header(path)  # FileNotFoundError / ValueError for a missing file or a damaged header
     out: dict[str, np.ndarray] = {}
     shape = None
     try:
         with OpenEXR.File(str(path), separate_channels=True) as f:
             for part in f.parts:
+                (x0, y0), (x1, y1) = np.asarray(part.header["dataWindow"][0]), np.asarray(part.header["dataWindow"][1])
+                size = (int(y1 - y0 + 1), int(x1 - x0 + 1))
                 for name, chan in part.channels.items():
-                    px = np.asarray(chan.pixels, dtype=np.float32)
-                    if shape is None:
-                        shape = px.shape
-                    elif px.shape != shape:
-                        raise ValueError(f"{path}: channel {name!r} has shape {px.shape}, others {shape}")
-                    out[name] = px
+                    px = np.asarray(chan.pixels)
+                    if px.shape != size or (shape is not None and px.shape != shape):
+                        raise ValueError(f"{path}: channel {name!r} has shape {px.shape}, the image is {shape or size}")
+                    shape = px.shape
+                    out[name] = px if as_stored else px.astype(np.float32, copy=False)
     except ValueError:
         raise
     except Exception as e:  # OpenEXR raises bare exceptions for truncated or non-EXR files
         raise ValueError(f"{path}: not a readable EXR file ({e})") from e
+    if sorted(out) != want:
+        lost = sorted(set(want) - set(out))
+        raise ValueError(f"{path}: corrupt pixel data: {len(lost)} of the {len(want)} channels in its header could not "
+                         f"be decoded ({', '.join(lost[:4])}{', …' if len(lost) > 4 else ''})")
     return out
 
 

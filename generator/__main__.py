@@ -18,10 +18,11 @@ import os
 import sys
 from pathlib import Path
 
-from dataformat import checksums, layout
+from dataformat import LockedError, checksums, layout
 from generator.build import BuildError, build
 from generator.card import write_card
 from generator.definition import DefinitionError
+from generator.errors import os_error_line
 from generator.verify import verify
 
 
@@ -195,7 +196,14 @@ def main(argv: list[str] | None = None) -> int:
     m.set_defaults(func=_materials)
 
     args = ap.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except OSError as e:  # read-only, permission, name too long, not a folder, disk full …: one line
+        print(f"python -m generator {args.command}: {os_error_line(e)}", file=sys.stderr)
+        return 1
+    except LockedError as e:
+        print(f"python -m generator {args.command}: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -123,7 +123,8 @@ class DatasetDefinition:
 
 
 # ---------------------------------------------------------------------------------------------- validation
-_NAME_RE = re.compile(r"^[A-Za-z0-9_\-]+$")
+_NAME_RE = re.compile(r"[A-Za-z0-9_\-]{1,128}")
+"""Matched whole (``fullmatch``: ``$`` would let a trailing newline through)."""
 
 
 def _int_range(v: Checker, field: str, value: int, lo: int, hi: int) -> None:
@@ -132,7 +133,7 @@ def _int_range(v: Checker, field: str, value: int, lo: int, hi: int) -> None:
 
 def _validate(defn: DatasetDefinition, v: Checker) -> None:
     """Ranges and relations of a decoded definition (types are already checked by generator.decode)."""
-    v.check("name", defn.name, _NAME_RE.match(defn.name), "a non-empty string of letters, digits, '_' or '-'")
+    v.check("name", defn.name, _NAME_RE.fullmatch(defn.name), "a non-empty string of letters, digits, '_' or '-'")
     v.check("seed", defn.seed, 0 <= defn.seed < 2**63, "an integer in [0, 2**63)")
     r = defn.render
     _int_range(v, "render.width", r.width, 16, 8192)
@@ -167,6 +168,8 @@ def _validate(defn: DatasetDefinition, v: Checker) -> None:
     v.check("splits", fractions, abs(total - 1.0) <= 1e-9, f"fractions summing to 1 (they sum to {total!r})")
     if defn.rooms is None and defn.flat is None:
         v.fail("neither [rooms] nor [flat] is given: expected at least one scene family")
+    elif (defn.rooms.count if defn.rooms else 0) + (defn.flat.count if defn.flat else 0) == 0:
+        v.fail("rooms.count and flat.count are both 0: expected at least one scene")
 
 
 def definition_from_dict(data: dict[str, Any], source: str = "<definition>") -> DatasetDefinition:
@@ -189,14 +192,21 @@ def load_definition(path: str | Path) -> DatasetDefinition:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as e:
-        raise DefinitionError(f"{path}: cannot read the definition: {e}") from e
+        raise DefinitionError(f"{path}: cannot read the definition: {e.strerror or e}") from e
+    except UnicodeDecodeError as e:
+        raise DefinitionError(f"{path}: not UTF-8 text (byte {e.start}); a definition is a TOML file") from e
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise DefinitionError(f"{path}: not valid TOML: {e}") from e
-    return definition_from_dict(data, source=str(path))
+    except RecursionError:
+        raise DefinitionError(f"{path}: not valid TOML for a definition: tables nested too deeply") from None
+    try:
+        return definition_from_dict(data, source=str(path))
+    except RecursionError:
+        raise DefinitionError(f"{path}: tables nested too deeply for a definition") from None
 
 
 def scene_ids(defn: DatasetDefinition) -> list[tuple[str, int, str]]:

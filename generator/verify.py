@@ -14,8 +14,13 @@ Checks, each problem reported as one line naming the file (and what was expected
 5. Each frame EXR's channel names are exactly those of its passes, and a room frame's header carries its
    camera — ``worldToCamera``, ``worldToNDC`` and ``intrinsics`` equal (to float32) to those made from its
    scene's cameras.json (:func:`dataformat.cameras.exr_camera_problems`), and one with a beauty its exposure —
-   ``exposure_stops``, a float equal to its scene's exposure.json. Headers only, no pixels.
-6. dataset.json's totals equal the manifest's.
+   ``exposure_stops``, a float equal to its scene's exposure.json.
+6. **Content**: every pixel of every frame decodes (:func:`dataformat.read_exr`), each channel is 32-bit float
+   at the manifest's width × height, every value is finite and inside its pass's range
+   (:data:`dataformat.channels.PASS_VALUE_RANGES`; instance indices integral), and each pass spans exactly the
+   [min, max] its manifest line recorded.
+7. dataset.json's totals equal the manifest's, and **the seal** (:mod:`dataformat.seal`): no unsealed marker,
+   a seal whose manifest sha256 and small-file sha256s are those on disk.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ import json
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
 from dataformat import (
     EXPOSURE_ATTRIBUTE,
     PASS_CHANNELS,
@@ -33,9 +40,12 @@ from dataformat import (
     layout,
     manifest,
     read_cameras,
+    read_exr,
     read_exr_header,
 )
 from dataformat.cameras import exr_camera_problems
+from dataformat.channels import INTEGER_PASSES, PASS_VALUE_RANGES
+from dataformat.seal import SEAL_KEY, unsealed_marker
 from dataformat.splits import assign_splits
 from generator.build import generator_version, plan_scenes
 from generator.definition import definition_from_dict, scene_ids
@@ -61,8 +71,14 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
         return problems
     try:
         info = json.loads(info_path.read_text())
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         return [f"{info_path}: not JSON ({e})"]
+    if not isinstance(info, dict):
+        return [f"{info_path}: expected a JSON object, got {type(info).__name__}"]
+    marker = unsealed_marker(root)
+    if marker is not None:
+        problems.append(f"{root}: unsealed (a build started {marker.get('started', 'at an unknown time')} is running "
+                        "or was stopped); re-run the build to finish and seal it")
 
     data = man_path.read_bytes()
     if data and not data.endswith(b"\n"):
@@ -88,7 +104,11 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
         for k_file, k_sha in (("file", "sha256"), ("preview", "preview_sha256")):
             if not r.get(k_file):
                 continue
-            f = root / r[k_file]
+            try:
+                f = layout.resolve(root, r[k_file])
+            except ValueError as e:
+                problems.append(str(e))
+                continue
             if not f.is_file():
                 problems.append(f"{f}: missing (manifest: {r['scene_id']} frame {r['frame']})")
             elif sha(f) != r[k_sha]:
@@ -102,7 +122,11 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
         sums = {}
     on_disk = set(checksums.list_files(root)) - {layout.SHA256SUMS}
     for relpath, h in sorted(sums.items()):
-        f = root / relpath
+        try:
+            f = layout.resolve(root, relpath)
+        except ValueError as e:
+            problems.append(f"{sums_path}: {e}")
+            continue
         if relpath not in on_disk:
             problems.append(f"{f}: listed in SHA256SUMS but missing")
         elif sha(f) != h:
@@ -118,14 +142,19 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
         cameras: dict[str, object] = {}  # scene_id -> Cameras, or None where cameras.json is unreadable
         exposures: dict[str, object] = {}  # scene_id -> the stops of exposure.json, or a problem (str)
         for r in records:
-            f = root / r["file"]
+            try:
+                f = layout.resolve(root, r["file"])
+            except ValueError:
+                continue  # reported above
             if not f.is_file():
                 continue
             try:
                 got, attrs = read_exr_header(f)
-            except ValueError as e:  # truncated or non-EXR file
+                stored = read_exr(f, as_stored=True)
+            except ValueError as e:  # truncated, corrupt or non-EXR file
                 problems.append(f"{f}: not a readable EXR ({e})")
                 continue
+            problems += content_problems(f, r, stored)
             if r["family"] == "room":
                 problems += _header_camera_problems(root, f, r, attrs, cameras)
                 if "rgb" in r["passes"]:
@@ -138,10 +167,71 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
             if got != want:
                 problems.append(f"{f}: channels {got}, expected {want} for passes {r['passes']}")
 
-    # 6. totals
+    # 7. totals and the seal
     totals = info.get("totals", {})
-    if totals.get("frames") != len(records):
-        problems.append(f"{info_path}: totals.frames = {totals.get('frames')}, manifest has {len(records)} frames")
+    if not isinstance(totals, dict) or totals.get("frames") != len(records):
+        got = totals.get("frames") if isinstance(totals, dict) else totals
+        problems.append(f"{info_path}: totals.frames = {got}, manifest has {len(records)} frames")
+    problems += _seal_problems(root, info, sha)
+    return problems
+
+
+def _seal_problems(root: Path, info: dict, sha) -> list[str]:
+    """dataset.json's seal against the files on disk (module docstring, 7)."""
+    info_path = root / layout.DATASET_JSON
+    sealed = info.get(SEAL_KEY)
+    if not isinstance(sealed, dict) or not isinstance(sealed.get("manifest_sha256"), str):
+        return [f"{info_path}: has no seal (built by an older generator, or not finished); re-run the build to seal it"]
+    problems = []
+    if sha(root / layout.MANIFEST) != sealed["manifest_sha256"]:
+        problems.append(f"{root / layout.MANIFEST}: sha256 differs from the seal in dataset.json (changed since the "
+                        "build)")
+    files = sealed.get("files") if isinstance(sealed.get("files"), dict) else {}
+    for rel, h in sorted(files.items()):
+        try:
+            f = layout.resolve(root, rel)
+        except ValueError as e:
+            problems.append(f"{info_path}: seal: {e}")
+            continue
+        if not f.is_file():
+            problems.append(f"{f}: sealed but missing")
+        elif sha(f) != h:
+            problems.append(f"{f}: sha256 differs from the seal in dataset.json")
+    return problems
+
+
+def content_problems(f: Path, r: dict, stored: dict[str, np.ndarray]) -> list[str]:
+    """Pixel checks of one frame (module docstring, 6): ``stored`` is :func:`dataformat.read_exr` ``as_stored``."""
+    problems = []
+    size = (r.get("height"), r.get("width"))
+    for name, px in sorted(stored.items()):
+        if px.dtype != np.float32:
+            problems.append(f"{f}: channel {name!r} is stored as {px.dtype}, expected 32-bit float")
+        if all(isinstance(v, int) for v in size) and px.shape != size:
+            problems.append(f"{f}: channel {name!r} is {px.shape[1]}x{px.shape[0]}, the manifest says "
+                            f"{size[1]}x{size[0]}")
+            break
+    ranges = r.get("ranges") if isinstance(r.get("ranges"), dict) else {}
+    for p in r["passes"]:
+        chans = [stored[c] for c in PASS_CHANNELS.get(p, ()) if c in stored]
+        if not chans:
+            continue
+        v = np.stack([c.astype(np.float32) for c in chans])
+        finite = np.isfinite(v)
+        if not finite.all():
+            problems.append(f"{f}: pass {p!r} has {int((~finite).sum())} non-finite values (NaN or infinity)")
+            continue
+        lo, hi = float(v.min()), float(v.max())
+        want_lo, want_hi = PASS_VALUE_RANGES[p]
+        if lo < want_lo or hi > want_hi:
+            problems.append(f"{f}: pass {p!r} has values in [{lo:g}, {hi:g}], outside its range [{want_lo:g}, "
+                            f"{want_hi:g}]")
+        if p in INTEGER_PASSES and not np.array_equal(v, np.round(v)):
+            problems.append(f"{f}: pass {p!r} has non-integer values (it holds indices)")
+        rec = ranges.get(p)
+        if isinstance(rec, list) and len(rec) == 2 and [lo, hi] != [float(rec[0]), float(rec[1])]:
+            problems.append(f"{f}: pass {p!r} spans [{lo:g}, {hi:g}], its manifest line recorded [{rec[0]:g}, "
+                            f"{rec[1]:g}]")
     return problems
 
 
