@@ -4,11 +4,11 @@
 
 What is copied is what a reader of the repository needs and git should hold: the Markdown tables of every
 finished track (:func:`bench.tables.render_dataset`, figures named but not copied: renders stay in
-results/), each titled table of a track's report as a CSV (``tables/<track>/<title>.csv``, exactly the
-frame that is shown, full precision), the wall time per track (``tables/wall.csv``), every CSV the tracks
-wrote (``<track>/….csv``, as in results/) and ``provenance.json`` (profile, code version of each track,
-dataset, machine, package versions, when). README.md's headline reads its numbers from ``tables/``
-(docs/splice_results.py).
+results/), each table of a track's report as a CSV (``tables/<track>/<title>.csv``, or ``table_<k>.csv``
+for the k-th table if untitled: exactly the frame shown, full precision), the wall time per track
+(``tables/wall.csv``), every CSV the tracks wrote (``<track>/….csv``, as in results/) and
+``provenance.json`` (profile, code version of each track, dataset, machine, package versions, when).
+README.md's headline reads its numbers from ``tables/`` (docs/splice_results.py).
 
 It refuses, naming why, unless the run was made by a committed, clean tree: every finished track's
 ``code_version`` in run.json is a clean commit, and so is this checkout (bench.provenance); and the run's
@@ -92,10 +92,11 @@ def _write_tables(results_dir: Path, run: dict, dest: Path, registry) -> None:
     for name in [n for n in registry if run.get("tracks", {}).get(n, {}).get("status") in ("done", "current")]:
         track = load_track(name, registry)
         items = track.report_items(results_dir / name) if hasattr(track, "report_items") else []
-        for item in items:
-            if isinstance(item, Table) and item.title:
-                (tables / name).mkdir(exist_ok=True)
-                item.frame.to_csv(tables / name / f"{table_slug(item.title)}.csv", index=False)
+        shown = [item for item in items if isinstance(item, Table)]
+        for k, item in enumerate(shown):
+            (tables / name).mkdir(exist_ok=True)
+            slug = table_slug(item.title) if item.title else f"table_{k}"  # untitled: by position in the report
+            item.frame.to_csv(tables / name / f"{slug}.csv", index=False)
 
 
 def publish(results_dir: Path, out: Path, profile: str, *, registry=None, checkout_version: str | None = None) -> Path:
