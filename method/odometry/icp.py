@@ -102,9 +102,7 @@ class ICPOptions:
     """Huber threshold δ of the colour residual (relative intensity, ``method.odometry.color.relative_intensity``);
     0 = plain least squares. Each linearisation weights a pair's colour term by min(1, δ / |r_C|) (fixed weights,
     no gradient through them), so specular highlights and noisy texels that break brightness constancy count
-    linearly. Measured once, with a one-off script, on the default rooms (8 frames, 120×160): δ = 0.02 kept the
-    colour ICP's ATE at 0.2–0.4 mm where the plain term reached 1.4–6 mm (geometry alone: 0.1–0.3 mm); the
-    geometry track's rows use the default."""
+    linearly. Why 0.02: docs/methods.md (*Odometry*, colour term); the geometry track's rows use the default."""
     wide_gate_scale: float | None = 2.0
     """If set, a batch element whose estimate has an eigenvalue ratio below ``wide_retry_ratio`` is tracked once
     more from the same start with every level's distance gate × this factor, then refined at the finest level
@@ -114,8 +112,7 @@ class ICPOptions:
     at the true pose), and on one default room (14 cm and up to 17° per frame) 1.4 m (ratio 1.1e-2, 23 % of
     the points paired). With the retry every tracker of the track reaches ≤ 0.81 mm ATE on both (measured
     with the track's sequences and options). Wider gates on every frame instead cost another room its basin
-    (147 mm ATE without the motion model, measured once with a one-off script over the track's sequences), so
-    they are only the second try. None = no retry."""
+    (docs/methods.md, *Odometry*), so they are only the second try. None = no retry."""
     wide_retry_ratio: float = 0.03
     """Eigenvalue ratio below which an estimate is tracked once more with wider gates (``wide_gate_scale``)."""
     max_condition: float = 1e2
