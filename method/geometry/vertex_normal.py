@@ -11,8 +11,8 @@ border, a hole, a depth jump) the one-sided difference takes the central one's p
 
 Two layouts of the same maps: channel-last (B, H, W, 3) (:func:`vertex_map`, :func:`normal_map`), and
 channel-first planes (B, 3, H, W) (:func:`vertex_planes`, :func:`normal_planes`), which is where the work is
-done: on this CPU build, element-wise ops and reductions over a trailing axis of size 3 run ~5–10× slower than
-the same ops over whole planes (measured for fusion's hot path). The channel-last functions wrap the planes.
+done: on CPU, element-wise ops and reductions over a trailing axis of size 3 run several times slower than
+the same ops over whole planes (docs/methods.md, *Structures*). The channel-last functions wrap the planes.
 """
 
 from __future__ import annotations
