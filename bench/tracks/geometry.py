@@ -126,8 +126,8 @@ def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
 
 THREADS = 1
 """Every measurement is single-threaded (torch intra-op threads and OMP_NUM_THREADS, which Open3D honours):
-on the shared 2-core machine, 2 torch threads made our ICP 5–8× slower (OpenMP barriers waiting for
-descheduled threads), which would measure the machine's load rather than the methods."""
+on a shared 2-core machine more threads measure the machine's load rather than the methods (OpenMP barriers
+wait for descheduled threads; the figure is in docs/benchmark.md, *geometry*)."""
 
 MERGE_RADIUS_M = 0.01
 """Merge radius and new-point voxel of ``ours_fusion_merge`` (m; no pixel-relative part), which also takes
