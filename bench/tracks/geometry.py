@@ -138,13 +138,14 @@ recall stops at 0.9866 (those pixels never enter). Other radii: ``python -m benc
 COMPACT_RADIUS_M = 0.0135
 """The same for ``ours_fusion_compact`` (central-difference normals only): 0.47×, 0.23× the points at
 recall 0.797, 0.966. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps
-120×160's recall above gradslam's (with one-sided normals it needs 0.014 m, at precision 0.995 not 0.998)."""
+120×160's recall above gradslam's (with one-sided normals it needs 0.014 m, at precision 0.995 not 0.998).
+``python -m bench.baselines.map_sweep --radii 0.01 0.0135 0.014 0.017 --one-sided both`` reproduces these."""
 SCALED_RADIUS_PX = 0.82
 """``ours_fusion_scaled``: one setting for every resolution. Its merge radius is this many pixel footprints at
 ``SCALED_REFERENCE_DEPTH_M`` (FusionConfig.merge_reference_depth_m), floored at ``MERGE_RADIUS_M``, with new
 points per ``MERGE_RADIUS_M`` voxel, one-sided normals and the crease mask: 1.44 cm at 120×160 (f = 114 px),
-the 1 cm floor at 240×320 and 480×640. Measured after 32 frames (120×160, 240×320): 0.484×, 0.339× gradslam's
-points at recall 0.7835, 0.9954 (gradslam's: 0.7761, 0.9941). A radius that follows each pixel's own depth
+the 1 cm floor at 240×320 and 480×640. The track's Targets after 32 frames (120×160, 240×320): 0.484×, 0.339×
+gradslam's points at recall 0.7835, 0.9954 (gradslam's: 0.7761, 0.9941). A radius that follows each pixel's own depth
 instead does not serve both: at 120×160 the far pixels' radii cost recall (docs/benchmark.md, *geometry*)."""
 SCALED_REFERENCE_DEPTH_M = 2.0
 """Reference depth (m) of ``SCALED_RADIUS_PX``: about the analytic room's median depth (0.6–2.1 m per frame)."""
