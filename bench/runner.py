@@ -11,8 +11,11 @@ For every track of :data:`bench.tracks.TRACKS` (or the ``--tracks`` subset) the 
 3. runs it, catching any exception: a failed track is recorded with its traceback, the others still
    run, and the exit code is non-zero at the end.
 
-``OUT/run.json`` holds the settings, the SSIM call, package versions, the machine, the seed and the wall
-seconds of every track; it is written before the first track and after each one (atomically).
+``OUT/run.json`` holds the settings, the SSIM call, package versions, the machine, the seed and, per track,
+its wall seconds (``wall_s``) and a fixed CPU calibration timed just before and just after it
+(``calibration``: :func:`cpu_calibration`), so that runs on a loaded or drifting machine can be compared
+(a track's seconds over its calibration seconds); it is written before the first track and after each one
+(atomically).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ from bench.tracks import TRACKS
 from bench.tracks.base import Track, TrackContext
 from dataformat import check_seal
 
-PROFILES = ("quick", "default", "full")
+PROFILES = ("quick", "default", "paper", "full")
 STAMP = ".stamp.json"
 SSIM_CALL = (
     "bench.ssim(x, y, data_range=1.0) ≡ skimage.metrics.structural_similarity(x, y, gaussian_weights=True, "
@@ -234,6 +237,44 @@ def default_device() -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
+CALIBRATION_MATMUL_N = 192
+"""Side (float64) of the calibration's matrix product (:func:`cpu_calibration`)."""
+CALIBRATION_REPEATS = 20
+"""Matrix products per calibration; the Python loop runs 200,000 iterations."""
+
+
+def cpu_calibration() -> dict[str, float]:
+    """A short fixed CPU workload, timed (about 0.1 s on an idle 2-core machine).
+
+    Returns:
+        {"matmul_s": wall seconds of ``CALIBRATION_REPEATS`` single-threaded float64 products of
+        ``CALIBRATION_MATMUL_N``² matrices (torch; the thread count is restored), "python_loop_s": wall seconds of
+        a 200,000-iteration pure-Python loop}. Fixed inputs, so only the machine's speed and load change them;
+        the smallest of three tries of each is kept (the machine's available speed, not a scheduling hiccup).
+    """
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        a = torch.linspace(-1.0, 1.0, CALIBRATION_MATMUL_N**2, dtype=torch.float64).reshape(CALIBRATION_MATMUL_N, -1)
+        mm, loop = [], []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for _ in range(CALIBRATION_REPEATS):
+                b = a @ a
+            mm.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            acc = 0
+            for i in range(200_000):
+                acc += i & 7
+            loop.append(time.perf_counter() - t0)
+        del b, acc
+    finally:
+        torch.set_num_threads(threads)
+    return {"matmul_s": round(min(mm), 5), "python_loop_s": round(min(loop), 5)}
+
+
 def _run_one(name: str, settings: RunSettings, log, registry: Registry | None) -> TrackOutcome:
     t0 = time.perf_counter()
     track_dir = settings.out_dir / name
@@ -287,9 +328,10 @@ def run(settings: RunSettings, progress: bool = True, registry: Registry | None 
     bar = tqdm(names, desc="tracks", unit="track", disable=not progress, file=sys.stderr)
     for name in bar:
         bar.set_postfix_str(name)
+        before = cpu_calibration()
         out = _run_one(name, settings, bar.write if progress else lambda s: None, registry)
         outcomes.append(out)
-        _record_outcome(settings.out_dir, record, out)
+        _record_outcome(settings.out_dir, record, out, {"before": before, "after": cpu_calibration()})
         if progress:
             bar.write(f"{name}: {out.status} ({out.wall_s:.1f} s)" + (f" — {out.reason.strip().splitlines()[-1]}"
                                                                      if out.reason else ""))
@@ -324,11 +366,14 @@ def _run_record(settings: RunSettings) -> dict[str, Any]:
     }
 
 
-def _record_outcome(out_dir: Path, record: dict[str, Any], out: TrackOutcome) -> None:
+def _record_outcome(out_dir: Path, record: dict[str, Any], out: TrackOutcome,
+                    calibration: dict[str, dict[str, float]] | None = None) -> None:
     entry = {"status": out.status, "wall_s": round(out.wall_s, 3), "key": out.key,
-             "code_version": record.get("code_version")}
+             "code_version": record.get("code_version"), "calibration": calibration}
     if out.status == "current" and out.name in record["tracks"]:
-        entry = {**record["tracks"][out.name], "status": "current", "key": out.key}
+        # the seconds and calibration of the run that made the results; this run's calibration beside them
+        entry = {**record["tracks"][out.name], "status": "current", "key": out.key,
+                 "calibration_now": calibration}
     if out.status == "failed":
         entry["traceback"] = out.reason
     record["tracks"][out.name] = entry

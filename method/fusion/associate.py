@@ -14,11 +14,16 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    absorbs all of them, which keeps the map from growing when the sampling of the surface shifts between
    frames); a pixel without candidate becomes a new map point.
 3'. With a merge radius ρ (``associate(merge_radius=...)``, FusionConfig ``merge_radius_px``): each valid
-   live pixel takes, among the candidates of its (2s+1)² cells that pass the angle gate and lie within
-   ``dist_th`` of the live vertex along its normal, the one nearest to it along the surface, if that is
-   within ρ; otherwise it becomes a new map point. Every observed surface location then lies within ρ
-   of a map point, and new points are never created within ρ of a visible one (a Poisson-disk-like
-   density of one point per ~ρ²: Keller's merge radius in place of "absorb the neighbourhood").
+   live pixel is matched ring by ring: its own cell first, then the 8 cells of ring 1, then the 16 of
+   ring 2 … up to ``search_px`` = s, each ring searched only for the pixels that no inner ring matched. In
+   a ring it takes, among the candidates that pass the angle gate and lie within ``dist_th`` of the live
+   vertex along its normal, the one nearest to it along the surface, if that is within ρ; a pixel that no
+   cell of its (2s+1)² neighbourhood matches becomes a new map point. Every observed surface location then
+   lies within ρ of a map point, and new points are never created within ρ of a visible one (a
+   Poisson-disk-like density of one point per ~ρ²: Keller's merge radius in place of "absorb the
+   neighbourhood"). The inner rings first: the cells of ring k lie ≥ k − ½ pixel footprints away, and
+   searching all (2s+1)² cells for every pixel cost 2.3× the plain fusion's time per frame, against 1.4×
+   ring by ring, for the same new-point decisions (:mod:`method.fusion.timing`).
 
 Layout: every per-point and per-pixel vector here is a channel-first plane (3, N) (map points, the live
 pixels' vertices and normals) and images are (B, 3, H, W): the distance and angle gates are then sums over
@@ -171,20 +176,36 @@ def associate(
 
 
 def _merge_within(pw, nw, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
-    """Rule 3': the candidate of the (2S+1)² cells nearest to the live vertex along its surface, within
-    ``merge_radius`` (Q,) along it and ``dist_th`` along the normal, normals within the angle gate."""
-    best_t = torch.full_like(v[0], float("inf"))
+    """Rule 3' (module docstring): ring k = 0 (the own cell), 1, …, S, each for the pixels (R,) no inner ring
+    matched; within a ring the candidate nearest along the surface wins (ties: the earlier cell, row by row),
+    within ``merge_radius`` (Q,) or (1,) m along the surface and ``dist_th`` along the live normal, normals
+    within the angle gate. Returns (Q,) long packed map indices, −1 for none."""
     best_c = torch.full_like(base, -1)
-    r_sq = merge_radius * merge_radius
-    offsets = [(0, 0)] + [(dv, du) for dv in range(-S, S + 1) for du in range(-S, S + 1) if dv or du]
-    for dv, du in offsets:  # own cell first: it wins ties
-        cand = gi.index_select(0, base + dv * Wp + du)
-        safe = cand.clamp_min(0)
-        e = pw.index_select(1, safe) - v  # (3, Q) candidate minus live vertex (world frame)
-        dn = (e * n).sum(0)  # along the live normal
-        t_sq = (e * e).sum(0) - dn * dn  # along the surface (squared)
-        ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((nw.index_select(1, safe) * n).sum(0) > cos_th)
-              & (t_sq <= r_sq) & (t_sq < best_t))
-        best_t = torch.where(ok, t_sq, best_t)
-        best_c = torch.where(ok, cand, best_c)
+    r_sq = merge_radius * merge_radius  # (Q,) or (1,)
+    rows = None  # (R,) the live rows still searched (None: all)
+    for k in range(0, S + 1):
+        if k == 0:
+            ring = [(0, 0)]
+        else:
+            ring = [(dv, du) for dv in range(-k, k + 1) for du in range(-k, k + 1) if max(abs(dv), abs(du)) == k]
+            rows = (best_c < 0).nonzero()[:, 0]
+            if not rows.numel():
+                break
+        b = base if rows is None else base.index_select(0, rows)
+        vr = v if rows is None else v.index_select(1, rows)
+        nr = n if rows is None else n.index_select(1, rows)
+        rr = r_sq if rows is None or r_sq.numel() == 1 else r_sq.index_select(0, rows)
+        bt = torch.full_like(vr[0], float("inf"))
+        bc = torch.full_like(b, -1)
+        for dv, du in ring:
+            cand = gi.index_select(0, b + dv * Wp + du)
+            safe = cand.clamp_min(0)
+            e = pw.index_select(1, safe) - vr  # (3, R) candidate minus live vertex (world frame)
+            dn = (e * nr).sum(0)  # along the live normal
+            t_sq = (e * e).sum(0) - dn * dn  # along the surface (squared)
+            ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((nw.index_select(1, safe) * nr).sum(0) > cos_th)
+                  & (t_sq <= rr) & (t_sq < bt))
+            bt = torch.where(ok, t_sq, bt)
+            bc = torch.where(ok, cand, bc)
+        best_c = bc if rows is None else best_c.index_copy(0, rows, bc)
     return best_c

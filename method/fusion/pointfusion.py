@@ -45,7 +45,7 @@ from method.geometry.vertex_normal import DEFAULT_MAX_DEPTH_JUMP
 from method.structures.pointclouds import Pointclouds
 from method.structures.rgbdimages import RGBDImages
 
-__all__ = ["ASSOCIATIONS", "FusionConfig", "PointFusion", "fuse_frame", "FEATURE_RULES", "NORMAL_FLOOR"]
+__all__ = ["ASSOCIATIONS", "FusionConfig", "PointFusion", "fuse_frame", "FEATURE_RULES", "NORMAL_FLOOR", "PRESETS"]
 
 FEATURE_RULES = ("mean", "max")
 """How a feature channel fuses: confidence-weighted mean (geometry, colour, material) or element-wise max."""
@@ -59,7 +59,19 @@ NORMAL_FLOOR = 1e-12
 
 @dataclass(frozen=True)
 class FusionConfig:
-    """Options of ∇PointFusion (keyword arguments of :class:`PointFusion`)."""
+    """Options of ∇PointFusion (keyword arguments of :class:`PointFusion`).
+
+    The defaults merge: a live pixel fuses into a map point within ρ = max(1 cm, 0.82 pixel footprints at
+    2 m) along the surface over a 5×5 neighbourhood, a frame's new points are grouped per 1 cm voxel,
+    border and depth-edge pixels enter with one-sided normals and crease pixels (one-sided differences
+    bending > 30°) are left out. On the analytic room (exact depth, 32 frames) that gives 0.48× gradslam
+    0.1.0's points at 120×160 and 0.34× at 240×320, at a higher recall@1 cm and a lower exact surface error,
+    for 1.4× the time per frame of the plain fusion (``PRESETS["plain"]``: Keller's rules, one point per
+    unmatched pixel, 3×3 search). Reproduce: ``python -m bench.baselines.map_sweep --presets default plain``
+    and ``python -m method.fusion.timing --presets plain default``. The crease mask assumes exact depth: on
+    noisy depth one-sided differences bend everywhere (``FusionConfig.preset("plain")`` or a larger
+    ``max_bend_deg`` there).
+    """
 
     dist_th: float = 0.05
     """Largest 3-D distance (metres) between a live vertex and the map point it fuses into."""
@@ -67,13 +79,15 @@ class FusionConfig:
     """Largest angle (degrees) between their normals."""
     sigma: float = DEFAULT_SIGMA
     """σ of the radial confidence falloff α = exp(−γ²/2σ²)."""
-    search_px: int = 1
-    """Half-size of the pixel neighbourhood searched for a map point (1: 3×3)."""
+    search_px: int = 2
+    """Half-size of the pixel neighbourhood searched for a map point (1: 3×3, 2: 5×5)."""
     max_depth_jump: float = DEFAULT_MAX_DEPTH_JUMP
     """Relative depth jump to a neighbour that masks a pixel's normal (depth discontinuity)."""
-    max_bend_deg: float | None = None
-    """If set, also mask normals at creases bending more than this (exact planes on synthetic data)."""
-    one_sided_normals: bool = False
+    max_bend_deg: float | None = 30.0
+    """If set, also mask normals at creases bending more than this (degrees; the pixels on a crease, whose
+    central difference mixes two faces, then do not enter the map). Fusion only: odometry's normals mask
+    holes and depth jumps alone."""
+    one_sided_normals: bool = True
     """If set, live pixels on the image border and next to holes or depth jumps get one-sided-difference
     normals and enter the map (``normal_map(one_sided=True)``) instead of being left out. Odometry keeps
     the central-difference normals."""
@@ -81,13 +95,13 @@ class FusionConfig:
     """If set, drop points still below ``stable_confidence`` this many frames after they were created."""
     stable_confidence: float = 3.0
     """Accumulated confidence at which a point counts as stable (α ≤ 1 per observation)."""
-    merge_radius_px: float | None = None
+    merge_radius_px: float | None = 0.82
     """If set, a live pixel fuses only into a map point within this many pixel footprints (z/f at its depth)
     along the surface, else it becomes a new point (rule 3' of :mod:`method.fusion.associate`)."""
-    merge_radius_m: float = 0.0
+    merge_radius_m: float = 0.01
     """Floor (m) of the merge radius (used with ``merge_radius_px``): the map's density stops growing
     below this spacing when the camera comes close."""
-    merge_reference_depth_m: float | None = None
+    merge_reference_depth_m: float | None = 2.0
     """If set, ``merge_radius_px`` counts pixel footprints at this depth (m) instead of each pixel's own: one
     radius per camera, ρ = max(merge_radius_m, merge_radius_px · z_ref / f), that follows the image's
     resolution (a coarser camera merges over a larger radius) but not the distance to the surface."""
@@ -98,7 +112,7 @@ class FusionConfig:
     """Soft association: σ of the ray-distance Gaussian, in pixel footprints at the live depth."""
     soft_gate_width: float = 0.1
     """Soft association: width of the logistic gates relative to their thresholds."""
-    new_point_voxel_m: float | None = None
+    new_point_voxel_m: float | None = 0.01
     """If set, a frame's unmatched pixels that share a world voxel of this edge (m) become one new point
     (:mod:`method.fusion.voxelgroup`) instead of one point each."""
 
@@ -117,6 +131,23 @@ class FusionConfig:
             raise ValueError(f"merge_reference_depth_m: expected None or > 0, got {self.merge_reference_depth_m}")
         if self.new_point_voxel_m is not None and not self.new_point_voxel_m > 0:
             raise ValueError(f"new_point_voxel_m: expected None or > 0, got {self.new_point_voxel_m}")
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> FusionConfig:
+        """The named option set of :data:`PRESETS` with ``overrides`` (FusionConfig fields) on top."""
+        if name not in PRESETS:
+            raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
+        return cls(**(PRESETS[name] | overrides))
+
+
+PRESETS: dict[str, dict] = {
+    "default": {},
+    "plain": {"search_px": 1, "max_bend_deg": None, "one_sided_normals": False, "merge_radius_px": None,
+              "merge_radius_m": 0.0, "merge_reference_depth_m": None, "new_point_voxel_m": None},
+}
+"""Named option sets (FusionConfig fields over the defaults): "default" (the merging defaults) and "plain"
+(Keller's fusion: every unmatched live pixel a new point, the 3×3 neighbourhood, central-difference normals
+only, no crease mask; the defaults before merging was the default)."""
 
 
 def _planes(x: torch.Tensor | None) -> torch.Tensor | None:
@@ -337,6 +368,7 @@ class PointFusion(torch.nn.Module):
         feature_rules: {feature name: "mean" | "max"} for the channels of ``frames.features``.
         odom_target: "model" (align the live frame to the map) or "frame" (to the previous frame).
         odom_options: keyword arguments for ``make_odometry``.
+        preset: the :data:`PRESETS` option set that ``options`` start from ("default" or "plain").
         motion_model: what :meth:`forward` does where the odometry of frame i ≥ 2 reports failure (every
             frame's odometry starts at the previous pose ``T_{i−1}``): "constant_velocity" (default) runs it
             once more from the prediction ``T_{i−1} · T_{i−2}⁻¹ · T_{i−1}`` (the last frame-to-frame motion
@@ -348,19 +380,22 @@ class PointFusion(torch.nn.Module):
             iterations to small biases that the next prediction extrapolates, and they grew ~2.3× per frame
             until tracking was lost; from the previous pose they do not accumulate. The geometry benchmark
             measures both models on the dataset's rooms (``ours_icp``, ``ours_icp_prev_pose``).
-        **options: :class:`FusionConfig` fields (``dist_th``, ``angle_th_deg``, ``sigma`` …).
+        **options: :class:`FusionConfig` fields (``dist_th``, ``angle_th_deg``, ``sigma`` …) over the preset.
 
     Example:
         >>> K = torch.eye(4)[None, None].clone(); K[..., 0, 0] = K[..., 1, 1] = 20.0; K[..., :2, 2] = 7.5
         >>> frames = RGBDImages(torch.rand(1, 2, 16, 16, 3), torch.ones(1, 2, 16, 16, 1), K,
         ...                     torch.eye(4).expand(1, 2, 4, 4))
         >>> pcs, poses = PointFusion()(frames)
-        >>> pcs.num_points_per_pointcloud().tolist()  # the second view fuses into the first: 14 × 14 interior pixels
+        >>> pcs.num_points_per_pointcloud().tolist()  # 16 × 16 pixels 0.05 m apart: one point each, both views fused
+        [256]
+        >>> PointFusion(preset="plain")(frames)[0].num_points_per_pointcloud().tolist()  # central normals: 14 × 14
         [196]
     """
 
     def __init__(self, odom: str = "gt", feature_rules: dict[str, str] | None = None, *, odom_target: str = "model",
-                 odom_options: dict | None = None, motion_model: str = "constant_velocity", **options):
+                 odom_options: dict | None = None, motion_model: str = "constant_velocity", preset: str = "default",
+                 **options):
         super().__init__()
         if odom not in ("gt", "icp", "gradicp"):
             raise ValueError(f"odom: expected 'gt', 'icp' or 'gradicp', got {odom!r}")
@@ -373,7 +408,7 @@ class PointFusion(torch.nn.Module):
         unknown = sorted(set(options) - fields)
         if unknown:
             raise ValueError(f"options: unknown {unknown}; expected some of {sorted(fields)}")
-        self.config = FusionConfig(**options)
+        self.config = FusionConfig.preset(preset, **options)
         self.feature_rules = dict(feature_rules or {})
         for k, r in self.feature_rules.items():
             if r not in FEATURE_RULES:
@@ -453,7 +488,7 @@ class PointFusion(torch.nn.Module):
             self._odom = make_odometry(self.odom_name, **self.odom_options)
         cfg = self.config
         colored = float(self.odom_options.get("color_weight", 0.0)) > 0  # the colour term needs intensities
-        V, N, ok = live_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg)
+        V, N, ok = live_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump)  # no crease mask (FusionConfig)
         live = LiveFrame(V[:, 0], N[:, 0], ok[:, 0], live_frame.K, luminance(live_frame.rgb[:, 0]) if colored else None)
         T_prev = prev_frame.poses[:, -1]
         if T_init is None:
@@ -470,8 +505,7 @@ class PointFusion(torch.nn.Module):
             target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask,
                                     luminance(colors) if colored else None)
         else:
-            Vp, Np, okp = (m[:, -1:] for m in prev_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump,
-                                                                            max_bend_deg=cfg.max_bend_deg))
+            Vp, Np, okp = (m[:, -1:] for m in prev_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump))
             target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K,
                                                          luminance(prev_frame.rgb[:, -1]) if colored else None), T_prev)
         result = self._odom(live, target, T_init)

@@ -1,13 +1,15 @@
 """New points of a frame grouped by world voxel: one surfel per occupied voxel instead of one per pixel.
 
-Keller et al.'s fusion adds every unmatched live pixel as a new surfel, so a frame whose pixel footprint
-(z/f) is finer than the map needs adds more points than the surface needs. With a voxel edge v
+Keller et al.'s fusion adds every unmatched live pixel as a new surfel, so a frame whose pixel footprint (z/f)
+is finer than the map needs adds more points than the surface needs. With a voxel edge v
 (``FusionConfig.new_point_voxel_m``), the unmatched pixels of one frame are grouped by the world-frame voxel
-``floor(p / v)`` their vertex falls in (per cloud) and each group becomes one surfel: the confidence-weighted
-mean of its pixels' points, normals (re-normalised), colours and "mean" features, the element-wise max of
-"max" features, the sum of their confidences, and radius ``max(weighted mean radius, v / √2)`` (the disk
-that covers the voxel's face). On a plane the map then holds about one point per v² of surface, every
-surface location within ~v/√2 of one, wherever the footprint is below v; coarser pixels stay one point each.
+``floor(p / v)`` their vertex falls in (per cloud, and per :func:`normal_bin`: the cube face their normal
+points at, so that a voxel across a crease keeps one group per face) and each group becomes one surfel: the
+confidence-weighted mean of its pixels' points, normals (re-normalised), colours and "mean" features, the
+element-wise max of "max" features, the sum of their confidences, and radius
+``max(weighted mean radius, v / √2)`` (the disk that covers the voxel's face). On a plane the map then holds about
+one point per v² of surface, every surface location within ~v/√2 of one, wherever the footprint is below v;
+coarser pixels stay one point each.
 
 The grouping is a discrete decision (no autograd); the means are differentiable in every pixel's values and
 confidences, so gradients reach depth, colour, features and pose as in fusion.
@@ -23,12 +25,25 @@ __all__ = ["group_by_voxel"]
 
 
 @torch.no_grad()
-def _voxel_groups(points: torch.Tensor, cloud_idx: torch.Tensor, voxel_m: float) -> tuple[torch.Tensor, int]:
-    """Group id (A,) long of each point (3, A) (sorted by cloud, then voxel) and the group count."""
+def normal_bin(normals: torch.Tensor) -> torch.Tensor:
+    """(A,) long in [0, 6): the cube face that unit normals (3, A) point at, 2·argmax|n_i| + (n_i < 0)."""
+    axis = normals.abs().argmax(0)  # (A,)
+    return 2 * axis + (normals.gather(0, axis[None])[0] < 0).to(torch.int64)
+
+
+@torch.no_grad()
+def _voxel_groups(points: torch.Tensor, normals: torch.Tensor, cloud_idx: torch.Tensor,
+                  voxel_m: float) -> tuple[torch.Tensor, int]:
+    """Group id (A,) long of each point (3, A) with unit normal (3, A) (sorted by cloud, normal bin, voxel) and
+    the group count. Points whose normals point at different cube faces (:func:`normal_bin`) never share a
+    group: a voxel across a crease would otherwise average the two faces into a point off both (on the analytic
+    room at 480×640 after 8 frames, the mean exact surface error of the map was 1.6 µm with one group per
+    voxel, 0.2 µm without grouping)."""
     ijk = torch.floor(points / voxel_m).to(torch.int64)  # (3, A)
     ijk = ijk - ijk.min(1, keepdim=True).values
     span = ijk.max(1).values + 1  # (3,) extent per axis (≥ 1)
-    key = ((cloud_idx.to(torch.int64) * span[0] + ijk[0]) * span[1] + ijk[1]) * span[2] + ijk[2]
+    cell = cloud_idx.to(torch.int64) * 6 + normal_bin(normals)  # (A,)
+    key = ((cell * span[0] + ijk[0]) * span[1] + ijk[1]) * span[2] + ijk[2]
     uniq, inv = torch.unique(key, sorted=True, return_inverse=True)
     return inv, int(uniq.numel())
 
@@ -54,14 +69,15 @@ def group_by_voxel(
         normal_floor: norm floor when re-normalising the averaged normals.
 
     Returns:
-        (attrs, feats, cloud_idx) of the G ≤ A groups, ordered by cloud then voxel, in the same layout.
+        (attrs, feats, cloud_idx) of the G ≤ A groups, ordered by cloud, normal bin and voxel, in the same
+        layout.
     """
     if not voxel_m > 0:
         raise ValueError(f"voxel_m: expected > 0, got {voxel_m}")
     A = attrs["points"].shape[-1]
     if A == 0:
         return attrs, feats, cloud_idx
-    g, G = _voxel_groups(attrs["points"].detach(), cloud_idx, voxel_m)
+    g, G = _voxel_groups(attrs["points"].detach(), attrs["normals"].detach(), cloud_idx, voxel_m)
     w = attrs["confidence"]  # (A,)
     w_sum = w.new_zeros(G).index_add(0, g, w)  # (G,)
 

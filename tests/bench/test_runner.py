@@ -11,13 +11,15 @@ import pytest
 
 from bench.__main__ import main
 from bench.runner import RunSettings, run, track_key
+from dataformat.seal import seal
 
 
 def _dataset(tmp_path):
     d = tmp_path / "data" / "fake"
     d.mkdir(parents=True)
-    (d / "dataset.json").write_text(json.dumps({"name": "fake", "totals": {"frames": 2}}))
-    (d / "SHA256SUMS").write_text("abc  scenes/room_0000/frames/000000.exr\n")
+    (d / "manifest.jsonl").write_text("")
+    seal(d, {"name": "fake", "totals": {"frames": 2}})
+    (d / "SHA256SUMS").write_text("abc  scenes/room_0000/frames/000000.exr\n")  # what the fingerprint reads
     return d
 
 
@@ -92,6 +94,10 @@ class TestRunner:
         assert set(rec["versions"]) >= {"torch", "bpy", "numpy", "open3d"} and rec["machine"]["cores"] >= 1
         assert rec["seeds"] == {"base": 0} and "gaussian_weights=True" in rec["ssim_call"]
         assert rec["tracks"]["counting"]["wall_s"] >= 0 and rec["finished"]
+        for name in ("counting", "skipping", "failing"):  # a fixed CPU workload timed around every track
+            cal = rec["tracks"][name]["calibration"]
+            assert set(cal) == {"before", "after"}
+            assert all(cal[k][m] > 0 for k in cal for m in ("matmul_s", "python_loop_s")), cal
 
         # Second run: counting is current (not re-run, wall time kept), resuming resumes and finishes.
         status = {o.name: o.status for o in run(s, progress=False, registry=reg)}
@@ -100,6 +106,9 @@ class TestRunner:
         assert (out / "resuming" / "part2.csv").exists() and calls.n["resuming"] == 2
         rec2 = json.loads((out / "run.json").read_text())
         assert rec2["tracks"]["counting"]["wall_s"] == rec["tracks"]["counting"]["wall_s"]
+        # a current track keeps the calibration of the run that made its results, and records this run's beside it
+        assert rec2["tracks"]["counting"]["calibration"] == rec["tracks"]["counting"]["calibration"]
+        assert rec2["tracks"]["counting"]["calibration_now"]["before"]["matmul_s"] > 0
 
     def test_force_and_changed_inputs_rerun(self, tmp_path):
         data, calls = _dataset(tmp_path), _Calls()
@@ -184,6 +193,26 @@ class TestRunner:
         assert main([*argv, "--tracks", "nope"], registry=reg) == 2
         assert "unknown track 'nope'" in capsys.readouterr().err
         assert main(["run", str(tmp_path / "missing"), "--out", str(out), "--no-progress"], registry=reg) == 2
-        assert "no dataset.json" in capsys.readouterr().err
+        assert "missing: no such dataset folder" in capsys.readouterr().err
+        (data / ".s2m-unsealed").write_text("{}")  # a build running or killed: refused before any track runs
+        assert main([*argv, "--tracks", "counting"], registry=reg) == 2
+        assert "fake: unsealed — a build started at an unknown time" in capsys.readouterr().err
+        (data / ".s2m-unsealed").unlink()
+        assert main([*argv, "--tracks", ","], registry=reg) == 2
+        assert "--tracks ',' names no track" in capsys.readouterr().err
+        assert main([*argv[:-2], "--device", "tpu", "--tracks", "counting"], registry=reg) == 2
+        assert "--device 'tpu': expected cpu, cuda or cuda:N" in capsys.readouterr().err
         with pytest.raises(SystemExit):
             main([*argv, "--profile", "huge"], registry=reg)
+
+
+def test_cpu_calibration_is_short_and_restores_the_thread_count():
+    import torch
+
+    from bench.runner import cpu_calibration
+
+    threads = torch.get_num_threads()
+    cal = cpu_calibration()
+    assert set(cal) == {"matmul_s", "python_loop_s"}
+    assert all(0 < v < 10 for v in cal.values()), cal  # seconds; generous: a loaded machine, not a speed test
+    assert torch.get_num_threads() == threads

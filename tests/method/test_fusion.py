@@ -59,7 +59,7 @@ class TestAnalyticScenes:
         K = intrinsics(self.H, self.W)
         poses = orbit_poses(6)
         frames = frames_of(render_box_interior(poses, K, self.H, self.W), poses, K, dtype=precision)
-        pcs, est = PointFusion(max_bend_deg=1.0)(frames)
+        pcs, est = PointFusion(preset="plain", max_bend_deg=1.0)(frames)
         P = pcs.points_packed.double()
         assert pcs.num_points_per_pointcloud()[0] > 0.5 * self.H * self.W
         assert box_error(P).max() < 1e-5  # point-to-plane error of the nearest face
@@ -78,7 +78,7 @@ class TestAnalyticScenes:
         K = intrinsics(self.H, self.W)
         poses = orbit_poses(6)
         frames = frames_of(render_box_interior(poses, K, self.H, self.W), poses, K)
-        pcs, _ = PointFusion()(frames)
+        pcs, _ = PointFusion(preset="plain")(frames)
         assert box_error(pcs.points_packed).max() > 1e-4
 
 
@@ -88,7 +88,7 @@ class TestConfidenceRadius:
         H, W = 5, 7
         K = intrinsics(H, W)
         depth = torch.full((1, H, W, 1), 2.0, dtype=F64)
-        pcs, _ = PointFusion()(frames_of(depth, torch.eye(4, dtype=F64)[None], K))
+        pcs, _ = PointFusion(preset="plain")(frames_of(depth, torch.eye(4, dtype=F64)[None], K))
         # interior pixels (1..3) × (1..5), packed row-major;
         # pixel (row 1, col 1): γ² = (2² + 1²) / (½·‖(6, 4)‖)² = 5/13
         assert pcs.num_points_per_pointcloud().tolist() == [15]
@@ -114,7 +114,7 @@ class TestConfidenceRadius:
         depth = torch.stack([torch.full((H, W, 1), 2.0), torch.full((H, W, 1), 2.02)]).double()
         rgb = torch.stack([torch.full((H, W, 3), 0.2), torch.full((H, W, 3), 0.6)]).double()
         poses = torch.eye(4, dtype=F64).expand(2, 4, 4)
-        slam = PointFusion()
+        slam = PointFusion(preset="plain")
         pcs1, _ = slam.step(None, frames_of(depth, poses, K, rgb)[:, :1])
         pcs2, _ = slam.step(pcs1, frames_of(depth, poses, K, rgb)[:, 1:])
         assert pcs2.num_points_per_pointcloud().tolist() == pcs1.num_points_per_pointcloud().tolist() == [24]
@@ -142,7 +142,7 @@ class TestMapSize:
     def test_reobserving_keeps_map_bounded(self):
         depth, poses, K = _jittered_plane_frames(16)
         frames = frames_of(depth, poses, K)
-        slam = PointFusion()
+        slam = PointFusion(preset="plain")
         pcs, sizes = None, []
         for i in range(16):
             pcs, _ = slam.step(pcs, frames[:, i:i + 1])
@@ -158,8 +158,8 @@ class TestMapSize:
         depth = torch.full((5, H, W, 1), 2.0, dtype=F64)
         depth[1:, :, :5] = 0.0
         frames = frames_of(depth, torch.eye(4, dtype=F64).expand(5, 4, 4), K)
-        kept, _ = PointFusion(unstable_after=3, stable_confidence=3.0)(frames)
-        full, _ = PointFusion()(frames)
+        kept, _ = PointFusion(preset="plain", unstable_after=3, stable_confidence=3.0)(frames)
+        full, _ = PointFusion(preset="plain")(frames)
         assert full.num_points_per_pointcloud().tolist() == [4 * 8]
         assert (kept.points_packed[:, 0] > 0).all()  # only the right half (x > 0) survives
         # the right half's interior (columns 6..8 in frames 1.., column 5 is a border there) fused 5 times
@@ -179,17 +179,18 @@ class TestMapSize:
         n = (H - 2) * (W - 2)
         sizes = {}
         for rho in (0.009, 0.011):
-            pcs, _ = PointFusion(association=assoc, merge_radius_px=0.0, merge_radius_m=rho)(frames)
+            pcs, _ = PointFusion(preset="plain", association=assoc, merge_radius_px=0.0, merge_radius_m=rho)(frames)
             sizes[rho] = pcs.num_points_per_pointcloud().item()
         assert sizes == {0.009: 2 * n, 0.011: n}, sizes
         # in pixel footprints: 1 cm = 0.2 px at 5 cm per pixel
-        px = {r: PointFusion(association=assoc, merge_radius_px=r)(frames)[0].num_points_per_pointcloud().item()
-              for r in (0.18, 0.22)}
+        px = {r: PointFusion(preset="plain", association=assoc, merge_radius_px=r)(frames)[0]
+              .num_points_per_pointcloud().item() for r in (0.18, 0.22)}
         assert px == {0.18: 2 * n, 0.22: n}, px
         # footprints at a reference depth instead of the pixel's (2 m here): 0.11 px is 0.55 cm at 2 m but
         # 1.1 cm at 4 m, so only the reference depth fuses them
-        ref = {z: PointFusion(association=assoc, merge_radius_px=0.11, merge_reference_depth_m=z)(frames)[0]
-               .num_points_per_pointcloud().item() for z in (None, 4.0)}
+        ref = {z: PointFusion(preset="plain", association=assoc, merge_radius_px=0.11,
+                              merge_reference_depth_m=z)(frames)[0].num_points_per_pointcloud().item()
+               for z in (None, 4.0)}
         assert ref == {None: 2 * n, 4.0: n}, ref
         with pytest.raises(ValueError, match="merge_reference_depth_m: expected None or > 0"):
             FusionConfig(merge_reference_depth_m=0.0)
@@ -203,7 +204,7 @@ class TestFeatureRules:
         mat = torch.rand(3, 8, 10, 1, generator=g, dtype=F64)
         rgb = torch.rand(3, 8, 10, 3, generator=g, dtype=F64)
         frames = frames_of(depth, poses, K, rgb=rgb, features={"emb": emb, "roughness": mat})
-        cfg = FusionConfig()
+        cfg = FusionConfig.preset("plain")
         pcs = Pointclouds.empty(1, dtype=F64, features={"emb": 4, "roughness": 1})
         for i in range(3):
             live = frames[:, i:i + 1]
@@ -282,7 +283,7 @@ class TestGradients:
             poses = torch.stack([torch.eye(4, dtype=F64), se3_exp(xi)])
             frames = RGBDImages(rgb[None], depth[None], K[None, None].expand(1, 1, 4, 4), poses[None],
                                 {"emb": emb[None], "mat": emb[None, ..., :1]})
-            pcs, _ = PointFusion(feature_rules={"emb": "max"})(frames)
+            pcs, _ = PointFusion(preset="plain", feature_rules={"emb": "max"})(frames)
             return (pcs.points_packed, pcs.normals_packed, pcs.colors_packed, pcs.confidence_packed,
                     pcs.radius_packed, pcs.feature_packed("emb"), pcs.feature_packed("mat"))
 
@@ -412,7 +413,7 @@ class TestOdometry:
         anchored = frames.with_poses(frames.poses[:, :1].expand_as(frames.poses).contiguous())
         err = {}
         for model in ("constant_velocity", "none"):
-            _, poses = PointFusion(odom="icp", motion_model=model,
+            _, poses = PointFusion(odom="icp", motion_model=model, preset="plain",
                                    odom_options={"levels": 1, "wide_gate_scale": None})(anchored)
             err[model] = (poses[0, :, :3, 3] - frames.poses[0, :, :3, 3]).norm(dim=-1).max().item()
         assert err["constant_velocity"] < 5e-3, err
@@ -486,7 +487,7 @@ class TestSoftAssociation:
         T1 = se3_exp(torch.tensor([[0.004, -0.003, 0.0, 0.0, 0.0, 0.001]], dtype=F64))
         poses = torch.cat([torch.eye(4, dtype=F64)[None], T1])
         frames = frames_of(depth, poses, K, rgb=rgb)
-        cfg = FusionConfig(association="soft")
+        cfg = FusionConfig.preset("plain", association="soft")
         pcs0 = fuse_frame(Pointclouds.empty(1, dtype=F64), frames[:, :1], poses[:1], cfg)
         pcs1 = fuse_frame(pcs0, frames[:, 1:], poses[1:], cfg)
         from method.fusion.associate import candidates
@@ -550,7 +551,7 @@ class TestSoftAssociation:
         def run(depth, rgb, xi):
             poses = torch.stack([torch.eye(4, dtype=F64), se3_exp(xi)])
             frames = RGBDImages(rgb[None], depth[None], K[None, None], poses[None])
-            pcs, _ = PointFusion(association="soft")(frames)
+            pcs, _ = PointFusion(preset="plain", association="soft")(frames)
             return pcs.points_packed, pcs.colors_packed, pcs.confidence_packed, pcs.normals_packed
 
         inputs = tuple(x.clone().requires_grad_() for x in (depth, rgb, xi))
@@ -592,8 +593,8 @@ def test_one_sided_normals_bring_the_border_into_the_map():
     K = intrinsics(H, W)
     depth = torch.full((1, H, W, 1), 1.5, dtype=F64)
     frames = frames_of(depth, torch.eye(4, dtype=F64)[None], K)
-    plain = PointFusion()(frames)[0]
-    full = PointFusion(one_sided_normals=True)(frames)[0]
+    plain = PointFusion(preset="plain")(frames)[0]
+    full = PointFusion(preset="plain", one_sided_normals=True)(frames)[0]
     assert plain.num_points_per_pointcloud().item() == (H - 2) * (W - 2)
     assert full.num_points_per_pointcloud().item() == H * W
     torch.testing.assert_close(full.normals_packed, torch.tensor([0.0, 0.0, -1.0], dtype=F64).expand(H * W, 3))

@@ -121,9 +121,9 @@ def _plane_frame(H=60, W=80, f=200.0, z=1.0):
 
 def test_plane_holds_one_point_per_voxel_face():
     frame = _plane_frame()
-    plain = PointFusion()(frame)[0]
+    plain = PointFusion(preset="plain")(frame)[0]
     v = 0.02  # 4 × 4 pixels a voxel face
-    pcs = PointFusion(new_point_voxel_m=v)(frame)[0]
+    pcs = PointFusion(preset="plain", new_point_voxel_m=v)(frame)[0]
     p = plane = plain.points_padded[0]
     occupied = torch.unique(torch.floor(plane / v).long(), dim=0).shape[0]
     assert pcs.num_points_per_pointcloud().item() == occupied < plain.num_points_per_pointcloud().item() / 10
@@ -145,8 +145,8 @@ def test_a_tiny_voxel_changes_nothing():
     K4[:3, :3] = K
     frames = RGBDImages(torch.rand(1, 3, 24, 32, 3, dtype=F64, generator=torch.Generator().manual_seed(1)),
                         depth[None], K4[None, None], poses[None])
-    a = PointFusion()(frames)[0]
-    b = PointFusion(new_point_voxel_m=1e-6)(frames)[0]
+    a = PointFusion(preset="plain")(frames)[0]
+    b = PointFusion(preset="plain", new_point_voxel_m=1e-6)(frames)[0]
     n = a.num_points_per_pointcloud().item()
     assert b.num_points_per_pointcloud().item() == n
     # grouping sorts the new points by voxel: compare as sets of rows
