@@ -78,5 +78,12 @@ def tiny_dataset():
     out = REPO / "data" / "_test_tiny"
     cmd = [sys.executable, "-m", "generator", "build", str(REPO / "manifests" / "tiny.toml"), "--out", str(out),
            "--no-progress"]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    import time
+
+    for _ in range(120):  # another test process may be resuming the same folder: its lock says so, wait
+        res = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if res.returncode == 0 or "in use by another build or export" not in res.stderr:
+            break
+        time.sleep(1)
+    assert res.returncode == 0, res.stderr
     return out

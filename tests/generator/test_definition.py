@@ -150,12 +150,9 @@ class TestSceneIds:
         ]
 
     def test_empty_family(self):
-        defn = definition_from_dict(
-            {
-                "name": "x",
-                "seed": 0,
-                "render": {"width": 16, "height": 16, "samples": 1},
-                "rooms": {"count": 0, "frames": 1},
-            }
-        )
-        assert isinstance(defn, DatasetDefinition) and scene_ids(defn) == []
+        base = {"name": "x", "seed": 0, "render": {"width": 16, "height": 16, "samples": 1},
+                "rooms": {"count": 0, "frames": 1}}
+        defn = definition_from_dict({**base, "flat": {"count": 1, "resolution": 16}})
+        assert isinstance(defn, DatasetDefinition) and scene_ids(defn) == [("flat", 0, "flat_0000")]
+        with pytest.raises(DefinitionError, match="rooms.count and flat.count are both 0: expected at least one"):
+            definition_from_dict(base)  # a definition with no scene at all

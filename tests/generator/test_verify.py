@@ -32,6 +32,15 @@ def _rewrite_lines(root: Path, lines: list[dict]) -> None:
     (root / "manifest.jsonl").write_text("".join(json.dumps(r) + "\n" for r in lines))
 
 
+def _reseal(root: Path) -> None:
+    """Make the seal and SHA256SUMS consistent with the files as they are now (as a tamperer who knows the format
+    would), so that only what a test changed on purpose is left for verify to find."""
+    from dataformat.seal import seal
+
+    info = json.loads((root / "dataset.json").read_text())
+    seal(root, {k: v for k, v in info.items() if k != "seal"})
+
+
 def test_intact_dataset_is_ok(copy):
     assert verify(copy) == []
     res = subprocess.run([sys.executable, "-m", "generator", "verify", str(copy)], capture_output=True, text=True,
@@ -147,6 +156,7 @@ def test_header_camera_must_match_cameras_json(copy):
     sums = checksums.read_sha256sums(copy / "SHA256SUMS")
     changed = (wrong["file"], bare["file"], "manifest.jsonl")
     checksums.write_sha256sums(copy, {k: v for k, v in sums.items() if k not in changed})
+    _reseal(copy)
     problems = verify(copy)
     assert f"{copy / wrong['file']}: header attribute 'worldToCamera' differs" in " ".join(problems)
     assert f"{copy / wrong['file']}: header attribute 'worldToNDC' differs" in " ".join(problems)
@@ -173,6 +183,7 @@ def test_exposure_must_be_a_float_equal_to_the_scene_record(copy):
     sums = checksums.read_sha256sums(copy / "SHA256SUMS")
     changed = (text["file"], other["file"], "manifest.jsonl", f"scenes/{missing}/exposure.json")
     checksums.write_sha256sums(copy, {k: v for k, v in sums.items() if k not in changed})
+    _reseal(copy)
     problems = verify(copy)
     assert f"{copy / text['file']}: exposure_stops = '1.25': expected a finite float attribute (stops)" in problems
     assert any(p.startswith(f"{copy / other['file']}: exposure_stops = ") and "exposure.json says" in p

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from dataformat import PASS_CHANNELS
+from dataformat import PASS_CHANNELS, UnsealedError
 from dataformat.exr import write_exr
+from dataformat.seal import seal
 from method.geometry.projection import project_points, unproject_depth
 from method.io.dataset import list_scenes, load_scene, load_swatch
 
@@ -44,8 +45,25 @@ def dataset(tmp_path):
     _write_scene(tmp_path, "flat_0000", "train", ["normal", "diffuse", "roughness", "specular"], {"depth": None},
                  family="flat", frames=1)
     with open(tmp_path / "manifest.jsonl", "a") as fh:
-        fh.write('{"scene_id": "room_00')  # a torn last line from an interrupted build
+        fh.write('{"scene_id": "room_00')  # a torn last line (readers skip it)
+    seal(tmp_path, {"name": "hand"})  # dataset.json with the seal, SHA256SUMS
     return tmp_path
+
+
+def test_unsealed_or_changed_dataset_is_refused_with_a_resume_hint(dataset):
+    (dataset / ".s2m-unsealed").write_text(json.dumps({"name": "hand", "definition": "/d/hand.toml",
+                                                         "started": "2026-12-24T10:00:00+00:00"}))
+    for read in (lambda: list_scenes(dataset), lambda: load_scene(dataset, "room_0000"),
+                 lambda: load_swatch(dataset, "flat_0000")):
+        with pytest.raises(UnsealedError, match=r"unsealed — a build started 2026-12-24T10:00:00\+00:00 .* resume "
+                                                r"it with `python -m generator build /d/hand.toml --out "):
+            read()
+    (dataset / ".s2m-unsealed").unlink()
+    assert list_scenes(dataset) == ["room_0000", "room_0001"]
+    with open(dataset / "manifest.jsonl", "a") as fh:  # a line added after the seal
+        fh.write("\n")
+    with pytest.raises(UnsealedError, match="manifest.jsonl: changed since the dataset was sealed"):
+        load_scene(dataset, "room_0000")
 
 
 def test_list_scenes_by_family_and_split(dataset):
