@@ -222,3 +222,12 @@ def test_refuses_to_publish_uncommitted_results(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(bench.provenance, "code_version", lambda repo=None: "5d6e7f8-dirty")
     assert main(["tables", str(tmp_path / "results"), "--out", str(readme)], registry=reg) == 2
     assert "this checkout is 5d6e7f8-dirty" in capsys.readouterr().err
+
+
+def test_report_layer_is_re_exported():
+    """bench.tables re-exports bench.report (the report layer tracks build on), the same objects."""
+    import bench.report
+    import bench.tables
+
+    for name in bench.report.__all__:
+        assert getattr(bench.tables, name) is getattr(bench.report, name), name
