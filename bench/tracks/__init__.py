@@ -6,4 +6,5 @@ TRACKS = {
     "loss_estimators": "bench.tracks.loss_estimators:LossEstimatorTrack",
     "materials": "bench.tracks.materials:MaterialsTrack",
     "stability": "bench.tracks.stability:StabilityTrack",
+    "scan2material": "bench.tracks.scan2material:Scan2MaterialTrack",
 }

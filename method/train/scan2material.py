@@ -307,8 +307,9 @@ class Scan2MaterialVariant(Scan2Material):
     Args:
         config: widths and fusion options, as Scan2Material's.
         fusion: one of FUSIONS. "none": every frame alone — the U-Net's embeddings of a frame's pixels, with their
-            world-frame vertices and normals (the frame's own vertex/normal maps), go through the per-pixel
-            decoder as one cloud per frame; nothing crosses frames.
+            world-frame vertices and normals (the frame's own vertex/normal maps, with FusionConfig()'s normal
+            options, so its pixels are the ones fusion takes in), go through the per-pixel decoder as one cloud
+            per frame; nothing crosses frames.
         head: one of HEADS; "mlp" is :meth:`PointMLP.matching` the PointVoxelNet's parameter count (4 hidden
             layers), so the rows compare at equal capacity.
 
@@ -348,9 +349,13 @@ class Scan2MaterialVariant(Scan2Material):
                                    target={k: pcl.feature(k) for k in material}, pointclouds=pcl)
 
     def _per_frame(self, frames, material) -> Scan2MaterialOutput:
+        from method.fusion.pointfusion import FusionConfig
+
         B, L, H, W = frames.shape
         emb = self.embed(frames)  # (B, L, H, W, m)
-        V, N, ok = frames.vertex_normal_maps()  # (B, L, H, W, 3) camera frame, (B, L, H, W)
+        cfg = FusionConfig()  # the normals (and so the pixels) the fused rows' fusion takes in
+        V, N, ok = frames.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump, max_bend_deg=cfg.max_bend_deg,
+                                             one_sided=cfg.one_sided_normals)  # (B, L, H, W, 3) camera, (B, L, H, W)
         R, t = frames.poses[..., :3, :3], frames.poses[..., :3, 3]  # (B, L, 3, 3), (B, L, 3)
         p_world = torch.einsum("blij,blhwj->blhwi", R, V) + t[:, :, None, None]  # (B, L, H, W, 3)
         n_world = torch.einsum("blij,blhwj->blhwi", R, N)

@@ -182,6 +182,12 @@ def _plane_sequence(L: int = 1, hole=(2, 3), emitter=(3, 5), H: int = 6, W: int 
                     torch.eye(4, dtype=torch.float64).repeat(L, 1, 1), mat, {"normal": normal, "emitter": em})
 
 
+PLAIN = {"search_px": 1, "max_bend_deg": None, "one_sided_normals": False, "merge_radius_px": None,
+         "merge_radius_m": 0.0, "merge_reference_depth_m": None, "new_point_voxel_m": None}
+"""Keller's fusion (central-difference normals, one point per unmatched pixel, 3×3 search): the hand counts
+below assume it, whatever the defaults."""
+
+
 class TestHeldOutScoring:
     def test_uncovered_and_emitter_pixels_counted_on_a_hand_made_case(self):
         # 6×8 image: central-difference normals need both 4-neighbours, so the border ring (6·8 − 4·6 = 24 pixels)
@@ -189,7 +195,7 @@ class TestHeldOutScoring:
         # point. The emitter at (3, 5) has a point but is excluded: 18 scored, 48 − 19 = 29 uncovered, 1 no depth.
         from method.train.scan2material import coverage_counts, fuse_room
 
-        room = fuse_room(_plane_sequence())
+        room = fuse_room(_plane_sequence(), fusion_options=PLAIN)
         assert coverage_counts(room) == [{"frame": 0, "pixels": 48, "no_depth": 1, "emitter": 1, "uncovered": 29,
                                           "scored": 18}]
         assert room.points.shape == (19, 3)
@@ -198,23 +204,28 @@ class TestHeldOutScoring:
         from method.train.scan2material import fuse_room
 
         seq = _plane_sequence()
-        room = fuse_room(seq)
+        room = fuse_room(seq, fusion_options=PLAIN)
         rows, cols = (room.index[0] >= 0).nonzero().unbind(-1)
         p = room.points[room.index[0, rows, cols]]  # (S, 3)
         want = torch.stack([(cols - seq.K[0, 2]) / 10.0 * 2.0, (rows - seq.K[1, 2]) / 10.0 * 2.0,
                             torch.full_like(rows, 2, dtype=torch.float64)], -1)  # z K⁻¹ [u, v, 1]
         torch.testing.assert_close(p, want, rtol=0, atol=1e-12)
 
-    def test_write_back_of_true_values_reproduces_the_pixels_exactly(self):
-        # one frame: every point is one pixel, so its fused truth is that pixel's value and writing it back through
-        # the index must give the per-pixel truth bit for bit (a wrong or shifted index would not)
+    @pytest.mark.parametrize("options", [PLAIN, None], ids=["plain", "defaults"])
+    def test_write_back_of_true_values_reproduces_the_pixels_exactly(self, options):
+        # one frame, pixels 0.2 m apart (no merging, no voxel grouping): every point is one pixel, so its fused
+        # truth is that pixel's value and writing it back through the index must give the per-pixel truth bit for
+        # bit (a wrong or shifted index would not)
         from method.train.scan2material import fuse_room, score_room, write_back
 
-        room = fuse_room(_plane_sequence(H=16, W=20))  # SSIM's window needs ≥ 11 px
+        room = fuse_room(_plane_sequence(H=16, W=20), fusion_options=options)  # SSIM needs ≥ 11 px
+        assert room.scored.sum() >= 14 * 18 - 5 - 1  # at least the interior pixels with central normals
         m = room.scored
         for k, v in room.truth.items():
             got = write_back(v, room.index)
-            assert torch.equal(got[m], room.pixels[k][m]), k
+            # bit for bit with Keller's rules; the defaults' voxel grouping divides a one-pixel group's sum by its
+            # weight (1 ulp)
+            torch.testing.assert_close(got[m], room.pixels[k][m], rtol=0, atol=0 if options is PLAIN else 1e-15)
             assert (got[room.index < 0] == 0).all()
         pixels = {k: write_back(v, room.index) for k, v in room.truth.items()}
         pixels["normal"] = room.pixels["normal"]
@@ -224,7 +235,7 @@ class TestHeldOutScoring:
     def test_two_views_of_one_pose_share_their_points(self):
         from method.train.scan2material import fuse_room
 
-        room = fuse_room(_plane_sequence(L=2))
+        room = fuse_room(_plane_sequence(L=2), fusion_options=PLAIN)
         assert room.points.shape == (19, 3) and torch.equal(room.index[0], room.index[1])
         for k, v in room.truth.items():  # equal confidences: the plain mean of the two frames
             got = v[room.index[0][room.index[0] >= 0]]
@@ -248,6 +259,7 @@ class TestHeldOutScoring:
             rows[fusion + head] = network_pixels(Scan2MaterialVariant(SMALL, fusion=fusion, head=head), room)
         for name, pix in rows.items():
             assert set(pix) == {"normal", "diffuse", "specular", "roughness"}, name
+            assert (pix["roughness"][room.scored] > 0).all(), name  # a prediction at every scored pixel (sigmoid > 0)
             s = score_room(room, pix)
             assert all(math.isfinite(v) for v in s.values()), name
         # the per-point MLP has at least PVConv's parameters (the narrowest such width)
