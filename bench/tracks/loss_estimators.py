@@ -429,7 +429,7 @@ class LossEstimatorTrack(ReportFromItems):
 
 
 STEP_TITLE = "Cost per training step"
-"""Title of the step-time table (docs/splice_results.py copies it into README.md)."""
+"""Title of the step-time table (README.md's headline reads its published CSV: docs/splice_results.py)."""
 STEP_COLUMNS = ("loss", "domain", "n_renders", "median_s", "ratio_to_lr9", "target_ratio", "meets_target",
                 "wall_median_s", "wall_s")
 """Columns of the step-time table: step_time.csv's, and the textual verdict ``meets_target``."""
