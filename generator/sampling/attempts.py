@@ -8,9 +8,9 @@ attempt. Attempts run in :data:`STEPS`, :data:`RETRIES` per step, each step rela
     0. "as defined": the definition as given;
     1. "fewest objects": the object count is the definition's minimum (more floor left to walk, fewer
        crowded placements);
-    2. "larger room, more tries": the floor area range of the room type scaled by ``ROOMY_AREA`` (so a small
-       room type fits the definition's minimum), and ``ROOMY_MISSES`` failed draws of small items allowed instead
-       of 40;
+    2. "larger room, whole recipe": the floor area range of the room type scaled by ``ROOMY_AREA``, every piece
+       of the type's recipe tried (the optional pieces are the tops small items stand on: a bathroom without its
+       nightstand holds 12-13 objects) and ``ROOMY_MISSES`` failed draws of small items allowed instead of 40;
     3. "slower walk, one object in view": the walking speed U[0.15, 0.3] m/s instead of U[0.25, 0.5] (a shorter
        path for the same frames), and every stored frame needs 1 furniture object in view instead of 3.
 
@@ -48,6 +48,9 @@ class Relaxation:
     """The object count is the definition's minimum instead of U{min..max}."""
     area_scale: float = 1.0
     """Factor on both ends of the room type's floor area range (``room.AREA``)."""
+    whole_recipe: bool = False
+    """Every piece of the room type's recipe (``room.RECIPES``) is tried, not each with its probability (the
+    optional pieces are the supports small items stand on)."""
     extra_misses: int = 40
     """Failed draws of extras (small items, pictures, plants) allowed before furnishing stops."""
     walk_speed: tuple[float, float] = (0.25, 0.5)
@@ -65,11 +68,18 @@ ROOMY_MISSES = 160
 STEPS = (
     Relaxation("as defined"),
     Relaxation("fewest objects", fewest_objects=True),
-    Relaxation("larger room, more tries", fewest_objects=True, area_scale=ROOMY_AREA, extra_misses=ROOMY_MISSES),
+    Relaxation(
+        "larger room, whole recipe",
+        fewest_objects=True,
+        area_scale=ROOMY_AREA,
+        whole_recipe=True,
+        extra_misses=ROOMY_MISSES,
+    ),
     Relaxation(
         "slower walk, one object in view",
         fewest_objects=True,
         area_scale=ROOMY_AREA,
+        whole_recipe=True,
         extra_misses=ROOMY_MISSES,
         walk_speed=(0.15, 0.3),
         min_objects=1,

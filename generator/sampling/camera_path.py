@@ -35,7 +35,16 @@ from generator.sampling.placement import GRID, RoomBuilder
 from generator.shapes import sdf, world_aabb
 from generator.spec import CameraSpec
 
-__all__ = ["LIMITS", "PathLimits", "look_rotation", "path_checks", "sample_camera", "sample_path", "view_stats"]
+__all__ = [
+    "LIMITS",
+    "PathLimits",
+    "look_rotation",
+    "path_checks",
+    "sample_camera",
+    "sample_path",
+    "view_stats",
+    "view_stats_batch",
+]
 
 
 @dataclass(frozen=True)
@@ -71,6 +80,8 @@ LENS_MM = (18.0, 22.0)
 SENSOR_MM = 36.0
 _CANDIDATES = 6
 _ATTEMPTS = 60
+_VIEW_CHUNK = 4
+"""Stored frames whose views are tested at once (numpy's per-call overhead against wasted work)."""
 
 
 def look_rotation(forward: np.ndarray, roll=0.0) -> np.ndarray:
@@ -193,28 +204,66 @@ def _clearance(parts, pos: np.ndarray) -> np.ndarray:
     return d
 
 
+def _too_close(parts, lo: np.ndarray, hi: np.ndarray, pos: np.ndarray, limit: float) -> bool:
+    """Whether a point of pos (N, 3) is nearer than ``limit`` to a part (signed distance, ``_clearance``).
+
+    Only parts whose AABB (lo, hi (P, 3)) comes within limit + 5 cm of a point are measured: a solid lies inside
+    its AABB, so its exact distance is at least the AABB's (the 5 cm only guard rounding)."""
+    reach = limit + 0.05
+    box = np.all((lo < pos.max(0) + reach) & (pos.min(0) - reach < hi), axis=1)  # (P,) near the path's AABB
+    idx = np.nonzero(box)[0]
+    gap = np.maximum(np.maximum(lo[idx, None] - pos[None], pos[None] - hi[idx, None]), 0.0)  # (P', N, 3)
+    near = idx[np.sqrt(np.sum(gap * gap, axis=-1)).min(axis=1) < reach] if len(idx) else idx
+    return bool(len(near)) and bool(_clearance([parts[i] for i in near], pos).min() < limit)
+
+
+def _ray_dirs_cam(K: np.ndarray, W: int, H: int) -> np.ndarray:
+    """(48, 3) camera-frame directions of the 8 x 6 grid of pixel rays of ``view_stats``."""
+    u, v = np.meshgrid((np.arange(8) + 0.5) / 8 * W - 0.5, (np.arange(6) + 0.5) / 6 * H - 0.5)
+    return np.stack([(u.ravel() - K[0, 2]) / K[0, 0], (v.ravel() - K[1, 2]) / K[1, 1], np.ones(u.size)], axis=1)
+
+
+def view_stats_batch(
+    T_world_cam: np.ndarray, K: np.ndarray, W: int, H: int, owners, lo, hi, size
+) -> tuple[np.ndarray, np.ndarray]:
+    """``view_stats`` of F poses T_world_cam (F, 4, 4) at once: (counts (F,) int, median ray lengths (F,) m).
+
+    The same arithmetic, per pose, as ``view_stats`` (the results are identical); the batch only saves numpy's
+    per-call overhead."""
+    d_cam = _ray_dirs_cam(K, W, H)
+    d = np.stack([d_cam @ T[:3, :3].T for T in T_world_cam])  # (F, R, 3) world directions
+    o = T_world_cam[:, :3, 3]  # (F, 3)
+    F, R = d.shape[:2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d  # (F, R, 3)
+        tmin, tmax = None, None
+        for a in range(3):  # the slabs axis by axis; fmax / fmin ignore NaN (0 * inf), as nanmax / nanmin do
+            t0 = (lo[None, None, :, a] - o[:, None, None, a]) * inv[:, :, None, a]  # (F, R, P)
+            t1 = (hi[None, None, :, a] - o[:, None, None, a]) * inv[:, :, None, a]
+            near, far = np.minimum(t0, t1), np.maximum(t0, t1)
+            tmin = near if tmin is None else np.fmax(tmin, near)
+            tmax = far if tmax is None else np.fmin(tmax, far)
+        hit = (tmax >= np.maximum(tmin, 0.0)) & (tmin > 0)
+        t_hit = np.where(hit, tmin, np.inf)  # (F, R, P)
+        half = np.asarray(size) / 2
+        room_lo, room_hi = np.array([-half[0], -half[1], 0.0]), np.array([half[0], half[1], size[2]])
+        o3 = o[:, None]  # (F, 1, 3)
+        t_room = np.fmin.reduce(np.where(d > 0, (room_hi - o3) / d, (room_lo - o3) / d), axis=-1)  # (F, R) exit
+    if lo.shape[0]:
+        first = np.argmin(t_hit, axis=-1)  # (F, R)
+        t_first = np.take_along_axis(t_hit, first[..., None], axis=-1)[..., 0]
+    else:
+        first, t_first = np.zeros((F, R), int), np.full((F, R), np.inf)
+    owners = np.asarray(owners)
+    counts = np.array([len(np.unique(owners[first[f][t_first[f] < t_room[f]]])) for f in range(F)], dtype=int)
+    return counts, np.median(np.minimum(t_first, t_room), axis=-1)
+
+
 def view_stats(T_world_cam: np.ndarray, K: np.ndarray, W: int, H: int, owners, lo, hi, size) -> tuple[int, float]:
     """(number of distinct objects hit first, median ray length (m)) of an 8 x 6 grid of pixel rays against the
     part AABBs (lo, hi (P, 3), owner instance per part) and the room's walls, floor and ceiling."""
-    u, v = np.meshgrid((np.arange(8) + 0.5) / 8 * W - 0.5, (np.arange(6) + 0.5) / 6 * H - 0.5)
-    d_cam = np.stack([(u.ravel() - K[0, 2]) / K[0, 0], (v.ravel() - K[1, 2]) / K[1, 1], np.ones(u.size)], axis=1)
-    d = d_cam @ T_world_cam[:3, :3].T  # (R, 3) world directions
-    o = T_world_cam[:3, 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d  # (R, 3)
-        t0 = (lo[None] - o) * inv[:, None]  # (R, P, 3)
-        t1 = (hi[None] - o) * inv[:, None]
-        tmin = np.nanmax(np.minimum(t0, t1), axis=-1)
-        tmax = np.nanmin(np.maximum(t0, t1), axis=-1)
-        hit = (tmax >= np.maximum(tmin, 0.0)) & (tmin > 0)
-        t_hit = np.where(hit, tmin, np.inf)  # (R, P)
-        half = np.asarray(size) / 2
-        room_lo, room_hi = np.array([-half[0], -half[1], 0.0]), np.array([half[0], half[1], size[2]])
-        t_room = np.nanmin(np.where(d > 0, (room_hi - o) / d, (room_lo - o) / d), axis=1)  # exit through the shell
-    first = np.argmin(t_hit, axis=1) if lo.shape[0] else np.zeros(len(d), int)
-    t_first = t_hit[np.arange(len(d)), first] if lo.shape[0] else np.full(len(d), np.inf)
-    seen = {int(owners[k]) for k, t, tr in zip(first, t_first, t_room) if t < tr}
-    return len(seen), float(np.median(np.minimum(t_first, t_room)))
+    counts, depths = view_stats_batch(np.asarray(T_world_cam)[None], K, W, H, owners, lo, hi, size)
+    return int(counts[0]), float(depths[0])
 
 
 def path_checks(positions: np.ndarray, R: np.ndarray, rate: float, limits: PathLimits = LIMITS) -> dict[str, float]:
@@ -348,19 +397,20 @@ def sample_path(
         if np.any(np.abs(pos[:, :2]) > half) or np.any(pos[:, 2] < L.height[0]) or np.any(pos[:, 2] > L.height[1]):
             reject("room margin")
             continue
-        if len(parts) and _clearance(parts, pos).min() < L.min_clearance:
+        if len(parts) and _too_close(parts, lo, hi, pos, L.min_clearance):
             reject("clearance")
             continue
         stored = np.arange(0, n, stride)
         seen = []
-        for k in stored:
-            T = np.eye(4)
-            T[:3, :3], T[:3, 3] = R[k], pos[k]
-            count, depth = view_stats(T, K, W, H, owners, lo, hi, b.size)
-            if count < need or depth < L.min_depth:
+        for c in range(0, len(stored), _VIEW_CHUNK):  # in chunks: most rejected paths fail in their first frames
+            k = stored[c : c + _VIEW_CHUNK]
+            T = np.zeros((len(k), 4, 4))
+            T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R[k], pos[k], 1.0
+            count, depth = view_stats_batch(T, K, W, H, owners, lo, hi, b.size)
+            if np.any((count < need) | (depth < L.min_depth)):
                 reject("view")
                 break
-            seen.append(count)
+            seen.extend(count.tolist())
         else:
             score = float(np.mean(seen))
             accepted += 1

@@ -341,7 +341,7 @@ def sample_room_scene(
     for cat, rule, lo, hi, p in recipe[_MAIN_FIRST:]:
         if f.full:
             break
-        if rng.uniform() < p:
+        if rng.uniform() < (1.0 if relax.whole_recipe else p):
             f.step(cat, rule, int(rng.integers(lo, hi + 1)))
     extras = EXTRAS[rtype]
     misses = 0
