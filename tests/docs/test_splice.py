@@ -96,3 +96,17 @@ def test_refuses_provenance_in_the_readme(tmp_path, leak, what):
     df.to_csv(pub / TARGETS, index=False)
     with pytest.raises(splice_results.SpliceError, match=re.escape(what)):
         splice_results.splice(README, pub)
+
+
+def test_headline_tables_are_the_names_publish_writes():
+    """The CSVs the headline reads are those bench.publish writes for the tracks' titled tables."""
+    from bench.publish import table_slug
+    from bench.tracks.loss_estimators import STEP_TITLE
+
+    assert splice_results.TARGETS == f"geometry/{table_slug('Targets')}"
+    assert splice_results.STEPS == f"loss_estimators/{table_slug(STEP_TITLE)}"
+    assert splice_results.CLAIMS == f"materials/{table_slug('Claims (paired over seeds × swatches)')}"
+    assert splice_results.THESIS == f"materials/{table_slug('Thesis Table 1 (§4.5.1)')}"
+    for title in ("Targets", "Claims (paired over seeds × swatches)", "Thesis Table 1 (§4.5.1)"):
+        track = "geometry" if title == "Targets" else "materials"
+        assert f'title="{title}"' in (REPO / "bench" / "tracks" / f"{track}.py").read_text(), title
