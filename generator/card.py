@@ -2,7 +2,13 @@
 
 Generated only from dataset.json and manifest.jsonl — never written by hand — so every number in it can
 be recomputed from the manifest (tests/generator/test_card.py does); its materials part (the material targets and
-the contact sheet ``contact_sheet.png``) is measured from the frames by ``generator.material_report``. Layout:
+the contact sheet ``contact_sheet.png``) is measured from the frames by ``generator.material_report``. The same
+renderer writes the card of a Parquet export (``export hf DIR --out OUT``), which is true for *that* folder: its
+previews and contact sheet are copied into it and linked relatively, its "Files" lists what the export holds,
+and its commands name the dataset it was made from. The tests check every claim against the code or the
+libraries (the beauty's BSDF against ``generator.blender_backend``, the dtypes of :data:`HF_READS` against
+``datasets``, the split sizes against ``load_dataset``) and render the Markdown with a CommonMark parser whose
+every relative link must resolve. Layout:
 
 - YAML front matter between ``---`` lines: license, task_categories, tags, size_categories, pretty_name,
   and — only where there are files that ``datasets.load_dataset`` reads — ``configs`` (one per scene
@@ -15,19 +21,45 @@ the contact sheet ``contact_sheet.png``) is measured from the frames by ``genera
   units and conventions); how it was generated (versions, definition, seeds, render settings, seconds);
   uses and limits; maintenance.
 
-``python -m generator card data/<name>`` rewrites it (and SHA256SUMS, which covers it).
+``python -m generator card data/<name>`` rewrites it (and SHA256SUMS, which covers it). This module imports
+no exporter (``generator build`` writes the card): the export ``hf`` imports it, not the other way round.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 from dataformat import atomic, layout, manifest
 from dataformat.splits import SPLITS
+from generator.export.source import source_digest
+
+BESIDE = "parquet"
+"""The folder inside a dataset that ``export hf --beside`` writes (and the dataset's card then points at)."""
+
+EXPORT_SUMMARY = "export.json"
+"""The summary an export writes into its folder (``generator.export.common.SUMMARY``)."""
+
+BEAUTY_DISTRIBUTION = "GGX"
+"""The Principled BSDF's microfacet distribution in the beauty render, as ``generator.blender_backend`` sets it
+(``_DISTRIBUTION``; the card's test checks they agree): Blender's single-scattering GGX."""
+
+_DISTRIBUTION_TEXT = {"GGX": "single-scattering GGX", "MULTI_GGX": "multiple-scattering GGX"}
+
+HF_READS = (
+    ("`ds[i]` (no format)", "python", {}, "nested lists of Python float", "nested lists of Python float (exact)"),
+    ('`ds.with_format("numpy")[i]`', "numpy", {}, "numpy float32", "numpy float32 (rounded)"),
+    ('`ds.with_format("numpy", dtype=np.float64)[i]`', "numpy", {"dtype": "float64"}, "numpy float64",
+     "numpy float64 (exact)"),
+    ('`ds.with_format("torch")[i]`', "torch", {}, "torch.float32", "torch.float32 (rounded)"),
+)
+"""What a row's arrays are when a Parquet export is read with ``datasets``: (how, format, format kwargs, pass
+arrays, ``K``/``T_world_cam``). They are stored as float32 (passes) and float64 (cameras); ``datasets``' numpy and
+torch formatters cast every float to float32 unless given a dtype. tests/generator/test_card.py reads each."""
 
 LICENSE = "cc-by-4.0"
 """The card's license: the data are rendered from procedural scenes the generator makes from a seed
@@ -124,8 +156,6 @@ def front_matter(info: dict[str, Any], records: list[dict[str, Any]],
         # datasets caches a loaded folder by its name and this header alone (not the files' contents): a
         # description naming the frames' digest makes a re-export of other frames a new cache entry, never a
         # stale copy of the last one
-        from generator.export.source import source_digest
-
         digest = source_digest((str(r.get("file")), str(r.get("sha256"))) for r in records)
         head["dataset_info"] = [{"config_name": family, "description": f"{family} frames of {info['name']}; "
                                  f"frames digest sha256:{digest}"} for family in sorted(data_files)]
@@ -138,34 +168,86 @@ def front_matter(info: dict[str, Any], records: list[dict[str, Any]],
     return head
 
 
-def _loading_section(name: str, data_files: dict[str, dict[str, list[str]]] | None) -> list[str]:
-    """How to load the data with the tools users have (the exports of ``python -m generator export``)."""
+def _reads_table() -> str:
+    """The table of :data:`HF_READS`: what a row's arrays are under each ``datasets`` format."""
+    return _table(["read with", "pass arrays", "`K`, `T_world_cam`"], [[h, p, c] for h, _, _, p, c in HF_READS])
+
+
+def _loading_section(name: str, data_files: dict[str, dict[str, list[str]]] | None, source: str,
+                     export: dict[str, Any] | None) -> list[str]:
+    """How to load the data with the tools users have (the exports of ``python -m generator export``); every
+    command names ``source``, the dataset folder."""
     out = ["## Loading", ""]
     if data_files:
-        fams = " or ".join(f'`"{f}"`' for f in sorted(data_files))
+        where = "This folder holds" if export else f"`{BESIDE}/` holds"
+        fams = ", ".join(f'"{f}"' for f in sorted(data_files))
         out += [
-            f"This folder holds Parquet files: `datasets.load_dataset(<this folder>, {fams})` gives the splits "
-            "above, one row per frame with `scene_id`, `frame`, `split`, `passes`, `implied` (JSON) and one float32 "
-            "array per pass, named as the pass and equal to its EXR channels (rgb, normal, diffuse, specular "
-            "(H, W, 3); depth, roughness, ior, emitter, instance (H, W); null where the frame lacks the pass), "
-            "plus `K` (3, 3) and `T_world_cam` (4, 4), float64, for rooms. Use `.with_format(\"numpy\")` for arrays.",
+            f"{where} Parquet files: `datasets.load_dataset(\"<this folder>\", NAME)` with NAME one of {fams} (the "
+            "configs above) gives the splits above, one row per frame with `scene_id`, `frame`, `split`, `passes`, "
+            "`implied` (JSON) and one array per pass, named as the pass and equal to its EXR channels (rgb, normal, "
+            "diffuse, specular (H, W, 3); depth, roughness, ior, emitter, instance (H, W); null where the frame lacks "
+            "the pass), plus `K` (3, 3) and `T_world_cam` (4, 4) for rooms, as in `cameras.json`. The passes are "
+            "stored as float32 and the cameras as float64; what a row holds depends on how it is read:",
+            "",
+            _reads_table(),
             "",
         ]
+        if export:
+            out += [f"Made from the dataset `{source}` by `{export['command']}`.", ""]
     else:
         out += [
             "The frames are multi-channel EXRs, which `datasets` does not read, so this card declares no "
-            f"`configs`. `python -m generator export hf data/{name} --beside` writes Parquet into `parquet/` "
-            "and points this card at it (then `datasets.load_dataset(<this folder>, \"room\")` works); "
-            "`--out OUT` writes a separate Parquet dataset instead.",
+            f"`configs`. `python -m generator export hf {source} --beside` writes Parquet into `{BESIDE}/` "
+            "and points this card at it (then `datasets.load_dataset(\"<this folder>\", \"room\")` works); "
+            f"`python -m generator export hf {source} --out OUT` writes a separate Parquet dataset instead.",
             "",
         ]
     out += [
-        f"Other exports: `python -m generator export tum data/{name} --out OUT` (TUM RGB-D folders per room: "
-        "8-bit sRGB PNG, 16-bit depth PNG at 5000 per metre, groundtruth.txt, intrinsics.txt) and "
-        f"`python -m generator export webdataset data/{name} --out OUT` (tar shards, one sample per frame).",
+        f"Other exports: `python -m generator export tum {source} --out OUT` (TUM RGB-D folders per room: "
+        "8-bit sRGB PNG, 16-bit depth PNG at 5000 per metre, groundtruth.txt, intrinsics.txt, ORB-SLAM3 settings, "
+        f"an Open3D reconstruction config; `--names gradslam` for gradslam's loader) and "
+        f"`python -m generator export webdataset {source} --out OUT` (tar shards, one sample per frame, at least "
+        "8 per split). The project's docs/usage.md shows each with the tools that read it.",
         "",
     ]
     return out
+
+
+def dataset_files(records: list[dict[str, Any]], data_files: dict[str, dict[str, list[str]]] | None,
+                  sheet: str | None, root: str | os.PathLike | None = None) -> list[tuple[str, str]]:
+    """The "Files" of a dataset folder: (path or glob relative to the folder, what it holds); with ``root``, only
+    the entries that match something there."""
+    rooms = any(r.get("family") == "room" for r in records)
+    out = [
+        (layout.CARD, "this card"),
+        (layout.DATASET_JSON, "definition (resolved), versions, totals, per-pass seconds, the seal"),
+        (layout.MANIFEST, "one line per frame: scene_id, family, split, frame, file, sha256, passes, implied, "
+                          "seconds, seed"),
+        (layout.FRAMES_CSV, "the same index as a table"),
+        (layout.SHA256SUMS, "sha256 of every file (`sha256sum -c SHA256SUMS`)"),
+        ("scenes/*/scene.json", "the spec that was rendered"),
+        ("scenes/*/meta.json", "split and seed"),
+        ("scenes/*/frames/*.exr", "one multi-channel EXR per frame"),
+        ("scenes/*/preview/*.png", "sRGB previews"),
+    ]
+    if rooms:
+        out[6:6] = [("scenes/room_*/cameras.json", "width, height, K, T_world_cam per frame"),
+                    ("scenes/room_*/exposure.json", "the exposure the beauty was metered with")]
+    if sheet:
+        out.append((sheet, "the contact sheet of the flat swatches"))
+    if data_files:
+        out.append((f"{BESIDE}/{EXPORT_SUMMARY}", "what `export hf --beside` exported, from which frames"))
+        out.append((f"{BESIDE}/{layout.CARD}", "the card of the Parquet export"))
+        out.append((f"{BESIDE}/data/*/*.parquet", "the Parquet the configs name"))
+        out.append((f"{BESIDE}/previews/*.png", "the previews the Parquet export's card shows"))
+        out.append((f"{BESIDE}/contact_sheet.png", "the contact sheet the Parquet export's card shows"))
+    if root is not None:
+        out = [(p, what) for p, what in out if p == layout.CARD or any(Path(root).glob(p))]
+    return out
+
+
+def _files_section(files: list[tuple[str, str]]) -> list[str]:
+    return ["### Files", "", *[f"- `{path}`: {what}" for path, what in files], ""]
 
 
 def _table(header: list[str], rows: list[list[Any]]) -> str:
@@ -200,28 +282,49 @@ def materials_section(report, sheet: str | None) -> list[str]:
     return out + [""]
 
 
-def _room_previews(records: list[dict[str, Any]]) -> list[str]:
-    """Markdown lines showing each room's first stored frame (its sRGB preview, a path relative to the card);
-    nothing where no room has a preview."""
+def first_previews(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Each room's record of its first stored frame that has a preview: ``{scene_id: record}``."""
     first: dict[str, dict[str, Any]] = {}
     for r in records:
         if r.get("family") == "room" and r.get("preview"):
             if r["scene_id"] not in first or int(r["frame"]) < int(first[r["scene_id"]]["frame"]):
                 first[r["scene_id"]] = r
-    if not first:
+    return first
+
+
+def _room_previews(previews: dict[str, tuple[int, str]]) -> list[str]:
+    """Markdown lines showing each room's first stored frame (``{scene_id: (frame, path relative to the card)}``);
+    nothing where no room has a preview."""
+    if not previews:
         return []
-    images = " ".join(f"![{sid} frame {int(r['frame'])}]({r['preview']})" for sid, r in sorted(first.items()))
+    images = " ".join(f"![{sid} frame {frame}]({path})" for sid, (frame, path) in sorted(previews.items()))
     return ["Each room's first stored frame (sRGB preview of the exposed beauty):", "", images, ""]
 
 
 def render_card(info: dict[str, Any], records: list[dict[str, Any]],
-                data_files: dict[str, dict[str, list[str]]] | None = None, materials: list[str] | None = None) -> str:
+                data_files: dict[str, dict[str, list[str]]] | None = None, materials: list[str] | None = None, *,
+                source: str | None = None, previews: dict[str, tuple[int, str]] | None = None,
+                files: list[tuple[str, str]] | None = None, export: dict[str, Any] | None = None) -> str:
     """README.md text from dataset.json (``info``), the manifest records, the loadable ``data_files`` (see
     :func:`front_matter`) and ``materials``: the lines of ``materials_section`` (measured from the frames by
-    ``write_card``), inserted after the passes."""
+    ``write_card``), inserted after the passes.
+
+    Args:
+        source: the dataset folder as the card's commands name it (default ``data/<name>``).
+        previews: ``{scene_id: (frame, path relative to the card)}`` of the room previews shown (default: each
+            room's first stored frame's preview in the dataset folder).
+        files: the "Files" list, (path or glob relative to the card, what it holds) (default:
+            :func:`dataset_files`, a dataset folder's).
+        export: for the card of an export (not of the dataset folder): ``{"command": the export's command}``.
+    """
     import yaml
 
     name = info["name"]
+    source = source if source is not None else f"data/{name}"
+    if previews is None:
+        previews = {sid: (int(r["frame"]), r["preview"]) for sid, r in first_previews(records).items()}
+    if files is None:
+        files = dataset_files(records, data_files, None)
     d = info["definition"]
     render = d.get("render", {})
     comp = composition(records)
@@ -264,7 +367,7 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
         "night) seen along a handheld camera path, one EXR per stored frame; `flat` — a planar material swatch "
         "of the procedural SVBRDF library, one EXR with its normal, diffuse, roughness and specular maps.",
         "",
-        *_room_previews(records),
+        *_room_previews(previews),
         "### Passes (EXR channels)",
         "",
         "A pass is rendered only where the scene makes it informative; where it is left out, the value it "
@@ -293,19 +396,12 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
         "- Camera: **OpenCV** (x right, y down, z forward); `cameras.json` holds K = [[fx,0,cx],[0,fy,cy],[0,0,1]] "
         "with pixel (col, row) centred at (col, row), and per frame `T_world_cam` (4×4, camera-to-world).",
         "- `depth.Z` is **z-depth along the optical axis**, not the distance along the ray; 0 = no hit.",
-        "- Colours are **linear**, scene-referred (no tone mapping); `preview/*.png` are sRGB previews only.",
+        "- Colours are **linear**, scene-referred (no tone mapping); the preview PNGs are sRGB previews only.",
         "- Channel names: `R G B`, `depth.Z`, `normal.X/Y/Z`, `diffuse.R/G/B`, `specular.R/G/B`, `roughness.Y`, "
         "`ior.Y`, `emitter.Y`, `instance.Y`; one single-part EXR per frame, 32-bit float.",
         "",
-        "### Files",
-        "",
-        "`dataset.json` (definition, versions, totals), `manifest.jsonl` (one line per frame: scene_id, family, "
-        "split, frame, file, sha256, passes, implied, seconds, seed), `frames.csv` (the same table), "
-        "`SHA256SUMS` (`sha256sum -c SHA256SUMS`), `scenes/<id>/scene.json` (the spec that was rendered), "
-        "`scenes/<id>/meta.json` (split, seed), `scenes/<id>/cameras.json`, `scenes/<id>/frames/*.exr`, "
-        "`scenes/<id>/preview/*.png`.",
-        "",
-        *_loading_section(name, data_files),
+        *_files_section(files),
+        *_loading_section(name, data_files, source, export),
         "## How it was generated",
         "",
         f"- Generator version `{info.get('generator_version')}`, bpy `{info.get('bpy_version')}` (Cycles, CPU "
@@ -347,8 +443,10 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
         "whose base values are measured, but whose patterns are noise and lattices, not scans); no real "
         "sensor noise, no motion blur, no rolling shutter; lighting and clutter are simpler than real homes. "
         "Expect a domain gap to real captures.",
-        "- **Principled BSDF vs the benchmark's BRDF**: the beauty pass is Cycles' Principled BSDF (multiple "
-        "scattering GGX, its own Fresnel, energy compensation, global illumination); the benchmark's BRDF is "
+        "- **Principled BSDF vs the benchmark's BRDF**: the beauty pass is Cycles' Principled BSDF with "
+        f"{_DISTRIBUTION_TEXT[BEAUTY_DISTRIBUTION]} (`distribution = {BEAUTY_DISTRIBUTION}`, the benchmark's lobe, "
+        "rather than Blender's default multiple-scattering GGX), its exact dielectric Fresnel rescaled between F0 "
+        "and 1, a diffuse lobe attenuated by the specular layer, and global illumination; the benchmark's BRDF is "
         "the thesis's Cook-Torrance form (Schlick-Fresnel approximation, Smith-Schlick G, diffuse D/π). "
         "Re-rendering the material passes with it matches the beauty only approximately and only for direct "
         "light.",
@@ -357,19 +455,56 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
         "",
         "## Maintenance",
         "",
-        "Regenerate with `python -m generator build <definition.toml> --out data/<name>` (resumable); check with "
-        "`python -m generator verify data/<name>`. Report problems on the project's issue tracker with the "
-        "generator version above. The data carry no personal information.",
+        f"Regenerate the dataset with `python -m generator build DEFINITION.toml --out {source}` (resumable; "
+        f"DEFINITION.toml holds the definition above, the project's own are `manifests/{name}.toml`); check it with "
+        f"`python -m generator verify {source}`"
+        + (f"; re-export with `{export['command']}`" if export else "")
+        + ". Report problems on the project's issue tracker with the generator version above. The data carry no "
+        "personal information.",
         "",
     ]
     return "\n".join(out)
+
+
+def shown_path(path: str | os.PathLike) -> str:
+    """A folder as the card's commands name it: relative to the working directory when inside it (as a user
+    typed ``data/<name>``), else absolute.
+
+    Example:
+        >>> shown_path(Path.cwd() / "data" / "x"), shown_path("/elsewhere/x")
+        ('data/x', '/elsewhere/x')
+    """
+    p = Path(os.path.abspath(path))
+    try:
+        return p.relative_to(Path.cwd()).as_posix() or "."
+    except ValueError:
+        return p.as_posix()
+
+
+def beside_data_files(root: str | os.PathLike, records: list[dict[str, Any]]) -> dict[str, dict[str, list[str]]] | None:
+    """The card's data files of a dataset's ``parquet/`` export, or None if there is none or it is stale.
+
+    Stale: made from other frames than ``records`` (the manifest's latest records) — a rebuild re-rendered
+    something since. Paths are relative to the dataset folder.
+    """
+    summary = Path(root) / BESIDE / EXPORT_SUMMARY
+    if not summary.is_file():
+        return None
+    try:
+        info = json.loads(summary.read_text())
+    except json.JSONDecodeError:
+        return None
+    digest = source_digest((r["file"], r["sha256"]) for r in records)
+    if info.get("format") != "hf" or info.get("source_digest") != digest:
+        return None
+    return {fam: {s: [f"{BESIDE}/{p}" for p in paths] for s, paths in splits.items() if s in SPLITS}
+            for fam, splits in info.get("data_files", {}).items()}
 
 
 def write_card(root: str | Path) -> Path:
     """Write root/README.md from root/dataset.json and root/manifest.jsonl (atomically), with configs for
     root/parquet/ where that export exists and was made from the current frames, and the materials measured
     from the frames with the contact sheet (root/contact_sheet.png) when there are flat swatches."""
-    from generator.export.hf import beside_data_files
     from generator.material_report import measure, write_contact_sheet
 
     root = Path(root)
@@ -379,5 +514,7 @@ def write_card(root: str | Path) -> Path:
     sheet = write_contact_sheet(root)
     materials = materials_section(measure(root), sheet.name if sheet else None)
     path = root / layout.CARD
-    atomic.atomic_write_text(path, render_card(info, records, data_files, materials))
+    atomic.atomic_write_text(path, render_card(info, records, data_files, materials, source=shown_path(root),
+                                               files=dataset_files(records, data_files,
+                                                                   sheet.name if sheet else None, root)))
     return path

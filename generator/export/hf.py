@@ -5,6 +5,8 @@
     OUT/README.md                                      card: YAML configs (one per family) + datasheet
     OUT/export.json                                    what was exported, from which frames (digest)
     OUT/data/<family>/<split>-<i:05d>-of-<n:05d>.parquet
+    OUT/previews/<scene_id>.png                        each room's first stored frame (sRGB), shown by the card
+    OUT/contact_sheet.png                              the flat swatches (when the export has all of them)
 
 ``datasets.load_dataset(OUT, "room")`` (or ``"flat"``) gives the dataset's own splits. One row per frame:
 ``scene_id``, ``frame``, ``split``, ``passes`` (the passes the frame has), ``implied`` (JSON: the values
@@ -14,6 +16,11 @@ holding exactly the EXR channels — ``Array3D (H, W, 3)`` for rgb, normal, diff
 under ``with_format("numpy")``: read ``passes``) — and for rooms ``K`` (3, 3) and ``T_world_cam``
 (4, 4), float64, exactly as in cameras.json (OpenCV camera, camera-to-world). The features are stored
 in each file's schema (Hugging Face's ``huggingface`` metadata), so the arrays come back with their shapes.
+``datasets``' numpy and torch formats cast every float to float32 unless given a dtype
+(:data:`generator.card.HF_READS`, which the card tabulates).
+
+The card (:func:`generator.card.render_card`) is true for OUT: it shows the previews and the contact sheet
+copied into OUT, lists OUT's files, and its commands name the dataset folder it was made from.
 
 ``--beside`` writes the same into ``DIR/parquet/`` and points DIR's own card at it (and adds the files to
 SHA256SUMS), so ``load_dataset(DIR, "room")`` works on the dataset folder itself; DIR's card advertises the
@@ -29,11 +36,19 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import PASS_CHANNELS, SPLITS, atomic_path, atomic_write_text, checksums, layout
-from generator.card import render_card, write_card
+from dataformat import PASS_CHANNELS, atomic_path, atomic_write_bytes, atomic_write_text, checksums, layout
+from dataformat.checksums import sha256_file
+from generator.card import (
+    BESIDE,
+    beside_data_files,
+    first_previews,
+    materials_section,
+    render_card,
+    shown_path,
+    write_card,
+)
 from generator.export.common import (
     DEFAULT_SHARD_MB,
-    SUMMARY,
     ExportResult,
     ProgressBar,
     Shard,
@@ -41,13 +56,10 @@ from generator.export.common import (
     plan_shards,
     write_summary,
 )
-from generator.export.source import DatasetSource, ExportError, Frame, source_digest
+from generator.export.source import DatasetSource, ExportError, Frame
 from generator.export.staging import open_staging
 
 __all__ = ["BESIDE", "beside_data_files", "export_hf", "hf_features"]
-
-BESIDE = "parquet"
-"""The folder inside a dataset that ``--beside`` writes."""
 
 ROW_GROUP_MB = 64
 """At most this many MiB of arrays per Parquet row group (what a reader holds in memory at once)."""
@@ -137,6 +149,43 @@ def _write_shard(source: DatasetSource, features, s: Shard, path: Path, bar: Pro
         pq.write_table(_table(features, frames), tmp, compression="zstd", row_group_size=rows_per_group)
 
 
+PREVIEWS = "previews"
+"""The export's folder of room previews (``<scene_id>.png``)."""
+
+
+def _export_card(source: DatasetSource, folder: Path, shards: list[Shard], command: str, whole: bool) -> None:
+    """Write the export's card into ``folder`` with what it shows copied beside it: each room's first preview
+    (``previews/<scene_id>.png``, checked against its manifest sha256) and, when the export holds every swatch
+    (``whole``), the contact sheet and the materials part measured from the dataset."""
+    from generator.material_report import SHEET, measure, write_contact_sheet
+
+    records = source.records()
+    previews = {}
+    for sid, r in first_previews(records).items():
+        src = layout.resolve(source.root, r["preview"])
+        if not src.is_file() or (r.get("preview_sha256") and sha256_file(src) != r["preview_sha256"]):
+            raise ExportError(f"{src}: missing or changed since the build (manifest: {sid} frame {r['frame']}); "
+                              "run `python -m generator verify`")
+        rel = f"{PREVIEWS}/{sid}.png"
+        atomic_write_bytes(folder / rel, src.read_bytes())
+        previews[sid] = (int(r["frame"]), rel)
+    materials = None
+    if whole and source.scene_ids("flat"):
+        sheet = write_contact_sheet(source.root, out=folder / SHEET)
+        materials = materials_section(measure(source.root), sheet.name if sheet else None)
+    data_files = _data_files(shards)
+    files = [(layout.CARD, "this card"), ("export.json", "what was exported, from which frames (their digest)")]
+    files += [(f"data/{fam}/{split}-*.parquet", f"the {fam} frames of the {split} split")
+              for fam, splits in data_files.items() for split in splits]
+    if previews:
+        files.append((f"{PREVIEWS}/*.png", "each room's first stored frame, sRGB"))
+    if materials:
+        files.append((SHEET, "the contact sheet of the flat swatches"))
+    atomic_write_text(folder / layout.CARD, render_card(
+        source.info, records, data_files=data_files, materials=materials, source=shown_path(source.root),
+        previews=previews, files=files, export={"command": command}))
+
+
 def _data_files(shards: list[Shard], prefix: str = "") -> dict[str, dict[str, list[str]]]:
     """``{family: {split: [glob]}}`` of the shards (for the card's configs)."""
     out: dict[str, dict[str, list[str]]] = {}
@@ -172,7 +221,7 @@ def export_hf(root: str | os.PathLike, out: str | os.PathLike | None = None, *, 
     _datasets()
     shards = plan_shards(source, shard_mb)
     params = {"format": "hf", "source": source.digest(), "shard_mb": shard_mb, "scenes": source.scene_ids()}
-    staging = open_staging(out, params, overwrite=overwrite)
+    staging = open_staging(out, params, overwrite=overwrite, source=None if beside else source.root)
     features = {f: hf_features(source, f) for f in source.families()}
 
     def write(s):
@@ -193,8 +242,10 @@ def export_hf(root: str | os.PathLike, out: str | os.PathLike | None = None, *, 
         "data_files": _data_files(shards),
     }
     write_summary(staging.dir, summary)
-    atomic_write_text(staging.dir / layout.CARD, render_card(source.info, source.records(),
-                                                             data_files=_data_files(shards)))
+    # OUT, not this folder's path: the card is the same wherever the export is written (and moved to)
+    command = f"python -m generator export hf {shown_path(root)} " + ("--beside" if beside else (
+        "--out OUT" + "".join(f" --scene {sid}" for sid in (scenes or []))))
+    _export_card(source, staging.dir, shards, command, whole=not scenes)
     staging.publish()
     if beside:  # the dataset's own card now points at parquet/, and SHA256SUMS covers it
         write_card(root)
@@ -203,24 +254,3 @@ def export_hf(root: str | os.PathLike, out: str | os.PathLike | None = None, *, 
             checksums.write_sha256sums(root, {k: v for k, v in sums.items()
                                               if k != layout.CARD and not k.startswith(f"{BESIDE}/")})
     return ExportResult(out, written, skipped, summary)
-
-
-def beside_data_files(root: str | os.PathLike, records: list[dict[str, Any]]) -> dict[str, dict[str, list[str]]] | None:
-    """The card's data files of a dataset's ``parquet/`` export, or None if there is none or it is stale.
-
-    Stale: made from other frames than ``records`` (the manifest's latest records) — a rebuild re-rendered
-    something since. Paths are relative to the dataset folder.
-    """
-    summary = Path(root) / BESIDE / SUMMARY
-    if not summary.is_file():
-        return None
-    try:
-        info = json.loads(summary.read_text())
-    except json.JSONDecodeError:
-        return None
-    digest = source_digest((r["file"], r["sha256"]) for r in records)
-    if info.get("format") != "hf" or info.get("source_digest") != digest:
-        return None
-    return {fam: {s: [f"{BESIDE}/{p}" for p in paths] for s, paths in splits.items() if s in SPLITS}
-            for fam, splits in info.get("data_files", {}).items()}
-

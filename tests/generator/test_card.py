@@ -1,7 +1,11 @@
 """The dataset card (README.md): its YAML header parses, and its numbers equal those recomputed here.
 
 The test recomputes counts, bytes, seconds and split membership from manifest.jsonl itself, and the
-value ranges from the EXR files read with OpenImageIO (not the OpenEXR module the pipeline uses).
+value ranges from the EXR files read with OpenImageIO (not the OpenEXR module the pipeline uses). The card
+of a Parquet export is checked against its own folder: the Markdown rendered by a CommonMark parser
+(markdown-it-py, tables on) with every relative link resolving there, "Files" equal to what is there, the
+split sizes and the dtypes it states equal to what ``datasets`` loads, the beauty's BSDF equal to what
+generator/blender_backend.py sets.
 """
 
 from __future__ import annotations
@@ -15,7 +19,18 @@ import numpy as np
 import pytest
 import yaml
 
-from generator.card import render_card
+from generator.card import (
+    _DISTRIBUTION_TEXT,
+    BEAUTY_DISTRIBUTION,
+    HF_READS,
+    dataset_files,
+    materials_section,
+    render_card,
+    shown_path,
+    write_card,
+)
+
+REPO = Path(__file__).resolve().parents[2]
 
 SECTIONS = ["## Motivation", "## Composition", "### Passes (EXR channels)", "### Units and conventions",
             "## How it was generated", "## Uses and limits", "## Maintenance"]
@@ -62,7 +77,9 @@ def test_card_header_and_numbers(tiny_dataset):
     # no configs: the folder holds EXRs, which datasets cannot read (export hf --beside adds them:
     # tests/generator/test_export_hf.py); the body says how to get loadable files
     assert "configs" not in head
-    assert "export hf data/tiny --beside" in body
+    assert f"export hf {shown_path(root)} --beside" in body  # the real folder, not data/<name>
+    check_markdown(root / "README.md")
+    check_files_section(root / "README.md", root)
 
     # composition table == recomputation from the manifest
     rows = table_after(body, "| family | split | scenes | frames | bytes | render_seconds |")
@@ -148,7 +165,11 @@ def test_card_follows_the_records():
     assert head["configs"] == [{"config_name": "room", "data_files": [
         {"split": "train", "path": ["data/room/train-*.parquet"]},
         {"split": "val", "path": ["data/room/val-*.parquet"]}]}]
-    assert "This folder holds Parquet files" in body
+    assert "`parquet/` holds Parquet files" in body  # a dataset folder's card, pointed at parquet/
+    head, body = split_card(render_card(info, records, data_files=files, source="/data/x",
+                                        export={"command": "python -m generator export hf /data/x --out /o"}))
+    assert "This folder holds Parquet files" in body and "Made from the dataset `/data/x` by `python -m" in body
+    assert "`python -m generator export tum /data/x --out OUT`" in body and "data/<name>" not in body
 
 
 @pytest.mark.blender
@@ -163,12 +184,12 @@ def test_card_command_rewrites_the_same_card_and_keeps_sums_valid(tiny_dataset, 
     shutil.copytree(tiny_dataset, root)
     (root / "README.md").write_text("stale")
     # the card is a function of dataset.json, the manifest and (its materials part) the frames
-    from generator.card import materials_section
     from generator.material_report import measure
 
-    before = render_card(json.loads((root / "dataset.json").read_text()),
-                         manifest.read_manifest(root / "manifest.jsonl"),
-                         materials=materials_section(measure(root), "contact_sheet.png"))
+    records = manifest.read_manifest(root / "manifest.jsonl")
+    before = render_card(json.loads((root / "dataset.json").read_text()), records,
+                         materials=materials_section(measure(root), "contact_sheet.png"), source=shown_path(root),
+                         files=dataset_files(records, None, "contact_sheet.png", root))
     res = subprocess.run([sys.executable, "-m", "generator", "card", str(root)], capture_output=True, text=True,
                          cwd=Path(__file__).resolve().parents[2])
     assert res.returncode == 0, res.stderr
@@ -176,3 +197,161 @@ def test_card_command_rewrites_the_same_card_and_keeps_sums_valid(tiny_dataset, 
     assert (root / "contact_sheet.png").is_file()
     c = subprocess.run(["sha256sum", "--quiet", "-c", "SHA256SUMS"], cwd=root, capture_output=True, text=True)
     assert c.returncode == 0, c.stdout
+
+
+# -- the card is true for the folder it is in ---------------------------------------------------------------------
+
+def check_markdown(card: Path) -> list:
+    """Render the card (less its YAML front matter, which the Hub strips) with markdown-it-py; assert every table
+    parsed as a table, no backtick is left outside code (nested backticks break code spans), and every relative
+    link and image resolves inside the card's folder. Returns the tokens."""
+    markdown_it = pytest.importorskip("markdown_it")
+    head, body = split_card(card.read_text())
+    tokens = markdown_it.MarkdownIt("commonmark").enable("table").parse(body)
+    separators = [line for line in body.splitlines() if line.startswith("|---")]
+    assert sum(t.type == "table_open" for t in tokens) == len(separators) > 0
+    targets = []
+    for t in tokens:
+        for c in t.children or []:
+            if c.type == "text":
+                assert "`" not in c.content, f"stray backtick in {c.content!r}"
+            if c.type in ("image", "link_open"):
+                targets.append(c.attrGet("src") or c.attrGet("href"))
+    for target in targets:
+        if "://" in target or target.startswith("#"):
+            continue
+        path = (card.parent / target).resolve()
+        assert path.is_file() and card.parent.resolve() in path.parents, f"{card}: link {target} does not resolve"
+    return tokens
+
+
+def _files_listed(card: Path) -> list[str]:
+    body = split_card(card.read_text())[1]
+    section = body.split("### Files\n", 1)[1].split("\n#", 1)[0]
+    return [line.split("`")[1] for line in section.splitlines() if line.startswith("- `")]
+
+
+def check_files_section(card: Path, folder: Path) -> None:
+    """Every path or glob of "Files" matches something in the folder, and every file there is matched by one."""
+    listed = _files_listed(card)
+    assert listed
+    for pattern in listed:
+        assert list(folder.glob(pattern)), f"{pattern}: listed in Files, nothing in {folder}"
+    present = [p.relative_to(folder) for p in folder.rglob("*") if p.is_file() and not p.name.startswith(".")]
+    unlisted = [str(p) for p in present if not any(p.match(pattern) for pattern in listed)]
+    assert not unlisted, f"files in {folder} the card does not list: {unlisted}"
+
+
+def test_beauty_bsdf_claim_is_the_backends():
+    """The card names the distribution generator/blender_backend.py gives the Principled BSDF (read from its
+    source: importing it needs bpy)."""
+    import ast
+
+    tree = ast.parse((REPO / "generator" / "blender_backend.py").read_text())
+    values = [n.value.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+              and any(getattr(t, "id", None) == "_DISTRIBUTION" for t in n.targets)]
+    assert values == [BEAUTY_DISTRIBUTION] == ["GGX"]
+    info = {"name": "x", "definition": {"seed": 1}, "passes": {}, "scenes": []}
+    body = split_card(render_card(info, []))[1]
+    assert f"Principled BSDF with {_DISTRIBUTION_TEXT[values[0]]}" in body and "single-scattering GGX" in body
+    assert "multiple scattering GGX" not in body
+
+
+def test_dataset_folder_card(tmp_path):
+    from export_fixtures import make_dataset
+
+    root = make_dataset(tmp_path / "hand")
+    write_card(root)
+    check_markdown(root / "README.md")
+    check_files_section(root / "README.md", root)
+    body = split_card((root / "README.md").read_text())[1]
+    assert f"`python -m generator export hf {shown_path(root)} --beside`" in body and "data/hand" not in body
+
+
+def test_export_card_is_true_for_its_folder(tmp_path):
+    """export hf --out OUT: the previews and contact sheet are in OUT and linked relatively, Files lists OUT, the
+    composition's frames per split are what datasets loads, the dtypes table is what each format gives."""
+    datasets = pytest.importorskip("datasets")
+    import torch
+    from export_fixtures import make_dataset
+
+    from dataformat import read_cameras
+    from generator.export import export_hf
+
+    root = make_dataset(tmp_path / "hand")
+    out = tmp_path / "out"
+    export_hf(root, out, progress=False)
+    card = out / "README.md"
+    tokens = check_markdown(card)
+    images = [c.attrGet("src") for t in tokens for c in t.children or [] if c.type == "image"]
+    assert "contact_sheet.png" in images and (out / "contact_sheet.png").is_file()
+    check_files_section(card, out)
+    head, body = split_card(card.read_text())
+    src = shown_path(root)
+    assert f"Made from the dataset `{src}` by `python -m generator export hf {src} --out OUT`" in body
+    assert f"`python -m generator export tum {src} --out OUT`" in body and "data/hand" not in body
+    rows = table_after(body, "| family | split | scenes | frames | bytes | render_seconds |")
+    for fam in ("room", "flat"):
+        dd = datasets.load_dataset(str(out), fam, cache_dir=str(tmp_path / "cache"))
+        assert {r[1]: int(r[3]) for r in rows if r[0] == fam} == {split: len(ds) for split, ds in dd.items()}
+    ds = datasets.load_dataset(str(out), "room", cache_dir=str(tmp_path / "cache"))["train"]
+    K = read_cameras(root / "scenes" / ds[0]["scene_id"] / "cameras.json").K
+    shown = table_after(body, "| read with | pass arrays | `K`, `T_world_cam` |")
+    assert [r[0] for r in shown] == [h for h, *_ in HF_READS]
+    for _, fmt, kwargs, pass_text, cam_text in HF_READS:
+        row = ds[0] if fmt == "python" else ds.with_format(fmt, **{k: getattr(np, v) for k, v in kwargs.items()})[0]
+        rgb, k = row["rgb"], row["K"]
+        if fmt == "python":
+            assert isinstance(rgb[0][0][0], float) and isinstance(k[0][0], float)
+            assert pass_text.startswith("nested lists of Python float") and np.array_equal(np.array(k), K)
+        else:
+            dtype = {"numpy": lambda a: f"numpy {a.dtype}", "torch": lambda a: str(a.dtype)}[fmt]
+            assert (dtype(rgb), dtype(k)) == (pass_text, cam_text.split(" (")[0])
+            T = read_cameras(root / "scenes" / ds[0]["scene_id"] / "cameras.json").T_world_cam[ds[0]["frame"]]
+            exact = np.array_equal(np.asarray(row["T_world_cam"], dtype=np.float64), T)  # random rotations
+            assert exact == cam_text.endswith("(exact)"), (fmt, kwargs)
+            assert isinstance(rgb, np.ndarray if fmt == "numpy" else torch.Tensor)
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_tiny_export_card_shows_its_own_previews(tiny_dataset, tmp_path):
+    """On the rendered tiny dataset (previews, swatches): the export's card shows each room's first preview and
+    the contact sheet from inside OUT, equal to the dataset's; --beside's card (in parquet/) too."""
+    import shutil
+
+    pytest.importorskip("datasets")
+    from generator.export import export_hf
+
+    out = tmp_path / "hf"
+    export_hf(tiny_dataset, out, progress=False)
+    tokens = check_markdown(out / "README.md")
+    check_files_section(out / "README.md", out)
+    images = sorted(c.attrGet("src") for t in tokens for c in t.children or [] if c.type == "image")
+    rooms = sorted({r["scene_id"] for r in _manifest(tiny_dataset) if r["family"] == "room"})
+    assert images == ["contact_sheet.png"] + [f"previews/{sid}.png" for sid in rooms]
+    for sid in rooms:
+        assert (out / "previews" / f"{sid}.png").read_bytes() == (
+            tiny_dataset / "scenes" / sid / "preview" / "000000.png").read_bytes()
+    copy = tmp_path / "tiny"
+    shutil.copytree(tiny_dataset, copy)
+    export_hf(copy, beside=True, progress=False)
+    for card in (copy / "README.md", copy / "parquet" / "README.md"):
+        check_markdown(card)
+        check_files_section(card, card.parent)
+
+
+def test_build_and_card_import_no_exporter():
+    """generator build writes the card: neither imports an exporter (hf, tum, webdataset, their staging), and the
+    card does not import the hf export that imports it (no cycle)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, generator.build, generator.card\n"
+            "print(sorted(m for m in sys.modules if m.startswith('generator.export')))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True)
+    assert set(json.loads(res.stdout.replace("'", '"'))) <= {"generator.export", "generator.export.source"}
+    res = subprocess.run([sys.executable, "-c", "import generator.export.hf as h, generator.card as c; "
+                          "assert h.beside_data_files is c.beside_data_files"], capture_output=True, text=True,
+                         cwd=REPO)
+    assert res.returncode == 0, res.stderr
