@@ -424,6 +424,7 @@ class MaterialsTrack(ReportFromItems):
             notes["held_out_split"]["flat"] = {"split": split, "train": train_ids, "held_out": held_ids}
             t0 = time.perf_counter()
             baseline_frames += self._flat_baselines(ctx, train_ids, held_ids, t0)
+            self._flat_direct(ctx, prof, train_ids, held_ids, notes)
             for loss in prof.losses:
                 for seed in prof.seeds:
                     jobs.append({**base, "model": "flat", "loss": loss, "seed": seed, "train_ids": train_ids,
@@ -498,6 +499,21 @@ class MaterialsTrack(ReportFromItems):
         return out
 
     @staticmethod
+    def _flat_direct(ctx, prof, train_ids, held_ids, notes) -> None:
+        """The maps optimised directly (bench.tracks.materials_direct: direct.csv, direct_scores.csv, figures)."""
+        from bench.tracks.materials_direct import DIRECT_PROFILES, run_direct
+
+        dprof = DIRECT_PROFILES.get(ctx.profile)
+        if dprof is None:
+            notes["skipped"]["direct"] = f"no direct-optimisation sizes for profile {ctx.profile!r}"
+            return
+        train_sw, held_sw = _flat_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids))
+        t = time.perf_counter()
+        run_direct(train_sw, held_sw, held_ids, dprof, convention=prof.convention, seed=ctx.seed,
+                   out_dir=Path(ctx.out_dir))
+        notes["direct"] = {**dataclasses.asdict(dprof), "wall_s": time.perf_counter() - t}
+
+    @staticmethod
     def _s2m_baselines(ctx, prof, train_seq, held_seq, held_ids, frames) -> list[pd.DataFrame]:
         import torch
 
@@ -554,6 +570,22 @@ class MaterialsTrack(ReportFromItems):
         thesis = read_csv(out_dir / "thesis_table1.csv")
         items.append(Table(thesis, title="Thesis Table 1 (§4.5.1)", columns=("loss", *MAPS, "mean"),
                            caption="300K iterations on 1,850 maps, 200 test sets, GTX 1080 Ti; CPU seconds here."))
+        if (out_dir / "direct.csv").exists():
+            d = notes.get("direct", {})
+            items.append(Table(read_csv(out_dir / "direct.csv"), title="Maps optimised directly (thesis Figs. 26, 28)",
+                               caption=f"No network: the held-out swatches' maps themselves, from train_mean, at "
+                                       f"{d.get('size') or 'full'} px, Adam lr {d.get('lr')} until the window mean "
+                                       f"loss ({d.get('window')} steps) falls by at most {d.get('rtol')} relative "
+                                       f"after {d.get('decays')} learning-rate decays (÷10), or {d.get('max_steps')} "
+                                       f"steps; L_R(n), L_DR on n fixed configurations, seeds {d.get('seeds')}. "
+                                       f"SSIM: mean over seeds × swatches with the crossed 95 % interval; "
+                                       f"render_rmse: renders clipped to [0, 1] under {d.get('eval_renders')} fresh "
+                                       "configurations; steps: mean over seeds; wall_s: the row's runs together."))
+            items.append(Figure("direct_maps.png", "Maps optimised directly (Fig. 28's layout)",
+                                "The first held-out swatch, seed 0: ground truth, the start, then each loss; the "
+                                "last column renders each row under one fresh configuration."))
+            items.append(Figure("direct_ssim.png", "Direct optimisation: SSIM per map",
+                                "direct.csv's rows with their 95 % intervals over seeds × swatches."))
         for k, v in notes.get("skipped", {}).items():
             items.append(f"- {k} skipped: {v}")
         items.append(Figure("ssim_vs_time.png", "SSIM against training time",

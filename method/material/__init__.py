@@ -6,6 +6,7 @@ Clamps, epsilons and conventions live in :mod:`method.material.numerics`.
 from method.material.brdf import brdf, radiance
 from method.material.capture import CaptureConfig, CaptureSetup, capture
 from method.material.conventions import CONVENTIONS, DEFAULT_CONVENTION, LossConvention, get_convention
+from method.material.direct import DirectConfig, DirectResult, optimise_maps, render_error
 from method.material.estimators import MCEstimate, monte_carlo_expectation
 from method.material.lightview import LightView, sample_flat_lightview, sample_point_lightview
 from method.material.losses import (
@@ -30,6 +31,10 @@ __all__ = [
     "DEFAULT_CONVENTION",
     "LossConvention",
     "get_convention",
+    "DirectConfig",
+    "DirectResult",
+    "optimise_maps",
+    "render_error",
     "mixed_rendering_loss",
     "LightView",
     "MCEstimate",

@@ -14,18 +14,22 @@ import torch
 from scipy import stats
 
 import bench.tracks.materials as mt
+import bench.tracks.materials_direct as md
 from bench.tables import Figure, Table
 from bench.tracks.base import TrackContext
 from dataformat.channels import PASS_CHANNELS
 from dataformat.checksums import sha256_file
 from dataformat.exr import write_exr
 from dataformat.manifest import append_manifest
+from dataformat.seal import seal
 from method.metrics.intervals import crossed_interval, verdict
 from method.metrics.maps import map_ssim
 from method.train.flat import constant_maps, synthetic_swatches, train_mean_maps
 
 TINY = mt.MaterialsProfile(budget_s=None, steps=3, eval_every_s=1e9, seeds=(0, 1, 2), losses=("L1", "L_R", "L_DR",
                            "L_IR"), flat_widths=(4, 8), flat_features=4, flat_crop=16, eval_views=2, curve_swatches=1)
+
+TINY_DIRECT = md.DirectProfile(size=None, seeds=(0,), window=5, max_steps=10, eval_renders=2, workers=1)
 
 
 def write_flat_dataset(root, n_train=5, n_test=3, size=24, seed=0):
@@ -42,9 +46,11 @@ def write_flat_dataset(root, n_train=5, n_test=3, size=24, seed=0):
             for c, name in enumerate(PASS_CHANNELS[k]):
                 ch[name] = v[i, c].numpy().astype(np.float32)
         write_exr(path, ch)
+        (root / f"scenes/{sid}/scene.json").write_text(json.dumps({"scene_id": sid, "family": "flat"}))
         append_manifest(root / "manifest.jsonl", {
             "scene_id": sid, "family": "flat", "split": "train" if i < n_train else "test", "frame": 0,
             "file": rel, "sha256": sha256_file(path), "passes": list(sw), "implied": {}, "seconds": {}, "seed": i})
+    seal(root, {"name": "flat-test", "totals": {"frames": n_train + n_test}})  # readers refuse an unsealed dataset
     return sw
 
 
@@ -56,6 +62,7 @@ def run(tmp_path_factory):
     out.mkdir(parents=True)
     saved = dict(mt.PROFILES)
     mt.PROFILES["tiny"] = TINY
+    md.DIRECT_PROFILES["tiny"] = TINY_DIRECT
     try:
         ctx = TrackContext(root / "data", out, "tiny", 0, "cpu")
         track = mt.MaterialsTrack()
@@ -65,6 +72,7 @@ def run(tmp_path_factory):
     finally:
         mt.PROFILES.clear()
         mt.PROFILES.update(saved)
+        md.DIRECT_PROFILES.pop("tiny")
 
 
 @pytest.mark.slow
@@ -160,8 +168,13 @@ def test_report_items_are_the_csvs(run):
     notes = json.loads((ctx.out_dir / "notes.json").read_text())
     assert notes["convention"] == "deschaintre" and notes["capture"]["gamma"] == 2.2
     assert "scan2material" in notes["skipped"]  # a flat-only dataset: the room part says why it did not run
-    md = track.report(ctx.out_dir)
-    assert "**deschaintre**" in md and "| constant |" in md and "materials/ssim_vs_time.png" in md
+    text = track.report(ctx.out_dir)
+    assert "**deschaintre**" in text and "| constant |" in text and "materials/ssim_vs_time.png" in text
+    # the maps optimised directly: direct.csv as a report table, both figures
+    direct = tables["Maps optimised directly (thesis Figs. 26, 28)"].frame
+    pd.testing.assert_frame_equal(direct, pd.read_csv(ctx.out_dir / "direct.csv"))
+    assert set(direct["loss"]) == {md.START, *md.DIRECT_ROWS} and (direct["n_swatches"] == 3).all()
+    assert "materials/direct_maps.png" in text and (ctx.out_dir / "direct_maps.png").stat().st_size > 1000
 
 
 @pytest.mark.slow
@@ -181,6 +194,7 @@ def test_skips_dataset_without_material(tmp_path):
                     "split": "train", "family": "room", **rest}) + "\n"
         + json.dumps({"scene_id": "room_0001", "frame": 0, "file": "f.exr", "passes": ["rgb", "depth", "diffuse"],
                       "split": "test", "family": "room", **rest}) + "\n")
+    seal(tmp_path, {"name": "rooms-without-material"})
     ctx = TrackContext(dataset_dir=tmp_path, out_dir=tmp_path / "out", profile="quick", seed=0, device="cpu")
     reason = mt.MaterialsTrack().skip_reason(ctx)
     assert reason is not None and "material" in reason
