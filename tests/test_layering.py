@@ -12,8 +12,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("dataformat", "generator", "method", "bench")
 FORBIDDEN = {
@@ -23,11 +21,8 @@ FORBIDDEN = {
     "bench": set(),
 }
 """Top-level package -> the top-level names its modules may not import."""
-KNOWN_CYCLES: dict[frozenset[str], str] = {
-    frozenset({"generator.card", "generator.export.hf"}): "the card and the Hugging Face exporter import each "
-    "other; generator's split into subpackages removes it",
-}
-"""Cycles another change is removing: each fails as a strict xfail (the test then flags its removal)."""
+KNOWN_CYCLES: dict[frozenset[str], str] = {}
+"""Cycles that another change is removing ({modules: why}): tolerated until then, and flagged once gone."""
 
 
 def _modules(repo: Path = REPO) -> dict[str, Path]:
@@ -119,12 +114,10 @@ def test_no_import_cycles():
     assert not new, "import cycles:\n" + "\n".join(" -> ".join(c) for c in new)
 
 
-@pytest.mark.parametrize("cycle", [pytest.param(sorted(k), id=" <-> ".join(sorted(k)),
-                                                marks=pytest.mark.xfail(strict=True, reason=why))
-                                   for k, why in KNOWN_CYCLES.items()])
-def test_known_cycle(cycle):
-    """Fails while the cycle lasts (an expected failure); passes once it is gone: then drop its entry."""
-    assert cycle not in FOUND, "import cycle: " + " -> ".join(cycle)
+def test_known_cycles_are_current():
+    """An entry of KNOWN_CYCLES names a cycle that still exists (drop the entry once the cycle is gone)."""
+    gone = [sorted(k) for k in KNOWN_CYCLES if sorted(k) not in FOUND]
+    assert not gone, f"cycles gone, drop them from KNOWN_CYCLES: {gone}"
 
 
 def test_layering():
