@@ -48,6 +48,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv, write_json
@@ -126,11 +127,14 @@ class S2MProfile:
 PROFILES = {
     "quick": S2MProfile(seeds=(0, 1), steps=4, eval_every=2, frames=2, eval_frames=2, unet=(4, 8), embedding=4,
                         pv=(8, 8), resolutions=(4, 4), max_val_rooms=1, max_test_rooms=2),
-    # 160×120 data at stride 2 (80×60): one reflection-loss step of the thesis model takes ~0.1 s on one core
-    # (measured on the analytic room, 4 frames); 14 runs × 300 steps fit the 10 minutes with 2 workers
+    # Budgets from `python -m bench.tracks.scan2material --hw 60 80 --profile default` (and --hw 120 160 --profile
+    # paper) on a shared 2-core machine at load 5–6: a training step takes 0.04–0.13 s at 80×60 (mean 0.084 s over
+    # the 7 rows) and 0.13–0.40 s at 160×120 (mean 0.27 s), a held-out room of 8 frames 0.2 s / 0.7–1.4 s to fuse,
+    # predict and score. default: 14 runs × 300 steps ≈ 350 CPU-s + evaluation, ~3–4 min with 2 workers.
     "default": S2MProfile(seeds=(0, 1), steps=300, eval_every=100, max_val_rooms=4, workers=2),
-    # the `scan` set (≥ 40 rooms × 8 frames at 160×120) at full resolution, 3 seeds: 21 runs, 2 workers
-    "paper": S2MProfile(seeds=(0, 1, 2), steps=600, eval_every=150, stride=1, max_val_rooms=4, workers=2),
+    # the `scan` set (≥ 40 rooms × 8 frames at 160×120) at full resolution, 3 seeds: 21 runs × 1200 steps ≈ 6,800
+    # CPU-s at that load + ~600 s of evaluation, ~65 min with 2 workers (≤ 100 min)
+    "paper": S2MProfile(seeds=(0, 1, 2), steps=1200, eval_every=300, stride=1, max_val_rooms=4, workers=2),
     # a GPU: the thesis's sequence length (4), the dataset's full resolution, wider networks
     "full": S2MProfile(seeds=(0, 1, 2), steps=30_000, eval_every=2_000, stride=1, unet=(16, 32, 64), embedding=32,
                        pv=(64, 64), resolutions=(32, 16), lr=2e-4, threads=None),
@@ -531,3 +535,68 @@ def _plot_frame(room, preds: dict, path: Path) -> None:
             ax.set_yticks([])
     fig.tight_layout()
     save_figure(fig, path)
+
+
+# ---------------------------------------------------------------------------------------------- timing
+def time_rows(H: int, W: int, frames: int, steps: int, prof: S2MProfile, eval_frames: int = 8) -> pd.DataFrame:
+    """Seconds per training step of every trained row, and per held-out room scored (fuse + predict + score), on
+    analytic rooms of H×W (:func:`method.train.scan2material.synthetic_room_sequence`): what a profile's budget is
+    sized from. Returns rows (model, fusion, loss, step_s, room_eval_s, wall_s)."""
+    import torch
+
+    from method.train.loop import step_generator
+    from method.train.scan2material import (
+        Scan2MaterialTask,
+        fuse_room,
+        network_pixels,
+        score_room,
+        synthetic_room_sequence,
+    )
+
+    if prof.threads is not None:
+        torch.set_num_threads(prof.threads)
+    seqs = [synthetic_room_sequence(H, W, max(frames, eval_frames), index=i) for i in range(2)]
+    t = time.perf_counter()
+    room = fuse_room(seqs[1], eval_frames)
+    fuse_s = time.perf_counter() - t
+    out = []
+    for row in prof.rows:
+        t0 = time.perf_counter()
+        task = Scan2MaterialTask(_task_config(prof, row, frames), seqs[:1])
+        torch.manual_seed(0)
+        model = task.build_model()
+        opt = torch.optim.Adam(model.parameters(), lr=prof.lr)
+        times = []
+        for s in range(steps + 1):
+            t = time.perf_counter()
+            loss = task.loss(model, step_generator(0, s), torch.device("cpu"))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            times.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        score_room(room, network_pixels(model, room))
+        out.append({"model": row[0], "fusion": row[1], "loss": row[2], "step_s": float(np.median(times[1:])),
+                    "room_eval_s": time.perf_counter() - t + fuse_s, "wall_s": time.perf_counter() - t0})
+    return pd.DataFrame(out)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m bench.tracks.scan2material --hw 60 80 --frames 4 --steps 5 --profile default``: time_rows."""
+    import argparse
+    import os
+
+    p = argparse.ArgumentParser(description=time_rows.__doc__)
+    p.add_argument("--hw", type=int, nargs=2, default=(60, 80))
+    p.add_argument("--frames", type=int, default=4)
+    p.add_argument("--eval-frames", type=int, default=8)
+    p.add_argument("--steps", type=int, default=5)
+    p.add_argument("--profile", default="default", choices=sorted(PROFILES))
+    a = p.parse_args(argv)
+    df = time_rows(a.hw[0], a.hw[1], a.frames, a.steps, PROFILES[a.profile], a.eval_frames)
+    print(df.to_string(index=False))
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+
+
+if __name__ == "__main__":
+    main()

@@ -501,8 +501,10 @@ def baseline_pixels(room: RoomFusion, values: dict[str, torch.Tensor]) -> dict[s
 def network_pixels(model: torch.nn.Module, room: RoomFusion) -> dict[str, torch.Tensor]:
     """A network's per-pixel prediction on a room {map: (L, H, W, C)} (under no_grad, eval mode; module docstring).
 
-    A fused model's own fusion must give the room's points (fusion is geometry-only: the same depth, poses and
-    options give the same map); a mismatch is an error.
+    A fused model's own fusion gives the room's points (fusion is geometry-only: the same depth, poses and options
+    give the same map, bit for bit on CPU). Where it does not (float summation order on a GPU can flip a
+    borderline association), the model's own map is indexed instead, with a warning; pixels its map does not
+    cover then hold 0 (still scored, on the room's pixels).
     """
     was = model.training
     model.eval()
@@ -514,12 +516,20 @@ def network_pixels(model: torch.nn.Module, room: RoomFusion) -> dict[str, torch.
         pix = {k: v[0].reshape(L, H, W, -1) for k, v in out.pred.items()}
         return {**pix, "normal": room.frame_normals}
     pts = out.points[0][out.valid[0]]  # (P, 3)
+    index, normals = room.index, room.normals
     if pts.shape != room.points.shape or not torch.allclose(pts, room.points, atol=1e-5):
-        raise RuntimeError(f"{room.scene_id}: the model's fusion gave {pts.shape[0]} points, the room's "
-                           f"{room.points.shape[0]} (or different ones); both must fuse with the same options")
-    pix = {k: write_back(v[0][out.valid[0]], room.index) for k, v in out.pred.items()}
+        import warnings
+
+        from method.fusion.pointfusion import FusionConfig
+
+        warnings.warn(f"{room.scene_id}: the model's fusion gave {pts.shape[0]} points, the room's "
+                      f"{room.points.shape[0]} (or different ones); writing back through the model's own map",
+                      stacklevel=2)
+        index = pixel_point_index(out.pointclouds, room.frames, FusionConfig())[0]
+        normals = out.normals[0][out.valid[0]]
+    pix = {k: write_back(v[0][out.valid[0]], index) for k, v in out.pred.items()}
     R_cam_world = room.frames.poses[0, :, :3, :3].transpose(-1, -2)  # (L, 3, 3)
-    n_cam = torch.einsum("lij,lhwj->lhwi", R_cam_world, write_back(room.normals, room.index))  # (L, H, W, 3)
+    n_cam = torch.einsum("lij,lhwj->lhwi", R_cam_world, write_back(normals, index))  # (L, H, W, 3)
     return {**pix, "normal": n_cam}
 
 

@@ -48,7 +48,8 @@ def write_room_dataset(root, H=24, W=32, L=3):
                 "sha256": sha256_file(root / rel), "passes": list(passes), "implied": {}, "seconds": {}, "seed": i})
         write_cameras(root / "scenes" / sid / "cameras.json", W, H, seq.K.double().numpy(),
                       seq.T_world_cam.double().numpy())
-    seal(root, {"name": "rooms"})
+        (root / "scenes" / sid / "scene.json").write_text(json.dumps({"scene_id": sid, "family": "room"}))
+    seal(root, {"name": "rooms", "totals": {"frames": len(SPLITS) * L}})  # readers refuse an unsealed dataset
 
 
 @pytest.fixture(scope="module")

@@ -303,3 +303,19 @@ def test_unet_first_layer_gradient_through_fusion_matches_finite_differences():
             w[i] += h
             fd = (up - down) / (2 * h)
             assert fd == pytest.approx(float(grad.view(-1)[i]), rel=1e-4, abs=1e-9), (i, fd, float(grad.view(-1)[i]))
+
+
+def test_a_model_map_that_differs_from_the_room_s_is_indexed_itself():
+    import dataclasses
+
+    from method.train.scan2material import fuse_room, network_pixels, synthetic_room_sequence
+
+    room = fuse_room(synthetic_room_sequence(24, 32, 2, index=1))
+    torch.manual_seed(0)
+    net = Scan2Material(SMALL)
+    same = network_pixels(net, room)
+    moved = dataclasses.replace(room, points=room.points + 0.01)  # as if the room had fused differently
+    with pytest.warns(UserWarning, match="writing back through the model's own map"):
+        again = network_pixels(net, moved)
+    for k in same:  # the model's own map is the room's real one: the same prediction
+        torch.testing.assert_close(again[k], same[k])
