@@ -175,6 +175,12 @@ def associate(
     return match
 
 
+RING_BATCH_MAX = 1 << 16
+"""Rule 3' tests a ring's (R pixels × C cells) candidates in one batch of (3, R, C) gathers where R·C is at most
+this, else cell by cell: the batch saves the ops' fixed cost that dominates small frames (120×160), the cell
+loop keeps large frames' gathers in cache (at 480×640 it ran up to 1.4× faster)."""
+
+
 def _merge_within(pw, nw, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
     """Rule 3' (module docstring): ring k = 0 (the own cell), 1, …, S, each for the pixels (R,) no inner ring
     matched; within a ring the candidate nearest along the surface wins (ties: the earlier cell, row by row),
@@ -184,28 +190,47 @@ def _merge_within(pw, nw, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
     r_sq = merge_radius * merge_radius  # (Q,) or (1,)
     rows = None  # (R,) the live rows still searched (None: all)
     for k in range(0, S + 1):
-        if k == 0:
-            ring = [(0, 0)]
-        else:
-            ring = [(dv, du) for dv in range(-k, k + 1) for du in range(-k, k + 1) if max(abs(dv), abs(du)) == k]
+        ring = [(dv, du) for dv in range(-k, k + 1) for du in range(-k, k + 1) if max(abs(dv), abs(du)) == k]
+        if k > 0:
             rows = (best_c < 0).nonzero()[:, 0]
             if not rows.numel():
                 break
-        b = base if rows is None else base.index_select(0, rows)
-        vr = v if rows is None else v.index_select(1, rows)
+        b = base if rows is None else base.index_select(0, rows)  # (R,)
+        vr = v if rows is None else v.index_select(1, rows)  # (3, R)
         nr = n if rows is None else n.index_select(1, rows)
-        rr = r_sq if rows is None or r_sq.numel() == 1 else r_sq.index_select(0, rows)
-        bt = torch.full_like(vr[0], float("inf"))
-        bc = torch.full_like(b, -1)
-        for dv, du in ring:
-            cand = gi.index_select(0, b + dv * Wp + du)
-            safe = cand.clamp_min(0)
-            e = pw.index_select(1, safe) - vr  # (3, R) candidate minus live vertex (world frame)
-            dn = (e * nr).sum(0)  # along the live normal
-            t_sq = (e * e).sum(0) - dn * dn  # along the surface (squared)
-            ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((nw.index_select(1, safe) * nr).sum(0) > cos_th)
-                  & (t_sq <= rr) & (t_sq < bt))
-            bt = torch.where(ok, t_sq, bt)
-            bc = torch.where(ok, cand, bc)
+        rr = r_sq if rows is None or r_sq.numel() == 1 else r_sq.index_select(0, rows)  # (R,) or (1,)
+        off = torch.tensor([dv * Wp + du for dv, du in ring], dtype=b.dtype, device=b.device)  # (C,)
+        ring_test = _ring_batched if b.shape[0] * len(ring) <= RING_BATCH_MAX else _ring_by_cell
+        bc = ring_test(pw, nw, gi, b, off, vr, nr, rr, dist_th, cos_th)
         best_c = bc if rows is None else best_c.index_copy(0, rows, bc)
+    return best_c
+
+
+def _ring_batched(pw, nw, gi, b, off, vr, nr, rr, dist_th, cos_th):
+    """One ring of rule 3' for pixels at padded positions b (R,) and cell offsets off (C,): (R,) winners or −1."""
+    cand = gi.index_select(0, (b[:, None] + off).reshape(-1)).reshape(-1, off.shape[0])  # (R, C)
+    safe = cand.clamp_min(0).reshape(-1)
+    e = pw.index_select(1, safe).reshape(3, *cand.shape) - vr[:, :, None]  # (3, R, C) candidate − live vertex
+    dn = (e * nr[:, :, None]).sum(0)  # (R, C) along the live normal
+    t_sq = (e * e).sum(0) - dn * dn  # (R, C) along the surface (squared)
+    ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & (t_sq <= rr[:, None])
+          & ((nw.index_select(1, safe).reshape(3, *cand.shape) * nr[:, :, None]).sum(0) > cos_th))
+    t_min, j = torch.where(ok, t_sq, torch.full_like(t_sq, float("inf"))).min(1)  # ties: the first cell
+    return torch.where(torch.isfinite(t_min), cand.gather(1, j[:, None])[:, 0], torch.full_like(b, -1))
+
+
+def _ring_by_cell(pw, nw, gi, b, off, vr, nr, rr, dist_th, cos_th):
+    """:func:`_ring_batched` cell by cell ((3, R) gathers per cell; the same result)."""
+    best_t = torch.full_like(vr[0], float("inf"))
+    best_c = torch.full_like(b, -1)
+    for o in off.tolist():
+        cand = gi.index_select(0, b + o)
+        safe = cand.clamp_min(0)
+        e = pw.index_select(1, safe) - vr  # (3, R) candidate minus live vertex (world frame)
+        dn = (e * nr).sum(0)  # along the live normal
+        t_sq = (e * e).sum(0) - dn * dn  # along the surface (squared)
+        ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((nw.index_select(1, safe) * nr).sum(0) > cos_th)
+              & (t_sq <= rr) & (t_sq < best_t))  # strictly: an earlier cell keeps a tie
+        best_t = torch.where(ok, t_sq, best_t)
+        best_c = torch.where(ok, cand, best_c)
     return best_c

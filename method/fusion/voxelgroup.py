@@ -86,12 +86,14 @@ def group_by_voxel(
 
     first = torch.full((G,), A, dtype=torch.int64, device=g.device).scatter_reduce(
         0, g, torch.arange(A, device=g.device), "amin")  # a representative column of each group
-    nrm = mean(attrs["normals"])
+    # one weighted sum for the geometry: points, normals, colours (3 rows each) and radius stacked (10, A)
+    stacked = mean(torch.cat([attrs["points"], attrs["normals"], attrs["colors"], attrs["radius"][None]]))  # (10, G)
+    nrm = stacked[3:6]
     out = {
-        "points": mean(attrs["points"]),
+        "points": stacked[0:3],
         "normals": nrm / (nrm * nrm).sum(0, keepdim=True).sqrt().clamp_min(normal_floor),
-        "colors": mean(attrs["colors"]),
-        "radius": mean(attrs["radius"]).clamp_min(voxel_m / math.sqrt(2.0)),
+        "colors": stacked[6:9],
+        "radius": stacked[9].clamp_min(voxel_m / math.sqrt(2.0)),
         "confidence": w_sum,
         "first_seen": attrs["first_seen"].index_select(0, first),
     }

@@ -668,3 +668,54 @@ def test_vertex_normal_planes_against_the_renderer():
         V, N, ok_maps = frames.vertex_normal_maps(one_sided=one_sided, max_bend_deg=1.0)
         assert torch.equal(ok_maps, ok) and torch.equal(V, Vp.permute(0, 1, 3, 4, 2))
         assert torch.equal(N, Np.permute(0, 1, 3, 4, 2))
+
+
+@pytest.mark.parametrize("batch_max", [0, 1 << 30])  # the cell loop and the batched ring
+@pytest.mark.parametrize("S_px", [1, 2])
+def test_merge_rule_ring_by_ring_against_naive_loop(S_px, batch_max, monkeypatch):
+    # rule 3' of method.fusion.associate: own cell, then ring 1, then ring 2, each only for pixels no inner ring
+    # matched; within a ring the candidate nearest along the surface (ties: the earlier cell, row by row)
+    import sys
+
+    from method.fusion.associate import candidates
+
+    monkeypatch.setattr(sys.modules["method.fusion.associate"], "RING_BATCH_MAX", batch_max)
+    g = torch.Generator().manual_seed(3)
+    H, W, P = 12, 16, 150
+    K = S.intrinsics(H, W, dtype=F64)
+    z = 1.0 + 0.05 * torch.rand(H, W, generator=g, dtype=F64)
+    V = pixel_rays(K[None], H, W)[0] * z[..., None]  # (H, W, 3) camera frame = world (identity pose)
+    pts = torch.cat([V.reshape(-1, 3)[torch.randperm(H * W, generator=g)[:P]]
+                     + 0.004 * torch.randn(P, 3, generator=g, dtype=F64)])  # (P, 3) near the live surface
+    nrm = torch.tensor([0.0, 0.0, -1.0], dtype=F64) + 0.3 * torch.randn(P, 3, generator=g, dtype=F64)
+    nrm = nrm / nrm.norm(dim=-1, keepdim=True)
+    q = torch.arange(H * W)
+    v = V.reshape(-1, 3).T.contiguous()  # (3, Q)
+    n = torch.tensor([0.0, 0.0, -1.0], dtype=F64)[:, None].expand(3, H * W).contiguous()
+    T = torch.eye(4, dtype=F64)[None]
+    rho = torch.full((H * W,), 0.012, dtype=F64)
+    cidx = torch.zeros(P, dtype=torch.long)
+    Vimg = V.permute(2, 0, 1)[None].contiguous()  # (1, 3, H, W)
+    got = associate(pts.T.contiguous(), nrm.T.contiguous(), cidx, T, K[None], Vimg, v, n, q, dist_th=0.05,
+                    angle_th_deg=30.0, search_px=S_px, merge_radius=rho)
+    cand = candidates(pts.T.contiguous(), cidx, T, K[None], Vimg, q, search_px=S_px)  # (Q, C): own, row by row
+    offs = [(0, 0)] + [(dv, du) for dv in range(-S_px, S_px + 1) for du in range(-S_px, S_px + 1) if dv or du]
+    cos_th = math.cos(math.radians(30.0))
+    for i in range(H * W):
+        want = -1
+        for k in range(S_px + 1):
+            best = (float("inf"), -1)
+            for c, (dv, du) in enumerate(offs):
+                m = int(cand[i, c])
+                if max(abs(dv), abs(du)) != k or m < 0:
+                    continue
+                e = pts[m] - v[:, i]
+                dn = float(e @ n[:, i])
+                t_sq = float(e @ e) - dn * dn
+                if dn * dn < 0.05**2 and float(nrm[m] @ n[:, i]) > cos_th and t_sq <= 0.012**2 and t_sq < best[0]:
+                    best = (t_sq, m)
+            if best[1] >= 0:
+                want = best[1]
+                break
+        assert int(got[i]) == want, (i, int(got[i]), want)
+    assert (got >= 0).sum() > 0.3 * H * W and (got < 0).any()  # both outcomes occur

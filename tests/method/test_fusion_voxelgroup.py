@@ -35,10 +35,13 @@ def _planes(d):
 
 
 def _naive(attrs, feats, cloud, v, rules):
-    """Python-loop reference: one dict entry per (cloud, voxel)."""
+    """Python-loop reference: one dict entry per (cloud, cube face of the normal, voxel)."""
     groups = {}
     for i in range(len(cloud)):
-        key = (int(cloud[i]), *(math.floor(float(x) / v) for x in attrs["points"][i]))
+        n = [float(x) for x in attrs["normals"][i]]
+        axis = max(range(3), key=lambda j: abs(n[j]))
+        face = 2 * axis + (n[axis] < 0)
+        key = (int(cloud[i]), face, *(math.floor(float(x) / v) for x in attrs["points"][i]))
         groups.setdefault(key, []).append(i)
     out = []
     for key in sorted(groups):
@@ -75,8 +78,28 @@ def test_matches_the_naive_reference(rules):
     assert torch.all(got["first_seen"] == 3.0)
 
 
+def test_normal_bin_is_the_cube_face():
+    from method.fusion.voxelgroup import normal_bin
+
+    n = torch.tensor([[1.0, 0, 0], [-1, 0, 0], [0, 0.6, 0.8], [0, 0.8, -0.6], [0.1, -0.9, 0.3]], dtype=F64).T
+    assert normal_bin(n).tolist() == [0, 1, 4, 2, 3]  # 2·axis + (component < 0)
+
+
+def test_a_crease_keeps_one_group_per_face():
+    # four points in one 1 cm voxel on the floor (n = +z) and on a wall (n = +x): two groups, each on its face
+    attrs, feats, _ = _points(4, spread=1e-3)
+    attrs["normals"] = torch.tensor([[0, 0, 1.0], [0, 0, 1.0], [1.0, 0, 0], [1.0, 0, 0]], dtype=F64)
+    attrs["points"] = torch.tensor([[1e-3, 2e-3, 0], [3e-3, 2e-3, 0], [0, 2e-3, 4e-3], [0, 5e-3, 6e-3]], dtype=F64)
+    got, _, _ = group_by_voxel(_planes(attrs), _planes(feats), torch.zeros(4, dtype=torch.long), 0.01, {}, NORMAL_FLOOR)
+    assert got["points"].shape == (3, 2)
+    P = got["points"].T
+    floor, wall = (P[:, 2] == 0).nonzero()[:, 0], (P[:, 0] == 0).nonzero()[:, 0]
+    assert len(floor) == 1 and len(wall) == 1  # each mean stays exactly on its face (one voxel, no mixing)
+
+
 def test_clouds_never_merge():
     attrs, feats, _ = _points(50, spread=1e-3)  # all in one voxel
+    attrs["normals"] = torch.tensor([0.0, 0.0, 1.0], dtype=F64).expand(50, 3)  # and on one face
     cloud = torch.arange(50) % 2
     got, _, gc = group_by_voxel(_planes(attrs), _planes(feats), cloud, 0.01, {}, NORMAL_FLOOR)
     assert gc.tolist() == [0, 1] and got["points"].shape == (3, 2)
