@@ -425,6 +425,7 @@ class MaterialsTrack(ReportFromItems):
             t0 = time.perf_counter()
             baseline_frames += self._flat_baselines(ctx, train_ids, held_ids, t0)
             self._flat_direct(ctx, prof, train_ids, held_ids, notes)
+            self._flat_landscape(ctx, prof, train_ids, held_ids, notes)
             for loss in prof.losses:
                 for seed in prof.seeds:
                     jobs.append({**base, "model": "flat", "loss": loss, "seed": seed, "train_ids": train_ids,
@@ -514,6 +515,20 @@ class MaterialsTrack(ReportFromItems):
         notes["direct"] = {**dataclasses.asdict(dprof), "wall_s": time.perf_counter() - t}
 
     @staticmethod
+    def _flat_landscape(ctx, prof, train_ids, held_ids, notes) -> None:
+        """The loss landscape over specular × roughness (bench.tracks.materials_landscape: landscape*.csv, PNGs)."""
+        from bench.tracks.materials_landscape import LANDSCAPE_PROFILES, run_landscape
+
+        lprof = LANDSCAPE_PROFILES.get(ctx.profile)
+        if lprof is None:
+            notes["skipped"]["landscape"] = f"no landscape sizes for profile {ctx.profile!r}"
+            return
+        _, held_sw = _flat_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids))
+        t = time.perf_counter()
+        run_landscape(held_sw, held_ids, lprof, convention=prof.convention, seed=ctx.seed, out_dir=Path(ctx.out_dir))
+        notes["landscape"] = {**dataclasses.asdict(lprof), "wall_s": time.perf_counter() - t}
+
+    @staticmethod
     def _s2m_baselines(ctx, prof, train_seq, held_seq, held_ids, frames) -> list[pd.DataFrame]:
         import torch
 
@@ -586,6 +601,21 @@ class MaterialsTrack(ReportFromItems):
                                 "last column renders each row under one fresh configuration."))
             items.append(Figure("direct_ssim.png", "Direct optimisation: SSIM per map",
                                 "direct.csv's rows with their 95 % intervals over seeds × swatches."))
+        if (out_dir / "landscape_summary.csv").exists():
+            d = notes.get("landscape", {})
+            items.append(Table(read_csv(out_dir / "landscape_summary.csv"),
+                               title="Loss landscape over specular × roughness (thesis Fig. 27)",
+                               caption=f"Homogeneous truths (the mean material of the first {d.get('truths')} held-out "
+                                       f"swatches, grey specular), a {d.get('grid')}² grid of grey S × R with the "
+                                       f"truth's normal and diffuse, on {d.get('size')}² px under n fixed light/view "
+                                       f"configurations, seeds {d.get('seeds')}; n_samples 0: L_IR's closed form. "
+                                       "minima: regional minima of the sampled grid (plateaus once, borders "
+                                       "included); distance: global minimum to the truth in (S, R); per-case rows "
+                                       "in landscape.csv."))
+            for loss in ("L_R", "L_DR", "L_IR"):
+                items.append(Figure(f"landscape_{loss}.png", f"Landscape of {loss}",
+                                    "log10 of the loss, first truth, seed 0; star: truth, dots: regional minima, "
+                                    "cross: global minimum."))
         for k, v in notes.get("skipped", {}).items():
             items.append(f"- {k} skipped: {v}")
         items.append(Figure("ssim_vs_time.png", "SSIM against training time",

@@ -15,6 +15,7 @@ from scipy import stats
 
 import bench.tracks.materials as mt
 import bench.tracks.materials_direct as md
+import bench.tracks.materials_landscape as ml
 from bench.tables import Figure, Table
 from bench.tracks.base import TrackContext
 from dataformat.channels import PASS_CHANNELS
@@ -30,6 +31,7 @@ TINY = mt.MaterialsProfile(budget_s=None, steps=3, eval_every_s=1e9, seeds=(0, 1
                            "L_IR"), flat_widths=(4, 8), flat_features=4, flat_crop=16, eval_views=2, curve_swatches=1)
 
 TINY_DIRECT = md.DirectProfile(size=None, seeds=(0,), window=5, max_steps=10, eval_renders=2, workers=1)
+TINY_LANDSCAPE = ml.LandscapeProfile(grid=7, samples=(1, 9), seeds=(0,), truths=1)
 
 
 def write_flat_dataset(root, n_train=5, n_test=3, size=24, seed=0):
@@ -63,6 +65,7 @@ def run(tmp_path_factory):
     saved = dict(mt.PROFILES)
     mt.PROFILES["tiny"] = TINY
     md.DIRECT_PROFILES["tiny"] = TINY_DIRECT
+    ml.LANDSCAPE_PROFILES["tiny"] = TINY_LANDSCAPE
     try:
         ctx = TrackContext(root / "data", out, "tiny", 0, "cpu")
         track = mt.MaterialsTrack()
@@ -73,6 +76,7 @@ def run(tmp_path_factory):
         mt.PROFILES.clear()
         mt.PROFILES.update(saved)
         md.DIRECT_PROFILES.pop("tiny")
+        ml.LANDSCAPE_PROFILES.pop("tiny")
 
 
 @pytest.mark.slow
@@ -175,6 +179,11 @@ def test_report_items_are_the_csvs(run):
     pd.testing.assert_frame_equal(direct, pd.read_csv(ctx.out_dir / "direct.csv"))
     assert set(direct["loss"]) == {md.START, *md.DIRECT_ROWS} and (direct["n_swatches"] == 3).all()
     assert "materials/direct_maps.png" in text and (ctx.out_dir / "direct_maps.png").stat().st_size > 1000
+    # the landscape: its summary as a report table, one contour figure per loss
+    land = tables["Loss landscape over specular × roughness (thesis Fig. 27)"].frame
+    pd.testing.assert_frame_equal(land, pd.read_csv(ctx.out_dir / "landscape_summary.csv"))
+    assert set(zip(land["loss"], land["n_samples"])) == {("L_R", 1), ("L_R", 9), ("L_DR", 1), ("L_DR", 9), ("L_IR", 0)}
+    assert all(f"materials/landscape_{loss}.png" in text for loss in ("L_R", "L_DR", "L_IR"))
 
 
 @pytest.mark.slow
