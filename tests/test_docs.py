@@ -206,3 +206,42 @@ def test_block_runs(workspace, path, lang, line, code):
             + f"\n--- block ---\n{code}--- stdout (tail) ---\n{res.stdout[-3000:]}\n--- stderr (tail) ---\n"
             f"{res.stderr[-3000:]}"
         )
+
+
+USAGE_TOOLS = ["Hugging Face `datasets`", "WebDataset", "PyTorch", "Open3D", "evo", "ORB-SLAM3", "gradslam"]
+"""The sections of docs/usage.md ("Use it with …"), one per tool users read our files with."""
+
+
+def _sections(path: Path) -> dict[str, str]:
+    out, name = {}, None
+    for line in path.read_text().splitlines():
+        if line.startswith("## "):
+            name = line[3:].strip()
+            out[name] = ""
+        elif name is not None:
+            out[name] += line + "\n"
+    return out
+
+
+def test_usage_has_a_runnable_snippet_per_tool():
+    sections = _sections(REPO / "docs" / "usage.md")
+    assert list(sections) == USAGE_TOOLS
+    for name, text in sections.items():
+        assert re.search(r"^```(sh|python)$", text, re.M), f"docs/usage.md: {name} has no runnable block"
+
+
+def test_usage_gradslam_block_with_gradslam(workspace):
+    """The gradslam snippet, run with gradslam (its own venv, bench/baselines/gradslam_env.sh) where it is built: the
+    docs workspace has no results/, so test_block_runs takes the snippet's other branch."""
+    venv_python = REPO / "results" / ".baselines" / "gradslam-venv" / "bin" / "python"
+    if not venv_python.exists():
+        pytest.skip(f"gradslam not built at {venv_python}")
+    root, env = workspace
+    blocks = [code for lang, _, code in extract_blocks(REPO / "docs" / "usage.md")
+              if lang == "sh" and "gradslam.datasets" in code]
+    assert len(blocks) == 1
+    setup = "python -m generator export tum data/tiny --out data/tiny_use/gradslam --names gradslam --overwrite " \
+            "--no-progress\n"
+    res = _run_block("sh", setup + blocks[0], root, {**env, "GRADSLAM_PY": str(venv_python)})
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "not built" not in res.stdout and "torch.Size([3, 4, 4])" in res.stdout
