@@ -10,7 +10,7 @@ STAMP    := $(VENV)/.installed
 # Extra arguments, e.g. make dataset ARGS="--executor ray --address auto"
 ARGS     ?=
 
-.PHONY: setup dataset benchmark tables publish test test-fast lint gradslam-env
+.PHONY: setup dataset benchmark tables publish test test-fast fuzz lint gradslam-env
 
 setup: $(STAMP)
 
@@ -43,7 +43,12 @@ publish: $(STAMP)
 
 # The whole suite: tests/ and every docstring example of the packages (pyproject's pytest options).
 test: $(STAMP)
-	$(PYTHON) -m pytest -q $(ARGS)
+	$(PYTHON) -m pytest -q -m "not fuzz" $(ARGS)
+
+# The whole fuzz suite (docs/dataset.md, "Data safety"): mutated definitions and datasets at 3x the counts of
+# make test, and kill -9 at random moments of builds and exports; prints its counts tables.
+fuzz: $(STAMP)
+	FUZZ_SCALE=3 $(PYTHON) -m pytest -q -s tests/fuzz $(ARGS)
 
 # The edit loop: everything but the Blender renders and the slow tests.
 test-fast: $(STAMP)

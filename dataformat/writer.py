@@ -80,6 +80,7 @@ class DatasetWriter:
     """
 
     def __init__(self, root: str | os.PathLike, *, name: str, definition: str | os.PathLike | None) -> None:
+        check_build_target(root, name)  # an empty path is refused before it becomes "."
         self.root = Path(root)
         self.name = name
         self.definition = definition

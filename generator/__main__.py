@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     b = sub.add_parser("build", help="build or resume data/NAME from a definition TOML",
                        description="Render a dataset; re-running resumes (finished, verified frames are skipped).")
     b.add_argument("definition", type=Path, help="dataset definition TOML, e.g. manifests/default.toml")
-    b.add_argument("--out", type=Path, required=True, help="output folder, e.g. data/default")
+    b.add_argument("--out", type=str, required=True, help="output folder, e.g. data/default")
     b.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="local worker processes at once (default: CPU cores, %(default)s here)")
     b.add_argument("--executor", choices=("local", "ray"), default=None,

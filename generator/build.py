@@ -286,8 +286,8 @@ def build(
             worker_module=worker_module,
         )
 
-    root = Path(out_dir)
-    writer = DatasetWriter(root, name=str(defn.to_dict()["name"]), definition=definition_path)
+    writer = DatasetWriter(out_dir, name=str(defn.to_dict()["name"]), definition=definition_path)
+    root = writer.root
     # refuses a folder that is not this definition's dataset, locks it (by inode) and marks it unsealed
     with writer.open(started=started, scene_ids=[p.scene_id for p in plans]):
         for plan in plans:

@@ -308,7 +308,7 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
         text = sj.read_bytes()
         try:
             specs[sid] = json.loads(text)
-        except json.JSONDecodeError as e:
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
             problems.append(f"{sj}: not JSON ({e})")
             continue
         recorded = {r.get("spec_sha256") for r in records if r["scene_id"] == sid}
@@ -330,9 +330,14 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
             problems.append(f"{cams}: missing (a room needs its cameras)")
             continue
         try:
-            ok = json.loads(cams.read_text()) == json.loads(json.dumps(cameras_json(specs[sid])))
-        except json.JSONDecodeError as e:
+            have = json.loads(cams.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
             problems.append(f"{cams}: not JSON ({e})")
+            continue
+        try:
+            ok = have == json.loads(json.dumps(cameras_json(specs[sid])))
+        except (ValueError, TypeError, KeyError, AttributeError) as e:  # a scene.json that is no scene spec
+            problems.append(f"{root / layout.scene_file(sid)}: not a scene spec this generator reads ({e})")
             continue
         if not ok:
             problems.append(f"{cams}: differs from the cameras of its scene.json (K or T_world_cam)")
@@ -343,8 +348,8 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
         where = f"{root / layout.MANIFEST}: {r['scene_id']} frame {r['frame']}"
         spec = specs.get(r["scene_id"], {})
         planned = {"split": splits[r["scene_id"]], "family": fam_of[r["scene_id"]]}
-        if spec:
-            planned |= {"passes": spec["passes"], "implied": spec["implied"], "seed": spec["seed"]}
+        if isinstance(spec, dict) and spec:
+            planned |= {k: spec.get(k) for k in ("passes", "implied", "seed")}
         for key, value in planned.items():
             if r[key] != value:
                 problems.append(f"{where}: {key} {r[key]!r}, the definition gives {value!r}")

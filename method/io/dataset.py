@@ -101,6 +101,7 @@ def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu"
     recs = reader.scene_records(scene_id)
     if not recs:
         raise ValueError(f"scene_id: {scene_id!r} has no finished frames in {root / 'manifest.jsonl'}")
+    reader.scene_spec(scene_id)  # sealed, and the scene.json its frames were rendered from (no mixed dataset)
     frames = sorted(recs) if frames is None else [int(f) for f in frames]
     missing = [f for f in frames if f not in recs]
     if missing:
@@ -143,8 +144,10 @@ def load_swatch(root: str | os.PathLike, scene_id: str, device="cpu", dtype=torc
 
     Normals are in the swatch frame (x along columns, y along rows, z out of the surface), unit length.
     """
-    recs = [r for r in read_records(root) if r["scene_id"] == scene_id and int(r["frame"]) == 0]
-    if not recs:
+    reader = DatasetReader(root)
+    rec = reader.scene_records(scene_id).get(0)
+    if rec is None:
         raise ValueError(f"scene_id: {scene_id!r} has no frame 0 in {Path(root) / 'manifest.jsonl'}")
-    maps = _read_passes(layout.resolve(root, recs[0]["file"]), list(recs[0]["passes"]))
+    reader.scene_spec(scene_id)
+    maps = _read_passes(reader.frame_path(rec), list(rec["passes"]))
     return {p: torch.from_numpy(a).permute(2, 0, 1).to(device=device, dtype=dtype) for p, a in maps.items()}

@@ -33,6 +33,7 @@ def _write_scene(root, scene_id, split, passes, implied, family="room", frames=2
                "seconds": {}, "seed": 1}
         with open(root / "manifest.jsonl", "a") as fh:
             fh.write(json.dumps(rec) + "\n")
+    (sdir / "scene.json").write_text(json.dumps({"family": family, "passes": passes, "implied": implied}))
     if family == "room":
         (sdir / "cameras.json").write_text(json.dumps({"width": W, "height": H, "K": K, "T_world_cam": poses}))
 
