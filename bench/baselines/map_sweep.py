@@ -3,13 +3,15 @@
     python -m bench.baselines.map_sweep --sizes 120x160 240x320 --frames 32 --radii 0.01 0.0135 --one-sided both
     python -m bench.baselines.map_sweep --sizes 240x320 --frames 32 --radii --ceiling
     python -m bench.baselines.map_sweep --sizes 240x320 --radii 0.01 --one-sided yes --crease-deg 30 none
+    python -m bench.baselines.map_sweep --sizes 120x160 240x320 480x640 --frames 32 --radii --presets default plain
 
 One row per (size, radius, one-sided normals, crease mask): PointFusion with ground-truth poses and the options of
 the track's merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point
 voxel, 5×5 search), scored as the track scores its maps: points, recall and precision at ``MAP_THRESHOLD_M``, mean
 accuracy (m, to the ground-truth samples), mean surface error (m, exact), seconds per frame. ``--ceiling`` adds, per
 size, the unfused clouds of every pixel with a central-difference normal, every pixel with a one-sided normal, and
-every pixel with depth: the recall that no map made of those pixels can exceed. Single-threaded, in this process
+every pixel with depth: the recall that no map made of those pixels can exceed. ``--presets`` adds a row per
+``PointFusion(preset=...)`` (method.fusion.pointfusion.PRESETS: "default", "plain"). Single-threaded, in this process
 (not a timing benchmark: the track's fresh-process rows are).
 """
 
@@ -58,7 +60,8 @@ def _ceiling_rows(frames, gt: np.ndarray, seq: dict[str, np.ndarray]) -> list[di
 
 
 def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sided: list[bool],
-          ceiling: bool = False, crease_degs: tuple[float | None, ...] = (MERGE_CREASE_DEG,)) -> pd.DataFrame:
+          ceiling: bool = False, crease_degs: tuple[float | None, ...] = (MERGE_CREASE_DEG,),
+          presets: tuple[str, ...] = ()) -> pd.DataFrame:
     """The rows of the module docstring, one DataFrame."""
     from method.fusion.pointfusion import PointFusion
 
@@ -70,6 +73,15 @@ def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sid
         base = dict(size=f"{H}x{W}", frames=frames)
         if ceiling:
             rows += [base | r for r in _ceiling_rows(fr, gt, seq)]
+        for name in presets:
+            slam = PointFusion(odom="gt", preset=name)
+            t0 = time.perf_counter()
+            with torch.no_grad():
+                pcs, _ = slam(fr)
+            s = (time.perf_counter() - t0) / frames
+            n = int(pcs.num_points_per_pointcloud()[0])
+            rows.append(base | dict(method=f"preset {name}", s_per_frame=s,
+                                    **_score(pcs.points_padded[0, :n].numpy(), gt, seq)))
         for r in radii:
             for side in one_sided:
                 for crease in crease_degs:
@@ -93,13 +105,14 @@ def main(argv=None) -> None:
     p.add_argument("--ceiling", action="store_true", help="add the unfused clouds' rows")
     p.add_argument("--crease-deg", nargs="+", default=[str(MERGE_CREASE_DEG)],
                    help="max_bend_deg of the merging rows, one run per value ('none': creases not masked)")
+    p.add_argument("--presets", nargs="*", default=[], help="PointFusion presets to add a row for (default, plain)")
     p.add_argument("--csv", help="also write the rows to this CSV")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes]
     sides = {"no": [False], "yes": [True], "both": [False, True]}[args.one_sided]
     creases = tuple(None if c == "none" else float(c) for c in args.crease_deg)
-    df = sweep(sizes, args.frames, args.radii, sides, args.ceiling, creases)
+    df = sweep(sizes, args.frames, args.radii, sides, args.ceiling, creases, tuple(args.presets))
     print(df.to_string(index=False))
     if args.csv:
         df.to_csv(args.csv, index=False)

@@ -14,8 +14,9 @@ SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam,
 linear colour, which our methods fuse and ours_icp_color tracks with; without it, grey), method, frames, mode
 ("forward" = no autograd graph; "backward" = depth requires grad, loss = sum of map points, backward),
 options, output (json path; the map points and poses go to the same name with .npz).
-Methods: ours_fusion, ours_fusion_merge, ours_fusion_compact, ours_fusion_scaled, ours_fusion_soft
-(options["fusion"]: PointFusion keywords, e.g. the merge radius, the new-point voxel or association="soft"),
+Methods: ours_fusion (PointFusion's defaults), ours_fusion_plain, ours_fusion_merge, ours_fusion_compact,
+ours_fusion_soft (options["preset"]: the PointFusion preset, default "default"; options["fusion"]: PointFusion
+keywords over it, e.g. the merge radius, the new-point voxel or association="soft"),
 ours_icp, ours_icp_prev_pose (ours_icp with ``motion_model="none"``: a failed frame keeps the previous pose instead
 of a retry from the constant-velocity prediction), ours_icp_color (ours_icp with the colour term,
 options["odometry"]["color_weight"]), ours_icp_color_prev_pose (both), ours_gradicp, open3d_icp (options
@@ -67,11 +68,12 @@ def _ours(depth, K, poses, method, mode, options, rgb=None):
                  if method.startswith(prefix)), None)
     if odom is None:
         raise ValueError(f"method: expected ours_fusion*, ours_icp* or ours_gradicp*, got {method!r}")
+    preset = options.get("preset", "default")
     if odom == "gt":
-        slam = PointFusion(odom="gt", **options.get("fusion", {}))
+        slam = PointFusion(odom="gt", preset=preset, **options.get("fusion", {}))
     else:
         slam = PointFusion(odom=odom, odom_target=options.get("odom_target", "model"),
-                           odom_options=options.get("odometry", {}),
+                           odom_options=options.get("odometry", {}), preset=preset,
                            motion_model=options.get("motion_model", "constant_velocity"), **options.get("fusion", {}))
     odo_seconds = []
     if odom != "gt":

@@ -83,8 +83,13 @@ TRACKERS = ("ours_icp", "ours_icp_prev_pose", "ours_icp_color", "ours_icp_color_
 JERKY_METHODS = (*TRACKERS, "open3d_icp", "open3d_icp_multiscale")
 COLOR_WEIGHT = 0.033
 """``color_weight`` of ``ours_icp_color``: Park et al.'s σ = 0.968 as (1 − σ)/σ (method.odometry.color)."""
-FUSION_METHODS = ("ours_fusion", "ours_fusion_merge", "ours_fusion_compact", "ours_fusion_scaled",
+FUSION_METHODS = ("ours_fusion", "ours_fusion_plain", "ours_fusion_merge", "ours_fusion_compact",
                   "ours_fusion_soft")
+"""``ours_fusion`` is ``PointFusion()`` with its defaults (the merging options that were the row
+``ours_fusion_scaled``: :data:`SCALED_RADIUS_PX`); ``ours_fusion_plain`` is ``PointFusion(preset="plain")``
+(Keller's rules, the defaults before), whose time per frame the defaults' is read against (≤ 1.5×)."""
+PLAIN_TIME_RATIO = 1.5
+"""Target: the default fusion's seconds per frame at most this many times the plain fusion's."""
 MAP_TARGET_FRAMES = 32
 """The map-size and recall targets are read after this many frames (the targets: "after 32 frames")."""
 
@@ -141,7 +146,8 @@ recall 0.797, 0.966. A radius from 0.01 to 0.017 m trades size for recall; 0.013
 120×160's recall above gradslam's (with one-sided normals it needs 0.014 m, at precision 0.995 not 0.998).
 ``python -m bench.baselines.map_sweep --radii 0.01 0.0135 0.014 0.017 --one-sided both`` reproduces these."""
 SCALED_RADIUS_PX = 0.82
-"""``ours_fusion_scaled``: one setting for every resolution. Its merge radius is this many pixel footprints at
+"""The defaults of ``FusionConfig`` (the row ``ours_fusion``; formerly the row ``ours_fusion_scaled``): one setting
+for every resolution. Its merge radius is this many pixel footprints at
 ``SCALED_REFERENCE_DEPTH_M`` (FusionConfig.merge_reference_depth_m), floored at ``MERGE_RADIUS_M``, with new
 points per ``MERGE_RADIUS_M`` voxel, one-sided normals and the crease mask: 1.44 cm at 120×160 (f = 114 px),
 the 1 cm floor at 240×320 and 480×640. The track's Targets after 32 frames (120×160, 240×320): 0.484×, 0.339×
@@ -164,17 +170,17 @@ def _merging(radius_m: float, *, one_sided_normals: bool, crease_deg: float | No
     surface over a 5×5 neighbourhood (the radius spans 2 pixels at 240×320), new points grouped per voxel of
     that edge (method.fusion.voxelgroup), creases masked (``crease_deg``, None = not), optionally one-sided
     normals (FusionConfig.one_sided_normals)."""
-    return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "new_point_voxel_m": radius_m, "search_px": 2,
-            "one_sided_normals": one_sided_normals, "max_bend_deg": crease_deg}
+    return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "merge_reference_depth_m": None,
+            "new_point_voxel_m": radius_m, "search_px": 2, "one_sided_normals": one_sided_normals,
+            "max_bend_deg": crease_deg}
 
 
 OPTIONS = {
     "ours_fusion": {"threads": THREADS},
+    "ours_fusion_plain": {"threads": THREADS, "preset": "plain"},
     "ours_fusion_merge": {"threads": THREADS, "fusion": _merging(MERGE_RADIUS_M, one_sided_normals=True)},
     "ours_fusion_compact": {"threads": THREADS, "fusion": _merging(COMPACT_RADIUS_M, one_sided_normals=False)},
-    "ours_fusion_scaled": {"threads": THREADS, "fusion": _merging(MERGE_RADIUS_M, one_sided_normals=True) | {
-        "merge_radius_px": SCALED_RADIUS_PX, "merge_reference_depth_m": SCALED_REFERENCE_DEPTH_M}},
-    "ours_fusion_soft": {"threads": THREADS, "fusion": {"association": "soft"}},
+    "ours_fusion_soft": {"threads": THREADS, "preset": "plain", "fusion": {"association": "soft"}},
     "ours_icp": {"threads": THREADS, "odometry": {"downsample": 2}},
     "ours_icp_prev_pose": {"threads": THREADS, "odometry": {"downsample": 2}, "motion_model": "none"},
     "ours_icp_color": {"threads": THREADS, "odometry": {"downsample": 2, "color_weight": COLOR_WEIGHT}},
@@ -602,6 +608,11 @@ class GeometryTrack(ReportFromItems):
                                                                               "s_per_frame")
                 rows.append(dict(target="fusion ≥ 5× gradslam's speed", sequence=seq, frames=L, method="ours_fusion",
                                  measured=f, reference=g, ratio=g / f, met=g / f >= 5))
+                pl = val(seq, "ours_fusion_plain", L, "forward", "s_per_frame")
+                if not math.isnan(pl):
+                    rows.append(dict(target=f"fusion ≤ {PLAIN_TIME_RATIO:g}× the plain fusion's time", sequence=seq,
+                                     frames=L, method="ours_fusion", measured=f, reference=pl, ratio=f / pl,
+                                     met=f <= PLAIN_TIME_RATIO * pl))
                 o = val(seq, "ours_icp", L, "forward", "odometry_s_per_frame")
                 rows.append(dict(target="ICP ≤ 0.1 s/frame", sequence=seq, frames=L, method="ours_icp", measured=o,
                                  reference=0.1, ratio=o / 0.1, met=o <= 0.1))

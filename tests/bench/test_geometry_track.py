@@ -58,7 +58,7 @@ def test_measure_rows(tmp_path):
     np.savez(tmp_path / "inputs" / "s.npz", **seq)
     track = GeometryTrack()
     rows = {m: track._measure(Job("s", m, 4), seq, tmp_path, None, "absent") for m in
-            ("ours_fusion", "ours_fusion_compact", "ours_fusion_scaled", "ours_icp", "ours_icp_color_prev_pose",
+            ("ours_fusion", "ours_fusion_compact", "ours_fusion_plain", "ours_icp", "ours_icp_color_prev_pose",
              "open3d_icp",
              "gradslam_fusion")}
     fusion, icp, o3d_icp, gs = rows["ours_fusion"], rows["ours_icp"], rows["open3d_icp"], rows["gradslam_fusion"]
@@ -67,8 +67,9 @@ def test_measure_rows(tmp_path):
     compact, color = rows["ours_fusion_compact"], rows["ours_icp_color_prev_pose"]
     assert compact["status"] == "ok" and compact["accuracy_mean_m"] < 8e-3, compact
     # at 48×64 a pixel spans ~3 cm, more than the 1.35 cm merge radius: the merging map keeps more points
-    # than the default's absorb-the-neighbourhood rule, and covers more of the surface
-    assert compact["map_points"] > fusion["map_points"] and compact["recall"] > fusion["recall"], (compact, fusion)
+    # than the plain preset's absorb-the-neighbourhood rule, and covers more of the surface
+    plain = rows["ours_fusion_plain"]
+    assert compact["map_points"] > plain["map_points"] and compact["recall"] > plain["recall"], (compact, plain)
     assert color["status"] == "ok" and color["ate_m"] < 1e-3, color
     # exact depth at true poses: the fused map lies on the surface; at 48×64 the ground-truth samples are
     # ~3 cm apart (one per pixel), which alone puts the mean nearest-sample distance near 5 mm
@@ -76,9 +77,11 @@ def test_measure_rows(tmp_path):
     # the exact distance to the surface is not limited by the samples' spacing: only the creases, where the
     # normals' and merged points' averages leave the faces, put points off it
     assert fusion["surface_error_mean_m"] < 0.25 * fusion["accuracy_mean_m"], fusion
+    assert plain["surface_error_mean_m"] < 0.25 * plain["accuracy_mean_m"], plain
     assert compact["surface_error_mean_m"] < 0.25 * compact["accuracy_mean_m"], compact
-    scaled = rows["ours_fusion_scaled"]  # at 48×64 its radius is 0.82 footprints at 2 m = 3.6 cm, above compact's
-    assert scaled["status"] == "ok" and scaled["map_points"] < compact["map_points"], (scaled, compact)
+    # the defaults (formerly the row ours_fusion_scaled): at 48×64 the radius is 0.82 footprints at 2 m = 3.6 cm,
+    # above compact's
+    assert fusion["map_points"] < compact["map_points"], (fusion, compact)
     print(f"surface error / accuracy (mm): fusion {fusion['surface_error_mean_m'] * 1e3:.3f} / "
           f"{fusion['accuracy_mean_m'] * 1e3:.3f}, compact {compact['surface_error_mean_m'] * 1e3:.3f} / "
           f"{compact['accuracy_mean_m'] * 1e3:.3f}")
@@ -138,6 +141,7 @@ def test_ate_by_step_and_targets_are_tidy_frames():
             _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0,
                  accuracy_mean_m=0.002, surface_error_mean_m=0.0004) | {"frames": 32},
             _row("synthetic_24x32", "ours_icp", odometry_s_per_frame=0.05) | {"frames": 32},
+            _row("synthetic_24x32", "ours_fusion_plain", map_points=150, recall=0.6, s_per_frame=0.08) | {"frames": 32},
             _row("synthetic_24x32", "ours_fusion", map_points=90, recall=0.5, s_per_frame=0.1),  # 8 frames: no map
             _row("synthetic_24x32", "gradslam_fusion", map_points=100, recall=0.8, s_per_frame=1.0),  # target rows
             _row("room_0000", "ours_icp", ate_m=0.003), _row("room_0000", "open3d_icp_multiscale", ate_m=0.002),
@@ -156,6 +160,8 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     err = g[(g["target"] == "mean surface error ≤ gradslam's (m)") & (g["method"] == "ours_fusion")].iloc[0]
     assert err["ratio"] == pytest.approx(0.25) and bool(err["met"]) and err["reference"] == pytest.approx(4e-4)
     assert ((g["target"] == "fusion ≥ 5× gradslam's speed") & (g["frames"] == 8)).any()  # speed at every length
+    plain = g[g["target"] == "fusion ≤ 1.5× the plain fusion's time"]
+    assert len(plain) == 1 and plain["ratio"].iloc[0] == pytest.approx(1.25) and bool(plain["met"].iloc[0])
     speed = g[g["target"] == "fusion ≥ 5× gradslam's speed"].iloc[0]
     assert speed["ratio"] == pytest.approx(10.0) and bool(speed["met"])
     room = g[(g["sequence"] == "room_0000") & (g["target"] == "ATE ≤ 1.25× Open3D multi-scale")].iloc[0]
