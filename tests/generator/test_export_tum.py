@@ -331,3 +331,22 @@ def test_gradslam_names_and_loader(tmp_path):
     res = subprocess.run([str(py), "-c", "import sys; from gradslam.datasets import TUM; TUM(sys.argv[1])",
                           str(tmp_path / "plain")], capture_output=True, text=True)
     assert res.returncode != 0 and "rgbd_dataset_freiburgX_NAME" in res.stderr
+
+
+def test_open3d_reconstruction_system_runs_on_a_sequence(tmp_path):
+    """Open3D's reconstruction system (it ships in the open3d wheel) run as a user runs it, from inside the sequence
+    folder with its config: it finds rgb/ and depth/, reads the camera JSON, and estimates a pose per frame."""
+    o3d = pytest.importorskip("open3d")
+    _, out = _exported(tmp_path)
+    system = Path(o3d.__file__).parent / "examples" / "reconstruction_system" / "run_system.py"
+    if not system.is_file():
+        pytest.skip(f"{system}: not in this open3d wheel")
+    folder = out / "room_0000"
+    res = subprocess.run([sys.executable, str(system), "--config", "open3d_config.json", "--make", "--register",
+                          "--refine", "--integrate"], capture_output=True, text=True, cwd=folder, timeout=300)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    config = json.loads((folder / "open3d_config.json").read_text())
+    assert f"depth_scale : {config['depth_scale']}" in res.stdout and f"depth_max : {config['depth_max']}" in res.stdout
+    trajectory = o3d.io.read_pinhole_camera_trajectory(str(folder / "scene" / "trajectory.log"))
+    assert len(trajectory.parameters) == 3  # one pose per frame of rgb/
+    assert f"path_intrinsic : {config['path_intrinsic']}" in res.stdout  # make_fragments reads it (else PrimeSense)
