@@ -213,6 +213,29 @@ def _mean_ssim(model, rooms) -> float:
     return sum(score_room(r, network_pixels(model, r))["ssim_mean"] for r in rooms) / len(rooms)
 
 
+def _training_memory(task, model, device, frames: int) -> tuple[float, float]:
+    """(peak MiB, MiB per frame) of one training step on CUDA — forward and backward of one window of ``frames``
+    frames; per frame: the peak above what was allocated before the step (weights, optimiser state), divided by
+    the frames. (NaN, NaN) on CPU."""
+    import torch
+
+    from method.train.loop import step_generator
+
+    if device.type != "cuda":
+        return float("nan"), float("nan")
+    model.train()
+    model.zero_grad(set_to_none=True)
+    torch.cuda.synchronize(device)
+    base = torch.cuda.memory_allocated(device)
+    torch.cuda.reset_peak_memory_stats(device)
+    task.loss(model, step_generator(0, 0), device).backward()
+    torch.cuda.synchronize(device)
+    peak = torch.cuda.max_memory_allocated(device)
+    model.zero_grad(set_to_none=True)
+    model.eval()
+    return peak / 2**20, (peak - base) / 2**20 / frames
+
+
 def run_job(job: dict) -> dict:
     """Train one (row, seed), choose on val, score the test rooms; resumable. Returns its runs.csv row."""
     import torch
@@ -247,13 +270,11 @@ def run_job(job: dict) -> dict:
             torch.save({"model": model.state_dict(), "score": s}, best_path)
         return {"val_ssim": s}
 
-    if device.type == "cuda":
-        torch.cuda.reset_peak_memory_stats(device)
     loop = LoopConfig(seed=job["loop_seed"], steps=prof.steps, lr=prof.lr, checkpoint_every=max(prof.eval_every, 1),
                       eval_every=prof.eval_every, device=job["device"])
     res = train(task, loop, out, evaluate=evaluate)
-    peak = float(torch.cuda.max_memory_allocated(device)) / 2**20 if device.type == "cuda" else float("nan")
     model = res.model
+    peak, per_frame = _training_memory(task, model, device, job["frames"])
     chosen_step, val_ssim = res.steps, float("nan")
     if val_rooms and len(res.evals) and "val_ssim" in res.evals:
         i = int(res.evals["val_ssim"].to_numpy().argmax())
@@ -276,7 +297,7 @@ def run_job(job: dict) -> dict:
     result = {"model": row[0], "fusion": row[1], "loss": row[2], "seed": seed, "steps": res.steps,
               "chosen_step": chosen_step, "val_ssim": val_ssim, "train_s": res.train_s,
               "params": sum(p.numel() for p in model.parameters()), "peak_mem_mb": peak,
-              "mem_per_frame_mb": peak / job["frames"], "wall_s": time.perf_counter() - t0}
+              "mem_per_frame_mb": per_frame, "wall_s": time.perf_counter() - t0}
     write_json(done, {k: (None if isinstance(v, float) and v != v else v) for k, v in result.items()})
     print(f"scan2material: {row_label(row)} seed {seed}: {res.steps} steps (chosen {chosen_step}), test mean SSIM "
           f"{tidy[(tidy['metric'] == 'ssim') & (tidy['map'] == 'mean')]['value'].mean():.3f}", flush=True)

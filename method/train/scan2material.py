@@ -508,14 +508,17 @@ def network_pixels(model: torch.nn.Module, room: RoomFusion) -> dict[str, torch.
     """
     was = model.training
     model.eval()
+    dev = next(model.parameters()).device
     with torch.no_grad():
-        out = model(room.frames, None)
+        out = model(room.frames.to(device=dev), None)
     model.train(was)
+    here = room.index.device  # the result lives with the room
     L, H, W = room.index.shape
     if out.pointclouds is None:  # per-frame network: its pixels are the frames' pixels, in order
-        pix = {k: v[0].reshape(L, H, W, -1) for k, v in out.pred.items()}
+        pix = {k: v[0].reshape(L, H, W, -1).to(here) for k, v in out.pred.items()}
         return {**pix, "normal": room.frame_normals}
-    pts = out.points[0][out.valid[0]]  # (P, 3)
+    pts = out.points[0][out.valid[0]].to(here)  # (P, 3)
+    pred = {k: v[0][out.valid[0]].to(here) for k, v in out.pred.items()}  # {k: (P, C)}
     index, normals = room.index, room.normals
     if pts.shape != room.points.shape or not torch.allclose(pts, room.points, atol=1e-5):
         import warnings
@@ -525,9 +528,9 @@ def network_pixels(model: torch.nn.Module, room: RoomFusion) -> dict[str, torch.
         warnings.warn(f"{room.scene_id}: the model's fusion gave {pts.shape[0]} points, the room's "
                       f"{room.points.shape[0]} (or different ones); writing back through the model's own map",
                       stacklevel=2)
-        index = pixel_point_index(out.pointclouds, room.frames, FusionConfig())[0]
-        normals = out.normals[0][out.valid[0]]
-    pix = {k: write_back(v[0][out.valid[0]], index) for k, v in out.pred.items()}
+        index = pixel_point_index(out.pointclouds.to(device=here), room.frames, FusionConfig())[0]
+        normals = out.normals[0][out.valid[0]].to(here)
+    pix = {k: write_back(v, index) for k, v in pred.items()}
     R_cam_world = room.frames.poses[0, :, :3, :3].transpose(-1, -2)  # (L, 3, 3)
     n_cam = torch.einsum("lij,lhwj->lhwi", R_cam_world, write_back(normals, index))  # (L, H, W, 3)
     return {**pix, "normal": n_cam}
