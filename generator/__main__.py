@@ -101,8 +101,8 @@ def _export(args: argparse.Namespace) -> int:
         return 2
     if args.format == "tum":
         for sid, s in res.summary["scenes"].items():
-            print(f"{res.out / sid}: {s['frames']} frames at {s['fps']:g} Hz; {s['depth_cut']} of {s['pixels']} "
-                  "depth pixels beyond 13.107 m (or not finite) written as 0")
+            print(f"{res.out / s.get('folder', sid)}: {s['frames']} frames at {s['fps']:g} Hz; {s['depth_cut']} of "
+                  f"{s['pixels']} depth pixels beyond 13.107 m (or not finite) written as 0")
     print(f"{res.out}: {res.frames + res.frames_skipped} frames ({res.frames} written, {res.frames_skipped} resumed)")
     return 0
 
