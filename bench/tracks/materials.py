@@ -22,12 +22,17 @@ excluded) or steps. Held-out scenes: the manifest's "test" split, else "val".
 Statistics (:mod:`method.metrics.intervals`, written once): a cell is the mean over seeds of the per-seed mean over
 swatches with Student's t 95 % interval over seeds (baselines are deterministic: one "seed", no interval); a claim
 "A > B on map m" is the paired difference A − B over seeds × swatches with the crossed two-factor 95 % interval and
-the verdict ``supports`` / ``contradicts`` only where the interval excludes 0, else ``inconclusive``.
+the verdict ``supports`` / ``contradicts`` only where the interval excludes 0, Holm's adjusted p-value across the
+table's claims is below 0.05, and each trained side beats ``train_mean`` on that map outside its own interval, else
+``inconclusive`` (:func:`claims_table`). Baselines: ``constant``, ``train_mean`` and ``oracle_constant`` (each held-out
+swatch's — or room's — own mean maps: an oracle, it reads what it predicts).
 
 Files (in ctx.out_dir, tidy, written atomically by :mod:`bench.io`):
 ``scores.csv`` (model, loss, seed, swatch, map, ssim, wall_s: every score of every run), ``summary.csv`` (model,
-loss, map, ssim_mean, ci95_low, ci95_high, n_seeds, n_swatches, wall_s; DESIGN.md), ``claims.csv`` (claim, verdict,
-diff, ci95_low, ci95_high), ``table1.csv`` (the Table 1 layout: mean SSIM per map, one row per model and loss),
+loss, map, ssim_mean, ci95_low, ci95_high, n_seeds, n_swatches, wall_s; DESIGN.md), ``claims.csv`` (claim, better,
+other, map, verdict, diff, ci95_low, ci95_high, p_holm, wall_s), ``errors.csv`` (model, loss, map, metric, value,
+ci95_low, ci95_high, wall_s: RMSE per map, the normal's angle in degrees, SSIM of linear and of sRGB-encoded albedos;
+flat model), ``table1.csv`` (the Table 1 layout: mean SSIM per map, one row per model and loss),
 ``runs.csv`` (model, loss, seed, steps, train_s, wall_s), ``curves.csv`` (SSIM on the
 first ``curve_swatches`` held-out swatches against training seconds), ``thesis_table1.csv``, ``notes.json``,
 ``ssim_vs_time.png``; runs/ holds each run's config, checkpoint, loss curve and scores (a rerun resumes them).
@@ -50,7 +55,7 @@ from bench.tracks.base import ReportFromItems, TrackContext
 from dataformat.channels import MAP_NAMES
 
 MAPS = MAP_NAMES
-BASELINES = ("constant", "train_mean")
+BASELINES = ("constant", "train_mean", "oracle_constant")
 TRAINED = {  # row name -> (flat task loss, Scan2Material task loss or None)
     "L1": ("l1", "l1"),
     "L_R+L1": ("mixed", None),
@@ -74,9 +79,11 @@ THESIS_TABLE1 = {
     "L_DR": {"normal": 0.95, "diffuse": 0.839, "roughness": 0.836, "specular": 0.887, "mean": 0.878},
     "L_IR": {"normal": 0.917, "diffuse": 0.811, "roughness": 0.836, "specular": 0.908, "mean": 0.868},
 }
+ERROR_COLUMNS = ["model", "loss", "map", "metric", "value", "ci95_low", "ci95_high", "wall_s"]
+"""DESIGN.md's errors.csv, then ``wall_s`` (the scoring seconds of the row)."""
 SUMMARY_COLUMNS = ["model", "loss", "map", "ssim_mean", "ci95_low", "ci95_high", "n_seeds", "n_swatches", "wall_s"]
-CLAIM_COLUMNS = ["claim", "verdict", "diff", "ci95_low", "ci95_high", "wall_s"]
-"""DESIGN.md's five columns, then ``wall_s`` (bench/tracks/base.py: what the row cost, here the runs of both sides)."""
+CLAIM_COLUMNS = ["claim", "better", "other", "map", "verdict", "diff", "ci95_low", "ci95_high", "p_holm", "wall_s"]
+"""DESIGN.md's nine columns, then ``wall_s`` (bench/tracks/base.py: what the row cost, here the runs of both sides)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -226,6 +233,30 @@ def _tidy_scores(per: dict, model: str, loss: str, seed: int, swatches: list[str
     return df
 
 
+def _tidy_errors(errs: dict, model: str, loss: str, seed: int, swatches: list[str], wall_s: float) -> pd.DataFrame:
+    """{(map, metric): (S,)} of :func:`method.metrics.map_errors` -> rows (model, loss, seed, swatch, map, metric,
+    value, wall_s), the rows' wall_s summing to ``wall_s``."""
+    rows = [{"model": model, "loss": loss, "seed": seed, "swatch": sw, "map": m, "metric": metric,
+             "value": float(v[i])} for (m, metric), v in errs.items() for i, sw in enumerate(swatches)]
+    df = pd.DataFrame(rows, columns=["model", "loss", "seed", "swatch", "map", "metric", "value"])
+    df["wall_s"] = wall_s / max(len(df), 1)
+    return df
+
+
+def summarize_errors(errors: pd.DataFrame) -> pd.DataFrame:
+    """errors.csv from the per-swatch error rows: per (model, loss, map, metric) the mean over seeds of the per-seed
+    swatch means with the t 95 % interval over seeds (:func:`method.metrics.seed_interval`; one seed: no interval),
+    and the rows' scoring seconds."""
+    from method.metrics.intervals import seed_interval
+
+    out = []
+    for (model, loss, m, metric), g in errors.groupby(["model", "loss", "map", "metric"], sort=False):
+        iv = seed_interval(g.groupby("seed")["value"].mean().to_numpy())
+        out.append({"model": model, "loss": loss, "map": m, "metric": metric, "value": iv.mean, "ci95_low": iv.low,
+                    "ci95_high": iv.high, "wall_s": float(g["wall_s"].sum())})
+    return pd.DataFrame(out, columns=ERROR_COLUMNS)
+
+
 def run_job(job: dict) -> dict:
     """Train and score one (model, loss, seed) run; resumable. Returns its runs.csv row. Top level: picklable."""
     import torch
@@ -235,7 +266,6 @@ def run_job(job: dict) -> dict:
         LoopConfig,
         Scan2MaterialTask,
         evaluate_flat,
-        evaluate_flat_swatches,
         evaluate_scan2material,
         evaluate_scan2material_sequences,
         train,
@@ -247,7 +277,8 @@ def run_job(job: dict) -> dict:
         torch.set_num_threads(prof.threads)
     out = Path(job["out_dir"])
     done = out / "final.json"
-    if done.is_file() and (out / "scores.csv").is_file():
+    need = ["scores.csv", *(["errors.csv"] if job["model"] == "flat" else [])]
+    if done.is_file() and all((out / n).is_file() for n in need):
         return json.loads(done.read_text())
     t0 = time.perf_counter()
     model, loss, seed = job["model"], job["loss"], job["seed"]
@@ -277,8 +308,15 @@ def run_job(job: dict) -> dict:
     res = train(task, loop, out, evaluate=evaluate)
     t1 = time.perf_counter()
     if model == "flat":
-        per = evaluate_flat_swatches(res.model, held_sw, views=prof.eval_views, seed=job["eval_seed"],
-                                     config=capture_cfg)
+        from method.metrics.maps import map_errors
+        from method.train.flat import predict_flat_swatches, score_maps
+
+        preds = predict_flat_swatches(res.model, held_sw, views=prof.eval_views, seed=job["eval_seed"],
+                                      config=capture_cfg)
+        per = score_maps(preds, held_sw)
+        t2 = time.perf_counter()
+        write_csv(out / "errors.csv", _tidy_errors(map_errors(preds, held_sw), model, loss, seed, job["held_ids"],
+                                                   time.perf_counter() - t2))
     else:
         per = evaluate_scan2material_sequences(res.model, held_seq, frames=job["frames"])
     scores = _tidy_scores(per, model, loss, seed, job["held_ids"], time.perf_counter() - t1)
@@ -334,11 +372,24 @@ def paired_claim(scores: pd.DataFrame, model: str, better: str, other: str, m: s
     return crossed_interval(diff)
 
 
-def claims_table(scores: pd.DataFrame, wall: pd.DataFrame | None = None) -> pd.DataFrame:
-    """claims.csv: the thesis's claims (flat) and "trained beats the trivial baselines" (every model, mean SSIM);
-    ``wall_s`` = the wall seconds of both sides' runs (from ``wall``: model, loss, wall_s; NaN without it)."""
-    from method.metrics.intervals import verdict
+def claims_table(scores: pd.DataFrame, wall: pd.DataFrame | None = None,
+                 summary: pd.DataFrame | None = None) -> pd.DataFrame:
+    """claims.csv: the thesis's claims (flat) and "trained beats each trivial baseline" (every model, mean SSIM).
 
+    Per claim "better > other on map m": the paired difference over seeds × swatches with its crossed 95 % interval
+    (:func:`paired_claim`), its two-sided p-value (:func:`method.metrics.intervals.p_value`) and Holm's adjustment
+    across every claim of the table (:func:`method.metrics.intervals.holm`). The verdict is ``supports`` /
+    ``contradicts`` only where (1) the interval excludes 0, (2) p_holm < 0.05, and (3) each side that is a trained
+    row beats ``train_mean`` on m outside its own interval (summary.csv: its ci95_low above train_mean's value; a
+    row without an interval, one seed, does not pass); otherwise ``inconclusive``. The baselines are the references
+    of (3) and are not themselves held to it. ``wall_s`` = the wall seconds of both sides' runs (from ``wall``:
+    model, loss, wall_s; NaN without it); ``summary`` defaults to :func:`summarize_scores` of ``scores``.
+    """
+    from method.metrics.intervals import holm, p_value, verdict
+
+    if summary is None:
+        summary = summarize_scores(scores, wall if wall is not None else pd.DataFrame(columns=["model", "loss",
+                                                                                                "wall_s"]))
     specs = [("flat", *c) for c in THESIS_CLAIMS]
     for model in scores["model"].unique():
         have = set(scores[scores["model"] == model]["loss"])
@@ -346,6 +397,15 @@ def claims_table(scores: pd.DataFrame, wall: pd.DataFrame | None = None) -> pd.D
             for base in BASELINES:
                 if loss in have and base in have:
                     specs.append((model, f"{loss} > {base} (mean)", loss, base, "mean"))
+
+    def past_train_mean(model: str, row: str, m: str) -> bool:
+        if row not in TRAINED:
+            return True
+        s = summary[(summary["model"] == model) & (summary["map"] == m)].set_index("loss")
+        if row not in s.index or "train_mean" not in s.index:
+            return False
+        return bool(s.loc[row, "ci95_low"] > s.loc["train_mean", "ssim_mean"])  # NaN bounds compare False
+
     rows = []
     for model, claim, better, other, m in specs:
         iv = paired_claim(scores, model, better, other, m)
@@ -353,9 +413,18 @@ def claims_table(scores: pd.DataFrame, wall: pd.DataFrame | None = None) -> pd.D
             continue
         cost = float("nan") if wall is None else float(
             wall[(wall["model"] == model) & wall["loss"].isin([better, other])]["wall_s"].sum())
-        rows.append({"claim": f"{model}: {claim}", "verdict": verdict(iv), "diff": iv.mean, "ci95_low": iv.low,
-                     "ci95_high": iv.high, "wall_s": cost})
-    return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
+        rows.append({"claim": f"{model}: {claim}", "better": better, "other": other, "map": m, "iv": iv,
+                     "p": p_value(iv), "gate": past_train_mean(model, better, m) and past_train_mean(model, other, m),
+                     "wall_s": cost})
+    adjusted = holm([r["p"] for r in rows])
+    out = []
+    for r, p_holm in zip(rows, adjusted):
+        iv = r["iv"]
+        v = verdict(iv) if (r["gate"] and p_holm < 0.05) else "inconclusive"  # NaN p_holm compares False
+        out.append({"claim": r["claim"], "better": r["better"], "other": r["other"], "map": r["map"], "verdict": v,
+                    "diff": iv.mean, "ci95_low": iv.low, "ci95_high": iv.high, "p_holm": float(p_holm),
+                    "wall_s": r["wall_s"]})
+    return pd.DataFrame(out, columns=CLAIM_COLUMNS)
 
 
 def wide_table(summary: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
@@ -411,7 +480,7 @@ class MaterialsTrack(ReportFromItems):
                                  "device": ctx.device, "convention": prof.convention,
                                  "capture": dataclasses.asdict(CaptureConfig())}
         usable = usable_scenes(ctx.dataset_dir)
-        jobs, baseline_frames = [], []
+        jobs, baseline_frames, error_frames = [], [], []
         base = {"profile": dataclasses.asdict(prof), "dataset": str(ctx.dataset_dir), "device": ctx.device,
                 "eval_seed": ctx.seed}
 
@@ -423,7 +492,9 @@ class MaterialsTrack(ReportFromItems):
         else:
             notes["held_out_split"]["flat"] = {"split": split, "train": train_ids, "held_out": held_ids}
             t0 = time.perf_counter()
-            baseline_frames += self._flat_baselines(ctx, train_ids, held_ids, t0)
+            frames, errors = self._flat_baselines(ctx, train_ids, held_ids, t0)
+            baseline_frames += frames
+            error_frames += errors
             self._flat_direct(ctx, prof, train_ids, held_ids, notes)
             self._flat_landscape(ctx, prof, train_ids, held_ids, notes)
             for loss in prof.losses:
@@ -476,7 +547,12 @@ class MaterialsTrack(ReportFromItems):
         summary = summarize_scores(scores, wall)
         write_csv(out / "summary.csv", summary)
         write_csv(out / "table1.csv", wide_table(summary, runs_df))
-        write_csv(out / "claims.csv", claims_table(scores, wall))
+        write_csv(out / "claims.csv", claims_table(scores, wall, summary))
+        error_frames += [read_csv(Path(j["out_dir"]) / "errors.csv") for j in jobs if j["model"] == "flat"]
+        if error_frames:
+            errors = pd.concat(error_frames, ignore_index=True)
+            write_csv(out / "error_scores.csv", errors)
+            write_csv(out / "errors.csv", summarize_errors(errors))
         write_csv(out / "thesis_table1.csv", pd.DataFrame([{"loss": k, **v, "wall_s": float("nan")}  # not ours to time
                                                            for k, v in THESIS_TABLE1.items()]))
         # the curves score the first curve_swatches held-out scenes: draw the baselines on those same scenes
@@ -491,13 +567,19 @@ class MaterialsTrack(ReportFromItems):
     @staticmethod
     def _flat_baselines(ctx, train_ids, held_ids, t0) -> list[pd.DataFrame]:
         from method.train import constant_maps, score_maps, train_mean_maps
+        from method.train.flat import oracle_constant_maps
 
         train_sw, held_sw = _flat_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids))
-        out = []
-        for name, pred in (("constant", constant_maps(held_sw)), ("train_mean", train_mean_maps(train_sw, held_sw))):
+        from method.metrics.maps import map_errors
+
+        out, errors = [], []
+        for name, pred in (("constant", constant_maps(held_sw)), ("train_mean", train_mean_maps(train_sw, held_sw)),
+                           ("oracle_constant", oracle_constant_maps(held_sw))):
             t = time.perf_counter()
             out.append(_tidy_scores(score_maps(pred, held_sw), "flat", name, 0, held_ids, time.perf_counter() - t))
-        return out
+            t = time.perf_counter()
+            errors.append(_tidy_errors(map_errors(pred, held_sw), "flat", name, 0, held_ids, time.perf_counter() - t))
+        return out, errors
 
     @staticmethod
     def _flat_direct(ctx, prof, train_ids, held_ids, notes) -> None:
@@ -544,6 +626,12 @@ class MaterialsTrack(ReportFromItems):
             t = time.perf_counter()
             per = evaluate_scan2material_sequences(model, held_seq, frames=frames, constant=c)
             out.append(_tidy_scores(per, "scan2material", name, 0, held_ids, time.perf_counter() - t))
+        # oracle_constant: each held-out room's own mean values (over its depth pixels), one room at a time
+        t = time.perf_counter()
+        per_room = [evaluate_scan2material_sequences(model, [seq], frames=frames, constant=train_mean_values([seq]))
+                    for seq in held_seq]
+        per = {k: torch.cat([torch.as_tensor(p[k]).reshape(-1) for p in per_room]) for k in per_room[0]}
+        out.append(_tidy_scores(per, "scan2material", "oracle_constant", 0, held_ids, time.perf_counter() - t))
         return out
 
     # ------------------------------------------------------------------------------------------ report
@@ -576,8 +664,10 @@ class MaterialsTrack(ReportFromItems):
                                        "over seeds; `wall_s`: the row's runs together."))
         items.append(Table(claims, title="Claims (paired over seeds × swatches)",
                            caption="diff = claimed-better minus other (mean SSIM); 95 % interval from the crossed "
-                                   "seed × swatch variance (method.metrics.intervals); a verdict only where it "
-                                   "excludes 0."))
+                                   "seed × swatch variance (method.metrics.intervals); p_holm: two-sided t p-value, "
+                                   "Holm-adjusted across every claim of the table; a verdict only where the interval "
+                                   "excludes 0, p_holm < 0.05 and each trained side beats train_mean on that map "
+                                   "outside its own interval."))
         for model in dict.fromkeys(summary["model"]):
             s = summary[summary["model"] == model]
             items.append(Table(s.reset_index(drop=True), title=f"{model}: 95 % intervals over seeds",
@@ -585,6 +675,13 @@ class MaterialsTrack(ReportFromItems):
         thesis = read_csv(out_dir / "thesis_table1.csv")
         items.append(Table(thesis, title="Thesis Table 1 (§4.5.1)", columns=("loss", *MAPS, "mean"),
                            caption="300K iterations on 1,850 maps, 200 test sets, GTX 1080 Ti; CPU seconds here."))
+        if (out_dir / "errors.csv").exists():
+            items.append(Table(read_csv(out_dir / "errors.csv"), title="Map errors (flat)",
+                               caption="rmse: per map, as stored (normals as unit vectors); angle_deg: mean angle "
+                                       "between predicted and true normals; ssim_linear / ssim_srgb: SSIM of the "
+                                       "albedos linear (as summary.csv) and sRGB-encoded (as an SSIM of 8-bit sRGB "
+                                       "map files would be). value: mean over seeds of the per-seed swatch means, "
+                                       "t 95 % interval over seeds (baselines: one value)."))
         if (out_dir / "direct.csv").exists():
             d = notes.get("direct", {})
             items.append(Table(read_csv(out_dir / "direct.csv"), title="Maps optimised directly (thesis Figs. 26, 28)",
@@ -637,7 +734,7 @@ def _plot(curves: pd.DataFrame, baselines: pd.DataFrame, path: Path) -> None:
             first = seed == df[df["loss"] == loss]["seed"].min()
             ax.plot(run["wall_s"], run["mean"], color=colours.get(loss), alpha=0.7, marker=".",
                     label=loss if first else None)
-        for base, style in zip(BASELINES, ("--", ":")):
+        for base, style in zip(BASELINES, ("--", ":", "-.")):
             row = baselines[(baselines["model"] == model) & (baselines["loss"] == base)]
             if len(row):
                 ax.axhline(float(row["ssim"].iloc[0]), color="black", ls=style, lw=1, label=base)

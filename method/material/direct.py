@@ -208,14 +208,5 @@ def downsample_maps(maps: Maps, size: int) -> Maps:
     return out
 
 
-def angular_error_deg(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Mean angle (degrees) between normal maps (B, 3, H, W), per swatch (B,); both normalised first (norm
-    floor ``numerics.NORM_EPS``), the cosine clamped to [−1, 1]."""
-    p = nm.safe_normalize(pred.movedim(1, -1))
-    t = nm.safe_normalize(target.movedim(1, -1))
-    cos = (p * t).sum(-1).clamp(-1.0, 1.0)  # (B, H, W)
-    return torch.rad2deg(torch.acos(cos)).flatten(1).mean(1)
-
-
-__all__ = ["DIRECT_LOSSES", "DirectConfig", "DirectResult", "ROUGHNESS_LOW", "SPECULAR_LOW", "angular_error_deg",
-           "direct_loss", "downsample_maps", "optimise_maps", "render_error"]
+__all__ = ["DIRECT_LOSSES", "DirectConfig", "DirectResult", "ROUGHNESS_LOW", "SPECULAR_LOW", "direct_loss",
+           "downsample_maps", "optimise_maps", "render_error"]

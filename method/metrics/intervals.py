@@ -119,3 +119,43 @@ def verdict(interval: Interval) -> str:
     if interval.high < 0:
         return "contradicts"
     return "inconclusive"
+
+
+def p_value(interval: Interval, level: float = LEVEL) -> float:
+    """Two-sided p-value of "mean = 0" from a t interval made at ``level``: se = half-width / t_q(df),
+    p = 2 · P(T_df > |mean| / se). NaN where the interval has no bounds; a zero-width interval (every difference
+    identical) gives 0 for a non-zero mean and 1 for a zero one.
+
+    Example:
+        >>> iv = crossed_interval([[0.1, 0.3, 0.2, 0.4]])  # one seed: the one-sample t test over 4 swatches
+        >>> round(p_value(iv), 4)  # scipy.stats.ttest_1samp([0.1, 0.3, 0.2, 0.4], 0).pvalue
+        0.0305
+    """
+    if not (math.isfinite(interval.low) and math.isfinite(interval.high)) or not interval.df > 0:
+        return math.nan
+    half = (interval.high - interval.low) / 2
+    if half <= 0:
+        return 0.0 if interval.mean != 0 else 1.0
+    se = half / stats.t.ppf(0.5 + level / 2, interval.df)
+    return float(2 * stats.t.sf(abs(interval.mean) / se, interval.df))
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjustment of a family of p-values (Holm 1979): sorted ascending p_(1) ≤ … ≤ p_(m),
+    adjusted p_(i) = max_{j ≤ i} min(1, (m − j + 1) p_(j)). NaN entries are not part of the family (m counts the
+    finite ones) and stay NaN.
+
+    Example:
+        >>> holm([0.01, 0.04, 0.03, 0.005]).round(4).tolist()
+        [0.03, 0.06, 0.06, 0.02]
+    """
+    p = np.asarray(p_values, dtype=np.float64).ravel()
+    out = np.full(p.shape, np.nan)
+    idx = np.flatnonzero(np.isfinite(p))
+    m = idx.size
+    if m == 0:
+        return out
+    order = idx[np.argsort(p[idx], kind="stable")]
+    adjusted = np.maximum.accumulate(np.minimum(1.0, (m - np.arange(m)) * p[order]))
+    out[order] = adjusted
+    return out

@@ -94,3 +94,59 @@ def map_ssim(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor]) -> 
         out[n] = ssim(p, t.clamp(0, 1))  # the clamp only removes rounding within RANGE_TOL
     out["mean"] = torch.stack([out[n] for n in names]).mean(0)
     return out
+
+
+def srgb_encode(x: torch.Tensor) -> torch.Tensor:
+    """The sRGB transfer function (IEC 61966-2-1) of linear values, clipped to [0, 1] first:
+    12.92 x for x ≤ 0.0031308, else 1.055 x^(1/2.4) − 0.055. Any shape; same dtype and device.
+
+    Example:
+        >>> srgb_encode(torch.tensor([0.0, 0.0031308, 0.5, 1.0])).round(decimals=4)
+        tensor([0.0000, 0.0404, 0.7354, 1.0000])
+    """
+    x = x.clamp(0, 1)
+    return torch.where(x <= 0.0031308, 12.92 * x, 1.055 * x.clamp_min(0.0031308) ** (1 / 2.4) - 0.055)
+
+
+def normal_angle_deg(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean angle in degrees between normal maps (B, 3, H, W), per image (B,). Both are normalised first (norm floor
+    1e-8) and the cosine clamped to [−1, 1] (acos is NaN outside and its gradient infinite at ±1)."""
+    check_shape(pred, "B 3 H W", "pred")
+    p = pred / pred.norm(dim=1, keepdim=True).clamp_min(1e-8)
+    t = target / target.norm(dim=1, keepdim=True).clamp_min(1e-8)
+    cos = (p * t).sum(1).clamp(-1.0, 1.0)  # (B, H, W)
+    return torch.rad2deg(torch.acos(cos)).flatten(1).mean(1)
+
+
+ALBEDOS = ("diffuse", "specular")
+"""Maps that are colours: scored by SSIM on linear values and on sRGB-encoded ones (:func:`map_errors`)."""
+
+
+def map_errors(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor]) -> dict[tuple[str, str], torch.Tensor]:
+    """Per-image errors of predicted maps, for the maps present in ``target``:
+
+    - ``(m, "rmse")`` for every map (values as stored: normals as unit vectors, the rest in [0, 1]; the prediction
+      clipped as :func:`map_ssim` clips it);
+    - ``("normal", "angle_deg")``: :func:`normal_angle_deg`;
+    - ``(m, "ssim_linear")`` and ``(m, "ssim_srgb")`` for the albedos (diffuse, specular): SSIM of the linear maps
+      (:func:`map_ssim`'s value) and of both sides sRGB-encoded (:func:`srgb_encode`) — published maps are stored
+      as 8-bit sRGB images, so an SSIM computed on the stored files is the sRGB one.
+
+    Args:
+        pred, target: {map: (B, C, H, W)}.
+    Returns:
+        {(map, metric): (B,)}.
+    """
+    lin = map_ssim(pred, target)
+    out: dict[tuple[str, str], torch.Tensor] = {}
+    for n in (n for n in MAP_NAMES if n in target):
+        t = target[n]
+        p = pred[n].to(t.dtype)
+        p = p if n == "normal" else p.clamp(0, 1)
+        out[(n, "rmse")] = rmse(p, t)
+        if n == "normal":
+            out[(n, "angle_deg")] = normal_angle_deg(p, t)
+        if n in ALBEDOS:
+            out[(n, "ssim_linear")] = lin[n]
+            out[(n, "ssim_srgb")] = ssim(srgb_encode(p), srgb_encode(t.clamp(0, 1)))
+    return out

@@ -13,7 +13,7 @@ Each step (all randomness from the step's generator, see :mod:`method.train.loop
 Evaluation (:func:`evaluate_flat_swatches`): every swatch at full resolution with ``views`` capture-like inputs
 drawn from a generator seeded by (seed, swatch index), so every model — and every chunking — sees the same
 inputs; SSIM per map by the one rule of :func:`method.metrics.maps.map_ssim`. The trivial predictors
-(:func:`constant_maps`, :func:`train_mean_maps`) are scored the same way.
+(:func:`constant_maps`, :func:`train_mean_maps`, :func:`oracle_constant_maps`) are scored the same way.
 """
 
 from __future__ import annotations
@@ -212,6 +212,28 @@ def train_mean_maps(train: dict[str, torch.Tensor], like: dict[str, torch.Tensor
     return out
 
 
+def oracle_constant_maps(swatches: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The trivial predictor ``oracle_constant``: each swatch's **own** per-channel mean of every map (an oracle: it
+    reads the swatch it predicts), constant over the swatch; the normal is the swatch's mean normal re-normalised
+    (norm floor 1e-8; a mean normal of zero length gives (0, 0, 1)).
+
+    Args:
+        swatches: {map: (S, C, H, W)}.
+    Returns:
+        {map: (S, C, H, W)}, in each map's dtype.
+    """
+    out = {}
+    for k, v in swatches.items():
+        mean = v.double().mean(dim=(2, 3), keepdim=True)  # (S, C, 1, 1)
+        if k == "normal":
+            norm = mean.norm(dim=1, keepdim=True)  # (S, 1, 1, 1)
+            flat = torch.zeros_like(mean)
+            flat[:, 2] = 1.0
+            mean = torch.where(norm > 1e-8, mean / norm.clamp_min(1e-8), flat)
+        out[k] = mean.to(v.dtype).expand_as(v).contiguous()
+    return out
+
+
 def score_maps(pred: dict[str, torch.Tensor], swatches: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """SSIM per swatch and map (S,) (method.metrics.map_ssim, the one rule), "mean" over the four maps."""
     return {k: v.cpu() for k, v in map_ssim(pred, swatches).items()}
@@ -222,6 +244,17 @@ def evaluate_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Te
                            indices: list[int] | None = None) -> dict[str, torch.Tensor]:
     """SSIM per swatch and map of ``model`` on ``swatches`` {map: (S, C, H, W)} (or the subset ``indices``):
     {map: (S',)} and "mean", each swatch at full resolution with its :func:`evaluation_inputs`."""
+    idx = list(range(swatches["diffuse"].shape[0])) if indices is None else list(indices)
+    preds = predict_flat_swatches(model, swatches, views=views, seed=seed, config=config, indices=idx)
+    return score_maps(preds, {k: v[idx] for k, v in swatches.items()})
+
+
+def predict_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10,
+                          seed: int = 0, config: CaptureConfig | None = None,
+                          indices: list[int] | None = None) -> dict[str, torch.Tensor]:
+    """The maps ``model`` predicts {map: (S', C, H, W)} (CPU) for ``swatches`` {map: (S, C, H, W)} (or the subset
+    ``indices``), each swatch at full resolution from its :func:`evaluation_inputs` (what
+    :func:`evaluate_flat_swatches` scores)."""
     config = CaptureConfig() if config is None else config
     device = next(model.parameters()).device
     was_training = model.training
@@ -234,8 +267,7 @@ def evaluate_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Te
             for k, v in model(images).items():
                 preds[k].append(v.cpu())
     model.train(was_training)
-    sub = {k: v[idx] for k, v in swatches.items()}
-    return score_maps({k: torch.cat(v) for k, v in preds.items()}, sub)
+    return {k: torch.cat(v) for k, v in preds.items()}
 
 
 def evaluate_flat(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10, seed: int = 0,

@@ -23,9 +23,9 @@ from dataformat.checksums import sha256_file
 from dataformat.exr import write_exr
 from dataformat.manifest import append_manifest
 from dataformat.seal import seal
-from method.metrics.intervals import crossed_interval, verdict
+from method.metrics.intervals import crossed_interval
 from method.metrics.maps import map_ssim
-from method.train.flat import constant_maps, synthetic_swatches, train_mean_maps
+from method.train.flat import constant_maps, oracle_constant_maps, synthetic_swatches, train_mean_maps
 
 TINY = mt.MaterialsProfile(budget_s=None, steps=3, eval_every_s=1e9, seeds=(0, 1, 2), losses=("L1", "L_R", "L_DR",
                            "L_IR"), flat_widths=(4, 8), flat_features=4, flat_crop=16, eval_views=2, curve_swatches=1)
@@ -86,7 +86,8 @@ def test_summary_is_recomputed_from_the_scores(run):
     summary = pd.read_csv(ctx.out_dir / "summary.csv")
     assert list(summary.columns) == mt.SUMMARY_COLUMNS  # DESIGN.md's schema
     assert set(summary["map"]) == {*mt.MAPS, "mean"}
-    assert list(dict.fromkeys(summary["loss"])) == ["constant", "train_mean", "L1", "L_R", "L_DR", "L_IR"]
+    assert list(dict.fromkeys(summary["loss"])) == ["constant", "train_mean", "oracle_constant", "L1", "L_R", "L_DR",
+                                                    "L_IR"]
     for (loss, m), g in scores[scores["model"] == "flat"].groupby(["loss", "map"]):
         row = summary[(summary["loss"] == loss) & (summary["map"] == m)].iloc[0]
         per_seed = g.groupby("seed")["ssim"].mean()
@@ -114,29 +115,44 @@ def test_baselines_by_hand(run):
     scores = pd.read_csv(ctx.out_dir / "scores.csv")
     train = {k: v[:5] for k, v in sw.items()}
     held = {k: v[5:] for k, v in sw.items()}
-    for name, pred in (("constant", constant_maps(held)), ("train_mean", train_mean_maps(train, held))):
+    for name, pred in (("constant", constant_maps(held)), ("train_mean", train_mean_maps(train, held)),
+                       ("oracle_constant", oracle_constant_maps(held))):
         want = map_ssim(pred, held)
         got = scores[(scores["loss"] == name)].pivot_table(index="swatch", columns="map", values="ssim")
         for m in (*mt.MAPS, "mean"):
             assert got[m].to_numpy() == pytest.approx(want[m].double().numpy(), abs=1e-6), (name, m)
 
 
+def _holm_naive(p):
+    """Holm by definition: the i-th smallest of m p-values times (m − i + 1), then a running maximum, capped at 1."""
+    m = len(p)
+    order = sorted(range(m), key=lambda i: p[i])
+    out, running = [0.0] * m, 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        out[i] = running
+    return out
+
+
 @pytest.mark.slow
 def test_claims_are_paired_intervals_with_the_stated_verdicts(run):
     ctx, _, _ = run
     scores = pd.read_csv(ctx.out_dir / "scores.csv")
+    summary = pd.read_csv(ctx.out_dir / "summary.csv")
     claims = pd.read_csv(ctx.out_dir / "claims.csv").set_index("claim")
     assert list(claims.columns) == mt.CLAIM_COLUMNS[1:]
-    assert mt.CLAIM_COLUMNS[:5] == ["claim", "verdict", "diff", "ci95_low", "ci95_high"]  # DESIGN.md's schema
+    assert mt.CLAIM_COLUMNS[:9] == ["claim", "better", "other", "map", "verdict", "diff", "ci95_low", "ci95_high",
+                                    "p_holm"]  # DESIGN.md's schema
     for claim, better, other, m in mt.THESIS_CLAIMS:
         row = claims.loc[f"flat: {claim}"]
+        assert (row["better"], row["other"], row["map"]) == (better, other, m)
         s = scores[(scores["model"] == "flat") & (scores["map"] == m)]
         a = s[s["loss"] == better].pivot_table(index="seed", columns="swatch", values="ssim")
         b = s[s["loss"] == other].pivot_table(index="seed", columns="swatch", values="ssim")
         iv = crossed_interval(a.to_numpy() - b.to_numpy())
         assert (row["diff"], row["ci95_low"], row["ci95_high"]) == pytest.approx((iv.mean, iv.low, iv.high))
-        assert row["verdict"] == verdict(iv)
     # baselines pair every seed of the trained row with the one deterministic baseline value per swatch
+    assert {f"flat: L1 > {b} (mean)" for b in mt.BASELINES} <= set(claims.index)
     row = claims.loc["flat: L1 > train_mean (mean)"]
     runs = pd.read_csv(ctx.out_dir / "runs.csv")
     base_cost = scores[(scores["loss"] == "train_mean") & (scores["model"] == "flat")]["wall_s"].sum()
@@ -145,10 +161,52 @@ def test_claims_are_paired_intervals_with_the_stated_verdicts(run):
     a = s[s["loss"] == "L1"].pivot_table(index="seed", columns="swatch", values="ssim").to_numpy()
     b = s[s["loss"] == "train_mean"].pivot_table(index="seed", columns="swatch", values="ssim").to_numpy()
     assert row["diff"] == pytest.approx((a - b).mean())
-    # the verdict rule, row by row
-    for _, r in claims.iterrows():
-        want = "supports" if r["ci95_low"] > 0 else "contradicts" if r["ci95_high"] < 0 else "inconclusive"
-        assert r["verdict"] == want
+    # Holm across every claim of the table, from each claim's two-sided t p-value
+    pvals = []
+    for claim, r in claims.iterrows():
+        model = claim.split(":")[0]
+        s = scores[(scores["model"] == model) & (scores["map"] == r["map"])]
+        a = s[s["loss"] == r["better"]].pivot_table(index="seed", columns="swatch", values="ssim")
+        b = s[s["loss"] == r["other"]].pivot_table(index="seed", columns="swatch", values="ssim")
+        iv = crossed_interval(a.to_numpy() - b.to_numpy())
+        t_q = stats.t.ppf(0.975, iv.df)
+        se = (iv.high - iv.low) / 2 / t_q
+        pvals.append(float(2 * stats.t.sf(abs(iv.mean) / se, iv.df)) if se > 0 else (0.0 if iv.mean else 1.0))
+    assert claims["p_holm"].to_numpy() == pytest.approx(_holm_naive(pvals))
+    # the verdict rule, row by row: interval, p_holm, and every trained side past train_mean outside its interval
+    for claim, r in claims.iterrows():
+        model = claim.split(":")[0]
+        sm = summary[(summary["model"] == model) & (summary["map"] == r["map"])].set_index("loss")
+        gate = all(side not in mt.TRAINED or sm.loc[side, "ci95_low"] > sm.loc["train_mean", "ssim_mean"]
+                   for side in (r["better"], r["other"]))
+        ok = gate and r["p_holm"] < 0.05
+        want = ("supports" if ok and r["ci95_low"] > 0 else "contradicts" if ok and r["ci95_high"] < 0
+                else "inconclusive")
+        assert r["verdict"] == want, claim
+
+
+@pytest.mark.slow
+def test_errors_by_hand(run):
+    ctx, _, sw = run
+    errors = pd.read_csv(ctx.out_dir / "errors.csv")
+    assert list(errors.columns) == mt.ERROR_COLUMNS and mt.ERROR_COLUMNS[:7] == [
+        "model", "loss", "map", "metric", "value", "ci95_low", "ci95_high"]  # DESIGN.md's schema
+    held = {k: v[5:].double().numpy() for k, v in sw.items()}
+    e = errors.set_index(["loss", "map", "metric"])
+    # train_mean and constant predict the flat normal: the angle is the mean of acos(n_z) over each swatch's pixels
+    want = np.degrees(np.arccos(np.clip(held["normal"][:, 2], -1, 1))).mean(axis=(1, 2)).mean()
+    for base in ("constant", "train_mean"):
+        assert e.loc[(base, "normal", "angle_deg"), "value"] == pytest.approx(want, abs=1e-3)
+    # constant 0.5 roughness: RMSE = sqrt(mean (R − 0.5)²) per swatch, averaged
+    want = np.sqrt(((held["roughness"] - 0.5) ** 2).mean(axis=(1, 2, 3))).mean()
+    assert e.loc[("constant", "roughness", "rmse"), "value"] == pytest.approx(want, abs=1e-5)
+    # linear SSIM of the albedos is summary.csv's value; the sRGB one differs
+    summary = pd.read_csv(ctx.out_dir / "summary.csv").set_index(["loss", "map"])
+    for loss in ("train_mean", "L1"):
+        for m in ("diffuse", "specular"):
+            assert e.loc[(loss, m, "ssim_linear"), "value"] == pytest.approx(summary.loc[(loss, m), "ssim_mean"])
+    assert e.loc[("L1", "diffuse", "ssim_srgb"), "value"] != pytest.approx(
+        e.loc[("L1", "diffuse", "ssim_linear"), "value"], abs=1e-6)
 
 
 @pytest.mark.slow
@@ -158,7 +216,7 @@ def test_report_items_are_the_csvs(run):
     tables = {t.title: t for t in items if isinstance(t, Table)}
     flat = tables["flat"].frame.set_index("loss")
     summary = pd.read_csv(ctx.out_dir / "summary.csv")
-    assert list(flat.index) == ["constant", "train_mean", "L1", "L_R", "L_DR", "L_IR"]
+    assert list(flat.index) == ["constant", "train_mean", "oracle_constant", "L1", "L_R", "L_DR", "L_IR"]
     for loss in flat.index:
         for m in (*mt.MAPS, "mean"):
             row = summary[(summary["loss"] == loss) & (summary["map"] == m)].iloc[0]
@@ -178,6 +236,8 @@ def test_report_items_are_the_csvs(run):
     direct = tables["Maps optimised directly (thesis Figs. 26, 28)"].frame
     pd.testing.assert_frame_equal(direct, pd.read_csv(ctx.out_dir / "direct.csv"))
     assert set(direct["loss"]) == {md.START, *md.DIRECT_ROWS} and (direct["n_swatches"] == 3).all()
+    errors = tables["Map errors (flat)"].frame
+    pd.testing.assert_frame_equal(errors, pd.read_csv(ctx.out_dir / "errors.csv"))
     assert "materials/direct_maps.png" in text and (ctx.out_dir / "direct_maps.png").stat().st_size > 1000
     # the landscape: its summary as a report table, one contour figure per loss
     land = tables["Loss landscape over specular × roughness (thesis Fig. 27)"].frame

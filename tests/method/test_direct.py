@@ -14,13 +14,13 @@ from method.material.direct import (
     DirectConfig,
     _normal,
     _slopes,
-    angular_error_deg,
     downsample_maps,
     optimise_maps,
     render_error,
 )
 from method.material.lightview import LightView
 from method.material.losses import rendering_loss
+from method.metrics.maps import normal_angle_deg as angular_error_deg
 from method.train.flat import synthetic_swatches
 
 
