@@ -213,6 +213,16 @@ def _mean_ssim(model, rooms) -> float:
     return sum(score_room(r, network_pixels(model, r))["ssim_mean"] for r in rooms) / len(rooms)
 
 
+def _save(path: Path, obj) -> None:
+    """torch.save, atomically (a temporary name, then a rename)."""
+    import torch
+
+    from dataformat.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)
+
+
 def _training_memory(task, model, device, frames: int) -> tuple[float, float]:
     """(peak MiB, MiB per frame) of one training step on CUDA — forward and backward of one window of ``frames``
     frames; per frame: the peak above what was allocated before the step (weights, optimiser state), divided by
@@ -267,7 +277,7 @@ def run_job(job: dict) -> dict:
         s = _mean_ssim(model, val_rooms)
         if s > best["score"]:  # the best weights so far, on disk
             best["score"] = s
-            torch.save({"model": model.state_dict(), "score": s}, best_path)
+            _save(best_path, {"model": model.state_dict(), "score": s})
         return {"val_ssim": s}
 
     loop = LoopConfig(seed=job["loop_seed"], steps=prof.steps, lr=prof.lr, checkpoint_every=max(prof.eval_every, 1),
@@ -283,15 +293,15 @@ def run_job(job: dict) -> dict:
             saved = torch.load(best_path, map_location=device, weights_only=False)
             if abs(saved["score"] - val_ssim) < 1e-12:  # the file holds exactly the chosen evaluation
                 model.load_state_dict(saved["model"])
-            else:
-                chosen_step = res.steps  # an older file (a resumed run): keep the last weights, say so
+            else:  # an older file (a resumed run overwrote it with a later, lower score): keep the last weights
+                chosen_step, val_ssim = res.steps, float(res.evals["val_ssim"].iloc[-1])
     t1 = time.perf_counter()
     scores = []
     for i, room in enumerate(test_rooms):
         pix = network_pixels(model, room)
         scores.append(score_room(room, pix))
         if i == 0 and seed == min(prof.seeds):  # the figure's frame: frame 0 of the first test room
-            torch.save({k: v[0].cpu() for k, v in pix.items()}, out / "test_frame.pt")
+            _save(out / "test_frame.pt", {k: v[0].cpu() for k, v in pix.items()})
     tidy = _tidy(scores, [r.scene_id for r in test_rooms], row, seed, time.perf_counter() - t1)
     write_csv(out / "scores.csv", tidy)
     result = {"model": row[0], "fusion": row[1], "loss": row[2], "seed": seed, "steps": res.steps,

@@ -319,3 +319,25 @@ def test_a_model_map_that_differs_from_the_room_s_is_indexed_itself():
         again = network_pixels(net, moved)
     for k in same:  # the model's own map is the room's real one: the same prediction
         torch.testing.assert_close(again[k], same[k])
+
+
+@pytest.mark.parametrize("fusion, head", [("mean", "pvconv"), ("max", "mlp"), ("none", "mlp")])
+def test_every_variant_trains_with_every_loss(fusion, head):
+    from method.train.scan2material import synthetic_room_sequence
+
+    seq = synthetic_room_sequence(24, 32, 2, index=0)  # border pixels and depth edges: normals masked somewhere
+    for name in S2M_LOSSES:
+        task = Scan2MaterialTask(Scan2MaterialTaskConfig(loss=name, frames=2, net=SMALL, fusion=fusion, head=head),
+                                 [seq])
+        torch.manual_seed(0)
+        model = task.build_model()
+        loss = task.loss(model, step_generator(0, 0), torch.device("cpu"))
+        loss.backward()
+        assert torch.isfinite(loss) and loss > 0, name
+        assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None), name
+        assert model.unet.down[0][0].weight.grad.abs().sum() > 0, name
+
+
+def test_no_fusion_needs_the_per_pixel_decoder():
+    with pytest.raises(ValueError, match="expected head 'mlp'"):
+        Scan2MaterialTaskConfig(fusion="none", head="pvconv")
