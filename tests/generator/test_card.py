@@ -303,7 +303,9 @@ def test_export_card_is_true_for_its_folder(tmp_path):
         rgb, k = row["rgb"], row["K"]
         if fmt == "python":
             assert isinstance(rgb[0][0][0], float) and isinstance(k[0][0], float)
+            T = read_cameras(root / "scenes" / row["scene_id"] / "cameras.json").T_world_cam[row["frame"]]
             assert pass_text.startswith("nested lists of Python float") and np.array_equal(np.array(k), K)
+            assert np.array_equal(np.array(row["T_world_cam"]), T) and cam_text.endswith("(exact)")
         else:
             dtype = {"numpy": lambda a: f"numpy {a.dtype}", "torch": lambda a: str(a.dtype)}[fmt]
             assert (dtype(rgb), dtype(k)) == (pass_text, cam_text.split(" (")[0])
