@@ -207,7 +207,8 @@ def _loading_section(name: str, data_files: dict[str, dict[str, list[str]]] | No
         "8-bit sRGB PNG, 16-bit depth PNG at 5000 per metre, groundtruth.txt, intrinsics.txt, ORB-SLAM3 settings, "
         f"an Open3D reconstruction config; `--names gradslam` for gradslam's loader) and "
         f"`python -m generator export webdataset {source} --out OUT` (tar shards, one sample per frame, at least "
-        "8 per split). The project's docs/usage.md shows each with the tools that read it.",
+        "8 per split, one per frame in a smaller split). The project's docs/usage.md shows each with the tools that "
+        "read it.",
         "",
     ]
     return out
