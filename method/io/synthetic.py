@@ -9,7 +9,8 @@ nothing is hit), its normal is unit length and faces the camera.
 Scenes: :func:`box_room` (4 × 3 × 2.5 m, two boxes and a sphere: every view constrains all 6 DOF),
 :func:`orbit_room` (4 × 4 × 2.5 m with one box), :func:`box_interior` (an empty box) and
 :func:`single_plane` (degenerate for point-to-plane ICP). Paths: :func:`orbit_trajectory` (smooth) and
-:func:`jerky_trajectory` (a random direction every frame, fixed step sizes). :func:`scene_frames` turns
+:func:`jerky_trajectory` (a random direction every frame, fixed step sizes) and :func:`handheld_trajectory` (a
+long loop around the room with a hand's smooth wobble). :func:`scene_frames` turns
 a scene and poses into :class:`~method.structures.rgbdimages.RGBDImages` with a procedural colour;
 :func:`room_frames` is the orbit of :func:`orbit_room` used by the examples and fusion timing.
 """
@@ -27,7 +28,8 @@ from method.geometry.projection import pixel_rays
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["Primitive", "box_room", "orbit_room", "box_interior", "single_plane", "intrinsics", "look_at", "render",
-           "colour", "surface_distance", "scene_frames", "orbit_trajectory", "jerky_trajectory", "room_frames",
+           "colour", "surface_distance", "scene_frames", "orbit_trajectory", "jerky_trajectory", "handheld_trajectory",
+           "room_frames",
            "ROOM", "OBJECT"]
 
 _NO_HIT = float("inf")
@@ -301,6 +303,39 @@ def jerky_trajectory(n: int, step_deg: float, step_m: float, rng: np.random.Gene
         R = _axis_angle(a, math.radians(step_deg)) @ R
         c = c + step_m * u
     return torch.as_tensor(np.stack(poses), dtype=dtype, device=device)
+
+
+HANDHELD_WOBBLE_M = 0.03
+"""Amplitude (m) of each of the hand-held path's three position wobbles (:func:`handheld_trajectory`)."""
+HANDHELD_WOBBLE_DEG = 2.0
+"""Amplitude (degrees) of each of its three viewing-direction wobbles."""
+HANDHELD_PERIODS = (23.0, 61.0)
+"""Range (frames) of the wobbles' periods: 0.8–2 s at 30 frames/s, a hand's sway."""
+
+
+def handheld_trajectory(n: int, rng: np.random.Generator, *, step_deg: float = 1.2, radius: float = 1.5,
+                        height: float = 1.4, start_deg: float = 200.0, dtype=torch.float32,
+                        device=None) -> torch.Tensor:
+    """(n, 4, 4) camera-to-world poses of a hand-held loop around :func:`box_room`: :func:`orbit_trajectory`'s
+    ellipse (``step_deg`` of yaw per frame: 300 frames make one full turn at 1.2°) with a smooth wobble.
+
+    The eye moves by the sum, per axis, of sinusoids of amplitude :data:`HANDHELD_WOBBLE_M` and the looked-at
+    point by ones of an angle :data:`HANDHELD_WOBBLE_DEG` at the eye's distance, with periods drawn uniformly in
+    :data:`HANDHELD_PERIODS` frames and random phases from ``rng`` (the only randomness): consecutive frames move
+    by about 1.2° and 3 cm plus up to ~0.5° and 0.8 cm of wobble, like a hand-held camera walked around a room.
+    """
+    periods = rng.uniform(*HANDHELD_PERIODS, size=(2, 3))
+    phases = rng.uniform(0.0, 2 * math.pi, size=(2, 3))
+    poses = []
+    for i in range(n):
+        a = math.radians(start_deg + step_deg * i)
+        eye = np.array([radius * math.cos(a), 0.8 * radius * math.sin(a), height])
+        target = np.array([0.0, 0.0, 0.5])
+        wob = np.sin(2 * math.pi * i / periods + phases)  # (2, 3) in [-1, 1]
+        eye = eye + HANDHELD_WOBBLE_M * wob[0]
+        target = target + np.linalg.norm(target - eye) * math.tan(math.radians(HANDHELD_WOBBLE_DEG)) * wob[1]
+        poses.append(look_at(tuple(eye), tuple(target)))
+    return torch.stack(poses).to(dtype=dtype, device=device)
 
 
 def room_frames(H: int = 240, W: int = 320, L: int = 8, *, step_deg: float = 5.0, orbit_m: float = 1.2,

@@ -62,6 +62,26 @@ def test_jerky_trajectory_steps_are_exact_and_bounded(step_deg, step_m):
     assert torch.equal(P, again)  # seeded
 
 
+def test_handheld_trajectory_loops_the_room_with_a_bounded_wobble():
+    # 300 frames at 1.2° of yaw: one full turn, back near the start; the wobble (3 × 3 cm per axis at most) keeps
+    # every eye within √3 · 3 cm of the ellipse's point and every frame-to-frame motion hand-sized
+    n = 300
+    P = S.handheld_trajectory(n, np.random.default_rng(5), dtype=F64)
+    ref = S.orbit_trajectory(n, step_deg=1.2, dtype=F64)  # the same ellipse without the wobble
+    off = (P[:, :3, 3] - ref[:, :3, 3]).norm(dim=-1)
+    assert off.max() <= math.sqrt(3) * S.HANDHELD_WOBBLE_M + 1e-9 and off.max() > 0.5 * S.HANDHELD_WOBBLE_M
+    rel = se3_inverse(P[:-1]) @ P[1:]
+    angle = torch.rad2deg(se3_log(rel)[:, 3:].norm(dim=-1))
+    travel = (P[1:, :3, 3] - P[:-1, :3, 3]).norm(dim=-1)
+    assert angle.max() < 2.5 and travel.max() < 0.05 and travel.min() > 0.01  # walking pace, never still
+    assert (P[-1, :3, 3] - P[0, :3, 3]).norm() < 0.15  # the loop closes (one step short of 360°)
+    # rotations stay orthonormal and the poses are seeded
+    R = P[:, :3, :3]
+    torch.testing.assert_close(R.transpose(1, 2) @ R, torch.eye(3, dtype=F64).expand(n, 3, 3))
+    assert torch.equal(P, S.handheld_trajectory(n, np.random.default_rng(5), dtype=F64))
+    assert not torch.equal(P, S.handheld_trajectory(n, np.random.default_rng(6), dtype=F64))
+
+
 class TestSurfaceDistance:
     def test_rendered_points_lie_on_the_surface_and_offsets_are_measured(self):
         # every rendered pixel of box_room is on a surface (distance ~0); moved 3 mm along its normal towards
