@@ -36,7 +36,8 @@ wall_s), ``summary.csv`` (model, fusion, loss, map, ssim_mean, ci95_low, ci95_hi
 DESIGN.md), ``errors.csv`` (the same for the per-point MAE), ``claims.csv`` (claim, better, other, map, verdict, diff,
 ci95_low, ci95_high, p_holm, better_past_train_mean, other_past_train_mean, wall_s), ``runs.csv`` (model, fusion,
 loss, seed, steps, chosen_step, val_ssim, train_s, params, peak_mem_mb, mem_per_frame_mb, wall_s), ``coverage.csv``,
-``notes.json``, ``test_frame.png``; runs/ holds each run's checkpoint, chosen weights and scores (a rerun resumes).
+``target.csv`` (the best fused row against train_mean and the per-frame network), ``notes.json``,
+``test_frame.png``; runs/ holds each run's checkpoint, chosen weights and scores (a rerun resumes).
 """
 
 from __future__ import annotations
@@ -403,6 +404,30 @@ def claims_table(scores: pd.DataFrame, wall: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
 
 
+def target_table(scores: pd.DataFrame, summary: pd.DataFrame, wall: dict) -> pd.DataFrame:
+    """target.csv: the best fused row (highest mean SSIM) against train_mean and against the per-frame network on
+    the mean SSIM, each with its paired seed × room interval and :func:`method.metrics.intervals.verdict` (chosen
+    after the fact, so not part of the Holm family; the interval does not account for the choice)."""
+    from method.metrics.intervals import verdict
+
+    mean = summary[(summary["map"] == "mean") & (summary["fusion"] != "none")]
+    if mean.empty:
+        return pd.DataFrame(columns=["target", "better", "other", "map", "verdict", "diff", "ci95_low", "ci95_high",
+                                     "wall_s"])
+    b = mean.loc[mean["ssim_mean"].idxmax()]
+    best = (b["model"], b["fusion"], b["loss"])
+    rows = []
+    for name, other in (("best fused row > train_mean", ("train_mean", "none", "none")),
+                        ("best fused row > no fusion", NO_FUSION)):
+        iv = paired(scores, best, other, "mean")
+        if iv is None:
+            continue
+        rows.append({"target": name, "better": row_label(best), "other": row_label(other), "map": "mean",
+                     "verdict": verdict(iv), "diff": iv.mean, "ci95_low": iv.low, "ci95_high": iv.high,
+                     "wall_s": float(wall.get(best, 0.0) + wall.get(other, 0.0))})
+    return pd.DataFrame(rows)
+
+
 # ---------------------------------------------------------------------------------------------- the track
 class Scan2MaterialTrack(ReportFromItems):
     name = "scan2material"
@@ -484,6 +509,7 @@ class Scan2MaterialTrack(ReportFromItems):
         write_csv(out / "errors.csv", summarize(scores, wall, "mae"))
         write_csv(out / "claims.csv", claims_table(scores, wall))
         write_csv(out / "table.csv", wide_table(summary))
+        write_csv(out / "target.csv", target_table(scores, summary, wall))
         preds = {}
         for j in jobs:
             f = Path(j["out_dir"]) / "test_frame.pt"
@@ -504,6 +530,7 @@ class Scan2MaterialTrack(ReportFromItems):
             return ["No results (the run did not finish)."]
         notes = json.loads((out_dir / "notes.json").read_text())
         wide, claims = read_csv(out_dir / "table.csv"), read_csv(out_dir / "claims.csv")
+        target = read_csv(out_dir / "target.csv")
         runs, cov = read_csv(out_dir / "runs.csv"), read_csv(out_dir / "coverage.csv")
         prof = notes["profile"]
         mode = {"held_out": "trained on the train rooms, chosen on the val rooms, scored on the test rooms",
@@ -528,6 +555,10 @@ class Scan2MaterialTrack(ReportFromItems):
                            "better_past_train_mean", "other_past_train_mean"),
                   caption="diff = better − other (SSIM); a verdict only where p_holm < 0.05 and both rows are past "
                           "train_mean on that map (paired interval above 0)."),
+            Table(target, title="Target: the best fused row",
+                  columns=("target", "better", "other", "verdict", "diff", "ci95_low", "ci95_high"),
+                  caption="Mean SSIM; the best fused row is chosen after the fact (not in the Holm family), so its "
+                          "interval is optimistic."),
             Table(runs, title="Runs", columns=("model", "fusion", "loss", "seed", "steps", "chosen_step", "params",
                                                  "mem_per_frame_mb", "wall_s"),
                   caption="chosen_step: the step whose val mean SSIM was best (the weights scored); memory: peak CUDA "

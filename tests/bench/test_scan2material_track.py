@@ -176,6 +176,21 @@ def test_claims_table_on_hand_made_scores():
 
 
 @pytest.mark.slow
+def test_target_compares_the_best_fused_row(run):
+    ctx, _ = run
+    summary = pd.read_csv(ctx.out_dir / "summary.csv")
+    scores = pd.read_csv(ctx.out_dir / "scores.csv")
+    target = pd.read_csv(ctx.out_dir / "target.csv")
+    fused = summary[(summary["map"] == "mean") & (summary["fusion"] != "none")]
+    best = fused.loc[fused["ssim_mean"].idxmax()]
+    assert (target["better"] == f"{best['model']}/{best['fusion']}/{best['loss']}").all()
+    assert list(target["other"]) == ["train_mean/none/none", st.row_label(st.NO_FUSION)]
+    for _, t in target.iterrows():
+        iv = st.paired(scores, tuple(t["better"].split("/")), tuple(t["other"].split("/")), "mean")
+        assert (t["diff"], t["ci95_low"], t["ci95_high"]) == pytest.approx((iv.mean, iv.low, iv.high))
+
+
+@pytest.mark.slow
 def test_runs_choose_on_val_and_coverage_adds_up(run):
     ctx, _ = run
     runs = pd.read_csv(ctx.out_dir / "runs.csv")
