@@ -350,3 +350,29 @@ def test_open3d_reconstruction_system_runs_on_a_sequence(tmp_path):
     trajectory = o3d.io.read_pinhole_camera_trajectory(str(folder / "scene" / "trajectory.log"))
     assert len(trajectory.parameters) == 3  # one pose per frame of rgb/
     assert f"path_intrinsic : {config['path_intrinsic']}" in res.stdout  # make_fragments reads it (else PrimeSense)
+
+
+def test_orbslam3_settings_through_opencv_filestorage(tmp_path):
+    """The settings as ORB-SLAM3 opens them, with OpenCV's cv::FileStorage (cv2, in the gradslam venv where that is
+    built): every key its Settings reads is there with the node type its readParameter demands."""
+    py = REPO / "results" / ".baselines" / "gradslam-venv" / "bin" / "python"
+    if not py.exists() or subprocess.run([str(py), "-c", "import cv2"], capture_output=True).returncode:
+        pytest.skip(f"no OpenCV (cv2) at {py} (bash bench/baselines/gradslam_env.sh installs it)")
+    _, out = _exported(tmp_path)
+    script = ("import cv2, json, sys\n"
+              "fs = cv2.FileStorage(sys.argv[1], cv2.FILE_STORAGE_READ)\n"
+              "assert fs.isOpened()\n"
+              "out = {}\n"
+              "for k in json.loads(sys.argv[2]):\n"
+              "    n = fs.getNode(k)\n"
+              "    out[k] = ('missing' if n.empty() else 'string' if n.isString() else 'int' if n.isInt() else\n"
+              "              'float' if n.isReal() else 'other', n.string() if n.isString() else n.real())\n"
+              "print(json.dumps(out))\n")
+    settings = out / "room_0001" / "orbslam3.yaml"
+    res = subprocess.run([str(py), "-c", script, str(settings), json.dumps(list(ORBSLAM3_KEYS))], capture_output=True,
+                         text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    got = json.loads(res.stdout)
+    for key, kind in ORBSLAM3_KEYS.items():
+        assert got[key][0] == kind or (kind == "float" and got[key][0] == "int"), (key, got[key])
+    assert got["RGBD.DepthMapFactor"][1] == 5000.0 and got["Camera.fps"][1] == 15 and got["File.version"][1] == "1.0"
