@@ -450,6 +450,8 @@ class MaterialsTrack(ReportFromItems):
     sources = ("method.material", "method.metrics", "method.nets", "method.train")
 
     def skip_reason(self, ctx: TrackContext) -> str | None:
+        if ctx.profile not in PROFILES:
+            return f"no materials sizes for profile {ctx.profile!r} (profiles: {sorted(PROFILES)})"
         usable = usable_scenes(ctx.dataset_dir)
         for fam in ("flat", "room"):
             train, held, _ = _split_scenes(usable[fam])
