@@ -586,7 +586,12 @@ def _plot_frame(room, preds: dict, path: Path) -> None:
         if i == 0:
             ax.imshow((rgb / (1 + rgb)).clamp(0, 1) ** (1 / 2.2))  # Reinhard + gamma, for display only
             ax.set_title("input rgb", fontsize=7)
-        ax.set_ylabel(name, fontsize=6)
+        elif i == 1:
+            ax.imshow(m[..., 0].numpy(), cmap="gray", vmin=0, vmax=1)
+            ax.set_title("scored pixels", fontsize=7)
+        else:
+            ax.axis("off")
+        axes[i, 1].set_ylabel(name, fontsize=6)
         for j, k in enumerate(maps):
             ax = axes[i, j + 1]
             if k in pix:
