@@ -28,6 +28,9 @@ from typing import Any
 from generator.decode import Checker, decode
 
 __all__ = [
+    "MAX_PATH_POSES",
+    "MAX_PATH_S",
+    "ROOM_OBJECTS_MIN",
     "DatasetDefinition",
     "DefinitionError",
     "FlatSettings",
@@ -67,11 +70,14 @@ class RoomSettings:
     frames: int
     """Frames per room (camera poses along the path), 1..10000."""
     objects: tuple[int, int] = (3, 12)
-    """[min, max] number of furniture/items per room (room shell not counted), 1 <= min <= max <= 64."""
+    """[min, max] number of furniture/items per room (room shell not counted): min in ``ROOM_OBJECTS_MIN``,
+    min <= max <= 64 (a room holds fewer than max where no more fit, never fewer than min)."""
     path_rate_hz: float = 30.0
     """Sampling rate (Hz) of the handheld camera path, in (0, 1000]."""
     stride: int = 1
-    """The dataset stores every stride-th pose of the path (1..1000): frame i is at i * stride / path_rate_hz s."""
+    """The dataset stores every stride-th pose of the path (1..1000): frame i is at i * stride / path_rate_hz s.
+    The path, (frames - 1) * stride / path_rate_hz seconds and (frames - 1) * stride + 1 poses, is at most
+    ``MAX_PATH_S`` long and has at most ``MAX_PATH_POSES`` poses."""
 
 
 @dataclass(frozen=True)
@@ -123,6 +129,18 @@ class DatasetDefinition:
 
 
 # ---------------------------------------------------------------------------------------------- validation
+ROOM_OBJECTS_MIN = (2, 16)
+"""Range of ``rooms.objects[0]`` that every room type meets (the sampler retries and relaxes a room that falls
+short, generator.sampling.attempts): a room of one object (its window) often cannot keep it in every frame's view,
+and bathrooms (7-11 m^2, the smallest type) run out of room for small items not far above 16.
+tests/generator/test_sampling_sweep.py plans definitions at both ends."""
+MAX_PATH_S = 120.0
+"""Longest camera path (s) that the sweep's tests plan (the walk has at most 200 waypoints,
+generator.sampling.camera_path)."""
+MAX_PATH_POSES = 12_000
+"""Most poses of a camera path ((frames - 1) * stride + 1): its checks hold every pose in memory and take time in
+proportion (120 s at 100 Hz)."""
+
 _NAME_RE = re.compile(r"[A-Za-z0-9_\-]{1,128}")
 """Matched whole (``fullmatch``: ``$`` would let a trailing newline through)."""
 
@@ -150,10 +168,25 @@ def _validate(defn: DatasetDefinition, v: Checker) -> None:
         _int_range(v, "rooms.count", defn.rooms.count, 0, 1_000_000)
         _int_range(v, "rooms.frames", defn.rooms.frames, 1, 10_000)
         lo, hi = defn.rooms.objects
-        v.check("rooms.objects", list(defn.rooms.objects), 1 <= lo <= hi <= 64, "[min, max] with 1 <= min <= max <= 64")
+        a, b = ROOM_OBJECTS_MIN
+        expected = f"[min, max] with {a} <= min <= {b} and min <= max <= 64"
+        v.check("rooms.objects", list(defn.rooms.objects), a <= lo <= b and lo <= hi <= 64, expected)
         rate = defn.rooms.path_rate_hz
         v.check("rooms.path_rate_hz", rate, 0 < rate <= 1000, "a rate in (0, 1000] Hz")
         _int_range(v, "rooms.stride", defn.rooms.stride, 1, 1000)
+        steps = (defn.rooms.frames - 1) * defn.rooms.stride
+        if 0 < rate <= 1000 and steps / rate > MAX_PATH_S:
+            v.fail(
+                f"rooms.frames = {defn.rooms.frames}, rooms.stride = {defn.rooms.stride}, rooms.path_rate_hz = {rate}: "
+                f"a camera path of {steps / rate:g} s; expected at most {MAX_PATH_S:g} s of "
+                "(frames - 1) * stride / path_rate_hz (fewer frames or a smaller stride)"
+            )
+        elif steps + 1 > MAX_PATH_POSES:
+            v.fail(
+                f"rooms.frames = {defn.rooms.frames}, rooms.stride = {defn.rooms.stride}: a camera path of {steps + 1} "
+                f"poses; expected at most {MAX_PATH_POSES} of (frames - 1) * stride + 1 (a smaller stride or a lower "
+                "rooms.path_rate_hz)"
+            )
     if defn.flat is not None:
         _int_range(v, "flat.count", defn.flat.count, 0, 1_000_000)
         _int_range(v, "flat.resolution", defn.flat.resolution, 16, 8192)

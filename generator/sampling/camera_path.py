@@ -212,9 +212,13 @@ def _too_close(parts, lo: np.ndarray, hi: np.ndarray, pos: np.ndarray, limit: fl
     reach = limit + 0.05
     box = np.all((lo < pos.max(0) + reach) & (pos.min(0) - reach < hi), axis=1)  # (P,) near the path's AABB
     idx = np.nonzero(box)[0]
-    gap = np.maximum(np.maximum(lo[idx, None] - pos[None], pos[None] - hi[idx, None]), 0.0)  # (P', N, 3)
-    near = idx[np.sqrt(np.sum(gap * gap, axis=-1)).min(axis=1) < reach] if len(idx) else idx
-    return bool(len(near)) and bool(_clearance([parts[i] for i in near], pos).min() < limit)
+    near = np.zeros(len(idx), bool)
+    for c in range(0, len(pos), 2048):  # bounded memory on long paths
+        q = pos[c : c + 2048]
+        gap = np.maximum(np.maximum(lo[idx, None] - q[None], q[None] - hi[idx, None]), 0.0)  # (P', C, 3)
+        near |= np.sqrt(np.sum(gap * gap, axis=-1)).min(axis=1, initial=np.inf) < reach
+    near_idx = idx[near]
+    return bool(len(near_idx)) and bool(_clearance([parts[i] for i in near_idx], pos).min() < limit)
 
 
 def _ray_dirs_cam(K: np.ndarray, W: int, H: int) -> np.ndarray:
