@@ -217,6 +217,41 @@ def _ranges(path: Path) -> dict[str, list[float]]:
     return out
 
 
+class BuildProgress:
+    """What a person reads on a long build: frames done/total, frames per minute, time left, frames per node.
+
+    The rate counts the frames of this run only (frames kept from an earlier run are done, not rendered now);
+    the nodes are shown where a frame names its node (Ray) and there are several.
+
+    Example:
+        >>> p = BuildProgress(total=10, done=4, clock=iter([0.0, 30.0]).__next__)
+        >>> p.frame("a1"); p.frame("b2")
+        >>> p.text()
+        '6/10 frames (60 %), 4.0 frames/min, 1 min left; nodes a1 1 · b2 1'
+    """
+
+    def __init__(self, *, total: int, done: int, clock=time.monotonic) -> None:
+        self.total, self.done, self.clock = total, done, clock
+        self.start, self.rendered = clock(), 0
+        self.nodes: Counter = Counter()
+
+    def frame(self, node: str | None = None) -> None:
+        self.rendered += 1
+        self.done += 1
+        if node:
+            self.nodes[node] += 1
+
+    def text(self) -> str:
+        minutes = max(self.clock() - self.start, 1e-9) / 60
+        rate = self.rendered / minutes
+        left = (self.total - self.done) / rate if rate > 0 else float("inf")
+        out = f"{self.done}/{self.total} frames ({100 * self.done / max(self.total, 1):.0f} %), {rate:.1f} frames/min, "
+        out += f"{left:.0f} min left" if left < 600 else f"{left / 60:.1f} h left"
+        if len(self.nodes) > 1:
+            out += "; nodes " + " · ".join(f"{n} {c}" for n, c in sorted(self.nodes.items()))
+        return out
+
+
 FLAT_BATCH = 24
 """Flat swatches per worker process: the process start (Python, ``import bpy``, ~2.4 s) costs more than rendering a
 swatch's labels (~0.35 s at 256²), so one process renders this many in turn (each in a fresh factory-settings
@@ -316,15 +351,18 @@ def build(
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=total, initial=skipped, unit="frame", desc=f"{root.name}", dynamic_ncols=True)
+            bar = tqdm(total=total, initial=skipped, desc=f"{root.name}", dynamic_ncols=True,
+                       bar_format="{desc}: {n_fmt}/{total_fmt} frames |{bar}| {postfix}")
+        progress_line = BuildProgress(total=total, done=skipped)
 
         def on_frame(shard: Shard, frame: dict[str, Any]) -> None:
             nonlocal rendered
             writer.append_record(_make_record(root, by_id[shard.scene_id], frame))
             rendered += 1
+            progress_line.frame(frame.get("node"))
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix_str(shard.scene_id, refresh=False)
+                bar.set_postfix_str(progress_line.text(), refresh=False)
 
         try:
             failures = runner.run(shards, on_frame) if shards else []

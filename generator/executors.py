@@ -241,7 +241,10 @@ def _ray_shard_task(shard: Shard, device: str, worker_module: str) -> list[dict[
     rc, stderr = run_worker(cmd, on_line)
     if rc != 0:
         raise RuntimeError(f"worker for {shard.scene_id} exit code {rc}\n{stderr.strip()}")
-    return records  # the driver assigns each to its scene (Shard.part_of)
+    import ray
+
+    node = ray.get_runtime_context().get_node_id()[:8]  # shown per node in the build's progress line
+    return [{**rec, "node": node} for rec in records]  # the driver assigns each to its scene (Shard.part_of)
 
 
 class RayExecutor:

@@ -41,7 +41,7 @@ CLEAN = (ValueError, OSError, LockedError)
 
 
 def _table(title: str, rows: dict[str, Counter]) -> str:
-    cols = ["cases", "refused", "accepted", "tracebacks", "wrong accepted", "outside OUT", "partial visible"]
+    cols = ["cases", "refused", "accepted", "kills", "tracebacks", "wrong accepted", "outside OUT", "partial visible"]
     out = [title, "| case | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     total = Counter()
     for name, c in rows.items():
@@ -233,7 +233,8 @@ def test_fuzz_datasets(tiny_dataset, tmp_path, capsys):
             shutil.rmtree(case)
             i += 1
     with capsys.disabled():
-        print("\n" + _table(f"dataset mutations (seed 7, {n} cases; each through verify, loaders, 3 exports)", rows))
+        print("\n" + _table(f"dataset mutations (seed 7, {n} cases, each through verify and 4 readers: loaders, 3 "
+                             "exports; refused/accepted count reader runs)", rows))
     total = sum(rows.values(), Counter())
     assert total["cases"] >= 80
     assert failures == [], failures[:10]
@@ -278,11 +279,13 @@ def test_kill_9_build_at_random_moments(tiny_dataset, tmp_path, capsys):
     cmd_for = lambda out: [sys.executable, "-m", "generator", "build", str(REPO / "manifests" / "tiny.toml"), "--out",
                            str(out), "--no-progress", "--workers", "1"]
     rows = {"build": Counter()}
+    t0 = time.monotonic()
+    assert subprocess.run(cmd_for(tmp_path / "uninterrupted"), cwd=REPO, capture_output=True).returncode == 0
+    wall = time.monotonic() - t0  # kills land anywhere in a build of this length
     for k in range(4 * SCALE):
         out = tmp_path / f"b{k}"
-        kills = 0
-        for delay in rng.uniform(0.3, 6.0, 3):
-            kills += _run_until_killed(cmd_for(out), float(delay))
+        for frac in rng.uniform(0.05, 1.0, 3):
+            rows["build"]["kills"] += _run_until_killed(cmd_for(out), float(frac) * wall)
             if out.exists() and (out / ".s2m-unsealed").exists():
                 with pytest.raises(ValueError, match="unsealed"):
                     list_scenes(out)
@@ -316,7 +319,9 @@ def test_kill_9_export_at_random_moments(tiny_dataset, tmp_path, capsys, fmt):
     cmd = [sys.executable, "-m", "generator", "export", fmt, str(tiny_dataset), "--out", str(out), "--no-progress",
            "--shard-mb", "0.05"] if fmt != "tum" else [sys.executable, "-m", "generator", "export", fmt,
                                                        str(tiny_dataset), "--out", str(out), "--no-progress"]
+    t0 = time.monotonic()
     assert subprocess.run(cmd, cwd=REPO, capture_output=True).returncode == 0
+    wall = time.monotonic() - t0  # kills land anywhere in a run of this length
     reference = _listing(out)
     rows = {fmt: Counter()}
     c = rows[fmt]
@@ -326,13 +331,21 @@ def test_kill_9_export_at_random_moments(tiny_dataset, tmp_path, capsys, fmt):
         if not overwrite:
             shutil.rmtree(out)
         run = cmd + (["--overwrite"] if overwrite else [])
-        for delay in rng.uniform(0.5, 4.0, 2):
-            _run_until_killed(run, float(delay))
+        finished = False
+        for frac in rng.uniform(0.05, 1.0, 3):
+            if not _run_until_killed(run, float(frac) * wall):
+                finished = True  # it completed before the kill: nothing to resume
+                break
+            c["kills"] += 1
             c["partial visible"] += len(_visible_partials(out))
-        res = subprocess.run(run, cwd=REPO, capture_output=True, text=True)
+            if out.exists() and not overwrite:
+                finished = True  # killed after publishing OUT: a re-run without --overwrite would refuse it
+                break
         c["cases"] += 1
-        c["tracebacks"] += "Traceback" in res.stderr
-        assert res.returncode == 0, res.stderr
+        if not finished:
+            res = subprocess.run(run, cwd=REPO, capture_output=True, text=True)
+            c["tracebacks"] += "Traceback" in res.stderr
+            assert res.returncode == 0, res.stderr
         c["accepted"] += 1
         c["wrong accepted"] += _listing(out) != reference
         c["partial visible"] += len(_visible_partials(out))
