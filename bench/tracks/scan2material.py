@@ -27,9 +27,10 @@ Rows (``model, fusion, loss``):
 Statistics: a summary cell is the mean over seeds × test rooms with the crossed two-factor 95 % interval
 (:func:`method.metrics.intervals.crossed_interval`; baselines are deterministic: one-way over rooms). A claim
 "A > B on map m" is the paired difference over seeds × test rooms, the same interval, its two-sided p-value
-(:func:`method.metrics.holm.interval_p_value`) Holm-corrected over the claims of :data:`CLAIMS`; its verdict is
-``supports`` / ``contradicts`` only where p_holm < 0.05 (so the interval excludes 0) and both rows are past
-train_mean on that map (their own paired interval against train_mean lies above 0), else ``inconclusive``.
+(:func:`method.metrics.intervals.p_value`) Holm-corrected (:func:`method.metrics.intervals.holm`) over the
+claims of :data:`CLAIMS`; its verdict is ``supports`` / ``contradicts`` only where p_holm < 0.05 (so the interval
+excludes 0) and both rows are past train_mean on that map (their own paired interval against train_mean lies
+above 0), else ``inconclusive``.
 
 Files (ctx.out_dir, written atomically): ``scores.csv`` (model, fusion, loss, seed, room, metric, map, value,
 wall_s), ``summary.csv`` (model, fusion, loss, map, ssim_mean, ci95_low, ci95_high, n_seeds, n_rooms, wall_s;
@@ -378,7 +379,7 @@ def claims_table(scores: pd.DataFrame, wall: dict) -> pd.DataFrame:
     """claims.csv for :data:`CLAIMS` (module docstring: Holm over the family, gated on train_mean)."""
     import math
 
-    from method.metrics.holm import holm, interval_p_value
+    from method.metrics.intervals import holm, p_value
 
     base = ("train_mean", "none", "none")
     specs, ivs = [], []
@@ -387,7 +388,7 @@ def claims_table(scores: pd.DataFrame, wall: dict) -> pd.DataFrame:
         if iv is not None:
             specs.append((claim, better, other, m))
             ivs.append(iv)
-    p_holm = holm([interval_p_value(iv) for iv in ivs]) if ivs else []
+    p_holm = holm([p_value(iv) for iv in ivs]) if ivs else []
     rows = []
     for (claim, better, other, m), iv, p in zip(specs, ivs, p_holm):
         past = []

@@ -21,8 +21,7 @@ from dataformat.checksums import sha256_file
 from dataformat.exr import write_exr
 from dataformat.manifest import append_manifest
 from dataformat.seal import seal
-from method.metrics.holm import holm, interval_p_value
-from method.metrics.intervals import crossed_interval
+from method.metrics.intervals import crossed_interval, holm, p_value
 from method.train.scan2material import synthetic_room_sequence
 
 SPLITS = ("train", "train", "train", "val", "test", "test")
@@ -140,7 +139,7 @@ def test_claims_follow_holm_and_the_train_mean_gate(run):
     assert list(claims.columns) == st.CLAIM_COLUMNS
     assert list(claims["claim"]) == [c[0] for c in st.CLAIMS]
     ivs = [st.paired(scores, b, o, m) for _, b, o, m in st.CLAIMS]
-    np.testing.assert_allclose(claims["p_holm"], holm([interval_p_value(iv) for iv in ivs]))
+    np.testing.assert_allclose(claims["p_holm"], holm([p_value(iv) for iv in ivs]))
     for (_, b, o, m), iv, (_, c) in zip(st.CLAIMS, ivs, claims.iterrows()):
         assert c["better"] == st.row_label(b) and c["other"] == st.row_label(o) and c["map"] == m
         assert (c["diff"], c["ci95_low"], c["ci95_high"]) == pytest.approx((iv.mean, iv.low, iv.high))
