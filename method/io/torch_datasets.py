@@ -1,7 +1,8 @@
 """``torch.utils.data.Dataset``s over a dataset folder: frames, fixed-length sequences and swatches.
 
-Each opens the folder once through :class:`dataformat.DatasetReader` (the seal is checked; an unsealed or
-changed dataset is refused in one line), keeps only plain data (the folder's path, manifest records, cameras
+Each opens the folder once through :class:`dataformat.DatasetReader` (the seal is checked, and each scene's
+scene.json is the one its frames were rendered from; an unsealed, changed or mixed dataset is refused in one
+line), keeps only plain data (the folder's path, manifest records, cameras
 as numpy arrays) and reads one EXR per frame in ``__getitem__`` — no open file, no torch state — so a
 ``DataLoader`` with any ``num_workers`` (fork or spawn) works, and every item is the same in every worker.
 
@@ -55,7 +56,8 @@ def _splits(split: str | Sequence[str] | None) -> tuple[str, ...]:
 
 
 def _select(reader: DatasetReader, family: str, split, scenes) -> list[dict[str, Any]]:
-    """The records of ``family`` in ``split`` (and ``scenes``), sorted by (scene_id, frame)."""
+    """The records of ``family`` in ``split`` (and ``scenes``), sorted by (scene_id, frame); each scene's scene.json
+    checked to be the sealed one its frames were rendered from (no mixed dataset)."""
     splits = _splits(split)
     recs = [r for r in reader.records if r["family"] == family and r["split"] in splits]
     if scenes is not None:
@@ -66,6 +68,8 @@ def _select(reader: DatasetReader, family: str, split, scenes) -> list[dict[str,
     if not recs:
         raise ValueError(f"{reader.root}: no {family} frames in the splits {list(splits)}"
                          + (f" of the scenes {list(scenes)}" if scenes is not None else ""))
+    for sid in dict.fromkeys(r["scene_id"] for r in recs):
+        reader.scene_spec(sid)
     return recs
 
 

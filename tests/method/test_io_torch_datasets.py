@@ -154,6 +154,12 @@ def test_an_unsealed_dataset_is_refused(tmp_path):
     for make in (lambda: FrameDataset(root), lambda: SequenceDataset(root, 2), lambda: SwatchDataset(root)):
         with pytest.raises(ValueError, match="changed since the dataset was sealed"):
             make()
+    other = make_dataset(tmp_path / "other")
+    spec = other / "scenes" / "room_0001" / "scene.json"
+    spec.write_text(spec.read_text().replace('"seed": 7', '"seed": 8'))  # not the scene its frames came from
+    with pytest.raises(ValueError, match=r"room_0001/scene.json: changed since the dataset was sealed"):
+        FrameDataset(other)
+    FrameDataset(other, scenes=["room_0000"])  # the other scene is untouched
 
 
 @pytest.mark.blender
