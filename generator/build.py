@@ -195,6 +195,7 @@ def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str
         "passes": list(frame["passes"]),
         "implied": plan.implied,
         "seconds": {k: float(v) for k, v in frame["seconds"].items()},
+        "cpu_seconds": {k: float(v) for k, v in frame.get("cpu_seconds", {}).items()},
         "seed": plan.seed,
         "ranges": _ranges(root / file_rel),
         "spec_sha256": plan.spec_sha256,
@@ -516,12 +517,28 @@ def pass_planning_estimate(root: Path, records: list[dict[str, Any]]) -> dict[st
     }
 
 
-def _seconds_by_group(records: list[dict[str, Any]]) -> dict[str, float]:
+def _seconds_by_group(records: list[dict[str, Any]], key: str = "seconds") -> dict[str, float]:
+    """Sum over frames of ``key`` ({pass group: seconds}) per group: "seconds" wall, "cpu_seconds" CPU."""
     out: dict[str, float] = defaultdict(float)
     for r in records:
-        for g, s in r["seconds"].items():
+        for g, s in r.get(key, {}).items():
             out[g] += float(s)
     return dict(sorted(out.items()))
+
+
+def _per_frame(records: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
+    """{family: {pass group: {"mean", "min", "max", "frames"}}} of the CPU seconds of one frame (every render thread
+    of its worker process), over the frames that recorded them: what a frame of this definition costs."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for family in sorted({r["family"] for r in records}):
+        groups: dict[str, list[float]] = defaultdict(list)
+        for r in records:
+            if r["family"] == family:
+                for g, v in r.get("cpu_seconds", {}).items():
+                    groups[g].append(float(v))
+        out[family] = {g: {"mean": sum(v) / len(v), "min": min(v), "max": max(v), "frames": len(v)}
+                       for g, v in sorted(groups.items())}
+    return out
 
 
 def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[dict[str, Any]], **extra: Any) -> dict:
@@ -554,6 +571,8 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
             },
         },
         "seconds_per_pass_group": _seconds_by_group(records),
+        "cpu_seconds_per_pass_group": _seconds_by_group(records, "cpu_seconds"),
+        "cpu_seconds_per_frame": _per_frame(records),
         "seconds_per_pass_group_by_family": {
             f: _seconds_by_group([r for r in records if r["family"] == f]) for f in families
         },

@@ -178,8 +178,11 @@ _FRAME_OUT = sys.stdout
 """Where FRAME lines go; :func:`main` points it at the real stdout and sends fd 1 to stderr."""
 
 
-def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float], scene: str | None = None) -> None:
+def _emit(frame: int, file: str, passes: list[str], seconds: dict[str, float], scene: str | None = None,
+          cpu_seconds: dict[str, float] | None = None) -> None:
     line = {"frame": frame, "file": file, "passes": passes, "seconds": {k: round(v, 4) for k, v in seconds.items()}}
+    if cpu_seconds:
+        line["cpu_seconds"] = {k: round(v, 4) for k, v in cpu_seconds.items()}
     if scene is not None:
         line["scene"] = scene
     print("FRAME " + json.dumps(line, sort_keys=True), file=_FRAME_OUT, flush=True)
@@ -235,7 +238,8 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
         bb.configure_labels(scene, spec.render, frame_seed(spec, frames[0] if frames else 0))
         bb.render_to_channels(scene, work)
         build_s = time.perf_counter() - t0
-        metered: dict[int, tuple[dict[str, np.ndarray], float]] = {}  # the metering's renders, written below
+        # the metering's renders, written below: {frame: (channels, wall s, CPU s)}
+        metered: dict[int, tuple[dict[str, np.ndarray], float, float]] = {}
         stops = scene_exposure(bb, scene, camera, spec, scene_dir, work, metered) if "rgb" in passes else 0.0
         build_s += sum(metered.pop(f)[1] for f in sorted(set(metered) - set(frames)))  # metered, not written here
         gain = np.float32(2.0**stops)
@@ -246,18 +250,19 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             seconds = {"build": build_s + time.perf_counter() - t}
             build_s = 0.0  # the scene build is counted in the first frame rendered
             channels: dict[str, np.ndarray] = {}
+            cpu: dict[str, float] = {}  # CPU seconds of this process (every render thread), per stage
             if "rgb" in passes:
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 if f in metered:
-                    beauty, seconds["beauty"] = metered.pop(f)
+                    beauty, seconds["beauty"], cpu["beauty"] = metered.pop(f)
                 else:
                     beauty = beauty_channels(render_beauty(bb, scene, camera, spec, f, work))
-                    seconds["beauty"] = time.perf_counter() - t
+                    seconds["beauty"], cpu["beauty"] = time.perf_counter() - t, time.process_time() - c
                 channels.update({c: v * gain for c, v in beauty.items()})  # exposed (generator.exposure)
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             bb.configure_labels(scene, spec.render, frame_seed(spec, f))
             channels.update(label_channels(bb.render_to_channels(scene, work), passes, T))
-            seconds["labels"] = time.perf_counter() - t
+            seconds["labels"], cpu["labels"] = time.perf_counter() - t, time.process_time() - c
             t = time.perf_counter()
             rel = f"frames/{f:06d}.exr"
             attributes = {**exr_camera_attributes(K, T, width, height), EXPOSURE_ATTRIBUTE: float(stops)}
@@ -268,7 +273,7 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
                 preview = np.stack([channels[c] for c in CHANNELS["diffuse"]], axis=-1)
             write_png(scene_dir / "preview" / f"{f:06d}.png", srgb8(preview))
             seconds["write"] = time.perf_counter() - t
-            _emit(f, rel, passes, seconds)
+            _emit(f, rel, passes, seconds, cpu_seconds=cpu)
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
@@ -279,7 +284,7 @@ def exposure_key(spec: RoomSceneSpec) -> str:
 
 
 def scene_exposure(bb, scene, camera, spec: RoomSceneSpec, scene_dir: Path, work: Path,
-                   rendered: dict[int, tuple[dict[str, np.ndarray], float]] | None = None) -> float:
+                   rendered: dict[int, tuple[dict[str, np.ndarray], float, float]] | None = None) -> float:
     """The room's exposure (stops): the one recorded in ``scene_dir/exposure.json`` for this spec
     (``dataformat.beauty.recorded_exposure``), else metered here (:func:`meter_room`, its renders kept in
     ``rendered``) and recorded, the first process's record winning (``record_exposure``). So a resumed, retried or
@@ -302,20 +307,20 @@ def render_beauty(bb, scene, camera, spec: RoomSceneSpec, frame: int, work: Path
 
 
 def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path,
-               rendered: dict[int, tuple[dict[str, np.ndarray], float]] | None = None) -> float:
+               rendered: dict[int, tuple[dict[str, np.ndarray], float, float]] | None = None) -> float:
     """Exposure (stops) of a room (``generator.exposure``): its rule applied to the beauty renders of the frames
     ``meter_frames`` (:func:`render_beauty`, with the object-index pass, so the pixels of ``light_instances`` —
     sky, windows, lamps — are left out). Each render goes into ``rendered`` {frame: (``beauty_channels``,
-    seconds)}, so the frame loop writes it instead of rendering that frame again."""
+    wall seconds, CPU seconds)}, so the frame loop writes it instead of rendering that frame again."""
     from generator.exposure import exposure_stops, meter_frames, surface_pixels
 
     rgbs, surfaces = [], []
     for f in meter_frames(len(spec.camera.T_world_cam)):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         raw = render_beauty(bb, scene, camera, spec, f, work, object_index=True)
         ch = beauty_channels(raw)
         if rendered is not None:
-            rendered[f] = (ch, time.perf_counter() - t)
+            rendered[f] = (ch, time.perf_counter() - t, time.process_time() - c)
         rgbs.append(np.stack([ch[c] for c in "RGB"], axis=-1))
         surfaces.append(surface_pixels(raw["Object Index.X"], spec))
     return exposure_stops(np.stack(rgbs), np.stack(surfaces))
@@ -332,12 +337,13 @@ def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene
     seconds = {"build": time.perf_counter() - t}
     work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
     try:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         bb.configure_labels(scene, spec.render, frame_seed(spec, 0))
         raw = bb.render_to_channels(scene, work)
         raw = {k: v[::-1] for k, v in raw.items()}  # Blender's top row is +y; swatch rows run along +y
         channels = label_channels(raw, passes, None)
         seconds["labels"] = time.perf_counter() - t
+        cpu = {"labels": time.process_time() - c}
     finally:
         shutil.rmtree(work, ignore_errors=True)
     t = time.perf_counter()
@@ -345,7 +351,7 @@ def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene
     write_exr(scene_dir / rel, channels)
     write_png(scene_dir / "preview" / "000000.png", srgb8(np.stack([channels[c] for c in CHANNELS["diffuse"]], -1)))
     seconds["write"] = time.perf_counter() - t
-    _emit(0, rel, passes, seconds, scene_dir.name if name_scene else None)
+    _emit(0, rel, passes, seconds, scene_dir.name if name_scene else None, cpu_seconds=cpu)
 
 
 def render_scene(
