@@ -15,7 +15,7 @@ DEFAULT = load_definition(REPO / "manifests" / "default.toml")
 # crowded: the most objects a room takes, rooms of the two types with the most furniture, longer paths
 CROWDED = definition_from_dict(
     {**DEFAULT.to_dict(), "name": "crowded", "seed": 99, "rooms": {**DEFAULT.to_dict()["rooms"], "count": 2,
-                                                                    "frames": 20, "objects": [20, 40]}}
+                                                                    "frames": 20, "objects": [16, 40]}}
 )
 DEFINITIONS = {"tiny": TINY, "default": DEFAULT, "crowded": CROWDED}
 

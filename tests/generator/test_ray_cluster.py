@@ -49,7 +49,7 @@ ROOMS = textwrap.dedent(
     [rooms]
     count = 20
     frames = 1
-    objects = [1, 2]
+    objects = [2, 3]
     [splits]
     train = 0.8
     val = 0.1
