@@ -34,7 +34,8 @@ other, map, verdict, diff, ci95_low, ci95_high, p_holm, wall_s), ``errors.csv`` 
 ci95_low, ci95_high, wall_s: RMSE per map, the normal's angle in degrees, SSIM of linear and of sRGB-encoded albedos;
 flat model), ``table1.csv`` (the Table 1 layout: mean SSIM per map, one row per model and loss),
 ``runs.csv`` (model, loss, seed, steps, train_s, wall_s), ``curves.csv`` (SSIM on the
-first ``curve_swatches`` held-out swatches against training seconds), ``thesis_table1.csv``, ``notes.json``,
+first ``curve_swatches`` swatches of the val split — of the held-out split where it is val itself — and the first
+held-out rooms, against training seconds), ``thesis_table1.csv``, ``notes.json``,
 ``ssim_vs_time.png``; runs/ holds each run's config, checkpoint, loss curve and scores (a rerun resumes them).
 """
 
@@ -195,6 +196,16 @@ def _flat_data(dataset: str, train_ids: tuple[str, ...], held_ids: tuple[str, ..
     return _CACHE[key]
 
 
+def _curve_data(dataset: str, ids: tuple[str, ...]):
+    """The swatches ``ids`` {map: (S, C, H, W)} (cached per process): those the SSIM-against-time curves score."""
+    key = ("curve", dataset, ids)
+    if key not in _CACHE:
+        from method.train import load_swatches
+
+        _CACHE[key] = load_swatches(dataset, list(ids))
+    return _CACHE[key]
+
+
 def _s2m_data(dataset: str, train_ids: tuple[str, ...], held_ids: tuple[str, ...], stride: int):
     key = ("room", dataset, train_ids, held_ids, stride)
     if key not in _CACHE:
@@ -287,12 +298,11 @@ def run_job(job: dict) -> dict:
         side = min(train_sw["diffuse"].shape[-2:])
         task = FlatTask(_flat_task_config(prof, TRAINED[loss][0], side), train_sw,
                         source={"dataset": job["dataset"], "scenes": job["train_ids"]})
-        curve_idx = list(range(min(prof.curve_swatches, held_sw["diffuse"].shape[0])))
+        curve_sw = _curve_data(job["dataset"], tuple(job["curve_ids"]))
         capture_cfg = task.config.capture
 
         def evaluate(m):
-            return evaluate_flat(m, held_sw, views=prof.eval_views, seed=job["eval_seed"], config=capture_cfg,
-                                 indices=curve_idx)
+            return evaluate_flat(m, curve_sw, views=prof.eval_views, seed=job["eval_seed"], config=capture_cfg)
     else:
         train_seq, held_seq = _s2m_data(job["dataset"], tuple(job["train_ids"]), tuple(job["held_ids"]),
                                         prof.s2m_stride)
@@ -492,7 +502,11 @@ class MaterialsTrack(ReportFromItems):
             notes["skipped"]["flat"] = (f"flat swatches: {len(train_ids)} in train, {len(held_ids)} held out "
                                         "(need at least one of each)")
         else:
-            notes["held_out_split"]["flat"] = {"split": split, "train": train_ids, "held_out": held_ids}
+            # the curves (choices made while training) read the val split where the held-out one is test
+            val_ids = usable["flat"].get("val", []) if split == "test" else []
+            curve_ids = (val_ids or held_ids)[: prof.curve_swatches]
+            notes["held_out_split"]["flat"] = {"split": split, "train": train_ids, "held_out": held_ids,
+                                               "curve": {"split": "val" if val_ids else split, "scenes": curve_ids}}
             t0 = time.perf_counter()
             frames, errors = self._flat_baselines(ctx, train_ids, held_ids, t0)
             baseline_frames += frames
@@ -502,7 +516,7 @@ class MaterialsTrack(ReportFromItems):
             for loss in prof.losses:
                 for seed in prof.seeds:
                     jobs.append({**base, "model": "flat", "loss": loss, "seed": seed, "train_ids": train_ids,
-                                 "held_ids": held_ids, "loop_seed": ctx.seed * 1000 + seed,
+                                 "held_ids": held_ids, "curve_ids": curve_ids, "loop_seed": ctx.seed * 1000 + seed,
                                  "out_dir": str(out / "runs" / "flat" / loss / f"seed{seed}")})
 
         train_ids, held_ids, split = _split_scenes(usable["room"])
@@ -557,12 +571,18 @@ class MaterialsTrack(ReportFromItems):
             write_csv(out / "errors.csv", summarize_errors(errors))
         write_csv(out / "thesis_table1.csv", pd.DataFrame([{"loss": k, **v, "wall_s": float("nan")}  # not ours to time
                                                            for k, v in THESIS_TABLE1.items()]))
-        # the curves score the first curve_swatches held-out scenes: draw the baselines on those same scenes
+        # the baselines drawn on the curves' own scenes: flat from its curve swatches (val where there is one),
+        # Scan2Material from the first curve_swatches held-out rooms' scores
         curve_ids = {m: v["held_out"][: prof.curve_swatches] for m, v in notes["held_out_split"].items()
-                     if isinstance(v, dict) and "held_out" in v}
+                     if isinstance(v, dict) and "held_out" in v and m != "flat"}
         levels = scores[(scores["loss"].isin(BASELINES)) & (scores["map"] == "mean")]
         levels = levels[[sw in curve_ids.get(m, []) for m, sw in zip(levels["model"], levels["swatch"])]]
-        _plot(curves, levels.groupby(["model", "loss"], as_index=False)["ssim"].mean(), out / "ssim_vs_time.png")
+        levels = levels.groupby(["model", "loss"], as_index=False)["ssim"].mean()
+        if "flat" in notes["held_out_split"]:
+            flat = notes["held_out_split"]["flat"]
+            levels = pd.concat([self._flat_curve_levels(ctx, flat["train"], flat["curve"]["scenes"]), levels],
+                               ignore_index=True)
+        _plot(curves, levels, out / "ssim_vs_time.png")
         notes["wall_s"] = time.perf_counter() - t_start
         write_json(out / "notes.json", notes)
 
@@ -582,6 +602,20 @@ class MaterialsTrack(ReportFromItems):
             t = time.perf_counter()
             errors.append(_tidy_errors(map_errors(pred, held_sw), "flat", name, 0, held_ids, time.perf_counter() - t))
         return out, errors
+
+    @staticmethod
+    def _flat_curve_levels(ctx, train_ids, curve_ids) -> pd.DataFrame:
+        """Mean SSIM (model, loss, ssim) of the baselines on the flat curve swatches."""
+        from method.train import constant_maps, score_maps, train_mean_maps
+        from method.train.flat import oracle_constant_maps
+
+        train_sw = _curve_data(str(ctx.dataset_dir), tuple(train_ids))  # the same cache: the training swatches
+        curve_sw = _curve_data(str(ctx.dataset_dir), tuple(curve_ids))
+        preds = {"constant": constant_maps(curve_sw), "train_mean": train_mean_maps(train_sw, curve_sw),
+                 "oracle_constant": oracle_constant_maps(curve_sw)}
+        rows = [{"model": "flat", "loss": k, "ssim": float(score_maps(p, curve_sw)["mean"].double().mean())}
+                for k, p in preds.items()]
+        return pd.DataFrame(rows)
 
     @staticmethod
     def _flat_direct(ctx, prof, train_ids, held_ids, notes) -> None:
@@ -718,8 +752,9 @@ class MaterialsTrack(ReportFromItems):
         for k, v in notes.get("skipped", {}).items():
             items.append(f"- {k} skipped: {v}")
         items.append(Figure("ssim_vs_time.png", "SSIM against training time",
-                            "Mean SSIM on the first held-out scenes against training seconds; black lines: the "
-                            "baselines on the same scenes."))
+                            "Mean SSIM on the curve scenes (flat: the val split where the held-out split is test; "
+                            "notes.json names them) against training seconds; black lines: the baselines on the "
+                            "same scenes."))
         return items
 
 

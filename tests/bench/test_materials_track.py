@@ -34,11 +34,11 @@ TINY_DIRECT = md.DirectProfile(size=None, seeds=(0,), window=5, max_steps=10, ev
 TINY_LANDSCAPE = ml.LandscapeProfile(grid=7, samples=(1, 9), seeds=(0,), truths=1)
 
 
-def write_flat_dataset(root, n_train=5, n_test=3, size=24, seed=0):
+def write_flat_dataset(root, n_train=5, n_test=3, size=24, seed=0, n_val=2):
     """A dataset of flat swatches only (manifest + one EXR per swatch, channels of DESIGN.md)."""
-    sw = synthetic_swatches(n_train + n_test, size, torch.Generator().manual_seed(seed))
+    sw = synthetic_swatches(n_train + n_test + n_val, size, torch.Generator().manual_seed(seed))
     root.mkdir(parents=True, exist_ok=True)
-    for i in range(n_train + n_test):
+    for i in range(n_train + n_test + n_val):
         sid = f"flat_{i:04d}"
         rel = f"scenes/{sid}/frames/000000.exr"
         path = root / rel
@@ -50,9 +50,10 @@ def write_flat_dataset(root, n_train=5, n_test=3, size=24, seed=0):
         write_exr(path, ch)
         (root / f"scenes/{sid}/scene.json").write_text(json.dumps({"scene_id": sid, "family": "flat"}))
         append_manifest(root / "manifest.jsonl", {
-            "scene_id": sid, "family": "flat", "split": "train" if i < n_train else "test", "frame": 0,
+            "scene_id": sid, "family": "flat", "frame": 0,
+            "split": "train" if i < n_train else "test" if i < n_train + n_test else "val",
             "file": rel, "sha256": sha256_file(path), "passes": list(sw), "implied": {}, "seconds": {}, "seed": i})
-    seal(root, {"name": "flat-test", "totals": {"frames": n_train + n_test}})  # readers refuse an unsealed dataset
+    seal(root, {"name": "flat-test", "totals": {"frames": n_train + n_test + n_val}})  # readers refuse it unsealed
     return sw
 
 
@@ -114,7 +115,7 @@ def test_baselines_by_hand(run):
     ctx, _, sw = run
     scores = pd.read_csv(ctx.out_dir / "scores.csv")
     train = {k: v[:5] for k, v in sw.items()}
-    held = {k: v[5:] for k, v in sw.items()}
+    held = {k: v[5:8] for k, v in sw.items()}
     for name, pred in (("constant", constant_maps(held)), ("train_mean", train_mean_maps(train, held)),
                        ("oracle_constant", oracle_constant_maps(held))):
         want = map_ssim(pred, held)
@@ -191,7 +192,7 @@ def test_errors_by_hand(run):
     errors = pd.read_csv(ctx.out_dir / "errors.csv")
     assert list(errors.columns) == mt.ERROR_COLUMNS and mt.ERROR_COLUMNS[:7] == [
         "model", "loss", "map", "metric", "value", "ci95_low", "ci95_high"]  # DESIGN.md's schema
-    held = {k: v[5:].double().numpy() for k, v in sw.items()}
+    held = {k: v[5:8].double().numpy() for k, v in sw.items()}
     e = errors.set_index(["loss", "map", "metric"])
     # train_mean and constant predict the flat normal: the angle is the mean of acos(n_z) over each swatch's pixels
     want = np.degrees(np.arccos(np.clip(held["normal"][:, 2], -1, 1))).mean(axis=(1, 2)).mean()
@@ -244,6 +245,21 @@ def test_report_items_are_the_csvs(run):
     pd.testing.assert_frame_equal(land, pd.read_csv(ctx.out_dir / "landscape_summary.csv"))
     assert set(zip(land["loss"], land["n_samples"])) == {("L_R", 1), ("L_R", 9), ("L_DR", 1), ("L_DR", 9), ("L_IR", 0)}
     assert all(f"materials/landscape_{loss}.png" in text for loss in ("L_R", "L_DR", "L_IR"))
+
+
+@pytest.mark.slow
+def test_curves_read_the_val_split(run):
+    # the test split is read once, for the final scores; the curves (what training choices would be made on) score
+    # the val swatches, so their values are not the test scores of the same runs
+    ctx, _, sw = run
+    notes = json.loads((ctx.out_dir / "notes.json").read_text())
+    flat = notes["held_out_split"]["flat"]
+    assert flat["split"] == "test" and flat["curve"] == {"split": "val", "scenes": ["flat_0008"]}  # curve_swatches 1
+    curves = pd.read_csv(ctx.out_dir / "curves.csv")
+    scores = pd.read_csv(ctx.out_dir / "scores.csv")
+    assert set(scores["swatch"]) == {"flat_0005", "flat_0006", "flat_0007"}  # no val swatch in the final scores
+    last = curves.sort_values("step").groupby(["loss", "seed"]).last()["mean"]
+    assert len(last) == len(TINY.losses) * len(TINY.seeds) and last.between(0, 1).all()
 
 
 @pytest.mark.slow
