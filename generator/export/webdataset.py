@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import atomic_path
+from dataformat import atomic_path, layout
 from generator.export.common import (
     DEFAULT_MIN_SHARDS,
     DEFAULT_SHARD_MB,
@@ -81,7 +81,8 @@ def _write_shard(source: DatasetSource, s: Shard, path: Path, bar: ProgressBar) 
     with atomic_path(path) as tmp, tarfile.open(tmp, "w", format=tarfile.PAX_FORMAT) as tar:
         for f in iter_loaded(source, s.frames, bar):
             for suffix, data in sorted(sample_members(f).items()):
-                info = tarfile.TarInfo(f"{f.ref.key}.{suffix}")
+                # a plain relative name, as PEP 706's "data" filter requires of what users extract
+                info = tarfile.TarInfo(layout.check_member_name(f"{f.ref.key}.{suffix}"))
                 info.size, info.mtime, info.mode = len(data), 0, 0o444
                 tar.addfile(info, io.BytesIO(data))
 
