@@ -344,8 +344,9 @@ def test_tiny_export_card_shows_its_own_previews(tiny_dataset, tmp_path):
 
 
 def test_build_and_card_import_no_exporter():
-    """generator build writes the card: neither imports an exporter (hf, tum, webdataset, their staging), and the
-    card does not import the hf export that imports it (no cycle)."""
+    """generator build writes the card: neither imports an exporter (hf, tum, webdataset, their staging), nor does
+    the command `python -m generator build` (its parser names the exports' defaults only), and the card does not
+    import the hf export that imports it (no cycle)."""
     import subprocess
     import sys
 
@@ -353,6 +354,14 @@ def test_build_and_card_import_no_exporter():
             "print(sorted(m for m in sys.modules if m.startswith('generator.export')))\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True)
     assert set(json.loads(res.stdout.replace("'", '"'))) <= {"generator.export", "generator.export.source"}
+    code = ("import runpy, sys\n"
+            "sys.argv = ['generator', 'build', '--help']\n"
+            "try:\n    runpy.run_module('generator', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.startswith('generator.export')), file=sys.stderr)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, check=True)
+    loaded = set(json.loads(res.stderr.strip().splitlines()[-1].replace("'", '"')))
+    assert not loaded & {f"generator.export.{m}" for m in ("hf", "tum", "webdataset", "staging")}, loaded
     res = subprocess.run([sys.executable, "-c", "import generator.export.hf as h, generator.card as c; "
                           "assert h.beside_data_files is c.beside_data_files"], capture_output=True, text=True,
                          cwd=REPO)
