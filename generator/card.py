@@ -457,7 +457,8 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
         "## Maintenance",
         "",
         f"Regenerate the dataset with `python -m generator build DEFINITION.toml --out {source}` (resumable; "
-        f"DEFINITION.toml holds the definition above, the project's own are `manifests/{name}.toml`); check it with "
+        "DEFINITION.toml holds the definition above; the project's own datasets are defined in `manifests/`); check "
+        "it with "
         f"`python -m generator verify {source}`"
         + (f"; re-export with `{export['command']}`" if export else "")
         + ". Report problems on the project's issue tracker with the generator version above. The data carry no "
