@@ -78,3 +78,12 @@ def test_rows_with_the_same_count_share_their_configurations():
     b = torch.rand(4, generator=md._generator("direct", 0, 9, 1))
     c = torch.rand(4, generator=md._generator("direct", 0, 1, 1))
     assert torch.equal(a, b) and not torch.equal(a, c)
+
+
+def test_profiles_are_as_stated():
+    # default: every held-out swatch (no cap), 1 and 9 renders, the plateau rule with two decays; full: whole swatches
+    d, f = md.DIRECT_PROFILES["default"], md.DIRECT_PROFILES["full"]
+    assert d.max_swatches is None and d.size == 32 and len(d.seeds) >= 2 and d.decays == 2
+    assert f.size is None and f.max_swatches is None and len(f.seeds) >= 5
+    assert {n for _, n in md.DIRECT_ROWS.values()} == {0, 1, 9}
+    assert md.DIRECT_ROWS["L_R(1)"] == ("L_R", 1) and md.DIRECT_ROWS["L_DR"] == ("L_DR", 9)

@@ -66,3 +66,9 @@ def test_summary_from_the_cases(landscape):
     ir = df[df["loss"] == "L_IR"]
     assert (ir["n_minima"] == 1).all()
     assert (ir["distance"] <= 2**0.5 / (PROF.grid - 1)).all()
+
+
+def test_profiles_are_as_stated():
+    for name in ("quick", "default", "full"):
+        assert ml.LANDSCAPE_PROFILES[name].samples == (1, 3, 9)  # thesis Fig. 27: one sample, then more
+    assert ml.LANDSCAPE_PROFILES["default"].size == 1 and len(ml.LANDSCAPE_PROFILES["default"].seeds) >= 8
