@@ -23,11 +23,14 @@ import re
 from pathlib import Path, PurePosixPath
 
 __all__ = [
+    "CAMERAS_JSON",
     "CARD",
     "DATASET_JSON",
     "FRAMES_CSV",
     "MANIFEST",
+    "META_JSON",
     "SCENES",
+    "SCENE_JSON",
     "SHA256SUMS",
     "SCENE_ID_PATTERN",
     "cameras_file",
@@ -36,8 +39,10 @@ __all__ = [
     "check_scene_id",
     "exposure_file",
     "frame_file",
+    "frame_name",
     "meta_file",
     "preview_file",
+    "preview_name",
     "resolve",
     "scene_dir",
     "scene_file",
@@ -56,6 +61,27 @@ CARD = "README.md"
 SCENES = "scenes"
 
 
+SCENE_JSON = "scene.json"
+"""A scene folder's spec (every name below is relative to ``scenes/<scene_id>/``)."""
+META_JSON = "meta.json"
+CAMERAS_JSON = "cameras.json"
+
+
+def frame_name(frame: int) -> str:
+    """``frames/<frame:06d>.exr``, relative to the scene folder (what the worker writes there).
+
+    Example:
+        >>> frame_name(3), preview_name(3)
+        ('frames/000003.exr', 'preview/000003.png')
+    """
+    return f"frames/{int(frame):06d}.exr"
+
+
+def preview_name(frame: int) -> str:
+    """``preview/<frame:06d>.png``, relative to the scene folder."""
+    return f"preview/{int(frame):06d}.png"
+
+
 def scene_dir(scene_id: str) -> str:
     """``scenes/<scene_id>``.
 
@@ -68,17 +94,17 @@ def scene_dir(scene_id: str) -> str:
 
 def scene_file(scene_id: str) -> str:
     """``scenes/<scene_id>/scene.json``: the scene spec that was rendered."""
-    return f"{scene_dir(scene_id)}/scene.json"
+    return f"{scene_dir(scene_id)}/{SCENE_JSON}"
 
 
 def meta_file(scene_id: str) -> str:
     """``scenes/<scene_id>/meta.json``: what the build knows of the scene beyond its spec (split, index)."""
-    return f"{scene_dir(scene_id)}/meta.json"
+    return f"{scene_dir(scene_id)}/{META_JSON}"
 
 
 def cameras_file(scene_id: str) -> str:
     """``scenes/<scene_id>/cameras.json`` (rooms only; :mod:`dataformat.cameras`)."""
-    return f"{scene_dir(scene_id)}/cameras.json"
+    return f"{scene_dir(scene_id)}/{CAMERAS_JSON}"
 
 
 def exposure_file(scene_id: str) -> str:
@@ -91,12 +117,12 @@ def exposure_file(scene_id: str) -> str:
 
 def frame_file(scene_id: str, frame: int) -> str:
     """``scenes/<scene_id>/frames/<frame:06d>.exr``: every pass of one frame."""
-    return f"{scene_dir(scene_id)}/frames/{int(frame):06d}.exr"
+    return f"{scene_dir(scene_id)}/{frame_name(frame)}"
 
 
 def preview_file(scene_id: str, frame: int) -> str:
     """``scenes/<scene_id>/preview/<frame:06d>.png``: sRGB preview of rgb (of diffuse for swatches)."""
-    return f"{scene_dir(scene_id)}/preview/{int(frame):06d}.png"
+    return f"{scene_dir(scene_id)}/{preview_name(frame)}"
 
 
 SCENE_ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,127}")

@@ -162,7 +162,7 @@ def cameras_ok(root: Path, plan: ScenePlan) -> bool:
     swatches, which have none). Not covered by the manifest, so checked on its own."""
     if plan.family != "room":
         return True
-    path = root / "scenes" / plan.scene_id / "cameras.json"
+    path = root / layout.cameras_file(plan.scene_id)
     try:
         return json.loads(path.read_text()) == json.loads(json.dumps(cameras_json(json.loads(plan.spec_json))))
     except (OSError, json.JSONDecodeError):
@@ -176,10 +176,9 @@ def _write_scene(writer: DatasetWriter, plan: ScenePlan) -> None:
 
 
 def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str, Any]:
-    sdir = Path("scenes") / plan.scene_id
-    file_rel = (sdir / frame["file"]).as_posix()
-    preview = frame.get("preview") or f"preview/{int(frame['frame']):06d}.png"
-    preview_rel = (sdir / preview).as_posix()
+    sdir = layout.scene_dir(plan.scene_id)
+    file_rel = f"{sdir}/{frame['file']}"  # the worker names its files inside the scene folder (layout.frame_name)
+    preview_rel = f"{sdir}/{frame.get('preview') or layout.preview_name(frame['frame'])}"
     has_preview = (root / preview_rel).is_file()
     out = {
         "scene_id": plan.scene_id,
@@ -342,7 +341,7 @@ def build(
             skipped += len(plan.frames) - len(todo)
             step = shard_frames if shard_frames > 0 else max(len(todo), 1)
             for i in range(0, len(todo), step):
-                sdir = str((root / "scenes" / plan.scene_id).resolve())
+                sdir = str((root / layout.scene_dir(plan.scene_id)).resolve())
                 shards.append(Shard(plan.scene_id, sdir, tuple(todo[i : i + step])))
         shards = batch_flats(shards, {p.scene_id: p.family for p in plans}, FLAT_BATCH)
 

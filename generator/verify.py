@@ -301,7 +301,7 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
 
     specs = {}
     for _, _, sid in ids:
-        sj = root / "scenes" / sid / "scene.json"
+        sj = root / layout.scene_file(sid)
         if not sj.is_file():
             problems.append(f"{sj}: missing")
             continue
@@ -319,11 +319,11 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
     version = generator_version()
     if info.get("generator_version") == version and not version.endswith("-dirty"):
         for p in plan_scenes(defn):
-            if p.scene_id in specs and (root / "scenes" / p.scene_id / "scene.json").read_text() != p.spec_json:
+            if p.scene_id in specs and (root / layout.scene_file(p.scene_id)).read_text() != p.spec_json:
                 problems.append(f"{root / 'scenes' / p.scene_id / 'scene.json'}: differs from the spec this "
                                 "generator makes from the definition")
     for fam, _, sid in ids:
-        cams = root / "scenes" / sid / "cameras.json"
+        cams = root / layout.cameras_file(sid)
         if fam != "room" or sid not in specs:
             continue
         if not cams.is_file():

@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import ALL_PASSES, EXPOSURE_ATTRIBUTE, PASS_CHANNELS, atomic_path, atomic_write_json, write_exr
+from dataformat import ALL_PASSES, EXPOSURE_ATTRIBUTE, PASS_CHANNELS, atomic_path, atomic_write_json, layout, write_exr
 from dataformat.beauty import record_exposure, recorded_exposure
 from dataformat.cameras import cameras_dict, exr_camera_attributes
 from generator.camera import normals_world_to_cam
@@ -165,7 +165,7 @@ def frame_seed(spec: SceneSpec, frame: int) -> int:
 # ----------------------------------------------------------------------------------------------------
 def load_spec(scene_dir: Path) -> SceneSpec:
     """The validated spec of ``scene_dir/scene.json`` (a RoomSceneSpec or FlatSceneSpec)."""
-    path = scene_dir / "scene.json"
+    path = scene_dir / layout.SCENE_JSON
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no scene.json (expected SceneSpec.to_json() written by the pipeline)")
     try:
@@ -227,7 +227,7 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
     passes = list(spec.passes)
     t0 = time.perf_counter()
     cams = cameras_json(spec)
-    atomic_write_json(scene_dir / "cameras.json", cams, indent=1)
+    atomic_write_json(scene_dir / layout.CAMERAS_JSON, cams, indent=1)
     K, width, height = np.asarray(cams["K"]), cams["width"], cams["height"]  # the header camera (DESIGN.md)
     scene, camera = bb.build_scene(spec)
     _select_device(bb, scene, device)
@@ -264,14 +264,14 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             channels.update(label_channels(bb.render_to_channels(scene, work), passes, T))
             seconds["labels"], cpu["labels"] = time.perf_counter() - t, time.process_time() - c
             t = time.perf_counter()
-            rel = f"frames/{f:06d}.exr"
+            rel = layout.frame_name(f)
             attributes = {**exr_camera_attributes(K, T, width, height), EXPOSURE_ATTRIBUTE: float(stops)}
             write_exr(scene_dir / rel, channels, attributes=attributes)
             if "rgb" in passes:
                 preview = np.stack([channels[c] for c in "RGB"], axis=-1)
             else:
                 preview = np.stack([channels[c] for c in CHANNELS["diffuse"]], axis=-1)
-            write_png(scene_dir / "preview" / f"{f:06d}.png", srgb8(preview))
+            write_png(scene_dir / layout.preview_name(f), srgb8(preview))
             seconds["write"] = time.perf_counter() - t
             _emit(f, rel, passes, seconds, cpu_seconds=cpu)
     finally:
@@ -347,9 +347,9 @@ def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene
     finally:
         shutil.rmtree(work, ignore_errors=True)
     t = time.perf_counter()
-    rel = "frames/000000.exr"
+    rel = layout.frame_name(0)
     write_exr(scene_dir / rel, channels)
-    write_png(scene_dir / "preview" / "000000.png", srgb8(np.stack([channels[c] for c in CHANNELS["diffuse"]], -1)))
+    write_png(scene_dir / layout.preview_name(0), srgb8(np.stack([channels[c] for c in CHANNELS["diffuse"]], -1)))
     seconds["write"] = time.perf_counter() - t
     _emit(0, rel, passes, seconds, scene_dir.name if name_scene else None, cpu_seconds=cpu)
 

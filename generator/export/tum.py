@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import atomic_write_json, atomic_write_text
+from dataformat import atomic_write_json, atomic_write_text, layout
 from dataformat import tum as tumfmt
 from dataformat.tum import DEPTH_SCALE as TUM_DEPTH_SCALE
 from dataformat.tum import depth_to_png16
@@ -96,7 +96,7 @@ def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: ProgressBar) -
     from generator.worker import srgb8, write_png
 
     refs: list[FrameRef] = source.frames(scene_id=sid)
-    fps = frame_rate(source.spec(sid), str(source.root / "scenes" / sid / "scene.json"))
+    fps = frame_rate(source.spec(sid), str(source.root / layout.scene_file(sid)))
     cams = source.cameras(sid)
     cut, far = 0, 0.0
     for ref in refs:
