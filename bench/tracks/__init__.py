@@ -7,4 +7,5 @@ TRACKS = {
     "materials": "bench.tracks.materials:MaterialsTrack",
     "stability": "bench.tracks.stability:StabilityTrack",
     "scan2material": "bench.tracks.scan2material:Scan2MaterialTrack",
+    "longseq": "bench.tracks.longseq:LongSeqTrack",
 }

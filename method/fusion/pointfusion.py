@@ -357,7 +357,14 @@ def predict_constant_velocity(T_world_cam_before: torch.Tensor, T_world_cam_last
     motion ``T_before⁻¹ T_last`` (in the last camera's frame) applied once more. Differentiable."""
     check_shape(T_world_cam_before, "* 4 4", "T_world_cam_before")
     check_shape(T_world_cam_last, "* 4 4", "T_world_cam_last")
-    return T_world_cam_last @ se3_inverse(T_world_cam_before) @ T_world_cam_last
+    T = T_world_cam_last @ se3_inverse(T_world_cam_before) @ T_world_cam_last
+    # One Björck step R ← R (3I − RᵀR) / 2 takes ‖RᵀR − I‖ = ε to O(ε²): the product triples the inputs'
+    # rounding, and a chain of retries (each frame predicted from the last two) grew it ×2.4 per frame
+    # (3e-4 after 12 frames of a 24×32 sequence) without it; smooth, so gradients pass.
+    R = T[..., :3, :3]
+    eye = torch.eye(3, dtype=T.dtype, device=T.device)
+    R = R @ (1.5 * eye - 0.5 * R.transpose(-1, -2) @ R)
+    return torch.cat([torch.cat([R, T[..., :3, 3:]], -1), T[..., 3:, :]], -2)
 
 
 class PointFusion(torch.nn.Module):

@@ -404,6 +404,14 @@ class TestOdometry:
         assert torch.autograd.gradcheck(lambda x: predict_constant_velocity(se3_exp(x[:1]), se3_exp(x[1:])), (xi,))
         zero = torch.zeros(2, 6, dtype=F64, requires_grad=True)  # gradcheck at the identity
         assert torch.autograd.gradcheck(lambda x: predict_constant_velocity(se3_exp(x[:1]), se3_exp(x[1:])), (zero,))
+        # inputs off orthonormal by ε = 1e-4 (float32 rounding after many frames): the prediction is off by O(ε²),
+        # not the ~3ε of the bare product, so a chain of predictions does not grow it
+        bend = torch.eye(4, dtype=F64)
+        bend[0, 1] = 1e-4
+        P = predict_constant_velocity(T0 @ bend, T1 @ bend)
+        R = P[0, :3, :3]
+        assert (R.T @ R - torch.eye(3, dtype=F64)).abs().max() < 1e-7
+        torch.testing.assert_close(P, T2, rtol=0, atol=1e-3)  # still the repeated motion
 
     def test_constant_velocity_tracks_a_fast_orbit_the_previous_pose_loses(self):
         # single-level ICP without the wide-gate retry (odom_options levels=1, wide_gate_scale=None), whose basin
