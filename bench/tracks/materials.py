@@ -626,6 +626,10 @@ class MaterialsTrack(ReportFromItems):
         if dprof is None:
             notes["skipped"]["direct"] = f"no direct-optimisation sizes for profile {ctx.profile!r}"
             return
+        if all((Path(ctx.out_dir) / f).is_file() for f in ("direct.csv", "direct_scores.csv", "direct_ssim.png")):
+            # written last by run_direct: a resumed track (same key: same data, sources, profile) keeps them
+            notes["direct"] = {**dataclasses.asdict(dprof), "resumed": True}
+            return
         train_sw, held_sw = _flat_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids))
         t = time.perf_counter()
         run_direct(train_sw, held_sw, held_ids, dprof, convention=prof.convention, seed=ctx.seed,
@@ -640,6 +644,9 @@ class MaterialsTrack(ReportFromItems):
         lprof = LANDSCAPE_PROFILES.get(ctx.profile)
         if lprof is None:
             notes["skipped"]["landscape"] = f"no landscape sizes for profile {ctx.profile!r}"
+            return
+        if all((Path(ctx.out_dir) / f"landscape_{loss}.png").is_file() for loss in ("L_R", "L_DR", "L_IR")):
+            notes["landscape"] = {**dataclasses.asdict(lprof), "resumed": True}  # written last: kept on a resume
             return
         _, held_sw = _flat_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids))
         t = time.perf_counter()

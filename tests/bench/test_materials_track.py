@@ -267,9 +267,14 @@ def test_rerun_resumes_without_training_again(run):
     ctx, track, _ = run
     before = pd.read_csv(ctx.out_dir / "runs.csv")
     stamps = {p: p.stat().st_mtime_ns for p in (ctx.out_dir / "runs").rglob("checkpoint.pt")}
+    kept = ("direct_scores.csv", "direct.csv", "landscape.csv", "landscape_L_IR.png")
+    stamps.update({ctx.out_dir / f: (ctx.out_dir / f).stat().st_mtime_ns for f in kept})
     track.run(ctx)
     pd.testing.assert_frame_equal(pd.read_csv(ctx.out_dir / "runs.csv"), before)
-    assert {p: p.stat().st_mtime_ns for p in (ctx.out_dir / "runs").rglob("checkpoint.pt")} == stamps
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # nothing trained or optimised again
+    notes = json.loads((ctx.out_dir / "notes.json").read_text())
+    assert notes["direct"]["resumed"] and notes["landscape"]["resumed"]
+    assert "Maps optimised directly" in track.report(ctx.out_dir)
 
 
 def test_skips_dataset_without_material(tmp_path):
