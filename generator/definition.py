@@ -26,9 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from generator.decode import Checker, decode
+from generator.spec import ROOM_TYPES
 
 __all__ = [
     "MAX_PATH_POSES",
+    "MAX_MIN_OBJECTS",
     "MAX_PATH_S",
     "ROOM_OBJECTS_MIN",
     "DatasetDefinition",
@@ -70,8 +72,9 @@ class RoomSettings:
     frames: int
     """Frames per room (camera poses along the path), 1..10000."""
     objects: tuple[int, int] = (3, 12)
-    """[min, max] number of furniture/items per room (room shell not counted): min in ``ROOM_OBJECTS_MIN``,
-    min <= max <= 64 (a room holds fewer than max where no more fit, never fewer than min)."""
+    """[min, max] number of furniture/items per room (room shell not counted): ``ROOM_OBJECTS_MIN`` <= min <=
+    ``MAX_MIN_OBJECTS`` of the definition's room types, min <= max <= 64 (a room holds fewer than max where no more
+    fit, never fewer than min)."""
     path_rate_hz: float = 30.0
     """Sampling rate (Hz) of the handheld camera path, in (0, 1000]."""
     stride: int = 1
@@ -129,11 +132,14 @@ class DatasetDefinition:
 
 
 # ---------------------------------------------------------------------------------------------- validation
-ROOM_OBJECTS_MIN = (2, 16)
-"""Range of ``rooms.objects[0]`` that every room type meets (the sampler retries and relaxes a room that falls
-short, generator.sampling.attempts): a room of one object (its window) often cannot keep it in every frame's view,
-and bathrooms (7-11 m^2, the smallest type) run out of room for small items not far above 16.
-tests/generator/test_sampling_sweep.py plans definitions at both ends."""
+ROOM_OBJECTS_MIN = 2
+"""The smallest ``rooms.objects[0]``: a room of one object (its window) often cannot keep it in every frame's
+view."""
+MAX_MIN_OBJECTS = {"bedroom": 24, "living_room": 32, "office": 30, "kitchen": 30, "bathroom": 16}
+"""The largest ``rooms.objects[0]`` per room type (room i is of type ``generator.spec.ROOM_TYPES[i % 5]``): what
+that type is sure to hold (the sampler retries and relaxes a room that falls short, generator.sampling.attempts).
+A definition's bound is the least over the types its rooms have: 16 from 5 rooms on (bathrooms, 7-11 m^2, run out
+of room for small items). tests/generator/test_sampling_sweep.py plans every type at its bound."""
 MAX_PATH_S = 120.0
 """Longest camera path (s) that the sweep's tests plan (the walk has at most 200 waypoints,
 generator.sampling.camera_path)."""
@@ -168,9 +174,11 @@ def _validate(defn: DatasetDefinition, v: Checker) -> None:
         _int_range(v, "rooms.count", defn.rooms.count, 0, 1_000_000)
         _int_range(v, "rooms.frames", defn.rooms.frames, 1, 10_000)
         lo, hi = defn.rooms.objects
-        a, b = ROOM_OBJECTS_MIN
-        expected = f"[min, max] with {a} <= min <= {b} and min <= max <= 64"
-        v.check("rooms.objects", list(defn.rooms.objects), a <= lo <= b and lo <= hi <= 64, expected)
+        types = [ROOM_TYPES[i] for i in range(min(defn.rooms.count, len(ROOM_TYPES)))] or list(ROOM_TYPES)
+        tight = min(types, key=lambda t: MAX_MIN_OBJECTS[t])
+        b = MAX_MIN_OBJECTS[tight]
+        expected = f"[min, max] with {ROOM_OBJECTS_MIN} <= min <= {b} (what {tight} rooms hold) and min <= max <= 64"
+        v.check("rooms.objects", list(defn.rooms.objects), ROOM_OBJECTS_MIN <= lo <= b and lo <= hi <= 64, expected)
         rate = defn.rooms.path_rate_hz
         v.check("rooms.path_rate_hz", rate, 0 < rate <= 1000, "a rate in (0, 1000] Hz")
         _int_range(v, "rooms.stride", defn.rooms.stride, 1, 1000)
