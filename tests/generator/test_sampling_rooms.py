@@ -252,8 +252,8 @@ def test_full_path_bounds(definitions):
     captured = {}
     orig = room_mod.sample_camera
 
-    def spy(rng, b, settings, index):
-        cam = orig(rng, b, settings, index)
+    def spy(rng, b, settings, index, **relax):
+        cam = orig(rng, b, settings, index, **relax)
         captured["b"], captured["settings"], captured["cam"] = b, settings, cam
         return cam
 
