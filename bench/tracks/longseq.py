@@ -19,9 +19,9 @@ associate with; ``s_per_frame_10``: their median), at frames 100 and 300 (the me
 empty where the sequence is shorter), at the last frame (the median of the last 10), peak RSS (VmHWM) and its
 growth over the inputs, the map's size, ATE RMSE (tracked methods), drift per 100 frames (the mean translational
 relative pose error over Δ = min(100, L − 1) frames, × 100/Δ), the final map's exact mean surface error.
-per_frame.csv holds every frame's seconds and, at the checkpoints, the map size and RSS; targets.csv the rows of
-:meth:`targets`; one figure per depth condition (longseq_exact.png, longseq_structured_light.png) plots them
-against frames.
+per_frame.csv holds every frame's seconds (``wall_s``) and, at the checkpoints, the map size and RSS; targets.csv
+the rows of :meth:`targets`; one figure per depth condition (longseq_exact.png, longseq_structured_light.png)
+plots them against frames.
 """
 
 from __future__ import annotations
@@ -208,7 +208,7 @@ class LongSeqTrack(ReportFromItems):
         marks = {m["frame"]: m for m in res["checkpoints"]}
         err = np.linalg.norm(arrays["poses"][:, :3, 3] - gt[:, :3, 3], axis=1)  # frame 0 anchors both
         frames = pd.DataFrame({"condition": job.condition, "method": job.method, "mode": job.mode,
-                               "frame": np.arange(L), "s": res["frame_s"], "position_error_m": err,
+                               "frame": np.arange(L), "wall_s": res["frame_s"], "position_error_m": err,
                                "map_points": [marks.get(i, {}).get("map_points", np.nan) for i in range(L)],
                                "rss_mb": [marks.get(i, {}).get("rss_mb", np.nan) for i in range(L)]})
         return row, frames
@@ -275,7 +275,8 @@ class LongSeqTrack(ReportFromItems):
         pf = read_csv(out / "per_frame.csv")
         mem = LongSeqTrack.memory_rows(pf)
         if len(mem):
-            write_csv(out / "memory.csv", mem)
+            runs = read_csv(out / "measurements.csv")[["condition", "method", "mode", "wall_s"]]
+            write_csv(out / "memory.csv", mem.merge(runs, on=["condition", "method", "mode"], how="left"))
         for cond in CONDITIONS:
             sub = pf[pf["condition"] == cond]
             if not len(sub):
@@ -284,7 +285,7 @@ class LongSeqTrack(ReportFromItems):
             for (method, mode), g in sub.groupby(["method", "mode"], sort=False):
                 label = f"{method} ({mode})"
                 g = g.sort_values("frame")
-                axes[0, 0].plot(g["frame"], g["s"].rolling(5, min_periods=1).median(), label=label)
+                axes[0, 0].plot(g["frame"], g["wall_s"].rolling(5, min_periods=1).median(), label=label)
                 m = g.dropna(subset=["map_points"])
                 if m["map_points"].max() > 0:
                     axes[0, 1].plot(m["frame"], m["map_points"], ".-", label=label)

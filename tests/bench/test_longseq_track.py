@@ -110,7 +110,7 @@ def test_measure_runs_per_frame(tmp_path):
         rows[method] = row
         if method != "gradslam_fusion":
             assert row["status"] == "ok", row
-            assert len(frames) == 12 and (frames["s"] > 0).all()
+            assert len(frames) == 12 and (frames["wall_s"] > 0).all()
             assert frames["map_points"].notna().sum() == len(checkpoints(12))
     assert rows["ours_fusion"]["backward_s"] > 0 and rows["ours_fusion"]["map_points"] > 100
     assert rows["ours_fusion"]["surface_error_mean_m"] < 1e-3  # exact depth at the true poses
