@@ -8,6 +8,7 @@ from method.material.capture import CaptureConfig, CaptureSetup, capture
 from method.material.conventions import CONVENTIONS, DEFAULT_CONVENTION, LossConvention, get_convention
 from method.material.direct import DirectConfig, DirectResult, optimise_maps, render_error
 from method.material.estimators import MCEstimate, monte_carlo_expectation
+from method.material.landscape import loss_per_swatch, regional_minima, specular_roughness_landscape
 from method.material.lightview import LightView, sample_flat_lightview, sample_point_lightview
 from method.material.losses import (
     disentangled_reflection_loss,
@@ -35,6 +36,9 @@ __all__ = [
     "DirectResult",
     "optimise_maps",
     "render_error",
+    "loss_per_swatch",
+    "regional_minima",
+    "specular_roughness_landscape",
     "mixed_rendering_loss",
     "LightView",
     "MCEstimate",
