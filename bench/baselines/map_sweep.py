@@ -3,7 +3,8 @@
     python -m bench.baselines.map_sweep --sizes 120x160 240x320 --frames 32 --radii 0.01 0.0135 --one-sided both
     python -m bench.baselines.map_sweep --sizes 240x320 --frames 32 --radii --ceiling
     python -m bench.baselines.map_sweep --sizes 240x320 --radii 0.01 --one-sided yes --crease-deg 30 none
-    python -m bench.baselines.map_sweep --sizes 120x160 240x320 480x640 --frames 32 --radii --presets default plain
+    python -m bench.baselines.map_sweep --sizes 120x160 240x320 480x640 --frames 32 --radii --presets default plain \
+        --gradslam
 
 One row per (size, radius, one-sided normals, crease mask): PointFusion with ground-truth poses and the options of
 the track's merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point
@@ -11,7 +12,9 @@ voxel, 5×5 search), scored as the track scores its maps: points, recall and pre
 accuracy (m, to the ground-truth samples), mean surface error (m, exact), seconds per frame. ``--ceiling`` adds, per
 size, the unfused clouds of every pixel with a central-difference normal, every pixel with a one-sided normal, and
 every pixel with depth: the recall that no map made of those pixels can exceed. ``--presets`` adds a row per
-``PointFusion(preset=...)`` (method.fusion.pointfusion.PRESETS: "default", "plain"). Single-threaded, in this process
+``PointFusion(preset=...)`` (method.fusion.pointfusion.PRESETS: "default", "plain"); ``--gradslam`` a row of
+gradslam 0.1.0's fusion on the same frames, measured as the track measures it (``bench.baselines.measure`` in the
+venv of ``bench/baselines/gradslam_env.sh``, which must exist). Single-threaded, in this process
 (not a timing benchmark: the track's fresh-process rows are).
 """
 
@@ -59,9 +62,32 @@ def _ceiling_rows(frames, gt: np.ndarray, seq: dict[str, np.ndarray]) -> list[di
     return rows
 
 
+def _gradslam_row(seq: dict[str, np.ndarray], frames: int, gt: np.ndarray) -> dict:
+    """gradslam 0.1.0's fusion of the sequence in a fresh process of its venv (the geometry track's protocol)."""
+    import json
+    import os
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from bench.tracks.geometry import GRADSLAM_VENV, OPTIONS, REPO
+
+    with tempfile.TemporaryDirectory() as tmp:
+        np.savez(Path(tmp) / "in.npz", **seq)
+        spec = {"input": str(Path(tmp) / "in.npz"), "method": "gradslam_fusion", "frames": frames, "mode": "forward",
+                "options": OPTIONS["gradslam_fusion"], "output": str(Path(tmp) / "out.json")}
+        (Path(tmp) / "spec.json").write_text(json.dumps(spec))
+        subprocess.run([str(GRADSLAM_VENV / "bin" / "python"), "-m", "bench.baselines.measure",
+                        str(Path(tmp) / "spec.json")], cwd=REPO, check=True, capture_output=True,
+                       env=os.environ | {"OMP_NUM_THREADS": "1"})
+        res = json.loads((Path(tmp) / "out.json").read_text())
+        pts = np.load(Path(tmp) / "out.npz")["points"]
+    return dict(method="gradslam_fusion", s_per_frame=res["s_per_frame"], **_score(pts, gt, seq))
+
+
 def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sided: list[bool],
           ceiling: bool = False, crease_degs: tuple[float | None, ...] = (MERGE_CREASE_DEG,),
-          presets: tuple[str, ...] = ()) -> pd.DataFrame:
+          presets: tuple[str, ...] = (), gradslam: bool = False) -> pd.DataFrame:
     """The rows of the module docstring, one DataFrame."""
     from method.fusion.pointfusion import PointFusion
 
@@ -73,6 +99,8 @@ def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sid
         base = dict(size=f"{H}x{W}", frames=frames)
         if ceiling:
             rows += [base | r for r in _ceiling_rows(fr, gt, seq)]
+        if gradslam:
+            rows.append(base | _gradslam_row(seq, frames, gt))
         for name in presets:
             slam = PointFusion(odom="gt", preset=name)
             t0 = time.perf_counter()
@@ -106,13 +134,14 @@ def main(argv=None) -> None:
     p.add_argument("--crease-deg", nargs="+", default=[str(MERGE_CREASE_DEG)],
                    help="max_bend_deg of the merging rows, one run per value ('none': creases not masked)")
     p.add_argument("--presets", nargs="*", default=[], help="PointFusion presets to add a row for (default, plain)")
+    p.add_argument("--gradslam", action="store_true", help="add gradslam 0.1.0's row (needs its venv)")
     p.add_argument("--csv", help="also write the rows to this CSV")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     sizes = [tuple(int(v) for v in s.split("x")) for s in args.sizes]
     sides = {"no": [False], "yes": [True], "both": [False, True]}[args.one_sided]
     creases = tuple(None if c == "none" else float(c) for c in args.crease_deg)
-    df = sweep(sizes, args.frames, args.radii, sides, args.ceiling, creases, tuple(args.presets))
+    df = sweep(sizes, args.frames, args.radii, sides, args.ceiling, creases, tuple(args.presets), args.gradslam)
     print(df.to_string(index=False))
     if args.csv:
         df.to_csv(args.csv, index=False)
