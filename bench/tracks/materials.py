@@ -36,6 +36,7 @@ flat model), ``table1.csv`` (the Table 1 layout: mean SSIM per map, one row per 
 ``runs.csv`` (model, loss, seed, steps, train_s, wall_s), ``curves.csv`` (SSIM on the
 first ``curve_swatches`` swatches of the val split — of the held-out split where it is val itself — and the first
 held-out rooms, against training seconds), ``thesis_table1.csv``, ``notes.json``,
+``plateau.csv`` (per run: where its curve reached a plateau, :func:`plateau_table`),
 ``ssim_vs_time.png``; runs/ holds each run's config, checkpoint, loss curve and scores (a rerun resumes them).
 """
 
@@ -437,6 +438,51 @@ def claims_table(scores: pd.DataFrame, wall: pd.DataFrame | None = None,
     return pd.DataFrame(out, columns=CLAIM_COLUMNS)
 
 
+PLATEAU_TOL = 0.005
+"""Mean SSIM gain below which an evaluation does not count as progress (the plateau rule of :func:`plateau_table`)."""
+PLATEAU_PATIENCE = 2
+"""Evaluations without progress that make a plateau."""
+PLATEAU_COLUMNS = ["model", "loss", "seed", "plateau_step", "last_step", "best_mean", "final_mean", "reached",
+                   "wall_s"]
+
+
+def plateau_step(steps, values, tol: float = PLATEAU_TOL, patience: int = PLATEAU_PATIENCE) -> int | None:
+    """The plateau rule on one curve: the first evaluation step s_i such that none of the next ``patience``
+    evaluations raises the best value so far by more than ``tol``; None when the curve ends before that is known
+    (the run stopped before its plateau).
+
+    Args:
+        steps, values: (E,) evaluation steps (ascending) and the curve's values (higher is better).
+
+    Example:
+        >>> plateau_step([0, 100, 200, 300, 400], [0.50, 0.60, 0.603, 0.604, 0.70])  # 0.603, 0.604: < 0.6 + tol
+        100
+        >>> plateau_step([0, 100, 200], [0.5, 0.6, 0.7]) is None
+        True
+    """
+    steps, values = list(steps), [float(v) for v in values]
+    for i in range(len(values) - patience):
+        best = max(values[: i + 1])
+        if all(v <= best + tol for v in values[i + 1: i + 1 + patience]):
+            return int(steps[i])
+    return None
+
+
+def plateau_table(curves: pd.DataFrame) -> pd.DataFrame:
+    """plateau.csv: per run (model, loss, seed) of curves.csv, :func:`plateau_step` of its mean SSIM on the curve
+    scenes (val where there is one), the last evaluated step, the best and the final mean, ``reached`` (a plateau
+    was found) and ``wall_s`` (the run's evaluation seconds, from the curve's ``eval_s`` where it has one)."""
+    rows = []
+    for (model, loss, seed), g in curves.groupby(["model", "loss", "seed"], sort=False):
+        g = g.sort_values("step")
+        p = plateau_step(g["step"], g["mean"])
+        rows.append({"model": model, "loss": loss, "seed": int(seed), "plateau_step": p,
+                     "last_step": int(g["step"].iloc[-1]), "best_mean": float(g["mean"].max()),
+                     "final_mean": float(g["mean"].iloc[-1]), "reached": p is not None,
+                     "wall_s": float(g["eval_s"].sum()) if "eval_s" in g else float("nan")})
+    return pd.DataFrame(rows, columns=PLATEAU_COLUMNS)
+
+
 def wide_table(summary: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     """table1.csv: one row per (model, loss) in ROWS order with the mean SSIM per map (the Table 1 layout), the
     mean steps per run, n_seeds, n_swatches and the row's wall seconds (from summary.csv and runs.csv)."""
@@ -560,6 +606,8 @@ class MaterialsTrack(ReportFromItems):
         write_csv(out / "scores.csv", scores)
         write_csv(out / "runs.csv", runs_df)
         write_csv(out / "curves.csv", curves)
+        if len(curves):
+            write_csv(out / "plateau.csv", plateau_table(curves))
         summary = summarize_scores(scores, wall)
         write_csv(out / "summary.csv", summary)
         write_csv(out / "table1.csv", wide_table(summary, runs_df))
@@ -718,6 +766,13 @@ class MaterialsTrack(ReportFromItems):
         thesis = read_csv(out_dir / "thesis_table1.csv")
         items.append(Table(thesis, title="Thesis Table 1 (§4.5.1)", columns=("loss", *MAPS, "mean"),
                            caption="300K iterations on 1,850 maps, 200 test sets, GTX 1080 Ti; CPU seconds here."))
+        if (out_dir / "plateau.csv").exists():
+            items.append(Table(read_csv(out_dir / "plateau.csv"), title="Did training reach a plateau?",
+                               caption=f"Per run, on the SSIM-against-time curve (mean SSIM on the curve scenes): "
+                                       f"plateau_step = the first evaluation after which {PLATEAU_PATIENCE} "
+                                       f"evaluations raise the best mean by at most {PLATEAU_TOL}; reached = False: "
+                                       "the budget ended before that, the table is a snapshot of a run still "
+                                       "improving."))
         if (out_dir / "errors.csv").exists():
             items.append(Table(read_csv(out_dir / "errors.csv"), title="Map errors (flat)",
                                caption="rmse: per map, as stored (normals as unit vectors); angle_deg: mean angle "

@@ -237,6 +237,9 @@ def test_report_items_are_the_csvs(run):
     direct = tables["Maps optimised directly (thesis Figs. 26, 28)"].frame
     pd.testing.assert_frame_equal(direct, pd.read_csv(ctx.out_dir / "direct.csv"))
     assert set(direct["loss"]) == {md.START, *md.DIRECT_ROWS} and (direct["n_swatches"] == 3).all()
+    plateau = tables["Did training reach a plateau?"].frame
+    pd.testing.assert_frame_equal(plateau, pd.read_csv(ctx.out_dir / "plateau.csv"))
+    assert len(plateau) == len(TINY.losses) * len(TINY.seeds)
     errors = tables["Map errors (flat)"].frame
     pd.testing.assert_frame_equal(errors, pd.read_csv(ctx.out_dir / "errors.csv"))
     assert "materials/direct_maps.png" in text and (ctx.out_dir / "direct_maps.png").stat().st_size > 1000
@@ -295,3 +298,17 @@ def test_profiles_are_as_stated():
     assert len(d.seeds) >= 5 and d.eval_views == 10 and d.max_eval_swatches is None and d.losses == tuple(mt.TRAINED)
     assert f.flat_backbone == "deschaintre" and f.lr == 2e-5 and f.steps == 300_000 and f.flat_crop == 256
     assert dataclasses.asdict(d)["convention"] in ("thesis", "deschaintre")
+
+
+def test_plateau_rule_on_hand_made_curves():
+    # tol 0.005, patience 2: the first step whose next two evaluations stay within tol of the best so far
+    assert mt.plateau_step([0, 10, 20, 30], [0.1, 0.2, 0.204, 0.2049]) == 10
+    assert mt.plateau_step([0, 10, 20, 30], [0.1, 0.2, 0.206, 0.207]) is None  # +0.006: still progress at 20
+    assert mt.plateau_step([0, 10, 20, 30, 40], [0.3, 0.2, 0.25, 0.29, 0.9]) == 0  # falls count as no progress
+    assert mt.plateau_step([0, 10], [0.1, 0.1]) is None  # too short to tell
+    curves = pd.DataFrame({"model": "flat", "loss": ["L1"] * 4 + ["L_R"] * 3, "seed": 0,
+                           "step": [0, 10, 20, 30, 0, 10, 20], "mean": [0.1, 0.2, 0.204, 0.2049, 0.1, 0.2, 0.3],
+                           "eval_s": 0.5})
+    t = mt.plateau_table(curves).set_index("loss")
+    assert t.loc["L1", "plateau_step"] == 10 and bool(t.loc["L1", "reached"]) and t.loc["L1", "wall_s"] == 2.0
+    assert not bool(t.loc["L_R", "reached"]) and t.loc["L_R", "last_step"] == 20 and t.loc["L_R", "best_mean"] == 0.3
