@@ -635,13 +635,13 @@ class MaterialsTrack(ReportFromItems):
         write_json(out / "notes.json", notes)
 
     @staticmethod
-    def _flat_baselines(ctx, train_ids, held_ids, t0) -> list[pd.DataFrame]:
+    def _flat_baselines(ctx, train_ids, held_ids, t0) -> tuple[list[pd.DataFrame], list[pd.DataFrame]]:
+        """(score frames, error frames) of the three flat baselines on the held-out swatches."""
+        from method.metrics.maps import map_errors
         from method.train import constant_maps, score_maps, train_mean_maps
         from method.train.flat import oracle_constant_maps
 
         train_sw, held_sw = _flat_data(str(ctx.dataset_dir), tuple(train_ids), tuple(held_ids))
-        from method.metrics.maps import map_errors
-
         out, errors = [], []
         for name, pred in (("constant", constant_maps(held_sw)), ("train_mean", train_mean_maps(train_sw, held_sw)),
                            ("oracle_constant", oracle_constant_maps(held_sw))):
