@@ -18,7 +18,7 @@ import os
 import sys
 from pathlib import Path
 
-from dataformat import LockedError, checksums, layout
+from dataformat import LockedError, checksums, folder_lock, layout
 from generator.build import BuildError, build
 from generator.card import write_card
 from generator.definition import DefinitionError
@@ -73,10 +73,11 @@ def _card(args: argparse.Namespace) -> int:
         return 1
     from generator.material_report import SHEET
 
-    path = write_card(root)
-    if (root / layout.SHA256SUMS).is_file():  # keep SHA256SUMS covering the new card (only on a sealed build)
-        sums = checksums.read_sha256sums(root / layout.SHA256SUMS)
-        checksums.write_sha256sums(root, {k: v for k, v in sums.items() if k not in (layout.CARD, SHEET)})
+    with folder_lock(root, "card"):  # no build changes the folder meanwhile
+        path = write_card(root)
+        if (root / layout.SHA256SUMS).is_file():  # keep SHA256SUMS covering the new card (only on a sealed build)
+            sums = checksums.read_sha256sums(root / layout.SHA256SUMS)
+            checksums.write_sha256sums(root, {k: v for k, v in sums.items() if k not in (layout.CARD, SHEET)})
     print(path)
     return 0
 
