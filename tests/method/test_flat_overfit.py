@@ -1,0 +1,67 @@
+"""The thesis's overfit protocol (§4.5.2) as gates of the flat network's wiring: one swatch, the training path of
+method.train.flat (capture-like inputs, 1–3 views, FlatTask's start at the mean maps), Adam for a fixed number of
+steps, scored on 5 fixed inputs. Small sizes (32² swatch, a (8, 16) U-Net) so the pair runs in seconds on a CPU."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from method.material.capture import capture
+from method.metrics.maps import map_ssim
+from method.nets import FlatNetConfig
+from method.train.flat import FlatTask, FlatTaskConfig, flat_loss, synthetic_swatches
+
+STEPS = 300
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """One torch thread: these small convolutions gain nothing from two, and on a shared 2-core machine OpenMP's
+    spin-waiting made them over 10x slower (bench.tracks.materials.MaterialsProfile.threads)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _overfit(keys: tuple[str, ...]) -> dict[str, float]:
+    """SSIM per map after STEPS steps of the map L1 (the default convention) on the maps ``keys`` of one swatch."""
+    torch.manual_seed(0)
+    sw = synthetic_swatches(1, 32, torch.Generator().manual_seed(0))  # normal tilts up to 17°: relief to learn
+    cfg = FlatTaskConfig(loss="l1", batch=1, crop=None, min_views=1, max_views=3,
+                         net=FlatNetConfig(widths=(8, 16), global_width=8, features=8, head_width=8))
+    task = FlatTask(cfg, sw)
+    net = task.build_model()
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    g = torch.Generator().manual_seed(1)
+    cpu = torch.device("cpu")
+    for _ in range(STEPS):
+        target = task.sample(g, cpu)
+        views = int(torch.randint(cfg.min_views, cfg.max_views + 1, (1,), generator=g))
+        pred = net(capture(target, views, g, cfg.capture))
+        loss = flat_loss("l1", pred, {k: target[k] for k in keys}, n_renders=cfg.n_renders, generator=g,
+                         convention=cfg.convention)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    net.eval()
+    with torch.no_grad():
+        got = map_ssim(net(capture(sw, 5, torch.Generator().manual_seed(99), cfg.capture)), sw)
+    return {k: float(v) for k, v in got.items()}
+
+
+def test_normal_only_overfit_learns_the_normals():
+    # the flat normal scores 0.56 on this swatch; the normal term alone reaches 0.82 in 300 steps (measured): the data,
+    # the inputs and the normal head are wired so that normals can be learned
+    assert _overfit(("normal",))["normal"] > 0.75
+
+
+@pytest.mark.xfail(strict=True, reason="known: with all four L1 terms the other maps reach SSIM ≥ 0.99 in 300 steps "
+                                       "while the normal stays at 0.57 (flat normal: 0.56) — "
+                                       "the multi-term loss stalls the normals (needs loss balancing or per-map "
+                                       "heads); strict: this test fails once that is fixed, to be turned into a gate")
+def test_single_swatch_overfit_learns_every_map():
+    got = _overfit(("normal", "diffuse", "roughness", "specular"))
+    assert min(got[k] for k in ("diffuse", "roughness", "specular")) > 0.95
+    assert got["normal"] > 0.75
