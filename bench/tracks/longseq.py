@@ -282,16 +282,17 @@ class LongSeqTrack(ReportFromItems):
             if not len(sub):
                 continue
             fig, axes = new_figure(2, 2)
-            for (method, mode), g in sub.groupby(["method", "mode"], sort=False):
-                label = f"{method} ({mode})"
+            for k, ((method, mode), g) in enumerate(sub.groupby(["method", "mode"], sort=False)):
+                style = {"label": f"{method} ({mode})", "color": f"C{k % 10}",
+                         "linestyle": "--" if mode == "backward" else "-"}  # one colour per run in every panel
                 g = g.sort_values("frame")
-                axes[0, 0].plot(g["frame"], g["wall_s"].rolling(5, min_periods=1).median(), label=label)
+                axes[0, 0].plot(g["frame"], g["wall_s"].rolling(5, min_periods=1).median(), **style)
                 m = g.dropna(subset=["map_points"])
                 if m["map_points"].max() > 0:
-                    axes[0, 1].plot(m["frame"], m["map_points"], ".-", label=label)
-                axes[1, 0].plot(m["frame"], m["rss_mb"], ".-", label=label)
+                    axes[0, 1].plot(m["frame"], m["map_points"], marker=".", **style)
+                axes[1, 0].plot(m["frame"], m["rss_mb"], marker=".", **style)
                 if method in TRACKED:
-                    axes[1, 1].plot(g["frame"], 1e3 * g["position_error_m"], label=label)
+                    axes[1, 1].plot(g["frame"], 1e3 * g["position_error_m"], **style)
             for ax, (t, y) in zip(axes.flat, (("time per frame (rolling median of 5)", "s"),
                                               ("map size", "points"), ("memory", "RSS (MB)"),
                                               ("tracking", "position error (mm)"))):
