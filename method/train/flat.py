@@ -51,6 +51,8 @@ class FlatTaskConfig:
     """Side (px) of the random training crop; None trains on whole swatches."""
     n_renders: int = 9
     """Renders per sample for L_R / L_DR (published default 9)."""
+    normal_weight: float = 1.0
+    """Weight of the normal's map L1 term in the losses that have one (:data:`NORMAL_WEIGHTED`; 1: as published)."""
     capture: CaptureConfig = CaptureConfig()
     """How the input images are simulated (shared with the evaluation)."""
     net: FlatNetConfig = FlatNetConfig()
@@ -62,6 +64,8 @@ class FlatTaskConfig:
     def __post_init__(self):
         if self.loss not in FLAT_LOSSES:
             raise ValueError(f"loss: expected one of {FLAT_LOSSES}, got {self.loss!r}")
+        if self.normal_weight != 1.0 and self.loss not in NORMAL_WEIGHTED:
+            raise ValueError(f"normal_weight: loss {self.loss!r} has no map L1 term on the normal")
         if not 1 <= self.min_views <= self.max_views:
             raise ValueError(f"min_views, max_views: expected 1 <= min <= max, got {self.min_views}, {self.max_views}")
         get_convention(self.convention)
@@ -106,10 +110,31 @@ def load_swatches(root: str | Path, scene_ids: list[str]) -> dict[str, torch.Ten
     return stack_swatches([load_swatch(root, sid) for sid in scene_ids])
 
 
+NORMAL_WEIGHTED = {"l1": 1.0, "mixed": None, "integrated": 1.0}
+"""Losses that hold a map L1 term on the normal, mean |N̂ − N|, and its coefficient in them (None: the convention's
+``mixed_l1_weight``): the ones ``normal_weight`` can re-weight."""
+
+
 def flat_loss(name: str, pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor], *, n_renders: int,
-              generator: torch.Generator | None, convention: str = DEFAULT_CONVENTION) -> torch.Tensor:
-    """The training loss ``name`` (FLAT_LOSSES) of predicted against ground-truth maps, in ``convention``."""
+              generator: torch.Generator | None, convention: str = DEFAULT_CONVENTION,
+              normal_weight: float = 1.0) -> torch.Tensor:
+    """The training loss ``name`` (FLAT_LOSSES) of predicted against ground-truth maps, in ``convention``.
+
+    ``normal_weight`` w multiplies the normal's mean |N̂ − N| term of the losses of :data:`NORMAL_WEIGHTED` (it
+    adds (w − 1) · c · mean |N̂ − N|, c the term's coefficient in that loss); 1 leaves every loss as published.
+    """
     from method.material import losses
+
+    if normal_weight != 1.0:
+        if name not in NORMAL_WEIGHTED:
+            raise ValueError(f"normal_weight: {name!r} has no map L1 term on the normal; expected one of "
+                             f"{sorted(NORMAL_WEIGHTED)} (or normal_weight = 1)")
+        base = flat_loss(name, pred, target, n_renders=n_renders, generator=generator, convention=convention)
+        if "normal" not in target:
+            return base
+        c = NORMAL_WEIGHTED[name]
+        c = get_convention(convention).mixed_l1_weight if c is None else c
+        return base + (normal_weight - 1.0) * c * (pred["normal"] - target["normal"].detach()).abs().mean()
 
     kw = dict(n_renders=n_renders, generator=generator, convention=convention)
     if name == "l1":
@@ -172,7 +197,8 @@ class FlatTask:
         views = int(torch.randint(c.min_views, c.max_views + 1, (1,), generator=generator))
         images = capture(target, views, generator, c.capture)  # (B, V, 3, h, w)
         pred = model(images)
-        return flat_loss(c.loss, pred, target, n_renders=c.n_renders, generator=generator, convention=c.convention)
+        return flat_loss(c.loss, pred, target, n_renders=c.n_renders, generator=generator, convention=c.convention,
+                         normal_weight=c.normal_weight)
 
 
 def swatch_generator(seed: int, index: int) -> torch.Generator:

@@ -25,12 +25,14 @@ def one_thread():
     torch.set_num_threads(before)
 
 
-def _overfit(keys: tuple[str, ...]) -> dict[str, float]:
-    """SSIM per map after STEPS steps of the map L1 (the default convention) on the maps ``keys`` of one swatch."""
+def _overfit(keys: tuple[str, ...], normal_weight: float = 1.0) -> dict[str, float]:
+    """SSIM per map after STEPS steps of the map L1 (the default convention; the normal's term × ``normal_weight``)
+    on the maps ``keys`` of one swatch."""
     torch.manual_seed(0)
     sw = synthetic_swatches(1, 32, torch.Generator().manual_seed(0))  # normal tilts up to 17°: relief to learn
     cfg = FlatTaskConfig(loss="l1", batch=1, crop=None, min_views=1, max_views=3,
-                         net=FlatNetConfig(widths=(8, 16), global_width=8, features=8, head_width=8))
+                         net=FlatNetConfig(widths=(8, 16), global_width=8, features=8, head_width=8),
+                         normal_weight=normal_weight)
     task = FlatTask(cfg, sw)
     net = task.build_model()
     opt = torch.optim.Adam(net.parameters(), lr=3e-3)
@@ -41,7 +43,7 @@ def _overfit(keys: tuple[str, ...]) -> dict[str, float]:
         views = int(torch.randint(cfg.min_views, cfg.max_views + 1, (1,), generator=g))
         pred = net(capture(target, views, g, cfg.capture))
         loss = flat_loss("l1", pred, {k: target[k] for k in keys}, n_renders=cfg.n_renders, generator=g,
-                         convention=cfg.convention)
+                         convention=cfg.convention, normal_weight=cfg.normal_weight)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -65,3 +67,27 @@ def test_single_swatch_overfit_learns_every_map():
     got = _overfit(("normal", "diffuse", "roughness", "specular"))
     assert min(got[k] for k in ("diffuse", "roughness", "specular")) > 0.95
     assert got["normal"] > 0.75
+
+
+def test_single_swatch_overfit_with_the_normal_term_weighted():
+    # the same run with the normal's L1 term × 10 (FlatTaskConfig.normal_weight). Measured: normal 0.74 (× 1: 0.57,
+    # × 30: 0.85), the other maps ≥ 0.99 (× 30: ≥ 0.97): balancing the terms lets the normals be learned
+    got = _overfit(("normal", "diffuse", "roughness", "specular"), normal_weight=10.0)
+    assert min(got[k] for k in ("diffuse", "roughness", "specular")) > 0.95
+    assert got["normal"] > 0.7
+
+
+@pytest.mark.parametrize("name, coef", [("l1", 1.0), ("integrated", 1.0), ("mixed", 0.1)])
+def test_normal_weight_adds_the_stated_term(name, coef):
+    g = torch.Generator().manual_seed(3)
+    target = synthetic_swatches(2, 12, g)
+    pred = {k: v.clamp(0.05, 0.95) if k != "normal" else v for k, v in synthetic_swatches(2, 12, g).items()}
+    base = flat_loss(name, pred, target, n_renders=3, generator=torch.Generator().manual_seed(0))
+    got = flat_loss(name, pred, target, n_renders=3, generator=torch.Generator().manual_seed(0), normal_weight=4.0)
+    want = base + 3.0 * coef * (pred["normal"] - target["normal"]).abs().mean()  # (w − 1) · c · mean |N̂ − N|
+    assert got.item() == pytest.approx(want.item(), rel=1e-6)
+
+
+def test_normal_weight_is_refused_where_there_is_no_normal_term():
+    with pytest.raises(ValueError, match="no map L1 term on the normal"):
+        FlatTaskConfig(loss="rendering", normal_weight=2.0)
