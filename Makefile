@@ -10,7 +10,7 @@ STAMP    := $(VENV)/.installed
 # Extra arguments, e.g. make dataset ARGS="--executor ray --address auto"
 ARGS     ?=
 
-.PHONY: setup dataset benchmark tables publish test test-fast fuzz lint gradslam-env
+.PHONY: setup dataset benchmark tables publish test test-fast fuzz test-cluster lint gradslam-env
 
 setup: $(STAMP)
 
@@ -43,12 +43,16 @@ publish: $(STAMP)
 
 # The whole suite: tests/ and every docstring example of the packages (pyproject's pytest options).
 test: $(STAMP)
-	$(PYTHON) -m pytest -q -m "not fuzz" $(ARGS)
+	$(PYTHON) -m pytest -q -m "not fuzz and not cluster" $(ARGS)
 
 # The whole fuzz suite (docs/dataset.md, "Data safety"): mutated definitions and datasets at 3x the counts of
 # make test, and kill -9 at random moments of builds and exports; prints its counts tables.
 fuzz: $(STAMP)
 	FUZZ_SCALE=3 $(PYTHON) -m pytest -q -s tests/fuzz $(ARGS)
+
+# A build on a two-node Ray cluster started on this machine, a node and then the driver killed mid-build (minutes).
+test-cluster: $(STAMP)
+	$(PYTHON) -m pytest -q -m cluster $(ARGS)
 
 # The edit loop: everything but the Blender renders and the slow tests.
 test-fast: $(STAMP)

@@ -10,6 +10,9 @@ session with SIGKILL takes the node down as a machine loss would.
   build's.
 - driver loss: the build process killed mid-build; a re-run resumes, and no frame recorded before the kill is
   rendered again.
+
+It takes minutes (a local reference build, then two cluster builds of 20 rooms), so ``make test`` leaves it out:
+``make test-cluster`` runs it (docs/dataset.md, "Building on a Ray cluster").
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import pytest
 from dataformat import read_exr
 
 REPO = Path(__file__).resolve().parents[2]
-pytestmark = [pytest.mark.blender, pytest.mark.slow]
+pytestmark = [pytest.mark.blender, pytest.mark.slow, pytest.mark.cluster]
 pytest.importorskip("ray")
 RAY = str(Path(sys.executable).with_name("ray"))
 
