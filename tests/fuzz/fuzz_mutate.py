@@ -47,44 +47,44 @@ def mutate_definition(text: str, rng: np.random.Generator) -> tuple[str, str]:
         key = lines[i].split("=")[0].strip()
         value = str(rng.choice(EDGE_VALUES))
         lines[i] = f"{key} = {value}"
-        return f"{key} = {value}", "\n".join(lines) + "\n"
+        return f"edge value: {key} = {value}", "\n".join(lines) + "\n"
     if op == 1 and fields:  # a field is removed
         i = int(rng.choice(fields))
-        label = f"drop {lines[i].strip()}"
+        label = f"field dropped: {lines[i].strip()}"
         del lines[i]
         return label, "\n".join(lines) + "\n"
     if op == 2 and tables:  # a table is removed, or renamed
         i = int(rng.choice(tables))
         if rng.random() < 0.5:
-            label = f"drop table {lines[i]}"
+            label = f"table dropped: {lines[i]}"
             j = next((k for k in tables if k > i), len(lines))
             del lines[i:j]
         else:
-            label = f"rename table {lines[i]}"
+            label = f"table renamed: {lines[i]}"
             lines[i] = "[" + str(rng.choice(["room", "flats", "render.x", "splits.train", ""])) + "]"
         return label, "\n".join(lines) + "\n"
     if op == 3:  # an unknown field
         i = int(rng.integers(0, len(lines) + 1))
         lines.insert(i, f"{rng.choice(['extra', 'samples', 'seed', 'count'])}x = 1")
-        return "unknown field", "\n".join(lines) + "\n"
+        return "unknown field: x", "\n".join(lines) + "\n"
     if op == 4:  # duplicated line (TOML refuses a key defined twice)
         i = int(rng.integers(0, len(lines)))
         lines.insert(i, lines[i])
-        return f"duplicate {lines[i].strip()}", "\n".join(lines) + "\n"
+        return f"line duplicated: {lines[i].strip()}", "\n".join(lines) + "\n"
     if op == 5:  # bytes: truncated, NUL, invalid UTF-8 (as surrogate escapes written as bytes by the caller)
         cut = int(rng.integers(0, len(text)))
-        return f"truncated at {cut}", text[:cut]
+        return f"truncated: at {cut}", text[:cut]
     if op == 6:  # deep nesting
         depth = int(rng.choice([10, 200, 2000]))
-        return f"nested {depth}", text + "deep = " + "{ a = " * depth + "1" + " }" * depth + "\n"
+        return f"deep nesting: {depth}", text + "deep = " + "{ a = " * depth + "1" + " }" * depth + "\n"
     if op == 7:  # a split that no longer sums to 1, or a count of 0 everywhere
         if rng.random() < 0.5:
-            return "splits sum", re.sub(r"train = [0-9.]+", f"train = {rng.choice(['0.3', '0.99', '1.5'])}", text)
-        return "no scenes", re.sub(r"count = \d+", "count = 0", text)
+            return "splits not summing to 1: x", re.sub(r"train = [0-9.]+", f"train = {rng.choice(['0.3', '0.99', '1.5'])}", text)
+        return "no scenes: x", re.sub(r"count = \d+", "count = 0", text)
     # op 8: random printable garbage line
     junk = "".join(chr(int(c)) for c in rng.integers(32, 127, int(rng.integers(1, 40))))
     lines.insert(int(rng.integers(0, len(lines) + 1)), junk)
-    return f"junk {junk!r}", "\n".join(lines) + "\n"
+    return f"junk line: {junk!r}", "\n".join(lines) + "\n"
 
 
 # ------------------------------------------------------------------------------------------------ datasets

@@ -79,7 +79,7 @@ def test_fuzz_definitions(tmp_path, capsys):
         label, text = mutate_definition(sources[name], rng)
         path = tmp_path / f"m{i}.toml"
         path.write_text(text, encoding="utf-8", errors="surrogateescape")
-        c = rows.setdefault(label.split(" ")[0], Counter())
+        c = rows.setdefault(label.split(":")[0], Counter())
         c["cases"] += 1
         try:
             defn, plans = load_plan(path)
