@@ -79,7 +79,8 @@ def mutate_definition(text: str, rng: np.random.Generator) -> tuple[str, str]:
         return f"deep nesting: {depth}", text + "deep = " + "{ a = " * depth + "1" + " }" * depth + "\n"
     if op == 7:  # a split that no longer sums to 1, or a count of 0 everywhere
         if rng.random() < 0.5:
-            return "splits not summing to 1: x", re.sub(r"train = [0-9.]+", f"train = {rng.choice(['0.3', '0.99', '1.5'])}", text)
+            train = rng.choice(["0.3", "0.99", "1.5"])
+            return "splits not summing to 1: x", re.sub(r"train = [0-9.]+", f"train = {train}", text)
         return "no scenes: x", re.sub(r"count = \d+", "count = 0", text)
     # op 8: random printable garbage line
     junk = "".join(chr(int(c)) for c in rng.integers(32, 127, int(rng.integers(1, 40))))
