@@ -791,6 +791,11 @@ class MaterialsTrack(ReportFromItems):
                                        f"SSIM: mean over seeds × swatches with the crossed 95 % interval; "
                                        f"render_rmse: renders clipped to [0, 1] under {d.get('eval_renders')} fresh "
                                        "configurations; steps: mean over seeds; wall_s: the row's runs together."))
+            if (out_dir / "direct_targets.csv").exists():
+                items.append(Table(read_csv(out_dir / "direct_targets.csv"),
+                                   title="Direct optimisation: which losses land near the truth?",
+                                   caption="yes: every map's 95 % interval lies above SSIM 0.95; no: some map's "
+                                           "lies below it; else inconclusive (direct.csv's intervals)."))
             items.append(Figure("direct_maps.png", "Maps optimised directly (Fig. 28's layout)",
                                 "The first held-out swatch, seed 0: ground truth, the start, then each loss; the "
                                 "last column renders each row under one fresh configuration."))

@@ -18,8 +18,9 @@ Files (in the materials track's out_dir): ``direct_scores.csv`` (loss, seed, swa
 converged, wall_s: every score), ``direct.csv`` (DESIGN.md: loss, map, ssim_mean, ci95_low, ci95_high,
 render_rmse, n_swatches, steps, wall_s — the mean over seeds × swatches with the crossed 95 % interval of
 :func:`method.metrics.crossed_interval`; render_rmse the mean over the same; steps the mean over seeds; wall_s the
-row's runs together), ``direct_maps.png`` (Fig. 28's layout: the first held-out swatch, seed 0) and
-``direct_ssim.png`` (SSIM per map and row with its interval).
+row's runs together), ``direct_targets.csv`` (:func:`direct_targets`: does the row land within 0.05 SSIM of the
+truth on every map, decided by the intervals), ``direct_maps.png`` (Fig. 28's layout: the first held-out swatch,
+seed 0) and ``direct_ssim.png`` (SSIM per map and row with its interval).
 """
 
 from __future__ import annotations
@@ -47,6 +48,10 @@ DIRECT_ROWS = {  # row name -> (method.material.direct loss, fixed configuration
 START = "train_mean"
 DIRECT_COLUMNS = ["loss", "map", "ssim_mean", "ci95_low", "ci95_high", "render_rmse", "n_swatches", "steps", "wall_s"]
 SCORE_COLUMNS = ["loss", "seed", "swatch", "map", "ssim", "render_rmse", "steps", "converged", "wall_s"]
+TARGET_MARGIN = 0.05
+"""Fig. 28's question: does a loss land within this SSIM of the truth (SSIM 1) on every map?"""
+TARGET_COLUMNS = ["loss", "lands_near_truth", "maps_within", "maps_outside", "worst_map", "worst_ci95_low",
+                  "worst_ci95_high", "wall_s"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,6 +142,25 @@ def summarize_direct(scores: pd.DataFrame, wall: dict[str, float]) -> pd.DataFra
     return pd.DataFrame(out, columns=DIRECT_COLUMNS)
 
 
+def direct_targets(summary: pd.DataFrame, margin: float = TARGET_MARGIN) -> pd.DataFrame:
+    """direct_targets.csv: per row of direct.csv, whether it lands within ``margin`` SSIM of the truth on every
+    map, with its intervals: ``yes`` when every map's ci95_low ≥ 1 − margin, ``no`` when some map's ci95_high is
+    below 1 − margin, else ``inconclusive``; the maps whose interval lies above / below the line, the map of the
+    lowest SSIM with its interval, and the row's wall seconds. A bound that is NaN (no interval) decides nothing."""
+    line = 1.0 - margin
+    out = []
+    for loss, g in summary[summary["map"].isin(MAP_NAMES)].groupby("loss", sort=False):
+        within = [m for m, lo in zip(g["map"], g["ci95_low"]) if lo >= line]
+        outside = [m for m, hi in zip(g["map"], g["ci95_high"]) if hi < line]
+        verdict = "yes" if len(within) == len(g) else "no" if outside else "inconclusive"
+        worst = g.loc[g["ssim_mean"].idxmin()]
+        out.append({"loss": loss, "lands_near_truth": verdict, "maps_within": " ".join(within) or "-",
+                    "maps_outside": " ".join(outside) or "-", "worst_map": worst["map"],
+                    "worst_ci95_low": float(worst["ci95_low"]), "worst_ci95_high": float(worst["ci95_high"]),
+                    "wall_s": float(g["wall_s"].iloc[0])})
+    return pd.DataFrame(out, columns=TARGET_COLUMNS)
+
+
 def run_direct(train_sw: dict[str, torch.Tensor], held_sw: dict[str, torch.Tensor], held_ids: list[str],
                prof: DirectProfile, *, convention: str, seed: int, out_dir: Path) -> pd.DataFrame:
     """Run every row of :data:`DIRECT_ROWS` (and the start) on the held-out swatches and write the files of the
@@ -182,6 +206,7 @@ def run_direct(train_sw: dict[str, torch.Tensor], held_sw: dict[str, torch.Tenso
     summary = summarize_direct(scores, wall)
     write_csv(out_dir / "direct_scores.csv", scores)
     write_csv(out_dir / "direct.csv", summary)
+    write_csv(out_dir / "direct_targets.csv", direct_targets(summary))
     gt0 = {k: v[:1] for k, v in held.items()}
     plot_direct_maps(gt0, first, fresh_lightview(gt0, 1, seed), out_dir / "direct_maps.png",
                      title=f"held-out swatch {ids[0]}, seed {min(prof.seeds)}")

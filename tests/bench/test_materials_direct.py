@@ -87,3 +87,28 @@ def test_profiles_are_as_stated():
     assert f.size is None and f.max_swatches is None and len(f.seeds) >= 5
     assert {n for _, n in md.DIRECT_ROWS.values()} == {0, 1, 9}
     assert md.DIRECT_ROWS["L_R(1)"] == ("L_R", 1) and md.DIRECT_ROWS["L_DR"] == ("L_DR", 9)
+
+
+def test_targets_by_hand():
+    # a: every interval above 0.95 -> yes; b: roughness's interval below -> no; c: one interval across -> inconclusive;
+    # d: no interval (NaN bounds) decides nothing -> inconclusive
+    rows = []
+    for loss, rough in (("a", (0.97, 0.96, 0.98)), ("b", (0.90, 0.85, 0.94)), ("c", (0.95, 0.93, 0.97)),
+                        ("d", (0.99, float("nan"), float("nan")))):
+        for m in ("normal", "diffuse", "specular"):
+            rows.append({"loss": loss, "map": m, "ssim_mean": 0.99, "ci95_low": 0.985, "ci95_high": 0.995,
+                         "wall_s": 1.0})
+        rows.append({"loss": loss, "map": "roughness", "ssim_mean": rough[0], "ci95_low": rough[1],
+                     "ci95_high": rough[2], "wall_s": 1.0})
+        rows.append({"loss": loss, "map": "mean", "ssim_mean": 0.0, "ci95_low": 0.0, "ci95_high": 0.0, "wall_s": 1.0})
+    t = md.direct_targets(pd.DataFrame(rows)).set_index("loss")
+    assert list(t.columns) == md.TARGET_COLUMNS[1:]
+    assert t["lands_near_truth"].to_dict() == {"a": "yes", "b": "no", "c": "inconclusive", "d": "inconclusive"}
+    assert t.loc["b", "maps_outside"] == "roughness" and t.loc["b", "maps_within"] == "normal diffuse specular"
+    assert t.loc["b", "worst_map"] == "roughness" and t.loc["b", "worst_ci95_high"] == 0.94  # "mean" is not a map
+
+
+def test_targets_file_is_written(direct):
+    out, summary, *_ = direct
+    pd.testing.assert_frame_equal(pd.read_csv(out / "direct_targets.csv"), md.direct_targets(summary),
+                                  check_dtype=False)

@@ -237,6 +237,8 @@ def test_report_items_are_the_csvs(run):
     direct = tables["Maps optimised directly (thesis Figs. 26, 28)"].frame
     pd.testing.assert_frame_equal(direct, pd.read_csv(ctx.out_dir / "direct.csv"))
     assert set(direct["loss"]) == {md.START, *md.DIRECT_ROWS} and (direct["n_swatches"] == 3).all()
+    targets = tables["Direct optimisation: which losses land near the truth?"].frame
+    pd.testing.assert_frame_equal(targets, pd.read_csv(ctx.out_dir / "direct_targets.csv"))
     plateau = tables["Did training reach a plateau?"].frame
     pd.testing.assert_frame_equal(plateau, pd.read_csv(ctx.out_dir / "plateau.csv"))
     assert len(plateau) == len(TINY.losses) * len(TINY.seeds)
