@@ -348,6 +348,41 @@ def fuse_frame(
     return Pointclouds.from_packed(packed(attrs), packed(feats), lengths, timestep=t + 1)
 
 
+VIEW_MARGIN = 0.25
+"""Frame-to-model odometry aligns the live frame to the map points that its start pose (or the retry's) sees
+within this fraction of the image's width and height beyond each border (and in front of the camera): ICP
+pairs projectively, so the others cannot pair unless the frame moves by more than that (0.25 of a 70° image:
+~17°) — and each of its iterations would project them all, a cost that grew with the map (3.6× the time per
+frame from frame 10 to 100 on the long-sequence track's 120×160 loop before this cull)."""
+
+
+def _near_view(target, T_world_cam: torch.Tensor, K: torch.Tensor, H: int, W: int):
+    """The OdometryTarget's points (B, M) seen from any of the poses T_world_cam (S, B, 4, 4) or (B, 4, 4) with
+    intrinsics K (B, 3, 3) within :data:`VIEW_MARGIN` of the image: a compacted target (B, M' ≤ M), padded."""
+    from method.odometry.base import OdometryTarget
+
+    T = T_world_cam.detach() if T_world_cam.dim() == 4 else T_world_cam.detach()[None]  # (S, B, 4, 4)
+    T_cw = se3_inverse(T)
+    p = target.points_world.detach()  # (B, M, 3)
+    pc = p[None] @ T_cw[..., :3, :3].transpose(-1, -2) + T_cw[..., None, :3, 3]  # (S, B, M, 3) camera frames
+    z = pc[..., 2]
+    Kd = K.detach()[None, :, None]  # (1, B, 1, 3, 3)
+    zs = z.clamp_min(1e-9)
+    u = Kd[..., 0, 0] * pc[..., 0] / zs + Kd[..., 0, 2]
+    v = Kd[..., 1, 1] * pc[..., 1] / zs + Kd[..., 1, 2]
+    mu, mv = VIEW_MARGIN * W, VIEW_MARGIN * H
+    seen = ((z > 0) & (u >= -mu) & (u <= W - 1 + mu) & (v >= -mv) & (v <= H - 1 + mv)).any(0) & target.valid
+    counts = seen.sum(1)  # (B,)
+    M = int(counts.max())
+    if M == target.valid.shape[1]:
+        return target
+    order = torch.argsort((~seen).to(torch.int8), dim=1, stable=True)[:, :M]  # (B, M') the seen points first
+    take = lambda x: x.gather(1, order[..., None].expand(-1, -1, x.shape[-1]) if x.dim() == 3 else order)  # noqa: E731
+    valid = torch.arange(M, device=counts.device)[None] < counts[:, None]  # (B, M')
+    return OdometryTarget(take(target.points_world), take(target.normals_world), valid,
+                          None if target.intensity is None else take(target.intensity))
+
+
 MOTION_MODELS = ("constant_velocity", "none")
 """Initial pose of frame i's odometry: the last motion repeated, or the previous pose."""
 
@@ -509,8 +544,10 @@ class PointFusion(torch.nn.Module):
             if colored and colors is None:
                 raise ValueError("pointclouds.colors_padded: the colour term (color_weight > 0) needs the map's "
                                  "colours")
-            target = OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded, pointclouds.padded_mask,
-                                    luminance(colors) if colored else None)
+            target = _near_view(OdometryTarget(pointclouds.points_padded, pointclouds.normals_padded,
+                                               pointclouds.padded_mask, luminance(colors) if colored else None),
+                                T_init if T_retry is None else torch.stack([T_init, T_retry]), live_frame.K,
+                                *live_frame.shape[2:])
         else:
             Vp, Np, okp = (m[:, -1:] for m in prev_frame.vertex_normal_maps(max_depth_jump=cfg.max_depth_jump))
             target = OdometryTarget.from_frame(LiveFrame(Vp[:, 0], Np[:, 0], okp[:, 0], prev_frame.K,

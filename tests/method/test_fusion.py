@@ -727,3 +727,30 @@ def test_merge_rule_ring_by_ring_against_naive_loop(S_px, batch_max, monkeypatch
                 break
         assert int(got[i]) == want, (i, int(got[i]), want)
     assert (got >= 0).sum() > 0.3 * H * W and (got < 0).any()  # both outcomes occur
+
+
+def test_near_view_keeps_the_points_the_start_pose_sees():
+    # camera at the origin looking along +z (identity pose), 10 × 10 image, f = 10, principal point (4.5, 4.5): a
+    # point projects inside the image widened by VIEW_MARGIN = 0.25 · 10 = 2.5 px per side iff |x/z| ≤ 0.7
+    from method.fusion.pointfusion import VIEW_MARGIN, _near_view
+    from method.odometry.base import OdometryTarget
+
+    assert VIEW_MARGIN == 0.25
+    K = torch.tensor([[[10.0, 0, 4.5], [0, 10.0, 4.5], [0, 0, 1]]], dtype=F64).expand(2, 3, 3)
+    pts = torch.tensor([[[0.0, 0, 1], [0.69, 0, 1], [0.71, 0, 1], [0, 0, -1], [0.1, 0.1, 2]]], dtype=F64)
+    pts = pts.expand(2, 5, 3).clone()
+    pts[1, 4] = torch.tensor([5.0, 0, 1], dtype=F64)  # the second cloud's last point out of view
+    valid = torch.tensor([[True] * 5, [True, True, True, True, True]])
+    tgt = OdometryTarget(pts, torch.zeros_like(pts), valid, pts[..., 0].clone())
+    T = torch.eye(4, dtype=F64).expand(2, 4, 4)
+    out = _near_view(tgt, T, K, 10, 10)
+    assert out.points_world.shape == (2, 3, 3)
+    assert out.valid.tolist() == [[True, True, True], [True, True, False]]
+    torch.testing.assert_close(out.points_world[0], pts[0, [0, 1, 4]])
+    torch.testing.assert_close(out.points_world[1, :2], pts[1, :2])
+    torch.testing.assert_close(out.intensity[0], pts[0, [0, 1, 4], 0])
+    # a second start pose 1 m to the right sees the point at x = 0.71 as well (x/z from there: −0.29)
+    T2 = torch.eye(4, dtype=F64).repeat(2, 1, 1)
+    T2[:, 0, 3] = 1.0
+    both = _near_view(tgt, torch.stack([T, T2]), K, 10, 10)
+    assert both.valid.sum(1).tolist() == [4, 3]
