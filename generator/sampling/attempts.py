@@ -10,7 +10,7 @@ attempt. Attempts run in :data:`STEPS`, :data:`RETRIES` per step, each step rela
        crowded placements);
     2. "larger room, whole recipe": the floor area range of the room type scaled by ``ROOMY_AREA``, every piece
        of the type's recipe tried (the optional pieces are the tops small items stand on: a bathroom without its
-       nightstand holds 12-13 objects) and ``ROOMY_MISSES`` failed draws of small items allowed instead of 40;
+       nightstand has none) and ``ROOMY_MISSES`` failed draws of small items allowed instead of 40;
     3. "slower walk, one object in view": the walking speed U[0.15, 0.3] m/s instead of U[0.25, 0.5] (a shorter
        path for the same frames), and every stored frame needs 1 furniture object in view instead of 3.
 
@@ -21,8 +21,8 @@ attempt is the room the scene seed always gave. A room from a later attempt reco
 gives the same rooms, byte for byte.
 
 What no step can meet is refused when the definition is loaded (``generator.definition``: the object minimum
-and the path length); the seed sweep in tests/generator/test_sampling_sweep.py checks that the definitions in
-manifests/ plan for seeds 0-199.
+and the path length); tests/generator/test_sampling_sweep.py plans tiny and default for seeds 0-199, every room
+of full and scan, and definitions at the limits.
 """
 
 from __future__ import annotations
