@@ -6,7 +6,7 @@ the contact sheet ``contact_sheet.png``) is measured from the frames by ``genera
 renderer writes the card of a Parquet export (``export hf DIR --out OUT``), which is true for *that* folder: its
 previews and contact sheet are copied into it and linked relatively, its "Files" lists what the export holds,
 and its commands name the dataset it was made from. The tests check every claim against the code or the
-libraries (the beauty's BSDF against ``generator.blender_backend``, the dtypes of :data:`HF_READS` against
+libraries (the beauty's BSDF against ``generator.render.blender.materials``, the dtypes of :data:`HF_READS` against
 ``datasets``, the split sizes against ``load_dataset``) and render the Markdown with a CommonMark parser whose
 every relative link must resolve. Layout:
 
@@ -45,7 +45,7 @@ EXPORT_SUMMARY = "export.json"
 """The summary an export writes into its folder (``generator.export.common.SUMMARY``)."""
 
 BEAUTY_DISTRIBUTION = "GGX"
-"""The Principled BSDF's microfacet distribution in the beauty render, as ``generator.blender_backend`` sets it
+"""The Principled BSDF's microfacet distribution in the beauty render, as ``generator.render.blender.materials`` sets it
 (``_DISTRIBUTION``; the card's test checks they agree): Blender's single-scattering GGX."""
 
 _DISTRIBUTION_TEXT = {"GGX": "single-scattering GGX", "MULTI_GGX": "multiple-scattering GGX"}

@@ -1,12 +1,13 @@
 """Render one scene directory: the generator's render entry point :func:`render_scene` and its process.
 
 ``python -m generator.worker SCENE_DIR [--frames 0 1 ...] [--force-passes PASS ...] [--device cpu|gpu]``
-reads ``SCENE_DIR/scene.json`` (``SceneSpec.to_json()``) and calls :func:`render_scene`, which builds the
-scene in Blender (``generator.blender_backend``, by the spec's type), and per frame renders the beauty pass,
-then the label passes in their own cheap render, and writes atomically (temp name, then ``os.replace``):
+reads ``SCENE_DIR/scene.json`` (``SceneSpec.to_json()``) and calls :func:`render_scene`, which opens the
+scene in a renderer (``generator.render.Renderer``; Blender's, ``generator.render.blender``, by default), asks it
+per frame for the beauty channels, then the label channels (their own cheap render), and writes atomically
+(temp name, then ``os.replace``):
 
 * ``frames/%06d.exr`` — one single-part EXR with the passes in ``spec.passes`` (DESIGN.md channel
-  names; see :func:`label_channels`),
+  names; see ``generator.render.blender.channels.label_channels``),
 * ``preview/%06d.png`` — sRGB preview of ``rgb`` (or of ``diffuse`` for flat swatches),
 * ``cameras.json`` (rooms) — exported from the spec, never read back from Blender,
 * ``exposure.json`` (rooms) — the scene's exposure, metered once (``dataformat.beauty.EXPOSURE_FILE``).
@@ -14,9 +15,13 @@ then the label passes in their own cheap render, and writes atomically (temp nam
 bpy's state leaks from scene to scene (memory, and crashes after many), so every scene is rendered by a process
 of its own running this module (``generator build`` and the render track start one per scene) — except flat
 swatches, whose process start (Python, ``import bpy``) costs more than their render: ``python -m generator.worker
-FLAT_DIR FLAT_DIR ...`` renders several in turn, each in a fresh factory-settings scene (``new_scene``), and their
+FLAT_DIR FLAT_DIR ...`` renders several in turn, each in a fresh factory-settings scene (``Renderer.open``), and their
 FRAME lines carry ``"scene"`` = the directory's name (``generator build`` batches FLAT_BATCH per process).
 ``--force-passes`` renders passes the plan leaves out as well (e.g. every pass, to measure what planning saves).
+
+This module is the process loop only: Blender's channel names, settings and scene building live in
+``generator.render.blender``; what reaches the worker is channels in the dataset's names
+(``dataformat.PASS_CHANNELS``).
 
 Rooms are exposed (``generator.exposure``): before the first frame the worker meters the scene (the beauty renders
 of ``meter_frames``, which the frame loop then writes instead of rendering them again) and stores the beauty times
@@ -48,9 +53,7 @@ import functools
 import hashlib
 import json
 import os
-import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -61,69 +64,17 @@ import numpy as np
 from dataformat import ALL_PASSES, EXPOSURE_ATTRIBUTE, PASS_CHANNELS, atomic_path, atomic_write_json, layout, write_exr
 from dataformat.beauty import record_exposure, recorded_exposure
 from dataformat.cameras import cameras_dict, exr_camera_attributes
-from generator.camera import normals_world_to_cam
+from generator.render import OpenScene, Renderer
 from generator.spec import FlatSceneSpec, RoomSceneSpec, SceneSpec
 from generator.svbrdf.preview import srgb8  # the one sRGB encoding of the generator (previews, contact sheet)
 
 #: DESIGN.md channel names per pass.
 CHANNELS = PASS_CHANNELS
-#: Blender's Depth pass holds 1e10 where the ray hits nothing; DESIGN.md stores 0 there.
-_NO_HIT_DEPTH = 1e9
 
 
 # ----------------------------------------------------------------------------------------------------
-# Pure conversions (no bpy): Blender pass channels -> DESIGN.md channels
+# Writing (the renderer's channels → EXR, preview, cameras.json)
 # ----------------------------------------------------------------------------------------------------
-def beauty_channels(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """``R G B`` (H, W) float32 linear from a beauty render's ``Combined.*`` channels."""
-    return {c: raw[f"Combined.{c}"].astype(np.float32) for c in "RGB"}
-
-
-def label_channels(raw: dict[str, np.ndarray], passes: list[str], T_world_cam: np.ndarray | None) -> dict:
-    """DESIGN.md label channels (H, W) float32 from a label render's channels.
-
-    Args:
-        raw: ``render_to_channels`` output of the label render (``Depth.Z``, ``Normal.XYZ`` world space,
-            ``Object Index.X``, ``Emission.RGB``, AOVs ``diffuse.RGB``, ``specular.RGB``, ``roughness.X``,
-            ``ior.X``, ``emitter.X``).
-        passes: the spec's planned passes; only these are returned (``rgb`` is not a label).
-        T_world_cam: (4, 4) OpenCV camera-to-world pose used to rotate normals into the camera frame;
-            None for flat swatches, whose normal AOV is already in the swatch frame.
-
-    Returns:
-        ``depth.Z`` (z along the optical axis, m; 0 = no hit), ``normal.X/Y/Z`` (unit, OpenCV camera frame;
-        0 on background), material AOVs as stored, ``emitter.Y`` = 1 where the first hit is an emissive
-        surface (emitter AOV > 0) or a light (Emission pass > 0; lights carry no AOV), ``instance.Y`` =
-        object index (0 = background).
-    """
-    out: dict[str, np.ndarray] = {}
-    if "depth" in passes:
-        z = raw["Depth.Z"]
-        out["depth.Z"] = np.where(z < _NO_HIT_DEPTH, z, 0.0).astype(np.float32)
-    if "normal" in passes:
-        if T_world_cam is None:
-            # (H, W, 3) swatch frame: the AOV carries the library's unit normal texture as is (no renormalising,
-            # which would change last bits)
-            n = np.stack([raw[f"normal.{c}"] for c in "RGB"], axis=-1)
-        else:
-            n = normals_world_to_cam(np.stack([raw[f"Normal.{c}"] for c in "XYZ"], axis=-1), T_world_cam)
-        for i, c in enumerate("XYZ"):
-            out[f"normal.{c}"] = n[..., i].astype(np.float32)
-    for name in ("diffuse", "specular"):
-        if name in passes:
-            for c in "RGB":
-                out[f"{name}.{c}"] = raw[f"{name}.{c}"].astype(np.float32)
-    for name in ("roughness", "ior"):
-        if name in passes:
-            out[f"{name}.Y"] = raw[f"{name}.X"].astype(np.float32)
-    if "emitter" in passes:
-        emission = raw["Emission.R"] + raw["Emission.G"] + raw["Emission.B"]
-        out["emitter.Y"] = ((raw["emitter.X"] > 0) | (emission > 0)).astype(np.float32)
-    if "instance" in passes:
-        out["instance.Y"] = np.rint(raw["Object Index.X"]).astype(np.float32)
-    return out
-
-
 def write_png(path: Path, image: np.ndarray) -> None:
     """Write an (H, W, C) or (H, W) uint8 or uint16 PNG (8 or 16 bits per channel) atomically with OpenImageIO."""
     import OpenImageIO as oiio
@@ -153,11 +104,6 @@ def cameras_json(spec: RoomSceneSpec | dict[str, Any]) -> dict[str, Any]:
         spec = SceneSpec.from_dict(spec)
     r = spec.render
     return cameras_dict(r.width, r.height, spec.camera.K(r.width, r.height), spec.camera.T_world_cam)
-
-
-def frame_seed(spec: SceneSpec, frame: int) -> int:
-    """Cycles seed of a frame: the spec's ``render.cycles_seed`` plus the frame index, mod 2³¹ − 1."""
-    return (int(spec.render.cycles_seed) + int(frame)) % (2**31 - 1)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -197,26 +143,28 @@ def _stdout_for_frames_only() -> None:
     os.dup2(2, 1)
 
 
-def _backend():
-    """generator.blender_backend, imported on first use: bpy is heavy and only a worker process needs it."""
-    from generator import blender_backend
+def blender_renderer() -> Renderer:
+    """``generator.render.blender.renderer.BlenderRenderer``, imported on first use: bpy is heavy and only a worker
+    process needs it."""
+    from generator.render.blender.renderer import BlenderRenderer
 
-    return blender_backend
+    return BlenderRenderer()
 
 
-def _select_device(bb, scene, device: str) -> None:
-    used = bb.set_device(scene, device)
-    if device == "gpu" and not used.startswith("gpu"):
+def _open(renderer: Renderer | None, spec: SceneSpec, device: str) -> OpenScene:
+    scene = (renderer or blender_renderer()).open(spec, device=device)
+    if device == "gpu" and not scene.device.startswith("gpu"):
         print(
             "generator.worker: --device gpu requested but Cycles found no GPU (OptiX/CUDA/HIP/oneAPI/Metal); "
             "rendering on the CPU",
             file=sys.stderr,
         )
+    return scene
 
 
-def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device: str) -> None:
+def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device: str,
+                renderer: Renderer | None = None) -> None:
     """Render ``frames`` of a room spec into ``scene_dir`` (see the module docstring)."""
-    bb = _backend()
     poses = spec.camera.T_world_cam
     bad = [f for f in frames if not 0 <= f < len(poses)]
     if bad:
@@ -229,24 +177,16 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
     cams = cameras_json(spec)
     atomic_write_json(scene_dir / layout.CAMERAS_JSON, cams, indent=1)
     K, width, height = np.asarray(cams["K"]), cams["width"], cams["height"]  # the header camera (DESIGN.md)
-    scene, camera = bb.build_scene(spec)
-    _select_device(bb, scene, device)
-    work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
-    try:
-        # Cycles syncs the scene (BVH, shaders, images) on its first render; a throwaway label render (1 spp, no
-        # bounces) does that here, in the build, so the beauty seconds below are each frame's own
-        bb.configure_labels(scene, spec.render, frame_seed(spec, frames[0] if frames else 0))
-        bb.render_to_channels(scene, work)
+    with _open(renderer, spec, device) as scene:  # built, and synced by a first render (Renderer.open)
         build_s = time.perf_counter() - t0
         # the metering's renders, written below: {frame: (channels, wall s, CPU s)}
         metered: dict[int, tuple[dict[str, np.ndarray], float, float]] = {}
-        stops = scene_exposure(bb, scene, camera, spec, scene_dir, work, metered) if "rgb" in passes else 0.0
+        stops = scene_exposure(scene, spec, scene_dir, metered) if "rgb" in passes else 0.0
         build_s += sum(metered.pop(f)[1] for f in sorted(set(metered) - set(frames)))  # metered, not written here
         gain = np.float32(2.0**stops)
         for f in frames:
             t = time.perf_counter()
             T = np.asarray(poses[f], dtype=np.float64).reshape(4, 4)
-            bb.set_camera_pose(camera, T)
             seconds = {"build": build_s + time.perf_counter() - t}
             build_s = 0.0  # the scene build is counted in the first frame rendered
             channels: dict[str, np.ndarray] = {}
@@ -256,12 +196,11 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
                 if f in metered:
                     beauty, seconds["beauty"], cpu["beauty"] = metered.pop(f)
                 else:
-                    beauty = beauty_channels(render_beauty(bb, scene, camera, spec, f, work))
+                    beauty = scene.beauty(f)
                     seconds["beauty"], cpu["beauty"] = time.perf_counter() - t, time.process_time() - c
                 channels.update({c: v * gain for c, v in beauty.items()})  # exposed (generator.exposure)
             t, c = time.perf_counter(), time.process_time()
-            bb.configure_labels(scene, spec.render, frame_seed(spec, f))
-            channels.update(label_channels(bb.render_to_channels(scene, work), passes, T))
+            channels.update(scene.labels(f))
             seconds["labels"], cpu["labels"] = time.perf_counter() - t, time.process_time() - c
             t = time.perf_counter()
             rel = layout.frame_name(f)
@@ -274,8 +213,6 @@ def render_room(scene_dir: Path, spec: RoomSceneSpec, frames: list[int], device:
             write_png(scene_dir / layout.preview_name(f), srgb8(preview))
             seconds["write"] = time.perf_counter() - t
             _emit(f, rel, passes, seconds, cpu_seconds=cpu)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
 
 
 def exposure_key(spec: RoomSceneSpec) -> str:
@@ -283,7 +220,7 @@ def exposure_key(spec: RoomSceneSpec) -> str:
     return hashlib.sha256(dataclasses.replace(spec, passes=(), implied={}).to_json().encode()).hexdigest()
 
 
-def scene_exposure(bb, scene, camera, spec: RoomSceneSpec, scene_dir: Path, work: Path,
+def scene_exposure(scene: OpenScene, spec: RoomSceneSpec, scene_dir: Path,
                    rendered: dict[int, tuple[dict[str, np.ndarray], float, float]] | None = None) -> float:
     """The room's exposure (stops): the one recorded in ``scene_dir/exposure.json`` for this spec
     (``dataformat.beauty.recorded_exposure``), else metered here (:func:`meter_room`, its renders kept in
@@ -293,59 +230,42 @@ def scene_exposure(bb, scene, camera, spec: RoomSceneSpec, scene_dir: Path, work
     key = exposure_key(spec)
     stops = recorded_exposure(scene_dir, key)
     if stops is None:
-        stops = record_exposure(scene_dir, key, meter_room(bb, scene, camera, spec, work, rendered))
+        stops = record_exposure(scene_dir, key, meter_room(scene, spec, rendered))
     return stops
 
 
-def render_beauty(bb, scene, camera, spec: RoomSceneSpec, frame: int, work: Path, *,
-                  object_index: bool = False) -> dict[str, np.ndarray]:
-    """One frame's beauty render (linear radiance, not exposed): ``render_to_channels`` of the frame's pose under
-    ``spec.render`` and the frame's Cycles seed (``frame_seed``, the same in every process)."""
-    bb.set_camera_pose(camera, np.asarray(spec.camera.T_world_cam[frame], dtype=np.float64).reshape(4, 4))
-    bb.configure_beauty(scene, spec.render, frame_seed(spec, frame), object_index=object_index)
-    return bb.render_to_channels(scene, work)
-
-
-def meter_room(bb, scene, camera, spec: RoomSceneSpec, work: Path,
+def meter_room(scene: OpenScene, spec: RoomSceneSpec,
                rendered: dict[int, tuple[dict[str, np.ndarray], float, float]] | None = None) -> float:
     """Exposure (stops) of a room (``generator.exposure``): its rule applied to the beauty renders of the frames
-    ``meter_frames`` (:func:`render_beauty`, with the object-index pass, so the pixels of ``light_instances`` —
-    sky, windows, lamps — are left out). Each render goes into ``rendered`` {frame: (``beauty_channels``,
-    wall seconds, CPU seconds)}, so the frame loop writes it instead of rendering that frame again."""
+    ``meter_frames`` (``scene.beauty`` with ``instance.Y``, so the pixels of ``light_instances`` — sky, windows,
+    lamps — are left out). Each render goes into ``rendered`` {frame: (``R G B``, wall seconds, CPU seconds)}, so
+    the frame loop writes it instead of rendering that frame again."""
     from generator.exposure import exposure_stops, meter_frames, surface_pixels
 
     rgbs, surfaces = [], []
     for f in meter_frames(len(spec.camera.T_world_cam)):
         t, c = time.perf_counter(), time.process_time()
-        raw = render_beauty(bb, scene, camera, spec, f, work, object_index=True)
-        ch = beauty_channels(raw)
+        ch = scene.beauty(f, instance=True)
+        instance = ch.pop("instance.Y")
         if rendered is not None:
             rendered[f] = (ch, time.perf_counter() - t, time.process_time() - c)
         rgbs.append(np.stack([ch[c] for c in "RGB"], axis=-1))
-        surfaces.append(surface_pixels(raw["Object Index.X"], spec))
+        surfaces.append(surface_pixels(instance, spec))
     return exposure_stops(np.stack(rgbs), np.stack(surfaces))
 
 
-def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene: bool = False) -> None:
+def render_flat(scene_dir: Path, spec: FlatSceneSpec, device: str, *, name_scene: bool = False,
+                renderer: Renderer | None = None) -> None:
     """Bake the maps of a flat swatch into ``frames/000000.exr`` (+ a diffuse preview); no depth, no poses.
     ``name_scene``: the FRAME line names the scene directory (several swatches in one process)."""
-    bb = _backend()
     passes = list(spec.passes)
     t = time.perf_counter()
-    scene, _ = bb.build_scene(spec)
-    _select_device(bb, scene, device)
-    seconds = {"build": time.perf_counter() - t}
-    work = Path(tempfile.mkdtemp(prefix="generator_render_"))  # outside the dataset: nothing left there on kill -9
-    try:
+    with _open(renderer, spec, device) as scene:
+        seconds = {"build": time.perf_counter() - t}
         t, c = time.perf_counter(), time.process_time()
-        bb.configure_labels(scene, spec.render, frame_seed(spec, 0))
-        raw = bb.render_to_channels(scene, work)
-        raw = {k: v[::-1] for k, v in raw.items()}  # Blender's top row is +y; swatch rows run along +y
-        channels = label_channels(raw, passes, None)
+        channels = scene.labels(0)
         seconds["labels"] = time.perf_counter() - t
         cpu = {"labels": time.process_time() - c}
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
     t = time.perf_counter()
     rel = layout.frame_name(0)
     write_exr(scene_dir / rel, channels)
@@ -362,6 +282,7 @@ def render_scene(
     force_passes: Sequence[str] = (),
     device: str = "cpu",
     name_scene: bool = False,
+    renderer: Renderer | None = None,
 ) -> list[str]:
     """Render a scene spec into ``scene_dir`` in this process: the generator's public render entry point.
 
@@ -378,6 +299,8 @@ def render_scene(
             geometry, so it cannot be forced to render ``rgb`` or ``depth``.
         device: ``"cpu"`` or ``"gpu"`` (Cycles; falls back to the CPU with a warning when no GPU is found).
         name_scene: the FRAME lines carry ``"scene"`` (flat swatches rendered several to a process).
+        renderer: the ``generator.render.Renderer`` that renders the frames (None: Blender's,
+            :func:`blender_renderer`).
 
     Returns:
         the passes rendered, in ``ALL_PASSES`` order.
@@ -397,30 +320,33 @@ def render_scene(
         implied = {k: v for k, v in spec.implied.items() if k not in passes}
         spec = dataclasses.replace(spec, passes=passes, implied=implied)  # what the backend builds AOVs for
     scene_dir.mkdir(parents=True, exist_ok=True)
-    _render_family(spec, scene_dir, None if frames is None else list(frames), device, name_scene)
+    _render_family(spec, scene_dir, None if frames is None else list(frames), device, name_scene, renderer)
     return list(passes)
 
 
 @functools.singledispatch
-def _render_family(spec: SceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool) -> None:
+def _render_family(spec: SceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool,
+                   renderer: Renderer | None) -> None:
     raise ValueError(f"{spec.scene_id}: family = {spec.family!r}: the worker renders 'room' and 'flat' scenes")
 
 
 @_render_family.register
-def _(spec: RoomSceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool) -> None:
+def _(spec: RoomSceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool,
+      renderer: Renderer | None) -> None:
     if name:
         raise ValueError(f"{scene_dir / 'scene.json'}: a room cannot share a worker process with other scenes")
-    render_room(scene_dir, spec, list(range(spec.num_frames)) if not frames else frames, device)
+    render_room(scene_dir, spec, list(range(spec.num_frames)) if not frames else frames, device, renderer)
 
 
 @_render_family.register
-def _(spec: FlatSceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool) -> None:
+def _(spec: FlatSceneSpec, scene_dir: Path, frames: list[int] | None, device: str, name: bool,
+      renderer: Renderer | None) -> None:
     if frames not in (None, [], [0]):
         raise ValueError(f"{scene_dir / 'scene.json'}: --frames {frames}: a flat swatch has the single frame 0")
     cannot = [p for p in spec.passes if p in ("rgb", "depth")]
     if cannot:
         raise ValueError(f"{spec.scene_id}: --force-passes {cannot}: a flat swatch has no beauty and no geometry")
-    render_flat(scene_dir, spec, device, name_scene=name)
+    render_flat(scene_dir, spec, device, name_scene=name, renderer=renderer)
 
 
 def main(argv: list[str] | None = None) -> int:

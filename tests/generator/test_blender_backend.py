@@ -31,9 +31,16 @@ I4 = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
 
 @pytest.fixture(scope="module")
 def bb():
-    from generator import blender_backend
+    """The names of the Blender renderer these tests use (generator.render.blender; importing it needs bpy)."""
+    from types import SimpleNamespace
 
-    return blender_backend
+    from generator.render.blender import materials, scene
+
+    return SimpleNamespace(
+        PART_MESHES=scene.PART_MESHES, LIGHTS=scene.LIGHTS, TEXTURES=materials.TEXTURES, new_scene=scene.new_scene,
+        add_part=scene.add_part, add_light=scene.add_light, build_material=materials.build_material,
+        build_scene=scene.build_scene,
+    )
 
 
 def test_backend_covers_the_model(bb):

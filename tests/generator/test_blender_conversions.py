@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from generator.camera import CV_FROM_BLENDER, blender_matrix_world, intrinsics, normals_world_to_cam
-from generator.worker import label_channels, srgb8
+from generator.render.blender.channels import label_channels
+from generator.worker import srgb8
 
 
 def _rot_z(a):

@@ -52,27 +52,29 @@ def _parts():
 
 @pytest.fixture(scope="module")
 def labels():
-    from generator import blender_backend as bb
     from generator.camera import intrinsics
+    from generator.render.blender.channels import add_aovs, label_channels, render_to_channels
+    from generator.render.blender.materials import build_material
+    from generator.render.blender.renderer import configure_labels
+    from generator.render.blender.scene import add_camera, add_part, new_scene, set_camera_pose
     from generator.sampling.roles import material_for
     from generator.spec import RenderSpec
-    from generator.worker import label_channels
 
-    scene = bb.new_scene(W, H)
+    scene = new_scene(W, H)
     passes = ("depth", "normal", "diffuse", "instance")
-    bb.add_aovs(scene, ["diffuse"])
-    mat = bb.build_material("m", material_for(np.random.default_rng(0), "mirror"), passes)  # a constant material
+    add_aovs(scene, ["diffuse"])
+    mat = build_material("m", material_for(np.random.default_rng(0), "mirror"), passes)  # a constant material
     for i, p in enumerate(_parts()):
-        bb.add_part(f"p{i}", p, mat, i + 1)
-    cam = bb.add_camera(scene, 30.0, 36.0)
+        add_part(f"p{i}", p, mat, i + 1)
+    cam = add_camera(scene, 30.0, 36.0)
     T = np.eye(4)
     T[:3, :3] = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # columns: x right, y down (-z), z = +y
     T[:3, 3] = (0.0, -2.2, 0.15)
-    bb.set_camera_pose(cam, T)
+    set_camera_pose(cam, T)
     render = RenderSpec(width=W, height=H, samples=1, denoise=False, max_bounces=0, label_samples=1, cycles_seed=0)
-    bb.configure_labels(scene, render, 0)
+    configure_labels(scene, render, 0)
     with tempfile.TemporaryDirectory() as d:
-        raw = bb.render_to_channels(scene, d)
+        raw = render_to_channels(scene, d)
     ch = label_channels(raw, list(passes), T)
     return ch, intrinsics(30.0, 36.0, W, H), T
 
@@ -128,16 +130,18 @@ def library_labels(labels):
     texture must continue the first's: the label render's diffuse, specular and roughness."""
     import dataclasses
 
-    from generator import blender_backend as bb
+    from generator.render.blender.channels import add_aovs, label_channels, render_to_channels
+    from generator.render.blender.materials import build_library_material
+    from generator.render.blender.renderer import configure_labels
+    from generator.render.blender.scene import add_camera, add_part, new_scene, set_camera_pose
     from generator.sampling.roles import material_for
     from generator.spec import RenderSpec
     from generator.svbrdf import generate_maps
-    from generator.worker import label_channels
 
     _, _, T = labels
-    scene = bb.new_scene(W, H)
+    scene = new_scene(W, H)
     passes = ("depth", "diffuse", "specular", "roughness", "instance")
-    bb.add_aovs(scene, list(passes))
+    add_aovs(scene, list(passes))
     rng = np.random.default_rng(7)
     surfaces = [material_for(rng, role) for role in ("wood", "leather", "metal")]
     parts = _parts()
@@ -147,15 +151,15 @@ def library_labels(labels):
     parts.append(dataclasses.replace(parts[0], T_world_part=tuple(tuple(float(x) for x in r) for r in second)))
     surfaces.append(surfaces[0])  # the same wood
     for i, (p, s) in enumerate(zip(parts, surfaces)):
-        mat = bb.build_library_material(f"lib{i}", generate_maps(s.material, s.resolution), passes,
-                                        texels_per_m=s.texels_per_m)
-        bb.add_part(f"p{i}", p, mat, i + 1)
-    cam = bb.add_camera(scene, 30.0, 36.0)
-    bb.set_camera_pose(cam, T)
+        mat = build_library_material(f"lib{i}", generate_maps(s.material, s.resolution), passes,
+                                     texels_per_m=s.texels_per_m)
+        add_part(f"p{i}", p, mat, i + 1)
+    cam = add_camera(scene, 30.0, 36.0)
+    set_camera_pose(cam, T)
     render = RenderSpec(width=W, height=H, samples=1, denoise=False, max_bounces=0, label_samples=1, cycles_seed=0)
-    bb.configure_labels(scene, render, 0)
+    configure_labels(scene, render, 0)
     with tempfile.TemporaryDirectory() as d:
-        raw = bb.render_to_channels(scene, d)
+        raw = render_to_channels(scene, d)
     return label_channels(raw, list(passes), T), parts, surfaces
 
 

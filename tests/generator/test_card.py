@@ -5,7 +5,7 @@ value ranges from the EXR files read with OpenImageIO (not the OpenEXR module th
 of a Parquet export is checked against its own folder: the Markdown rendered by a CommonMark parser
 (markdown-it-py, tables on) with every relative link resolving there, "Files" equal to what is there, the
 split sizes and the dtypes it states equal to what ``datasets`` loads, the beauty's BSDF equal to what
-generator/blender_backend.py sets.
+generator/render/blender/materials.py sets.
 """
 
 from __future__ import annotations
@@ -243,11 +243,11 @@ def check_files_section(card: Path, folder: Path) -> None:
 
 
 def test_beauty_bsdf_claim_is_the_backends():
-    """The card names the distribution generator/blender_backend.py gives the Principled BSDF (read from its
+    """The card names the distribution generator/render/blender/materials.py gives the Principled BSDF (read from its
     source: importing it needs bpy)."""
     import ast
 
-    tree = ast.parse((REPO / "generator" / "blender_backend.py").read_text())
+    tree = ast.parse((REPO / "generator" / "render" / "blender" / "materials.py").read_text())
     values = [n.value.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
               and any(getattr(t, "id", None) == "_DISTRIBUTION" for t in n.targets)]
     assert values == [BEAUTY_DISTRIBUTION] == ["GGX"]
