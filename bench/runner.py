@@ -239,18 +239,21 @@ def default_device() -> str:
 
 CALIBRATION_MATMUL_N = 192
 """Side (float64) of the calibration's matrix product (:func:`cpu_calibration`)."""
-CALIBRATION_REPEATS = 20
-"""Matrix products per calibration; the Python loop runs 200,000 iterations."""
+CALIBRATION_REPEATS = 80
+"""Matrix products per calibration try; the Python loop runs ``CALIBRATION_LOOP`` iterations."""
+CALIBRATION_LOOP = 800_000
+"""Iterations of the calibration's pure-Python loop (each workload ~40 ms on this 2-core machine at load 8)."""
 
 
 def cpu_calibration() -> dict[str, float]:
-    """A short fixed CPU workload, timed (about 0.1 s on an idle 2-core machine).
+    """A short fixed CPU workload, timed (three tries of two ~40 ms workloads: about 0.25 s).
 
     Returns:
         {"matmul_s": wall seconds of ``CALIBRATION_REPEATS`` single-threaded float64 products of
         ``CALIBRATION_MATMUL_N``² matrices (torch; the thread count is restored), "python_loop_s": wall seconds of
-        a 200,000-iteration pure-Python loop}. Fixed inputs, so only the machine's speed and load change them;
-        the smallest of three tries of each is kept (the machine's available speed, not a scheduling hiccup).
+        a ``CALIBRATION_LOOP``-iteration pure-Python loop}. Fixed inputs, so only the machine's speed and load
+        change them; the smallest of three tries of each is kept (the machine's available speed, not a scheduling
+        hiccup).
     """
     import torch
 
@@ -266,7 +269,7 @@ def cpu_calibration() -> dict[str, float]:
             mm.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             acc = 0
-            for i in range(200_000):
+            for i in range(CALIBRATION_LOOP):
                 acc += i & 7
             loop.append(time.perf_counter() - t0)
         del b, acc
