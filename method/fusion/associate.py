@@ -22,8 +22,10 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    lies within ρ of a map point, and new points are never created within ρ of a visible one (a
    Poisson-disk-like density of one point per ~ρ²: Keller's merge radius in place of "absorb the
    neighbourhood"). The inner rings first: the cells of ring k lie ≥ k − ½ pixel footprints away, and
-   searching all (2s+1)² cells for every pixel cost 2.3× the plain fusion's time per frame, against 1.4×
-   ring by ring, for the same new-point decisions (:mod:`method.fusion.timing`).
+   searching all (2s+1)² cells for every pixel (the implementation before this one) cost 2.4–2.9× the plain
+   fusion's time per frame at 120×160 to 480×640, against 1.35–1.5× ring by ring (orbit room, single-threaded,
+   a loaded 2-core machine: ``python -m method.fusion.timing --presets plain default``); given the same map, a
+   pixel becomes a new point under exactly the same condition in both.
 
 Layout: every per-point and per-pixel vector here is a channel-first plane (3, N) (map points, the live
 pixels' vertices and normals) and images are (B, 3, H, W): the distance and angle gates are then sums over

@@ -66,7 +66,7 @@ class FusionConfig:
     border and depth-edge pixels enter with one-sided normals and crease pixels (one-sided differences
     bending > 30°) are left out. On the analytic room (exact depth, 32 frames) that gives 0.48× gradslam
     0.1.0's points at 120×160 and 0.34× at 240×320, at a higher recall@1 cm and a lower exact surface error,
-    for 1.4× the time per frame of the plain fusion (``PRESETS["plain"]``: Keller's rules, one point per
+    for 1.35–1.5× the time per frame of the plain fusion (``PRESETS["plain"]``: Keller's rules, one point per
     unmatched pixel, 3×3 search). Reproduce: ``python -m bench.baselines.map_sweep --presets default plain``
     and ``python -m method.fusion.timing --presets plain default``. The crease mask assumes exact depth: on
     noisy depth one-sided differences bend everywhere (``FusionConfig.preset("plain")`` or a larger
