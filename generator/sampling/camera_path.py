@@ -180,11 +180,12 @@ def _resample(poly: np.ndarray, n: int, rate: float, speed: float) -> np.ndarray
 
 def _rate_limit(x: np.ndarray, step: float) -> np.ndarray:
     """x (N,) followed with at most ``step`` change per sample (a camera operator turns at a bounded rate)."""
-    out = np.empty_like(x)
-    out[0] = x[0]
-    for i in range(1, len(x)):
-        out[i] = out[i - 1] + np.clip(x[i] - out[i - 1], -step, step)
-    return out
+    prev = float(x[0])
+    out = [prev]
+    for xi in x[1:].tolist():  # Python floats: the same float64 arithmetic as numpy scalars, without their overhead
+        prev = prev + min(max(xi - prev, -step), step)
+        out.append(prev)
+    return np.array(out, dtype=np.float64)
 
 
 def _part_arrays(b: RoomBuilder):

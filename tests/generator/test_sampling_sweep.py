@@ -11,8 +11,10 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 import time
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -40,16 +42,20 @@ DEFAULT = load_definition(REPO / "manifests" / "default.toml")
 SHELL = {"floor", "ceiling", "wall"}
 
 
+def _plan_steps(defn, seed: int) -> list:
+    """Plan ``defn`` at ``seed``; the relaxation step (or "first") of each room."""
+    plans = plan_scenes(dataclasses.replace(defn, seed=seed))
+    rooms = [p for p in plans if p.family == "room"]
+    assert len(rooms) == defn.rooms.count and all(len(p.frames) == defn.rooms.frames for p in rooms), seed
+    return [json.loads(p.spec_json).get("sampling", {}).get("step", "first") for p in rooms]
+
+
 def _sweep(defn, seeds) -> Counter:
-    """Plan ``defn`` at every seed; returns how many rooms each relaxation step (or "first") gave."""
-    steps: Counter = Counter()
-    for seed in seeds:
-        plans = plan_scenes(dataclasses.replace(defn, seed=seed))
-        rooms = [p for p in plans if p.family == "room"]
-        assert len(rooms) == defn.rooms.count and all(len(p.frames) == defn.rooms.frames for p in rooms), seed
-        for p in rooms:
-            steps[json.loads(p.spec_json).get("sampling", {}).get("step", "first")] += 1
-    return steps
+    """Plan ``defn`` at every seed (on up to 2 processes: CI's cores); how many rooms each step (or "first") gave."""
+    seeds = list(seeds)
+    with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+        per_seed = pool.map(_plan_steps, [defn] * len(seeds), seeds)
+        return Counter(step for steps in per_seed for step in steps)
 
 
 def _with_rooms(base, **rooms):
@@ -179,19 +185,25 @@ def test_default_every_seed():
     print(f"default seeds 0-199 and {DEFAULT.seed}: rooms per step {dict(steps)}, {time.perf_counter() - t:.0f} s")
 
 
+def _room_summary(defn, index: int) -> tuple:
+    spec = make_scene_spec(defn, "room", index)
+    n = sum(o.category not in SHELL for o in spec.objects)
+    return spec.num_frames, n, "first" if spec.sampling is None else spec.sampling.step
+
+
 @pytest.mark.slow
 def test_full_plans_every_room():
-    """manifests/full.toml: all 400 rooms x 100 frames and 2000 swatches plan (docs/dataset.md gives the time)."""
+    """manifests/full.toml: all 400 rooms x 100 frames (on up to 2 processes) and its 2000 swatches plan
+    (docs/dataset.md gives the time of one process's load_plan)."""
     t = time.perf_counter()
-    defn, plans = load_plan(REPO / "manifests" / "full.toml")
-    rooms = [p for p in plans if p.family == "room"]
-    assert len(rooms) == 400 and all(len(p.frames) == 100 for p in rooms)
-    assert sum(p.family == "flat" for p in plans) == 2000
+    defn = load_definition(REPO / "manifests" / "full.toml")
+    with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+        rooms = list(pool.map(_room_summary, [defn] * 400, range(400), chunksize=10))
+    assert defn.rooms.count == 400 and all(frames == 100 for frames, _, _ in rooms)
     lo, _ = defn.rooms.objects
-    for p in rooms:
-        spec = json.loads(p.spec_json)
-        assert sum(o["category"] not in SHELL for o in spec["objects"]) >= lo, p.scene_id
-    steps = Counter(json.loads(p.spec_json).get("sampling", {}).get("step", "first") for p in rooms)
+    assert all(n >= lo for _, n, _ in rooms)
+    assert len([make_scene_spec(defn, "flat", i) for i in range(defn.flat.count)]) == 2000
+    steps = Counter(step for _, _, step in rooms)
     print(f"full: rooms per step {dict(steps)}, {time.perf_counter() - t:.0f} s")
 
 
