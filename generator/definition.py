@@ -140,12 +140,12 @@ MAX_MIN_OBJECTS = {"bedroom": 24, "living_room": 32, "office": 30, "kitchen": 30
 that type is sure to hold (the sampler retries and relaxes a room that falls short, generator.sampling.attempts).
 A definition's bound is the least over the types its rooms have: 16 from 5 rooms on (bathrooms, 7-11 m^2, run out
 of room for small items). tests/generator/test_sampling_sweep.py plans every type at its bound."""
-MAX_PATH_S = 120.0
-"""Longest camera path (s) that the sweep's tests plan (the walk has at most 200 waypoints,
-generator.sampling.camera_path)."""
-MAX_PATH_POSES = 12_000
+MAX_PATH_S = 60.0
+"""Longest camera path (s) that the sweep's tests plan: every stored frame of a long path must see its objects, and
+at 120 s most rooms needed the last relaxation step (one object in view, generator.sampling.attempts)."""
+MAX_PATH_POSES = 6_000
 """Most poses of a camera path ((frames - 1) * stride + 1): its checks hold every pose in memory and take time in
-proportion (120 s at 100 Hz)."""
+proportion (60 s at 100 Hz)."""
 
 _NAME_RE = re.compile(r"[A-Za-z0-9_\-]{1,128}")
 """Matched whole (``fullmatch``: ``$`` would let a trailing newline through)."""

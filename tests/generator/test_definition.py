@@ -104,7 +104,7 @@ class TestLoad:
             ("objects = [3, 5]", "objects = [3]", "rooms.objects", "[3]", "two integers"),
             ("objects = [3, 5]", "objects = [1, 5]", "rooms.objects", "[1, 5]", "2 <= min <= 24"),  # 1 object
             ("objects = [3, 5]", "objects = [25, 30]", "rooms.objects", "[25, 30]", "what bedroom rooms hold"),
-            ("frames = 3", "frames = 3602", "rooms.frames = 3602", "stride = 1", "at most 120 s"),  # 120.03 s at 30 Hz
+            ("frames = 3", "frames = 1802", "rooms.frames = 1802", "stride = 1", "at most 60 s"),  # 60.03 s at 30 Hz
             ("seed = 3", "seed = -1", "seed", "-1", "2**63"),
             ('name = "t"', 'name = "a b"', "name", "'a b'", "letters"),
             ("resolution = 32", "resolution = 32.0", "flat.resolution", "32.0", "an integer"),

@@ -227,8 +227,8 @@ def test_ends_plan(rooms):
 @pytest.mark.parametrize(
     "rooms",
     [
-        {"objects": [15, 40], "frames": int(MAX_PATH_S / 2) + 1, "stride": 60, "count": 5},  # 120 s at 30 Hz
-        {"frames": 40, "stride": 300, "path_rate_hz": 100.0, "count": 5},  # 11701 poses, 117 s
+        {"objects": [15, 40], "frames": int(MAX_PATH_S / 2) + 1, "stride": 60, "count": 5},  # 60 s at 30 Hz
+        {"frames": 21, "stride": 299, "path_rate_hz": 100.0, "count": 5},  # 5981 poses, 59.8 s
         {"frames": 10, "stride": 1, "path_rate_hz": 0.5, "count": 5},  # poses 2 s apart
     ],
     ids=["longest-path", "most-poses", "0.5Hz"],
@@ -276,11 +276,11 @@ def test_object_bounds_at_load():
 def test_longest_path_and_most_poses_are_the_limits():
     """The two path limits the slow ends test sit at what generator.definition accepts, one step past is refused."""
     assert (int(MAX_PATH_S / 2) + 1 - 1) * 60 / 30.0 == MAX_PATH_S
-    assert (40 - 1) * 300 + 1 <= MAX_PATH_POSES < (41 - 1) * 300 + 1
-    with pytest.raises(DefinitionError, match=r"rooms\.frames = 62, rooms\.stride = 60.*122 s; expected at most 120"):
-        _with_rooms(TINY, frames=62, stride=60)
-    with pytest.raises(DefinitionError, match=r"rooms\.frames = 41, rooms\.stride = 300: .*12001 poses"):
-        _with_rooms(TINY, frames=41, stride=300, path_rate_hz=200.0)
+    assert (21 - 1) * 299 + 1 <= MAX_PATH_POSES < (21 - 1) * 300 + 1
+    with pytest.raises(DefinitionError, match=r"rooms\.frames = 32, rooms\.stride = 60.*62 s; expected at most 60"):
+        _with_rooms(TINY, frames=32, stride=60)
+    with pytest.raises(DefinitionError, match=r"rooms\.frames = 21, rooms\.stride = 300: .*6001 poses"):
+        _with_rooms(TINY, frames=21, stride=300, path_rate_hz=200.0)
 
 
 # ------------------------------------------------------------------------------------------------ scan
