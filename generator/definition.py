@@ -141,8 +141,8 @@ that type is sure to hold (the sampler retries and relaxes a room that falls sho
 A definition's bound is the least over the types its rooms have: 16 from 5 rooms on (bathrooms, 7-11 m^2, run out
 of room for small items). tests/generator/test_sampling_sweep.py plans every type at its bound."""
 MAX_PATH_S = 60.0
-"""Longest camera path (s) that the sweep's tests plan: every stored frame of a long path must see its objects, and
-at 120 s most rooms needed the last relaxation step (one object in view, generator.sampling.attempts)."""
+"""Longest camera path (s) that the sweep's tests plan: every stored frame of a long path must see its objects
+(at 120 s, rooms of few objects needed the last relaxation step, one object in view: generator.sampling.attempts)."""
 MAX_PATH_POSES = 6_000
 """Most poses of a camera path ((frames - 1) * stride + 1): its checks hold every pose in memory and take time in
 proportion (60 s at 100 Hz)."""

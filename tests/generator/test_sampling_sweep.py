@@ -228,8 +228,8 @@ def test_ends_plan(rooms):
     "rooms",
     [
         {"objects": [15, 40], "frames": int(MAX_PATH_S / 2) + 1, "stride": 60, "count": 5},  # 60 s at 30 Hz
-        {"frames": 21, "stride": 299, "path_rate_hz": 100.0, "count": 5},  # 5981 poses, 59.8 s
-        {"frames": 10, "stride": 1, "path_rate_hz": 0.5, "count": 5},  # poses 2 s apart
+        {"objects": [15, 40], "frames": 21, "stride": 299, "path_rate_hz": 100.0, "count": 5},  # 5981 poses, 59.8 s
+        {"frames": 10, "stride": 1, "path_rate_hz": 0.5, "count": 5},  # poses 2 s apart (3 objects, as tiny)
     ],
     ids=["longest-path", "most-poses", "0.5Hz"],
 )
