@@ -8,7 +8,7 @@ swatch frame (x along image columns, y along image rows, z out of the surface).
 from __future__ import annotations
 
 __all__ = ["ALL_PASSES", "INTEGER_PASSES", "MAP_CHANNELS", "MAP_NAMES", "PASS_CHANNELS", "PASS_VALUE_RANGES",
-           "pass_of_channel"]
+           "ZERO_WHERE_NO_HIT", "pass_of_channel"]
 
 PASS_CHANNELS: dict[str, tuple[str, ...]] = {
     "rgb": ("R", "G", "B"),
@@ -44,8 +44,11 @@ PASS_VALUE_RANGES: dict[str, tuple[float, float]] = {
 
 Radiance and depth are non-negative (depth 0 = no hit); normal components are those of a unit vector, with
 1e-3 for float32 rounding of the renderer's normalisation; albedos, roughness and the emitter mask lie in
-[0, 1]; an index of refraction in [1, 4] (dielectrics of interiors: 1.33 water to 2.42 diamond); instance
-indices are integers below 2²⁴ (exact in float32)."""
+[0, 1]; an index of refraction in [1, 4] (dielectrics of interiors: 1.33 water to 2.42 diamond), or 0 where the
+ray hits nothing (:data:`ZERO_WHERE_NO_HIT`); instance indices are integers below 2²⁴ (exact in float32)."""
+
+ZERO_WHERE_NO_HIT: tuple[str, ...] = ("ior",)
+"""Passes that hold 0, outside their range, where the ray hits nothing (a window to the sky): like depth's 0."""
 
 INTEGER_PASSES: tuple[str, ...] = ("instance",)
 """Passes whose values are integers (stored as float32)."""

@@ -44,7 +44,7 @@ from dataformat import (
     read_exr_header,
 )
 from dataformat.cameras import exr_camera_problems
-from dataformat.channels import INTEGER_PASSES, PASS_VALUE_RANGES
+from dataformat.channels import INTEGER_PASSES, PASS_VALUE_RANGES, ZERO_WHERE_NO_HIT
 from dataformat.seal import SEAL_KEY, unsealed_marker
 from dataformat.splits import assign_splits
 from generator.build import generator_version, plan_scenes
@@ -223,9 +223,11 @@ def content_problems(f: Path, r: dict, stored: dict[str, np.ndarray]) -> list[st
             continue
         lo, hi = float(v.min()), float(v.max())
         want_lo, want_hi = PASS_VALUE_RANGES[p]
-        if lo < want_lo or hi > want_hi:
-            problems.append(f"{f}: pass {p!r} has values in [{lo:g}, {hi:g}], outside its range [{want_lo:g}, "
-                            f"{want_hi:g}]")
+        hit = v[v != 0] if p in ZERO_WHERE_NO_HIT else v  # 0 = the ray hit nothing, like depth's 0
+        if hit.size and (float(hit.min()) < want_lo or float(hit.max()) > want_hi):
+            where = ", besides 0 where nothing is hit" if p in ZERO_WHERE_NO_HIT else ""
+            problems.append(f"{f}: pass {p!r} has values in [{float(hit.min()):g}, {float(hit.max()):g}]{where}, "
+                            f"outside its range [{want_lo:g}, {want_hi:g}]")
         if p in INTEGER_PASSES and not np.array_equal(v, np.round(v)):
             problems.append(f"{f}: pass {p!r} has non-integer values (it holds indices)")
         rec = ranges.get(p)

@@ -158,6 +158,7 @@ def test_4_a_killed_rebuild_is_refused_by_every_reader(data, tmp_path):
 @pytest.mark.parametrize("edit, problem", [
     ("nan", "non-finite values"), ("inf", "non-finite values"), ("negative", "outside its range"),
     ("small", "the manifest says 64x48"), ("transposed", "the manifest says 64x48"), ("half", "stored as float16"),
+    ("ior_below_1", "besides 0 where nothing is hit, outside its range"), ("ior_zero", None),
 ])
 def test_5_verify_reads_the_content(data, edit, problem):
     import numpy as np
@@ -172,12 +173,18 @@ def test_5_verify_reads_the_content(data, edit, problem):
     ch = read_exr(f)
     if edit in ("nan", "inf", "negative"):
         ch["depth.Z" if edit != "inf" else "R"][3, 4] = {"nan": np.nan, "inf": np.inf, "negative": -1.0}[edit]
+    elif edit.startswith("ior"):  # 0 is what the renderer stores where the ray hits nothing; (0, 1) never
+        assert "ior" in rec["passes"]
+        ch["ior.Y"][3, 4] = 0.5 if edit == "ior_below_1" else 0.0
     elif edit == "small":
         ch = {k: np.ascontiguousarray(v[:24, :32]) for k, v in ch.items()}
     elif edit == "transposed":
         ch = {k: np.ascontiguousarray(v.T) for k, v in ch.items()}
     write_exr(f, ch, half=tuple(ch) if edit == "half" else (), attributes=attrs)
     reseal(data)  # every checksum and the seal consistent: only the pixels are wrong
+    if problem is None:  # a legitimate value: nothing to report but the range the manifest recorded
+        assert all("outside its range" not in p for p in verify(data)), verify(data)
+        return
     assert any(str(f) in p and problem in p for p in verify(data)), verify(data)
 
 
