@@ -33,6 +33,7 @@ from bench.report import Table
 from bench.runner import load_track
 from bench.tables import render_dataset, unpublishable_tracks
 from bench.tracks import TRACKS
+from dataformat.atomic import OWN_PREFIX
 
 __all__ = ["PublishError", "publish", "table_slug"]
 
@@ -119,7 +120,9 @@ def publish(results_dir: Path, out: Path, profile: str, *, registry=None, checko
     _check(results_dir, profile, run, version)
     dataset = results_dir.name
 
-    tmp, old = out.with_name(f".{out.name}.publish-tmp"), out.with_name(f".{out.name}.publish-old")
+    # this program's own prefix (dataformat.atomic.OWN_PREFIX): the only names a cleanup here may remove
+    tmp = out.with_name(f"{OWN_PREFIX}publish-tmp-{out.name}")
+    old = out.with_name(f"{OWN_PREFIX}publish-old-{out.name}")
     for own in (tmp, old):  # leftovers of an interrupted publish: names only this function writes
         if own.exists():
             shutil.rmtree(own)
