@@ -242,8 +242,8 @@ def dataset_files(records: list[dict[str, Any]], data_files: dict[str, dict[str,
         out.append((f"{BESIDE}/data/*/*.parquet", "the Parquet the configs name"))
         out.append((f"{BESIDE}/previews/*.png", "the previews the Parquet export's card shows"))
         out.append((f"{BESIDE}/contact_sheet.png", "the contact sheet the Parquet export's card shows"))
-    if root is not None:
-        out = [(p, what) for p, what in out if p == layout.CARD or any(Path(root).glob(p))]
+    if root is not None:  # the card and SHA256SUMS are there once the build seals (SHA256SUMS is written after this)
+        out = [(p, what) for p, what in out if p in (layout.CARD, layout.SHA256SUMS) or any(Path(root).glob(p))]
     return out
 
 
