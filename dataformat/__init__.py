@@ -8,6 +8,7 @@ documentation:
 - :mod:`dataformat.exr` — EXR read / write (atomic);
 - :mod:`dataformat.beauty` — the stored (exposed) beauty and the scene-linear radiance behind it;
 - :mod:`dataformat.layout` — the paths of a dataset folder;
+- :mod:`dataformat.record` — :class:`FrameRecord`, one manifest line (its fields and checks);
 - :mod:`dataformat.manifest` — manifest.jsonl (schema, reader, writer, repair), frames.csv, dataset.json;
 - :mod:`dataformat.cameras` — cameras.json;
 - :mod:`dataformat.splits` — scene-level train / val / test splits;
@@ -38,6 +39,7 @@ from dataformat.exr import read_exr, read_exr_header, write_exr
 from dataformat.lock import LockedError, folder_lock
 from dataformat.manifest import latest_records, read_manifest
 from dataformat.reader import DatasetReader
+from dataformat.record import FrameRecord
 from dataformat.seal import UnsealedError, check_seal
 from dataformat.splits import SPLITS, assign_splits
 from dataformat.writer import DatasetFolderError, DatasetWriter
@@ -53,6 +55,7 @@ __all__ = [
     "DatasetFolderError",
     "DatasetReader",
     "DatasetWriter",
+    "FrameRecord",
     "LockedError",
     "UnsealedError",
     "assign_splits",

@@ -5,18 +5,8 @@ descriptor, then ``fsync``. A ``kill -9`` can therefore leave at most a torn *la
 newline), which :func:`read_manifest` ignores and :func:`repair_manifest` cuts off before the next
 append. That is the one rule for a torn line, for every reader.
 
-Manifest line (later lines for the same (scene_id, frame) win, see :func:`latest_records`)::
-
-    {"scene_id": "room_0000", "family": "room", "split": "train", "index": 0, "frame": 3,
-     "file": "scenes/room_0000/frames/000003.exr", "sha256": "...", "bytes": 12345,
-     "preview": "scenes/room_0000/preview/000003.png", "preview_sha256": "...",
-     "passes": ["rgb", "depth", ...], "implied": {"ior": 1.5, ...},
-     "seconds": {"build": s, "beauty": s, "labels": s, "write": s}, "seed": 123, "width": W, "height": H,
-     "ranges": {"depth": [min, max], ...}, "spec_sha256": "..."}
-
-``seconds`` are the worker's wall seconds per stage (``build`` only on a shard's first frame);
-``ranges`` the finite min/max of each pass over the frame (background included); ``spec_sha256`` the
-sha256 of the scene.json the frame was rendered from. Paths are relative to the dataset folder.
+Each line is one :class:`dataformat.record.FrameRecord` (its fields, their meaning and their checks live
+there); later lines for the same (scene_id, frame) win, see :func:`latest_records`.
 """
 
 from __future__ import annotations
@@ -30,66 +20,25 @@ from pathlib import Path
 from typing import Any
 
 from dataformat.atomic import atomic_write_json, atomic_write_text
-from dataformat.channels import ALL_PASSES
-from dataformat.layout import check_relpath, check_scene_id
+from dataformat.record import FrameRecord, validate_record
 
 __all__ = [
-    "REQUIRED_KEYS",
     "append_manifest",
     "latest_records",
     "read_manifest",
     "repair_manifest",
-    "validate_record",
     "write_dataset_json",
     "write_frames_csv",
     "write_manifest",
 ]
 
-REQUIRED_KEYS = ("scene_id", "family", "split", "frame", "file", "sha256", "passes", "implied", "seconds", "seed")
-"""Keys every manifest line holds (DESIGN.md: at least scene_id, frame, file, sha256, passes, render seconds
-per pass group, seed)."""
-
-
-def validate_record(rec: Any) -> list[str]:
-    """What is wrong with one parsed manifest line (empty list: nothing).
-
-    Checks the required keys and their types: ``frame`` an integer ≥ 0, ``passes`` a list of known passes,
-    ``implied`` and ``seconds`` objects, ``family`` and ``split`` strings, and confinement: ``scene_id`` a plain
-    name, ``file`` (and ``preview`` where present) a relative path inside the dataset
-    (:func:`dataformat.layout.check_scene_id`, :func:`dataformat.layout.check_relpath`).
-    """
-    if not isinstance(rec, dict):
-        return [f"expected a JSON object, got {type(rec).__name__}"]
-    problems = [f"lacks {k!r}" for k in REQUIRED_KEYS if k not in rec]
-    if problems:
-        return problems
-    if not isinstance(rec["frame"], int) or isinstance(rec["frame"], bool) or rec["frame"] < 0:
-        problems.append(f"frame = {rec['frame']!r}: expected an integer >= 0")
-    if not isinstance(rec["passes"], list) or any(p not in ALL_PASSES for p in rec["passes"]):
-        problems.append(f"passes = {rec['passes']!r}: expected a list of {list(ALL_PASSES)}")
-    for key in ("implied", "seconds"):
-        if not isinstance(rec[key], dict):
-            problems.append(f"{key} = {rec[key]!r}: expected an object")
-    for key in ("family", "split"):
-        if not isinstance(rec[key], str):
-            problems.append(f"{key} = {rec[key]!r}: expected a string")
-    checks = [(check_scene_id, "scene_id"), (check_relpath, "file")]
-    if rec.get("preview") is not None:
-        checks.append((check_relpath, "preview"))
-    for check, key in checks:
-        try:
-            check(rec[key], key)
-        except ValueError as e:
-            problems.append(str(e))
-    return problems
-
 
 def read_manifest(path: str | os.PathLike, *, strict: bool = False) -> list[dict[str, Any]]:
     """Parse manifest.jsonl.
 
-    A last line without its newline (torn by ``kill -9`` mid-write) is ignored. Any other line that is
-    not a valid record (:func:`validate_record`) raises ``ValueError`` naming the file, the line number
-    and what is wrong when ``strict`` (readers of a dataset, verify); otherwise it is skipped (the build,
+    A last line without its newline (torn by ``kill -9`` mid-write) is ignored. Any other line that is not a
+    valid record (:func:`dataformat.record.validate_record`) raises ``ValueError`` naming the file, the line
+    number and what is wrong when ``strict`` (readers of a dataset, verify); otherwise it is skipped (the build,
     which re-renders what it cannot trust).
 
     Returns:
@@ -132,13 +81,17 @@ def repair_manifest(path: str | os.PathLike) -> bool:
     return True
 
 
-def append_manifest(path: str | os.PathLike, record: dict[str, Any]) -> None:
-    """Append one record as one whole line (single ``os.write`` on O_APPEND, then fsync)."""
-    problems = validate_record(record)
-    if problems:
-        raise ValueError(f"{path}: manifest record for {record.get('scene_id')}/{record.get('frame')}: "
-                         + "; ".join(problems))
-    line = (json.dumps(record, sort_keys=True) + "\n").encode("utf-8")
+def append_manifest(path: str | os.PathLike, record: FrameRecord | dict[str, Any]) -> None:
+    """Append one record as one whole line (single ``os.write`` on O_APPEND, then fsync).
+
+    A dict is checked as a parsed line is (:meth:`FrameRecord.from_json`); ``ValueError`` naming ``path`` and
+    every problem."""
+    if not isinstance(record, FrameRecord):
+        try:
+            record = FrameRecord.from_json(record)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+    line = (json.dumps(record.to_json(), sort_keys=True) + "\n").encode("utf-8")
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         n = os.write(fd, line)

@@ -4,7 +4,7 @@ Every reader of the project — the exports, ``method.io``'s loaders and dataset
 through it, so that each gets the same guarantees:
 
 - the dataset is sealed (:func:`dataformat.seal.check_seal`: cheap, no frame read);
-- every manifest line is a valid, confined record (:func:`dataformat.manifest.validate_record`), the last line
+- every manifest line is a valid, confined record (:class:`dataformat.record.FrameRecord`), the last line
   for a frame wins;
 - every path handed out stays inside the folder (:func:`dataformat.layout.resolve`);
 - a small JSON file (scene.json, cameras.json …) is the one sealed (sha256 against the seal) and a scene.json is

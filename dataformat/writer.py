@@ -24,6 +24,7 @@ from typing import Any
 from dataformat import layout, manifest
 from dataformat.atomic import atomic_write_text, is_own_name, remove_temp_files
 from dataformat.lock import folder_lock
+from dataformat.record import FrameRecord
 from dataformat.seal import UNSEALED, mark_unsealed, seal, unsealed_marker
 
 __all__ = ["DatasetFolderError", "DatasetWriter", "check_build_target"]
@@ -124,7 +125,7 @@ class DatasetWriter:
         """The latest record per (scene_id, frame) of the manifest as it is (invalid lines skipped)."""
         return manifest.latest_records(manifest.read_manifest(self.root / layout.MANIFEST))
 
-    def append_record(self, record: dict[str, Any]) -> None:
+    def append_record(self, record: FrameRecord) -> None:
         """Append one finished frame's record to manifest.jsonl (one whole line, fsync)."""
         manifest.append_manifest(self.root / layout.MANIFEST, record)
 

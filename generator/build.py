@@ -40,6 +40,7 @@ from dataformat import (
     write_exr,
 )
 from dataformat.cameras import EXR_CAMERA_ATTRIBUTES
+from dataformat.record import FrameRecord
 from dataformat.splits import SPLITS, assign_splits
 from dataformat.writer import DatasetWriter
 from generator import __version__
@@ -175,33 +176,33 @@ def _write_scene(writer: DatasetWriter, plan: ScenePlan) -> None:
     writer.write_text_if_changed(layout.meta_file(plan.scene_id), meta)
 
 
-def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> dict[str, Any]:
-    sdir = layout.scene_dir(plan.scene_id)
-    file_rel = f"{sdir}/{frame['file']}"  # the worker names its files inside the scene folder (layout.frame_name)
-    preview_rel = f"{sdir}/{frame.get('preview') or layout.preview_name(frame['frame'])}"
+def _make_record(root: Path, plan: ScenePlan, frame: dict[str, Any]) -> FrameRecord:
+    """The manifest record of one FRAME line of a worker: hashes its files, measures its ranges."""
+    f = int(frame["frame"])
+    file_rel = layout.frame_file(plan.scene_id, f)  # where the worker writes (layout.frame_name in its scene folder)
+    preview_rel = layout.preview_file(plan.scene_id, f)
     has_preview = (root / preview_rel).is_file()
-    out = {
-        "scene_id": plan.scene_id,
-        "family": plan.family,
-        "split": plan.split,
-        "index": plan.index,
-        "frame": int(frame["frame"]),
-        "file": file_rel,
-        "sha256": checksums.sha256_file(root / file_rel),
-        "bytes": (root / file_rel).stat().st_size,
-        "preview": preview_rel if has_preview else None,
-        "preview_sha256": checksums.sha256_file(root / preview_rel) if has_preview else None,
-        "passes": list(frame["passes"]),
-        "implied": plan.implied,
-        "seconds": {k: float(v) for k, v in frame["seconds"].items()},
-        "cpu_seconds": {k: float(v) for k, v in frame.get("cpu_seconds", {}).items()},
-        "seed": plan.seed,
-        "ranges": _ranges(root / file_rel),
-        "spec_sha256": plan.spec_sha256,
-        "width": plan.width,
-        "height": plan.height,
-    }
-    return out
+    return FrameRecord(
+        scene_id=plan.scene_id,
+        family=plan.family,
+        split=plan.split,
+        index=plan.index,
+        frame=f,
+        file=file_rel,
+        sha256=checksums.sha256_file(root / file_rel),
+        bytes=(root / file_rel).stat().st_size,
+        preview=preview_rel if has_preview else None,
+        preview_sha256=checksums.sha256_file(root / preview_rel) if has_preview else None,
+        passes=tuple(frame["passes"]),
+        implied=plan.implied,
+        seconds={k: float(v) for k, v in frame["seconds"].items()},
+        cpu_seconds={k: float(v) for k, v in frame.get("cpu_seconds", {}).items()},
+        seed=plan.seed,
+        ranges=_ranges(root / file_rel),
+        spec_sha256=plan.spec_sha256,
+        width=plan.width,
+        height=plan.height,
+    )
 
 
 def _ranges(path: Path) -> dict[str, list[float]]:

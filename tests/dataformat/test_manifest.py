@@ -10,7 +10,6 @@ from dataformat.manifest import (
     latest_records,
     read_manifest,
     repair_manifest,
-    validate_record,
     write_frames_csv,
 )
 
@@ -40,13 +39,6 @@ def test_strict_reader_names_file_line_and_problem(tmp_path):
     with pytest.raises(ValueError, match=r"bad\.jsonl:2: manifest line frame = -1"):
         read_manifest(m, strict=True)
     assert [r["frame"] for r in read_manifest(m)] == [0]  # the build skips what it cannot trust
-
-
-def test_validate_record():
-    assert validate_record(_record(0)) == []
-    assert validate_record(_record(0, passes=["rgb", "albedo"]))[0].startswith("passes = ")
-    assert "lacks 'seed'" in validate_record({k: v for k, v in _record(0).items() if k != "seed"})
-    assert validate_record([1]) == ["expected a JSON object, got list"]
 
 
 def test_append_refuses_an_incomplete_record(tmp_path):
