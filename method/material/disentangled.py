@@ -8,7 +8,7 @@ with that gradient in one pass without autograd's graph (nothing of size n is ke
 only the gradient, the size of the map), and hands the gradient to autograd through
 :class:`_PixelLocal`. It is first-order only (``once_differentiable``); the autograd path of
 :func:`method.material.losses.disentangled_rendering_loss` (``closed_form=False``) gives higher
-derivatives. An independent autograd reference lives in tests/method/test_disentangled.py, and
+derivatives. An independent autograd reference lives in tests/method/material/test_disentangled.py, and
 float64 ``gradcheck`` checks the gradients.
 
 **Layout: planar.** Maps are (B, 1, C, *S), configurations (B, n, 3, *S), scalars per

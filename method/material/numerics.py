@@ -3,7 +3,7 @@
 The BRDF (thesis eq. 14), the renderers and the losses import these names; nothing in
 method.material writes a bare epsilon elsewhere (the loss conventions keep theirs in
 :mod:`method.material.conventions`). Each constant states why it has its value and what
-it guards against; tests/method/test_numerics_extremes.py exercises all of them over
+it guards against; tests/method/material/test_numerics_extremes.py exercises all of them over
 :func:`extreme_grid`.
 
 Conventions of the BRDF and of the input renderers (the losses' conventions, which differ between the

@@ -119,7 +119,7 @@ class ICPOptions:
     """Eigenvalue ratio of the scaled normal matrix below 1/max_condition ⇒ failed ("degenerate geometry").
     Measured: views of the analytic box room have ratios ≥ 0.024; the tiny rendered room whose pairs ICP
     mis-registers by 0.2–0.4 m (48×64, 6° per frame, corridor-like view) has 2–3e-3
-    (``pytest tests/method/test_odometry_icp.py -k rendered_pairs`` runs those pairs)."""
+    (``pytest tests/method/odometry/test_odometry_icp.py -k rendered_pairs`` runs those pairs)."""
 
     def __post_init__(self):
         if self.association not in ("projective", "nn"):

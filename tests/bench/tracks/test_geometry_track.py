@@ -25,7 +25,7 @@ from bench.tracks.geometry import (
     jerky_name,
 )
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def test_peak_rss_growth_sees_an_allocation():
