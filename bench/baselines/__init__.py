@@ -1,1 +1,1 @@
-"""Baseline environments and the per-process measurement script of the geometry track."""
+"""In-process sweeps over the geometry track's settings (:mod:`bench.baselines.map_sweep`), run by hand."""

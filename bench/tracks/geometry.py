@@ -11,8 +11,8 @@ rooms ``ours_icp_prev_pose`` keeps the previous pose instead (``motion_model="no
 the motion model's effect is measured. ``ours_icp_color`` is ``ours_icp`` with the colour term
 (:mod:`method.odometry.color`, ``color_weight`` = ``COLOR_WEIGHT``) on the jerky paths and the rooms: the analytic
 room carries :func:`method.io.synthetic.colour`, the rooms their rendered beauty.
-Every measurement runs in a fresh process (:mod:`bench.baselines.measure`; gradslam in its throwaway
-venv built by ``bench/baselines/gradslam_env.sh``) and reports seconds per frame and **peak RSS growth**
+Every measurement runs in a fresh process (:mod:`bench.protocol`: :mod:`bench.protocol.measure`; gradslam in its
+throwaway venv, :mod:`bench.protocol.gradslam`) and reports seconds per frame and **peak RSS growth**
 (VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).
 Quality: ATE RMSE (``bench.metrics.trajectory.ate_rmse``) and map accuracy/completeness
 (``bench.metrics.mapquality``, threshold ``MAP_THRESHOLD_M``) against the exact surface samples
@@ -36,8 +36,6 @@ import dataclasses
 import json
 import math
 import os
-import re
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -48,11 +46,10 @@ import pandas as pd
 from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.metrics.trajectory import rotation_angle_deg
 from bench.plots import new_figure, plot_lines
+from bench.protocol import gradslam_env, run_spec
 from bench.tables import Figure, Table
 from bench.tracks.base import ReportFromItems, TrackContext
 
-REPO = Path(__file__).resolve().parents[2]
-GRADSLAM_VENV = REPO / "results" / ".baselines" / "gradslam-venv"
 MAP_THRESHOLD_M = 0.01
 GT_VOXEL_M = 0.005
 RUN_TIMEOUT_S = 600
@@ -306,24 +303,6 @@ def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
     return p[first]
 
 
-def gradslam_env(build: bool, log_path: Path) -> tuple[str | None, str]:
-    """(python of the gradslam venv or None, status)."""
-    py = GRADSLAM_VENV / "bin" / "python"
-    ok = lambda: py.exists() and subprocess.run([str(py), "-c", "import gradslam, chamferdist"],  # noqa: E731
-                                                capture_output=True, cwd=REPO).returncode == 0
-    if ok():
-        return str(py), "ready"
-    if not build:
-        return None, f"not built ({GRADSLAM_VENV}); run bash bench/baselines/gradslam_env.sh"
-    with open(log_path, "w") as log:
-        try:
-            rc = subprocess.run(["bash", str(REPO / "bench/baselines/gradslam_env.sh"), str(GRADSLAM_VENV)],
-                                stdout=log, stderr=subprocess.STDOUT, cwd=REPO, timeout=1800).returncode
-        except subprocess.TimeoutExpired:
-            return None, "build timed out after 1800 s"
-    return (str(py), "built") if ok() else (None, f"build failed (exit {rc}), see {log_path.name}")
-
-
 def append_row(csv: Path, row: dict) -> None:
     """Append one measurement to ``csv`` in :data:`COLUMNS` order (missing fields empty)."""
     unknown = sorted(set(row) - set(COLUMNS))
@@ -408,21 +387,11 @@ class GeometryTrack(ReportFromItems):
         stem = job.key.replace("|", "__")
         spec = {"input": str(out / "inputs" / f"{job.sequence}.npz"), "method": job.method, "frames": job.frames,
                 "mode": job.mode, "options": OPTIONS[job.method], "output": str(out / "runs" / f"{stem}.json")}
-        spec_path = out / "runs" / f"{stem}.spec.json"
-        spec_path.write_text(json.dumps(spec))
-        try:
-            env = os.environ | {"OMP_NUM_THREADS": str(THREADS), "MKL_NUM_THREADS": str(THREADS)}
-            proc = subprocess.run([python, "-m", "bench.baselines.measure", str(spec_path)], cwd=REPO, env=env,
-                                  capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            return row | {"status": f"timeout after {RUN_TIMEOUT_S} s", "wall_s": time.perf_counter() - t0}
-        if proc.returncode != 0:
-            lines = [re.sub(r"\x1b\[[0-9;]*m", "", ln).strip() for ln in proc.stderr.splitlines()]
-            lines = [ln for ln in lines if ln] or ["?"]
-            err = next((ln for ln in reversed(lines) if "Error" in ln), lines[-1])[:300]
-            return row | {"status": f"error: {err}", "wall_s": time.perf_counter() - t0}
-        res = json.loads(Path(spec["output"]).read_text())
-        arrays = np.load(spec["output"][:-5] + ".npz")
+        got = run_spec("bench.protocol.measure", spec, out / "runs" / f"{stem}.spec.json", python=python,
+                       timeout_s=RUN_TIMEOUT_S, threads=THREADS)
+        if got.status != "ok":
+            return row | {"status": got.status, "wall_s": time.perf_counter() - t0}
+        res, arrays = got.result, got.arrays
         row |= {k: res[k] for k in ("s_per_frame", "odometry_s_per_frame", "peak_growth_mb", "peak_rss_mb",
                                     "map_points")}
         row["status"] = "ok"

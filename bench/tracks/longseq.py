@@ -6,8 +6,8 @@ Sequence: the analytic box room (:func:`method.io.synthetic.box_room`) along a h
 through the **structured-light** sensor model (:mod:`method.io.sensor`, Kinect v1 parameters: range, incidence,
 lateral edge noise, axial σ_z(z), 1/8-px disparity quantisation; one seeded generator).
 
-Methods (:data:`JOBS`), each in a fresh process (:mod:`bench.baselines.measure_seq`; gradslam 0.1.0 in the
-throwaway venv of ``bench/baselines/gradslam_env.sh``), every one single-threaded (:data:`THREADS`):
+Methods (:data:`JOBS`), each in a fresh process (:mod:`bench.protocol.measure_seq`; gradslam 0.1.0 in the
+throwaway venv of :mod:`bench.protocol.gradslam`), every one single-threaded (:data:`THREADS`):
 ``ours_fusion`` (``PointFusion()`` at the true poses), ``ours_icp`` (``PointFusion(odom="icp")``, ICP against the
 map), ``ours_gradicp`` (∇LM, with gradients: depth requires grad and the map's loss is backpropagated every
 :data:`WINDOW` frames through those frames, then the map is detached), ``ours_fusion`` with gradients the same
@@ -28,9 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import re
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -40,10 +37,10 @@ import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.plots import new_figure
+from bench.protocol import gradslam_env, run_spec
 from bench.tables import Figure, Table
 from bench.tracks.base import ReportFromItems, TrackContext
 
-REPO = Path(__file__).resolve().parents[2]
 THREADS = 1
 """Threads of every method (torch intra-op, OMP_NUM_THREADS for Open3D): as the geometry track, single-threaded."""
 WINDOW = 10
@@ -139,8 +136,6 @@ class LongSeqTrack(ReportFromItems):
             jobs: list[tuple[str, str, str]] | None = None) -> None:
         """Measure every job of the profile (or ``plan`` = (height, width, frames) and ``jobs`` = [(condition,
         method, mode)], for :func:`main`), resuming where measurements.csv already holds a job."""
-        from bench.tracks.geometry import gradslam_env
-
         out = Path(ctx.out_dir)
         (out / "inputs").mkdir(parents=True, exist_ok=True)
         (out / "runs").mkdir(exist_ok=True)
@@ -179,20 +174,11 @@ class LongSeqTrack(ReportFromItems):
         opts = OPTIONS[job.method] | {"threads": THREADS, "window": WINDOW, "checkpoints": checkpoints(L)}
         spec = {"input": str(out / "inputs" / f"{job.condition}.npz"), "method": job.method, "frames": L,
                 "mode": job.mode, "options": opts, "output": str(out / "runs" / f"{stem}.json")}
-        spec_path = out / "runs" / f"{stem}.spec.json"
-        spec_path.write_text(json.dumps(spec))
-        env = os.environ | {"OMP_NUM_THREADS": str(THREADS), "MKL_NUM_THREADS": str(THREADS)}
-        try:
-            proc = subprocess.run([python, "-m", "bench.baselines.measure_seq", str(spec_path)], cwd=REPO, env=env,
-                                  capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            return row | {"status": f"timeout after {timeout_s} s", "wall_s": time.perf_counter() - t0}, None
-        if proc.returncode != 0:
-            lines = [re.sub(r"\x1b\[[0-9;]*m", "", ln).strip() for ln in proc.stderr.splitlines() if ln.strip()]
-            err = next((ln for ln in reversed(lines) if "Error" in ln), lines[-1] if lines else "?")[:300]
-            return row | {"status": f"error: {err}", "wall_s": time.perf_counter() - t0}, None
-        res = json.loads(Path(spec["output"]).read_text())
-        arrays = np.load(spec["output"][:-5] + ".npz")
+        got = run_spec("bench.protocol.measure_seq", spec, out / "runs" / f"{stem}.spec.json", python=python,
+                       timeout_s=timeout_s, threads=THREADS)
+        if got.status != "ok":
+            return row | {"status": got.status, "wall_s": time.perf_counter() - t0}, None
+        res, arrays = got.result, got.arrays
         gt = seq["poses"].astype(np.float64)
         row |= summarize(res["frame_s"], arrays["poses"], gt, job.method in TRACKED)
         row |= {k: res[k] for k in ("backward_s", "peak_rss_mb", "peak_growth_mb", "map_points")}

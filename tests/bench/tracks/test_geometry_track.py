@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -24,17 +21,6 @@ from bench.tracks.geometry import (
     append_row,
     jerky_name,
 )
-
-REPO = Path(__file__).resolve().parents[3]
-
-
-def test_peak_rss_growth_sees_an_allocation():
-    # The memory method itself: touching 200 MiB must raise the high-water mark by about that much.
-    code = ("from bench.baselines.measure import _rss_bytes, _peak_bytes; import numpy as np; r0 = _rss_bytes(); "
-            "a = np.ones(200 * 2**20 // 8); del a; print((_peak_bytes() - r0) / 2**20)")
-    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True)
-    growth = float(out.stdout)
-    assert 190 < growth < 260, growth
 
 
 def test_gt_points_lie_on_the_room_surfaces():

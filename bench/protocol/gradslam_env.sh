@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Build gradslam 0.1.0 in a throwaway venv (never the repo's .venv), for the geometry track's side-by-side run.
-#   bash bench/baselines/gradslam_env.sh [VENV_DIR]      (default: results/.baselines/gradslam-venv)
+#   bash bench/protocol/gradslam_env.sh [VENV_DIR]      (default: results/.baselines/gradslam-venv)
 # gradslam is installed with --no-deps (its setup pins open3d==0.10 and sphinx==2.2, which do not install on
 # Python 3.11); we add what its import chain needs, with torch pinned to the project's 2.13.0 (the CPU build when
 # one is on the find-links path). chamferdist 1.0.3 (its nearest-neighbour kernel) builds from source only after

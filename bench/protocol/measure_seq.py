@@ -1,6 +1,6 @@
-"""One long-sequence measurement, frame by frame, in a fresh process: ``python -m bench.baselines.measure_seq SPEC``.
+"""One long-sequence measurement, frame by frame, in a fresh process: ``python -m bench.protocol.measure_seq SPEC``.
 
-The per-frame companion of :mod:`bench.baselines.measure` (same process protocol and memory reading, so that it
+The per-frame companion of :mod:`bench.protocol.measure` (same process protocol and memory reading, so that it
 runs under the repo's venv for ours and Open3D, and under the throwaway gradslam venv for gradslam 0.1.0: numpy
 and torch only, no pandas). Every frame is timed on its own (``time.perf_counter`` around everything that frame
 costs the method: for ours and gradslam the SLAM step with its vertex/normal maps, for Open3D's ICP the voxel
@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from bench.baselines.measure import _peak_bytes, _rss_bytes
+from bench.protocol.memory import peak_bytes, rss_bytes
 
 
 def _torch_inputs(depth, K, poses, rgb=None):
@@ -190,7 +190,7 @@ def main(spec_path: str) -> None:
         frame_s.append(seconds + extra)
         backward_s[0] += extra
         if i in checkpoints:
-            marks.append({"frame": i, "map_points": map_points(), "rss_mb": _rss_bytes() / 2**20})
+            marks.append({"frame": i, "map_points": map_points(), "rss_mb": rss_bytes() / 2**20})
 
     run = _ours if method.startswith("ours") else _gradslam if method.startswith("gradslam") else _open3d
     # the libraries load before the RSS baseline (the memory columns count the run, not the imports)
@@ -199,9 +199,9 @@ def main(spec_path: str) -> None:
     libs = {"ours": ("method.fusion.pointfusion", "method.odometry"), "gradslam": ("gradslam.slam.pointfusion",)}
     for lib in libs.get(method.split("_")[0], ("open3d",)):
         importlib.import_module(lib)
-    rss0 = _rss_bytes()
+    rss0 = rss_bytes()
     points, est = run(depth, K, poses, method, mode, options, rgb, record)
-    peak = _peak_bytes()
+    peak = peak_bytes()
     out = spec["output"]
     np.savez(out[:-5] + ".npz", points=np.asarray(points, np.float32), poses=np.asarray(est, np.float64))
     result = dict(method=method, mode=mode, frames=L, height=int(depth.shape[1]), width=int(depth.shape[2]),

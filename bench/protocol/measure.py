@@ -1,14 +1,12 @@
-"""One measurement of the geometry track, in a fresh process: ``python -m bench.baselines.measure SPEC.json``.
+"""One measurement of the geometry track, in a fresh process: ``python -m bench.protocol.measure SPEC.json``.
 
 It runs under the repo's venv (our method, Open3D) or under the throwaway gradslam venv (gradslam 0.1.0),
 with the same code for timing and memory so that the numbers compare:
 
 * seconds: wall time of the whole sequence call (``time.perf_counter``), divided by the frame count;
   odometry seconds are timed around each odometry call where the method exposes one.
-* memory: **peak RSS growth** = VmHWM of ``/proc/self/status`` (the address space's RSS high-water mark)
-  after the call, minus the RSS (``/proc/self/statm``) just before it, inputs loaded and libraries
-  imported. tracemalloc does not see torch's allocator, and getrusage's ru_maxrss keeps the forking
-  parent's peak across exec, so neither is used.
+* memory: **peak RSS growth** (:mod:`bench.protocol.memory`) around the same call, inputs loaded and
+  libraries imported.
 
 SPEC holds: input (npz with depth (L,H,W) m, K (3,3), poses (L,4,4) T_world_cam, and optionally rgb (L,H,W,3)
 linear colour, which our methods fuse and ours_icp_color tracks with; without it, grey), method, frames, mode
@@ -34,20 +32,7 @@ import time
 
 import numpy as np
 
-
-def _rss_bytes() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
-def _peak_bytes() -> int:
-    """VmHWM: this address space's RSS high-water mark (reset at exec, unlike getrusage's ru_maxrss,
-    which keeps the forking parent's peak)."""
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    raise RuntimeError("VmHWM missing from /proc/self/status")
+from bench.protocol.memory import peak_bytes, rss_bytes
 
 
 def _ours(depth, K, poses, method, mode, options, rgb=None):
@@ -229,11 +214,11 @@ def main(spec_path: str) -> None:
         run, odo = _gradslam(depth, K, poses, method, mode, options)
     else:
         run, odo = _open3d(depth, K, poses, method, mode, options)
-    rss0 = _rss_bytes()
+    rss0 = rss_bytes()
     t0 = time.perf_counter()
     points, est = run()
     wall = time.perf_counter() - t0
-    peak = _peak_bytes()
+    peak = peak_bytes()
     out = spec["output"]
     np.savez(out[:-5] + ".npz", points=np.asarray(points, np.float32), poses=np.asarray(est, np.float64))
     result = dict(method=method, mode=mode, frames=L, height=int(depth.shape[1]), width=int(depth.shape[2]),
