@@ -13,8 +13,8 @@ accuracy (m, to the ground-truth samples), mean surface error (m, exact), second
 size, the unfused clouds of every pixel with a central-difference normal, every pixel with a one-sided normal, and
 every pixel with depth: the recall that no map made of those pixels can exceed. ``--presets`` adds a row per
 ``PointFusion(preset=...)`` (method.fusion.pointfusion.PRESETS: "default", "plain"); ``--gradslam`` a row of
-gradslam 0.1.0's fusion on the same frames, measured as the track measures it (``bench.baselines.measure`` in the
-venv of ``bench/baselines/gradslam_env.sh``, which must exist). Single-threaded, in this process
+gradslam 0.1.0's fusion on the same frames, measured as the track measures it (:mod:`bench.protocol`, in the
+venv of :mod:`bench.protocol.gradslam`, which must exist). Single-threaded, in this process
 (not a timing benchmark: the track's fresh-process rows are).
 """
 
@@ -64,24 +64,21 @@ def _ceiling_rows(frames, gt: np.ndarray, seq: dict[str, np.ndarray]) -> list[di
 
 def _gradslam_row(seq: dict[str, np.ndarray], frames: int, gt: np.ndarray) -> dict:
     """gradslam 0.1.0's fusion of the sequence in a fresh process of its venv (the geometry track's protocol)."""
-    import json
-    import os
-    import subprocess
     import tempfile
     from pathlib import Path
 
-    from bench.tracks.geometry import GRADSLAM_VENV, OPTIONS, REPO
+    from bench.protocol import GRADSLAM_VENV, run_spec
+    from bench.tracks.geometry import OPTIONS, THREADS
 
     with tempfile.TemporaryDirectory() as tmp:
         np.savez(Path(tmp) / "in.npz", **seq)
         spec = {"input": str(Path(tmp) / "in.npz"), "method": "gradslam_fusion", "frames": frames, "mode": "forward",
                 "options": OPTIONS["gradslam_fusion"], "output": str(Path(tmp) / "out.json")}
-        (Path(tmp) / "spec.json").write_text(json.dumps(spec))
-        subprocess.run([str(GRADSLAM_VENV / "bin" / "python"), "-m", "bench.baselines.measure",
-                        str(Path(tmp) / "spec.json")], cwd=REPO, check=True, capture_output=True,
-                       env=os.environ | {"OMP_NUM_THREADS": "1"})
-        res = json.loads((Path(tmp) / "out.json").read_text())
-        pts = np.load(Path(tmp) / "out.npz")["points"]
+        got = run_spec("bench.protocol.measure", spec, Path(tmp) / "spec.json",
+                       python=str(GRADSLAM_VENV / "bin" / "python"), timeout_s=3600, threads=THREADS)
+        if got.status != "ok":
+            raise RuntimeError(f"gradslam_fusion: {got.status}")
+        res, pts = got.result, got.arrays["points"]
     return dict(method="gradslam_fusion", s_per_frame=res["s_per_frame"], **_score(pts, gt, seq))
 
 
