@@ -2,7 +2,7 @@
 
 A room frame's ``R G B`` channels hold the **exposed** beauty: the scene-linear radiance Cycles rendered times
 ``2**exposure_stops``, one exposure per scene chosen by the generator so that the beauty is neither black nor
-clipped (``generator.exposure``). ``exposure_stops`` is a float attribute of the frame's EXR header
+clipped (``generator.render.exposure``). ``exposure_stops`` is a float attribute of the frame's EXR header
 (:data:`EXPOSURE_ATTRIBUTE`, a multiple of 1/8, exact in float32). The exposed beauty is what 8-bit previews,
 exports and cameras show; code that needs radiance (re-rendering the material passes with a BRDF, comparing
 light levels across scenes) divides the exposure out with :func:`read_radiance` / :func:`scene_radiance`. Both

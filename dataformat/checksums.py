@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 from dataformat.atomic import atomic_write_text, is_own_name
 from dataformat.layout import SHA256SUMS, check_relpath
 
-__all__ = ["list_files", "read_sha256sums", "sha256_file", "write_sha256sums"]
+__all__ = ["list_files", "read_sha256sums", "sha256_file", "source_digest", "write_sha256sums"]
 
 
 def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
@@ -69,3 +70,14 @@ def read_sha256sums(path: str | os.PathLike) -> dict[str, str]:
             raise ValueError(f"{path}:{i}: {e}") from None
         out[rel] = h
     return out
+
+
+def source_digest(files: Iterable[tuple[str, str]]) -> str:
+    """sha256 over frames' (file, sha256) pairs, in any order: which frames an export (or a card) was made from.
+
+    Example:
+        >>> source_digest([("b", "2"), ("a", "1")]) == source_digest([("a", "1"), ("b", "2")])
+        True
+    """
+    text = "".join(f"{f} {h}\n" for f, h in sorted(files))
+    return hashlib.sha256(text.encode()).hexdigest()

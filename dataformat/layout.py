@@ -26,9 +26,11 @@ __all__ = [
     "CAMERAS_JSON",
     "CARD",
     "DATASET_JSON",
+    "FRAMES",
     "FRAMES_CSV",
     "MANIFEST",
     "META_JSON",
+    "PREVIEW",
     "SCENES",
     "SCENE_JSON",
     "SHA256SUMS",
@@ -65,6 +67,10 @@ SCENE_JSON = "scene.json"
 """A scene folder's spec (every name below is relative to ``scenes/<scene_id>/``)."""
 META_JSON = "meta.json"
 CAMERAS_JSON = "cameras.json"
+FRAMES = "frames"
+"""A scene folder's EXRs, one per frame (:func:`frame_name`)."""
+PREVIEW = "preview"
+"""A scene folder's sRGB previews (:func:`preview_name`)."""
 
 
 def frame_name(frame: int) -> str:
@@ -74,12 +80,12 @@ def frame_name(frame: int) -> str:
         >>> frame_name(3), preview_name(3)
         ('frames/000003.exr', 'preview/000003.png')
     """
-    return f"frames/{int(frame):06d}.exr"
+    return f"{FRAMES}/{int(frame):06d}.exr"
 
 
 def preview_name(frame: int) -> str:
     """``preview/<frame:06d>.png``, relative to the scene folder."""
-    return f"preview/{int(frame):06d}.png"
+    return f"{PREVIEW}/{int(frame):06d}.png"
 
 
 def scene_dir(scene_id: str) -> str:

@@ -38,7 +38,18 @@ import numpy as np
 from dataformat.atomic import atomic_write_text
 
 __all__ = [
+    "ASSOCIATIONS_TXT",
+    "DEPTH_DIR",
     "DEPTH_SCALE",
+    "DEPTH_TXT",
+    "GROUNDTRUTH_TXT",
+    "INTRINSICS_TXT",
+    "RGB_DIR",
+    "RGB_TXT",
+    "association_lines",
+    "write_associations",
+    "write_list",
+    "image_name",
     "GRADSLAM_CAMERA",
     "HEADER_LINES",
     "MAX_DEPTH_M",
@@ -58,6 +69,50 @@ __all__ = [
     "write_intrinsics",
     "write_trajectory",
 ]
+
+RGB_TXT = "rgb.txt"
+"""The colour images, "timestamp filename" per line."""
+DEPTH_TXT = "depth.txt"
+"""The depth maps, "timestamp filename" per line."""
+ASSOCIATIONS_TXT = "associations.txt"
+"""Registered pairs, "t rgb/… t depth/…" per line, no header (:func:`association_lines`)."""
+GROUNDTRUTH_TXT = "groundtruth.txt"
+"""The trajectory, "timestamp tx ty tz qx qy qz qw" per line (:func:`write_trajectory`)."""
+INTRINSICS_TXT = "intrinsics.txt"
+"""Our export's camera, "fx fy cx cy width height" (:func:`write_intrinsics`); not part of TUM's own folders."""
+RGB_DIR = "rgb"
+DEPTH_DIR = "depth"
+"""The image folders beside the lists."""
+
+
+def image_name(frame: int) -> str:
+    """The PNG name of frame ``frame`` in :data:`RGB_DIR` and :data:`DEPTH_DIR`, as our export writes it.
+
+    Example:
+        >>> image_name(3), association_lines([0.5], ["000003.png"])
+        ('000003.png', ['0.500000 rgb/000003.png 0.500000 depth/000003.png'])
+    """
+    return f"{int(frame):06d}.png"
+
+
+def association_lines(timestamps, names: list[str]) -> list[str]:
+    """associations.txt lines "t rgb/<name> t depth/<name>" for registered colour and depth of the same names."""
+    return [f"{float(t):.6f} {RGB_DIR}/{n} {float(t):.6f} {DEPTH_DIR}/{n}" for t, n in zip(timestamps, names,
+                                                                                          strict=True)]
+
+
+def write_list(path: str | os.PathLike, timestamps, folder: str, names: list[str], *, title: str,
+               source: str = "") -> None:
+    """rgb.txt / depth.txt: three header lines (:func:`header`), then "timestamp folder/name" per frame (seconds
+    with 6 decimals), atomically."""
+    atomic_write_text(path, header(title, source, "timestamp filename")
+                      + "".join(f"{float(t):.6f} {folder}/{n}\n" for t, n in zip(timestamps, names, strict=True)))
+
+
+def write_associations(path: str | os.PathLike, timestamps, names: list[str]) -> None:
+    """associations.txt (:func:`association_lines`, no header: ORB-SLAM reads every line as data), atomically."""
+    atomic_write_text(path, "".join(line + "\n" for line in association_lines(timestamps, names)))
+
 
 DEPTH_SCALE = 5000.0
 """Depth PNG units per metre (TUM RGB-D; also Open3D's ``create_from_tum_format`` and gradslam's ``TUM``)."""

@@ -2,10 +2,10 @@
 
 The scene model and its validation are ``generator.spec`` (read through the one typed decoder,
 ``generator.decode``, which also reads dataset definitions, ``generator.definition``); ``generator.sampling``
-samples specs (``make_scene_spec``); ``generator.passes`` plans the passes. All of these are pure Python.
+samples specs (``make_scene_spec``); ``generator.spec.passes`` plans the passes. All of these are pure Python.
 Only ``generator.render.blender`` imports bpy (behind the renderer interface ``generator.render``), and only in a
-worker process: ``generator.worker.render_scene`` is the render entry point, run once per scene by
-``python -m generator.worker SCENE_DIR`` (bpy's state leaks from scene to scene).
+worker process: ``generator.pipeline.worker.render_scene`` is the render entry point, run once per scene by
+``python -m generator.pipeline.worker SCENE_DIR`` (bpy's state leaks from scene to scene).
 """
 
 from generator.definition import DatasetDefinition, DefinitionError, load_definition, scene_ids

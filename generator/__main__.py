@@ -1,4 +1,4 @@
-"""python -m generator {build,verify,card,materials}: build a dataset from a definition, check it, write its card.
+"""python -m generator {build,verify,card,export,materials,compare}: build, check, describe, export, compare datasets.
 
     python -m generator build manifests/default.toml --out data/default [--workers N]
                               [--executor local|ray] [--address ADDR] [--device cpu|gpu]
@@ -6,6 +6,7 @@
     python -m generator card data/default
     python -m generator export {hf,tum,webdataset} data/default --out OUT [--overwrite] [--scene ID ...]
     python -m generator materials data/default      # the material targets, measured on the files
+    python -m generator compare data/default OTHER   # two builds of one definition agree in their labels
 
 Exit codes: 0 OK; 1 a verify problem or a failed build (the message says what); 2 bad arguments or a bad
 definition (nothing rendered, nothing written).
@@ -19,11 +20,11 @@ import sys
 from pathlib import Path
 
 from dataformat import LockedError, checksums, folder_lock, layout
-from generator.build import BuildError, build
-from generator.card import write_card
 from generator.definition import DefinitionError
-from generator.errors import os_error_line
-from generator.verify import verify
+from generator.pipeline.build import BuildError, build
+from generator.pipeline.card import write_card
+from generator.pipeline.errors import os_error_line
+from generator.pipeline.verify import verify
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -71,7 +72,7 @@ def _card(args: argparse.Namespace) -> int:
     if not (root / layout.DATASET_JSON).is_file():
         print(f"generator card: {root / layout.DATASET_JSON}: missing (build the dataset first)", file=sys.stderr)
         return 1
-    from generator.material_report import SHEET
+    from generator.pipeline.material_report import SHEET
 
     with folder_lock(root, "card"):  # no build changes the folder meanwhile
         path = write_card(root)
@@ -108,13 +109,18 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_export_parser(sub) -> None:
-    """``export {hf,tum,webdataset}``: the dataset in the formats users' tools read (generator/export/)."""
-    from generator.export import DEFAULT_MIN_SHARDS, DEFAULT_SHARD_MB
+def _add_export_parser(sub, *, formats: bool) -> None:
+    """``export {hf,tum,webdataset}``: the dataset in the formats users' tools read (generator/export/).
 
+    ``formats``: add each format's arguments, which imports the exporters' defaults; only a command line that
+    names ``export`` needs them (``generator build`` imports no exporter)."""
     e = sub.add_parser("export", help="write the dataset as Parquet (hf), TUM RGB-D folders (tum) or tar shards "
                        "(webdataset)", description="Exports for the tools users already have; a killed export "
                        "resumes, and OUT appears only when complete.")
+    if not formats:
+        return
+    from generator.export import DEFAULT_MIN_SHARDS, DEFAULT_SHARD_MB
+
     fmts = e.add_subparsers(dest="format", required=True)
     helps = {
         "hf": "Parquet shards + card: datasets.load_dataset(OUT, 'room'|'flat')",
@@ -151,14 +157,21 @@ def _add_export_parser(sub) -> None:
 
 
 def _materials(args: argparse.Namespace) -> int:
-    from generator.material_report import measure
+    from generator.pipeline.material_report import measure
 
     for line in measure(args.dataset).lines():
         print(line)
     return 0
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from generator.pipeline.compare import report
+
+    return report(args.a, args.b, beauty_rtol=args.beauty_rtol)
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(prog="python -m generator", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -190,11 +203,20 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
     c.set_defaults(func=_card)
 
-    _add_export_parser(sub)
+    _add_export_parser(sub, formats=argv[:1] == ["export"])
     m = sub.add_parser("materials", help="measure the material targets (variation, relief, families, textured "
                        "room surfaces) on data/NAME", description=__doc__.split("\n\n")[0])
     m.add_argument("dataset", type=Path, help="dataset folder, e.g. data/default")
     m.set_defaults(func=_materials)
+
+    k = sub.add_parser("compare", help="check that two builds of one definition agree in their labels (scene files, "
+                       "records, label pixels exactly; beauty within a tolerance)",
+                       description="Prints each difference and exits 1, or prints one line and exits 0.")
+    k.add_argument("a", type=Path, help="a dataset folder, e.g. data/default")
+    k.add_argument("b", type=Path, help="another build of the same definition")
+    k.add_argument("--beauty-rtol", type=float, default=1e-3,
+                   help="largest relative beauty difference that agrees (default: %(default)s)")
+    k.set_defaults(func=_compare)
 
     args = ap.parse_args(argv)
     try:

@@ -139,7 +139,7 @@ MAX_MIN_OBJECTS = {"bedroom": 24, "living_room": 32, "office": 30, "kitchen": 30
 """The largest ``rooms.objects[0]`` per room type (room i is of type ``generator.spec.ROOM_TYPES[i % 5]``): what
 that type is sure to hold (the sampler retries and relaxes a room that falls short, generator.sampling.attempts).
 A definition's bound is the least over the types its rooms have: 16 from 5 rooms on (bathrooms, 7-11 m^2, run out
-of room for small items). tests/generator/test_sampling_sweep.py plans every type at its bound."""
+of room for small items). tests/generator/sampling/test_sampling_sweep.py plans every type at its bound."""
 MAX_PATH_S = 60.0
 """Longest camera path (s) that the sweep's tests plan: every stored frame of a long path must see its objects
 (at 120 s, rooms of few objects needed the last relaxation step, one object in view: generator.sampling.attempts)."""

@@ -145,3 +145,36 @@ def test_the_graph_sees_lazy_relative_and_from_imports(tmp_path):
     assert edges["method"] == {"method.z"} and external["method.z"] == {"numpy"}
     assert external["dataformat.a"] == {"torch"}
     assert cycles(edges) == [["generator.x", "generator.y"]]
+
+
+def _reachable(edges: dict[str, set[str]], start: str) -> set[str]:
+    """Every module ``start`` imports, directly or through others (lazy imports included)."""
+    seen, todo = set(), [start]
+    while todo:
+        for w in edges.get(todo.pop(), ()):
+            if w not in seen:
+                seen.add(w)
+                todo.append(w)
+    return seen
+
+
+def test_the_build_and_the_worker_import_no_exporter():
+    """``generator build`` (generator.pipeline.build) and the worker process reach no module of generator.export:
+    an exporter's dependencies (pyarrow, webdataset …) are never a build's."""
+    edges, _ = import_graph()
+    for start in ("generator.pipeline.build", "generator.pipeline.worker"):
+        bad = sorted(m for m in _reachable(edges, start) if m.split(".")[:2] == ["generator", "export"])
+        assert not bad, f"{start} imports {bad}"
+
+
+def test_generator_build_help_loads_no_exporter():
+    """The command line itself: ``python -m generator build --help`` loads no generator.export module."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-X", "importtime", "-m", "generator", "build", "--help"], cwd=REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    loaded = [line.rsplit("|", 1)[-1].strip() for line in out.stderr.splitlines() if line.startswith("import time:")]
+    assert not [m for m in loaded if m.startswith("generator.export")]
+    assert "generator.pipeline.build" in loaded

@@ -14,8 +14,8 @@ track runs the real worker, one fresh process per run, exactly as ``generator bu
   - ``rmse`` of the beauty (linear RGB) against a ``reference_samples``-spp, denoise-off render of the
     same frame (at the reference size only), so error can be read against seconds per frame.
 - ``planning.csv`` — the same scene rendered twice by the worker, each time in a fresh process: once with
-  the planned passes, once with every pass of DESIGN.md forced on (``python -m generator.worker DIR
-  --force-passes ...``, the process that runs ``generator.worker.render_scene``); labels seconds, frame
+  the planned passes, once with every pass of DESIGN.md forced on (``python -m generator.pipeline.worker DIR
+  --force-passes ...``, the process that runs ``generator.pipeline.worker.render_scene``); labels seconds, frame
   bytes and channels of each, and what planning saved.
 - ``render.png`` — seconds per frame vs spp (beauty, labels) and RMSE vs seconds per frame.
 
@@ -114,7 +114,7 @@ def _planning_room(defn, frames: int) -> int:
 
 def _run(cmd: list[str]) -> tuple[float, list[dict[str, Any]]]:
     """Run a worker command; (wall seconds, FRAME records). Raises RuntimeError with stderr on failure."""
-    from generator.executors import parse_frame_line, run_worker
+    from generator.pipeline.executors import parse_frame_line, run_worker
 
     frames: list[dict[str, Any]] = []
 
@@ -203,7 +203,7 @@ class RenderTrack(ReportFromItems):
         sdir = out / "scenes" / run_id
         sdir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(sdir / "scene.json", _spec_json(defn, 0, w, h, s, dn, spec_frames))
-        cmd = [sys.executable, "-m", "generator.worker", str(sdir), "--frames", *map(str, range(frames)),
+        cmd = [sys.executable, "-m", "generator.pipeline.worker", str(sdir), "--frames", *map(str, range(frames)),
                "--device", device]
         wall, recs = _run(cmd)
         st = {k: sum(float(r["seconds"].get(k, 0.0)) for r in recs) for k in ("build", "beauty", "labels", "write")}
@@ -240,7 +240,8 @@ class RenderTrack(ReportFromItems):
                 sdir.mkdir(parents=True, exist_ok=True)
                 atomic_write_text(sdir / "scene.json", spec_json)
                 force = [] if arm == "planned" else ["--force-passes", *passes]
-                wall, recs = _run([sys.executable, "-m", "generator.worker", str(sdir), *force, "--device", device])
+                wall, recs = _run([sys.executable, "-m", "generator.pipeline.worker", str(sdir), *force,
+                                   "--device", device])
                 new = [{
                     "arm": arm, "repeat": rep, "room": index, "frame": int(r["frame"]), "width": w, "height": h,
                     "samples": s, "passes": " ".join(r["passes"]), "channels": len(read_exr(sdir / r["file"])),

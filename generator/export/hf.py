@@ -17,9 +17,9 @@ under ``with_format("numpy")``: read ``passes``) — and for rooms ``K`` (3, 3) 
 (4, 4), float64, exactly as in cameras.json (OpenCV camera, camera-to-world). The features are stored
 in each file's schema (Hugging Face's ``huggingface`` metadata), so the arrays come back with their shapes.
 ``datasets``' numpy and torch formats cast every float to float32 unless given a dtype
-(:data:`generator.card.HF_READS`, which the card tabulates).
+(:data:`generator.pipeline.card.HF_READS`, which the card tabulates).
 
-The card (:func:`generator.card.render_card`) is true for OUT: it shows the previews and the contact sheet
+The card (:func:`generator.pipeline.card.render_card`) is true for OUT: it shows the previews and the contact sheet
 copied into OUT, lists OUT's files, and its commands name the dataset folder it was made from.
 
 ``--beside`` writes the same into ``DIR/parquet/`` and points DIR's own card at it (and adds the files to
@@ -38,15 +38,6 @@ import numpy as np
 
 from dataformat import PASS_CHANNELS, atomic_path, atomic_write_bytes, atomic_write_text, checksums, layout
 from dataformat.checksums import sha256_file
-from generator.card import (
-    BESIDE,
-    beside_data_files,
-    first_previews,
-    materials_section,
-    render_card,
-    shown_path,
-    write_card,
-)
 from generator.export.common import (
     DEFAULT_SHARD_MB,
     ExportResult,
@@ -58,6 +49,15 @@ from generator.export.common import (
 )
 from generator.export.source import DatasetSource, ExportError, Frame
 from generator.export.staging import open_staging
+from generator.pipeline.card import (
+    BESIDE,
+    beside_data_files,
+    first_previews,
+    materials_section,
+    render_card,
+    shown_path,
+    write_card,
+)
 
 __all__ = ["BESIDE", "beside_data_files", "export_hf", "hf_features"]
 
@@ -157,7 +157,7 @@ def _export_card(source: DatasetSource, folder: Path, shards: list[Shard], comma
     """Write the export's card into ``folder`` with what it shows copied beside it: each room's first preview
     (``previews/<scene_id>.png``, checked against its manifest sha256) and, when the export holds every swatch
     (``whole``), the contact sheet and the materials part measured from the dataset."""
-    from generator.material_report import SHEET, measure, write_contact_sheet
+    from generator.pipeline.material_report import SHEET, measure, write_contact_sheet
 
     records = source.records()
     previews = {}

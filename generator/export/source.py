@@ -13,9 +13,7 @@ Frame order, everywhere: family (room, flat), split (train, val, test), scene id
 
 from __future__ import annotations
 
-import hashlib
 import os
-from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,10 +22,10 @@ import numpy as np
 
 from dataformat import PASS_CHANNELS, SPLITS, DatasetReader, layout, read_exr
 from dataformat.cameras import Cameras
-from dataformat.checksums import sha256_file
+from dataformat.checksums import sha256_file, source_digest
 from dataformat.lock import FolderLock, LockedError
 
-__all__ = ["FAMILIES", "DatasetSource", "ExportError", "Frame", "FrameRef", "source_digest"]
+__all__ = ["FAMILIES", "DatasetSource", "ExportError", "Frame", "FrameRef"]
 
 FAMILIES = ("room", "flat")
 """The scene families, in export order."""
@@ -75,17 +73,6 @@ class Frame:
     arrays: dict[str, np.ndarray]
     K: np.ndarray | None
     T_world_cam: np.ndarray | None
-
-
-def source_digest(files: Iterable[tuple[str, str]]) -> str:
-    """sha256 over the frames' (file, sha256) pairs, in any order: what an export was made from.
-
-    Example:
-        >>> source_digest([("b", "2"), ("a", "1")]) == source_digest([("a", "1"), ("b", "2")])
-        True
-    """
-    text = "".join(f"{f} {h}\n" for f, h in sorted(files))
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 class DatasetSource:

@@ -6,7 +6,7 @@ killed or failed export therefore never leaves a partial ``OUT``; while it runs 
 lock (by inode) and a shared lock on the dataset it reads, so a build cannot change the dataset under it.
 
 Resuming: the staging folder holds ``.s2m-export.json`` — the format, its options and the digest of the frames
-exported (:func:`generator.export.source.source_digest`). A new run with the same ones **continues that
+exported (:func:`dataformat.checksums.source_digest`). A new run with the same ones **continues that
 folder** (and says so, naming it): each unit of work (a shard, or a TUM scene) is marked done with a small JSON
 file under ``.s2m-done/`` once all its files are written (each file atomically), and is skipped next time; a
 unit not marked is written again from the start, and our temporaries a kill left are removed. A run with other

@@ -93,7 +93,7 @@ def folder_name(scene_id: str, names: str = "scene") -> str:
 
 def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: ProgressBar) -> dict[str, Any]:
     """Write one scene's folder into ``dst``."""
-    from generator.worker import srgb8, write_png
+    from generator.pipeline.worker import srgb8, write_png
 
     refs: list[FrameRef] = source.frames(scene_id=sid)
     fps = frame_rate(source.spec(sid), str(source.root / layout.scene_file(sid)))
@@ -104,26 +104,23 @@ def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: ProgressBar) -
         if missing:
             raise ExportError(f"{source.root / ref.file}: has no {missing} pass (a TUM frame needs rgb and depth)")
         f = source.load(ref)
-        write_png(dst / "rgb" / f"{ref.frame:06d}.png", srgb8(f.arrays["rgb"]))
+        write_png(dst / tumfmt.RGB_DIR / tumfmt.image_name(ref.frame), srgb8(f.arrays["rgb"]))
         png, n = depth_to_png16(f.arrays["depth"])
-        write_png(dst / "depth" / f"{ref.frame:06d}.png", png)
+        write_png(dst / tumfmt.DEPTH_DIR / tumfmt.image_name(ref.frame), png)
         cut += n
         far = max(far, float(png.max()) / TUM_DEPTH_SCALE)
         bar.update()
     ts = np.array([r.frame / fps for r in refs])
-    names = [f"{r.frame:06d}.png" for r in refs]
+    names = [tumfmt.image_name(r.frame) for r in refs]
     where = f"{source.name}/{sid}"
-    atomic_write_text(dst / "rgb.txt", tumfmt.header("color images", where, "timestamp filename")
-                      + "".join(f"{t:.6f} rgb/{n}\n" for t, n in zip(ts, names)))
-    atomic_write_text(dst / "depth.txt", tumfmt.header("depth maps (16-bit PNG, 5000 per metre, 0 = no depth)", where,
-                                                       "timestamp filename")
-                      + "".join(f"{t:.6f} depth/{n}\n" for t, n in zip(ts, names)))
-    atomic_write_text(dst / "associations.txt", "".join(f"{t:.6f} rgb/{n} {t:.6f} depth/{n}\n"
-                                                        for t, n in zip(ts, names)))
+    tumfmt.write_list(dst / tumfmt.RGB_TXT, ts, tumfmt.RGB_DIR, names, title="color images", source=where)
+    tumfmt.write_list(dst / tumfmt.DEPTH_TXT, ts, tumfmt.DEPTH_DIR, names, source=where,
+                      title=f"depth maps (16-bit PNG, {TUM_DEPTH_SCALE:g} per metre, 0 = no depth)")
+    tumfmt.write_associations(dst / tumfmt.ASSOCIATIONS_TXT, ts, names)
     T = cams.T_world_cam[[r.frame for r in refs]]
-    tumfmt.write_trajectory(dst / "groundtruth.txt", ts, T, title="ground truth trajectory (T_world_cam, OpenCV "
+    tumfmt.write_trajectory(dst / tumfmt.GROUNDTRUTH_TXT, ts, T, title="ground truth trajectory (T_world_cam, OpenCV "
                             "camera: x right, y down, z forward)", source=where)
-    tumfmt.write_intrinsics(dst / "intrinsics.txt", cams.K, cams.width, cams.height)
+    tumfmt.write_intrinsics(dst / tumfmt.INTRINSICS_TXT, cams.K, cams.width, cams.height)
     atomic_write_text(dst / ORBSLAM3_SETTINGS, tumfmt.orbslam3_settings(cams.K, cams.width, cams.height, fps))
     depth_max = tumfmt.depth_cutoff(far)
     atomic_write_json(dst / OPEN3D_INTRINSIC, tumfmt.open3d_intrinsic(cams.K, cams.width, cams.height))

@@ -2,8 +2,8 @@
 (:mod:`generator.render.blender`, the only code that imports bpy).
 
 ``Renderer.open(spec, device=...)`` builds a scene; its ``beauty(frame)`` and ``labels(frame)`` return
-``{channel: (H, W) float32}`` in the dataset's channel names (``dataformat.PASS_CHANNELS``). ``generator.worker``
-is the process loop around it.
+``{channel: (H, W) float32}`` in the dataset's channel names (``dataformat.PASS_CHANNELS``).
+``generator.pipeline.worker`` is the process loop around it.
 """
 
 from generator.render.base import Channels, OpenScene, Renderer, TagDispatch, frame_seed

@@ -2,7 +2,7 @@
 
 Channels are the dataset's (``dataformat.PASS_CHANNELS``: ``R G B``, ``depth.Z``, ``normal.X`` …,
 ``instance.Y``); a renderer's own names stay inside its package (Blender's: ``generator.render.blender.channels``).
-The worker (``generator.worker``) is the process loop around it: it asks an :class:`OpenScene` for each frame's
+The worker (``generator.pipeline.worker``) is the process loop around it: it asks an :class:`OpenScene` for each frame's
 beauty and labels, exposes the beauty, and writes the EXR and preview. Poses, intrinsics and the pass layout are
 exported from the spec, never read back from a renderer.
 

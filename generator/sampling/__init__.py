@@ -1,7 +1,7 @@
 """Samplers of room and flat scenes (pure numpy): ``make_scene_spec`` and the pieces it is made of.
 
 Every sampler takes the one ``rng: np.random.Generator`` of the scene; nothing else is random. Sampled floats
-are rounded to 1e-9 (``generator.materials._r``) so the JSON is byte-stable.
+are rounded to 1e-9 (``generator.svbrdf.materials._r``) so the JSON is byte-stable.
 
 Modules: ``attempts`` (retries from sub-seeds and relaxation steps when a room fails), ``shell`` (walls,
 openings), ``furniture`` (tables, shelves, floor objects, small items, in their own frame), ``placement`` (the

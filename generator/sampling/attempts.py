@@ -21,7 +21,7 @@ attempt is the room the scene seed always gave. A room from a later attempt reco
 gives the same rooms, byte for byte.
 
 What no step can meet is refused when the definition is loaded (``generator.definition``: the object minimum
-and the path length); tests/generator/test_sampling_sweep.py plans tiny and default for seeds 0-199, every room
+and the path length); tests/generator/sampling/test_sampling_sweep.py plans tiny and default for seeds 0-199, every room
 of full and scan, and definitions at the limits.
 """
 

@@ -14,7 +14,7 @@ Construction (all bounds in ``LIMITS``):
       plus small handheld noise (yaw/pitch +-2 deg, roll +-2 deg, smoothed over 0.5 s); pitch is clamped to
       [-40, 10] deg;
     * accepted when every pose keeps ``min_clearance`` from every part (exact signed distances of
-      generator.shapes) and 0.3 m from walls, floor and ceiling, speed, acceleration and angular rate stay under
+      generator.spec.shapes) and 0.3 m from walls, floor and ceiling, speed, acceleration and angular rate stay under
       their bounds, and every stored frame sees at least ``min_objects`` furniture objects (first hits of an 8 x 6
       grid of rays against the exact part AABBs) with a median ray length >= ``min_depth`` (never an empty view,
       never a wall filling the image); the best of several accepted candidates (most objects in view) is kept.
@@ -28,12 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from generator.materials import _r
 from generator.sampling.attempts import SamplingFailure
 from generator.sampling.geometry import pose_matrix
 from generator.sampling.placement import GRID, RoomBuilder
-from generator.shapes import sdf, world_aabb
 from generator.spec import CameraSpec
+from generator.spec.shapes import sdf, world_aabb
+from generator.svbrdf.materials import _r
 
 __all__ = [
     "LIMITS",

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from generator.materials import _r
 from generator.sampling.scene import render_spec, with_passes
 from generator.spec import FlatSceneSpec
 from generator.svbrdf import FAMILY_NAMES, sample_material
+from generator.svbrdf.materials import _r
 
 __all__ = ["sample_flat_scene"]
 

@@ -4,7 +4,7 @@ Each generator takes the scene's ``rng`` and returns an :class:`Item`: its parts
 material role (``sampling.roles``), the support surfaces it offers, and how it is placed. Object frame: z up,
 the object stands on (or hangs with its back against) its support; local +y is its front (a wall-standing item
 has its back at local y = -depth/2 against the wall), x its width; the footprint is centred on x = y = 0.
-Parts touch or overlap the parts they are fixed to (tests/generator/test_sampling_furniture.py checks that
+Parts touch or overlap the parts they are fixed to (tests/generator/sampling/test_sampling_furniture.py checks that
 every object's parts form one connected group), and bevels/profiles are used wherever furniture has them.
 
 Sizes are in metres, U = uniform; every generator states its ranges in its docstring. Categories by how they
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from generator.shapes import world_aabb
+from generator.spec.shapes import world_aabb
 
 __all__ = ["CATEGORIES", "Item", "LocalPart", "Top", "make_item"]
 
@@ -29,7 +29,7 @@ __all__ = ["CATEGORIES", "Item", "LocalPart", "Top", "make_item"]
 # ------------------------------------------------------------------------------------------------ data
 @dataclass(frozen=True)
 class LocalPart:
-    """One part in the object frame: a generator.shapes solid at T_obj_part (4, 4)."""
+    """One part in the object frame: a generator.spec.shapes solid at T_obj_part (4, 4)."""
 
     shape: str
     T: np.ndarray

@@ -1,7 +1,7 @@
 """Geometry helpers shared by the samplers: rigid matrices, world AABBs of parts and objects, overlap tests.
 
 Conventions are those of ``generator.spec`` (world z up, metres, ``T_world_part`` maps part points to the
-world). Matrix entries are rounded to 1e-9 (``generator.materials._r``) so that the JSON is byte-stable.
+world). Matrix entries are rounded to 1e-9 (``generator.svbrdf.materials._r``) so that the JSON is byte-stable.
 """
 
 from __future__ import annotations
@@ -10,8 +10,9 @@ import math
 
 import numpy as np
 
-from generator.materials import _r
-from generator.spec import Mat4, ObjectSpec, PartSpec
+from generator.spec import ObjectSpec, PartSpec
+from generator.spec.scene import Mat4
+from generator.svbrdf.materials import _r
 
 __all__ = ["GAP", "object_aabb", "overlap", "part_aabb", "pose_matrix", "rot_z"]
 

@@ -6,7 +6,7 @@ U{1..365}, local solar time U[7, 18] h (resampled until the sun stands >= ``MIN_
 a seeded direction of north. Through the windows come skylight and, when the sun is in front of a window, direct
 sun. The sun light's strength (its normal irradiance, W/m^2 in Blender's units) is what Blender's own sky gives:
 the horizontal irradiance of the sky's sun disc at that elevation (``daylight_irradiance``, measured with
-``python -m generator.skycal``: sky with its disc minus sky without) over sin(elevation); so sun and sky keep the
+``python -m generator.render.skycal``: sky with its disc minus sky without) over sin(elevation); so sun and sky keep the
 sky model's ratio (direct / diffuse on a horizontal plane 0.8 at 5 deg, 3.9 at 20 deg, 7.4 at 45 deg, 9.6 at the
 zenith). Ceiling area lights are on with p 0.25.
 
@@ -14,7 +14,7 @@ Night rooms: a dark blue background (strength U[.002, .01]); 1-2 ceiling area li
 40-120 W) are on; the lamps' bulbs emit (``sampling.roles``: the bulb role is emissive in lit rooms).
 
 No light is visible to camera rays (the emitter pass marks the emissive bulbs). The exposure that makes the
-beauty neither black nor clipped is chosen per scene when it is rendered (``generator.exposure``).
+beauty neither black nor clipped is chosen per scene when it is rendered (``generator.render.exposure``).
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ import math
 
 import numpy as np
 
-from generator.materials import _r, _rgb
 from generator.sampling.geometry import pose_matrix
 from generator.sampling.placement import RoomBuilder
 from generator.spec import LightSpec, SkySpec, WorldSpec
+from generator.svbrdf.materials import _r, _rgb
 
 __all__ = ["MIN_SUN_ELEVATION_DEG", "daylight_irradiance", "sample_lights", "sun_position"]
 
@@ -36,7 +36,7 @@ SUN_ANGLE = 0.0093
 
 # Horizontal irradiance (W/m^2, Blender units) of Blender 5.0's MULTIPLE_SCATTERING sky (Background strength 1,
 # air, aerosol, ozone 1, altitude 100 m) at sun elevations (deg): of the sky without its sun disc, and of the disc
-# (with minus without). E = pi L of a white Lambertian plane; measured with `python -m generator.skycal` on
+# (with minus without). E = pi L of a white Lambertian plane; measured with `python -m generator.render.skycal` on
 # bpy 5.0.1 (128 and 1024 spp, 16 x 16 px; Monte Carlo noise ~1 %).
 _DAYLIGHT_ELEV = (5.0, 10.0, 20.0, 30.0, 45.0, 60.0, 75.0, 89.9)
 _SKY_E = (4.63, 7.079, 9.767, 11.37, 13.06, 14.22, 14.93, 15.17)

@@ -2,7 +2,7 @@
 
 Rules (metres; the room interior is x in [-sx/2, sx/2], y in [-sy/2, sy/2], z in [0, sz]):
     * nothing interpenetrates: the world AABBs of the parts of different objects, inflated by ``GAP``, are disjoint
-      (exact AABBs of generator.shapes), except that an item stands on its support's top (its bottom 2 GAP are not
+      (exact AABBs of generator.spec.shapes), except that an item stands on its support's top (its bottom 2 GAP are not
       tested against the support surface it rests on) and hung items touch their wall;
     * against walls: the item's back (local -y) faces the wall, ``WALL_CLEAR`` from it (clear of the skirting);
       hung items touch the wall; nothing tall stands in front of a window (a keep-out from the sill up,
@@ -24,13 +24,13 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from generator.materials import _r
 from generator.sampling.furniture import Item
 from generator.sampling.geometry import GAP, pose_matrix, rot_z
 from generator.sampling.roles import material_for
 from generator.sampling.shell import WALLS, wall_frame
-from generator.shapes import world_aabb
 from generator.spec import MaterialSpec, ObjectSpec, OpeningSpec, PartSpec, SurfaceSpec
+from generator.spec.shapes import world_aabb
+from generator.svbrdf.materials import _r
 
 __all__ = [
     "DOOR_KEEPOUT",

@@ -4,8 +4,8 @@
 
     * opaque roles take a library material (``generator.svbrdf``) of the family ``LIBRARY_FAMILY[role]``, as a
       ``SurfaceSpec`` at the room surfaces' resolution and texel density (``sampling.surfaces``);
-    * glass: a constant glass (``generator.materials.sample_material``);
-    * bulb: emissive (``generator.materials.sample_material``) when the lamps are on, else the plastic family;
+    * glass: a constant glass (``generator.svbrdf.materials.sample_material``);
+    * bulb: emissive (``generator.svbrdf.materials.sample_material``) when the lamps are on, else the plastic family;
     * mirror: a constant silver metal, roughness U[0, 0.02] (F0 of silver, Hoffman 2015: 0.972, 0.960, 0.915).
 """
 
@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from generator.materials import WHITE, _r, sample_material
 from generator.sampling.surfaces import SURFACE_RESOLUTION, TEXELS_PER_METRE
 from generator.spec import MaterialSpec, SurfaceSpec
 from generator.svbrdf import sample_material as sample_library
+from generator.svbrdf.materials import WHITE, _r, sample_material
 
 __all__ = ["LIBRARY_FAMILY", "ROLES", "material_for"]
 

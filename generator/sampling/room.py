@@ -26,7 +26,6 @@ import math
 
 import numpy as np
 
-from generator.materials import _r
 from generator.sampling.attempts import STEPS, Relaxation, SamplingFailure
 from generator.sampling.camera_path import sample_camera
 from generator.sampling.furniture import Item, make_item
@@ -46,6 +45,7 @@ from generator.sampling.shell import (
 )
 from generator.sampling.surfaces import sample_surface
 from generator.spec import ROOM_TYPES, PartSpec, RoomSceneSpec, RoomSpec
+from generator.svbrdf.materials import _r
 
 __all__ = ["AREA", "EXTRAS", "EXTRA_CAP", "LIGHTING", "RECIPES", "sample_room_scene"]
 

@@ -1,11 +1,11 @@
-"""What every sampled scene gets: its render settings and its planned passes (``generator.passes``)."""
+"""What every sampled scene gets: its render settings and its planned passes (``generator.spec.passes``)."""
 
 from __future__ import annotations
 
 import dataclasses
 
-from generator.passes import plan_passes
 from generator.spec import RenderSpec, SceneSpec
+from generator.spec.passes import plan_passes
 
 __all__ = ["render_spec", "with_passes"]
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from generator.materials import _r
 from generator.sampling.geometry import pose_matrix
 from generator.spec import OpeningSpec, PartSpec
+from generator.svbrdf.materials import _r
 
 __all__ = ["WALLS", "WALL_THICKNESS", "sample_openings", "wall_frame", "wall_parts"]
 

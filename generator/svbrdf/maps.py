@@ -13,7 +13,7 @@ A family writes a :class:`Layer` (float64):
     diffuse  = base_color * (1 - metallic)
     specular = (1 - metallic) * f0_dielectric + metallic * base_color      (F0 per channel)
     roughness, metallic, base_color, f0_dielectric as given.
-These are the Principled BSDF's conventions (generator/materials.py): Blender realises a texel with Base Color,
+These are the Principled BSDF's conventions (generator/svbrdf/materials.py): Blender realises a texel with Base Color,
 Metallic, Roughness and a dielectric F0 (IOR Level), and the exported passes are the formulas above.
 Clamps (stated here, applied once in finish): base_color, metallic, f0_dielectric to [0, 1], roughness to
 [ROUGHNESS_MIN, 1] (a GGX lobe narrower than a texel cannot be rendered or recovered; published code floors R at

@@ -7,7 +7,7 @@ Fields read (the rest — references, density, images, … — is ignored):
     * ``color``: list of {"colorSpace", "color": [r, g, b]}; we take the ``"srgb-linear"`` one: **linear** Rec.709
       primaries, the scene-linear space Blender renders in (not gamma-encoded sRGB; the file also lists "acescg").
       For a metal it is the reflectance at normal incidence F0 (it agrees with ((n-1)^2 + k^2) / ((n+1)^2 + k^2)
-      of the entry's ``complexIor`` within 0.07, tests/generator/test_svbrdf_measured.py); for a dielectric, the
+      of the entry's ``complexIor`` within 0.07, tests/generator/svbrdf/test_svbrdf_measured.py); for a dielectric, the
       diffuse albedo. The JSON's ``specularColor`` of a metal is an edge tint (Gulbrandsen / F82), not F0, and is
       not used. Components are clipped to [0, 1] (Gold's red is 1.059 in the file; albedo > 1 is not physical).
     * ``metalness``: 0 or 1.

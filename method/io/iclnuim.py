@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from dataformat import tum as tumfmt
 from method.io.tum import TUM_DEPTH_SCALE, RGBDSequence, _nearest, _read_list, frames_to_rgbd, read_tum_trajectory
 
 __all__ = ["ICL_INTRINSICS", "load_iclnuim"]
@@ -42,12 +43,12 @@ def load_iclnuim(root: str | os.PathLike, frames=None, *, intrinsics=ICL_INTRINS
         :class:`method.io.tum.RGBDSequence` (poses None if there is no trajectory file).
     """
     root = Path(root)
-    rows = _read_list(root / "associations.txt", 4)
+    rows = _read_list(root / tumfmt.ASSOCIATIONS_TXT, 4)
     t = np.array([float(r[0]) for r in rows])
     pairs_all = [(r[3], r[1]) for r in rows]  # (rgb, depth)
     gts = sorted(root.glob("*.gt.freiburg"))
-    if (root / "groundtruth.txt").is_file():
-        gts.append(root / "groundtruth.txt")
+    if (root / tumfmt.GROUNDTRUTH_TXT).is_file():
+        gts.append(root / tumfmt.GROUNDTRUTH_TXT)
     T = None
     if gts:
         t_gt, T_gt = read_tum_trajectory(gts[0])

@@ -93,8 +93,8 @@ def _nearest(query: np.ndarray, ref: np.ndarray, max_dt: float) -> np.ndarray:
 
 
 def _guess_intrinsics(root: Path) -> tuple[float, float, float, float]:
-    if (root / "intrinsics.txt").is_file():  # our export's
-        K, _, _ = tumfmt.read_intrinsics(root / "intrinsics.txt")
+    if (root / tumfmt.INTRINSICS_TXT).is_file():  # our export's
+        K, _, _ = tumfmt.read_intrinsics(root / tumfmt.INTRINSICS_TXT)
         return float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])
     m = re.search(r"freiburg([123])", str(root.resolve()))
     return TUM_INTRINSICS[f"freiburg{m.group(1)}"] if m else TUM_INTRINSICS["default"]
@@ -138,13 +138,13 @@ def load_tum(root: str | os.PathLike, frames=None, *, max_dt: float = 0.02, intr
         :class:`RGBDSequence`; poses are None when groundtruth.txt is absent.
     """
     root = Path(root)
-    depth_rows = _read_list(root / "depth.txt", 2)
-    rgb_rows = _read_list(root / "rgb.txt", 2)
+    depth_rows = _read_list(root / tumfmt.DEPTH_TXT, 2)
+    rgb_rows = _read_list(root / tumfmt.RGB_TXT, 2)
     t_depth = np.array([float(r[0]) for r in depth_rows])
     t_rgb = np.array([float(r[0]) for r in rgb_rows])
     ir = _nearest(t_depth, t_rgb, max_dt)
     keep = ir >= 0
-    gt = root / "groundtruth.txt"
+    gt = root / tumfmt.GROUNDTRUTH_TXT
     T_all = None
     if gt.is_file():
         t_gt, T_gt = read_tum_trajectory(gt)

@@ -1,6 +1,6 @@
 """Test reference for where a world point lies on an object's parts, and the UV the backend's contract gives it.
 
-Written here from the contract stated in generator.meshes (not from its code): UVs in metres along the surface,
+Written here from the contract stated in generator.render.meshes (not from its code): UVs in metres along the surface,
 anchored to the world origin seen from the part, o = R^T t of T_world_part = [R t], with q = p_part + o:
 
     plane, box faces, cylinder / extrusion caps   (q.t, q.b) of the face's axes (``AXES``)
@@ -12,7 +12,7 @@ anchored to the world origin seen from the part, o = R^T t of T_world_part = [R 
     lathe                                         (rho theta, o_z + the profile's arc length to the nearest point)
     extrusion side                                (the perimeter's arc length to the nearest point, q_z)
 
-Which part a point is on: the part of the object with the smallest |signed distance| (generator.shapes.sdf, exact;
+Which part a point is on: the part of the object with the smallest |signed distance| (generator.spec.shapes.sdf, exact;
 tested against meshes in test_shapes.py).
 """
 
@@ -41,7 +41,7 @@ def part_points(part, points_world):
 
 def part_distances(obj, points_world) -> np.ndarray:
     """(P, N) |signed distance| of world points to each of the object's P parts."""
-    from generator.shapes import sdf
+    from generator.spec.shapes import sdf
 
     return np.stack([np.abs(sdf(p.shape, p.dims, p.profile, part_points(p, points_world))) for p in obj.parts])
 
@@ -133,7 +133,7 @@ def surface_uv(part, p):
         s, _ = _polyline(part.profile, np.stack([rho, p[:, 2]], axis=-1))
         return np.stack([rho * theta, o[2] + s], axis=-1), np.ones(n, bool)
     if part.shape == "extrude":
-        from generator.shapes import polygon_sdf
+        from generator.spec.shapes import polygon_sdf
 
         h = d[0] / 2
         cap = (np.abs(np.abs(p[:, 2]) - h) < _CAP_EPS) & (polygon_sdf(part.profile, p[:, :2]) < -_CAP_EPS)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dataformat.exr import read_exr
-from generator.camera import normals_world_to_cam
+from generator.spec.camera import normals_world_to_cam
 
 VIEW_LAYER = "ViewLayer"
 """The view layer of every scene (``new_scene``); its name prefixes the channels of a render's EXR."""

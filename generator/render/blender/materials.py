@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from generator.materials import f0_dielectric
-from generator.passes import emits
 from generator.render.base import TagDispatch
 from generator.render.blender import bpy
 from generator.render.blender.channels import AOVS
 from generator.spec import MaterialSpec, TextureSpec
+from generator.spec.passes import emits
 from generator.svbrdf import SVBRDFMaps
+from generator.svbrdf.materials import f0_dielectric
 
 #: Spec material field -> Principled BSDF input (Blender 5.0 names).
 _PRINCIPLED_INPUTS = {
@@ -158,7 +158,7 @@ def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...]):
     """A bpy material for spec material ``m``, with AOVs for ``passes``.
 
     The sockets that feed the Principled BSDF (base colour, roughness) are the ones wired into the AOVs,
-    so the passes are exactly the BSDF's parameters at the shading point (``generator.materials``):
+    so the passes are exactly the BSDF's parameters at the shading point (``generator.svbrdf.materials``):
     ``diffuse = base·(1−metallic)·(1−transmission)``,
     ``specular = mix(min(((ior−1)/(ior+1))²·2·specular_ior_level, 1)·specular_tint, base, metallic)``
     (base ≤ 1 by spec validation, so materials.py's ``min(base, 1)`` is the identity).

@@ -2,7 +2,7 @@
 
 :func:`build_scene` is a ``functools.singledispatch`` over the scene family (``RoomSceneSpec``,
 ``FlatSceneSpec``); the string-tagged parts of a spec dispatch through ``TagDispatch`` registries, one function
-per tag — part shapes (``PART_MESHES``, meshes from ``generator.meshes``) and light types (``LIGHTS``); material
+per tag — part shapes (``PART_MESHES``, meshes from ``generator.render.meshes``) and light types (``LIGHTS``); material
 graphs are :mod:`generator.render.blender.materials`'. An unknown family, shape or type is a clear error naming it
 and the known ones. Library materials (``generator.svbrdf``: flat swatches, room surfaces) are looked up through
 every mesh's UV layer in metres (``uv_metres``). Name mappings (spec → bpy) live in one table each:
@@ -16,14 +16,14 @@ import math
 
 import numpy as np
 
-from generator.camera import blender_matrix_world
-from generator.meshes import part_mesh, uv_origin
 from generator.render.base import TagDispatch
 from generator.render.blender import bpy, mathutils
 from generator.render.blender.channels import add_aovs, set_exr_output
 from generator.render.blender.materials import UV_LAYER, build_library_material, build_material
-from generator.shapes import SHAPE_DIMS
+from generator.render.meshes import part_mesh, uv_origin
 from generator.spec import FlatSceneSpec, LightSpec, PartSpec, RoomSceneSpec, SceneSpec
+from generator.spec.camera import blender_matrix_world
+from generator.spec.shapes import SHAPE_DIMS
 from generator.svbrdf import generate_maps
 
 
@@ -96,15 +96,15 @@ def _SKY_ROTATION(azimuth: float) -> float:
 
 
 # ----------------------------------------------------------------------------------------------------
-# Geometry: one mesh per part (generator.meshes: vertices in the part frame, exact normals, UVs in metres)
+# Geometry: one mesh per part (generator.render.meshes: vertices in the part frame, exact normals, UVs in metres)
 # ----------------------------------------------------------------------------------------------------
 PART_MESHES = TagDispatch("part shape")
-"""PartSpec.shape -> mesh builder ``(dims, profile, origin) -> generator.meshes.Mesh``: one per shape of
-``generator.shapes``, all from ``generator.meshes.part_mesh`` (vertices, faces, exact vertex normals, per-corner UVs
-in metres). ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]
-(``generator.meshes.uv_origin``): every shape's UVs are anchored to it (planar faces take (p_part + origin) =
+"""PartSpec.shape -> mesh builder ``(dims, profile, origin) -> generator.render.meshes.Mesh``: one per shape of
+``generator.spec.shapes``, all from ``generator.render.meshes.part_mesh`` (vertices, faces, exact vertex normals,
+per-corner UVs in metres). ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]
+(``generator.render.meshes.uv_origin``): every shape's UVs are anchored to it (planar faces take (p_part + origin) =
 R^T p_world on their axes), so that the boxes of one wall, or the slats of a shelf, continue each other's texture.
-A new shape is a builder in generator.meshes (and its parameters in generator.shapes); it follows the same
+A new shape is a builder in generator.render.meshes (and its parameters in generator.spec.shapes); it follows the same
 contract."""
 
 
@@ -200,7 +200,7 @@ def add_light(name: str, light: LightSpec):
 
 
 def add_camera(scene, lens_mm: float, sensor_width_mm: float, *, clip=(0.01, 1000.0)):
-    """Perspective camera, ``sensor_fit='HORIZONTAL'``, no shift (matches generator.camera.intrinsics)."""
+    """Perspective camera, ``sensor_fit='HORIZONTAL'``, no shift (matches generator.spec.camera.intrinsics)."""
     data = bpy.data.cameras.new("camera")
     data.type = "PERSP"
     data.sensor_fit = "HORIZONTAL"

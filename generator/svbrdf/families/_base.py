@@ -12,7 +12,7 @@ __all__ = ["choice", "f0", "integer", "layer", "lerp", "new_seed", "rgb", "round
 
 def round9(x: float) -> float:
     """Round a sampled float to 1e-9 so that specs' JSON is byte-stable across platforms' last-ulp differences;
-    -0.0 -> 0.0. (The generator's one rounding rule: generator.materials and the samplers use it too.)
+    -0.0 -> 0.0. (The generator's one rounding rule: generator.svbrdf.materials and the samplers use it too.)
 
     Example:
         >>> round9(0.1234567891234), round9(-0.0)
