@@ -31,8 +31,8 @@ import pytest
 from fuzz_mutate import dataset_mutations, mutate_definition
 
 from dataformat import LockedError
-from generator.build import load_plan
 from generator.definition import DefinitionError
+from generator.pipeline.build import load_plan
 
 REPO = Path(__file__).resolve().parents[2]
 SCALE = max(1, int(os.environ.get("FUZZ_SCALE", "1")))
@@ -175,7 +175,7 @@ def _visible_partials(out: Path) -> list[str]:
 
 def test_fuzz_datasets(tiny_dataset, tmp_path, capsys):
     """≥ 80 mutated copies of the tiny dataset through verify, the loaders and the three exports."""
-    from generator.verify import verify
+    from generator.pipeline.verify import verify
 
     rng = np.random.default_rng(7)
     rows: dict[str, Counter] = {}
@@ -271,7 +271,7 @@ def _labels(root: Path) -> dict[str, np.ndarray]:
 def test_kill_9_build_at_random_moments(tiny_dataset, tmp_path, capsys):
     """A build killed at random moments, then resumed: verify passes, labels equal an uninterrupted build's, and
     no temporary is left; readers refuse the folder while it is unsealed."""
-    from generator.verify import verify
+    from generator.pipeline.verify import verify
     from method.io.dataset import list_scenes
 
     rng = np.random.default_rng(3)

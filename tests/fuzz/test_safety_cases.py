@@ -27,7 +27,7 @@ import pytest
 from dataformat import LockedError, folder_lock
 from dataformat.seal import UNSEALED, seal
 from generator.export import export_hf, export_tum, export_webdataset
-from generator.verify import verify
+from generator.pipeline.verify import verify
 
 REPO = Path(__file__).resolve().parents[2]
 TINY = REPO / "manifests" / "tiny.toml"
