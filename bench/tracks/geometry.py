@@ -48,6 +48,7 @@ from bench.metrics.trajectory import rotation_angle_deg
 from bench.plots import new_figure, plot_lines
 from bench.protocol import gradslam_env, run_spec
 from bench.tables import Figure, Table
+from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
 
 MAP_THRESHOLD_M = 0.01
@@ -84,9 +85,8 @@ FUSION_METHODS = ("ours_fusion", "ours_fusion_plain", "ours_fusion_merge", "ours
                   "ours_fusion_soft")
 """``ours_fusion`` is ``PointFusion()`` with its defaults (the merging options that were the row
 ``ours_fusion_scaled``: :data:`SCALED_RADIUS_PX`); ``ours_fusion_plain`` is ``PointFusion(preset="plain")``
-(Keller's rules, the defaults before), whose time per frame the defaults' is read against (≤ 1.5×)."""
-PLAIN_TIME_RATIO = 1.5
-"""Target: the default fusion's seconds per frame at most this many times the plain fusion's."""
+(Keller's rules, the defaults before), whose time per frame the defaults' is read against (the target
+``geometry.fusion_vs_plain_time`` of bench/targets.toml)."""
 MAP_TARGET_FRAMES = 32
 """The map-size and recall targets are read after this many frames (the targets: "after 32 frames")."""
 
@@ -557,34 +557,28 @@ class GeometryTrack(ReportFromItems):
             r = ok[(ok["sequence"] == seq) & (ok["method"] == method) & (ok["frames"] == frames) & (ok["mode"] == mode)]
             return float(r[col].iloc[0]) if len(r) and col in r else float("nan")
 
+        def row(key: str, seq: str, frames, method: str, measured: float, reference: float | None = None) -> dict:
+            t = target(key)
+            reference = t.bound if t.kind == "absolute" else reference
+            return dict(target=t.text, sequence=seq, frames=frames, method=method, measured=measured,
+                        reference=reference, ratio=t.ratio(measured, reference), met=t.met(measured, reference))
+
+        map_targets = {"geometry.map_size": "map_points", "geometry.recall": "recall",
+                       "geometry.accuracy": "accuracy_mean_m", "geometry.surface_error": "surface_error_mean_m"}
         rows = []
         for seq in sorted(s for s in ok["sequence"].unique() if s.startswith("synthetic_")):
             for L in sorted(ok.loc[ok["sequence"] == seq, "frames"].unique()):
-                g_pts, g_rec, g_acc, g_err = (val(seq, "gradslam_fusion", L, "forward", c) for c in (
-                    "map_points", "recall", "accuracy_mean_m", "surface_error_mean_m"))
                 for m in FUSION_METHODS if L >= MAP_TARGET_FRAMES else ():
-                    p, rec, acc, err = (val(seq, m, L, "forward", c) for c in (
-                        "map_points", "recall", "accuracy_mean_m", "surface_error_mean_m"))
-                    rows.append(dict(target="map ≤ 0.5× gradslam's points", sequence=seq, frames=L, method=m,
-                                     measured=p, reference=g_pts, ratio=p / g_pts, met=p <= 0.5 * g_pts))
-                    rows.append(dict(target="recall@1cm ≥ gradslam's", sequence=seq, frames=L, method=m,
-                                     measured=rec, reference=g_rec, ratio=rec / g_rec, met=rec >= g_rec))
-                    rows.append(dict(target="mean accuracy ≤ gradslam's (m)", sequence=seq, frames=L, method=m,
-                                     measured=acc, reference=g_acc, ratio=acc / g_acc, met=acc <= g_acc))
-                    rows.append(dict(target="mean surface error ≤ gradslam's (m)", sequence=seq, frames=L, method=m,
-                                     measured=err, reference=g_err, ratio=err / g_err, met=err <= g_err))
-                f, g = val(seq, "ours_fusion", L, "forward", "s_per_frame"), val(seq, "gradslam_fusion", L, "forward",
-                                                                              "s_per_frame")
-                rows.append(dict(target="fusion ≥ 5× gradslam's speed", sequence=seq, frames=L, method="ours_fusion",
-                                 measured=f, reference=g, ratio=g / f, met=g / f >= 5))
+                    for key, col in map_targets.items():
+                        rows.append(row(key, seq, L, m, val(seq, m, L, "forward", col),
+                                        val(seq, "gradslam_fusion", L, "forward", col)))
+                f, g = (val(seq, m, L, "forward", "s_per_frame") for m in ("ours_fusion", "gradslam_fusion"))
+                rows.append(row("geometry.fusion_speed", seq, L, "ours_fusion", f, g))
                 pl = val(seq, "ours_fusion_plain", L, "forward", "s_per_frame")
                 if not math.isnan(pl):
-                    rows.append(dict(target=f"fusion ≤ {PLAIN_TIME_RATIO:g}× the plain fusion's time", sequence=seq,
-                                     frames=L, method="ours_fusion", measured=f, reference=pl, ratio=f / pl,
-                                     met=f <= PLAIN_TIME_RATIO * pl))
-                o = val(seq, "ours_icp", L, "forward", "odometry_s_per_frame")
-                rows.append(dict(target="ICP ≤ 0.1 s/frame", sequence=seq, frames=L, method="ours_icp", measured=o,
-                                 reference=0.1, ratio=o / 0.1, met=o <= 0.1))
+                    rows.append(row("geometry.fusion_vs_plain_time", seq, L, "ours_fusion", f, pl))
+                rows.append(row("geometry.icp_time", seq, L, "ours_icp", val(seq, "ours_icp", L, "forward",
+                                                                            "odometry_s_per_frame")))
         ate = lambda seq, m: val(seq, m, int(ok.loc[ok["sequence"] == seq, "frames"].max()), "forward", "ate_m")  # noqa: E731
         for seq in sorted(ok["sequence"].unique()):
             if seq.startswith("synthetic_"):
@@ -594,11 +588,9 @@ class GeometryTrack(ReportFromItems):
                 a = ate(seq, m)
                 if math.isnan(a):
                     continue
-                rows.append(dict(target="ATE ≤ 1.25× Open3D multi-scale", sequence=seq, frames=np.nan, method=m,
-                                 measured=a, reference=ref, ratio=a / ref, met=a <= 1.25 * ref))
+                rows.append(row("geometry.ate_vs_open3d", seq, np.nan, m, a, ref))
                 if seq.startswith("jerky_"):
-                    rows.append(dict(target="ATE ≤ 5 mm", sequence=seq, frames=np.nan, method=m, measured=a,
-                                     reference=0.005, ratio=a / 0.005, met=a <= 0.005))
+                    rows.append(row("geometry.ate_jerky", seq, np.nan, m, a))
         for r in rows:  # the measured row's run time
             L = r["frames"]
             if math.isnan(L):

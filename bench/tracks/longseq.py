@@ -39,6 +39,7 @@ from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.plots import new_figure
 from bench.protocol import gradslam_env, run_spec
 from bench.tables import Figure, Table
+from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
 
 THREADS = 1
@@ -201,8 +202,9 @@ class LongSeqTrack(ReportFromItems):
 
     @staticmethod
     def targets(df: pd.DataFrame) -> pd.DataFrame:
-        """The issue's targets read from measurements.csv: one row per (target, condition, method, mode) with the
-        measured value, its reference, their ratio, whether it is met and the measured run's ``wall_s``."""
+        """The targets (bench/targets.toml) read from measurements.csv: one row per (target, condition, method,
+        mode) with the measured value, its reference, their ratio, whether it is met and the measured run's
+        ``wall_s``."""
         ok = df[df["status"] == "ok"]
         rows = []
 
@@ -213,31 +215,29 @@ class LongSeqTrack(ReportFromItems):
         for _, r in ok.iterrows():
             base = dict(condition=r["condition"], method=r["method"], mode=r["mode"], height=r["height"],
                         width=r["width"], frames=r["frames"], wall_s=r["wall_s"])
-            ten = float(r["s_per_frame_10"])
-            rows.append(base | dict(target="time per frame flat within 1.5× (frame 10 → last)",
-                                    measured=r["s_per_frame_last"], reference=ten,
-                                    ratio=r["s_per_frame_last"] / ten, met=r["s_per_frame_last"] <= 1.5 * ten))
+            ten, last, flat = float(r["s_per_frame_10"]), r["s_per_frame_last"], target("longseq.flat_time")
+            rows.append(base | dict(target=flat.text, measured=last, reference=ten, ratio=flat.ratio(last, ten),
+                                    met=flat.met(last, ten)))
         for cond in CONDITIONS:
             o3d_icp, tsdf, ours_f, ours_icp = (get(cond, m) for m in ("open3d_icp_multiscale", "open3d_tsdf",
                                                                      "ours_fusion", "ours_icp"))
             if ours_f is not None and tsdf is not None:
-                rows.append(_pair_row("fusion time per frame ≤ Open3D TSDF's", ours_f, tsdf, "s_per_frame"))
+                rows.append(_pair_row("longseq.fusion_time_vs_tsdf", ours_f, tsdf, "s_per_frame"))
             if ours_icp is not None and o3d_icp is not None:
-                t = _pair_row("ICP time per frame ≤ Open3D multi-scale ICP's", ours_icp, o3d_icp, "s_per_frame")
+                t = _pair_row("longseq.icp_time_vs_open3d", ours_icp, o3d_icp, "s_per_frame")
                 t["met"] = bool(t["met"] and ours_icp["ate_m"] <= o3d_icp["ate_m"])  # at an ATE no worse
                 rows.append(t)
             for m in ("ours_icp", "ours_gradicp"):
                 ours = get(cond, m, "forward" if m == "ours_icp" else "backward")
                 if ours is not None and o3d_icp is not None:
-                    t = _pair_row("ATE ≤ 1.25× Open3D multi-scale's", ours, o3d_icp, "ate_m")
-                    t["met"] = bool(t["ratio"] <= 1.25)
-                    rows.append(t)
+                    rows.append(_pair_row("longseq.ate_vs_open3d", ours, o3d_icp, "ate_m"))
         return pd.DataFrame(rows)
 
     @staticmethod
     def memory_rows(per_frame: pd.DataFrame) -> pd.DataFrame:
         """"Memory linear in the map": per run, the RSS growth per map point (bytes) over the first and the second
-        half of the checkpoints, and their ratio (≤ 1.5: not growing faster than the map)."""
+        half of the checkpoints, and their ratio (the target ``longseq.memory_linear`` of bench/targets.toml: not
+        growing faster than the map)."""
         rows = []
         marks = per_frame.dropna(subset=["map_points", "rss_mb"])
         for (cond, method, mode), g in marks.groupby(["condition", "method", "mode"], sort=False):
@@ -251,7 +251,7 @@ class LongSeqTrack(ReportFromItems):
                                                                                            (mid, len(g) - 1)))
             rows.append(dict(condition=cond, method=method, mode=mode, bytes_per_point_first_half=first,
                              bytes_per_point_second_half=second, ratio=second / first if first > 0 else np.nan,
-                             met=bool(second <= 1.5 * max(first, 0.0) + 16.0)))  # 16 B/point: allocator slack
+                             met=target("longseq.memory_linear").met(second, max(first, 0.0))))
         return pd.DataFrame(rows)
 
     @staticmethod
@@ -309,11 +309,13 @@ class LongSeqTrack(ReportFromItems):
         return items
 
 
-def _pair_row(target: str, ours, ref, col: str) -> dict:
-    return dict(target=target, condition=ours["condition"], method=ours["method"], mode=ours["mode"],
-                height=ours["height"], width=ours["width"], frames=ours["frames"], measured=float(ours[col]),
-                reference=float(ref[col]), ratio=float(ours[col]) / float(ref[col]),
-                met=bool(float(ours[col]) <= float(ref[col])), wall_s=ours["wall_s"])
+def _pair_row(key: str, ours, ref, col: str) -> dict:
+    """A targets.csv row: the target ``key`` (bench/targets.toml) of ours's ``col`` against ref's."""
+    t, measured, reference = target(key), float(ours[col]), float(ref[col])
+    return dict(target=t.text, condition=ours["condition"], method=ours["method"], mode=ours["mode"],
+                height=ours["height"], width=ours["width"], frames=ours["frames"], measured=measured,
+                reference=reference, ratio=t.ratio(measured, reference), met=t.met(measured, reference),
+                wall_s=ours["wall_s"])
 
 
 def _append(csv: Path, rows, columns) -> None:

@@ -54,13 +54,15 @@ import torch
 
 from bench.io import read_csv, save_figure, write_csv
 from bench.tables import Figure, Table
+from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
 from dataformat.atomic import atomic_write_text
 from dataformat.channels import MAP_NAMES
 from method.material.conventions import DEFAULT_CONVENTION
 
 N_GRID = (1, 2, 3, 5, 9, 15, 27, 45, 81)
-TARGETS = {"L_IR": 0.2, "L_DR": 1.0}
+TARGETS = {name: target(f"loss_estimators.{name}").bound for name in ("L_IR", "L_DR")}
+"""Loss → its step time's largest ratio to L_R(9)'s (bench/targets.toml)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -18,9 +18,10 @@ Files (in the materials track's out_dir): ``direct_scores.csv`` (loss, seed, swa
 converged, wall_s: every score), ``direct.csv`` (DESIGN.md: loss, map, ssim_mean, ci95_low, ci95_high,
 render_rmse, n_swatches, steps, wall_s — the mean over seeds × swatches with the crossed 95 % interval of
 :func:`method.metrics.crossed_interval`; render_rmse the mean over the same; steps the mean over seeds; wall_s the
-row's runs together), ``direct_targets.csv`` (:func:`direct_targets`: does the row land within 0.05 SSIM of the
-truth on every map, decided by the intervals), ``direct_maps.png`` (Fig. 28's layout: the first held-out swatch,
-seed 0) and ``direct_ssim.png`` (SSIM per map and row with its interval).
+row's runs together), ``direct_targets.csv`` (:func:`direct_targets`: does the row land near the truth on every
+map, the target ``materials.direct_near_truth`` of bench/targets.toml, decided by the intervals),
+``direct_maps.png`` (Fig. 28's layout: the first held-out swatch, seed 0) and ``direct_ssim.png`` (SSIM per map and
+row with its interval).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import pandas as pd
 import torch
 
 from bench.io import save_figure, write_csv
+from bench.targets import target
 from dataformat.channels import MAP_NAMES
 
 DIRECT_ROWS = {  # row name -> (method.material.direct loss, fixed configurations)
@@ -48,8 +50,9 @@ DIRECT_ROWS = {  # row name -> (method.material.direct loss, fixed configuration
 START = "train_mean"
 DIRECT_COLUMNS = ["loss", "map", "ssim_mean", "ci95_low", "ci95_high", "render_rmse", "n_swatches", "steps", "wall_s"]
 SCORE_COLUMNS = ["loss", "seed", "swatch", "map", "ssim", "render_rmse", "steps", "converged", "wall_s"]
-TARGET_MARGIN = 0.05
-"""Fig. 28's question: does a loss land within this SSIM of the truth (SSIM 1) on every map?"""
+NEAR_TRUTH = target("materials.direct_near_truth")
+"""Fig. 28's question: does a loss land near the truth (SSIM 1) on every map, its interval above the target's line
+(bench/targets.toml)?"""
 TARGET_COLUMNS = ["loss", "lands_near_truth", "maps_within", "maps_outside", "worst_map", "worst_ci95_low",
                   "worst_ci95_high", "wall_s"]
 
@@ -142,12 +145,11 @@ def summarize_direct(scores: pd.DataFrame, wall: dict[str, float]) -> pd.DataFra
     return pd.DataFrame(out, columns=DIRECT_COLUMNS)
 
 
-def direct_targets(summary: pd.DataFrame, margin: float = TARGET_MARGIN) -> pd.DataFrame:
-    """direct_targets.csv: per row of direct.csv, whether it lands within ``margin`` SSIM of the truth on every
-    map, with its intervals: ``yes`` when every map's ci95_low ≥ 1 − margin, ``no`` when some map's ci95_high is
-    below 1 − margin, else ``inconclusive``; the maps whose interval lies above / below the line, the map of the
+def direct_targets(summary: pd.DataFrame, line: float = NEAR_TRUTH.bound) -> pd.DataFrame:
+    """direct_targets.csv: per row of direct.csv, whether it lands near the truth on every map (SSIM ≥ ``line``),
+    with its intervals: ``yes`` when every map's ci95_low ≥ line, ``no`` when some map's ci95_high is below the
+    line, else ``inconclusive``; the maps whose interval lies above / below the line, the map of the
     lowest SSIM with its interval, and the row's wall seconds. A bound that is NaN (no interval) decides nothing."""
-    line = 1.0 - margin
     out = []
     for loss, g in summary[summary["map"].isin(MAP_NAMES)].groupby("loss", sort=False):
         within = [m for m, lo in zip(g["map"], g["ci95_low"]) if lo >= line]

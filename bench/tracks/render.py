@@ -40,13 +40,14 @@ import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv
 from bench.tables import Figure, Table
+from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
 from dataformat.atomic import atomic_write_text
 
-LABELS_TARGET = 0.05
-"""Target: label passes ≤ 5 % of a frame's cost at 64 spp."""
-OVERHEAD_TARGET = 0.10
-"""Target: process start + scene build + EXR write ≤ 10 % of frame time."""
+LABELS_TARGET = target("render.labels_share").bound
+"""Target: label passes' share of a frame's cost at 64 spp at most this (bench/targets.toml)."""
+OVERHEAD_TARGET = target("render.overhead_share").bound
+"""Target: process start + scene build + EXR write at most this share of frame time (bench/targets.toml)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -345,8 +346,8 @@ RUNS_COLUMNS = ("width", "height", "samples", "denoise", "beauty_s", "labels_s",
 PLANNING_COLUMNS = ("arm", "passes", "channels", "labels_s", "beauty_s", "write_s", "frame_s", "frame_bytes",
                     "saved_s", "labels_s_saved_share", "frame_s_saved_share", "frame_bytes_saved_share", "wall_s")
 """Columns of planning_summary.csv in the report's "Pass planning" table."""
-LABELS_COLUMN = f"labels ≤ {LABELS_TARGET:.0%}"
-OVERHEAD_COLUMN = f"overhead ≤ {OVERHEAD_TARGET:.0%}"
+LABELS_COLUMN = target("render.labels_share").text
+OVERHEAD_COLUMN = target("render.overhead_share").text
 """Verdict columns of the "Targets at 64 spp" table ("meets" / "misses")."""
 
 
