@@ -50,7 +50,7 @@ from generator.pipeline.executors import WORKER_MODULE, LocalExecutor, RayExecut
 from generator.pipeline.worker import cameras_json
 from generator.sampling import make_scene_spec
 
-_REPO = Path(__file__).resolve().parents[1]
+_REPO = Path(__file__).resolve().parents[2]
 
 
 class BuildError(RuntimeError):

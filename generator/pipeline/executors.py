@@ -41,7 +41,7 @@ from typing import Any
 
 WORKER_MODULE = "generator.pipeline.worker"
 FRAME_PREFIX = "FRAME "
-_REPO = Path(__file__).resolve().parents[1]
+_REPO = Path(__file__).resolve().parents[2]
 
 
 @dataclasses.dataclass(frozen=True)
