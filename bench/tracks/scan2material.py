@@ -226,26 +226,19 @@ def _save(path: Path, obj) -> None:
 
 
 def _training_memory(task, model, device, frames: int) -> tuple[float, float]:
-    """(peak MiB, MiB per frame) of one training step on CUDA — forward and backward of one window of ``frames``
-    frames; per frame: the peak above what was allocated before the step (weights, optimiser state), divided by
-    the frames. (NaN, NaN) on CPU."""
-    import torch
-
+    """(peak MiB, MiB per frame) of one training step — forward and backward of one window of ``frames`` frames:
+    the tensor bytes held at the peak beyond what was allocated before the step (weights, optimiser state;
+    :func:`method.train.memory.peak_bytes`: the allocator's count on CUDA, profiler events on the CPU), and that
+    divided by the frames."""
     from method.train.loop import step_generator
+    from method.train.memory import peak_bytes
 
-    if device.type != "cuda":
-        return float("nan"), float("nan")
     model.train()
     model.zero_grad(set_to_none=True)
-    torch.cuda.synchronize(device)
-    base = torch.cuda.memory_allocated(device)
-    torch.cuda.reset_peak_memory_stats(device)
-    task.loss(model, step_generator(0, 0), device).backward()
-    torch.cuda.synchronize(device)
-    peak = torch.cuda.max_memory_allocated(device)
+    peak = peak_bytes(lambda: task.loss(model, step_generator(0, 0), device).backward(), device)
     model.zero_grad(set_to_none=True)
     model.eval()
-    return peak / 2**20, (peak - base) / 2**20 / frames
+    return peak / 2**20, peak / 2**20 / frames
 
 
 def run_job(job: dict) -> dict:
@@ -609,7 +602,8 @@ def _plot_frame(room, preds: dict, path: Path) -> None:
 def time_rows(H: int, W: int, frames: int, steps: int, prof: S2MProfile, eval_frames: int = 8) -> pd.DataFrame:
     """Seconds per training step of every trained row, and per held-out room scored (fuse + predict + score), on
     analytic rooms of H×W (:func:`method.train.scan2material.synthetic_room_sequence`): what a profile's budget is
-    sized from. Returns rows (model, fusion, loss, step_s, room_eval_s, wall_s)."""
+    sized from, and the peak memory of one step (:func:`_training_memory`: what limits a GPU's sequence length).
+    Returns rows (model, fusion, loss, step_s, step_peak_mib, mib_per_frame, room_eval_s, wall_s)."""
     import torch
 
     from method.train.loop import step_generator
@@ -642,15 +636,18 @@ def time_rows(H: int, W: int, frames: int, steps: int, prof: S2MProfile, eval_fr
             loss.backward()
             opt.step()
             times.append(time.perf_counter() - t)
+        peak, per_frame = _training_memory(task, model, torch.device("cpu"), frames)
         t = time.perf_counter()
         score_room(room, network_pixels(model, room))
-        out.append({"model": row[0], "fusion": row[1], "loss": row[2], "step_s": float(np.median(times[1:])),
+        out.append({"model": row[0], "fusion": row[1], "loss": row[2], "step_s": float(np.median(times[1:] or times)),
+                    "step_peak_mib": peak, "mib_per_frame": per_frame,
                     "room_eval_s": time.perf_counter() - t + fuse_s, "wall_s": time.perf_counter() - t0})
     return pd.DataFrame(out)
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m bench.tracks.scan2material --hw 60 80 --frames 4 --steps 5 --profile default``: time_rows."""
+    """``python -m bench.tracks.scan2material --hw 60 80 --frames 4 --steps 5 --profile default``: time_rows
+    (``--steps 0``: one step, for its memory at sizes too large to time; ``--rows`` a subset of the profile's)."""
     import argparse
     import os
 
@@ -660,8 +657,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--eval-frames", type=int, default=8)
     p.add_argument("--steps", type=int, default=5)
     p.add_argument("--profile", default="default", choices=sorted(PROFILES))
+    p.add_argument("--rows", nargs="*", default=None, help="rows as model/fusion/loss (default: the profile's)")
     a = p.parse_args(argv)
-    df = time_rows(a.hw[0], a.hw[1], a.frames, a.steps, PROFILES[a.profile], a.eval_frames)
+    prof = PROFILES[a.profile]
+    if a.rows:
+        known = {row_label(r): r for r in prof.rows}
+        bad = [r for r in a.rows if r not in known]
+        if bad:
+            p.error(f"--rows: {bad} are not rows of profile {a.profile!r} (rows: {sorted(known)})")
+        prof = dataclasses.replace(prof, rows=tuple(known[r] for r in a.rows))
+    df = time_rows(a.hw[0], a.hw[1], a.frames, a.steps, prof, a.eval_frames)
     print(df.to_string(index=False))
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 

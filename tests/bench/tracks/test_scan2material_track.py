@@ -5,7 +5,6 @@ coverage, resume, and the report."""
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pandas as pd
@@ -202,7 +201,11 @@ def test_runs_choose_on_val_and_coverage_adds_up(run):
                             / "evals.csv")
         best = int(evals["val_ssim"].to_numpy().argmax())
         assert r["chosen_step"] == evals["step"].iloc[best] and r["val_ssim"] == pytest.approx(evals["val_ssim"].max())
-        assert math.isnan(r["mem_per_frame_mb"])  # CPU: no CUDA peak to report
+        # a step's peak tensor memory, measured on the CPU too (method.train.memory), shared out over its frames
+        assert 0 < r["mem_per_frame_mb"] < r["peak_mem_mb"] < 1024
+        frames = json.loads((ctx.out_dir / "runs" / f"{r['model']}_{r['fusion']}_{r['loss']}" / f"seed{r['seed']}"
+                             / "config.json").read_text())["task"]["frames"]
+        assert r["mem_per_frame_mb"] * frames == pytest.approx(r["peak_mem_mb"])
     pv = runs[runs["model"] == "unet_pvconv"]["params"].iloc[0]
     assert (runs[runs["model"] != "unet_pvconv"]["params"] >= pv).all()  # the MLP heads match PVConv's capacity
     cov = pd.read_csv(ctx.out_dir / "coverage.csv")
