@@ -134,9 +134,11 @@ PROFILES = {
     # the 7 rows) and 0.13–0.40 s at 160×120 (mean 0.27 s), a held-out room of 8 frames 0.2 s / 0.7–1.4 s to fuse,
     # predict and score. default: 14 runs × 300 steps ≈ 350 CPU-s + evaluation, ~3–4 min with 2 workers.
     "default": S2MProfile(seeds=(0, 1), steps=300, eval_every=100, max_val_rooms=4, workers=2),
-    # the `scan` set (≥ 40 rooms × 8 frames at 160×120) at full resolution, 3 seeds: 21 runs × 1200 steps ≈ 6,800
-    # CPU-s at that load + ~600 s of evaluation, ~65 min with 2 workers (≤ 100 min)
-    "paper": S2MProfile(seeds=(0, 1, 2), steps=1200, eval_every=300, stride=1, max_val_rooms=4, workers=2),
+    # the `scan` set (40 rooms × 8 frames at 160×120) at half resolution (80×60), 3 seeds: 21 runs × 1000 steps ≈
+    # 1,800 CPU-s at that load + evaluation, ~25 min with 2 workers on a quiet machine (≤ 100 min). At full
+    # resolution a step of the per-pixel row took 2.4 s on the machine shared by 8 jobs (1200 steps × 21 runs would
+    # be hours): the full resolution is the `full` profile's.
+    "paper": S2MProfile(seeds=(0, 1, 2), steps=1000, eval_every=250, max_val_rooms=4, workers=2),
     # a GPU: the thesis's sequence length (4), the dataset's full resolution, wider networks
     "full": S2MProfile(seeds=(0, 1, 2), steps=30_000, eval_every=2_000, stride=1, unet=(16, 32, 64), embedding=32,
                        pv=(64, 64), resolutions=(32, 16), lr=2e-4, threads=None),
