@@ -6,13 +6,14 @@ the same inputs cast to float64, and records per case (one row of ``cases.csv``)
 - ``n_values`` / ``n_nonfinite_values``: outputs evaluated and how many are NaN/inf (float32);
 - ``n_grads`` / ``n_nonfinite_grads``: gradient entries and how many are NaN/inf (float32);
 - ``err_value`` / ``err_grad``: worst normwise relative error of float32 against float64 on the same
-  inputs, ``‖a − b‖ / (‖b‖ + ERR_FLOOR)`` over one vector (a BRDF value's 3 channels, one input's
-  gradient, a pose, a fused point), then the max over the case's vectors (NaN where either is not
-  finite, or where the float32 and float64 runs took different discrete decisions, e.g. a different
-  number of fused points);
+  inputs, ``‖a − b‖ / (‖b‖ + ERR_FLOOR)`` (:func:`method.material.float32_error.rel_err`) over one vector
+  (a BRDF value's 3 channels, one input's gradient, a pose, a fused point), then the max over the case's
+  vectors (NaN where either is not finite, or where the float32 and float64 runs took different discrete
+  decisions, e.g. a different number of fused points);
 - ``tol_value`` / ``tol_grad``: the tolerances the errors are judged by. BRDF rows: the row's conditioning-
-  aware ``ExtremeGrid.float32_rtol()`` and :func:`brdf_grad_rtol` (of the input with the worst gradient
-  error); losses ``VALUE_TOL`` (gradients reported, not gated); odometry/fusion ``ITERATIVE_TOL``;
+  aware ``ExtremeGrid.float32_rtol()`` and ``brdf_grad_rtol`` (of the input with the worst gradient error;
+  both :mod:`method.material.float32_error`, the float32 error model); losses ``VALUE_TOL`` (gradients
+  reported, not gated); odometry/fusion ``ITERATIVE_TOL``;
 - ``grad_ratio``: worst gradient error / its tolerance (BRDF: over the six inputs);
 - ``passed``: finite outputs and gradients, ``err_value ≤ tol_value`` and ``grad_ratio ≤ 1`` (for "defined"
   cases; cases where the function is not defined, e.g. ``l = −v`` or a zero normal, only need to be
@@ -34,6 +35,7 @@ All of it runs on CPU in well under a minute; the profile does not change the gr
 from __future__ import annotations
 
 import math
+import re
 import time
 import traceback
 from collections.abc import Callable
@@ -47,11 +49,17 @@ from bench.io import read_csv, save_figure, write_csv
 from bench.plots import new_figure
 from bench.tables import Figure, Table, format_number
 from bench.tracks.base import ReportFromItems, TrackContext
+from method.material.float32_error import (
+    BRDF_ARGS,
+    ERR_FLOOR,
+    FLOAT32_COS_ERR,
+    GRAD_NOISE_ULPS,
+    GRAD_RTOL_BASE,
+    VALUE_RTOL_BASE,
+    brdf_grad_rtol,
+    rel_err,
+)
 
-ERR_FLOOR = 1e-6
-"""Absolute floor of the relative error's denominator (values near 0 compare absolutely)."""
-NORM_FLOOR = 1e-30
-"""Floor of an input direction's length in the gradient noise scale ‖f‖/‖x‖ (a zero normal: scale → huge)."""
 VALUE_TOL = 1e-3
 """Largest relative error of a float32 value against float64 for a passing case (closed forms)."""
 LOSS_GRAD_TOL = math.inf
@@ -66,12 +74,9 @@ COLUMNS = ["component", "case", "defined", "n_values", "n_nonfinite_values", "n_
            "err_value", "err_grad", "tol_value", "tol_grad", "grad_ratio", "passed", "note", "wall_s"]
 
 
-def rel_err(a: torch.Tensor, b: torch.Tensor, dim: int | tuple[int, ...] = -1) -> torch.Tensor:
-    """Normwise ``‖a − b‖ / (‖b‖ + ERR_FLOOR)`` over ``dim``, in float64 (NaN where either is not finite)."""
-    a, b = a.detach().double(), b.detach().double()
-    e = (a - b).norm(dim=dim) / (b.norm(dim=dim) + ERR_FLOOR)
-    ok = (torch.isfinite(a) & torch.isfinite(b)).all(dim=dim) if a.dim() else torch.isfinite(a) & torch.isfinite(b)
-    return torch.where(ok, e, torch.full_like(e, float("nan")))
+def _e(x: float) -> str:
+    """A small number as the report writes it: 2.4e-7, 1e-4 (no zero-padded exponent)."""
+    return re.sub(r"\.?0*e-0*", "e-", f"{x:.1e}")
 
 
 def _worst(e: torch.Tensor) -> float:
@@ -88,97 +93,12 @@ def _nonfinite(x: torch.Tensor | None, dim: int | None = None):
 
 
 # ------------------------------------------------------------------------------------------- BRDF
-BRDF_ARGS = ("normal", "diffuse", "roughness", "specular", "light", "view")
-GRAD_RTOL_BASE = 1e-3
-"""Conditioning-free part of the BRDF gradient tolerance: 10× the value's 1e-4 (ExtremeGrid.float32_rtol),
-for the backward pass's longer chain (it re-forms every factor of f and divides by the Smith and GGX
-denominators once more)."""
-GRAD_NOISE_ULPS = 8
-"""Absolute part of the gradient tolerance w.r.t. a direction (N, l, v): ``GRAD_NOISE_ULPS · FLOAT32_COS_ERR ·
-‖f‖/‖x‖``. f is 0-homogeneous in each direction, so ‖x‖·∇_x f is f's change per radian of rotation and
-its terms are of size ≲ ‖f‖; float32 rounds each of the ≈ 8 factors of the chain (normalisation, h, N·h, the
-cross product, v·h, Fresnel, GGX, Smith) at 2 ulps of that size. It matters only where the gradient is
-analytically ≈ 0 (e.g. S = 1 and R = 1 make f independent of h, N·l clamped at 0): there float32 returns
-that rounding noise and a purely relative error is meaningless."""
-
-
-def _brdf_perturbed(inputs: list[torch.Tensor], e_half: torch.Tensor | None = None,
-                    e_normal: torch.Tensor | None = None) -> torch.Tensor:
-    """f of eq. 14 composed as method.material.brdf composes it, with float32-sized errors injected (..., 3).
-
-    ``e_half`` (3,) is added to ``l̂ + v̂`` before h is normalised, ``e_normal`` (3,) to the unit normal
-    (scaled by |N|, so the input's gradient is still the gradient at the perturbed point). With both
-    None this is ``brdf(*inputs)`` (tests check it).
-    """
-    from method.material import numerics as nm
-    from method.material.brdf import HalfVectors, diffuse_term, fresnel, normal_dots, specular_lobe
-
-    normal, diffuse, roughness, specular, light, view = inputs
-    l, v = nm.safe_normalize(light), nm.safe_normalize(view)
-    h = nm.safe_normalize(l + v if e_half is None else l + v + e_half)
-    if e_normal is not None:
-        normal = normal + nm.safe_norm(normal).detach() * e_normal
-    dots = normal_dots(normal, HalfVectors(l, v, h, nm.clamped_dot(v, h)))
-    return diffuse_term(diffuse) + fresnel(specular, dots.v_dot_h) * specular_lobe(dots, roughness)
-
-
-def brdf_grad_rtol(inputs64: list[torch.Tensor]) -> torch.Tensor:
-    """Conditioning-aware float32 tolerance of each BRDF input's gradient, (M, 6) for BRDF_ARGS, float64.
-
-    Error model (the one behind ``ExtremeGrid.float32_rtol``, the value's tolerance): float32 forms the
-    unit vectors and their sum with an error of ``δ = FLOAT32_COS_ERR`` (2 ulps at 1) per component, so
-    the cosines N·l, N·v are off by ~δ, and h = (l̂ + v̂)/|l̂ + v̂| turns by δ/|l̂ + v̂| while
-    v·h = |l̂ + v̂|/2 is off by δ/2. float32_rtol is the first-order response of the *value* to these
-    errors. The gradient's response is not linear and not only through the cosines' values: at the
-    GGX peak (1e-6 rad wide at R = 1e-3) the float32 h is off the peak, where ∂f/∂N ≠ 0; at l near −v
-    the factor 1/|l̂ + v̂| of ∂h/∂l inherits |l̂ + v̂|'s error; at grazing angles k = 5e-7 ≈ 2δ; a clamp
-    may switch. So the response is measured in float64 by injecting the errors into the evaluation
-    (:func:`_brdf_perturbed`): δ·(±e_i) added to ``l̂ + v̂`` and, separately, to the unit normal, for the
-    three axes e_i and both signs, and
-
-        tol(x) = GRAD_RTOL_BASE
-                 + Σ_{site ∈ (l̂ + v̂, N̂)} max_{±e_i} ‖∇_x f(perturbed) − ∇_x f‖ / (‖∇_x f‖ + ERR_FLOOR)
-                 + [x a direction] GRAD_NOISE_ULPS · δ · (‖f‖/‖x‖) / (‖∇_x f‖ + ERR_FLOOR)
-
-    (the sum over the two sites bounds their joint effect to first order, as float32_rtol's sum does;
-    the last term is float32's rounding noise on a gradient that is analytically ≈ 0, see GRAD_NOISE_ULPS).
-    It is large exactly where no float32 gradient can be accurate: grazing at R ≤ 1e-3, l near −v, the
-    peak of a near-mirror lobe, cosines on a clamp.
-
-    Args:
-        inputs64: the six BRDF inputs (M, C) in BRDF_ARGS order, float64 (the float32 grid cast up).
-    """
-    from method.material.numerics import FLOAT32_COS_ERR
-
-    def grads(**perturb) -> list[torch.Tensor]:
-        x = [t.detach().clone().requires_grad_(True) for t in inputs64]
-        gr = torch.autograd.grad(_brdf_perturbed(x, **perturb).sum(), x, allow_unused=True)
-        return [torch.zeros_like(t) if g is None else g.detach() for t, g in zip(x, gr)]
-
-    g0 = grads()
-    kappa = torch.zeros(inputs64[0].shape[0], len(BRDF_ARGS), dtype=torch.float64)  # (M, 6)
-    eye = torch.eye(3, dtype=torch.float64)
-    for site in ("e_half", "e_normal"):
-        worst = torch.zeros_like(kappa)
-        for e in torch.cat([eye, -eye]) * FLOAT32_COS_ERR:  # (6, 3): ±δ along each axis
-            gp = grads(**{site: e})
-            worst = torch.maximum(worst, torch.stack([rel_err(a, b) for a, b in zip(gp, g0)], 1))
-        kappa = kappa + worst
-    # absolute noise floor of direction gradients, relative to ‖∇_x f‖ like the errors (GRAD_NOISE_ULPS)
-    f_norm = _brdf_perturbed([t.detach() for t in inputs64]).norm(dim=-1)  # (M,)
-    noise = torch.zeros_like(kappa)
-    for b, name in enumerate(BRDF_ARGS):
-        if name in ("normal", "light", "view"):
-            scale = f_norm / inputs64[b].norm(dim=-1).clamp_min(NORM_FLOOR)
-            noise[:, b] = GRAD_NOISE_ULPS * FLOAT32_COS_ERR * scale / (g0[b].norm(dim=-1) + ERR_FLOOR)
-    return GRAD_RTOL_BASE + kappa + noise
-
-
 def brdf_cases(seed: int) -> list[dict]:
     """One row per extreme-grid row: value and gradients w.r.t. all six inputs, float32 vs float64.
 
     Criterion (defined rows): value error ≤ ``ExtremeGrid.float32_rtol()`` of the row, and every input's
-    gradient error ≤ its :func:`brdf_grad_rtol`. The row records the raw worst errors, the value
+    gradient error ≤ its :func:`method.material.float32_error.brdf_grad_rtol`. The row records the raw worst
+    errors, the value
     tolerance, the tolerance of the input with the worst gradient error, and ``grad_ratio`` = the
     largest gradient error / tolerance over the six inputs (≤ 1 passes).
     """
@@ -278,37 +198,29 @@ def _intrinsics(H: int, W: int, f: float, dtype) -> torch.Tensor:
     return torch.tensor([[f, 0.0, (W - 1) / 2], [0.0, f, (H - 1) / 2], [0.0, 0.0, 1.0]], dtype=dtype)
 
 
-def raycast_planes(planes: list[tuple[tuple[float, float, float], float]], K: torch.Tensor, H: int, W: int,
-                   T_world_cam: torch.Tensor | None = None):
-    """Analytic vertex/normal maps of infinite planes ``n·x = d`` (world frame) seen by a pinhole camera.
+def _vertex_maps(scene, K: torch.Tensor, H: int, W: int, T_world_cam: torch.Tensor | None = None):
+    """The analytic scene ray-cast by :func:`method.io.synthetic.render` as odometry's inputs, float64.
 
     Args:
-        planes: [(n (unit, world), d (m))].
-        K: (3,3) intrinsics (OpenCV, integer pixel centres); T_world_cam: (4,4) camera-to-world (identity if None).
+        scene: synthetic primitives (world frame, m). K: (3, 3) intrinsics (OpenCV, integer pixel centres).
+        T_world_cam: (4, 4) camera-to-world (identity if None).
 
     Returns:
-        vertex_map_cam (H,W,3), normal_map_cam (H,W,3) (facing the camera), valid (H,W): the nearest
-        plane hit in front of the camera (float64).
+        vertex_map_cam (H, W, 3) (m), normal_map_cam (H, W, 3) (unit, facing the camera), valid (H, W).
     """
-    K = K.double()
+    from method.geometry.projection import unproject_depth
+    from method.io.synthetic import render
+
     T = torch.eye(4, dtype=torch.float64) if T_world_cam is None else T_world_cam.double()
-    v, u = torch.meshgrid(torch.arange(H, dtype=torch.float64), torch.arange(W, dtype=torch.float64), indexing="ij")
-    rays = torch.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], torch.ones_like(u)], -1)  # (H,W,3) z = 1
-    R, t = T[:3, :3], T[:3, 3]
-    best = torch.full((H, W), float("inf"), dtype=torch.float64)
-    normal = torch.zeros(H, W, 3, dtype=torch.float64)
-    for n, d in planes:
-        n_cam = R.T @ torch.tensor(n, dtype=torch.float64)  # plane in camera frame: n_cam·x = d − n·t
-        d_cam = d - float(torch.tensor(n, dtype=torch.float64) @ t)
-        denom = rays @ n_cam  # (H,W)
-        z = d_cam / denom  # depth along the optical axis (ray z = 1)
-        hit = (denom.abs() > 1e-12) & (z > 0) & (z < best)
-        best = torch.where(hit, z, best)
-        facing = torch.where((n_cam @ torch.zeros(3, dtype=torch.float64) - d_cam) > 0, n_cam, -n_cam)
-        normal = torch.where(hit[..., None], facing.expand(H, W, 3), normal)
-    valid = torch.isfinite(best)
-    z = torch.where(valid, best, torch.zeros_like(best))
-    return rays * z[..., None], normal, valid
+    depth, normals, valid = render(scene, T[None], K.double(), H, W)  # (1, H, W, 1), (1, H, W, 3), (1, H, W)
+    return unproject_depth(depth, K.double()[None])[0], normals[0], valid[0]
+
+
+def _plane(n: tuple[float, float, float], d: float):
+    """The plane ``n·x = d`` (world frame, m) as a synthetic primitive."""
+    from method.io.synthetic import Primitive
+
+    return Primitive("plane", (*n, d))
 
 
 def _pose(rotvec=(0.0, 0.0, 0.0), t=(0.0, 0.0, 0.0)) -> torch.Tensor:
@@ -320,9 +232,9 @@ def _pose(rotvec=(0.0, 0.0, 0.0), t=(0.0, 0.0, 0.0)) -> torch.Tensor:
     return T
 
 
-CORNER = [((0.0, 0.0, 1.0), 3.0), ((1.0, 0.0, 0.0), -0.7), ((0.0, 1.0, 0.0), 0.6)]
+CORNER = [_plane((0.0, 0.0, 1.0), 3.0), _plane((1.0, 0.0, 0.0), -0.7), _plane((0.0, 1.0, 0.0), 0.6)]
 """Three orthogonal planes (back wall z = 3 m, left wall x = −0.7 m, floor y = 0.6 m): all 6 DoF observable."""
-PLANE = [((0.0, 0.0, 1.0), 2.0)]
+PLANE = [_plane((0.0, 0.0, 1.0), 2.0)]
 """One plane 2 m ahead: translation in the plane and rotation about its normal are unobservable."""
 
 
@@ -352,8 +264,8 @@ def gradicp_cases(seed: int) -> list[dict]:
     rows = []
     for name, (planes, T_live, opts, expect_failed, special) in cases.items():
         t0 = time.perf_counter()
-        V_t, N_t, ok_t = raycast_planes(planes, K64, H, W)  # target frame = world frame (identity pose)
-        V_l, N_l, ok_l = raycast_planes(planes, K64, H, W, T_live)
+        V_t, N_t, ok_t = _vertex_maps(planes, K64, H, W)  # target frame = world frame (identity pose)
+        V_l, N_l, ok_l = _vertex_maps(planes, K64, H, W, T_live)
         if special == "empty":
             ok_l = torch.zeros_like(ok_l)
         res = {}
@@ -401,17 +313,17 @@ def pointfusion_cases(seed: int) -> list[dict]:
     def plane_at(angle_deg: float):
         a = math.radians(angle_deg)  # angle between the plane's normal and the optical axis
         n = (math.sin(a), 0.0, -math.cos(a))
-        return [((-n[0], -n[1], -n[2]), 2.0 * math.cos(a))]  # passes through (0, 0, 2)
+        return [_plane((-n[0], -n[1], -n[2]), 2.0 * math.cos(a))]  # passes through (0, 0, 2)
 
     def depth_of(planes):
-        V, _, ok = raycast_planes(planes, K64, H, W)
+        V, _, ok = _vertex_maps(planes, K64, H, W)
         return torch.where(ok, V[..., 2], torch.zeros_like(V[..., 2]))
 
-    holes = depth_of([((0.0, 0.0, 1.0), 2.0)]) * torch.from_numpy(gen.random((H, W)) > 0.5)
+    holes = depth_of(PLANE) * torch.from_numpy(gen.random((H, W)) > 0.5)
     step = torch.full((H, W), 1.0, dtype=torch.float64)
     step[:, W // 2:] = 10.0
     cases = {
-        "plane at 2 m (control)": depth_of([((0.0, 0.0, 1.0), 2.0)]),
+        "plane at 2 m (control)": depth_of(PLANE),
         "depth 1 mm": torch.full((H, W), 1e-3, dtype=torch.float64),
         "depth 1 km": torch.full((H, W), 1e3, dtype=torch.float64),
         "50 % holes": holes,
@@ -531,15 +443,16 @@ class StabilityTrack(ReportFromItems):
         cases = read_csv(out_dir / "cases.csv")
         cases["note"] = cases["note"].fillna("")
         sections = read_csv(out_dir / "sections.csv").fillna("")
+        δ = FLOAT32_COS_ERR
         items: list[Table | Figure | str] = [
             "Extreme inputs evaluated in float32 (forward and backward) against the same inputs in float64. "
             f"Relative error |a − b|/(|b| + {ERR_FLOOR:g}); a case passes with finite values and gradients and, "
             "where the function is defined, errors within its tolerance. BRDF: per row, value error ≤ "
-            "`ExtremeGrid.float32_rtol()` = 1e-4 + 2.4e-7·(1/(k + N·l) + 1/(k + N·v) + 1/|l̂ + v̂|) "
-            "(`tol_value`), "
+            f"`ExtremeGrid.float32_rtol()` = {_e(VALUE_RTOL_BASE)} + {_e(δ)}·(1/(k + N·l) + 1/(k + N·v) + "
+            "1/|l̂ + v̂|) (`tol_value`), "
             f"and each input's gradient error ≤ {GRAD_RTOL_BASE:g} + its float64 gradient's relative change when "
-            "float32-sized errors (2.4e-7 along ±x, ±y, ±z) are injected into l̂ + v̂ and into N̂ "
-            f"(the two responses summed) + for directions {GRAD_NOISE_ULPS}·2.4e-7·‖f‖/‖x‖ of rounding "
+            f"float32-sized errors ({_e(δ)} along ±x, ±y, ±z) are injected into l̂ + v̂ and into N̂ "
+            f"(the two responses summed) + for directions {GRAD_NOISE_ULPS}·{_e(δ)}·‖f‖/‖x‖ of rounding "
             "noise, "
             "relative to ‖∇f‖ (`tol_grad`: the tolerance of the input with the worst error; `grad_ratio`: "
             "worst error/tolerance over the six inputs, ≤ 1 passes). "

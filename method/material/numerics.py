@@ -119,14 +119,13 @@ EXTREME_ROUGHNESS = (0.0, 1e-7, 1e-3, 0.013, 0.1, 1.0)
 EXTREME_SPECULAR = (0.0, 1e-45, 0.04, 1.0)
 EXTREME_N_DOT_L = (-1e-3, 0.0, 1e-7, 1.0)
 EXTREME_N_DOT_V = (0.0, 0.5)
-FLOAT32_COS_ERR = 2.4e-7
-"""Two float32 ulps at 1.0 (2 · 2⁻²³): the error of a float32 cosine, used by ExtremeGrid.float32_rtol."""
 EXTREME_NORMAL_SCALE = (1.0, 1e-3, 7.0)
 """Normal lengths: unit, short and long (normals are normalised inside the BRDF)."""
 HALF_VECTOR_MIN = 1e-4
 """Smallest ``|l̂ + v̂|`` of a grid row marked ``defined``. Below it the row is ``l = −v`` to float32
-precision: rounding the unit directions to float32 moves ``l̂ + v̂`` by about FLOAT32_COS_ERR, which
-turns ``h = (l̂ + v̂)/|l̂ + v̂|`` by up to FLOAT32_COS_ERR/|l̂ + v̂| rad; at the floor that is 2.4e-3 rad
+precision: rounding the unit directions to float32 moves ``l̂ + v̂`` by about
+:data:`method.material.float32_error.FLOAT32_COS_ERR` (2.4e-7), which turns ``h = (l̂ + v̂)/|l̂ + v̂|`` by up to
+2.4e-7/|l̂ + v̂| rad; at the floor that is 2.4e-3 rad
 (and the h term of :meth:`ExtremeGrid.float32_rtol` is 2.4e-3). At ``|l̂ + v̂| = 1e-7`` (N·l = 1e-7,
 N·v = 0 on opposite azimuths) it would be 2.4 rad: h is not determined by the float32 inputs."""
 
@@ -156,19 +155,12 @@ class ExtremeGrid:
         return len(self.labels)
 
     def float32_rtol(self) -> torch.Tensor:
-        """The stated float32-vs-float64 relative tolerance of the BRDF on each row, (M, 1).
+        """The stated float32-vs-float64 relative tolerance of the BRDF on each row, (M, 1) float64:
+        :func:`method.material.float32_error.value_rtol` of the rows (on defined rows |l̂ + v̂| ≥ HALF_VECTOR_MIN
+        bounds its h term by 2.4e-3)."""
+        from method.material.float32_error import value_rtol  # it builds on this module's clamps
 
-        ``1e-4 + FLOAT32_COS_ERR · (1/(k + N·l) + 1/(k + N·v) + 1/|l̂ + v̂|)``, k = max(R, ROUGHNESS_MIN)²/2:
-        1e-4, plus the first-order effect of a 2-ulp error in the float32 cosines through the Smith
-        terms 1/(k + N·l), 1/(k + N·v) and through h = (l̂ + v̂)/|l̂ + v̂|. Grazing rows at R ≤ 1e-3
-        (k = 5e-7) and rows with l near −v are ill-conditioned (defined, but a float32 rounding of the
-        inputs' cosines moves f by up to this much; on defined rows |l̂ + v̂| ≥ HALF_VECTOR_MIN bounds
-        the h term by 2.4e-3); elsewhere it is ≈ 1e-4. Evaluated in float64.
-        """
-        n, l, v = (safe_normalize(getattr(self, a).double()) for a in ("normal", "light", "view"))
-        k = 0.5 * self.roughness.double().clamp_min(ROUGHNESS_MIN) ** 2
-        return 1e-4 + FLOAT32_COS_ERR * (1 / (k + clamped_dot(n, l)) + 1 / (k + clamped_dot(n, v))
-                                          + 1 / safe_norm(l + v))
+        return value_rtol(self.normal, self.light, self.view, self.roughness)
 
     def as_maps(self) -> dict[str, torch.Tensor]:
         """The material as flat maps {"normal": (1,3,1,M), "diffuse", "roughness" (1,1,1,M), "specular"}."""

@@ -12,6 +12,7 @@ import torch
 from bench.tables import Table
 from bench.tracks import stability as S
 from bench.tracks.base import TrackContext
+from method.material.float32_error import GRAD_RTOL_BASE
 
 
 def _ctx(tmp_path) -> TrackContext:
@@ -34,25 +35,20 @@ def _tables(out_dir) -> list[Table]:
 
 
 class TestHelpers:
-    def test_rel_err_normwise(self):
-        a = torch.tensor([[1.0, 0.0], [3.0, 4.0], [float("nan"), 1.0]])
-        b = torch.tensor([[1.0, 1.0], [0.0, 0.0], [1.0, 1.0]])
-        e = S.rel_err(a, b)
-        assert e[0].item() == pytest.approx(1 / (math.sqrt(2) + S.ERR_FLOOR))
-        assert e[1].item() == pytest.approx(5 / S.ERR_FLOOR) and math.isnan(e[2].item())
-
-    def test_raycast_plane_analytic(self):
+    def test_vertex_maps_of_a_plane(self):
         # Plane z = 2 seen head-on: depth 2 everywhere, normal (0, 0, −1) facing the camera;
         # pixel (col, row) back-projects to ((col − cx)·2/f, (row − cy)·2/f, 2).
         K = S._intrinsics(6, 8, 10.0, torch.float64)
-        V, N, ok = S.raycast_planes([((0.0, 0.0, 1.0), 2.0)], K, 6, 8)
+        V, N, ok = S._vertex_maps(S.PLANE, K, 6, 8)
         assert ok.all() and torch.allclose(V[..., 2], torch.full((6, 8), 2.0, dtype=torch.float64))
         assert torch.allclose(N, torch.tensor([0.0, 0.0, -1.0], dtype=torch.float64).expand(6, 8, 3))
         assert V[0, 0, 0].item() == pytest.approx((0 - 3.5) * 2 / 10) and V[5, 7, 1].item() == pytest.approx(0.5)
         # The camera moved 1 m towards the plane: depth 1.
-        T = S._pose(t=(0.0, 0.0, 1.0))
-        V, _, _ = S.raycast_planes([((0.0, 0.0, 1.0), 2.0)], K, 6, 8, T)
+        V, _, _ = S._vertex_maps(S.PLANE, K, 6, 8, S._pose(t=(0.0, 0.0, 1.0)))
         assert torch.allclose(V[..., 2], torch.ones(6, 8, dtype=torch.float64))
+
+    def test_report_numbers(self):
+        assert (S._e(2.4e-7), S._e(1e-4), S._e(1.5e-3)) == ("2.4e-7", "1e-4", "1.5e-3")
 
 
 class TestTrack:
@@ -109,25 +105,9 @@ class TestTrack:
         ok = finite & (~b["defined"] | ((b["err_value"] <= b["tol_value"]) & (b["grad_ratio"] <= 1)))
         assert (b["passed"] == ok).all()
         assert (b["grad_ratio"] >= b["err_grad"] / b["tol_grad"] * (1 - 1e-12)).all()  # max over the six inputs
-        assert (b["tol_grad"] >= S.GRAD_RTOL_BASE).all()
+        assert (b["tol_grad"] >= GRAD_RTOL_BASE).all()
         assert f"BRDF, {int(b['defined'].sum())} defined rows: raw worst value error " in report
         assert f"rows failing this criterion: {int((~b['passed'] & b['defined']).sum())} (listed below)" in report
-
-    def test_grad_tolerance_follows_conditioning(self):
-        from method.material.brdf import brdf
-        from method.material.numerics import extreme_grid
-
-        g = extreme_grid(torch.float32)
-        x64 = [getattr(g, n).double() for n in S.BRDF_ARGS]
-        # the composition the tolerance perturbs is the BRDF itself
-        torch.testing.assert_close(S._brdf_perturbed(x64), brdf(*x64), rtol=0, atol=0)
-        tol = S.brdf_grad_rtol(x64)  # (M, 6)
-        # ∂f/∂D = 1/π whatever the errors: only the base; a head-on, well-conditioned row: small everywhere
-        assert (tol[:, 1] == S.GRAD_RTOL_BASE).all()
-        i = g.labels.index("R=0.1 S=0.04 N.l=1 N.v=0.5 az=1.57 |N|=1")
-        assert tol[i].max() < 2e-2, tol[i]  # measured ≤ 1.4e-2 (∂f/∂v), 1e-3 for D, R, S
-        # the peak of a near-mirror lobe (l = v = N, R = 1e-3): no float32 digit of ∂f/∂N is determined
-        assert tol[g.labels.index("R=0.001 S=0.04 peak l=v=N"), 0] > 1
 
     def test_detects_gradient_precision_loss(self, monkeypatch):
         # float32 gradients taken at inputs rounded to bfloat16 (values untouched, straight-through):
