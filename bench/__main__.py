@@ -1,4 +1,5 @@
-"""``python -m bench run DATA_DIR ...`` and ``python -m bench tables RESULTS_ROOT ...`` (see --help)."""
+"""``python -m bench run DATA_DIR ...``, ``python -m bench tables RESULTS_ROOT ...`` and ``python -m bench compare A B``
+(see --help)."""
 
 from __future__ import annotations
 
@@ -43,7 +44,17 @@ def main(argv: list[str] | None = None, registry=None) -> int:
     t.add_argument("--out", type=Path, default=None, help="Markdown file (default: RESULTS_ROOT/README.md)")
     t.add_argument("--allow-dirty", action="store_true",
                    help="publish even if the results or this checkout have uncommitted changes (the tables say so)")
+    c = sub.add_parser("compare", help="do two runs agree on every table, timings aside? (exit 1 if not)")
+    c.add_argument("run_a", type=Path, help="results folder of the first run")
+    c.add_argument("run_b", type=Path, help="results folder of the second run")
+    c.add_argument("--rtol", type=float, default=0.0, help="relative tolerance of numbers (default 0: exact)")
+    c.add_argument("--atol", type=float, default=0.0, help="absolute tolerance of numbers (default 0)")
     a = p.parse_args(argv)
+
+    if a.cmd == "compare":
+        from bench.compare import main as compare
+
+        return compare(a.run_a, a.run_b, rtol=a.rtol, atol=a.atol)
 
     if a.cmd == "run":
         from bench.runner import RunSettings, default_device, run
