@@ -121,20 +121,22 @@ class DatasetWriter:
         atomic_write_text(path, text)
         return True
 
-    def read_records(self) -> dict[tuple[str, int], dict[str, Any]]:
+    def read_records(self) -> dict[tuple[str, int], FrameRecord]:
         """The latest record per (scene_id, frame) of the manifest as it is (invalid lines skipped)."""
-        return manifest.latest_records(manifest.read_manifest(self.root / layout.MANIFEST))
+        latest = manifest.latest_records(manifest.read_manifest(self.root / layout.MANIFEST))
+        return {k: FrameRecord.from_json(r) for k, r in latest.items()}
 
     def append_record(self, record: FrameRecord) -> None:
         """Append one finished frame's record to manifest.jsonl (one whole line, fsync)."""
         manifest.append_manifest(self.root / layout.MANIFEST, record)
 
-    def seal(self, records: list[dict[str, Any]], info: dict[str, Any],
+    def seal(self, records: list[FrameRecord], info: dict[str, Any],
              before_sums: Callable[[Path], object] | None = None) -> None:
         """Compact the manifest to ``records`` (one line per frame), write frames.csv, then seal
         (:func:`dataformat.seal.seal`: dataset.json, ``before_sums`` — the card —, SHA256SUMS, marker removed)."""
-        manifest.write_manifest(self.root / layout.MANIFEST, records)
-        manifest.write_frames_csv(self.root / layout.FRAMES_CSV, records)
-        known = {r["file"]: r["sha256"] for r in records}
-        known.update({r["preview"]: r["preview_sha256"] for r in records if r.get("preview")})
+        lines = [r.to_json() for r in records]
+        manifest.write_manifest(self.root / layout.MANIFEST, lines)
+        manifest.write_frames_csv(self.root / layout.FRAMES_CSV, lines)
+        known = {r.file: r.sha256 for r in records}
+        known.update({r.preview: r.preview_sha256 for r in records if r.preview})
         seal(self.root, {**info, "name": self.name}, known=known, before_sums=before_sums)

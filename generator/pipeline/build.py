@@ -138,22 +138,22 @@ def load_plan(definition_path: str | os.PathLike) -> tuple[Any, list[ScenePlan]]
 # ---------------------------------------------------------------------------------------------- build
 
 
-def _frame_ok(root: Path, r: dict[str, Any], plan: ScenePlan) -> bool:
+def _frame_ok(root: Path, r: FrameRecord, plan: ScenePlan) -> bool:
     """True when a manifest line still describes a complete, current frame on disk."""
-    if r.get("spec_sha256") != plan.spec_sha256:
+    if r.spec_sha256 != plan.spec_sha256:
         return False
-    f = root / r["file"]
-    if not f.is_file() or checksums.sha256_file(f) != r["sha256"]:
+    f = root / r.file
+    if not f.is_file() or checksums.sha256_file(f) != r.sha256:
         return False
-    if r.get("preview"):
-        p = root / r["preview"]
-        if not p.is_file() or checksums.sha256_file(p) != r.get("preview_sha256"):
+    if r.preview:
+        p = root / r.preview
+        if not p.is_file() or checksums.sha256_file(p) != r.preview_sha256:
             return False
     if plan.family == "room":  # a frame written before the EXR header carried the camera is re-rendered,
         _, attrs = read_exr_header(f)  # and so is one whose exposure is not a float (an early string attribute)
         if any(k not in attrs for k in EXR_CAMERA_ATTRIBUTES):
             return False
-        if "rgb" in r.get("passes", ()) and not isinstance(attrs.get(EXPOSURE_ATTRIBUTE), float):
+        if "rgb" in r.passes and not isinstance(attrs.get(EXPOSURE_ATTRIBUTE), float):
             return False
     return True
 
@@ -454,7 +454,7 @@ def _bytes_with_constants(root: Path, file: str, constants: dict[str, float]) ->
         return path.stat().st_size
 
 
-def pass_planning_estimate(root: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
+def pass_planning_estimate(root: Path, records: list[FrameRecord]) -> dict[str, Any]:
     """Render time and disk the pass planning saved, *estimated* from this build's own files and timings.
 
     Without planning every frame would hold every pass of DESIGN.md. What is left out is of two kinds:
@@ -469,27 +469,27 @@ def pass_planning_estimate(root: Path, records: list[dict[str, Any]]) -> dict[st
       no rooms); their bytes cannot be known without rendering them and are not counted (a lower bound).
     """
     beauty_px = [
-        r["seconds"].get("beauty", 0.0) / (r["width"] * r["height"]) for r in records if "rgb" in r["passes"]
+        r.seconds.get("beauty", 0.0) / (r.width * r.height) for r in records if "rgb" in r.passes
     ]
     beauty_per_px = sum(beauty_px) / len(beauty_px) if beauty_px else None
 
-    def estimate(rs: list[dict[str, Any]]) -> dict[str, Any]:
-        def constants(r: dict[str, Any]) -> dict[str, float]:
-            return {k: v for k, v in r["implied"].items() if v is not None}
+    def estimate(rs: list[FrameRecord]) -> dict[str, Any]:
+        def constants(r: FrameRecord) -> dict[str, float]:
+            return {k: v for k, v in r.implied.items() if v is not None}
 
         eligible = [r for r in rs if constants(r)]
         sample = eligible[:: max(1, len(eligible) // PLANNING_SAMPLE_FRAMES)][:PLANNING_SAMPLE_FRAMES]
-        deltas = [_bytes_with_constants(root, r["file"], constants(r)) - r["bytes"] for r in sample]
+        deltas = [_bytes_with_constants(root, r.file, constants(r)) - r.bytes for r in sample]
         saved_b = sum(deltas) / len(deltas) * len(eligible) if deltas else 0.0
         saved_s, unknown = 0.0, 0
         for r in rs:
-            if "rgb" not in r["passes"]:
+            if "rgb" not in r.passes:
                 if beauty_per_px is None:
                     unknown += 1
                 else:
-                    saved_s += beauty_per_px * r["width"] * r["height"]
-        total_s = sum(sum(r["seconds"].values()) for r in rs)
-        total_b = sum(r["bytes"] for r in rs)
+                    saved_s += beauty_per_px * r.width * r.height
+        total_s = sum(sum(r.seconds.values()) for r in rs)
+        total_b = sum(r.bytes for r in rs)
         return {
             "seconds_saved": saved_s,
             "bytes_saved": int(saved_b),
@@ -500,9 +500,9 @@ def pass_planning_estimate(root: Path, records: list[dict[str, Any]]) -> dict[st
             "frames_without_beauty_estimate": unknown,
         }
 
-    by_family = {f: estimate([r for r in records if r["family"] == f]) for f in sorted({r["family"] for r in records})}
-    total_s = sum(sum(r["seconds"].values()) for r in records)
-    total_b = sum(r["bytes"] for r in records)
+    by_family = {f: estimate([r for r in records if r.family == f]) for f in sorted({r.family for r in records})}
+    total_s = sum(sum(r.seconds.values()) for r in records)
+    total_b = sum(r.bytes for r in records)
     saved_s = sum(e["seconds_saved"] for e in by_family.values())
     saved_b = sum(e["bytes_saved"] for e in by_family.values())
     return {
@@ -517,31 +517,31 @@ def pass_planning_estimate(root: Path, records: list[dict[str, Any]]) -> dict[st
     }
 
 
-def _seconds_by_group(records: list[dict[str, Any]], key: str = "seconds") -> dict[str, float]:
-    """Sum over frames of ``key`` ({pass group: seconds}) per group: "seconds" wall, "cpu_seconds" CPU."""
+def _seconds_by_group(records: list[FrameRecord], cpu: bool = False) -> dict[str, float]:
+    """Sum over frames of the seconds per pass group: wall seconds, or with ``cpu`` the CPU seconds."""
     out: dict[str, float] = defaultdict(float)
     for r in records:
-        for g, s in r.get(key, {}).items():
+        for g, s in (r.cpu_seconds if cpu else r.seconds).items():
             out[g] += float(s)
     return dict(sorted(out.items()))
 
 
-def _per_frame(records: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
+def _per_frame(records: list[FrameRecord]) -> dict[str, dict[str, dict[str, float]]]:
     """{family: {pass group: {"mean", "min", "max", "frames"}}} of the CPU seconds of one frame (every render thread
     of its worker process), over the frames that recorded them: what a frame of this definition costs."""
     out: dict[str, dict[str, dict[str, float]]] = {}
-    for family in sorted({r["family"] for r in records}):
+    for family in sorted({r.family for r in records}):
         groups: dict[str, list[float]] = defaultdict(list)
         for r in records:
-            if r["family"] == family:
-                for g, v in r.get("cpu_seconds", {}).items():
+            if r.family == family:
+                for g, v in r.cpu_seconds.items():
                     groups[g].append(float(v))
         out[family] = {g: {"mean": sum(v) / len(v), "min": min(v), "max": max(v), "frames": len(v)}
                        for g, v in sorted(groups.items())}
     return out
 
 
-def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[dict[str, Any]], **extra: Any) -> dict:
+def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[FrameRecord], **extra: Any) -> dict:
     """The content of dataset.json (everything the card needs besides the manifest)."""
     d = defn.to_dict()
     families = sorted({p.family for p in plans})
@@ -558,23 +558,23 @@ def dataset_info(root: Path, defn: Any, plans: list[ScenePlan], records: list[di
         "totals": {
             "scenes": len(plans),
             "frames": len(records),
-            "frame_bytes": int(sum(r["bytes"] for r in records)),
-            "render_seconds": float(sum(sum(r["seconds"].values()) for r in records)),
+            "frame_bytes": int(sum(r.bytes for r in records)),
+            "render_seconds": float(sum(sum(r.seconds.values()) for r in records)),
             "by_family": {
                 f: {
                     "scenes": sum(p.family == f for p in plans),
-                    "frames": sum(r["family"] == f for r in records),
-                    "frame_bytes": int(sum(r["bytes"] for r in records if r["family"] == f)),
-                    "render_seconds": float(sum(sum(r["seconds"].values()) for r in records if r["family"] == f)),
+                    "frames": sum(r.family == f for r in records),
+                    "frame_bytes": int(sum(r.bytes for r in records if r.family == f)),
+                    "render_seconds": float(sum(sum(r.seconds.values()) for r in records if r.family == f)),
                 }
                 for f in families
             },
         },
         "seconds_per_pass_group": _seconds_by_group(records),
-        "cpu_seconds_per_pass_group": _seconds_by_group(records, "cpu_seconds"),
+        "cpu_seconds_per_pass_group": _seconds_by_group(records, cpu=True),
         "cpu_seconds_per_frame": _per_frame(records),
         "seconds_per_pass_group_by_family": {
-            f: _seconds_by_group([r for r in records if r["family"] == f]) for f in families
+            f: _seconds_by_group([r for r in records if r.family == f]) for f in families
         },
         "passes": pass_summary(plans),
         "pass_planning": pass_planning_estimate(root, records),
@@ -595,5 +595,5 @@ def finalize(writer: DatasetWriter, defn: Any, plans: list[ScenePlan], **extra: 
     latest = writer.read_records()
     # A frame kept from an earlier build keeps its pixels, but its split is the current definition's: splits
     # are not part of the scene spec, so changed fractions re-assign scenes without re-rendering them.
-    records = [{**latest[(p.scene_id, f)], "split": p.split} for p in plans for f in p.frames]
+    records = [dataclasses.replace(latest[(p.scene_id, f)], split=p.split) for p in plans for f in p.frames]
     writer.seal(records, dataset_info(root, defn, plans, records, **extra), before_sums=write_card)

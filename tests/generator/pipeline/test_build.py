@@ -270,7 +270,7 @@ def test_room_frame_without_header_camera_is_not_done(tmp_path):
     """A room frame written before the EXR header carried the camera is re-rendered on resume."""
     import numpy as np
 
-    from dataformat import sha256_file, write_exr
+    from dataformat import FrameRecord, sha256_file, write_exr
     from dataformat.cameras import exr_camera_attributes
     from generator.pipeline.build import ScenePlan, _frame_ok
 
@@ -279,5 +279,7 @@ def test_room_frame_without_header_camera_is_not_done(tmp_path):
     f = tmp_path / "scenes" / "room_0000" / "frames" / "000000.exr"
     for attrs, done in ((None, False), (exr_camera_attributes(np.eye(3), np.eye(4), 4, 3), True)):
         write_exr(f, {"depth.Z": np.ones((3, 4))}, attributes=attrs)
-        r = {"spec_sha256": plan.spec_sha256, "file": "scenes/room_0000/frames/000000.exr", "sha256": sha256_file(f)}
+        r = FrameRecord(scene_id="room_0000", family="room", split="train", frame=0, spec_sha256=plan.spec_sha256,
+                        file="scenes/room_0000/frames/000000.exr", sha256=sha256_file(f), passes=("depth",),
+                        implied={}, seconds={}, seed=1)
         assert _frame_ok(tmp_path, r, plan) is done
