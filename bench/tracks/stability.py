@@ -11,7 +11,7 @@ the same inputs cast to float64, and records per case (one row of ``cases.csv``)
   vectors (NaN where either is not finite, or where the float32 and float64 runs took different discrete
   decisions, e.g. a different number of fused points);
 - ``tol_value`` / ``tol_grad``: the tolerances the errors are judged by. BRDF rows: the row's conditioning-
-  aware ``ExtremeGrid.float32_rtol()`` and ``brdf_grad_rtol`` (of the input with the worst gradient error;
+  aware ``value_rtol`` and ``brdf_grad_rtol`` (of the input with the worst gradient error;
   both :mod:`method.material.float32_error`, the float32 error model); losses ``VALUE_TOL`` (gradients
   reported, not gated); odometry/fusion ``ITERATIVE_TOL``;
 - ``grad_ratio``: worst gradient error / its tolerance (BRDF: over the six inputs);
@@ -58,6 +58,7 @@ from method.material.float32_error import (
     VALUE_RTOL_BASE,
     brdf_grad_rtol,
     rel_err,
+    value_rtol,
 )
 
 VALUE_TOL = 1e-3
@@ -96,9 +97,9 @@ def _nonfinite(x: torch.Tensor | None, dim: int | None = None):
 def brdf_cases(seed: int) -> list[dict]:
     """One row per extreme-grid row: value and gradients w.r.t. all six inputs, float32 vs float64.
 
-    Criterion (defined rows): value error ≤ ``ExtremeGrid.float32_rtol()`` of the row, and every input's
-    gradient error ≤ its :func:`method.material.float32_error.brdf_grad_rtol`. The row records the raw worst
-    errors, the value
+    Criterion (defined rows): value error ≤ :func:`method.material.float32_error.value_rtol` of the row, and
+    every input's gradient error ≤ its :func:`method.material.float32_error.brdf_grad_rtol`. The row records the
+    raw worst errors, the value
     tolerance, the tolerance of the input with the worst gradient error, and ``grad_ratio`` = the
     largest gradient error / tolerance over the six inputs (≤ 1 passes).
     """
@@ -113,7 +114,7 @@ def brdf_cases(seed: int) -> list[dict]:
         f = brdf(*inputs)  # (M, 3)
         grads = torch.autograd.grad(f.sum(), inputs, allow_unused=True)
         out[dtype] = (f.detach(), [torch.zeros_like(x) if gr is None else gr for x, gr in zip(inputs, grads)])
-    tol_value = g.float32_rtol()[:, 0].double()  # (M,)
+    tol_value = value_rtol(g.normal, g.light, g.view, g.roughness)[:, 0]  # (M,) float64
     tol_grad = brdf_grad_rtol([getattr(g, n).double() for n in BRDF_ARGS])  # (M, 6)
     wall = (time.perf_counter() - t0) / len(g)
     (f32, g32), (f64, g64) = out[torch.float32], out[torch.float64]
@@ -448,7 +449,7 @@ class StabilityTrack(ReportFromItems):
             "Extreme inputs evaluated in float32 (forward and backward) against the same inputs in float64. "
             f"Relative error |a − b|/(|b| + {ERR_FLOOR:g}); a case passes with finite values and gradients and, "
             "where the function is defined, errors within its tolerance. BRDF: per row, value error ≤ "
-            f"`ExtremeGrid.float32_rtol()` = {_e(VALUE_RTOL_BASE)} + {_e(δ)}·(1/(k + N·l) + 1/(k + N·v) + "
+            f"`value_rtol` = {_e(VALUE_RTOL_BASE)} + {_e(δ)}·(1/(k + N·l) + 1/(k + N·v) + "
             "1/|l̂ + v̂|) (`tol_value`), "
             f"and each input's gradient error ≤ {GRAD_RTOL_BASE:g} + its float64 gradient's relative change when "
             f"float32-sized errors ({_e(δ)} along ±x, ±y, ±z) are injected into l̂ + v̂ and into N̂ "

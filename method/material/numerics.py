@@ -126,7 +126,7 @@ HALF_VECTOR_MIN = 1e-4
 precision: rounding the unit directions to float32 moves ``l̂ + v̂`` by about
 :data:`method.material.float32_error.FLOAT32_COS_ERR` (2.4e-7), which turns ``h = (l̂ + v̂)/|l̂ + v̂|`` by up to
 2.4e-7/|l̂ + v̂| rad; at the floor that is 2.4e-3 rad
-(and the h term of :meth:`ExtremeGrid.float32_rtol` is 2.4e-3). At ``|l̂ + v̂| = 1e-7`` (N·l = 1e-7,
+(and the h term of :func:`method.material.float32_error.value_rtol` is 2.4e-3). At ``|l̂ + v̂| = 1e-7`` (N·l = 1e-7,
 N·v = 0 on opposite azimuths) it would be 2.4 rad: h is not determined by the float32 inputs."""
 
 
@@ -153,14 +153,6 @@ class ExtremeGrid:
 
     def __len__(self) -> int:
         return len(self.labels)
-
-    def float32_rtol(self) -> torch.Tensor:
-        """The stated float32-vs-float64 relative tolerance of the BRDF on each row, (M, 1) float64:
-        :func:`method.material.float32_error.value_rtol` of the rows (on defined rows |l̂ + v̂| ≥ HALF_VECTOR_MIN
-        bounds its h term by 2.4e-3)."""
-        from method.material.float32_error import value_rtol  # it builds on this module's clamps
-
-        return value_rtol(self.normal, self.light, self.view, self.roughness)
 
     def as_maps(self) -> dict[str, torch.Tensor]:
         """The material as flat maps {"normal": (1,3,1,M), "diffuse", "roughness" (1,1,1,M), "specular"}."""

@@ -12,7 +12,7 @@ import torch
 from bench.tables import Table
 from bench.tracks import stability as S
 from bench.tracks.base import TrackContext
-from method.material.float32_error import GRAD_RTOL_BASE
+from method.material.float32_error import GRAD_RTOL_BASE, value_rtol
 
 
 def _ctx(tmp_path) -> TrackContext:
@@ -92,7 +92,7 @@ class TestTrack:
         assert len(b) > 1000 and b["n_nonfinite_values"].sum() == 0 and b["n_nonfinite_grads"].sum() == 0
 
     def test_brdf_criterion_recomputed_from_cases(self, measured):
-        # passed = finite and, on defined rows, err_value ≤ tol_value (= ExtremeGrid.float32_rtol, recomputed
+        # passed = finite and, on defined rows, err_value ≤ tol_value (= float32_error.value_rtol, recomputed
         # here) and grad_ratio ≤ 1; the report's count of failing BRDF rows is the same.
         from method.material.numerics import extreme_grid
 
@@ -100,7 +100,8 @@ class TestTrack:
         b = cases[cases["component"] == "brdf"].reset_index(drop=True)
         g = extreme_grid(torch.float32)
         assert list(b["case"]) == list(g.labels) and list(b["defined"]) == g.defined.tolist()
-        assert b["tol_value"].to_numpy() == pytest.approx(g.float32_rtol()[:, 0].numpy(), rel=1e-12)
+        tol = value_rtol(g.normal, g.light, g.view, g.roughness)[:, 0]
+        assert b["tol_value"].to_numpy() == pytest.approx(tol.numpy(), rel=1e-12)
         finite = (b["n_nonfinite_values"] == 0) & (b["n_nonfinite_grads"] == 0)
         ok = finite & (~b["defined"] | ((b["err_value"] <= b["tol_value"]) & (b["grad_ratio"] <= 1)))
         assert (b["passed"] == ok).all()

@@ -39,9 +39,13 @@ class TestValueRtol:
         tol = E.value_rtol(z, x, z, torch.zeros(1, 1)).item()
         assert tol == pytest.approx(1e-4 + 2.4e-7 * (1 / 5e-7 + 1 / (1 + 5e-7) + 1 / math.sqrt(2)), rel=1e-9)
 
-    def test_is_the_grids_stated_tolerance(self):
+    def test_on_the_extreme_grid(self):
+        # (M, 1) float64, at least the base everywhere, finite on every row (the floors keep 1/(k + N·l) and
+        # 1/|l̂ + v̂| bounded, also where l = −v)
         g = extreme_grid(torch.float32)
-        assert torch.equal(g.float32_rtol(), E.value_rtol(g.normal, g.light, g.view, g.roughness))
+        tol = E.value_rtol(g.normal, g.light, g.view, g.roughness)
+        assert tol.shape == (len(g), 1) and tol.dtype == torch.float64
+        assert torch.isfinite(tol).all() and (tol >= E.VALUE_RTOL_BASE).all()
 
 
 class TestGradRtol:

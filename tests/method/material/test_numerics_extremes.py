@@ -23,6 +23,7 @@ from method.material import (
 )
 from method.material import numerics as nm
 from method.material.brdf import dot_terms, ggx
+from method.material.float32_error import value_rtol
 
 ARGS = ("normal", "diffuse", "roughness", "specular", "light", "view")
 ULP2 = 2.4e-7  # two float32 ulps at 1.0 (2 · 2^-23)
@@ -91,12 +92,13 @@ def test_float32_matches_float64_within_stated_tolerance():
     x64 = [t.double() for t in x32]
     f32 = brdf(*x32).double()
     f64 = brdf(*x64)
-    # the formula above, written out here independently of ExtremeGrid.float32_rtol
+    # the formula above, written out here independently of float32_error.value_rtol
     dots = dot_terms(x64[0], x64[4], x64[5])
     k = 0.5 * x64[2].clamp_min(nm.ROUGHNESS_MIN) ** 2
     lv = nm.safe_normalize(x64[4]) + nm.safe_normalize(x64[5])
     rtol = 1e-4 + ULP2 * (1 / (k + dots.n_dot_l) + 1 / (k + dots.n_dot_v) + 1 / nm.safe_norm(lv))
-    torch.testing.assert_close(g32.float32_rtol(), rtol, rtol=1e-6, atol=0)
+    torch.testing.assert_close(value_rtol(g32.normal, g32.light, g32.view, g32.roughness), rtol, rtol=1e-6,
+                               atol=0)
     rel = (f32 - f64).abs() / f64.abs()
     ok = (rel <= rtol).all(-1) | ~g32.defined
     worst = torch.argmax(torch.where(g32.defined, (rel / rtol).max(-1).values, 0))
