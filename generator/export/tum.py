@@ -70,7 +70,7 @@ DEFAULT_FPS = 30.0
 """Frame rate (Hz) of a scene whose scene.json states none: the TUM sequences' (Kinect) 30 Hz."""
 
 
-def frame_rate(spec: dict[str, Any], where: str = "scene.json") -> float:
+def frame_rate(spec: dict[str, Any], where: str = layout.SCENE_JSON) -> float:
     """Rate (Hz) of the stored frames: ``camera.path_rate_hz / camera.stride`` (stride 1 when absent), or
     :data:`DEFAULT_FPS` when the spec states no path rate."""
     cam = spec.get("camera", {})

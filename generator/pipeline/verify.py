@@ -322,7 +322,7 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
     if info.get("generator_version") == version and not version.endswith("-dirty"):
         for p in plan_scenes(defn):
             if p.scene_id in specs and (root / layout.scene_file(p.scene_id)).read_text() != p.spec_json:
-                problems.append(f"{root / 'scenes' / p.scene_id / 'scene.json'}: differs from the spec this "
+                problems.append(f"{root / layout.scene_file(p.scene_id)}: differs from the spec this "
                                 "generator makes from the definition")
     for fam, _, sid in ids:
         cams = root / layout.cameras_file(sid)

@@ -100,7 +100,7 @@ def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu"
     reader = DatasetReader(root)
     recs = reader.scene_records(scene_id)
     if not recs:
-        raise ValueError(f"scene_id: {scene_id!r} has no finished frames in {root / 'manifest.jsonl'}")
+        raise ValueError(f"scene_id: {scene_id!r} has no finished frames in {Path(root) / layout.MANIFEST}")
     reader.scene_spec(scene_id)  # sealed, and the scene.json its frames were rendered from (no mixed dataset)
     frames = sorted(recs) if frames is None else [int(f) for f in frames]
     missing = [f for f in frames if f not in recs]
@@ -147,7 +147,7 @@ def load_swatch(root: str | os.PathLike, scene_id: str, device="cpu", dtype=torc
     reader = DatasetReader(root)
     rec = reader.scene_records(scene_id).get(0)
     if rec is None:
-        raise ValueError(f"scene_id: {scene_id!r} has no frame 0 in {Path(root) / 'manifest.jsonl'}")
+        raise ValueError(f"scene_id: {scene_id!r} has no frame 0 in {Path(root) / layout.MANIFEST}")
     reader.scene_spec(scene_id)
     maps = _read_passes(reader.frame_path(rec), list(rec["passes"]))
     return {p: torch.from_numpy(a).permute(2, 0, 1).to(device=device, dtype=dtype) for p, a in maps.items()}
