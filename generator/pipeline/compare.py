@@ -132,7 +132,7 @@ def compare_builds(a: str | os.PathLike, b: str | os.PathLike, *, beauty_rtol: f
         for field in sorted(fa.keys() | fb.keys()):
             if fa.get(field) != fb.get(field):
                 out.append(f"{layout.MANIFEST}: {k[0]} frame {k[1]}: {field} {fa.get(field)!r} != {fb.get(field)!r}")
-        n, worst = _compare_frame(ra.frame_path(x), rb.frame_path(y), x.file, beauty_rtol, out)
+        n, worst = _compare_frame(ra.path(x.file), rb.path(y.file), x.file, beauty_rtol, out)
         frames, labels, beauty = frames + 1, labels + n, max(beauty, worst)
     return Comparison(tuple(out), frames, labels, beauty)
 
