@@ -267,6 +267,17 @@ def score_map(points: np.ndarray, gt: np.ndarray, seq: dict[str, np.ndarray]) ->
     return out
 
 
+def _points_cam(depth: np.ndarray, K: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+    """The pixels with depth of a z-depth map (H, W) (m) back-projected through K (3, 3) (OpenCV, float64), as
+    camera-frame points (N, 3) float64 in row-major pixel order; ``keep`` (H, W) bool restricts the pixels."""
+    import torch
+
+    from method.geometry.projection import unproject_depth
+
+    pts = unproject_depth(torch.from_numpy(depth)[None, ..., None], torch.from_numpy(K)[None])[0].numpy()  # (H, W, 3)
+    return pts[(depth > 0) if keep is None else (depth > 0) & keep]
+
+
 def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
     """Surface samples seen by frames [0, L): ground-truth depth back-projected at ground-truth poses, one
     point per GT_VOXEL_M voxel. For the analytic room (:func:`_analytic_scene`) the depth is re-rendered exactly
@@ -291,9 +302,7 @@ def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
     pts = []
     for i in range(L):
         z = depth[i].astype(np.float64)
-        vv, uu = np.nonzero(z > 0)
-        zz = z[vv, uu]
-        p = np.stack([(uu - K[0, 2]) / K[0, 0] * zz, (vv - K[1, 2]) / K[1, 1] * zz, zz], -1)
+        p = _points_cam(z, K)
         T = seq["poses"][i].astype(np.float64)
         p = p @ T[:3, :3].T + T[:3, 3]
         _, first = np.unique(np.floor(p / GT_VOXEL_M).astype(np.int64), axis=0, return_index=True)
@@ -466,15 +475,14 @@ class GeometryTrack(ReportFromItems):
 
         K = seq["K"].astype(np.float64)
         H, W = seq["depth"].shape[1:]
-        uu, vv = np.meshgrid(np.arange(W), np.arange(H))
+        vv, uu = np.mgrid[:H, :W]  # (H, W) rows, columns
         reg = o3d.pipelines.registration
         rows = []
         for ds in dss:
             clouds = []
             for i in range(n):
                 z = seq["depth"][i].astype(np.float64)
-                sel = (z > 0) & (uu % ds == 0) & (vv % ds == 0)
-                pts = np.stack([(uu - K[0, 2]) / K[0, 0] * z, (vv - K[1, 2]) / K[1, 1] * z, z], -1)[sel]
+                pts = _points_cam(z, K, (uu % ds == 0) & (vv % ds == 0))
                 pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
                 pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.05 * ds, max_nn=30))
                 pc.orient_normals_towards_camera_location(np.zeros(3))

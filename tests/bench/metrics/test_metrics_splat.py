@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from bench.metrics.splat import splat_points, splat_rmse
+from method.geometry.projection import unproject_depth
 
 
 def _naive_splat(points_world, values, K, T_world_cam, H, W):
@@ -68,9 +69,7 @@ class TestSplat:
         K, T = _camera()
         H, W = 12, 16
         # Points on a plane 2 m in front of the camera, dense enough to cover all pixels.
-        uu, vv = np.meshgrid(np.arange(W), np.arange(H))
-        z = 2.0
-        pc = np.stack([(uu - K[0, 2]) * z / K[0, 0], (vv - K[1, 2]) * z / K[1, 1], np.full_like(uu, z, float)], -1)
+        pc = unproject_depth(torch.full((1, H, W, 1), 2.0, dtype=torch.float64), torch.from_numpy(K)[None])[0].numpy()
         pw = pc.reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]
         target = np.random.default_rng(1).random((1, 1, H, W))
         vals = target[0, 0].reshape(-1, 1) + 0.25  # every prediction 0.25 off its own pixel
