@@ -42,7 +42,7 @@ from bench import provenance
 from bench.io import write_json
 from bench.tracks import TRACKS
 from bench.tracks.base import Track, TrackContext
-from dataformat import check_seal
+from dataformat import check_seal, layout
 
 PROFILES = ("quick", "default", "paper", "full")
 STAMP = ".stamp.json"
@@ -170,8 +170,8 @@ def track_sources(track: Track) -> list[Path]:
 def dataset_fingerprint(dataset_dir: Path) -> str:
     """sha256 of the dataset's SHA256SUMS (every file's sha256), else of dataset.json + manifest.jsonl."""
     h = hashlib.sha256()
-    sums = dataset_dir / "SHA256SUMS"
-    files = [sums] if sums.exists() else [dataset_dir / "dataset.json", dataset_dir / "manifest.jsonl"]
+    sums = dataset_dir / layout.SHA256SUMS
+    files = [sums] if sums.exists() else [dataset_dir / layout.DATASET_JSON, dataset_dir / layout.MANIFEST]
     for f in files:
         if f.exists():
             h.update(f.name.encode() + b"\0" + f.read_bytes())
@@ -351,9 +351,9 @@ def _run_record(settings: RunSettings) -> dict[str, Any]:
     except (FileNotFoundError, json.JSONDecodeError):
         pass
     try:
-        dataset = json.loads((settings.dataset_dir / "dataset.json").read_text())
+        dataset = json.loads((settings.dataset_dir / layout.DATASET_JSON).read_text())
     except json.JSONDecodeError as e:
-        raise ValueError(f"{settings.dataset_dir / 'dataset.json'}: not valid JSON ({e})") from e
+        raise ValueError(f"{settings.dataset_dir / layout.DATASET_JSON}: not valid JSON ({e})") from e
     return {
         "settings": settings.to_dict(),
         "command": " ".join([Path(sys.executable).name, "-m", "bench", *sys.argv[1:]]) if sys.argv[0] else None,

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from bench.report import Figure, Table, render_report
+from dataformat import layout
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,7 +36,7 @@ class TrackContext:
 
     def dataset_info(self) -> dict[str, Any]:
         """The parsed dataset.json."""
-        return json.loads((self.dataset_dir / "dataset.json").read_text())
+        return json.loads((self.dataset_dir / layout.DATASET_JSON).read_text())
 
 
 class Track(Protocol):

@@ -42,6 +42,7 @@ from bench.io import read_csv, save_figure, write_csv
 from bench.tables import Figure, Table
 from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
+from dataformat import layout
 from dataformat.atomic import atomic_write_text
 
 LABELS_TARGET = target("render.labels_share").bound
@@ -87,7 +88,7 @@ PROFILES = {
 def _definition(ctx: TrackContext):
     from generator.definition import definition_from_dict
 
-    return definition_from_dict(ctx.dataset_info()["definition"], source=f"{ctx.dataset_dir}/dataset.json")
+    return definition_from_dict(ctx.dataset_info()["definition"], source=str(ctx.dataset_dir / layout.DATASET_JSON))
 
 
 def _spec_json(defn, index: int, width: int, height: int, samples: int, denoise: bool, frames: int) -> str:
@@ -147,8 +148,8 @@ class RenderTrack(ReportFromItems):
     name = "render"
 
     def skip_reason(self, ctx: TrackContext) -> str | None:
-        if not (ctx.dataset_dir / "dataset.json").is_file():
-            return f"{ctx.dataset_dir}/dataset.json missing (build the dataset first)"
+        if not (ctx.dataset_dir / layout.DATASET_JSON).is_file():
+            return f"{ctx.dataset_dir / layout.DATASET_JSON} missing (build the dataset first)"
         if "rooms" not in ctx.dataset_info()["definition"]:
             return "the dataset has no room family (the track renders a room scene)"
         try:
@@ -203,7 +204,7 @@ class RenderTrack(ReportFromItems):
             return json.loads(done.read_text())
         sdir = out / "scenes" / run_id
         sdir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(sdir / "scene.json", _spec_json(defn, 0, w, h, s, dn, spec_frames))
+        atomic_write_text(sdir / layout.SCENE_JSON, _spec_json(defn, 0, w, h, s, dn, spec_frames))
         cmd = [sys.executable, "-m", "generator.pipeline.worker", str(sdir), "--frames", *map(str, range(frames)),
                "--device", device]
         wall, recs = _run(cmd)
@@ -239,7 +240,7 @@ class RenderTrack(ReportFromItems):
                     continue
                 sdir = out / "scenes" / f"planning_{arm}_{rep}"
                 sdir.mkdir(parents=True, exist_ok=True)
-                atomic_write_text(sdir / "scene.json", spec_json)
+                atomic_write_text(sdir / layout.SCENE_JSON, spec_json)
                 force = [] if arm == "planned" else ["--force-passes", *passes]
                 wall, recs = _run([sys.executable, "-m", "generator.pipeline.worker", str(sdir), *force,
                                    "--device", device])
