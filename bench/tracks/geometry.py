@@ -148,8 +148,10 @@ for every resolution. Its merge radius is this many pixel footprints at
 ``SCALED_REFERENCE_DEPTH_M`` (FusionConfig.merge_reference_depth_m), floored at ``MERGE_RADIUS_M``, with new
 points per ``MERGE_RADIUS_M`` voxel, one-sided normals and the crease mask: 1.44 cm at 120×160 (f = 114 px),
 the 1 cm floor at 240×320 and 480×640. The track's Targets after 32 frames (120×160, 240×320): 0.484×, 0.339×
-gradslam's points at recall 0.7835, 0.9954 (gradslam's: 0.7761, 0.9941). A radius that follows each pixel's own depth
-instead does not serve both: at 120×160 the far pixels' radii cost recall (docs/benchmark.md, *geometry*)."""
+gradslam's points at recall 0.7835, 0.9954 (gradslam's: 0.7761, 0.9941); reproduce with
+``python -m bench run data/default --profile default --tracks geometry`` (targets.csv). A radius that follows each
+pixel's own depth instead does not serve both: at 120×160 the far pixels' radii cost recall (docs/benchmark.md,
+*geometry*)."""
 SCALED_REFERENCE_DEPTH_M = 2.0
 """Reference depth (m) of ``SCALED_RADIUS_PX``: about the analytic room's median depth (0.6–2.1 m per frame)."""
 MERGE_CREASE_DEG = 30.0
