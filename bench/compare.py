@@ -123,7 +123,11 @@ def format_diffs(diffs: list[TableDiff]) -> str:
 
 
 def main(run_a: Path, run_b: Path, *, rtol: float = 0.0, atol: float = 0.0) -> int:
-    """Print the comparison; 0 when every table agrees, 1 otherwise."""
+    """Print the comparison; 0 when every table agrees, 1 otherwise, 2 when a folder is missing."""
+    missing = [str(p) for p in (run_a, run_b) if not Path(p).is_dir()]
+    if missing:
+        print(f"error: no results folder at {', '.join(missing)}")
+        return 2
     diffs = compare_runs(run_a, run_b, rtol=rtol, atol=atol)
     print(format_diffs(diffs))
     return 0 if all(d.status == "same" for d in diffs) else 1

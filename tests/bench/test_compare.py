@@ -63,3 +63,4 @@ def test_runs_match_tables_by_path(tmp_path, capsys):
     assert "1 of 2 tables agree" in capsys.readouterr().out
     (tmp_path / "A" / "extra.csv").unlink()
     assert cli(["compare", str(tmp_path / "A"), str(tmp_path / "B")]) == 0
+    assert cli(["compare", str(tmp_path / "A"), str(tmp_path / "C")]) == 2  # a typo is not "every table agrees"
