@@ -14,6 +14,10 @@ What a run guarantees:
   the uninterrupted run exactly (2 + 2 steps give the parameters of 4 steps, tested) on a deterministic
   device. The stopping rule (``steps``, ``budget_s``) may change between the runs; every other field of
   the saved config must match, or ``train`` refuses, naming the field.
+- **Plateau.** With ``plateau_metric`` set (a metric the evaluator returns, higher is better, e.g. val SSIM)
+  training also stops at a plateau: once the last ``plateau_patience`` evaluations all fail to beat the best
+  evaluation before them by more than ``plateau_min_delta`` (:func:`plateaued`). ``steps`` stays the cap;
+  :attr:`TrainResult.stopped` says which rule ended the run.
 - **Budgets.** ``budget_s`` bounds the seconds spent in training steps (evaluation and checkpoint time are
   excluded and recorded separately), so runs with different losses can be compared at equal cost.
   Evaluations run every ``eval_every_s`` training seconds and/or every ``eval_every`` steps, and at the end,
@@ -44,7 +48,7 @@ from dataformat.atomic import atomic_path, atomic_write_text
 
 CHECKPOINT = "checkpoint.pt"
 CONFIG = "config.json"
-_RESUMABLE_FIELDS = {"steps", "budget_s"}
+_RESUMABLE_FIELDS = {"steps", "budget_s", "plateau_metric", "plateau_patience", "plateau_min_delta"}
 """LoopConfig fields that may differ between a run and its resumption (the stopping rule)."""
 
 
@@ -71,6 +75,21 @@ class LoopConfig:
     depend on the machine's load; seconds do (a loaded machine evaluates a seconds-based curve more often)."""
     device: str = "auto"
     """"cpu", "cuda", or "auto" (cuda when available)."""
+    plateau_metric: str | None = None
+    """Stop at a plateau of this evaluator metric (higher is better; None: no plateau rule). Module docstring."""
+    plateau_patience: int = 3
+    """Evaluations without improvement that make a plateau (≥ 1)."""
+    plateau_min_delta: float = 0.0
+    """What counts as improvement: more than this above the best earlier evaluation (≥ 0, the metric's units)."""
+
+    def __post_init__(self) -> None:
+        if self.plateau_patience < 1:
+            raise ValueError(f"LoopConfig.plateau_patience: expected ≥ 1, got {self.plateau_patience}")
+        if not self.plateau_min_delta >= 0:
+            raise ValueError(f"LoopConfig.plateau_min_delta: expected ≥ 0, got {self.plateau_min_delta}")
+        if self.plateau_metric is not None and not (self.eval_every or self.eval_every_s):
+            raise ValueError("LoopConfig.plateau_metric needs evaluations during training: set eval_every or "
+                             "eval_every_s")
 
     def resolved_device(self) -> torch.device:
         if self.device == "auto":
@@ -104,6 +123,25 @@ class TrainResult:
     """step, wall_s (training seconds), eval_s, and the evaluator's metrics."""
     steps: int
     train_s: float
+    stopped: str = "steps"
+    """What ended the run: "steps", "budget" or "plateau" (LoopConfig)."""
+
+
+def plateaued(values: list[float], patience: int, min_delta: float = 0.0) -> bool:
+    """Whether the last ``patience`` of ``values`` (one per evaluation, oldest first, higher is better) all fail
+    to exceed the best value before them by more than ``min_delta``. Fewer than patience + 1 values: False.
+    A NaN never counts as an improvement.
+
+    Example:
+        >>> plateaued([0.1, 0.5, 0.52, 0.51, 0.505], patience=3, min_delta=0.05)  # 0.52 ≤ 0.5 + 0.05
+        True
+        >>> plateaued([0.1, 0.5, 0.52, 0.51, 0.6], patience=3, min_delta=0.05)
+        False
+    """
+    if len(values) <= patience:
+        return False
+    before = max((v for v in values[:-patience] if v == v), default=-float("inf"))
+    return not any(v > before + min_delta for v in values[-patience:] if v == v)
 
 
 def seed_everything(seed: int) -> None:
@@ -169,6 +207,8 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
     Returns:
         :class:`TrainResult` with the model on ``loop.resolved_device()``.
     """
+    if loop.plateau_metric is not None and evaluate is None:
+        raise ValueError(f"LoopConfig.plateau_metric {loop.plateau_metric!r}: train() needs an evaluate function")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     device = loop.resolved_device()
@@ -213,8 +253,22 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
         model.train()
         eval_rows.append({"step": step, "wall_s": train_s, "eval_s": time.perf_counter() - t0, **metrics})
 
+    def stop_reason() -> str | None:
+        if step >= loop.steps:
+            return "steps"
+        if loop.budget_s is not None and train_s >= loop.budget_s:
+            return "budget"
+        if loop.plateau_metric is not None:
+            vals = [float(r[loop.plateau_metric]) for r in eval_rows if loop.plateau_metric in r]
+            if len(vals) != len(eval_rows):
+                raise KeyError(f"LoopConfig.plateau_metric {loop.plateau_metric!r}: the evaluator returned "
+                               f"{sorted(set().union(*eval_rows) - {'step', 'wall_s', 'eval_s'})}")
+            if plateaued(vals, loop.plateau_patience, loop.plateau_min_delta):
+                return "plateau"
+        return None
+
     def done() -> bool:
-        return step >= loop.steps or (loop.budget_s is not None and train_s >= loop.budget_s)
+        return stop_reason() is not None
 
     next_eval = (int(train_s // loop.eval_every_s) + 1) * loop.eval_every_s if loop.eval_every_s else None
     if evaluate is not None and not eval_rows and step == 0:
@@ -244,8 +298,9 @@ def train(task: Task, loop: LoopConfig, out_dir: str | Path, *, evaluate: Evalua
             checkpoint()
             if progress:
                 print(f"step {step}: loss {loss_rows[-1]['loss']:.4g}, {train_s:.1f} s", flush=True)
+    stopped = stop_reason() or "steps"  # before the final evaluation: it must not change why the run ended
     run_eval()
     checkpoint()
     model.eval()
     return TrainResult(model=model, losses=pd.DataFrame(loss_rows, columns=["step", "loss", "step_s", "wall_s"]),
-                       evals=pd.DataFrame(eval_rows), steps=step, train_s=train_s)
+                       evals=pd.DataFrame(eval_rows), steps=step, train_s=train_s, stopped=stopped)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 
@@ -132,3 +133,52 @@ def test_step_generators_are_stable_and_distinct():
     assert torch.equal(a, torch.rand(3, generator=step_generator(1, 5)))
     assert not torch.equal(a, torch.rand(3, generator=step_generator(1, 6)))
     assert not torch.equal(a, torch.rand(3, generator=step_generator(2, 5)))
+
+
+# ---------------------------------------------------------------------------------------------- plateau rule
+def _scripted(values):
+    """An evaluator that returns values[k] at its k-th call (the curve a plateau test wants)."""
+    calls = iter(values)
+    return lambda model: {"val": next(calls)}
+
+
+def test_plateau_stops_once_patience_evaluations_fail_to_improve(tmp_path):
+    # evaluations at steps 0, 2, 4, …: 0.1 0.5 0.52 0.51 0.505 → the last three are within 0.05 of 0.5: stop at 8
+    loop = LoopConfig(steps=100, eval_every=2, device="cpu", plateau_metric="val", plateau_patience=3,
+                      plateau_min_delta=0.05)
+    res = train(_Regression(), loop, tmp_path, evaluate=_scripted([0.1, 0.5, 0.52, 0.51, 0.505] + [0.9] * 50))
+    assert res.stopped == "plateau" and res.steps == 8
+    assert res.evals["step"].tolist() == [0, 2, 4, 6, 8]  # no evaluation after the one that made the plateau
+
+
+def test_an_improvement_resets_the_patience(tmp_path):
+    loop = LoopConfig(steps=100, eval_every=2, device="cpu", plateau_metric="val", plateau_patience=2)
+    vals = [0.1, 0.2, 0.2, 0.3, 0.3, 0.3] + [0.0] * 50  # 0.3 beats 0.2 at step 6, then steps 8 and 10 do not
+    res = train(_Regression(), loop, tmp_path, evaluate=_scripted(vals))
+    assert res.stopped == "plateau" and res.steps == 10
+
+
+def test_steps_stay_the_cap_and_resume_keeps_the_rule(tmp_path):
+    rising = [0.1 * k for k in range(100)]
+    loop = LoopConfig(steps=6, eval_every=2, checkpoint_every=2, device="cpu", plateau_metric="val")
+    res = train(_Regression(), loop, tmp_path, evaluate=_scripted(rising))
+    assert res.stopped == "steps" and res.steps == 6
+    # resumed with a larger cap, on a curve that now stalls: the saved evaluations count towards the plateau
+    res = train(_Regression(), dataclasses.replace(loop, steps=100), tmp_path, evaluate=_scripted([0.3] * 50))
+    assert res.stopped == "plateau" and res.steps == 12  # 0.3 at 8, 10, 12 is no better than 0.3 at step 6
+
+
+@pytest.mark.parametrize("kw, match", [({"plateau_patience": 0}, "plateau_patience"),
+                                       ({"plateau_min_delta": -0.1}, "plateau_min_delta"),
+                                       ({"plateau_metric": "val", "eval_every": None}, "needs evaluations")])
+def test_plateau_fields_are_checked(kw, match):
+    with pytest.raises(ValueError, match=match):
+        LoopConfig(**{"eval_every": 2, **kw})
+
+
+def test_a_plateau_metric_the_evaluator_does_not_return_is_named(tmp_path):
+    loop = LoopConfig(steps=10, eval_every=2, device="cpu", plateau_metric="val_ssim")
+    with pytest.raises(KeyError, match="val_ssim"):
+        train(_Regression(), loop, tmp_path, evaluate=lambda m: {"val": 0.0})
+    with pytest.raises(ValueError, match="needs an evaluate"):
+        train(_Regression(), loop, tmp_path)
