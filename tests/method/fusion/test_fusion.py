@@ -44,10 +44,9 @@ def orbit_poses(n, radius=0.3, centre=(0.0, 0.0, 1.0), target=(0.9, 0.6, 0.4)):
     return torch.stack(out)
 
 
-def box_error(points, lo=(-1.0, -1.0, 0.0), hi=(1.0, 1.0, 2.0)):
-    """Distance of points inside the box to its surface = min over the six face planes."""
-    lo, hi = torch.tensor(lo, dtype=points.dtype), torch.tensor(hi, dtype=points.dtype)
-    return torch.cat([points - lo, hi - points], -1).abs().amin(-1)
+def box_error(points):
+    """Distance (N,) of points (N, 3) to the surface of ``S.box_interior()`` (exact: the nearest face)."""
+    return S.surface_distance(S.box_interior(), points)
 
 
 class TestAnalyticScenes:

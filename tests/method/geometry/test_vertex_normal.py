@@ -4,15 +4,18 @@ import torch
 
 from method.geometry.projection import pixel_rays
 from method.geometry.vertex_normal import normal_map, vertex_map
+from method.io import synthetic as S
 
 K = torch.tensor([[[60.0, 0.0, 9.5], [0.0, 60.0, 7.5], [0.0, 0.0, 1.0]]], dtype=torch.float64)
 H, W = 16, 20
 
 
 def plane_depth(n, d0):
-    """z-depth of the plane n·p = d0 (camera frame): along ray r (z = 1), t = d0 / (n·r)."""
-    r = pixel_rays(K, H, W)
-    return (d0 / (r @ n))[..., None]  # (1, H, W, 1)
+    """z-depth (1, H, W, 1) of the plane n·p = d0 (camera frame = world frame), by the analytic ray caster."""
+    depth, _, hit = S.render([S.Primitive("plane", (*n.tolist(), d0))], torch.eye(4, dtype=torch.float64)[None], K,
+                             H, W)
+    assert hit.all()
+    return depth
 
 
 def test_plane_normals_exact():
