@@ -8,7 +8,8 @@
 
 One row per (size, radius, one-sided normals, crease mask): PointFusion with ground-truth poses and the options of
 the track's merging rows (:func:`bench.tracks.geometry._merging`: the merge radius along the surface = the new-point
-voxel, 5×5 search), scored as the track scores its maps: points, recall and precision at ``MAP_THRESHOLD_M``, mean
+voxel, 5×5 search), scored as the track scores its maps: points, recall and precision at
+``bench.metrics.surface_samples.MAP_THRESHOLD_M``, mean
 accuracy (m, to the ground-truth samples), mean surface error (m, exact), seconds per frame. ``--ceiling`` adds, per
 size, the unfused clouds of every pixel with a central-difference normal, every pixel with a one-sided normal, and
 every pixel with depth: the recall that no map made of those pixels can exceed. ``--presets`` adds a row per
@@ -27,7 +28,8 @@ import numpy as np
 import pandas as pd
 import torch
 
-from bench.tracks.geometry import MERGE_CREASE_DEG, _gt_points, _merging, _synthetic_sequence, score_map
+from bench.metrics.surface_samples import score_map, surface_samples
+from bench.tracks.geometry import MERGE_CREASE_DEG, _merging, _synthetic_sequence
 
 __all__ = ["sweep"]
 
@@ -91,7 +93,7 @@ def sweep(sizes: list[tuple[int, int]], frames: int, radii: list[float], one_sid
     rows = []
     for H, W in sizes:
         seq = _synthetic_sequence(H, W, frames)
-        gt = _gt_points(seq, frames)
+        gt = surface_samples(seq, frames)
         fr = _frames(seq)
         base = dict(size=f"{H}x{W}", frames=frames)
         if ceiling:

@@ -16,11 +16,12 @@ throwaway venv, :mod:`bench.protocol.gradslam`) and reports seconds per frame an
 (VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).
 Quality: ATE RMSE (``bench.metrics.trajectory.ate_rmse``) and map accuracy/completeness
 (``bench.metrics.mapquality``, threshold ``MAP_THRESHOLD_M``) against the exact surface samples
-(ground-truth depth at ground-truth poses, one point per ``GT_VOXEL_M`` voxel). Those samples are 5 mm
+(:mod:`bench.metrics.surface_samples`: ground-truth depth at ground-truth poses, one point per ``GT_VOXEL_M``
+voxel). Those samples are 5 mm
 apart, so a point exactly on the surface is still ~1–2 mm from the nearest one: ``accuracy_mean_m`` mixes the
 map's error with where its points fall between samples. On the analytic sequences the map is also scored by
-its exact distance to the surface (``surface_error_mean_m``, :func:`_analytic_scene`), the accuracy that the
-targets' "mean surface error" row compares.
+its exact distance to the surface (``surface_error_mean_m``, :func:`bench.metrics.surface_samples.analytic_scene`),
+the accuracy that the targets' "mean surface error" row compares.
 An in-process sweep gives odometry error against run time over ICP iterations and downsampling, ours
 and Open3D's.
 
@@ -44,6 +45,7 @@ import numpy as np
 import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv, write_json
+from bench.metrics.surface_samples import points_cam, score_map, surface_samples
 from bench.metrics.trajectory import rotation_angle_deg
 from bench.plots import new_figure, plot_lines
 from bench.protocol import gradslam_env, run_spec
@@ -51,8 +53,6 @@ from bench.tables import Figure, Table
 from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
 
-MAP_THRESHOLD_M = 0.01
-GT_VOXEL_M = 0.005
 RUN_TIMEOUT_S = 600
 COLUMNS = ["sequence", "method", "frames", "mode", "key", "height", "width", "s_per_frame", "odometry_s_per_frame",
            "peak_growth_mb", "peak_rss_mb", "map_points", "status", "ate_m", "accuracy_mean_m",
@@ -209,17 +209,6 @@ def _synthetic_sequence(h: int, w: int, n: int, poses=None) -> dict[str, np.ndar
             "gt_scale": np.array(max(1, -(-240 // h)))}  # ground truth rendered at ≥ 240 rows
 
 
-def _analytic_scene(seq: dict[str, np.ndarray]):
-    """The primitives a sequence was ray-cast from (those of :func:`_synthetic_sequence`, which carry
-    "gt_scale": the box room), or None for rendered rooms. Their maps get ``surface_error_mean_m``, the mean
-    exact distance of the map's points to the scene's surface (``method.io.synthetic.surface_distance``)."""
-    if "gt_scale" not in seq:
-        return None
-    from method.io import synthetic as S
-
-    return S.box_room()
-
-
 def _jerky_sequence(deg: float, m: float, n: int, seed: int) -> dict[str, np.ndarray]:
     """The box room along a jerky path of n frames (one seeded generator per sequence)."""
     import torch
@@ -247,71 +236,6 @@ def _dataset_sequences(ctx: TrackContext, n: int) -> tuple[dict[str, dict[str, n
         out[f"{sid}"] = {"depth": sf.rgbd.depth[0, :L, ..., 0].float().numpy(), "K": sf.K.float().numpy(),
                          "rgb": sf.rgbd.rgb[0, :L].float().numpy(), "poses": sf.T_world_cam[:L].float().numpy()}
     return out, "" if out else "dataset has no rooms"
-
-
-def score_map(points: np.ndarray, gt: np.ndarray, seq: dict[str, np.ndarray]) -> dict[str, float]:
-    """The map-quality columns of a row: accuracy, completeness, precision and recall of points (N, 3) (m, world)
-    against the ground-truth samples gt (M, 3) at ``MAP_THRESHOLD_M``, and on an analytic sequence the mean exact
-    surface error (:func:`_analytic_scene`)."""
-    from bench.metrics.mapquality import accuracy_completeness
-
-    p = points.astype(np.float64)
-    q = accuracy_completeness(p, gt, MAP_THRESHOLD_M)
-    out = {"accuracy_mean_m": q.accuracy_mean_m, "completeness_mean_m": q.completeness_mean_m,
-           "precision": q.precision, "recall": q.recall}
-    scene = _analytic_scene(seq)
-    if scene is not None:
-        import torch
-
-        from method.io.synthetic import surface_distance
-
-        out["surface_error_mean_m"] = float(surface_distance(scene, torch.from_numpy(p)).mean())
-    return out
-
-
-def _points_cam(depth: np.ndarray, K: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
-    """The pixels with depth of a z-depth map (H, W) (m) back-projected through K (3, 3) (OpenCV, float64), as
-    camera-frame points (N, 3) float64 in row-major pixel order; ``keep`` (H, W) bool restricts the pixels."""
-    import torch
-
-    from method.geometry.projection import unproject_depth
-
-    pts = unproject_depth(torch.from_numpy(depth)[None, ..., None], torch.from_numpy(K)[None])[0].numpy()  # (H, W, 3)
-    return pts[(depth > 0) if keep is None else (depth > 0) & keep]
-
-
-def _gt_points(seq: dict[str, np.ndarray], L: int) -> np.ndarray:
-    """Surface samples seen by frames [0, L): ground-truth depth back-projected at ground-truth poses, one
-    point per GT_VOXEL_M voxel. For the analytic room (:func:`_analytic_scene`) the depth is re-rendered exactly
-    at ``gt_scale`` × the resolution, so that the samples are denser than the maps being scored."""
-    K = seq["K"].astype(np.float64)
-    depth = seq["depth"][:L]
-    scale = int(seq.get("gt_scale", 1))
-    if scale > 1:
-        import torch
-
-        from method.io import synthetic as S
-
-        Ks = K.copy()
-        Ks[:2, :2] *= scale
-        Ks[:2, 2] = (K[:2, 2] + 0.5) * scale - 0.5  # pixel centres at integers (DESIGN.md)
-        K = Ks
-        H, W = depth.shape[1] * scale, depth.shape[2] * scale
-        Kt = torch.from_numpy(K)[None]
-        scene = _analytic_scene(seq)
-        depth = np.concatenate([S.render(scene, torch.from_numpy(seq["poses"][i:i + 1].astype(np.float64)),
-                                         Kt, H, W)[0][..., 0].numpy() for i in range(L)])
-    pts = []
-    for i in range(L):
-        z = depth[i].astype(np.float64)
-        p = _points_cam(z, K)
-        T = seq["poses"][i].astype(np.float64)
-        p = p @ T[:3, :3].T + T[:3, 3]
-        _, first = np.unique(np.floor(p / GT_VOXEL_M).astype(np.int64), axis=0, return_index=True)
-        pts.append(p[first])
-    p = np.concatenate(pts)
-    _, first = np.unique(np.floor(p / GT_VOXEL_M).astype(np.int64), axis=0, return_index=True)
-    return p[first]
 
 
 def append_row(csv: Path, row: dict) -> None:
@@ -415,7 +339,7 @@ class GeometryTrack(ReportFromItems):
         if len(arrays["points"]):
             gt_key = (job.sequence, job.frames)  # every method of a sequence and length scores against the same samples
             if gt_key not in self._gt_cache:
-                self._gt_cache[gt_key] = _gt_points(seq, job.frames)
+                self._gt_cache[gt_key] = surface_samples(seq, job.frames)
             row |= score_map(arrays["points"], self._gt_cache[gt_key], seq)
         row["wall_s"] = time.perf_counter() - t0
         return row
@@ -484,7 +408,7 @@ class GeometryTrack(ReportFromItems):
             clouds = []
             for i in range(n):
                 z = seq["depth"][i].astype(np.float64)
-                pts = _points_cam(z, K, (uu % ds == 0) & (vv % ds == 0))
+                pts = points_cam(z, K, (uu % ds == 0) & (vv % ds == 0))
                 pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
                 pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.05 * ds, max_nn=30))
                 pc.orient_normals_towards_camera_location(np.zeros(3))

@@ -4,7 +4,8 @@ import numpy as np
 
 from bench.baselines.map_sweep import sweep
 from bench.metrics.mapquality import accuracy_completeness
-from bench.tracks.geometry import MAP_THRESHOLD_M, _gt_points, _merging, _synthetic_sequence
+from bench.metrics.surface_samples import MAP_THRESHOLD_M, surface_samples
+from bench.tracks.geometry import _merging, _synthetic_sequence
 
 
 def test_sweep_rows_and_ceilings():
@@ -31,7 +32,8 @@ def test_sweep_scores_like_the_track():
     seq = _synthetic_sequence(24, 32, 3)
     pcs, _ = PointFusion(odom="gt", **_merging(0.02, one_sided_normals=True))(_frames(seq))
     n = int(pcs.num_points_per_pointcloud()[0])
-    q = accuracy_completeness(pcs.points_padded[0, :n].detach().double().numpy(), _gt_points(seq, 3), MAP_THRESHOLD_M)
+    q = accuracy_completeness(pcs.points_padded[0, :n].detach().double().numpy(), surface_samples(seq, 3),
+                              MAP_THRESHOLD_M)
     row = sweep([(24, 32)], 3, [0.02], [True]).iloc[0]
     assert row["points"] == n and np.isclose(row["recall"], q.recall) and np.isclose(row["precision"], q.precision)
     assert np.isclose(row["accuracy_mean_m"], q.accuracy_mean_m)

@@ -15,25 +15,11 @@ from bench.tracks.geometry import (
     MAP_TARGET_FRAMES,
     GeometryTrack,
     Job,
-    _gt_points,
     _jerky_sequence,
     _synthetic_sequence,
     append_row,
     jerky_name,
 )
-
-
-def test_gt_points_lie_on_the_room_surfaces():
-    seq = _synthetic_sequence(24, 32, 2)
-    seq["gt_scale"] = np.array(2)
-    pts = _gt_points(seq, 2)
-    # every point of the box room's walls/floor/objects: the room interior bounds hold (4 × 3 × 2.5 m)
-    assert len(pts) > 100
-    assert (np.abs(pts[:, 0]) <= 2.0 + 1e-4).all() and (np.abs(pts[:, 1]) <= 1.5 + 1e-4).all()
-    assert (pts[:, 2] >= -1e-4).all() and (pts[:, 2] <= 2.5 + 1e-4).all()
-    # one point per 5 mm voxel
-    keys = np.floor(pts / 0.005).astype(np.int64)
-    assert len(np.unique(keys, axis=0)) == len(pts)
 
 
 @pytest.mark.slow
