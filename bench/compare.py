@@ -25,8 +25,11 @@ import pandas as pd
 __all__ = ["TIMING_COLUMN", "TIMING_ROW", "TableDiff", "compare_runs", "compare_tables", "main"]
 
 TIMING_COLUMN = re.compile(r"(^|_)(s|seconds|sec|time|times|ms|fps|mb|bytes|rss|date|started|finished)(_|$)"
-                           r"|^s_per_|_s_per_|calibration|code_version|timer|threads|^python$", re.I)
-"""Column names that hold timings, memory or the machine's and code's identity."""
+                           r"|^s_per_|_s_per_|calibration|code_version|timer|threads|^python$"
+                           r"|^labels_share$|^overhead_share|^ratio_to_lr9$|^meets_target$", re.I)
+"""Column names that hold timings (and shares or ratios of times: render's ``labels_share`` and
+``overhead_share*``, loss_estimators' ``ratio_to_lr9`` and its verdict ``meets_target``), memory, or the
+machine's and code's identity."""
 TIMING_ROW = re.compile(r"\btime\b|speed|s/frame|seconds|step time", re.I)
 """Text that marks a row as read from timings (its numbers and verdict are then timings too)."""
 

@@ -19,8 +19,10 @@ def _frame(**over) -> pd.DataFrame:
 
 def test_timing_columns():
     timing = ["wall_s", "seconds", "s_per_frame", "odometry_s_per_frame", "median_s", "peak_growth_mb", "rss_mb",
-              "code_version", "started", "frame_s", "step_ms", "fps", "calibration_matmul_s", "threads"]
-    kept = ["ate_m", "ssim_mean", "steps", "map_points", "recall", "ratio", "seed", "samples", "reps_note"]
+              "code_version", "started", "frame_s", "step_ms", "fps", "calibration_matmul_s", "threads",
+              "labels_share", "overhead_share_shard", "ratio_to_lr9", "meets_target"]
+    kept = ["ate_m", "ssim_mean", "steps", "map_points", "recall", "ratio", "seed", "samples", "reps_note",
+            "single_share", "target_ratio"]
     assert all(TIMING_COLUMN.search(c) for c in timing), [c for c in timing if not TIMING_COLUMN.search(c)]
     assert not any(TIMING_COLUMN.search(c) for c in kept), [c for c in kept if TIMING_COLUMN.search(c)]
 
