@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from generator.spec import ObjectSpec, PartSpec
-from generator.spec.scene import Mat4
+from generator.spec.base import Mat4
 from generator.svbrdf.materials import _r
 
 __all__ = ["GAP", "object_aabb", "overlap", "part_aabb", "pose_matrix", "rot_z"]

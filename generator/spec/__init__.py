@@ -1,7 +1,10 @@
 """The scene as data: frozen, JSON-serialisable specs and the conventions they are written in (pure Python, no bpy).
 
-- :mod:`generator.spec.scene` — :class:`SceneSpec` (rooms and flat swatches) and every part of it, ``scene.json``;
-- :mod:`generator.spec.camera` — the OpenCV camera conventions, intrinsics from lens and sensor;
+- :mod:`generator.spec.scene` — :class:`SceneSpec` (rooms and flat swatches): ``scene.json``, its validation, seeds;
+- :mod:`generator.spec.room`, :mod:`generator.spec.objects`, :mod:`generator.spec.materials`,
+  :mod:`generator.spec.lights` — the room shell, its objects and their parts, materials, lights and world;
+- :mod:`generator.spec.camera` — :class:`CameraSpec`, the OpenCV camera conventions, intrinsics from lens and sensor;
+- :mod:`generator.spec.base` — the shared vocabulary: ``Vec3``, ``Mat4``, :class:`SpecError`, the validator;
 - :mod:`generator.spec.shapes` — the part shapes: parameters, exact bounding boxes, signed distances;
 - :mod:`generator.spec.passes` — pass planning: which passes a scene renders, the value implied where one is left out.
 
@@ -9,30 +12,13 @@ A spec is made by :mod:`generator.sampling`, rendered by :mod:`generator.render`
 :mod:`generator.pipeline`.
 """
 
-from generator.spec.scene import (
-    LIGHT_TYPES,
-    PART_SHAPES,
-    ROOM_TYPES,
-    TEXTURE_TYPES,
-    CameraSpec,
-    FlatSceneSpec,
-    LightSpec,
-    MaterialSpec,
-    ObjectSpec,
-    OpeningSpec,
-    PartSpec,
-    RenderSpec,
-    RoomSceneSpec,
-    RoomSpec,
-    SamplingSpec,
-    SceneSpec,
-    SkySpec,
-    SpecError,
-    SurfaceSpec,
-    TextureSpec,
-    WorldSpec,
-    scene_seed,
-)
+from generator.spec.base import SpecError
+from generator.spec.camera import CameraSpec
+from generator.spec.lights import LIGHT_TYPES, LightSpec, SkySpec, WorldSpec
+from generator.spec.materials import TEXTURE_TYPES, MaterialSpec, SurfaceSpec, TextureSpec
+from generator.spec.objects import PART_SHAPES, ObjectSpec, PartSpec
+from generator.spec.room import ROOM_TYPES, OpeningSpec, RoomSpec
+from generator.spec.scene import FlatSceneSpec, RenderSpec, RoomSceneSpec, SamplingSpec, SceneSpec, scene_seed
 
 __all__ = [
     "LIGHT_TYPES",

@@ -5,13 +5,19 @@ camera points to world points (camera-to-world); ``depth`` is the distance along
 Pixel (col, row) has its centre at (col, row), so an unshifted Blender camera has
 ``cx = W/2 - 0.5``, ``cy = H/2 - 0.5`` (Blender's image plane spans [0, W] with centres at +0.5).
 
+:class:`CameraSpec` is a room spec's camera: lens, sensor and one pose per stored frame.
+
 Blender's camera looks down its local -z with +y up, i.e. ``T_world_cam = matrix_world @ diag(1, -1, -1, 1)``
 (measured on bpy 5.0.1: back-projected floor depth lands on z = 0 within 2e-5 m).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from generator.spec.base import Mat4
 
 #: Flips Blender's camera axes (x right, y up, z backward) to OpenCV's (x right, y down, z forward).
 #: Its own inverse.
@@ -58,3 +64,21 @@ def normals_world_to_cam(normals_world: np.ndarray, T_world_cam: np.ndarray) -> 
     n = np.asarray(normals_world, dtype=np.float64) @ R  # (..., 3): row vectors, n_cam^T = n_world^T R
     norm = np.linalg.norm(n, axis=-1, keepdims=True)  # (..., 1)
     return np.where(norm > 0.5, n / np.maximum(norm, 1e-12), 0.0)
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    lens_mm: float
+    sensor_width_mm: float
+    """Sensor fit horizontal: fx = lens_mm / sensor_width_mm * width (pixels)."""
+    T_world_cam: tuple[Mat4, ...]
+    """One OpenCV camera-to-world pose per stored frame."""
+    path_rate_hz: float = 30.0
+    """Sampling rate of the handheld camera path the poses come from (Hz)."""
+    stride: int = 1
+    """The dataset stores every stride-th pose of that path: frame i is at time i * stride / path_rate_hz (s)."""
+
+    def K(self, width: int, height: int) -> list[list[float]]:
+        """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md):
+        ``generator.spec.camera.intrinsics``."""
+        return intrinsics(self.lens_mm, self.sensor_width_mm, width, height).tolist()

@@ -38,49 +38,17 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from generator.decode import Checker, decode
-from generator.spec.camera import intrinsics
+from generator.decode import decode
+from generator.spec.base import SpecError, Validator
+from generator.spec.camera import CameraSpec
+from generator.spec.lights import LIGHT_TYPES, LightSpec, WorldSpec
+from generator.spec.materials import MaterialSpec, SurfaceSpec, validate_library_material, validate_material
+from generator.spec.objects import ObjectSpec, validate_part
 from generator.spec.passes import plan_passes
-from generator.spec.shapes import SHAPE_DIMS, check_part
-from generator.svbrdf import FAMILIES, LibraryMaterial
+from generator.spec.room import ROOM_TYPES, RoomSpec
+from generator.svbrdf import LibraryMaterial
 
-__all__ = [
-    "LIGHT_TYPES",
-    "PART_SHAPES",
-    "ROOM_TYPES",
-    "TEXTURE_TYPES",
-    "CameraSpec",
-    "FlatSceneSpec",
-    "LightSpec",
-    "MaterialSpec",
-    "ObjectSpec",
-    "OpeningSpec",
-    "PartSpec",
-    "RenderSpec",
-    "RoomSceneSpec",
-    "RoomSpec",
-    "SamplingSpec",
-    "SceneSpec",
-    "SkySpec",
-    "SpecError",
-    "SurfaceSpec",
-    "TextureSpec",
-    "WorldSpec",
-    "scene_seed",
-]
-
-Vec3 = tuple[float, float, float]
-Mat4 = tuple[tuple[float, ...], ...]
-
-PART_SHAPES = dict(SHAPE_DIMS)
-"""Part shapes -> number of ``dims`` (generator.spec.shapes: frames, meaning, bounds). A backend builds each."""
-LIGHT_TYPES = ("area", "point", "sun")
-"""Light types (Blender's light frame; see the module docstring for ``size`` and ``power``)."""
-TEXTURE_TYPES = ("checker", "bands", "sines")
-"""Closed-form procedural textures (formulas in generator.svbrdf.materials)."""
-
-class SpecError(ValueError):
-    """A scene spec is invalid; the message names the scene, the field path, the value and what was expected."""
+__all__ = ["FlatSceneSpec", "RenderSpec", "RoomSceneSpec", "SamplingSpec", "SceneSpec", "scene_seed"]
 
 
 # ------------------------------------------------------------------------------------------------ dataclasses
@@ -96,170 +64,6 @@ class RenderSpec:
     """Label pass samples (1)."""
     cycles_seed: int
     """Cycles' seed for this scene, in [0, 2**31 - 1) (derived from the scene seed)."""
-
-
-@dataclass(frozen=True)
-class TextureSpec:
-    """Closed-form procedural texture (evaluated by materials.texture_value; see there for the formulas)."""
-
-    type: str
-    """"checker" | "bands" | "sines"."""
-    target: str
-    """"base_color" | "roughness" | "both"."""
-    color_b: Vec3
-    """Linear RGB mixed in at v = 1."""
-    roughness_b: float
-    """Roughness mixed in at v = 1."""
-    scale: float
-    """checker: cells per metre; 0 for the other types."""
-    wavevectors: tuple[Vec3, ...]
-    """bands: (k0, k1), sines: (k_0..k_{K-1}), rad/m; checker: ()."""
-    amplitudes: tuple[float, ...]
-    """bands: (A0, A1) (A1 in rad), sines: A_k; checker: ()."""
-    phases: tuple[float, ...]
-    """checker: (phi_x, phi_y, phi_z) in cells; bands: (phi0, phi1); sines: phi_k (rad)."""
-
-
-@dataclass(frozen=True)
-class MaterialSpec:
-    """Principled BSDF inputs (Blender 4.x/5.0); the exported passes follow materials.evaluate_material."""
-
-    kind: str
-    """"dielectric" | "metal" | "glass" | "emissive"."""
-    base_color: Vec3
-    metallic: float
-    roughness: float
-    ior: float
-    specular_ior_level: float
-    specular_tint: Vec3
-    transmission: float
-    emission_color: Vec3
-    emission_strength: float
-    texture: TextureSpec | None
-
-
-@dataclass(frozen=True)
-class SurfaceSpec:
-    """A library material (generator.svbrdf) on room surfaces, as image textures of ``resolution``^2 texels mapped
-    at ``texels_per_m`` texels per metre along the surface (the mesh's UVs are metres; the maps repeat, they tile)."""
-
-    material: LibraryMaterial
-    resolution: int
-    """Texels per side of its maps."""
-    texels_per_m: float
-    """Texel density on the surface: one map repeat spans resolution / texels_per_m metres."""
-
-
-@dataclass(frozen=True)
-class OpeningSpec:
-    wall: str
-    """"x-" | "x+" | "y-" | "y+"."""
-    kind: str
-    """"door" | "window"."""
-    center: tuple[float, float]
-    size: tuple[float, float]
-
-
-ROOM_TYPES = ("bedroom", "living_room", "office", "kitchen", "bathroom")
-
-
-@dataclass(frozen=True)
-class RoomSpec:
-    size: Vec3
-    """Interior extents (sx, sy, sz), m."""
-    wall_thickness: float
-    """Walls, floor and ceiling are boxes this thick, outside the interior."""
-    openings: tuple[OpeningSpec, ...]
-    type: str = "bedroom"
-    """One of ROOM_TYPES (what the furniture recipe was)."""
-
-
-@dataclass(frozen=True)
-class PartSpec:
-    shape: str
-    """A shape of generator.spec.shapes: "box" | "rbox" | "cylinder" | "sphere" | "plane" | "lathe" | "extrude"."""
-    T_world_part: Mat4
-    dims: tuple[float, ...]
-    profile: tuple[tuple[float, float], ...] = ()
-    """lathe: (r, z) vertices; extrude: (x, y) vertices (counter-clockwise, closed); () for the other shapes."""
-    material: str = ""
-    """Key into RoomSceneSpec.materials; "" = the material of the object."""
-
-
-@dataclass(frozen=True)
-class ObjectSpec:
-    instance: int
-    """Value of the instance pass (>= 1, unique); 0 is background."""
-    name: str
-    category: str
-    """"floor" | "ceiling" | "wall" for the shell, else a furniture category of generator.sampling.furniture."""
-    material: str
-    """Key into RoomSceneSpec.materials (constant or closed-form materials: glass, emitters) or
-    RoomSceneSpec.surfaces (library materials): the material of parts whose own ``material`` is ""."""
-    support: int
-    """Instance of the object this one rests on or hangs from (the floor, a table, a shelf, a wall, the ceiling
-    (instance 2)); 0 for the room shell."""
-    parts: tuple[PartSpec, ...]
-
-
-@dataclass(frozen=True)
-class LightSpec:
-    type: str
-    """"area" | "point" | "sun"."""
-    T_world_light: Mat4
-    size: float
-    power: float
-    color: Vec3
-    visible: bool
-
-
-@dataclass(frozen=True)
-class SkySpec:
-    """Daylight: Blender's physical sky texture (sky type ``MULTIPLE_SCATTERING``, Blender 5.0) without its sun
-    disc; the sun is a separate sun light of the scene shining from the same direction."""
-
-    time_of_day: float
-    """Local solar time (hours), the seeded quantity the sun position follows from."""
-    latitude_deg: float
-    day_of_year: int
-    north_azimuth: float
-    """Direction of north in the world x-y plane (rad, counter-clockwise from +x)."""
-    sun_elevation: float
-    """Sun elevation above the horizon (rad) at that time, latitude and day (generator.sampling.lights.sun_position)."""
-    sun_azimuth: float
-    """Direction towards the sun in the world x-y plane (rad, counter-clockwise from +x)."""
-    air_density: float
-    aerosol_density: float
-    ozone_density: float
-    strength: float
-    """Multiplier of the sky's radiance (Background strength)."""
-
-
-@dataclass(frozen=True)
-class WorldSpec:
-    color: Vec3
-    """Background (world) emission colour, linear RGB, where there is no sky (night, or a windowless room)."""
-    strength: float
-    sky: SkySpec | None = None
-    """Daylight sky (replaces color/strength as the background); None: the uniform background."""
-
-
-@dataclass(frozen=True)
-class CameraSpec:
-    lens_mm: float
-    sensor_width_mm: float
-    """Sensor fit horizontal: fx = lens_mm / sensor_width_mm * width (pixels)."""
-    T_world_cam: tuple[Mat4, ...]
-    """One OpenCV camera-to-world pose per stored frame."""
-    path_rate_hz: float = 30.0
-    """Sampling rate of the handheld camera path the poses come from (Hz)."""
-    stride: int = 1
-    """The dataset stores every stride-th pose of that path: frame i is at time i * stride / path_rate_hz (s)."""
-
-    def K(self, width: int, height: int) -> list[list[float]]:
-        """3x3 OpenCV intrinsics (pixel centres at integer coordinates, DESIGN.md):
-        ``generator.spec.camera.intrinsics``."""
-        return intrinsics(self.lens_mm, self.sensor_width_mm, width, height).tolist()
 
 
 @dataclass(frozen=True)
@@ -319,7 +123,7 @@ class SceneSpec:
 
     def validate(self) -> None:
         """Check ranges and cross-references; raises SpecError naming the field and value."""
-        v = _Validator(self.scene_id)
+        v = Validator(self.scene_id)
         v.check("family", self.family, self.family in ("room", "flat"), "'room' or 'flat'")
         v.check(
             "scene_id", self.scene_id, re.fullmatch(rf"{self.family}_\d{{4,}}", self.scene_id), f"'{self.family}_NNNN'"
@@ -337,7 +141,7 @@ class SceneSpec:
         v.check("passes", list(self.passes), list(self.passes) == plan.passes, f"the planned passes {plan.passes}")
         v.check("implied", self.implied, self.implied == plan.implied, f"the planned implied values {plan.implied}")
 
-    def _validate_family(self, v: _Validator) -> None:
+    def _validate_family(self, v: Validator) -> None:
         raise NotImplementedError
 
 
@@ -366,7 +170,7 @@ class RoomSceneSpec(SceneSpec):
             del d["sampling"]
         return d
 
-    def _validate_family(self, v: _Validator) -> None:
+    def _validate_family(self, v: Validator) -> None:
         sx, sy, sz = self.room.size
         v.check("room.size", self.room.size, all(1.0 <= s <= 100.0 for s in self.room.size), "3 extents in [1, 100] m")
         v.check("room.wall_thickness", self.room.wall_thickness, 0 < self.room.wall_thickness <= 1, "(0, 1] m")
@@ -380,13 +184,13 @@ class RoomSceneSpec(SceneSpec):
             inside = w > 0 and hh > 0 and abs(u) + w / 2 <= length / 2 and h - hh / 2 >= -eps and h + hh / 2 <= sz
             v.check(f"{p}.size", o.size, inside, "an opening inside its wall")
         for key, m in self.materials.items():
-            _validate_material(v, f"materials.{key}", m)
+            validate_material(v, f"materials.{key}", m)
         for key, srf in self.surfaces.items():
             p = f"surfaces.{key}"
             v.check(p, key, key not in self.materials, "a key not also in materials")
             v.check(f"{p}.resolution", srf.resolution, 8 <= srf.resolution <= 8192, "8..8192")
             v.check(f"{p}.texels_per_m", srf.texels_per_m, 1.0 <= srf.texels_per_m <= 1e5, "[1, 1e5]")
-            _validate_library_material(v, f"{p}.material", srf.material)
+            validate_library_material(v, f"{p}.material", srf.material)
         seen: set[int] = set()
         v.check("room.type", self.room.type, self.room.type in ROOM_TYPES, f"one of {list(ROOM_TYPES)}")
         for i, obj in enumerate(self.objects):
@@ -400,7 +204,7 @@ class RoomSceneSpec(SceneSpec):
             v.check(f"{p}.material", obj.material, known, "a key of materials or surfaces")
             v.check(f"{p}.parts", len(obj.parts), len(obj.parts) >= 1, "at least one part")
             for j, part in enumerate(obj.parts):
-                _validate_part(v, f"{p}.parts[{j}]", part)
+                validate_part(v, f"{p}.parts[{j}]", part)
                 ok = part.material == "" or part.material in self.materials or part.material in self.surfaces
                 v.check(f"{p}.parts[{j}].material", part.material, ok, "'' or a key of materials or surfaces")
         for i, obj in enumerate(self.objects):
@@ -450,108 +254,15 @@ class FlatSceneSpec(SceneSpec):
     """A material of the SVBRDF library (generator.svbrdf): its maps at ``resolution`` are the swatch's maps, and
     the normal comes from their height (swatch frame: x along columns, y along rows, z out of the surface)."""
 
-    def _validate_family(self, v: _Validator) -> None:
+    def _validate_family(self, v: Validator) -> None:
         v.check("resolution", self.resolution, 16 <= self.resolution <= 8192, "16..8192")
         v.check("render.width", self.render.width, self.render.width == self.resolution, "== resolution")
         v.check("render.height", self.render.height, self.render.height == self.resolution, "== resolution")
         v.check("size_m", self.size_m, 0.01 <= self.size_m <= 10, "0.01..10 m")
-        _validate_library_material(v, "material", self.material)
+        validate_library_material(v, "material", self.material)
 
 
 # ------------------------------------------------------------------------------------------------ validation
-class _Validator(Checker):
-    """generator.decode's Checker raising SpecError, with the spec's colour and rigid-transform checks."""
-
-    def __init__(self, where: str):
-        super().__init__(where, SpecError)
-
-    def unit_rgb(self, field: str, rgb: tuple) -> None:
-        self.check(field, rgb, len(rgb) == 3 and all(0.0 <= c <= 1.0 for c in rgb), "3 values in [0, 1]")
-
-    def rigid(self, field: str, T: Mat4) -> None:
-        ok = len(T) == 4 and all(len(row) == 4 for row in T)
-        self.check(field, T, ok, "a 4x4 matrix")
-        R = [row[:3] for row in T[:3]]
-        ortho = all(
-            abs(sum(R[k][i] * R[k][j] for k in range(3)) - (1.0 if i == j else 0.0)) < 1e-6
-            for i in range(3)
-            for j in range(3)
-        )
-        det = (
-            R[0][0] * (R[1][1] * R[2][2] - R[1][2] * R[2][1])
-            - R[0][1] * (R[1][0] * R[2][2] - R[1][2] * R[2][0])
-            + R[0][2] * (R[1][0] * R[2][1] - R[1][1] * R[2][0])
-        )
-        self.check(
-            field,
-            T,
-            ortho and det > 0 and list(T[3]) == [0.0, 0.0, 0.0, 1.0],
-            "a rigid transform (R orthonormal, det +1, last row 0 0 0 1)",
-        )
-
-
-def _validate_part(v: _Validator, p: str, part: PartSpec) -> None:
-    problem = check_part(part.shape, part.dims, part.profile)
-    if problem is not None:
-        field, expected = problem.split(": ", 1)
-        v.check(f"{p}.{field}", getattr(part, field), False, expected.removeprefix("expected "))
-    v.rigid(f"{p}.T_world_part", part.T_world_part)
-
-
-def _validate_material(v: _Validator, p: str, m: MaterialSpec) -> None:
-    v.check(
-        f"{p}.kind",
-        m.kind,
-        m.kind in ("dielectric", "metal", "glass", "emissive"),
-        "'dielectric', 'metal', 'glass' or 'emissive'",
-    )
-    v.unit_rgb(f"{p}.base_color", m.base_color)
-    v.check(f"{p}.metallic", m.metallic, 0 <= m.metallic <= 1, "[0, 1]")
-    v.check(f"{p}.roughness", m.roughness, 0 <= m.roughness <= 1, "[0, 1]")
-    v.check(f"{p}.ior", m.ior, 1.0 <= m.ior <= 3.0, "[1, 3]")
-    v.check(f"{p}.specular_ior_level", m.specular_ior_level, 0 <= m.specular_ior_level <= 1, "[0, 1]")
-    v.unit_rgb(f"{p}.specular_tint", m.specular_tint)
-    v.check(f"{p}.transmission", m.transmission, 0 <= m.transmission <= 1, "[0, 1]")
-    if m.transmission > 0:
-        # one F0 formula for the whole material: Cycles' transmission lobe ignores IOR Level (materials.py)
-        v.check(
-            f"{p}.specular_ior_level", m.specular_ior_level, m.specular_ior_level == 0.5, "0.5 when transmission > 0"
-        )
-    v.unit_rgb(f"{p}.emission_color", m.emission_color)
-    v.check(f"{p}.emission_strength", m.emission_strength, 0 <= m.emission_strength <= 1e4, "[0, 1e4]")
-    t = m.texture
-    if t is None:
-        return
-    q = f"{p}.texture"
-    v.check(f"{q}.type", t.type, t.type in TEXTURE_TYPES, f"one of {list(TEXTURE_TYPES)}")
-    v.check(
-        f"{q}.target", t.target, t.target in ("base_color", "roughness", "both"), "'base_color', 'roughness' or 'both'"
-    )
-    v.unit_rgb(f"{q}.color_b", t.color_b)
-    v.check(f"{q}.roughness_b", t.roughness_b, 0 <= t.roughness_b <= 1, "[0, 1]")
-    if t.type == "checker":
-        ok = t.scale > 0 and not t.wavevectors and not t.amplitudes and len(t.phases) == 3
-        v.check(f"{q}.scale", t.scale, ok, "scale > 0, 3 phases, no wavevectors/amplitudes for a checker")
-    elif t.type == "bands":
-        ok = len(t.wavevectors) == 2 and len(t.amplitudes) == 2 and len(t.phases) == 2 and t.scale == 0
-        v.check(f"{q}.wavevectors", t.wavevectors, ok, "2 wavevectors, 2 amplitudes, 2 phases for bands")
-    else:
-        k = len(t.amplitudes)
-        ok = 1 <= k <= 4 and len(t.wavevectors) == k and len(t.phases) == k and t.scale == 0
-        v.check(f"{q}.amplitudes", t.amplitudes, ok, "1..4 terms with as many wavevectors and phases for sines")
-
-
-def _validate_library_material(v: _Validator, p: str, m: LibraryMaterial) -> None:
-    """A library material built in code (parsed ones are checked by LibraryMaterial.from_dict): known family,
-    its Params type, and the source its parameters name; the same for a mix partner."""
-    v.check(f"{p}.family", m.family, m.family in FAMILIES, f"one of {sorted(FAMILIES)}")
-    fam = FAMILIES[m.family]
-    v.check(f"{p}.params", type(m.params).__name__, isinstance(m.params, fam.Params), f"{m.family}.Params")
-    v.check(f"{p}.source", m.source, tuple(m.source) == fam.sources(m.params), f"{fam.sources(m.params)}")
-    if m.mix is not None:
-        v.check(f"{p}.mix.weight", m.mix.weight, 0.0 <= m.mix.weight <= 1.0, "[0, 1]")
-        v.check(f"{p}.mix.other.mix", m.mix.other.mix, m.mix.other.mix is None, "null (no nested mix)")
-        _validate_library_material(v, f"{p}.mix.other", m.mix.other)
 
 
 # ------------------------------------------------------------------------------------------------ seeds
