@@ -64,4 +64,4 @@ lint: $(STAMP)
 
 # gradslam 0.1.0 in a throwaway venv for the geometry track's side-by-side run (the default profile builds it too).
 gradslam-env: $(STAMP)
-	bash bench/baselines/gradslam_env.sh
+	bash bench/protocol/gradslam_env.sh
