@@ -18,7 +18,7 @@ __all__ = ["TARGETS", "TARGETS_FILE", "Target", "TargetsError", "load_targets", 
 
 TARGETS_FILE = Path(__file__).with_name("targets.toml")
 KINDS = ("absolute", "relative", "inverse")
-OPS = {"<=": operator.le, ">=": operator.ge}
+OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt}
 _FIELDS = {"label": str, "op": str, "bound": float, "kind": str, "slack": float}
 _REQUIRED = ("label", "op", "bound", "kind")
 
@@ -42,7 +42,7 @@ class Target:
     label: str
     """The label template; :attr:`text` is it with the bound filled in."""
     op: str
-    """``"<="`` or ``">="``."""
+    """``"<="``, ``">="`` or ``"<"``."""
     bound: float
     kind: str
     """``"absolute"``, ``"relative"`` or ``"inverse"``."""

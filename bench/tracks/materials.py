@@ -53,6 +53,7 @@ import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.tables import Figure, Table
+from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
 from dataformat.channels import MAP_NAMES
 
@@ -84,6 +85,8 @@ THESIS_TABLE1 = {
 ERROR_COLUMNS = ["model", "loss", "map", "metric", "value", "ci95_low", "ci95_high", "wall_s"]
 """DESIGN.md's errors.csv, then ``wall_s`` (the scoring seconds of the row)."""
 SUMMARY_COLUMNS = ["model", "loss", "map", "ssim_mean", "ci95_low", "ci95_high", "n_seeds", "n_swatches", "wall_s"]
+SIGNIFICANCE = target("claims.significance")
+"""A claim's verdict needs p_holm below this (bench/targets.toml)."""
 CLAIM_COLUMNS = ["claim", "better", "other", "map", "verdict", "diff", "ci95_low", "ci95_high", "p_holm", "wall_s"]
 """DESIGN.md's nine columns, then ``wall_s`` (bench/tracks/base.py: what the row cost, here the runs of both sides)."""
 
@@ -431,7 +434,7 @@ def claims_table(scores: pd.DataFrame, wall: pd.DataFrame | None = None,
     out = []
     for r, p_holm in zip(rows, adjusted):
         iv = r["iv"]
-        v = verdict(iv) if (r["gate"] and p_holm < 0.05) else "inconclusive"  # NaN p_holm compares False
+        v = verdict(iv) if (r["gate"] and SIGNIFICANCE.met(p_holm)) else "inconclusive"  # NaN p_holm: not met
         out.append({"claim": r["claim"], "better": r["better"], "other": r["other"], "map": r["map"], "verdict": v,
                     "diff": iv.mean, "ci95_low": iv.low, "ci95_high": iv.high, "p_holm": float(p_holm),
                     "wall_s": r["wall_s"]})

@@ -55,6 +55,7 @@ import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.tables import Figure, Table
+from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
 
 MAPS = ("normal", "diffuse", "roughness", "specular")
@@ -80,7 +81,8 @@ CLAIMS = (  # (claim, better row, other row, map)
     ("PVConv > per-point MLP (mean)", THESIS, ("unet_mlp", "max", "L_R"), "mean"),
     ("reflection loss > L1 (mean)", THESIS, ("unet_pvconv", "max", "L1"), "mean"),
 )
-ALPHA = 0.05
+ALPHA = target("claims.significance").bound
+"""A verdict other than inconclusive needs p_holm below this (bench/targets.toml)."""
 SUMMARY_COLUMNS = ["model", "fusion", "loss", "map", "ssim_mean", "ci95_low", "ci95_high", "n_seeds", "n_rooms",
                    "wall_s"]
 ERROR_COLUMNS = ["model", "fusion", "loss", "map", "mae_mean", "ci95_low", "ci95_high", "n_seeds", "n_rooms",

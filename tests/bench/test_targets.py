@@ -27,7 +27,7 @@ def test_a_good_file_loads_with_ints_as_floats(tmp_path):
 @pytest.mark.parametrize("edit, message", [
     (GOOD + 'bonud = 1\n', "[t.a]: unknown key 'bonud'"),
     (GOOD.replace('op = "<="\n', ""), "[t.a]: missing key 'op'"),
-    (GOOD.replace('"<="', '"<"'), "[t.a]: op must be one of <=, >=, got '<'"),
+    (GOOD.replace('"<="', '"=<"'), "[t.a]: op must be one of <=, >=, <, got '=<'"),
     (GOOD.replace('"relative"', '"scaled"'), "[t.a]: kind must be one of absolute, relative, inverse, got 'scaled'"),
     (GOOD.replace("bound = 2", 'bound = "2"'), "[t.a]: bound must be a finite number"),
     (GOOD.replace("bound = 2", "bound = nan"), "[t.a]: bound must be a finite number"),
