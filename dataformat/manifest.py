@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 
-def read_manifest(path: str | os.PathLike, *, strict: bool = False) -> list[dict[str, Any]]:
+def read_manifest(path: str | os.PathLike, *, strict: bool = False) -> list[FrameRecord]:
     """Parse manifest.jsonl.
 
     A last line without its newline (torn by ``kill -9`` mid-write) is ignored. Any other line that is not a
@@ -42,7 +42,8 @@ def read_manifest(path: str | os.PathLike, *, strict: bool = False) -> list[dict
     which re-renders what it cannot trust).
 
     Returns:
-        The records in file order (duplicates kept; see :func:`latest_records`); [] if the file is absent.
+        The records (:class:`~dataformat.record.FrameRecord`) in file order (duplicates kept; see
+        :func:`latest_records`); [] if the file is absent.
     """
     path = Path(path)
     if not path.exists():
@@ -61,7 +62,7 @@ def read_manifest(path: str | os.PathLike, *, strict: bool = False) -> list[dict
             if strict:
                 raise ValueError(f"{path}:{i}: manifest line {'; '.join(problems)}")
             continue
-        out.append(rec)
+        out.append(FrameRecord.from_json(rec))
     return out
 
 
@@ -102,17 +103,17 @@ def append_manifest(path: str | os.PathLike, record: FrameRecord | dict[str, Any
         os.close(fd)
 
 
-def latest_records(records: Iterable[dict[str, Any]]) -> dict[tuple[str, int], dict[str, Any]]:
+def latest_records(records: Iterable[FrameRecord]) -> dict[tuple[str, int], FrameRecord]:
     """``{(scene_id, frame): record}``, the last line winning (a re-rendered frame appends a new line)."""
-    return {(r["scene_id"], int(r["frame"])): r for r in records}
+    return {r.key: r for r in records}
 
 
-def write_manifest(path: str | os.PathLike, records: Iterable[dict[str, Any]]) -> None:
+def write_manifest(path: str | os.PathLike, records: Iterable[FrameRecord]) -> None:
     """Rewrite the manifest atomically, one line per record (used to compact it when a build completes)."""
-    atomic_write_text(path, "".join(json.dumps(r, sort_keys=True) + "\n" for r in records))
+    atomic_write_text(path, "".join(json.dumps(r.to_json(), sort_keys=True) + "\n" for r in records))
 
 
-def write_frames_csv(path: str | os.PathLike, records: list[dict[str, Any]]) -> None:
+def write_frames_csv(path: str | os.PathLike, records: list[FrameRecord]) -> None:
     """frames.csv: the manifest as a tidy table, one row per frame.
 
     Columns: scene_id, family, split, frame, file, sha256, bytes, seed, passes ("rgb;depth;..."),
@@ -121,12 +122,12 @@ def write_frames_csv(path: str | os.PathLike, records: list[dict[str, Any]]) -> 
     """
     rows = []
     for r in records:
-        row = {k: r.get(k) for k in ("scene_id", "family", "split", "frame", "file", "sha256", "bytes", "seed")}
-        row["passes"] = ";".join(r["passes"])
-        row["implied"] = json.dumps(r["implied"], sort_keys=True)
-        for g, s in sorted(r["seconds"].items()):
+        row = {k: getattr(r, k) for k in ("scene_id", "family", "split", "frame", "file", "sha256", "bytes", "seed")}
+        row["passes"] = ";".join(r.passes)
+        row["implied"] = json.dumps(dict(r.implied), sort_keys=True)
+        for g, s in sorted(r.seconds.items()):
             row[f"seconds_{g}"] = float(s)
-        row["wall_s"] = float(sum(r["seconds"].values()))
+        row["wall_s"] = float(sum(r.seconds.values()))
         rows.append(row)
     columns: list[str] = []
     for row in rows:

@@ -24,6 +24,7 @@ from dataformat import layout
 from dataformat.cameras import Cameras, read_cameras
 from dataformat.checksums import sha256_file
 from dataformat.manifest import latest_records, read_manifest
+from dataformat.record import FrameRecord
 from dataformat.seal import SEAL_KEY, UnsealedError, check_seal
 
 __all__ = ["DatasetReader"]
@@ -42,7 +43,8 @@ class DatasetReader:
     Attributes:
         root: the folder as given.
         info: dataset.json.
-        records: the latest manifest record per (scene_id, frame), sorted by (scene_id, frame).
+        records: the latest manifest record (:class:`~dataformat.record.FrameRecord`) per (scene_id, frame),
+            sorted by (scene_id, frame).
     """
 
     def __init__(self, root: str | os.PathLike) -> None:
@@ -50,17 +52,17 @@ class DatasetReader:
         self.info: dict[str, Any] = check_seal(self.root)
         self._sealed_files: dict[str, str] = dict(self.info[SEAL_KEY].get("files") or {})
         latest = latest_records(read_manifest(self.root / layout.MANIFEST, strict=True))
-        self.records: list[dict[str, Any]] = [latest[k] for k in sorted(latest)]
+        self.records: list[FrameRecord] = [latest[k] for k in sorted(latest)]
 
     # -- index ----------------------------------------------------------------------------------------------
     def scene_ids(self, family: str | None = None, split: str | None = None) -> list[str]:
         """Scene ids with at least one frame, sorted; optionally of one family and/or split."""
-        return sorted({r["scene_id"] for r in self.records
-                       if (family is None or r["family"] == family) and (split is None or r["split"] == split)})
+        return sorted({r.scene_id for r in self.records
+                       if (family is None or r.family == family) and (split is None or r.split == split)})
 
-    def scene_records(self, scene_id: str) -> dict[int, dict[str, Any]]:
+    def scene_records(self, scene_id: str) -> dict[int, FrameRecord]:
         """``{frame: record}`` of one scene (empty if the scene has no frames)."""
-        return {int(r["frame"]): r for r in self.records if r["scene_id"] == scene_id}
+        return {r.frame: r for r in self.records if r.scene_id == scene_id}
 
     # -- files ----------------------------------------------------------------------------------------------
     def path(self, rel: str) -> Path:
@@ -96,7 +98,7 @@ class DatasetReader:
         rel = layout.scene_file(layout.check_scene_id(scene_id))
         data = self.read_bytes_sealed(rel)
         have = hashlib.sha256(data).hexdigest()
-        rendered = {r.get("spec_sha256") for r in self.records if r["scene_id"] == scene_id} - {None}
+        rendered = {r.spec_sha256 for r in self.records if r.scene_id == scene_id} - {None}
         if rendered and rendered != {have}:
             raise UnsealedError(f"{self.path(rel)}: its frames were rendered from another scene.json (a mixed "
                                 "dataset); re-run the build to re-render them")
@@ -111,20 +113,20 @@ class DatasetReader:
         self.read_bytes_sealed(rel)
         return read_cameras(self.path(rel))
 
-    def frame_path(self, record: dict[str, Any], *, check_sha256: bool = False) -> Path:
+    def frame_path(self, record: FrameRecord, *, check_sha256: bool = False) -> Path:
         """The EXR of a record; with ``check_sha256``, ``ValueError`` when its bytes differ from the manifest."""
-        path = self.path(record["file"])
+        path = self.path(record.file)
         if not path.is_file():
-            raise FileNotFoundError(f"{path}: missing (manifest: {record['scene_id']} frame {record['frame']}); "
+            raise FileNotFoundError(f"{path}: missing (manifest: {record.scene_id} frame {record.frame}); "
                                     "run `python -m generator verify`")
-        if check_sha256 and sha256_file(path) != record["sha256"]:
+        if check_sha256 and sha256_file(path) != record.sha256:
             raise ValueError(f"{path}: sha256 differs from the manifest (changed since the build; run "
                              "`python -m generator verify`)")
         return path
 
-    def frames_of(self, keys: Iterable[tuple[str, int]]) -> list[dict[str, Any]]:
+    def frames_of(self, keys: Iterable[tuple[str, int]]) -> list[FrameRecord]:
         """Records for ``(scene_id, frame)`` keys, in the order given; ``KeyError`` naming a missing one."""
-        index = {(r["scene_id"], int(r["frame"])): r for r in self.records}
+        index = {r.key: r for r in self.records}
         out = []
         for key in keys:
             if key not in index:

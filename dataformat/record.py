@@ -88,6 +88,19 @@ class FrameRecord:
         """``(scene_id, frame)``: what a later record of the same frame replaces."""
         return self.scene_id, self.frame
 
+    def __getitem__(self, key: str) -> Any:
+        """Refused, naming the field: a record is read by attribute (``rec.scene_id``), not as a manifest dict.
+
+        Example:
+            >>> FrameRecord.__getitem__(None, "split")
+            Traceback (most recent call last):
+            ...
+            TypeError: FrameRecord['split']: a record is not a dict; read the field as .split (or use .to_json())
+        """
+        raise TypeError(f"FrameRecord[{key!r}]: a record is not a dict; read the field as .{key} (or use .to_json())")
+
+    __iter__ = None  # not a sequence either: without it, iter() would fall back on __getitem__
+
     def to_json(self) -> dict[str, Any]:
         """The manifest line as a JSON-ready dict (``passes`` a list; optional fields that are None left out)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}

@@ -123,8 +123,7 @@ class DatasetWriter:
 
     def read_records(self) -> dict[tuple[str, int], FrameRecord]:
         """The latest record per (scene_id, frame) of the manifest as it is (invalid lines skipped)."""
-        latest = manifest.latest_records(manifest.read_manifest(self.root / layout.MANIFEST))
-        return {k: FrameRecord.from_json(r) for k, r in latest.items()}
+        return manifest.latest_records(manifest.read_manifest(self.root / layout.MANIFEST))
 
     def append_record(self, record: FrameRecord) -> None:
         """Append one finished frame's record to manifest.jsonl (one whole line, fsync)."""
@@ -134,9 +133,8 @@ class DatasetWriter:
              before_sums: Callable[[Path], object] | None = None) -> None:
         """Compact the manifest to ``records`` (one line per frame), write frames.csv, then seal
         (:func:`dataformat.seal.seal`: dataset.json, ``before_sums`` — the card —, SHA256SUMS, marker removed)."""
-        lines = [r.to_json() for r in records]
-        manifest.write_manifest(self.root / layout.MANIFEST, lines)
-        manifest.write_frames_csv(self.root / layout.FRAMES_CSV, lines)
+        manifest.write_manifest(self.root / layout.MANIFEST, records)
+        manifest.write_frames_csv(self.root / layout.FRAMES_CSV, records)
         known = {r.file: r.sha256 for r in records}
         known.update({r.preview: r.preview_sha256 for r in records if r.preview})
         seal(self.root, {**info, "name": self.name}, known=known, before_sums=before_sums)

@@ -88,11 +88,11 @@ def make_figure(root: Path, out: Path, scene_id: str | None = None, frame: int =
     from dataformat import layout, read_cameras, read_manifest
 
     recs = read_manifest(root / layout.MANIFEST, strict=True)
-    rooms = sorted({r["scene_id"] for r in recs if r.get("family") == "room"})
+    rooms = sorted({r.scene_id for r in recs if r.family == "room"})
     if not rooms:
         raise SystemExit(f"{root}: no room scenes in manifest.jsonl")
     scene_id = scene_id or rooms[0]
-    frames = sorted({int(r["frame"]) for r in recs if r["scene_id"] == scene_id})
+    frames = sorted({r.frame for r in recs if r.scene_id == scene_id})
     passes = frame_passes(root / layout.frame_file(scene_id, frame))
     pts, cols, diff, _ = fuse_scene(root, scene_id, frames)
 

@@ -168,9 +168,8 @@ def usable_scenes(root: Path) -> dict[str, dict[str, list[str]]]:
             "room": lambda p: "depth" in p and bool(p & {"diffuse", "specular", "roughness"})}
     passes: dict[tuple[str, str, str], set[str]] = {}
     for rec in read_records(root):
-        fam = rec.get("family", rec["scene_id"].split("_")[0])
-        key = (fam, str(rec.get("split")), rec["scene_id"])
-        passes[key] = passes.get(key, set(rec["passes"])) & set(rec["passes"])  # a pass every frame has
+        key = (rec.family, rec.split, rec.scene_id)
+        passes[key] = passes.get(key, set(rec.passes)) & set(rec.passes)  # a pass every frame has
     out: dict[str, dict[str, list[str]]] = {"flat": {}, "room": {}}
     for (fam, split, sid), p in sorted(passes.items()):
         if fam in need and need[fam](p):

@@ -153,10 +153,10 @@ def room_splits(root: Path) -> dict[str, list[str]]:
 
     passes: dict[tuple[str, str], set[str]] = {}
     for rec in read_records(root):
-        if rec.get("family", rec["scene_id"].split("_")[0]) != "room":
+        if rec.family != "room":
             continue
-        key = (str(rec.get("split")), rec["scene_id"])
-        passes[key] = passes.get(key, set(rec["passes"])) & set(rec["passes"])
+        key = (rec.split, rec.scene_id)
+        passes[key] = passes.get(key, set(rec.passes)) & set(rec.passes)
     out: dict[str, list[str]] = {}
     for (split, sid), p in sorted(passes.items()):
         if "depth" in p and p & {"diffuse", "specular", "roughness"}:

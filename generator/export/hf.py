@@ -162,13 +162,13 @@ def _export_card(source: DatasetSource, folder: Path, shards: list[Shard], comma
     records = source.records()
     previews = {}
     for sid, r in first_previews(records).items():
-        src = layout.resolve(source.root, r["preview"])
-        if not src.is_file() or (r.get("preview_sha256") and sha256_file(src) != r["preview_sha256"]):
-            raise ExportError(f"{src}: missing or changed since the build (manifest: {sid} frame {r['frame']}); "
+        src = layout.resolve(source.root, r.preview)
+        if not src.is_file() or (r.preview_sha256 and sha256_file(src) != r.preview_sha256):
+            raise ExportError(f"{src}: missing or changed since the build (manifest: {sid} frame {r.frame}); "
                               "run `python -m generator verify`")
         rel = f"{PREVIEWS}/{sid}.png"
         atomic_write_bytes(folder / rel, src.read_bytes())
-        previews[sid] = (int(r["frame"]), rel)
+        previews[sid] = (r.frame, rel)
     materials = None
     if whole and source.scene_ids("flat"):
         sheet = write_contact_sheet(source.root, out=folder / SHEET)

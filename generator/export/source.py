@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from dataformat import PASS_CHANNELS, SPLITS, DatasetReader, layout, read_exr
+from dataformat import PASS_CHANNELS, SPLITS, DatasetReader, FrameRecord, layout, read_exr
 from dataformat.cameras import Cameras
 from dataformat.checksums import sha256_file, source_digest
 from dataformat.lock import FolderLock, LockedError
@@ -99,18 +99,18 @@ class DatasetSource:
         self.info: dict[str, Any] = self._reader.info
         man = self.root / layout.MANIFEST
         records = self._reader.records
-        known = sorted({r["scene_id"] for r in records})
+        known = sorted({r.scene_id for r in records})
         if scenes:
             unknown = [s for s in scenes if s not in known]
             if unknown:
                 raise ExportError(f"{self.root}: unknown scene id(s) {unknown}; the dataset has {known}")
-            wrong = sorted({r["scene_id"] for r in records if r["scene_id"] in scenes and r["family"] not in families})
+            wrong = sorted({r.scene_id for r in records if r.scene_id in scenes and r.family not in families})
             if wrong:
                 raise ExportError(f"{self.root}: scene(s) {wrong} are not of the family {list(families)} this "
                                   "export takes")
         keep = set(scenes) if scenes else set(known)
         self.refs: list[FrameRef] = sorted(
-            (self._ref(r, man) for r in records if r["scene_id"] in keep and r["family"] in families),
+            (self._ref(r, man) for r in records if r.scene_id in keep and r.family in families),
             key=lambda f: (FAMILIES.index(f.family), SPLITS.index(f.split), f.scene_id, f.frame))
         if not self.refs:
             raise ExportError(f"{self.root}: no frames of the families {list(families)} to export")
@@ -119,16 +119,16 @@ class DatasetSource:
         self._check_files()
 
     @staticmethod
-    def _ref(r: dict[str, Any], man: Path) -> FrameRef:
+    def _ref(r: FrameRecord, man: Path) -> FrameRef:
         for key in ("width", "height"):
-            if not isinstance(r.get(key), int):
-                raise ExportError(f"{man}: {r['scene_id']} frame {r['frame']}: {key} = {r.get(key)!r}, "
+            if not isinstance(getattr(r, key), int):
+                raise ExportError(f"{man}: {r.scene_id} frame {r.frame}: {key} = {getattr(r, key)!r}, "
                                   "expected an integer")
-        if r["family"] not in FAMILIES or r["split"] not in SPLITS:
-            raise ExportError(f"{man}: {r['scene_id']} frame {r['frame']}: family {r['family']!r} / split "
-                              f"{r['split']!r}: expected one of {list(FAMILIES)} / {list(SPLITS)}")
-        return FrameRef(r["scene_id"], r["family"], r["split"], int(r["frame"]), r["file"], r["sha256"],
-                        tuple(r["passes"]), dict(r["implied"]), int(r["width"]), int(r["height"]))
+        if r.family not in FAMILIES or r.split not in SPLITS:
+            raise ExportError(f"{man}: {r.scene_id} frame {r.frame}: family {r.family!r} / split "
+                              f"{r.split!r}: expected one of {list(FAMILIES)} / {list(SPLITS)}")
+        return FrameRef(r.scene_id, r.family, r.split, r.frame, r.file, r.sha256,
+                        tuple(r.passes), dict(r.implied), int(r.width), int(r.height))
 
     def _check_files(self) -> None:
         for ref in self.refs:
@@ -189,10 +189,10 @@ class DatasetSource:
     def digest(self) -> str:
         return source_digest((r.file, r.sha256) for r in self.refs)
 
-    def records(self) -> list[dict[str, Any]]:
+    def records(self) -> list[FrameRecord]:
         """The manifest records of the exported frames (for the card)."""
         keep = {(r.scene_id, r.frame) for r in self.refs}
-        return [rec for rec in self._reader.records if (rec["scene_id"], int(rec["frame"])) in keep]
+        return [rec for rec in self._reader.records if rec.key in keep]
 
     # -- pixels ---------------------------------------------------------------------------------------
     def load(self, ref: FrameRef) -> Frame:

@@ -35,7 +35,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from dataformat import atomic, layout, manifest
+from dataformat import FrameRecord, atomic, layout, manifest
 from dataformat.checksums import source_digest
 from dataformat.splits import SPLITS
 
@@ -110,35 +110,35 @@ def _implied_text(values: list | None) -> str:
     return text + (", some null" if None in values else "")
 
 
-def composition(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def composition(records: list[FrameRecord]) -> list[dict[str, Any]]:
     """Rows (family, split, scenes, frames, bytes, render_seconds) recomputed from manifest records."""
-    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    groups: dict[tuple[str, str], list[FrameRecord]] = defaultdict(list)
     for r in records:
-        groups[(r["family"], r["split"])].append(r)
+        groups[(r.family, r.split)].append(r)
     rows = []
     for (family, split), rs in sorted(groups.items(), key=lambda kv: (kv[0][0], SPLITS.index(kv[0][1]))):
         rows.append({
             "family": family,
             "split": split,
-            "scenes": len({r["scene_id"] for r in rs}),
+            "scenes": len({r.scene_id for r in rs}),
             "frames": len(rs),
-            "bytes": sum(int(r["bytes"]) for r in rs),
-            "render_seconds": round(sum(sum(r["seconds"].values()) for r in rs), 3),
+            "bytes": sum(int(r.bytes) for r in rs),
+            "render_seconds": round(sum(sum(r.seconds.values()) for r in rs), 3),
         })
     return rows
 
 
-def value_ranges(records: list[dict[str, Any]]) -> dict[str, dict[str, list[float]]]:
+def value_ranges(records: list[FrameRecord]) -> dict[str, dict[str, list[float]]]:
     """{family: {pass: [min, max]}} over every frame's recorded "ranges" (finite values only)."""
     out: dict[str, dict[str, list[float]]] = defaultdict(dict)
     for r in records:
-        for p, (lo, hi) in (r.get("ranges") or {}).items():
-            cur = out[r["family"]].get(p)
-            out[r["family"]][p] = [lo, hi] if cur is None else [min(cur[0], lo), max(cur[1], hi)]
+        for p, (lo, hi) in (r.ranges or {}).items():
+            cur = out[r.family].get(p)
+            out[r.family][p] = [lo, hi] if cur is None else [min(cur[0], lo), max(cur[1], hi)]
     return dict(out)
 
 
-def front_matter(info: dict[str, Any], records: list[dict[str, Any]],
+def front_matter(info: dict[str, Any], records: list[FrameRecord],
                  data_files: dict[str, dict[str, list[str]]] | None = None) -> dict[str, Any]:
     """The YAML header as a dict.
 
@@ -157,7 +157,7 @@ def front_matter(info: dict[str, Any], records: list[dict[str, Any]],
         # datasets caches a loaded folder by its name and this header alone (not the files' contents): a
         # description naming the frames' digest makes a re-export of other frames a new cache entry, never a
         # stale copy of the last one
-        digest = source_digest((str(r.get("file")), str(r.get("sha256"))) for r in records)
+        digest = source_digest((str(r.file), str(r.sha256)) for r in records)
         head["dataset_info"] = [{"config_name": family, "description": f"{family} frames of {info['name']}; "
                                  f"frames digest sha256:{digest}"} for family in sorted(data_files)]
         head["configs"] = [
@@ -215,11 +215,11 @@ def _loading_section(name: str, data_files: dict[str, dict[str, list[str]]] | No
     return out
 
 
-def dataset_files(records: list[dict[str, Any]], data_files: dict[str, dict[str, list[str]]] | None,
+def dataset_files(records: list[FrameRecord], data_files: dict[str, dict[str, list[str]]] | None,
                   sheet: str | None, root: str | os.PathLike | None = None) -> list[tuple[str, str]]:
     """The "Files" of a dataset folder: (path or glob relative to the folder, what it holds); with ``root``, only
     the entries that match something there."""
-    rooms = any(r.get("family") == "room" for r in records)
+    rooms = any(r.family == "room" for r in records)
     out = [
         (layout.CARD, "this card"),
         (layout.DATASET_JSON, "definition (resolved), versions, totals, per-pass seconds, the seal"),
@@ -284,13 +284,13 @@ def materials_section(report, sheet: str | None) -> list[str]:
     return out + [""]
 
 
-def first_previews(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def first_previews(records: list[FrameRecord]) -> dict[str, FrameRecord]:
     """Each room's record of its first stored frame that has a preview: ``{scene_id: record}``."""
-    first: dict[str, dict[str, Any]] = {}
+    first: dict[str, FrameRecord] = {}
     for r in records:
-        if r.get("family") == "room" and r.get("preview"):
-            if r["scene_id"] not in first or int(r["frame"]) < int(first[r["scene_id"]]["frame"]):
-                first[r["scene_id"]] = r
+        if r.family == "room" and r.preview:
+            if r.scene_id not in first or r.frame < first[r.scene_id].frame:
+                first[r.scene_id] = r
     return first
 
 
@@ -303,7 +303,7 @@ def _room_previews(previews: dict[str, tuple[int, str]]) -> list[str]:
     return ["Each room's first stored frame (sRGB preview of the exposed beauty):", "", images, ""]
 
 
-def render_card(info: dict[str, Any], records: list[dict[str, Any]],
+def render_card(info: dict[str, Any], records: list[FrameRecord],
                 data_files: dict[str, dict[str, list[str]]] | None = None, materials: list[str] | None = None, *,
                 source: str | None = None, previews: dict[str, tuple[int, str]] | None = None,
                 files: list[tuple[str, str]] | None = None, export: dict[str, Any] | None = None) -> str:
@@ -324,20 +324,20 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
     name = info["name"]
     source = source if source is not None else f"data/{name}"
     if previews is None:
-        previews = {sid: (int(r["frame"]), r["preview"]) for sid, r in first_previews(records).items()}
+        previews = {sid: (r.frame, r.preview) for sid, r in first_previews(records).items()}
     if files is None:
         files = dataset_files(records, data_files, None)
     d = info["definition"]
     render = d.get("render", {})
     comp = composition(records)
     ranges = value_ranges(records)
-    families = sorted({r["family"] for r in records})
+    families = sorted({r.family for r in records})
     seconds = defaultdict(float)
     for r in records:
-        for g, s in r["seconds"].items():
+        for g, s in r.seconds.items():
             seconds[g] += float(s)
     total_s = sum(seconds.values())
-    total_b = sum(int(r["bytes"]) for r in records)
+    total_b = sum(int(r.bytes) for r in records)
     pp = info.get("pass_planning", {})
 
     out = ["---", yaml.safe_dump(front_matter(info, records, data_files), sort_keys=False).rstrip(), "---", ""]
@@ -358,7 +358,7 @@ def render_card(info: dict[str, Any], records: list[dict[str, Any]],
         "",
         "## Composition",
         "",
-        f"{len({r['scene_id'] for r in records})} scenes, {len(records)} frames, {total_b} bytes of frames. "
+        f"{len({r.scene_id for r in records})} scenes, {len(records)} frames, {total_b} bytes of frames. "
         "Splits are by scene: no scene appears in two splits.",
         "",
         _table(["family", "split", "scenes", "frames", "bytes", "render_seconds"],
@@ -484,7 +484,7 @@ def shown_path(path: str | os.PathLike) -> str:
         return p.as_posix()
 
 
-def beside_data_files(root: str | os.PathLike, records: list[dict[str, Any]]) -> dict[str, dict[str, list[str]]] | None:
+def beside_data_files(root: str | os.PathLike, records: list[FrameRecord]) -> dict[str, dict[str, list[str]]] | None:
     """The card's data files of a dataset's ``parquet/`` export, or None if there is none or it is stale.
 
     Stale: made from other frames than ``records`` (the manifest's latest records) — a rebuild re-rendered
@@ -497,7 +497,7 @@ def beside_data_files(root: str | os.PathLike, records: list[dict[str, Any]]) ->
         info = json.loads(summary.read_text())
     except json.JSONDecodeError:
         return None
-    digest = source_digest((r["file"], r["sha256"]) for r in records)
+    digest = source_digest((r.file, r.sha256) for r in records)
     if info.get("format") != "hf" or info.get("source_digest") != digest:
         return None
     return {fam: {s: [f"{BESIDE}/{p}" for p in paths] for s, paths in splits.items() if s in SPLITS}

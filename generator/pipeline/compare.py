@@ -114,8 +114,8 @@ def compare_builds(a: str | os.PathLike, b: str | os.PathLike, *, beauty_rtol: f
     for key in INFO_FIELDS:
         if ra.info.get(key) != rb.info.get(key):
             out.append(f"{layout.DATASET_JSON}: {key} differs")
-    recs_a = {(r := FrameRecord.from_json(line)).key: r for line in ra.records}
-    recs_b = {(r := FrameRecord.from_json(line)).key: r for line in rb.records}
+    recs_a = {r.key: r for r in ra.records}
+    recs_b = {r.key: r for r in rb.records}
     for only, there in ((sorted(recs_a.keys() - recs_b.keys()), "A"), (sorted(recs_b.keys() - recs_a.keys()), "B")):
         out += [f"{layout.frame_file(*k)}: only in {there}" for k in only]
     for sid in sorted({k[0] for k in recs_a} & {k[0] for k in recs_b}):

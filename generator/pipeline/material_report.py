@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dataformat import MAP_NAMES, PASS_CHANNELS, atomic_path, layout, read_exr, read_manifest
+from dataformat import MAP_NAMES, PASS_CHANNELS, FrameRecord, atomic_path, layout, read_exr, read_manifest
 from generator.svbrdf.preview import contact_row, render_flash
 from generator.svbrdf.stats import VARYING_STD, family_shares, swatch_stats
 
@@ -73,9 +73,9 @@ def _maps(ch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {p: np.stack([ch[c] for c in PASS_CHANNELS[p]], axis=-1) for p in MAP_NAMES}
 
 
-def _flat_records(root: Path) -> list[dict]:
-    recs = [r for r in read_manifest(root / layout.MANIFEST, strict=True) if r["family"] == "flat"]
-    return sorted(recs, key=lambda r: r["scene_id"])
+def _flat_records(root: Path) -> list[FrameRecord]:
+    recs = [r for r in read_manifest(root / layout.MANIFEST, strict=True) if r.family == "flat"]
+    return sorted(recs, key=lambda r: r.scene_id)
 
 
 def _material(root: Path, scene_id: str) -> dict:
@@ -88,22 +88,22 @@ def measure(root: str | Path) -> MaterialReport:
     fams, varying, relief, mixed = [], 0, 0, 0
     flats = _flat_records(root)
     for r in flats:
-        s = swatch_stats(_maps(read_exr(root / r["file"])))
-        m = _material(root, r["scene_id"])
+        s = swatch_stats(_maps(read_exr(root / r.file)))
+        m = _material(root, r.scene_id)
         fams.append(m["family"])
         varying += s.varying
         relief += s.relief
         mixed += m.get("mix") is not None
     n = max(len(flats), 1)
     surfaces = textured = 0
-    rooms: dict[str, list[dict]] = {}
+    rooms: dict[str, list[FrameRecord]] = {}
     for r in read_manifest(root / layout.MANIFEST, strict=True):
-        if r["family"] == "room":
-            rooms.setdefault(r["scene_id"], []).append(r)
+        if r.family == "room":
+            rooms.setdefault(r.scene_id, []).append(r)
     for recs in rooms.values():
         inst, diff = [], []
         for r in recs:
-            ch = read_exr(root / r["file"])
+            ch = read_exr(root / r.file)
             inst.append(ch["instance.Y"].ravel())
             diff.append(np.stack([ch[c] for c in PASS_CHANNELS["diffuse"]], axis=-1).reshape(-1, 3))
         inst_all, diff_all = np.concatenate(inst), np.concatenate(diff)
@@ -144,7 +144,7 @@ def write_contact_sheet(root: str | Path, out: str | Path | None = None) -> Path
         return None
     cells = []
     for r in flats:
-        maps = _maps(read_exr(root / r["file"]))
+        maps = _maps(read_exr(root / r.file))
         render = render_flash(maps, distance=1.0, exposure=2.0)
         small = {k: _thumb(v.astype(np.float64), THUMB) for k, v in maps.items()}
         small["normal"] /= np.maximum(np.linalg.norm(small["normal"], axis=-1, keepdims=True), 1e-12)

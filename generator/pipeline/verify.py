@@ -35,6 +35,7 @@ import numpy as np
 from dataformat import (
     EXPOSURE_ATTRIBUTE,
     PASS_CHANNELS,
+    FrameRecord,
     checksums,
     exposure_of,
     layout,
@@ -96,22 +97,22 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
         return hashes[f]
 
     # 2. frame files and previews
-    seen = Counter((r["scene_id"], int(r["frame"])) for r in records)
+    seen = Counter(r.key for r in records)
     for key, n in sorted(seen.items()):
         if n > 1:
             problems.append(f"{man_path}: {key[0]} frame {key[1]} appears {n} times")
     for r in records:
         for k_file, k_sha in (("file", "sha256"), ("preview", "preview_sha256")):
-            if not r.get(k_file):
+            if not getattr(r, k_file):
                 continue
             try:
-                f = layout.resolve(root, r[k_file])
+                f = layout.resolve(root, getattr(r, k_file))
             except ValueError as e:
                 problems.append(str(e))
                 continue
             if not f.is_file():
-                problems.append(f"{f}: missing (manifest: {r['scene_id']} frame {r['frame']})")
-            elif sha(f) != r[k_sha]:
+                problems.append(f"{f}: missing (manifest: {r.scene_id} frame {r.frame})")
+            elif sha(f) != getattr(r, k_sha):
                 problems.append(f"{f}: sha256 differs from the manifest (corrupt or changed)")
 
     # 3. SHA256SUMS
@@ -143,7 +144,7 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
         exposures: dict[str, object] = {}  # scene_id -> the stops of exposure.json, or a problem (str)
         for r in records:
             try:
-                f = layout.resolve(root, r["file"])
+                f = layout.resolve(root, r.file)
             except ValueError:
                 continue  # reported above
             if not f.is_file():
@@ -155,17 +156,17 @@ def verify(root: str | Path, *, check_channels: bool = True) -> list[str]:
                 problems.append(f"{f}: not a readable EXR ({e})")
                 continue
             problems += content_problems(f, r, stored)
-            if r["family"] == "room":
+            if r.family == "room":
                 problems += _header_camera_problems(root, f, r, attrs, cameras)
-                if "rgb" in r["passes"]:
+                if "rgb" in r.passes:
                     problems += _exposure_problems(root, f, r, attrs, exposures)
             try:
-                want = expected_channels(r["passes"])
+                want = expected_channels(list(r.passes))
             except KeyError as e:
-                problems.append(f"{man_path}: {r['scene_id']} frame {r['frame']} lists an unknown pass {e}")
+                problems.append(f"{man_path}: {r.scene_id} frame {r.frame} lists an unknown pass {e}")
                 continue
             if got != want:
-                problems.append(f"{f}: channels {got}, expected {want} for passes {r['passes']}")
+                problems.append(f"{f}: channels {got}, expected {want} for passes {list(r.passes)}")
 
     # 7. totals and the seal
     totals = info.get("totals", {})
@@ -200,10 +201,10 @@ def _seal_problems(root: Path, info: dict, sha) -> list[str]:
     return problems
 
 
-def content_problems(f: Path, r: dict, stored: dict[str, np.ndarray]) -> list[str]:
+def content_problems(f: Path, r: FrameRecord, stored: dict[str, np.ndarray]) -> list[str]:
     """Pixel checks of one frame (module docstring, 6): ``stored`` is :func:`dataformat.read_exr` ``as_stored``."""
     problems = []
-    size = (r.get("height"), r.get("width"))
+    size = (r.height, r.width)
     for name, px in sorted(stored.items()):
         if px.dtype != np.float32:
             problems.append(f"{f}: channel {name!r} is stored as {px.dtype}, expected 32-bit float")
@@ -211,8 +212,8 @@ def content_problems(f: Path, r: dict, stored: dict[str, np.ndarray]) -> list[st
             problems.append(f"{f}: channel {name!r} is {px.shape[1]}x{px.shape[0]}, the manifest says "
                             f"{size[1]}x{size[0]}")
             break
-    ranges = r.get("ranges") if isinstance(r.get("ranges"), dict) else {}
-    for p in r["passes"]:
+    ranges = r.ranges if isinstance(r.ranges, dict) else {}
+    for p in r.passes:
         chans = [stored[c] for c in PASS_CHANNELS.get(p, ()) if c in stored]
         if not chans:
             continue
@@ -237,10 +238,10 @@ def content_problems(f: Path, r: dict, stored: dict[str, np.ndarray]) -> list[st
     return problems
 
 
-def _header_camera_problems(root: Path, f: Path, r: dict, attrs: dict, cameras: dict) -> list[str]:
+def _header_camera_problems(root: Path, f: Path, r: FrameRecord, attrs: dict, cameras: dict) -> list[str]:
     """A room frame's header camera against its cameras.json (read once per scene; problems with the file
     itself are reported by the definition check)."""
-    sid = r["scene_id"]
+    sid = r.scene_id
     if sid not in cameras:
         try:
             cameras[sid] = read_cameras(root / layout.cameras_file(sid))
@@ -249,17 +250,17 @@ def _header_camera_problems(root: Path, f: Path, r: dict, attrs: dict, cameras: 
     cams = cameras[sid]
     if cams is None:
         return []
-    i = int(r["frame"])
+    i = r.frame
     if i >= cams.num_frames:
         return [f"{root / layout.cameras_file(sid)}: has {cams.num_frames} poses, the manifest has frame {i}"]
     found = exr_camera_problems(attrs, cams.K, cams.T_world_cam[i], cams.width, cams.height)
     return [f"{f}: {p}" for p in found]
 
 
-def _exposure_problems(root: Path, f: Path, r: dict, attrs: dict, exposures: dict) -> list[str]:
+def _exposure_problems(root: Path, f: Path, r: FrameRecord, attrs: dict, exposures: dict) -> list[str]:
     """A room frame's ``exposure_stops``: a float header attribute, equal to its scene's exposure.json (read once per
     scene; a missing or unreadable record is reported once)."""
-    sid = r["scene_id"]
+    sid = r.scene_id
     try:
         stops = exposure_of(attrs, where=str(f)) if EXPOSURE_ATTRIBUTE in attrs else None
     except ValueError as e:
@@ -282,7 +283,7 @@ def _exposure_problems(root: Path, f: Path, r: dict, attrs: dict, exposures: dic
     return [f"{f}: {EXPOSURE_ATTRIBUTE} = {stops}, its scene's exposure.json says {want}"]
 
 
-def _check_against_definition(root: Path, info: dict, records: list[dict]) -> list[str]:
+def _check_against_definition(root: Path, info: dict, records: list[FrameRecord]) -> list[str]:
     """Scenes, frames and splits from the definition; passes, implied and seed from each scene.json."""
     problems = []
     info_path = root / layout.DATASET_JSON
@@ -295,7 +296,7 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
     splits = assign_splits([(fam, sid) for fam, _, sid in ids], d["splits"], int(d["seed"]))
     n_frames = {"room": d.get("rooms", {}).get("frames", 0), "flat": 1}
     want = {(sid, f) for fam, _, sid in ids for f in range(n_frames[fam])}
-    have = {(r["scene_id"], int(r["frame"])) for r in records}
+    have = {r.key for r in records}
     for sid, f in sorted(want - have):
         problems.append(f"{root / layout.MANIFEST}: {sid} frame {f} is missing (the definition has it)")
     for sid, f in sorted(have - want):
@@ -313,7 +314,7 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             problems.append(f"{sj}: not JSON ({e})")
             continue
-        recorded = {r.get("spec_sha256") for r in records if r["scene_id"] == sid}
+        recorded = {r.spec_sha256 for r in records if r.scene_id == sid}
         if recorded and recorded != {hashlib.sha256(text).hexdigest()}:
             problems.append(f"{sj}: differs from the scene.json its frames were rendered from")
     # A fresh spec must match byte for byte only for the same, clean generator version (a "-dirty" tree may
@@ -345,14 +346,15 @@ def _check_against_definition(root: Path, info: dict, records: list[dict]) -> li
             problems.append(f"{cams}: differs from the cameras of its scene.json (K or T_world_cam)")
     fam_of = {sid: fam for fam, _, sid in ids}
     for r in records:
-        if r["scene_id"] not in fam_of:
+        if r.scene_id not in fam_of:
             continue
-        where = f"{root / layout.MANIFEST}: {r['scene_id']} frame {r['frame']}"
-        spec = specs.get(r["scene_id"], {})
-        planned = {"split": splits[r["scene_id"]], "family": fam_of[r["scene_id"]]}
+        where = f"{root / layout.MANIFEST}: {r.scene_id} frame {r.frame}"
+        spec = specs.get(r.scene_id, {})
+        planned = {"split": splits[r.scene_id], "family": fam_of[r.scene_id]}
         if isinstance(spec, dict) and spec:
             planned |= {k: spec.get(k) for k in ("passes", "implied", "seed")}
+        line = r.to_json()  # compared as JSON with the spec's values (passes a list)
         for key, value in planned.items():
-            if r[key] != value:
-                problems.append(f"{where}: {key} {r[key]!r}, the definition gives {value!r}")
+            if line[key] != value:
+                problems.append(f"{where}: {key} {line[key]!r}, the definition gives {value!r}")
     return problems

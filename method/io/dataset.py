@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dataformat import PASS_CHANNELS, SPLITS, DatasetReader, layout, read_exr
+from dataformat import PASS_CHANNELS, SPLITS, DatasetReader, FrameRecord, layout, read_exr
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["SceneFrames", "list_scenes", "load_scene", "load_swatch", "read_records"]
@@ -48,10 +48,10 @@ class SceneFrames:
     T_world_cam: torch.Tensor
 
 
-def read_records(root: str | os.PathLike) -> list[dict]:
-    """The latest manifest record per (scene_id, frame), sorted, of a sealed dataset (:class:`dataformat.DatasetReader`:
-    an unsealed, half-built or changed dataset raises ``dataformat.UnsealedError`` saying how to resume; a malformed
-    line raises naming file and line)."""
+def read_records(root: str | os.PathLike) -> list[FrameRecord]:
+    """The latest manifest record (:class:`dataformat.FrameRecord`) per (scene_id, frame), sorted, of a sealed
+    dataset (:class:`dataformat.DatasetReader`: an unsealed, half-built or changed dataset raises
+    ``dataformat.UnsealedError`` saying how to resume; a malformed line raises naming file and line)."""
     return DatasetReader(root).records
 
 
@@ -61,9 +61,8 @@ def list_scenes(root: str | os.PathLike, family: str = "room", split: str | None
         raise ValueError(f"split: expected one of {SPLITS} or None, got {split!r}")
     out = set()
     for rec in read_records(root):
-        fam = rec.get("family", rec["scene_id"].split("_")[0])
-        if fam == family and (split is None or rec.get("split") == split):
-            out.add(rec["scene_id"])
+        if rec.family == family and (split is None or rec.split == split):
+            out.add(rec.scene_id)
     return sorted(out)
 
 
@@ -108,10 +107,10 @@ def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu"
         raise ValueError(f"frames: {missing} of {scene_id} are not in the manifest (have {sorted(recs)})")
     if not frames:
         raise ValueError("frames: expected at least one frame")
-    passes = list(recs[frames[0]]["passes"])
+    passes = list(recs[frames[0]].passes)
     for f in frames:
-        if list(recs[f]["passes"]) != passes:
-            raise ValueError(f"{scene_id}: frame {f} has passes {recs[f]['passes']}, frame {frames[0]} {passes}")
+        if list(recs[f].passes) != passes:
+            raise ValueError(f"{scene_id}: frame {f} has passes {list(recs[f].passes)}, frame {frames[0]} {passes}")
     if "rgb" not in passes or "depth" not in passes:
         raise ValueError(f"{scene_id}: passes {passes} lack rgb/depth; flat swatches load with load_swatch")
     cams_path = root / layout.cameras_file(scene_id)
@@ -134,9 +133,9 @@ def load_scene(root: str | os.PathLike, scene_id: str, frames=None, device="cpu"
     try:
         rgbd = RGBDImages(tens["rgb"], tens["depth"], K4[None, None].to(**cast), poses[None].to(**cast), feats)
     except ValueError as e:
-        raise ValueError(f"{root / 'scenes' / scene_id}: {e}") from e
-    return SceneFrames(scene_id, recs[frames[0]].get("split", ""), tuple(frames), rgbd, tens,
-                       dict(recs[frames[0]].get("implied", {})), K.to(**cast), poses.to(**cast))
+        raise ValueError(f"{root / layout.scene_dir(scene_id)}: {e}") from e
+    return SceneFrames(scene_id, recs[frames[0]].split, tuple(frames), rgbd, tens,
+                       dict(recs[frames[0]].implied), K.to(**cast), poses.to(**cast))
 
 
 def load_swatch(root: str | os.PathLike, scene_id: str, device="cpu", dtype=torch.float32) -> dict[str, torch.Tensor]:
@@ -149,5 +148,5 @@ def load_swatch(root: str | os.PathLike, scene_id: str, device="cpu", dtype=torc
     if rec is None:
         raise ValueError(f"scene_id: {scene_id!r} has no frame 0 in {Path(root) / layout.MANIFEST}")
     reader.scene_spec(scene_id)
-    maps = _read_passes(reader.frame_path(rec), list(rec["passes"]))
+    maps = _read_passes(reader.frame_path(rec), list(rec.passes))
     return {p: torch.from_numpy(a).permute(2, 0, 1).to(device=device, dtype=dtype) for p, a in maps.items()}

@@ -39,7 +39,7 @@ import numpy as np
 import torch
 import torch.utils.data
 
-from dataformat import MAP_NAMES, PASS_CHANNELS, SPLITS, DatasetReader, read_exr
+from dataformat import MAP_NAMES, PASS_CHANNELS, SPLITS, DatasetReader, FrameRecord, read_exr
 from method.structures.rgbdimages import RGBDImages
 
 __all__ = ["FrameDataset", "SequenceDataset", "SwatchDataset", "collate_rgbd"]
@@ -55,27 +55,27 @@ def _splits(split: str | Sequence[str] | None) -> tuple[str, ...]:
     return out
 
 
-def _select(reader: DatasetReader, family: str, split, scenes) -> list[dict[str, Any]]:
+def _select(reader: DatasetReader, family: str, split, scenes) -> list[FrameRecord]:
     """The records of ``family`` in ``split`` (and ``scenes``), sorted by (scene_id, frame); each scene's scene.json
     checked to be the sealed one its frames were rendered from (no mixed dataset)."""
     splits = _splits(split)
-    recs = [r for r in reader.records if r["family"] == family and r["split"] in splits]
+    recs = [r for r in reader.records if r.family == family and r.split in splits]
     if scenes is not None:
-        unknown = sorted(set(scenes) - {r["scene_id"] for r in reader.records if r["family"] == family})
+        unknown = sorted(set(scenes) - {r.scene_id for r in reader.records if r.family == family})
         if unknown:
             raise ValueError(f"scenes: {unknown} are not {family} scenes of {reader.root}")
-        recs = [r for r in recs if r["scene_id"] in set(scenes)]
+        recs = [r for r in recs if r.scene_id in set(scenes)]
     if not recs:
         raise ValueError(f"{reader.root}: no {family} frames in the splits {list(splits)}"
                          + (f" of the scenes {list(scenes)}" if scenes is not None else ""))
-    for sid in dict.fromkeys(r["scene_id"] for r in recs):
+    for sid in dict.fromkeys(r.scene_id for r in recs):
         reader.scene_spec(sid)
     return recs
 
 
-def _check_passes(recs: list[dict[str, Any]], passes: Sequence[str] | None, where: Path) -> tuple[str, ...]:
+def _check_passes(recs: list[FrameRecord], passes: Sequence[str] | None, where: Path) -> tuple[str, ...]:
     """The passes asked for (in channel order), each present in every record; None: those every record has."""
-    have = [set(r["passes"]) for r in recs]
+    have = [set(r.passes) for r in recs]
     if passes is None:
         common = set.intersection(*have)
         return tuple(p for p in PASS_CHANNELS if p in common)
@@ -83,10 +83,10 @@ def _check_passes(recs: list[dict[str, Any]], passes: Sequence[str] | None, wher
     if unknown:
         raise ValueError(f"passes: unknown {unknown}; known: {list(PASS_CHANNELS)}")
     for p in passes:
-        lacking = [r for r in recs if p not in r["passes"]]
+        lacking = [r for r in recs if p not in r.passes]
         if lacking:
-            implied = sorted({repr(r.get("implied", {}).get(p)) for r in lacking})
-            names = ", ".join(f"{r['scene_id']}:{r['frame']}" for r in lacking[:5])
+            implied = sorted({repr(r.implied.get(p)) for r in lacking})
+            names = ", ".join(f"{r.scene_id}:{r.frame}" for r in lacking[:5])
             raise ValueError(f"{where}: pass {p!r} is left out of {len(lacking)} frame(s) ({names}"
                              f"{', …' if len(lacking) > 5 else ''}; implied value {', '.join(implied)}); "
                              "ask only for passes the frames have (nothing is fabricated)")
@@ -119,8 +119,8 @@ class FrameDataset(torch.utils.data.Dataset):
         dtype: of the pass tensors (``K`` and ``T_world_cam`` are float64, as in cameras.json).
 
     Item: ``{"scene_id": str, "split": str, "frame": int, <pass>: (H, W, C) tensor, ...}`` plus, for rooms,
-    ``"K"`` (3, 3) and ``"T_world_cam"`` (4, 4). ``dataset.records[i]`` is item i's manifest record (its
-    ``implied`` values included).
+    ``"K"`` (3, 3) and ``"T_world_cam"`` (4, 4). ``dataset.records[i]`` is item i's manifest record (a
+    :class:`dataformat.FrameRecord`, its ``implied`` values included).
     """
 
     def __init__(self, root: str | os.PathLike, *, family: str = "room", split: str | Sequence[str] | None = None,
@@ -137,7 +137,7 @@ class FrameDataset(torch.utils.data.Dataset):
         self._paths = [reader.frame_path(r) for r in self.records]
         self._cameras: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         if family == "room":
-            for sid in dict.fromkeys(r["scene_id"] for r in self.records):
+            for sid in dict.fromkeys(r.scene_id for r in self.records):
                 cams = reader.cameras(sid)
                 self._cameras[sid] = (cams.K, cams.T_world_cam)
 
@@ -146,12 +146,12 @@ class FrameDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         r = self.records[i]
-        item: dict[str, Any] = {"scene_id": r["scene_id"], "split": r["split"], "frame": int(r["frame"])}
+        item: dict[str, Any] = {"scene_id": r.scene_id, "split": r.split, "frame": r.frame}
         item.update(_read_frame(self._paths[i], self.passes, self.dtype))
         if self.family == "room":
-            K, T = self._cameras[r["scene_id"]]
+            K, T = self._cameras[r.scene_id]
             item["K"] = torch.from_numpy(K.copy())
-            item["T_world_cam"] = torch.from_numpy(T[int(r["frame"])].copy())
+            item["T_world_cam"] = torch.from_numpy(T[r.frame].copy())
         return item
 
 
@@ -190,19 +190,19 @@ class SequenceDataset(torch.utils.data.Dataset):
         self.passes = _check_passes(recs, ("rgb", "depth", *self.features), self.root)
         self.dtype = dtype
         stride = seqlen * (dilation + 1) if stride is None else stride
-        by_scene: dict[str, list[dict[str, Any]]] = {}
+        by_scene: dict[str, list[FrameRecord]] = {}
         for r in recs:
-            by_scene.setdefault(r["scene_id"], []).append(r)
+            by_scene.setdefault(r.scene_id, []).append(r)
         self.windows: list[tuple[str, tuple[int, ...]]] = []
         self._paths: dict[tuple[str, int], Path] = {}
         self._cameras: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         span = (seqlen - 1) * (dilation + 1)
         for sid, rs in by_scene.items():
-            frames = [int(r["frame"]) for r in rs]  # sorted: the reader's records are
+            frames = [r.frame for r in rs]  # sorted: the reader's records are
             for start in range(0, len(frames) - span, stride):
                 self.windows.append((sid, tuple(frames[start:start + span + 1:dilation + 1])))
             for r in rs:
-                self._paths[(sid, int(r["frame"]))] = reader.frame_path(r)
+                self._paths[(sid, r.frame)] = reader.frame_path(r)
             cams = reader.cameras(sid)
             self._cameras[sid] = (cams.K, cams.T_world_cam)
         if not self.windows:
@@ -267,7 +267,7 @@ class SwatchDataset(torch.utils.data.Dataset):
             raise ValueError(f"views: expected >= 0, got {views}")
         reader = DatasetReader(root)
         self.root = reader.root
-        self.records = [r for r in _select(reader, "flat", split, scenes) if int(r["frame"]) == 0]
+        self.records = [r for r in _select(reader, "flat", split, scenes) if r.frame == 0]
         _check_passes(self.records, MAP_NAMES, self.root)
         self.views, self.seed, self.dtype = views, seed, dtype
         self.config = CaptureConfig() if config is None else config
@@ -278,7 +278,7 @@ class SwatchDataset(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         maps = {p: a.permute(2, 0, 1) for p, a in _read_frame(self._paths[i], MAP_NAMES, self.dtype).items()}
-        item: dict[str, Any] = {"scene_id": self.records[i]["scene_id"], **maps}  # (C, H, W) each
+        item: dict[str, Any] = {"scene_id": self.records[i].scene_id, **maps}  # (C, H, W) each
         if self.views:
             from method.material.capture import capture
             from method.train.flat import swatch_generator

@@ -16,17 +16,17 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 def test_header_camera_reprojects_every_pixel(tiny_dataset):
     records = [r for r in latest_records(read_manifest(tiny_dataset / "manifest.jsonl", strict=True)).values()
-               if r["family"] == "room"]
+               if r.family == "room"]
     assert records
     for r in records:
-        cams = read_cameras(tiny_dataset / "scenes" / r["scene_id"] / "cameras.json")
-        K, T = cams.K, cams.T_world_cam[r["frame"]]
-        depth = read_exr(tiny_dataset / r["file"])["depth.Z"].astype(np.float64)
+        cams = read_cameras(tiny_dataset / "scenes" / r.scene_id / "cameras.json")
+        K, T = cams.K, cams.T_world_cam[r.frame]
+        depth = read_exr(tiny_dataset / r.file)["depth.Z"].astype(np.float64)
         row, col = np.nonzero(depth > 0)
         z = depth[row, col]
         p_cam = np.stack([(col - K[0, 2]) / K[0, 0] * z, (row - K[1, 2]) / K[1, 1] * z, z], -1)  # (M, 3)
         p_world = p_cam @ T[:3, :3].T + T[:3, 3]
-        _, attrs = read_exr_header(tiny_dataset / r["file"])
+        _, attrs = read_exr_header(tiny_dataset / r.file)
         hom = np.concatenate([p_world, np.ones((len(z), 1))], -1)  # (M, 4) row vectors
         ndc = hom @ attrs["worldToNDC"].astype(np.float64)
         u, v = ndc[:, 0] / ndc[:, 3], ndc[:, 1] / ndc[:, 3]

@@ -32,25 +32,25 @@ def check_against_dataset(root: Path, out: Path, cache: Path) -> int:
     """Every frame of the manifest is one row of its family's config, in its split, with equal values."""
     records = latest_records(read_manifest(root / "manifest.jsonl", strict=True))
     seen = 0
-    for family in sorted({r["family"] for r in records.values()}):
+    for family in sorted({r.family for r in records.values()}):
         dd = load(out, family, cache)
-        want_splits = {r["split"] for r in records.values() if r["family"] == family}
+        want_splits = {r.split for r in records.values() if r.family == family}
         assert set(dd) == want_splits
         for split, ds in dd.items():
             keys = [(s, int(f)) for s, f in zip(ds["scene_id"], ds["frame"])]
-            assert sorted(keys) == sorted(k for k, r in records.items() if r["family"] == family and
-                                          r["split"] == split)
+            assert sorted(keys) == sorted(k for k, r in records.items() if r.family == family and
+                                          r.split == split)
             as_np, as_py = ds.with_format("numpy"), ds
             for i, key in enumerate(keys):
                 rec = records[key]
                 row, py = as_np[i], as_py[i]
-                assert py["split"] == split and list(py["passes"]) == rec["passes"]
-                assert json.loads(py["implied"]) == rec["implied"]
-                ch = exr_channels_oiio(root / rec["file"])
+                assert py["split"] == split and list(py["passes"]) == list(rec.passes)
+                assert json.loads(py["implied"]) == rec.implied
+                ch = exr_channels_oiio(root / rec.file)
                 for p in PASS_CHANNELS:
                     if p not in ds.features:
-                        assert not any(p in r["passes"] for r in records.values() if r["family"] == family)
-                    elif p in rec["passes"]:
+                        assert not any(p in r.passes for r in records.values() if r.family == family)
+                    elif p in rec.passes:
                         got = row[p]
                         assert got.dtype == np.float32
                         assert np.array_equal(got, expected_pass(ch, p)), (key, p)  # bit for bit

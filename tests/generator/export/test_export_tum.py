@@ -43,19 +43,19 @@ def read_png_oiio(path: Path) -> tuple[np.ndarray, str]:
 
 def check_scene(root: Path, folder: Path, sid: str, fps: float) -> None:
     records = sorted((r for r in latest_records(read_manifest(root / "manifest.jsonl", strict=True)).values()
-                      if r["scene_id"] == sid), key=lambda r: r["frame"])
+                      if r.scene_id == sid), key=lambda r: r.frame)
     cams = read_cameras(root / "scenes" / sid / "cameras.json")
     fx, fy, cx, cy, w, h = np.loadtxt(folder / "intrinsics.txt")
     assert (fx, fy, cx, cy) == (cams.K[0, 0], cams.K[1, 1], cams.K[0, 2], cams.K[1, 2]) and (w, h) == (cams.width,
                                                                                                        cams.height)
     seq = load_tum(folder, intrinsics=(fx, fy, cx, cy), max_dt=0.1 / fps, dtype=torch.float64)
     assert len(seq.files) == len(records)
-    assert np.allclose(seq.timestamps, [r["frame"] / fps for r in records], atol=1e-6)
-    frames = [r["frame"] for r in records]
+    assert np.allclose(seq.timestamps, [r.frame / fps for r in records], atol=1e-6)
+    frames = [r.frame for r in records]
     assert np.allclose(seq.T_world_cam.numpy(), cams.T_world_cam[frames], atol=1e-9)
     assert np.array_equal(seq.K.numpy(), cams.K)
     for i, r in enumerate(records):
-        ch = read_exr(root / r["file"])
+        ch = read_exr(root / r.file)
         depth = ch["depth.Z"].astype(np.float64)
         got = seq.rgbd.depth[0, i, ..., 0].numpy()
         fits = (depth > 0) & (np.rint(depth * 5000) <= 65535)  # 16 bits after rounding: d < 13.1071 m
@@ -63,9 +63,9 @@ def check_scene(root: Path, folder: Path, sid: str, fps: float) -> None:
         assert np.all(got[~fits] == 0)
         rgb = np.stack([ch[c] for c in "RGB"], -1)
         assert np.array_equal(np.rint(seq.rgbd.rgb[0, i].numpy() * 255).astype(np.uint8), srgb_reference(rgb))
-        png, fmt = read_png_oiio(folder / "depth" / f"{r['frame']:06d}.png")
+        png, fmt = read_png_oiio(folder / "depth" / f"{r.frame:06d}.png")
         assert fmt == "uint16" and png.shape[-1] == 1
-        png, fmt = read_png_oiio(folder / "rgb" / f"{r['frame']:06d}.png")
+        png, fmt = read_png_oiio(folder / "rgb" / f"{r.frame:06d}.png")
         assert fmt == "uint8" and png.shape[-1] == 3
 
 
@@ -115,7 +115,7 @@ def test_tiny_dataset_round_trip(tiny_dataset, tmp_path):
     res = subprocess.run([sys.executable, "-m", "generator", "export", "tum", str(tiny_dataset), "--out",
                           str(tmp_path / "tum"), "--no-progress"], capture_output=True, text=True, cwd=REPO)
     assert res.returncode == 0, res.stderr
-    rooms = sorted({r["scene_id"] for r in read_manifest(tiny_dataset / "manifest.jsonl") if r["family"] == "room"})
+    rooms = sorted({r.scene_id for r in read_manifest(tiny_dataset / "manifest.jsonl") if r.family == "room"})
     assert rooms
     for sid in rooms:
         cam = json.loads((tiny_dataset / "scenes" / sid / "scene.json").read_text())["camera"]
@@ -229,9 +229,9 @@ def test_orbslam3_reads_every_frame_and_its_settings(tmp_path):
     root, out = _exported(tmp_path)
     for sid, fps in (("room_0000", 30), ("room_0001", 15)):
         folder = out / sid
-        records = sorted((r for r in read_manifest(root / "manifest.jsonl") if r["scene_id"] == sid),
-                         key=lambda r: r["frame"])
-        want = [f"{r['frame']:06d}.png" for r in records]
+        records = sorted((r for r in read_manifest(root / "manifest.jsonl") if r.scene_id == sid),
+                         key=lambda r: r.frame)
+        want = [f"{r.frame:06d}.png" for r in records]
         t, rgb = _orbslam_mono_load_images(folder / "rgb.txt")
         assert rgb == [f"rgb/{n}" for n in want] and t[0] == 0.0  # frame 0 is not eaten by the header skip
         t2, rgb2, depth = _orbslam_rgbd_load_images(folder / "associations.txt")
@@ -250,7 +250,7 @@ def test_orbslam3_reads_every_frame_and_its_settings(tmp_path):
         assert settings["Camera.fps"][1] == fps and settings["Camera.RGB"][1] == 1  # our PNGs are RGB
         assert settings["RGBD.DepthMapFactor"][1] == 5000.0 == settings["DepthMapFactor"][1]
         # Tracking: imDepth.convertTo(CV_32F, 1 / DepthMapFactor) gives metres
-        z = read_exr(root / records[0]["file"])["depth.Z"]
+        z = read_exr(root / records[0].file)["depth.Z"]
         png, _ = read_png_oiio(folder / depth[0])
         fits = (z > 0) & (z < 13.107)
         assert np.abs(png[..., 0][fits] / settings["RGBD.DepthMapFactor"][1] - z[fits]).max() <= 1e-4 + 1e-7

@@ -40,15 +40,15 @@ def check_samples(root: Path, out: Path) -> int:
     for (sid, f), rec in records.items():
         s = samples[f"{sid}_{f:06d}"]
         meta = s["json"]
-        assert (meta["scene_id"], meta["frame"], meta["passes"], meta["implied"]) == (sid, f, rec["passes"],
-                                                                                      rec["implied"])
-        ch = exr_channels_oiio(root / rec["file"])
+        assert (meta["scene_id"], meta["frame"], meta["passes"], meta["implied"]) == (sid, f, list(rec.passes),
+                                                                                      rec.implied)
+        ch = exr_channels_oiio(root / rec.file)
         for p in PASS_CHANNELS:
-            if p in rec["passes"]:
+            if p in rec.passes:
                 assert s[f"{p}.npy"].dtype == np.float32 and np.array_equal(s[f"{p}.npy"], expected_pass(ch, p))
             else:
                 assert f"{p}.npy" not in s
-        if rec["family"] == "room":
+        if rec.family == "room":
             cams = read_cameras(root / "scenes" / sid / "cameras.json")
             assert np.array_equal(s["k.npy"], cams.K) and np.array_equal(s["t_world_cam.npy"], cams.T_world_cam[f])
         else:

@@ -10,6 +10,7 @@ generator/render/blender/materials.py sets.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections import defaultdict
 from importlib import metadata
@@ -19,6 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
+from dataformat import FrameRecord
 from generator.pipeline.card import (
     _DISTRIBUTION_TEXT,
     BEAUTY_DISTRIBUTION,
@@ -146,10 +148,10 @@ def test_card_follows_the_records():
     }
 
     def rec(sid, split, frame):
-        return {"scene_id": sid, "family": "room", "split": split, "frame": frame,
-                "file": f"scenes/{sid}/frames/{frame:06d}.exr",
-                "bytes": 100, "seconds": {"beauty": 1.0, "labels": 0.5}, "passes": ["rgb", "depth"],
-                "ranges": {"rgb": [0.0, 2.0], "depth": [0.0, 5.0]}}
+        return FrameRecord(scene_id=sid, family="room", split=split, frame=frame,
+                           file=f"scenes/{sid}/frames/{frame:06d}.exr", sha256="0" * 64,
+                           bytes=100, seconds={"beauty": 1.0, "labels": 0.5}, passes=("rgb", "depth"), implied={},
+                           seed=0, ranges={"rgb": [0.0, 2.0], "depth": [0.0, 5.0]})
 
     records = [rec("room_0000", "train", 0), rec("room_0000", "train", 1), rec("room_0001", "test", 0)]
     head, body = split_card(render_card(info, records))
@@ -157,7 +159,7 @@ def test_card_follows_the_records():
     rows = table_after(body, "| family | split | scenes | frames | bytes | render_seconds |")
     assert rows == [["room", "train", "1", "2", "200", "3"], ["room", "test", "1", "1", "100", "1.5"]]
     assert "| ior | [1.5] |" in body
-    records[2]["split"] = "val"
+    records[2] = dataclasses.replace(records[2], split="val")
     head, body = split_card(render_card(info, records))
     assert table_after(body, "| family | split | scenes | frames | bytes | render_seconds |")[1][:2] == ["room", "val"]
     files = {"room": {"train": ["data/room/train-*.parquet"], "val": ["data/room/val-*.parquet"]}}

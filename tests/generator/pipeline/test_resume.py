@@ -78,14 +78,14 @@ def test_kill_9_then_resume(tmp_path):
         if not f.name.startswith("."):
             assert read_exr(f)["depth.Z"].shape == (24, 32)
     assert not (out / "SHA256SUMS").exists()  # an interrupted build is never sealed
-    mtimes = {r["file"]: (out / r["file"]).stat().st_mtime_ns for r in done}
+    mtimes = {r.file: (out / r.file).stat().st_mtime_ns for r in done}
 
     res = subprocess.run(_build_cmd(definition, out), cwd=REPO, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert f"{len(done)} already done" in res.stdout
     for file, t in mtimes.items():  # frames finished before the kill were not rendered again
         assert (out / file).stat().st_mtime_ns == t
-    assert sorted(r["frame"] for r in manifest.read_manifest(out / "manifest.jsonl")) == [0, 1, 2, 3]
+    assert sorted(r.frame for r in manifest.read_manifest(out / "manifest.jsonl")) == [0, 1, 2, 3]
     leftovers = [p for p in out.rglob("*") if p.name.startswith(".")]
     assert leftovers == []
     v = subprocess.run([sys.executable, "-m", "generator", "verify", str(out)], cwd=REPO, capture_output=True,
@@ -160,7 +160,7 @@ def test_kill_9_mid_write_leaves_a_whole_version(tmp_path, kind):
             whole = target.read_bytes()
             torn += not whole.endswith(b"\n")
             good = manifest.read_manifest(target)
-            assert good and all(r["file"] == "x" * 4000 for r in good)
+            assert good and all(r.file == "x" * 4000 for r in good)
             manifest.repair_manifest(target)
             assert len(manifest.read_manifest(target, strict=True)) == len(good)
         torn += bool(temps)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from dataformat import PASS_CHANNELS, UnsealedError
+from dataformat import PASS_CHANNELS, DatasetReader, FrameRecord, UnsealedError
 from dataformat.exr import write_exr
 from dataformat.seal import seal
 from method.geometry.projection import project_points, unproject_depth
@@ -115,3 +115,13 @@ def test_tiny_dataset_views_agree(tiny_dataset):
     ok = (d1.reshape(-1) > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < d0.shape[1]) & (uv[:, 1] >= 0) & (uv[:, 1] < d0.shape[0])
     dz = (d0[uv[ok, 1], uv[ok, 0], 0] - p0[ok, 2]).abs()
     assert ok.sum() > 0.3 * ok.numel() and dz.median() < 0.01 * d0[d0 > 0].median()
+
+
+def test_reader_hands_out_frame_records(dataset):
+    reader = DatasetReader(dataset)
+    assert all(isinstance(r, FrameRecord) for r in reader.records)
+    assert [r.key for r in reader.records] == [("flat_0000", 0), ("room_0000", 0), ("room_0000", 1),
+                                              ("room_0001", 0), ("room_0001", 1)]
+    assert reader.scene_records("room_0001")[1].implied == {"ior": 1.5, "emitter": 0.0}
+    with pytest.raises(TypeError, match=r"FrameRecord\['family'\]: a record is not a dict; read the field as \.family"):
+        reader.records[0]["family"]

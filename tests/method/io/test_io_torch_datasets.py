@@ -49,7 +49,7 @@ class TestFrameDataset:
     def test_items_equal_the_exrs(self, hand):
         ds = FrameDataset(hand)
         assert ds.passes == ROOM_COMMON  # those every selected frame has
-        assert [(r["scene_id"], r["frame"]) for r in ds.records] == [("room_0000", 0), ("room_0000", 1),
+        assert [r.key for r in ds.records] == [("room_0000", 0), ("room_0000", 1),
                                                                       ("room_0000", 2), ("room_0001", 0),
                                                                       ("room_0001", 1)]
         for i in range(len(ds)):
