@@ -202,7 +202,7 @@ class RenderTrack(ReportFromItems):
         done = out / "runs" / f"{run_id}.json"
         if done.is_file():
             return json.loads(done.read_text())
-        sdir = out / "scenes" / run_id
+        sdir = out / layout.scene_dir(run_id)
         sdir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(sdir / layout.SCENE_JSON, _spec_json(defn, 0, w, h, s, dn, spec_frames))
         cmd = [sys.executable, "-m", "generator.pipeline.worker", str(sdir), "--frames", *map(str, range(frames)),
@@ -238,7 +238,7 @@ class RenderTrack(ReportFromItems):
                 if done.is_file():
                     rows += json.loads(done.read_text())
                     continue
-                sdir = out / "scenes" / f"planning_{arm}_{rep}"
+                sdir = out / layout.scene_dir(f"planning_{arm}_{rep}")
                 sdir.mkdir(parents=True, exist_ok=True)
                 atomic_write_text(sdir / layout.SCENE_JSON, spec_json)
                 force = [] if arm == "planned" else ["--force-passes", *passes]

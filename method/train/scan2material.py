@@ -41,6 +41,7 @@ from typing import Any
 
 import torch
 
+from dataformat import layout
 from method.nets.scan2material import POINT_MAPS, Scan2Material, Scan2MaterialConfig, Scan2MaterialOutput
 
 S2M_LOSSES = ("l1", "reflection", "disentangled", "integrated")
@@ -144,7 +145,7 @@ def load_sequences(root: str | Path, scene_ids: list[str], stride: int = 1) -> l
         s = load_scene(root, sid)
         material = {k: s.passes[k] for k in POINT_MAPS if k in s.passes}
         if not material:
-            raise ValueError(f"{root}/scenes/{sid}: no material pass among {list(POINT_MAPS)}")
+            raise ValueError(f"{root}/{layout.scene_dir(sid)}: no material pass among {list(POINT_MAPS)}")
         labels = {k: s.passes[k] for k in LABEL_PASSES if k in s.passes}
         out.append(subsample(Sequence(sid, s.rgbd.rgb, s.rgbd.depth, s.K, s.T_world_cam, material, labels), stride))
     return out
