@@ -39,6 +39,9 @@ __all__ = ["PublishError", "publish", "table_slug"]
 
 MARK = "provenance.json"
 """The file that marks a folder as made by :func:`publish` (and holds how its numbers were made)."""
+MACHINE_PATH = re.compile(r"(?<![\w.~])/(?:home|work|tmp|root|Users|mnt|scratch|data|var)/[^\s|`)]*")
+"""An absolute path under a machine's folders: the published README speaks to users (provenance.json keeps the
+paths the run used)."""
 _IMAGE = re.compile(r"!\[([^\]]*)\]\([^)\s]*\)")
 
 
@@ -82,6 +85,27 @@ def _provenance(run: dict, dataset: str, profile: str, checkout_version: str | N
         **{k: run.get(k) for k in ("command", "started", "dataset", "dataset_fingerprint", "machine", "versions",
                                    "seeds")},
     }
+
+
+def public_text(md: str, run: dict, results_dir: Path) -> str:
+    """``md`` as a user reads it: the run's dataset folder written ``data/<name>``, its results folder
+    ``results/<dataset>``, the dataset's generator version (a commit) left to provenance.json; raises
+    :class:`PublishError` naming any other machine path that would remain (:data:`MACHINE_PATH`)."""
+    settings = run.get("settings", {})
+    subs = {}
+    for key, public in (("dataset_dir", "data/{}"), ("out_dir", "results/{}")):
+        if settings.get(key):
+            p = Path(settings[key])
+            subs[str(p)] = subs[str(p.resolve())] = public.format(p.name)
+    subs.setdefault(str(results_dir.resolve()), f"results/{results_dir.name}")
+    for old in sorted(subs, key=len, reverse=True):  # longest first: a folder inside another is replaced whole
+        md = md.replace(old, subs[old])
+    md = re.sub(r"^\| dataset generator_version \|[^\n]*$", "| dataset generator_version | in provenance.json |",
+                md, flags=re.M)
+    left = sorted(set(MACHINE_PATH.findall(md)))
+    if left:
+        raise PublishError(f"{results_dir}: the published README would name machine paths {left[:3]}")
+    return md
 
 
 def _write_tables(results_dir: Path, run: dict, dest: Path, registry) -> None:
@@ -132,6 +156,7 @@ def publish(results_dir: Path, out: Path, profile: str, *, registry=None, checko
         if problems:
             raise PublishError(f"{results_dir}: " + "; ".join(problems))
         md = _IMAGE.sub(lambda m: f"_(figure: {m.group(1)}; `make benchmark` draws it under results/{dataset}/)_", md)
+        md = public_text(md, run, results_dir)
         head = (f"# Benchmark results: {dataset}, profile {profile}\n\n"
                 f"Made by `make benchmark DATASET={dataset} PROFILE={profile}` on a committed, clean tree and copied "
                 "here by `make publish` (`python -m bench.publish`); every number comes from the CSVs beside this "

@@ -94,3 +94,24 @@ def test_refusals_name_the_reason(results, tmp_path, monkeypatch, capsys):
         publish(results, dest, "quick", registry=REG)
     assert main([str(results), "--profile", "quick", "--out", str(dest)]) == 1
     assert "refusing to publish" in capsys.readouterr().err and not dest.exists()
+
+
+def test_the_readme_names_no_machine_path(results, tmp_path):
+    """The run's folders (absolute, under tmp here) appear as data/<name> and results/<dataset>; a commit of the
+    dataset's generator is left to provenance.json."""
+    run_json = json.loads((results / "run.json").read_text())
+    assert str(tmp_path) in run_json["command"] + run_json["settings"]["dataset_dir"]  # what the run recorded
+    dest = publish(results, tmp_path / "docs" / "results" / "tiny-quick", "quick", registry=REG)
+    md = (dest / "README.md").read_text()
+    assert str(tmp_path) not in md and "| dataset_dir | data/tiny |" in md
+    assert json.loads((dest / MARK).read_text())["command"] == run_json["command"]  # provenance keeps it
+
+
+def test_a_machine_path_left_in_a_table_is_refused(results, tmp_path):
+    summary = results / "items" / "summary.csv"
+    df = pd.read_csv(summary)
+    df.loc[0, "loss"] = "/home/me/checkpoints/L1"
+    df.to_csv(summary, index=False)
+    with pytest.raises(PublishError, match=r"machine paths \['/home/me/checkpoints/L1'\]"):
+        publish(results, tmp_path / "pub" / "tiny-quick", "quick", registry=REG)
+    assert not (tmp_path / "pub" / "tiny-quick").exists()
