@@ -37,6 +37,10 @@ TARGETS = "geometry/targets"
 STEPS = "loss_estimators/cost_per_training_step"
 CLAIMS = "materials/claims_paired_over_seeds_swatches"
 THESIS = "materials/thesis_table_1_4_5_1"
+S2M_RUN = "scan-paper"
+"""The published run beside PUBLISHED that the Scan2Material row reads (the `paper` profile on the `scan` set:
+held-out rooms; the default dataset's six rooms are a smoke run)."""
+S2M_TARGET = "scan2material/target_the_best_fused_row"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +51,8 @@ class Source:
     where: dict
     pick: str | None = None
     """None: exactly one row must match; "max <column>": the matching row with the largest value there."""
+    run: str | None = None
+    """Another published run, the folder of that name beside the headline's (None: the headline's own)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,10 +89,10 @@ HEADLINE = (
                                "method": "ours_icp"}, pick="max ratio")},
         "{r[measured]} ({r[sequence]})", "Open3D multi-scale ICP: {r[reference]}",
         "≤ 1.25× Open3D's on {r[n_met]} of {r[n]} rooms"),
-    Row("Is L_IR cheap? (cost of a training step, × L_R with 9 renders)", {"r": Source(STEPS, {"loss": "L_IR"})},
-        "{r[ratio_to_lr9]}×", "target: ≤ {r[target_ratio]}×", "target met: {r[meets_target]}"),
-    Row("Is L_DR no dearer than L_R? (same)", {"r": Source(STEPS, {"loss": "L_DR"})},
-        "{r[ratio_to_lr9]}×", "target: ≤ {r[target_ratio]}×", "target met: {r[meets_target]}"),
+    Row("Are L_IR and L_DR cheap? (cost of a training step, × L_R with 9 renders)",
+        {"i": Source(STEPS, {"loss": "L_IR"}), "d": Source(STEPS, {"loss": "L_DR"})},
+        "L_IR {i[ratio_to_lr9]}×, L_DR {d[ratio_to_lr9]}×", "targets: ≤ {i[target_ratio]}×, ≤ {d[target_ratio]}×",
+        "met: {i[meets_target]}, {d[meets_target]}"),
     Row("Does L_DR beat L_R on flat swatches? (mean SSIM, paired difference, 95 % interval)",
         {"c": Source(CLAIMS, {"claim": "flat: L_DR > L_R (mean)"}), "a": Source(THESIS, {"loss": "L_DR"}),
          "b": Source(THESIS, {"loss": "L_R"})},
@@ -95,6 +101,11 @@ HEADLINE = (
         {"c": Source(CLAIMS, {"claim": "flat: L_IR > L_R (specular)"}), "a": Source(THESIS, {"loss": "L_IR"}),
          "b": Source(THESIS, {"loss": "L_R"})},
         "{c[diff]} [{c[ci95_low]}, {c[ci95_high]}]", "thesis: {a[specular]} vs {b[specular]}", "{c[verdict]}"),
+    Row("Does Scan2Material beat its baselines on rooms it never saw? (mean SSIM, best fused row − no fusion, same)",
+        {"a": Source(S2M_TARGET, {"target": "best fused row > no fusion"}, run=S2M_RUN),
+         "b": Source(S2M_TARGET, {"target": "best fused row > train_mean"}, run=S2M_RUN)},
+        "{a[diff]} [{a[ci95_low]}, {a[ci95_high]}]",
+        "− train_mean: {b[diff]} [{b[ci95_low]}, {b[ci95_high]}]", "{a[verdict]}; vs train_mean {b[verdict]}"),
 )
 """The questions the benchmark answers, one row each (at most 10: the full tables are a link away)."""
 
@@ -134,7 +145,7 @@ def _cells(row, group) -> dict[str, str]:
 
 
 def _select(published: Path, src: Source, question: str) -> dict[str, str]:
-    df = _read(published, src.table)
+    df = _read(published.parent / src.run if src.run else published, src.table)
     mask = df.index == df.index
     for col, want in src.where.items():
         if col not in df.columns:
@@ -170,11 +181,12 @@ def results_section(published: Path, link: str) -> str:
 
     wall = _read(published, "wall")
     per_track = ", ".join(f"{t} {format_number(w)}" for t, w in zip(wall["track"], wall["wall_s"], strict=True))
+    s2m = f"{link.rsplit('/', 1)[0]}/{S2M_RUN}" if "/" in link else S2M_RUN
     body = f"""
-One run of the `default` profile on 2 CPU cores (`make benchmark`). Every number below is copied
-from [the published tables]({link}/README.md) (`make publish`: every table in full, its CSV, and
-how the run was made); [docs/benchmark.md](docs/benchmark.md) explains each track and how to read
-error against run time.
+One run of the `default` profile on 2 CPU cores (`make benchmark`; the last row: the `paper` profile on
+the `scan` set's held-out rooms, [its tables]({s2m}/README.md)). Every number is copied from
+[the published tables]({link}/README.md) (`make publish`: every table in full, its CSV, and
+how the run was made); [docs/benchmark.md](docs/benchmark.md) explains each track.
 
 {headline(published)}
 Wall seconds per track in that run: {per_track}.

@@ -22,6 +22,7 @@ splice_results = importlib.util.module_from_spec(_spec)
 sys.modules["splice_results"] = splice_results  # dataclasses look their module up while the class is made
 _spec.loader.exec_module(splice_results)
 PUBLISHED = REPO / splice_results.PUBLISHED
+S2M = PUBLISHED.parent / splice_results.S2M_RUN
 TARGETS = Path("tables") / f"{splice_results.TARGETS}.csv"
 
 README = "# Project\n\nIntro.\n\n## Results\n\nOld results, to be replaced.\n\n## Conventions\n\n- metres\n"
@@ -29,6 +30,13 @@ README = "# Project\n\nIntro.\n\n## Results\n\nOld results, to be replaced.\n\n#
 
 def _section(readme_md: str) -> str:
     return readme_md.split("## Results\n", 1)[1].split("\n## ", 1)[0]
+
+
+def _copy(tmp_path: Path) -> Path:
+    """A copy of the published runs the headline reads, side by side as in docs/results/; the headline's own."""
+    shutil.copytree(S2M, tmp_path / S2M.name)
+    shutil.copytree(PUBLISHED, tmp_path / PUBLISHED.name)
+    return tmp_path / PUBLISHED.name
 
 
 def _rows(md: str) -> list[list[str]]:
@@ -41,12 +49,12 @@ def test_committed_readme_is_the_published_headline(capsys):
 
 def test_every_headline_number_is_a_published_number():
     """The measured and anchor cells' numbers appear in the published Markdown tables as printed."""
-    published = (PUBLISHED / "README.md").read_text()
+    published = (PUBLISHED / "README.md").read_text() + (S2M / "README.md").read_text()
     cells = {c for row in _rows(_section((REPO / "README.md").read_text()))[1:] for c in row[1:3]}
     numbers = {n for c in cells for n in re.findall(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e-?\d+)?(?![\w.])", c)}
     assert numbers, "no numbers found in the headline"
     missing = sorted(n for n in numbers if not re.search(rf"\| {re.escape(n)} \|", published))
-    assert not missing, f"headline numbers not in {PUBLISHED / 'README.md'}: {missing}"
+    assert not missing, f"headline numbers not in {PUBLISHED / 'README.md'} or {S2M / 'README.md'}: {missing}"
 
 
 def test_headline_has_one_row_per_question_at_most_ten():
@@ -56,8 +64,7 @@ def test_headline_has_one_row_per_question_at_most_ten():
 
 
 def test_a_changed_cell_changes_the_readme_and_check_notices(tmp_path, capsys):
-    pub = tmp_path / "default-default"
-    shutil.copytree(PUBLISHED, pub)
+    pub = _copy(tmp_path)
     df = pd.read_csv(pub / TARGETS)
     sel = (df.target == "fusion ≥ 5× gradslam's speed") & (df.sequence == "synthetic_240x320") & (df.frames == 32)
     df.loc[sel, "measured"] = 0.0123456
@@ -75,8 +82,7 @@ def test_a_changed_cell_changes_the_readme_and_check_notices(tmp_path, capsys):
 
 
 def test_names_a_missing_table_or_row(tmp_path):
-    pub = tmp_path / "default-default"
-    shutil.copytree(PUBLISHED, pub)
+    pub = _copy(tmp_path)
     df = pd.read_csv(pub / TARGETS)
     df[df.method != "ours_fusion_scaled"].to_csv(pub / TARGETS, index=False)
     with pytest.raises(splice_results.SpliceError, match=r"0 rows where .*ours_fusion_scaled.*smaller"):
@@ -89,8 +95,7 @@ def test_names_a_missing_table_or_row(tmp_path):
 @pytest.mark.parametrize("leak, what", [("room_0005 at 3f9c2ab", "a commit hash"), ("room_0005-dirty", "a build state"),
                                         ("room_0005 /home/me/x", "a machine path")])
 def test_refuses_provenance_in_the_readme(tmp_path, leak, what):
-    pub = tmp_path / "default-default"
-    shutil.copytree(PUBLISHED, pub)
+    pub = _copy(tmp_path)
     df = pd.read_csv(pub / TARGETS)
     df["sequence"] = df["sequence"].replace("room_0005", leak)
     df.to_csv(pub / TARGETS, index=False)
@@ -107,6 +112,20 @@ def test_headline_tables_are_the_names_publish_writes():
     assert splice_results.STEPS == f"loss_estimators/{table_slug(STEP_TITLE)}"
     assert splice_results.CLAIMS == f"materials/{table_slug('Claims (paired over seeds × swatches)')}"
     assert splice_results.THESIS == f"materials/{table_slug('Thesis Table 1 (§4.5.1)')}"
-    for title in ("Targets", "Claims (paired over seeds × swatches)", "Thesis Table 1 (§4.5.1)"):
-        track = "geometry" if title == "Targets" else "materials"
+    s2m_target = "Target: the best fused row"
+    assert splice_results.S2M_TARGET == f"scan2material/{table_slug(s2m_target)}"
+    for track, title in (("geometry", "Targets"), ("materials", "Claims (paired over seeds × swatches)"),
+                         ("materials", "Thesis Table 1 (§4.5.1)"), ("scan2material", s2m_target)):
         assert f'title="{title}"' in (REPO / "bench" / "tracks" / f"{track}.py").read_text(), title
+
+
+def test_a_row_of_another_run_reads_that_run(tmp_path):
+    pub = _copy(tmp_path)
+    target = tmp_path / S2M.name / "tables" / f"{splice_results.S2M_TARGET}.csv"
+    df = pd.read_csv(target)
+    df.loc[df.target == "best fused row > no fusion", "diff"] = 0.0987654
+    df.to_csv(target, index=False)
+    assert "| 0.0988 [" in splice_results.headline(pub)
+    shutil.rmtree(tmp_path / S2M.name)
+    with pytest.raises(splice_results.SpliceError, match=r"target_the_best_fused_row\.csv: missing"):
+        splice_results.headline(pub)
