@@ -6,6 +6,6 @@
 ``generator.pipeline.worker`` is the process loop around it.
 """
 
-from generator.render.base import Channels, OpenScene, Renderer, TagDispatch, frame_seed
+from generator.render.base import Channels, OpenScene, Renderer, frame_seed
 
-__all__ = ["Channels", "OpenScene", "Renderer", "TagDispatch", "frame_seed"]
+__all__ = ["Channels", "OpenScene", "Renderer", "frame_seed"]

@@ -12,7 +12,6 @@ No renderer is imported here: the Blender one is ``generator.render.blender.rend
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from types import TracebackType
 from typing import Protocol
 
@@ -69,46 +68,3 @@ def frame_seed(spec: SceneSpec, frame: int) -> int:
     """Render seed of a frame: the spec's ``render.cycles_seed`` plus the frame index, mod 2³¹ − 1 (the same in
     every process, so a frame re-rendered elsewhere gets the same noise)."""
     return (int(spec.render.cycles_seed) + int(frame)) % (2**31 - 1)
-
-
-class TagDispatch:
-    """One function per value of a spec's string tag (a part's ``shape``, a light's ``type`` …).
-
-    ``@table.register("box")`` adds the function for a tag; ``table(tag, *args)`` calls it, and an unknown
-    tag raises ``ValueError`` naming what was looked up, the tag and the known tags.
-
-    Example:
-        >>> shapes = TagDispatch("part shape")
-        >>> @shapes.register("box")
-        ... def _(dims):
-        ...     return len(dims)
-        >>> shapes("box", (1, 2, 3))
-        3
-        >>> shapes("torus", (1,))
-        Traceback (most recent call last):
-        ...
-        ValueError: unknown part shape 'torus' (expected one of ['box'])
-    """
-
-    def __init__(self, what: str):
-        self.what = what
-        self.table: dict[str, Callable] = {}
-
-    def register(self, tag: str) -> Callable[[Callable], Callable]:
-        def add(fn: Callable) -> Callable:
-            self.table[tag] = fn
-            return fn
-
-        return add
-
-    def __call__(self, tag: str, *args, where: str = ""):
-        fn = self.table.get(tag)
-        if fn is None:
-            prefix = f"{where}: " if where else ""
-            raise ValueError(f"{prefix}unknown {self.what} {tag!r} (expected one of {sorted(self.table)})")
-        return fn(*args)
-
-    def __contains__(self, tag: str) -> bool:
-        return tag in self.table
-
-#: Box pixel-filter width (pixels) of the label render: Cycles' minimum, so the single sample is within

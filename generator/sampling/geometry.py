@@ -12,6 +12,7 @@ import numpy as np
 
 from generator.spec import ObjectSpec, PartSpec
 from generator.spec.base import Mat4
+from generator.spec.shapes import world_aabb
 from generator.svbrdf.materials import _r
 
 __all__ = ["GAP", "object_aabb", "overlap", "part_aabb", "pose_matrix", "rot_z"]
@@ -35,19 +36,8 @@ def rot_z(yaw: float) -> np.ndarray:
 
 
 def part_aabb(part: PartSpec) -> tuple[np.ndarray, np.ndarray]:
-    """World AABB (lo (3,), hi (3,)) of a part (exact for boxes and spheres; cylinders via their bounding box)."""
-    T = np.asarray(part.T_world_part)
-    if part.shape == "sphere":
-        r = part.dims[0]
-        return T[:3, 3] - r, T[:3, 3] + r
-    if part.shape == "box":
-        half = np.asarray(part.dims) / 2
-    elif part.shape == "cylinder":
-        half = np.array([part.dims[0], part.dims[0], part.dims[1] / 2])
-    else:  # plane
-        half = np.array([part.dims[0] / 2, part.dims[1] / 2, 0.0])
-    ext = np.abs(T[:3, :3]) @ half
-    return T[:3, 3] - ext, T[:3, 3] + ext
+    """Exact world AABB (lo (3,), hi (3,)) of a part, any shape (generator.spec.shapes.world_aabb)."""
+    return world_aabb(part.shape, part.dims, part.profile, part.T_world_part)
 
 
 def object_aabb(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,7 @@ import numpy as np
 
 from generator.sampling.geometry import pose_matrix
 from generator.sampling.placement import RoomBuilder
-from generator.spec import LightSpec, SkySpec, WorldSpec
+from generator.spec import AreaLight, LightSpec, SkySpec, SunLight, WorldSpec
 from generator.svbrdf.materials import _r, _rgb
 
 __all__ = ["MIN_SUN_ELEVATION_DEG", "daylight_irradiance", "sample_lights", "sun_position"]
@@ -81,8 +81,7 @@ def _sun_light(sky: SkySpec, sz: float) -> LightSpec:
     x /= np.linalg.norm(x)
     R = np.stack([x, np.cross(z, x), z], axis=1)
     power = sky.strength * daylight_irradiance(e)[1] / math.sin(e)
-    return LightSpec(
-        type="sun",
+    return SunLight(
         T_world_light=pose_matrix(R, (0, 0, sz + 1)),
         size=SUN_ANGLE,
         power=_r(power),
@@ -123,8 +122,7 @@ def _ceiling_light(rng, b: RoomBuilder) -> LightSpec | None:
         pos = np.array([rng.uniform(-sx / 3, sx / 3), rng.uniform(-sy / 3, sy / 3), sz - 0.02])
         lo, hi = pos - [side / 2, side / 2, 0.5], pos + [side / 2, side / 2, 0.02]
         if b.free(lo[None], hi[None], keepout=False):
-            return LightSpec(
-                type="area",
+            return AreaLight(
                 T_world_light=pose_matrix(np.eye(3), pos),
                 size=_r(side),
                 power=_r(rng.uniform(40, 120)),

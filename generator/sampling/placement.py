@@ -135,8 +135,8 @@ class RoomBuilder:
             T = T_world_obj @ p.T
             k = keys[p.role]
             parts.append(
-                PartSpec(
-                    shape=p.shape,
+                PartSpec.of(
+                    p.shape,
                     T_world_part=pose_matrix(T[:3, :3], T[:3, 3]),
                     dims=tuple(_r(d) for d in p.dims),
                     profile=tuple((_r(a), _r(b)) for a, b in p.profile),

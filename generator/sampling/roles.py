@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from generator.sampling.surfaces import SURFACE_RESOLUTION, TEXELS_PER_METRE
-from generator.spec import MaterialSpec, SurfaceSpec
+from generator.spec import MaterialSpec, MetalMaterial, SurfaceSpec
 from generator.svbrdf import sample_material as sample_library
 from generator.svbrdf.materials import WHITE, _r, sample_material
 
@@ -51,9 +51,9 @@ def material_for(rng: np.random.Generator, role: str, *, lit: bool = False) -> M
             return sample_material(rng, "emissive")
         role = "plastic"
     if role == "mirror":
-        return MaterialSpec(kind="metal", base_color=_SILVER, metallic=1.0, roughness=_r(rng.uniform(0.0, 0.02)),
-                            ior=1.5, specular_ior_level=0.5, specular_tint=WHITE, transmission=0.0,
-                            emission_color=(0.0, 0.0, 0.0), emission_strength=0.0, texture=None)
+        return MetalMaterial(base_color=_SILVER, metallic=1.0, roughness=_r(rng.uniform(0.0, 0.02)),
+                             ior=1.5, specular_ior_level=0.5, specular_tint=WHITE, transmission=0.0,
+                             emission_color=(0.0, 0.0, 0.0), emission_strength=0.0, texture=None)
     try:
         family = LIBRARY_FAMILY[role]
     except KeyError:

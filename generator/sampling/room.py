@@ -44,7 +44,7 @@ from generator.sampling.shell import (
     window_item,
 )
 from generator.sampling.surfaces import sample_surface
-from generator.spec import ROOM_TYPES, PartSpec, RoomSceneSpec, RoomSpec
+from generator.spec import ROOM_TYPES, BoxPart, RoomSceneSpec, RoomSpec
 from generator.svbrdf.materials import _r
 
 __all__ = ["AREA", "EXTRAS", "EXTRA_CAP", "LIGHTING", "RECIPES", "sample_room_scene"]
@@ -266,9 +266,9 @@ def _shell(b: RoomBuilder, rng, size, openings) -> None:
     sx, sy, sz = size
     t = WALL_THICKNESS
     floor_mat = sample_surface(rng, "floor")
-    floor_part = PartSpec("box", pose_matrix(np.eye(3), (0, 0, -t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))
+    floor_part = BoxPart(pose_matrix(np.eye(3), (0, 0, -t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))
     b.add("floor", [floor_part], floor_mat, 0)
-    ceiling = PartSpec("box", pose_matrix(np.eye(3), (0, 0, sz + t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))
+    ceiling = BoxPart(pose_matrix(np.eye(3), (0, 0, sz + t / 2)), (_r(sx + 2 * t), _r(sy + 2 * t), t))
     b.add("ceiling", [ceiling], sample_surface(rng, "ceiling"), 0)
     walls = {w: wall_parts(w, size, next((o for o in openings if o.wall == w), None)) for w in WALLS}
     wall_mat = sample_surface(rng, "wall")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from generator.sampling.geometry import pose_matrix
-from generator.spec import OpeningSpec, PartSpec
+from generator.spec import BoxPart, OpeningSpec, PartSpec
 from generator.svbrdf.materials import _r
 
 __all__ = ["WALLS", "WALL_THICKNESS", "sample_openings", "wall_frame", "wall_parts"]
@@ -44,7 +44,7 @@ def wall_parts(wall: str, size, opening: OpeningSpec | None) -> list[PartSpec]:
     def box(u0, u1, v0, v1):
         c = centre_plane + u_axis * (u0 + u1) / 2 + np.array([0, 0, (v0 + v1) / 2])
         ext = np.abs(u_axis) * (u1 - u0) + np.abs(n_in) * t + np.array([0, 0, v1 - v0])
-        return PartSpec(shape="box", T_world_part=pose_matrix(np.eye(3), c), dims=tuple(_r(e) for e in ext))
+        return BoxPart(T_world_part=pose_matrix(np.eye(3), c), dims=tuple(_r(e) for e in ext))
 
     if opening is None:
         return [box(-full / 2, full / 2, 0.0, sz)]

@@ -9,24 +9,52 @@ the sun shines along its local -z, ``size`` = angular diameter (rad), ``power`` 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
-from generator.spec.base import Mat4, Vec3
+from generator.spec.base import Mat4, Validator, Vec3
+from generator.spec.kinds import Kind
 
-__all__ = ["LIGHT_TYPES", "LightSpec", "SkySpec", "WorldSpec"]
-
-LIGHT_TYPES = ("area", "point", "sun")
-"""Light types (Blender's light frame; ``size`` and ``power`` in the module docstring)."""
+__all__ = ["LIGHT_TYPES", "AreaLight", "LightSpec", "PointLight", "SkySpec", "SunLight", "WorldSpec"]
 
 
 @dataclass(frozen=True)
-class LightSpec:
-    type: str
-    """"area" | "point" | "sun"."""
+class LightSpec(Kind, tag_field="type", fields=("T_world_light", "size", "power", "color", "visible"),
+                what="light type"):
+    """A light (Blender's light frame ``T_world_light``): :class:`AreaLight`, :class:`PointLight` or
+    :class:`SunLight`, each with ``size`` and ``power`` in its own meaning, a linear RGB ``color`` and
+    ``visible`` (false: camera rays do not see it, so it is no emitter in the ``emitter`` pass)."""
+
+    type: ClassVar[str]
     T_world_light: Mat4
     size: float
     power: float
     color: Vec3
     visible: bool
+
+    def validate(self, v: Validator) -> None:
+        v.rigid("T_world_light", self.T_world_light)
+        v.check("size", self.size, self.size > 0, "> 0")
+        v.check("power", self.power, self.power > 0, "> 0")
+        v.unit_rgb("color", self.color)
+
+
+@dataclass(frozen=True)
+class AreaLight(LightSpec, tag="area"):
+    """A square of side ``size`` (m) emitting along its local -z, ``power`` in W."""
+
+
+@dataclass(frozen=True)
+class PointLight(LightSpec, tag="point"):
+    """A sphere of radius ``size`` (m), ``power`` in W."""
+
+
+@dataclass(frozen=True)
+class SunLight(LightSpec, tag="sun"):
+    """Parallel light along its local -z: ``size`` = angular diameter (rad), ``power`` = irradiance (W/m^2)."""
+
+
+LIGHT_TYPES = LightSpec.REGISTRY
+"""Light type -> its class (Blender's light frame; ``size`` and ``power`` in the module docstring)."""
 
 
 @dataclass(frozen=True)

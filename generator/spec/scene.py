@@ -41,9 +41,10 @@ from typing import Any
 from generator.decode import decode
 from generator.spec.base import SpecError, Validator
 from generator.spec.camera import CameraSpec
-from generator.spec.lights import LIGHT_TYPES, LightSpec, WorldSpec
-from generator.spec.materials import MaterialSpec, SurfaceSpec, validate_library_material, validate_material
-from generator.spec.objects import ObjectSpec, validate_part
+from generator.spec.kinds import to_plain
+from generator.spec.lights import LightSpec, WorldSpec
+from generator.spec.materials import MaterialSpec, SurfaceSpec, validate_library_material
+from generator.spec.objects import ObjectSpec
 from generator.spec.passes import plan_passes
 from generator.spec.room import ROOM_TYPES, RoomSpec
 from generator.svbrdf import LibraryMaterial
@@ -93,7 +94,7 @@ class SceneSpec:
     """Absent pass -> the value it would hold everywhere (None: not defined for this scene)."""
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return to_plain(self)
 
     def to_json(self) -> str:
         """Byte-stable JSON: sorted keys, one-space indent, no NaN."""
@@ -183,8 +184,6 @@ class RoomSceneSpec(SceneSpec):
             eps = 1e-6  # sampled values are rounded to 1e-9
             inside = w > 0 and hh > 0 and abs(u) + w / 2 <= length / 2 and h - hh / 2 >= -eps and h + hh / 2 <= sz
             v.check(f"{p}.size", o.size, inside, "an opening inside its wall")
-        for key, m in self.materials.items():
-            validate_material(v, f"materials.{key}", m)
         for key, srf in self.surfaces.items():
             p = f"surfaces.{key}"
             v.check(p, key, key not in self.materials, "a key not also in materials")
@@ -204,18 +203,10 @@ class RoomSceneSpec(SceneSpec):
             v.check(f"{p}.material", obj.material, known, "a key of materials or surfaces")
             v.check(f"{p}.parts", len(obj.parts), len(obj.parts) >= 1, "at least one part")
             for j, part in enumerate(obj.parts):
-                validate_part(v, f"{p}.parts[{j}]", part)
                 ok = part.material == "" or part.material in self.materials or part.material in self.surfaces
                 v.check(f"{p}.parts[{j}].material", part.material, ok, "'' or a key of materials or surfaces")
         for i, obj in enumerate(self.objects):
             v.check(f"objects[{i}].support", obj.support, obj.support == 0 or obj.support in seen, "0 or an instance")
-        for i, light in enumerate(self.lights):
-            p = f"lights[{i}]"
-            v.check(f"{p}.type", light.type, light.type in LIGHT_TYPES, f"one of {list(LIGHT_TYPES)}")
-            v.rigid(f"{p}.T_world_light", light.T_world_light)
-            v.check(f"{p}.size", light.size, light.size > 0, "> 0")
-            v.check(f"{p}.power", light.power, light.power > 0, "> 0")
-            v.unit_rgb(f"{p}.color", light.color)
         v.unit_rgb("world.color", self.world.color)
         v.check("world.strength", self.world.strength, self.world.strength >= 0, ">= 0")
         sky = self.world.sky

@@ -63,7 +63,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from generator.spec import MaterialSpec, TextureSpec
+from generator.spec import (
+    BandsTexture,
+    CheckerTexture,
+    EmissiveMaterial,
+    GlassMaterial,
+    MaterialSpec,
+    SinesTexture,
+    TextureSpec,
+)
 from generator.svbrdf import round9
 
 __all__ = ["evaluate_material", "f0_dielectric", "sample_material", "texture_value"]
@@ -102,19 +110,19 @@ def f0_dielectric(ior, specular_ior_level, specular_tint):
 def texture_value(tex: TextureSpec, p_obj: np.ndarray) -> np.ndarray:
     """Mix factor v in [0, 1] of a procedural texture (module docstring), p_obj (N, 3) in metres -> (N,)."""
     p = np.asarray(p_obj, dtype=np.float64)
-    if tex.type == "checker":
+    if isinstance(tex, CheckerTexture):
         cells = np.floor(tex.scale * p + np.asarray(tex.phases))  # (N, 3)
         return np.mod(cells.sum(axis=1), 2.0)
     k = np.asarray(tex.wavevectors, dtype=np.float64)  # (K, 3)
     a = np.asarray(tex.amplitudes, dtype=np.float64)
     phi = np.asarray(tex.phases, dtype=np.float64)
-    if tex.type == "bands":
+    if isinstance(tex, BandsTexture):
         warp = a[1] * np.sin(p @ k[1] + phi[1])
         v = 0.5 + a[0] * np.sin(p @ k[0] + warp + phi[0])
-    elif tex.type == "sines":
+    elif isinstance(tex, SinesTexture):
         v = 0.5 + (a * np.sin(p @ k.T + phi)).sum(axis=1)  # (N, K) -> (N,)
     else:
-        raise ValueError(f"texture.type = {tex.type!r}: expected 'checker', 'bands' or 'sines'")
+        raise TypeError(f"texture_value: no formula for {type(tex).__name__}")
     return np.clip(v, 0.0, 1.0)
 
 
@@ -165,16 +173,16 @@ def sample_material(rng: np.random.Generator, kind: str) -> MaterialSpec:
     if kind == "glass":
         tint = rng.uniform(0.9, 1.0, size=3) * rng.uniform(0.9, 1.0)
         common["transmission"] = 1.0
-        return MaterialSpec(
-            kind=kind, base_color=_rgb(tint), roughness=_r(rng.uniform(0.02, 0.1)), ior=_r(rng.uniform(1.45, 1.6)),
+        return GlassMaterial(
+            base_color=_rgb(tint), roughness=_r(rng.uniform(0.02, 0.1)), ior=_r(rng.uniform(1.45, 1.6)),
             **common,
         )
     if kind == "emissive":
         u = rng.uniform()
         color = (1 - u) * np.array([1.0, 0.8, 0.6]) + u * np.array([0.85, 0.9, 1.0])
         common.update(emission_color=_rgb(color), emission_strength=_r(rng.uniform(3.0, 12.0)))
-        return MaterialSpec(
-            kind=kind, base_color=_rgb([rng.uniform(0.02, 0.2)] * 3), roughness=_r(rng.uniform(0.3, 0.9)), ior=1.5,
+        return EmissiveMaterial(
+            base_color=_rgb([rng.uniform(0.02, 0.2)] * 3), roughness=_r(rng.uniform(0.3, 0.9)), ior=1.5,
             **common,
         )
     raise ValueError(

@@ -4,18 +4,20 @@
 The sockets that feed the Principled BSDF are the ones wired into the AOVs (``channels.AOVS``), so the material
 passes are exactly the BSDF's parameters at the shading point. The Principled BSDF uses single-scattering ``GGX``
 (``_DISTRIBUTION``), the lobe of the benchmark's BRDF, rather than Blender's default multiscatter GGX. Texture
-types dispatch through ``TEXTURES`` (one function per ``TextureSpec.type``); material fields map to Principled
+kinds dispatch on their class through the ``functools.singledispatch`` :func:`texture_factor` (one function per
+``TextureSpec`` class); material fields map to Principled
 BSDF inputs in one table (``_PRINCIPLED_INPUTS``).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-from generator.render.base import TagDispatch
 from generator.render.blender import bpy
 from generator.render.blender.channels import AOVS
-from generator.spec import MaterialSpec, TextureSpec
+from generator.spec import BandsTexture, CheckerTexture, MaterialSpec, SinesTexture, TextureSpec
 from generator.spec.passes import emits
 from generator.svbrdf import SVBRDFMaps
 from generator.svbrdf.materials import f0_dielectric
@@ -119,20 +121,23 @@ class _Graph:
             target.default_value = (*value, 1.0) if is_color else float(value)
 
 
-TEXTURES = TagDispatch("material texture type")
-"""TextureSpec.type -> node graph of the mix factor v(p): ``(graph, texture, p socket) -> float socket``."""
+@functools.singledispatch
+def texture_factor(tex: TextureSpec, g: _Graph, p):
+    """Node graph of the mix factor v(p) of a texture: ``(texture, graph, p socket) -> float socket``, one
+    registered function per texture class."""
+    raise ValueError(f"no node graph for a {type(tex).__name__}")
 
 
-@TEXTURES.register("checker")
-def _checker(g: _Graph, tex: TextureSpec, p):
+@texture_factor.register
+def _checker(tex: CheckerTexture, g: _Graph, p):
     """``(floor(s x + φx) + floor(s y + φy) + floor(s z + φz)) mod 2``."""
     s = float(tex.scale)
     cells = [g.math("FLOOR", g.math("MULTIPLY_ADD", c, s, float(phi))) for c, phi in zip(g.xyz(p), tex.phases)]
     return g.math("FLOORED_MODULO", g.math("ADD", g.math("ADD", cells[0], cells[1]), cells[2]), 2.0)
 
 
-@TEXTURES.register("bands")
-def _bands(g: _Graph, tex: TextureSpec, p):
+@texture_factor.register
+def _bands(tex: BandsTexture, g: _Graph, p):
     """``clamp(0.5 + A0 sin(k0·p + A1 sin(k1·p + φ1) + φ0), 0, 1)``."""
     k, a, phi = tex.wavevectors, tex.amplitudes, tex.phases
     warp = g.math("MULTIPLY", g.math("SINE", g.math("ADD", g.vmath("DOT_PRODUCT", p, k[1]), float(phi[1]))), a[1])
@@ -140,8 +145,8 @@ def _bands(g: _Graph, tex: TextureSpec, p):
     return _clamp01(g, g.math("MULTIPLY_ADD", g.math("SINE", arg), float(a[0]), 0.5))
 
 
-@TEXTURES.register("sines")
-def _sines(g: _Graph, tex: TextureSpec, p):
+@texture_factor.register
+def _sines(tex: SinesTexture, g: _Graph, p):
     """``clamp(0.5 + Σ_k A_k sin(k_k·p + φ_k), 0, 1)``."""
     v = 0.5
     for a_k, k_k, phi_k in zip(tex.amplitudes, tex.wavevectors, tex.phases):
@@ -178,7 +183,7 @@ def build_material(key: str, m: MaterialSpec, passes: tuple[str, ...]):
     tex = m.texture
     if tex is not None:
         coords = g.nodes.new("ShaderNodeTexCoord").outputs["Object"]
-        v = TEXTURES(tex.type, g, tex, coords, where=f"materials.{key}.texture")
+        v = texture_factor(tex, g, coords)
         if tex.target in ("base_color", "both"):
             base = g.mix_color(v, base, g.rgb(tex.color_b))
         if tex.target in ("roughness", "both"):

@@ -41,7 +41,7 @@ from generator.render.blender.scene import (
     set_camera_pose,
     set_sky,
 )
-from generator.spec import FlatSceneSpec, PartSpec, RenderSpec, SceneSpec
+from generator.spec import FlatSceneSpec, PlanePart, RenderSpec, SceneSpec
 
 #: Box pixel-filter width (pixels) of the label render: Cycles' minimum, so the single sample is within
 #: ±0.005 px of the pixel centre.
@@ -138,8 +138,8 @@ def measure_sky(elevation: float, *, disc: bool, samples: int = 256) -> float:
     bsdf.inputs["Base Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     bsdf.inputs["Specular IOR Level"].default_value = 0.0
     bsdf.inputs["Roughness"].default_value = 1.0
-    add_part("plane", PartSpec(shape="plane", T_world_part=tuple(tuple(float(i == j) for j in range(4))
-                                                                 for i in range(4)), dims=(1000.0, 1000.0)), mat, 1)
+    identity = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
+    add_part("plane", PlanePart(T_world_part=identity, dims=(1000.0, 1000.0)), mat, 1)
     add_ortho_camera(scene, 1.0)
     c = scene.cycles
     c.samples, c.use_denoising, c.max_bounces = int(samples), False, 0

@@ -1,12 +1,12 @@
 """A scene spec → a Blender scene: objects (one mesh per part), lights, cameras, the world.
 
 :func:`build_scene` is a ``functools.singledispatch`` over the scene family (``RoomSceneSpec``,
-``FlatSceneSpec``); the string-tagged parts of a spec dispatch through ``TagDispatch`` registries, one function
-per tag — part shapes (``PART_MESHES``, meshes from ``generator.render.meshes``) and light types (``LIGHTS``); material
-graphs are :mod:`generator.render.blender.materials`'. An unknown family, shape or type is a clear error naming it
-and the known ones. Library materials (``generator.svbrdf``: flat swatches, room surfaces) are looked up through
-every mesh's UV layer in metres (``uv_metres``). Name mappings (spec → bpy) live in one table each:
-``_LIGHT_FIELDS`` (light fields → bpy light data) here, ``materials._PRINCIPLED_INPUTS`` and ``channels.AOVS``.
+``FlatSceneSpec``); the kinds of a spec dispatch on their class — light types through the
+``functools.singledispatch`` :func:`light_data` (one function per light class), part shapes through
+``generator.render.meshes.part_mesh``; material graphs are :mod:`generator.render.blender.materials`'. An unknown
+family or kind is a clear error naming it. Library materials (``generator.svbrdf``: flat swatches, room surfaces)
+are looked up through every mesh's UV layer in metres (``uv_metres``). Name mappings (spec → bpy) live in one table
+each: ``_LIGHT_FIELDS`` (light fields → bpy light data) here, ``materials._PRINCIPLED_INPUTS`` and ``channels.AOVS``.
 """
 
 from __future__ import annotations
@@ -16,14 +16,22 @@ import math
 
 import numpy as np
 
-from generator.render.base import TagDispatch
 from generator.render.blender import bpy, mathutils
 from generator.render.blender.channels import add_aovs, set_exr_output
 from generator.render.blender.materials import UV_LAYER, build_library_material, build_material
 from generator.render.meshes import part_mesh, uv_origin
-from generator.spec import FlatSceneSpec, LightSpec, PartSpec, RoomSceneSpec, SceneSpec
+from generator.spec import (
+    AreaLight,
+    FlatSceneSpec,
+    LightSpec,
+    PartSpec,
+    PlanePart,
+    PointLight,
+    RoomSceneSpec,
+    SceneSpec,
+    SunLight,
+)
 from generator.spec.camera import blender_matrix_world
-from generator.spec.shapes import SHAPE_DIMS
 from generator.svbrdf import generate_maps
 
 
@@ -98,18 +106,12 @@ def _SKY_ROTATION(azimuth: float) -> float:
 # ----------------------------------------------------------------------------------------------------
 # Geometry: one mesh per part (generator.render.meshes: vertices in the part frame, exact normals, UVs in metres)
 # ----------------------------------------------------------------------------------------------------
-PART_MESHES = TagDispatch("part shape")
-"""PartSpec.shape -> mesh builder ``(dims, profile, origin) -> generator.render.meshes.Mesh``: one per shape of
-``generator.spec.shapes``, all from ``generator.render.meshes.part_mesh`` (vertices, faces, exact vertex normals,
-per-corner UVs in metres). ``origin`` (3,) is the world origin seen from the part, R^T t of T_world_part = [R t]
-(``generator.render.meshes.uv_origin``): every shape's UVs are anchored to it (planar faces take (p_part + origin) =
-R^T p_world on their axes), so that the boxes of one wall, or the slats of a shelf, continue each other's texture.
-A new shape is a builder in generator.render.meshes (and its parameters in generator.spec.shapes); it follows the same
-contract."""
-
-
-for _shape in SHAPE_DIMS:
-    PART_MESHES.register(_shape)(functools.partial(part_mesh, _shape))
+# Every part's mesh is generator.render.meshes.part_mesh of its shape (vertices in the part frame, faces, exact vertex
+# normals, per-corner UVs in metres). Its ``origin`` (3,) is the world origin seen from the part, R^T t of
+# T_world_part = [R t] (generator.render.meshes.uv_origin): every shape's UVs are anchored to it (planar faces take
+# (p_part + origin) = R^T p_world on their axes), so that the boxes of one wall, or the slats of a shelf, continue
+# each other's texture. A new shape is a part class (generator.spec.objects), its parameters in
+# generator.spec.shapes and a builder in generator.render.meshes, with the same contract.
 
 
 def uv_metres(mesh, uvs) -> None:
@@ -124,14 +126,14 @@ def uv_metres(mesh, uvs) -> None:
 
 def add_part(name: str, part: PartSpec, material, instance: int, *, shadow: bool = True):
     """Link a mesh object for one spec part (shape, dims, profile, T_world_part) with ``pass_index = instance``:
-    the shape's ``PART_MESHES`` mesh, its analytic vertex normals as custom normals (smooth shading; creases are
+    the shape's ``part_mesh``, its analytic vertex normals as custom normals (smooth shading; creases are
     separate vertices in the mesh, so the normals stay exact there) and its UV layer in metres anchored to the world
     origin (``uv_metres``).
 
     ``shadow`` False: the part does not block shadow rays (Cycles ray visibility); build_room passes it for
     transmissive parts (glass), so sun and sky light reach the room through window panes, while camera, label
     and reflection rays see the glass as it is."""
-    m = PART_MESHES(part.shape, part.dims, part.profile, uv_origin(part.T_world_part), where=name)
+    m = part_mesh(part.shape, part.dims, part.profile, uv_origin(part.T_world_part))
     mesh = bpy.data.meshes.new(name)
     mesh.from_pydata(m.vertices.tolist(), [], [list(f) for f in m.faces])
     mesh.polygons.foreach_set("use_smooth", [True] * len(m.faces))
@@ -154,31 +156,38 @@ def _matrix(rows):
 # ----------------------------------------------------------------------------------------------------
 # Lights and camera
 # ----------------------------------------------------------------------------------------------------
-LIGHTS = TagDispatch("light type")
-"""LightSpec.type -> ``name -> bpy light data`` of the matching Blender type, its ``size`` set (the size means
-something different per type)."""
+@functools.singledispatch
+def light_data(light: LightSpec, name: str):
+    """The bpy light data of the Blender type matching the light's class, its ``size`` set (the size means
+    something different per light class); one registered function per class."""
+    raise ValueError(f"{name}: no Blender light for a {type(light).__name__} (known: {_known(light_data)})")
+
 
 #: Spec light field -> bpy light data attribute, for the fields every light type shares.
 _LIGHT_FIELDS = {"power": "energy", "color": "color"}
 
 
-@LIGHTS.register("area")
-def _area(name: str, light: LightSpec):
+def _known(dispatch) -> list[str]:
+    return sorted(c.__name__ for c in dispatch.registry if c is not object)
+
+
+@light_data.register
+def _area(light: AreaLight, name: str):
     data = bpy.data.lights.new(name, "AREA")
     data.shape = "SQUARE"
     data.size = float(light.size)  # side of the square
     return data
 
 
-@LIGHTS.register("point")
-def _point(name: str, light: LightSpec):
+@light_data.register
+def _point(light: PointLight, name: str):
     data = bpy.data.lights.new(name, "POINT")
     data.shadow_soft_size = float(light.size)  # spec size is the sphere's radius
     return data
 
 
-@LIGHTS.register("sun")
-def _sun(name: str, light: LightSpec):
+@light_data.register
+def _sun(light: SunLight, name: str):
     data = bpy.data.lights.new(name, "SUN")
     data.angle = float(light.size)  # spec size is the angular diameter (radians) for suns
     return data
@@ -188,7 +197,7 @@ def add_light(name: str, light: LightSpec):
     """Link a light (area: square of side ``size`` emitting along its local −z; point: sphere of radius
     ``size``; sun: shining along its local −z, ``size`` = angular diameter in rad). ``power`` is Blender's
     energy (W; irradiance in W/m² for suns). Camera rays see it only when ``visible``."""
-    data = LIGHTS(light.type, name, light, where=name)
+    data = light_data(light, name)
     for field, attr in _LIGHT_FIELDS.items():
         val = getattr(light, field)
         setattr(data, attr, tuple(float(c) for c in val) if isinstance(val, tuple) else float(val))
@@ -297,6 +306,6 @@ def build_flat(spec: FlatSceneSpec):
         "swatch", maps, spec.passes, texels_per_m=spec.resolution / size, offset=(0.5, 0.5), world_normal=True
     )
     identity = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
-    add_part("swatch", PartSpec(shape="plane", T_world_part=identity, dims=(size, size)), mat, 1)
+    add_part("swatch", PlanePart(T_world_part=identity, dims=(size, size)), mat, 1)
     cam = add_ortho_camera(scene, size)
     return scene, cam

@@ -11,13 +11,14 @@ import dataclasses
 import importlib.util
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from generator.definition import load_definition
 from generator.sampling import make_scene_spec
-from generator.spec import LIGHT_TYPES, PART_SHAPES, TEXTURE_TYPES, LightSpec, PartSpec, SceneSpec, TextureSpec
+from generator.spec import LIGHT_TYPES, PART_SHAPES, TEXTURE_TYPES, PartSpec, SceneSpec, SpecError
 
 pytestmark = [
     pytest.mark.blender,
@@ -32,46 +33,36 @@ I4 = tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
 @pytest.fixture(scope="module")
 def bb():
     """The names of the Blender renderer these tests use (generator.render.blender; importing it needs bpy)."""
-    from types import SimpleNamespace
-
+    from generator.render import meshes
     from generator.render.blender import materials, scene
 
     return SimpleNamespace(
-        PART_MESHES=scene.PART_MESHES, LIGHTS=scene.LIGHTS, TEXTURES=materials.TEXTURES, new_scene=scene.new_scene,
+        MESH_BUILDERS=meshes._BUILDERS, light_data=scene.light_data, texture_factor=materials.texture_factor,
+        new_scene=scene.new_scene,
         add_part=scene.add_part, add_light=scene.add_light, build_material=materials.build_material,
         build_scene=scene.build_scene,
     )
 
 
 def test_backend_covers_the_model(bb):
-    # every tag the spec validation accepts has a builder, and the backend knows no tag the model rejects
-    assert set(bb.PART_MESHES.table) == set(PART_SHAPES)
-    assert set(bb.LIGHTS.table) == set(LIGHT_TYPES)
-    assert set(bb.TEXTURES.table) == set(TEXTURE_TYPES)
+    # every kind class of the model has a builder, and the backend builds no class the model lacks
+    assert {c for c in bb.light_data.registry if c is not object} == set(LIGHT_TYPES.values())
+    assert {c for c in bb.texture_factor.registry if c is not object} == set(TEXTURE_TYPES.values())
+    assert set(bb.MESH_BUILDERS) == set(PART_SHAPES)
 
 
-def test_unknown_tags_are_clear_errors(bb):
+def test_unknown_kinds_are_clear_errors(bb):
+    # the model names no unknown kind (generator.spec.kinds), and a class without a builder is named
+    with pytest.raises(SpecError, match=r"^shape = 'torus': expected one of \['box', "):
+        PartSpec.of("torus", T_world_part=I4, dims=(1.0, 0.2))
     bb.new_scene(16, 16)
-    with pytest.raises(ValueError, match=r"^table_07\.0: unknown part shape 'torus' \(expected one of \['box', "):
-        bb.add_part("table_07.0", PartSpec(shape="torus", T_world_part=I4, dims=(1.0, 0.2)), None, 7)
-    laser = LightSpec(type="laser", T_world_light=I4, size=0.1, power=1.0, color=(1.0, 1.0, 1.0), visible=False)
-    with pytest.raises(ValueError, match=r"^light\.0: unknown light type 'laser' \(expected one of \['area', "):
-        bb.add_light("light.0", laser)
+    with pytest.raises(ValueError, match=r"^light\.0: no Blender light for a SimpleNamespace \(known: \['AreaLight', "):
+        bb.add_light("light.0", SimpleNamespace())
     spec = make_scene_spec(TINY, "room", 0)
     key = min(spec.materials)
-    m = spec.materials[key]
-    tex = TextureSpec(
-        type="voronoi",
-        target="both",
-        color_b=(0.1, 0.2, 0.3),
-        roughness_b=0.5,
-        scale=2.0,
-        wavevectors=(),
-        amplitudes=(),
-        phases=(0.1, 0.2, 0.3),
-    )
-    with pytest.raises(ValueError, match=rf"materials\.{key}\.texture: unknown material texture type 'voronoi'"):
-        bb.build_material(key, dataclasses.replace(m, texture=tex), spec.passes)
+    untyped = SimpleNamespace(**{**vars(spec.materials[key]), "texture": SimpleNamespace()})
+    with pytest.raises(ValueError, match=r"no node graph for a SimpleNamespace"):
+        bb.build_material(key, untyped, spec.passes)
 
 
 def test_unknown_family_is_a_clear_error(bb):
@@ -188,7 +179,7 @@ def test_uvs_are_metres_along_the_surface(bb):
                                                                                       (0.1, 0.3), (0.0, 0.3))}
     origin = R.T @ t  # the world origin seen from the part
     for shape, d in dims.items():
-        part = PartSpec(shape=shape, T_world_part=T, dims=d, profile=profiles.get(shape, ()))
+        part = PartSpec.of(shape, T_world_part=T, dims=d, profile=profiles.get(shape, ()))
         obj = bb.add_part(shape, part, bpy.data.materials.new(shape), 1)
         uv = _uvs(obj)
         loops = np.array([lp.vertex_index for lp in obj.data.loops])

@@ -71,8 +71,8 @@ def facing(direction, t):
 
 
 def material(base=(0.5, 0.5, 0.5), rough=0.5, *, metallic=0.0, level=0.5, texture=None, emission=0.0):
-    return MaterialSpec(
-        kind="metal" if metallic else ("emissive" if emission else "dielectric"),
+    return MaterialSpec.of(
+        "metal" if metallic else ("emissive" if emission else "dielectric"),
         base_color=tuple(base),
         metallic=metallic,
         roughness=rough,
@@ -87,7 +87,7 @@ def material(base=(0.5, 0.5, 0.5), rough=0.5, *, metallic=0.0, level=0.5, textur
 
 
 def obj(instance, name, mat, shape, dims, t, category="sphere"):
-    part = PartSpec(shape=shape, T_world_part=rigid(t=t), dims=tuple(float(d) for d in dims))
+    part = PartSpec.of(shape, T_world_part=rigid(t=t), dims=tuple(float(d) for d in dims))
     return ObjectSpec(instance=instance, name=name, category=category, material=mat, support=0, parts=(part,))
 
 
@@ -198,8 +198,8 @@ SPHERES = {  # instance: (material key, centre, radius)
 
 @pytest.fixture(scope="module")
 def faithful_scene(tmp_path_factory):
-    tex = TextureSpec(
-        type="sines",
+    tex = TextureSpec.of(
+        "sines",
         target="both",
         color_b=(0.1, 0.5, 0.8),
         roughness_b=0.9,
@@ -208,8 +208,8 @@ def faithful_scene(tmp_path_factory):
         amplitudes=(0.3, 0.2),
         phases=(0.3, 1.2),
     )
-    checker = TextureSpec(
-        type="checker",
+    checker = TextureSpec.of(
+        "checker",
         target="base_color",
         color_b=(0.2, 0.3, 0.6),
         roughness_b=1.0,
@@ -218,8 +218,8 @@ def faithful_scene(tmp_path_factory):
         amplitudes=(),
         phases=(0.25, 0.6, 0.1),
     )
-    bands = TextureSpec(
-        type="bands",
+    bands = TextureSpec.of(
+        "bands",
         target="roughness",
         color_b=(0.0, 0.0, 0.0),
         roughness_b=0.6,
@@ -237,8 +237,8 @@ def faithful_scene(tmp_path_factory):
     }
     objects = [obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")]
     objects += [obj(i, key, key, "sphere", (r,), c) for i, (key, c, r) in SPHERES.items()]
-    sun = LightSpec(
-        type="sun",
+    sun = LightSpec.of(
+        "sun",
         T_world_light=facing(-SUN_TOWARD, (0, 0, 5)),
         size=1e-3,
         power=SUN_IRRADIANCE,
@@ -333,8 +333,8 @@ def library_scene(tmp_path_factory):
     }
     objects = [obj(1, "floor", "lib1", "plane", (8.0, 8.0), (0, 0, 0), category="floor")]
     objects += [obj(i, f"sphere{i}", f"lib{i}", "sphere", (r,), c) for i, (_, c, r) in LIB_SPHERES.items()]
-    sun = LightSpec(
-        type="sun",
+    sun = LightSpec.of(
+        "sun",
         T_world_light=facing(-SUN_TOWARD, (0, 0, 5)),
         size=1e-3,
         power=SUN_IRRADIANCE,
@@ -408,8 +408,8 @@ def test_point_light_convention(tmp_path):
         [obj(1, "floor", "floor", "plane", (8.0, 8.0), (0, 0, 0), category="floor")],
         {"floor": material((0.6, 0.5, 0.4), 1.0, level=0.0)},
         [
-            LightSpec(
-                type="point",
+            LightSpec.of(
+                "point",
                 T_world_light=rigid(t=light_pos),
                 size=0.01,
                 power=power,
@@ -470,8 +470,8 @@ def test_specular_f0_near_normal(tmp_path):
     view = (eye - target) / np.linalg.norm(eye - target)
     toward = view * np.array([-1.0, -1.0, 1.0])  # the view direction mirrored about the floor normal +z
     E = 3.0
-    sun = LightSpec(
-        type="sun", T_world_light=facing(-toward, (0, 0, 5)), size=1e-3, power=E, color=(1.0, 1.0, 1.0), visible=False
+    sun = LightSpec.of(
+        "sun", T_world_light=facing(-toward, (0, 0, 5)), size=1e-3, power=E, color=(1.0, 1.0, 1.0), visible=False
     )
     poses = [look_at(eye + [x, 0, 0], target + [x, 0, 0]) for x in xs]
     spec = room_spec(objects, mats, [sun], poses, width=64, height=48, samples=64)
@@ -546,19 +546,19 @@ def test_emitter_mask(tmp_path):
     eye, target = np.array([0.0, -2.5, 0.8]), np.array([0.0, 0.5, 0.6])
     area_c, point_c = np.array([0.0, 1.0, 1.3]), np.array([-0.8, 1.2, 1.0])
     lights = [
-        LightSpec(
-            type="area",
+        LightSpec.of(
+            "area",
             T_world_light=facing(eye - area_c, area_c),
             size=0.4,
             power=50.0,
             color=(1.0, 1.0, 1.0),
             visible=True,
         ),
-        LightSpec(
-            type="point", T_world_light=rigid(t=point_c), size=0.15, power=30.0, color=(1.0, 1.0, 1.0), visible=True
+        LightSpec.of(
+            "point", T_world_light=rigid(t=point_c), size=0.15, power=30.0, color=(1.0, 1.0, 1.0), visible=True
         ),
-        LightSpec(
-            type="point",
+        LightSpec.of(
+            "point",
             T_world_light=rigid(t=(0.9, 1.2, 1.1)),
             size=0.08,
             power=30.0,
@@ -615,8 +615,8 @@ def test_glass_passes(tmp_path):
     (values written here), roughness as given, emitter = 0 although the panel shines through in the beauty.
     """
     glass = {
-        "glass_box": replace(material((0.95, 0.95, 0.95), 0.05), kind="glass", transmission=1.0, ior=1.52),
-        "glass_ball": replace(material((0.9, 1.0, 0.9), 0.1), kind="glass", transmission=1.0, ior=1.45),
+        "glass_box": material((0.95, 0.95, 0.95), 0.05).as_kind("glass", transmission=1.0, ior=1.52),
+        "glass_ball": material((0.9, 1.0, 0.9), 0.1).as_kind("glass", transmission=1.0, ior=1.45),
     }
     mats = {"floor": material((0.5, 0.5, 0.5), 0.8), "panel": material((0.1, 0.1, 0.1), 0.6, emission=5.0), **glass}
     objects = [
@@ -625,8 +625,8 @@ def test_glass_passes(tmp_path):
         obj(3, "panel", "panel", "box", (1.0, 0.05, 1.0), (-0.4, 0.6, 0.5), category="panel"),
         obj(4, "glass_ball", "glass_ball", "sphere", (0.3,), (0.5, 0.0, 0.3), category="glass"),
     ]
-    sun = LightSpec(
-        type="sun", T_world_light=facing((0.2, 0.5, -1.0), (0, 0, 5)), size=0.01, power=3.0, color=WHITE, visible=False
+    sun = LightSpec.of(
+        "sun", T_world_light=facing((0.2, 0.5, -1.0), (0, 0, 5)), size=0.01, power=3.0, color=WHITE, visible=False
     )
     pose = look_at((0.0, -2.5, 0.8), (0.0, 0.0, 0.4))
     spec = room_spec(objects, mats, [sun], [pose], width=64, height=48, samples=4, max_bounces=4)

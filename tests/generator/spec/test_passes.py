@@ -11,7 +11,7 @@ import pytest
 from dataformat import ALL_PASSES
 from generator.definition import load_definition
 from generator.sampling import make_scene_spec
-from generator.spec import MaterialSpec, SpecError
+from generator.spec import DielectricMaterial, SpecError
 from generator.spec.passes import plan_passes
 
 REPO = Path(__file__).resolve().parents[3]
@@ -19,8 +19,8 @@ TINY = load_definition(REPO / "manifests" / "tiny.toml")
 ALWAYS = ["rgb", "depth", "normal", "diffuse", "specular", "roughness", "instance"]
 
 
-PLASTER = MaterialSpec(
-    kind="dielectric", base_color=(0.7, 0.7, 0.7), metallic=0.0, roughness=0.8, ior=1.5, specular_ior_level=0.5,
+PLASTER = DielectricMaterial(
+    base_color=(0.7, 0.7, 0.7), metallic=0.0, roughness=0.8, ior=1.5, specular_ior_level=0.5,
     specular_tint=(1.0, 1.0, 1.0), transmission=0.0, emission_color=(0.0, 0.0, 0.0), emission_strength=0.0,
     texture=None,
 )
@@ -39,7 +39,8 @@ def _plain_room(*, constant=True):
 def _with_material(spec, obj_index, **changes):
     key = spec.objects[obj_index].material
     mats = dict(spec.materials)
-    mats[key] = dataclasses.replace(mats[key], **changes)
+    kind = changes.pop("kind", mats[key].kind)
+    mats[key] = mats[key].as_kind(kind, **changes)
     return dataclasses.replace(spec, materials=mats)
 
 

@@ -22,7 +22,6 @@ WHITE, BLACK = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)
 
 def _mat(**kw) -> MaterialSpec:
     base = {
-        "kind": "dielectric",
         "base_color": (0.5, 0.4, 0.3),
         "metallic": 0.0,
         "roughness": 0.5,
@@ -34,7 +33,7 @@ def _mat(**kw) -> MaterialSpec:
         "emission_strength": 0.0,
         "texture": None,
     }
-    return MaterialSpec(**{**base, **kw})
+    return MaterialSpec.of(kw.pop("kind", "dielectric"), **{**base, **kw})
 
 
 def _random_texture(rng, ttype=None) -> TextureSpec:
@@ -46,8 +45,8 @@ def _random_texture(rng, ttype=None) -> TextureSpec:
         "roughness_b": float(rng.uniform(0.02, 1.0)),
     }
     if ttype == "checker":
-        return TextureSpec(
-            type="checker",
+        return TextureSpec.of(
+            "checker",
             scale=float(rng.uniform(2, 8)),
             wavevectors=(),
             amplitudes=(),
@@ -56,8 +55,8 @@ def _random_texture(rng, ttype=None) -> TextureSpec:
         )
     k = lambda: tuple(2 * math.pi * rng.uniform(2, 15) * rng.normal(size=3) / 1.7)
     if ttype == "bands":
-        return TextureSpec(
-            type="bands",
+        return TextureSpec.of(
+            "bands",
             scale=0.0,
             wavevectors=(k(), k()),
             amplitudes=(0.5, float(rng.uniform(0.5, 3))),
@@ -65,8 +64,8 @@ def _random_texture(rng, ttype=None) -> TextureSpec:
             **common,
         )
     K = int(rng.integers(2, 5))
-    return TextureSpec(
-        type="sines",
+    return TextureSpec.of(
+        "sines",
         scale=0.0,
         wavevectors=tuple(k() for _ in range(K)),
         amplitudes=tuple(rng.uniform(0.1, 0.3, size=K)),
@@ -164,8 +163,8 @@ class TestEvaluateMaterial:
             assert set(np.unique(v)) == {0.0, 1.0}
 
     def test_sines_clamp(self):
-        tex = TextureSpec(
-            type="sines",
+        tex = TextureSpec.of(
+            "sines",
             target="roughness",
             color_b=BLACK,
             roughness_b=1.0,
