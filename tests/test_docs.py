@@ -231,7 +231,7 @@ def test_usage_has_a_runnable_snippet_per_tool():
 
 
 def test_usage_gradslam_block_with_gradslam(workspace):
-    """The gradslam snippet, run with gradslam (its own venv, bench/baselines/gradslam_env.sh) where it is built: the
+    """The gradslam snippet, run with gradslam (its own venv, bench/protocol/gradslam_env.sh) where it is built: the
     docs workspace has no results/, so test_block_runs takes the snippet's other branch."""
     venv_python = REPO / "results" / ".baselines" / "gradslam-venv" / "bin" / "python"
     if not venv_python.exists():

@@ -1,6 +1,6 @@
 """export tum: read back through the project's own TUM loader (method.io.tum.load_tum), OpenImageIO, Open3D's
 readers (its TUM reader, and the reconstruction system's config and camera files), gradslam's ``TUM`` loader
-(in its own venv, bench/baselines/gradslam_env.sh; skipped where that is not built) and ORB-SLAM3's rules
+(in its own venv, bench/protocol/gradslam_env.sh; skipped where that is not built) and ORB-SLAM3's rules
 (its ``LoadImages`` of the TUM examples and the keys and types its ``Settings`` reads), reimplemented here
 from its source because a run needs a vocabulary fetched from outside the package registries.
 
@@ -302,7 +302,7 @@ def test_gradslam_names_and_loader(tmp_path):
     assert np.array_equal(seq.K.numpy(), cams.K)
     py = REPO / "results" / ".baselines" / "gradslam-venv" / "bin" / "python"
     if not py.exists() or subprocess.run([str(py), "-c", "import gradslam"], capture_output=True).returncode:
-        pytest.skip(f"gradslam not built at {py} (bash bench/baselines/gradslam_env.sh)")
+        pytest.skip(f"gradslam not built at {py} (bash bench/protocol/gradslam_env.sh)")
     script = (
         "import sys, numpy as np\n"
         "from gradslam.datasets import TUM\n"
@@ -357,7 +357,7 @@ def test_orbslam3_settings_through_opencv_filestorage(tmp_path):
     built): every key its Settings reads is there with the node type its readParameter demands."""
     py = REPO / "results" / ".baselines" / "gradslam-venv" / "bin" / "python"
     if not py.exists() or subprocess.run([str(py), "-c", "import cv2"], capture_output=True).returncode:
-        pytest.skip(f"no OpenCV (cv2) at {py} (bash bench/baselines/gradslam_env.sh installs it)")
+        pytest.skip(f"no OpenCV (cv2) at {py} (bash bench/protocol/gradslam_env.sh installs it)")
     _, out = _exported(tmp_path)
     script = ("import cv2, json, sys\n"
               "fs = cv2.FileStorage(sys.argv[1], cv2.FILE_STORAGE_READ)\n"
