@@ -242,11 +242,11 @@ CALIBRATION_MATMUL_N = 192
 CALIBRATION_REPEATS = 80
 """Matrix products per calibration try; the Python loop runs ``CALIBRATION_LOOP`` iterations."""
 CALIBRATION_LOOP = 800_000
-"""Iterations of the calibration's pure-Python loop (each workload ~40 ms on this 2-core machine at load 8)."""
+"""Iterations of the calibration's pure-Python loop (a short workload: every run records its seconds)."""
 
 
 def cpu_calibration() -> dict[str, float]:
-    """A short fixed CPU workload, timed (three tries of two ~40 ms workloads: about 0.25 s).
+    """A short fixed CPU workload, timed (three tries of two short workloads).
 
     Returns:
         {"matmul_s": wall seconds of ``CALIBRATION_REPEATS`` single-threaded float64 products of

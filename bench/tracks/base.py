@@ -28,7 +28,9 @@ class TrackContext:
     out_dir: Path
     """results/<name>/<track>/ — created by the runner; the track writes only here."""
     profile: str
-    """"quick" (CI: a few minutes for all tracks), "default" (~45 min on 2 cores for all), or "full" (GPU)."""
+    """"quick" (CI: a few minutes for all tracks), "default" (~45 min on 2 cores for all), or "full" (GPU).
+
+    ``python -m bench run data/default --profile PROFILE`` prints each track's wall seconds."""
     seed: int
     """Seed for every random generator the track makes."""
     device: str

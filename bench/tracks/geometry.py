@@ -136,7 +136,8 @@ MERGE_RADIUS_M = 0.01
 the border and depth-edge pixels in with one-sided normals. Measured on the analytic room after 32 frames
 (120×160, 240×320; with the crease mask of ``MERGE_CREASE_DEG``): 0.77×, 0.34× gradslam's points at
 recall@1cm 0.944, 0.9954 (gradslam's: 0.776, 0.9941); with central-difference normals only, 240×320's
-recall stops at 0.9866 (those pixels never enter). Other radii: ``python -m bench.baselines.map_sweep``."""
+recall stops at 0.9866 (those pixels never enter). ``python -m bench.baselines.map_sweep --gradslam`` reproduces
+these (and other radii with ``--radii``)."""
 COMPACT_RADIUS_M = 0.0135
 """The same for ``ours_fusion_compact`` (central-difference normals only): 0.47×, 0.23× the points at
 recall 0.797, 0.966. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps

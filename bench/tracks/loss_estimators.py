@@ -36,7 +36,8 @@ Three tables (CSV in ctx.out_dir, every row with ``wall_s``, the wall seconds th
   corruption strengths α; plus the time of one L_IR step and of the MC estimate. L_IR is an upper
   bound under simplifications (thesis §4.6.3), so the gap is reported, not a pass/fail.
 
-``estimator_error.png`` plots error against time. quick ≤ ~1 min on 2 cores.
+``estimator_error.png`` plots error against time. quick is short on 2 cores (its wall time:
+``python -m bench run data/default --profile quick --tracks loss_estimators``).
 """
 
 from __future__ import annotations

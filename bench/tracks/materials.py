@@ -138,16 +138,16 @@ class MaterialsProfile:
     """At most this many training rooms are held in memory."""
     threads: int | None = 1
     """torch CPU threads per run (None: leave torch's default). One thread: these small convolutions gain little
-    from two, and OpenMP's spin-waiting on a shared 2-core machine made a step ~30x slower."""
+    from two, and OpenMP's spin-waiting on a shared 2-core machine made a step many times slower."""
 
 
 PROFILES = {
     "quick": MaterialsProfile(budget_s=2.0, eval_every_s=1.0, seeds=(0, 1), flat_widths=(4, 8), flat_features=8,
                               flat_crop=32, curve_swatches=1, max_eval_swatches=2, eval_views=3),
     # default: equal *steps* for every loss (the thesis compares losses at equal iterations); seconds on a shared
-    # 2-core machine measure the neighbours as much as the loss (a loaded machine gave 20 steps in 20 s)
-    # Sizes: a (4, 8, 16) U-Net with 8 pooled features scores a 256² swatch from 10 inputs in 2.3 s on a loaded
-    # 2-core machine (load 8–11), the (8, 16, 32)/16 one in 5.4 s: 25 runs × ≥ 32 swatches make evaluation the cost.
+    # 2-core machine measure the neighbours as much as the loss
+    # Sizes: a (4, 8, 16) U-Net with 8 pooled features scores a 256² swatch from 10 inputs in seconds on a loaded
+    # 2-core machine, the (8, 16, 32)/16 one slower still: 25 runs × ≥ 32 swatches make evaluation the cost.
     "default": MaterialsProfile(budget_s=None, steps=400, eval_every_s=None, eval_every=100, workers=2,
                                 flat_widths=(4, 8, 16), flat_features=8, flat_crop=64, curve_swatches=2, s2m_steps=60,
                                 s2m_budget_s=None),

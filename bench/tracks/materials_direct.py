@@ -80,8 +80,8 @@ class DirectProfile:
 
 DIRECT_PROFILES = {
     "quick": DirectProfile(size=16, seeds=(0,), window=10, max_steps=40, eval_renders=3, max_swatches=2, workers=1),
-    # default: 32 held-out swatches at 32², 2 seeds. L_R (9) is the cost: ~0.1 s a step for a batch of 32 on one
-    # thread, and ~1,600 steps to its stop (synthetic 32² swatches on a shared 2-core machine)
+    # default: 32 held-out swatches at 32², 2 seeds. L_R (9) is the cost: the slowest step, and the most steps to
+    # its stop (direct.csv's steps and wall_s: `python -m bench run data/default --tracks materials`)
     "default": DirectProfile(),
     "full": DirectProfile(size=None, seeds=(0, 1, 2, 3, 4), max_steps=20_000),
 }

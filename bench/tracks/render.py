@@ -19,10 +19,10 @@ track runs the real worker, one fresh process per run, exactly as ``generator bu
   bytes and channels of each, and what planning saved.
 - ``render.png`` — seconds per frame vs spp (beauty, labels) and RMSE vs seconds per frame.
 
-Profiles: "quick" (≤ ~1–2 min on 2 cores: 64×48 and 128×96), "default" (160×120 with denoise on/off and
-320×240 with it off, 1–64 spp, a 512-spp reference; one `make benchmark` took 12 min on 2 shared cores
-before the 320×240 denoise runs were dropped: run.json records each run's seconds), "full" (adds 640×480
-and 256 spp; for a GPU). Resumable: each finished run is a JSON file under ``runs/`` and is not redone.
+Profiles: "quick" (64×48 and 128×96), "default" (160×120 with denoise on/off and 320×240 with it off, 1–64
+spp, a 512-spp reference), "full" (adds 640×480 and 256 spp; for a GPU); run.json records each run's seconds
+and ``python -m bench run data/default --profile PROFILE --tracks render`` prints the track's.
+Resumable: each finished run is a JSON file under ``runs/`` and is not redone.
 Every file is written to a temporary name and moved into place.
 """
 

@@ -137,8 +137,9 @@ PROFILES = {
     # predict and score. default: 14 runs × 300 steps ≈ 350 CPU-s + evaluation, ~3–4 min with 2 workers.
     "default": S2MProfile(seeds=(0, 1), steps=300, eval_every=100, max_val_rooms=4, workers=2),
     # the `scan` set (40 rooms × 8 frames at 160×120) at half resolution (80×60), 3 seeds: 21 runs × 1000 steps ≈
-    # 1,800 CPU-s at that load + evaluation, ~25 min with 2 workers on a quiet machine (≤ 100 min). At full
-    # resolution a step of the per-pixel row took 2.4 s on the machine shared by 8 jobs (1200 steps × 21 runs would
+    # 1,800 CPU-s at that load + evaluation, ~25 min with 2 workers on a quiet machine (≤ 100 min; steps from
+    # `python -m bench.tracks.scan2material --hw 60 80 --profile paper`). At full resolution a step of the per-pixel
+    # row took 2.4 s on the machine shared by 8 jobs (`... --hw 120 160 --profile paper`; 1200 steps × 21 runs would
     # be hours): the full resolution is the `full` profile's.
     "paper": S2MProfile(seeds=(0, 1, 2), steps=1000, eval_every=250, max_val_rooms=4, workers=2),
     # a GPU: the thesis's sequence length (4), the dataset's full resolution, wider networks

@@ -400,7 +400,8 @@ def summarize_cases(cases: pd.DataFrame) -> pd.DataFrame:
 
 
 class StabilityTrack(ReportFromItems):
-    """Counts of non-finite values/gradients and float32-vs-float64 errors on extreme inputs (CPU, < 1 min)."""
+    """Counts of non-finite values/gradients and float32-vs-float64 errors on extreme inputs (CPU; its wall time:
+    ``python -m bench run data/default --tracks stability``)."""
 
     name = "stability"
     sources = ("method.material.brdf", "method.material.losses", "method.material.disentangled",

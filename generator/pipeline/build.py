@@ -254,9 +254,9 @@ class BuildProgress:
 
 
 FLAT_BATCH = 24
-"""Flat swatches per worker process: the process start (Python, ``import bpy``, ~2.4 s) costs more than rendering a
-swatch's labels (~0.35 s at 256²), so one process renders this many in turn (each in a fresh factory-settings
-scene); the default set's 192 swatches take 8 processes."""
+"""Flat swatches per worker process: the process start (Python, ``import bpy``) costs more than rendering a
+swatch's labels at 256² (their seconds: ``python -m generator.pipeline.cost data/default``), so one process renders
+this many in turn (each in a fresh factory-settings scene); the default set's 192 swatches take 8 processes."""
 
 
 def batch_flats(shards: list[Shard], family: dict[str, str], size: int = FLAT_BATCH) -> list[Shard]:
@@ -400,7 +400,7 @@ def generator_version() -> str:
 
 
 def bpy_version() -> str | None:
-    """The installed bpy distribution's version (read from package metadata: no 0.7 s bpy import)."""
+    """The installed bpy distribution's version (read from package metadata: no bpy import)."""
     from importlib import metadata
 
     try:

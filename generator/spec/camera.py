@@ -8,7 +8,8 @@ Pixel (col, row) has its centre at (col, row), so an unshifted Blender camera ha
 :class:`CameraSpec` is a room spec's camera: lens, sensor and one pose per stored frame.
 
 Blender's camera looks down its local -z with +y up, i.e. ``T_world_cam = matrix_world @ diag(1, -1, -1, 1)``
-(measured on bpy 5.0.1: back-projected floor depth lands on z = 0 within 2e-5 m).
+(checked on bpy 5.0.1: back-projected depth lands on the room's planes,
+tests/generator/render/test_blender_room.py::test_shell_pixels_on_room_planes).
 """
 
 from __future__ import annotations

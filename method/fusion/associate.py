@@ -22,14 +22,14 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    lies within ρ of a map point, and new points are never created within ρ of a visible one (a
    Poisson-disk-like density of one point per ~ρ²: Keller's merge radius in place of "absorb the
    neighbourhood"). The inner rings first: the cells of ring k lie ≥ k − ½ pixel footprints away, and
-   searching all (2s+1)² cells for every pixel (the implementation before this one) cost 2.4–2.9× the plain
-   fusion's time per frame at 120×160 to 480×640, against 1.35–1.5× ring by ring (orbit room, single-threaded,
+   searching all (2s+1)² cells for every pixel (the implementation before this one) cost more than ring by
+   ring, which takes 1.35–1.5× the plain fusion's time per frame at 120×160 to 480×640 (orbit room, single-threaded,
    a loaded 2-core machine: ``python -m method.fusion.timing --presets plain default``); given the same map, a
    pixel becomes a new point under exactly the same condition in both.
 
 Layout: every per-point and per-pixel vector here is a channel-first plane (3, N) (map points, the live
 pixels' vertices and normals) and images are (B, 3, H, W): the distance and angle gates are then sums over
-whole rows, which this CPU build runs ~5–10× faster than over a trailing axis of size 3. The gates compare
+whole rows, which this CPU build runs several times faster than over a trailing axis of size 3. The gates compare
 the map with the live pixels in the world frame (distances and angles do not depend on the frame); the
 index map's "closest landing point" compares them in the live camera's frame.
 """
@@ -180,7 +180,7 @@ def associate(
 RING_BATCH_MAX = 1 << 16
 """Rule 3' tests a ring's (R pixels × C cells) candidates in one batch of (3, R, C) gathers where R·C is at most
 this, else cell by cell: the batch saves the ops' fixed cost that dominates small frames (120×160), the cell
-loop keeps large frames' gathers in cache (at 480×640 it ran up to 1.4× faster)."""
+loop keeps large frames' gathers in cache (faster at 480×640)."""
 
 
 def _merge_within(pw, nw, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):

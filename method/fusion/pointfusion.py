@@ -286,7 +286,7 @@ def fuse_frame(
     # The new map is one gather per attribute from [old map | its U updated points | the appended points]:
     # ``src`` (P′,) says which column each new point comes from. Only the U touched points are recomputed, and
     # a gather saves just ``src`` for backward, so a frame costs O(U + Q) autograd memory plus one (P′,) index.
-    # (Gathers run ~3× faster than index_copy's scatter on this CPU build.)
+    # (Gathers run faster than index_copy's scatter on this CPU build.)
     upd, ufeats = {}, {}
     if P > 0:
         U, inv, hit, pos = _touched_rows(m, P)  # (U,), (M,) position of each pair's map row among the U
@@ -352,8 +352,8 @@ VIEW_MARGIN = 0.25
 """Frame-to-model odometry aligns the live frame to the map points that its start pose (or the retry's) sees
 within this fraction of the image's width and height beyond each border (and in front of the camera): ICP
 pairs projectively, so the others cannot pair unless the frame moves by more than that (0.25 of a 70° image:
-~17°) — and each of its iterations would project them all, a cost that grew with the map (3.6× the time per
-frame from frame 10 to 100 on the long-sequence track's 120×160 loop before this cull)."""
+~17°) — and each of its iterations would project them all, a cost that grew with the map (the time per frame
+of the long-sequence track's 120×160 loop grew with it before this cull)."""
 
 
 def _near_view(target, T_world_cam: torch.Tensor, K: torch.Tensor, H: int, W: int):
@@ -419,7 +419,7 @@ class PointFusion(torch.nn.Module):
             found no overlap keeps its start pose; a "degenerate geometry" one keeps the solver's bounded
             estimate. The prediction is
             not the first start: on the analytic orbit (32 frames) ICP started at it converges in 2
-            iterations to small biases that the next prediction extrapolates, and they grew ~2.3× per frame
+            iterations to small biases that the next prediction extrapolates, and they grew frame by frame
             until tracking was lost; from the previous pose they do not accumulate. The geometry benchmark
             measures both models on the dataset's rooms (``ours_icp``, ``ours_icp_prev_pose``).
         **options: :class:`FusionConfig` fields (``dist_th``, ``angle_th_deg``, ``sigma`` …) over the preset.

@@ -129,7 +129,7 @@ def normal_planes(
 def _straight(fwd: torch.Tensor, bwd: torch.Tensor, max_bend_deg: float) -> torch.Tensor:
     """(B, ...) bool: the forward and backward differences (B, 3, ...) bend by at most ``max_bend_deg`` (no crease)."""
     fwd, bwd = fwd.detach(), bwd.detach()
-    norm = lambda x: (x * x).sum(1).sqrt()  # noqa: E731  (linalg's norm over dim 1 is ~50× slower here)
+    norm = lambda x: (x * x).sum(1).sqrt()  # noqa: E731  (linalg's norm over dim 1 is much slower here)
     return (fwd * bwd).sum(1) >= math.cos(math.radians(max_bend_deg)) * norm(fwd) * norm(bwd)
 
 

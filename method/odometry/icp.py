@@ -108,11 +108,12 @@ class ICPOptions:
     more from the same start with every level's distance gate × this factor, then refined at the finest level
     with the usual gates; the retry is kept where its normal matrix is better conditioned (a larger ratio).
     A poorly conditioned outcome of a view that is well conditioned at its true pose is a wrong basin: on the
-    jerky 10°/20 cm path of the geometry track the estimate slid 0.4 m along a corner (ratio 8e-4 there, 0.03
-    at the true pose), and on one default room (14 cm and up to 17° per frame) 1.4 m (ratio 1.1e-2, 23 % of
-    the points paired). With the retry every tracker of the track reaches ≤ 0.81 mm ATE on both (measured
-    with the track's sequences and options). Wider gates on every frame instead cost another room its basin
-    (docs/methods.md, *Odometry*), so they are only the second try. None = no retry."""
+    jerky 10°/20 cm path of the geometry track the estimate slid along a corner (its ratio far below the true
+    pose's), and on one default room (14 cm and up to 17° per frame) slid further, with few of the points paired.
+    With the retry every tracker of the track stays on course on both (their ATE: the geometry track's
+    measurements.csv, ``python -m bench run data/default --profile default --tracks geometry``). Wider gates on every
+    frame instead cost another room its basin (docs/methods.md, *Odometry*), so they are only the second try.
+    None = no retry."""
     wide_retry_ratio: float = 0.03
     """Eigenvalue ratio below which an estimate is tracked once more with wider gates (``wide_gate_scale``)."""
     max_condition: float = 1e2

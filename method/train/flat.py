@@ -59,7 +59,7 @@ class FlatTaskConfig:
     start_at_mean: bool = True
     """Start the network's outputs at the training swatches' mean maps (FlatMultiViewNet.start_at): every loss then
     starts from the ``train_mean`` baseline. At a sigmoid's 0.5, a dielectric's specular (F0 ~ 0.04) is far off, and
-    in the default profile's 400 steps L_R ended under train_mean (mean SSIM 0.484 against 0.562)."""
+    in the default profile's 400 steps L_R ended under train_mean's mean SSIM."""
 
     def __post_init__(self):
         if self.loss not in FLAT_LOSSES:

@@ -46,8 +46,8 @@ def set_exr_output(scene) -> None:
     im = scene.render.image_settings
     im.media_type = "MULTI_LAYER_IMAGE"
     im.color_depth = "32"
-    # the render's EXR is a temp file read back once (render_to_channels): uncompressed, it wrote and read 0.05 s
-    # faster a 256² swatch's label render (0.23 s with ZIP; bpy 5.0.1, 2 cores)
+    # the render's EXR is a temp file read back once (render_to_channels): uncompressed, it writes and reads faster
+    # than with ZIP (a 256² swatch's label render, bpy 5.0.1)
     im.exr_codec = "NONE"
 
 

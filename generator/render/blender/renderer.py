@@ -85,7 +85,7 @@ def configure_beauty(scene, render: RenderSpec, seed: int, *, object_index: bool
         c.denoiser = "OPENIMAGEDENOISE"
         # the albedo and normal guides go to the denoiser as rendered, not denoised first ("ACCURATE", Blender's
         # default, runs OIDN on each of them too): on a furnished room at 160×120 and 16 spp that prefiltering was
-        # 1.5 of a frame's 5.5 s of beauty (one core), the denoiser itself ~0.1 s
+        # a large part of a frame's beauty, the denoiser itself a small one
         c.denoising_prefilter = "FAST"
     c.max_bounces = int(render.max_bounces)
     for name in ("diffuse_bounces", "glossy_bounces", "transmission_bounces", "volume_bounces"):
@@ -93,7 +93,7 @@ def configure_beauty(scene, render: RenderSpec, seed: int, *, object_index: bool
     c.transparent_max_bounces = max(8, int(render.max_bounces))
     # no caustics: light that reaches a diffuse surface through a specular bounce (off a mirror, through glass) is
     # not traced; sun and sky still light a room through its window panes, by shadow rays (glass casts no shadow,
-    # add_part). At 16 spp such paths are fireflies, and leaving them out took ~10 % off a room frame's beauty.
+    # add_part). At 16 spp such paths are fireflies, and leaving them out also shortens a room frame's beauty.
     c.caustics_reflective = c.caustics_refractive = False
     c.pixel_filter_type = "BLACKMAN_HARRIS"
     c.filter_width = 1.5

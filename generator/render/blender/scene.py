@@ -71,8 +71,8 @@ def set_world(scene, color, strength: float) -> None:
 SKY_MAP_RESOLUTION = 256
 """Width (texels) of the world importance map of a sky (the map is that by half). The sky without its disc is smooth
 (the sun is a sun light), so 256 samples it as well as Blender's automatic 1024: on a sunlit default room at 160×120
-and 16 spp the mean beauty moved 0.1 % (within the noise), and the map's build, paid on the scene's first render and
-on every frame, fell from ~2.2 s to ~0.2 s of the first render and ~0.3 s a frame (bpy 5.0.1, 2 cores)."""
+and 16 spp the mean beauty moved within the noise, and the map's build, paid on the scene's first render and on
+every frame, became a small part of both (bpy 5.0.1)."""
 
 
 def set_sky(scene, sky) -> None:
