@@ -44,9 +44,11 @@ def _parts():
     from generator.spec import PartSpec
 
     return [
-        PartSpec.of("rbox", _T(_rot("z", 0.5) @ _rot("x", 0.3), (-0.45, 0.0, 0.2)), (0.35, 0.3, 0.4, 0.06)),
-        PartSpec.of("lathe", _T(_rot("x", 0.2), (0.1, 0.15, -0.1)), (), VASE),
-        PartSpec.of("extrude", _T(_rot("y", 0.6) @ _rot("z", 0.4), (0.5, -0.05, 0.15)), (0.12,), L_SHAPE),
+        PartSpec.of("rbox", T_world_part=_T(_rot("z", 0.5) @ _rot("x", 0.3), (-0.45, 0.0, 0.2)),
+                    dims=(0.35, 0.3, 0.4, 0.06)),
+        PartSpec.of("lathe", T_world_part=_T(_rot("x", 0.2), (0.1, 0.15, -0.1)), dims=(), profile=VASE),
+        PartSpec.of("extrude", T_world_part=_T(_rot("y", 0.6) @ _rot("z", 0.4), (0.5, -0.05, 0.15)), dims=(0.12,),
+                    profile=L_SHAPE),
     ]
 
 
