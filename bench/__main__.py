@@ -32,7 +32,8 @@ def main(argv: list[str] | None = None, registry=None) -> int:
     r = sub.add_parser("run", help="run every benchmark track the dataset supports")
     r.add_argument("dataset_dir", type=Path, help="data/<name>/ (holds dataset.json)")
     r.add_argument("--profile", choices=PROFILES, default="default",
-                   help="quick (CI, minutes), default (~45 min on 2 cores), full (GPU)")
+                   help="quick (CI, minutes), default (the main job on 2 cores; run.json records each "
+                        "track's seconds), paper (one track's thesis-scale run on 2 cores), full (GPU)")
     r.add_argument("--out", type=Path, default=None, help="results/<name>/ (default: results/<dataset name>)")
     r.add_argument("--tracks", default=None, help="comma-separated subset of tracks (default: all)")
     r.add_argument("--force", action="store_true", help="re-run tracks whose results are current")
