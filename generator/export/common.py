@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from dataformat import SPLITS, atomic_write_json
-from generator.export.source import DatasetSource, FrameRef
+from dataformat.record import FrameRecord
+from generator.export.source import DatasetSource
 
 __all__ = ["DEFAULT_MIN_SHARDS", "DEFAULT_SHARD_MB", "SUMMARY", "ExportResult", "ProgressBar", "Shard", "iter_loaded",
            "plan_shards", "write_summary"]
@@ -35,7 +36,7 @@ class Shard:
     split: str
     index: int
     count: int
-    frames: tuple[FrameRef, ...]
+    frames: tuple[FrameRecord, ...]
 
     @property
     def unit(self) -> str:
@@ -101,7 +102,7 @@ def write_summary(folder: Path, summary: dict[str, Any]) -> None:
     atomic_write_json(folder / SUMMARY, summary)
 
 
-def iter_loaded(source: DatasetSource, refs: tuple[FrameRef, ...], bar: ProgressBar) -> Iterator:
+def iter_loaded(source: DatasetSource, refs: tuple[FrameRecord, ...], bar: ProgressBar) -> Iterator:
     """Load the frames one at a time, advancing the bar after each."""
     for ref in refs:
         yield source.load(ref)

@@ -25,7 +25,7 @@ from dataformat.cameras import Cameras
 from dataformat.checksums import sha256_file, source_digest
 from dataformat.lock import FolderLock, LockedError
 
-__all__ = ["FAMILIES", "DatasetSource", "ExportError", "Frame", "FrameRef"]
+__all__ = ["FAMILIES", "DatasetSource", "ExportError", "Frame"]
 
 FAMILIES = ("room", "flat")
 """The scene families, in export order."""
@@ -33,27 +33,6 @@ FAMILIES = ("room", "flat")
 
 class ExportError(ValueError):
     """Bad input to an export (a missing or damaged file, an unknown scene, an output in the way)."""
-
-
-@dataclass(frozen=True)
-class FrameRef:
-    """One frame as the manifest lists it (no pixels)."""
-
-    scene_id: str
-    family: str
-    split: str
-    frame: int
-    file: str
-    sha256: str
-    passes: tuple[str, ...]
-    implied: dict[str, Any]
-    width: int
-    height: int
-
-    @property
-    def key(self) -> str:
-        """``<scene_id>_<frame:06d>``: unique in a dataset, no dots (a WebDataset key)."""
-        return f"{self.scene_id}_{self.frame:06d}"
 
 
 @dataclass(frozen=True)
@@ -69,7 +48,7 @@ class Frame:
         T_world_cam: (4, 4) float64 camera-to-world pose (rooms), else None.
     """
 
-    ref: FrameRef
+    ref: FrameRecord
     arrays: dict[str, np.ndarray]
     K: np.ndarray | None
     T_world_cam: np.ndarray | None
@@ -109,7 +88,7 @@ class DatasetSource:
                 raise ExportError(f"{self.root}: scene(s) {wrong} are not of the family {list(families)} this "
                                   "export takes")
         keep = set(scenes) if scenes else set(known)
-        self.refs: list[FrameRef] = sorted(
+        self.refs: list[FrameRecord] = sorted(
             (self._ref(r, man) for r in records if r.scene_id in keep and r.family in families),
             key=lambda f: (FAMILIES.index(f.family), SPLITS.index(f.split), f.scene_id, f.frame))
         if not self.refs:
@@ -119,7 +98,7 @@ class DatasetSource:
         self._check_files()
 
     @staticmethod
-    def _ref(r: FrameRecord, man: Path) -> FrameRef:
+    def _ref(r: FrameRecord, man: Path) -> FrameRecord:
         for key in ("width", "height"):
             if not isinstance(getattr(r, key), int):
                 raise ExportError(f"{man}: {r.scene_id} frame {r.frame}: {key} = {getattr(r, key)!r}, "
@@ -127,8 +106,10 @@ class DatasetSource:
         if r.family not in FAMILIES or r.split not in SPLITS:
             raise ExportError(f"{man}: {r.scene_id} frame {r.frame}: family {r.family!r} / split "
                               f"{r.split!r}: expected one of {list(FAMILIES)} / {list(SPLITS)}")
-        return FrameRef(r.scene_id, r.family, r.split, r.frame, r.file, r.sha256,
-                        tuple(r.passes), dict(r.implied), int(r.width), int(r.height))
+        if r.width is None or r.height is None:
+            raise ExportError(f"{man}: {r.scene_id} frame {r.frame}: no width/height (a manifest older than "
+                              "this generator); re-run `python -m generator build` on it")
+        return r
 
     def _check_files(self) -> None:
         for ref in self.refs:
@@ -167,7 +148,7 @@ class DatasetSource:
         return list(dict.fromkeys(r.scene_id for r in self.refs if family is None or r.family == family))
 
     def frames(self, family: str | None = None, split: str | None = None, scene_id: str | None = None
-               ) -> list[FrameRef]:
+               ) -> list[FrameRecord]:
         return [r for r in self.refs if (family is None or r.family == family) and (split is None or r.split == split)
                 and (scene_id is None or r.scene_id == scene_id)]
 
@@ -195,7 +176,7 @@ class DatasetSource:
         return [rec for rec in self._reader.records if rec.key in keep]
 
     # -- pixels ---------------------------------------------------------------------------------------
-    def load(self, ref: FrameRef) -> Frame:
+    def load(self, ref: FrameRecord) -> Frame:
         """Read one frame (sha256 checked against the manifest); errors name the file."""
         path = layout.resolve(self.root, ref.file)
         if sha256_file(path) != ref.sha256:

@@ -50,10 +50,11 @@ import numpy as np
 
 from dataformat import atomic_write_json, atomic_write_text, layout
 from dataformat import tum as tumfmt
+from dataformat.record import FrameRecord
 from dataformat.tum import DEPTH_SCALE as TUM_DEPTH_SCALE
 from dataformat.tum import depth_to_png16
 from generator.export.common import ExportResult, ProgressBar, write_summary
-from generator.export.source import DatasetSource, ExportError, FrameRef
+from generator.export.source import DatasetSource, ExportError
 from generator.export.staging import open_staging
 
 __all__ = ["DEFAULT_FPS", "NAMES", "ORBSLAM3_SETTINGS", "OPEN3D_CONFIG", "OPEN3D_INTRINSIC", "TUM_DEPTH_SCALE",
@@ -95,7 +96,7 @@ def _write_scene(source: DatasetSource, sid: str, dst: Path, bar: ProgressBar) -
     """Write one scene's folder into ``dst``."""
     from generator.pipeline.worker import srgb8, write_png
 
-    refs: list[FrameRef] = source.frames(scene_id=sid)
+    refs: list[FrameRecord] = source.frames(scene_id=sid)
     fps = frame_rate(source.spec(sid), str(source.root / layout.scene_file(sid)))
     cams = source.cameras(sid)
     cut, far = 0, 0.0

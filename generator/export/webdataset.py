@@ -60,6 +60,18 @@ def _npy(a: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+def sample_key(rec) -> str:
+    """A frame's WebDataset key, ``<scene_id>_<frame:06d>``: unique in a dataset, no dots (the library splits a
+    member name at its first dot). ``rec``: a :class:`dataformat.FrameRecord`.
+
+    Example:
+        >>> from types import SimpleNamespace
+        >>> sample_key(SimpleNamespace(scene_id="room_0003", frame=7))
+        'room_0003_000007'
+    """
+    return f"{rec.scene_id}_{rec.frame:06d}"
+
+
 def sample_members(f: Frame) -> dict[str, bytes]:
     """``{member suffix: bytes}`` of one frame's sample (module docstring)."""
     r = f.ref
@@ -82,7 +94,7 @@ def _write_shard(source: DatasetSource, s: Shard, path: Path, bar: ProgressBar) 
         for f in iter_loaded(source, s.frames, bar):
             for suffix, data in sorted(sample_members(f).items()):
                 # a plain relative name, as PEP 706's "data" filter requires of what users extract
-                info = tarfile.TarInfo(layout.check_member_name(f"{f.ref.key}.{suffix}"))
+                info = tarfile.TarInfo(layout.check_member_name(f"{sample_key(f.ref)}.{suffix}"))
                 info.size, info.mtime, info.mode = len(data), 0, 0o444
                 tar.addfile(info, io.BytesIO(data))
 
