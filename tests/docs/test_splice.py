@@ -76,7 +76,7 @@ def test_a_changed_cell_changes_the_readme_and_check_notices(tmp_path, capsys):
     assert splice_results.main(["--published", str(pub), "--readme", str(readme)]) == 0
     out = readme.read_text()
     assert out.startswith("# Project\n\nIntro.\n\n## Results\n") and out.endswith("## Conventions\n\n- metres\n")
-    assert "Old results" not in out and "| 0.0123 | gradslam 0.1.0: 0.239 |" in out
+    assert "Old results" not in out and "| 0.0123 | gradslam 0.1.0: 0.798 |" in out
     assert "[the published tables](default-default/README.md)" in out  # relative to the README's folder
     assert splice_results.main(["--published", str(pub), "--readme", str(readme), "--check"]) == 0
 
@@ -84,8 +84,8 @@ def test_a_changed_cell_changes_the_readme_and_check_notices(tmp_path, capsys):
 def test_names_a_missing_table_or_row(tmp_path):
     pub = _copy(tmp_path)
     df = pd.read_csv(pub / TARGETS)
-    df[df.method != "ours_fusion_scaled"].to_csv(pub / TARGETS, index=False)
-    with pytest.raises(splice_results.SpliceError, match=r"0 rows where .*ours_fusion_scaled.*smaller"):
+    df[df.method != "ours_fusion"].to_csv(pub / TARGETS, index=False)
+    with pytest.raises(splice_results.SpliceError, match=r"0 rows where .*ours_fusion.*faster than gradslam"):
         splice_results.headline(pub)
     (pub / TARGETS).unlink()
     with pytest.raises(splice_results.SpliceError, match=r"targets\.csv: missing"):
