@@ -2,11 +2,11 @@
 
 On CUDA this is the caching allocator's own count (``torch.cuda.max_memory_allocated`` minus
 ``memory_allocated`` before the call). On the CPU torch keeps no such counter, so the call runs under
-``torch.profiler`` with ``profile_memory=True`` and the peak is read from its allocation events: each
-``[memory]`` event is one allocation (+bytes) or free (−bytes); the running sum, in time order, peaks at the
-answer. Both count tensor storage only (not the interpreter, not the CUDA context, not allocator slack), so
-a CPU figure projects the GPU one of the same step (same tensors, same sizes) — the thesis names GPU memory as
-what limits the sequence length.
+``torch.profiler`` with ``profile_memory=True`` and the peak is read from its allocation events, in memory
+(no trace file is written): each ``[memory]`` event is one allocation (+bytes) or free (−bytes), and the
+running sum, in time order, peaks at the answer. Both count tensor storage only (not the interpreter, the
+CUDA context or allocator slack), so a CPU figure projects the GPU one of the same step (same tensors, same
+sizes); the thesis names GPU memory as what limits the sequence length.
 
     >>> import torch
     >>> x = torch.ones(1000)
@@ -17,9 +17,6 @@ what limits the sequence length.
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from collections.abc import Callable
 from typing import Any
 
@@ -52,16 +49,10 @@ def peak_bytes(fn: Callable[[], Any], device: torch.device) -> int:
 
     with profile(activities=[ProfilerActivity.CPU], profile_memory=True) as prof:
         fn()
-    fd, path = tempfile.mkstemp(prefix=".s2m-tmp-trace-", suffix=".json")
-    os.close(fd)
-    try:
-        prof.export_chrome_trace(path)
-        with open(path) as f:
-            events = json.load(f)["traceEvents"]
-    finally:
-        os.unlink(path)
-    mem = sorted((e["ts"], int(e["args"]["Bytes"])) for e in events
-                 if e.get("name") == "[memory]" and e.get("args", {}).get("Device Type", 0) == 0)
+    # the allocation events straight from the profiler's results (no trace file written anywhere); a CPU event
+    # has device_type 0 (c10::DeviceType::CPU)
+    mem = sorted((e.start_ns(), int(e.nbytes())) for e in prof.profiler.kineto_results.events()
+                 if e.name() == "[memory]" and int(e.device_type()) == 0)
     cur = peak = 0
     for _, b in mem:
         cur += b
