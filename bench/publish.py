@@ -39,6 +39,9 @@ __all__ = ["PublishError", "publish", "table_slug"]
 
 MARK = "provenance.json"
 """The file that marks a folder as made by :func:`publish` (and holds how its numbers were made)."""
+MAX_CSV_BYTES = 1 << 20
+"""A track CSV larger than this (1 MiB: raw per-case rows, not a table a reader needs) stays in results/; the
+published folder lists it in provenance.json's ``left_out`` with its size. Git holds tables, not raw results."""
 MACHINE_PATH = re.compile(r"(?<![\w.~])/(?:home|work|tmp|root|Users|mnt|scratch|data|var)/[^\s|`)]*")
 """An absolute path under a machine's folders: the published README speaks to users (provenance.json keeps the
 paths the run used)."""
@@ -165,13 +168,18 @@ def publish(results_dir: Path, out: Path, profile: str, *, registry=None, checko
                 "by hand: the next `make publish` replaces this folder.\n\n")
         (tmp / "README.md").write_text(head + md)
         _write_tables(results_dir, run, tmp, registry)
+        left_out = {}
         for csv in sorted(results_dir.rglob("*.csv")):
             rel = csv.relative_to(results_dir)
             if any(part.startswith(".") for part in rel.parts):  # .baselines/ and other scratch
                 continue
+            if csv.stat().st_size > MAX_CSV_BYTES:
+                left_out[rel.as_posix()] = csv.stat().st_size
+                continue
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(csv, tmp / rel)
-        (tmp / MARK).write_text(json.dumps(_provenance(run, dataset, profile, version), indent=2) + "\n")
+        prov = {**_provenance(run, dataset, profile, version), "left_out": left_out}
+        (tmp / MARK).write_text(json.dumps(prov, indent=2) + "\n")
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -115,3 +115,14 @@ def test_a_machine_path_left_in_a_table_is_refused(results, tmp_path):
     with pytest.raises(PublishError, match=r"machine paths \['/home/me/checkpoints/L1'\]"):
         publish(results, tmp_path / "pub" / "tiny-quick", "quick", registry=REG)
     assert not (tmp_path / "pub" / "tiny-quick").exists()
+
+
+def test_a_csv_over_the_size_limit_stays_in_results(results, tmp_path, monkeypatch):
+    import bench.publish
+
+    big = results / "items" / "raw_cases.csv"
+    big.write_text("x\n" + "1\n" * 600)  # 1,202 bytes
+    monkeypatch.setattr(bench.publish, "MAX_CSV_BYTES", 1000)
+    dest = publish(results, tmp_path / "pub" / "tiny-quick", "quick", registry=REG)
+    assert not (dest / "items" / "raw_cases.csv").exists() and (dest / "items" / "summary.csv").exists()
+    assert json.loads((dest / MARK).read_text())["left_out"] == {"items/raw_cases.csv": big.stat().st_size}
