@@ -138,11 +138,13 @@ def _hemisphere(batch: int, n: int, generator, r1_range: tuple[float, float]) ->
     return torch.stack([r * torch.cos(phi), r * torch.sin(phi), torch.sqrt(1.0 - r1)], dim=-1)
 
 
-def render_linear(maps: dict[str, torch.Tensor], setup: CaptureSetup, config: CaptureConfig = CaptureConfig()
-                  ) -> torch.Tensor:
+def render_linear(maps: dict[str, torch.Tensor], setup: CaptureSetup, config: CaptureConfig = CaptureConfig(),
+                  surface: torch.Tensor | None = None) -> torch.Tensor:
     """Linear images ``I · f · max(N·l, 0) / d² · white_balance`` of the maps (B, C, H, W): (B, V, 3, H, W).
 
-    Before noise, clipping, gamma and quantisation (:func:`encode`); in the maps' dtype and device.
+    Before noise, clipping, gamma and quantisation (:func:`encode`); in the maps' dtype and device. ``surface``:
+    the pixels' positions, (H, W, 3) or per sample (B, H, W, 3) (e.g. a crop's
+    :func:`method.material.lightview.window_positions`); None: the maps span [−1, 1]² (:func:`flat_positions`).
     """
     check_maps(maps, "maps")
     missing = [k for k in MAP_KEYS if k not in maps]
@@ -153,7 +155,10 @@ def render_linear(maps: dict[str, torch.Tensor], setup: CaptureSetup, config: Ca
     if setup.camera.shape[0] != B:
         raise ValueError(f"setup: drawn for {setup.camera.shape[0]} captures, maps hold {B}")
     out = dict(dtype=x.dtype, device=x.device)
-    surface = flat_positions(H, W, **out)  # (H, W, 3)
+    if surface is None:
+        surface = flat_positions(H, W, **out)  # (H, W, 3)
+    surface = surface.to(**out)
+    surface = surface[:, None] if surface.dim() == 4 else surface  # (B, 1, H, W, 3) or (H, W, 3)
     cam = setup.camera.to(**out)[:, :, None, None]  # (B, V, 1, 1, 3)
     lpos = setup.light.to(**out)[:, :, None, None]
     to_light = lpos - surface  # (B, V, H, W, 3)
@@ -182,8 +187,9 @@ def encode(linear: torch.Tensor, setup: CaptureSetup, generator: torch.Generator
 
 
 def capture(maps: dict[str, torch.Tensor], views: int, generator: torch.Generator,
-            config: CaptureConfig = CaptureConfig()) -> torch.Tensor:
+            config: CaptureConfig = CaptureConfig(), surface: torch.Tensor | None = None) -> torch.Tensor:
     """``views`` capture-like images of each swatch: (B, views, 3, H, W), 8-bit levels in [0, 1] (gamma-encoded).
+    ``surface``: the pixels' positions (:func:`render_linear`; None: the maps span [−1, 1]²).
 
     Example:
         >>> maps = {"normal": torch.tensor([0.0, 0.0, 1.0]).view(1, 3, 1, 1).expand(1, 3, 4, 4),
@@ -195,4 +201,4 @@ def capture(maps: dict[str, torch.Tensor], views: int, generator: torch.Generato
     """
     B = maps["diffuse"].shape[0]
     setup = sample_setup(B, views, generator, config)
-    return encode(render_linear(maps, setup, config), setup, generator, config)
+    return encode(render_linear(maps, setup, config, surface), setup, generator, config)

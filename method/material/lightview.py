@@ -94,6 +94,35 @@ def flat_positions(height: int, width: int, dtype: torch.dtype, device: torch.de
     return torch.stack([xx, yy, torch.zeros_like(xx)], dim=-1)
 
 
+def window_positions(rows0: torch.Tensor, cols0: torch.Tensor, height: int, width: int, full_height: int,
+                     full_width: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
+    """Pixel centres of ``height``×``width`` windows cut from a ``full_height``×``full_width`` swatch that spans
+    [−1, 1]² (:func:`flat_positions` of the full swatch, rows ``r0 … r0 + height − 1``, columns likewise): the
+    window keeps the full swatch's per-pixel geometry (a training crop lit as the same texels of the whole swatch).
+
+    Args:
+        rows0, cols0: (B,) integer top-left corners, ``0 ≤ r0 ≤ full_height − height`` (not checked).
+        height, width: the window's size (px); full_height, full_width: the swatch's.
+
+    Returns:
+        (B, height, width, 3) positions on z = 0.
+
+    Example:
+        >>> full = flat_positions(8, 8, torch.float64, "cpu")
+        >>> win = window_positions(torch.tensor([2]), torch.tensor([4]), 3, 2, 8, 8, torch.float64, "cpu")
+        >>> bool(torch.equal(win[0], full[2:5, 4:6]))
+        True
+    """
+    r = rows0.to(device=device, dtype=dtype)[:, None] + torch.arange(height, dtype=dtype, device=device)  # (B, h)
+    c = cols0.to(device=device, dtype=dtype)[:, None] + torch.arange(width, dtype=dtype, device=device)  # (B, w)
+    ys = (2 * r + 1) / full_height - 1
+    xs = (2 * c + 1) / full_width - 1
+    B = ys.shape[0]
+    yy = ys[:, :, None].expand(B, height, width)  # (B, h, w)
+    xx = xs[:, None, :].expand(B, height, width)
+    return torch.stack([xx, yy, torch.zeros_like(xx)], dim=-1)
+
+
 def sample_flat_lightview(
     batch: int,
     height: int,

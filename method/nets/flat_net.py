@@ -14,9 +14,11 @@ Outputs (the map dict of DESIGN.md, channels first):
         surface), built as normalise(a_x, a_y, 1) from two unbounded outputs (Deschaintre 2018), so z > 0;
     diffuse (B, 3, H, W), roughness (B, 1, H, W), specular (B, 3, H, W): sigmoid outputs in (0, 1).
 
-Inputs (B, V, 3, H, W): capture-like 8-bit images in [0, 1] (:mod:`method.material.capture`), mapped to
-[−1, 1] inside the network as the published code does (``input_transform="unit"``), or linear radiance,
-tone-mapped by log(1 + x) (``"log1p"``).
+Inputs (B, V, 3, H, W): capture-like 8-bit images in [0, 1] (:mod:`method.material.capture`), mapped inside the
+network by ``input_transform``: ``"linear"`` linearises them first, x ↦ 2·x^2.2 − 1, as the published code does
+(Deschaintre et al. 2019, dataReader.py: ``pow(inputs, 2.2)`` then ``preprocess`` to [−1, 1]; its optional log is
+off by default); ``"unit"`` feeds the gamma-encoded values, x ↦ 2x − 1; ``"log1p"`` takes linear radiance,
+tone-mapped by log(1 + x).
 
 Backbones: ``"unet"`` (:class:`method.nets.unet.UNet`, small padded 3×3 convolutions, sized for CPU) or
 ``"deschaintre"`` (:class:`method.nets.deschaintre.DeschaintreUNet`, the published 8-level network with instance
@@ -42,7 +44,10 @@ HEAD_CHANNELS = {"normal": 2, "diffuse": 3, "roughness": 1, "specular": 3}
 PRIOR_EPS = 1e-3
 """Clamp of a map mean before the sigmoid's inverse (:meth:`FlatMultiViewNet.start_at`): logit(1e-3) = −6.9, so a
 map that is 0 in every training texel (a metal's diffuse) still starts where its gradient is not vanishing."""
-INPUT_TRANSFORMS = ("unit", "log1p")
+INPUT_TRANSFORMS = ("unit", "linear", "log1p")
+INPUT_GAMMA = 2.2
+"""The gamma ``input_transform="linear"`` undoes: the published inputs' and
+:class:`method.material.capture.CaptureConfig`'s default."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,7 +71,8 @@ class FlatNetConfig:
     dropout: float = 0.5
     """Dropout of the first three decoder levels of the "deschaintre" backbone (published 0.5)."""
     input_transform: str = "unit"
-    """"unit": 8-bit captures in [0, 1] → 2x − 1; "log1p": linear radiance → log(1 + x)."""
+    """"unit": 8-bit captures in [0, 1] → 2x − 1; "linear": → 2·x^2.2 − 1 (linearised, as published); "log1p":
+    linear radiance → log(1 + x)."""
 
     def __post_init__(self):
         if self.backbone not in BACKBONES:
@@ -132,7 +138,13 @@ class FlatMultiViewNet(nn.Module):
     def forward(self, images: torch.Tensor, view_valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         check_shape(images, "B V 3 H W", "images")
         B, V, _, H, W = images.shape
-        x = 2 * images - 1 if self.config.input_transform == "unit" else torch.log1p(images.clamp_min(0))
+        t = self.config.input_transform
+        if t == "unit":
+            x = 2 * images - 1
+        elif t == "linear":
+            x = 2 * images.clamp_min(0) ** INPUT_GAMMA - 1
+        else:
+            x = torch.log1p(images.clamp_min(0))
         feats, g = self.per_view(x.reshape(B * V, 3, H, W))
         feats = feats.reshape(B, V, -1, H, W)  # (B, V, F, H, W)
         g = g.reshape(B, V, -1)  # (B, V, G)

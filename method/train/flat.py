@@ -2,7 +2,9 @@
 
 Each step (all randomness from the step's generator, see :mod:`method.train.loop`):
 1. draws ``batch`` swatches (with replacement) and, when ``crop`` is set, one random ``crop``×``crop``
-   window of each;
+   window of each; with ``crop_geometry="window"`` the window is rendered at its place in the full swatch's
+   [−1, 1]² (:func:`method.material.lightview.window_positions`), so every texel sees the per-pixel light and view
+   geometry it has when the whole swatch is scored; ``"whole"`` renders the crop as if it were a whole swatch;
 2. draws the number of views V uniformly in [min_views, max_views] (thesis: 1–5), one V for the batch;
 3. renders V capture-like input images (:func:`method.material.capture.capture` under ``capture``: view 0 a
    flash shot, the others on the hemisphere, 1/d², exposure, white balance, noise, clip, gamma, 8 bits);
@@ -28,10 +30,12 @@ import torch
 
 from method.material.capture import CaptureConfig, capture
 from method.material.conventions import DEFAULT_CONVENTION, get_convention
+from method.material.lightview import window_positions
 from method.metrics.maps import map_ssim
 from method.nets.flat_net import MAP_CHANNELS, FlatMultiViewNet, FlatNetConfig
 
 FLAT_LOSSES = ("l1", "mixed", "rendering", "disentangled", "integrated")
+CROP_GEOMETRIES = ("window", "whole")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +53,10 @@ class FlatTaskConfig:
     """Input views per sample, drawn uniformly in [min_views, max_views] per step (thesis: 1–5)."""
     crop: int | None = 32
     """Side (px) of the random training crop; None trains on whole swatches."""
+    crop_geometry: str = "window"
+    """How a crop is rendered: "window" (at its place in the full swatch's [−1, 1]²: the geometry of scoring) or
+    "whole" (as a swatch of its own spanning [−1, 1]²: a 64² crop of a 256² swatch then sees each pixel's light
+    and view directions vary 4× faster than the scored swatch does)."""
     n_renders: int = 9
     """Renders per sample for L_R / L_DR (published default 9)."""
     normal_weight: float = 1.0
@@ -66,6 +74,8 @@ class FlatTaskConfig:
             raise ValueError(f"loss: expected one of {FLAT_LOSSES}, got {self.loss!r}")
         if self.normal_weight != 1.0 and self.loss not in NORMAL_WEIGHTED:
             raise ValueError(f"normal_weight: loss {self.loss!r} has no map L1 term on the normal")
+        if self.crop_geometry not in CROP_GEOMETRIES:
+            raise ValueError(f"crop_geometry: expected one of {CROP_GEOMETRIES}, got {self.crop_geometry!r}")
         if not 1 <= self.min_views <= self.max_views:
             raise ValueError(f"min_views, max_views: expected 1 <= min <= max, got {self.min_views}, {self.max_views}")
         get_convention(self.convention)
@@ -181,21 +191,30 @@ class FlatTask:
 
     def sample(self, generator: torch.Generator, device: torch.device) -> dict[str, torch.Tensor]:
         """A training batch of maps {map: (B, C, h, w)} on ``device``."""
+        return self.sample_with_surface(generator, device)[0]
+
+    def sample_with_surface(self, generator: torch.Generator, device: torch.device
+                            ) -> tuple[dict[str, torch.Tensor], torch.Tensor | None]:
+        """A training batch of maps {map: (B, C, h, w)} and where its pixels lie for the capture: (B, h, w, 3)
+        window positions (``crop_geometry="window"`` with a crop), else None (the maps span [−1, 1]²)."""
         c = self.config
         S, _, H, W = self.swatches["diffuse"].shape
         idx = torch.randint(0, S, (c.batch,), generator=generator)
         if c.crop is None:
-            return {k: v[idx].to(device) for k, v in self.swatches.items()}
+            return {k: v[idx].to(device) for k, v in self.swatches.items()}, None
         r0 = torch.randint(0, H - c.crop + 1, (c.batch,), generator=generator)
         c0 = torch.randint(0, W - c.crop + 1, (c.batch,), generator=generator)
-        return {k: torch.stack([v[i, :, r:r + c.crop, q:q + c.crop] for i, r, q in zip(idx, r0, c0)]).to(device)
+        maps = {k: torch.stack([v[i, :, r:r + c.crop, q:q + c.crop] for i, r, q in zip(idx, r0, c0)]).to(device)
                 for k, v in self.swatches.items()}
+        if c.crop_geometry == "whole":
+            return maps, None
+        return maps, window_positions(r0, c0, c.crop, c.crop, H, W, torch.float32, device)
 
     def loss(self, model: FlatMultiViewNet, generator: torch.Generator, device: torch.device) -> torch.Tensor:
         c = self.config
-        target = self.sample(generator, device)
+        target, surface = self.sample_with_surface(generator, device)
         views = int(torch.randint(c.min_views, c.max_views + 1, (1,), generator=generator))
-        images = capture(target, views, generator, c.capture)  # (B, V, 3, h, w)
+        images = capture(target, views, generator, c.capture, surface=surface)  # (B, V, 3, h, w)
         pred = model(images)
         return flat_loss(c.loss, pred, target, n_renders=c.n_renders, generator=generator, convention=c.convention,
                          normal_weight=c.normal_weight)

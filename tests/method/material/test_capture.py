@@ -114,3 +114,33 @@ def test_bad_input_is_named():
         render_linear({"diffuse": torch.zeros(1, 3, 4, 4)}, sample_setup(1, 1, torch.Generator().manual_seed(0)))
     with pytest.raises(ValueError, match="view_distance, light_distance"):
         CaptureConfig(view_distance=0.5)
+
+
+class TestWindowGeometry:
+    """A crop rendered at its place in the full swatch (``surface`` = :func:`window_positions`) is the same crop of
+    the full swatch's render: training crops then see the per-pixel light and view geometry of scoring."""
+
+    def test_window_positions_are_the_full_swatch_pixels(self):
+        from method.material.lightview import flat_positions, window_positions
+
+        full = flat_positions(12, 10, torch.float64, "cpu")
+        win = window_positions(torch.tensor([0, 7]), torch.tensor([3, 0]), 5, 4, 12, 10, torch.float64, "cpu")
+        assert win.shape == (2, 5, 4, 3)
+        torch.testing.assert_close(win[0], full[0:5, 3:7], rtol=0, atol=0)
+        torch.testing.assert_close(win[1], full[7:12, 0:4], rtol=0, atol=0)
+
+    def test_crop_render_equals_full_render_cropped(self):
+        from method.material.lightview import window_positions
+        from method.train.flat import synthetic_swatches
+
+        maps = {k: v.double() for k, v in synthetic_swatches(1, 16, torch.Generator().manual_seed(4)).items()}
+        setup = sample_setup(1, 3, torch.Generator().manual_seed(5))
+        full = render_linear(maps, setup)  # (1, 3, 3, 16, 16)
+        r, c, h = 9, 2, 6
+        crop = {k: v[:, :, r:r + h, c:c + h] for k, v in maps.items()}
+        surface = window_positions(torch.tensor([r]), torch.tensor([c]), h, h, 16, 16, torch.float64, "cpu")
+        got = render_linear(crop, setup, surface=surface)
+        torch.testing.assert_close(got, full[..., r:r + h, c:c + h], rtol=1e-12, atol=1e-12)
+        # the crop rendered as a whole swatch spanning [−1, 1]² (the old training geometry) is a different image
+        whole = render_linear(crop, setup)
+        assert (whole - full[..., r:r + h, c:c + h]).abs().max() > 1e-2

@@ -132,3 +132,17 @@ def test_start_at_means():
     torch.testing.assert_close(exact["normal"][:, :2], torch.zeros_like(exact["normal"][:, :2]))
     with pytest.raises(ValueError, match=r"means\['roughness'\]: expected 1 channels"):
         net.start_at({**means, "roughness": torch.tensor([0.5, 0.5])})
+
+
+def test_linear_input_transform_linearises_before_the_unit_map():
+    """input_transform="linear" is the published pow(x, 2.2) then 2x − 1: the same weights fed x^2.2 under "unit"
+    give the same maps."""
+    torch.manual_seed(0)
+    lin = FlatMultiViewNet(FlatNetConfig(**{**SMALL.__dict__, "input_transform": "linear"}))
+    unit = FlatMultiViewNet(SMALL)
+    unit.load_state_dict(lin.state_dict())
+    x = torch.rand(2, 3, 3, 8, 8, generator=torch.Generator().manual_seed(3))
+    a, b = lin(x), unit(x ** 2.2)
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6)
+    assert (lin(x)["diffuse"] - unit(x)["diffuse"]).abs().max() > 1e-4  # and it is not the identity

@@ -38,7 +38,32 @@ def test_sample_crops_and_is_seeded():
         assert torch.equal(a[k], b[k])
 
 
+def test_window_crops_carry_their_place_in_the_full_swatch():
+    """crop_geometry="window": the surface is the full swatch's pixel centres of the crop (spacing 2/W, inside
+    [−1, 1]); "whole": none (the crop spans [−1, 1]² itself); the maps drawn are the same either way."""
+    from method.material.lightview import flat_positions
+
+    sw = synthetic_swatches(2, 20)
+    g = lambda: step_generator(0, 5)  # noqa: E731
+    cpu = torch.device("cpu")
+    maps, surface = FlatTask(FlatTaskConfig(batch=3, crop=8, net=NET), sw).sample_with_surface(g(), cpu)
+    whole, none = FlatTask(FlatTaskConfig(batch=3, crop=8, crop_geometry="whole", net=NET), sw
+                           ).sample_with_surface(g(), cpu)
+    assert none is None and surface.shape == (3, 8, 8, 3)
+    for k in maps:
+        assert torch.equal(maps[k], whole[k])
+    full = flat_positions(20, 20, torch.float32, "cpu")
+    for b in range(3):  # each window is a block of the full grid: find its corner, compare the block
+        r = int(((surface[b, 0, 0, 1] + 1) * 20 - 1) / 2 + 0.5)
+        c = int(((surface[b, 0, 0, 0] + 1) * 20 - 1) / 2 + 0.5)
+        torch.testing.assert_close(surface[b], full[r:r + 8, c:c + 8])
+        # and the maps of that sample are that block of one of the swatches: the surface is where they lie
+        assert any(torch.equal(maps["diffuse"][b], sw["diffuse"][i, :, r:r + 8, c:c + 8]) for i in range(2))
+
+
 def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="crop_geometry"):
+        FlatTaskConfig(crop_geometry="tile")
     with pytest.raises(ValueError, match="loss"):
         FlatTaskConfig(loss="l2")
     with pytest.raises(ValueError, match="min_views"):
