@@ -23,9 +23,12 @@ Discrete decisions only, computed without autograd; the fusion that uses them is
    Poisson-disk-like density of one point per ~ρ²: Keller's merge radius in place of "absorb the
    neighbourhood"). The inner rings first: the cells of ring k lie ≥ k − ½ pixel footprints away, and
    searching all (2s+1)² cells for every pixel (the implementation before this one) cost more than ring by
-   ring, which takes 1.35–1.5× the plain fusion's time per frame at 120×160 to 480×640 (orbit room, single-threaded,
-   a loaded 2-core machine: ``python -m method.fusion.timing --presets plain default``); given the same map, a
-   pixel becomes a new point under exactly the same condition in both.
+   ring. The map's points and normals are first laid out on the padded index map (NaN in empty cells), so that
+   a ring's cells are read at the pixels' positions plus an offset (a streaming gather) rather than through
+   the index map into the map's order (at 480×640 the default fusion went from 1.48× to 1.33× the plain
+   fusion's CPU time per frame, 12 frames side by side, single-threaded:
+   ``python -m method.fusion.timing --sizes 480x640 --frames 12 --presets plain default``); given the same map,
+   a pixel becomes a new point under exactly the same condition in every variant.
 
 Layout: every per-point and per-pixel vector here is a channel-first plane (3, N) (map points, the live
 pixels' vertices and normals) and images are (B, 3, H, W): the distance and angle gates are then sums over
@@ -190,6 +193,15 @@ def _merge_within(pw, nw, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
     within the angle gate. Returns (Q,) long packed map indices, −1 for none."""
     best_c = torch.full_like(base, -1)
     r_sq = merge_radius * merge_radius  # (Q,) or (1,)
+    # the map's points and normals laid out on the padded index map (3, B·Hp·Wp), NaN in empty cells (every gate
+    # then fails there): a ring's cells are read at the pixels' own positions plus an offset, in the pixels' order,
+    # instead of through the index map into the map points' order
+    occ = (gi >= 0).nonzero()[:, 0]
+    at = gi.index_select(0, occ)
+    pwg = torch.full((3, gi.shape[0]), float("nan"), dtype=pw.dtype, device=pw.device)
+    nwg = torch.full_like(pwg, float("nan"))
+    pwg[:, occ] = pw.index_select(1, at)
+    nwg[:, occ] = nw.index_select(1, at)
     rows = None  # (R,) the live rows still searched (None: all)
     for k in range(0, S + 1):
         ring = [(dv, du) for dv in range(-k, k + 1) for du in range(-k, k + 1) if max(abs(dv), abs(du)) == k]
@@ -203,36 +215,37 @@ def _merge_within(pw, nw, gi, base, Wp, v, n, S, dist_th, cos_th, merge_radius):
         rr = r_sq if rows is None or r_sq.numel() == 1 else r_sq.index_select(0, rows)  # (R,) or (1,)
         off = torch.tensor([dv * Wp + du for dv, du in ring], dtype=b.dtype, device=b.device)  # (C,)
         ring_test = _ring_batched if b.shape[0] * len(ring) <= RING_BATCH_MAX else _ring_by_cell
-        bc = ring_test(pw, nw, gi, b, off, vr, nr, rr, dist_th, cos_th)
+        bc = ring_test(pwg, nwg, gi, b, off, vr, nr, rr, dist_th, cos_th)
         best_c = bc if rows is None else best_c.index_copy(0, rows, bc)
     return best_c
 
 
-def _ring_batched(pw, nw, gi, b, off, vr, nr, rr, dist_th, cos_th):
-    """One ring of rule 3' for pixels at padded positions b (R,) and cell offsets off (C,): (R,) winners or −1."""
-    cand = gi.index_select(0, (b[:, None] + off).reshape(-1)).reshape(-1, off.shape[0])  # (R, C)
-    safe = cand.clamp_min(0).reshape(-1)
-    e = pw.index_select(1, safe).reshape(3, *cand.shape) - vr[:, :, None]  # (3, R, C) candidate − live vertex
+def _ring_batched(pwg, nwg, gi, b, off, vr, nr, rr, dist_th, cos_th):
+    """One ring of rule 3' for pixels at padded positions b (R,) and cell offsets off (C,), with the map's points
+    and normals on the padded grid pwg, nwg (3, B·Hp·Wp) (NaN: empty cell): (R,) winners or −1."""
+    at = (b[:, None] + off).reshape(-1)  # (R·C,) the cells' padded positions
+    e = pwg.index_select(1, at).reshape(3, -1, off.shape[0]) - vr[:, :, None]  # (3, R, C) candidate − live vertex
     dn = (e * nr[:, :, None]).sum(0)  # (R, C) along the live normal
     t_sq = (e * e).sum(0) - dn * dn  # (R, C) along the surface (squared)
-    ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & (t_sq <= rr[:, None])
-          & ((nw.index_select(1, safe).reshape(3, *cand.shape) * nr[:, :, None]).sum(0) > cos_th))
+    ok = ((dn * dn < dist_th * dist_th) & (t_sq <= rr[:, None])
+          & ((nwg.index_select(1, at).reshape(3, -1, off.shape[0]) * nr[:, :, None]).sum(0) > cos_th))
     t_min, j = torch.where(ok, t_sq, torch.full_like(t_sq, float("inf"))).min(1)  # ties: the first cell
-    return torch.where(torch.isfinite(t_min), cand.gather(1, j[:, None])[:, 0], torch.full_like(b, -1))
+    won = gi.index_select(0, b + off.index_select(0, j))
+    return torch.where(torch.isfinite(t_min), won, torch.full_like(b, -1))
 
 
-def _ring_by_cell(pw, nw, gi, b, off, vr, nr, rr, dist_th, cos_th):
+def _ring_by_cell(pwg, nwg, gi, b, off, vr, nr, rr, dist_th, cos_th):
     """:func:`_ring_batched` cell by cell ((3, R) gathers per cell; the same result)."""
     best_t = torch.full_like(vr[0], float("inf"))
-    best_c = torch.full_like(b, -1)
-    for o in off.tolist():
-        cand = gi.index_select(0, b + o)
-        safe = cand.clamp_min(0)
-        e = pw.index_select(1, safe) - vr  # (3, R) candidate minus live vertex (world frame)
+    best_j = torch.full_like(b, -1)  # the winning cell's slot in off (−1: none yet)
+    for j, o in enumerate(off.tolist()):
+        at = b + o
+        e = pwg.index_select(1, at) - vr  # (3, R) candidate minus live vertex (world frame)
         dn = (e * nr).sum(0)  # along the live normal
         t_sq = (e * e).sum(0) - dn * dn  # along the surface (squared)
-        ok = ((cand >= 0) & (dn * dn < dist_th * dist_th) & ((nw.index_select(1, safe) * nr).sum(0) > cos_th)
+        ok = ((dn * dn < dist_th * dist_th) & ((nwg.index_select(1, at) * nr).sum(0) > cos_th)
               & (t_sq <= rr) & (t_sq < best_t))  # strictly: an earlier cell keeps a tie
         best_t = torch.where(ok, t_sq, best_t)
-        best_c = torch.where(ok, cand, best_c)
-    return best_c
+        best_j = torch.where(ok, j, best_j)
+    won = gi.index_select(0, b + off.index_select(0, best_j.clamp_min(0)))
+    return torch.where(best_j < 0, best_j, won)

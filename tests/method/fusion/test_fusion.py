@@ -678,8 +678,9 @@ def test_vertex_normal_planes_against_the_renderer():
 
 
 @pytest.mark.parametrize("batch_max", [0, 1 << 30])  # the cell loop and the batched ring
-@pytest.mark.parametrize("S_px", [1, 2])
-def test_merge_rule_ring_by_ring_against_naive_loop(S_px, batch_max, monkeypatch):
+@pytest.mark.parametrize("S_px,P,RHO", [(1, 150, 0.1), (2, 150, 0.1), (2, 40, 0.15)])
+# P map points over the 12×16 pixels, merge radius RHO (m): 1.1 and 1.7 pixel footprints (ring 1, rings 1 and 2)
+def test_merge_rule_ring_by_ring_against_naive_loop(S_px, P, RHO, batch_max, monkeypatch):
     # rule 3' of method.fusion.associate: own cell, then ring 1, then ring 2, each only for pixels no inner ring
     # matched; within a ring the candidate nearest along the surface (ties: the earlier cell, row by row)
     import sys
@@ -688,8 +689,8 @@ def test_merge_rule_ring_by_ring_against_naive_loop(S_px, batch_max, monkeypatch
 
     monkeypatch.setattr(sys.modules["method.fusion.associate"], "RING_BATCH_MAX", batch_max)
     g = torch.Generator().manual_seed(3)
-    H, W, P = 12, 16, 150
-    K = S.intrinsics(H, W, dtype=F64)
+    H, W = 12, 16
+    K = S.intrinsics(H, W, dtype=F64)  # a pixel footprint is 8.8 cm at z = 1 m
     z = 1.0 + 0.05 * torch.rand(H, W, generator=g, dtype=F64)
     V = pixel_rays(K[None], H, W)[0] * z[..., None]  # (H, W, 3) camera frame = world (identity pose)
     pts = torch.cat([V.reshape(-1, 3)[torch.randperm(H * W, generator=g)[:P]]
@@ -700,7 +701,7 @@ def test_merge_rule_ring_by_ring_against_naive_loop(S_px, batch_max, monkeypatch
     v = V.reshape(-1, 3).T.contiguous()  # (3, Q)
     n = torch.tensor([0.0, 0.0, -1.0], dtype=F64)[:, None].expand(3, H * W).contiguous()
     T = torch.eye(4, dtype=F64)[None]
-    rho = torch.full((H * W,), 0.012, dtype=F64)
+    rho = torch.full((H * W,), RHO, dtype=F64)
     cidx = torch.zeros(P, dtype=torch.long)
     Vimg = V.permute(2, 0, 1)[None].contiguous()  # (1, 3, H, W)
     got = associate(pts.T.contiguous(), nrm.T.contiguous(), cidx, T, K[None], Vimg, v, n, q, dist_th=0.05,
@@ -719,13 +720,14 @@ def test_merge_rule_ring_by_ring_against_naive_loop(S_px, batch_max, monkeypatch
                 e = pts[m] - v[:, i]
                 dn = float(e @ n[:, i])
                 t_sq = float(e @ e) - dn * dn
-                if dn * dn < 0.05**2 and float(nrm[m] @ n[:, i]) > cos_th and t_sq <= 0.012**2 and t_sq < best[0]:
+                if dn * dn < 0.05**2 and float(nrm[m] @ n[:, i]) > cos_th and t_sq <= RHO**2 and t_sq < best[0]:
                     best = (t_sq, m)
             if best[1] >= 0:
                 want = best[1]
                 break
         assert int(got[i]) == want, (i, int(got[i]), want)
-    assert (got >= 0).sum() > 0.3 * H * W and (got < 0).any()  # both outcomes occur
+    assert (got >= 0).sum() > (0.3 if P > 100 else 0.1) * H * W and (got < 0).any()  # both outcomes occur
+    assert (got[got >= 0] != cand[got >= 0, 0]).sum() > 10  # and winners outside the own cell
 
 
 def test_near_view_keeps_the_points_the_start_pose_sees():
