@@ -25,13 +25,15 @@ def one_thread():
     torch.set_num_threads(before)
 
 
-def _overfit(keys: tuple[str, ...], normal_weight: float = 1.0) -> dict[str, float]:
+def _overfit(keys: tuple[str, ...], normal_weight: float = 1.0, input_transform: str = "linear") -> dict[str, float]:
     """SSIM per map after STEPS steps of the map L1 (the default convention; the normal's term × ``normal_weight``)
-    on the maps ``keys`` of one swatch."""
+    on the maps ``keys`` of one swatch, the inputs fed as ``input_transform`` (FlatNetConfig; "linear": as the
+    materials track feeds them)."""
     torch.manual_seed(0)
     sw = synthetic_swatches(1, 32, torch.Generator().manual_seed(0))  # normal tilts up to 17°: relief to learn
     cfg = FlatTaskConfig(loss="l1", batch=1, crop=None, min_views=1, max_views=3,
-                         net=FlatNetConfig(widths=(8, 16), global_width=8, features=8, head_width=8),
+                         net=FlatNetConfig(widths=(8, 16), global_width=8, features=8, head_width=8,
+                                           input_transform=input_transform),
                          normal_weight=normal_weight)
     task = FlatTask(cfg, sw)
     net = task.build_model()
@@ -54,27 +56,29 @@ def _overfit(keys: tuple[str, ...], normal_weight: float = 1.0) -> dict[str, flo
 
 
 def test_normal_only_overfit_learns_the_normals():
-    # the flat normal scores 0.56 on this swatch; the normal term alone reaches 0.82 in 300 steps (measured): the data,
-    # the inputs and the normal head are wired so that normals can be learned
+    # the flat normal scores 0.56 on this swatch; the normal term alone reaches 0.89 in 300 steps (measured,
+    # linearised inputs; 0.82 gamma-encoded): the data, the inputs and the normal head are wired so that normals
+    # can be learned
     assert _overfit(("normal",))["normal"] > 0.75
 
 
-@pytest.mark.xfail(strict=True, reason="known: with all four L1 terms the other maps reach SSIM ≥ 0.99 in 300 steps "
-                                       "while the normal stays at 0.57 (flat normal: 0.56) — "
-                                       "the multi-term loss stalls the normals (needs loss balancing or per-map "
-                                       "heads); strict: this test fails once that is fixed, to be turned into a gate")
 def test_single_swatch_overfit_learns_every_map():
-    got = _overfit(("normal", "diffuse", "roughness", "specular"))
+    # The gate of the materials track's configuration (linearised inputs, the normal's L1 term × 10: what its
+    # profiles train with, bench.tracks.materials.MaterialsProfile.normal_weight). Measured: normal 0.83, the other
+    # maps ≥ 0.99 (× 30: 0.90 and ≥ 0.98; gamma-encoded inputs × 10: 0.74); the flat normal scores 0.56.
+    got = _overfit(("normal", "diffuse", "roughness", "specular"), normal_weight=10.0)
     assert min(got[k] for k in ("diffuse", "roughness", "specular")) > 0.95
     assert got["normal"] > 0.75
 
 
-def test_single_swatch_overfit_with_the_normal_term_weighted():
-    # the same run with the normal's L1 term × 10 (FlatTaskConfig.normal_weight). Measured: normal 0.74 (× 1: 0.57,
-    # × 30: 0.85), the other maps ≥ 0.99 (× 30: ≥ 0.97): balancing the terms lets the normals be learned
-    got = _overfit(("normal", "diffuse", "roughness", "specular"), normal_weight=10.0)
-    assert min(got[k] for k in ("diffuse", "roughness", "specular")) > 0.95
-    assert got["normal"] > 0.7
+def test_unweighted_terms_stall_the_normals():
+    # What the weight fixes (the issue's finding, kept as a check that it still holds, not a gate of the method):
+    # with the four L1 terms as published the other maps reach ≥ 0.99 while the normal stays near the flat
+    # normal's 0.56 (measured 0.54 linearised, 0.57 gamma-encoded); × 10: 0.83. A weight that no longer matters
+    # (this test failing) means the balance should be measured again.
+    one = _overfit(("normal", "diffuse", "roughness", "specular"), normal_weight=1.0)
+    assert min(one[k] for k in ("diffuse", "roughness", "specular")) > 0.95
+    assert one["normal"] < 0.65
 
 
 @pytest.mark.parametrize("name, coef", [("l1", 1.0), ("integrated", 1.0), ("mixed", 0.1)])
