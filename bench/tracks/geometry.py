@@ -37,6 +37,7 @@ import dataclasses
 import json
 import math
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -48,7 +49,9 @@ from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.metrics.surface_samples import points_cam, score_map, surface_samples
 from bench.metrics.trajectory import rotation_angle_deg
 from bench.plots import new_figure, plot_lines
-from bench.protocol import gradslam_env, run_spec
+from bench.protocol import gradslam_env, measure_all, run_spec
+from bench.protocol.runner import REPO
+from bench.protocol.slots import SLOTS
 from bench.tables import Figure, Table
 from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
@@ -89,6 +92,10 @@ FUSION_METHODS = ("ours_fusion", "ours_fusion_plain", "ours_fusion_merge", "ours
 ``geometry.fusion_vs_plain_time`` of bench/targets.toml)."""
 MAP_TARGET_FRAMES = 32
 """The map-size and recall targets are read after this many frames (the targets: "after 32 frames")."""
+PRESETS_COMPARED = ("plain", "default")
+"""The fusion presets (method.fusion.pointfusion.PRESETS) timed side by side for ``geometry.fusion_vs_plain_time``:
+the reference first."""
+PRESETS_CSV = "fusion_presets.csv"
 
 
 def jerky_name(deg: float, m: float) -> str:
@@ -121,6 +128,8 @@ def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
             jobs += [Job(s, m, L) for m in (*FUSION_METHODS, "ours_icp", "open3d_icp", "open3d_icp_multiscale",
                                             "open3d_tsdf", "gradslam_fusion")]
             jobs += [Job(s, m, L, "backward") for m in ("ours_fusion", "ours_gradicp", "gradslam_fusion")]
+        if MAP_TARGET_FRAMES not in counts:  # the map targets at every resolution: the maps after 32 frames
+            jobs += [Job(s, m, MAP_TARGET_FRAMES) for m in (*FUSION_METHODS, "gradslam_fusion")]
         if h < 480:  # gradslam's brute-force ICP costs seconds per frame
             jobs.append(Job(s, "gradslam_icp", 8))
     return res, jobs
@@ -286,47 +295,111 @@ class GeometryTrack(ReportFromItems):
         gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")
         env = {"gradslam": gs_status, "gradslam_python": gs_python, "dataset_rooms": sorted(rooms) or why,
                "memory": "peak RSS growth: VmHWM (/proc/self/status) after the call minus RSS before it, "
-                         "fresh process per row", "threads": THREADS}
+                         "fresh process per row", "threads": THREADS, "slots": SLOTS}
         write_json(out / "env.json", env)
 
         csv = out / "measurements.csv"
         done = set(pd.read_csv(csv)["key"]) if csv.exists() else set()
-        for job in jobs:
-            if job.key in done:
-                continue
-            row = self._measure(job, sequences[job.sequence], out, gs_python, gs_status)
-            append_row(csv, row)
+        todo = [job for job in jobs if job.key not in done]
+        for job in todo:  # the ground truth first, so that the measurements' neighbours are measurements only
+            if not job.method.startswith("open3d_icp"):  # every other method returns a map
+                self._gt(job.sequence, job.frames, sequences[job.sequence])
+        processes = measure_all(todo, lambda job: self._process(job, out, gs_python, gs_status))  # SLOTS at once
+        for job, (outcome, row) in processes:
+            append_row(csv, self._row(job, outcome, row, sequences[job.sequence]))
         self._sweep(ctx, sequences, out)
+        self._presets(resolutions, out)
         self._derive(out)
         self._plot(out)
 
     @staticmethod
+    def _presets(resolutions, out: Path) -> None:
+        """fusion_presets.csv: the default and the plain fusion side by side in one fresh single-threaded process,
+        frame by frame in turn (:func:`method.fusion.timing.time_presets`, the orbit room, ``MAP_TARGET_FRAMES``
+        frames per resolution), alone on the machine: the time ratio of the target
+        ``geometry.fusion_vs_plain_time`` is read from here, where a machine's changing load reaches both alike."""
+        csv = out / PRESETS_CSV
+        if csv.exists():
+            return
+        tmp = out / f".{PRESETS_CSV}.tmp"
+        cmd = [sys.executable, "-m", "method.fusion.timing", "--sizes", *(f"{h}x{w}" for h, w in resolutions),
+               "--frames", str(MAP_TARGET_FRAMES), "--presets", *PRESETS_COMPARED, "--threads", str(THREADS),
+               "--csv", str(tmp)]
+        env = os.environ | {"OMP_NUM_THREADS": str(THREADS), "MKL_NUM_THREADS": str(THREADS)}
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=REPO, env=env, check=True, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+        df = read_csv(tmp)
+        df["wall_s"] = (time.perf_counter() - t0) / len(df)  # each row's share of the process: they sum to it
+        write_csv(csv, df)
+        tmp.unlink()
+
+    @staticmethod
+    def preset_ratios(presets: pd.DataFrame) -> pd.DataFrame:
+        """Per resolution (``size``): the median CPU seconds per frame of each of :data:`PRESETS_COMPARED` over
+        frames 1 … L − 1 (frame 0 has no map to associate with), their ratio default / plain, the map sizes
+        after the last frame, and the rows' ``wall_s``."""
+        warm = presets[presets["frame"] >= 1]
+        med = warm.pivot_table(index="size", columns="preset", values="cpu_s", aggfunc="median")
+        last = presets[presets["frame"] == presets["frame"].max()].pivot_table(index="size", columns="preset",
+                                                                              values="points", aggfunc="first")
+        plain, default = PRESETS_COMPARED
+        out = pd.DataFrame({f"{plain}_cpu_s": med[plain], f"{default}_cpu_s": med[default],
+                            "ratio": med[default] / med[plain], f"{plain}_points": last[plain],
+                            f"{default}_points": last[default],
+                            "wall_s": presets.groupby("size")["wall_s"].sum()}).reset_index()
+        return out
+
+    @staticmethod
     def _derive(out: Path) -> None:
         """The report's derived tables as CSVs of their own (every number of the report is a CSV row):
-        ate_by_step.csv and targets.csv, both from measurements.csv."""
+        ate_by_step.csv and targets.csv, from measurements.csv (and fusion_presets.csv)."""
         df = read_csv(out / "measurements.csv")
+        presets = read_csv(out / PRESETS_CSV) if (out / PRESETS_CSV).exists() else None
         for name, frame in (("ate_by_step.csv", GeometryTrack.ate_by_step(df)), ("targets.csv",
-                                                                                GeometryTrack.targets(df))):
+                                                                                GeometryTrack.targets(df, presets))):
             if len(frame):
                 write_csv(out / name, frame)
 
     # --- one subprocess measurement -------------------------------------------------------------------
+    def _gt(self, sequence: str, frames: int, seq) -> np.ndarray:
+        """The ground-truth surface samples of (sequence, frames), computed once per run (every method of a
+        sequence and length scores against the same samples)."""
+        key = (sequence, frames)
+        if key not in self._gt_cache:
+            self._gt_cache[key] = surface_samples(seq, frames)
+        return self._gt_cache[key]
+
     def _measure(self, job: Job, seq, out: Path, gs_python, gs_status) -> dict:
+        """One job's measurements.csv row: its process, then its scores."""
+        return self._row(job, *self._process(job, out, gs_python, gs_status), seq)
+
+    def _process(self, job: Job, out: Path, gs_python, gs_status):
+        """Run the job's measurement process (thread-safe: :func:`bench.protocol.measure_all` runs several):
+        (its Outcome or None where it was skipped, the row so far)."""
         t0 = time.perf_counter()
-        row = dataclasses.asdict(job) | {"key": job.key, "height": int(seq["depth"].shape[1]),
-                                         "width": int(seq["depth"].shape[2])}
+        data = np.load(out / "inputs" / f"{job.sequence}.npz")
+        row = dataclasses.asdict(job) | {"key": job.key, "height": int(data["depth"].shape[1]),
+                                         "width": int(data["depth"].shape[2])}
         python = sys.executable
         if job.method.startswith("gradslam"):
             if gs_python is None:
-                return row | {"status": f"skipped: gradslam {gs_status}", "wall_s": time.perf_counter() - t0}
+                return None, row | {"status": f"skipped: gradslam {gs_status}", "wall_s": time.perf_counter() - t0}
             python = gs_python
         stem = job.key.replace("|", "__")
         spec = {"input": str(out / "inputs" / f"{job.sequence}.npz"), "method": job.method, "frames": job.frames,
                 "mode": job.mode, "options": OPTIONS[job.method], "output": str(out / "runs" / f"{stem}.json")}
         got = run_spec("bench.protocol.measure", spec, out / "runs" / f"{stem}.spec.json", python=python,
                        timeout_s=RUN_TIMEOUT_S, threads=THREADS)
+        return got, row | {"wall_s": time.perf_counter() - t0}
+
+    def _row(self, job: Job, got, row: dict, seq) -> dict:
+        """The measurements.csv row of a finished process: its timings and memory, the ATE of tracked rows and
+        the map's scores; ``wall_s`` is the process's seconds plus the scoring's."""
+        if got is None:
+            return row
         if got.status != "ok":
-            return row | {"status": got.status, "wall_s": time.perf_counter() - t0}
+            return row | {"status": got.status}
+        t0 = time.perf_counter()
         res, arrays = got.result, got.arrays
         row |= {k: res[k] for k in ("s_per_frame", "odometry_s_per_frame", "peak_growth_mb", "peak_rss_mb",
                                     "map_points")}
@@ -338,11 +411,8 @@ class GeometryTrack(ReportFromItems):
         # (the fusion and TSDF rows use the ground-truth poses)
         row["ate_m"] = float(ate_rmse(arrays["poses"], gt_poses)) if tracked else float("nan")
         if len(arrays["points"]):
-            gt_key = (job.sequence, job.frames)  # every method of a sequence and length scores against the same samples
-            if gt_key not in self._gt_cache:
-                self._gt_cache[gt_key] = surface_samples(seq, job.frames)
-            row |= score_map(arrays["points"], self._gt_cache[gt_key], seq)
-        row["wall_s"] = time.perf_counter() - t0
+            row |= score_map(arrays["points"], self._gt(job.sequence, job.frames, seq), seq)
+        row["wall_s"] += time.perf_counter() - t0
         return row
 
     # --- error against run time -----------------------------------------------------------------------
@@ -482,10 +552,11 @@ class GeometryTrack(ReportFromItems):
         return t.sort_values("step_deg").reset_index(drop=True)
 
     @staticmethod
-    def targets(df: pd.DataFrame) -> pd.DataFrame:
+    def targets(df: pd.DataFrame, presets: pd.DataFrame | None = None) -> pd.DataFrame:
         """The targets read from the measured rows: one row per (target, sequence) with the measured value,
         the reference it is compared with, their ratio, whether the target is met and ``wall_s`` (the measured
-        row's run time)."""
+        row's run time). The default fusion's time against the plain one's is read from ``presets``
+        (fusion_presets.csv: both side by side in one process), one row per resolution."""
         ok = df[df["status"] == "ok"]
 
         def val(seq, method, frames, mode, col):
@@ -509,9 +580,6 @@ class GeometryTrack(ReportFromItems):
                                         val(seq, "gradslam_fusion", L, "forward", col)))
                 f, g = (val(seq, m, L, "forward", "s_per_frame") for m in ("ours_fusion", "gradslam_fusion"))
                 rows.append(row("geometry.fusion_speed", seq, L, "ours_fusion", f, g))
-                pl = val(seq, "ours_fusion_plain", L, "forward", "s_per_frame")
-                if not math.isnan(pl):
-                    rows.append(row("geometry.fusion_vs_plain_time", seq, L, "ours_fusion", f, pl))
                 rows.append(row("geometry.icp_time", seq, L, "ours_icp", val(seq, "ours_icp", L, "forward",
                                                                             "odometry_s_per_frame")))
         ate = lambda seq, m: val(seq, m, int(ok.loc[ok["sequence"] == seq, "frames"].max()), "forward", "ate_m")  # noqa: E731
@@ -531,6 +599,13 @@ class GeometryTrack(ReportFromItems):
             if math.isnan(L):
                 L = int(ok.loc[ok["sequence"] == r["sequence"], "frames"].max())
             r["wall_s"] = val(r["sequence"], r["method"], L, "forward", "wall_s")
+        if presets is not None and len(presets):
+            plain, default = PRESETS_COMPARED
+            L = int(presets["frame"].max()) + 1
+            for _, p in GeometryTrack.preset_ratios(presets).iterrows():
+                r = row("geometry.fusion_vs_plain_time", f"synthetic_{p['size']}", L, "ours_fusion",
+                        float(p[f"{default}_cpu_s"]), float(p[f"{plain}_cpu_s"]))
+                rows.append(r | {"wall_s": float(p["wall_s"])})
         return pd.DataFrame(rows)
 
     def report_items(self, out_dir: Path) -> list:
@@ -558,6 +633,12 @@ class GeometryTrack(ReportFromItems):
                           Figure("ate_vs_step.png", "ATE against step size")]
             if (out / "targets.csv").exists():
                 items.append(Table(read_csv(out / "targets.csv"), title="Targets"))
+        if (out / PRESETS_CSV).exists():
+            items.append(Table(self.preset_ratios(read_csv(out / PRESETS_CSV)),
+                               title="The default fusion against the plain one, side by side",
+                               caption=f"Median CPU seconds per frame over frames 1–{MAP_TARGET_FRAMES - 1} of the "
+                                       "orbit room, both fused frame by frame in turn in one single-threaded "
+                                       "process (python -m method.fusion.timing --presets plain default)."))
         if (out / "sweep.csv").exists():
             items += [Table(read_csv(out / "sweep.csv"), title="Error against run time (frame-to-frame, 240×320)"),
                       Figure("error_vs_time.png", "error vs time")]

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from bench.io import read_csv, write_csv
+from bench.protocol import measure_all
 from bench.tables import Table
 from bench.tracks.geometry import (
     COLUMNS,
@@ -29,10 +30,14 @@ def test_measure_rows(tmp_path):
     (tmp_path / "runs").mkdir()
     np.savez(tmp_path / "inputs" / "s.npz", **seq)
     track = GeometryTrack()
-    rows = {m: track._measure(Job("s", m, 4), seq, tmp_path, None, "absent") for m in
-            ("ours_fusion", "ours_fusion_compact", "ours_fusion_plain", "ours_icp", "ours_icp_color_prev_pose",
-             "open3d_icp",
-             "gradslam_fusion")}
+    methods = ("ours_fusion", "ours_fusion_compact", "ours_fusion_plain", "ours_icp", "ours_icp_color_prev_pose",
+               "open3d_icp", "gradslam_fusion")
+    # two processes at once, as the track runs them; each row is the one its job would give alone
+    rows = {job.method: row for job, row in measure_all(
+        [Job("s", m, 4) for m in methods], lambda job: track._measure(job, seq, tmp_path, None, "absent"), slots=2)}
+    alone = track._measure(Job("s", "ours_fusion", 4), seq, tmp_path, None, "absent")
+    assert alone["map_points"] == rows["ours_fusion"]["map_points"]
+    assert alone["accuracy_mean_m"] == rows["ours_fusion"]["accuracy_mean_m"]
     fusion, icp, o3d_icp, gs = rows["ours_fusion"], rows["ours_icp"], rows["open3d_icp"], rows["gradslam_fusion"]
     assert fusion["status"] == "ok" and icp["status"] == "ok" and o3d_icp["status"] == "ok", rows
     # the merging variant and the colour tracker without motion model run through the same measurement
@@ -123,7 +128,14 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     assert t["step_deg"].tolist() == [2.0, 10.0] and t["step_cm"].tolist() == [4.0, 20.0]  # the error row is left out
     assert t["ours_icp"].tolist() == pytest.approx([0.1, 4.0]) and t["ours_icp/open3d_multiscale"].tolist() == \
         pytest.approx([0.05, 2.0])
-    g = GeometryTrack.targets(df)
+    # the side-by-side timing of the plain and the default fusion (fusion_presets.csv): frame 0 is left out
+    presets = pd.DataFrame([dict(size="24x32", preset=p, frame=i, cpu_s=c, points=n, wall_s=0.25)
+                            for i, (c_plain, c_def) in enumerate([(9.0, 0.0), (0.08, 0.1), (0.08, 0.1), (0.1, 0.1)])
+                            for p, c, n in (("plain", c_plain, 150), ("default", c_def, 40))])
+    g = GeometryTrack.targets(df, presets)
+    ratios = GeometryTrack.preset_ratios(presets).iloc[0]
+    assert ratios["ratio"] == pytest.approx(1.25) and ratios["default_points"] == 40 and ratios["wall_s"] == 2.0
+    assert not (GeometryTrack.targets(df)["target"] == "fusion ≤ 1.5× the plain fusion's time").any()
     pts = g[(g["target"] == "map ≤ 0.5× gradslam's points") & (g["method"] == "ours_fusion")].iloc[0]
     assert pts["ratio"] == pytest.approx(0.4) and bool(pts["met"]) and pts["frames"] == MAP_TARGET_FRAMES
     assert not ((g["target"] == "map ≤ 0.5× gradslam's points") & (g["frames"] == 8)).any()
@@ -134,6 +146,7 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     assert ((g["target"] == "fusion ≥ 5× gradslam's speed") & (g["frames"] == 8)).any()  # speed at every length
     plain = g[g["target"] == "fusion ≤ 1.5× the plain fusion's time"]
     assert len(plain) == 1 and plain["ratio"].iloc[0] == pytest.approx(1.25) and bool(plain["met"].iloc[0])
+    assert plain["sequence"].iloc[0] == "synthetic_24x32" and plain["wall_s"].iloc[0] == 2.0
     speed = g[g["target"] == "fusion ≥ 5× gradslam's speed"].iloc[0]
     assert speed["ratio"] == pytest.approx(10.0) and bool(speed["met"])
     room = g[(g["sequence"] == "room_0000") & (g["target"] == "ATE ≤ 1.25× Open3D multi-scale")].iloc[0]
@@ -141,7 +154,8 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     big = g[(g["sequence"] == jerky_name(10.0, 0.2)) & (g["target"] == "ATE ≤ 5 mm")].iloc[0]
     assert bool(big["met"]) and not (g[g["sequence"] == "room_0000"]["target"] == "ATE ≤ 5 mm").any()
     assert t["wall_s"].tolist() == [3.0, 3.0]  # the track's wall_s contract: the sequence's rows summed
-    assert (g["wall_s"].dropna() == 1.5).all() and g["wall_s"].notna().sum() >= 8  # the measured row's
+    assert (g["wall_s"].dropna()[g["target"] != plain["target"].iloc[0]] == 1.5).all()  # the measured row's
+    assert g["wall_s"].notna().sum() >= 8
 
 
 def test_report_tables_are_the_derived_csvs(tmp_path):
@@ -170,3 +184,14 @@ def test_jerky_rows_ours_and_open3d_multiscale(tmp_path):
             for m in ("ours_icp", "open3d_icp_multiscale")}
     assert all(r["status"] == "ok" for r in rows.values()), rows
     assert rows["ours_icp"]["ate_m"] < 1e-3 and rows["open3d_icp_multiscale"]["ate_m"] < 1e-2, rows
+
+
+def test_presets_side_by_side_in_a_fresh_process(tmp_path):
+    # the real timing CLI at a small size: both presets on every frame, the same frames, a ratio per size
+    GeometryTrack._presets([(24, 32)], tmp_path)
+    df = read_csv(tmp_path / "fusion_presets.csv")
+    assert set(df["preset"]) == {"plain", "default"} and df["frame"].nunique() == MAP_TARGET_FRAMES
+    assert (df.groupby("preset").size() == MAP_TARGET_FRAMES).all() and (df["cpu_s"] > 0).all()
+    assert not list(tmp_path.glob(".*.tmp"))  # written to a temporary name, then moved
+    r = GeometryTrack.preset_ratios(df).iloc[0]
+    assert r["size"] == "24x32" and r["ratio"] > 0 and r["default_points"] > 0
