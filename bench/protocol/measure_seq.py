@@ -17,7 +17,9 @@ frames, after which the map and poses are detached: truncated backpropagation, â
 final map points and the poses go to the same name with .npz).
 
 Output JSON: frame_s (L,) seconds per frame (in backward mode a window's backward pass is added to its last
-frame), checkpoints [{frame, map_points, rss_mb}], backward_s (total), rss_before_mb, peak_rss_mb (VmHWM),
+frame), odometry_s (L,) the part of each frame spent localising it (ours_icp, ours_gradicp: the live vertex and normal
+maps, the part of the map the start pose sees, ICP and its retry; not the fusion; else null),
+checkpoints [{frame, map_points, rss_mb}], backward_s (total), rss_before_mb, peak_rss_mb (VmHWM),
 peak_growth_mb.
 """
 
@@ -56,10 +58,22 @@ def _ours(depth, K, poses, method, mode, options, rgb, record):
     odom = {"ours_fusion": "gt", "ours_icp": "icp", "ours_gradicp": "gradicp"}[method]
     slam = PointFusion(odom=odom, odom_options=options.get("odometry", {}), preset=options.get("preset", "default"),
                        **options.get("fusion", {}))
+    odo_s = [0.0]  # this frame's seconds in localisation (live maps, the map's visible part, ICP), not fusion
+    if odom != "gt":
+        inner = slam._localise
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            r = inner(*a, **k)
+            odo_s[0] += time.perf_counter() - t
+            return r
+
+        slam._localise = timed
     window = int(options.get("window", 10))
     backward = mode == "backward"
     pcs, prev, est = None, None, []
     for i in range(L):
+        odo_s[0] = 0.0
         t0 = time.perf_counter()
         with torch.set_grad_enabled(backward):
             di = d[:, i:i + 1].clone().requires_grad_(backward)  # a leaf per frame: the window's inputs
@@ -77,7 +91,8 @@ def _ours(depth, K, poses, method, mode, options, rgb, record):
                 pcs = pcs.detach()
                 est = [e.detach() for e in est]
                 prev = RGBDImages(rgb[:, i:i + 1], di.detach(), intr, est[-1][:, None])  # no freed graph cached
-        record(i, time.perf_counter() - t0, extra, lambda m=pcs: int(m.num_points_per_pointcloud()[0]))
+        record(i, time.perf_counter() - t0, extra, lambda m=pcs: int(m.num_points_per_pointcloud()[0]),
+               odometry=odo_s[0] if odom != "gt" else None)
     n = int(pcs.num_points_per_pointcloud()[0])
     return pcs.points_padded[0, :n].detach().numpy(), torch.stack(est, 1)[0].detach().numpy()
 
@@ -184,10 +199,12 @@ def main(spec_path: str) -> None:
 
         torch.set_num_threads(int(options.get("threads", 1)))
     checkpoints = set(int(c) for c in options.get("checkpoints", [L - 1]))
-    frame_s, marks, backward_s = [], [], [0.0]
+    frame_s, odometry_s, marks, backward_s = [], [], [], [0.0]
 
-    def record(i, seconds, extra, map_points):
+    def record(i, seconds, extra, map_points, odometry=None):
         frame_s.append(seconds + extra)
+        if odometry is not None:
+            odometry_s.append(odometry)
         backward_s[0] += extra
         if i in checkpoints:
             marks.append({"frame": i, "map_points": map_points(), "rss_mb": rss_bytes() / 2**20})
@@ -205,7 +222,7 @@ def main(spec_path: str) -> None:
     out = spec["output"]
     np.savez(out[:-5] + ".npz", points=np.asarray(points, np.float32), poses=np.asarray(est, np.float64))
     result = dict(method=method, mode=mode, frames=L, height=int(depth.shape[1]), width=int(depth.shape[2]),
-                  frame_s=frame_s, checkpoints=marks, backward_s=backward_s[0], rss_before_mb=rss0 / 2**20,
+                  frame_s=frame_s, odometry_s=odometry_s or None, checkpoints=marks, backward_s=backward_s[0], rss_before_mb=rss0 / 2**20,
                   peak_rss_mb=peak / 2**20, peak_growth_mb=max(0, peak - rss0) / 2**20, map_points=int(len(points)),
                   python=sys.executable)
     tmp = out + ".tmp"  # atomic by hand: this also runs under the gradslam venv (no dataformat, no pandas)

@@ -37,7 +37,7 @@ import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv, write_json
 from bench.plots import new_figure
-from bench.protocol import gradslam_env, run_spec
+from bench.protocol import SLOTS, gradslam_env, measure_all, run_spec
 from bench.tables import Figure, Table
 from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
@@ -75,7 +75,8 @@ OPTIONS = {"ours_fusion": {}, "ours_icp": {"odometry": {"downsample": 2}},
            "ours_gradicp": {"odometry": {"downsample": 2}}, "gradslam_fusion": {},
            "open3d_icp_multiscale": OPEN3D_MULTISCALE, "open3d_tsdf": {"voxel": 0.01}}
 COLUMNS = ["condition", "method", "mode", "key", "height", "width", "frames", "threads", "status", "s_per_frame",
-           "s_per_frame_1_10", "s_per_frame_10", "s_per_frame_100", "s_per_frame_300", "s_per_frame_last", "backward_s",
+           "s_per_frame_1_10", "s_per_frame_10", "s_per_frame_100", "s_per_frame_300", "s_per_frame_last",
+           "odometry_s_per_frame", "backward_s",
            "peak_rss_mb", "peak_growth_mb", "map_points", "ate_m", "drift_m_per_100", "surface_error_mean_m", "wall_s"]
 
 
@@ -109,13 +110,18 @@ def _median_up_to(s: np.ndarray, frame: int) -> float:
     return float(np.median(s[frame - 10:frame])) if len(s) >= frame else float("nan")
 
 
-def summarize(frame_s: list[float], est: np.ndarray, gt: np.ndarray, tracked: bool) -> dict[str, float]:
-    """The timing and trajectory columns of a run: frame_s (L,) seconds, est and gt (L, 4, 4) T_world_cam."""
+def summarize(frame_s: list[float], est: np.ndarray, gt: np.ndarray, tracked: bool,
+              odometry_s: list[float] | None = None) -> dict[str, float]:
+    """The timing and trajectory columns of a run: frame_s (L,) seconds, est and gt (L, 4, 4) T_world_cam;
+    ``odometry_s`` (L,) the seconds of each frame's localisation (ours), whose mean over frames 1 … L − 1 is
+    ``odometry_s_per_frame`` (a frame-to-frame tracker that makes no map, Open3D's ICP: the whole frame)."""
     from bench.metrics.trajectory import ate_rmse, rpe
 
     s = np.asarray(frame_s, dtype=np.float64)
     L = len(s)
+    o = s if odometry_s is None else np.asarray(odometry_s, dtype=np.float64)
     out = {"s_per_frame": float(s[1:].mean()) if L > 1 else float(s.mean()),
+           "odometry_s_per_frame": (float(o[1:].mean()) if L > 1 else float(o.mean())) if tracked else float("nan"),
            "s_per_frame_1_10": float(s[1:11].mean()) if L > 1 else float("nan"),
            "s_per_frame_10": float(np.median(s[1:11])) if L > 1 else float("nan"),
            "s_per_frame_100": _median_up_to(s, 100), "s_per_frame_300": _median_up_to(s, 300),
@@ -146,15 +152,18 @@ class LongSeqTrack(ReportFromItems):
             np.savez(out / "inputs" / f"{cond}.npz", **arrays)
         gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")
         write_json(out / "env.json", {"gradslam": gs_status, "size": [h, w], "frames": n, "threads": THREADS,
+                                      "slots": SLOTS,
                                       "window": WINDOW, "sensor": "method.io.sensor.KINECT_V1",
                                       "memory": "VmHWM after the run minus RSS before it; RSS at checkpoints"})
         csv = out / "measurements.csv"
         done = set(read_csv(csv)["key"]) if csv.exists() else set()
-        for cond, method, mode in jobs or [(c, m, d) for c in CONDITIONS for m, d in JOBS]:
-            job = Job(cond, method, mode)
-            if job.key in done:
-                continue
-            row, frames = self._measure(job, seqs[cond], out, gs_python, gs_status, TIMEOUT_S[ctx.profile])
+        todo = [Job(c, m, d) for c, m, d in jobs or [(c, m, d) for c in CONDITIONS for m, d in JOBS]]
+        todo = [job for job in todo if job.key not in done]
+        timeout_s = TIMEOUT_S[ctx.profile]
+        processes = measure_all(todo, lambda job: self._process(job, out, L=n, H=h, W=w, gs_python=gs_python,
+                                                                gs_status=gs_status, timeout_s=timeout_s))
+        for job, (got, row) in processes:  # SLOTS at once; rows in the jobs' order
+            row, frames = self._row(job, got, row, seqs[job.condition])
             _append(csv, row, COLUMNS)
             if frames is not None:
                 _append(out / "per_frame.csv", frames, None)
@@ -163,13 +172,21 @@ class LongSeqTrack(ReportFromItems):
         self._plot(out)
 
     def _measure(self, job: Job, seq, out: Path, gs_python, gs_status, timeout_s: int):
-        t0 = time.perf_counter()
+        """One job: its measurements.csv row and its per_frame.csv rows (None where it did not run)."""
         L, H, W = seq["depth"].shape
+        got, row = self._process(job, out, L=L, H=H, W=W, gs_python=gs_python, gs_status=gs_status,
+                                 timeout_s=timeout_s)
+        return self._row(job, got, row, seq)
+
+    def _process(self, job: Job, out: Path, *, L: int, H: int, W: int, gs_python, gs_status, timeout_s: int):
+        """Run the job's measurement process (thread-safe): (its Outcome or None where it was skipped, the row
+        so far)."""
+        t0 = time.perf_counter()
         row = dataclasses.asdict(job) | {"key": job.key, "height": H, "width": W, "frames": L, "threads": THREADS}
         python = sys.executable
         if job.method.startswith("gradslam"):
             if gs_python is None:
-                return row | {"status": f"skipped: gradslam {gs_status}", "wall_s": time.perf_counter() - t0}, None
+                return None, row | {"status": f"skipped: gradslam {gs_status}", "wall_s": time.perf_counter() - t0}
             python = gs_python
         stem = job.key.replace("|", "__")
         opts = OPTIONS[job.method] | {"threads": THREADS, "window": WINDOW, "checkpoints": checkpoints(L)}
@@ -177,11 +194,20 @@ class LongSeqTrack(ReportFromItems):
                 "mode": job.mode, "options": opts, "output": str(out / "runs" / f"{stem}.json")}
         got = run_spec("bench.protocol.measure_seq", spec, out / "runs" / f"{stem}.spec.json", python=python,
                        timeout_s=timeout_s, threads=THREADS)
+        return got, row | {"wall_s": time.perf_counter() - t0}
+
+    def _row(self, job: Job, got, row: dict, seq):
+        """A finished process's measurements.csv row and per_frame.csv rows (None unless it ran); ``wall_s`` is
+        the process's seconds plus the scoring's."""
+        if got is None:
+            return row, None
         if got.status != "ok":
-            return row | {"status": got.status, "wall_s": time.perf_counter() - t0}, None
+            return row | {"status": got.status}, None
+        t0 = time.perf_counter()
+        L = row["frames"]
         res, arrays = got.result, got.arrays
         gt = seq["poses"].astype(np.float64)
-        row |= summarize(res["frame_s"], arrays["poses"], gt, job.method in TRACKED)
+        row |= summarize(res["frame_s"], arrays["poses"], gt, job.method in TRACKED, res.get("odometry_s"))
         row |= {k: res[k] for k in ("backward_s", "peak_rss_mb", "peak_growth_mb", "map_points")}
         if len(arrays["points"]):
             import torch
@@ -191,11 +217,12 @@ class LongSeqTrack(ReportFromItems):
             row["surface_error_mean_m"] = float(S.surface_distance(
                 S.box_room(), torch.from_numpy(arrays["points"].astype(np.float64))).mean())
         row["status"] = "ok"
-        row["wall_s"] = time.perf_counter() - t0
+        row["wall_s"] += time.perf_counter() - t0
         marks = {m["frame"]: m for m in res["checkpoints"]}
         err = np.linalg.norm(arrays["poses"][:, :3, 3] - gt[:, :3, 3], axis=1)  # frame 0 anchors both
         frames = pd.DataFrame({"condition": job.condition, "method": job.method, "mode": job.mode,
-                               "frame": np.arange(L), "wall_s": res["frame_s"], "position_error_m": err,
+                               "frame": np.arange(L), "wall_s": res["frame_s"],
+                               "odometry_s": res.get("odometry_s") or np.nan, "position_error_m": err,
                                "map_points": [marks.get(i, {}).get("map_points", np.nan) for i in range(L)],
                                "rss_mb": [marks.get(i, {}).get("rss_mb", np.nan) for i in range(L)]})
         return row, frames
@@ -223,8 +250,8 @@ class LongSeqTrack(ReportFromItems):
                                                                      "ours_fusion", "ours_icp"))
             if ours_f is not None and tsdf is not None:
                 rows.append(_pair_row("longseq.fusion_time_vs_tsdf", ours_f, tsdf, "s_per_frame"))
-            if ours_icp is not None and o3d_icp is not None:
-                t = _pair_row("longseq.icp_time_vs_open3d", ours_icp, o3d_icp, "s_per_frame")
+            if ours_icp is not None and o3d_icp is not None:  # the trackers' own seconds (ours: localisation)
+                t = _pair_row("longseq.icp_time_vs_open3d", ours_icp, o3d_icp, "odometry_s_per_frame")
                 t["met"] = bool(t["met"] and ours_icp["ate_m"] <= o3d_icp["ate_m"])  # at an ATE no worse
                 rows.append(t)
             for m in ("ours_icp", "ours_gradicp"):

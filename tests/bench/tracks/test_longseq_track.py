@@ -6,6 +6,7 @@ import pandas as pd
 import pytest
 
 from bench.tracks import TRACKS
+from bench.protocol import measure_all
 from bench.tracks.longseq import COLUMNS, Job, LongSeqTrack, checkpoints, sequence, summarize
 
 
@@ -39,6 +40,11 @@ def test_summary_columns_analytic():
     assert summarize(s[:20], est, gt, tracked=True)["drift_m_per_100"] == pytest.approx(0.1)
     assert summarize(s[:20], gt, gt, tracked=True)["ate_m"] == pytest.approx(0.0, abs=1e-12)
     assert "ate_m" not in summarize(s[:20], est, gt, tracked=False)
+    # the tracker's own seconds: frames 1 … L − 1 of odometry_s; without them (Open3D's ICP) the whole frame
+    odo = [0.5e-3] * 20
+    assert summarize(s[:20], est, gt, tracked=True, odometry_s=odo)["odometry_s_per_frame"] == pytest.approx(0.5e-3)
+    assert summarize(s[:20], est, gt, tracked=True)["odometry_s_per_frame"] == pytest.approx(np.mean(s[1:20]))
+    assert np.isnan(summarize(s[:20], est, gt, tracked=False)["odometry_s_per_frame"])
 
 
 def _run(cond, method, mode="forward", **kw):
@@ -50,9 +56,10 @@ def _run(cond, method, mode="forward", **kw):
 def test_targets_from_hand_made_rows():
     rows = [_run("exact", "ours_fusion", s_per_frame=0.05, s_per_frame_10=0.05, s_per_frame_last=0.06),
             _run("exact", "open3d_tsdf", s_per_frame=0.04, s_per_frame_10=0.04, s_per_frame_last=0.08),
-            _run("exact", "ours_icp", s_per_frame=0.03, s_per_frame_10=0.03, s_per_frame_last=0.03, ate_m=0.002),
+            _run("exact", "ours_icp", s_per_frame=0.09, s_per_frame_10=0.03, s_per_frame_last=0.03, ate_m=0.002,
+                 odometry_s_per_frame=0.03),  # the whole step (0.09 s) fuses too: the tracker's 0.03 s is compared
             _run("exact", "open3d_icp_multiscale", s_per_frame=0.04, s_per_frame_10=0.04, s_per_frame_last=0.04,
-                 ate_m=0.001),
+                 ate_m=0.001, odometry_s_per_frame=0.04),
             _run("exact", "ours_gradicp", "backward", s_per_frame=0.2, s_per_frame_10=0.2, s_per_frame_last=0.2,
                  ate_m=0.0012),
             _run("exact", "gradslam_fusion") | {"status": "skipped: gradslam absent"}]
@@ -104,9 +111,12 @@ def test_measure_runs_per_frame(tmp_path):
     np.savez(tmp_path / "inputs" / "exact.npz", **seqs["exact"])
     track = LongSeqTrack()
     rows = {}
-    for method, mode in (("ours_fusion", "backward"), ("ours_icp", "forward"), ("open3d_tsdf", "forward"),
-                         ("open3d_icp_multiscale", "forward"), ("gradslam_fusion", "forward")):
-        row, frames = track._measure(Job("exact", method, mode), seqs["exact"], tmp_path, None, "absent", 300)
+    runs = (("ours_fusion", "backward"), ("ours_icp", "forward"), ("open3d_tsdf", "forward"),
+            ("open3d_icp_multiscale", "forward"), ("gradslam_fusion", "forward"))
+    measured = measure_all([Job("exact", m, d) for m, d in runs], lambda job: track._measure(
+        job, seqs["exact"], tmp_path, None, "absent", 300), slots=2)  # two processes at once, as the track runs
+    for job, (row, frames) in measured:
+        method = job.method
         rows[method] = row
         if method != "gradslam_fusion":
             assert row["status"] == "ok", row
@@ -115,4 +125,7 @@ def test_measure_runs_per_frame(tmp_path):
     assert rows["ours_fusion"]["backward_s"] > 0 and rows["ours_fusion"]["map_points"] > 100
     assert rows["ours_fusion"]["surface_error_mean_m"] < 1e-3  # exact depth at the true poses
     assert rows["ours_icp"]["ate_m"] < 0.01 and rows["open3d_tsdf"]["map_points"] > 0
+    icp = rows["ours_icp"]  # localisation is part of the step: more than nothing, less than all of it
+    assert 0 < icp["odometry_s_per_frame"] < icp["s_per_frame"], icp
+    assert rows["open3d_icp_multiscale"]["odometry_s_per_frame"] == rows["open3d_icp_multiscale"]["s_per_frame"]
     assert rows["gradslam_fusion"]["status"].startswith("skipped: gradslam absent")
