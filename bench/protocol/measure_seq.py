@@ -222,7 +222,8 @@ def main(spec_path: str) -> None:
     out = spec["output"]
     np.savez(out[:-5] + ".npz", points=np.asarray(points, np.float32), poses=np.asarray(est, np.float64))
     result = dict(method=method, mode=mode, frames=L, height=int(depth.shape[1]), width=int(depth.shape[2]),
-                  frame_s=frame_s, odometry_s=odometry_s or None, checkpoints=marks, backward_s=backward_s[0], rss_before_mb=rss0 / 2**20,
+                  frame_s=frame_s, odometry_s=odometry_s or None, checkpoints=marks, backward_s=backward_s[0],
+                  rss_before_mb=rss0 / 2**20,
                   peak_rss_mb=peak / 2**20, peak_growth_mb=max(0, peak - rss0) / 2**20, map_points=int(len(points)),
                   python=sys.executable)
     tmp = out + ".tmp"  # atomic by hand: this also runs under the gradslam venv (no dataformat, no pandas)

@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.tracks import TRACKS
 from bench.protocol import measure_all
+from bench.tracks import TRACKS
 from bench.tracks.longseq import COLUMNS, Job, LongSeqTrack, checkpoints, sequence, summarize
 
 
