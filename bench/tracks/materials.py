@@ -33,7 +33,7 @@ loss, map, ssim_mean, ci95_low, ci95_high, n_seeds, n_swatches, wall_s; DESIGN.m
 other, map, verdict, diff, ci95_low, ci95_high, p_holm, wall_s), ``errors.csv`` (model, loss, map, metric, value,
 ci95_low, ci95_high, wall_s: RMSE per map, the normal's angle in degrees, SSIM of linear and of sRGB-encoded albedos;
 flat model), ``table1.csv`` (the Table 1 layout: mean SSIM per map, one row per model and loss),
-``runs.csv`` (model, loss, seed, steps, train_s, wall_s), ``curves.csv`` (SSIM on the
+``runs.csv`` (model, loss, seed, steps, train_s, stopped: which rule ended it, wall_s), ``curves.csv`` (SSIM on the
 first ``curve_swatches`` swatches of the val split — of the held-out split where it is val itself — and the first
 held-out rooms, against training seconds), ``thesis_table1.csv``, ``notes.json``,
 ``plateau.csv`` (per run: where its curve reached a plateau, :func:`plateau_table`),
@@ -117,6 +117,24 @@ class MaterialsProfile:
     flat_ngf: int = 64
     flat_crop: int = 64
     flat_batch: int = 2
+    flat_crop_geometry: str = "window"
+    """How a training crop is rendered (FlatTaskConfig.crop_geometry): "window", at its place in the full swatch's
+    [−1, 1]², the per-pixel light/view geometry the scored 256² swatches have; "whole" (before 2026-12): the crop
+    spanning [−1, 1]² itself, a 64² crop then saw that geometry 4× faster than scoring."""
+    flat_input: str = "linear"
+    """FlatNetConfig.input_transform: "linear" (x^2.2 then [−1, 1], as the published code feeds its inputs) or
+    "unit" (the gamma-encoded values; before 2026-12)."""
+    normal_weight: float = 10.0
+    """FlatTaskConfig.normal_weight of the losses that hold a map L1 term on the normal (L1, L_R+L1, L_IR; L_R and
+    L_DR have none and train as published): × 10 learns every map of one swatch, × 1 stalls its normals
+    (tests/method/train/test_flat_overfit.py)."""
+    plateau_metric: str | None = None
+    """Stop a flat run at a plateau of this curve metric (LoopConfig.plateau_metric, e.g. "mean": mean val SSIM of
+    the curve swatches); None: ``steps`` only."""
+    plateau_patience: int = 3
+    """Evaluations without improvement that make a plateau (LoopConfig.plateau_patience)."""
+    plateau_min_delta: float = 0.002
+    """Improvement that counts, in SSIM (LoopConfig.plateau_min_delta)."""
     eval_views: int = 10
     """Capture-like inputs per held-out swatch (thesis §4.5.1: 10)."""
     curve_swatches: int = 4
@@ -148,11 +166,23 @@ PROFILES = {
     # 2-core machine measure the neighbours as much as the loss
     # Sizes: a (4, 8, 16) U-Net with 8 pooled features scores a 256² swatch from 10 inputs in seconds on a loaded
     # 2-core machine, the (8, 16, 32)/16 one slower still: 25 runs × ≥ 32 swatches make evaluation the cost.
+    # 2026-12: three seeds (were five) so that the track's default fits ~10 min of a shared 2-core machine; crops
+    # rendered as windows of the full swatch, linearised inputs, the normal's L1 term × 10 (MaterialsProfile
+    # fields; the val experiments behind them: docs/benchmark.md, materials). Its normals are not learned at this
+    # budget (val: 3000 steps on 128 swatches leave them at the flat normal's SSIM), and the report says so.
     "default": MaterialsProfile(budget_s=None, steps=400, eval_every_s=None, eval_every=100, workers=2,
-                                flat_widths=(4, 8, 16), flat_features=8, flat_crop=64, curve_swatches=2, s2m_steps=60,
-                                s2m_budget_s=None),
+                                seeds=(0, 1, 2), flat_widths=(4, 8, 16), flat_features=8, flat_crop=64,
+                                curve_swatches=2, s2m_steps=60, s2m_budget_s=None),
+    # paper: the budget of `make benchmark --profile paper` (≤ 100 min on 2 cores; defined, not yet run): a wider
+    # U-Net, up to 8,000 steps per run, stopped at a plateau of the mean val SSIM (3 evaluations 500 steps apart
+    # without a gain above 0.002)
+    "paper": MaterialsProfile(budget_s=None, steps=8_000, eval_every_s=None, eval_every=500, workers=2,
+                              seeds=(0, 1, 2), flat_widths=(8, 16, 32), flat_features=16, flat_crop=64,
+                              curve_swatches=4, s2m_steps=300, s2m_budget_s=None, plateau_metric="mean",
+                              plateau_patience=3, plateau_min_delta=0.002),
     "full": MaterialsProfile(budget_s=None, eval_every_s=None, eval_every=10_000, steps=300_000, lr=2e-5,
                              flat_backbone="deschaintre", flat_features=64, flat_crop=256, curve_swatches=16,
+                             plateau_metric="mean", plateau_patience=5, plateau_min_delta=0.001,
                              s2m_steps=30_000, s2m_stride=1,
                              s2m_unet=(16, 32, 64), s2m_embedding=32, s2m_pv=(64, 64), s2m_resolutions=(32, 16),
                              max_train_scenes=512, threads=None),
@@ -223,11 +253,26 @@ def _flat_task_config(prof: MaterialsProfile, loss: str, side: int):
     from method.material.capture import CaptureConfig
     from method.nets import FlatNetConfig
     from method.train import FlatTaskConfig
+    from method.train.flat import NORMAL_WEIGHTED
 
     net = FlatNetConfig(widths=prof.flat_widths, global_width=prof.flat_features, features=prof.flat_features,
-                        head_width=prof.flat_features, backbone=prof.flat_backbone, ngf=prof.flat_ngf)
+                        head_width=prof.flat_features, backbone=prof.flat_backbone, ngf=prof.flat_ngf,
+                        input_transform=prof.flat_input)
     return FlatTaskConfig(loss=loss, convention=prof.convention, batch=prof.flat_batch, crop=min(prof.flat_crop, side),
+                          crop_geometry=prof.flat_crop_geometry,
+                          normal_weight=prof.normal_weight if loss in NORMAL_WEIGHTED else 1.0,
                           capture=CaptureConfig(), net=net)
+
+
+def _eval_inputs(dataset: str, ids: tuple[str, ...], swatches: dict, views: int, seed: int, capture_cfg) -> list:
+    """The uint8 evaluation inputs of the swatches ``ids`` (method.train.flat.evaluation_inputs_u8), made once per
+    process and (dataset, ids, views, seed, capture config): every run a worker trains is scored on them."""
+    key = ("inputs", dataset, ids, views, seed, capture_cfg)
+    if key not in _CACHE:
+        from method.train.flat import evaluation_inputs_u8
+
+        _CACHE[key] = evaluation_inputs_u8(swatches, views=views, seed=seed, config=capture_cfg)
+    return _CACHE[key]
 
 
 def _s2m_task_config(prof: MaterialsProfile, loss: str, frames: int):
@@ -303,9 +348,12 @@ def run_job(job: dict) -> dict:
                         source={"dataset": job["dataset"], "scenes": job["train_ids"]})
         curve_sw = _curve_data(job["dataset"], tuple(job["curve_ids"]))
         capture_cfg = task.config.capture
+        curve_in = _eval_inputs(job["dataset"], tuple(job["curve_ids"]), curve_sw, prof.eval_views, job["eval_seed"],
+                                capture_cfg)
 
         def evaluate(m):
-            return evaluate_flat(m, curve_sw, views=prof.eval_views, seed=job["eval_seed"], config=capture_cfg)
+            return evaluate_flat(m, curve_sw, views=prof.eval_views, seed=job["eval_seed"], config=capture_cfg,
+                                 inputs=curve_in)
     else:
         train_seq, held_seq = _s2m_data(job["dataset"], tuple(job["train_ids"]), tuple(job["held_ids"]),
                                         prof.s2m_stride)
@@ -316,16 +364,20 @@ def run_job(job: dict) -> dict:
             return evaluate_scan2material(m, held_seq[: prof.curve_swatches], frames=job["frames"])
     budget = prof.budget_s if model == "flat" or prof.s2m_budget_s is None else prof.s2m_budget_s
     steps = prof.steps if model == "flat" or prof.s2m_steps is None else prof.s2m_steps
+    plateau = dict(plateau_metric=prof.plateau_metric, plateau_patience=prof.plateau_patience,
+                   plateau_min_delta=prof.plateau_min_delta) if model == "flat" and prof.plateau_metric else {}
     loop = LoopConfig(seed=job["loop_seed"], steps=steps, budget_s=budget, lr=prof.lr, checkpoint_every=100,
-                      eval_every_s=prof.eval_every_s, eval_every=prof.eval_every, device=job["device"])
+                      eval_every_s=prof.eval_every_s, eval_every=prof.eval_every, device=job["device"], **plateau)
     res = train(task, loop, out, evaluate=evaluate)
     t1 = time.perf_counter()
     if model == "flat":
         from method.metrics.maps import map_errors
         from method.train.flat import predict_flat_swatches, score_maps
 
+        held_in = _eval_inputs(job["dataset"], tuple(job["held_ids"]), held_sw, prof.eval_views, job["eval_seed"],
+                               capture_cfg)
         preds = predict_flat_swatches(res.model, held_sw, views=prof.eval_views, seed=job["eval_seed"],
-                                      config=capture_cfg)
+                                      config=capture_cfg, inputs=held_in)
         per = score_maps(preds, held_sw)
         t2 = time.perf_counter()
         write_csv(out / "errors.csv", _tidy_errors(map_errors(preds, held_sw), model, loss, seed, job["held_ids"],
@@ -337,7 +389,7 @@ def run_job(job: dict) -> dict:
     curves = res.evals.assign(model=model, loss=loss, seed=seed)
     write_csv(out / "curve.csv", curves)
     row = {"model": model, "loss": loss, "seed": seed, "steps": res.steps, "train_s": res.train_s,
-           "wall_s": time.perf_counter() - t0}
+           "stopped": res.stopped, "wall_s": time.perf_counter() - t0}
     write_json(done, row)
     print(f"materials: {model} {loss} seed {seed}: {res.steps} steps, mean SSIM "
           f"{scores[scores['map'] == 'mean']['ssim'].mean():.3f}", flush=True)
@@ -597,7 +649,7 @@ class MaterialsTrack(ReportFromItems):
                 runs = list(pool.map(run_job, jobs))
         else:
             runs = [run_job(j) for j in jobs]
-        runs_df = pd.DataFrame(runs, columns=["model", "loss", "seed", "steps", "train_s", "wall_s"])
+        runs_df = pd.DataFrame(runs, columns=["model", "loss", "seed", "steps", "train_s", "stopped", "wall_s"])
         scores = pd.concat([*baseline_frames, *[read_csv(Path(j["out_dir"]) / "scores.csv") for j in jobs]],
                            ignore_index=True)
         curves = pd.concat([read_csv(Path(j["out_dir"]) / "curve.csv") for j in jobs], ignore_index=True) \

@@ -33,9 +33,15 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--train", type=int, default=32, help="first N train swatches")
     p.add_argument("--val", type=int, default=4, help="first N val swatches")
     p.add_argument("--views", type=int, default=10)
+    p.add_argument("--score-split", default="val", choices=("val", "train"),
+                   help="train: score the first --val training swatches (an overfit check)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--maps", default="normal,diffuse,roughness,specular",
                    help="maps the l1 loss holds (a subset: the thesis's normal-only check)")
+    p.add_argument("--min-views", type=int, default=1)
+    p.add_argument("--max-views", type=int, default=5)
+    p.add_argument("--normal-l2", type=float, default=0.0,
+                   help="add this × mean (N̂ − N)² to the loss (a squared normal term: an experiment)")
     p.add_argument("--csv", default=None, help="append one row to this CSV")
     a = p.parse_args(argv)
 
@@ -51,11 +57,12 @@ def main(argv: list[str] | None = None) -> dict:
 
     usable = usable_scenes(Path(a.data))["flat"]
     train_sw = load_swatches(a.data, usable["train"][: a.train])
-    val_sw = load_swatches(a.data, usable["val"][: a.val])
+    val_sw = load_swatches(a.data, usable[a.score_split][: a.val])
     f = a.features
     net = FlatNetConfig(widths=tuple(int(w) for w in a.widths.split(",")), global_width=f, features=f, head_width=f,
                         input_transform=a.input)
-    cfg = FlatTaskConfig(loss=a.loss, batch=a.batch, crop=a.crop, crop_geometry=a.geometry,
+    cfg = FlatTaskConfig(loss=a.loss, batch=a.batch, crop=a.crop, crop_geometry=a.geometry, min_views=a.min_views,
+                         max_views=a.max_views,
                          normal_weight=a.normal_weight, capture=CaptureConfig(), net=net)
     keys = tuple(a.maps.split(","))
     if keys != MAP_NAMES and a.loss != "l1":
@@ -67,10 +74,11 @@ def main(argv: list[str] | None = None) -> dict:
             target, surface = self.sample_with_surface(generator, device)
             views = int(torch.randint(c.min_views, c.max_views + 1, (1,), generator=generator))
             pred = model(capture(target, views, generator, c.capture, surface=surface))
-            return flat_loss(c.loss, pred, {k: target[k] for k in keys}, n_renders=c.n_renders, generator=generator,
-                             convention=c.convention, normal_weight=c.normal_weight)
+            out = flat_loss(c.loss, pred, {k: target[k] for k in keys}, n_renders=c.n_renders, generator=generator,
+                            convention=c.convention, normal_weight=c.normal_weight)
+            return out + a.normal_l2 * (pred["normal"] - target["normal"]).square().mean()
 
-    task = _Task(cfg, train_sw) if keys != MAP_NAMES else FlatTask(cfg, train_sw)
+    task = _Task(cfg, train_sw) if keys != MAP_NAMES or a.normal_l2 else FlatTask(cfg, train_sw)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.process_time()
         res = train(task, LoopConfig(seed=a.seed, steps=a.steps, lr=a.lr, checkpoint_every=0, device="cpu"), tmp)

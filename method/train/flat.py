@@ -233,6 +233,18 @@ def evaluation_inputs(swatches: dict[str, torch.Tensor], index: int, *, views: i
     return capture(one, views, swatch_generator(seed, index), config)
 
 
+def evaluation_inputs_u8(swatches: dict[str, torch.Tensor], *, views: int, seed: int, config: CaptureConfig,
+                         indices: list[int] | None = None) -> list[torch.Tensor]:
+    """:func:`evaluation_inputs` of each swatch (or of ``indices``) as uint8 levels, [(1, views, 3, H, W)]: lossless
+    for 8-bit captures (``config.bits == 8``: the values are k/255), 4× smaller than float32, so a process can keep
+    them and score every model it trains on the same inputs without rendering them again."""
+    if config.bits != 8:
+        raise ValueError(f"config.bits: uint8 holds 8-bit captures only, got {config.bits}")
+    idx = list(range(swatches["diffuse"].shape[0])) if indices is None else list(indices)
+    return [torch.round(evaluation_inputs(swatches, i, views=views, seed=seed, config=config) * 255).to(torch.uint8)
+            for i in idx]
+
+
 def constant_maps(like: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """The trivial predictor ``constant``: 0.5 in every albedo/roughness channel and the flat normal (0, 0, 1)."""
     out = {k: torch.full_like(v, 0.5) for k, v in like.items() if k != "normal"}
@@ -286,20 +298,24 @@ def score_maps(pred: dict[str, torch.Tensor], swatches: dict[str, torch.Tensor])
 
 def evaluate_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10,
                            seed: int = 0, config: CaptureConfig | None = None,
-                           indices: list[int] | None = None) -> dict[str, torch.Tensor]:
+                           indices: list[int] | None = None,
+                           inputs: list[torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
     """SSIM per swatch and map of ``model`` on ``swatches`` {map: (S, C, H, W)} (or the subset ``indices``):
-    {map: (S',)} and "mean", each swatch at full resolution with its :func:`evaluation_inputs`."""
+    {map: (S',)} and "mean", each swatch at full resolution with its :func:`evaluation_inputs` (or ``inputs``, one
+    per scored swatch, as :func:`predict_flat_swatches` takes them)."""
     idx = list(range(swatches["diffuse"].shape[0])) if indices is None else list(indices)
-    preds = predict_flat_swatches(model, swatches, views=views, seed=seed, config=config, indices=idx)
+    preds = predict_flat_swatches(model, swatches, views=views, seed=seed, config=config, indices=idx, inputs=inputs)
     return score_maps(preds, {k: v[idx] for k, v in swatches.items()})
 
 
 def predict_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10,
                           seed: int = 0, config: CaptureConfig | None = None,
-                          indices: list[int] | None = None) -> dict[str, torch.Tensor]:
+                          indices: list[int] | None = None,
+                          inputs: list[torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
     """The maps ``model`` predicts {map: (S', C, H, W)} (CPU) for ``swatches`` {map: (S, C, H, W)} (or the subset
     ``indices``), each swatch at full resolution from its :func:`evaluation_inputs` (what
-    :func:`evaluate_flat_swatches` scores)."""
+    :func:`evaluate_flat_swatches` scores). ``inputs``: those inputs already made, one (1, views, 3, H, W) per
+    scored swatch in order, float in [0, 1] or the uint8 levels of :func:`evaluation_inputs_u8` (read as k/255)."""
     config = CaptureConfig() if config is None else config
     device = next(model.parameters()).device
     was_training = model.training
@@ -307,8 +323,14 @@ def predict_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Ten
     idx = list(range(swatches["diffuse"].shape[0])) if indices is None else list(indices)
     preds: dict[str, list[torch.Tensor]] = {k: [] for k in swatches}
     with torch.no_grad():
-        for i in idx:
-            images = evaluation_inputs(swatches, i, views=views, seed=seed, config=config).to(device)
+        if inputs is not None and len(inputs) != len(idx):
+            raise ValueError(f"inputs: expected one per scored swatch ({len(idx)}), got {len(inputs)}")
+        for j, i in enumerate(idx):
+            if inputs is None:
+                images = evaluation_inputs(swatches, i, views=views, seed=seed, config=config).to(device)
+            else:
+                x = inputs[j]
+                images = (x.float() / 255 if x.dtype == torch.uint8 else x).to(device)
             for k, v in model(images).items():
                 preds[k].append(v.cpu())
     model.train(was_training)
@@ -316,7 +338,9 @@ def predict_flat_swatches(model: FlatMultiViewNet, swatches: dict[str, torch.Ten
 
 
 def evaluate_flat(model: FlatMultiViewNet, swatches: dict[str, torch.Tensor], *, views: int = 10, seed: int = 0,
-                  config: CaptureConfig | None = None, indices: list[int] | None = None) -> dict[str, float]:
+                  config: CaptureConfig | None = None, indices: list[int] | None = None,
+                  inputs: list[torch.Tensor] | None = None) -> dict[str, float]:
     """Mean SSIM per map (and "mean" over the maps) of :func:`evaluate_flat_swatches` (for SSIM-vs-time curves)."""
-    per = evaluate_flat_swatches(model, swatches, views=views, seed=seed, config=config, indices=indices)
+    per = evaluate_flat_swatches(model, swatches, views=views, seed=seed, config=config, indices=indices,
+                                 inputs=inputs)
     return {k: float(v.double().mean()) for k, v in per.items()}

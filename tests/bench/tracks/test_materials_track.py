@@ -296,10 +296,24 @@ def test_skips_dataset_without_material(tmp_path):
 
 
 def test_profiles_are_as_stated():
-    d, f = mt.PROFILES["default"], mt.PROFILES["full"]
-    assert len(d.seeds) >= 5 and d.eval_views == 10 and d.max_eval_swatches is None and d.losses == tuple(mt.TRAINED)
+    d, f, p = mt.PROFILES["default"], mt.PROFILES["full"], mt.PROFILES["paper"]
+    assert len(d.seeds) >= 3 and d.eval_views == 10 and d.max_eval_swatches is None and d.losses == tuple(mt.TRAINED)
     assert f.flat_backbone == "deschaintre" and f.lr == 2e-5 and f.steps == 300_000 and f.flat_crop == 256
     assert dataclasses.asdict(d)["convention"] in ("thesis", "deschaintre")
+    for prof in (d, f, p):  # the choices of the val experiments (docs/benchmark.md, materials)
+        assert prof.flat_crop_geometry == "window" and prof.flat_input == "linear" and prof.normal_weight == 10.0
+    assert d.plateau_metric is None  # equal steps for every loss
+    assert p.plateau_metric == "mean" and f.plateau_metric == "mean" and p.eval_every and f.eval_every
+
+
+def test_flat_task_config_carries_the_profile_choices():
+    # the normal weight goes to the losses with a map L1 term on the normal only (L_R, L_DR train as published)
+    prof = mt.PROFILES["default"]
+    for row, (loss, _) in mt.TRAINED.items():
+        cfg = mt._flat_task_config(prof, loss, 256)
+        assert cfg.crop_geometry == "window" and cfg.net.input_transform == "linear" and cfg.crop == 64
+        assert cfg.normal_weight == (10.0 if row in ("L1", "L_R+L1", "L_IR") else 1.0), row
+    assert mt._flat_task_config(prof, "l1", 48).crop == 48  # never beyond the swatch
 
 
 def test_plateau_rule_on_hand_made_curves():
