@@ -537,6 +537,36 @@ def plateau_table(curves: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=PLATEAU_COLUMNS)
 
 
+NORMAL_LEARNED_MARGIN = 0.005
+"""A trained row "learns normals" when its normal SSIM exceeds the flat normal's (train_mean's) by more than this."""
+
+
+def budget_limits(table1: pd.DataFrame, prof: dict) -> str | None:
+    """The report's statement of what the profile's budget leaves unlearned (flat model; None if nothing): the
+    trained rows whose normal SSIM is within :data:`NORMAL_LEARNED_MARGIN` of the flat normal's (train_mean), and
+    those whose mean SSIM is below oracle_constant's, from table1.csv."""
+    t = table1[table1["model"] == "flat"].set_index("loss")
+    if "train_mean" not in t.index or "normal" not in t.columns:
+        return None
+    trained = [r for r in TRAINED if r in t.index]
+    flat_n = float(t.loc["train_mean", "normal"])
+    no_normal = [r for r in trained if not float(t.loc[r, "normal"]) > flat_n + NORMAL_LEARNED_MARGIN]
+    below = [r for r in trained if "oracle_constant" in t.index
+             and float(t.loc[r, "mean"]) < float(t.loc["oracle_constant", "mean"])]
+    if not no_normal and not below:
+        return None
+    steps = prof.get("steps") if prof.get("budget_s") is None else f"{prof.get('budget_s')} s of"
+    parts = []
+    if no_normal:
+        parts.append(f"{', '.join(no_normal)} do not learn normals (normal SSIM within {NORMAL_LEARNED_MARGIN} of "
+                     f"the flat normal's {flat_n:.3f})")
+    if below:
+        parts.append(f"{', '.join(below)} score below oracle_constant's mean SSIM")
+    return (f"**This table is limited by its budget** ({steps} steps per run, a {prof.get('flat_widths')} U-Net): "
+            + "; ".join(parts) + ". The thesis trained 300K steps on 1,850 maps; read the rows as a short-budget "
+            "comparison, not as Table 1.")
+
+
 def wide_table(summary: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     """table1.csv: one row per (model, loss) in ROWS order with the mean SSIM per map (the Table 1 layout), the
     mean steps per run, n_seeds, n_swatches and the row's wall seconds (from summary.csv and runs.csv)."""
@@ -799,7 +829,14 @@ class MaterialsTrack(ReportFromItems):
             f"config in notes.json), {prof.get('eval_views')} per held-out swatch, the same for every model. "
             f"Budget: {budget}, Adam lr {prof.get('lr')}, seeds {prof.get('seeds')}, device {notes.get('device')}. "
             "SSIM = method.metrics.map_ssim (normals as (n+1)/2; predictions clipped to [0, 1]). A cell is the mean "
-            "over seeds of the per-seed mean over the held-out swatches; baselines are deterministic (one value)."]
+            "over seeds of the per-seed mean over the held-out swatches; baselines are deterministic (one value). "
+            f"Training crops ({prof.get('flat_crop')}²) rendered as {prof.get('flat_crop_geometry', 'whole')!r} "
+            f"(window: at their place in the full swatch, the geometry of scoring), inputs fed "
+            f"{prof.get('flat_input', 'unit')!r} (linear: x^2.2, as published), the normal's L1 term × "
+            f"{prof.get('normal_weight', 1.0)} in L1, L_R+L1 and L_IR."]
+        limits = budget_limits(table1, prof)
+        if limits:
+            items.append(limits)
         for model in dict.fromkeys(table1["model"]):
             held = notes.get("held_out_split", {}).get(model, {})
             t = table1[table1["model"] == model].drop(columns="model").dropna(axis=1, how="all")

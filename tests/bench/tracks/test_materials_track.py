@@ -328,3 +328,17 @@ def test_plateau_rule_on_hand_made_curves():
     t = mt.plateau_table(curves).set_index("loss")
     assert t.loc["L1", "plateau_step"] == 10 and bool(t.loc["L1", "reached"]) and t.loc["L1", "wall_s"] == 2.0
     assert not bool(t.loc["L_R", "reached"]) and t.loc["L_R", "last_step"] == 20 and t.loc["L_R", "best_mean"] == 0.3
+
+
+def test_budget_limits_names_the_rows_that_learn_no_normals():
+    # flat normal (train_mean) 0.735: L1 at 0.7352 is within the 0.005 margin, L_DR at 0.75 learns them; L1's mean
+    # 0.60 is below oracle_constant's 0.72, L_DR's 0.73 is not
+    t = pd.DataFrame([{"model": "flat", "loss": "train_mean", "normal": 0.735, "mean": 0.56},
+                      {"model": "flat", "loss": "oracle_constant", "normal": 0.735, "mean": 0.72},
+                      {"model": "flat", "loss": "L1", "normal": 0.7352, "mean": 0.60},
+                      {"model": "flat", "loss": "L_DR", "normal": 0.75, "mean": 0.73}])
+    text = mt.budget_limits(t, {"steps": 400, "budget_s": None, "flat_widths": (4, 8, 16)})
+    assert "limited by its budget" in text and "400 steps" in text
+    assert "L1 do not learn normals" in text and "L1 score below oracle_constant" in text and "L_DR" not in text
+    t.loc[t["loss"] == "L1", ["normal", "mean"]] = [0.76, 0.75]
+    assert mt.budget_limits(t, {"steps": 400}) is None  # every row learns normals and beats the oracle
