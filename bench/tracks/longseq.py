@@ -51,6 +51,11 @@ PLANS = {"quick": (60, 80, 24), "default": (120, 160, 100), "full": (480, 640, 3
 CONDITIONS = ("exact", "structured_light")
 TIMEOUT_S = {"quick": 300, "default": 900, "full": 3600}
 """Per-run timeout (s)."""
+MAX_FRAMES = {"gradslam_fusion": 100}
+"""Frames a method runs at most (the sequence's first ones): gradslam 0.1.0's fusion took 2.0 s per frame at
+480×640 after 32 frames and grows with its map, which it projects whole every frame (docs/benchmark.md,
+*longseq*): 300 frames of it, with and without gradients and on both depths, would cost hours on 2 cores.
+Its rows say how many frames they ran (``frames``)."""
 OPEN3D_MULTISCALE = {"voxels": [0.08, 0.04, 0.02], "level_iterations": [50, 30, 14], "distance_factor": 2.0}
 """Open3D's multi-scale ICP recipe (as the geometry track's open3d_icp_multiscale)."""
 
@@ -160,8 +165,9 @@ class LongSeqTrack(ReportFromItems):
         todo = [Job(c, m, d) for c, m, d in jobs or [(c, m, d) for c in CONDITIONS for m, d in JOBS]]
         todo = [job for job in todo if job.key not in done]
         timeout_s = TIMEOUT_S[ctx.profile]
-        processes = measure_all(todo, lambda job: self._process(job, out, L=n, H=h, W=w, gs_python=gs_python,
-                                                                gs_status=gs_status, timeout_s=timeout_s))
+        processes = measure_all(todo, lambda job: self._process(
+            job, out, L=min(n, MAX_FRAMES.get(job.method, n)), H=h, W=w, gs_python=gs_python, gs_status=gs_status,
+            timeout_s=timeout_s))
         for job, (got, row) in processes:  # SLOTS at once; rows in the jobs' order
             row, frames = self._row(job, got, row, seqs[job.condition])
             _append(csv, row, COLUMNS)
@@ -174,7 +180,7 @@ class LongSeqTrack(ReportFromItems):
     def _measure(self, job: Job, seq, out: Path, gs_python, gs_status, timeout_s: int):
         """One job: its measurements.csv row and its per_frame.csv rows (None where it did not run)."""
         L, H, W = seq["depth"].shape
-        got, row = self._process(job, out, L=L, H=H, W=W, gs_python=gs_python, gs_status=gs_status,
+        got, row = self._process(job, out, L=min(L, MAX_FRAMES.get(job.method, L)), H=H, W=W, gs_python=gs_python, gs_status=gs_status,
                                  timeout_s=timeout_s)
         return self._row(job, got, row, seq)
 
@@ -206,7 +212,7 @@ class LongSeqTrack(ReportFromItems):
         t0 = time.perf_counter()
         L = row["frames"]
         res, arrays = got.result, got.arrays
-        gt = seq["poses"].astype(np.float64)
+        gt = seq["poses"][:L].astype(np.float64)  # a capped run (MAX_FRAMES) ran the first L frames
         row |= summarize(res["frame_s"], arrays["poses"], gt, job.method in TRACKED, res.get("odometry_s"))
         row |= {k: res[k] for k in ("backward_s", "peak_rss_mb", "peak_growth_mb", "map_points")}
         if len(arrays["points"]):

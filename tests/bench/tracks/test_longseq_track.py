@@ -89,6 +89,20 @@ def test_memory_rows_linear_and_superlinear():
     assert m.loc["b", "ratio"] > 1.5 and not bool(m.loc["b", "met"])
 
 
+def test_a_capped_method_runs_the_first_frames(tmp_path, monkeypatch):
+    import bench.tracks.longseq as T
+
+    monkeypatch.setitem(T.MAX_FRAMES, "ours_fusion", 5)
+    seqs = sequence(24, 32, 8, seed=0)
+    (tmp_path / "inputs").mkdir()
+    (tmp_path / "runs").mkdir()
+    np.savez(tmp_path / "inputs" / "exact.npz", **seqs["exact"])
+    row, frames = LongSeqTrack()._measure(Job("exact", "ours_fusion", "forward"), seqs["exact"], tmp_path, None,
+                                          "absent", 300)
+    assert row["status"] == "ok" and row["frames"] == 5 and len(frames) == 5, row
+    assert frames["position_error_m"].abs().max() == 0  # the first five true poses
+
+
 def test_sequence_exact_and_structured_light():
     seqs = sequence(48, 64, 12, seed=0)
     ex, sl = seqs["exact"], seqs["structured_light"]
