@@ -60,7 +60,11 @@ class RenderProfile:
     planning: tuple[int, int, int]
     """(width, height, samples) of the pass-planning comparison."""
     frames: int = 2
-    """Frames per timed run (the first carries the scene build)."""
+    """Camera poses of every spec (the camera path depends on their number, so every run has the same)."""
+    timed_frames: int = 1
+    """Frames each timed run renders (frame 0 first: the RMSE reads frame 0). The worker times its stages per frame
+    (scene build, beauty, labels, write), so one frame separates them already; a second frame at the same settings
+    repeated the measurement and doubled the beauty seconds, the track's largest cost."""
     planning_repeats: int = 2
     """Worker processes per arm of the pass-planning comparison (each renders every frame of the spec)."""
 
@@ -81,7 +85,7 @@ PROFILES = {
     ),
     "full": RenderProfile(
         grid=_grid([(160, 120), (320, 240)], (1, 4, 16, 64, 256)) + _grid([(640, 480)], (16, 64, 256)),
-        reference=(320, 240, 4096), planning=(320, 240, 64), frames=3,
+        reference=(320, 240, 4096), planning=(320, 240, 64), frames=3, timed_frames=3,
     ),
 }
 
@@ -172,7 +176,7 @@ class RenderTrack(ReportFromItems):
         ref_rgb = _rgb(Path(ref["scene_dir"]) / "frames" / "000000.exr")
         rows = []
         for w, h, s, dn in prof.grid:
-            r = self._timed(out, defn, w, h, s, dn, prof.frames, prof.frames, device)
+            r = self._timed(out, defn, w, h, s, dn, prof.frames, prof.timed_frames, device)
             if (w, h) == (ref_w, ref_h):
                 diff = _rgb(Path(r["scene_dir"]) / "frames" / "000000.exr") - ref_rgb
                 r["rmse"] = float(np.sqrt(np.mean(diff**2)))

@@ -84,7 +84,7 @@ def test_runs_table_recomputed(quick):
     runs = pd.read_csv(out / "runs.csv")
     assert sorted(map(tuple, runs[["width", "height", "samples", "denoise"]].itertuples(index=False))) == sorted(
         PROFILE.grid)
-    assert (runs["frames"] == PROFILE.frames).all() and (runs["wall_s"] > 0).all()
+    assert (runs["frames"] == PROFILE.timed_frames).all() and (runs["wall_s"] > 0).all()
     shard = json.loads((ctx.dataset_dir / "dataset.json").read_text())["definition"]["rooms"]["frames"]
     assert (runs["shard_frames"] == shard).all()
     n, beauty, labels = runs["frames"], runs["beauty_s"], runs["labels_s"]  # beauty/labels: per frame
