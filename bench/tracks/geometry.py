@@ -135,6 +135,9 @@ def _plan(profile: str) -> tuple[list[tuple[int, int]], list[Job]]:
     return res, jobs
 
 
+SWEEP_FRAMES = {"quick": 6, "default": 9, "full": 16}
+"""Frames of the 240×320 orbit in the error-against-time sweep (frame pairs: one fewer). The orbit's pairs are
+alike (5° each): 8 pairs give its RMS errors as well as 15, for half the sweep's seconds."""
 THREADS = 1
 """Every measurement is single-threaded (torch intra-op threads and OMP_NUM_THREADS, which Open3D honours):
 on a shared 2-core machine more threads measure the machine's load rather than the methods (OpenMP barriers
@@ -432,7 +435,7 @@ class GeometryTrack(ReportFromItems):
         threads_before = torch.get_num_threads()
         torch.set_num_threads(THREADS)
         seq = sequences["synthetic_240x320"]
-        n = 6 if ctx.profile == "quick" else 16
+        n = SWEEP_FRAMES[ctx.profile]
         depth = torch.from_numpy(seq["depth"][:n])[..., None]
         K = torch.from_numpy(seq["K"])[None].expand(n, 3, 3).contiguous()
         poses = torch.from_numpy(seq["poses"][:n])
