@@ -91,7 +91,7 @@ def _provenance(run: dict, dataset: str, profile: str, checkout_version: str | N
 
 
 def public_text(md: str, run: dict, results_dir: Path) -> str:
-    """``md`` as a user reads it: the run's dataset folder written ``data/<name>``, its results folder
+    """``md`` (the README, or provenance.json's text) as a user reads it: the run's dataset folder written ``data/<name>``, its results folder
     ``results/<dataset>``, the dataset's generator version (a commit) left to provenance.json; raises
     :class:`PublishError` naming any other machine path that would remain (:data:`MACHINE_PATH`)."""
     settings = run.get("settings", {})
@@ -179,7 +179,7 @@ def publish(results_dir: Path, out: Path, profile: str, *, registry=None, checko
             (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(csv, tmp / rel)
         prov = {**_provenance(run, dataset, profile, version), "left_out": left_out}
-        (tmp / MARK).write_text(json.dumps(prov, indent=2) + "\n")
+        (tmp / MARK).write_text(public_text(json.dumps(prov, indent=2), run, results_dir) + "\n")  # no machine paths
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

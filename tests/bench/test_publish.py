@@ -97,14 +97,17 @@ def test_refusals_name_the_reason(results, tmp_path, monkeypatch, capsys):
 
 
 def test_the_readme_names_no_machine_path(results, tmp_path):
-    """The run's folders (absolute, under tmp here) appear as data/<name> and results/<dataset>; a commit of the
-    dataset's generator is left to provenance.json."""
+    """The run's folders (absolute, under tmp here) appear as data/<name> and results/<dataset> in the README and
+    in provenance.json; a commit of the dataset's generator is left to provenance.json."""
     run_json = json.loads((results / "run.json").read_text())
     assert str(tmp_path) in run_json["command"] + run_json["settings"]["dataset_dir"]  # what the run recorded
+    run_json["command"] = f"python -m bench run {run_json['settings']['dataset_dir']} --out {results}"
+    (results / "run.json").write_text(json.dumps(run_json))  # as `make benchmark` records it
     dest = publish(results, tmp_path / "docs" / "results" / "tiny-quick", "quick", registry=REG)
     md = (dest / "README.md").read_text()
     assert str(tmp_path) not in md and "| dataset_dir | data/tiny |" in md
-    assert json.loads((dest / MARK).read_text())["command"] == run_json["command"]  # provenance keeps it
+    prov = (dest / MARK).read_text()  # provenance.json too: the command with the public folders
+    assert str(tmp_path) not in prov and json.loads(prov)["command"] == "python -m bench run data/tiny --out results/tiny"
 
 
 def test_a_machine_path_left_in_a_table_is_refused(results, tmp_path):
