@@ -107,7 +107,8 @@ def test_the_readme_names_no_machine_path(results, tmp_path):
     md = (dest / "README.md").read_text()
     assert str(tmp_path) not in md and "| dataset_dir | data/tiny |" in md
     prov = (dest / MARK).read_text()  # provenance.json too: the command with the public folders
-    assert str(tmp_path) not in prov and json.loads(prov)["command"] == "python -m bench run data/tiny --out results/tiny"
+    assert str(tmp_path) not in prov
+    assert json.loads(prov)["command"] == "python -m bench run data/tiny --out results/tiny"
 
 
 def test_a_machine_path_left_in_a_table_is_refused(results, tmp_path):
