@@ -93,7 +93,8 @@ def _provenance(run: dict, dataset: str, profile: str, checkout_version: str | N
 def public_text(md: str, run: dict, results_dir: Path) -> str:
     """``md`` (the README, or provenance.json's text) as a user reads it: the run's dataset folder written
     ``data/<name>``, its results folder ``results/<dataset>``, the dataset's generator version (a commit) left to
-    provenance.json; raises :class:`PublishError` naming any other machine path that would remain (:data:`MACHINE_PATH`)."""
+    provenance.json; raises :class:`PublishError` naming any other machine path that would remain
+    (:data:`MACHINE_PATH`)."""
     settings = run.get("settings", {})
     subs = {}
     for key, public in (("dataset_dir", "data/{}"), ("out_dir", "results/{}")):
