@@ -380,8 +380,8 @@ def run_job(job: dict) -> dict:
                                       config=capture_cfg, inputs=held_in)
         per = score_maps(preds, held_sw)
         t2 = time.perf_counter()
-        write_csv(out / "errors.csv", _tidy_errors(map_errors(preds, held_sw), model, loss, seed, job["held_ids"],
-                                                   time.perf_counter() - t2))
+        errs = map_errors(preds, held_sw, ssim_linear=per)  # per: map_ssim's values, not computed twice
+        write_csv(out / "errors.csv", _tidy_errors(errs, model, loss, seed, job["held_ids"], time.perf_counter() - t2))
     else:
         per = evaluate_scan2material_sequences(res.model, held_seq, frames=job["frames"])
     scores = _tidy_scores(per, model, loss, seed, job["held_ids"], time.perf_counter() - t1)

@@ -3,6 +3,9 @@ normal weight, capacity): one flat run on a few train swatches, scored on the fi
 resolution with the track's capture-like inputs, SSIM per map. The figures and their commands are logged in
 docs/benchmark.md (materials section).
 
+``--step-cost PROFILES`` instead measures CPU seconds per training step of each named materials profile and loss
+(:func:`step_cost`: 8 train swatches, ``--steps`` timed steps after one warm-up; the ``full`` profile 2 steps).
+
 Usage (one thread; one line per run on stdout, a CSV row with ``--csv``):
     python -m bench.tracks.materials_choices data/default --steps 400 --geometry window --input linear \
         --normal-weight 10 [--loss l1] [--widths 4,8,16] [--features 8] [--crop 64] [--train 32] [--val 4]
@@ -15,6 +18,39 @@ import json
 import tempfile
 import time
 from pathlib import Path
+
+
+def step_cost(data: str, profiles: list[str], steps: int) -> list[dict]:
+    """CPU seconds (``time.process_time``, one thread) per optimiser step of each profile's flat task and loss."""
+    import torch
+
+    import bench.tracks.materials as mt
+    from method.train import FlatTask, load_swatches
+    from method.train.loop import step_generator
+
+    torch.set_num_threads(1)
+    sw = load_swatches(data, mt.usable_scenes(Path(data))["flat"]["train"][:8])
+    cpu = torch.device("cpu")
+    rows = []
+    for name in profiles:
+        prof = mt.PROFILES[name]
+        n = 2 if name == "full" else steps
+        for row in prof.losses:
+            task = FlatTask(mt._flat_task_config(prof, mt.TRAINED[row][0], sw["diffuse"].shape[-1]), sw)
+            torch.manual_seed(0)
+            model = task.build_model()
+            opt = torch.optim.Adam(model.parameters(), lr=prof.lr)
+            task.loss(model, step_generator(0, 0), cpu).backward()  # warm-up
+            t = time.process_time()
+            for s in range(1, n + 1):
+                loss = task.loss(model, step_generator(0, s), cpu)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+            rows.append({"profile": name, "loss": row, "cpu_s_per_step": (time.process_time() - t) / n, "steps": n,
+                         "params": sum(p.numel() for p in model.parameters())})
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -42,8 +78,11 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--max-views", type=int, default=5)
     p.add_argument("--normal-l2", type=float, default=0.0,
                    help="add this × mean (N̂ − N)² to the loss (a squared normal term: an experiment)")
+    p.add_argument("--step-cost", default=None, help="comma-separated materials profiles: time their steps instead")
     p.add_argument("--csv", default=None, help="append one row to this CSV")
     a = p.parse_args(argv)
+    if a.step_cost:
+        return {"step_cost": step_cost(a.data, a.step_cost.split(","), a.steps)}
 
     import torch
 

@@ -122,7 +122,8 @@ ALBEDOS = ("diffuse", "specular")
 """Maps that are colours: scored by SSIM on linear values and on sRGB-encoded ones (:func:`map_errors`)."""
 
 
-def map_errors(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor]) -> dict[tuple[str, str], torch.Tensor]:
+def map_errors(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor], *,
+               ssim_linear: dict[str, torch.Tensor] | None = None) -> dict[tuple[str, str], torch.Tensor]:
     """Per-image errors of predicted maps, for the maps present in ``target``:
 
     - ``(m, "rmse")`` for every map (values as stored: normals as unit vectors, the rest in [0, 1]; the prediction
@@ -134,10 +135,12 @@ def map_errors(pred: dict[str, torch.Tensor], target: dict[str, torch.Tensor]) -
 
     Args:
         pred, target: {map: (B, C, H, W)}.
+        ssim_linear: :func:`map_ssim` of ``pred`` against ``target`` {map: (B,)} where the caller has it already
+            (it is then not computed again: a 256² SSIM per map is most of this function's cost).
     Returns:
         {(map, metric): (B,)}.
     """
-    lin = map_ssim(pred, target)
+    lin = map_ssim(pred, target) if ssim_linear is None else ssim_linear
     out: dict[tuple[str, str], torch.Tensor] = {}
     for n in (n for n in MAP_NAMES if n in target):
         t = target[n]

@@ -106,3 +106,20 @@ class TestMapSSIM:
         edge = {"roughness": t["roughness"].clone()}
         edge["roughness"][0, 0, 0, 0] = 1 + 5e-7  # rounding of a stored 1.0
         assert torch.isfinite(map_ssim(edge, edge)["roughness"]).all()
+
+
+def test_map_errors_reuses_a_given_map_ssim():
+    """map_errors(..., ssim_linear=map_ssim(...)) gives exactly the values it computes itself; and the given values
+    are the ones reported (a stand-in of 0.25 comes back as the albedos' ssim_linear)."""
+    from method.metrics.maps import map_errors
+    from method.train.flat import synthetic_swatches
+
+    g = torch.Generator().manual_seed(0)
+    target, pred = synthetic_swatches(2, 16, g), synthetic_swatches(2, 16, g)
+    own = map_errors(pred, target)
+    given = map_errors(pred, target, ssim_linear=map_ssim(pred, target))
+    assert own.keys() == given.keys()
+    for k in own:
+        torch.testing.assert_close(own[k], given[k], rtol=0, atol=0)
+    fake = {k: torch.full((2,), 0.25) for k in ("normal", "diffuse", "roughness", "specular")}
+    assert float(map_errors(pred, target, ssim_linear=fake)[("diffuse", "ssim_linear")][0]) == 0.25
