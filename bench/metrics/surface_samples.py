@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["GT_VOXEL_M", "MAP_THRESHOLD_M", "analytic_scene", "points_cam", "score_map", "surface_samples"]
+__all__ = ["GT_VOXEL_M", "MAP_THRESHOLD_M", "analytic_scene", "points_cam", "score_map", "surface_samples",
+           "surface_samples_prefixes"]
 
 MAP_THRESHOLD_M = 0.01
 """Distance (m) within which a map point counts as precise and a sample as recalled."""
@@ -54,8 +55,16 @@ def surface_samples(seq: dict[str, np.ndarray], L: int, voxel_m: float = GT_VOXE
     """Surface samples (M, 3) (m, world) seen by frames [0, L): ground-truth depth back-projected at ground-truth
     poses, one point per ``voxel_m`` voxel. For the analytic room (:func:`analytic_scene`) the depth is
     re-rendered exactly at ``gt_scale`` × the resolution, so that the samples are denser than the maps scored."""
+    return surface_samples_prefixes(seq, [L], voxel_m)[L]
+
+
+def surface_samples_prefixes(seq: dict[str, np.ndarray], lengths, voxel_m: float = GT_VOXEL_M
+                             ) -> dict[int, np.ndarray]:
+    """{L: :func:`surface_samples` (seq, L)} for every L of ``lengths``, each frame rendered and thinned once (the
+    samples of 8 frames are the first 8 frames' of 32)."""
+    lengths = sorted({int(L) for L in lengths})
     K = seq["K"].astype(np.float64)
-    depth = seq["depth"][:L]
+    depth = seq["depth"][:lengths[-1]]
     scale = int(seq.get("gt_scale", 1))
     if scale > 1:
         import torch
@@ -70,17 +79,19 @@ def surface_samples(seq: dict[str, np.ndarray], L: int, voxel_m: float = GT_VOXE
         Kt = torch.from_numpy(K)[None]
         scene = analytic_scene(seq)
         depth = np.concatenate([S.render(scene, torch.from_numpy(seq["poses"][i:i + 1].astype(np.float64)),
-                                         Kt, H, W)[0][..., 0].numpy() for i in range(L)])
-    pts = []
-    for i in range(L):
+                                         Kt, H, W)[0][..., 0].numpy() for i in range(len(depth))])
+    pts, out = [], {}
+    for i in range(len(depth)):
         p = points_cam(depth[i].astype(np.float64), K)
         T = seq["poses"][i].astype(np.float64)
         p = p @ T[:3, :3].T + T[:3, 3]
         _, first = np.unique(np.floor(p / voxel_m).astype(np.int64), axis=0, return_index=True)
         pts.append(p[first])
-    p = np.concatenate(pts)
-    _, first = np.unique(np.floor(p / voxel_m).astype(np.int64), axis=0, return_index=True)
-    return p[first]
+        if i + 1 in lengths:
+            q = np.concatenate(pts)
+            _, first = np.unique(np.floor(q / voxel_m).astype(np.int64), axis=0, return_index=True)
+            out[i + 1] = q[first]
+    return out
 
 
 def score_map(points: np.ndarray, gt: np.ndarray, seq: dict[str, np.ndarray],

@@ -46,7 +46,7 @@ import numpy as np
 import pandas as pd
 
 from bench.io import read_csv, save_figure, write_csv, write_json
-from bench.metrics.surface_samples import points_cam, score_map, surface_samples
+from bench.metrics.surface_samples import points_cam, score_map, surface_samples, surface_samples_prefixes
 from bench.metrics.trajectory import rotation_angle_deg
 from bench.plots import new_figure, plot_lines
 from bench.protocol import gradslam_env, measure_all, run_spec
@@ -304,9 +304,13 @@ class GeometryTrack(ReportFromItems):
         csv = out / "measurements.csv"
         done = set(pd.read_csv(csv)["key"]) if csv.exists() else set()
         todo = [job for job in jobs if job.key not in done]
-        for job in todo:  # the ground truth first, so that the measurements' neighbours are measurements only
+        lengths: dict[str, set[int]] = {}  # the ground truth first, so that measurements neighbour measurements only
+        for job in todo:
             if not job.method.startswith("open3d_icp"):  # every other method returns a map
-                self._gt(job.sequence, job.frames, sequences[job.sequence])
+                lengths.setdefault(job.sequence, set()).add(job.frames)
+        for name, Ls in lengths.items():  # each frame once per sequence (8 frames' samples are 32's first 8)
+            for L, gt in surface_samples_prefixes(sequences[name], Ls).items():
+                self._gt_cache[(name, L)] = gt
         processes = measure_all(todo, lambda job: self._process(job, out, gs_python, gs_status))  # SLOTS at once
         for job, (outcome, row) in processes:
             append_row(csv, self._row(job, outcome, row, sequences[job.sequence]))

@@ -180,8 +180,8 @@ class LongSeqTrack(ReportFromItems):
     def _measure(self, job: Job, seq, out: Path, gs_python, gs_status, timeout_s: int):
         """One job: its measurements.csv row and its per_frame.csv rows (None where it did not run)."""
         L, H, W = seq["depth"].shape
-        got, row = self._process(job, out, L=min(L, MAX_FRAMES.get(job.method, L)), H=H, W=W, gs_python=gs_python, gs_status=gs_status,
-                                 timeout_s=timeout_s)
+        got, row = self._process(job, out, L=min(L, MAX_FRAMES.get(job.method, L)), H=H, W=W, gs_python=gs_python,
+                                 gs_status=gs_status, timeout_s=timeout_s)
         return self._row(job, got, row, seq)
 
     def _process(self, job: Job, out: Path, *, L: int, H: int, W: int, gs_python, gs_status, timeout_s: int):

@@ -41,3 +41,25 @@ def test_points_cam_naive_reference():
     ref = [((c - 3.5) * depth[r, c] / 30.0, (r - 2.5) * depth[r, c] / 28.0, depth[r, c])
            for r in range(6) for c in range(8) if depth[r, c] > 0 and keep[r, c]]
     assert points_cam(depth, K, keep) == pytest.approx(np.array(ref), rel=1e-12)
+
+
+def test_prefixes_are_the_samples_of_each_length():
+    # a naive reference: each length on its own, every frame back-projected at its pose, one point per voxel
+    # (the first in frame order), the lengths' frames rendered once by surface_samples_prefixes
+    from bench.metrics.surface_samples import surface_samples_prefixes
+
+    seq = _synthetic_sequence(12, 16, 4)
+    seq["gt_scale"] = np.array(1)
+    got = surface_samples_prefixes(seq, [3, 1, 3])
+    assert sorted(got) == [1, 3]
+    for L in (1, 3):
+        pts = []
+        for i in range(L):
+            T = seq["poses"][i].astype(np.float64)
+            pts.append(points_cam(seq["depth"][i].astype(np.float64), seq["K"].astype(np.float64)) @ T[:3, :3].T
+                       + T[:3, 3])
+        p = np.concatenate(pts)
+        keys = np.floor(p / GT_VOXEL_M).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)  # in voxel order, each voxel's first point
+        np.testing.assert_array_equal(got[L], p[first])
+        np.testing.assert_array_equal(got[L], surface_samples(seq, L))
