@@ -148,13 +148,16 @@ def _unit_normals(d_v: torch.Tensor, d_u: torch.Tensor, ok: torch.Tensor) -> tup
 def _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg):
     """:func:`normal_planes` with ``one_sided=True``."""
     z = vertices[:, 2].detach()
+    H, W = vertices.shape[-2:]
+    pad_v, pad_ok = (torch.nn.functional.pad(x, (1, 1, 1, 1)) for x in (vertices, valid))  # padded once
+    shift = lambda x, dv, du: x[..., 1 + dv:1 + dv + H, 1 + du:1 + du + W]  # noqa: E731  views: _shift's values
 
     def counts(nb, offset):  # the neighbour nb (shifted by offset) exists, has depth and no jump
-        return _shift(valid, *offset) & ((nb[:, 2].detach() - z).abs() <= max_depth_jump * z)
+        return shift(pad_ok, *offset) & ((nb[:, 2].detach() - z).abs() <= max_depth_jump * z)
 
     diffs, ok = [], valid.clone()
     for fwd_off, bwd_off in (((1, 0), (-1, 0)), ((0, 1), (0, -1))):  # rows (down − up), then columns
-        fwd, bwd = _shift(vertices, *fwd_off), _shift(vertices, *bwd_off)
+        fwd, bwd = shift(pad_v, *fwd_off), shift(pad_v, *bwd_off)
         ok_f, ok_b = counts(fwd, fwd_off), counts(bwd, bwd_off)
         both = ok_f & ok_b
         d = torch.where(both[:, None], fwd - bwd, torch.where(ok_f[:, None], fwd - vertices, vertices - bwd))
