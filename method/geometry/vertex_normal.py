@@ -55,12 +55,6 @@ def vertex_planes(depth: torch.Tensor, K: torch.Tensor) -> torch.Tensor:
     return torch.stack([depth * xn, depth * yn, depth], dim=1)
 
 
-def _shift(x: torch.Tensor, dv: int, du: int) -> torch.Tensor:
-    """x[..., v + dv, u + du] for |dv|, |du| <= 1, zero (False) outside the image; x is (..., H, W)."""
-    H, W = x.shape[-2], x.shape[-1]
-    return torch.nn.functional.pad(x, (1, 1, 1, 1))[..., 1 + dv:1 + dv + H, 1 + du:1 + du + W]
-
-
 def normal_map(
     vertices: torch.Tensor,
     valid: torch.Tensor,
@@ -150,7 +144,7 @@ def _one_sided_normals(vertices, valid, max_depth_jump, max_bend_deg):
     z = vertices[:, 2].detach()
     H, W = vertices.shape[-2:]
     pad_v, pad_ok = (torch.nn.functional.pad(x, (1, 1, 1, 1)) for x in (vertices, valid))  # padded once
-    shift = lambda x, dv, du: x[..., 1 + dv:1 + dv + H, 1 + du:1 + du + W]  # noqa: E731  views: _shift's values
+    shift = lambda x, dv, du: x[..., 1 + dv:1 + dv + H, 1 + du:1 + du + W]  # noqa: E731  x[v + dv, u + du], 0 outside
 
     def counts(nb, offset):  # the neighbour nb (shifted by offset) exists, has depth and no jump
         return shift(pad_ok, *offset) & ((nb[:, 2].detach() - z).abs() <= max_depth_jump * z)
