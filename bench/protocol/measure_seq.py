@@ -13,14 +13,15 @@ trajectories), method (ours_fusion | ours_icp | ours_gradicp | gradslam_fusion |
 open3d_tsdf), frames, mode ("forward": no autograd graph; "backward": depth requires grad, and every
 ``options["window"]`` frames the loss (sum of the map's points and normals) is backpropagated through those last
 frames, after which the map and poses are detached: truncated backpropagation, ∇LM for ours_gradicp), options
-(threads, window, checkpoints: frame indices, and the method's own: odometry, voxels, voxel …), output (json; the
-final map points and the poses go to the same name with .npz).
+(threads, window, checkpoints: frame indices, device: where ours runs, "cpu" or "cuda[:i]" — the whole sequence
+is moved there first and every timing is synchronised — and the method's own: odometry, voxels, voxel …), output
+(json; the final map points and the poses go to the same name with .npz).
 
 Output JSON: frame_s (L,) seconds per frame (in backward mode a window's backward pass is added to its last
 frame), odometry_s (L,) the part of each frame spent localising it (ours_icp, ours_gradicp: the live vertex and normal
 maps, the part of the map the start pose sees, ICP and its retry; not the fusion; else null),
 checkpoints [{frame, map_points, rss_mb}], backward_s (total), rss_before_mb, peak_rss_mb (VmHWM),
-peak_growth_mb.
+peak_growth_mb, device, and on CUDA the GPU's name (gpu) and its peak allocated memory (gpu_peak_mb).
 """
 
 from __future__ import annotations
@@ -54,7 +55,9 @@ def _ours(depth, K, poses, method, mode, options, rgb, record):
     from method.structures.rgbdimages import RGBDImages
 
     L = depth.shape[0]
-    d, intr, P, rgb = _torch_inputs(depth, K, poses, rgb)
+    device = torch.device(options.get("device", "cpu"))
+    sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    d, intr, P, rgb = (x.to(device) for x in _torch_inputs(depth, K, poses, rgb))  # the whole sequence on it
     odom = {"ours_fusion": "gt", "ours_icp": "icp", "ours_gradicp": "gradicp"}[method]
     slam = PointFusion(odom=odom, odom_options=options.get("odometry", {}), preset=options.get("preset", "default"),
                        **options.get("fusion", {}))
@@ -74,6 +77,7 @@ def _ours(depth, K, poses, method, mode, options, rgb, record):
     pcs, prev, est = None, None, []
     for i in range(L):
         odo_s[0] = 0.0
+        sync()
         t0 = time.perf_counter()
         with torch.set_grad_enabled(backward):
             di = d[:, i:i + 1].clone().requires_grad_(backward)  # a leaf per frame: the window's inputs
@@ -85,16 +89,19 @@ def _ours(depth, K, poses, method, mode, options, rgb, record):
             prev = live.with_poses(T[:, None])
             extra = 0.0
             if backward and ((i + 1) % window == 0 or i == L - 1):
+                sync()
                 tb = time.perf_counter()
                 (pcs.points_packed.sum() + pcs.normals_packed.sum()).backward()
+                sync()
                 extra = time.perf_counter() - tb
                 pcs = pcs.detach()
                 est = [e.detach() for e in est]
                 prev = RGBDImages(rgb[:, i:i + 1], di.detach(), intr, est[-1][:, None])  # no freed graph cached
+        sync()
         record(i, time.perf_counter() - t0, extra, lambda m=pcs: int(m.num_points_per_pointcloud()[0]),
                odometry=odo_s[0] if odom != "gt" else None)
     n = int(pcs.num_points_per_pointcloud()[0])
-    return pcs.points_padded[0, :n].detach().numpy(), torch.stack(est, 1)[0].detach().numpy()
+    return pcs.points_padded[0, :n].detach().cpu().numpy(), torch.stack(est, 1)[0].detach().cpu().numpy()
 
 
 def _gradslam(depth, K, poses, method, mode, options, rgb, record):
@@ -217,14 +224,24 @@ def main(spec_path: str) -> None:
     for lib in libs.get(method.split("_")[0], ("open3d",)):
         importlib.import_module(lib)
     rss0 = rss_bytes()
+    cuda = str(options.get("device", "cpu")).startswith("cuda")
+    if cuda:
+        import torch
+
+        if not torch.cuda.is_available():
+            raise RuntimeError(f"options.device: {options['device']} requested, but torch sees no CUDA device")
+        torch.cuda.reset_peak_memory_stats()
     points, est = run(depth, K, poses, method, mode, options, rgb, record)
     peak = peak_bytes()
+    gpu_peak = torch.cuda.max_memory_allocated() / 2**20 if cuda else None
+    gpu_name = torch.cuda.get_device_name() if cuda else None
     out = spec["output"]
     np.savez(out[:-5] + ".npz", points=np.asarray(points, np.float32), poses=np.asarray(est, np.float64))
     result = dict(method=method, mode=mode, frames=L, height=int(depth.shape[1]), width=int(depth.shape[2]),
                   frame_s=frame_s, odometry_s=odometry_s or None, checkpoints=marks, backward_s=backward_s[0],
                   rss_before_mb=rss0 / 2**20,
                   peak_rss_mb=peak / 2**20, peak_growth_mb=max(0, peak - rss0) / 2**20, map_points=int(len(points)),
+                  device=str(options.get("device", "cpu")), gpu=gpu_name, gpu_peak_mb=gpu_peak,
                   python=sys.executable)
     tmp = out + ".tmp"  # atomic by hand: this also runs under the gradslam venv (no dataformat, no pandas)
     with open(tmp, "w") as f:

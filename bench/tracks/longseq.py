@@ -14,6 +14,10 @@ map), ``ours_gradicp`` (∇LM, with gradients: depth requires grad and the map's
 way, ``gradslam_fusion`` (true poses) with and without gradients, Open3D's multi-scale point-to-plane ICP
 (frame to frame, the geometry track's recipe) and Open3D's TSDF (``VoxelBlockGrid``, 1 cm voxels, true poses).
 
+With ``--device cuda`` (the runner's default where CUDA is available) our methods run on the GPU, the whole
+sequence moved there first and every timing synchronised; their rows name the GPU (``gpu``) and its peak allocated
+memory (``gpu_peak_mb``), Open3D's and gradslam's stay on the CPU.
+
 Per run (measurements.csv): seconds per frame over frames 1–10 (the mean after frame 0, which has no map to
 associate with; ``s_per_frame_10``: their median), at frames 100 and 300 (the median of the 10 frames up to it;
 empty where the sequence is shorter), at the last frame (the median of the last 10), peak RSS (VmHWM) and its
@@ -81,7 +85,7 @@ OPTIONS = {"ours_fusion": {}, "ours_icp": {"odometry": {"downsample": 2}},
            "open3d_icp_multiscale": OPEN3D_MULTISCALE, "open3d_tsdf": {"voxel": 0.01}}
 COLUMNS = ["condition", "method", "mode", "key", "height", "width", "frames", "threads", "status", "s_per_frame",
            "s_per_frame_1_10", "s_per_frame_10", "s_per_frame_100", "s_per_frame_300", "s_per_frame_last",
-           "odometry_s_per_frame", "backward_s",
+           "odometry_s_per_frame", "backward_s", "device", "gpu", "gpu_peak_mb",
            "peak_rss_mb", "peak_growth_mb", "map_points", "ate_m", "drift_m_per_100", "surface_error_mean_m", "wall_s"]
 
 
@@ -140,6 +144,8 @@ def summarize(frame_s: list[float], est: np.ndarray, gt: np.ndarray, tracked: bo
 
 class LongSeqTrack(ReportFromItems):
     name = "longseq"
+    device = "cpu"
+    """Where our methods run (the run's ``--device``; set by :meth:`run`)."""
 
     def skip_reason(self, ctx: TrackContext) -> str | None:
         return None  # the analytic room needs no data
@@ -152,12 +158,13 @@ class LongSeqTrack(ReportFromItems):
         (out / "inputs").mkdir(parents=True, exist_ok=True)
         (out / "runs").mkdir(exist_ok=True)
         h, w, n = plan or PLANS[ctx.profile]
+        self.device = ctx.device  # where ours runs (Open3D and gradslam: the CPU)
         seqs = sequence(h, w, n, ctx.seed)
         for cond, arrays in seqs.items():
             np.savez(out / "inputs" / f"{cond}.npz", **arrays)
         gs_python, gs_status = gradslam_env(build=ctx.profile != "quick", log_path=out / "gradslam_env.log")
         write_json(out / "env.json", {"gradslam": gs_status, "size": [h, w], "frames": n, "threads": THREADS,
-                                      "slots": SLOTS,
+                                      "slots": SLOTS, "device": self.device,
                                       "window": WINDOW, "sensor": "method.io.sensor.KINECT_V1",
                                       "memory": "VmHWM after the run minus RSS before it; RSS at checkpoints"})
         csv = out / "measurements.csv"
@@ -196,6 +203,8 @@ class LongSeqTrack(ReportFromItems):
             python = gs_python
         stem = job.key.replace("|", "__")
         opts = OPTIONS[job.method] | {"threads": THREADS, "window": WINDOW, "checkpoints": checkpoints(L)}
+        if job.method.startswith("ours"):
+            opts["device"] = self.device
         spec = {"input": str(out / "inputs" / f"{job.condition}.npz"), "method": job.method, "frames": L,
                 "mode": job.mode, "options": opts, "output": str(out / "runs" / f"{stem}.json")}
         got = run_spec("bench.protocol.measure_seq", spec, out / "runs" / f"{stem}.spec.json", python=python,
@@ -214,7 +223,8 @@ class LongSeqTrack(ReportFromItems):
         res, arrays = got.result, got.arrays
         gt = seq["poses"][:L].astype(np.float64)  # a capped run (MAX_FRAMES) ran the first L frames
         row |= summarize(res["frame_s"], arrays["poses"], gt, job.method in TRACKED, res.get("odometry_s"))
-        row |= {k: res[k] for k in ("backward_s", "peak_rss_mb", "peak_growth_mb", "map_points")}
+        row |= {k: res.get(k) for k in ("backward_s", "peak_rss_mb", "peak_growth_mb", "map_points", "device", "gpu",
+                                        "gpu_peak_mb")}
         if len(arrays["points"]):
             import torch
 
@@ -370,6 +380,7 @@ def main(argv=None) -> None:
     p.add_argument("--size", default="120x160")
     p.add_argument("--frames", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu", help="where ours runs: cpu or cuda[:i] (Open3D, gradslam: the CPU)")
     p.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=CONDITIONS)
     p.add_argument("--methods", nargs="+", default=None,
                    help="method:mode pairs of JOBS (e.g. ours_fusion:forward open3d_tsdf:forward); default all")
@@ -380,7 +391,7 @@ def main(argv=None) -> None:
     if unknown:
         p.error(f"--methods: unknown {unknown}; expected some of {[f'{m}:{d}' for m, d in JOBS]}")
     track = LongSeqTrack()
-    track.run(TrackContext(Path("."), args.out, "full", args.seed, "cpu"), plan=(h, w, args.frames),
+    track.run(TrackContext(Path("."), args.out, "full", args.seed, args.device), plan=(h, w, args.frames),
               jobs=[(c, m, d) for c in args.conditions for m, d in pairs])
     print(read_csv(args.out / "targets.csv").to_string())
 

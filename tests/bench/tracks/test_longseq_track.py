@@ -139,7 +139,20 @@ def test_measure_runs_per_frame(tmp_path):
     assert rows["ours_fusion"]["backward_s"] > 0 and rows["ours_fusion"]["map_points"] > 100
     assert rows["ours_fusion"]["surface_error_mean_m"] < 1e-3  # exact depth at the true poses
     assert rows["ours_icp"]["ate_m"] < 0.01 and rows["open3d_tsdf"]["map_points"] > 0
+    assert rows["ours_icp"]["device"] == "cpu" and rows["ours_icp"]["gpu"] is None
     icp = rows["ours_icp"]  # localisation is part of the step: more than nothing, less than all of it
     assert 0 < icp["odometry_s_per_frame"] < icp["s_per_frame"], icp
     assert rows["open3d_icp_multiscale"]["odometry_s_per_frame"] == rows["open3d_icp_multiscale"]["s_per_frame"]
     assert rows["gradslam_fusion"]["status"].startswith("skipped: gradslam absent")
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="checks the message where there is no GPU")
+def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
+    seqs = sequence(24, 32, 3, seed=0)
+    (tmp_path / "inputs").mkdir()
+    (tmp_path / "runs").mkdir()
+    np.savez(tmp_path / "inputs" / "exact.npz", **seqs["exact"])
+    track = LongSeqTrack()
+    track.device = "cuda"
+    row, frames = track._measure(Job("exact", "ours_fusion", "forward"), seqs["exact"], tmp_path, None, "absent", 300)
+    assert frames is None and "options.device: cuda requested, but torch sees no CUDA device" in row["status"], row
