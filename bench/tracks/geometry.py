@@ -86,8 +86,8 @@ COLOR_WEIGHT = 0.033
 """``color_weight`` of ``ours_icp_color``: Park et al.'s σ = 0.968 as (1 − σ)/σ (method.odometry.color)."""
 FUSION_METHODS = ("ours_fusion", "ours_fusion_plain", "ours_fusion_merge", "ours_fusion_compact",
                   "ours_fusion_soft")
-"""``ours_fusion`` is ``PointFusion()`` with its defaults (the merging options that were the row
-``ours_fusion_scaled``: :data:`SCALED_RADIUS_PX`); ``ours_fusion_plain`` is ``PointFusion(preset="plain")``
+"""``ours_fusion`` is ``PointFusion()`` with its defaults (merging: FusionConfig's docstring says how);
+``ours_fusion_plain`` is ``PointFusion(preset="plain")``
 (Keller's rules, the defaults before), whose time per frame the defaults' is read against (the target
 ``geometry.fusion_vs_plain_time`` of bench/targets.toml)."""
 MAP_TARGET_FRAMES = 32
@@ -155,18 +155,6 @@ COMPACT_RADIUS_M = 0.0135
 recall 0.797, 0.966. A radius from 0.01 to 0.017 m trades size for recall; 0.0135 is the largest that keeps
 120×160's recall above gradslam's (with one-sided normals it needs 0.014 m, at precision 0.995 not 0.998).
 ``python -m bench.baselines.map_sweep --radii 0.01 0.0135 0.014 0.017 --one-sided both`` reproduces these."""
-SCALED_RADIUS_PX = 0.82
-"""The defaults of ``FusionConfig`` (the row ``ours_fusion``; formerly the row ``ours_fusion_scaled``): one setting
-for every resolution. Its merge radius is this many pixel footprints at
-``SCALED_REFERENCE_DEPTH_M`` (FusionConfig.merge_reference_depth_m), floored at ``MERGE_RADIUS_M``, with new
-points per ``MERGE_RADIUS_M`` voxel, one-sided normals and the crease mask: 1.44 cm at 120×160 (f = 114 px),
-the 1 cm floor at 240×320 and 480×640. The track's Targets after 32 frames (120×160, 240×320): 0.484×, 0.339×
-gradslam's points at recall 0.7835, 0.9954 (gradslam's: 0.7761, 0.9941); reproduce with
-``python -m bench run data/default --profile default --tracks geometry`` (targets.csv). A radius that follows each
-pixel's own depth instead does not serve both: at 120×160 the far pixels' radii cost recall (docs/benchmark.md,
-*geometry*)."""
-SCALED_REFERENCE_DEPTH_M = 2.0
-"""Reference depth (m) of ``SCALED_RADIUS_PX``: about the analytic room's median depth (0.6–2.1 m per frame)."""
 MERGE_CREASE_DEG = 30.0
 """``max_bend_deg`` of the merging rows: pixels whose one-sided differences bend by more than this (the
 pixels on a crease, whose central difference mixes two faces) get no normal and do not enter the map. Without
@@ -182,7 +170,8 @@ def _merging(radius_m: float, *, one_sided_normals: bool, crease_deg: float | No
     surface over a 5×5 neighbourhood (the radius spans 2 pixels at 240×320), new points grouped per voxel of
     that edge (method.fusion.voxelgroup), creases masked (``crease_deg``, None = not), optionally one-sided
     normals (FusionConfig.one_sided_normals)."""
-    return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "merge_reference_depth_m": None,
+    return {"merge_radius_px": 0.0, "merge_radius_m": radius_m, "merge_radius_max_px": None,
+            "merge_reference_depth_m": None,
             "new_point_voxel_m": radius_m, "search_px": 2, "one_sided_normals": one_sided_normals,
             "max_bend_deg": crease_deg}
 

@@ -61,14 +61,16 @@ NORMAL_FLOOR = 1e-12
 class FusionConfig:
     """Options of ∇PointFusion (keyword arguments of :class:`PointFusion`).
 
-    The defaults merge: a live pixel fuses into a map point within ρ = max(1 cm, 0.82 pixel footprints at
-    2 m) along the surface over a 5×5 neighbourhood, a frame's new points are grouped per 1 cm voxel,
-    border and depth-edge pixels enter with one-sided normals and crease pixels (one-sided differences
-    bending > 30°) are left out. On the analytic room (exact depth, 32 frames) that gives 0.48× gradslam
-    0.1.0's points at 120×160 and 0.34× at 240×320, at a higher recall@1 cm and a lower exact surface error,
-    for 1.35–1.5× the time per frame of the plain fusion (``PRESETS["plain"]``: Keller's rules, one point per
-    unmatched pixel, 3×3 search). Reproduce: ``python -m bench.baselines.map_sweep --presets default plain``
-    and ``python -m method.fusion.timing --presets plain default``. The crease mask assumes exact depth: on
+    The defaults merge: a live pixel fuses into a map point within ρ along the surface over a 5×5
+    neighbourhood, ρ = 1 cm held between 0.82 and 1.37 pixel footprints at 2 m (14.4 mm at 120×160, 10 mm at
+    240×320, 6.0 mm at 480×640), a frame's new points are grouped per voxel of edge ρ, border and depth-edge
+    pixels enter with one-sided normals and crease pixels (one-sided differences bending > 30°) are left out.
+    On the analytic room (exact depth, 32 frames) that gives 0.46×, 0.34× and 0.29× gradslam 0.1.0's points at
+    120×160, 240×320 and 480×640, each at a higher recall@1 cm and a lower exact surface error, for 1.3–1.4× the
+    CPU time per frame of the plain fusion (``PRESETS["plain"]``: Keller's rules, one point per unmatched pixel,
+    3×3 search). Reproduce: ``python -m bench.baselines.map_sweep --sizes 120x160 240x320 480x640 --frames 32
+    --radii --presets default plain --gradslam`` and ``python -m method.fusion.timing --presets plain default``
+    (docs/methods.md, *Defaults and the plain preset*). The crease mask assumes exact depth: on
     noisy depth one-sided differences bend everywhere (``FusionConfig.preset("plain")`` or a larger
     ``max_bend_deg`` there).
     """
@@ -99,12 +101,19 @@ class FusionConfig:
     """If set, a live pixel fuses only into a map point within this many pixel footprints (z/f at its depth)
     along the surface, else it becomes a new point (rule 3' of :mod:`method.fusion.associate`)."""
     merge_radius_m: float = 0.01
-    """Floor (m) of the merge radius (used with ``merge_radius_px``): the map's density stops growing
-    below this spacing when the camera comes close."""
+    """The merge radius sought (m; used with ``merge_radius_px``), held between ``merge_radius_px`` and
+    ``merge_radius_max_px`` pixel footprints: ρ = max(px · fp, min(merge_radius_m, max_px · fp)), fp the footprint
+    z/f. Without ``merge_radius_max_px`` it is a floor: the map's density stops growing below this spacing."""
+    merge_radius_max_px: float | None = 1.37
+    """If set, the merge radius is at most this many pixel footprints (where ``merge_radius_m`` would exceed it):
+    a finer camera keeps a finer map. At 480×640 (fp = 4.4 mm at 2 m) the radius is then 6.0 mm instead of 1 cm,
+    which is what holds the map's recall and exact surface error at gradslam's there (``python -m
+    bench.baselines.map_sweep --sizes 480x640 --frames 32 --radii 0.0072 0.006``: 7.2 mm gave recall 0.999898
+    against gradslam's 0.999944, 6 mm 0.999963 at 0.29× its points)."""
     merge_reference_depth_m: float | None = 2.0
-    """If set, ``merge_radius_px`` counts pixel footprints at this depth (m) instead of each pixel's own: one
-    radius per camera, ρ = max(merge_radius_m, merge_radius_px · z_ref / f), that follows the image's
-    resolution (a coarser camera merges over a larger radius) but not the distance to the surface."""
+    """If set, the footprints of the merge radius are counted at this depth (m) instead of each pixel's own: one
+    radius per camera, fp = z_ref / f, that follows the image's resolution (a coarser camera merges over a larger
+    radius) but not the distance to the surface."""
     association: str = "hard"
     """"hard" (one map point per live pixel, hard gates) or "soft" (thesis §3.3: every candidate of the
     neighbourhood weighted by its distance from the viewing ray and logistic gates; :mod:`method.fusion.soft`)."""
@@ -112,9 +121,10 @@ class FusionConfig:
     """Soft association: σ of the ray-distance Gaussian, in pixel footprints at the live depth."""
     soft_gate_width: float = 0.1
     """Soft association: width of the logistic gates relative to their thresholds."""
-    new_point_voxel_m: float | None = 0.01
+    new_point_voxel_m: float | str | None = "merge"
     """If set, a frame's unmatched pixels that share a world voxel of this edge (m) become one new point
-    (:mod:`method.fusion.voxelgroup`) instead of one point each."""
+    (:mod:`method.fusion.voxelgroup`) instead of one point each; "merge": the edge is the frame's merge radius ρ
+    (needs ``merge_radius_px``), so that new points are as dense as the merge rule keeps the map."""
 
     def __post_init__(self):
         for name in ("dist_th", "angle_th_deg", "sigma"):
@@ -129,8 +139,14 @@ class FusionConfig:
                 raise ValueError(f"{name}: expected > 0, got {getattr(self, name)}")
         if self.merge_reference_depth_m is not None and not self.merge_reference_depth_m > 0:
             raise ValueError(f"merge_reference_depth_m: expected None or > 0, got {self.merge_reference_depth_m}")
-        if self.new_point_voxel_m is not None and not self.new_point_voxel_m > 0:
-            raise ValueError(f"new_point_voxel_m: expected None or > 0, got {self.new_point_voxel_m}")
+        v = self.new_point_voxel_m
+        if v == "merge":
+            if self.merge_radius_px is None:
+                raise ValueError('new_point_voxel_m: "merge" needs merge_radius_px (the merge radius it follows)')
+        elif v is not None and (isinstance(v, str) or not v > 0):
+            raise ValueError(f'new_point_voxel_m: expected None, "merge" or > 0, got {v!r}')
+        if self.merge_radius_max_px is not None and not self.merge_radius_max_px > 0:
+            raise ValueError(f"merge_radius_max_px: expected None or > 0, got {self.merge_radius_max_px}")
 
     @classmethod
     def preset(cls, name: str, **overrides) -> FusionConfig:
@@ -143,7 +159,8 @@ class FusionConfig:
 PRESETS: dict[str, dict] = {
     "default": {},
     "plain": {"search_px": 1, "max_bend_deg": None, "one_sided_normals": False, "merge_radius_px": None,
-              "merge_radius_m": 0.0, "merge_reference_depth_m": None, "new_point_voxel_m": None},
+              "merge_radius_m": 0.0, "merge_radius_max_px": None, "merge_reference_depth_m": None,
+              "new_point_voxel_m": None},
 }
 """Named option sets (FusionConfig fields over the defaults): "default" (the merging defaults) and "plain"
 (Keller's fusion: every unmatched live pixel a new point, the 3×3 neighbourhood, central-difference normals
@@ -192,15 +209,27 @@ def passes_angle(n_map: torch.Tensor, n_live: torch.Tensor, angle_th_deg: float)
     return (n_map * n_live[:, None]).sum(-1) > math.cos(math.radians(angle_th_deg))
 
 
-def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, cfg: FusionConfig):
-    """Fusion pairs: live rows (M,), map rows (M,), weights (M,) and the new-point mask (Q,) of the live rows."""
+def merge_radius(live: dict, cfg: FusionConfig) -> torch.Tensor | None:
+    """The merge radius ρ (m) of each live pixel, (Q,) (or (1,) for one camera at a reference depth), or None
+    without rule 3': ρ = max(px · fp, min(merge_radius_m, max_px · fp)), fp = z / f the pixel footprint at the
+    pixel's depth or at ``merge_reference_depth_m`` (FusionConfig)."""
+    if cfg.merge_radius_px is None:
+        return None
+    f = live["focal"].detach()  # (Q,) or (1,) focal length (px)
+    z = live["depth"].detach() if cfg.merge_reference_depth_m is None else cfg.merge_reference_depth_m
+    fp = z / f  # (Q,) or (1,) m
+    rho = torch.full_like(fp, cfg.merge_radius_m)
+    if cfg.merge_radius_max_px is not None:
+        rho = torch.minimum(rho, cfg.merge_radius_max_px * fp)
+    return torch.maximum(rho, cfg.merge_radius_px * fp)
+
+
+def _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, cfg: FusionConfig, merge):
+    """Fusion pairs: live rows (M,), map rows (M,), weights (M,) and the new-point mask (Q,) of the live rows;
+    ``merge`` the live pixels' merge radii (:func:`merge_radius`)."""
     T_cam_world = se3_inverse(T_world_cam.detach())
     pts, nrm, K = old["points"].detach(), old["normals"].detach(), frame.K.detach()
     f = live["focal"]  # (Q,) or (1,) focal length (px)
-    merge = None
-    if cfg.merge_radius_px is not None:
-        z = live["depth"].detach() if cfg.merge_reference_depth_m is None else cfg.merge_reference_depth_m
-        merge = (cfg.merge_radius_px * z / f.detach()).clamp_min(cfg.merge_radius_m)  # (Q,) m
     if cfg.association == "hard":
         match = associate(pts, nrm, cloud_idx, T_cam_world, K, V.detach(), live["points"].detach(),
                           live["normals"].detach(), q, dist_th=cfg.dist_th, angle_th_deg=cfg.angle_th_deg,
@@ -279,8 +308,9 @@ def fuse_frame(
         raise ValueError(f"frame.features: expected the map's channels {sorted(ofeats)}, got {sorted(lfeats)}")
     cloud_idx = pointclouds.packed_to_cloud_idx()
     P = old["points"].shape[1]
+    merge = merge_radius(live, config)
     if P > 0:
-        rows, m, w, is_new = _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, config)
+        rows, m, w, is_new = _pairs(old, live, alpha, q, bq, cloud_idx, frame, T_world_cam, V, config, merge)
     else:
         rows, m, w, is_new = q[:0], q[:0], alpha[:0], torch.ones_like(q, dtype=torch.bool)
     # The new map is one gather per attribute from [old map | its U updated points | the appended points]:
@@ -323,8 +353,11 @@ def fuse_frame(
     added_feats = {k: _take(lfeats[k], add) for k in lfeats}
     added_cidx = bq.index_select(0, add)
     if config.new_point_voxel_m is not None:
-        appended, added_feats, added_cidx = group_by_voxel(appended, added_feats, added_cidx, config.new_point_voxel_m,
-                                                           rules, NORMAL_FLOOR)
+        voxel = config.new_point_voxel_m
+        if voxel == "merge":  # the frame's merge radius: one per camera, or per new point
+            voxel = float(merge[0]) if merge.numel() == 1 else merge.index_select(0, add)
+        appended, added_feats, added_cidx = group_by_voxel(appended, added_feats, added_cidx, voxel, rules,
+                                                           NORMAL_FLOOR)
     A = added_cidx.shape[0]
     src = torch.cat([src, P + U.shape[0] + torch.arange(A, device=q.device)])  # (P + A,)
 

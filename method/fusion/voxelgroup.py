@@ -21,6 +21,8 @@ import math
 
 import torch
 
+from method._check import check_shape
+
 __all__ = ["group_by_voxel"]
 
 
@@ -33,7 +35,7 @@ def normal_bin(normals: torch.Tensor) -> torch.Tensor:
 
 @torch.no_grad()
 def _voxel_groups(points: torch.Tensor, normals: torch.Tensor, cloud_idx: torch.Tensor,
-                  voxel_m: float) -> tuple[torch.Tensor, int]:
+                  voxel_m: float | torch.Tensor) -> tuple[torch.Tensor, int]:
     """Group id (A,) long of each point (3, A) with unit normal (3, A) (sorted by cloud, normal bin, voxel) and
     the group count. Points whose normals point at different cube faces (:func:`normal_bin`) never share a
     group: a voxel across a crease would otherwise average the two faces into a point off both (on the analytic
@@ -52,7 +54,7 @@ def group_by_voxel(
     attrs: dict[str, torch.Tensor],
     feats: dict[str, torch.Tensor],
     cloud_idx: torch.Tensor,
-    voxel_m: float,
+    voxel_m: float | torch.Tensor,
     feature_rules: dict[str, str],
     normal_floor: float,
 ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor], torch.Tensor]:
@@ -64,7 +66,7 @@ def group_by_voxel(
             (equal within a frame).
         feats: {name: (C, A)} feature channels.
         cloud_idx: (A,) long cloud of each point.
-        voxel_m: voxel edge v (m), > 0.
+        voxel_m: voxel edge v (m), > 0: one for all, or (A,) one per point (points of a cloud share one).
         feature_rules: {name: "mean" | "max"} (unnamed: "mean").
         normal_floor: norm floor when re-normalising the averaged normals.
 
@@ -72,9 +74,11 @@ def group_by_voxel(
         (attrs, feats, cloud_idx) of the G ≤ A groups, ordered by cloud, normal bin and voxel, in the same
         layout.
     """
-    if not voxel_m > 0:
-        raise ValueError(f"voxel_m: expected > 0, got {voxel_m}")
     A = attrs["points"].shape[-1]
+    if isinstance(voxel_m, torch.Tensor):
+        check_shape(voxel_m, f"{A}", "voxel_m")
+    if not bool(torch.as_tensor(voxel_m > 0).all()):
+        raise ValueError(f"voxel_m: expected > 0, got {voxel_m}")
     if A == 0:
         return attrs, feats, cloud_idx
     g, G = _voxel_groups(attrs["points"].detach(), attrs["normals"].detach(), cloud_idx, voxel_m)
@@ -93,7 +97,8 @@ def group_by_voxel(
         "points": stacked[0:3],
         "normals": nrm / (nrm * nrm).sum(0, keepdim=True).sqrt().clamp_min(normal_floor),
         "colors": stacked[6:9],
-        "radius": stacked[9].clamp_min(voxel_m / math.sqrt(2.0)),
+        "radius": (stacked[9].clamp_min(voxel_m / math.sqrt(2.0)) if not isinstance(voxel_m, torch.Tensor)
+                   else torch.maximum(stacked[9], voxel_m.index_select(0, first) / math.sqrt(2.0))),
         "confidence": w_sum,
         "first_seen": attrs["first_seen"].index_select(0, first),
     }

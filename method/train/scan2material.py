@@ -412,7 +412,7 @@ def pixel_point_index(pointclouds, frames, config=None) -> torch.Tensor:
         normal (no depth, border, depth jump).
     """
     from method.fusion.associate import associate, transform_planes
-    from method.fusion.pointfusion import FusionConfig
+    from method.fusion.pointfusion import FusionConfig, merge_radius
     from method.geometry.se3 import se3_inverse
 
     cfg = FusionConfig() if config is None else config
@@ -434,10 +434,7 @@ def pixel_point_index(pointclouds, frames, config=None) -> torch.Tensor:
             bq = q // (H * W)
             Vq = V[:, t].transpose(0, 1).reshape(3, B * H * W).index_select(1, q)  # (3, Q) camera frame
             Nq = N[:, t].transpose(0, 1).reshape(3, B * H * W).index_select(1, q)
-            merge = None
-            if cfg.merge_radius_px is not None:
-                z = Vq[2] if cfg.merge_reference_depth_m is None else cfg.merge_reference_depth_m
-                merge = (cfg.merge_radius_px * z / f.index_select(0, bq)).clamp_min(cfg.merge_radius_m)  # (Q,) m
+            merge = merge_radius({"focal": f.index_select(0, bq), "depth": Vq[2]}, cfg)  # (Q,) m or None
             match = associate(pts, nrm, cloud_idx, se3_inverse(T), K, V[:, t], transform_planes(T, Vq, bq),
                               transform_planes(T, Nq, bq, rotate_only=True), q, dist_th=cfg.dist_th,
                               angle_th_deg=cfg.angle_th_deg, search_px=cfg.search_px, merge_radius=merge)

@@ -621,7 +621,8 @@ def test_touched_rows_equal_torch_unique():
 
 @pytest.mark.parametrize("config", [FusionConfig(), FusionConfig(unstable_after=1, search_px=2),
                                     FusionConfig(association="soft"),
-                                    FusionConfig(merge_radius_px=0.0, merge_radius_m=0.05, new_point_voxel_m=0.05)])
+                                    FusionConfig(merge_radius_px=0.0, merge_radius_m=0.05, merge_radius_max_px=None,
+                                                 new_point_voxel_m=0.05)])
 def test_fusion_reads_any_layout_of_the_map(config):
     """A map's packed tensors are (C, P) planes seen as (P, C) after fusion; a map given as ordinary contiguous
     (P, C) rows (the constructor's) fuses to the same values, and the output's views read like rows."""

@@ -190,3 +190,44 @@ def test_gradients_reach_depth_through_the_groups():
     n = pcs.num_points_per_pointcloud().item()
     torch.testing.assert_close(d.grad.sum(), torch.tensor(float(n), dtype=F64))
     assert torch.isfinite(d.grad).all() and (d.grad >= 0).all()
+
+
+def test_a_voxel_per_point_groups_each_cloud_by_its_own_edge():
+    # (A,) voxel edges, one per cloud: the same groups as grouping each cloud alone with its float edge
+    attrs, feats, cloud = _points(400, seed=4)
+    edges = torch.tensor([0.01, 0.025], dtype=F64)
+    out, _, c = group_by_voxel(_planes(attrs), _planes(feats), cloud, edges[cloud], {}, NORMAL_FLOOR)
+    for k in (0, 1):
+        keep = cloud == k
+        sub = {n: v[keep] for n, v in attrs.items()}
+        one, _, _ = group_by_voxel(_planes(sub), _planes({n: v[keep] for n, v in feats.items()}), cloud[keep],
+                                   float(edges[k]), {}, NORMAL_FLOOR)
+        for n in ("points", "radius", "confidence"):
+            torch.testing.assert_close(out[n][..., c == k], one[n], rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="voxel_m"):
+        group_by_voxel(_planes(attrs), _planes(feats), cloud, edges, {}, NORMAL_FLOOR)  # (2,) for 400 points
+
+
+def test_merge_radius_held_between_its_footprint_bounds():
+    # ρ = max(0.82 fp, min(1 cm, 1.37 fp)), fp = 2 m / f: the defaults at the analytic room's three resolutions
+    from method.fusion.pointfusion import merge_radius
+
+    cfg = FusionConfig()
+    for f in (114.26, 228.52, 457.05):  # 120×160, 240×320, 480×640 (70° field of view)
+        fp = 2.0 / f
+        want = max(0.82 * fp, min(0.01, 1.37 * fp))
+        got = merge_radius({"focal": torch.tensor([f], dtype=F64), "depth": torch.ones(5, dtype=F64)}, cfg)
+        assert got.shape == (1,) and float(got[0]) == pytest.approx(want, rel=1e-12)
+    assert [round(max(0.82 * 2 / f, min(0.01, 1.37 * 2 / f)) * 1e3, 1) for f in (114.26, 228.52, 457.05)] == \
+        [14.4, 10.0, 6.0]
+    # without the upper bound the radius sought is a floor; without merge_radius_px no rule 3'
+    flat = FusionConfig(merge_radius_max_px=None)
+    assert float(merge_radius({"focal": torch.tensor([457.05]), "depth": torch.ones(1)}, flat)[0]) == \
+        pytest.approx(0.01)
+    assert merge_radius({"focal": torch.tensor([457.05]), "depth": torch.ones(1)}, FusionConfig.preset("plain")) is None
+    with pytest.raises(ValueError, match='"merge" needs merge_radius_px'):
+        FusionConfig(merge_radius_px=None)
+    with pytest.raises(ValueError, match="new_point_voxel_m"):
+        FusionConfig(new_point_voxel_m="voxel")
+    with pytest.raises(ValueError, match="merge_radius_max_px"):
+        FusionConfig(merge_radius_max_px=0.0)
