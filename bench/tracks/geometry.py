@@ -11,9 +11,11 @@ rooms ``ours_icp_prev_pose`` keeps the previous pose instead (``motion_model="no
 the motion model's effect is measured. ``ours_icp_color`` is ``ours_icp`` with the colour term
 (:mod:`method.odometry.color`, ``color_weight`` = ``COLOR_WEIGHT``) on the jerky paths and the rooms: the analytic
 room carries :func:`method.io.synthetic.colour`, the rooms their rendered beauty.
-Every measurement runs in a fresh process (:mod:`bench.protocol`: :mod:`bench.protocol.measure`; gradslam in its
-throwaway venv, :mod:`bench.protocol.gradslam`) and reports seconds per frame and **peak RSS growth**
-(VmHWM high-water mark minus the RSS before the call; tracemalloc misses torch's allocator).
+Every measurement runs in a fresh single-threaded process (:mod:`bench.protocol`: :mod:`bench.protocol.measure`;
+gradslam in its throwaway venv, :mod:`bench.protocol.gradslam`), two at a time (:mod:`bench.protocol.slots`), and
+reports seconds per frame and **peak RSS growth** (VmHWM high-water mark minus the RSS before the call;
+tracemalloc misses torch's allocator). The default fusion's time against the plain one's is measured apart, both
+side by side in one process with nothing else running (``fusion_presets.csv``, :meth:`GeometryTrack._presets`).
 Quality: ATE RMSE (``bench.metrics.trajectory.ate_rmse``) and map accuracy/completeness
 (``bench.metrics.mapquality``, threshold ``MAP_THRESHOLD_M``) against the exact surface samples
 (:mod:`bench.metrics.surface_samples`: ground-truth depth at ground-truth poses, one point per ``GT_VOXEL_M``
@@ -25,8 +27,8 @@ the accuracy that the targets' "mean surface error" row compares.
 An in-process sweep gives odometry error against run time over ICP iterations and downsampling, ours
 and Open3D's.
 
-Outputs (ctx.out_dir, written through :mod:`bench.io`): measurements.csv, sweep.csv, ate_by_step.csv and targets.csv
-(derived from measurements.csv), error_vs_time.png,
+Outputs (ctx.out_dir, written through :mod:`bench.io`): measurements.csv, sweep.csv, fusion_presets.csv,
+ate_by_step.csv and targets.csv (derived from those), error_vs_time.png,
 ate_vs_step.png, env.json, inputs/ and runs/. The report is built from those files as tidy frames
 (:meth:`GeometryTrack.report_items`).
 """
