@@ -11,8 +11,8 @@ Two models (each part is skipped, with the reason in notes.json, where the data 
   light/view geometry of scoring), inputs are linearised before the network (as published) and the normal's L1
   term is weighted (``MaterialsProfile.flat_crop_geometry``, ``flat_input``, ``normal_weight``; the val
   experiments behind them: docs/benchmark.md, materials). Rows: ``constant`` (0.5 maps, flat normal),
-  ``train_mean`` (each map's train-set mean, flat normal), then trained with ``L1``, ``L_R+L1`` (L_R + 0.1·L1), ``L_R``, ``L_DR``, ``L_IR`` in
-  the profile's loss convention (:mod:`method.material.conventions`, said in the report). Scored on **every**
+  ``train_mean`` (each map's train-set mean, flat normal), then trained with ``L1``, ``L_R+L1`` (L_R + 0.1·L1),
+  ``L_R``, ``L_DR``, ``L_IR`` in the profile's loss convention (:mod:`method.material.conventions`, said in the report). Scored on **every**
   held-out swatch at full resolution with 10 capture-like inputs each, the same inputs for every model
   (seeded by (track seed, swatch)), SSIM per map by :func:`method.metrics.map_ssim` (normals as (n+1)/2).
 - **scan2material** — :class:`method.nets.Scan2Material` (thesis §5.3) on the room sequences; rows ``constant``,
