@@ -4,17 +4,17 @@ with 95 % intervals over seeds and paired verdicts on the thesis's claims.
 Two models (each part is skipped, with the reason in notes.json, where the data lacks it):
 
 - **flat** — :class:`method.nets.FlatMultiViewNet` (thesis §4.6.1) on the ``flat`` swatches of the train split.
-  Inputs: capture-like images (:mod:`method.material.capture`: view 0 a flash shot beside a near-frontal camera,
-  the others on the hemisphere with their own lights, 1/d², exposure, white balance, sensor noise, clip, gamma 2.2,
-  8 bits), 1–5 views per training sample; the profile's frozen :class:`CaptureConfig` is shared by training and
-  scoring and recorded in notes.json. Training crops are rendered at their place in the full swatch (the per-pixel
-  light/view geometry of scoring), inputs are linearised before the network (as published) and the normal's L1
-  term is weighted (``MaterialsProfile.flat_crop_geometry``, ``flat_input``, ``normal_weight``; the val
-  experiments behind them: docs/benchmark.md, materials). Rows: ``constant`` (0.5 maps, flat normal),
-  ``train_mean`` (each map's train-set mean, flat normal), then trained with ``L1``, ``L_R+L1`` (L_R + 0.1·L1),
-  ``L_R``, ``L_DR``, ``L_IR`` in the profile's loss convention (:mod:`method.material.conventions`, said in the report). Scored on **every**
-  held-out swatch at full resolution with 10 capture-like inputs each, the same inputs for every model
-  (seeded by (track seed, swatch)), SSIM per map by :func:`method.metrics.map_ssim` (normals as (n+1)/2).
+  Inputs: capture-like images (:mod:`method.material.capture`: view 0 a flash shot beside a near-frontal camera, the
+  others on the hemisphere with their own lights, 1/d², exposure, white balance, sensor noise, clip, gamma 2.2, 8
+  bits), 1–5 views per training sample; the profile's frozen :class:`CaptureConfig` is shared by training and scoring
+  and recorded in notes.json. Training crops are rendered at their place in the full swatch (the per-pixel light/view
+  geometry of scoring), inputs are linearised before the network (as published) and the normal's L1 term is weighted
+  (``MaterialsProfile.flat_crop_geometry``, ``flat_input``, ``normal_weight``; the val experiments behind them:
+  docs/benchmark.md, materials). Rows: ``constant`` (0.5 maps, flat normal), ``train_mean`` (each map's train-set
+  mean, flat normal), then trained with ``L1``, ``L_R+L1`` (L_R + 0.1·L1), ``L_R``, ``L_DR``, ``L_IR`` in the
+  profile's loss convention (:mod:`method.material.conventions`, said in the report). Scored on **every** held-out
+  swatch at full resolution with 10 capture-like inputs each, the same inputs for every model (seeded by (track seed,
+  swatch)), SSIM per map by :func:`method.metrics.map_ssim` (normals as (n+1)/2).
 - **scan2material** — :class:`method.nets.Scan2Material` (thesis §5.3) on the room sequences; rows ``constant``,
   ``train_mean`` (per value, over the train frames' depth pixels), then ``L1``, ``L_R``, ``L_DR``, ``L_IR`` (the point
   reflection losses); scored per held-out room by splatting into its first frames.
