@@ -83,8 +83,8 @@ def _provenance(run: dict, dataset: str, profile: str, checkout_version: str | N
         "profile": profile,
         "published": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "published_from": checkout_version,
-        "tracks": {n: {k: t.get(k) for k in ("status", "wall_s", "code_version")}
-                   for n, t in run.get("tracks", {}).items()},
+        "tracks": {n: {k: t.get(k) for k in ("status", "wall_s", "code_version", "calibration")}
+                   for n, t in run.get("tracks", {}).items()},  # calibration: the machine's speed before and after
         **{k: run.get(k) for k in ("command", "started", "dataset", "dataset_fingerprint", "machine", "versions",
                                    "seeds")},
     }

@@ -60,6 +60,8 @@ def test_publishes_tables_csvs_and_provenance_but_no_renders(results, tmp_path):
     assert "_(figure: ssim plot; `make benchmark` draws it under results/tiny/)_" in md
     prov = json.loads((dest / MARK).read_text())
     assert prov["profile"] == "quick" and prov["tracks"]["items"]["code_version"] == "1a2b3c4"
+    calib = prov["tracks"]["items"]["calibration"]  # the machine's speed around the track, as run.json has it
+    assert calib == json.loads((results / "run.json").read_text())["tracks"]["items"]["calibration"]
     assert prov["published_from"] == "1a2b3c4" and prov["made_by"].startswith("make benchmark DATASET=tiny")
 
 
