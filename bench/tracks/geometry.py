@@ -577,9 +577,11 @@ class GeometryTrack(ReportFromItems):
                         rows.append(row(key, seq, L, m, val(seq, m, L, "forward", col),
                                         val(seq, "gradslam_fusion", L, "forward", col)))
                 f, g = (val(seq, m, L, "forward", "s_per_frame") for m in ("ours_fusion", "gradslam_fusion"))
-                rows.append(row("geometry.fusion_speed", seq, L, "ours_fusion", f, g))
-                rows.append(row("geometry.icp_time", seq, L, "ours_icp", val(seq, "ours_icp", L, "forward",
-                                                                            "odometry_s_per_frame")))
+                if not (math.isnan(f) or math.isnan(g)):  # a length the speed was measured at
+                    rows.append(row("geometry.fusion_speed", seq, L, "ours_fusion", f, g))
+                icp = val(seq, "ours_icp", L, "forward", "odometry_s_per_frame")
+                if not math.isnan(icp):  # (480×640 has maps after 32 frames, ICP after 8 only)
+                    rows.append(row("geometry.icp_time", seq, L, "ours_icp", icp))
         ate = lambda seq, m: val(seq, m, int(ok.loc[ok["sequence"] == seq, "frames"].max()), "forward", "ate_m")  # noqa: E731
         for seq in sorted(ok["sequence"].unique()):
             if seq.startswith("synthetic_"):

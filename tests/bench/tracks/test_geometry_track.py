@@ -144,6 +144,7 @@ def test_ate_by_step_and_targets_are_tidy_frames():
     err = g[(g["target"] == "mean surface error ≤ gradslam's (m)") & (g["method"] == "ours_fusion")].iloc[0]
     assert err["ratio"] == pytest.approx(0.25) and bool(err["met"]) and err["reference"] == pytest.approx(4e-4)
     assert ((g["target"] == "fusion ≥ 5× gradslam's speed") & (g["frames"] == 8)).any()  # speed at every length
+    assert not ((g["target"] == "ICP ≤ 0.1 s/frame") & (g["frames"] == 8)).any()  # no ICP row at 8 frames here
     plain = g[g["target"] == "fusion ≤ 1.5× the plain fusion's time"]
     assert len(plain) == 1 and plain["ratio"].iloc[0] == pytest.approx(1.25) and bool(plain["met"].iloc[0])
     assert plain["sequence"].iloc[0] == "synthetic_24x32" and plain["wall_s"].iloc[0] == 2.0
