@@ -69,6 +69,9 @@ def test_a_changed_cell_changes_the_readme_and_check_notices(tmp_path, capsys):
     sel = (df.target == "fusion ≥ 5× gradslam's speed") & (df.sequence == "synthetic_240x320") & (df.frames == 32)
     df.loc[sel, "measured"] = 0.0123456
     df.to_csv(pub / TARGETS, index=False)
+    from bench.report import format_number
+
+    ref = format_number(float(df.loc[sel, "reference"].iloc[0]))  # the published gradslam cell, as the headline has it
     readme = tmp_path / "README.md"
     readme.write_text(README)
     assert splice_results.main(["--published", str(pub), "--readme", str(readme), "--check"]) == 1
@@ -76,7 +79,7 @@ def test_a_changed_cell_changes_the_readme_and_check_notices(tmp_path, capsys):
     assert splice_results.main(["--published", str(pub), "--readme", str(readme)]) == 0
     out = readme.read_text()
     assert out.startswith("# Project\n\nIntro.\n\n## Results\n") and out.endswith("## Conventions\n\n- metres\n")
-    assert "Old results" not in out and "| 0.0123 | gradslam 0.1.0: 0.798 |" in out
+    assert "Old results" not in out and f"| 0.0123 | gradslam 0.1.0: {ref} |" in out
     assert "[the published tables](default-default/README.md)" in out  # relative to the README's folder
     assert splice_results.main(["--published", str(pub), "--readme", str(readme), "--check"]) == 0
 
