@@ -93,12 +93,8 @@ def test_a_capped_method_runs_the_first_frames(tmp_path, monkeypatch):
     import bench.tracks.longseq as T
 
     monkeypatch.setitem(T.MAX_FRAMES, "ours_fusion", 5)
-    seqs = sequence(24, 32, 8, seed=0)
-    (tmp_path / "inputs").mkdir()
-    (tmp_path / "runs").mkdir()
-    np.savez(tmp_path / "inputs" / "exact.npz", **seqs["exact"])
-    row, frames = LongSeqTrack()._measure(Job("exact", "ours_fusion", "forward"), seqs["exact"], tmp_path, None,
-                                          "absent", 300)
+    seq = _exact_inputs(tmp_path, 24, 32, 8)
+    row, frames = LongSeqTrack()._measure(Job("exact", "ours_fusion", "forward"), seq, tmp_path, None, "absent", 300)
     assert row["status"] == "ok" and row["frames"] == 5 and len(frames) == 5, row
     assert frames["position_error_m"].abs().max() == 0  # the first five true poses
 
@@ -117,12 +113,18 @@ def test_sequence_exact_and_structured_light():
     np.testing.assert_array_equal(sequence(48, 64, 12, seed=0)["structured_light"]["depth"], sl["depth"])  # seeded
 
 
-@pytest.mark.slow
-def test_measure_runs_per_frame(tmp_path):
-    seqs = sequence(48, 64, 12, seed=0)
+def _exact_inputs(tmp_path, h, w, n):
+    """The exact-depth sequence (h × w × n) saved where the track reads its inputs; its arrays."""
+    seq = sequence(h, w, n, seed=0)["exact"]
     (tmp_path / "inputs").mkdir()
     (tmp_path / "runs").mkdir()
-    np.savez(tmp_path / "inputs" / "exact.npz", **seqs["exact"])
+    np.savez(tmp_path / "inputs" / "exact.npz", **seq)
+    return seq
+
+
+@pytest.mark.slow
+def test_measure_runs_per_frame(tmp_path):
+    seqs = {"exact": _exact_inputs(tmp_path, 48, 64, 12)}
     track = LongSeqTrack()
     rows = {}
     runs = (("ours_fusion", "backward"), ("ours_icp", "forward"), ("open3d_tsdf", "forward"),
@@ -148,11 +150,8 @@ def test_measure_runs_per_frame(tmp_path):
 
 @pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="checks the message where there is no GPU")
 def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
-    seqs = sequence(24, 32, 3, seed=0)
-    (tmp_path / "inputs").mkdir()
-    (tmp_path / "runs").mkdir()
-    np.savez(tmp_path / "inputs" / "exact.npz", **seqs["exact"])
+    seq = _exact_inputs(tmp_path, 24, 32, 3)
     track = LongSeqTrack()
     track.device = "cuda"
-    row, frames = track._measure(Job("exact", "ours_fusion", "forward"), seqs["exact"], tmp_path, None, "absent", 300)
+    row, frames = track._measure(Job("exact", "ours_fusion", "forward"), seq, tmp_path, None, "absent", 300)
     assert frames is None and "options.device: cuda requested, but torch sees no CUDA device" in row["status"], row
