@@ -28,7 +28,7 @@ An in-process sweep gives odometry error against run time over ICP iterations an
 and Open3D's.
 
 Outputs (ctx.out_dir, written through :mod:`bench.io`): measurements.csv, sweep.csv, fusion_presets.csv,
-ate_by_step.csv and targets.csv (derived from those), error_vs_time.png,
+ate_by_step.csv, fusion_presets_summary.csv and targets.csv (derived from those), error_vs_time.png,
 ate_vs_step.png, env.json, inputs/ and runs/. The report is built from those files as tidy frames
 (:meth:`GeometryTrack.report_items`).
 """
@@ -98,6 +98,8 @@ PRESETS_COMPARED = ("plain", "default")
 """The fusion presets (method.fusion.pointfusion.PRESETS) timed side by side for ``geometry.fusion_vs_plain_time``:
 the reference first."""
 PRESETS_CSV = "fusion_presets.csv"
+PRESETS_SUMMARY_CSV = "fusion_presets_summary.csv"
+"""Per resolution: the presets' median CPU seconds per frame and their ratio (:meth:`GeometryTrack.preset_ratios`)."""
 
 
 def jerky_name(deg: float, m: float) -> str:
@@ -353,6 +355,8 @@ class GeometryTrack(ReportFromItems):
         ate_by_step.csv and targets.csv, from measurements.csv (and fusion_presets.csv)."""
         df = read_csv(out / "measurements.csv")
         presets = read_csv(out / PRESETS_CSV) if (out / PRESETS_CSV).exists() else None
+        if presets is not None:
+            write_csv(out / PRESETS_SUMMARY_CSV, GeometryTrack.preset_ratios(presets))
         for name, frame in (("ate_by_step.csv", GeometryTrack.ate_by_step(df)), ("targets.csv",
                                                                                 GeometryTrack.targets(df, presets))):
             if len(frame):
@@ -633,8 +637,8 @@ class GeometryTrack(ReportFromItems):
                           Figure("ate_vs_step.png", "ATE against step size")]
             if (out / "targets.csv").exists():
                 items.append(Table(read_csv(out / "targets.csv"), title="Targets"))
-        if (out / PRESETS_CSV).exists():
-            items.append(Table(self.preset_ratios(read_csv(out / PRESETS_CSV)),
+        if (out / PRESETS_SUMMARY_CSV).exists():
+            items.append(Table(read_csv(out / PRESETS_SUMMARY_CSV),
                                title="The default fusion against the plain one, side by side",
                                caption=f"Median CPU seconds per frame over frames 1–{MAP_TARGET_FRAMES - 1} of the "
                                        "orbit room, both fused frame by frame in turn in one single-threaded "

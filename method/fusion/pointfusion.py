@@ -457,13 +457,14 @@ class PointFusion(torch.nn.Module):
             measures both models on the dataset's rooms (``ours_icp``, ``ours_icp_prev_pose``).
         **options: :class:`FusionConfig` fields (``dist_th``, ``angle_th_deg``, ``sigma`` …) over the preset.
 
-    Example:
+    Example (a 20-pixel focal length: the merge radius is 0.82 footprints at 2 m, 8.2 cm, and new points are
+    grouped per voxel of that edge):
         >>> K = torch.eye(4)[None, None].clone(); K[..., 0, 0] = K[..., 1, 1] = 20.0; K[..., :2, 2] = 7.5
         >>> frames = RGBDImages(torch.rand(1, 2, 16, 16, 3), torch.ones(1, 2, 16, 16, 1), K,
         ...                     torch.eye(4).expand(1, 2, 4, 4))
         >>> pcs, poses = PointFusion()(frames)
-        >>> pcs.num_points_per_pointcloud().tolist()  # 16 × 16 pixels 0.05 m apart: one point each, both views fused
-        [256]
+        >>> pcs.num_points_per_pointcloud().tolist()  # 16 × 16 pixels 5 cm apart: one point per 8.2 cm voxel
+        [100]
         >>> PointFusion(preset="plain")(frames)[0].num_points_per_pointcloud().tolist()  # central normals: 14 × 14
         [196]
     """

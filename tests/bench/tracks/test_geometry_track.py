@@ -196,3 +196,12 @@ def test_presets_side_by_side_in_a_fresh_process(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))  # written to a temporary name, then moved
     r = GeometryTrack.preset_ratios(df).iloc[0]
     assert r["size"] == "24x32" and r["ratio"] > 0 and r["default_points"] > 0
+    # the report's table is the summary CSV _derive writes (every number of a report is a CSV row)
+    write_csv(tmp_path / "measurements.csv", pd.DataFrame([_row("synthetic_24x32", "ours_fusion",
+                                                                 s_per_frame=0.1)]).reindex(columns=COLUMNS))
+    GeometryTrack._derive(tmp_path)
+    summary = read_csv(tmp_path / "fusion_presets_summary.csv")
+    table = next(i for i in GeometryTrack().report_items(tmp_path) if isinstance(i, Table)
+                 and i.title.startswith("The default fusion against the plain one"))
+    pd.testing.assert_frame_equal(table.frame, summary)
+    assert summary["ratio"].iloc[0] == pytest.approx(r["ratio"])

@@ -369,7 +369,9 @@ def test_wide_gate_retry_leaves_a_wrong_basin(name):
 
     P = S.jerky_trajectory(16, 10.0, 0.2, np.random.default_rng([0, 1000, 2000]), dtype=torch.float64)
     frames = S.scene_frames(S.box_room(), P[:6], 120, 160)
-    pcs, _ = PointFusion(odom="gt")(frames[:, :5])
+    # the map this case was found on: the defaults with new points per 1 cm voxel (they now group per merge radius,
+    # 14.4 mm here, a map on which the usual gates happen to find the pose)
+    pcs, _ = PointFusion(odom="gt", new_point_voxel_m=0.01)(frames[:, :5])
     V, N, ok = frames[:, 5:6].vertex_normal_maps()
     live = LiveFrame(V[:, 0], N[:, 0], ok[:, 0], frames.K)
     target = OdometryTarget(pcs.points_padded, pcs.normals_padded, pcs.padded_mask)
