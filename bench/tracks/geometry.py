@@ -57,6 +57,7 @@ from bench.protocol.slots import SLOTS
 from bench.tables import Figure, Table
 from bench.targets import target
 from bench.tracks.base import ReportFromItems, TrackContext
+from dataformat.atomic import temp_name
 
 RUN_TIMEOUT_S = 600
 COLUMNS = ["sequence", "method", "frames", "mode", "key", "height", "width", "s_per_frame", "odometry_s_per_frame",
@@ -321,17 +322,20 @@ class GeometryTrack(ReportFromItems):
         csv = out / PRESETS_CSV
         if csv.exists():
             return
-        tmp = out / f".{PRESETS_CSV}.tmp"
+        tmp = temp_name(csv)  # the CLI's output: this process's own temporary name beside the CSV (dataformat.atomic)
         cmd = [sys.executable, "-m", "method.fusion.timing", "--sizes", *(f"{h}x{w}" for h, w in resolutions),
                "--frames", str(MAP_TARGET_FRAMES), "--presets", *PRESETS_COMPARED, "--threads", str(THREADS),
                "--csv", str(tmp)]
         env = os.environ | {"OMP_NUM_THREADS": str(THREADS), "MKL_NUM_THREADS": str(THREADS)}
         t0 = time.perf_counter()
-        subprocess.run(cmd, cwd=REPO, env=env, check=True, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-        df = read_csv(tmp)
+        try:
+            subprocess.run(cmd, cwd=REPO, env=env, check=True, capture_output=True, text=True,
+                           timeout=RUN_TIMEOUT_S)
+            df = read_csv(tmp)
+        finally:
+            tmp.unlink(missing_ok=True)  # only the temporary this call named
         df["wall_s"] = (time.perf_counter() - t0) / len(df)  # each row's share of the process: they sum to it
         write_csv(csv, df)
-        tmp.unlink()
 
     @staticmethod
     def preset_ratios(presets: pd.DataFrame) -> pd.DataFrame:

@@ -193,7 +193,9 @@ def test_presets_side_by_side_in_a_fresh_process(tmp_path):
     df = read_csv(tmp_path / "fusion_presets.csv")
     assert set(df["preset"]) == {"plain", "default"} and df["frame"].nunique() == MAP_TARGET_FRAMES
     assert (df.groupby("preset").size() == MAP_TARGET_FRAMES).all() and (df["cpu_s"] > 0).all()
-    assert not list(tmp_path.glob(".*.tmp"))  # written to a temporary name, then moved
+    from dataformat.atomic import OWN_PREFIX
+
+    assert not list(tmp_path.glob(f"{OWN_PREFIX}*"))  # the CLI wrote a temporary of ours, removed after reading
     r = GeometryTrack.preset_ratios(df).iloc[0]
     assert r["size"] == "24x32" and r["ratio"] > 0 and r["default_points"] > 0
     # the report's table is the summary CSV _derive writes (every number of a report is a CSV row)
