@@ -124,7 +124,8 @@ class FusionConfig:
     new_point_voxel_m: float | str | None = "merge"
     """If set, a frame's unmatched pixels that share a world voxel of this edge (m) become one new point
     (:mod:`method.fusion.voxelgroup`) instead of one point each; "merge": the edge is the frame's merge radius ρ
-    (needs ``merge_radius_px``), so that new points are as dense as the merge rule keeps the map."""
+    (needs ``merge_radius_px`` and ``merge_reference_depth_m``: one ρ per camera, so that a cloud's voxels share
+    one edge), so that new points are as dense as the merge rule keeps the map."""
 
     def __post_init__(self):
         for name in ("dist_th", "angle_th_deg", "sigma"):
@@ -141,8 +142,9 @@ class FusionConfig:
             raise ValueError(f"merge_reference_depth_m: expected None or > 0, got {self.merge_reference_depth_m}")
         v = self.new_point_voxel_m
         if v == "merge":
-            if self.merge_radius_px is None:
-                raise ValueError('new_point_voxel_m: "merge" needs merge_radius_px (the merge radius it follows)')
+            if self.merge_radius_px is None or self.merge_reference_depth_m is None:
+                raise ValueError('new_point_voxel_m: "merge" needs merge_radius_px and merge_reference_depth_m (one '
+                                 'merge radius per camera for its voxels to follow)')
         elif v is not None and (isinstance(v, str) or not v > 0):
             raise ValueError(f'new_point_voxel_m: expected None, "merge" or > 0, got {v!r}')
         if self.merge_radius_max_px is not None and not self.merge_radius_max_px > 0:

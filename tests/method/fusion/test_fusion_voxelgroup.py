@@ -225,8 +225,10 @@ def test_merge_radius_held_between_its_footprint_bounds():
     assert float(merge_radius({"focal": torch.tensor([457.05]), "depth": torch.ones(1)}, flat)[0]) == \
         pytest.approx(0.01)
     assert merge_radius({"focal": torch.tensor([457.05]), "depth": torch.ones(1)}, FusionConfig.preset("plain")) is None
-    with pytest.raises(ValueError, match='"merge" needs merge_radius_px'):
+    with pytest.raises(ValueError, match='"merge" needs merge_radius_px and merge_reference_depth_m'):
         FusionConfig(merge_radius_px=None)
+    with pytest.raises(ValueError, match='"merge" needs merge_radius_px and merge_reference_depth_m'):
+        FusionConfig(merge_reference_depth_m=None)  # per-pixel radii: a cloud's voxels would not share an edge
     with pytest.raises(ValueError, match="new_point_voxel_m"):
         FusionConfig(new_point_voxel_m="voxel")
     with pytest.raises(ValueError, match="merge_radius_max_px"):
