@@ -172,9 +172,8 @@ class LongSeqTrack(ReportFromItems):
         todo = [Job(c, m, d) for c, m, d in jobs or [(c, m, d) for c in CONDITIONS for m, d in JOBS]]
         todo = [job for job in todo if job.key not in done]
         timeout_s = TIMEOUT_S[ctx.profile]
-        processes = measure_all(todo, lambda job: self._process(
-            job, out, L=min(n, MAX_FRAMES.get(job.method, n)), H=h, W=w, gs_python=gs_python, gs_status=gs_status,
-            timeout_s=timeout_s))
+        processes = measure_all(todo, lambda job: self._process(job, out, L=n, H=h, W=w, gs_python=gs_python,
+                                                                gs_status=gs_status, timeout_s=timeout_s))
         for job, (got, row) in processes:  # SLOTS at once; rows in the jobs' order
             row, frames = self._row(job, got, row, seqs[job.condition])
             _append(csv, row, COLUMNS)
@@ -187,14 +186,15 @@ class LongSeqTrack(ReportFromItems):
     def _measure(self, job: Job, seq, out: Path, gs_python, gs_status, timeout_s: int):
         """One job: its measurements.csv row and its per_frame.csv rows (None where it did not run)."""
         L, H, W = seq["depth"].shape
-        got, row = self._process(job, out, L=min(L, MAX_FRAMES.get(job.method, L)), H=H, W=W, gs_python=gs_python,
-                                 gs_status=gs_status, timeout_s=timeout_s)
+        got, row = self._process(job, out, L=L, H=H, W=W, gs_python=gs_python, gs_status=gs_status,
+                                 timeout_s=timeout_s)
         return self._row(job, got, row, seq)
 
     def _process(self, job: Job, out: Path, *, L: int, H: int, W: int, gs_python, gs_status, timeout_s: int):
-        """Run the job's measurement process (thread-safe): (its Outcome or None where it was skipped, the row
-        so far)."""
+        """Run the job's measurement process on the first L frames, at most the method's ``MAX_FRAMES``
+        (thread-safe): (its Outcome or None where it was skipped, the row so far)."""
         t0 = time.perf_counter()
+        L = min(L, MAX_FRAMES.get(job.method, L))
         row = dataclasses.asdict(job) | {"key": job.key, "height": H, "width": W, "frames": L, "threads": THREADS}
         python = sys.executable
         if job.method.startswith("gradslam"):
