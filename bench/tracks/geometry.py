@@ -305,7 +305,8 @@ class GeometryTrack(ReportFromItems):
         for name, Ls in lengths.items():  # each frame once per sequence (8 frames' samples are 32's first 8)
             for L, gt in surface_samples_prefixes(sequences[name], Ls).items():
                 self._gt_cache[(name, L)] = gt
-        processes = measure_all(todo, lambda job: self._process(job, out, gs_python, gs_status))  # SLOTS at once
+        processes = measure_all(todo, lambda job: self._process(job, sequences[job.sequence], out, gs_python,
+                                                                gs_status))  # SLOTS at once
         for job, (outcome, row) in processes:
             append_row(csv, self._row(job, outcome, row, sequences[job.sequence]))
         self._sweep(ctx, sequences, out)
@@ -377,15 +378,14 @@ class GeometryTrack(ReportFromItems):
 
     def _measure(self, job: Job, seq, out: Path, gs_python, gs_status) -> dict:
         """One job's measurements.csv row: its process, then its scores."""
-        return self._row(job, *self._process(job, out, gs_python, gs_status), seq)
+        return self._row(job, *self._process(job, seq, out, gs_python, gs_status), seq)
 
-    def _process(self, job: Job, out: Path, gs_python, gs_status):
+    def _process(self, job: Job, seq, out: Path, gs_python, gs_status):
         """Run the job's measurement process (thread-safe: :func:`bench.protocol.measure_all` runs several):
         (its Outcome or None where it was skipped, the row so far)."""
         t0 = time.perf_counter()
-        data = np.load(out / "inputs" / f"{job.sequence}.npz")
-        row = dataclasses.asdict(job) | {"key": job.key, "height": int(data["depth"].shape[1]),
-                                         "width": int(data["depth"].shape[2])}
+        row = dataclasses.asdict(job) | {"key": job.key, "height": int(seq["depth"].shape[1]),
+                                         "width": int(seq["depth"].shape[2])}
         python = sys.executable
         if job.method.startswith("gradslam"):
             if gs_python is None:
